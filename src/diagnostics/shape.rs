@@ -1,0 +1,136 @@
+//! Self-contact sites and the shape class of a rod state (method.md §7).
+
+use super::helix::fit_helix;
+use glam::DVec3;
+use std::fmt;
+
+/// A cluster of close point pairs far apart along the rod.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactSite {
+    /// Point index on the first strand (the smaller index).
+    pub first: usize,
+    /// Point index on the second strand.
+    pub second: usize,
+    /// Smallest distance in the cluster, cm.
+    pub distance: f64,
+}
+
+/// Self-contact: pairs `(i, j)` with `|i - j| ds > 4c` and `|X_i - X_j| < 2c`,
+/// grouped into sites by single linkage in index space (pairs within a few
+/// indices of each other belong to one site).
+pub fn contact_sites(positions: &[DVec3], spacing: f64, kernel_width: f64) -> Vec<ContactSite> {
+    let m = positions.len();
+    let min_sep = (4.0 * kernel_width / spacing).floor() as usize + 1;
+    let reach = 2.0 * kernel_width;
+    let mut pairs = Vec::new();
+    for i in 0..m {
+        for j in (i + min_sep)..m {
+            let d = (positions[i] - positions[j]).length();
+            if d < reach {
+                pairs.push((i, j, d));
+            }
+        }
+    }
+    // Single-linkage clustering of the pairs in (i, j) index space.
+    let link = min_sep.max(3);
+    let mut label: Vec<usize> = (0..pairs.len()).collect();
+    fn root(label: &mut [usize], mut a: usize) -> usize {
+        while label[a] != a {
+            label[a] = label[label[a]];
+            a = label[a];
+        }
+        a
+    }
+    for a in 0..pairs.len() {
+        for b in (a + 1)..pairs.len() {
+            let (ia, ja, _) = pairs[a];
+            let (ib, jb, _) = pairs[b];
+            if ia.abs_diff(ib) <= link && ja.abs_diff(jb) <= link {
+                let (ra, rb) = (root(&mut label, a), root(&mut label, b));
+                label[ra.max(rb)] = ra.min(rb);
+            }
+        }
+    }
+    let mut sites: Vec<(usize, ContactSite)> = Vec::new();
+    for a in 0..pairs.len() {
+        let r = root(&mut label, a);
+        let (i, j, d) = pairs[a];
+        match sites.iter_mut().find(|(l, _)| *l == r) {
+            Some((_, s)) if d < s.distance => *s = ContactSite { first: i, second: j, distance: d },
+            Some(_) => {}
+            None => sites.push((r, ContactSite { first: i, second: j, distance: d })),
+        }
+    }
+    let mut out: Vec<ContactSite> = sites.into_iter().map(|(_, s)| s).collect();
+    out.sort_by_key(|s| (s.first, s.second));
+    out
+}
+
+/// The classes of equilibrium shape the paper distinguishes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    /// Curvature below the threshold everywhere.
+    Straight,
+    /// Curved, no contact, (near) planar.
+    Ring,
+    /// Curved, no contact, non-planar.
+    Helix,
+    /// One contact site.
+    Loop,
+    /// Two or more contact sites, nested along the rod (an interwound braid).
+    Plectoneme,
+    /// Two or more contact sites of which some are not nested with the others.
+    LoopPlectoneme,
+}
+
+impl Shape {
+    /// The lowercase name used in summaries and files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Shape::Straight => "straight",
+            Shape::Ring => "ring",
+            Shape::Helix => "helix",
+            Shape::Loop => "loop",
+            Shape::Plectoneme => "plectoneme",
+            Shape::LoopPlectoneme => "loop+plectoneme",
+        }
+    }
+
+    /// True for the buckled classes (self-contact).
+    pub fn is_buckled(&self) -> bool {
+        matches!(self, Shape::Loop | Shape::Plectoneme | Shape::LoopPlectoneme)
+    }
+}
+
+impl fmt::Display for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Mean curvature (1/cm) below which a rod counts as straight.
+pub const STRAIGHT_CURVATURE: f64 = 0.05;
+
+/// Classifies a state from its contact sites, its mean curvature and a helix
+/// fit: contacts decide loop / plectoneme; otherwise the mean curvature
+/// separates straight from curved, and the fitted pitch relative to the radius
+/// separates ring (|p| < 0.05 r) from helix.
+pub fn classify(positions: &[DVec3], sites: &[ContactSite], mean_curvature: f64) -> Shape {
+    match sites.len() {
+        0 => {}
+        1 => return Shape::Loop,
+        _ => {
+            // Nested: each later site lies inside the span of the first.
+            let outer = sites.iter().max_by(|a, b| (a.second - a.first).cmp(&(b.second - b.first))).expect("non-empty");
+            let nested = sites.iter().all(|s| s.first >= outer.first && s.second <= outer.second);
+            return if nested { Shape::Plectoneme } else { Shape::LoopPlectoneme };
+        }
+    }
+    if mean_curvature < STRAIGHT_CURVATURE {
+        return Shape::Straight;
+    }
+    match fit_helix(positions) {
+        Some(fit) if fit.pitch.abs() < 0.05 * fit.radius => Shape::Ring,
+        _ => Shape::Helix,
+    }
+}

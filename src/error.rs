@@ -1,0 +1,145 @@
+//! Error types of the library, each carrying the context a user needs.
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// A scene file, preset or override that cannot be used.
+#[derive(Debug, Error)]
+pub enum SceneError {
+    /// The scene file could not be read.
+    #[error("cannot read scene file {path}: {reason}")]
+    Unreadable {
+        /// File.
+        path: PathBuf,
+        /// OS error text.
+        reason: String,
+    },
+    /// TOML syntax or type error.
+    #[error("{origin}: {message}")]
+    Parse {
+        /// File or override that was being read.
+        origin: String,
+        /// What was wrong, with the key.
+        message: String,
+    },
+    /// A key that the schema does not have.
+    #[error("{origin}: unknown key `{key}`{suggestion}")]
+    UnknownKey {
+        /// File or override.
+        origin: String,
+        /// The key as written (dotted).
+        key: String,
+        /// ", did you mean `...`?" or empty.
+        suggestion: String,
+    },
+    /// A value of the right type outside what is allowed.
+    #[error("{key} = {value}: {allowed}")]
+    Invalid {
+        /// Dotted key.
+        key: String,
+        /// The value as given.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// A preset name that does not exist.
+    #[error("unknown scene `{name}`: not a file, and the presets are {presets}")]
+    UnknownPreset {
+        /// Name given.
+        name: String,
+        /// Comma-separated preset list.
+        presets: String,
+    },
+    /// A malformed `--set` argument.
+    #[error("--set {arg}: expected KEY=VALUE with KEY like rod.twist")]
+    BadOverride {
+        /// The argument.
+        arg: String,
+    },
+}
+
+/// A recording that cannot be written or read.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// File system error with the path.
+    #[error("{path}: {reason}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// OS error text.
+        reason: String,
+    },
+    /// An output file name whose extension names no format.
+    #[error("--out {path}: unknown format; use a .rrd (Rerun) or .mcap (MCAP) file name")]
+    UnknownFormat {
+        /// File.
+        path: PathBuf,
+    },
+    /// An error from the Rerun SDK.
+    #[error("rerun recording {path}: {reason}")]
+    Rerun {
+        /// File.
+        path: PathBuf,
+        /// SDK message.
+        reason: String,
+    },
+    /// An error from the MCAP writer or reader.
+    #[error("mcap recording {path}: {reason}")]
+    Mcap {
+        /// File.
+        path: PathBuf,
+        /// Library message.
+        reason: String,
+    },
+    /// A value that cannot be written (NaN or infinite), refused rather than recorded.
+    #[error("{path}: refusing to record a non-finite {what} at step {step}")]
+    NonFinite {
+        /// File.
+        path: PathBuf,
+        /// Step of the frame.
+        step: u64,
+        /// Which quantity.
+        what: String,
+    },
+    /// An inspect query that the recording cannot answer (no such step, point).
+    #[error("{path}: {reason}")]
+    Query {
+        /// File.
+        path: PathBuf,
+        /// What was asked and what is there.
+        reason: String,
+    },
+    /// A recording that is not what ibrod writes.
+    #[error("{path}: {reason}")]
+    Malformed {
+        /// File.
+        path: PathBuf,
+        /// What is missing or wrong.
+        reason: String,
+    },
+}
+
+/// A run that could not continue.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// Non-finite or runaway state.
+    #[error(
+        "unstable at step {step} (t = {time:.6} s): {what}; the estimated stable time step is {stable_dt:.3e} s \
+         (try --set time.step={suggested:.3e} or --set time.step=auto)"
+    )]
+    Unstable {
+        /// Step at which it was detected.
+        step: u64,
+        /// Time at which it was detected.
+        time: f64,
+        /// What grew or became non-finite.
+        what: String,
+        /// Estimated stable step, s.
+        stable_dt: f64,
+        /// A step to suggest, s.
+        suggested: f64,
+    },
+    /// A recorder failed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}

@@ -1,0 +1,317 @@
+//! Periodic incompressible Navier-Stokes, solved exactly in Fourier space
+//! (method.md §4 step 3).
+
+pub mod fft3;
+
+use crate::grid::{Grid, VectorField};
+use fft3::{RealFft3, C64};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// Fluid constants (method.md §6).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidParams {
+    /// Density `ρ`, g/cm³.
+    pub density: f64,
+    /// Dynamic viscosity `μ`, g/(cm s).
+    pub viscosity: f64,
+}
+
+impl Default for FluidParams {
+    fn default() -> Self {
+        FluidParams { density: 1.0, viscosity: 0.01 }
+    }
+}
+
+/// Owns the velocity, the right-hand side, the transforms and the symbols.
+pub struct FluidSolver {
+    grid: Grid,
+    params: FluidParams,
+    /// Velocity `u` at the current time level.
+    u: VectorField,
+    /// Right-hand side `ρ/dt u - ρ S_h(u) + f`, built in place each step.
+    rhs: VectorField,
+    spec: [Vec<C64>; 3],
+    fft: RealFft3,
+    /// `sin(2π m / N) / h` per axis index, exactly 0 at `m = 0, N/2`.
+    gradient_symbol: Vec<f64>,
+    /// `-(4/h²) sin²(π m / N)` per axis index.
+    laplacian_symbol: Vec<f64>,
+}
+
+impl FluidSolver {
+    /// A fluid at rest on `grid`.
+    pub fn new(grid: Grid, params: FluidParams) -> Self {
+        let n = grid.n;
+        let fft = RealFft3::new(n);
+        let len = fft.spectrum_len();
+        let zero = C64::new(0.0, 0.0);
+        let gradient_symbol = (0..n)
+            .map(|m| if m == 0 || 2 * m == n { 0.0 } else { (2.0 * PI * m as f64 / n as f64).sin() / grid.h })
+            .collect();
+        let laplacian_symbol = (0..n)
+            .map(|m| -4.0 / (grid.h * grid.h) * (PI * m as f64 / n as f64).sin().powi(2))
+            .collect();
+        FluidSolver {
+            grid,
+            params,
+            u: VectorField::zeros(&grid),
+            rhs: VectorField::zeros(&grid),
+            spec: [vec![zero; len], vec![zero; len], vec![zero; len]],
+            fft,
+            gradient_symbol,
+            laplacian_symbol,
+        }
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The fluid constants.
+    pub fn params(&self) -> &FluidParams {
+        &self.params
+    }
+
+    /// Velocity at the current time level.
+    pub fn velocity(&self) -> &VectorField {
+        &self.u
+    }
+
+    /// Mutable velocity (initial conditions, tests).
+    pub fn velocity_mut(&mut self) -> &mut VectorField {
+        &mut self.u
+    }
+
+    /// Kinetic energy `½ ρ Σ |u|² h³` (method.md §7).
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.params.density * self.u.sum_squares() * self.grid.cell_volume()
+    }
+
+    /// Builds `rhs = ρ/dt u - ρ S_h(u)` with the skew-symmetric advection
+    /// `S_h(u) = ½ (u·D0) u + ½ D0·(u u)`, one fused pass over the grid.
+    /// The caller then adds the spread force into [`FluidSolver::rhs_mut`].
+    pub fn begin_step(&mut self, dt: f64) {
+        let rho = self.params.density;
+        let g = self.grid;
+        advection_rhs(&g, &self.u, rho / dt, rho, &mut self.rhs);
+    }
+
+    /// The right-hand side being assembled this step.
+    pub fn rhs_mut(&mut self) -> &mut VectorField {
+        &mut self.rhs
+    }
+
+    /// Solves `(ρ/dt - μ L_h) û = P r̂` and stores `u^{n+1}` (method.md §4
+    /// step 3). Consumes the right-hand side built by [`FluidSolver::begin_step`].
+    pub fn finish_step(&mut self, dt: f64) {
+        self.transform_rhs();
+        self.solve_spectral(dt);
+        self.transform_velocity();
+    }
+
+    /// Forward transforms of the three right-hand-side components.
+    pub fn transform_rhs(&mut self) {
+        for c in 0..3 {
+            self.fft.forward(&self.rhs.comps[c], &mut self.spec[c]);
+        }
+    }
+
+    /// The pointwise Fourier solve: `û = P r̂ / (ρ/dt - μ L̂_h)`, normalized
+    /// by `1/N³` for the inverse transform. Where `|ĝ| = 0` no projection is
+    /// applied (method.md §4 step 3).
+    pub fn solve_spectral(&mut self, dt: f64) {
+        let n = self.grid.n;
+        let scale = 1.0 / (n * n * n) as f64;
+        let rho_dt = self.params.density / dt;
+        let mu = self.params.viscosity;
+        let gs = &self.gradient_symbol;
+        let ls = &self.laplacian_symbol;
+        let [sx, sy, sz] = &mut self.spec;
+        sx.par_chunks_mut(n * n)
+            .zip(sy.par_chunks_mut(n * n))
+            .zip(sz.par_chunks_mut(n * n))
+            .enumerate()
+            .for_each(|(m, ((px, py), pz))| {
+                let (gz, lz) = (gs[m], ls[m]);
+                for i in 0..n {
+                    let (gx, lx) = (gs[i], ls[i]);
+                    for j in 0..n {
+                        let (gy, ly) = (gs[j], ls[j]);
+                        let idx = i * n + j;
+                        let denom = scale / (rho_dt - mu * (lx + ly + lz));
+                        let g2 = gx * gx + gy * gy + gz * gz;
+                        let (a, b, c) = (px[idx], py[idx], pz[idx]);
+                        if g2 > 0.0 {
+                            let dot = (a * gx + b * gy + c * gz) / g2;
+                            px[idx] = (a - dot * gx) * denom;
+                            py[idx] = (b - dot * gy) * denom;
+                            pz[idx] = (c - dot * gz) * denom;
+                        } else {
+                            px[idx] = a * denom;
+                            py[idx] = b * denom;
+                            pz[idx] = c * denom;
+                        }
+                    }
+                }
+            });
+    }
+
+    /// Inverse transforms of the solved spectrum into the velocity.
+    pub fn transform_velocity(&mut self) {
+        for c in 0..3 {
+            self.fft.inverse(&mut self.spec[c], &mut self.u.comps[c]);
+        }
+    }
+
+    /// The transforms, for measuring the FFT floor of a step.
+    pub fn transforms_mut(&mut self) -> (&mut RealFft3, &mut VectorField, &mut [Vec<C64>; 3]) {
+        (&mut self.fft, &mut self.rhs, &mut self.spec)
+    }
+}
+
+/// `out = a u - b S_h(u)` with `S_h` the skew-symmetric centred advection.
+pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
+    let n = g.n;
+    let inv2h = 0.5 / g.h;
+    let [ux, uy, uz] = &u.comps;
+    let [ox, oy, oz] = &mut out.comps;
+    ox.par_chunks_mut(n * n)
+        .zip(oy.par_chunks_mut(n * n))
+        .zip(oz.par_chunks_mut(n * n))
+        .enumerate()
+        .for_each(|(i, ((px, py), pz))| {
+            let ip = ((i + 1) % n) * n * n;
+            let im = ((i + n - 1) % n) * n * n;
+            let i0 = i * n * n;
+            for j in 0..n {
+                let jp = ((j + 1) % n) * n;
+                let jm = ((j + n - 1) % n) * n;
+                let j0 = j * n;
+                for l in 0..n {
+                    let lp = (l + 1) % n;
+                    let lm = (l + n - 1) % n;
+                    let c = i0 + j0 + l;
+                    let nb = [i0 + j0 + l, ip + j0 + l, im + j0 + l, i0 + jp + l, i0 + jm + l, i0 + j0 + lp, i0 + j0 + lm];
+                    let (vx, vy, vz) = (ux[c], uy[c], uz[c]);
+                    let mut s = [0.0; 3];
+                    for (comp, field) in [ux, uy, uz].iter().enumerate() {
+                        // ½ Σ_d [ u_d D0_d u_i + D0_d (u_d u_i) ]
+                        let adv = vx * (field[nb[1]] - field[nb[2]])
+                            + vy * (field[nb[3]] - field[nb[4]])
+                            + vz * (field[nb[5]] - field[nb[6]]);
+                        let div = (ux[nb[1]] * field[nb[1]] - ux[nb[2]] * field[nb[2]])
+                            + (uy[nb[3]] * field[nb[3]] - uy[nb[4]] * field[nb[4]])
+                            + (uz[nb[5]] * field[nb[5]] - uz[nb[6]] * field[nb[6]]);
+                        s[comp] = 0.5 * inv2h * (adv + div);
+                    }
+                    let local = j0 + l;
+                    px[local] = a * vx - b * s[0];
+                    py[local] = a * vy - b * s[1];
+                    pz[local] = a * vz - b * s[2];
+                }
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn random_field(g: &Grid, seed: &mut u64) -> VectorField {
+        let mut u = VectorField::zeros(g);
+        for c in &mut u.comps {
+            c.iter_mut().for_each(|v| *v = lcg(seed) - 0.5);
+        }
+        u
+    }
+
+    fn max_divergence(g: &Grid, u: &VectorField) -> f64 {
+        let n = g.n as i64;
+        let mut worst: f64 = 0.0;
+        let at = |c: usize, i: i64, j: i64, l: i64| u.comps[c][g.index(g.wrap(i), g.wrap(j), g.wrap(l))];
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let d = (at(0, i + 1, j, l) - at(0, i - 1, j, l) + at(1, i, j + 1, l) - at(1, i, j - 1, l)
+                        + at(2, i, j, l + 1)
+                        - at(2, i, j, l - 1))
+                        / (2.0 * g.h);
+                    worst = worst.max(d.abs());
+                }
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn projection_leaves_discrete_divergence_at_round_off() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 3;
+        let mut fluid = FluidSolver::new(g, FluidParams { density: 1.0, viscosity: 0.1 });
+        *fluid.rhs_mut() = random_field(&g, &mut seed);
+        fluid.finish_step(0.01);
+        let div = max_divergence(&g, fluid.velocity());
+        let size = fluid.velocity().max_norm() / g.h;
+        assert!(div < 1e-12 * size.max(1.0), "max |D0·u| = {div}");
+    }
+
+    #[test]
+    fn a_fourier_mode_decays_by_the_backward_euler_factor() {
+        let g = Grid::new(16, 10.0);
+        let (rho, mu, dt) = (1.0, 0.5, 0.05);
+        let mut fluid = FluidSolver::new(g, FluidParams { density: rho, viscosity: mu });
+        let n = g.n;
+        let (m1, m2) = (2usize, 3usize);
+        // u = (sin(k_y y), 0, 0) is divergence-free and a steady solution of advection.
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let y = j as f64 * g.h;
+                    let z = l as f64 * g.h;
+                    let ky = 2.0 * PI * m1 as f64 / g.side;
+                    let kz = 2.0 * PI * m2 as f64 / g.side;
+                    fluid.u.comps[0][g.index(i, j, l)] = (ky * y).sin() * (kz * z).cos();
+                }
+            }
+        }
+        let sym = |m: usize| -4.0 / (g.h * g.h) * (PI * m as f64 / n as f64).sin().powi(2);
+        let factor = (rho / dt) / (rho / dt - mu * (sym(m1) + sym(m2)));
+        let before = fluid.u.clone();
+        for _ in 0..5 {
+            fluid.begin_step(dt);
+            fluid.finish_step(dt);
+        }
+        let expect = factor.powi(5);
+        for (a, b) in fluid.u.comps[0].iter().zip(&before.comps[0]) {
+            assert!((a - expect * b).abs() < 1e-13, "{a} vs {}", expect * b);
+        }
+        assert!(fluid.u.comps[1].iter().all(|v| v.abs() < 1e-14));
+    }
+
+    #[test]
+    fn skew_symmetric_advection_does_no_work_and_conserves_momentum() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 5;
+        // A discretely divergence-free field: project a random one.
+        let mut fluid = FluidSolver::new(g, FluidParams { density: 1.0, viscosity: 0.0 });
+        *fluid.rhs_mut() = random_field(&g, &mut seed);
+        fluid.finish_step(1.0);
+        let u = fluid.velocity().clone();
+        let mut s = VectorField::zeros(&g);
+        // out = 0·u - (-1)·S(u) = S(u)
+        advection_rhs(&g, &u, 0.0, -1.0, &mut s);
+        let work: f64 = (0..3).map(|c| u.comps[c].iter().zip(&s.comps[c]).map(|(a, b)| a * b).sum::<f64>()).sum();
+        let scale: f64 = s.comps.iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).sum();
+        assert!(work.abs() < 1e-13 * scale, "Σ u·S(u) = {work} (scale {scale})");
+        for m in s.sums() {
+            assert!(m.abs() < 1e-13 * scale, "Σ S(u) = {m}");
+        }
+    }
+}

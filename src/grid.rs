@@ -1,0 +1,91 @@
+//! The periodic Eulerian grid and cell-centred vector fields (method.md §1).
+
+/// A periodic cube of side `side` cm with `n` cells per side, collocated at
+/// `x_j = j h`, `h = side / n`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    /// Cells per side, `N`.
+    pub n: usize,
+    /// Box side `Lb` in cm.
+    pub side: f64,
+    /// Mesh width `h = Lb / N` in cm.
+    pub h: f64,
+}
+
+impl Grid {
+    /// A grid of `n` cells per side on a box of side `side`.
+    pub fn new(n: usize, side: f64) -> Self {
+        debug_assert!(n >= 4 && n % 2 == 0);
+        Grid { n, side, h: side / n as f64 }
+    }
+
+    /// Number of cells, `N³`.
+    pub fn cells(&self) -> usize {
+        self.n * self.n * self.n
+    }
+
+    /// Linear index of cell `(i, j, l)` (x, y, z); z runs fastest.
+    #[inline]
+    pub fn index(&self, i: usize, j: usize, l: usize) -> usize {
+        (i * self.n + j) * self.n + l
+    }
+
+    /// Wraps an unbounded integer cell index into `0..n` (minimum image).
+    #[inline]
+    pub fn wrap(&self, j: i64) -> usize {
+        j.rem_euclid(self.n as i64) as usize
+    }
+
+    /// Cell volume `h³`.
+    pub fn cell_volume(&self) -> f64 {
+        self.h * self.h * self.h
+    }
+}
+
+/// A vector field on the grid, stored as three component arrays (SoA).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VectorField {
+    /// Components x, y, z, each of length `N³` in [`Grid::index`] order.
+    pub comps: [Vec<f64>; 3],
+}
+
+impl VectorField {
+    /// A zero field on `grid`.
+    pub fn zeros(grid: &Grid) -> Self {
+        let c = grid.cells();
+        VectorField { comps: [vec![0.0; c], vec![0.0; c], vec![0.0; c]] }
+    }
+
+    /// Sets every component to zero (no allocation).
+    pub fn fill_zero(&mut self) {
+        for c in &mut self.comps {
+            c.iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+
+    /// `Σ |u|² ` over the cells (multiply by `½ ρ h³` for kinetic energy).
+    pub fn sum_squares(&self) -> f64 {
+        self.comps.iter().map(|c| c.iter().map(|v| v * v).sum::<f64>()).sum()
+    }
+
+    /// Largest `|u|` over the cells.
+    pub fn max_norm(&self) -> f64 {
+        let [x, y, z] = &self.comps;
+        x.iter()
+            .zip(y)
+            .zip(z)
+            .map(|((a, b), c)| a * a + b * b + c * c)
+            .fold(0.0f64, f64::max)
+            .sqrt()
+    }
+
+    /// Component sums `Σ u` (mean momentum times `N³ / ρ`).
+    pub fn sums(&self) -> [f64; 3] {
+        [self.comps[0].iter().sum(), self.comps[1].iter().sum(), self.comps[2].iter().sum()]
+    }
+
+    /// True when every value is finite.
+    pub fn is_finite(&self) -> bool {
+        self.comps.iter().all(|c| c.iter().all(|v| v.is_finite()))
+    }
+}

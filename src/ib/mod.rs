@@ -1,0 +1,271 @@
+//! Fluid-rod coupling: spreading of force and torque, interpolation of
+//! velocity and angular velocity (method.md §3-4, paper eqs. 13-15).
+//!
+//! Both directions use the same per-point [`Stencils`] (kernel values and
+//! their centred differences) and the same minimum-image wrap, so they are
+//! adjoint: `<S q, U> h³ = <q, J U>`. The curl in `f = S g + ½ D0 × (S m)` and
+//! in `W = J(½ D0 × u)` is moved onto the kernel by summation by parts on the
+//! periodic grid (`Σ (D0 a) b = -Σ a (D0 b)`), which is algebraically the same
+//! operator as differencing the spread field and touches only the kernel's
+//! support plus one cell.
+
+pub mod kernel;
+
+use crate::grid::{Grid, VectorField};
+use glam::DVec3;
+pub use kernel::{phi4, Kernel};
+
+/// Per-point kernel weights along each axis, computed once per step at `X^n`
+/// and shared by spreading and interpolation.
+#[derive(Clone, Debug)]
+pub struct Stencils {
+    width: usize,
+    /// First (unwrapped) grid index of each point's stencil per axis.
+    start: Vec<[i64; 3]>,
+    /// `φ((j h - X_d)/c)/c` for `j = start..start+width`, per point and axis.
+    weight: Vec<f64>,
+    /// Centred difference `(w_{j+1} - w_{j-1}) / 2h` of `weight`.
+    slope: Vec<f64>,
+    /// Scratch row of kernel values one wider on each side.
+    row: Vec<f64>,
+}
+
+impl Stencils {
+    /// Storage for `points` points with `kernel` (allocates once).
+    pub fn new(kernel: &Kernel, points: usize) -> Self {
+        let width = kernel.stencil();
+        Stencils {
+            width,
+            start: vec![[0; 3]; points],
+            weight: vec![0.0; points * 3 * width],
+            slope: vec![0.0; points * 3 * width],
+            row: vec![0.0; width + 2],
+        }
+    }
+
+    /// Number of points the stencils are sized for.
+    pub fn points(&self) -> usize {
+        self.start.len()
+    }
+
+    /// Evaluates the kernel around each position (method.md §3).
+    pub fn update(&mut self, grid: &Grid, kernel: &Kernel, positions: &[DVec3]) {
+        debug_assert_eq!(positions.len(), self.start.len());
+        let w = self.width;
+        let half = 2 * kernel.cells as i64;
+        let inv2h = 0.5 / grid.h;
+        for (k, x) in positions.iter().enumerate() {
+            for d in 0..3 {
+                let xd = x[d];
+                let start = (xd / grid.h).floor() as i64 - half;
+                self.start[k][d] = start;
+                for (a, r) in self.row.iter_mut().enumerate() {
+                    let j = start - 1 + a as i64;
+                    *r = kernel.weight_1d(j as f64 * grid.h - xd);
+                }
+                let base = (k * 3 + d) * w;
+                for a in 0..w {
+                    self.weight[base + a] = self.row[a + 1];
+                    self.slope[base + a] = (self.row[a + 2] - self.row[a]) * inv2h;
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn axis(&self, k: usize, d: usize) -> (&[f64], &[f64]) {
+        let base = (k * 3 + d) * self.width;
+        (&self.weight[base..base + self.width], &self.slope[base..base + self.width])
+    }
+
+    /// Adds `Σ_k g_k δ_c(x - X_k) + ½ Σ_k ∇δ_c(x - X_k) × m_k` to `field`
+    /// (method.md §4 step 2; paper eq. 13 with the nodal loads of §2).
+    /// Either slice may be empty to spread force or torque alone.
+    pub fn spread(&self, grid: &Grid, force: &[DVec3], torque: &[DVec3], field: &mut VectorField) {
+        let w = self.width;
+        let n = grid.n;
+        let [fx, fy, fz] = &mut field.comps;
+        for k in 0..self.points() {
+            let g = force.get(k).copied().unwrap_or(DVec3::ZERO);
+            let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * 0.5;
+            let (wx, sx) = self.axis(k, 0);
+            let (wy, sy) = self.axis(k, 1);
+            let (wz, sz) = self.axis(k, 2);
+            let [s0, s1, s2] = self.start[k];
+            for a in 0..w {
+                let i = grid.wrap(s0 + a as i64);
+                for b in 0..w {
+                    let j = grid.wrap(s1 + b as i64);
+                    let row = (i * n + j) * n;
+                    let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
+                    for c in 0..w {
+                        let l = grid.wrap(s2 + c as i64);
+                        let delta = wxy * wz[c];
+                        let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
+                        let v = g * delta + grad.cross(m);
+                        let idx = row + l;
+                        fx[idx] += v.x;
+                        fy[idx] += v.y;
+                        fz[idx] += v.z;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Interpolates `U_k = Σ_j u(x_j) δ_c(x_j - X_k) h³` and
+    /// `W_k = Σ_j (½ D0 × u)(x_j) δ_c(x_j - X_k) h³` (method.md §4 step 4,
+    /// paper eqs. 14-15), writing into `velocity` and `spin` (either may be empty).
+    pub fn interpolate(&self, grid: &Grid, field: &VectorField, velocity: &mut [DVec3], spin: &mut [DVec3]) {
+        let w = self.width;
+        let n = grid.n;
+        let h3 = grid.cell_volume();
+        let [ux, uy, uz] = &field.comps;
+        for k in 0..self.points() {
+            let (wx, sx) = self.axis(k, 0);
+            let (wy, sy) = self.axis(k, 1);
+            let (wz, sz) = self.axis(k, 2);
+            let [s0, s1, s2] = self.start[k];
+            let mut vel = DVec3::ZERO;
+            let mut rot = DVec3::ZERO;
+            for a in 0..w {
+                let i = grid.wrap(s0 + a as i64);
+                for b in 0..w {
+                    let j = grid.wrap(s1 + b as i64);
+                    let row = (i * n + j) * n;
+                    let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
+                    for c in 0..w {
+                        let idx = row + grid.wrap(s2 + c as i64);
+                        let u = DVec3::new(ux[idx], uy[idx], uz[idx]);
+                        let delta = wxy * wz[c];
+                        let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
+                        vel += u * delta;
+                        rot += u.cross(grad);
+                    }
+                }
+            }
+            if let Some(v) = velocity.get_mut(k) {
+                *v = vel * h3;
+            }
+            if let Some(s) = spin.get_mut(k) {
+                *s = rot * (0.5 * h3);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn kernel_moments_hold_for_integer_widths() {
+        let grid = Grid::new(32, 10.0);
+        let mut seed = 7;
+        for cells in [1, 2, 4] {
+            let kernel = Kernel::new(cells, grid.h);
+            for _ in 0..20 {
+                let x = DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * grid.side;
+                let mut st = Stencils::new(&kernel, 1);
+                st.update(&grid, &kernel, &[x]);
+                for d in 0..3 {
+                    let (w, _) = st.axis(0, d);
+                    let s0 = st.start[0][d];
+                    let sum: f64 = w.iter().sum::<f64>() * grid.h;
+                    let first: f64 = w
+                        .iter()
+                        .enumerate()
+                        .map(|(a, v)| ((s0 + a as i64) as f64 * grid.h - x[d]) * v)
+                        .sum::<f64>()
+                        * grid.h;
+                    assert!((sum - 1.0).abs() < 1e-13, "c={cells}h: Σδh = {sum}");
+                    assert!(first.abs() < 1e-13, "c={cells}h: first moment {first}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn kernel_sum_of_squares_is_position_independent() {
+        // Peskin's third condition: Σ φ(r-j)² = 3/8 for all r.
+        for t in 0..50 {
+            let r = t as f64 / 50.0;
+            let s: f64 = (-3..=3).map(|j| phi4(r - j as f64).powi(2)).sum();
+            assert!((s - 0.375).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn spreading_and_interpolation_are_adjoint_and_conserve_force() {
+        let grid = Grid::new(16, 10.0);
+        let mut seed = 11;
+        for cells in [1, 2] {
+            let kernel = Kernel::new(cells, grid.h);
+            let m = 9;
+            let pos: Vec<DVec3> = (0..m)
+                .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * 14.0 - 2.0)
+                .collect();
+            let g: Vec<DVec3> = (0..m).map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5).collect();
+            let t: Vec<DVec3> = (0..m).map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5).collect();
+            let mut u = VectorField::zeros(&grid);
+            for c in &mut u.comps {
+                c.iter_mut().for_each(|v| *v = lcg(&mut seed) - 0.5);
+            }
+            let mut st = Stencils::new(&kernel, m);
+            st.update(&grid, &kernel, &pos);
+            let mut f = VectorField::zeros(&grid);
+            st.spread(&grid, &g, &t, &mut f);
+            let mut vel = vec![DVec3::ZERO; m];
+            let mut spin = vec![DVec3::ZERO; m];
+            st.interpolate(&grid, &u, &mut vel, &mut spin);
+            let grid_side: f64 = (0..3)
+                .map(|d| f.comps[d].iter().zip(&u.comps[d]).map(|(a, b)| a * b).sum::<f64>())
+                .sum::<f64>()
+                * grid.cell_volume();
+            let rod_side: f64 = (0..m).map(|k| g[k].dot(vel[k]) + t[k].dot(spin[k])).sum();
+            assert!((grid_side - rod_side).abs() < 1e-12 * rod_side.abs().max(1.0), "{grid_side} vs {rod_side}");
+            let total: DVec3 = g.iter().sum();
+            let spread_total = DVec3::from_array(f.sums()) * grid.cell_volume();
+            assert!((total - spread_total).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn spread_torque_curl_matches_differenced_field() {
+        // ½ ∇δ × m spread directly equals ½ D0 × (S m) differenced on the grid.
+        let grid = Grid::new(16, 10.0);
+        let kernel = Kernel::new(1, grid.h);
+        let pos = [DVec3::new(4.3, 5.1, 6.7)];
+        let m = [DVec3::new(0.3, -0.7, 0.2)];
+        let mut st = Stencils::new(&kernel, 1);
+        st.update(&grid, &kernel, &pos);
+        let mut direct = VectorField::zeros(&grid);
+        st.spread(&grid, &[], &m, &mut direct);
+        let mut tq = VectorField::zeros(&grid);
+        st.spread(&grid, &m, &[], &mut tq);
+        let n = grid.n as i64;
+        let at = |c: &Vec<f64>, i: i64, j: i64, l: i64| c[grid.index(grid.wrap(i), grid.wrap(j), grid.wrap(l))];
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let d = |c: usize, ax: usize| {
+                        let e = [(ax == 0) as i64, (ax == 1) as i64, (ax == 2) as i64];
+                        (at(&tq.comps[c], i + e[0], j + e[1], l + e[2]) - at(&tq.comps[c], i - e[0], j - e[1], l - e[2]))
+                            / (2.0 * grid.h)
+                    };
+                    let curl = DVec3::new(d(2, 1) - d(1, 2), d(0, 2) - d(2, 0), d(1, 0) - d(0, 1)) * 0.5;
+                    let idx = grid.index(i as usize, j as usize, l as usize);
+                    let got = DVec3::new(direct.comps[0][idx], direct.comps[1][idx], direct.comps[2][idx]);
+                    worst = worst.max((got - curl).length());
+                }
+            }
+        }
+        assert!(worst < 1e-14, "{worst}");
+    }
+}

@@ -1,0 +1,304 @@
+//! The physics state and one time step in IBAMR's order (method.md §4).
+//!
+//! `Model::step` knows nothing of files, schedules or terminals; the
+//! [`crate::simulation`] layer decides when anything is recorded.
+
+use crate::fluid::{FluidParams, FluidSolver};
+use crate::grid::Grid;
+use crate::ib::{Kernel, Stencils};
+use crate::rod::energy::elastic_energy;
+use crate::rod::{initial, ElasticEnergy, Rod, RodLoads, RodMaterial};
+use glam::DVec3;
+use std::time::{Duration, Instant};
+
+/// The stages of one step, in order, for benchmarks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Skew-symmetric advection and the explicit right-hand side.
+    Advection,
+    /// Kernel stencils, spreading of force and torque.
+    Spread,
+    /// Forward 3D transforms of the right-hand side.
+    ForwardTransforms,
+    /// Projection and viscous solve in Fourier space.
+    FourierSolve,
+    /// Inverse 3D transforms of the velocity.
+    InverseTransforms,
+    /// Interpolation of velocity and angular velocity.
+    Interpolate,
+    /// Moving points and rotating triads.
+    RodUpdate,
+    /// Strains, forces and moments of the rod.
+    RodLoads,
+}
+
+impl Stage {
+    /// Every stage in step order.
+    pub const ALL: [Stage; 8] = [
+        Stage::RodLoads,
+        Stage::Spread,
+        Stage::Advection,
+        Stage::ForwardTransforms,
+        Stage::FourierSolve,
+        Stage::InverseTransforms,
+        Stage::Interpolate,
+        Stage::RodUpdate,
+    ];
+
+    /// Short name for tables.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Stage::Advection => "advection",
+            Stage::Spread => "spreading",
+            Stage::ForwardTransforms => "forward transforms",
+            Stage::FourierSolve => "Fourier solve",
+            Stage::InverseTransforms => "inverse transforms",
+            Stage::Interpolate => "interpolation",
+            Stage::RodUpdate => "rod update",
+            Stage::RodLoads => "rod loads",
+        }
+    }
+}
+
+/// Time spent in each stage of the step, accumulated.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Per stage, in [`Stage::ALL`] order.
+    pub total: [Duration; 8],
+}
+
+impl StageTimes {
+    /// Time spent in `stage`.
+    pub fn get(&self, stage: Stage) -> Duration {
+        self.total[Stage::ALL.iter().position(|s| *s == stage).unwrap_or(0)]
+    }
+}
+
+struct StageClock(Option<Instant>);
+
+impl StageClock {
+    fn start(on: bool) -> Self {
+        StageClock(on.then(Instant::now))
+    }
+
+    fn lap(&mut self, times: &mut Option<StageTimes>, stage: Stage) {
+        if let (Some(t0), Some(t)) = (self.0, times.as_mut()) {
+            let now = Instant::now();
+            let k = Stage::ALL.iter().position(|s| *s == stage).unwrap_or(0);
+            t.total[k] += now - t0;
+            self.0 = Some(now);
+        }
+    }
+}
+
+/// Geometry of the initial rod (method.md §5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RodGeometry {
+    /// Rest length `L`, cm.
+    pub length: f64,
+    /// Number of points `M`.
+    pub points: usize,
+    /// Perturbation `ε` of the initial state.
+    pub perturbation: f64,
+}
+
+impl Default for RodGeometry {
+    fn default() -> Self {
+        RodGeometry { length: 6.0, points: 120, perturbation: 1e-4 }
+    }
+}
+
+/// The time-stepping scheme.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Scheme {
+    /// The paper's first-order scheme (method.md §4).
+    #[default]
+    Euler,
+}
+
+/// Everything needed to build a [`Model`]; plain data, checked by the scene layer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelConfig {
+    /// The fluid grid.
+    pub grid: Grid,
+    /// Kernel width `c / h`.
+    pub kernel_cells: usize,
+    /// Fluid constants.
+    pub fluid: FluidParams,
+    /// Rod constants.
+    pub material: RodMaterial,
+    /// Initial rod geometry.
+    pub geometry: RodGeometry,
+    /// Time-stepping scheme.
+    pub scheme: Scheme,
+}
+
+impl Default for ModelConfig {
+    /// Table I of the paper: 64³ on a 10 cm box, `c = h`, 120 points.
+    fn default() -> Self {
+        ModelConfig {
+            grid: Grid::new(64, 10.0),
+            kernel_cells: 1,
+            fluid: FluidParams::default(),
+            material: RodMaterial::default(),
+            geometry: RodGeometry::default(),
+            scheme: Scheme::Euler,
+        }
+    }
+}
+
+/// Fluid, rod and the coupling buffers; advanced by [`Model::step`].
+pub struct Model {
+    config: ModelConfig,
+    kernel: Kernel,
+    fluid: FluidSolver,
+    rod: Rod,
+    /// Loads and segment strains of the current rod state.
+    loads: RodLoads,
+    stencils: Stencils,
+    velocity: Vec<DVec3>,
+    spin: Vec<DVec3>,
+    time: f64,
+    steps: u64,
+    timings: Option<StageTimes>,
+}
+
+impl Model {
+    /// The initial state of method.md §5: perturbed straight rod centred in
+    /// the box, fluid at rest.
+    pub fn new(config: ModelConfig) -> Self {
+        let g = config.grid;
+        let centre = DVec3::splat(g.side / 2.0);
+        let rod = initial::perturbed_straight(config.geometry.length, config.geometry.points, config.geometry.perturbation, centre);
+        Self::with_rod(config, rod)
+    }
+
+    /// A model with a given rod state and the fluid at rest.
+    pub fn with_rod(config: ModelConfig, rod: Rod) -> Self {
+        let g = config.grid;
+        let kernel = Kernel::new(config.kernel_cells, g.h);
+        let m = rod.n_points();
+        let mut loads = RodLoads::new(m);
+        loads.compute(&rod, &config.material);
+        Model {
+            kernel,
+            fluid: FluidSolver::new(g, config.fluid),
+            loads,
+            stencils: Stencils::new(&kernel, m),
+            velocity: vec![DVec3::ZERO; m],
+            spin: vec![DVec3::ZERO; m],
+            rod,
+            time: 0.0,
+            steps: 0,
+            timings: None,
+            config,
+        }
+    }
+
+    /// Advances by `dt` (method.md §4, scheme `euler`):
+    /// loads at `X^n` → spread `S g + ½ D0 × S m` → fluid solve for `u^{n+1}`
+    /// → interpolate `U`, `W` at `X^n` → move points, rotate triads.
+    pub fn step(&mut self, dt: f64) {
+        let g = self.config.grid;
+        let mut clock = StageClock::start(self.timings.is_some());
+        // 1. Loads g_k, m_k at X^n are held in self.loads (kept current).
+        // 2. Eulerian force, added to the fluid's right-hand side.
+        self.fluid.begin_step(dt);
+        clock.lap(&mut self.timings, Stage::Advection);
+        self.stencils.update(&g, &self.kernel, &self.rod.positions);
+        self.stencils.spread(&g, &self.loads.force, &self.loads.torque, self.fluid.rhs_mut());
+        clock.lap(&mut self.timings, Stage::Spread);
+        // 3. Fluid.
+        self.fluid.transform_rhs();
+        clock.lap(&mut self.timings, Stage::ForwardTransforms);
+        self.fluid.solve_spectral(dt);
+        clock.lap(&mut self.timings, Stage::FourierSolve);
+        self.fluid.transform_velocity();
+        clock.lap(&mut self.timings, Stage::InverseTransforms);
+        // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
+        self.stencils.interpolate(&g, self.fluid.velocity(), &mut self.velocity, &mut self.spin);
+        clock.lap(&mut self.timings, Stage::Interpolate);
+        // 5. X^{n+1}, D^{n+1}; loads of the new state for the next step.
+        self.rod.advance(&self.velocity, &self.spin, dt);
+        clock.lap(&mut self.timings, Stage::RodUpdate);
+        self.loads.compute(&self.rod, &self.config.material);
+        clock.lap(&mut self.timings, Stage::RodLoads);
+        self.time += dt;
+        self.steps += 1;
+    }
+
+    /// Turns per-stage timing of [`Model::step`] on (zeroed) or off.
+    pub fn set_timing(&mut self, on: bool) {
+        self.timings = on.then(StageTimes::default);
+    }
+
+    /// Accumulated per-stage times since timing was turned on.
+    pub fn timings(&self) -> Option<&StageTimes> {
+        self.timings.as_ref()
+    }
+
+    /// The configuration the model was built from.
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// The kernel.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// The rod.
+    pub fn rod(&self) -> &Rod {
+        &self.rod
+    }
+
+    /// Loads, strains and midpoint triads of the current rod state.
+    pub fn loads(&self) -> &RodLoads {
+        &self.loads
+    }
+
+    /// The fluid solver.
+    pub fn fluid(&self) -> &FluidSolver {
+        &self.fluid
+    }
+
+    /// Mutable fluid solver (initial velocity fields, benchmarks).
+    pub fn fluid_mut(&mut self) -> &mut FluidSolver {
+        &mut self.fluid
+    }
+
+    /// Rod point velocities `U_k` interpolated in the last step.
+    pub fn point_velocities(&self) -> &[DVec3] {
+        &self.velocity
+    }
+
+    /// Triad angular velocities `W_k` interpolated in the last step.
+    pub fn point_spins(&self) -> &[DVec3] {
+        &self.spin
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Elastic energy of the current state (method.md §2, eq. 17).
+    pub fn elastic_energy(&self) -> ElasticEnergy {
+        elastic_energy(&self.loads, &self.config.material, self.rod.spacing)
+    }
+
+    /// Fluid kinetic energy `½ ρ Σ |u|² h³`.
+    pub fn kinetic_energy(&self) -> f64 {
+        self.fluid.kinetic_energy()
+    }
+
+    /// True when rod and fluid hold only finite numbers.
+    pub fn is_finite(&self) -> bool {
+        self.rod.is_finite() && self.fluid.velocity().is_finite()
+    }
+}

@@ -1,0 +1,632 @@
+//! Reading recordings back (both formats) and `ibrod inspect`.
+//!
+//! [`read_recording`] turns a `.rrd` or `.mcap` file into one [`Recording`]
+//! (reusing the memory recorder's row types); [`inspect`] renders the text
+//! (or JSON) that `ibrod inspect FILE` prints. A file without its footer,
+//! as left by a killed run, reads as far as it goes and is reported with
+//! `truncated: true`, not as an error.
+
+pub mod mcap_read;
+pub mod rrd_read;
+
+use crate::error::RecordError;
+use crate::record::memory::{GeometryFrame, ScalarRow};
+use crate::record::{names, Format};
+use glam::DVec3;
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The twist-ribbon vertices of one geometry frame: `X_0, X_0 + w D1_0, X_1, ...`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RibbonFrame {
+    /// Step.
+    pub step: u64,
+    /// Vertices, two per point.
+    pub vertices: Vec<DVec3>,
+}
+
+/// A recording read back from a file.
+#[derive(Clone, Debug)]
+pub struct Recording {
+    /// The file.
+    pub path: PathBuf,
+    /// Its format.
+    pub format: Format,
+    /// Scene name.
+    pub scene_name: String,
+    /// Scene description.
+    pub description: String,
+    /// The resolved scene as TOML.
+    pub scene_toml: String,
+    /// Version of the program that wrote it.
+    pub version: String,
+    /// Recorded streams (names of [`crate::record::Streams::NAMES`]).
+    pub streams: Vec<String>,
+    /// Rerun entity paths or MCAP topics present, sorted.
+    pub channels: Vec<String>,
+    /// Triad arrow length, cm (if known).
+    pub triad_length: Option<f64>,
+    /// Ribbon width, cm (if known).
+    pub ribbon_width: Option<f64>,
+    /// Geometry frames in step order. Rerun files give f32 values widened
+    /// to f64; MCAP files give the full precision.
+    pub geometry: Vec<GeometryFrame>,
+    /// Ribbon vertices of the frames that have a ribbon, in step order.
+    pub ribbons: Vec<RibbonFrame>,
+    /// Scalar rows in step order (values not recorded are zero / `None`).
+    pub scalars: Vec<ScalarRow>,
+    /// True when the file has no footer (the writer was killed).
+    pub truncated: bool,
+    /// The error the run stopped with, if it recorded one.
+    pub run_error: Option<String>,
+}
+
+impl Recording {
+    fn empty(path: &Path, format: Format) -> Self {
+        Recording {
+            path: path.to_path_buf(),
+            format,
+            scene_name: String::new(),
+            description: String::new(),
+            scene_toml: String::new(),
+            version: String::new(),
+            streams: Vec::new(),
+            channels: Vec::new(),
+            triad_length: None,
+            ribbon_width: None,
+            geometry: Vec::new(),
+            ribbons: Vec::new(),
+            scalars: Vec::new(),
+            truncated: false,
+            run_error: None,
+        }
+    }
+
+    /// Time range over all rows and frames, s.
+    pub fn time_range(&self) -> Option<(f64, f64)> {
+        let times = self
+            .scalars
+            .iter()
+            .map(|r| r.time)
+            .chain(self.geometry.iter().map(|g| g.time));
+        times.fold(None, |acc, t| match acc {
+            None => Some((t, t)),
+            Some((a, b)) => Some((a.min(t), b.max(t))),
+        })
+    }
+
+    /// Step range over all rows and frames.
+    pub fn step_range(&self) -> Option<(u64, u64)> {
+        let steps = self
+            .scalars
+            .iter()
+            .map(|r| r.step)
+            .chain(self.geometry.iter().map(|g| g.step));
+        steps.fold(None, |acc, s| match acc {
+            None => Some((s, s)),
+            Some((a, b)) => Some((a.min(s), b.max(s))),
+        })
+    }
+
+    /// The scalar row of `step`, if recorded.
+    pub fn scalar_row(&self, step: u64) -> Option<&ScalarRow> {
+        self.scalars
+            .binary_search_by_key(&step, |r| r.step)
+            .ok()
+            .map(|i| &self.scalars[i])
+    }
+
+    /// The geometry frame of exactly `step`.
+    pub fn frame_at_step(&self, step: u64) -> Option<&GeometryFrame> {
+        self.geometry.iter().find(|g| g.step == step)
+    }
+
+    /// The geometry frame nearest to time `t`.
+    pub fn frame_near_time(&self, t: f64) -> Option<&GeometryFrame> {
+        self.geometry
+            .iter()
+            .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
+    }
+}
+
+/// Reads a `.rrd` or `.mcap` recording, chosen by extension.
+pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    match Format::of(path) {
+        Some(Format::Rerun) => rrd_read::read(path),
+        Some(Format::Mcap) => mcap_read::read(path),
+        None => Err(RecordError::UnknownFormat {
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
+/// What `ibrod inspect` prints.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InspectOptions {
+    /// `--step N`: the geometry frame of step N.
+    pub step: Option<u64>,
+    /// `--time T`: the geometry frame nearest to T seconds.
+    pub time: Option<f64>,
+    /// `--point K`: point K, through all frames (or in the chosen frame).
+    pub point: Option<usize>,
+    /// `--json`: machine-readable output at full precision.
+    pub json: bool,
+}
+
+/// The text of `ibrod inspect FILE` with `options`.
+pub fn inspect(path: &Path, options: &InspectOptions) -> Result<String, RecordError> {
+    let rec = read_recording(path)?;
+    inspect_recording(&rec, options)
+}
+
+/// Like [`inspect`], for a recording already read.
+pub fn inspect_recording(rec: &Recording, options: &InspectOptions) -> Result<String, RecordError> {
+    let query = |reason: String| RecordError::Query {
+        path: rec.path.clone(),
+        reason,
+    };
+    let frame = match (options.step, options.time) {
+        (Some(_), Some(_)) => return Err(query("give --step or --time, not both".to_string())),
+        (Some(step), None) => Some(rec.frame_at_step(step).ok_or_else(|| {
+            query(format!(
+                "no geometry frame at step {step}; recorded steps: {}",
+                step_list(rec)
+            ))
+        })?),
+        (None, Some(t)) => {
+            if !t.is_finite() {
+                return Err(query(format!("--time {t} is not a time")));
+            }
+            Some(
+                rec.frame_near_time(t)
+                    .ok_or_else(|| query("the recording has no geometry frames".to_string()))?,
+            )
+        }
+        (None, None) => None,
+    };
+    if let Some(k) = options.point {
+        let n = rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0);
+        if k >= n {
+            return Err(query(format!(
+                "--point {k}: the rod has {n} points (0..{})",
+                n.saturating_sub(1)
+            )));
+        }
+    }
+    let mut out = String::new();
+    if options.json {
+        let v = match (frame, options.point) {
+            (Some(f), point) => frame_json(rec, f, point),
+            (None, Some(k)) => point_json(rec, k),
+            (None, None) => summary_json(rec),
+        };
+        out = serde_json::to_string_pretty(&v).map_err(|e| query(e.to_string()))?;
+        out.push('\n');
+        return Ok(out);
+    }
+    if rec.truncated {
+        let _ = writeln!(out, "{}", truncation_warning(rec));
+    }
+    match (frame, options.point) {
+        (Some(f), point) => frame_text(&mut out, rec, f, point),
+        (None, Some(k)) => point_text(&mut out, rec, k),
+        (None, None) => summary_text(&mut out, rec),
+    }
+    Ok(out)
+}
+
+fn step_list(rec: &Recording) -> String {
+    let steps: Vec<String> = rec.geometry.iter().map(|g| g.step.to_string()).collect();
+    if steps.len() <= 12 {
+        steps.join(", ")
+    } else {
+        format!(
+            "{}, ..., {} ({} frames)",
+            steps[..6].join(", "),
+            steps[steps.len() - 3..].join(", "),
+            steps.len()
+        )
+    }
+}
+
+fn truncation_warning(rec: &Recording) -> String {
+    let last = match (rec.step_range(), rec.time_range()) {
+        (Some((_, s)), Some((_, t))) => format!("; it ends at step {s} (t = {t:.6} s)"),
+        _ => String::new(),
+    };
+    format!("WARNING: {} is truncated (no footer: the writing run was killed or is still running){last}", rec.path.display())
+}
+
+fn summary_text(out: &mut String, rec: &Recording) {
+    let _ = writeln!(
+        out,
+        "file:      {} ({})",
+        rec.path.display(),
+        rec.format.name()
+    );
+    let _ = writeln!(
+        out,
+        "scene:     {}{}",
+        rec.scene_name,
+        if rec.description.is_empty() {
+            String::new()
+        } else {
+            format!(" — {}", rec.description)
+        }
+    );
+    if !rec.version.is_empty() {
+        let _ = writeln!(out, "written by ibrod {}", rec.version);
+    }
+    let n = rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0);
+    match (rec.geometry.first(), rec.geometry.last()) {
+        (Some(a), Some(b)) => {
+            let _ = writeln!(
+                out,
+                "geometry:  {} frames of {n} points, steps {}..{}, t = {:.6}..{:.6} s",
+                rec.geometry.len(),
+                a.step,
+                b.step,
+                a.time,
+                b.time
+            );
+        }
+        _ => {
+            let _ = writeln!(out, "geometry:  none");
+        }
+    }
+    match (rec.scalars.first(), rec.scalars.last()) {
+        (Some(a), Some(b)) => {
+            let _ = writeln!(
+                out,
+                "scalars:   {} rows, steps {}..{}, t = {:.6}..{:.6} s",
+                rec.scalars.len(),
+                a.step,
+                b.step,
+                a.time,
+                b.time
+            );
+        }
+        _ => {
+            let _ = writeln!(out, "scalars:   none");
+        }
+    }
+    if let Some((a, b)) = rec.time_range() {
+        let _ = writeln!(out, "time:      {a:.6} .. {b:.6} s");
+    }
+    let _ = writeln!(
+        out,
+        "streams:   {}",
+        if rec.streams.is_empty() {
+            "(unknown)".to_string()
+        } else {
+            rec.streams.join(", ")
+        }
+    );
+    let label = match rec.format {
+        Format::Rerun => "entities",
+        Format::Mcap => "topics",
+    };
+    let _ = writeln!(
+        out,
+        "{label}:{}{}",
+        " ".repeat(10usize.saturating_sub(label.len() + 1)),
+        rec.channels.join(", ")
+    );
+    if let Some(last) = rec.scalars.last() {
+        let e = last.energies.series();
+        let _ = write!(out, "energies at step {}:", last.step);
+        for (name, v) in names::ENERGIES.iter().zip(e) {
+            let _ = write!(out, " {name}={v:.6e}");
+        }
+        let _ = writeln!(out);
+    }
+    if let Some(err) = &rec.run_error {
+        let _ = writeln!(out, "run error: {err}");
+    }
+    if rec.truncated {
+        let _ = writeln!(out, "truncated: yes");
+    }
+}
+
+fn v3(v: DVec3) -> String {
+    format!("{:>13.6e} {:>13.6e} {:>13.6e}", v.x, v.y, v.z)
+}
+
+fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Option<usize>) {
+    let _ = writeln!(
+        out,
+        "step {}  t = {:.9} s  ({} points, {})",
+        f.step,
+        f.time,
+        f.positions.len(),
+        rec.format.name()
+    );
+    let _ = writeln!(
+        out,
+        "{:>5} | {:^41} | {:^41} | {:^41} | {:^41} | {:^41}",
+        "k", "X (cm)", "D1", "D2", "D3", "Omega1..3 of segment k (1/cm)"
+    );
+    let range: Vec<usize> = match point {
+        Some(k) => vec![k],
+        None => (0..f.positions.len()).collect(),
+    };
+    for k in range {
+        let (d1, d2, d3) = match f.triads.get(k) {
+            Some(d) => (v3(d.x_axis), v3(d.y_axis), v3(d.z_axis)),
+            None => ("-".to_string(), "-".to_string(), "-".to_string()),
+        };
+        let strain = f
+            .strains
+            .get(k)
+            .map(|o| v3(*o))
+            .unwrap_or_else(|| "-".to_string());
+        let _ = writeln!(
+            out,
+            "{k:>5} | {} | {d1:>41} | {d2:>41} | {d3:>41} | {strain:>41}",
+            v3(f.positions[k])
+        );
+    }
+    match rec.scalar_row(f.step) {
+        Some(r) => {
+            let _ = write!(out, "energies:");
+            for (name, v) in names::ENERGIES.iter().zip(r.energies.series()) {
+                let _ = write!(out, " {name}={v:.9e}");
+            }
+            let _ = writeln!(out);
+            let d = r.diagnostics;
+            let _ = write!(
+                out,
+                "diagnostics: twist={:.9e} excess_twist={:.9e} orthonormality_error={:.3e} stretch_error={:.3e} tangent_misalignment={:.3e} max_curvature={:.6e}",
+                d.twist, d.excess_twist, d.orthonormality_error, d.stretch_error, d.tangent_misalignment, d.max_curvature
+            );
+            if let Some(w) = d.writhe {
+                let _ = write!(out, " writhe={w:.9e}");
+            }
+            if let Some(c) = d.contact_sites {
+                let _ = write!(out, " contact_sites={c}");
+            }
+            let _ = writeln!(out);
+        }
+        None => {
+            let _ = writeln!(out, "energies: not recorded at step {}", f.step);
+        }
+    }
+}
+
+fn point_text(out: &mut String, rec: &Recording, k: usize) {
+    let _ = writeln!(
+        out,
+        "point {k} through {} frames ({})",
+        rec.geometry.len(),
+        rec.format.name()
+    );
+    let _ = writeln!(
+        out,
+        "{:>8} {:>14} | {:^41} | {:^41} | {:^41} | {:^41} | {:^41}",
+        "step", "t (s)", "X (cm)", "D1", "D2", "D3", "Omega1..3 (1/cm)"
+    );
+    for f in &rec.geometry {
+        let (d1, d2, d3) = match f.triads.get(k) {
+            Some(d) => (v3(d.x_axis), v3(d.y_axis), v3(d.z_axis)),
+            None => ("-".to_string(), "-".to_string(), "-".to_string()),
+        };
+        let strain = f
+            .strains
+            .get(k)
+            .map(|o| v3(*o))
+            .unwrap_or_else(|| "-".to_string());
+        let x = f
+            .positions
+            .get(k)
+            .map(|x| v3(*x))
+            .unwrap_or_else(|| "-".to_string());
+        let _ = writeln!(
+            out,
+            "{:>8} {:>14.9} | {x} | {d1:>41} | {d2:>41} | {d3:>41} | {strain:>41}",
+            f.step, f.time
+        );
+    }
+}
+
+fn a3(v: DVec3) -> Value {
+    json!([v.x, v.y, v.z])
+}
+
+fn row_json(r: &ScalarRow) -> Value {
+    let e = r.energies.series();
+    let mut energies = serde_json::Map::new();
+    for (name, v) in names::ENERGIES.iter().zip(e) {
+        energies.insert(name.to_string(), json!(v));
+    }
+    let d = r.diagnostics;
+    json!({
+        "step": r.step,
+        "time": r.time,
+        "energies": energies,
+        "diagnostics": {
+            "twist": d.twist,
+            "excess_twist": d.excess_twist,
+            "writhe": d.writhe,
+            "contact_sites": d.contact_sites,
+            "orthonormality_error": d.orthonormality_error,
+            "stretch_error": d.stretch_error,
+            "tangent_misalignment": d.tangent_misalignment,
+            "max_curvature": d.max_curvature,
+        }
+    })
+}
+
+fn point_value(f: &GeometryFrame, k: usize) -> Value {
+    json!({
+        "k": k,
+        "position": f.positions.get(k).map(|x| a3(*x)),
+        "d1": f.triads.get(k).map(|d| a3(d.x_axis)),
+        "d2": f.triads.get(k).map(|d| a3(d.y_axis)),
+        "d3": f.triads.get(k).map(|d| a3(d.z_axis)),
+        "strain": f.strains.get(k).map(|o| a3(*o)),
+    })
+}
+
+fn header_json(rec: &Recording) -> serde_json::Map<String, Value> {
+    let mut m = serde_json::Map::new();
+    m.insert("file".into(), json!(rec.path.display().to_string()));
+    m.insert("format".into(), json!(rec.format.name()));
+    m.insert("scene".into(), json!(rec.scene_name));
+    m.insert("truncated".into(), json!(rec.truncated));
+    m
+}
+
+fn frame_json(rec: &Recording, f: &GeometryFrame, point: Option<usize>) -> Value {
+    let mut m = header_json(rec);
+    m.insert("step".into(), json!(f.step));
+    m.insert("time".into(), json!(f.time));
+    let points: Vec<Value> = match point {
+        Some(k) => vec![point_value(f, k)],
+        None => (0..f.positions.len()).map(|k| point_value(f, k)).collect(),
+    };
+    m.insert("points".into(), Value::Array(points));
+    m.insert(
+        "scalars".into(),
+        rec.scalar_row(f.step).map(row_json).unwrap_or(Value::Null),
+    );
+    Value::Object(m)
+}
+
+fn point_json(rec: &Recording, k: usize) -> Value {
+    let mut m = header_json(rec);
+    m.insert("point".into(), json!(k));
+    let frames: Vec<Value> = rec
+        .geometry
+        .iter()
+        .map(|f| {
+            let mut v = point_value(f, k);
+            if let Value::Object(o) = &mut v {
+                o.insert("step".into(), json!(f.step));
+                o.insert("time".into(), json!(f.time));
+            }
+            v
+        })
+        .collect();
+    m.insert("frames".into(), Value::Array(frames));
+    Value::Object(m)
+}
+
+fn summary_json(rec: &Recording) -> Value {
+    let mut m = header_json(rec);
+    m.insert("description".into(), json!(rec.description));
+    m.insert("version".into(), json!(rec.version));
+    m.insert("streams".into(), json!(rec.streams));
+    m.insert("channels".into(), json!(rec.channels));
+    m.insert(
+        "points".into(),
+        json!(rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0)),
+    );
+    m.insert("geometry_frames".into(), json!(rec.geometry.len()));
+    m.insert(
+        "geometry_steps".into(),
+        json!(rec.geometry.iter().map(|g| g.step).collect::<Vec<_>>()),
+    );
+    m.insert("scalar_rows".into(), json!(rec.scalars.len()));
+    m.insert(
+        "step_range".into(),
+        json!(rec.step_range().map(|(a, b)| [a, b])),
+    );
+    m.insert(
+        "time_range".into(),
+        json!(rec.time_range().map(|(a, b)| [a, b])),
+    );
+    m.insert("run_error".into(), json!(rec.run_error));
+    m.insert(
+        "last_scalars".into(),
+        rec.scalars.last().map(row_json).unwrap_or(Value::Null),
+    );
+    m.insert("scene_toml".into(), json!(rec.scene_toml));
+    Value::Object(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DMat3;
+
+    fn sample() -> Recording {
+        let mut rec = Recording::empty(Path::new("x.mcap"), Format::Mcap);
+        rec.scene_name = "demo".into();
+        for (i, step) in [0u64, 3, 6].into_iter().enumerate() {
+            rec.geometry.push(GeometryFrame {
+                step,
+                time: step as f64 * 0.02,
+                positions: vec![
+                    DVec3::new(i as f64, 0.0, 0.0),
+                    DVec3::new(i as f64, 1.0, 0.0),
+                ],
+                triads: vec![DMat3::IDENTITY; 2],
+                strains: vec![DVec3::new(0.1, 0.2, 0.3)],
+            });
+        }
+        rec
+    }
+
+    #[test]
+    fn inspect_selects_frames_and_points() {
+        let rec = sample();
+        let o = InspectOptions {
+            step: Some(3),
+            ..Default::default()
+        };
+        let text = inspect_recording(&rec, &o).expect("step 3 exists");
+        assert!(text.contains("step 3"), "{text}");
+        let o = InspectOptions {
+            step: Some(4),
+            ..Default::default()
+        };
+        assert!(matches!(
+            inspect_recording(&rec, &o),
+            Err(RecordError::Query { .. })
+        ));
+        let o = InspectOptions {
+            time: Some(0.11),
+            json: true,
+            ..Default::default()
+        };
+        let v: Value =
+            serde_json::from_str(&inspect_recording(&rec, &o).expect("time")).expect("json");
+        assert_eq!(v["step"], 6);
+        let o = InspectOptions {
+            point: Some(1),
+            json: true,
+            ..Default::default()
+        };
+        let v: Value =
+            serde_json::from_str(&inspect_recording(&rec, &o).expect("point")).expect("json");
+        assert_eq!(v["frames"].as_array().map(Vec::len), Some(3));
+        assert_eq!(v["frames"][2]["position"][0], 2.0);
+        assert!(v["frames"][0]["strain"].is_null());
+        let o = InspectOptions {
+            point: Some(2),
+            ..Default::default()
+        };
+        assert!(inspect_recording(&rec, &o).is_err());
+    }
+
+    #[test]
+    fn truncated_files_are_flagged() {
+        let mut rec = sample();
+        rec.truncated = true;
+        let text = inspect_recording(&rec, &InspectOptions::default()).expect("summary");
+        assert!(text.starts_with("WARNING"), "{text}");
+        let v: Value = serde_json::from_str(
+            &inspect_recording(
+                &rec,
+                &InspectOptions {
+                    json: true,
+                    ..Default::default()
+                },
+            )
+            .expect("json"),
+        )
+        .expect("parses");
+        assert_eq!(v["truncated"], true);
+    }
+}

@@ -1,0 +1,282 @@
+//! Recorders: sinks that receive the run's frames (Rerun, MCAP, memory).
+//!
+//! The [`crate::simulation::Simulation`] decides when a frame is due; a
+//! recorder only writes what it is given. Rerun entity paths and MCAP topics
+//! share the names in [`names`].
+
+pub mod mcap_log;
+pub mod memory;
+pub mod rrd;
+
+use crate::diagnostics::Diagnostics;
+use crate::error::RecordError;
+use crate::grid::Grid;
+use crate::rod::{ElasticEnergy, Rod, RodLoads};
+
+/// Entity paths (Rerun) and topic stems (MCAP) shared by all recorders.
+pub mod names {
+    /// Rod centerline (line strip).
+    pub const CENTERLINE: &str = "rod/centerline";
+    /// Twist ribbon between `X_k` and `X_k + w D1_k`.
+    pub const RIBBON: &str = "rod/ribbon";
+    /// Triads as arrows.
+    pub const TRIADS: &str = "rod/triads";
+    /// Energy series, one per part, under `energy/`.
+    pub const ENERGIES: [&str; 7] = ["bend", "twist", "shear", "stretch", "elastic", "kinetic", "total"];
+    /// Diagnostic series under `diagnostics/`.
+    pub const DIAGNOSTICS: [&str; 8] = [
+        "twist",
+        "excess_twist",
+        "writhe",
+        "contact_sites",
+        "orthonormality_error",
+        "stretch_error",
+        "tangent_misalignment",
+        "max_curvature",
+    ];
+}
+
+/// Which streams a scene records; what no stream needs is not computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Streams {
+    /// `rod/centerline`.
+    pub centerline: bool,
+    /// `rod/ribbon`.
+    pub ribbon: bool,
+    /// `rod/triads`.
+    pub triads: bool,
+    /// `energy/*`.
+    pub energies: bool,
+    /// `diagnostics/*` that cost O(M) (twist, errors, curvature).
+    pub diagnostics: bool,
+    /// Writhe and contact sites, O(M²).
+    pub topology: bool,
+}
+
+impl Default for Streams {
+    fn default() -> Self {
+        Streams { centerline: true, ribbon: true, triads: true, energies: true, diagnostics: true, topology: true }
+    }
+}
+
+impl Streams {
+    /// Names accepted in `record.streams`.
+    pub const NAMES: [&'static str; 6] = ["centerline", "ribbon", "triads", "energies", "diagnostics", "topology"];
+
+    /// No stream at all.
+    pub fn none() -> Self {
+        Streams { centerline: false, ribbon: false, triads: false, energies: false, diagnostics: false, topology: false }
+    }
+
+    /// Turns on the stream called `name`; false if the name is unknown.
+    pub fn enable(&mut self, name: &str) -> bool {
+        match name {
+            "centerline" => self.centerline = true,
+            "ribbon" => self.ribbon = true,
+            "triads" => self.triads = true,
+            "energies" => self.energies = true,
+            "diagnostics" => self.diagnostics = true,
+            "topology" => self.topology = true,
+            _ => return false,
+        }
+        true
+    }
+
+    /// The enabled stream names.
+    pub fn enabled(&self) -> Vec<&'static str> {
+        let flags = [self.centerline, self.ribbon, self.triads, self.energies, self.diagnostics, self.topology];
+        Self::NAMES.iter().zip(flags).filter(|(_, f)| *f).map(|(n, _)| *n).collect()
+    }
+
+    /// True if any geometry stream is on.
+    pub fn geometry(&self) -> bool {
+        self.centerline || self.ribbon || self.triads
+    }
+}
+
+/// What a recorder learns when the run begins.
+#[derive(Clone, Debug)]
+pub struct RunInfo {
+    /// Scene name.
+    pub scene_name: String,
+    /// One-line description of the scene.
+    pub description: String,
+    /// The resolved scene as TOML (written into every recording).
+    pub scene_toml: String,
+    /// The fluid grid.
+    pub grid: Grid,
+    /// Kernel width `c`, cm.
+    pub kernel_width: f64,
+    /// Number of rod points.
+    pub n_points: usize,
+    /// Width of the twist ribbon, cm.
+    pub ribbon_width: f64,
+    /// Length at which triad arrows are drawn, cm.
+    pub triad_length: f64,
+    /// Recorded streams.
+    pub streams: Streams,
+    /// Geometry cadence, steps.
+    pub every: u64,
+    /// Program version.
+    pub version: String,
+}
+
+/// Energies of one state, g cm²/s².
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    /// Elastic parts.
+    pub elastic: ElasticEnergy,
+    /// Fluid kinetic energy.
+    pub kinetic: f64,
+}
+
+impl Energies {
+    /// The seven series in [`names::ENERGIES`] order.
+    pub fn series(&self) -> [f64; 7] {
+        let e = self.elastic;
+        [e.bend, e.twist, e.shear, e.stretch, e.total(), self.kinetic, e.total() + self.kinetic]
+    }
+
+    /// Elastic plus kinetic.
+    pub fn total(&self) -> f64 {
+        self.elastic.total() + self.kinetic
+    }
+}
+
+/// One recorded instant: borrowed read-only from the model, with the clock.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame<'a> {
+    /// Steps taken.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// The time step that led here (0 for the initial frame), s.
+    pub dt: f64,
+    /// Rod state.
+    pub rod: &'a Rod,
+    /// Strains and midpoint triads of this state.
+    pub loads: &'a RodLoads,
+    /// Energies.
+    pub energies: Energies,
+    /// Diagnostics.
+    pub diagnostics: Diagnostics,
+    /// Write energies and diagnostics for this frame.
+    pub scalars: bool,
+    /// Write geometry for this frame.
+    pub geometry: bool,
+}
+
+/// How the run ended, told to every recorder in `finish`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunEnd {
+    /// Last recorded step.
+    pub step: u64,
+    /// Last recorded time, s.
+    pub time: f64,
+    /// `None` for a normal end, else the reason the run stopped early.
+    pub error: Option<String>,
+}
+
+/// A sink for frames. `finish` is called on every exit path.
+pub trait Recorder {
+    /// Called once before the first frame.
+    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError>;
+    /// Called for every due frame, in step order.
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError>;
+    /// Makes everything written so far readable (bounded loss on a crash).
+    fn flush(&mut self) -> Result<(), RecordError> {
+        Ok(())
+    }
+    /// Completes the recording.
+    fn finish(&mut self, end: &RunEnd) -> Result<(), RecordError>;
+    /// The file written, if any.
+    fn path(&self) -> Option<&std::path::Path> {
+        None
+    }
+}
+
+/// The two file formats a run can record to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Rerun `.rrd`.
+    Rerun,
+    /// MCAP `.mcap` (Foxglove).
+    Mcap,
+}
+
+impl Format {
+    /// The format named by `path`'s extension (case-insensitive), if any.
+    pub fn of(path: &std::path::Path) -> Option<Format> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "rrd" => Some(Format::Rerun),
+            "mcap" => Some(Format::Mcap),
+            _ => None,
+        }
+    }
+
+    /// Short name for messages (`rerun`, `mcap`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Format::Rerun => "rerun",
+            Format::Mcap => "mcap",
+        }
+    }
+}
+
+fn io_error(path: &std::path::Path, e: &std::io::Error) -> RecordError {
+    RecordError::Io { path: path.to_path_buf(), reason: e.to_string() }
+}
+
+/// A recorder for `path`, chosen by its extension (`.rrd` or `.mcap`);
+/// missing parent directories are created. The file itself is created when
+/// the run begins.
+pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, RecordError> {
+    let format = Format::of(path).ok_or_else(|| RecordError::UnknownFormat { path: path.to_path_buf() })?;
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| io_error(parent, &e))?;
+    }
+    Ok(match format {
+        Format::Rerun => Box::new(rrd::RerunRecorder::new(path)),
+        Format::Mcap => Box::new(mcap_log::McapRecorder::new(path)),
+    })
+}
+
+/// Checks before a run that `path` names a known format and can be created:
+/// creates the parent directories, then creates and removes a temporary file
+/// next to it. An existing file at `path` is left untouched.
+pub fn check_writable(path: &std::path::Path) -> Result<(), RecordError> {
+    Format::of(path).ok_or_else(|| RecordError::UnknownFormat { path: path.to_path_buf() })?;
+    if path.is_dir() {
+        return Err(RecordError::Io { path: path.to_path_buf(), reason: "is a directory".to_string() });
+    }
+    let parent = match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(p) => {
+            std::fs::create_dir_all(p).map_err(|e| io_error(p, &e))?;
+            p.to_path_buf()
+        }
+        None => std::path::PathBuf::from("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let probe = parent.join(format!(".{name}.ibrod-probe-{}", std::process::id()));
+    std::fs::OpenOptions::new().write(true).create_new(true).open(&probe).map_err(|e| io_error(path, &e))?;
+    std::fs::remove_file(&probe).map_err(|e| io_error(&probe, &e))?;
+    if path.exists() {
+        std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_error(path, &e))?;
+    }
+    Ok(())
+}
+
+/// Fails with [`RecordError::NonFinite`] unless every value is finite.
+pub(crate) fn ensure_finite(
+    path: &std::path::Path,
+    step: u64,
+    what: &str,
+    values: impl IntoIterator<Item = f64>,
+) -> Result<(), RecordError> {
+    if values.into_iter().all(f64::is_finite) {
+        Ok(())
+    } else {
+        Err(RecordError::NonFinite { path: path.to_path_buf(), step, what: what.to_string() })
+    }
+}

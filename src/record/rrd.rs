@@ -1,0 +1,409 @@
+//! Rerun (.rrd) recorder.
+//!
+//! Timelines: `step` (sequence) and `sim_time` (a duration timeline shown in
+//! seconds). The wall-clock `log_time` timeline is switched off and no
+//! recording start time is written, so the logged content depends only on the
+//! run (Rerun's row and chunk ids still carry their own clocks, so the bytes
+//! differ between runs).
+//!
+//! Entities, see [`crate::record::names`] for the shared ones:
+//! - `rod/centerline` LineStrips3D, `rod/ribbon` Mesh3D, `rod/triads` Arrows3D
+//!   (per point D1 red, D2 green, D3 blue, in that order, of length
+//!   `triad_length`), `rod/strains` (per segment `[Ω1, Ω2, Ω3]` as an
+//!   `AnyValues` component `strains`, f32), on every geometry frame;
+//! - `energy/<part>` and `diagnostics/<name>` Scalars on every scalar frame;
+//! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
+//!   SeriesLines styles, `scene` (TextDocument with the resolved scene TOML),
+//!   `ibrod` (run facts: scene name, version, triad length, ...), and a
+//!   blueprint (3D view of `rod/**` and `box` beside a time series view of
+//!   `energy/**`);
+//! - `log` (TextLog) when the run stopped with an error.
+
+use super::{ensure_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use crate::error::RecordError;
+use glam::DVec3;
+use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
+use rerun::{
+    AnyValues, Arrows3D, Boxes3D, Color, EntityPath, LineStrips3D, Mesh3D, RecordingStream,
+    RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog, ViewCoordinates,
+};
+use std::path::{Path, PathBuf};
+
+/// Application id of every ibrod recording.
+pub const APPLICATION_ID: &str = "ibrod";
+/// The sequence timeline.
+pub const TIMELINE_STEP: &str = "step";
+/// The simulated-time timeline (a duration, in seconds).
+pub const TIMELINE_TIME: &str = "sim_time";
+/// Per-segment strains.
+pub const STRAINS: &str = "rod/strains";
+/// Component name of the strains in [`STRAINS`].
+pub const STRAINS_COMPONENT: &str = "strains";
+/// Static outline of the periodic box.
+pub const BOX: &str = "box";
+/// Static resolved scene (TextDocument).
+pub const SCENE: &str = "scene";
+/// Static run facts (AnyValues).
+pub const RUN_INFO: &str = "ibrod";
+/// Error log at the end of a failed run.
+pub const LOG: &str = "log";
+/// Prefix of energy series.
+pub const ENERGY_PREFIX: &str = "energy";
+/// Prefix of diagnostic series.
+pub const DIAGNOSTICS_PREFIX: &str = "diagnostics";
+
+/// Colours of the energy series, in [`names::ENERGIES`] order.
+const ENERGY_COLORS: [[u8; 3]; 7] = [
+    [31, 119, 180],  // bend
+    [255, 127, 14],  // twist
+    [44, 160, 44],   // shear
+    [148, 103, 189], // stretch
+    [127, 127, 127], // elastic
+    [214, 39, 40],   // kinetic
+    [20, 20, 20],    // total
+];
+const D_COLORS: [[u8; 3]; 3] = [[230, 40, 40], [40, 200, 40], [50, 90, 240]];
+const CENTERLINE_COLOR: [u8; 3] = [240, 200, 60];
+const RIBBON_COLOR: [u8; 4] = [90, 170, 230, 255];
+
+/// Writes a run to a Rerun `.rrd` file.
+pub struct RerunRecorder {
+    path: PathBuf,
+    rec: Option<RecordingStream>,
+    info: Option<RunInfo>,
+    energy_paths: Vec<EntityPath>,
+    diagnostic_paths: Vec<EntityPath>,
+    // Scratch buffers, reused across frames.
+    points: Vec<[f32; 3]>,
+    ribbon: Vec<[f32; 3]>,
+    ribbon_indices: Vec<[u32; 3]>,
+    origins: Vec<[f32; 3]>,
+    vectors: Vec<[f32; 3]>,
+    colors: Vec<Color>,
+    strains: Vec<[f32; 3]>,
+}
+
+fn f32x3(v: DVec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn color(c: [u8; 3]) -> Color {
+    Color::from_rgb(c[0], c[1], c[2])
+}
+
+impl RerunRecorder {
+    /// A recorder that will write `path` when the run begins.
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        RerunRecorder {
+            path: path.into(),
+            rec: None,
+            info: None,
+            energy_paths: names::ENERGIES
+                .iter()
+                .map(|n| EntityPath::from(format!("{ENERGY_PREFIX}/{n}")))
+                .collect(),
+            diagnostic_paths: names::DIAGNOSTICS
+                .iter()
+                .map(|n| EntityPath::from(format!("{DIAGNOSTICS_PREFIX}/{n}")))
+                .collect(),
+            points: Vec::new(),
+            ribbon: Vec::new(),
+            ribbon_indices: Vec::new(),
+            origins: Vec::new(),
+            vectors: Vec::new(),
+            colors: Vec::new(),
+            strains: Vec::new(),
+        }
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> RecordError {
+        RecordError::Rerun {
+            path: self.path.clone(),
+            reason: e.to_string(),
+        }
+    }
+
+    fn stream(&self) -> Result<&RecordingStream, RecordError> {
+        self.rec
+            .as_ref()
+            .ok_or_else(|| self.err("the recording was not begun (or is already finished)"))
+    }
+
+    /// The blueprint: the 3D view of the rod beside the energy plot.
+    fn blueprint() -> Blueprint {
+        let view3d = Spatial3DView::new("rod")
+            .with_origin("/")
+            .with_contents(["+ /rod/**", "+ /box"]);
+        let energy = TimeSeriesView::new("energy")
+            .with_origin("/energy")
+            .with_contents(["+ /energy/**"]);
+        Blueprint::new(
+            Horizontal::new([view3d.into(), energy.into()]).with_column_shares([0.6, 0.4]),
+        )
+        .with_auto_views(false)
+    }
+
+    fn log_static(&self, info: &RunInfo) -> Result<(), RecordError> {
+        let rec = self.stream()?;
+        rec.log_static("/", &ViewCoordinates::RIGHT_HAND_Z_UP())
+            .map_err(|e| self.err(e))?;
+        let s = info.grid.side as f32;
+        rec.log_static(
+            BOX,
+            &Boxes3D::from_mins_and_sizes([[0.0f32, 0.0, 0.0]], [[s, s, s]])
+                .with_colors([Color::from_rgb(160, 160, 160)]),
+        )
+        .map_err(|e| self.err(e))?;
+        rec.log_static(SCENE, &TextDocument::new(info.scene_toml.as_str()))
+            .map_err(|e| self.err(e))?;
+        let facts = AnyValues::default()
+            .with_component::<rerun::components::Text>("scene_name", [info.scene_name.as_str()])
+            .with_component::<rerun::components::Text>("description", [info.description.as_str()])
+            .with_component::<rerun::components::Text>("version", [info.version.as_str()])
+            .with_component::<rerun::components::Text>(
+                "streams",
+                [info.streams.enabled().join(",")],
+            )
+            .with_component::<rerun::components::Scalar>("triad_length", [info.triad_length])
+            .with_component::<rerun::components::Scalar>("ribbon_width", [info.ribbon_width])
+            .with_component::<rerun::components::Scalar>("n_points", [info.n_points as f64])
+            .with_component::<rerun::components::Scalar>("every", [info.every as f64])
+            .with_component::<rerun::components::Scalar>("box_side", [info.grid.side])
+            .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
+            .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width]);
+        rec.log_static(RUN_INFO, &facts).map_err(|e| self.err(e))?;
+        if info.streams.energies {
+            for ((path, name), c) in self
+                .energy_paths
+                .iter()
+                .zip(names::ENERGIES)
+                .zip(ENERGY_COLORS)
+            {
+                rec.log_static(
+                    path.clone(),
+                    &SeriesLines::new()
+                        .with_names([name])
+                        .with_colors([color(c)]),
+                )
+                .map_err(|e| self.err(e))?;
+            }
+        }
+        if info.streams.diagnostics || info.streams.topology {
+            for (path, name) in self.diagnostic_paths.iter().zip(names::DIAGNOSTICS) {
+                rec.log_static(path.clone(), &SeriesLines::new().with_names([name]))
+                    .map_err(|e| self.err(e))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn log_geometry(&mut self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
+        let rod = frame.rod;
+        ensure_finite(
+            &self.path,
+            frame.step,
+            "rod position",
+            rod.positions.iter().flat_map(|x| x.to_array()),
+        )?;
+        ensure_finite(
+            &self.path,
+            frame.step,
+            "triad",
+            rod.triads.iter().flat_map(|d| d.to_cols_array()),
+        )?;
+        ensure_finite(
+            &self.path,
+            frame.step,
+            "strain",
+            frame.loads.strains.iter().flat_map(|o| o.to_array()),
+        )?;
+        let Some(rec) = self.rec.clone() else {
+            return Err(self.err("the recording was not begun (or is already finished)"));
+        };
+        let streams = info.streams;
+        if streams.centerline {
+            self.points.clear();
+            self.points.extend(rod.positions.iter().map(|x| f32x3(*x)));
+            rec.log(
+                names::CENTERLINE,
+                &LineStrips3D::new([self.points.iter().copied()])
+                    .with_colors([color(CENTERLINE_COLOR)]),
+            )
+            .map_err(|e| self.err(e))?;
+        }
+        if streams.ribbon {
+            let w = info.ribbon_width;
+            self.ribbon.clear();
+            self.ribbon_indices.clear();
+            for (x, d) in rod.positions.iter().zip(&rod.triads) {
+                self.ribbon.push(f32x3(*x));
+                self.ribbon.push(f32x3(*x + w * d.x_axis));
+            }
+            for k in 0..rod.positions.len().saturating_sub(1) as u32 {
+                let a = 2 * k;
+                self.ribbon_indices.push([a, a + 1, a + 2]);
+                self.ribbon_indices.push([a + 1, a + 3, a + 2]);
+            }
+            let c = RIBBON_COLOR;
+            rec.log(
+                names::RIBBON,
+                &Mesh3D::new(self.ribbon.iter().copied())
+                    .with_triangle_indices(self.ribbon_indices.iter().copied())
+                    .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(
+                        c[0], c[1], c[2], c[3],
+                    )),
+            )
+            .map_err(|e| self.err(e))?;
+        }
+        if streams.triads {
+            let l = info.triad_length;
+            self.origins.clear();
+            self.vectors.clear();
+            for (x, d) in rod.positions.iter().zip(&rod.triads) {
+                for axis in [d.x_axis, d.y_axis, d.z_axis] {
+                    self.origins.push(f32x3(*x));
+                    self.vectors.push(f32x3(l * axis));
+                }
+            }
+            if self.colors.len() != self.vectors.len() {
+                self.colors = (0..self.vectors.len())
+                    .map(|i| color(D_COLORS[i % 3]))
+                    .collect();
+            }
+            rec.log(
+                names::TRIADS,
+                &Arrows3D::from_vectors(self.vectors.iter().copied())
+                    .with_origins(self.origins.iter().copied())
+                    .with_colors(self.colors.iter().copied()),
+            )
+            .map_err(|e| self.err(e))?;
+        }
+        self.strains.clear();
+        self.strains
+            .extend(frame.loads.strains.iter().map(|o| f32x3(*o)));
+        rec.log(
+            STRAINS,
+            &AnyValues::default().with_component::<rerun::components::Vector3D>(
+                STRAINS_COMPONENT,
+                self.strains.iter().copied(),
+            ),
+        )
+        .map_err(|e| self.err(e))?;
+        Ok(())
+    }
+
+    fn log_scalars(&self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
+        let rec = self.stream()?;
+        if info.streams.energies {
+            let series = frame.energies.series();
+            ensure_finite(&self.path, frame.step, "energy", series)?;
+            for (path, v) in self.energy_paths.iter().zip(series) {
+                rec.log(path.clone(), &Scalars::single(v))
+                    .map_err(|e| self.err(e))?;
+            }
+        }
+        let d = frame.diagnostics;
+        let values: [Option<f64>; 8] = [
+            info.streams.diagnostics.then_some(d.twist),
+            info.streams.diagnostics.then_some(d.excess_twist),
+            d.writhe.filter(|_| info.streams.topology),
+            d.contact_sites
+                .map(|c| c as f64)
+                .filter(|_| info.streams.topology),
+            info.streams.diagnostics.then_some(d.orthonormality_error),
+            info.streams.diagnostics.then_some(d.stretch_error),
+            info.streams.diagnostics.then_some(d.tangent_misalignment),
+            info.streams.diagnostics.then_some(d.max_curvature),
+        ];
+        ensure_finite(
+            &self.path,
+            frame.step,
+            "diagnostic",
+            values.iter().flatten().copied(),
+        )?;
+        for (path, v) in self.diagnostic_paths.iter().zip(values) {
+            if let Some(v) = v {
+                rec.log(path.clone(), &Scalars::single(v))
+                    .map_err(|e| self.err(e))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Recorder for RerunRecorder {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+        let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+            // Ignore the RERUN environment variable: a file was asked for.
+            .enabled(true)
+            // An explicit id suppresses the automatic properties chunk, which
+            // would carry the wall-clock start time.
+            .recording_id(rerun::external::re_log_types::RecordingId::random())
+            .with_blueprint(Self::blueprint())
+            .save(&self.path)
+            .map_err(|e| self.err(e))?;
+        rec.set_log_time_enabled(false);
+        rec.set_log_tick_enabled(false);
+        rec.send_recording_name(info.scene_name.as_str())
+            .map_err(|e| self.err(e))?;
+        self.rec = Some(rec);
+        self.info = Some(info.clone());
+        self.log_static(info)?;
+        // The static entities (scene, triad length, ...) go to the file
+        // first, so that even a killed run's file can be read back.
+        self.flush()
+    }
+
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        let Some(info) = self.info.clone() else {
+            return Err(self.err("record called before begin"));
+        };
+        {
+            let rec = self.stream()?;
+            rec.set_time_sequence(TIMELINE_STEP, frame.step as i64);
+            rec.set_duration_secs(TIMELINE_TIME, frame.time);
+        }
+        if frame.geometry && info.streams.geometry() {
+            self.log_geometry(&info, frame)?;
+        }
+        if frame.scalars {
+            self.log_scalars(&info, frame)?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), RecordError> {
+        match &self.rec {
+            Some(rec) => rec.flush_blocking().map_err(|e| self.err(e)),
+            None => Ok(()),
+        }
+    }
+
+    fn finish(&mut self, end: &RunEnd) -> Result<(), RecordError> {
+        let Some(rec) = self.rec.take() else {
+            return Ok(());
+        };
+        let mut result = Ok(());
+        if let Some(error) = &end.error {
+            rec.set_time_sequence(TIMELINE_STEP, end.step as i64);
+            if end.time.is_finite() {
+                rec.set_duration_secs(TIMELINE_TIME, end.time);
+            }
+            result = rec
+                .log(
+                    LOG,
+                    &TextLog::new(format!("run stopped: {error}"))
+                        .with_level(rerun::TextLogLevel::ERROR),
+                )
+                .map_err(|e| self.err(e));
+        }
+        let flushed = rec.flush_blocking().map_err(|e| self.err(e));
+        // Dropping the last handle closes the file sink, which writes the footer.
+        drop(rec);
+        result.and(flushed)
+    }
+
+    fn path(&self) -> Option<&Path> {
+        Some(&self.path)
+    }
+}

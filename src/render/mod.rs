@@ -1,0 +1,76 @@
+//! Software rendering of frames, animations and plots: pictures without a
+//! screen or GPU.
+//!
+//! - [`render_frame`]: one rod state ([`GeometryFrame`]) as a shaded tube of
+//!   radius `c` with a twist line at `X + r D1`, optional ribbon and triads,
+//!   the periodic box outline and a caption. Triangles are rasterized with a
+//!   per-pixel z-buffer (Lambert + ambient shading, supersampled), so strands
+//!   hide each other correctly. The projection is **orthographic**
+//!   ([`Camera`]), framed on the bounding sphere of the rod points.
+//! - [`write_gif`]: an animation of rendered frames.
+//! - [`plot_lines`], [`plot_energy`]: 2D line/marker plots with linear or
+//!   log axes, ticks, a legend and a title.
+//!
+//! The renderer only reads [`GeometryFrame`] and
+//! [`crate::record::memory::ScalarRow`]; it does not care how they were
+//! recorded.
+//!
+//! [`GeometryFrame`]: crate::record::memory::GeometryFrame
+
+mod anim;
+mod camera;
+mod image;
+mod plot;
+mod scene;
+
+pub use anim::{write_gif, GIF_SPEED};
+pub use camera::{Camera, View, ViewPreset};
+pub use image::{glyph, text_width, Image, Rect, Rgb};
+pub use plot::{
+    energy_series, plot_energy, plot_lines, Axes, LegendPos, LineStyle, Marker, Plot, Series,
+    PALETTE,
+};
+pub use scene::{
+    caption_height, caption_lines, render_frame, render_frame_with, render_rods, RenderStyle,
+    BOX_COLOR, D1_COLOR, D2_COLOR, D3_COLOR,
+};
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// A picture or animation that could not be written.
+#[derive(Debug, Error)]
+pub enum RenderError {
+    /// Creating or writing the file failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// OS error.
+        source: std::io::Error,
+    },
+    /// PNG encoding failed.
+    #[error("cannot encode PNG {path}: {source}")]
+    Png {
+        /// File.
+        path: PathBuf,
+        /// Encoder error.
+        source: png::EncodingError,
+    },
+    /// GIF encoding failed.
+    #[error("cannot encode GIF {path}: {source}")]
+    Gif {
+        /// File.
+        path: PathBuf,
+        /// Encoder error.
+        source: gif::EncodingError,
+    },
+    /// Nothing to write, or frames that do not fit together.
+    #[error("{path}: {reason}")]
+    Invalid {
+        /// File.
+        path: PathBuf,
+        /// What was wrong.
+        reason: String,
+    },
+}

@@ -1,0 +1,367 @@
+//! The clock, stop criteria, the non-finite guard and the recorders on their
+//! schedules (style.md "Simulation"). Only this layer decides when output is due.
+
+use crate::diagnostics::{self, classify, contact_sites, fit_helix, ContactSite, Diagnostics, HelixFit, Shape};
+use crate::error::{RecordError, SimError};
+use crate::model::Model;
+use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
+use crate::rod::Rod;
+use crate::stability::{advective_time_step, stable_time_step, AUTO_SAFETY};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeStep {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// `safety ×` the smaller of the elastic estimate and the advective limit,
+    /// re-evaluated every step.
+    Auto {
+        /// Factor applied to the estimate.
+        safety: f64,
+    },
+}
+
+impl TimeStep {
+    /// The automatic step with the default safety factor.
+    pub fn auto() -> Self {
+        TimeStep::Auto { safety: AUTO_SAFETY }
+    }
+}
+
+/// When the run stops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StopCriteria {
+    /// Simulated end time, s.
+    pub end_time: f64,
+    /// Largest number of steps.
+    pub max_steps: Option<u64>,
+    /// Largest wall time.
+    pub wall_time: Option<Duration>,
+}
+
+/// Guard thresholds for runaway states.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guard {
+    /// Stop when the total energy exceeds `factor × max(E(0), floor)`.
+    pub energy_factor: f64,
+    /// Energy floor, g cm²/s².
+    pub energy_floor: f64,
+}
+
+impl Default for Guard {
+    fn default() -> Self {
+        Guard { energy_factor: 1e3, energy_floor: 1e-2 }
+    }
+}
+
+/// Progress reported to an optional observer after every step.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Steps taken.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Target end time, s.
+    pub end_time: f64,
+    /// Total energy, g cm²/s².
+    pub energy: f64,
+    /// Current step, s.
+    pub dt: f64,
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub time: f64,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// Energies of the final state.
+    pub energies: Energies,
+    /// Diagnostics of the final state (with writhe and contacts).
+    pub diagnostics: Diagnostics,
+    /// Shape class of the final state.
+    pub shape: Shape,
+    /// Contact sites of the final state.
+    pub contacts: Vec<ContactSite>,
+    /// Helix fit of the final state when it is a helix or ring.
+    pub helix: Option<HelixFit>,
+    /// Peak rod point speed over the run, cm/s.
+    pub peak_speed: f64,
+    /// Reynolds number `ρ U L / μ` from the peak speed and rod length.
+    pub reynolds: f64,
+    /// Smallest and largest step used, s.
+    pub dt_range: (f64, f64),
+    /// Peak bending energy and when it happened.
+    pub peak_bend: (f64, f64),
+    /// Extreme (largest magnitude) writhe over the recorded frames.
+    pub extreme_writhe: Option<f64>,
+    /// Why the run stopped early (wall time, interrupt), if it did.
+    pub stopped_early: Option<String>,
+}
+
+/// The clock, the stop criteria and the recording schedule around a [`Model`].
+pub struct Simulation {
+    /// The physics.
+    pub model: Model,
+    /// Time-step policy.
+    pub time_step: TimeStep,
+    /// Stop criteria.
+    pub stop: StopCriteria,
+    /// Geometry every this many steps (first and last always).
+    pub every: u64,
+    /// Streams the recorders want.
+    pub streams: Streams,
+    /// Guard thresholds.
+    pub guard: Guard,
+    /// Set from another thread (Ctrl-C) to stop after the current step.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Recorders are flushed at least this often (crash-safety bound).
+    pub flush_interval: Duration,
+    /// Writhe is tracked every step for the summary even if not recorded.
+    pub track_writhe: bool,
+    previous: Rod,
+}
+
+impl Simulation {
+    /// A simulation of `model` with a fixed time step and end time.
+    pub fn new(model: Model, time_step: TimeStep, stop: StopCriteria) -> Self {
+        let previous = model.rod().clone();
+        Simulation {
+            model,
+            time_step,
+            stop,
+            every: 1,
+            streams: Streams::default(),
+            guard: Guard::default(),
+            interrupt: None,
+            flush_interval: Duration::from_secs(1),
+            track_writhe: false,
+            previous,
+        }
+    }
+
+    fn energies(&self) -> Energies {
+        Energies { elastic: self.model.elastic_energy(), kinetic: self.model.kinetic_energy() }
+    }
+
+    fn diagnostics(&self, expensive: bool) -> Diagnostics {
+        let m = &self.model;
+        diagnostics::diagnostics(m.rod(), m.loads(), m.config().material.intrinsic.z, m.kernel().width, expensive)
+    }
+
+    fn next_dt(&self) -> f64 {
+        match self.time_step {
+            TimeStep::Fixed(dt) => dt,
+            TimeStep::Auto { safety } => {
+                let cfg = self.model.config();
+                let speed = self.model.point_velocities().iter().map(|v| v.length()).fold(0.0, f64::max);
+                safety * stable_time_step(cfg).min(advective_time_step(cfg.grid.h, speed))
+            }
+        }
+    }
+
+    /// Runs to the stop criteria, calling every recorder; `progress` (if any)
+    /// is told after every step. Recorders are finished on every exit path.
+    pub fn run(
+        &mut self,
+        info: &RunInfo,
+        recorders: &mut [&mut dyn Recorder],
+        mut progress: Option<&mut dyn FnMut(&Progress)>,
+    ) -> Result<RunSummary, SimError> {
+        let start = Instant::now();
+        for r in recorders.iter_mut() {
+            r.begin(info)?;
+        }
+        let result = self.run_loop(recorders, &mut progress, start);
+        let end = match &result {
+            Ok(_) => RunEnd { step: self.model.steps(), time: self.model.time(), error: None },
+            Err(e) => RunEnd { step: self.model.steps(), time: self.model.time(), error: Some(e.to_string()) },
+        };
+        let mut finish_error: Option<RecordError> = None;
+        for r in recorders.iter_mut() {
+            if let Err(e) = r.finish(&end) {
+                finish_error.get_or_insert(e);
+            }
+        }
+        match (result, finish_error) {
+            (Err(e), _) => Err(e),
+            (Ok(_), Some(e)) => Err(e.into()),
+            (Ok(mut s), None) => {
+                s.wall_seconds = start.elapsed().as_secs_f64();
+                Ok(s)
+            }
+        }
+    }
+
+    fn emit(&self, recorders: &mut [&mut dyn Recorder], dt: f64, scalars: bool, geometry: bool, diag: Diagnostics) -> Result<Energies, SimError> {
+        let energies = self.energies();
+        let frame = Frame {
+            step: self.model.steps(),
+            time: self.model.time(),
+            dt,
+            rod: self.model.rod(),
+            loads: self.model.loads(),
+            energies,
+            diagnostics: diag,
+            scalars,
+            geometry,
+        };
+        for r in recorders.iter_mut() {
+            r.record(&frame)?;
+        }
+        Ok(energies)
+    }
+
+    fn run_loop(
+        &mut self,
+        recorders: &mut [&mut dyn Recorder],
+        progress: &mut Option<&mut dyn FnMut(&Progress)>,
+        start: Instant,
+    ) -> Result<RunSummary, SimError> {
+        let topology = self.streams.topology || self.track_writhe;
+        let diag0 = self.diagnostics(topology);
+        let e0 = self.emit(recorders, 0.0, true, self.streams.geometry(), diag0)?;
+        let energy_cap = self.guard.energy_factor * e0.total().max(self.guard.energy_floor);
+        let mut last_flush = Instant::now();
+        let mut peak_speed: f64 = 0.0;
+        let mut dt_range = (f64::INFINITY, 0.0f64);
+        let mut peak_bend = (e0.elastic.bend, 0.0);
+        let mut extreme_writhe = diag0.writhe;
+        let mut stopped_early = None;
+        let mut last_geometry_step = 0;
+        let end_time = self.stop.end_time;
+        loop {
+            let t = self.model.time();
+            let steps = self.model.steps();
+            if let Some(max) = self.stop.max_steps {
+                if steps >= max {
+                    break;
+                }
+            }
+            let dt = self.next_dt();
+            if t + 0.5 * dt > end_time {
+                break;
+            }
+            if let Some(w) = self.stop.wall_time {
+                if start.elapsed() >= w {
+                    stopped_early = Some(format!("wall time limit of {:.1} s reached", w.as_secs_f64()));
+                    break;
+                }
+            }
+            if self.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+                stopped_early = Some("interrupted".to_string());
+                break;
+            }
+            self.previous.clone_from(self.model.rod());
+            self.model.step(dt);
+            dt_range = (dt_range.0.min(dt), dt_range.1.max(dt));
+            let energies = self.energies();
+            if let Some(what) = self.unstable(&energies, energy_cap) {
+                // Keep the last good geometry in the recordings.
+                if last_geometry_step != steps && self.streams.geometry() {
+                    self.record_previous(recorders, steps, t)?;
+                }
+                let stable_dt = stable_time_step(self.model.config());
+                return Err(SimError::Unstable {
+                    step: self.model.steps(),
+                    time: self.model.time(),
+                    what,
+                    stable_dt,
+                    suggested: stable_dt * AUTO_SAFETY,
+                });
+            }
+            let steps = self.model.steps();
+            let is_last = self.stop.max_steps.is_some_and(|m| steps >= m) || self.model.time() + 0.5 * self.next_dt() > end_time;
+            let geometry = self.streams.geometry() && (steps % self.every == 0 || is_last);
+            let diag = self.diagnostics(topology);
+            self.emit(recorders, dt, true, geometry, diag)?;
+            if geometry {
+                last_geometry_step = steps;
+            }
+            peak_speed = peak_speed.max(self.model.point_velocities().iter().map(|v| v.length()).fold(0.0, f64::max));
+            if energies.elastic.bend > peak_bend.0 {
+                peak_bend = (energies.elastic.bend, self.model.time());
+            }
+            if let Some(w) = diag.writhe {
+                if extreme_writhe.is_none_or(|e: f64| w.abs() > e.abs()) {
+                    extreme_writhe = Some(w);
+                }
+            }
+            if last_flush.elapsed() >= self.flush_interval {
+                for r in recorders.iter_mut() {
+                    r.flush()?;
+                }
+                last_flush = Instant::now();
+            }
+            if let Some(p) = progress.as_mut() {
+                p(&Progress { step: steps, time: self.model.time(), end_time, energy: energies.total(), dt });
+            }
+        }
+        if self.streams.geometry() && last_geometry_step != self.model.steps() {
+            self.emit(recorders, 0.0, false, true, Diagnostics::default())?;
+        }
+        let diag = self.diagnostics(true);
+        let rod = self.model.rod();
+        let contacts = contact_sites(&rod.positions, rod.spacing, self.model.kernel().width);
+        let mean_curvature = self.model.loads().strains.iter().map(|o| (o.x * o.x + o.y * o.y).sqrt()).sum::<f64>()
+            / self.model.loads().strains.len().max(1) as f64;
+        let shape = classify(&rod.positions, &contacts, mean_curvature);
+        let helix = matches!(shape, Shape::Helix | Shape::Ring).then(|| fit_helix(&rod.positions)).flatten();
+        let cfg = self.model.config();
+        let reynolds = cfg.fluid.density * peak_speed * cfg.geometry.length / cfg.fluid.viscosity;
+        Ok(RunSummary {
+            steps: self.model.steps(),
+            time: self.model.time(),
+            wall_seconds: 0.0,
+            energies: self.energies(),
+            diagnostics: diag,
+            shape,
+            contacts,
+            helix,
+            peak_speed,
+            reynolds,
+            dt_range: if dt_range.1 > 0.0 { dt_range } else { (0.0, 0.0) },
+            peak_bend,
+            extreme_writhe,
+            stopped_early,
+        })
+    }
+
+    fn unstable(&self, energies: &Energies, cap: f64) -> Option<String> {
+        let total = energies.total();
+        if !total.is_finite() || !self.model.rod().is_finite() {
+            return Some("the state became non-finite".to_string());
+        }
+        if total > cap {
+            return Some(format!("the total energy grew to {total:.3e} (over {cap:.3e}, 1000× its start)"));
+        }
+        None
+    }
+
+    fn record_previous(&mut self, recorders: &mut [&mut dyn Recorder], step: u64, time: f64) -> Result<(), SimError> {
+        let rod = &self.previous;
+        let mut loads = crate::rod::RodLoads::new(rod.n_points());
+        loads.compute(rod, &self.model.config().material);
+        let frame = Frame {
+            step,
+            time,
+            dt: 0.0,
+            rod,
+            loads: &loads,
+            energies: Energies::default(),
+            diagnostics: Diagnostics::default(),
+            scalars: false,
+            geometry: true,
+        };
+        for r in recorders.iter_mut() {
+            r.record(&frame)?;
+        }
+        Ok(())
+    }
+}

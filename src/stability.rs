@@ -1,0 +1,41 @@
+//! An estimate of the largest stable time step of the explicit rod coupling.
+//!
+//! Each resolved rod mode is modelled as a point of mass `m` with drag `γ`
+//! and stiffness `K` whose elastic force is explicit while inertia and drag
+//! are implicit (the fluid solve is backward Euler). For
+//! `m (v' - v)/dt = -γ v' - K x`, `x' = x + dt v'` the scheme is stable while
+//! `K dt² - 2 γ dt - 4 m ≤ 0`, i.e. `dt ≤ (γ + sqrt(γ² + 4 K m)) / K`.
+//! The fluid cannot resolve rod modes shorter than the kernel, so the
+//! stiffest mode that moves fluid has wavenumber `q = π / (2c)` (wavelength
+//! `4c`, the kernel's support), or `π / ds` if the points are coarser.
+//! Per unit length: `K = b q² + a q⁴` (stretch/shear and bending), mass
+//! `m = ρ (2c)²` (the fluid inside the kernel's core), drag `γ = 4πμ`
+//! (slender-body drag per unit length, up to a logarithm).
+
+use crate::model::ModelConfig;
+
+/// Safety factor applied by `time.step = "auto"` to [`stable_time_step`].
+pub const AUTO_SAFETY: f64 = 0.5;
+
+/// Estimated largest stable time step for `config`, s.
+pub fn stable_time_step(config: &ModelConfig) -> f64 {
+    let c = config.kernel_cells as f64 * config.grid.h;
+    let ds = config.geometry.length / (config.geometry.points.max(2) - 1) as f64;
+    let q = (std::f64::consts::PI / (2.0 * c)).min(std::f64::consts::PI / ds);
+    let mat = &config.material;
+    let b = mat.shear_modulus[0].max(mat.shear_modulus[1]).max(mat.stretch_modulus);
+    let a = mat.bending_modulus[0].max(mat.bending_modulus[1]).max(mat.twist_modulus);
+    let stiffness = b * q * q + a * q.powi(4);
+    let mass = config.fluid.density * (2.0 * c).powi(2);
+    let drag = 4.0 * std::f64::consts::PI * config.fluid.viscosity;
+    (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness
+}
+
+/// Advective limit `h / max|u|` (infinite for fluid at rest), s.
+pub fn advective_time_step(h: f64, max_speed: f64) -> f64 {
+    if max_speed > 0.0 {
+        h / max_speed
+    } else {
+        f64::INFINITY
+    }
+}

@@ -1,0 +1,235 @@
+//! `ibrod bench`: the time of a real step, by stage, against its FFT floor.
+
+use crate::model::{Model, Stage};
+use crate::record::{open_recorder, Frame, Recorder, Streams};
+use crate::scene::{Scene, ValidScene};
+use crate::study::run_info;
+use serde_json::json;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Cells per side.
+    pub grid: usize,
+    /// Rod points.
+    pub points: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Timed steps (after warm-up).
+    pub steps: usize,
+    /// Warm-up steps.
+    pub warmup: usize,
+    /// Also time recording into temporary .rrd and .mcap files.
+    pub recording: bool,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions { grid: 64, points: 120, threads: 1, steps: 40, warmup: 5, recording: true }
+    }
+}
+
+/// Medians of one benchmark, in seconds.
+#[derive(Clone, Debug)]
+pub struct BenchReport {
+    /// The options measured.
+    pub options: BenchOptions,
+    /// Median wall time of one step, s.
+    pub step: f64,
+    /// Median per stage, s, in [`Stage::ALL`] order.
+    pub stages: Vec<(&'static str, f64)>,
+    /// Median time of recording one frame (diagnostics + both sinks at the
+    /// default cadence), s per step.
+    pub recording: Option<f64>,
+    /// Median time of the step's transforms (3 forward + 3 inverse), s.
+    pub fft_floor: f64,
+    /// Median forward and inverse single 3D transform, s.
+    pub fft_single: (f64, f64),
+    /// Time step of the scene, s.
+    pub dt: f64,
+    /// Peak resident memory of the process, bytes.
+    pub peak_memory: u64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return 0.0;
+    }
+    v[v.len() / 2]
+}
+
+/// Peak resident set size (`VmHWM`) of this process, bytes (0 where unknown).
+pub fn peak_memory() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| l.to_string()))
+        .and_then(|l| l.split_whitespace().nth(1).and_then(|k| k.parse::<u64>().ok()))
+        .map(|kb| kb * 1024)
+        .unwrap_or(0)
+}
+
+/// The loop scene at the benchmark's size (c = h).
+pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::SceneError> {
+    let mut scene = Scene::load("loop")?;
+    scene.set(&format!("fluid.grid={}", opts.grid))?;
+    scene.set("kernel.width=\"1h\"")?;
+    scene.set(&format!("rod.points={}", opts.points))?;
+    scene.validate()
+}
+
+/// Runs the benchmark in a pool of `opts.threads` threads.
+pub fn bench(opts: &BenchOptions) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
+    let scene = bench_scene(opts)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build()?;
+    pool.install(|| measure(opts, &scene))
+}
+
+fn measure(opts: &BenchOptions, scene: &ValidScene) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
+    let dt = match scene.time_step {
+        crate::simulation::TimeStep::Fixed(dt) => dt,
+        crate::simulation::TimeStep::Auto { .. } => 0.01,
+    };
+    let mut model = Model::new(scene.model);
+    for _ in 0..opts.warmup {
+        model.step(dt);
+    }
+    let mut steps = Vec::with_capacity(opts.steps);
+    let mut stages = vec![Vec::with_capacity(opts.steps); Stage::ALL.len()];
+    for _ in 0..opts.steps {
+        model.set_timing(true);
+        let t0 = Instant::now();
+        model.step(dt);
+        steps.push(t0.elapsed().as_secs_f64());
+        let times = model.timings().copied().unwrap_or_default();
+        for (k, d) in times.total.iter().enumerate() {
+            stages[k].push(d.as_secs_f64());
+        }
+    }
+    model.set_timing(false);
+    let recording = if opts.recording { Some(time_recording(&mut model, scene, dt, opts.steps)?) } else { None };
+    // The FFT floor: the transforms one step must do, same plans and buffers.
+    let fluid = model.fluid_mut();
+    let (fft, rhs, spec) = fluid.transforms_mut();
+    let mut floor = Vec::new();
+    let mut fwd = Vec::new();
+    let mut inv = Vec::new();
+    let mut real = rhs.comps[0].clone();
+    for _ in 0..opts.steps {
+        let t0 = Instant::now();
+        for c in 0..3 {
+            let t = Instant::now();
+            fft.forward(&rhs.comps[c], &mut spec[c]);
+            fwd.push(t.elapsed().as_secs_f64());
+        }
+        for c in 0..3 {
+            let t = Instant::now();
+            fft.inverse(&mut spec[c], &mut real);
+            inv.push(t.elapsed().as_secs_f64());
+        }
+        floor.push(t0.elapsed().as_secs_f64());
+    }
+    Ok(BenchReport {
+        options: opts.clone(),
+        step: median(steps),
+        stages: Stage::ALL.iter().zip(stages).map(|(s, v)| (s.name(), median(v))).collect(),
+        recording,
+        fft_floor: median(floor),
+        fft_single: (median(fwd), median(inv)),
+        dt,
+        peak_memory: peak_memory(),
+    })
+}
+
+fn time_recording(model: &mut Model, scene: &ValidScene, dt: f64, steps: usize) -> Result<f64, Box<dyn std::error::Error + Send + Sync>> {
+    let dir = std::env::temp_dir().join(format!("ibrod-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let mut info = run_info(scene);
+    info.streams = Streams::default();
+    let mut recs: Vec<Box<dyn Recorder>> = vec![open_recorder(&dir.join("bench.rrd"))?, open_recorder(&dir.join("bench.mcap"))?];
+    for r in recs.iter_mut() {
+        r.begin(&info)?;
+    }
+    let mut times = Vec::with_capacity(steps);
+    let mat = model.config().material;
+    for k in 0..steps {
+        model.step(dt);
+        let t0 = Instant::now();
+        let diag = crate::diagnostics::diagnostics(model.rod(), model.loads(), mat.intrinsic.z, model.kernel().width, true);
+        let energies = crate::record::Energies { elastic: model.elastic_energy(), kinetic: model.kinetic_energy() };
+        let frame = Frame {
+            step: model.steps(),
+            time: model.time(),
+            dt,
+            rod: model.rod(),
+            loads: model.loads(),
+            energies,
+            diagnostics: diag,
+            scalars: true,
+            geometry: (k as u64) % scene.every == 0,
+        };
+        for r in recs.iter_mut() {
+            r.record(&frame)?;
+        }
+        times.push(t0.elapsed().as_secs_f64());
+    }
+    let t0 = Instant::now();
+    for r in recs.iter_mut() {
+        r.finish(&crate::record::RunEnd { step: model.steps(), time: model.time(), error: None })?;
+    }
+    let finish = t0.elapsed().as_secs_f64() / steps as f64;
+    drop(recs);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(median(times) + finish)
+}
+
+impl BenchReport {
+    /// A table for the terminal.
+    pub fn text(&self) -> String {
+        let o = &self.options;
+        let ms = |s: f64| s * 1e3;
+        let mut out = format!("bench: loop scene, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n", o.grid, o.points, o.threads, o.steps);
+        for (name, t) in &self.stages {
+            out += &format!("  {name:<20} {:>9.3} ms  {:>5.1} %\n", ms(*t), 100.0 * t / self.step);
+        }
+        out += &format!("  {:<20} {:>9.3} ms\n", "step", ms(self.step));
+        if let Some(r) = self.recording {
+            out += &format!("  {:<20} {:>9.3} ms per step (rrd + mcap, geometry every {} steps)\n", "recording", ms(r), 10);
+        }
+        out += &format!(
+            "  FFT floor (3 fwd + 3 inv) {:.3} ms  (one forward {:.3} ms, one inverse {:.3} ms)\n",
+            ms(self.fft_floor),
+            ms(self.fft_single.0),
+            ms(self.fft_single.1)
+        );
+        out += &format!(
+            "  {:.2} steps/s, {:.3} simulated s per wall s (dt = {} s), step / floor = {:.2}, peak memory {:.1} MiB\n",
+            1.0 / self.step,
+            self.dt / self.step,
+            self.dt,
+            self.step / self.fft_floor,
+            self.peak_memory as f64 / (1024.0 * 1024.0)
+        );
+        out
+    }
+
+    /// The same as JSON.
+    pub fn json(&self) -> serde_json::Value {
+        let o = &self.options;
+        json!({
+            "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
+            "step_ms": self.step * 1e3,
+            "stages_ms": self.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
+            "recording_ms": self.recording.map(|r| r * 1e3),
+            "fft_floor_ms": self.fft_floor * 1e3,
+            "fft_forward_ms": self.fft_single.0 * 1e3,
+            "fft_inverse_ms": self.fft_single.1 * 1e3,
+            "steps_per_second": 1.0 / self.step,
+            "sim_seconds_per_wall_second": self.dt / self.step,
+            "step_over_floor": self.step / self.fft_floor,
+            "peak_memory_bytes": self.peak_memory,
+        })
+    }
+}
+

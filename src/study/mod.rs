@@ -1,0 +1,176 @@
+//! Front-end studies built on [`crate::simulation::Simulation`]: running a
+//! scene with its recorders, and the summaries every run reports.
+
+pub mod bench;
+
+use crate::error::SimError;
+use crate::model::Model;
+use crate::record::{open_recorder, Recorder, RunInfo};
+use crate::scene::ValidScene;
+use crate::simulation::{Progress, RunSummary, Simulation, StopCriteria, TimeStep};
+use serde_json::json;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// How to run a validated scene.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Override of the end time, s.
+    pub until: Option<f64>,
+    /// Largest number of steps.
+    pub steps: Option<u64>,
+    /// Recording files (empty: none).
+    pub outputs: Vec<PathBuf>,
+    /// Ctrl-C flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Wall-time limit, s.
+    pub wall_time: Option<f64>,
+}
+
+/// The [`RunInfo`] recorders receive for a scene.
+pub fn run_info(scene: &ValidScene) -> RunInfo {
+    let m = &scene.model;
+    RunInfo {
+        scene_name: scene.name.clone(),
+        description: scene.description.clone(),
+        scene_toml: scene.toml.clone(),
+        grid: m.grid,
+        kernel_width: m.kernel_cells as f64 * m.grid.h,
+        n_points: m.geometry.points,
+        ribbon_width: scene.ribbon_width,
+        triad_length: scene.triad_length,
+        streams: scene.streams,
+        every: scene.every,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+    }
+}
+
+/// A simulation of `scene` ready to run.
+pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Simulation {
+    let stop = StopCriteria {
+        end_time: opts.until.unwrap_or(scene.end_time),
+        max_steps: opts.steps,
+        wall_time: opts.wall_time.map(std::time::Duration::from_secs_f64),
+    };
+    let mut sim = Simulation::new(Model::new(scene.model), scene.time_step, stop);
+    sim.every = scene.every;
+    sim.streams = scene.streams;
+    sim.interrupt = opts.interrupt.clone();
+    sim.track_writhe = true;
+    sim
+}
+
+/// Runs `scene` with recorders for `opts.outputs`; returns the summary and
+/// the files written with their sizes in bytes. With no outputs, no
+/// geometry or topology stream is computed except for the final summary.
+pub fn run_scene(
+    scene: &ValidScene,
+    opts: &RunOptions,
+    progress: Option<&mut dyn FnMut(&Progress)>,
+) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
+    let mut sim = simulation(scene, opts);
+    let mut boxes: Vec<Box<dyn Recorder>> = Vec::new();
+    for p in &opts.outputs {
+        boxes.push(open_recorder(p)?);
+    }
+    if boxes.is_empty() {
+        sim.streams = crate::record::Streams::none();
+        sim.track_writhe = false;
+    }
+    let mut refs: Vec<&mut dyn Recorder> = boxes.iter_mut().map(|b| b.as_mut() as &mut dyn Recorder).collect();
+    let summary = sim.run(&run_info(scene), &mut refs, progress)?;
+    drop(refs);
+    drop(boxes);
+    let files = opts.outputs.iter().map(|p| (p.clone(), std::fs::metadata(p).map(|m| m.len()).unwrap_or(0))).collect();
+    Ok((summary, files))
+}
+
+/// Human-readable multi-line summary of a run.
+pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> String {
+    let e = &s.energies;
+    let mut out = String::new();
+    let rate = s.steps as f64 / s.wall_seconds.max(1e-9);
+    out += &format!("scene        {} — {}\n", scene.name, scene.description);
+    out += &format!(
+        "run          {} steps to t = {:.4} s in {:.2} s wall ({:.1} steps/s, {:.3} sim s per wall s)\n",
+        s.steps,
+        s.time,
+        s.wall_seconds,
+        rate,
+        s.time / s.wall_seconds.max(1e-9)
+    );
+    if let TimeStep::Auto { .. } = scene.time_step {
+        out += &format!("time step    auto: {:.3e} .. {:.3e} s\n", s.dt_range.0, s.dt_range.1);
+    }
+    if let Some(why) = &s.stopped_early {
+        out += &format!("stopped      early: {why}\n");
+    }
+    out += &format!(
+        "energy       bend {:.6e}  twist {:.6e}  shear {:.3e}  stretch {:.3e}  elastic {:.6e}  kinetic {:.3e}\n",
+        e.elastic.bend,
+        e.elastic.twist,
+        e.elastic.shear,
+        e.elastic.stretch,
+        e.elastic.total(),
+        e.kinetic
+    );
+    let sites: Vec<String> = s.contacts.iter().map(|c| format!("{}-{}", c.first, c.second)).collect();
+    out += &format!(
+        "shape        {} ({} contact site{}{})\n",
+        s.shape,
+        s.contacts.len(),
+        if s.contacts.len() == 1 { "" } else { "s" },
+        if sites.is_empty() { String::new() } else { format!(" at points {}", sites.join(", ")) }
+    );
+    if let Some(h) = &s.helix {
+        out += &format!("helix        radius {:.5} cm, pitch {:.5} cm/rad (misfit {:.1e})\n", h.radius, h.pitch, h.misfit);
+    }
+    let d = &s.diagnostics;
+    out += &format!(
+        "twist        Tw {:.4} turns (excess {:+.4}), writhe {:.4}\n",
+        d.twist,
+        d.excess_twist,
+        d.writhe.unwrap_or(f64::NAN)
+    );
+    out += &format!(
+        "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
+        d.orthonormality_error, d.stretch_error, d.tangent_misalignment
+    );
+    out += &format!("flow         peak rod speed {:.4e} cm/s, Re = {:.3e}\n", s.peak_speed, s.reynolds);
+    for (p, size) in files {
+        out += &format!("wrote        {} ({:.1} KiB)\n", p.display(), *size as f64 / 1024.0);
+    }
+    out
+}
+
+/// The same summary as JSON.
+pub fn summary_json(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> serde_json::Value {
+    let e = &s.energies;
+    let d = &s.diagnostics;
+    json!({
+        "scene": scene.name,
+        "steps": s.steps,
+        "time": s.time,
+        "wall_seconds": s.wall_seconds,
+        "steps_per_second": s.steps as f64 / s.wall_seconds.max(1e-9),
+        "dt_min": s.dt_range.0,
+        "dt_max": s.dt_range.1,
+        "stopped_early": s.stopped_early,
+        "energy": {
+            "bend": e.elastic.bend, "twist": e.elastic.twist, "shear": e.elastic.shear,
+            "stretch": e.elastic.stretch, "elastic": e.elastic.total(), "kinetic": e.kinetic, "total": e.total(),
+        },
+        "peak_bend": {"energy": s.peak_bend.0, "time": s.peak_bend.1},
+        "extreme_writhe": s.extreme_writhe,
+        "shape": s.shape.name(),
+        "contact_sites": s.contacts.iter().map(|c| json!({"first": c.first, "second": c.second, "distance": c.distance})).collect::<Vec<_>>(),
+        "helix": s.helix.map(|h| json!({"radius": h.radius, "pitch": h.pitch, "misfit": h.misfit,
+            "axis": [h.axis.x, h.axis.y, h.axis.z]})),
+        "twist": d.twist, "excess_twist": d.excess_twist, "writhe": d.writhe,
+        "orthonormality_error": d.orthonormality_error, "stretch_error": d.stretch_error,
+        "tangent_misalignment": d.tangent_misalignment, "max_curvature": d.max_curvature,
+        "peak_speed": s.peak_speed, "reynolds": s.reynolds,
+        "files": files.iter().map(|(p, n)| json!({"path": p.display().to_string(), "bytes": n})).collect::<Vec<_>>(),
+    })
+}

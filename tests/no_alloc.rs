@@ -1,0 +1,53 @@
+//! A step of the loop scene at 64³ with 120 points allocates nothing
+//! (solvers own their plans and scratch).
+
+use ibrod::model::{Model, ModelConfig};
+use ibrod::rod::RodMaterial;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn a_64_cubed_step_of_the_loop_scene_does_not_allocate() {
+    let config = ModelConfig {
+        material: RodMaterial { intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI), ..RodMaterial::default() },
+        ..ModelConfig::default()
+    };
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        let counts: Vec<usize> = pool.install(|| {
+            let mut model = Model::new(config);
+            // Warm-up: the first steps start the pool's threads.
+            model.step(0.01);
+            model.step(0.01);
+            (0..10)
+                .map(|_| {
+                    let before = ALLOCATIONS.load(Ordering::SeqCst);
+                    model.step(0.01);
+                    ALLOCATIONS.load(Ordering::SeqCst) - before
+                })
+                .collect()
+        });
+        eprintln!("{threads} thread(s): allocations per step {counts:?}");
+        assert!(counts.iter().all(|&c| c == 0), "{threads} thread(s): allocations per step {counts:?}");
+    }
+}

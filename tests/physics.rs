@@ -1,0 +1,122 @@
+//! Physical behaviour of the coupled solver on small grids (issue: the solver).
+//! Each test pins one behaviour so that an optimisation cannot silently change it.
+
+use glam::DVec3;
+use ibrod::grid::Grid;
+use ibrod::model::{Model, ModelConfig, RodGeometry};
+use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::{Recorder, RunInfo, Streams};
+use ibrod::rod::RodMaterial;
+use ibrod::simulation::{RunSummary, Simulation, StopCriteria, TimeStep};
+use std::f64::consts::PI;
+
+fn config32(curvature: f64, twist: f64) -> ModelConfig {
+    ModelConfig {
+        grid: Grid::new(32, 10.0),
+        kernel_cells: 1,
+        material: RodMaterial { intrinsic: DVec3::new(curvature, 0.0, twist), ..RodMaterial::default() },
+        ..ModelConfig::default()
+    }
+}
+
+fn info(config: &ModelConfig) -> RunInfo {
+    RunInfo {
+        scene_name: "test".into(),
+        description: String::new(),
+        scene_toml: String::new(),
+        grid: config.grid,
+        kernel_width: config.kernel_cells as f64 * config.grid.h,
+        n_points: config.geometry.points,
+        ribbon_width: 0.1,
+        triad_length: 0.1,
+        streams: Streams::default(),
+        every: 10,
+        version: String::new(),
+    }
+}
+
+fn run(config: ModelConfig, dt: f64, end: f64) -> (RunSummary, MemoryRecorder, Simulation) {
+    let mut sim = Simulation::new(Model::new(config), TimeStep::Fixed(dt), StopCriteria { end_time: end, max_steps: None, wall_time: None });
+    sim.every = 50;
+    sim.streams.topology = false;
+    let mut mem = MemoryRecorder::default();
+    let summary = {
+        let mut recs: [&mut dyn Recorder; 1] = [&mut mem];
+        sim.run(&info(&config), &mut recs, None).expect("run succeeds")
+    };
+    (summary, mem, sim)
+}
+
+#[test]
+fn helix_relaxes_to_the_kirchhoff_radius_and_pitch() {
+    let (kappa, tau) = (1.5, PI);
+    let (summary, _, _) = run(config32(kappa, tau), 0.02, 20.0);
+    let fit = summary.helix.unwrap_or_else(|| panic!("no helix fit; shape {}", summary.shape));
+    let r = kappa / (kappa * kappa + tau * tau);
+    let p = tau / (kappa * kappa + tau * tau);
+    assert!((fit.radius / r - 1.0).abs() < 0.05, "radius {} vs {r}", fit.radius);
+    assert!((fit.pitch.abs() / p - 1.0).abs() < 0.05, "pitch {} vs {p}", fit.pitch);
+}
+
+#[test]
+fn curvature_without_twist_curls_towards_a_ring() {
+    let kappa = 1.0;
+    let (summary, _, _) = run(config32(kappa, 0.0), 0.02, 20.0);
+    let fit = summary.helix.unwrap_or_else(|| panic!("no fit; shape {}", summary.shape));
+    assert!(fit.radius < 1.15 / kappa, "radius {}", fit.radius);
+}
+
+#[test]
+fn a_stress_free_rod_stays_straight() {
+    let (summary, mem, _) = run(config32(0.0, 0.0), 0.02, 5.0);
+    assert_eq!(summary.shape.name(), "straight");
+    assert!(summary.diagnostics.max_curvature < 1e-3, "{}", summary.diagnostics.max_curvature);
+    let e0 = mem.scalars[0].energies.elastic.total();
+    let e1 = summary.energies.elastic.total();
+    assert!(e1 < 1e-6 * e0.max(1e-300) || e1 < 1e-14, "elastic energy {e0} -> {e1}");
+}
+
+#[test]
+fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
+    let config = ModelConfig {
+        grid: Grid::new(16, 10.0),
+        kernel_cells: 1,
+        geometry: RodGeometry { length: 6.0, points: 40, perturbation: 1e-2 },
+        material: RodMaterial { intrinsic: DVec3::new(1.0, 0.5, 3.0 * PI), ..RodMaterial::default() },
+        ..ModelConfig::default()
+    };
+    let mut model = Model::new(config);
+    let mut worst_momentum: f64 = 0.0;
+    for _ in 0..1000 {
+        model.step(0.01);
+        let u = model.fluid().velocity();
+        let scale = u.max_norm().max(1e-300) * config.grid.cells() as f64;
+        for s in u.sums() {
+            worst_momentum = worst_momentum.max(s.abs() / scale);
+        }
+    }
+    assert!(model.fluid().velocity().max_norm() > 1e-6, "the rod must have moved the fluid");
+    assert!(worst_momentum < 1e-12, "relative mean momentum {worst_momentum}");
+    let err = model.rod().orthonormality_error();
+    assert!(err < 1e-12, "orthonormality error {err}");
+}
+
+#[test]
+fn the_same_scene_twice_is_bit_identical() {
+    let config = ModelConfig { geometry: RodGeometry { points: 60, ..RodGeometry::default() }, ..config32(0.0, 4.0 * PI) };
+    let a = run(config, 0.02, 1.0).2;
+    let b = run(config, 0.02, 1.0).2;
+    assert_eq!(a.model.rod(), b.model.rod());
+    assert_eq!(a.model.fluid().velocity(), b.model.fluid().velocity());
+}
+
+#[test]
+fn energy_is_dissipated_by_a_relaxing_rod() {
+    // A passive rod in a viscous fluid: elastic + kinetic energy does not grow.
+    let config = ModelConfig { geometry: RodGeometry { points: 60, ..RodGeometry::default() }, ..config32(1.5, PI) };
+    let (_, mem, _) = run(config, 0.02, 3.0);
+    let totals: Vec<f64> = mem.scalars.iter().map(|r| r.energies.total()).collect();
+    for w in totals.windows(2) {
+        assert!(w[1] <= w[0] * (1.0 + 1e-9) + 1e-12, "energy rose {} -> {}", w[0], w[1]);
+    }
+}
