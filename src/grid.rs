@@ -16,7 +16,11 @@ impl Grid {
     /// A grid of `n` cells per side on a box of side `side`.
     pub fn new(n: usize, side: f64) -> Self {
         debug_assert!(n >= 4 && n % 2 == 0);
-        Grid { n, side, h: side / n as f64 }
+        Grid {
+            n,
+            side,
+            h: side / n as f64,
+        }
     }
 
     /// Number of cells, `N³`.
@@ -53,7 +57,9 @@ impl VectorField {
     /// A zero field on `grid`.
     pub fn zeros(grid: &Grid) -> Self {
         let c = grid.cells();
-        VectorField { comps: [vec![0.0; c], vec![0.0; c], vec![0.0; c]] }
+        VectorField {
+            comps: [vec![0.0; c], vec![0.0; c], vec![0.0; c]],
+        }
     }
 
     /// Sets every component to zero (no allocation).
@@ -65,7 +71,10 @@ impl VectorField {
 
     /// `Σ |u|² ` over the cells (multiply by `½ ρ h³` for kinetic energy).
     pub fn sum_squares(&self) -> f64 {
-        self.comps.iter().map(|c| c.iter().map(|v| v * v).sum::<f64>()).sum()
+        self.comps
+            .iter()
+            .map(|c| c.iter().map(|v| v * v).sum::<f64>())
+            .sum()
     }
 
     /// Largest `|u|` over the cells.
@@ -81,7 +90,11 @@ impl VectorField {
 
     /// Component sums `Σ u` (mean momentum times `N³ / ρ`).
     pub fn sums(&self) -> [f64; 3] {
-        [self.comps[0].iter().sum(), self.comps[1].iter().sum(), self.comps[2].iter().sum()]
+        [
+            self.comps[0].iter().sum(),
+            self.comps[1].iter().sum(),
+            self.comps[2].iter().sum(),
+        ]
     }
 
     /// True when every value is finite.

@@ -31,15 +31,45 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene and write recordings.
-    #[command(after_help = "Examples:\n  ibrod run\n  ibrod run plectoneme --out recordings/p.rrd --out recordings/p.mcap\n  \
-ibrod run assets/scenes/helix.toml --set rod.twist=0.5pi --until 5\n  ibrod run loop --steps 100 --quiet --summary-json summary.json")]
+    #[command(
+        after_help = "Examples:\n  ibrod run\n  ibrod run plectoneme --out recordings/p.rrd --out recordings/p.mcap\n  \
+ibrod run assets/scenes/helix.toml --set rod.twist=0.5pi --until 5\n  ibrod run loop --steps 100 --quiet --summary-json summary.json"
+    )]
     Run(RunArgs),
     /// List the preset scenes (or every scene key with --reference).
-    #[command(after_help = "Examples:\n  ibrod scenes\n  ibrod scenes --reference\n  ibrod scenes --show loop")]
+    #[command(
+        after_help = "Examples:\n  ibrod scenes\n  ibrod scenes --reference\n  ibrod scenes --show loop"
+    )]
     Scenes(ScenesArgs),
+    /// List a recording (.rrd or .mcap) or print one frame or one point.
+    #[command(
+        after_help = "Examples:\n  ibrod inspect recordings/loop.rrd\n  ibrod inspect recordings/loop.mcap --time 2.5\n  \
+ibrod inspect recordings/loop.rrd --step 100 --json\n  ibrod inspect recordings/loop.mcap --point 60"
+    )]
+    Inspect(InspectArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
-    #[command(after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --grid 32 --json")]
+    #[command(
+        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --grid 32 --json"
+    )]
     Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// Recording file (.rrd or .mcap).
+    file: PathBuf,
+    /// Print the geometry frame of step N.
+    #[arg(long, value_name = "N", conflicts_with = "time")]
+    step: Option<u64>,
+    /// Print the geometry frame nearest to T seconds.
+    #[arg(long, value_name = "T")]
+    time: Option<f64>,
+    /// Follow point K through all frames (or show it in the chosen frame).
+    #[arg(long, value_name = "K")]
+    point: Option<usize>,
+    /// Machine-readable output at full precision.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -119,7 +149,10 @@ fn threads(n: Option<usize>) -> Result<()> {
         if t == 0 {
             return Err(BadInput("--threads 0: must be at least 1".into()).into());
         }
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| BadInput(format!("--threads {t}: {e}")))?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .map_err(|e| BadInput(format!("--threads {t}: {e}")))?;
     }
     Ok(())
 }
@@ -129,18 +162,27 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let scene = load_scene(args.scene.as_deref(), &args.set)?;
     if let Some(t) = args.until {
         if !(t > 0.0 && t.is_finite()) {
-            return Err(BadInput(format!("--until {t}: must be a positive number of seconds")).into());
+            return Err(
+                BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
+            );
         }
     }
     if args.steps == Some(0) {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
     }
-    let outputs = if args.out.is_empty() { scene.outputs.clone() } else { args.out.clone() };
+    let outputs = if args.out.is_empty() {
+        scene.outputs.clone()
+    } else {
+        args.out.clone()
+    };
     for p in &outputs {
         ibrod::record::check_writable(p)?;
     }
     if let Some(p) = &args.summary_json {
-        std::fs::write(p, b"").map_err(|e| RecordError::Io { path: p.clone(), reason: e.to_string() })?;
+        std::fs::write(p, b"").map_err(|e| RecordError::Io {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
     }
     let interrupt = Arc::new(AtomicBool::new(false));
     {
@@ -148,13 +190,21 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         // A second Ctrl-C while finishing is ignored; the files are being closed.
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
     }
-    let opts = RunOptions { until: args.until, steps: args.steps, outputs, interrupt: Some(interrupt), wall_time: None };
+    let opts = RunOptions {
+        until: args.until,
+        steps: args.steps,
+        outputs,
+        interrupt: Some(interrupt),
+        wall_time: None,
+    };
     let end = opts.until.unwrap_or(scene.end_time);
     let bar = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(1000);
         b.set_style(
-            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {msg} (ETA {eta})")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {msg} (ETA {eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         b
     });
@@ -166,7 +216,10 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
                 last = std::time::Instant::now();
                 b.set_position(((p.time / end).min(1.0) * 1000.0) as u64);
                 let rate = p.step as f64 / started.elapsed().as_secs_f64().max(1e-9);
-                b.set_message(format!("t = {:.3}/{end} s  {rate:.1} steps/s  E = {:.4e}", p.time, p.energy));
+                b.set_message(format!(
+                    "t = {:.3}/{end} s  {rate:.1} steps/s  E = {:.4e}",
+                    p.time, p.energy
+                ));
             }
         }
     };
@@ -179,7 +232,10 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         Err(e) => {
             eprintln!("ibrod: {e}");
             for p in &opts.outputs {
-                eprintln!("ibrod: {} was finished with the last good frame", p.display());
+                eprintln!(
+                    "ibrod: {} was finished with the last good frame",
+                    p.display()
+                );
             }
             return Ok(ExitCode::from(1));
         }
@@ -189,7 +245,10 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     }
     if let Some(p) = &args.summary_json {
         let text = serde_json::to_string_pretty(&study::summary_json(&scene, &summary, &files))?;
-        std::fs::write(p, text).map_err(|e| RecordError::Io { path: p.clone(), reason: e.to_string() })?;
+        std::fs::write(p, text).map_err(|e| RecordError::Io {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
     }
     if let Some(why) = &summary.stopped_early {
         eprintln!("ibrod: stopped early ({why}); recordings were finished properly");
@@ -199,10 +258,18 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
 
 fn cmd_scenes(args: ScenesArgs) -> Result<ExitCode> {
     if let Some(name) = args.show {
-        let (_, text) = PRESETS
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| SceneError::UnknownPreset { name: name.clone(), presets: PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ") })?;
+        let (_, text) =
+            PRESETS
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| SceneError::UnknownPreset {
+                    name: name.clone(),
+                    presets: PRESETS
+                        .iter()
+                        .map(|(n, _)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })?;
         print!("{text}");
         return Ok(ExitCode::SUCCESS);
     }
@@ -215,9 +282,24 @@ fn cmd_scenes(args: ScenesArgs) -> Result<ExitCode> {
     }
     for (name, _) in PRESETS {
         let scene = Scene::load(name)?;
-        let desc = scene.get("description").and_then(|v| v.as_str()).unwrap_or("").to_string();
+        let desc = scene
+            .get("description")
+            .and_then(|v| v.as_str())
+            .unwrap_or("")
+            .to_string();
         println!("{name:<14} {desc}");
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_inspect(args: InspectArgs) -> Result<ExitCode> {
+    let opts = ibrod::playback::InspectOptions {
+        step: args.step,
+        time: args.time,
+        point: args.point,
+        json: args.json,
+    };
+    print!("{}", ibrod::playback::inspect(&args.file, &opts)?);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -243,11 +325,19 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
         reports.push(report);
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&reports.iter().map(|r| r.json()).collect::<Vec<_>>())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&reports.iter().map(|r| r.json()).collect::<Vec<_>>())?
+        );
     } else if reports.len() > 1 {
         let one = reports[0].step;
         for r in &reports[1..] {
-            println!("speed-up {} threads over {}: {:.2}x", r.options.threads, reports[0].options.threads, one / r.step);
+            println!(
+                "speed-up {} threads over {}: {:.2}x",
+                r.options.threads,
+                reports[0].options.threads,
+                one / r.step
+            );
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -259,6 +349,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Scenes(a) => cmd_scenes(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Inspect(a) => cmd_inspect(a),
     };
     match result {
         Ok(code) => code,

@@ -104,7 +104,11 @@ pub struct RodGeometry {
 
 impl Default for RodGeometry {
     fn default() -> Self {
-        RodGeometry { length: 6.0, points: 120, perturbation: 1e-4 }
+        RodGeometry {
+            length: 6.0,
+            points: 120,
+            perturbation: 1e-4,
+        }
     }
 }
 
@@ -169,7 +173,12 @@ impl Model {
     pub fn new(config: ModelConfig) -> Self {
         let g = config.grid;
         let centre = DVec3::splat(g.side / 2.0);
-        let rod = initial::perturbed_straight(config.geometry.length, config.geometry.points, config.geometry.perturbation, centre);
+        let rod = initial::perturbed_straight(
+            config.geometry.length,
+            config.geometry.points,
+            config.geometry.perturbation,
+            centre,
+        );
         Self::with_rod(config, rod)
     }
 
@@ -206,7 +215,12 @@ impl Model {
         self.fluid.begin_step(dt);
         clock.lap(&mut self.timings, Stage::Advection);
         self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        self.stencils.spread(&g, &self.loads.force, &self.loads.torque, self.fluid.rhs_mut());
+        self.stencils.spread(
+            &g,
+            &self.loads.force,
+            &self.loads.torque,
+            self.fluid.rhs_mut(),
+        );
         clock.lap(&mut self.timings, Stage::Spread);
         // 3. Fluid.
         self.fluid.transform_rhs();
@@ -216,7 +230,12 @@ impl Model {
         self.fluid.transform_velocity();
         clock.lap(&mut self.timings, Stage::InverseTransforms);
         // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
-        self.stencils.interpolate(&g, self.fluid.velocity(), &mut self.velocity, &mut self.spin);
+        self.stencils.interpolate(
+            &g,
+            self.fluid.velocity(),
+            &mut self.velocity,
+            &mut self.spin,
+        );
         clock.lap(&mut self.timings, Stage::Interpolate);
         // 5. X^{n+1}, D^{n+1}; loads of the new state for the next step.
         self.rod.advance(&self.velocity, &self.spin, dt);

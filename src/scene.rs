@@ -52,30 +52,175 @@ pub struct KeySpec {
 
 /// Every key a scene file may hold, with its default (paper Table I).
 pub const SCHEMA: &[KeySpec] = &[
-    KeySpec { key: "name", kind: Kind::Text, unit: "", default: "\"custom\"", doc: "scene name (recordings default to recordings/<name>.rrd)" },
-    KeySpec { key: "description", kind: Kind::Text, unit: "", default: "\"\"", doc: "one line saying what the scene shows" },
-    KeySpec { key: "fluid.density", kind: Kind::Number, unit: "g/cm³", default: "1.0", doc: "fluid density ρ" },
-    KeySpec { key: "fluid.viscosity", kind: Kind::Number, unit: "g/(cm s)", default: "0.01", doc: "dynamic viscosity μ" },
-    KeySpec { key: "fluid.box", kind: Kind::Number, unit: "cm", default: "10.0", doc: "side Lb of the periodic box" },
-    KeySpec { key: "fluid.grid", kind: Kind::Integer, unit: "cells", default: "64", doc: "cells N per side (even)" },
-    KeySpec { key: "rod.length", kind: Kind::Number, unit: "cm", default: "6.0", doc: "rest length L" },
-    KeySpec { key: "rod.points", kind: Kind::Integer, unit: "", default: "120", doc: "number of rod points M" },
-    KeySpec { key: "rod.bending_modulus", kind: Kind::Pair, unit: "g cm³/s²", default: "[0.3, 0.3]", doc: "bending moduli [a1, a2]" },
-    KeySpec { key: "rod.twist_modulus", kind: Kind::Number, unit: "g cm³/s²", default: "0.2", doc: "twist modulus a3" },
-    KeySpec { key: "rod.shear_modulus", kind: Kind::Pair, unit: "g cm/s²", default: "[54.0, 54.0]", doc: "shear moduli [b1, b2]" },
-    KeySpec { key: "rod.stretch_modulus", kind: Kind::Number, unit: "g cm/s²", default: "54.0", doc: "stretch modulus b3" },
-    KeySpec { key: "rod.curvature", kind: Kind::Pair, unit: "1/cm", default: "[0.0, 0.0]", doc: "intrinsic curvature [κ1, κ2]" },
-    KeySpec { key: "rod.twist", kind: Kind::Number, unit: "1/cm", default: "0.0", doc: "intrinsic twist τ (\"4pi\" accepted)" },
-    KeySpec { key: "rod.perturbation", kind: Kind::Number, unit: "", default: "1e-4", doc: "initial perturbation ε" },
-    KeySpec { key: "kernel.width", kind: Kind::Width, unit: "cm", default: "0.15625", doc: "kernel width c, an integer multiple of h (\"2h\" accepted)" },
-    KeySpec { key: "time.step", kind: Kind::NumberOrAuto, unit: "s", default: "0.01", doc: "time step dt, or \"auto\"" },
-    KeySpec { key: "time.end", kind: Kind::Number, unit: "s", default: "5.0", doc: "simulated end time" },
-    KeySpec { key: "time.scheme", kind: Kind::Text, unit: "", default: "\"euler\"", doc: "time-stepping scheme: euler" },
-    KeySpec { key: "record.every", kind: Kind::Integer, unit: "steps", default: "10", doc: "geometry every N steps (energies every step)" },
-    KeySpec { key: "record.streams", kind: Kind::List, unit: "", default: "[\"centerline\", \"ribbon\", \"triads\", \"energies\", \"diagnostics\", \"topology\"]", doc: "streams to record" },
-    KeySpec { key: "record.ribbon_width", kind: Kind::Number, unit: "cm", default: "0.1", doc: "width w of the D1 twist ribbon" },
-    KeySpec { key: "record.triad_length", kind: Kind::Number, unit: "cm", default: "0.15", doc: "length of the drawn triad arrows" },
-    KeySpec { key: "record.outputs", kind: Kind::List, unit: "", default: "[]", doc: "recording files (.rrd, .mcap); empty: recordings/<name>.rrd" },
+    KeySpec {
+        key: "name",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"custom\"",
+        doc: "scene name (recordings default to recordings/<name>.rrd)",
+    },
+    KeySpec {
+        key: "description",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"\"",
+        doc: "one line saying what the scene shows",
+    },
+    KeySpec {
+        key: "fluid.density",
+        kind: Kind::Number,
+        unit: "g/cm³",
+        default: "1.0",
+        doc: "fluid density ρ",
+    },
+    KeySpec {
+        key: "fluid.viscosity",
+        kind: Kind::Number,
+        unit: "g/(cm s)",
+        default: "0.01",
+        doc: "dynamic viscosity μ",
+    },
+    KeySpec {
+        key: "fluid.box",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "10.0",
+        doc: "side Lb of the periodic box",
+    },
+    KeySpec {
+        key: "fluid.grid",
+        kind: Kind::Integer,
+        unit: "cells",
+        default: "64",
+        doc: "cells N per side (even)",
+    },
+    KeySpec {
+        key: "rod.length",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "6.0",
+        doc: "rest length L",
+    },
+    KeySpec {
+        key: "rod.points",
+        kind: Kind::Integer,
+        unit: "",
+        default: "120",
+        doc: "number of rod points M",
+    },
+    KeySpec {
+        key: "rod.bending_modulus",
+        kind: Kind::Pair,
+        unit: "g cm³/s²",
+        default: "[0.3, 0.3]",
+        doc: "bending moduli [a1, a2]",
+    },
+    KeySpec {
+        key: "rod.twist_modulus",
+        kind: Kind::Number,
+        unit: "g cm³/s²",
+        default: "0.2",
+        doc: "twist modulus a3",
+    },
+    KeySpec {
+        key: "rod.shear_modulus",
+        kind: Kind::Pair,
+        unit: "g cm/s²",
+        default: "[54.0, 54.0]",
+        doc: "shear moduli [b1, b2]",
+    },
+    KeySpec {
+        key: "rod.stretch_modulus",
+        kind: Kind::Number,
+        unit: "g cm/s²",
+        default: "54.0",
+        doc: "stretch modulus b3",
+    },
+    KeySpec {
+        key: "rod.curvature",
+        kind: Kind::Pair,
+        unit: "1/cm",
+        default: "[0.0, 0.0]",
+        doc: "intrinsic curvature [κ1, κ2]",
+    },
+    KeySpec {
+        key: "rod.twist",
+        kind: Kind::Number,
+        unit: "1/cm",
+        default: "0.0",
+        doc: "intrinsic twist τ (\"4pi\" accepted)",
+    },
+    KeySpec {
+        key: "rod.perturbation",
+        kind: Kind::Number,
+        unit: "",
+        default: "1e-4",
+        doc: "initial perturbation ε",
+    },
+    KeySpec {
+        key: "kernel.width",
+        kind: Kind::Width,
+        unit: "cm",
+        default: "0.15625",
+        doc: "kernel width c, an integer multiple of h (\"2h\" accepted)",
+    },
+    KeySpec {
+        key: "time.step",
+        kind: Kind::NumberOrAuto,
+        unit: "s",
+        default: "0.01",
+        doc: "time step dt, or \"auto\"",
+    },
+    KeySpec {
+        key: "time.end",
+        kind: Kind::Number,
+        unit: "s",
+        default: "5.0",
+        doc: "simulated end time",
+    },
+    KeySpec {
+        key: "time.scheme",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"euler\"",
+        doc: "time-stepping scheme: euler",
+    },
+    KeySpec {
+        key: "record.every",
+        kind: Kind::Integer,
+        unit: "steps",
+        default: "10",
+        doc: "geometry every N steps (energies every step)",
+    },
+    KeySpec {
+        key: "record.streams",
+        kind: Kind::List,
+        unit: "",
+        default:
+            "[\"centerline\", \"ribbon\", \"triads\", \"energies\", \"diagnostics\", \"topology\"]",
+        doc: "streams to record",
+    },
+    KeySpec {
+        key: "record.ribbon_width",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "0.1",
+        doc: "width w of the D1 twist ribbon",
+    },
+    KeySpec {
+        key: "record.triad_length",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "0.15",
+        doc: "length of the drawn triad arrows",
+    },
+    KeySpec {
+        key: "record.outputs",
+        kind: Kind::List,
+        unit: "",
+        default: "[]",
+        doc: "recording files (.rrd, .mcap); empty: recordings/<name>.rrd",
+    },
 ];
 
 /// Preset scenes shipped in `assets/scenes/`, compiled into the binary.
@@ -84,9 +229,18 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("straight", include_str!("../assets/scenes/straight.toml")),
     ("ring", include_str!("../assets/scenes/ring.toml")),
     ("helix", include_str!("../assets/scenes/helix.toml")),
-    ("plectoneme", include_str!("../assets/scenes/plectoneme.toml")),
-    ("buckled-helix", include_str!("../assets/scenes/buckled-helix.toml")),
-    ("convergence", include_str!("../assets/scenes/convergence.toml")),
+    (
+        "plectoneme",
+        include_str!("../assets/scenes/plectoneme.toml"),
+    ),
+    (
+        "buckled-helix",
+        include_str!("../assets/scenes/buckled-helix.toml"),
+    ),
+    (
+        "convergence",
+        include_str!("../assets/scenes/convergence.toml"),
+    ),
 ];
 
 /// A scene: every key with a value (defaults filled in), plus where it came from.
@@ -134,7 +288,11 @@ fn edit_distance(a: &str, b: &str) -> usize {
     for (i, ca) in a.chars().enumerate() {
         let mut cur = vec![i + 1];
         for (j, cb) in b.iter().enumerate() {
-            cur.push((prev[j] + (ca != *cb) as usize).min(prev[j + 1] + 1).min(cur[j] + 1));
+            cur.push(
+                (prev[j] + (ca != *cb) as usize)
+                    .min(prev[j + 1] + 1)
+                    .min(cur[j] + 1),
+            );
         }
         prev = cur;
     }
@@ -147,7 +305,10 @@ fn suggestion(key: &str) -> String {
         .iter()
         .map(|s| {
             let sl = s.key.rsplit('.').next().unwrap_or(s.key);
-            (edit_distance(key, s.key).min(edit_distance(last, sl) + 1), s.key)
+            (
+                edit_distance(key, s.key).min(edit_distance(last, sl) + 1),
+                s.key,
+            )
         })
         .min();
     match best {
@@ -167,7 +328,13 @@ pub fn parse_number_text(s: &str) -> Option<f64> {
         None => (t.clone(), 1.0),
     };
     let coeff = num.strip_suffix("pi")?.trim_end_matches('*');
-    let c = if coeff.is_empty() { 1.0 } else if coeff == "-" { -1.0 } else { coeff.parse::<f64>().ok()? };
+    let c = if coeff.is_empty() {
+        1.0
+    } else if coeff == "-" {
+        -1.0
+    } else {
+        coeff.parse::<f64>().ok()?
+    };
     Some(c * std::f64::consts::PI / den)
 }
 
@@ -183,9 +350,19 @@ impl Scene {
     pub fn defaults() -> Self {
         let values = SCHEMA
             .iter()
-            .map(|s| (s.key, toml::from_str::<toml::Table>(&format!("v = {}", s.default)).expect("schema defaults are valid TOML")["v"].clone()))
+            .map(|s| {
+                (
+                    s.key,
+                    toml::from_str::<toml::Table>(&format!("v = {}", s.default))
+                        .expect("schema defaults are valid TOML")["v"]
+                        .clone(),
+                )
+            })
             .collect();
-        Scene { values, origin: "defaults".to_string() }
+        Scene {
+            values,
+            origin: "defaults".to_string(),
+        }
     }
 
     /// A preset by name or a TOML file by path.
@@ -195,26 +372,38 @@ impl Scene {
         }
         let path = Path::new(name_or_path);
         if path.exists() || name_or_path.ends_with(".toml") {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| SceneError::Unreadable { path: path.to_path_buf(), reason: e.to_string() })?;
+            let text = std::fs::read_to_string(path).map_err(|e| SceneError::Unreadable {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })?;
             return Self::from_toml(&text, &path.display().to_string());
         }
         Err(SceneError::UnknownPreset {
             name: name_or_path.to_string(),
-            presets: PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+            presets: PRESETS
+                .iter()
+                .map(|(n, _)| *n)
+                .collect::<Vec<_>>()
+                .join(", "),
         })
     }
 
     /// Parses scene TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, SceneError> {
-        let table: toml::Table =
-            toml::from_str(text).map_err(|e| SceneError::Parse { origin: origin.to_string(), message: e.message().to_string() })?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| SceneError::Parse {
+            origin: origin.to_string(),
+            message: e.message().to_string(),
+        })?;
         let mut scene = Scene::defaults();
         scene.origin = origin.to_string();
         let mut flat = Vec::new();
         flatten("", &table, &mut flat);
         for (key, value) in flat {
-            let s = spec(&key).ok_or_else(|| SceneError::UnknownKey { origin: origin.to_string(), suggestion: suggestion(&key), key: key.clone() })?;
+            let s = spec(&key).ok_or_else(|| SceneError::UnknownKey {
+                origin: origin.to_string(),
+                suggestion: suggestion(&key),
+                key: key.clone(),
+            })?;
             scene.values.insert(s.key, check_kind(s, value)?);
         }
         Ok(scene)
@@ -222,9 +411,15 @@ impl Scene {
 
     /// Applies `KEY=VALUE`, the value parsed as TOML (bare words as strings).
     pub fn set(&mut self, arg: &str) -> Result<(), SceneError> {
-        let (key, raw) = arg.split_once('=').ok_or_else(|| SceneError::BadOverride { arg: arg.to_string() })?;
+        let (key, raw) = arg.split_once('=').ok_or_else(|| SceneError::BadOverride {
+            arg: arg.to_string(),
+        })?;
         let key = key.trim();
-        let s = spec(key).ok_or_else(|| SceneError::UnknownKey { origin: "--set".to_string(), suggestion: suggestion(key), key: key.to_string() })?;
+        let s = spec(key).ok_or_else(|| SceneError::UnknownKey {
+            origin: "--set".to_string(),
+            suggestion: suggestion(key),
+            key: key.to_string(),
+        })?;
         let raw = raw.trim();
         let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
             .ok()
@@ -263,12 +458,22 @@ impl Scene {
     }
 
     fn list(&self, key: &'static str) -> Vec<String> {
-        self.values[key].as_array().map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect()).unwrap_or_default()
+        self.values[key]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_str().map(String::from))
+                    .collect()
+            })
+            .unwrap_or_default()
     }
 
     fn pair(&self, key: &'static str) -> [f64; 2] {
         match &self.values[key] {
-            toml::Value::Array(a) => [value_number(&a[0]).unwrap_or(0.0), value_number(&a[1]).unwrap_or(0.0)],
+            toml::Value::Array(a) => [
+                value_number(&a[0]).unwrap_or(0.0),
+                value_number(&a[1]).unwrap_or(0.0),
+            ],
             v => {
                 let x = value_number(v).unwrap_or(0.0);
                 if key == "rod.curvature" {
@@ -282,13 +487,21 @@ impl Scene {
 
     /// Checks every value and builds the typed parameters.
     pub fn validate(&self) -> Result<ValidScene, SceneError> {
-        let invalid = |key: &str, value: String, allowed: String| SceneError::Invalid { key: key.to_string(), value, allowed };
+        let invalid = |key: &str, value: String, allowed: String| SceneError::Invalid {
+            key: key.to_string(),
+            value,
+            allowed,
+        };
         let positive = |key: &'static str| -> Result<f64, SceneError> {
             let v = self.number(key);
             if v > 0.0 && v.is_finite() {
                 Ok(v)
             } else {
-                Err(invalid(key, describe(&self.values[key]), "must be a positive number".into()))
+                Err(invalid(
+                    key,
+                    describe(&self.values[key]),
+                    "must be a positive number".into(),
+                ))
             }
         };
         let density = positive("fluid.density")?;
@@ -296,20 +509,32 @@ impl Scene {
         let side = positive("fluid.box")?;
         let n = self.number("fluid.grid");
         if n < 8.0 || n % 2.0 != 0.0 || n > 1024.0 {
-            return Err(invalid("fluid.grid", describe(&self.values["fluid.grid"]), "must be an even whole number from 8 to 1024".into()));
+            return Err(invalid(
+                "fluid.grid",
+                describe(&self.values["fluid.grid"]),
+                "must be an even whole number from 8 to 1024".into(),
+            ));
         }
         let n = n as usize;
         let grid = Grid::new(n, side);
         let length = positive("rod.length")?;
         let points = self.number("rod.points");
         if points < 3.0 || points > 100_000.0 {
-            return Err(invalid("rod.points", describe(&self.values["rod.points"]), "must be a whole number from 3 to 100000".into()));
+            return Err(invalid(
+                "rod.points",
+                describe(&self.values["rod.points"]),
+                "must be a whole number from 3 to 100000".into(),
+            ));
         }
         let points = points as usize;
         for key in ["rod.bending_modulus", "rod.shear_modulus"] {
             let p = self.pair(key);
             if !(p[0] > 0.0 && p[1] > 0.0 && p[0].is_finite() && p[1].is_finite()) {
-                return Err(invalid(key, describe(&self.values[key]), "must be two positive numbers [x, y] (or one for both)".into()));
+                return Err(invalid(
+                    key,
+                    describe(&self.values[key]),
+                    "must be two positive numbers [x, y] (or one for both)".into(),
+                ));
             }
         }
         let twist_modulus = positive("rod.twist_modulus")?;
@@ -317,19 +542,37 @@ impl Scene {
         let curvature = self.pair("rod.curvature");
         let twist = self.number("rod.twist");
         if !curvature.iter().all(|c| c.is_finite()) || !twist.is_finite() {
-            return Err(invalid("rod.twist", describe(&self.values["rod.twist"]), "must be finite".into()));
+            return Err(invalid(
+                "rod.twist",
+                describe(&self.values["rod.twist"]),
+                "must be finite".into(),
+            ));
         }
         let perturbation = self.number("rod.perturbation");
         if !(0.0..0.5).contains(&perturbation) {
-            return Err(invalid("rod.perturbation", describe(&self.values["rod.perturbation"]), "must be in [0, 0.5)".into()));
+            return Err(invalid(
+                "rod.perturbation",
+                describe(&self.values["rod.perturbation"]),
+                "must be in [0, 0.5)".into(),
+            ));
         }
         let width = match &self.values["kernel.width"] {
             toml::Value::String(s) if s.trim().ends_with('h') => {
                 let m = s.trim().trim_end_matches('h');
-                let m = if m.is_empty() { Some(1.0) } else { m.parse::<f64>().ok() };
+                let m = if m.is_empty() {
+                    Some(1.0)
+                } else {
+                    m.parse::<f64>().ok()
+                };
                 match m {
                     Some(m) if m >= 1.0 && m.fract() == 0.0 => m * grid.h,
-                    _ => return Err(invalid("kernel.width", describe(&self.values["kernel.width"]), "a multiple of h must be a whole number like \"1h\", \"2h\"".into())),
+                    _ => {
+                        return Err(invalid(
+                            "kernel.width",
+                            describe(&self.values["kernel.width"]),
+                            "a multiple of h must be a whole number like \"1h\", \"2h\"".into(),
+                        ))
+                    }
                 }
             }
             v => value_number(v).unwrap_or(f64::NAN),
@@ -358,45 +601,80 @@ impl Scene {
             return Err(invalid(
                 "rod.length",
                 length.to_string(),
-                format!("the rod plus the kernel support ({} cm) must fit in the box of {side} cm", length * (1.0 + perturbation) + 4.0 * width),
+                format!(
+                    "the rod plus the kernel support ({} cm) must fit in the box of {side} cm",
+                    length * (1.0 + perturbation) + 4.0 * width
+                ),
             ));
         }
         let time_step = match &self.values["time.step"] {
             toml::Value::String(s) if s == "auto" => TimeStep::auto(),
             v => match value_number(v) {
                 Some(dt) if dt > 0.0 && dt.is_finite() => TimeStep::Fixed(dt),
-                _ => return Err(invalid("time.step", describe(v), "must be a positive number of seconds or \"auto\"".into())),
+                _ => {
+                    return Err(invalid(
+                        "time.step",
+                        describe(v),
+                        "must be a positive number of seconds or \"auto\"".into(),
+                    ))
+                }
             },
         };
         let end_time = positive("time.end")?;
         let scheme = match self.text("time.scheme").as_str() {
             "euler" => Scheme::Euler,
-            other => return Err(invalid("time.scheme", format!("\"{other}\""), "must be \"euler\"".into())),
+            other => {
+                return Err(invalid(
+                    "time.scheme",
+                    format!("\"{other}\""),
+                    "must be \"euler\"".into(),
+                ))
+            }
         };
         let every = self.number("record.every");
         if every < 1.0 {
-            return Err(invalid("record.every", describe(&self.values["record.every"]), "must be a whole number ≥ 1".into()));
+            return Err(invalid(
+                "record.every",
+                describe(&self.values["record.every"]),
+                "must be a whole number ≥ 1".into(),
+            ));
         }
         let mut streams = Streams::none();
         for name in self.list("record.streams") {
             if !streams.enable(&name) {
-                return Err(invalid("record.streams", format!("\"{name}\""), format!("each stream must be one of {}", Streams::NAMES.join(", "))));
+                return Err(invalid(
+                    "record.streams",
+                    format!("\"{name}\""),
+                    format!("each stream must be one of {}", Streams::NAMES.join(", ")),
+                ));
             }
         }
         let ribbon_width = positive("record.ribbon_width")?;
         let triad_length = positive("record.triad_length")?;
         let name = self.text("name");
         if name.is_empty() || name.contains(['/', '\\']) {
-            return Err(invalid("name", format!("\"{name}\""), "must be a non-empty name without slashes".into()));
+            return Err(invalid(
+                "name",
+                format!("\"{name}\""),
+                "must be a non-empty name without slashes".into(),
+            ));
         }
-        let mut outputs: Vec<PathBuf> = self.list("record.outputs").into_iter().map(PathBuf::from).collect();
+        let mut outputs: Vec<PathBuf> = self
+            .list("record.outputs")
+            .into_iter()
+            .map(PathBuf::from)
+            .collect();
         if outputs.is_empty() {
             outputs.push(PathBuf::from(format!("recordings/{name}.rrd")));
         }
         for p in &outputs {
             let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
             if ext != "rrd" && ext != "mcap" {
-                return Err(invalid("record.outputs", format!("\"{}\"", p.display()), "each output must end in .rrd or .mcap".into()));
+                return Err(invalid(
+                    "record.outputs",
+                    format!("\"{}\"", p.display()),
+                    "each output must end in .rrd or .mcap".into(),
+                ));
             }
         }
         let material = RodMaterial {
@@ -414,7 +692,11 @@ impl Scene {
                 kernel_cells: cells,
                 fluid: FluidParams { density, viscosity },
                 material,
-                geometry: RodGeometry { length, points, perturbation },
+                geometry: RodGeometry {
+                    length,
+                    points,
+                    perturbation,
+                },
                 scheme,
             },
             time_step,
@@ -431,9 +713,15 @@ impl Scene {
 
 fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in table {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
         match v {
-            toml::Value::Table(t) if prefix.is_empty() && spec(&key).is_none() => flatten(&key, t, out),
+            toml::Value::Table(t) if prefix.is_empty() && spec(&key).is_none() => {
+                flatten(&key, t, out)
+            }
             _ => out.push((key, v.clone())),
         }
     }
@@ -449,7 +737,11 @@ fn value_number(v: &toml::Value) -> Option<f64> {
 }
 
 fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
-    let bad = |allowed: &str| SceneError::Invalid { key: s.key.to_string(), value: describe(&v), allowed: allowed.to_string() };
+    let bad = |allowed: &str| SceneError::Invalid {
+        key: s.key.to_string(),
+        value: describe(&v),
+        allowed: allowed.to_string(),
+    };
     let ok = match s.kind {
         Kind::Number => value_number(&v).is_some(),
         Kind::Integer => matches!(v, toml::Value::Integer(_)),
@@ -458,7 +750,9 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
             other => value_number(other).is_some(),
         },
         Kind::NumberOrAuto => v.as_str() == Some("auto") || value_number(&v).is_some(),
-        Kind::Width => value_number(&v).is_some() || v.as_str().is_some_and(|t| t.trim().ends_with('h')),
+        Kind::Width => {
+            value_number(&v).is_some() || v.as_str().is_some_and(|t| t.trim().ends_with('h'))
+        }
         Kind::Text => v.is_str(),
         Kind::List => v.as_array().is_some_and(|a| a.iter().all(|x| x.is_str())),
     };
@@ -510,7 +804,9 @@ mod tests {
 
     #[test]
     fn unknown_keys_suggest_the_closest() {
-        let e = Scene::from_toml("[rod]\ntwsit = 1.0\n", "t").unwrap_err().to_string();
+        let e = Scene::from_toml("[rod]\ntwsit = 1.0\n", "t")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("rod.twsit") && e.contains("rod.twist"), "{e}");
     }
 

@@ -1,7 +1,9 @@
 //! The clock, stop criteria, the non-finite guard and the recorders on their
 //! schedules (style.md "Simulation"). Only this layer decides when output is due.
 
-use crate::diagnostics::{self, classify, contact_sites, fit_helix, ContactSite, Diagnostics, HelixFit, Shape};
+use crate::diagnostics::{
+    self, classify, contact_sites, fit_helix, ContactSite, Diagnostics, HelixFit, Shape,
+};
 use crate::error::{RecordError, SimError};
 use crate::model::Model;
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
@@ -27,7 +29,9 @@ pub enum TimeStep {
 impl TimeStep {
     /// The automatic step with the default safety factor.
     pub fn auto() -> Self {
-        TimeStep::Auto { safety: AUTO_SAFETY }
+        TimeStep::Auto {
+            safety: AUTO_SAFETY,
+        }
     }
 }
 
@@ -53,7 +57,10 @@ pub struct Guard {
 
 impl Default for Guard {
     fn default() -> Self {
-        Guard { energy_factor: 1e3, energy_floor: 1e-2 }
+        Guard {
+            energy_factor: 1e3,
+            energy_floor: 1e-2,
+        }
     }
 }
 
@@ -147,12 +154,21 @@ impl Simulation {
     }
 
     fn energies(&self) -> Energies {
-        Energies { elastic: self.model.elastic_energy(), kinetic: self.model.kinetic_energy() }
+        Energies {
+            elastic: self.model.elastic_energy(),
+            kinetic: self.model.kinetic_energy(),
+        }
     }
 
     fn diagnostics(&self, expensive: bool) -> Diagnostics {
         let m = &self.model;
-        diagnostics::diagnostics(m.rod(), m.loads(), m.config().material.intrinsic.z, m.kernel().width, expensive)
+        diagnostics::diagnostics(
+            m.rod(),
+            m.loads(),
+            m.config().material.intrinsic.z,
+            m.kernel().width,
+            expensive,
+        )
     }
 
     fn next_dt(&self) -> f64 {
@@ -160,7 +176,12 @@ impl Simulation {
             TimeStep::Fixed(dt) => dt,
             TimeStep::Auto { safety } => {
                 let cfg = self.model.config();
-                let speed = self.model.point_velocities().iter().map(|v| v.length()).fold(0.0, f64::max);
+                let speed = self
+                    .model
+                    .point_velocities()
+                    .iter()
+                    .map(|v| v.length())
+                    .fold(0.0, f64::max);
                 safety * stable_time_step(cfg).min(advective_time_step(cfg.grid.h, speed))
             }
         }
@@ -180,8 +201,16 @@ impl Simulation {
         }
         let result = self.run_loop(recorders, &mut progress, start);
         let end = match &result {
-            Ok(_) => RunEnd { step: self.model.steps(), time: self.model.time(), error: None },
-            Err(e) => RunEnd { step: self.model.steps(), time: self.model.time(), error: Some(e.to_string()) },
+            Ok(_) => RunEnd {
+                step: self.model.steps(),
+                time: self.model.time(),
+                error: None,
+            },
+            Err(e) => RunEnd {
+                step: self.model.steps(),
+                time: self.model.time(),
+                error: Some(e.to_string()),
+            },
         };
         let mut finish_error: Option<RecordError> = None;
         for r in recorders.iter_mut() {
@@ -199,7 +228,14 @@ impl Simulation {
         }
     }
 
-    fn emit(&self, recorders: &mut [&mut dyn Recorder], dt: f64, scalars: bool, geometry: bool, diag: Diagnostics) -> Result<Energies, SimError> {
+    fn emit(
+        &self,
+        recorders: &mut [&mut dyn Recorder],
+        dt: f64,
+        scalars: bool,
+        geometry: bool,
+        diag: Diagnostics,
+    ) -> Result<Energies, SimError> {
         let energies = self.energies();
         let frame = Frame {
             step: self.model.steps(),
@@ -250,11 +286,18 @@ impl Simulation {
             }
             if let Some(w) = self.stop.wall_time {
                 if start.elapsed() >= w {
-                    stopped_early = Some(format!("wall time limit of {:.1} s reached", w.as_secs_f64()));
+                    stopped_early = Some(format!(
+                        "wall time limit of {:.1} s reached",
+                        w.as_secs_f64()
+                    ));
                     break;
                 }
             }
-            if self.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            if self
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
                 stopped_early = Some("interrupted".to_string());
                 break;
             }
@@ -277,14 +320,21 @@ impl Simulation {
                 });
             }
             let steps = self.model.steps();
-            let is_last = self.stop.max_steps.is_some_and(|m| steps >= m) || self.model.time() + 0.5 * self.next_dt() > end_time;
+            let is_last = self.stop.max_steps.is_some_and(|m| steps >= m)
+                || self.model.time() + 0.5 * self.next_dt() > end_time;
             let geometry = self.streams.geometry() && (steps % self.every == 0 || is_last);
             let diag = self.diagnostics(topology);
             self.emit(recorders, dt, true, geometry, diag)?;
             if geometry {
                 last_geometry_step = steps;
             }
-            peak_speed = peak_speed.max(self.model.point_velocities().iter().map(|v| v.length()).fold(0.0, f64::max));
+            peak_speed = peak_speed.max(
+                self.model
+                    .point_velocities()
+                    .iter()
+                    .map(|v| v.length())
+                    .fold(0.0, f64::max),
+            );
             if energies.elastic.bend > peak_bend.0 {
                 peak_bend = (energies.elastic.bend, self.model.time());
             }
@@ -300,7 +350,13 @@ impl Simulation {
                 last_flush = Instant::now();
             }
             if let Some(p) = progress.as_mut() {
-                p(&Progress { step: steps, time: self.model.time(), end_time, energy: energies.total(), dt });
+                p(&Progress {
+                    step: steps,
+                    time: self.model.time(),
+                    end_time,
+                    energy: energies.total(),
+                    dt,
+                });
             }
         }
         if self.streams.geometry() && last_geometry_step != self.model.steps() {
@@ -309,10 +365,18 @@ impl Simulation {
         let diag = self.diagnostics(true);
         let rod = self.model.rod();
         let contacts = contact_sites(&rod.positions, rod.spacing, self.model.kernel().width);
-        let mean_curvature = self.model.loads().strains.iter().map(|o| (o.x * o.x + o.y * o.y).sqrt()).sum::<f64>()
+        let mean_curvature = self
+            .model
+            .loads()
+            .strains
+            .iter()
+            .map(|o| (o.x * o.x + o.y * o.y).sqrt())
+            .sum::<f64>()
             / self.model.loads().strains.len().max(1) as f64;
         let shape = classify(&rod.positions, &contacts, mean_curvature);
-        let helix = matches!(shape, Shape::Helix | Shape::Ring).then(|| fit_helix(&rod.positions)).flatten();
+        let helix = matches!(shape, Shape::Helix | Shape::Ring)
+            .then(|| fit_helix(&rod.positions))
+            .flatten();
         let cfg = self.model.config();
         let reynolds = cfg.fluid.density * peak_speed * cfg.geometry.length / cfg.fluid.viscosity;
         Ok(RunSummary {
@@ -326,7 +390,11 @@ impl Simulation {
             helix,
             peak_speed,
             reynolds,
-            dt_range: if dt_range.1 > 0.0 { dt_range } else { (0.0, 0.0) },
+            dt_range: if dt_range.1 > 0.0 {
+                dt_range
+            } else {
+                (0.0, 0.0)
+            },
             peak_bend,
             extreme_writhe,
             stopped_early,
@@ -339,12 +407,19 @@ impl Simulation {
             return Some("the state became non-finite".to_string());
         }
         if total > cap {
-            return Some(format!("the total energy grew to {total:.3e} (over {cap:.3e}, 1000× its start)"));
+            return Some(format!(
+                "the total energy grew to {total:.3e} (over {cap:.3e}, 1000× its start)"
+            ));
         }
         None
     }
 
-    fn record_previous(&mut self, recorders: &mut [&mut dyn Recorder], step: u64, time: f64) -> Result<(), SimError> {
+    fn record_previous(
+        &mut self,
+        recorders: &mut [&mut dyn Recorder],
+        step: u64,
+        time: f64,
+    ) -> Result<(), SimError> {
         let rod = &self.previous;
         let mut loads = crate::rod::RodLoads::new(rod.n_points());
         loads.compute(rod, &self.model.config().material);

@@ -23,8 +23,12 @@ pub fn stable_time_step(config: &ModelConfig) -> f64 {
     let ds = config.geometry.length / (config.geometry.points.max(2) - 1) as f64;
     let q = (std::f64::consts::PI / (2.0 * c)).min(std::f64::consts::PI / ds);
     let mat = &config.material;
-    let b = mat.shear_modulus[0].max(mat.shear_modulus[1]).max(mat.stretch_modulus);
-    let a = mat.bending_modulus[0].max(mat.bending_modulus[1]).max(mat.twist_modulus);
+    let b = mat.shear_modulus[0]
+        .max(mat.shear_modulus[1])
+        .max(mat.stretch_modulus);
+    let a = mat.bending_modulus[0]
+        .max(mat.bending_modulus[1])
+        .max(mat.twist_modulus);
     let stiffness = b * q * q + a * q.powi(4);
     let mass = config.fluid.density * (2.0 * c).powi(2);
     let drag = 4.0 * std::f64::consts::PI * config.fluid.viscosity;

@@ -29,11 +29,17 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate() {
     let config = ModelConfig {
-        material: RodMaterial { intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI), ..RodMaterial::default() },
+        material: RodMaterial {
+            intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI),
+            ..RodMaterial::default()
+        },
         ..ModelConfig::default()
     };
     for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
         let counts: Vec<usize> = pool.install(|| {
             let mut model = Model::new(config);
             // Warm-up: the first steps start the pool's threads.
@@ -48,6 +54,9 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate() {
                 .collect()
         });
         eprintln!("{threads} thread(s): allocations per step {counts:?}");
-        assert!(counts.iter().all(|&c| c == 0), "{threads} thread(s): allocations per step {counts:?}");
+        assert!(
+            counts.iter().all(|&c| c == 0),
+            "{threads} thread(s): allocations per step {counts:?}"
+        );
     }
 }

@@ -554,11 +554,37 @@ fn sample_pictures() {
     plot_lines(&series, &axes)
         .write_png(dir.join("study_logx.png"))
         .expect("write");
+    // An 800×600 animation turning around the loop (one camera for all frames).
+    let start = std::time::Instant::now();
+    let views: Vec<View> = (0..4)
+        .map(|i| View {
+            azimuth_deg: Some(-90.0 + 30.0 * i as f64),
+            ..view
+        })
+        .collect();
+    let frames = views.iter().map(|v| {
+        let cam = Camera::for_frame(&loop_frame, v, &style, 1);
+        render_frame_with(
+            &loop_frame,
+            &cam,
+            &style,
+            &[format!("azimuth {:.0}", v.angles_deg().0)],
+        )
+    });
+    assert_eq!(
+        write_gif(frames, 4.0, dir.join("loop_turn.gif")).expect("gif"),
+        4
+    );
+    eprintln!(
+        "4 frames 800x600 rendered + GIF-encoded in {:?}",
+        start.elapsed()
+    );
     for f in [
         "helix_iso.png",
         "loop_side.png",
         "loop_ribbon.png",
         "study_logx.png",
+        "loop_turn.gif",
     ] {
         assert!(dir.join(f).metadata().expect("written").len() > 1000);
     }

@@ -31,7 +31,10 @@ pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
     if pts.len() < 8 {
         return None;
     }
-    let tangents: Vec<DVec3> = pts.windows(3).map(|w| (w[2] - w[0]).normalize_or_zero()).collect();
+    let tangents: Vec<DVec3> = pts
+        .windows(3)
+        .map(|w| (w[2] - w[0]).normalize_or_zero())
+        .collect();
     let mean = tangents.iter().sum::<DVec3>() / tangents.len() as f64;
     let mut cov = DMat3::ZERO;
     for t in &tangents {
@@ -43,7 +46,9 @@ pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
         return None;
     }
     let (values, vectors) = symmetric_eigen(cov);
-    let smallest = (0..3).min_by(|&a, &b| values[a].total_cmp(&values[b])).expect("three values");
+    let smallest = (0..3)
+        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+        .expect("three values");
     let mut axis = vectors.col(smallest).normalize();
     if axis.dot(mean) < 0.0 {
         axis = -axis;
@@ -69,7 +74,10 @@ pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
         return None;
     }
     let radius = r2.sqrt();
-    let misfit = (plane.iter().map(|&(x, y)| (((x - cx).powi(2) + (y - cy).powi(2)).sqrt() - radius).powi(2)).sum::<f64>()
+    let misfit = (plane
+        .iter()
+        .map(|&(x, y)| (((x - cx).powi(2) + (y - cy).powi(2)).sqrt() - radius).powi(2))
+        .sum::<f64>()
         / plane.len() as f64)
         .sqrt()
         / radius;
@@ -92,15 +100,28 @@ pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
     }
     let heights: Vec<f64> = pts.iter().map(|p| p.dot(axis)).collect();
     let n = angles.len() as f64;
-    let (ma, mh) = (angles.iter().sum::<f64>() / n, heights.iter().sum::<f64>() / n);
-    let sxy: f64 = angles.iter().zip(&heights).map(|(a, h)| (a - ma) * (h - mh)).sum();
+    let (ma, mh) = (
+        angles.iter().sum::<f64>() / n,
+        heights.iter().sum::<f64>() / n,
+    );
+    let sxy: f64 = angles
+        .iter()
+        .zip(&heights)
+        .map(|(a, h)| (a - ma) * (h - mh))
+        .sum();
     let sxx: f64 = angles.iter().map(|a| (a - ma).powi(2)).sum();
     if sxx <= 0.0 {
         return None;
     }
     let pitch = sxy / sxx;
     let centre = e1 * cx + e2 * cy + axis * mh;
-    Some(HelixFit { axis, centre, radius, pitch, misfit })
+    Some(HelixFit {
+        axis,
+        centre,
+        radius,
+        pitch,
+        misfit,
+    })
 }
 
 /// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations.
@@ -170,7 +191,9 @@ mod tests {
 
     #[test]
     fn a_straight_line_has_no_helix() {
-        let pts: Vec<DVec3> = (0..50).map(|k| DVec3::new(0.0, 0.0, k as f64 * 0.1)).collect();
+        let pts: Vec<DVec3> = (0..50)
+            .map(|k| DVec3::new(0.0, 0.0, k as f64 * 0.1))
+            .collect();
         assert!(fit_helix(&pts).is_none());
     }
 }

@@ -39,12 +39,20 @@ pub fn writhe(positions: &[DVec3]) -> f64 {
 
 /// Largest bending curvature `sqrt(Ω1² + Ω2²)` over the segments, 1/cm.
 pub fn max_curvature(loads: &RodLoads) -> f64 {
-    loads.strains.iter().map(|o| (o.x * o.x + o.y * o.y).sqrt()).fold(0.0, f64::max)
+    loads
+        .strains
+        .iter()
+        .map(|o| (o.x * o.x + o.y * o.y).sqrt())
+        .fold(0.0, f64::max)
 }
 
 /// `max | |X'| - 1 |` over the segments.
 pub fn stretch_error(loads: &RodLoads) -> f64 {
-    loads.tangents.iter().map(|t| (t.length() - 1.0).abs()).fold(0.0, f64::max)
+    loads
+        .tangents
+        .iter()
+        .map(|t| (t.length() - 1.0).abs())
+        .fold(0.0, f64::max)
 }
 
 /// `max (1 - D3·X'/|X'|)` over the segments, with the midpoint `D3`.
@@ -79,13 +87,20 @@ pub struct Diagnostics {
 }
 
 /// Evaluates the diagnostics; the O(M²) ones only when `expensive` is set.
-pub fn diagnostics(rod: &Rod, loads: &RodLoads, intrinsic_twist: f64, kernel_width: f64, expensive: bool) -> Diagnostics {
+pub fn diagnostics(
+    rod: &Rod,
+    loads: &RodLoads,
+    intrinsic_twist: f64,
+    kernel_width: f64,
+    expensive: bool,
+) -> Diagnostics {
     let tw = twist(loads, rod.spacing);
     Diagnostics {
         twist: tw,
         excess_twist: tw - intrinsic_twist * rod.length() / (2.0 * PI),
         writhe: expensive.then(|| writhe(&rod.positions)),
-        contact_sites: expensive.then(|| contact_sites(&rod.positions, rod.spacing, kernel_width).len()),
+        contact_sites: expensive
+            .then(|| contact_sites(&rod.positions, rod.spacing, kernel_width).len()),
         orthonormality_error: rod.orthonormality_error(),
         stretch_error: stretch_error(loads),
         tangent_misalignment: tangent_misalignment(loads),
@@ -99,14 +114,17 @@ mod tests {
 
     #[test]
     fn writhe_of_a_planar_curve_is_zero_and_of_a_helix_matches_the_closed_form_sign() {
-        let planar: Vec<DVec3> = (0..50).map(|k| DVec3::new((k as f64 * 0.1).cos(), (k as f64 * 0.1).sin(), 0.0)).collect();
+        let planar: Vec<DVec3> = (0..50)
+            .map(|k| DVec3::new((k as f64 * 0.1).cos(), (k as f64 * 0.1).sin(), 0.0))
+            .collect();
         assert!(writhe(&planar).abs() < 1e-12);
         let helix = |hand: f64| -> Vec<DVec3> {
-            (0..400).map(|k| {
-                let t = k as f64 * 0.05;
-                DVec3::new(t.cos(), hand * t.sin(), 0.3 * t)
-            })
-            .collect()
+            (0..400)
+                .map(|k| {
+                    let t = k as f64 * 0.05;
+                    DVec3::new(t.cos(), hand * t.sin(), 0.3 * t)
+                })
+                .collect()
         };
         let right = writhe(&helix(1.0));
         let left = writhe(&helix(-1.0));

@@ -56,9 +56,22 @@ pub fn contact_sites(positions: &[DVec3], spacing: f64, kernel_width: f64) -> Ve
         let r = root(&mut label, a);
         let (i, j, d) = pairs[a];
         match sites.iter_mut().find(|(l, _)| *l == r) {
-            Some((_, s)) if d < s.distance => *s = ContactSite { first: i, second: j, distance: d },
+            Some((_, s)) if d < s.distance => {
+                *s = ContactSite {
+                    first: i,
+                    second: j,
+                    distance: d,
+                }
+            }
             Some(_) => {}
-            None => sites.push((r, ContactSite { first: i, second: j, distance: d })),
+            None => sites.push((
+                r,
+                ContactSite {
+                    first: i,
+                    second: j,
+                    distance: d,
+                },
+            )),
         }
     }
     let mut out: Vec<ContactSite> = sites.into_iter().map(|(_, s)| s).collect();
@@ -98,7 +111,10 @@ impl Shape {
 
     /// True for the buckled classes (self-contact).
     pub fn is_buckled(&self) -> bool {
-        matches!(self, Shape::Loop | Shape::Plectoneme | Shape::LoopPlectoneme)
+        matches!(
+            self,
+            Shape::Loop | Shape::Plectoneme | Shape::LoopPlectoneme
+        )
     }
 }
 
@@ -112,25 +128,45 @@ impl fmt::Display for Shape {
 pub const STRAIGHT_CURVATURE: f64 = 0.05;
 
 /// Classifies a state from its contact sites, its mean curvature and a helix
-/// fit: contacts decide loop / plectoneme; otherwise the mean curvature
-/// separates straight from curved, and the fitted pitch relative to the radius
-/// separates ring (|p| < 0.05 r) from helix.
+/// fit. A centerline that a circle fits well (misfit < 5 %) with no rise
+/// (|p| < 0.05 r) is a ring even where its strands touch (a closed or
+/// multi-covered ring); otherwise contacts decide loop / plectoneme, the mean
+/// curvature separates straight from curved, and the fitted pitch separates
+/// ring from helix.
 pub fn classify(positions: &[DVec3], sites: &[ContactSite], mean_curvature: f64) -> Shape {
+    let fit = if mean_curvature >= STRAIGHT_CURVATURE {
+        fit_helix(positions)
+    } else {
+        None
+    };
+    let planar_circle = fit.is_some_and(|f| f.misfit < 0.05 && f.pitch.abs() < 0.05 * f.radius);
+    if planar_circle {
+        return Shape::Ring;
+    }
     match sites.len() {
         0 => {}
         1 => return Shape::Loop,
         _ => {
             // Nested: each later site lies inside the span of the first.
-            let outer = sites.iter().max_by(|a, b| (a.second - a.first).cmp(&(b.second - b.first))).expect("non-empty");
-            let nested = sites.iter().all(|s| s.first >= outer.first && s.second <= outer.second);
-            return if nested { Shape::Plectoneme } else { Shape::LoopPlectoneme };
+            let outer = sites
+                .iter()
+                .max_by(|a, b| (a.second - a.first).cmp(&(b.second - b.first)))
+                .expect("non-empty");
+            let nested = sites
+                .iter()
+                .all(|s| s.first >= outer.first && s.second <= outer.second);
+            return if nested {
+                Shape::Plectoneme
+            } else {
+                Shape::LoopPlectoneme
+            };
         }
     }
     if mean_curvature < STRAIGHT_CURVATURE {
         return Shape::Straight;
     }
-    match fit_helix(positions) {
-        Some(fit) if fit.pitch.abs() < 0.05 * fit.radius => Shape::Ring,
+    match fit {
+        Some(f) if f.pitch.abs() < 0.05 * f.radius => Shape::Ring,
         _ => Shape::Helix,
     }
 }

@@ -56,7 +56,10 @@ impl RealFft3 {
         let fwd = cp.plan_fft_forward(n);
         let inv = cp.plan_fft_inverse(n);
         let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len()).max(1);
-        let cplx_scratch_len = fwd.get_inplace_scratch_len().max(inv.get_inplace_scratch_len()).max(1);
+        let cplx_scratch_len = fwd
+            .get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len())
+            .max(1);
         let zero = C64::new(0.0, 0.0);
         RealFft3 {
             n,
@@ -99,7 +102,8 @@ impl RealFft3 {
             .zip(self.real_scratch.par_chunks_mut(rs))
             .for_each(|((input, output), scratch)| {
                 for (inp, out) in input.chunks_mut(n).zip(output.chunks_mut(nh)) {
-                    r2c.process_with_scratch(inp, out, scratch).expect("sizes fixed at planning");
+                    r2c.process_with_scratch(inp, out, scratch)
+                        .expect("sizes fixed at planning");
                 }
             });
         let lines = &self.lines;

@@ -19,7 +19,10 @@ pub struct FluidParams {
 
 impl Default for FluidParams {
     fn default() -> Self {
-        FluidParams { density: 1.0, viscosity: 0.01 }
+        FluidParams {
+            density: 1.0,
+            viscosity: 0.01,
+        }
     }
 }
 
@@ -47,7 +50,13 @@ impl FluidSolver {
         let len = fft.spectrum_len();
         let zero = C64::new(0.0, 0.0);
         let gradient_symbol = (0..n)
-            .map(|m| if m == 0 || 2 * m == n { 0.0 } else { (2.0 * PI * m as f64 / n as f64).sin() / grid.h })
+            .map(|m| {
+                if m == 0 || 2 * m == n {
+                    0.0
+                } else {
+                    (2.0 * PI * m as f64 / n as f64).sin() / grid.h
+                }
+            })
             .collect();
         let laplacian_symbol = (0..n)
             .map(|m| -4.0 / (grid.h * grid.h) * (PI * m as f64 / n as f64).sin().powi(2))
@@ -193,7 +202,15 @@ pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut Vector
                     let lp = (l + 1) % n;
                     let lm = (l + n - 1) % n;
                     let c = i0 + j0 + l;
-                    let nb = [i0 + j0 + l, ip + j0 + l, im + j0 + l, i0 + jp + l, i0 + jm + l, i0 + j0 + lp, i0 + j0 + lm];
+                    let nb = [
+                        i0 + j0 + l,
+                        ip + j0 + l,
+                        im + j0 + l,
+                        i0 + jp + l,
+                        i0 + jm + l,
+                        i0 + j0 + lp,
+                        i0 + j0 + lm,
+                    ];
                     let (vx, vy, vz) = (ux[c], uy[c], uz[c]);
                     let mut s = [0.0; 3];
                     for (comp, field) in [ux, uy, uz].iter().enumerate() {
@@ -220,7 +237,9 @@ mod tests {
     use super::*;
 
     fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
@@ -235,11 +254,13 @@ mod tests {
     fn max_divergence(g: &Grid, u: &VectorField) -> f64 {
         let n = g.n as i64;
         let mut worst: f64 = 0.0;
-        let at = |c: usize, i: i64, j: i64, l: i64| u.comps[c][g.index(g.wrap(i), g.wrap(j), g.wrap(l))];
+        let at =
+            |c: usize, i: i64, j: i64, l: i64| u.comps[c][g.index(g.wrap(i), g.wrap(j), g.wrap(l))];
         for i in 0..n {
             for j in 0..n {
                 for l in 0..n {
-                    let d = (at(0, i + 1, j, l) - at(0, i - 1, j, l) + at(1, i, j + 1, l) - at(1, i, j - 1, l)
+                    let d = (at(0, i + 1, j, l) - at(0, i - 1, j, l) + at(1, i, j + 1, l)
+                        - at(1, i, j - 1, l)
                         + at(2, i, j, l + 1)
                         - at(2, i, j, l - 1))
                         / (2.0 * g.h);
@@ -254,7 +275,13 @@ mod tests {
     fn projection_leaves_discrete_divergence_at_round_off() {
         let g = Grid::new(16, 10.0);
         let mut seed = 3;
-        let mut fluid = FluidSolver::new(g, FluidParams { density: 1.0, viscosity: 0.1 });
+        let mut fluid = FluidSolver::new(
+            g,
+            FluidParams {
+                density: 1.0,
+                viscosity: 0.1,
+            },
+        );
         *fluid.rhs_mut() = random_field(&g, &mut seed);
         fluid.finish_step(0.01);
         let div = max_divergence(&g, fluid.velocity());
@@ -266,7 +293,13 @@ mod tests {
     fn a_fourier_mode_decays_by_the_backward_euler_factor() {
         let g = Grid::new(16, 10.0);
         let (rho, mu, dt) = (1.0, 0.5, 0.05);
-        let mut fluid = FluidSolver::new(g, FluidParams { density: rho, viscosity: mu });
+        let mut fluid = FluidSolver::new(
+            g,
+            FluidParams {
+                density: rho,
+                viscosity: mu,
+            },
+        );
         let n = g.n;
         let (m1, m2) = (2usize, 3usize);
         // u = (sin(k_y y), 0, 0) is divergence-free and a steady solution of advection.
@@ -300,16 +333,37 @@ mod tests {
         let g = Grid::new(16, 10.0);
         let mut seed = 5;
         // A discretely divergence-free field: project a random one.
-        let mut fluid = FluidSolver::new(g, FluidParams { density: 1.0, viscosity: 0.0 });
+        let mut fluid = FluidSolver::new(
+            g,
+            FluidParams {
+                density: 1.0,
+                viscosity: 0.0,
+            },
+        );
         *fluid.rhs_mut() = random_field(&g, &mut seed);
         fluid.finish_step(1.0);
         let u = fluid.velocity().clone();
         let mut s = VectorField::zeros(&g);
         // out = 0·u - (-1)·S(u) = S(u)
         advection_rhs(&g, &u, 0.0, -1.0, &mut s);
-        let work: f64 = (0..3).map(|c| u.comps[c].iter().zip(&s.comps[c]).map(|(a, b)| a * b).sum::<f64>()).sum();
-        let scale: f64 = s.comps.iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).sum();
-        assert!(work.abs() < 1e-13 * scale, "Σ u·S(u) = {work} (scale {scale})");
+        let work: f64 = (0..3)
+            .map(|c| {
+                u.comps[c]
+                    .iter()
+                    .zip(&s.comps[c])
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+            })
+            .sum();
+        let scale: f64 = s
+            .comps
+            .iter()
+            .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+            .sum();
+        assert!(
+            work.abs() < 1e-13 * scale,
+            "Σ u·S(u) = {work} (scale {scale})"
+        );
         for m in s.sums() {
             assert!(m.abs() < 1e-13 * scale, "Σ S(u) = {m}");
         }

@@ -27,7 +27,10 @@ impl Kernel {
     /// A kernel of width `cells · h`.
     pub fn new(cells: usize, h: f64) -> Self {
         debug_assert!(cells >= 1);
-        Kernel { cells, width: cells as f64 * h }
+        Kernel {
+            cells,
+            width: cells as f64 * h,
+        }
     }
 
     /// Grid points per axis with a non-zero weight, `4c/h`.

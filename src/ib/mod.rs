@@ -75,7 +75,10 @@ impl Stencils {
     #[inline]
     fn axis(&self, k: usize, d: usize) -> (&[f64], &[f64]) {
         let base = (k * 3 + d) * self.width;
-        (&self.weight[base..base + self.width], &self.slope[base..base + self.width])
+        (
+            &self.weight[base..base + self.width],
+            &self.slope[base..base + self.width],
+        )
     }
 
     /// Adds `Σ_k g_k δ_c(x - X_k) + ½ Σ_k ∇δ_c(x - X_k) × m_k` to `field`
@@ -116,7 +119,13 @@ impl Stencils {
     /// Interpolates `U_k = Σ_j u(x_j) δ_c(x_j - X_k) h³` and
     /// `W_k = Σ_j (½ D0 × u)(x_j) δ_c(x_j - X_k) h³` (method.md §4 step 4,
     /// paper eqs. 14-15), writing into `velocity` and `spin` (either may be empty).
-    pub fn interpolate(&self, grid: &Grid, field: &VectorField, velocity: &mut [DVec3], spin: &mut [DVec3]) {
+    pub fn interpolate(
+        &self,
+        grid: &Grid,
+        field: &VectorField,
+        velocity: &mut [DVec3],
+        spin: &mut [DVec3],
+    ) {
         let w = self.width;
         let n = grid.n;
         let h3 = grid.cell_volume();
@@ -159,7 +168,9 @@ mod tests {
     use super::*;
 
     fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
@@ -210,8 +221,12 @@ mod tests {
             let pos: Vec<DVec3> = (0..m)
                 .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * 14.0 - 2.0)
                 .collect();
-            let g: Vec<DVec3> = (0..m).map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5).collect();
-            let t: Vec<DVec3> = (0..m).map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5).collect();
+            let g: Vec<DVec3> = (0..m)
+                .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5)
+                .collect();
+            let t: Vec<DVec3> = (0..m)
+                .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5)
+                .collect();
             let mut u = VectorField::zeros(&grid);
             for c in &mut u.comps {
                 c.iter_mut().for_each(|v| *v = lcg(&mut seed) - 0.5);
@@ -224,11 +239,20 @@ mod tests {
             let mut spin = vec![DVec3::ZERO; m];
             st.interpolate(&grid, &u, &mut vel, &mut spin);
             let grid_side: f64 = (0..3)
-                .map(|d| f.comps[d].iter().zip(&u.comps[d]).map(|(a, b)| a * b).sum::<f64>())
+                .map(|d| {
+                    f.comps[d]
+                        .iter()
+                        .zip(&u.comps[d])
+                        .map(|(a, b)| a * b)
+                        .sum::<f64>()
+                })
                 .sum::<f64>()
                 * grid.cell_volume();
             let rod_side: f64 = (0..m).map(|k| g[k].dot(vel[k]) + t[k].dot(spin[k])).sum();
-            assert!((grid_side - rod_side).abs() < 1e-12 * rod_side.abs().max(1.0), "{grid_side} vs {rod_side}");
+            assert!(
+                (grid_side - rod_side).abs() < 1e-12 * rod_side.abs().max(1.0),
+                "{grid_side} vs {rod_side}"
+            );
             let total: DVec3 = g.iter().sum();
             let spread_total = DVec3::from_array(f.sums()) * grid.cell_volume();
             assert!((total - spread_total).length() < 1e-12);
@@ -249,19 +273,27 @@ mod tests {
         let mut tq = VectorField::zeros(&grid);
         st.spread(&grid, &m, &[], &mut tq);
         let n = grid.n as i64;
-        let at = |c: &Vec<f64>, i: i64, j: i64, l: i64| c[grid.index(grid.wrap(i), grid.wrap(j), grid.wrap(l))];
+        let at = |c: &Vec<f64>, i: i64, j: i64, l: i64| {
+            c[grid.index(grid.wrap(i), grid.wrap(j), grid.wrap(l))]
+        };
         let mut worst: f64 = 0.0;
         for i in 0..n {
             for j in 0..n {
                 for l in 0..n {
                     let d = |c: usize, ax: usize| {
                         let e = [(ax == 0) as i64, (ax == 1) as i64, (ax == 2) as i64];
-                        (at(&tq.comps[c], i + e[0], j + e[1], l + e[2]) - at(&tq.comps[c], i - e[0], j - e[1], l - e[2]))
+                        (at(&tq.comps[c], i + e[0], j + e[1], l + e[2])
+                            - at(&tq.comps[c], i - e[0], j - e[1], l - e[2]))
                             / (2.0 * grid.h)
                     };
-                    let curl = DVec3::new(d(2, 1) - d(1, 2), d(0, 2) - d(2, 0), d(1, 0) - d(0, 1)) * 0.5;
+                    let curl =
+                        DVec3::new(d(2, 1) - d(1, 2), d(0, 2) - d(2, 0), d(1, 0) - d(0, 1)) * 0.5;
                     let idx = grid.index(i as usize, j as usize, l as usize);
-                    let got = DVec3::new(direct.comps[0][idx], direct.comps[1][idx], direct.comps[2][idx]);
+                    let got = DVec3::new(
+                        direct.comps[0][idx],
+                        direct.comps[1][idx],
+                        direct.comps[2][idx],
+                    );
                     worst = worst.max((got - curl).length());
                 }
             }

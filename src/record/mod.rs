@@ -22,7 +22,9 @@ pub mod names {
     /// Triads as arrows.
     pub const TRIADS: &str = "rod/triads";
     /// Energy series, one per part, under `energy/`.
-    pub const ENERGIES: [&str; 7] = ["bend", "twist", "shear", "stretch", "elastic", "kinetic", "total"];
+    pub const ENERGIES: [&str; 7] = [
+        "bend", "twist", "shear", "stretch", "elastic", "kinetic", "total",
+    ];
     /// Diagnostic series under `diagnostics/`.
     pub const DIAGNOSTICS: [&str; 8] = [
         "twist",
@@ -55,17 +57,38 @@ pub struct Streams {
 
 impl Default for Streams {
     fn default() -> Self {
-        Streams { centerline: true, ribbon: true, triads: true, energies: true, diagnostics: true, topology: true }
+        Streams {
+            centerline: true,
+            ribbon: true,
+            triads: true,
+            energies: true,
+            diagnostics: true,
+            topology: true,
+        }
     }
 }
 
 impl Streams {
     /// Names accepted in `record.streams`.
-    pub const NAMES: [&'static str; 6] = ["centerline", "ribbon", "triads", "energies", "diagnostics", "topology"];
+    pub const NAMES: [&'static str; 6] = [
+        "centerline",
+        "ribbon",
+        "triads",
+        "energies",
+        "diagnostics",
+        "topology",
+    ];
 
     /// No stream at all.
     pub fn none() -> Self {
-        Streams { centerline: false, ribbon: false, triads: false, energies: false, diagnostics: false, topology: false }
+        Streams {
+            centerline: false,
+            ribbon: false,
+            triads: false,
+            energies: false,
+            diagnostics: false,
+            topology: false,
+        }
     }
 
     /// Turns on the stream called `name`; false if the name is unknown.
@@ -84,8 +107,20 @@ impl Streams {
 
     /// The enabled stream names.
     pub fn enabled(&self) -> Vec<&'static str> {
-        let flags = [self.centerline, self.ribbon, self.triads, self.energies, self.diagnostics, self.topology];
-        Self::NAMES.iter().zip(flags).filter(|(_, f)| *f).map(|(n, _)| *n).collect()
+        let flags = [
+            self.centerline,
+            self.ribbon,
+            self.triads,
+            self.energies,
+            self.diagnostics,
+            self.topology,
+        ];
+        Self::NAMES
+            .iter()
+            .zip(flags)
+            .filter(|(_, f)| *f)
+            .map(|(n, _)| *n)
+            .collect()
     }
 
     /// True if any geometry stream is on.
@@ -134,7 +169,15 @@ impl Energies {
     /// The seven series in [`names::ENERGIES`] order.
     pub fn series(&self) -> [f64; 7] {
         let e = self.elastic;
-        [e.bend, e.twist, e.shear, e.stretch, e.total(), self.kinetic, e.total() + self.kinetic]
+        [
+            e.bend,
+            e.twist,
+            e.shear,
+            e.stretch,
+            e.total(),
+            self.kinetic,
+            e.total() + self.kinetic,
+        ]
     }
 
     /// Elastic plus kinetic.
@@ -225,14 +268,19 @@ impl Format {
 }
 
 fn io_error(path: &std::path::Path, e: &std::io::Error) -> RecordError {
-    RecordError::Io { path: path.to_path_buf(), reason: e.to_string() }
+    RecordError::Io {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
 }
 
 /// A recorder for `path`, chosen by its extension (`.rrd` or `.mcap`);
 /// missing parent directories are created. The file itself is created when
 /// the run begins.
 pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, RecordError> {
-    let format = Format::of(path).ok_or_else(|| RecordError::UnknownFormat { path: path.to_path_buf() })?;
+    let format = Format::of(path).ok_or_else(|| RecordError::UnknownFormat {
+        path: path.to_path_buf(),
+    })?;
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| io_error(parent, &e))?;
     }
@@ -246,9 +294,14 @@ pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, Record
 /// creates the parent directories, then creates and removes a temporary file
 /// next to it. An existing file at `path` is left untouched.
 pub fn check_writable(path: &std::path::Path) -> Result<(), RecordError> {
-    Format::of(path).ok_or_else(|| RecordError::UnknownFormat { path: path.to_path_buf() })?;
+    Format::of(path).ok_or_else(|| RecordError::UnknownFormat {
+        path: path.to_path_buf(),
+    })?;
     if path.is_dir() {
-        return Err(RecordError::Io { path: path.to_path_buf(), reason: "is a directory".to_string() });
+        return Err(RecordError::Io {
+            path: path.to_path_buf(),
+            reason: "is a directory".to_string(),
+        });
     }
     let parent = match path.parent().filter(|p| !p.as_os_str().is_empty()) {
         Some(p) => {
@@ -257,12 +310,22 @@ pub fn check_writable(path: &std::path::Path) -> Result<(), RecordError> {
         }
         None => std::path::PathBuf::from("."),
     };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let probe = parent.join(format!(".{name}.ibrod-probe-{}", std::process::id()));
-    std::fs::OpenOptions::new().write(true).create_new(true).open(&probe).map_err(|e| io_error(path, &e))?;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(|e| io_error(path, &e))?;
     std::fs::remove_file(&probe).map_err(|e| io_error(&probe, &e))?;
     if path.exists() {
-        std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_error(path, &e))?;
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| io_error(path, &e))?;
     }
     Ok(())
 }
@@ -277,6 +340,10 @@ pub(crate) fn ensure_finite(
     if values.into_iter().all(f64::is_finite) {
         Ok(())
     } else {
-        Err(RecordError::NonFinite { path: path.to_path_buf(), step, what: what.to_string() })
+        Err(RecordError::NonFinite {
+            path: path.to_path_buf(),
+            step,
+            what: what.to_string(),
+        })
     }
 }

@@ -129,8 +129,10 @@ impl Series {
 /// Where the legend goes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LegendPos {
-    /// The inside corner that hides the fewest data points (ties: top right,
-    /// top left, bottom right, bottom left).
+    /// Inside the plot area where it hides the fewest data points: a corner
+    /// if one is as good as any place (top right, top left, bottom right,
+    /// bottom left), else a place along the right or left edge or the
+    /// middle.
     #[default]
     Auto,
     /// Inside the plot area, top right.
@@ -704,37 +706,44 @@ impl<'a> Plot<'a> {
             .unwrap_or(0) as i64;
         let (bw, bh) = (sample + 18 + tw + 8, line_h * entries.len() as i64 + 8);
         let a = self.area;
-        let corner = |p: LegendPos| match p {
-            LegendPos::TopLeft => (a.x0 as i64 + 10, a.y0 as i64 + 10),
-            LegendPos::BottomRight => (a.x1 as i64 - 10 - bw, a.y1 as i64 - 10 - bh),
-            LegendPos::BottomLeft => (a.x0 as i64 + 10, a.y1 as i64 - 10 - bh),
-            _ => (a.x1 as i64 - 10 - bw, a.y0 as i64 + 10),
+        // Position by fractions of the free room inside the area.
+        let at = |fx: f64, fy: f64| {
+            let room_x = (a.x1 - a.x0 - 20.0 - bw as f64).max(0.0);
+            let room_y = (a.y1 - a.y0 - 20.0 - bh as f64).max(0.0);
+            (
+                (a.x0 + 10.0 + fx * room_x) as i64,
+                (a.y0 + 10.0 + fy * room_y) as i64,
+            )
         };
-        let (x0, y0) = if ax.legend == LegendPos::Auto {
-            let samples = self.sample_pixels();
-            let order = [
-                LegendPos::TopRight,
-                LegendPos::TopLeft,
-                LegendPos::BottomRight,
-                LegendPos::BottomLeft,
-            ];
-            let hidden = |p: LegendPos| {
-                let (x, y) = corner(p);
-                let (x, y) = (x as f64 - 4.0, y as f64 - 4.0);
-                let (x1, y1) = (x + bw as f64 + 8.0, y + bh as f64 + 8.0);
-                samples
+        let (x0, y0) = match ax.legend {
+            LegendPos::TopLeft => at(0.0, 0.0),
+            LegendPos::BottomRight => at(1.0, 1.0),
+            LegendPos::BottomLeft => at(0.0, 1.0),
+            LegendPos::TopRight | LegendPos::Off => at(1.0, 0.0),
+            LegendPos::Auto => {
+                let samples = self.sample_pixels();
+                let hidden = |(x, y): (i64, i64)| {
+                    let (x, y) = (x as f64 - 4.0, y as f64 - 4.0);
+                    let (x1, y1) = (x + bw as f64 + 8.0, y + bh as f64 + 8.0);
+                    samples
+                        .iter()
+                        .filter(|q| q.0 >= x && q.0 < x1 && q.1 >= y && q.1 < y1)
+                        .count()
+                };
+                // Corners first, then down the right and left edges, then
+                // the middle column.
+                let mut candidates = vec![(1.0, 0.0), (0.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
+                for fx in [1.0, 0.0, 0.5] {
+                    for k in 0..=10 {
+                        candidates.push((fx, k as f64 / 10.0));
+                    }
+                }
+                candidates
                     .iter()
-                    .filter(|q| q.0 >= x && q.0 < x1 && q.1 >= y && q.1 < y1)
-                    .count()
-            };
-            let best = order
-                .iter()
-                .copied()
-                .min_by_key(|p| hidden(*p))
-                .unwrap_or(LegendPos::TopRight);
-            corner(best)
-        } else {
-            corner(ax.legend)
+                    .map(|&(fx, fy)| at(fx, fy))
+                    .min_by_key(|p| hidden(*p))
+                    .unwrap_or(at(1.0, 0.0))
+            }
         };
         img.fill_rect(x0, y0, bw, bh, WHITE, 0.88);
         img.stroke_rect(x0, y0, bw, bh, [160, 160, 160]);

@@ -29,14 +29,28 @@ pub fn elastic_energy(loads: &RodLoads, material: &RodMaterial, spacing: f64) ->
     let a = material.moment_moduli();
     let b = material.force_moduli();
     let mut e = ElasticEnergy::default();
-    for ((omega, mid), xp) in loads.strains.iter().zip(&loads.mid_triads).zip(&loads.tangents) {
+    for ((omega, mid), xp) in loads
+        .strains
+        .iter()
+        .zip(&loads.mid_triads)
+        .zip(&loads.tangents)
+    {
         let d = *omega - material.intrinsic;
         e.bend += a.x * d.x * d.x + a.y * d.y * d.y;
         e.twist += a.z * d.z * d.z;
-        let p = DVec3::new(mid.x_axis.dot(*xp), mid.y_axis.dot(*xp), mid.z_axis.dot(*xp) - 1.0);
+        let p = DVec3::new(
+            mid.x_axis.dot(*xp),
+            mid.y_axis.dot(*xp),
+            mid.z_axis.dot(*xp) - 1.0,
+        );
         e.shear += b.x * p.x * p.x + b.y * p.y * p.y;
         e.stretch += b.z * p.z * p.z;
     }
     let half_ds = 0.5 * spacing;
-    ElasticEnergy { bend: e.bend * half_ds, twist: e.twist * half_ds, shear: e.shear * half_ds, stretch: e.stretch * half_ds }
+    ElasticEnergy {
+        bend: e.bend * half_ds,
+        twist: e.twist * half_ds,
+        shear: e.shear * half_ds,
+        stretch: e.stretch * half_ds,
+    }
 }

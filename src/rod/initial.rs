@@ -14,6 +14,14 @@ pub fn perturbed_straight(length: f64, points: usize, perturbation: f64, centre:
     let positions = (0..points)
         .map(|k| centre + DVec3::new(0.0, 0.0, (1.0 + eps) * (k as f64 * ds - length / 2.0)))
         .collect();
-    let d = DMat3::from_cols(DVec3::X, DVec3::new(0.0, eps.cos(), -eps.sin()), DVec3::new(0.0, eps.sin(), eps.cos()));
-    Rod { spacing: ds, positions, triads: vec![d; points] }
+    let d = DMat3::from_cols(
+        DVec3::X,
+        DVec3::new(0.0, eps.cos(), -eps.sin()),
+        DVec3::new(0.0, eps.sin(), eps.cos()),
+    );
+    Rod {
+        spacing: ds,
+        positions,
+        triads: vec![d; points],
+    }
 }

@@ -54,7 +54,9 @@ impl RodLoads {
             );
             let xp = (rod.positions[k + 1] - rod.positions[k]) / ds;
             let dn = a * (omega - omega0);
-            let df = b * (DVec3::new(mid.x_axis.dot(xp), mid.y_axis.dot(xp), mid.z_axis.dot(xp)) - DVec3::Z);
+            let df = b
+                * (DVec3::new(mid.x_axis.dot(xp), mid.y_axis.dot(xp), mid.z_axis.dot(xp))
+                    - DVec3::Z);
             self.mid_triads[k] = mid;
             self.strains[k] = omega;
             self.tangents[k] = xp;
@@ -64,17 +66,26 @@ impl RodLoads {
         let m = rod.n_points();
         for k in 0..m {
             let (f_plus, n_plus, arm_plus) = if k + 1 < m {
-                (self.segment_force[k], self.segment_moment[k], rod.positions[k + 1] - rod.positions[k])
+                (
+                    self.segment_force[k],
+                    self.segment_moment[k],
+                    rod.positions[k + 1] - rod.positions[k],
+                )
             } else {
                 (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO)
             };
             let (f_minus, n_minus, arm_minus) = if k > 0 {
-                (self.segment_force[k - 1], self.segment_moment[k - 1], rod.positions[k] - rod.positions[k - 1])
+                (
+                    self.segment_force[k - 1],
+                    self.segment_moment[k - 1],
+                    rod.positions[k] - rod.positions[k - 1],
+                )
             } else {
                 (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO)
             };
             self.force[k] = f_plus - f_minus;
-            self.torque[k] = n_plus - n_minus + 0.5 * (arm_plus.cross(f_plus) + arm_minus.cross(f_minus));
+            self.torque[k] =
+                n_plus - n_minus + 0.5 * (arm_plus.cross(f_plus) + arm_minus.cross(f_minus));
         }
     }
 }
@@ -98,7 +109,9 @@ mod tests {
     use crate::rod::initial::perturbed_straight;
 
     fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
@@ -132,8 +145,12 @@ mod tests {
         let r = DQuat::from_scaled_axis(DVec3::new(0.3, 0.1, -0.5));
         let d1 = DMat3::from_quat(r) * d0;
         let mid = midpoint_triad(&d0, &d1);
-        let expect = DMat3::from_quat(DQuat::from_scaled_axis(DVec3::new(0.3, 0.1, -0.5) * 0.5)) * d0;
-        assert!((mid - expect).to_cols_array().iter().all(|v| v.abs() < 1e-14));
+        let expect =
+            DMat3::from_quat(DQuat::from_scaled_axis(DVec3::new(0.3, 0.1, -0.5) * 0.5)) * d0;
+        assert!((mid - expect)
+            .to_cols_array()
+            .iter()
+            .all(|v| v.abs() < 1e-14));
     }
 
     #[test]
@@ -146,12 +163,23 @@ mod tests {
         for (k, d) in rod.triads.iter_mut().enumerate() {
             *d = DMat3::from_rotation_z(link * k as f64);
         }
-        let mat = RodMaterial { intrinsic: DVec3::new(0.0, 0.0, tau), ..RodMaterial::default() };
+        let mat = RodMaterial {
+            intrinsic: DVec3::new(0.0, 0.0, tau),
+            ..RodMaterial::default()
+        };
         let mut loads = RodLoads::new(m);
         loads.compute(&rod, &mat);
         for k in 0..m {
-            assert!(loads.force[k].length() < 1e-12, "g[{k}] = {}", loads.force[k]);
-            assert!(loads.torque[k].length() < 1e-12, "m[{k}] = {}", loads.torque[k]);
+            assert!(
+                loads.force[k].length() < 1e-12,
+                "g[{k}] = {}",
+                loads.force[k]
+            );
+            assert!(
+                loads.torque[k].length() < 1e-12,
+                "m[{k}] = {}",
+                loads.torque[k]
+            );
         }
         assert!(elastic_energy(&loads, &mat, ds).total() < 1e-24);
     }
@@ -168,8 +196,13 @@ mod tests {
             let scale: f64 = loads.force.iter().map(|g| g.length()).sum::<f64>() + 1.0;
             let total: DVec3 = loads.force.iter().sum();
             assert!(total.length() < 1e-12 * scale, "Σ g = {total}");
-            let moment: DVec3 = (0..m).map(|k| loads.torque[k] + rod.positions[k].cross(loads.force[k])).sum();
-            assert!(moment.length() < 1e-11 * scale * 10.0, "Σ (m + X×g) = {moment}");
+            let moment: DVec3 = (0..m)
+                .map(|k| loads.torque[k] + rod.positions[k].cross(loads.force[k]))
+                .sum();
+            assert!(
+                moment.length() < 1e-11 * scale * 10.0,
+                "Σ (m + X×g) = {moment}"
+            );
 
             let q = DQuat::from_scaled_axis(rand_vec(&mut seed) * 4.0);
             let shift = rand_vec(&mut seed) * 7.0;
@@ -210,7 +243,11 @@ mod tests {
                 minus.positions[k][d] -= eps;
                 let grad = (energy(&plus) - energy(&minus)) / (2.0 * eps);
                 let g = loads.force[k][d];
-                assert!((g + grad).abs() < 1e-6 * (1.0 + g.abs()), "k={k} d={d}: g={g}, -dE/dX={}", -grad);
+                assert!(
+                    (g + grad).abs() < 1e-6 * (1.0 + g.abs()),
+                    "k={k} d={d}: g={g}, -dE/dX={}",
+                    -grad
+                );
             }
         }
     }

@@ -33,11 +33,19 @@ impl Default for RodMaterial {
 impl RodMaterial {
     /// `(a1, a2, a3)`.
     pub fn moment_moduli(&self) -> DVec3 {
-        DVec3::new(self.bending_modulus[0], self.bending_modulus[1], self.twist_modulus)
+        DVec3::new(
+            self.bending_modulus[0],
+            self.bending_modulus[1],
+            self.twist_modulus,
+        )
     }
 
     /// `(b1, b2, b3)`.
     pub fn force_moduli(&self) -> DVec3 {
-        DVec3::new(self.shear_modulus[0], self.shear_modulus[1], self.stretch_modulus)
+        DVec3::new(
+            self.shear_modulus[0],
+            self.shear_modulus[1],
+            self.stretch_modulus,
+        )
     }
 }

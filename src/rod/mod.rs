@@ -5,8 +5,8 @@ pub mod initial;
 pub mod loads;
 pub mod material;
 
-use glam::{DMat3, DQuat, DVec3};
 pub use energy::ElasticEnergy;
+use glam::{DMat3, DQuat, DVec3};
 pub use loads::RodLoads;
 pub use material::RodMaterial;
 

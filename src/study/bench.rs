@@ -26,7 +26,14 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        BenchOptions { grid: 64, points: 120, threads: 1, steps: 40, warmup: 5, recording: true }
+        BenchOptions {
+            grid: 64,
+            points: 120,
+            threads: 1,
+            steps: 40,
+            warmup: 5,
+            recording: true,
+        }
     }
 }
 
@@ -64,8 +71,16 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn peak_memory() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| l.to_string()))
-        .and_then(|l| l.split_whitespace().nth(1).and_then(|k| k.parse::<u64>().ok()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .map(|l| l.to_string())
+        })
+        .and_then(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .and_then(|k| k.parse::<u64>().ok())
+        })
         .map(|kb| kb * 1024)
         .unwrap_or(0)
 }
@@ -82,11 +97,16 @@ pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::Scen
 /// Runs the benchmark in a pool of `opts.threads` threads.
 pub fn bench(opts: &BenchOptions) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
     let scene = bench_scene(opts)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()?;
     pool.install(|| measure(opts, &scene))
 }
 
-fn measure(opts: &BenchOptions, scene: &ValidScene) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
+fn measure(
+    opts: &BenchOptions,
+    scene: &ValidScene,
+) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
     let dt = match scene.time_step {
         crate::simulation::TimeStep::Fixed(dt) => dt,
         crate::simulation::TimeStep::Auto { .. } => 0.01,
@@ -108,7 +128,11 @@ fn measure(opts: &BenchOptions, scene: &ValidScene) -> Result<BenchReport, Box<d
         }
     }
     model.set_timing(false);
-    let recording = if opts.recording { Some(time_recording(&mut model, scene, dt, opts.steps)?) } else { None };
+    let recording = if opts.recording {
+        Some(time_recording(&mut model, scene, dt, opts.steps)?)
+    } else {
+        None
+    };
     // The FFT floor: the transforms one step must do, same plans and buffers.
     let fluid = model.fluid_mut();
     let (fft, rhs, spec) = fluid.transforms_mut();
@@ -133,7 +157,11 @@ fn measure(opts: &BenchOptions, scene: &ValidScene) -> Result<BenchReport, Box<d
     Ok(BenchReport {
         options: opts.clone(),
         step: median(steps),
-        stages: Stage::ALL.iter().zip(stages).map(|(s, v)| (s.name(), median(v))).collect(),
+        stages: Stage::ALL
+            .iter()
+            .zip(stages)
+            .map(|(s, v)| (s.name(), median(v)))
+            .collect(),
         recording,
         fft_floor: median(floor),
         fft_single: (median(fwd), median(inv)),
@@ -142,12 +170,20 @@ fn measure(opts: &BenchOptions, scene: &ValidScene) -> Result<BenchReport, Box<d
     })
 }
 
-fn time_recording(model: &mut Model, scene: &ValidScene, dt: f64, steps: usize) -> Result<f64, Box<dyn std::error::Error + Send + Sync>> {
+fn time_recording(
+    model: &mut Model,
+    scene: &ValidScene,
+    dt: f64,
+    steps: usize,
+) -> Result<f64, Box<dyn std::error::Error + Send + Sync>> {
     let dir = std::env::temp_dir().join(format!("ibrod-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let mut info = run_info(scene);
     info.streams = Streams::default();
-    let mut recs: Vec<Box<dyn Recorder>> = vec![open_recorder(&dir.join("bench.rrd"))?, open_recorder(&dir.join("bench.mcap"))?];
+    let mut recs: Vec<Box<dyn Recorder>> = vec![
+        open_recorder(&dir.join("bench.rrd"))?,
+        open_recorder(&dir.join("bench.mcap"))?,
+    ];
     for r in recs.iter_mut() {
         r.begin(&info)?;
     }
@@ -156,8 +192,17 @@ fn time_recording(model: &mut Model, scene: &ValidScene, dt: f64, steps: usize) 
     for k in 0..steps {
         model.step(dt);
         let t0 = Instant::now();
-        let diag = crate::diagnostics::diagnostics(model.rod(), model.loads(), mat.intrinsic.z, model.kernel().width, true);
-        let energies = crate::record::Energies { elastic: model.elastic_energy(), kinetic: model.kinetic_energy() };
+        let diag = crate::diagnostics::diagnostics(
+            model.rod(),
+            model.loads(),
+            mat.intrinsic.z,
+            model.kernel().width,
+            true,
+        );
+        let energies = crate::record::Energies {
+            elastic: model.elastic_energy(),
+            kinetic: model.kinetic_energy(),
+        };
         let frame = Frame {
             step: model.steps(),
             time: model.time(),
@@ -176,7 +221,11 @@ fn time_recording(model: &mut Model, scene: &ValidScene, dt: f64, steps: usize) 
     }
     let t0 = Instant::now();
     for r in recs.iter_mut() {
-        r.finish(&crate::record::RunEnd { step: model.steps(), time: model.time(), error: None })?;
+        r.finish(&crate::record::RunEnd {
+            step: model.steps(),
+            time: model.time(),
+            error: None,
+        })?;
     }
     let finish = t0.elapsed().as_secs_f64() / steps as f64;
     drop(recs);
@@ -189,13 +238,25 @@ impl BenchReport {
     pub fn text(&self) -> String {
         let o = &self.options;
         let ms = |s: f64| s * 1e3;
-        let mut out = format!("bench: loop scene, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n", o.grid, o.points, o.threads, o.steps);
+        let mut out = format!(
+            "bench: loop scene, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n",
+            o.grid, o.points, o.threads, o.steps
+        );
         for (name, t) in &self.stages {
-            out += &format!("  {name:<20} {:>9.3} ms  {:>5.1} %\n", ms(*t), 100.0 * t / self.step);
+            out += &format!(
+                "  {name:<20} {:>9.3} ms  {:>5.1} %\n",
+                ms(*t),
+                100.0 * t / self.step
+            );
         }
         out += &format!("  {:<20} {:>9.3} ms\n", "step", ms(self.step));
         if let Some(r) = self.recording {
-            out += &format!("  {:<20} {:>9.3} ms per step (rrd + mcap, geometry every {} steps)\n", "recording", ms(r), 10);
+            out += &format!(
+                "  {:<20} {:>9.3} ms per step (rrd + mcap, geometry every {} steps)\n",
+                "recording",
+                ms(r),
+                10
+            );
         }
         out += &format!(
             "  FFT floor (3 fwd + 3 inv) {:.3} ms  (one forward {:.3} ms, one inverse {:.3} ms)\n",
@@ -232,4 +293,3 @@ impl BenchReport {
         })
     }
 }
-

@@ -78,11 +78,23 @@ pub fn run_scene(
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
     }
-    let mut refs: Vec<&mut dyn Recorder> = boxes.iter_mut().map(|b| b.as_mut() as &mut dyn Recorder).collect();
+    let mut refs: Vec<&mut dyn Recorder> = boxes
+        .iter_mut()
+        .map(|b| b.as_mut() as &mut dyn Recorder)
+        .collect();
     let summary = sim.run(&run_info(scene), &mut refs, progress)?;
     drop(refs);
     drop(boxes);
-    let files = opts.outputs.iter().map(|p| (p.clone(), std::fs::metadata(p).map(|m| m.len()).unwrap_or(0))).collect();
+    let files = opts
+        .outputs
+        .iter()
+        .map(|p| {
+            (
+                p.clone(),
+                std::fs::metadata(p).map(|m| m.len()).unwrap_or(0),
+            )
+        })
+        .collect();
     Ok((summary, files))
 }
 
@@ -101,7 +113,10 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         s.time / s.wall_seconds.max(1e-9)
     );
     if let TimeStep::Auto { .. } = scene.time_step {
-        out += &format!("time step    auto: {:.3e} .. {:.3e} s\n", s.dt_range.0, s.dt_range.1);
+        out += &format!(
+            "time step    auto: {:.3e} .. {:.3e} s\n",
+            s.dt_range.0, s.dt_range.1
+        );
     }
     if let Some(why) = &s.stopped_early {
         out += &format!("stopped      early: {why}\n");
@@ -115,16 +130,27 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         e.elastic.total(),
         e.kinetic
     );
-    let sites: Vec<String> = s.contacts.iter().map(|c| format!("{}-{}", c.first, c.second)).collect();
+    let sites: Vec<String> = s
+        .contacts
+        .iter()
+        .map(|c| format!("{}-{}", c.first, c.second))
+        .collect();
     out += &format!(
         "shape        {} ({} contact site{}{})\n",
         s.shape,
         s.contacts.len(),
         if s.contacts.len() == 1 { "" } else { "s" },
-        if sites.is_empty() { String::new() } else { format!(" at points {}", sites.join(", ")) }
+        if sites.is_empty() {
+            String::new()
+        } else {
+            format!(" at points {}", sites.join(", "))
+        }
     );
     if let Some(h) = &s.helix {
-        out += &format!("helix        radius {:.5} cm, pitch {:.5} cm/rad (misfit {:.1e})\n", h.radius, h.pitch, h.misfit);
+        out += &format!(
+            "helix        radius {:.5} cm, pitch {:.5} cm/rad (misfit {:.1e})\n",
+            h.radius, h.pitch, h.misfit
+        );
     }
     let d = &s.diagnostics;
     out += &format!(
@@ -137,15 +163,26 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
         d.orthonormality_error, d.stretch_error, d.tangent_misalignment
     );
-    out += &format!("flow         peak rod speed {:.4e} cm/s, Re = {:.3e}\n", s.peak_speed, s.reynolds);
+    out += &format!(
+        "flow         peak rod speed {:.4e} cm/s, Re = {:.3e}\n",
+        s.peak_speed, s.reynolds
+    );
     for (p, size) in files {
-        out += &format!("wrote        {} ({:.1} KiB)\n", p.display(), *size as f64 / 1024.0);
+        out += &format!(
+            "wrote        {} ({:.1} KiB)\n",
+            p.display(),
+            *size as f64 / 1024.0
+        );
     }
     out
 }
 
 /// The same summary as JSON.
-pub fn summary_json(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> serde_json::Value {
+pub fn summary_json(
+    scene: &ValidScene,
+    s: &RunSummary,
+    files: &[(PathBuf, u64)],
+) -> serde_json::Value {
     let e = &s.energies;
     let d = &s.diagnostics;
     json!({
