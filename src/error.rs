@@ -143,3 +143,42 @@ pub enum SimError {
     #[error(transparent)]
     Record(#[from] RecordError),
 }
+
+/// A study (sweep, critical twist, convergence, validation) that cannot run.
+#[derive(Debug, Error)]
+pub enum StudyError {
+    /// A flag value that cannot be used.
+    #[error("{flag} {value}: {allowed}")]
+    BadFlag {
+        /// The flag, e.g. `--vary`.
+        flag: String,
+        /// The value as given.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// A results file that cannot be read or written.
+    #[error("{path}: {reason}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// OS or parse error text.
+        reason: String,
+    },
+    /// A scene built from the study's settings is invalid.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// A run of the study failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+impl StudyError {
+    /// True when the error is the user's input (exit code 2).
+    pub fn is_user(&self) -> bool {
+        matches!(
+            self,
+            StudyError::BadFlag { .. } | StudyError::Scene(_) | StudyError::Io { .. }
+        )
+    }
+}

@@ -47,6 +47,51 @@ ibrod run assets/scenes/helix.toml --set rod.twist=0.5pi --until 5\n  ibrod run 
 ibrod inspect recordings/loop.rrd --step 100 --json\n  ibrod inspect recordings/loop.mcap --point 60"
     )]
     Inspect(InspectArgs),
+    /// Render a frame of a recording to PNG (or all frames to a GIF), without a screen.
+    #[command(
+        after_help = "Examples:\n  ibrod render recordings/loop.rrd --last -o loop.png\n  \
+ibrod render recordings/loop.mcap --time 2 --view side -o loop-2s.png --triads\n  \
+ibrod render recordings/loop.rrd --gif loop.gif --fps 15 --every 2"
+    )]
+    Render(RenderArgs),
+    /// Plot the energy curves of a recording (paper Fig. 3).
+    #[command(
+        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log"
+    )]
+    Plot(PlotArgs),
+    /// Run a scene over the cartesian product of varied keys (JSON lines + CSV; resumable; shards).
+    #[command(
+        after_help = "Examples:\n  ibrod sweep loop --vary rod.twist=1pi..4.75pi:0.25pi --vary fluid.viscosity=0.01,0.1,1,10 --out results.jsonl --csv results.csv\n  \
+ibrod sweep straight --vary rod.twist=3pi..4.5pi:0.5pi --set fluid.grid=32 --set kernel.width=0.3125 --jobs 2\n  \
+ibrod sweep loop --vary rod.twist=1pi..4pi:1pi --shard 0/4 --out shard0.jsonl   # SLURM_ARRAY_TASK_ID/COUNT by default\n  \
+ibrod sweep merge shard0.jsonl shard1.jsonl -o all.jsonl --csv all.csv\n\n\
+Each point runs without recordings on a one-thread solver pool (bit-identical to --threads 1); --jobs points run at once.\n\
+Each result line is written and flushed when its point finishes; rerunning the same command skips points already in --out."
+    )]
+    Sweep(SweepArgs),
+    /// Find the critical twist by bisection between \"relaxes\" and \"buckles\".
+    #[command(
+        after_help = "Examples:\n  ibrod critical-twist --kappa 0 --viscosity 0.01\n  \
+ibrod critical-twist --kappa 1.5 --viscosity 0.01 --lo 2pi --hi 3.5pi --tol 0.05pi\n  \
+ibrod critical-twist --kappa 0 --viscosity 10 --set fluid.grid=32 --set kernel.width=0.3125 --set rod.points=60 --json\n\n\
+Rule: a probe buckles when its final state has at least one self-contact site (loop, plectoneme, loop+plectoneme);\n\
+it relaxes when it ends straight, ring or helix. Bisection stops when hi - lo <= tol; tau_c is the midpoint."
+    )]
+    CriticalTwist(CriticalArgs),
+    /// Grid-convergence test: L2 norms of velocity differences between successive grids (paper §III).
+    #[command(
+        after_help = "Examples:\n  ibrod converge convergence --grids 32,64,128\n  ibrod converge convergence --grids 64,128,256 --time 0.28 --json\n\n\
+Each refinement doubles fluid.grid and rod.points and halves time.step relative to the scene; kernel.width stays fixed in cm.\n\
+The finer field is restricted to the coarser grid's points (every second point) and compared in the discrete L2 norm."
+    )]
+    Converge(ConvergeArgs),
+    /// Reproduce the paper's claims R1-R13 and print a verdict per row.
+    #[command(
+        after_help = "Examples:\n  ibrod validate --quick\n  ibrod validate --full --json > validate.json\n  ibrod validate --full --rows R1,R4,R9\n\n\
+--quick: 32³ grid, kernel.width 0.3125 cm, 60 rod points, dt 0.01 s, a subset of rows with looser criteria (a few minutes).\n\
+--full: Table I (64³, c = h = 0.15625 cm, 120 points, dt 0.01 s); may take hours."
+    )]
+    Validate(ValidateArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
         after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --grid 32 --json"
@@ -70,6 +115,66 @@ struct InspectArgs {
     /// Machine-readable output at full precision.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// Recording file (.rrd or .mcap).
+    file: PathBuf,
+    /// Render the geometry frame of step N.
+    #[arg(long, value_name = "N", conflicts_with_all = ["time", "last"])]
+    step: Option<u64>,
+    /// Render the geometry frame nearest to T seconds.
+    #[arg(long, value_name = "T", conflicts_with = "last")]
+    time: Option<f64>,
+    /// Render the last frame (the default).
+    #[arg(long)]
+    last: bool,
+    /// Output PNG.
+    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    output: Option<PathBuf>,
+    /// Also (or instead) write an animation of every K-th frame.
+    #[arg(long, value_name = "GIF")]
+    gif: Option<PathBuf>,
+    /// Frames per second of the GIF.
+    #[arg(long, default_value_t = 12.0)]
+    fps: f64,
+    /// Use every K-th geometry frame in the GIF.
+    #[arg(long, default_value_t = 1)]
+    every: usize,
+    /// Draw the triads.
+    #[arg(long)]
+    triads: bool,
+    /// Draw the D1 ribbon instead of the twist line.
+    #[arg(long)]
+    ribbon: bool,
+    /// Camera preset: side, top or iso.
+    #[arg(long, default_value = "iso")]
+    view: String,
+    /// Camera azimuth in degrees (replaces the preset's).
+    #[arg(long)]
+    azimuth: Option<f64>,
+    /// Camera elevation in degrees (replaces the preset's).
+    #[arg(long)]
+    elevation: Option<f64>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 800)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 600)]
+    height: u32,
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// Recording file (.rrd or .mcap).
+    file: PathBuf,
+    /// Output PNG.
+    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    output: PathBuf,
+    /// Logarithmic energy axis.
+    #[arg(long)]
+    log: bool,
 }
 
 #[derive(Args)]
@@ -129,6 +234,129 @@ struct ScenesArgs {
     /// Print a preset's TOML.
     #[arg(long, value_name = "NAME")]
     show: Option<String>,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// Preset name or scene TOML file (default: loop).
+    scene: Option<String>,
+    /// Varied key: KEY=LO..HI:STEP or KEY=V1,V2,... (repeatable; cartesian product).
+    #[arg(long = "vary", value_name = "KEY=VALUES")]
+    vary: Vec<String>,
+    /// Fixed override for every point, e.g. --set fluid.grid=32 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Results as JSON lines (appended; points already there are skipped).
+    #[arg(long, value_name = "FILE", default_value = "results.jsonl")]
+    out: PathBuf,
+    /// Also write all results as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Points run concurrently (each on one solver thread; default: all cores).
+    #[arg(long, value_name = "J")]
+    jobs: Option<usize>,
+    /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// End time in seconds (overrides time.end).
+    #[arg(long, value_name = "T")]
+    until: Option<f64>,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join shard result files into one.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// Shard results (.jsonl).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Merged JSON-lines file.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    output: PathBuf,
+    /// Also write the merged results as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CriticalArgs {
+    /// Intrinsic curvature kappa, 1/cm.
+    #[arg(long, default_value_t = 0.0)]
+    kappa: f64,
+    /// Fluid viscosity mu, g/(cm s).
+    #[arg(long, default_value_t = 0.01)]
+    viscosity: f64,
+    /// Lower bound of tau (e.g. 2pi).
+    #[arg(long, default_value = "2pi")]
+    lo: String,
+    /// Upper bound of tau (e.g. 5pi).
+    #[arg(long, default_value = "5pi")]
+    hi: String,
+    /// Stop when the bracket is this narrow (e.g. 0.05pi).
+    #[arg(long, default_value = "0.05pi")]
+    tol: String,
+    /// Scene the probes start from (default: straight).
+    #[arg(long, default_value = "straight")]
+    scene: String,
+    /// Override a scene key for every probe (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// End time of every probe, s (overrides time.end).
+    #[arg(long, value_name = "T")]
+    until: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct ConvergeArgs {
+    /// Preset name or scene TOML file (default: convergence).
+    scene: Option<String>,
+    /// Grids, each twice the previous.
+    #[arg(long, value_delimiter = ',', default_value = "32,64,128")]
+    grids: Vec<usize>,
+    /// Comparison time, s (default: the scene's end time).
+    #[arg(long, value_name = "T")]
+    time: Option<f64>,
+    /// Override a scene key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// The quick subset (32³; a few minutes).
+    #[arg(long, conflicts_with = "full")]
+    quick: bool,
+    /// Every row at Table I settings (hours).
+    #[arg(long)]
+    full: bool,
+    /// Only these rows, e.g. R1,R4.
+    #[arg(long, value_delimiter = ',')]
+    rows: Vec<String>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
 }
 
 /// An error that is the user's input: exit code 2.
@@ -303,6 +531,144 @@ fn cmd_inspect(args: InspectArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Shape class of a recorded frame, from its contacts and curvature.
+fn frame_shape(
+    frame: &ibrod::record::memory::GeometryFrame,
+    spacing: f64,
+    width: f64,
+) -> ibrod::diagnostics::Shape {
+    let sites = ibrod::diagnostics::contact_sites(&frame.positions, spacing, width);
+    let mean = frame
+        .strains
+        .iter()
+        .map(|o| (o.x * o.x + o.y * o.y).sqrt())
+        .sum::<f64>()
+        / frame.strains.len().max(1) as f64;
+    ibrod::diagnostics::classify(&frame.positions, &sites, mean)
+}
+
+fn cmd_render(args: RenderArgs) -> Result<ExitCode> {
+    use ibrod::render::{
+        caption_lines, render_frame, render_frame_with, write_gif, Camera, RenderStyle, View,
+    };
+    if args.output.is_none() && args.gif.is_none() {
+        return Err(BadInput("render: give -o OUT.png and/or --gif OUT.gif".into()).into());
+    }
+    if !(args.fps > 0.0 && args.fps <= 100.0)
+        || args.every == 0
+        || args.width < 64
+        || args.height < 64
+    {
+        return Err(BadInput(
+            "render: --fps must be in (0, 100], --every ≥ 1, --width/--height ≥ 64".into(),
+        )
+        .into());
+    }
+    let preset = args.view.parse().map_err(|_| {
+        BadInput(format!(
+            "--view {}: must be one of side, top, iso",
+            args.view
+        ))
+    })?;
+    let rec = ibrod::playback::read_recording(&args.file)?;
+    if rec.geometry.is_empty() {
+        return Err(BadInput(format!(
+            "{}: the recording has no geometry frames (record.streams needs centerline)",
+            args.file.display()
+        ))
+        .into());
+    }
+    let scene = Scene::from_toml(&rec.scene_toml, &args.file.display().to_string())
+        .and_then(|s| s.validate())?;
+    let width = scene.model.kernel_cells as f64 * scene.model.grid.h;
+    let spacing = scene.model.geometry.length / (scene.model.geometry.points - 1) as f64;
+    let style = RenderStyle {
+        tube_radius: width,
+        triads: args.triads,
+        ribbon: args.ribbon,
+        twist_line: !args.ribbon,
+        ribbon_width: Some(scene.ribbon_width),
+        triad_length: Some(scene.triad_length),
+        box_side: Some(scene.model.grid.side),
+        ..RenderStyle::default()
+    };
+    let view = View {
+        preset,
+        azimuth_deg: args.azimuth,
+        elevation_deg: args.elevation,
+        width: args.width,
+        height: args.height,
+    };
+    let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
+    let caption = |f: &ibrod::record::memory::GeometryFrame| {
+        caption_lines(
+            &rec.scene_name,
+            f,
+            row_at(f.step),
+            Some(frame_shape(f, spacing, width)),
+        )
+    };
+    if let Some(out) = &args.output {
+        let frame = match (args.step, args.time) {
+            (Some(n), _) => rec.geometry.iter().find(|f| f.step == n).ok_or_else(|| {
+                BadInput(format!(
+                    "--step {n}: no geometry frame at that step (steps {}..={})",
+                    rec.geometry[0].step,
+                    rec.geometry[rec.geometry.len() - 1].step
+                ))
+            })?,
+            (None, Some(t)) => rec
+                .geometry
+                .iter()
+                .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
+                .unwrap_or(&rec.geometry[0]),
+            _ => &rec.geometry[rec.geometry.len() - 1],
+        };
+        render_frame(frame, &view, &style, &caption(frame)).write_png(out)?;
+        println!(
+            "wrote {} (step {}, t = {:.4} s)",
+            out.display(),
+            frame.step,
+            frame.time
+        );
+    }
+    if let Some(gif) = &args.gif {
+        let lines = caption(&rec.geometry[0]).len();
+        let cam = Camera::for_frames(&rec.geometry, &view, &style, lines);
+        let n = write_gif(
+            rec.geometry
+                .iter()
+                .step_by(args.every)
+                .map(|f| render_frame_with(f, &cam, &style, &caption(f))),
+            args.fps,
+            gif,
+        )?;
+        println!("wrote {} ({n} frames)", gif.display());
+    }
+    if rec.truncated {
+        eprintln!(
+            "ibrod: warning: {} was not finished (truncated); rendered what it holds",
+            args.file.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
+    let rec = ibrod::playback::read_recording(&args.file)?;
+    if rec.scalars.is_empty() {
+        return Err(BadInput(format!(
+            "{}: the recording has no energy rows (record.streams needs energies)",
+            args.file.display()
+        ))
+        .into());
+    }
+    let title = format!("{}: energy vs time", rec.scene_name);
+    ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
     if args.steps == 0 || args.threads.contains(&0) {
         return Err(BadInput("--steps and --threads must be at least 1".into()).into());
@@ -343,18 +709,200 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn study_err(e: ibrod::error::StudyError) -> anyhow::Error {
+    if e.is_user() {
+        BadInput(e.to_string()).into()
+    } else {
+        anyhow::anyhow!("{e}")
+    }
+}
+
+fn pi_multiple(flag: &str, s: &str) -> Result<f64> {
+    ibrod::scene::parse_number_text(s)
+        .map(|v| v / std::f64::consts::PI)
+        .ok_or_else(|| {
+            BadInput(format!(
+                "{flag} {s}: expected a twist like 2pi, 0.05pi or 6.28"
+            ))
+            .into()
+        })
+}
+
+fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
+    use ibrod::study::sweep;
+    if let Some(SweepCommand::Merge(m)) = args.command {
+        let n = sweep::merge(&m.inputs, &m.output, m.csv.as_deref()).map_err(study_err)?;
+        println!("merged {n} points into {}", m.output.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let vary = args
+        .vary
+        .iter()
+        .map(|v| sweep::Vary::parse(v))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(study_err)?;
+    let shard = match &args.shard {
+        Some(s) => sweep::parse_shard(s).map_err(study_err)?,
+        None => sweep::slurm_shard()
+            .transpose()
+            .map_err(study_err)?
+            .unwrap_or((0, 1)),
+    };
+    if args.jobs == Some(0) {
+        return Err(BadInput("--jobs 0: must be at least 1".into()).into());
+    }
+    if let Some(t) = args.until {
+        if !(t > 0.0 && t.is_finite()) {
+            return Err(
+                BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
+            );
+        }
+    }
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    }
+    let opts = sweep::SweepOptions {
+        scene: args.scene.unwrap_or_else(|| "loop".into()),
+        sets: args.set,
+        vary,
+        out: args.out,
+        csv: args.csv,
+        jobs: args.jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        }),
+        shard,
+        until: args.until,
+        interrupt: Some(interrupt),
+    };
+    let r = sweep::run_sweep(&opts, &|line| eprintln!("{line}")).map_err(study_err)?;
+    println!(
+        "sweep: {} points in total, {} in shard {}/{}, {} already done, {} run now ({} failed){}; results in {}{}",
+        r.total,
+        r.in_shard,
+        shard.0,
+        shard.1,
+        r.skipped,
+        r.ran,
+        r.failed,
+        if r.interrupted { ", interrupted: rerun to resume" } else { "" },
+        opts.out.display(),
+        opts.csv.as_ref().map(|c| format!(" and {}", c.display())).unwrap_or_default()
+    );
+    Ok(if r.interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn cmd_critical(args: CriticalArgs) -> Result<ExitCode> {
+    threads(args.threads)?;
+    let opts = ibrod::study::critical::CriticalOptions {
+        scene: args.scene,
+        kappa: args.kappa,
+        viscosity: args.viscosity,
+        lo: pi_multiple("--lo", &args.lo)?,
+        hi: pi_multiple("--hi", &args.hi)?,
+        tol: pi_multiple("--tol", &args.tol)?,
+        sets: args.set,
+        until: args.until,
+    };
+    let json = args.json;
+    let r = ibrod::study::critical::critical_twist(&opts, &mut |p| {
+        if !json {
+            eprintln!(
+                "probe tau = {:.4}pi -> {} ({} contact sites) in {:.1} s",
+                p.tau_over_pi, p.shape, p.contacts, p.wall_seconds
+            )
+        }
+    })
+    .map_err(study_err)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r.json())?);
+    } else {
+        print!("{}", r.text());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
+    threads(args.threads)?;
+    let opts = ibrod::study::converge::ConvergeOptions {
+        scene: args.scene.unwrap_or_else(|| "convergence".into()),
+        sets: args.set,
+        grids: args.grids,
+        time: args.time,
+    };
+    let json = args.json;
+    let r = ibrod::study::converge::converge(&opts, &mut |g| {
+        if !json {
+            eprintln!(
+                "grid {}³, {} points, dt {:.3e}: {} steps in {:.1} s",
+                g.grid, g.points, g.dt, g.steps, g.wall_seconds
+            )
+        }
+    })
+    .map_err(study_err)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r.json())?);
+    } else {
+        print!("{}", r.text());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_validate(args: ValidateArgs) -> Result<ExitCode> {
+    use ibrod::study::validate;
+    threads(args.threads)?;
+    let mode = if args.full {
+        validate::Mode::Full
+    } else {
+        validate::Mode::Quick
+    };
+    let json = args.json;
+    let report = validate::validate(mode, &args.rows, &mut |row| {
+        if !json {
+            eprintln!("{} {} in {:.0} s", row.row, row.verdict.name(), row.seconds)
+        }
+    })
+    .map_err(study_err)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report.json())?);
+    } else {
+        print!("{}", report.text());
+    }
+    Ok(if report.all_pass() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => cmd_run(a),
         Command::Scenes(a) => cmd_scenes(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Sweep(a) => cmd_sweep(a),
+        Command::CriticalTwist(a) => cmd_critical(a),
+        Command::Converge(a) => cmd_converge(a),
+        Command::Validate(a) => cmd_validate(a),
         Command::Inspect(a) => cmd_inspect(a),
+        Command::Render(a) => cmd_render(a),
+        Command::Plot(a) => cmd_plot(a),
     };
     match result {
         Ok(code) => code,
         Err(e) => {
-            let user = e.is::<SceneError>() || e.is::<RecordError>() || e.is::<BadInput>();
+            let user = e.is::<SceneError>()
+                || e.is::<RecordError>()
+                || e.is::<BadInput>()
+                || e.is::<ibrod::render::RenderError>();
             eprintln!("ibrod: {e}");
             ExitCode::from(if user { 2 } else { 1 })
         }

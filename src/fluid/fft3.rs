@@ -1,18 +1,23 @@
 //! Three-dimensional real-to-complex transforms on the periodic grid.
 //!
-//! Real data is in [`Grid::index`] order (z fastest). The spectrum of one
-//! component is stored as `spec[(m * n + i) * n + j]`, with `m ∈ 0..n/2+1` the
-//! z wavenumber index of the half spectrum, `i` the x and `j` the y index.
-//! The spectral solve is pointwise, so this transposed layout saves the
-//! passes that would put it back into z-fastest order.
+//! Real data is in [`crate::grid::Grid::index`] order (z fastest). The
+//! spectrum of one component is stored as `spec[(m * n + j) * n + i]`, with
+//! `m ∈ 0..n/2+1` the z wavenumber index of the half spectrum, `j` the y and
+//! `i` the x index. The spectral solve is pointwise, so this transposed layout
+//! saves the passes that would put it back into z-fastest order.
 //!
-//! Forward: real-to-complex along z for each (x, y) line; then, per z
-//! wavenumber plane, a gather into x-contiguous lines, complex transforms
-//! along x, a plane transpose, complex transforms along y. The inverse runs
-//! the same passes backwards. Planes are processed in parallel with rayon;
-//! each plane's arithmetic does not depend on the thread count, so results
-//! are bit-identical for any number of threads. Every buffer, including each
-//! plane's FFT scratch, is allocated by [`RealFft3::new`].
+//! Forward, per x plane `i`: real-to-complex along z for each line, scattered
+//! into a `(m, j)` plane of the work buffer, then complex transforms along y.
+//! Then per z-wavenumber plane `m`: the rows `work[i][m][..]` are transposed
+//! into `spec[m]` as `(j, i)` and transformed along x. Inverse, per `m`:
+//! transforms along x, transposed into `work` as `(m, i, j)`; then per `i`:
+//! the rows `work[m][i][..]` gathered into a `(m, j)` plane, transforms along
+//! y, and complex-to-real along z. Every strided access stays inside one
+//! plane (L1/L2-resident); the passes between planes move whole rows. Every plane is an independent task for rayon whose
+//! arithmetic does not depend on the thread count, so results are
+//! bit-identical for any number of threads. Every buffer, including each
+//! plane's FFT scratch, is allocated by [`RealFft3::new`]: a transform
+//! allocates nothing.
 
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -31,18 +36,12 @@ pub struct RealFft3 {
     c2r: Arc<dyn ComplexToReal<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
-    /// z-transformed lines, `(i, j, m)` order.
-    lines: Vec<C64>,
-    /// Per-plane work buffer, `(m, j, i)` order.
-    planes: Vec<C64>,
-    /// Per-x-plane scratch for the real transforms.
-    real_scratch: Vec<C64>,
-    real_scratch_len: usize,
-    /// Per-z-wavenumber-plane scratch for the complex transforms.
-    cplx_scratch: Vec<C64>,
-    cplx_scratch_len: usize,
-    /// Per-x-plane copy of the real input (realfft uses its input as scratch).
-    real_copy: Vec<f64>,
+    /// y-transformed planes, `(i, m, j)` order forward, `(m, i, j)` inverse.
+    work: Vec<C64>,
+    /// Per-plane scratch: an `(m, j)` plane, one z line of the half
+    /// spectrum, then FFT scratch.
+    scratch: Vec<C64>,
+    scratch_len: usize,
 }
 
 impl RealFft3 {
@@ -55,11 +54,13 @@ impl RealFft3 {
         let mut cp = FftPlanner::<f64>::new();
         let fwd = cp.plan_fft_forward(n);
         let inv = cp.plan_fft_inverse(n);
-        let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len()).max(1);
-        let cplx_scratch_len = fwd
-            .get_inplace_scratch_len()
+        let fft_scratch = r2c
+            .get_scratch_len()
+            .max(c2r.get_scratch_len())
+            .max(fwd.get_inplace_scratch_len())
             .max(inv.get_inplace_scratch_len())
             .max(1);
+        let scratch_len = nh * n + nh + fft_scratch;
         let zero = C64::new(0.0, 0.0);
         RealFft3 {
             n,
@@ -68,13 +69,9 @@ impl RealFft3 {
             c2r,
             fwd,
             inv,
-            lines: vec![zero; n * n * nh],
-            planes: vec![zero; n * n * nh],
-            real_scratch: vec![zero; n * real_scratch_len],
-            real_scratch_len,
-            cplx_scratch: vec![zero; nh * cplx_scratch_len],
-            cplx_scratch_len,
-            real_copy: vec![0.0; n * n * n],
+            work: vec![zero; n * n * nh],
+            scratch: vec![zero; n * scratch_len],
+            scratch_len,
         }
     }
 
@@ -88,42 +85,40 @@ impl RealFft3 {
         self.n * self.n * self.nh
     }
 
-    /// Unnormalized forward transform of `real` into `spec`.
-    pub fn forward(&mut self, real: &[f64], spec: &mut [C64]) {
+    /// Unnormalized forward transform of `real` (used as scratch: its
+    /// contents are destroyed) into `spec`.
+    pub fn forward(&mut self, real: &mut [f64], spec: &mut [C64]) {
         let (n, nh) = (self.n, self.nh);
         debug_assert_eq!(real.len(), n * n * n);
         debug_assert_eq!(spec.len(), n * n * nh);
-        let r2c = &self.r2c;
-        let rs = self.real_scratch_len;
-        self.real_copy.copy_from_slice(real);
-        self.real_copy
-            .par_chunks_mut(n * n)
-            .zip(self.lines.par_chunks_mut(n * nh))
-            .zip(self.real_scratch.par_chunks_mut(rs))
-            .for_each(|((input, output), scratch)| {
-                for (inp, out) in input.chunks_mut(n).zip(output.chunks_mut(nh)) {
-                    r2c.process_with_scratch(inp, out, scratch)
+        let (r2c, fwd) = (&self.r2c, &self.fwd);
+        self.work
+            .par_chunks_mut(nh * n)
+            .zip(real.par_chunks_mut(n * n))
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .for_each(|((plane, input), scratch)| {
+                let (line, fft_scratch) = scratch[nh * n..].split_at_mut(nh);
+                for (j, inp) in input.chunks_mut(n).enumerate() {
+                    r2c.process_with_scratch(inp, line, fft_scratch)
                         .expect("sizes fixed at planning");
-                }
-            });
-        let lines = &self.lines;
-        let fwd = &self.fwd;
-        let cs = self.cplx_scratch_len;
-        self.planes
-            .par_chunks_mut(n * n)
-            .zip(spec.par_chunks_mut(n * n))
-            .zip(self.cplx_scratch.par_chunks_mut(cs))
-            .enumerate()
-            .for_each(|(m, ((plane, out), scratch))| {
-                // gather (i, j) -> plane[j * n + i]
-                for i in 0..n {
-                    for j in 0..n {
-                        plane[j * n + i] = lines[(i * n + j) * nh + m];
+                    for (m, v) in line.iter().enumerate() {
+                        plane[m * n + j] = *v;
                     }
                 }
-                fwd.process_with_scratch(plane, scratch);
-                transpose(plane, out, n);
-                fwd.process_with_scratch(out, scratch);
+                fwd.process_with_scratch(plane, fft_scratch);
+            });
+        let work = &self.work;
+        spec.par_chunks_mut(n * n)
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .enumerate()
+            .for_each(|(m, (out, scratch))| {
+                for i in 0..n {
+                    let row = &work[(i * nh + m) * n..(i * nh + m + 1) * n];
+                    for (j, v) in row.iter().enumerate() {
+                        out[j * n + i] = *v;
+                    }
+                }
+                fwd.process_with_scratch(out, &mut scratch[nh * n + nh..]);
             });
     }
 
@@ -131,52 +126,43 @@ impl RealFft3 {
     pub fn inverse(&mut self, spec: &mut [C64], real: &mut [f64]) {
         let (n, nh) = (self.n, self.nh);
         debug_assert_eq!(real.len(), n * n * n);
-        let inv = &self.inv;
-        let cs = self.cplx_scratch_len;
-        self.planes
-            .par_chunks_mut(n * n)
-            .zip(spec.par_chunks_mut(n * n))
-            .zip(self.cplx_scratch.par_chunks_mut(cs))
-            .for_each(|((plane, sp), scratch)| {
-                inv.process_with_scratch(sp, scratch);
-                transpose(sp, plane, n);
-                inv.process_with_scratch(plane, scratch);
-            });
-        let planes = &self.planes;
-        let c2r = &self.c2r;
-        let rs = self.real_scratch_len;
-        self.lines
-            .par_chunks_mut(n * nh)
-            .zip(real.par_chunks_mut(n * n))
-            .zip(self.real_scratch.par_chunks_mut(rs))
-            .enumerate()
-            .for_each(|(i, ((lines, out), scratch))| {
+        let (c2r, inv) = (&self.c2r, &self.inv);
+        let off = nh * n + nh;
+        spec.par_chunks_mut(n * n)
+            .zip(self.work.par_chunks_mut(n * n))
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .for_each(|((sp, out), scratch)| {
+                inv.process_with_scratch(sp, &mut scratch[off..]);
+                // (j, i) -> (i, j)
                 for j in 0..n {
-                    let line = &mut lines[j * nh..(j + 1) * nh];
+                    for (i, v) in sp[j * n..(j + 1) * n].iter().enumerate() {
+                        out[i * n + j] = *v;
+                    }
+                }
+            });
+        let work = &self.work;
+        real.par_chunks_mut(n * n)
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .enumerate()
+            .for_each(|(i, (out, scratch))| {
+                let (plane, rest) = scratch.split_at_mut(nh * n);
+                let (line, fft_scratch) = rest.split_at_mut(nh);
+                for m in 0..nh {
+                    plane[m * n..(m + 1) * n]
+                        .copy_from_slice(&work[(m * n + i) * n..(m * n + i + 1) * n]);
+                }
+                inv.process_with_scratch(plane, fft_scratch);
+                for (j, o) in out.chunks_mut(n).enumerate() {
                     for (m, v) in line.iter_mut().enumerate() {
-                        *v = planes[(m * n + j) * n + i];
+                        *v = plane[m * n + j];
                     }
                     // A real signal has real DC and Nyquist bins; round-off is removed.
                     line[0].im = 0.0;
                     line[nh - 1].im = 0.0;
-                    c2r.process_with_scratch(line, &mut out[j * n..(j + 1) * n], scratch)
+                    c2r.process_with_scratch(line, o, fft_scratch)
                         .expect("sizes fixed at planning");
                 }
             });
-    }
-}
-
-/// `dst[c * n + r] = src[r * n + c]` for an `n × n` block, in tiles.
-fn transpose(src: &[C64], dst: &mut [C64], n: usize) {
-    const T: usize = 16;
-    for r0 in (0..n).step_by(T) {
-        for c0 in (0..n).step_by(T) {
-            for r in r0..(r0 + T).min(n) {
-                for c in c0..(c0 + T).min(n) {
-                    dst[c * n + r] = src[r * n + c];
-                }
-            }
-        }
     }
 }
 
@@ -200,9 +186,10 @@ mod tests {
             }
         }
         let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
-        fft.forward(&real, &mut spec);
+        let mut input = real.clone();
+        fft.forward(&mut input, &mut spec);
         // cos mode: amplitude n³/2 at (m=kz, i=kx, j=ky)
-        let v = spec[(kz * n + kx) * n + ky];
+        let v = spec[(kz * n + ky) * n + kx];
         let direct: C64 = (0..n * n * n)
             .map(|idx| {
                 let (i, j, l) = (idx / (n * n), (idx / n) % n, idx % n);

@@ -120,10 +120,11 @@ impl FluidSolver {
         self.transform_velocity();
     }
 
-    /// Forward transforms of the three right-hand-side components.
+    /// Forward transforms of the three right-hand-side components (the
+    /// right-hand side is consumed).
     pub fn transform_rhs(&mut self) {
         for c in 0..3 {
-            self.fft.forward(&self.rhs.comps[c], &mut self.spec[c]);
+            self.fft.forward(&mut self.rhs.comps[c], &mut self.spec[c]);
         }
     }
 
@@ -144,11 +145,11 @@ impl FluidSolver {
             .enumerate()
             .for_each(|(m, ((px, py), pz))| {
                 let (gz, lz) = (gs[m], ls[m]);
-                for i in 0..n {
-                    let (gx, lx) = (gs[i], ls[i]);
-                    for j in 0..n {
-                        let (gy, ly) = (gs[j], ls[j]);
-                        let idx = i * n + j;
+                for j in 0..n {
+                    let (gy, ly) = (gs[j], ls[j]);
+                    for i in 0..n {
+                        let (gx, lx) = (gs[i], ls[i]);
+                        let idx = j * n + i;
                         let denom = scale / (rho_dt - mu * (lx + ly + lz));
                         let g2 = gx * gx + gy * gy + gz * gz;
                         let (a, b, c) = (px[idx], py[idx], pz[idx]);
@@ -180,10 +181,14 @@ impl FluidSolver {
     }
 }
 
-/// `out = a u - b S_h(u)` with `S_h` the skew-symmetric centred advection.
+/// `out = a u - b S_h(u)` with `S_h` the skew-symmetric centred advection
+/// `S_h(u)_c = ½ Σ_d [u_d D0_d u_c + D0_d (u_d u_c)]` (method.md §4 step 3).
+/// One pass over the grid, row by row (z rows), parallel over x planes; the
+/// interior of each row is a straight zip over shifted slices so that it
+/// vectorizes, the two wrapped end cells are done alone.
 pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
     let n = g.n;
-    let inv2h = 0.5 / g.h;
+    let k = 0.25 / g.h;
     let [ux, uy, uz] = &u.comps;
     let [ox, oy, oz] = &mut out.comps;
     ox.par_chunks_mut(n * n)
@@ -191,45 +196,106 @@ pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut Vector
         .zip(oz.par_chunks_mut(n * n))
         .enumerate()
         .for_each(|(i, ((px, py), pz))| {
-            let ip = ((i + 1) % n) * n * n;
-            let im = ((i + n - 1) % n) * n * n;
-            let i0 = i * n * n;
+            let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
             for j in 0..n {
-                let jp = ((j + 1) % n) * n;
-                let jm = ((j + n - 1) % n) * n;
-                let j0 = j * n;
-                for l in 0..n {
-                    let lp = (l + 1) % n;
-                    let lm = (l + n - 1) % n;
-                    let c = i0 + j0 + l;
-                    let nb = [
-                        i0 + j0 + l,
-                        ip + j0 + l,
-                        im + j0 + l,
-                        i0 + jp + l,
-                        i0 + jm + l,
-                        i0 + j0 + lp,
-                        i0 + j0 + lm,
-                    ];
-                    let (vx, vy, vz) = (ux[c], uy[c], uz[c]);
-                    let mut s = [0.0; 3];
-                    for (comp, field) in [ux, uy, uz].iter().enumerate() {
-                        // ½ Σ_d [ u_d D0_d u_i + D0_d (u_d u_i) ]
-                        let adv = vx * (field[nb[1]] - field[nb[2]])
-                            + vy * (field[nb[3]] - field[nb[4]])
-                            + vz * (field[nb[5]] - field[nb[6]]);
-                        let div = (ux[nb[1]] * field[nb[1]] - ux[nb[2]] * field[nb[2]])
-                            + (uy[nb[3]] * field[nb[3]] - uy[nb[4]] * field[nb[4]])
-                            + (uz[nb[5]] * field[nb[5]] - uz[nb[6]] * field[nb[6]]);
-                        s[comp] = 0.5 * inv2h * (adv + div);
-                    }
-                    let local = j0 + l;
-                    px[local] = a * vx - b * s[0];
-                    py[local] = a * vy - b * s[1];
-                    pz[local] = a * vz - b * s[2];
-                }
+                let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
+                let rows = |base: usize| Rows {
+                    x: &ux[base..base + n],
+                    y: &uy[base..base + n],
+                    z: &uz[base..base + n],
+                };
+                let st = Stencil {
+                    c: rows(pc + jc),
+                    xp: rows(pp + jc),
+                    xm: rows(pm + jc),
+                    yp: rows(pc + jp),
+                    ym: rows(pc + jm),
+                };
+                let out = [
+                    &mut px[jc..jc + n],
+                    &mut py[jc..jc + n],
+                    &mut pz[jc..jc + n],
+                ];
+                advect_row(&st, out, a, b, k, n);
             }
         });
+}
+
+struct Rows<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    z: &'a [f64],
+}
+
+struct Stencil<'a> {
+    c: Rows<'a>,
+    xp: Rows<'a>,
+    xm: Rows<'a>,
+    yp: Rows<'a>,
+    ym: Rows<'a>,
+}
+
+/// The right-hand side of one z row at cell `l` with z neighbours `lp`, `lm`.
+#[inline(always)]
+fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f64) -> [f64; 3] {
+    let (vx, vy, vz) = (s.c.x[l], s.c.y[l], s.c.z[l]);
+    let (axp, axm) = (s.xp.x[l], s.xm.x[l]);
+    let (ayp, aym) = (s.yp.y[l], s.ym.y[l]);
+    let (azp, azm) = (s.c.z[lp], s.c.z[lm]);
+    let term = |fxp: f64, fxm: f64, fyp: f64, fym: f64, fzp: f64, fzm: f64| {
+        let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
+        let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+        k * (adv + div)
+    };
+    let sx = term(
+        s.xp.x[l], s.xm.x[l], s.yp.x[l], s.ym.x[l], s.c.x[lp], s.c.x[lm],
+    );
+    let sy = term(
+        s.xp.y[l], s.xm.y[l], s.yp.y[l], s.ym.y[l], s.c.y[lp], s.c.y[lm],
+    );
+    let sz = term(
+        s.xp.z[l], s.xm.z[l], s.yp.z[l], s.ym.z[l], s.c.z[lp], s.c.z[lm],
+    );
+    [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
+}
+
+fn advect_row(s: &Stencil, out: [&mut [f64]; 3], a: f64, b: f64, k: f64, n: usize) {
+    let [ox, oy, oz] = out;
+    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
+        let v = advect_cell(s, l, lp, lm, a, b, k);
+        ox[l] = v[0];
+        oy[l] = v[1];
+        oz[l] = v[2];
+    }
+    // Interior: fixed-length slices let the compiler drop bounds checks.
+    let m = n - 2;
+    fn sl<'a>(r: &Rows<'a>, o: usize, m: usize) -> [&'a [f64]; 3] {
+        [&r.x[o..o + m], &r.y[o..o + m], &r.z[o..o + m]]
+    }
+    let (c, cp, cm) = (sl(&s.c, 1, m), sl(&s.c, 2, m), sl(&s.c, 0, m));
+    let (xp, xm, yp, ym) = (
+        sl(&s.xp, 1, m),
+        sl(&s.xm, 1, m),
+        sl(&s.yp, 1, m),
+        sl(&s.ym, 1, m),
+    );
+    let (ox, oy, oz) = (&mut ox[1..1 + m], &mut oy[1..1 + m], &mut oz[1..1 + m]);
+    for t in 0..m {
+        let (vx, vy, vz) = (c[0][t], c[1][t], c[2][t]);
+        let (axp, axm, ayp, aym, azp, azm) =
+            (xp[0][t], xm[0][t], yp[1][t], ym[1][t], cp[2][t], cm[2][t]);
+        let mut res = [0.0; 3];
+        for q in 0..3 {
+            let (fxp, fxm, fyp, fym, fzp, fzm) =
+                (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
+            let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
+            let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+            res[q] = k * (adv + div);
+        }
+        ox[t] = a * vx - b * res[0];
+        oy[t] = a * vy - b * res[1];
+        oz[t] = a * vz - b * res[2];
+    }
 }
 
 #[cfg(test)]

@@ -144,7 +144,7 @@ fn measure(
         let t0 = Instant::now();
         for c in 0..3 {
             let t = Instant::now();
-            fft.forward(&rhs.comps[c], &mut spec[c]);
+            fft.forward(&mut rhs.comps[c], &mut spec[c]);
             fwd.push(t.elapsed().as_secs_f64());
         }
         for c in 0..3 {

@@ -2,6 +2,10 @@
 //! scene with its recorders, and the summaries every run reports.
 
 pub mod bench;
+pub mod converge;
+pub mod critical;
+pub mod sweep;
+pub mod validate;
 
 use crate::error::SimError;
 use crate::model::Model;

@@ -1,0 +1,967 @@
+//! Reproduction of the paper's claims R1–R13 (`results.md`): one function
+//! per row, one set of settings for every row of a mode, a verdict per row
+//! and the command that reproduces it. Only post-processing lives here.
+//!
+//! Settings (the same for every row of a mode):
+//! - `quick`: 32³ grid, c = 0.3125 cm (= h), 60 rod points, dt = 0.01 s; runs
+//!   end at 20 s (μ < 1) or 40 s (μ ≥ 1); bisections to 0.25π. Rows R1–R7,
+//!   R9, R11, R12 (R12 on 16/32/64 grids). Criteria are the paper's, except
+//!   R2 (10 % instead of 5 %) and R7 (no b × 10 check); a coarser, thicker rod
+//!   is expected to move τc, which the verdict reports as `partial`.
+//! - `full`: Table I: 64³, c = h = 0.15625 cm, 120 points, dt = 0.01 s; runs
+//!   end at 20 s (μ < 1) or 60 s (μ ≥ 1); bisections to 0.05π (R8, R10, R13:
+//!   0.125π). Every row, with the criteria of `results.md`.
+
+use crate::diagnostics::{fit_helix, HelixFit};
+use crate::error::{RecordError, StudyError};
+use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};
+use crate::scene::Scene;
+use crate::simulation::RunSummary;
+use crate::study::converge::{converge, ConvergeOptions};
+use crate::study::critical::{critical_twist, CriticalOptions, CriticalResult};
+use crate::study::sweep::clean_number;
+use crate::study::{run_info, simulation, RunOptions};
+use glam::DVec3;
+use serde_json::{json, Value};
+use std::time::Instant;
+
+/// Which settings and rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// 32³, a subset of rows, minutes.
+    Quick,
+    /// Table I, every row, hours.
+    Full,
+}
+
+/// A row's verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// The criterion holds.
+    Reproduced,
+    /// Part of the criterion holds (or only the trend).
+    Partial,
+    /// The criterion fails.
+    NotReproduced,
+}
+
+impl Verdict {
+    /// Lowercase name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Verdict::Reproduced => "reproduced",
+            Verdict::Partial => "partial",
+            Verdict::NotReproduced => "not reproduced",
+        }
+    }
+
+    fn of(ok: bool) -> Verdict {
+        if ok {
+            Verdict::Reproduced
+        } else {
+            Verdict::NotReproduced
+        }
+    }
+}
+
+/// One row of the table.
+#[derive(Clone, Debug)]
+pub struct RowResult {
+    /// `R1` … `R13`.
+    pub row: String,
+    /// What the paper reports.
+    pub paper: String,
+    /// What ibrod finds.
+    pub ibrod: String,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The criterion applied.
+    pub criterion: String,
+    /// Wall time, s.
+    pub seconds: f64,
+    /// Commands that reproduce the row's runs.
+    pub commands: Vec<String>,
+}
+
+/// The settings of a mode.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// The mode.
+    pub mode: Mode,
+    /// Cells per side.
+    pub grid: usize,
+    /// Kernel width c, cm.
+    pub kernel_width: f64,
+    /// Rod points.
+    pub points: usize,
+    /// Time step, s.
+    pub dt: f64,
+    /// End time of runs with μ < 1, s.
+    pub t_end: f64,
+    /// End time of runs with μ ≥ 1, s.
+    pub t_end_viscous: f64,
+    /// Bisection tolerance, units of π.
+    pub tol: f64,
+    /// Bisection tolerance of the many-bisection rows (R8, R10, R13), units of π.
+    pub tol_coarse: f64,
+}
+
+impl Settings {
+    /// The settings of `mode`.
+    pub fn of(mode: Mode) -> Settings {
+        match mode {
+            Mode::Quick => Settings {
+                mode,
+                grid: 32,
+                kernel_width: 0.3125,
+                points: 60,
+                dt: 0.01,
+                t_end: 20.0,
+                t_end_viscous: 40.0,
+                tol: 0.25,
+                tol_coarse: 0.25,
+            },
+            Mode::Full => Settings {
+                mode,
+                grid: 64,
+                kernel_width: 0.15625,
+                points: 120,
+                dt: 0.01,
+                t_end: 20.0,
+                t_end_viscous: 60.0,
+                tol: 0.05,
+                tol_coarse: 0.125,
+            },
+        }
+    }
+
+    /// The overrides every run of this mode starts from.
+    pub fn sets(&self) -> Vec<String> {
+        vec![
+            format!("fluid.grid={}", self.grid),
+            format!("kernel.width={}", self.kernel_width),
+            format!("rod.points={}", self.points),
+            format!("time.step={}", self.dt),
+        ]
+    }
+
+    /// The end time for viscosity `mu`.
+    pub fn end_for(&self, mu: f64) -> f64 {
+        if mu < 1.0 {
+            self.t_end
+        } else {
+            self.t_end_viscous
+        }
+    }
+
+    /// One line stating the settings.
+    pub fn text(&self) -> String {
+        format!(
+            "settings ({}): {}³ grid, c = {} cm, {} rod points, dt = {} s, end {} s (mu < 1) / {} s (mu >= 1), bisection tol {}pi ({}pi for R8/R10/R13)",
+            if self.mode == Mode::Quick { "quick" } else { "full" },
+            self.grid, self.kernel_width, self.points, self.dt, self.t_end, self.t_end_viscous, self.tol, self.tol_coarse
+        )
+    }
+}
+
+/// The rows run by `mode`.
+pub fn rows_of(mode: Mode) -> Vec<&'static str> {
+    match mode {
+        Mode::Quick => vec!["R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12"],
+        Mode::Full => vec![
+            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12", "R13",
+        ],
+    }
+}
+
+/// Records the energies of every step.
+#[derive(Default)]
+struct EnergyTrace {
+    /// `(t, elastic, bend)`.
+    samples: Vec<(f64, f64, f64)>,
+}
+
+impl Recorder for EnergyTrace {
+    fn begin(&mut self, _: &RunInfo) -> Result<(), RecordError> {
+        Ok(())
+    }
+    fn record(&mut self, f: &Frame) -> Result<(), RecordError> {
+        if f.scalars {
+            self.samples
+                .push((f.time, f.energies.elastic.total(), f.energies.elastic.bend));
+        }
+        Ok(())
+    }
+    fn finish(&mut self, _: &RunEnd) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// A finished run with what the rows post-process.
+struct Run {
+    summary: RunSummary,
+    positions: Vec<DVec3>,
+    start_elastic: f64,
+    trace: Vec<(f64, f64, f64)>,
+    command: String,
+}
+
+fn run(
+    st: &Settings,
+    preset: &str,
+    extra: &[String],
+    until: f64,
+    trace: bool,
+) -> Result<Run, StudyError> {
+    let mut scene = Scene::load(preset)?;
+    let mut all = st.sets();
+    all.extend(extra.iter().cloned());
+    for a in &all {
+        scene.set(a)?;
+    }
+    let scene = scene.validate()?;
+    let opts = RunOptions {
+        until: Some(until),
+        ..Default::default()
+    };
+    let mut sim = simulation(&scene, &opts);
+    sim.streams = Streams::none();
+    sim.track_writhe = false;
+    let start_elastic = sim.model.elastic_energy().total();
+    let mut tr = EnergyTrace::default();
+    let summary = if trace {
+        sim.run(&run_info(&scene), &mut [&mut tr], None)?
+    } else {
+        sim.run(&run_info(&scene), &mut [], None)?
+    };
+    let command = format!(
+        "ibrod run {preset} {} --until {until}",
+        all.iter()
+            .map(|a| format!("--set '{a}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    Ok(Run {
+        summary,
+        positions: sim.model.rod().positions.clone(),
+        start_elastic,
+        trace: tr.samples,
+        command,
+    })
+}
+
+fn twist_set(tau_over_pi: f64) -> String {
+    format!("rod.twist={}pi", clean_number(tau_over_pi))
+}
+
+fn bisect(
+    st: &Settings,
+    kappa: f64,
+    mu: f64,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    extra: &[String],
+) -> Result<(CriticalResult, String), StudyError> {
+    let mut sets = st.sets();
+    sets.extend(extra.iter().cloned());
+    let until = st.end_for(mu);
+    let o = CriticalOptions {
+        scene: "straight".into(),
+        kappa,
+        viscosity: mu,
+        lo,
+        hi,
+        tol,
+        sets: sets.clone(),
+        until: Some(until),
+    };
+    let r = critical_twist(&o, &mut |_| {})?;
+    let cmd = format!(
+        "ibrod critical-twist --kappa {kappa} --viscosity {mu} --lo {lo}pi --hi {hi}pi --tol {tol}pi {} --until {until}",
+        sets.iter()
+            .map(|a| format!("--set '{a}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    Ok((r, cmd))
+}
+
+fn tc_text(r: &CriticalResult) -> String {
+    match (r.bracket, &r.note) {
+        (Some((l, h)), _) => format!("τc = {:.3}π [{:.3}π, {:.3}π]", 0.5 * (l + h), l, h),
+        (None, Some(n)) => format!("τc not bracketed ({n})"),
+        _ => "τc ?".into(),
+    }
+}
+
+fn sites_text(s: &RunSummary) -> String {
+    let v: Vec<String> = s
+        .contacts
+        .iter()
+        .map(|c| format!("{}-{}", c.first, c.second))
+        .collect();
+    format!(
+        "{} ({} site{}{})",
+        s.shape,
+        s.contacts.len(),
+        if s.contacts.len() == 1 { "" } else { "s" },
+        if v.is_empty() {
+            String::new()
+        } else {
+            format!(" at {}", v.join(","))
+        }
+    )
+}
+
+type RowOut = (String, String, Verdict, String, Vec<String>);
+
+fn r1(st: &Settings) -> Result<RowOut, StudyError> {
+    let r = run(st, "straight", &[twist_set(0.0)], st.t_end, false)?;
+    let e = r.summary.energies.elastic.total();
+    let k = r.summary.diagnostics.max_curvature;
+    let ok = k < 1e-3 && e < 1e-6 * r.start_elastic;
+    Ok((
+        "relaxes to straight, E → 0".into(),
+        format!(
+            "{}, max curvature {k:.2e} /cm, E {e:.2e} (start {:.2e}, ratio {:.1e})",
+            r.summary.shape,
+            r.start_elastic,
+            e / r.start_elastic
+        ),
+        Verdict::of(ok),
+        "max curvature < 1e-3 /cm and E_elastic < 1e-6 E_elastic(0)".into(),
+        vec![r.command],
+    ))
+}
+
+fn radius_of(positions: &[DVec3]) -> Option<HelixFit> {
+    fit_helix(positions)
+}
+
+fn r2(st: &Settings) -> Result<RowOut, StudyError> {
+    let tol = if st.mode == Mode::Quick { 0.10 } else { 0.05 };
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut ok = true;
+    for kappa in [1.0, 1.5] {
+        let r = run(
+            st,
+            "ring",
+            &[format!("rod.curvature=[{kappa}, 0.0]"), twist_set(0.0)],
+            st.t_end,
+            false,
+        )?;
+        let fit = radius_of(&r.positions);
+        let rad = fit.map(|f| f.radius).unwrap_or(f64::NAN);
+        let err = (rad * kappa - 1.0).abs();
+        ok &= err <= tol;
+        parts.push(format!(
+            "κ={kappa}: {}, r = {rad:.4} (1/κ = {:.4}, {:+.1} %)",
+            r.summary.shape,
+            1.0 / kappa,
+            100.0 * (rad * kappa - 1.0)
+        ));
+        cmds.push(r.command);
+    }
+    Ok((
+        "ring of radius 1/κ (κ = 1, 1.5)".into(),
+        parts.join("; "),
+        Verdict::of(ok),
+        format!("fitted radius within {:.0} % of 1/κ for both", tol * 100.0),
+        cmds,
+    ))
+}
+
+fn straight_below(st: &Settings, r: &CriticalResult) -> Option<(bool, String)> {
+    // The probe just below τc: straight, with twist ≈ τL/2π turns.
+    r.bracket?;
+    let p = r
+        .probes
+        .iter()
+        .filter(|p| !p.buckled)
+        .max_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi))?;
+    let _ = st;
+    Some((
+        p.shape == "straight",
+        format!("at τ = {:.3}π the rod ends {}", p.tau_over_pi, p.shape),
+    ))
+}
+
+fn r3(st: &Settings) -> Result<RowOut, StudyError> {
+    let (r, cmd) = bisect(st, 0.0, 0.01, 2.0, 5.0, st.tol, &[])?;
+    let below = straight_below(st, &r);
+    let verdict = match (r.tau_c(), &below) {
+        (Some(t), Some((true, _))) if (3.5..=4.1).contains(&t) => Verdict::Reproduced,
+        (Some(_), _) => Verdict::Partial,
+        _ => Verdict::NotReproduced,
+    };
+    Ok((
+        "3.79π < τc < 3.80π (κ = 0, μ = 0.01)".into(),
+        format!(
+            "{}; {}",
+            tc_text(&r),
+            below.map(|b| b.1).unwrap_or_default()
+        ),
+        verdict,
+        "τc in [3.5π, 4.1π] and straight just below it (partial: bracketed elsewhere)".into(),
+        vec![cmd],
+    ))
+}
+
+fn r4(st: &Settings) -> Result<RowOut, StudyError> {
+    let r = run(st, "loop", &[twist_set(4.0)], st.t_end, true)?;
+    let s = &r.summary;
+    let m = r.positions.len();
+    let mid = s.contacts.iter().any(|c| {
+        let centre = 0.5 * (c.first + c.second) as f64 / (m - 1) as f64;
+        (centre - 0.5).abs() < 1.0 / 6.0
+    });
+    let rises = r
+        .trace
+        .windows(2)
+        .filter(|w| w[1].1 > w[0].1 * (1.0 + 1e-9) + 1e-12)
+        .count();
+    let e = &s.energies.elastic;
+    let negligible = (e.shear + e.stretch) < 0.05 * e.total().max(1e-12);
+    let shape_ok = s.contacts.len() == 1 && mid;
+    let monotone = rises == 0;
+    let verdict = match (shape_ok, monotone && negligible) {
+        (true, true) => Verdict::Reproduced,
+        (false, false) => Verdict::NotReproduced,
+        _ => Verdict::Partial,
+    };
+    Ok((
+        "loop in the middle; bend rises t≈1–2 s; E_elastic monotone".into(),
+        format!(
+            "{}; peak bend {:.3} at t = {:.2} s; elastic rose in {rises} of {} steps; shear+stretch {:.1e} of {:.3e}",
+            sites_text(s),
+            s.peak_bend.0,
+            s.peak_bend.1,
+            r.trace.len().saturating_sub(1),
+            e.shear + e.stretch,
+            e.total()
+        ),
+        verdict,
+        "one contact site within L/6 of the middle, elastic energy never rising, shear+stretch < 5 % (partial: one of the two)".into(),
+        vec![r.command],
+    ))
+}
+
+fn r5(st: &Settings) -> Result<RowOut, StudyError> {
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut n_ok = 0;
+    let taus = [4.25, 4.5, 4.75];
+    for t in taus {
+        let r = run(st, "loop", &[twist_set(t)], st.t_end, false)?;
+        if r.summary.contacts.len() >= 2 {
+            n_ok += 1;
+        }
+        parts.push(format!("{t}π: {}", sites_text(&r.summary)));
+        cmds.push(r.command);
+    }
+    let verdict = match n_ok {
+        3 => Verdict::Reproduced,
+        0 => Verdict::NotReproduced,
+        _ => Verdict::Partial,
+    };
+    Ok((
+        "τ = 4.25π…4.75π: several contact sites".into(),
+        parts.join("; "),
+        verdict,
+        ">= 2 contact sites at each of 4.25π, 4.5π, 4.75π (partial: some)".into(),
+        cmds,
+    ))
+}
+
+fn r6(st: &Settings) -> Result<RowOut, StudyError> {
+    let (r, cmd) = bisect(st, 1.5, 0.01, 1.5, 4.0, st.tol, &[])?;
+    let verdict = match r.tau_c() {
+        Some(t) if (2.5..=3.0).contains(&t) => Verdict::Reproduced,
+        Some(_) => Verdict::Partial,
+        None => Verdict::NotReproduced,
+    };
+    Ok((
+        "κ = 1.5: τc ≈ 2.75π".into(),
+        tc_text(&r),
+        verdict,
+        "τc in [2.5π, 3.0π] (partial: bracketed elsewhere)".into(),
+        vec![cmd],
+    ))
+}
+
+fn helix_point(
+    st: &Settings,
+    kappa: f64,
+    tau: f64,
+    mu: f64,
+    extra: &[String],
+) -> Result<(Option<HelixFit>, String, String), StudyError> {
+    let mut sets = vec![
+        format!("rod.curvature=[{kappa}, 0.0]"),
+        twist_set(tau),
+        format!("fluid.viscosity={mu}"),
+    ];
+    sets.extend(extra.iter().cloned());
+    let r = run(st, "helix", &sets, st.end_for(mu), false)?;
+    let fit = radius_of(&r.positions);
+    Ok((fit, r.summary.shape.name().to_string(), r.command))
+}
+
+fn r7(st: &Settings) -> Result<RowOut, StudyError> {
+    let cases: Vec<(f64, f64)> = match st.mode {
+        Mode::Quick => vec![(1.0, 0.5), (1.0, 1.0)],
+        Mode::Full => vec![
+            (0.5, 0.5),
+            (0.5, 1.0),
+            (1.0, 0.5),
+            (1.0, 1.0),
+            (1.5, 0.5),
+            (1.5, 1.0),
+        ],
+    };
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut ok = true;
+    let mut gap_b54 = 0.0;
+    for (k, t) in &cases {
+        let tau = t * std::f64::consts::PI;
+        let (r_th, p_th) = (k / (k * k + tau * tau), tau / (k * k + tau * tau));
+        let (fit, shape, cmd) = helix_point(st, *k, *t, 0.01, &[])?;
+        let (r, p) = fit
+            .map(|f| (f.radius, f.pitch))
+            .unwrap_or((f64::NAN, f64::NAN));
+        let (er, ep) = (r / r_th - 1.0, p / p_th - 1.0);
+        ok &= er.abs() <= 0.1 && ep.abs() <= 0.1;
+        if (*k, *t) == (1.0, 1.0) {
+            gap_b54 = er.abs().max(ep.abs());
+        }
+        parts.push(format!(
+            "κ={k},τ={t}π: {shape} r {r:.4} ({:+.1} %) p {p:.4} ({:+.1} %)",
+            100.0 * er,
+            100.0 * ep
+        ));
+        cmds.push(cmd);
+    }
+    let mut verdict = Verdict::of(ok);
+    if st.mode == Mode::Full {
+        // b × 10 at κ = 1, τ = π: the gap to theory should shrink.
+        let stiff = vec![
+            "rod.shear_modulus=[540.0, 540.0]".to_string(),
+            "rod.stretch_modulus=540.0".to_string(),
+            "time.step=0.0025".to_string(),
+        ];
+        let (fit, shape, cmd) = helix_point(st, 1.0, 1.0, 0.01, &stiff)?;
+        let tau = std::f64::consts::PI;
+        let (r_th, p_th) = (1.0 / (1.0 + tau * tau), tau / (1.0 + tau * tau));
+        let (r, p) = fit
+            .map(|f| (f.radius, f.pitch))
+            .unwrap_or((f64::NAN, f64::NAN));
+        let gap = (r / r_th - 1.0).abs().max((p / p_th - 1.0).abs());
+        parts.push(format!(
+            "b=540 (dt 0.0025): {shape} r {r:.4} p {p:.4}, gap {:.1} % vs {:.1} % at b=54",
+            100.0 * gap,
+            100.0 * gap_b54
+        ));
+        cmds.push(cmd);
+        if ok && !(gap < gap_b54) {
+            verdict = Verdict::Partial;
+        }
+    }
+    Ok((
+        "r = κ/(κ²+τ²), p = τ/(κ²+τ²), slightly above theory".into(),
+        parts.join("; "),
+        verdict,
+        match st.mode {
+            Mode::Quick => "radius and pitch within 10 % of eq. 23 (the b × 10 check is full only)".into(),
+            Mode::Full => "within 10 % at b = 54 for κ = 0.5, 1, 1.5 and τ = 0.5π, π; gap shrinks at b = 540 (partial: not)".into(),
+        },
+        cmds,
+    ))
+}
+
+fn r8(st: &Settings) -> Result<RowOut, StudyError> {
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut tcs = Vec::new();
+    let mut jumps = true;
+    for k in [0.0, 0.5, 1.5, 2.5] {
+        let (r, cmd) = bisect(st, k, 0.01, 0.25, 5.0, st.tol_coarse, &[])?;
+        // The energy jump across the bracket.
+        if r.bracket.is_some() {
+            let lo = r
+                .probes
+                .iter()
+                .filter(|p| !p.buckled)
+                .max_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi));
+            let hi = r
+                .probes
+                .iter()
+                .filter(|p| p.buckled)
+                .min_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi));
+            if let (Some(l), Some(h)) = (lo, hi) {
+                jumps &= h.energy > 2.0 * l.energy;
+                parts.push(format!(
+                    "κ={k}: {} (E {:.3} → {:.3})",
+                    tc_text(&r),
+                    l.energy,
+                    h.energy
+                ));
+            }
+        } else {
+            parts.push(format!("κ={k}: {}", tc_text(&r)));
+        }
+        tcs.push(r.tau_c());
+        cmds.push(cmd);
+    }
+    let all: Option<Vec<f64>> = tcs.iter().copied().collect();
+    let ordered = all
+        .as_ref()
+        .is_some_and(|v| v.windows(2).all(|w| w[1] <= w[0]));
+    let verdict = match (ordered, jumps) {
+        (true, true) => Verdict::Reproduced,
+        (true, false) | (false, true) if all.is_some() => Verdict::Partial,
+        _ => Verdict::NotReproduced,
+    };
+    Ok((
+        "larger κ bifurcates at smaller τ; energy jumps at τc".into(),
+        parts.join("; "),
+        verdict,
+        "τc non-increasing in κ (0, 0.5, 1.5, 2.5) and E(buckled) > 2 E(relaxed) across each bracket".into(),
+        cmds,
+    ))
+}
+
+fn r9(st: &Settings) -> Result<RowOut, StudyError> {
+    let mus: Vec<f64> = match st.mode {
+        Mode::Quick => vec![0.1, 1.0],
+        Mode::Full => vec![0.01, 0.1, 1.0, 10.0, 100.0],
+    };
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut ok = true;
+    for mu in mus {
+        let r = run(
+            st,
+            "loop",
+            &[twist_set(4.0), format!("fluid.viscosity={mu}")],
+            st.end_for(mu),
+            false,
+        )?;
+        let n = r.summary.contacts.len();
+        ok &= if mu < 1.0 { n == 1 } else { n >= 2 };
+        parts.push(format!(
+            "μ={mu}: {}, Re {:.2e}",
+            sites_text(&r.summary),
+            r.summary.reynolds
+        ));
+        cmds.push(r.command);
+    }
+    Ok((
+        "loop for μ < 1, plectoneme for μ ≥ 1; Re ~1e3 → 1e-3".into(),
+        parts.join("; "),
+        Verdict::of(ok),
+        "one contact site for μ < 1 and >= 2 for μ >= 1".into(),
+        cmds,
+    ))
+}
+
+fn r10(st: &Settings) -> Result<RowOut, StudyError> {
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut t = Vec::new();
+    for (k, mu) in [(0.0, 0.1), (0.0, 10.0), (1.5, 10.0)] {
+        let (r, cmd) = bisect(st, k, mu, 1.0, 5.0, st.tol_coarse, &[])?;
+        parts.push(format!("κ={k},μ={mu}: {}", tc_text(&r)));
+        t.push(r.tau_c());
+        cmds.push(cmd);
+    }
+    let verdict = match (t[0], t[1], t[2]) {
+        (Some(a), Some(b), Some(c)) if (2.7..=3.3).contains(&b) && b < a && c < b => {
+            Verdict::Reproduced
+        }
+        (Some(a), Some(b), _) if b < a => Verdict::Partial,
+        _ => Verdict::NotReproduced,
+    };
+    Ok((
+        "τc ≈ 3.8π at μ ≤ 0.1 dropping to ≈ 3π at large μ; smaller for larger κ".into(),
+        parts.join("; "),
+        verdict,
+        "τc(κ=0, μ=10) in [2.7π, 3.3π], below τc(κ=0, μ=0.1), and τc(κ=1.5, μ=10) below it (partial: the drop only)".into(),
+        cmds,
+    ))
+}
+
+fn r11(st: &Settings) -> Result<RowOut, StudyError> {
+    let mus: Vec<f64> = match st.mode {
+        Mode::Quick => vec![0.01, 0.1, 1.0],
+        Mode::Full => vec![0.01, 0.1, 1.0, 10.0],
+    };
+    let mut rs = Vec::new();
+    let mut ps = Vec::new();
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    for mu in &mus {
+        let (fit, shape, cmd) = helix_point(st, 1.0, 0.5, *mu, &[])?;
+        let (r, p) = fit
+            .map(|f| (f.radius, f.pitch))
+            .unwrap_or((f64::NAN, f64::NAN));
+        rs.push(r);
+        ps.push(p);
+        parts.push(format!("μ={mu}: {shape} r {r:.4} p {p:.4}"));
+        cmds.push(cmd);
+    }
+    let spread = |v: &[f64]| {
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(*x), b.max(*x))
+            });
+        (hi - lo) / (0.5 * (hi + lo))
+    };
+    let (sr, sp) = (spread(&rs), spread(&ps));
+    parts.push(format!(
+        "spread r {:.2} %, p {:.2} %",
+        100.0 * sr,
+        100.0 * sp
+    ));
+    let verdict = if sr <= 0.01 && sp <= 0.01 {
+        Verdict::Reproduced
+    } else if sr <= 0.05 && sp <= 0.05 {
+        Verdict::Partial
+    } else {
+        Verdict::NotReproduced
+    };
+    Ok((
+        "helix r, p independent of μ within 1 % (κ = 1)".into(),
+        parts.join("; "),
+        verdict,
+        "spread (max-min)/mean of r and p <= 1 % at κ = 1, τ = 0.5π (partial: <= 5 %)".into(),
+        cmds,
+    ))
+}
+
+fn r12(st: &Settings) -> Result<RowOut, StudyError> {
+    let grids = match st.mode {
+        Mode::Quick => vec![16, 32, 64],
+        Mode::Full => vec![64, 128, 256],
+    };
+    let o = ConvergeOptions {
+        scene: "convergence".into(),
+        sets: Vec::new(),
+        grids: grids.clone(),
+        time: Some(0.28),
+    };
+    let r = converge(&o, &mut |_| {})?;
+    let ratios = r.ratios();
+    let ok = ratios
+        .iter()
+        .all(|(c, _)| c.iter().all(|x| (1.7..=2.5).contains(x)));
+    let text = ratios
+        .iter()
+        .map(|(c, t)| {
+            format!(
+                "ratios u {:.2}, v {:.2}, w {:.2} (total {:.2})",
+                c[0], c[1], c[2], t
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    Ok((
+        "ratios 1.98, 2.02, 2.28 (64/128/256)".into(),
+        format!(
+            "{} grids {}: {text}",
+            if st.mode == Mode::Quick {
+                "reduced"
+            } else {
+                "paper"
+            },
+            grids
+                .iter()
+                .map(|g| g.to_string())
+                .collect::<Vec<_>>()
+                .join("/")
+        ),
+        Verdict::of(ok),
+        "every component ratio in [1.7, 2.5] (convergence preset: c = 0.625 cm fixed, M and dt scaled from 120 and 0.001 s at 64³)".into(),
+        vec![format!(
+            "ibrod converge convergence --grids {} --time 0.28",
+            grids
+                .iter()
+                .map(|g| g.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        )],
+    ))
+}
+
+fn r13(st: &Settings) -> Result<RowOut, StudyError> {
+    let mut parts = Vec::new();
+    let mut cmds = Vec::new();
+    let mut fits = Vec::new();
+    for l in [4.0, 6.0, 8.0] {
+        // Same spacing as the mode's 6 cm rod.
+        let m = ((st.points - 1) as f64 * l / 6.0).round() as usize + 1;
+        let extra = vec![format!("rod.length={l}"), format!("rod.points={m}")];
+        let (r, cmd) = bisect(st, 0.0, 0.01, 1.0, 8.0, st.tol_coarse, &extra)?;
+        parts.push(format!("L={l}: {}", tc_text(&r)));
+        if let Some(t) = r.tau_c() {
+            fits.push((l, t * std::f64::consts::PI));
+        }
+        cmds.push(cmd);
+    }
+    let (r, cmd) = bisect(
+        st,
+        0.0,
+        0.01,
+        1.0,
+        8.0,
+        st.tol_coarse,
+        &[format!("kernel.width={}", 2.0 * st.kernel_width)],
+    )?;
+    parts.push(format!("c={}: {}", 2.0 * st.kernel_width, tc_text(&r)));
+    cmds.push(cmd);
+    let tc_thick = r.tau_c().map(|t| t * std::f64::consts::PI);
+    let falls_with_l = fits.len() == 3 && fits.windows(2).all(|w| w[1].1 < w[0].1);
+    // Least squares τc = C / L.
+    let c = if fits.is_empty() {
+        f64::NAN
+    } else {
+        fits.iter().map(|(l, t)| t / l).sum::<f64>()
+            / fits.iter().map(|(l, _)| 1.0 / (l * l)).sum::<f64>()
+    };
+    let tc6 = fits.iter().find(|(l, _)| *l == 6.0).map(|x| x.1);
+    let falls_with_c = matches!((tc_thick, tc6), (Some(a), Some(b)) if a < b);
+    parts.push(format!("fit τc = C/L: C = {c:.3} (paper ≈ 9.3)"));
+    let verdict = match (falls_with_l, falls_with_c) {
+        (true, true) => Verdict::Reproduced,
+        (false, false) => Verdict::NotReproduced,
+        _ => Verdict::Partial,
+    };
+    Ok((
+        "τc ∝ 1/L (C ≈ 9.3); τc falls as c grows".into(),
+        parts.join("; "),
+        verdict,
+        "τc decreasing in L (4, 6, 8 cm) and smaller at 2c than at c (partial: one of the two); C reported".into(),
+        cmds,
+    ))
+}
+
+/// Runs one row.
+pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
+    let started = Instant::now();
+    let out = match row {
+        "R1" => r1(st),
+        "R2" => r2(st),
+        "R3" => r3(st),
+        "R4" => r4(st),
+        "R5" => r5(st),
+        "R6" => r6(st),
+        "R7" => r7(st),
+        "R8" => r8(st),
+        "R9" => r9(st),
+        "R10" => r10(st),
+        "R11" => r11(st),
+        "R12" => r12(st),
+        "R13" => r13(st),
+        other => {
+            return Err(StudyError::BadFlag {
+                flag: "--rows".into(),
+                value: other.into(),
+                allowed: "rows are R1 … R13".into(),
+            })
+        }
+    }?;
+    let (paper, ibrod, verdict, criterion, commands) = out;
+    Ok(RowResult {
+        row: row.into(),
+        paper,
+        ibrod,
+        verdict,
+        criterion,
+        seconds: started.elapsed().as_secs_f64(),
+        commands,
+    })
+}
+
+/// The validation table.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// The settings used for every row.
+    pub settings: Settings,
+    /// The rows.
+    pub rows: Vec<RowResult>,
+}
+
+impl Report {
+    /// True when every row is reproduced.
+    pub fn all_pass(&self) -> bool {
+        self.rows.iter().all(|r| r.verdict == Verdict::Reproduced)
+    }
+
+    /// The table as text, with the criteria and commands below it.
+    pub fn text(&self) -> String {
+        let mut s = format!("{}\n\n", self.settings.text());
+        s += "row  verdict         time s  paper | ibrod\n";
+        for r in &self.rows {
+            s += &format!(
+                "{:<4} {:<15} {:>6.0}  {}\n                             ibrod: {}\n",
+                r.row,
+                r.verdict.name(),
+                r.seconds,
+                r.paper,
+                r.ibrod
+            );
+        }
+        s += "\ncriteria and commands:\n";
+        for r in &self.rows {
+            s += &format!("{}: {}\n", r.row, r.criterion);
+            for c in &r.commands {
+                s += &format!("    {c}\n");
+            }
+        }
+        let n = self
+            .rows
+            .iter()
+            .filter(|r| r.verdict == Verdict::Reproduced)
+            .count();
+        s += &format!("\n{n} of {} rows reproduced\n", self.rows.len());
+        s
+    }
+
+    /// The table as JSON.
+    pub fn json(&self) -> Value {
+        json!({
+            "settings": self.settings.text(),
+            "rows": self.rows.iter().map(|r| json!({
+                "row": r.row, "paper": r.paper, "ibrod": r.ibrod, "verdict": r.verdict.name(),
+                "criterion": r.criterion, "seconds": r.seconds, "commands": r.commands})).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// Runs the rows of `mode` (or only `only`, if not empty); `log` is told each
+/// row as it finishes.
+pub fn validate(
+    mode: Mode,
+    only: &[String],
+    log: &mut dyn FnMut(&RowResult),
+) -> Result<Report, StudyError> {
+    let st = Settings::of(mode);
+    let rows: Vec<String> = if only.is_empty() {
+        rows_of(mode).iter().map(|r| r.to_string()).collect()
+    } else {
+        only.iter().map(|r| r.trim().to_uppercase()).collect()
+    };
+    let mut out = Vec::new();
+    for r in &rows {
+        let row = run_row(&st, r)?;
+        log(&row);
+        out.push(row);
+    }
+    Ok(Report {
+        settings: st,
+        rows: out,
+    })
+}
