@@ -210,7 +210,7 @@ struct RunArgs {
     #[arg(long = "out", value_name = "FILE")]
     out: Vec<PathBuf>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     until: Option<f64>,
     /// Stop after N steps.
     #[arg(long, value_name = "N")]
@@ -262,7 +262,7 @@ struct SweepArgs {
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     until: Option<f64>,
 }
 
@@ -883,7 +883,20 @@ fn cmd_validate(args: ValidateArgs) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if matches!(e.kind(), clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion) => {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line: clap's first line, without the usage block.
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            eprintln!("ibrod: {first} (see ibrod --help)");
+            return ExitCode::from(2);
+        }
+    };
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => cmd_run(a),
         Command::Scenes(a) => cmd_scenes(a),

@@ -390,9 +390,16 @@ impl Scene {
 
     /// Parses scene TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, SceneError> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| SceneError::Parse {
-            origin: origin.to_string(),
-            message: e.message().to_string(),
+        let table: toml::Table = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|r| text[..r.start.min(text.len())].lines().count().max(1));
+            let first = e.message().trim().replace('\n', "; ");
+            SceneError::Parse {
+                origin: origin.to_string(),
+                message: match line {
+                    Some(l) => format!("line {l}: {first}"),
+                    None => first,
+                },
+            }
         })?;
         let mut scene = Scene::defaults();
         scene.origin = origin.to_string();
