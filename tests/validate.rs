@@ -7,7 +7,12 @@ use ibrod::study::validate::{rows_of, validate, Mode, Verdict};
 
 /// Rows of the quick mode that reproduced when the baseline was recorded,
 /// with the verdict each must keep (or better).
-const BASELINE: &[(&str, Verdict)] = &[];
+const BASELINE: &[(&str, Verdict)] = &[
+    // Set 2026-12-13 at the quick settings: τc(κ = 1.5) bracketed in
+    // [2.28π, 2.44π], below the paper's [2.5π, 3.0π]. Every other quick row
+    // was `not reproduced` then (see the report printed by the test).
+    ("R6", Verdict::Partial),
+];
 
 fn rank(v: Verdict) -> u8 {
     match v {
