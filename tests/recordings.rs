@@ -206,6 +206,7 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
             "box",
             "scene",
             "ibrod",
+            "time/step",
         ]
         .map(String::from),
     );

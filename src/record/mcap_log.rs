@@ -95,7 +95,8 @@ const DIAGNOSTICS_SCHEMA: &str = r#"{
     "orthonormality_error": { "type": "number" },
     "stretch_error": { "type": "number" },
     "tangent_misalignment": { "type": "number" },
-    "max_curvature": { "type": "number", "description": "1/cm" }
+    "max_curvature": { "type": "number", "description": "1/cm" },
+    "time_step": { "type": "number", "description": "the step dt that led to this state, s (absent for the initial state)" }
   },
   "required": ["step", "time"]
 }"#;
@@ -393,6 +394,9 @@ pub struct DiagnosticsMessage {
     /// Largest curvature, 1/cm.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_curvature: Option<f64>,
+    /// The time step that led to this state, s (absent for the initial state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_step: Option<f64>,
 }
 
 // ---------------------------------------------------------------------------
@@ -841,6 +845,7 @@ impl Recorder for McapRecorder {
                     stretch_error: cheap.then_some(d.stretch_error),
                     tangent_misalignment: cheap.then_some(d.tangent_misalignment),
                     max_curvature: cheap.then_some(d.max_curvature),
+                    time_step: (frame.dt > 0.0).then_some(frame.dt),
                 };
                 let values = [
                     m.twist,

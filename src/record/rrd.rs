@@ -51,6 +51,8 @@ pub const LOG: &str = "log";
 pub const ENERGY_PREFIX: &str = "energy";
 /// Prefix of diagnostic series.
 pub const DIAGNOSTICS_PREFIX: &str = "diagnostics";
+/// Entity of the time step that led to each state, s.
+pub const TIME_STEP: &str = "time/step";
 
 /// Colours of the energy series, in [`names::ENERGIES`] order.
 const ENERGY_COLORS: [[u8; 3]; 7] = [
@@ -326,6 +328,11 @@ impl RerunRecorder {
                 rec.log(path.clone(), &Scalars::single(v))
                     .map_err(|e| self.err(e))?;
             }
+        }
+        if frame.dt > 0.0 && frame.dt.is_finite() {
+            // The step that led here: `time.step = "auto"` adapts it.
+            rec.log(TIME_STEP, &Scalars::single(frame.dt))
+                .map_err(|e| self.err(e))?;
         }
         Ok(())
     }
