@@ -92,6 +92,9 @@ The finer field is restricted to the coarser grid's points (every second point) 
 --full: Table I (64³, c = h = 0.15625 cm, 120 points, dt 0.01 s); may take hours."
     )]
     Validate(ValidateArgs),
+    /// Measure the largest stable time step by bisection beside its estimate.
+    #[command(after_help = "Examples:\n  ibrod stability\n  ibrod stability --grids 32 --moduli 54 --viscosities 0.01,1 --widths 1\n  ibrod stability --json > map.json")]
+    Stability(StabilityArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
         after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --grid 32 --json"
@@ -175,6 +178,31 @@ struct PlotArgs {
     /// Logarithmic energy axis.
     #[arg(long)]
     log: bool,
+}
+
+#[derive(Args)]
+struct StabilityArgs {
+    /// Grids (cells per side).
+    #[arg(long, value_delimiter = ',', default_value = "32,64")]
+    grids: Vec<usize>,
+    /// Shear = stretch moduli b.
+    #[arg(long, value_delimiter = ',', default_value = "54,540,5400")]
+    moduli: Vec<f64>,
+    /// Viscosities μ.
+    #[arg(long, value_delimiter = ',', default_value = "0.001,0.01,1,100,1000")]
+    viscosities: Vec<f64>,
+    /// Kernel widths in cells (c = K h).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    widths: Vec<usize>,
+    /// Steps per probe run.
+    #[arg(long, default_value_t = 300)]
+    steps: u64,
+    /// Geometric bisection steps after bracketing.
+    #[arg(long, default_value_t = 4)]
+    iterations: usize,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -669,6 +697,43 @@ fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
+    use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
+    if args.steps == 0 {
+        return Err(BadInput("--steps 0: must be at least 1".into()).into());
+    }
+    let mut cases = Vec::new();
+    for &grid in &args.grids {
+        for &kernel_cells in &args.widths {
+            for &modulus in &args.moduli {
+                for &viscosity in &args.viscosities {
+                    let case = StabilityCase { modulus, viscosity, grid, kernel_cells };
+                    case_scene(&case, 0.01)?;
+                    cases.push(case);
+                }
+            }
+        }
+    }
+    if !args.json {
+        println!("stability map: loop scene, {} fixed steps per probe, bisection ×{}", args.steps, args.iterations);
+        println!("{}", StabilityRow::header());
+    }
+    let mut missed = 0;
+    for case in &cases {
+        let row = measure(case, args.steps, args.iterations)?;
+        missed += usize::from(!row.estimate_ok());
+        if args.json {
+            println!("{}", row.json());
+        } else {
+            println!("{}", row.text());
+        }
+    }
+    if !args.json {
+        println!("{} of {} estimates within [limit/3, limit]", cases.len() - missed, cases.len());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
     if args.steps == 0 || args.threads.contains(&0) {
         return Err(BadInput("--steps and --threads must be at least 1".into()).into());
@@ -901,6 +966,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Scenes(a) => cmd_scenes(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Stability(a) => cmd_stability(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::CriticalTwist(a) => cmd_critical(a),
         Command::Converge(a) => cmd_converge(a),

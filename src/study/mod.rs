@@ -2,6 +2,7 @@
 //! scene with its recorders, and the summaries every run reports.
 
 pub mod bench;
+pub mod stability;
 pub mod converge;
 pub mod critical;
 pub mod sweep;

@@ -1,0 +1,141 @@
+//! `ibrod stability`: the largest stable time step measured by bisection,
+//! beside the estimate of [`crate::stability::stable_time_step`].
+
+use crate::error::SceneError;
+use crate::scene::{Scene, ValidScene};
+use crate::stability::stable_time_step;
+use crate::study::{run_scene, RunOptions};
+use serde_json::json;
+
+/// One point of the stability map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StabilityCase {
+    /// Shear and stretch modulus `b = b1 = b2 = b3`, g cm/s².
+    pub modulus: f64,
+    /// Viscosity, g/(cm s).
+    pub viscosity: f64,
+    /// Cells per side.
+    pub grid: usize,
+    /// Kernel width `c / h`.
+    pub kernel_cells: usize,
+}
+
+/// The measured bracket of the stability limit for one case.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StabilityRow {
+    /// The case.
+    pub case: StabilityCase,
+    /// The estimate, s.
+    pub estimate: f64,
+    /// Largest step found stable, s.
+    pub stable: f64,
+    /// Smallest step found unstable, s (infinite if none was found up to the cap).
+    pub unstable: f64,
+}
+
+impl StabilityRow {
+    /// `stable / estimate`: the estimate is safe when ≥ 1 and tight when ≤ 3.
+    pub fn margin(&self) -> f64 {
+        self.stable / self.estimate
+    }
+
+    /// True when the estimate is below the measured limit and within 3× of it.
+    pub fn estimate_ok(&self) -> bool {
+        self.estimate <= self.unstable && self.estimate * 3.0 >= self.stable.min(self.unstable)
+    }
+}
+
+/// The loop scene (the most violent preset) for a case at step `dt`.
+pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneError> {
+    let mut s = Scene::load("loop")?;
+    s.set(&format!("fluid.grid={}", case.grid))?;
+    s.set(&format!("kernel.width=\"{}h\"", case.kernel_cells))?;
+    s.set(&format!("fluid.viscosity={}", case.viscosity))?;
+    s.set(&format!("rod.shear_modulus={}", case.modulus))?;
+    s.set(&format!("rod.stretch_modulus={}", case.modulus))?;
+    s.set(&format!("time.step={dt}"))?;
+    s.validate()
+}
+
+/// True when `steps` steps of `dt` finish without the guard stopping them.
+pub fn is_stable(case: &StabilityCase, dt: f64, steps: u64) -> Result<bool, SceneError> {
+    let scene = case_scene(case, dt)?;
+    let opts = RunOptions { steps: Some(steps), until: Some(dt * steps as f64 * 2.0), ..RunOptions::default() };
+    Ok(run_scene(&scene, &opts, None).is_ok())
+}
+
+/// Brackets the limit: starts at the estimate, widens by 2× until the
+/// answer changes (at most 8 times), then bisects geometrically
+/// `iterations` times. A probe is `steps` fixed steps of the loop scene.
+pub fn measure(case: &StabilityCase, steps: u64, iterations: usize) -> Result<StabilityRow, SceneError> {
+    let estimate = stable_time_step(&case_scene(case, 1.0)?.model);
+    let (mut lo, mut hi) = (f64::NAN, f64::NAN);
+    let mut dt = estimate;
+    if is_stable(case, dt, steps)? {
+        lo = dt;
+        for _ in 0..8 {
+            dt *= 2.0;
+            if is_stable(case, dt, steps)? {
+                lo = dt;
+            } else {
+                hi = dt;
+                break;
+            }
+        }
+    } else {
+        hi = dt;
+        for _ in 0..8 {
+            dt /= 2.0;
+            if is_stable(case, dt, steps)? {
+                lo = dt;
+                break;
+            }
+            hi = dt;
+        }
+    }
+    if lo.is_finite() && hi.is_finite() {
+        for _ in 0..iterations {
+            let mid = (lo * hi).sqrt();
+            if is_stable(case, mid, steps)? {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    Ok(StabilityRow { case: *case, estimate, stable: if lo.is_finite() { lo } else { 0.0 }, unstable: if hi.is_finite() { hi } else { f64::INFINITY } })
+}
+
+impl StabilityRow {
+    /// A table line.
+    pub fn text(&self) -> String {
+        let c = &self.case;
+        format!(
+            "{:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            c.modulus,
+            c.viscosity,
+            c.grid,
+            c.kernel_cells,
+            self.estimate,
+            self.stable,
+            self.unstable,
+            self.margin(),
+            if self.estimate_ok() { "ok" } else { "MISSED" }
+        )
+    }
+
+    /// The header of [`StabilityRow::text`].
+    pub fn header() -> &'static str {
+        "     b        μ  grid   c    estimate     stable   unstable  margin"
+    }
+
+    /// As JSON.
+    pub fn json(&self) -> serde_json::Value {
+        let c = &self.case;
+        json!({"modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
+            "estimate": self.estimate, "stable": self.stable,
+            "unstable": if self.unstable.is_finite() { json!(self.unstable) } else { json!(null) },
+            "margin": self.margin(), "estimate_ok": self.estimate_ok()})
+    }
+}
+
