@@ -107,3 +107,27 @@ fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
     assert!(summary.contains("shape") && summary.contains("recordings/loop.rrd"), "{summary}");
     assert!(dir.path().join("recordings/loop.rrd").exists());
 }
+
+#[test]
+fn ctrl_c_stops_the_run_and_finishes_both_files() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(dir.path())
+        .args(["run", "loop", "--set", "fluid.grid=32", "--set", "kernel.width=0.3125", "--until", "1000"])
+        .args(["--out", "i.mcap", "--out", "i.rrd", "--quiet"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill");
+    assert!(status.success());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    for f in ["i.mcap", "i.rrd"] {
+        let rec = ibrod::playback::read_recording(&dir.path().join(f)).expect("readable");
+        assert!(!rec.truncated, "{f} must be finished");
+        assert!(rec.geometry.len() >= 2, "{f}: first and last frames");
+    }
+}
