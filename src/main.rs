@@ -93,7 +93,9 @@ The finer field is restricted to the coarser grid's points (every second point) 
     )]
     Validate(ValidateArgs),
     /// Measure the largest stable time step by bisection beside its estimate.
-    #[command(after_help = "Examples:\n  ibrod stability\n  ibrod stability --grids 32 --moduli 54 --viscosities 0.01,1 --widths 1\n  ibrod stability --json > map.json")]
+    #[command(
+        after_help = "Examples:\n  ibrod stability\n  ibrod stability --grids 32 --moduli 54 --viscosities 0.01,1 --widths 1\n  ibrod stability --json > map.json"
+    )]
     Stability(StabilityArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
@@ -707,7 +709,12 @@ fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
         for &kernel_cells in &args.widths {
             for &modulus in &args.moduli {
                 for &viscosity in &args.viscosities {
-                    let case = StabilityCase { modulus, viscosity, grid, kernel_cells };
+                    let case = StabilityCase {
+                        modulus,
+                        viscosity,
+                        grid,
+                        kernel_cells,
+                    };
                     case_scene(&case, 0.01)?;
                     cases.push(case);
                 }
@@ -715,7 +722,10 @@ fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
         }
     }
     if !args.json {
-        println!("stability map: loop scene, {} fixed steps per probe, bisection ×{}", args.steps, args.iterations);
+        println!(
+            "stability map: loop scene, {} fixed steps per probe, bisection ×{}",
+            args.steps, args.iterations
+        );
         println!("{}", StabilityRow::header());
     }
     let mut missed = 0;
@@ -729,7 +739,11 @@ fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
         }
     }
     if !args.json {
-        println!("{} of {} estimates within [limit/3, limit]", cases.len() - missed, cases.len());
+        println!(
+            "{} of {} estimates within [limit/3, limit]",
+            cases.len() - missed,
+            cases.len()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -950,14 +964,23 @@ fn cmd_validate(args: ValidateArgs) -> Result<ExitCode> {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) if matches!(e.kind(), clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion) => {
+        Err(e)
+            if matches!(
+                e.kind(),
+                clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion
+            ) =>
+        {
             let _ = e.print();
             return ExitCode::SUCCESS;
         }
         Err(e) => {
             // One line: clap's first line, without the usage block.
             let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            let first = text
+                .lines()
+                .next()
+                .unwrap_or("invalid arguments")
+                .trim_start_matches("error: ");
             eprintln!("ibrod: {first} (see ibrod --help)");
             return ExitCode::from(2);
         }

@@ -391,7 +391,9 @@ impl Scene {
     /// Parses scene TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, SceneError> {
         let table: toml::Table = toml::from_str(text).map_err(|e| {
-            let line = e.span().map(|r| text[..r.start.min(text.len())].lines().count().max(1));
+            let line = e
+                .span()
+                .map(|r| text[..r.start.min(text.len())].lines().count().max(1));
             let first = e.message().trim().replace('\n', "; ");
             SceneError::Parse {
                 origin: origin.to_string(),

@@ -9,10 +9,24 @@
 //! stiffest mode that moves fluid has wavenumber `q = π / (2c)` (wavelength
 //! `4c`, the kernel's support), or `π / ds` if the points are coarser.
 //! Per unit length: `K = b q² + a q⁴` (stretch/shear and bending), mass
-//! `m = ρ (2c)²` (the fluid inside the kernel's core), drag `γ = 4πμ`
-//! (slender-body drag per unit length, up to a logarithm).
+//! `m = C_m ρ c²` and drag `γ = C_γ μ`.
+//!
+//! The two constants were fitted to the stability map measured by `ibrod
+//! stability` (loop scene, 300-step probes; b ∈ {54, 540, 5400},
+//! μ ∈ {0.001, 0.01, 1, 100, 1000}, 32³ with c ∈ {h, 2h} and 64³ with c = h) as
+//! the values for which the estimate never exceeds a measured limit:
+//! `C_γ = 152` (the viscous branch then sits within 1.0–1.7× of the limit)
+//! and `C_m = 0.75` (the inertial branch, set by the soft-rod, low-viscosity
+//! rows whose limit does not follow `b`; for stiff rods at low viscosity the
+//! estimate is up to 9× below the limit). The README's stability table shows
+//! every row.
 
 use crate::model::ModelConfig;
+
+/// Mass constant `C_m` of the estimate (see the module docs).
+pub const MASS_CONSTANT: f64 = 0.75;
+/// Drag constant `C_γ` of the estimate (see the module docs).
+pub const DRAG_CONSTANT: f64 = 152.0;
 
 /// Safety factor applied by `time.step = "auto"` to [`stable_time_step`].
 pub const AUTO_SAFETY: f64 = 0.5;
@@ -30,8 +44,8 @@ pub fn stable_time_step(config: &ModelConfig) -> f64 {
         .max(mat.bending_modulus[1])
         .max(mat.twist_modulus);
     let stiffness = b * q * q + a * q.powi(4);
-    let mass = config.fluid.density * (2.0 * c).powi(2);
-    let drag = 4.0 * std::f64::consts::PI * config.fluid.viscosity;
+    let mass = MASS_CONSTANT * config.fluid.density * c * c;
+    let drag = DRAG_CONSTANT * config.fluid.viscosity;
     (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness
 }
 

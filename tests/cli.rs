@@ -5,7 +5,11 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn ibrod(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ibrod")).current_dir(dir).args(args).output().expect("spawn ibrod")
+    Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("spawn ibrod")
 }
 
 fn bad(args: &[&str], must_contain: &[&str]) {
@@ -15,8 +19,17 @@ fn bad(args: &[&str], must_contain: &[&str]) {
     std::fs::write(dir.path().join("a-file"), "x").expect("write");
     let out = ibrod(dir.path(), args);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: exit {:?}, stderr {err}", out.status.code());
-    assert_eq!(err.trim().lines().count(), 1, "{args:?}: want one line, got {err}");
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{args:?}: exit {:?}, stderr {err}",
+        out.status.code()
+    );
+    assert_eq!(
+        err.trim().lines().count(),
+        1,
+        "{args:?}: want one line, got {err}"
+    );
     assert!(!err.contains("panicked"), "{args:?}: {err}");
     for s in must_contain {
         assert!(err.contains(s), "{args:?}: `{s}` not in: {err}");
@@ -37,45 +50,107 @@ fn unreadable_and_malformed_scene_files() {
 #[test]
 fn unknown_keys_suggest_the_closest_key() {
     bad(&["run", "typo.toml"], &["rod.twsit", "rod.twist"]);
-    bad(&["run", "--set", "fluid.viscosty=1"], &["fluid.viscosty", "fluid.viscosity"]);
+    bad(
+        &["run", "--set", "fluid.viscosty=1"],
+        &["fluid.viscosty", "fluid.viscosity"],
+    );
     bad(&["run", "--set", "rod.twist"], &["KEY=VALUE"]);
 }
 
 #[test]
 fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
-    bad(&["run", "--set", "rod.points=many"], &["rod.points", "many", "whole number"]);
-    bad(&["run", "--set", "rod.twist=four"], &["rod.twist", "four", "number"]);
-    for key in ["fluid.density", "fluid.viscosity", "rod.length", "rod.twist_modulus", "rod.stretch_modulus", "time.step", "time.end"] {
+    bad(
+        &["run", "--set", "rod.points=many"],
+        &["rod.points", "many", "whole number"],
+    );
+    bad(
+        &["run", "--set", "rod.twist=four"],
+        &["rod.twist", "four", "number"],
+    );
+    for key in [
+        "fluid.density",
+        "fluid.viscosity",
+        "rod.length",
+        "rod.twist_modulus",
+        "rod.stretch_modulus",
+        "time.step",
+        "time.end",
+    ] {
         bad(&["run", "--set", &format!("{key}=0")], &[key, "positive"]);
         bad(&["run", "--set", &format!("{key}=-1")], &[key, "-1"]);
     }
-    bad(&["run", "--set", "rod.bending_modulus=[0.3, -1]"], &["rod.bending_modulus", "positive"]);
-    bad(&["run", "--set", "rod.shear_modulus=0"], &["rod.shear_modulus"]);
-    bad(&["run", "--set", "rod.points=2"], &["rod.points", "2", "from 3"]);
+    bad(
+        &["run", "--set", "rod.bending_modulus=[0.3, -1]"],
+        &["rod.bending_modulus", "positive"],
+    );
+    bad(
+        &["run", "--set", "rod.shear_modulus=0"],
+        &["rod.shear_modulus"],
+    );
+    bad(
+        &["run", "--set", "rod.points=2"],
+        &["rod.points", "2", "from 3"],
+    );
     bad(&["run", "--set", "fluid.grid=33"], &["fluid.grid", "even"]);
-    bad(&["run", "--set", "fluid.viscosity=nan"], &["fluid.viscosity", "positive"]);
-    bad(&["run", "--set", "time.scheme=rk4"], &["time.scheme", "euler"]);
-    bad(&["run", "--set", "record.streams=[\"centreline\"]"], &["record.streams", "centerline"]);
+    bad(
+        &["run", "--set", "fluid.viscosity=nan"],
+        &["fluid.viscosity", "positive"],
+    );
+    bad(
+        &["run", "--set", "time.scheme=rk4"],
+        &["time.scheme", "euler"],
+    );
+    bad(
+        &["run", "--set", "record.streams=[\"centreline\"]"],
+        &["record.streams", "centerline"],
+    );
     bad(&["run", "--set", "record.every=0"], &["record.every"]);
 }
 
 #[test]
 fn kernel_width_must_be_a_multiple_of_h_and_fit_the_grid() {
-    bad(&["run", "--set", "kernel.width=0.2"], &["kernel.width", "0.2", "0.15625", "0.3125"]);
-    bad(&["run", "--set", "fluid.grid=32"], &["kernel.width", "0.3125"]);
-    bad(&["run", "--set", "fluid.grid=16", "--set", "kernel.width=1.25"], &["fluid.grid", "too small"]);
+    bad(
+        &["run", "--set", "kernel.width=0.2"],
+        &["kernel.width", "0.2", "0.15625", "0.3125"],
+    );
+    bad(
+        &["run", "--set", "fluid.grid=32"],
+        &["kernel.width", "0.3125"],
+    );
+    bad(
+        &[
+            "run",
+            "--set",
+            "fluid.grid=16",
+            "--set",
+            "kernel.width=1.25",
+        ],
+        &["fluid.grid", "too small"],
+    );
 }
 
 #[test]
 fn a_rod_that_does_not_fit_in_the_box_is_refused() {
-    bad(&["run", "--set", "rod.length=9.5"], &["rod.length", "fit in the box"]);
+    bad(
+        &["run", "--set", "rod.length=9.5"],
+        &["rod.length", "fit in the box"],
+    );
 }
 
 #[test]
 fn outputs_that_cannot_be_written_are_refused_before_the_run() {
-    bad(&["run", "--out", "a-file/run.rrd", "--steps", "1"], &["a-file"]);
-    bad(&["run", "--out", "run.vtk", "--steps", "1"], &["run.vtk", ".rrd", ".mcap"]);
-    bad(&["run", "--set", "record.outputs=[\"x.csv\"]"], &["record.outputs", "x.csv"]);
+    bad(
+        &["run", "--out", "a-file/run.rrd", "--steps", "1"],
+        &["a-file"],
+    );
+    bad(
+        &["run", "--out", "run.vtk", "--steps", "1"],
+        &["run.vtk", ".rrd", ".mcap"],
+    );
+    bad(
+        &["run", "--set", "record.outputs=[\"x.csv\"]"],
+        &["record.outputs", "x.csv"],
+    );
 }
 
 #[test]
@@ -83,7 +158,10 @@ fn bad_flags_exit_with_2() {
     bad(&["run", "--until", "-3"], &["--until", "-3"]);
     bad(&["run", "--steps", "0"], &["--steps"]);
     bad(&["inspect", "missing.rrd"], &["missing.rrd"]);
-    bad(&["render", "missing.mcap", "-o", "x.png"], &["missing.mcap"]);
+    bad(
+        &["render", "missing.mcap", "-o", "x.png"],
+        &["missing.mcap"],
+    );
 }
 
 #[test]
@@ -91,20 +169,44 @@ fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
     let dir = tempfile::tempdir().expect("tempdir");
     let list = ibrod(dir.path(), &["scenes"]);
     assert!(list.status.success());
-    let names: Vec<String> =
-        String::from_utf8_lossy(&list.stdout).lines().filter_map(|l| l.split_whitespace().next().map(String::from)).collect();
+    let names: Vec<String> = String::from_utf8_lossy(&list.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(String::from))
+        .collect();
     assert!(names.len() >= 7, "{names:?}");
     for name in &names {
-        let out = ibrod(dir.path(), &["run", name, "--steps", "2", "--quiet", "--out", &format!("{name}.mcap")]);
-        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let out = ibrod(
+            dir.path(),
+            &[
+                "run",
+                name,
+                "--steps",
+                "2",
+                "--quiet",
+                "--out",
+                &format!("{name}.mcap"),
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         assert!(dir.path().join(format!("{name}.mcap")).exists());
     }
     let out = ibrod(dir.path(), &["--help"]);
     assert!(out.status.success());
     let out = ibrod(dir.path(), &["run", "--steps", "3"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let summary = String::from_utf8_lossy(&out.stdout);
-    assert!(summary.contains("shape") && summary.contains("recordings/loop.rrd"), "{summary}");
+    assert!(
+        summary.contains("shape") && summary.contains("recordings/loop.rrd"),
+        "{summary}"
+    );
     assert!(dir.path().join("recordings/loop.rrd").exists());
 }
 
@@ -113,13 +215,25 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(dir.path())
-        .args(["run", "loop", "--set", "fluid.grid=32", "--set", "kernel.width=0.3125", "--until", "1000"])
+        .args([
+            "run",
+            "loop",
+            "--set",
+            "fluid.grid=32",
+            "--set",
+            "kernel.width=0.3125",
+            "--until",
+            "1000",
+        ])
         .args(["--out", "i.mcap", "--out", "i.rrd", "--quiet"])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn");
     std::thread::sleep(std::time::Duration::from_millis(2500));
-    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill");
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
     assert!(status.success());
     let out = child.wait_with_output().expect("wait");
     let err = String::from_utf8_lossy(&out.stderr);

@@ -12,7 +12,12 @@ use std::process::Command;
 /// MCAP and Rerun, and checks the outcome and the files.
 fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
     let mut scene = Scene::load("loop").expect("preset");
-    for s in ["fluid.grid=32", "kernel.width=0.3125", "rod.points=60", "record.every=5"] {
+    for s in [
+        "fluid.grid=32",
+        "kernel.width=0.3125",
+        "rod.points=60",
+        "record.every=5",
+    ] {
         scene.set(s).expect("base set");
     }
     for s in sets {
@@ -21,22 +26,39 @@ fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
     let scene = scene.validate().unwrap_or_else(|e| panic!("{sets:?}: {e}"));
     let dir = tempfile::tempdir().expect("tempdir");
     let outputs = vec![dir.path().join("x.mcap"), dir.path().join("x.rrd")];
-    let opts = RunOptions { until: Some(until), outputs: outputs.clone(), ..RunOptions::default() };
+    let opts = RunOptions {
+        until: Some(until),
+        outputs: outputs.clone(),
+        ..RunOptions::default()
+    };
     let result = run_scene(&scene, &opts, None);
     for p in &outputs {
         let rec = read_recording(p).unwrap_or_else(|e| panic!("{sets:?}: {e}"));
         assert!(!rec.truncated, "{sets:?}: {} not finished", p.display());
-        assert!(!rec.scalars.is_empty() && !rec.geometry.is_empty(), "{sets:?}: empty recording");
+        assert!(
+            !rec.scalars.is_empty() && !rec.geometry.is_empty(),
+            "{sets:?}: empty recording"
+        );
         for row in &rec.scalars {
-            assert!(row.energies.series().iter().all(|v| v.is_finite()), "{sets:?}: non-finite energy recorded");
+            assert!(
+                row.energies.series().iter().all(|v| v.is_finite()),
+                "{sets:?}: non-finite energy recorded"
+            );
         }
         for g in &rec.geometry {
-            assert!(g.positions.iter().all(|x| x.is_finite()), "{sets:?}: non-finite position recorded");
+            assert!(
+                g.positions.iter().all(|x| x.is_finite()),
+                "{sets:?}: non-finite position recorded"
+            );
         }
     }
     match result {
         Ok((s, _)) => {
-            assert!(s.energies.total().is_finite() && s.energies.total() < 1e4, "{sets:?}: energy {}", s.energies.total());
+            assert!(
+                s.energies.total().is_finite() && s.energies.total() < 1e4,
+                "{sets:?}: energy {}",
+                s.energies.total()
+            );
             Ok(s.energies.total())
         }
         Err(e @ SimError::Unstable { .. }) => {
@@ -50,8 +72,24 @@ fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
 
 #[test]
 fn stiff_rods_run_with_the_automatic_step() {
-    extreme(&["rod.shear_modulus=5400", "rod.stretch_modulus=5400", "time.step=\"auto\""], 0.3).expect("b = 5400 is stable with auto");
-    extreme(&["rod.shear_modulus=540", "rod.stretch_modulus=540", "time.step=\"auto\""], 0.5).expect("b = 540 is stable with auto");
+    extreme(
+        &[
+            "rod.shear_modulus=5400",
+            "rod.stretch_modulus=5400",
+            "time.step=\"auto\"",
+        ],
+        0.3,
+    )
+    .expect("b = 5400 is stable with auto");
+    extreme(
+        &[
+            "rod.shear_modulus=540",
+            "rod.stretch_modulus=540",
+            "time.step=\"auto\"",
+        ],
+        0.5,
+    )
+    .expect("b = 540 is stable with auto");
 }
 
 #[test]
@@ -65,21 +103,41 @@ fn viscosity_from_1e_minus_3_to_1e3() {
 fn high_twist_high_curvature_and_anisotropy() {
     extreme(&["rod.twist=\"10pi\"", "time.step=\"auto\""], 0.5).expect("τ = 10π");
     extreme(&["rod.curvature=[5.0, 0.0]", "time.step=\"auto\""], 0.5).expect("κ = 5");
-    extreme(&["rod.bending_modulus=[3.0, 0.3]", "rod.curvature=[1.0, 0.0]", "rod.twist=\"1pi\"", "time.step=\"auto\""], 0.5)
-        .expect("a1/a2 = 10");
+    extreme(
+        &[
+            "rod.bending_modulus=[3.0, 0.3]",
+            "rod.curvature=[1.0, 0.0]",
+            "rod.twist=\"1pi\"",
+            "time.step=\"auto\"",
+        ],
+        0.5,
+    )
+    .expect("a1/a2 = 10");
 }
 
 #[test]
 fn long_rods_many_points_and_a_fine_grid() {
     extreme(&["rod.length=8.5", "time.step=\"auto\""], 0.3).expect("rod nearly as long as the box");
     extreme(&["rod.points=960", "time.step=\"auto\""], 0.1).expect("960 points");
-    extreme(&["fluid.grid=128", "kernel.width=0.078125", "rod.points=120", "time.step=\"auto\""], 0.004).expect("128³");
+    extreme(
+        &[
+            "fluid.grid=128",
+            "kernel.width=0.078125",
+            "rod.points=120",
+            "time.step=\"auto\"",
+        ],
+        0.004,
+    )
+    .expect("128³");
 }
 
 #[test]
 fn a_too_large_step_is_stopped_by_the_guard_with_a_usable_message() {
     let msg = extreme(&["time.step=0.3"], 30.0).expect_err("dt = 0.3 must be unstable");
-    assert!(msg.contains("unstable at step") && msg.contains("estimated stable time step"), "{msg}");
+    assert!(
+        msg.contains("unstable at step") && msg.contains("estimated stable time step"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -87,17 +145,35 @@ fn the_cli_exits_1_on_instability_and_finishes_the_files() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(dir.path())
-        .args(["run", "loop", "--set", "fluid.grid=32", "--set", "kernel.width=0.3125", "--set", "time.step=0.3"])
+        .args([
+            "run",
+            "loop",
+            "--set",
+            "fluid.grid=32",
+            "--set",
+            "kernel.width=0.3125",
+            "--set",
+            "time.step=0.3",
+        ])
         .args(["--out", "u.mcap", "--out", "u.rrd", "--quiet"])
         .output()
         .expect("spawn");
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("unstable at step") && err.contains("--set time.step="), "{err}");
+    assert!(
+        err.contains("unstable at step") && err.contains("--set time.step="),
+        "{err}"
+    );
     for f in ["u.mcap", "u.rrd"] {
         let rec = read_recording(&dir.path().join(f)).expect("readable");
         assert!(!rec.truncated);
-        assert!(rec.run_error.as_deref().is_some_and(|e| e.contains("unstable")), "{f}: {:?}", rec.run_error);
+        assert!(
+            rec.run_error
+                .as_deref()
+                .is_some_and(|e| e.contains("unstable")),
+            "{f}: {:?}",
+            rec.run_error
+        );
     }
 }
 
@@ -109,7 +185,15 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
     }
     let scene = scene.validate().expect("valid");
     let estimate = ibrod::stability::stable_time_step(&scene.model);
-    let (s, _) = run_scene(&scene, &RunOptions { until: Some(1.0), ..RunOptions::default() }, None).expect("runs");
+    let (s, _) = run_scene(
+        &scene,
+        &RunOptions {
+            until: Some(1.0),
+            ..RunOptions::default()
+        },
+        None,
+    )
+    .expect("runs");
     assert!(s.dt_range.1 <= estimate * ibrod::stability::AUTO_SAFETY * (1.0 + 1e-12));
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
 }

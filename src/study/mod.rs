@@ -2,9 +2,9 @@
 //! scene with its recorders, and the summaries every run reports.
 
 pub mod bench;
-pub mod stability;
 pub mod converge;
 pub mod critical;
+pub mod stability;
 pub mod sweep;
 pub mod validate;
 

@@ -60,14 +60,22 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
 /// True when `steps` steps of `dt` finish without the guard stopping them.
 pub fn is_stable(case: &StabilityCase, dt: f64, steps: u64) -> Result<bool, SceneError> {
     let scene = case_scene(case, dt)?;
-    let opts = RunOptions { steps: Some(steps), until: Some(dt * steps as f64 * 2.0), ..RunOptions::default() };
+    let opts = RunOptions {
+        steps: Some(steps),
+        until: Some(dt * steps as f64 * 2.0),
+        ..RunOptions::default()
+    };
     Ok(run_scene(&scene, &opts, None).is_ok())
 }
 
 /// Brackets the limit: starts at the estimate, widens by 2× until the
 /// answer changes (at most 8 times), then bisects geometrically
 /// `iterations` times. A probe is `steps` fixed steps of the loop scene.
-pub fn measure(case: &StabilityCase, steps: u64, iterations: usize) -> Result<StabilityRow, SceneError> {
+pub fn measure(
+    case: &StabilityCase,
+    steps: u64,
+    iterations: usize,
+) -> Result<StabilityRow, SceneError> {
     let estimate = stable_time_step(&case_scene(case, 1.0)?.model);
     let (mut lo, mut hi) = (f64::NAN, f64::NAN);
     let mut dt = estimate;
@@ -103,7 +111,12 @@ pub fn measure(case: &StabilityCase, steps: u64, iterations: usize) -> Result<St
             }
         }
     }
-    Ok(StabilityRow { case: *case, estimate, stable: if lo.is_finite() { lo } else { 0.0 }, unstable: if hi.is_finite() { hi } else { f64::INFINITY } })
+    Ok(StabilityRow {
+        case: *case,
+        estimate,
+        stable: if lo.is_finite() { lo } else { 0.0 },
+        unstable: if hi.is_finite() { hi } else { f64::INFINITY },
+    })
 }
 
 impl StabilityRow {
@@ -138,4 +151,3 @@ impl StabilityRow {
             "margin": self.margin(), "estimate_ok": self.estimate_ok()})
     }
 }
-
