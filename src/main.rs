@@ -92,6 +92,10 @@ The finer field is restricted to the coarser grid's points (every second point) 
 --full: Table I (64³, c = h = 0.15625 cm, 120 points, dt 0.01 s); may take hours."
     )]
     Validate(ValidateArgs),
+    /// Plot a sweep's results (JSON lines) against a varied key, one line per group.
+    #[command(after_help = "Examples:\n  ibrod plot-sweep fig5.jsonl --x rod.twist --y energy.total --group rod.curvature --over-pi -o fig5.png\n  \
+ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature --over-pi --theory radius -o fig6r.png")]
+    PlotSweep(PlotSweepArgs),
     /// Measure the largest stable time step by bisection beside its estimate.
     #[command(
         after_help = "Examples:\n  ibrod stability\n  ibrod stability --grids 32 --moduli 54 --viscosities 0.01,1 --widths 1\n  ibrod stability --json > map.json"
@@ -180,6 +184,39 @@ struct PlotArgs {
     /// Logarithmic energy axis.
     #[arg(long)]
     log: bool,
+}
+
+#[derive(Args)]
+struct PlotSweepArgs {
+    /// Results file written by `ibrod sweep --out` (JSON lines).
+    file: PathBuf,
+    /// Varied key on the x axis, e.g. rod.twist.
+    #[arg(long)]
+    x: String,
+    /// Result field on the y axis (dotted path), e.g. energy.total, helix_radius, helix_pitch, reynolds.
+    #[arg(long)]
+    y: String,
+    /// Varied key that splits the points into lines, e.g. rod.curvature.
+    #[arg(long)]
+    group: Option<String>,
+    /// Divide x by π (for twist axes).
+    #[arg(long)]
+    over_pi: bool,
+    /// Dashed theory lines: `radius` (κ/(κ²+τ²)) or `pitch` (τ/(κ²+τ²)), κ from the group key.
+    #[arg(long)]
+    theory: Option<String>,
+    /// Logarithmic x axis.
+    #[arg(long)]
+    log_x: bool,
+    /// Logarithmic y axis.
+    #[arg(long)]
+    log_y: bool,
+    /// Title.
+    #[arg(long, default_value = "")]
+    title: String,
+    /// Output PNG.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
 }
 
 #[derive(Args)]
@@ -699,6 +736,78 @@ fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn cmd_plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
+    use ibrod::render::{plot_lines, Axes, Marker, Series};
+    let text = std::fs::read_to_string(&args.file).map_err(|e| RecordError::Io { path: args.file.clone(), reason: e.to_string() })?;
+    let value_of = |rec: &serde_json::Value, key: &str| -> Option<f64> {
+        rec["values"].as_array()?.iter().find(|v| v["key"] == key).and_then(|v| v["number"].as_f64())
+    };
+    let field = |rec: &serde_json::Value| -> Option<f64> {
+        args.y.split('.').try_fold(rec, |v, k| v.get(k)).and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
+    };
+    let scale = if args.over_pi { std::f64::consts::PI } else { 1.0 };
+    let mut groups: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
+    let mut seen = 0;
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let Ok(rec) = serde_json::from_str::<serde_json::Value>(line) else { continue };
+        seen += 1;
+        let Some(x) = value_of(&rec, &args.x) else {
+            return Err(BadInput(format!("--x {}: not a varied key of {}", args.x, args.file.display())).into());
+        };
+        let g = match &args.group {
+            Some(k) => value_of(&rec, k).ok_or_else(|| BadInput(format!("--group {k}: not a varied key of {}", args.file.display())))?,
+            None => 0.0,
+        };
+        if let Some(y) = field(&rec) {
+            match groups.iter_mut().find(|(v, _)| *v == g) {
+                Some((_, pts)) => pts.push((x / scale, y)),
+                None => groups.push((g, vec![(x / scale, y)])),
+            }
+        }
+    }
+    if seen == 0 {
+        return Err(BadInput(format!("{}: no result lines", args.file.display())).into());
+    }
+    let markers = [Marker::Circle, Marker::Square, Marker::Triangle, Marker::Cross];
+    let mut series = Vec::new();
+    groups.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (k, (g, mut pts)) in groups.into_iter().enumerate() {
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let label = match &args.group {
+            Some(key) => format!("{} = {g}", key.rsplit('.').next().unwrap_or(key)),
+            None => args.y.clone(),
+        };
+        if let Some(th) = &args.theory {
+            let curve: Vec<(f64, f64)> = (0..=100)
+                .map(|t| {
+                    let lo = pts.first().map(|p| p.0).unwrap_or(0.0);
+                    let hi = pts.last().map(|p| p.0).unwrap_or(1.0);
+                    let x = lo + (hi - lo) * t as f64 / 100.0;
+                    let tau = x * scale;
+                    let d = g * g + tau * tau;
+                    (x, if th == "pitch" { tau / d } else { g / d })
+                })
+                .collect();
+            if th != "radius" && th != "pitch" {
+                return Err(BadInput(format!("--theory {th}: must be radius or pitch")).into());
+            }
+            series.push(Series::from_points(format!("theory κ = {g}"), &curve).dashed());
+        }
+        series.push(Series::from_points(label, &pts).marker(markers[k % markers.len()]));
+    }
+    let axes = Axes {
+        title: args.title.clone(),
+        x_label: if args.over_pi { format!("{} / π", args.x) } else { args.x.clone() },
+        y_label: args.y.clone(),
+        log_x: args.log_x,
+        log_y: args.log_y,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes).write_png(&args.output)?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
     use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
     if args.steps == 0 {
@@ -990,6 +1099,7 @@ fn main() -> ExitCode {
         Command::Scenes(a) => cmd_scenes(a),
         Command::Bench(a) => cmd_bench(a),
         Command::Stability(a) => cmd_stability(a),
+        Command::PlotSweep(a) => cmd_plot_sweep(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::CriticalTwist(a) => cmd_critical(a),
         Command::Converge(a) => cmd_converge(a),
