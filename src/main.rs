@@ -772,6 +772,7 @@ fn cmd_plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     let mut series = Vec::new();
     groups.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (k, (g, mut pts)) in groups.into_iter().enumerate() {
+        let color = ibrod::render::PALETTE[k % ibrod::render::PALETTE.len()];
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         let label = match &args.group {
             Some(key) => format!("{} = {g}", key.rsplit('.').next().unwrap_or(key)),
@@ -791,9 +792,9 @@ fn cmd_plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
             if th != "radius" && th != "pitch" {
                 return Err(BadInput(format!("--theory {th}: must be radius or pitch")).into());
             }
-            series.push(Series::from_points(format!("theory κ = {g}"), &curve).dashed());
+            series.push(Series::from_points(format!("theory κ = {g}"), &curve).dashed().color(color));
         }
-        series.push(Series::from_points(label, &pts).marker(markers[k % markers.len()]));
+        series.push(Series::from_points(label, &pts).marker(markers[k % markers.len()]).color(color));
     }
     let axes = Axes {
         title: args.title.clone(),
