@@ -21,3 +21,5 @@ pub mod scene;
 pub mod simulation;
 pub mod stability;
 pub mod study;
+#[cfg(test)]
+mod testing;

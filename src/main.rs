@@ -93,8 +93,10 @@ The finer field is restricted to the coarser grid's points (every second point) 
     )]
     Validate(ValidateArgs),
     /// Plot a sweep's results (JSON lines) against a varied key, one line per group.
-    #[command(after_help = "Examples:\n  ibrod plot-sweep fig5.jsonl --x rod.twist --y energy.total --group rod.curvature --over-pi -o fig5.png\n  \
-ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature --over-pi --theory radius -o fig6r.png")]
+    #[command(
+        after_help = "Examples:\n  ibrod plot-sweep fig5.jsonl --x rod.twist --y energy.total --group rod.curvature --over-pi -o fig5.png\n  \
+ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature --over-pi --theory radius -o fig6r.png"
+    )]
     PlotSweep(PlotSweepArgs),
     /// Measure the largest stable time step by bisection beside its estimate.
     #[command(
@@ -738,24 +740,50 @@ fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
 
 fn cmd_plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     use ibrod::render::{plot_lines, Axes, Marker, Series};
-    let text = std::fs::read_to_string(&args.file).map_err(|e| RecordError::Io { path: args.file.clone(), reason: e.to_string() })?;
+    let text = std::fs::read_to_string(&args.file).map_err(|e| RecordError::Io {
+        path: args.file.clone(),
+        reason: e.to_string(),
+    })?;
     let value_of = |rec: &serde_json::Value, key: &str| -> Option<f64> {
-        rec["values"].as_array()?.iter().find(|v| v["key"] == key).and_then(|v| v["number"].as_f64())
+        rec["values"]
+            .as_array()?
+            .iter()
+            .find(|v| v["key"] == key)
+            .and_then(|v| v["number"].as_f64())
     };
     let field = |rec: &serde_json::Value| -> Option<f64> {
-        args.y.split('.').try_fold(rec, |v, k| v.get(k)).and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
+        args.y
+            .split('.')
+            .try_fold(rec, |v, k| v.get(k))
+            .and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
     };
-    let scale = if args.over_pi { std::f64::consts::PI } else { 1.0 };
+    let scale = if args.over_pi {
+        std::f64::consts::PI
+    } else {
+        1.0
+    };
     let mut groups: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
     let mut seen = 0;
     for line in text.lines().filter(|l| !l.trim().is_empty()) {
-        let Ok(rec) = serde_json::from_str::<serde_json::Value>(line) else { continue };
+        let Ok(rec) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
         seen += 1;
         let Some(x) = value_of(&rec, &args.x) else {
-            return Err(BadInput(format!("--x {}: not a varied key of {}", args.x, args.file.display())).into());
+            return Err(BadInput(format!(
+                "--x {}: not a varied key of {}",
+                args.x,
+                args.file.display()
+            ))
+            .into());
         };
         let g = match &args.group {
-            Some(k) => value_of(&rec, k).ok_or_else(|| BadInput(format!("--group {k}: not a varied key of {}", args.file.display())))?,
+            Some(k) => value_of(&rec, k).ok_or_else(|| {
+                BadInput(format!(
+                    "--group {k}: not a varied key of {}",
+                    args.file.display()
+                ))
+            })?,
             None => 0.0,
         };
         if let Some(y) = field(&rec) {
@@ -768,7 +796,12 @@ fn cmd_plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     if seen == 0 {
         return Err(BadInput(format!("{}: no result lines", args.file.display())).into());
     }
-    let markers = [Marker::Circle, Marker::Square, Marker::Triangle, Marker::Cross];
+    let markers = [
+        Marker::Circle,
+        Marker::Square,
+        Marker::Triangle,
+        Marker::Cross,
+    ];
     let mut series = Vec::new();
     groups.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (k, (g, mut pts)) in groups.into_iter().enumerate() {
@@ -792,13 +825,25 @@ fn cmd_plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
             if th != "radius" && th != "pitch" {
                 return Err(BadInput(format!("--theory {th}: must be radius or pitch")).into());
             }
-            series.push(Series::from_points(format!("theory κ = {g}"), &curve).dashed().color(color));
+            series.push(
+                Series::from_points(format!("theory κ = {g}"), &curve)
+                    .dashed()
+                    .color(color),
+            );
         }
-        series.push(Series::from_points(label, &pts).marker(markers[k % markers.len()]).color(color));
+        series.push(
+            Series::from_points(label, &pts)
+                .marker(markers[k % markers.len()])
+                .color(color),
+        );
     }
     let axes = Axes {
         title: args.title.clone(),
-        x_label: if args.over_pi { format!("{} / π", args.x) } else { args.x.clone() },
+        x_label: if args.over_pi {
+            format!("{} / π", args.x)
+        } else {
+            args.x.clone()
+        },
         y_label: args.y.clone(),
         log_x: args.log_x,
         log_y: args.log_y,

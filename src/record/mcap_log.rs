@@ -15,7 +15,7 @@
 //! Metadata record named `scene`. Nothing depends on the wall clock: the same
 //! run gives the same bytes.
 
-use super::{ensure_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
 use glam::DVec3;
 use mcap::records::{MessageHeader, Metadata};
@@ -775,24 +775,7 @@ impl Recorder for McapRecorder {
         }
         if frame.geometry && info.streams.geometry() {
             let rod = frame.rod;
-            ensure_finite(
-                &self.path,
-                frame.step,
-                "rod position",
-                rod.positions.iter().flat_map(|x| x.to_array()),
-            )?;
-            ensure_finite(
-                &self.path,
-                frame.step,
-                "triad",
-                rod.triads.iter().flat_map(|d| d.to_cols_array()),
-            )?;
-            ensure_finite(
-                &self.path,
-                frame.step,
-                "strain",
-                frame.loads.strains.iter().flat_map(|o| o.to_array()),
-            )?;
+            ensure_geometry_finite(&self.path, frame)?;
             let update = self.scene_update(&info, frame);
             self.write_json(0, scene_ch, frame.time, &update)?;
             let state = RodState {

@@ -331,6 +331,32 @@ pub fn check_writable(path: &std::path::Path) -> Result<(), RecordError> {
 }
 
 /// Fails with [`RecordError::NonFinite`] unless every value is finite.
+/// Refuses a frame whose positions, triads or strains are not all finite.
+pub(crate) fn ensure_geometry_finite(
+    path: &std::path::Path,
+    frame: &Frame,
+) -> Result<(), RecordError> {
+    let rod = frame.rod;
+    ensure_finite(
+        path,
+        frame.step,
+        "rod position",
+        rod.positions.iter().flat_map(|x| x.to_array()),
+    )?;
+    ensure_finite(
+        path,
+        frame.step,
+        "triad",
+        rod.triads.iter().flat_map(|d| d.to_cols_array()),
+    )?;
+    ensure_finite(
+        path,
+        frame.step,
+        "strain",
+        frame.loads.strains.iter().flat_map(|o| o.to_array()),
+    )
+}
+
 pub(crate) fn ensure_finite(
     path: &std::path::Path,
     step: u64,

@@ -19,7 +19,7 @@
 //!   `energy/**`);
 //! - `log` (TextLog) when the run stopped with an error.
 
-use super::{ensure_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
 use glam::DVec3;
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
@@ -201,24 +201,7 @@ impl RerunRecorder {
 
     fn log_geometry(&mut self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
         let rod = frame.rod;
-        ensure_finite(
-            &self.path,
-            frame.step,
-            "rod position",
-            rod.positions.iter().flat_map(|x| x.to_array()),
-        )?;
-        ensure_finite(
-            &self.path,
-            frame.step,
-            "triad",
-            rod.triads.iter().flat_map(|d| d.to_cols_array()),
-        )?;
-        ensure_finite(
-            &self.path,
-            frame.step,
-            "strain",
-            frame.loads.strains.iter().flat_map(|o| o.to_array()),
-        )?;
+        ensure_geometry_finite(&self.path, frame)?;
         let Some(rec) = self.rec.clone() else {
             return Err(self.err("the recording was not begun (or is already finished)"));
         };

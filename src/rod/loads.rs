@@ -108,12 +108,7 @@ mod tests {
     use crate::rod::energy::elastic_energy;
     use crate::rod::initial::perturbed_straight;
 
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::testing::lcg;
 
     fn rand_vec(seed: &mut u64) -> DVec3 {
         DVec3::new(lcg(seed), lcg(seed), lcg(seed)) - 0.5
