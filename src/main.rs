@@ -884,9 +884,11 @@ fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
         println!("{}", StabilityRow::header());
     }
     let mut missed = 0;
+    let mut too_large = 0;
     for case in &cases {
         let row = measure(case, args.steps, args.iterations)?;
         missed += usize::from(!row.estimate_ok());
+        too_large += usize::from(row.estimate_too_large());
         if args.json {
             println!("{}", row.json());
         } else {
@@ -895,7 +897,7 @@ fn cmd_stability(args: StabilityArgs) -> Result<ExitCode> {
     }
     if !args.json {
         println!(
-            "{} of {} estimates within [limit/3, limit]",
+            "{} of {} estimates within [limit/3, limit]; {too_large} above the limit",
             cases.len() - missed,
             cases.len()
         );

@@ -13,20 +13,21 @@
 //!
 //! The two constants were fitted to the stability map measured by `ibrod
 //! stability` (loop scene, 300-step probes; b ∈ {54, 540, 5400},
-//! μ ∈ {0.001, 0.01, 1, 100, 1000}, 32³ with c ∈ {h, 2h} and 64³ with c = h) as
-//! the values for which the estimate never exceeds a measured limit:
-//! `C_γ = 152` (the viscous branch then sits within 1.0–1.7× of the limit)
-//! and `C_m = 0.75` (the inertial branch, set by the soft-rod, low-viscosity
-//! rows whose limit does not follow `b`; for stiff rods at low viscosity the
-//! estimate is up to 9× below the limit). The README's stability table shows
-//! every row.
+//! μ ∈ {0.001, 0.01, 1, 100, 1000}, grids 32³ and 64³, c ∈ {h, 2h}; two runs of
+//! the map, the smaller stable step of each case) as the values for which the
+//! estimate stays at least 7 % below every measured stable step:
+//! `C_γ = 130` (the viscous branch then sits within 1.1–1.9× of the limit) and
+//! `C_m = 0.35` (the inertial branch, set by the soft-rod, low-viscosity rows
+//! whose limit does not follow `b`; for stiff rods at low viscosity the
+//! estimate is up to ~13× below the limit). The README's stability table
+//! shows every row.
 
 use crate::model::ModelConfig;
 
 /// Mass constant `C_m` of the estimate (see the module docs).
-pub const MASS_CONSTANT: f64 = 0.75;
+pub const MASS_CONSTANT: f64 = 0.35;
 /// Drag constant `C_γ` of the estimate (see the module docs).
-pub const DRAG_CONSTANT: f64 = 152.0;
+pub const DRAG_CONSTANT: f64 = 130.0;
 
 /// Safety factor applied by `time.step = "auto"` to [`stable_time_step`].
 pub const AUTO_SAFETY: f64 = 0.5;

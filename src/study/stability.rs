@@ -39,9 +39,15 @@ impl StabilityRow {
         self.stable / self.estimate
     }
 
-    /// True when the estimate is below the measured limit and within 3× of it.
+    /// True when the estimate is at or below the largest step measured
+    /// stable and within 3× of it.
     pub fn estimate_ok(&self) -> bool {
-        self.estimate <= self.unstable && self.estimate * 3.0 >= self.stable.min(self.unstable)
+        self.estimate <= self.stable && self.estimate * 3.0 >= self.stable
+    }
+
+    /// True when the estimate exceeds the largest step measured stable.
+    pub fn estimate_too_large(&self) -> bool {
+        self.estimate > self.stable
     }
 }
 
@@ -133,7 +139,13 @@ impl StabilityRow {
             self.stable,
             self.unstable,
             self.margin(),
-            if self.estimate_ok() { "ok" } else { "MISSED" }
+            if self.estimate_ok() {
+                "ok"
+            } else if self.estimate_too_large() {
+                "TOO LARGE"
+            } else {
+                "conservative"
+            }
         )
     }
 
