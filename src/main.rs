@@ -356,12 +356,15 @@ struct MergeArgs {
 
 #[derive(Args)]
 struct CriticalArgs {
-    /// Intrinsic curvature kappa, 1/cm.
-    #[arg(long, default_value_t = 0.0)]
-    kappa: f64,
-    /// Fluid viscosity mu, g/(cm s).
-    #[arg(long, default_value_t = 0.01)]
-    viscosity: f64,
+    /// Intrinsic curvature kappa, 1/cm (several, comma-separated: one bisection each).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    kappa: Vec<f64>,
+    /// Fluid viscosity mu, g/(cm s) (several, comma-separated: one bisection each).
+    #[arg(long, value_delimiter = ',', default_value = "0.01")]
+    viscosity: Vec<f64>,
+    /// Plot τc/π against μ (log scale), one line per κ (paper Fig. 8).
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
     /// Lower bound of tau (e.g. 2pi).
     #[arg(long, default_value = "2pi")]
     lo: String,
@@ -1036,31 +1039,65 @@ fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
 }
 
 fn cmd_critical(args: CriticalArgs) -> Result<ExitCode> {
+    use ibrod::render::{plot_lines, Axes, Marker, Series, PALETTE};
     threads(args.threads)?;
-    let opts = ibrod::study::critical::CriticalOptions {
-        scene: args.scene,
-        kappa: args.kappa,
-        viscosity: args.viscosity,
-        lo: pi_multiple("--lo", &args.lo)?,
-        hi: pi_multiple("--hi", &args.hi)?,
-        tol: pi_multiple("--tol", &args.tol)?,
-        sets: args.set,
-        until: args.until,
-    };
+    let (lo, hi, tol) = (pi_multiple("--lo", &args.lo)?, pi_multiple("--hi", &args.hi)?, pi_multiple("--tol", &args.tol)?);
     let json = args.json;
-    let r = ibrod::study::critical::critical_twist(&opts, &mut |p| {
-        if !json {
-            eprintln!(
-                "probe tau = {:.4}pi -> {} ({} contact sites) in {:.1} s",
-                p.tau_over_pi, p.shape, p.contacts, p.wall_seconds
-            )
+    let mut results = Vec::new();
+    for &kappa in &args.kappa {
+        for &viscosity in &args.viscosity {
+            let opts = ibrod::study::critical::CriticalOptions {
+                scene: args.scene.clone(),
+                kappa,
+                viscosity,
+                lo,
+                hi,
+                tol,
+                sets: args.set.clone(),
+                until: args.until,
+            };
+            let r = ibrod::study::critical::critical_twist(&opts, &mut |p| {
+                if !json {
+                    eprintln!(
+                        "κ = {kappa}, μ = {viscosity}: probe tau = {:.4}pi -> {} ({} contact sites) in {:.1} s",
+                        p.tau_over_pi, p.shape, p.contacts, p.wall_seconds
+                    )
+                }
+            })
+            .map_err(study_err)?;
+            if json {
+                println!("{}", serde_json::to_string(&r.json())?);
+            } else {
+                print!("{}", r.text());
+            }
+            results.push((kappa, viscosity, r));
         }
-    })
-    .map_err(study_err)?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&r.json())?);
-    } else {
-        print!("{}", r.text());
+    }
+    if let Some(out) = &args.plot {
+        let mut series = Vec::new();
+        for (k, &kappa) in args.kappa.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = results
+                .iter()
+                .filter(|(kk, _, _)| *kk == kappa)
+                .filter_map(|(_, mu, r)| r.tau_c().map(|t| (*mu, t)))
+                .collect();
+            series.push(
+                Series::from_points(format!("κ = {kappa}"), &pts)
+                    .marker([Marker::Circle, Marker::Square, Marker::Triangle, Marker::Cross][k % 4])
+                    .color(PALETTE[k % PALETTE.len()]),
+            );
+        }
+        let axes = Axes {
+            title: "critical twist vs viscosity".into(),
+            x_label: "viscosity μ (g/(cm s))".into(),
+            y_label: "τc / π".into(),
+            log_x: true,
+            ..Axes::default()
+        };
+        plot_lines(&series, &axes).write_png(out)?;
+        if !json {
+            println!("wrote {}", out.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
