@@ -410,6 +410,9 @@ struct ConvergeArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// Plot the error of each grid (its difference to the next finer one) against its wall time.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -1124,6 +1127,27 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&r.json())?);
     } else {
         print!("{}", r.text());
+    }
+    if let Some(out) = &args.plot {
+        use ibrod::render::{plot_lines, Axes, Marker, Series};
+        let pts: Vec<(f64, f64)> = r
+            .differences
+            .iter()
+            .filter_map(|d| r.runs.iter().find(|g| g.grid == d.coarse).map(|g| (g.wall_seconds.max(1e-3), d.total)))
+            .collect();
+        let series = [Series::from_points("euler: ‖u_N − u_2N‖ vs wall time of N", &pts).marker(Marker::Circle)];
+        let axes = Axes {
+            title: "work-precision".into(),
+            x_label: "wall time (s)".into(),
+            y_label: "L2 velocity difference".into(),
+            log_x: true,
+            log_y: true,
+            ..Axes::default()
+        };
+        plot_lines(&series, &axes).write_png(out)?;
+        if !json {
+            println!("wrote {}", out.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
