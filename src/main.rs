@@ -1135,7 +1135,7 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
             .iter()
             .filter_map(|d| r.runs.iter().find(|g| g.grid == d.coarse).map(|g| (g.wall_seconds.max(1e-3), d.total)))
             .collect();
-        let series = [Series::from_points("euler: ‖u_N − u_2N‖ vs wall time of N", &pts).marker(Marker::Circle)];
+        let series = [Series::from_points("euler: |u_N - u_2N| vs wall time of N", &pts).marker(Marker::Circle)];
         let axes = Axes {
             title: "work-precision".into(),
             x_label: "wall time (s)".into(),
