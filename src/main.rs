@@ -1044,7 +1044,11 @@ fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
 fn cmd_critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::render::{plot_lines, Axes, Marker, Series, PALETTE};
     threads(args.threads)?;
-    let (lo, hi, tol) = (pi_multiple("--lo", &args.lo)?, pi_multiple("--hi", &args.hi)?, pi_multiple("--tol", &args.tol)?);
+    let (lo, hi, tol) = (
+        pi_multiple("--lo", &args.lo)?,
+        pi_multiple("--hi", &args.hi)?,
+        pi_multiple("--tol", &args.tol)?,
+    );
     let json = args.json;
     let mut results = Vec::new();
     for &kappa in &args.kappa {
@@ -1086,7 +1090,14 @@ fn cmd_critical(args: CriticalArgs) -> Result<ExitCode> {
                 .collect();
             series.push(
                 Series::from_points(format!("κ = {kappa}"), &pts)
-                    .marker([Marker::Circle, Marker::Square, Marker::Triangle, Marker::Cross][k % 4])
+                    .marker(
+                        [
+                            Marker::Circle,
+                            Marker::Square,
+                            Marker::Triangle,
+                            Marker::Cross,
+                        ][k % 4],
+                    )
                     .color(PALETTE[k % PALETTE.len()]),
             );
         }
@@ -1133,9 +1144,17 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
         let pts: Vec<(f64, f64)> = r
             .differences
             .iter()
-            .filter_map(|d| r.runs.iter().find(|g| g.grid == d.coarse).map(|g| (g.wall_seconds.max(1e-3), d.total)))
+            .filter_map(|d| {
+                r.runs
+                    .iter()
+                    .find(|g| g.grid == d.coarse)
+                    .map(|g| (g.wall_seconds.max(1e-3), d.total))
+            })
             .collect();
-        let series = [Series::from_points("euler: |u_N - u_2N| vs wall time of N", &pts).marker(Marker::Circle)];
+        let series = [
+            Series::from_points("euler: |u_N - u_2N| vs wall time of N", &pts)
+                .marker(Marker::Circle),
+        ];
         let axes = Axes {
             title: "work-precision".into(),
             x_label: "wall time (s)".into(),

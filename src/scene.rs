@@ -591,10 +591,18 @@ impl Scene {
         if !(width > 0.0) || cells < 1.0 || (ratio - cells).abs() > 1e-9 * ratio.max(1.0) {
             let lo = (ratio.floor().max(1.0)) * grid.h;
             let hi = (ratio.floor().max(0.0) + 1.0) * grid.h;
+            let nearest = if lo == hi {
+                format!("nearest valid width: {lo} cm")
+            } else {
+                format!("nearest valid widths: {lo} and {hi} cm")
+            };
             return Err(invalid(
                 "kernel.width",
                 describe(&self.values["kernel.width"]),
-                format!("must be an integer multiple of h = box/grid = {} cm; nearest valid widths: {lo} and {hi} cm", grid.h),
+                format!(
+                    "must be an integer multiple of h = box/grid = {} cm; {nearest}",
+                    grid.h
+                ),
             ));
         }
         let cells = cells as usize;
