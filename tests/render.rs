@@ -589,3 +589,58 @@ fn sample_pictures() {
         assert!(dir.join(f).metadata().expect("written").len() > 1000);
     }
 }
+
+#[test]
+fn frames_rendered_from_recordings_made_here_put_the_rod_where_its_points_project() {
+    use ibrod::scene::Scene;
+    use ibrod::study::{run_scene, RunOptions};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut scene = Scene::load("helix").expect("preset");
+    for s in [
+        "fluid.grid=16",
+        "kernel.width=0.625",
+        "rod.length=5",
+        "rod.points=40",
+        "record.every=5",
+    ] {
+        scene.set(s).expect("set");
+    }
+    let scene = scene.validate().expect("valid");
+    for name in ["r.mcap", "r.rrd"] {
+        let path = dir.path().join(name);
+        let opts = RunOptions {
+            steps: Some(12),
+            outputs: vec![path.clone()],
+            ..RunOptions::default()
+        };
+        run_scene(&scene, &opts, None).expect("run");
+        let rec = ibrod::playback::read_recording(&path).expect("read back");
+        let frame = rec.geometry.last().expect("a geometry frame");
+        let view = View {
+            preset: ViewPreset::Side,
+            width: 160,
+            height: 120,
+            ..View::default()
+        };
+        let style = plain_style(0.3);
+        let cam = Camera::for_frame(frame, &view, &style, 0);
+        let img = ibrod::render::render_frame_with(frame, &cam, &style, &[]);
+        let png = dir.path().join(format!("{name}.png"));
+        img.write_png(&png).expect("write png");
+        let (w, h, rgb) = decode_png(&png);
+        assert_eq!((w, h), (160, 120), "{name}");
+        for k in [3, 10, 20, 30, 36] {
+            let (x, y) = cam.project(frame.positions[k]);
+            assert_ne!(
+                px(&rgb, w, x, y),
+                style.background,
+                "{name}: point {k} at ({x:.1}, {y:.1})"
+            );
+        }
+        assert_eq!(
+            px(&rgb, w, 2.0, 2.0),
+            style.background,
+            "{name}: a far corner is background"
+        );
+    }
+}
