@@ -228,15 +228,17 @@ impl Simulation {
         }
     }
 
+    /// Sends the current state to every recorder; `energies` are the
+    /// current state's (computed once per step by the caller: the kinetic
+    /// energy is a pass over the whole grid).
     fn emit(
         &self,
         recorders: &mut [&mut dyn Recorder],
         dt: f64,
-        scalars: bool,
-        geometry: bool,
+        (scalars, geometry): (bool, bool),
+        energies: Energies,
         diag: Diagnostics,
     ) -> Result<Energies, SimError> {
-        let energies = self.energies();
         let frame = Frame {
             step: self.model.steps(),
             time: self.model.time(),
@@ -262,7 +264,13 @@ impl Simulation {
     ) -> Result<RunSummary, SimError> {
         let topology = self.streams.topology || self.track_writhe;
         let diag0 = self.diagnostics(topology);
-        let e0 = self.emit(recorders, 0.0, true, self.streams.geometry(), diag0)?;
+        let e0 = self.emit(
+            recorders,
+            0.0,
+            (true, self.streams.geometry()),
+            self.energies(),
+            diag0,
+        )?;
         let energy_cap = self.guard.energy_factor * e0.total().max(self.guard.energy_floor);
         let mut last_flush = Instant::now();
         let mut peak_speed: f64 = 0.0;
@@ -324,7 +332,7 @@ impl Simulation {
                 || self.model.time() + 0.5 * self.next_dt() > end_time;
             let geometry = self.streams.geometry() && (steps % self.every == 0 || is_last);
             let diag = self.diagnostics(topology);
-            self.emit(recorders, dt, true, geometry, diag)?;
+            self.emit(recorders, dt, (true, geometry), energies, diag)?;
             if geometry {
                 last_geometry_step = steps;
             }
@@ -360,7 +368,13 @@ impl Simulation {
             }
         }
         if self.streams.geometry() && last_geometry_step != self.model.steps() {
-            self.emit(recorders, 0.0, false, true, Diagnostics::default())?;
+            self.emit(
+                recorders,
+                0.0,
+                (false, true),
+                self.energies(),
+                Diagnostics::default(),
+            )?;
         }
         let diag = self.diagnostics(true);
         let rod = self.model.rod();

@@ -213,7 +213,7 @@ fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
 #[test]
 fn ctrl_c_stops_the_run_and_finishes_both_files() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+    let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(dir.path())
         .args([
             "run",
