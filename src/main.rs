@@ -426,6 +426,10 @@ struct ValidateArgs {
     /// Only these rows, e.g. R1,R4.
     #[arg(long, value_delimiter = ',')]
     rows: Vec<String>,
+    /// Override a scene key in every run, after the mode's settings, e.g.
+    /// --set rod.perturbation=0.01 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -1180,7 +1184,7 @@ fn cmd_validate(args: ValidateArgs) -> Result<ExitCode> {
         validate::Mode::Quick
     };
     let json = args.json;
-    let report = validate::validate(mode, &args.rows, &mut |row| {
+    let report = validate::validate(mode, &args.rows, &args.sets, &mut |row| {
         if !json {
             eprintln!("{} {} in {:.0} s", row.row, row.verdict.name(), row.seconds)
         }

@@ -24,7 +24,7 @@ fn rank(v: Verdict) -> u8 {
 
 #[test]
 fn quick_validation_does_not_regress() {
-    let report = validate(Mode::Quick, &[], &mut |r| {
+    let report = validate(Mode::Quick, &[], &[], &mut |r| {
         eprintln!("{} {} in {:.0} s", r.row, r.verdict.name(), r.seconds)
     })
     .expect("quick validation runs");

@@ -104,6 +104,9 @@ pub struct Settings {
     pub tol: f64,
     /// Bisection tolerance of the many-bisection rows (R8, R10, R13), units of π.
     pub tol_coarse: f64,
+    /// The user's overrides (`KEY=VALUE`), applied to every run after the
+    /// mode's settings and before each row's own keys.
+    pub extra: Vec<String>,
 }
 
 impl Settings {
@@ -120,6 +123,7 @@ impl Settings {
                 t_end_viscous: 40.0,
                 tol: 0.25,
                 tol_coarse: 0.25,
+                extra: Vec::new(),
             },
             Mode::Full => Settings {
                 mode,
@@ -131,18 +135,21 @@ impl Settings {
                 t_end_viscous: 60.0,
                 tol: 0.05,
                 tol_coarse: 0.125,
+                extra: Vec::new(),
             },
         }
     }
 
     /// The overrides every run of this mode starts from.
     pub fn sets(&self) -> Vec<String> {
-        vec![
+        let mut v = vec![
             format!("fluid.grid={}", self.grid),
             format!("kernel.width={}", self.kernel_width),
             format!("rod.points={}", self.points),
             format!("time.step={}", self.dt),
-        ]
+        ];
+        v.extend(self.extra.iter().cloned());
+        v
     }
 
     /// The end time for viscosity `mu`.
@@ -156,8 +163,13 @@ impl Settings {
 
     /// One line stating the settings.
     pub fn text(&self) -> String {
+        let extra = if self.extra.is_empty() {
+            String::new()
+        } else {
+            format!("; overrides {}", self.extra.join(", "))
+        };
         format!(
-            "settings ({}): {}³ grid, c = {} cm, {} rod points, dt = {} s, end {} s (mu < 1) / {} s (mu >= 1), bisection tol {}pi ({}pi for R8/R10/R13)",
+            "settings ({}): {}³ grid, c = {} cm, {} rod points, dt = {} s, end {} s (mu < 1) / {} s (mu >= 1), bisection tol {}pi ({}pi for R8/R10/R13){extra}",
             if self.mode == Mode::Quick { "quick" } else { "full" },
             self.grid, self.kernel_width, self.points, self.dt, self.t_end, self.t_end_viscous, self.tol, self.tol_coarse
         )
@@ -317,15 +329,18 @@ fn sites_text(s: &RunSummary) -> String {
 type RowOut = (String, String, Verdict, String, Vec<String>);
 
 fn r1(st: &Settings) -> Result<RowOut, StudyError> {
-    let r = run(st, "straight", &[twist_set(0.0)], st.t_end, false)?;
+    // The relaxation is exponential and slow (the shear mode decays by
+    // rotational drag alone), so this row runs as long as the viscous rows.
+    let r = run(st, "straight", &[twist_set(0.0)], st.t_end_viscous, false)?;
     let e = r.summary.energies.elastic.total();
     let k = r.summary.diagnostics.max_curvature;
     let ok = k < 1e-3 && e < 1e-6 * r.start_elastic;
     Ok((
         "relaxes to straight, E → 0".into(),
         format!(
-            "{}, max curvature {k:.2e} /cm, E {e:.2e} (start {:.2e}, ratio {:.1e})",
+            "{} at {} s, max curvature {k:.2e} /cm, E {e:.2e} (start {:.2e}, ratio {:.1e})",
             r.summary.shape,
+            st.t_end_viscous,
             r.start_elastic,
             e / r.start_elastic
         ),
@@ -749,7 +764,7 @@ fn r12(st: &Settings) -> Result<RowOut, StudyError> {
     };
     let o = ConvergeOptions {
         scene: "convergence".into(),
-        sets: Vec::new(),
+        sets: st.extra.clone(),
         grids: grids.clone(),
         time: Some(0.28),
     };
@@ -946,9 +961,17 @@ impl Report {
 pub fn validate(
     mode: Mode,
     only: &[String],
+    extra: &[String],
     log: &mut dyn FnMut(&RowResult),
 ) -> Result<Report, StudyError> {
-    let st = Settings::of(mode);
+    let mut st = Settings::of(mode);
+    st.extra = extra.to_vec();
+    // Bad overrides fail here, before any row runs.
+    let mut probe = Scene::load("straight")?;
+    for a in &st.extra {
+        probe.set(a)?;
+    }
+    probe.validate()?;
     let rows: Vec<String> = if only.is_empty() {
         rows_of(mode).iter().map(|r| r.to_string()).collect()
     } else {
