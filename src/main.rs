@@ -1184,8 +1184,17 @@ fn cmd_validate(args: ValidateArgs) -> Result<ExitCode> {
         validate::Mode::Quick
     };
     let json = args.json;
+    // Each row on stderr as it finishes (stdout stays clean JSON with --json).
     let report = validate::validate(mode, &args.rows, &args.sets, &mut |row| {
-        if !json {
+        if json {
+            eprintln!(
+                "{} {} in {:.0} s: {}",
+                row.row,
+                row.verdict.name(),
+                row.seconds,
+                row.ibrod
+            )
+        } else {
             eprintln!("{} {} in {:.0} s", row.row, row.verdict.name(), row.seconds)
         }
     })
