@@ -100,6 +100,10 @@ pub struct RodGeometry {
     pub points: usize,
     /// Perturbation `ε` of the initial state.
     pub perturbation: f64,
+    /// Offset of the rod's centre from the box centre, cm (zero in
+    /// method.md §5; a fraction of `h` breaks the rod's mirror symmetry
+    /// with the grid).
+    pub offset: DVec3,
 }
 
 impl Default for RodGeometry {
@@ -108,6 +112,7 @@ impl Default for RodGeometry {
             length: 6.0,
             points: 120,
             perturbation: 1e-4,
+            offset: DVec3::ZERO,
         }
     }
 }
@@ -172,7 +177,7 @@ impl Model {
     /// the box, fluid at rest.
     pub fn new(config: ModelConfig) -> Self {
         let g = config.grid;
-        let centre = DVec3::splat(g.side / 2.0);
+        let centre = DVec3::splat(g.side / 2.0) + config.geometry.offset;
         let rod = initial::perturbed_straight(
             config.geometry.length,
             config.geometry.points,

@@ -25,6 +25,8 @@ pub enum Kind {
     Integer,
     /// Two numbers `[a, b]`; a single number `x` means `[x, x]` (`[x, 0]` for curvature).
     Pair,
+    /// Three numbers `[x, y, z]`.
+    Vector3,
     /// A number or `"auto"`.
     NumberOrAuto,
     /// A number in cm or a multiple of the mesh width like `"2h"`.
@@ -156,6 +158,13 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "1e-4",
         doc: "initial perturbation ε",
+    },
+    KeySpec {
+        key: "rod.offset",
+        kind: Kind::Vector3,
+        unit: "cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "offset [x, y, z] of the rod's centre from the box centre (each within ±box/2)",
     },
     KeySpec {
         key: "kernel.width",
@@ -624,6 +633,28 @@ impl Scene {
                 ),
             ));
         }
+        let offset = {
+            let a = self.values["rod.offset"]
+                .as_array()
+                .cloned()
+                .unwrap_or_default();
+            let v: Vec<f64> = a
+                .iter()
+                .map(|x| value_number(x).unwrap_or(f64::NAN))
+                .collect();
+            let o = DVec3::new(v[0], v[1], v[2]);
+            if !o.is_finite() || o.abs().max_element() > 0.5 * side {
+                return Err(invalid(
+                    "rod.offset",
+                    describe(&self.values["rod.offset"]),
+                    format!(
+                        "each component must be a finite number of cm within ±{} (half the box)",
+                        0.5 * side
+                    ),
+                ));
+            }
+            o
+        };
         let time_step = match &self.values["time.step"] {
             toml::Value::String(s) if s == "auto" => TimeStep::auto(),
             v => match value_number(v) {
@@ -713,6 +744,7 @@ impl Scene {
                     length,
                     points,
                     perturbation,
+                    offset,
                 },
                 scheme,
             },
@@ -766,6 +798,9 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
             toml::Value::Array(a) => a.len() == 2 && a.iter().all(|x| value_number(x).is_some()),
             other => value_number(other).is_some(),
         },
+        Kind::Vector3 => v
+            .as_array()
+            .is_some_and(|a| a.len() == 3 && a.iter().all(|x| value_number(x).is_some())),
         Kind::NumberOrAuto => v.as_str() == Some("auto") || value_number(&v).is_some(),
         Kind::Width => {
             value_number(&v).is_some() || v.as_str().is_some_and(|t| t.trim().ends_with('h'))
@@ -780,6 +815,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
         Kind::Number => "must be a number (\"4pi\" style allowed)",
         Kind::Integer => "must be a whole number",
         Kind::Pair => "must be a number or a pair [x, y]",
+        Kind::Vector3 => "must be three numbers [x, y, z]",
         Kind::NumberOrAuto => "must be a number or \"auto\"",
         Kind::Width => "must be a width in cm or a multiple of h like \"2h\"",
         Kind::Text => "must be a string",
@@ -809,6 +845,23 @@ mod tests {
         assert_eq!(v.model.kernel_cells, 1);
         assert_eq!(v.model.geometry.points, 120);
         assert_eq!(v.model.material.shear_modulus, [54.0, 54.0]);
+        assert_eq!(v.model.geometry.offset, DVec3::ZERO);
+    }
+
+    #[test]
+    fn the_offset_moves_the_initial_rod_and_nothing_else() {
+        use crate::model::Model;
+        let mut s = Scene::defaults();
+        s.set("fluid.grid=32").unwrap();
+        s.set("kernel.width=0.3125").unwrap();
+        let centred = Model::new(s.validate().unwrap().model);
+        s.set("rod.offset=[0.05, -0.1, 0.02]").unwrap();
+        let moved = Model::new(s.validate().unwrap().model);
+        let shift = DVec3::new(0.05, -0.1, 0.02);
+        for (a, b) in centred.rod().positions.iter().zip(&moved.rod().positions) {
+            assert!((*b - *a - shift).length() < 1e-14);
+        }
+        assert_eq!(centred.rod().triads, moved.rod().triads);
     }
 
     #[test]

@@ -105,6 +105,18 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
         &["record.streams", "centerline"],
     );
     bad(&["run", "--set", "record.every=0"], &["record.every"]);
+    bad(
+        &["run", "--set", "rod.offset=[0.1, 0.2]"],
+        &["rod.offset", "three numbers"],
+    );
+    bad(
+        &["run", "--set", "rod.offset=[0, 0, 6]"],
+        &["rod.offset", "6", "half the box"],
+    );
+    bad(
+        &["validate", "--rows", "R1", "--set", "rod.twsit=1"],
+        &["rod.twsit", "rod.twist"],
+    );
 }
 
 #[test]

@@ -116,6 +116,7 @@ fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
             length: 6.0,
             points: 40,
             perturbation: 1e-2,
+            offset: glam::DVec3::ZERO,
         },
         material: RodMaterial {
             intrinsic: DVec3::new(1.0, 0.5, 3.0 * PI),

@@ -27,6 +27,7 @@ fn config() -> ModelConfig {
             length: 6.0,
             points: 32,
             perturbation: 1e-2,
+            offset: glam::DVec3::ZERO,
         },
         ..ModelConfig::default()
     }
@@ -648,6 +649,7 @@ fn measure_recording_overhead() {
             length: 6.0,
             points: 120,
             perturbation: 1e-2,
+            offset: glam::DVec3::ZERO,
         },
         ..ModelConfig::default()
     };

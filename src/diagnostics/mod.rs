@@ -14,27 +14,56 @@ pub fn twist(loads: &RodLoads, spacing: f64) -> f64 {
     loads.strains.iter().map(|o| o.z).sum::<f64>() * spacing / (2.0 * PI)
 }
 
-/// Writhe of the open centerline by the discrete Gauss double integral over
-/// segment midpoints: `Wr = (1/4π) Σ_{i≠j} (t_i × t_j)·(r_i - r_j) / |r_i - r_j|³`
-/// with `t` the segment vectors. O(M²).
+/// Writhe of the open centerline, the Gauss double integral
+/// `Wr = (1/4π) ∬ (t(s) × t(s'))·(r(s) - r(s')) / |r(s) - r(s')|³ ds ds'`
+/// over the polygon of the points, each pair of non-adjacent segments
+/// integrated exactly as the signed solid angle it subtends (Klenin &
+/// Langowski, Biopolymers 54, 2000). A midpoint rule would blow up like
+/// 1/d² where two strands of a loop pass at a distance d below the segment
+/// length; the solid angle stays within ±2π. Adjacent segments contribute
+/// nothing (they are coplanar). O(M²).
 pub fn writhe(positions: &[DVec3]) -> f64 {
     let s = positions.len().saturating_sub(1);
     let mut total = 0.0;
     for i in 0..s {
-        let ti = positions[i + 1] - positions[i];
-        let ri = 0.5 * (positions[i + 1] + positions[i]);
-        for j in (i + 1)..s {
-            let tj = positions[j + 1] - positions[j];
-            let rj = 0.5 * (positions[j + 1] + positions[j]);
-            let d = ri - rj;
-            let r = d.length();
-            if r > 0.0 {
-                total += ti.cross(tj).dot(d) / (r * r * r);
-            }
+        for j in (i + 2)..s {
+            total += segment_solid_angle(
+                positions[i],
+                positions[i + 1],
+                positions[j],
+                positions[j + 1],
+            );
         }
     }
-    // Each unordered pair counted once; the integrand is symmetric.
+    // Each unordered pair counted once; the double integral counts it twice.
     2.0 * total / (4.0 * PI)
+}
+
+/// Signed solid angle subtended by segment `p3 → p4` as seen along segment
+/// `p1 → p2`, i.e. `∫∫ (t1 × t2)·(r1 - r2)/|r1 - r2|³` over both segments.
+fn segment_solid_angle(p1: DVec3, p2: DVec3, p3: DVec3, p4: DVec3) -> f64 {
+    let (r13, r14, r23, r24) = (p3 - p1, p4 - p1, p3 - p2, p4 - p2);
+    let unit = |v: DVec3| {
+        let l = v.length();
+        if l > 0.0 {
+            Some(v / l)
+        } else {
+            None
+        }
+    };
+    let (Some(n1), Some(n2), Some(n3), Some(n4)) = (
+        unit(r13.cross(r14)),
+        unit(r14.cross(r24)),
+        unit(r24.cross(r23)),
+        unit(r23.cross(r13)),
+    ) else {
+        // Coplanar or touching segments: zero solid angle.
+        return 0.0;
+    };
+    let a = |x: f64| x.clamp(-1.0, 1.0).asin();
+    let omega = a(n1.dot(n2)) + a(n2.dot(n3)) + a(n3.dot(n4)) + a(n4.dot(n1));
+    // The sign of the Gauss integrand (t1 × t2)·(r1 - r2) for these segments.
+    omega * (p4 - p3).cross(p2 - p1).dot(r13).signum()
 }
 
 /// Largest bending curvature `sqrt(Ω1² + Ω2²)` over the segments, 1/cm.
@@ -130,5 +159,43 @@ mod tests {
         let left = writhe(&helix(-1.0));
         assert!(right > 0.5, "{right}");
         assert!((right + left).abs() < 1e-9);
+        // Well-separated strands: the exact segment integral agrees with the
+        // midpoint rule.
+        let mid = midpoint_writhe(&helix(1.0));
+        assert!((right - mid).abs() < 1e-2 * mid.abs(), "{right} vs {mid}");
+    }
+
+    /// The Gauss integral by the midpoint rule over segment pairs.
+    fn midpoint_writhe(p: &[DVec3]) -> f64 {
+        let mut total = 0.0;
+        for i in 0..p.len() - 1 {
+            for j in 0..p.len() - 1 {
+                let d = 0.5 * (p[i] + p[i + 1]) - 0.5 * (p[j] + p[j + 1]);
+                if i != j {
+                    total += (p[i + 1] - p[i]).cross(p[j + 1] - p[j]).dot(d) / d.length().powi(3);
+                }
+            }
+        }
+        total / (4.0 * PI)
+    }
+
+    #[test]
+    fn writhe_stays_bounded_where_two_strands_nearly_touch() {
+        // A planar loop lifted so that the strands cross 1e-4 cm apart: the
+        // writhe is that of one crossing (|Wr| < 1), however close they pass.
+        let loop_curve = |gap: f64| -> Vec<DVec3> {
+            (0..=300)
+                .map(|k| {
+                    let t = -3.0 + 6.0 * k as f64 / 300.0;
+                    // x = t² - 1 crosses itself at t = ±1 (where y = 0).
+                    let lift = gap * (t / 1.0).tanh();
+                    DVec3::new(t * t - 1.0, t * t * t - t, lift)
+                })
+                .collect()
+        };
+        let near = writhe(&loop_curve(1e-4));
+        let far = writhe(&loop_curve(1e-2));
+        assert!(near.abs() < 1.0 && near.abs() > 0.1, "{near}");
+        assert!((near - far).abs() < 0.05, "{near} vs {far}");
     }
 }
