@@ -182,3 +182,30 @@ fn energy_is_dissipated_by_a_relaxing_rod() {
         );
     }
 }
+
+#[test]
+fn the_size_of_the_seed_decides_whether_the_twisted_rod_loops() {
+    // κ = 0, τ = 4π, μ = 0.01 at 32³ (c = h, 60 points) to 20 s. Buckling is
+    // a race between the twist spinning out through the free ends and the
+    // growth of the buckle from the initial perturbation ε: from ε = 1e-4
+    // the buckle stays weak and unwinds; from ε = 1e-2 it closes into one
+    // loop whose contact site lies near the middle (README, "Validation").
+    let loop_at = |eps: f64| {
+        let config = ModelConfig {
+            geometry: RodGeometry {
+                points: 60,
+                perturbation: eps,
+                ..RodGeometry::default()
+            },
+            ..config32(0.0, 4.0 * PI)
+        };
+        run(config, 0.01, 20.0).0
+    };
+    let weak = loop_at(1e-4);
+    assert!(weak.contacts.is_empty(), "ε = 1e-4: {:?}", weak.contacts);
+    let seeded = loop_at(1e-2);
+    assert_eq!(seeded.contacts.len(), 1, "ε = 1e-2: {:?}", seeded.contacts);
+    let c = &seeded.contacts[0];
+    let centre = 0.5 * (c.first + c.second) as f64 / 59.0;
+    assert!((centre - 0.5).abs() < 1.0 / 6.0, "contact at {c:?}");
+}
