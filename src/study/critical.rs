@@ -9,14 +9,16 @@
 
 use crate::error::StudyError;
 use crate::scene::Scene;
+use crate::simulation::TimeStep;
 use crate::study::sweep::clean_number;
-use crate::study::{run_scene, RunOptions};
+use crate::study::{run_scene, with_step_halving, RunOptions};
 use serde_json::{json, Value};
 
 /// The stated rule, printed with every result.
 pub const RULE: &str = "buckled = the final state (at the end time) has >= 1 self-contact site \
 (loop/plectoneme/loop+plectoneme); relaxed = straight, ring or helix. \
-Bisection keeps lo relaxed and hi buckled until hi - lo <= tol; tau_c = (lo + hi)/2 +- (hi - lo)/2.";
+Bisection keeps lo relaxed and hi buckled until hi - lo <= tol; tau_c = (lo + hi)/2 +- (hi - lo)/2. \
+A probe the instability guard stops is rerun at half the time step (at most twice).";
 
 /// What to bisect.
 #[derive(Clone, Debug)]
@@ -71,6 +73,9 @@ pub struct Probe {
     pub elastic: f64,
     /// Simulated time reached, s.
     pub time: f64,
+    /// Time step that held, s (the scene's, or a halving of it when the
+    /// guard stopped the run at the scene's step; 0 for `auto`).
+    pub time_step: f64,
     /// Wall time, s.
     pub wall_seconds: f64,
 }
@@ -103,10 +108,10 @@ impl CriticalResult {
             o.kappa, o.viscosity, o.scene, o.lo, o.hi, o.tol
         );
         s += &format!("rule            {RULE}\n");
-        s += "probe  tau/pi    shape            contacts  buckled  E_total       t_end   wall s\n";
+        s += "probe  tau/pi    shape            contacts  buckled  E_total       t_end   dt       wall s\n";
         for (i, p) in self.probes.iter().enumerate() {
             s += &format!(
-                "{:>5}  {:<8.4}  {:<15}  {:>8}  {:<7}  {:<12.5e}  {:<6.2}  {:.1}\n",
+                "{:>5}  {:<8.4}  {:<15}  {:>8}  {:<7}  {:<12.5e}  {:<6.2}  {:<7}  {:.1}\n",
                 i + 1,
                 p.tau_over_pi,
                 p.shape,
@@ -114,6 +119,7 @@ impl CriticalResult {
                 if p.buckled { "yes" } else { "no" },
                 p.energy,
                 p.time,
+                p.time_step,
                 p.wall_seconds
             );
         }
@@ -145,7 +151,8 @@ impl CriticalResult {
             "probes": self.probes.iter().map(|p| json!({
                 "tau_over_pi": p.tau_over_pi, "shape": p.shape, "contacts": p.contacts,
                 "buckled": p.buckled, "energy": p.energy, "elastic": p.elastic,
-                "time": p.time, "wall_seconds": p.wall_seconds})).collect::<Vec<_>>(),
+                "time": p.time, "time_step": p.time_step,
+                "wall_seconds": p.wall_seconds})).collect::<Vec<_>>(),
         })
     }
 }
@@ -169,7 +176,7 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
         until: o.until,
         ..Default::default()
     };
-    let (s, _) = run_scene(&scene, &opts, None)?;
+    let ((s, _), dt) = with_step_halving(&scene, |sc| run_scene(sc, &opts, None))?;
     Ok(Probe {
         tau_over_pi,
         shape: s.shape.name().into(),
@@ -178,6 +185,10 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
         energy: s.energies.total(),
         elastic: s.energies.elastic.total(),
         time: s.time,
+        time_step: match dt {
+            TimeStep::Fixed(dt) => dt,
+            _ => 0.0,
+        },
         wall_seconds: s.wall_seconds,
     })
 }

@@ -103,6 +103,35 @@ pub fn run_scene(
     Ok((summary, files))
 }
 
+/// How many times a study halves a fixed time step when the instability
+/// guard stops a run.
+pub const STEP_HALVINGS: u32 = 2;
+
+/// Runs `f` on `scene`, and again at half its fixed time step (at most
+/// [`STEP_HALVINGS`] times) while the instability guard stops it; returns
+/// the result and the time step that held. A study compares the outcomes of
+/// many runs, so one run that is unstable at the scene's step is rerun
+/// smaller rather than ending the study; the step used is reported.
+pub fn with_step_halving<T>(
+    scene: &ValidScene,
+    mut f: impl FnMut(&ValidScene) -> Result<T, SimError>,
+) -> Result<(T, TimeStep), SimError> {
+    let mut s = scene.clone();
+    let mut left = STEP_HALVINGS;
+    loop {
+        match f(&s) {
+            Err(e @ SimError::Unstable { .. }) if left > 0 => match s.time_step {
+                TimeStep::Fixed(dt) => {
+                    s.time_step = TimeStep::Fixed(0.5 * dt);
+                    left -= 1;
+                }
+                _ => return Err(e),
+            },
+            r => return r.map(|v| (v, s.time_step)),
+        }
+    }
+}
+
 /// Human-readable multi-line summary of a run.
 pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> String {
     let e = &s.energies;
@@ -215,4 +244,50 @@ pub fn summary_json(
         "peak_speed": s.peak_speed, "reynolds": s.reynolds,
         "files": files.iter().map(|(p, n)| json!({"path": p.display().to_string(), "bytes": n})).collect::<Vec<_>>(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn unstable() -> SimError {
+        SimError::Unstable {
+            step: 1,
+            time: 0.0,
+            what: String::new(),
+            stable_dt: 0.0,
+            suggested: 0.0,
+        }
+    }
+
+    #[test]
+    fn an_unstable_run_is_rerun_at_half_the_step_at_most_twice() {
+        let scene = Scene::load("loop").unwrap().validate().unwrap();
+        assert_eq!(scene.time_step, TimeStep::Fixed(0.01));
+        // Holds below 0.004 s: 0.01 → 0.005 → 0.0025.
+        let mut tried = Vec::new();
+        let (v, dt) = with_step_halving(&scene, |s| {
+            let TimeStep::Fixed(dt) = s.time_step else {
+                unreachable!()
+            };
+            tried.push(dt);
+            if dt > 0.004 {
+                Err(unstable())
+            } else {
+                Ok(7)
+            }
+        })
+        .unwrap();
+        assert_eq!((v, dt), (7, TimeStep::Fixed(0.0025)));
+        assert_eq!(tried, vec![0.01, 0.005, 0.0025]);
+        // Never stable: the third failure is returned.
+        let mut n = 0;
+        let r: Result<((), TimeStep), SimError> = with_step_halving(&scene, |_| {
+            n += 1;
+            Err(unstable())
+        });
+        assert!(matches!(r, Err(SimError::Unstable { .. })));
+        assert_eq!(n, 3);
+    }
 }

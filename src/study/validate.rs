@@ -17,10 +17,11 @@ use crate::error::{RecordError, StudyError};
 use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::scene::Scene;
 use crate::simulation::RunSummary;
+use crate::simulation::TimeStep;
 use crate::study::converge::{converge, ConvergeOptions};
 use crate::study::critical::{critical_twist, CriticalOptions, CriticalResult};
 use crate::study::sweep::clean_number;
-use crate::study::{run_info, simulation, RunOptions};
+use crate::study::{run_info, simulation, with_step_halving, RunOptions};
 use glam::DVec3;
 use serde_json::{json, Value};
 use std::time::Instant;
@@ -236,16 +237,29 @@ fn run(
         until: Some(until),
         ..Default::default()
     };
-    let mut sim = simulation(&scene, &opts);
-    sim.streams = Streams::none();
-    sim.track_writhe = false;
-    let start_elastic = sim.model.elastic_energy().total();
-    let mut tr = EnergyTrace::default();
-    let summary = if trace {
-        sim.run(&run_info(&scene), &mut [&mut tr], None)?
-    } else {
-        sim.run(&run_info(&scene), &mut [], None)?
-    };
+    let ((summary, positions, start_elastic, tr), dt) = with_step_halving(&scene, |sc| {
+        let mut sim = simulation(sc, &opts);
+        sim.streams = Streams::none();
+        sim.track_writhe = false;
+        let start_elastic = sim.model.elastic_energy().total();
+        let mut tr = EnergyTrace::default();
+        let summary = if trace {
+            sim.run(&run_info(sc), &mut [&mut tr], None)?
+        } else {
+            sim.run(&run_info(sc), &mut [], None)?
+        };
+        Ok((
+            summary,
+            sim.model.rod().positions.clone(),
+            start_elastic,
+            tr,
+        ))
+    })?;
+    if dt != scene.time_step {
+        if let TimeStep::Fixed(dt) = dt {
+            all.push(format!("time.step={dt}"));
+        }
+    }
     let command = format!(
         "ibrod run {preset} {} --until {until}",
         all.iter()
@@ -255,7 +269,7 @@ fn run(
     );
     Ok(Run {
         summary,
-        positions: sim.model.rod().positions.clone(),
+        positions,
         start_elastic,
         trace: tr.samples,
         command,
@@ -887,7 +901,19 @@ pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
                 allowed: "rows are R1 … R13".into(),
             })
         }
-    }?;
+    };
+    // A run that fails even at a quarter of the step (or cannot write) is
+    // this row's result, not the end of the table; user errors still stop.
+    let out = match out {
+        Err(StudyError::Sim(e)) => (
+            String::new(),
+            format!("a run failed: {e}"),
+            Verdict::NotReproduced,
+            String::new(),
+            vec![format!("ibrod validate --rows {row}")],
+        ),
+        other => other?,
+    };
     let (paper, ibrod, verdict, criterion, commands) = out;
     Ok(RowResult {
         row: row.into(),
@@ -977,6 +1003,14 @@ pub fn validate(
     } else {
         only.iter().map(|r| r.trim().to_uppercase()).collect()
     };
+    let known = rows_of(Mode::Full);
+    if let Some(bad) = rows.iter().find(|r| !known.contains(&r.as_str())) {
+        return Err(StudyError::BadFlag {
+            flag: "--rows".into(),
+            value: bad.clone(),
+            allowed: "rows are R1 … R13".into(),
+        });
+    }
     let mut out = Vec::new();
     for r in &rows {
         let row = run_row(&st, r)?;
