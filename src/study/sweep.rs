@@ -273,6 +273,8 @@ pub fn run_point(
                 "reynolds": s.reynolds,
                 "peak_speed": s.peak_speed,
                 "max_curvature": s.diagnostics.max_curvature,
+                "peak_bend": s.peak_bend.0,
+                "peak_bend_time": s.peak_bend.1,
                 "time": s.time,
                 "steps": s.steps,
                 "wall_seconds": s.wall_seconds,
@@ -485,7 +487,7 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
     for e in ENERGY {
         out += &format!(",energy_{e}");
     }
-    out += ",helix_radius,helix_pitch,reynolds,peak_speed,max_curvature,time,steps,wall_seconds,error\n";
+    out += ",helix_radius,helix_pitch,reynolds,peak_speed,max_curvature,peak_bend,peak_bend_time,time,steps,wall_seconds,error\n";
     for r in recs {
         out += &r["point"].to_string();
         for k in &keys {
@@ -519,6 +521,8 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
             "reynolds",
             "peak_speed",
             "max_curvature",
+            "peak_bend",
+            "peak_bend_time",
             "time",
             "steps",
             "wall_seconds",

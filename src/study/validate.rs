@@ -11,6 +11,12 @@
 //! - `full`: Table I: 64³, c = h = 0.15625 cm, 120 points, dt = 0.01 s; runs
 //!   end at 20 s (μ < 1) or 60 s (μ ≥ 1); bisections to 0.05π (R8, R10, R13:
 //!   0.125π). Every row, with the criteria of `results.md`.
+//!
+//! Both modes seed ε = 1e-4 (Table I). `--set KEY=VALUE` overrides apply to
+//! every run after the mode's settings, e.g. `--set rod.perturbation=0.01`
+//! for the seed at which the paper's loops form here. A run the instability
+//! guard stops is rerun at half the time step (at most twice); a row whose
+//! runs still fail reports the failure as its result.
 
 use crate::diagnostics::{fit_helix, HelixFit};
 use crate::error::{RecordError, StudyError};
@@ -148,6 +154,8 @@ impl Settings {
             format!("kernel.width={}", self.kernel_width),
             format!("rod.points={}", self.points),
             format!("time.step={}", self.dt),
+            // Table I's seed, whatever the preset says (the loop preset seeds 1e-2).
+            "rod.perturbation=1e-4".to_string(),
         ];
         v.extend(self.extra.iter().cloned());
         v
