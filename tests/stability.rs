@@ -17,6 +17,8 @@ fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
         "kernel.width=0.3125",
         "rod.points=60",
         "record.every=5",
+        // The seed these cases were set with (Table I's).
+        "rod.perturbation=1e-4",
     ] {
         scene.set(s).expect("base set");
     }
