@@ -6,7 +6,8 @@
 
 use crate::error::StudyError;
 use crate::scene::{parse_number_text, Scene};
-use crate::study::{run_scene, RunOptions};
+use crate::simulation::TimeStep;
+use crate::study::{run_scene, with_step_halving, RunOptions};
 use serde_json::{json, Value};
 use std::collections::HashSet;
 use std::io::{BufRead, Write};
@@ -259,8 +260,9 @@ pub fn run_point(
         .map(|(k, v)| json!({"key": k, "value": v, "number": parse_number_text(v)}))
         .collect();
     let mut rec = json!({"point": p.index, "id": p.id(), "values": numeric});
-    match run_scene(&scene, &opts, None) {
-        Ok((s, _)) => {
+    // A point the guard stops is rerun at half the step (at most twice).
+    match with_step_halving(&scene, |sc| run_scene(sc, &opts, None)) {
+        Ok(((s, _), dt)) => {
             let e = &s.energies;
             let extra = json!({
                 "shape": s.shape.name(),
@@ -275,6 +277,10 @@ pub fn run_point(
                 "max_curvature": s.diagnostics.max_curvature,
                 "peak_bend": s.peak_bend.0,
                 "peak_bend_time": s.peak_bend.1,
+                "time_step": match dt {
+                    TimeStep::Fixed(dt) => Value::from(dt),
+                    _ => Value::from("auto"),
+                },
                 "time": s.time,
                 "steps": s.steps,
                 "wall_seconds": s.wall_seconds,
@@ -487,7 +493,7 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
     for e in ENERGY {
         out += &format!(",energy_{e}");
     }
-    out += ",helix_radius,helix_pitch,reynolds,peak_speed,max_curvature,peak_bend,peak_bend_time,time,steps,wall_seconds,error\n";
+    out += ",helix_radius,helix_pitch,reynolds,peak_speed,max_curvature,peak_bend,peak_bend_time,time_step,time,steps,wall_seconds,error\n";
     for r in recs {
         out += &r["point"].to_string();
         for k in &keys {
@@ -523,6 +529,7 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
             "max_curvature",
             "peak_bend",
             "peak_bend_time",
+            "time_step",
             "time",
             "steps",
             "wall_seconds",
