@@ -221,6 +221,8 @@ impl Recorder for EnergyTrace {
 /// A finished run with what the rows post-process.
 struct Run {
     summary: RunSummary,
+    /// Rest length L, cm.
+    length: f64,
     positions: Vec<DVec3>,
     start_elastic: f64,
     trace: Vec<(f64, f64, f64)>,
@@ -277,6 +279,7 @@ fn run(
     );
     Ok(Run {
         summary,
+        length: scene.model.geometry.length,
         positions,
         start_elastic,
         trace: tr.samples,
@@ -410,26 +413,49 @@ fn r2(st: &Settings) -> Result<RowOut, StudyError> {
     ))
 }
 
-fn straight_below(st: &Settings, r: &CriticalResult) -> Option<(bool, String)> {
-    // The probe just below τc: straight, with twist ≈ τL/2π turns.
-    r.bracket?;
-    let p = r
+fn straight_below(
+    st: &Settings,
+    r: &CriticalResult,
+) -> Result<Option<(bool, String, String)>, StudyError> {
+    // The highest relaxed probe, run on to the long end time (a transient
+    // buckle that unwinds leaves the rod slightly curved at the probe's end):
+    // straight, with twist ≈ τL/2π turns.
+    if r.bracket.is_none() {
+        return Ok(None);
+    }
+    let Some(p) = r
         .probes
         .iter()
         .filter(|p| !p.buckled)
-        .max_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi))?;
-    let _ = st;
-    Some((
-        p.shape == "straight",
-        format!("at τ = {:.3}π the rod ends {}", p.tau_over_pi, p.shape),
-    ))
+        .max_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi))
+    else {
+        return Ok(None);
+    };
+    let tau = p.tau_over_pi;
+    let run = run(st, "straight", &[twist_set(tau)], st.t_end_viscous, false)?;
+    let s = &run.summary;
+    // q = τL/2π with τ = tau·π.
+    let turns = tau * run.length / 2.0;
+    let tw = s.diagnostics.twist;
+    let ok = s.shape.name() == "straight" && (tw - turns).abs() <= 0.25;
+    Ok(Some((
+        ok,
+        format!(
+            "at τ = {tau:.3}π the rod ends {} at {} s with Tw = {tw:.2} turns (τL/2π = {turns:.2})",
+            s.shape.name(),
+            st.t_end_viscous
+        ),
+        run.command,
+    )))
 }
 
 fn r3(st: &Settings) -> Result<RowOut, StudyError> {
     let (r, cmd) = bisect(st, 0.0, 0.01, 2.0, 5.0, st.tol, &[])?;
-    let below = straight_below(st, &r);
+    let below = straight_below(st, &r)?;
+    let mut cmds = vec![cmd];
+    cmds.extend(below.as_ref().map(|b| b.2.clone()));
     let verdict = match (r.tau_c(), &below) {
-        (Some(t), Some((true, _))) if (3.5..=4.1).contains(&t) => Verdict::Reproduced,
+        (Some(t), Some((true, _, _))) if (3.5..=4.1).contains(&t) => Verdict::Reproduced,
         (Some(_), _) => Verdict::Partial,
         _ => Verdict::NotReproduced,
     };
@@ -438,11 +464,14 @@ fn r3(st: &Settings) -> Result<RowOut, StudyError> {
         format!(
             "{}; {}",
             tc_text(&r),
-            below.map(|b| b.1).unwrap_or_default()
+            below.as_ref().map(|b| b.1.clone()).unwrap_or_default()
         ),
         verdict,
-        "τc in [3.5π, 4.1π] and straight just below it (partial: bracketed elsewhere)".into(),
-        vec![cmd],
+        format!(
+            "τc in [3.5π, 4.1π], and the highest relaxed probe run on to {} s ends straight with Tw within 0.25 turns of τL/2π (partial: bracketed elsewhere, or not straight)",
+            st.t_end_viscous
+        ),
+        cmds,
     ))
 }
 
