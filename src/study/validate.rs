@@ -488,6 +488,11 @@ fn r4(st: &Settings) -> Result<RowOut, StudyError> {
         .windows(2)
         .filter(|w| w[1].1 > w[0].1 * (1.0 + 1e-9) + 1e-12)
         .count();
+    let largest_rise = r
+        .trace
+        .windows(2)
+        .map(|w| w[1].1 - w[0].1)
+        .fold(0.0, f64::max);
     let e = &s.energies.elastic;
     let negligible = (e.shear + e.stretch) < 0.05 * e.total().max(1e-12);
     let shape_ok = s.contacts.len() == 1 && mid;
@@ -500,11 +505,14 @@ fn r4(st: &Settings) -> Result<RowOut, StudyError> {
     Ok((
         "loop in the middle; bend rises t≈1–2 s; E_elastic monotone".into(),
         format!(
-            "{}; peak bend {:.3} at t = {:.2} s; elastic rose in {rises} of {} steps; shear+stretch {:.1e} of {:.3e}",
+            "{}; peak bend {:.3} at t = {:.2} s; elastic rose in {rises} of {} steps (largest rise {:.2e}, {:.2} % of E(0) = {:.2}); shear+stretch {:.1e} of {:.3e}",
             sites_text(s),
             s.peak_bend.0,
             s.peak_bend.1,
             r.trace.len().saturating_sub(1),
+            largest_rise,
+            100.0 * largest_rise / r.start_elastic.max(1e-300),
+            r.start_elastic,
             e.shear + e.stretch,
             e.total()
         ),
