@@ -80,7 +80,7 @@ it relaxes when it ends straight, ring or helix. Bisection stops when hi - lo <=
     CriticalTwist(CriticalArgs),
     /// Grid-convergence test: L2 norms of velocity differences between successive grids (paper §III).
     #[command(
-        after_help = "Examples:\n  ibrod converge convergence --grids 32,64,128\n  ibrod converge convergence --grids 64,128,256 --time 0.28 --json\n\n\
+        after_help = "Examples:\n  ibrod converge convergence --grids 32,64,128\n  ibrod converge convergence --grids 32,64,128 --schemes euler,midpoint --plot wp.png\n  ibrod converge loop --steps 0.01,0.005,0.0025,0.00125 --schemes euler,midpoint --time 1\n  ibrod converge convergence --grids 64,128,256 --time 0.28 --json\n\n\
 Each refinement doubles fluid.grid and rod.points and halves time.step relative to the scene; kernel.width stays fixed in cm.\n\
 The finer field is restricted to the coarser grid's points (every second point) and compared in the discrete L2 norm."
     )]
@@ -105,7 +105,7 @@ ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature
     Stability(StabilityArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
-        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --grid 32 --json"
+        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json"
     )]
     Bench(BenchArgs),
 }
@@ -263,6 +263,9 @@ struct BenchArgs {
     /// Skip timing the recorders.
     #[arg(long)]
     no_recording: bool,
+    /// Time-stepping schemes (comma-separated), each measured in the same run.
+    #[arg(long, value_delimiter = ',', default_value = "euler")]
+    schemes: Vec<String>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -401,6 +404,12 @@ struct ConvergeArgs {
     /// Comparison time, s (default: the scene's end time).
     #[arg(long, value_name = "T")]
     time: Option<f64>,
+    /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
+    #[arg(long, value_delimiter = ',', value_name = "DT,DT")]
+    steps: Vec<f64>,
+    /// Time-stepping schemes, one whole study each (default: the scene's time.scheme).
+    #[arg(long, value_delimiter = ',', value_name = "S,S")]
+    schemes: Vec<String>,
     /// Override a scene key (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -919,37 +928,68 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
     if args.steps == 0 || args.threads.contains(&0) {
         return Err(BadInput("--steps and --threads must be at least 1".into()).into());
     }
+    let mut schemes = Vec::new();
+    for name in &args.schemes {
+        let scheme = ibrod::model::Scheme::from_name(name).ok_or_else(|| {
+            BadInput(format!(
+                "--schemes {name}: must be euler or midpoint (comma-separated)"
+            ))
+        })?;
+        schemes.push(scheme);
+    }
     let mut reports = Vec::new();
-    for &t in &args.threads {
-        let opts = ibrod::study::bench::BenchOptions {
-            grid: args.grid,
-            points: args.points,
-            threads: t,
-            steps: args.steps,
-            recording: !args.no_recording,
-            ..Default::default()
-        };
-        ibrod::study::bench::bench_scene(&opts)?;
-        let report = ibrod::study::bench::bench(&opts).map_err(|e| anyhow::anyhow!("{e}"))?;
-        if !args.json {
-            print!("{}", report.text());
+    for &scheme in &schemes {
+        for &t in &args.threads {
+            let opts = ibrod::study::bench::BenchOptions {
+                grid: args.grid,
+                points: args.points,
+                threads: t,
+                steps: args.steps,
+                recording: !args.no_recording,
+                scheme,
+                ..Default::default()
+            };
+            ibrod::study::bench::bench_scene(&opts)?;
+            let report = ibrod::study::bench::bench(&opts).map_err(|e| anyhow::anyhow!("{e}"))?;
+            if !args.json {
+                print!("{}", report.text());
+            }
+            reports.push(report);
         }
-        reports.push(report);
     }
     if args.json {
         println!(
             "{}",
             serde_json::to_string_pretty(&reports.iter().map(|r| r.json()).collect::<Vec<_>>())?
         );
-    } else if reports.len() > 1 {
-        let one = reports[0].step;
-        for r in &reports[1..] {
-            println!(
-                "speed-up {} threads over {}: {:.2}x",
-                r.options.threads,
-                reports[0].options.threads,
-                one / r.step
-            );
+    } else {
+        let find = |scheme, threads| {
+            reports
+                .iter()
+                .find(|r| r.options.scheme == scheme && r.options.threads == threads)
+        };
+        for r in &reports {
+            let (scheme, threads) = (r.options.scheme, r.options.threads);
+            if let Some(one) =
+                find(scheme, args.threads[0]).filter(|o| o.options.threads != threads)
+            {
+                println!(
+                    "{}: speed-up {} threads over {}: {:.2}x",
+                    scheme.name(),
+                    threads,
+                    one.options.threads,
+                    one.step / r.step
+                );
+            }
+            if let Some(base) = find(schemes[0], threads).filter(|b| b.options.scheme != scheme) {
+                println!(
+                    "{} step / {} step at {} thread(s): {:.2}",
+                    scheme.name(),
+                    base.options.scheme.name(),
+                    threads,
+                    r.step / base.step
+                );
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -1126,39 +1166,53 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
         scene: args.scene.unwrap_or_else(|| "convergence".into()),
         sets: args.set,
         grids: args.grids,
+        steps: args.steps,
         time: args.time,
+        schemes: args.schemes,
     };
     let json = args.json;
-    let r = ibrod::study::converge::converge(&opts, &mut |g| {
+    let results = ibrod::study::converge::converge_schemes(&opts, &mut |g| {
         if !json {
             eprintln!(
-                "grid {}³, {} points, dt {:.3e}: {} steps in {:.1} s",
-                g.grid, g.points, g.dt, g.steps, g.wall_seconds
+                "{}: grid {}³, {} points, dt {:.3e}: {} steps in {:.1} s",
+                g.scheme, g.grid, g.points, g.dt, g.steps, g.wall_seconds
             )
         }
     })
     .map_err(study_err)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&r.json())?);
+        let v: Vec<_> = results.iter().map(|r| r.json()).collect();
+        let out = match v.as_slice() {
+            [one] => one.clone(),
+            _ => serde_json::json!({ "schemes": v }),
+        };
+        println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        print!("{}", r.text());
+        for r in &results {
+            print!("{}", r.text());
+        }
     }
     if let Some(out) = &args.plot {
         use ibrod::render::{plot_lines, Axes, Marker, Series};
-        let pts: Vec<(f64, f64)> = r
-            .differences
+        let markers = [Marker::Circle, Marker::Square, Marker::Triangle];
+        let series: Vec<Series> = results
             .iter()
-            .filter_map(|d| {
-                r.runs
+            .zip(markers.iter().cycle())
+            .map(|(r, m)| {
+                let pts: Vec<(f64, f64)> = r
+                    .differences
                     .iter()
-                    .find(|g| g.grid == d.coarse)
-                    .map(|g| (g.wall_seconds.max(1e-3), d.total))
+                    .filter_map(|d| {
+                        r.runs
+                            .iter()
+                            .find(|g| g.grid == d.coarse && g.dt == d.coarse_dt)
+                            .map(|g| (g.wall_seconds.max(1e-3), d.total))
+                    })
+                    .collect();
+                Series::from_points(format!("{}: |u - u_next| vs wall time", r.scheme), &pts)
+                    .marker(*m)
             })
             .collect();
-        let series = [
-            Series::from_points("euler: |u_N - u_2N| vs wall time of N", &pts)
-                .marker(Marker::Circle),
-        ];
         let axes = Axes {
             title: "work-precision".into(),
             x_label: "wall time (s)".into(),

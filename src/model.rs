@@ -123,6 +123,37 @@ pub enum Scheme {
     /// The paper's first-order scheme (method.md §4).
     #[default]
     Euler,
+    /// Peskin's formally second-order Runge-Kutta scheme (method.md §4,
+    /// Peskin 2002 §7): half step for `X`, `D`, `u`, loads at the half step,
+    /// Crank-Nicolson viscosity and advection at the half step. Two fluid
+    /// solves per step.
+    Midpoint,
+}
+
+impl Scheme {
+    /// Every scheme, in the order the scene file documents them.
+    pub const ALL: [Scheme; 2] = [Scheme::Euler, Scheme::Midpoint];
+
+    /// The scheme of a scene-file name (`time.scheme`).
+    pub fn from_name(name: &str) -> Option<Scheme> {
+        Scheme::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// Fluid solves (3 forward and 3 inverse transforms each) per step.
+    pub fn fluid_solves(&self) -> usize {
+        match self {
+            Scheme::Euler => 1,
+            Scheme::Midpoint => 2,
+        }
+    }
+
+    /// The scene-file name of the scheme.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scheme::Euler => "euler",
+            Scheme::Midpoint => "midpoint",
+        }
+    }
 }
 
 /// Everything needed to build a [`Model`]; plain data, checked by the scene layer.
@@ -165,6 +196,8 @@ pub struct Model {
     /// Loads and segment strains of the current rod state.
     loads: RodLoads,
     stencils: Stencils,
+    /// `X^n, D^n` kept through the midpoint scheme's half step.
+    rod_start: Rod,
     velocity: Vec<DVec3>,
     spin: Vec<DVec3>,
     time: f64,
@@ -194,9 +227,14 @@ impl Model {
         let m = rod.n_points();
         let mut loads = RodLoads::new(m);
         loads.compute(&rod, &config.material);
+        let mut fluid = FluidSolver::new(g, config.fluid);
+        if config.scheme == Scheme::Midpoint {
+            fluid.enable_midpoint();
+        }
         Model {
             kernel,
-            fluid: FluidSolver::new(g, config.fluid),
+            fluid,
+            rod_start: rod.clone(),
             loads,
             stencils: Stencils::new(&kernel, m),
             velocity: vec![DVec3::ZERO; m],
@@ -209,10 +247,20 @@ impl Model {
         }
     }
 
-    /// Advances by `dt` (method.md §4, scheme `euler`):
+    /// Advances by `dt` with the configured scheme (method.md §4).
+    pub fn step(&mut self, dt: f64) {
+        match self.config.scheme {
+            Scheme::Euler => self.step_euler(dt),
+            Scheme::Midpoint => self.step_midpoint(dt),
+        }
+        self.time += dt;
+        self.steps += 1;
+    }
+
+    /// Scheme `euler` (method.md §4):
     /// loads at `X^n` → spread `S g + ½ D0 × S m` → fluid solve for `u^{n+1}`
     /// → interpolate `U`, `W` at `X^n` → move points, rotate triads.
-    pub fn step(&mut self, dt: f64) {
+    fn step_euler(&mut self, dt: f64) {
         let g = self.config.grid;
         let mut clock = StageClock::start(self.timings.is_some());
         // 1. Loads g_k, m_k at X^n are held in self.loads (kept current).
@@ -247,8 +295,81 @@ impl Model {
         clock.lap(&mut self.timings, Stage::RodUpdate);
         self.loads.compute(&self.rod, &self.config.material);
         clock.lap(&mut self.timings, Stage::RodLoads);
-        self.time += dt;
-        self.steps += 1;
+    }
+
+    /// Scheme `midpoint` (Peskin 2002 §7 with the triad rotation of Lim et
+    /// al. 2008):
+    /// 1. `U^n, W^n` from `u^n` at `X^n`; `X^{n+1/2} = X^n + dt/2 U^n`,
+    ///    `D^{n+1/2}` = `D^n` rotated by `dt/2 W^n`; loads at the half step.
+    /// 2. `u^{n+1/2}`: backward Euler over `dt/2` with `S_h(u^n)` and the
+    ///    loads spread at `X^{n+1/2}`.
+    /// 3. `u^{n+1}`: Crank-Nicolson over `dt` with `S_h(u^{n+1/2})` and the
+    ///    same force.
+    /// 4. `X^{n+1} = X^n + dt U^{n+1/2}`, `D^{n+1}` = `D^n` rotated by
+    ///    `dt W^{n+1/2}`, with `U, W` from `u^{n+1/2}` at `X^{n+1/2}`.
+    fn step_midpoint(&mut self, dt: f64) {
+        let g = self.config.grid;
+        let mut clock = StageClock::start(self.timings.is_some());
+        // 1. Preliminary rod half step.
+        self.stencils.update(&g, &self.kernel, &self.rod.positions);
+        self.stencils.interpolate(
+            &g,
+            self.fluid.velocity(),
+            &mut self.velocity,
+            &mut self.spin,
+        );
+        clock.lap(&mut self.timings, Stage::Interpolate);
+        self.rod_start
+            .positions
+            .copy_from_slice(&self.rod.positions);
+        self.rod_start.triads.copy_from_slice(&self.rod.triads);
+        self.rod.advance(&self.velocity, &self.spin, 0.5 * dt);
+        clock.lap(&mut self.timings, Stage::RodUpdate);
+        self.loads.compute(&self.rod, &self.config.material);
+        clock.lap(&mut self.timings, Stage::RodLoads);
+        // 2. u^{n+1/2}; 3. u^{n+1}: the same force, spread at X^{n+1/2}.
+        self.stencils.update(&g, &self.kernel, &self.rod.positions);
+        clock.lap(&mut self.timings, Stage::Spread);
+        for corrector in [false, true] {
+            if corrector {
+                // U, W from u^{n+1/2} at X^{n+1/2}, before it is replaced.
+                self.stencils.interpolate(
+                    &g,
+                    self.fluid.velocity(),
+                    &mut self.velocity,
+                    &mut self.spin,
+                );
+                clock.lap(&mut self.timings, Stage::Interpolate);
+                self.fluid.begin_midpoint_corrector(dt);
+            } else {
+                self.fluid.begin_midpoint_predictor(dt);
+            }
+            clock.lap(&mut self.timings, Stage::Advection);
+            self.stencils.spread(
+                &g,
+                &self.loads.force,
+                &self.loads.torque,
+                self.fluid.rhs_mut(),
+            );
+            clock.lap(&mut self.timings, Stage::Spread);
+            self.fluid.transform_rhs();
+            clock.lap(&mut self.timings, Stage::ForwardTransforms);
+            self.fluid.solve_spectral(0.5 * dt);
+            clock.lap(&mut self.timings, Stage::FourierSolve);
+            self.fluid.transform_velocity();
+            clock.lap(&mut self.timings, Stage::InverseTransforms);
+        }
+        self.fluid.finish_midpoint();
+        clock.lap(&mut self.timings, Stage::FourierSolve);
+        // 4. The full rod step from X^n, D^n.
+        self.rod
+            .positions
+            .copy_from_slice(&self.rod_start.positions);
+        self.rod.triads.copy_from_slice(&self.rod_start.triads);
+        self.rod.advance(&self.velocity, &self.spin, dt);
+        clock.lap(&mut self.timings, Stage::RodUpdate);
+        self.loads.compute(&self.rod, &self.config.material);
+        clock.lap(&mut self.timings, Stage::RodLoads);
     }
 
     /// Turns per-stage timing of [`Model::step`] on (zeroed) or off.

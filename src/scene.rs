@@ -192,7 +192,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"euler\"",
-        doc: "time-stepping scheme: euler",
+        doc: "time-stepping scheme: euler (the paper's first order) or midpoint (Peskin's second order, two fluid solves per step)",
     },
     KeySpec {
         key: "record.every",
@@ -669,13 +669,13 @@ impl Scene {
             },
         };
         let end_time = positive("time.end")?;
-        let scheme = match self.text("time.scheme").as_str() {
-            "euler" => Scheme::Euler,
-            other => {
+        let scheme = match Scheme::from_name(&self.text("time.scheme")) {
+            Some(s) => s,
+            None => {
                 return Err(invalid(
                     "time.scheme",
-                    format!("\"{other}\""),
-                    "must be \"euler\"".into(),
+                    format!("\"{}\"", self.text("time.scheme")),
+                    "must be \"euler\" or \"midpoint\"".into(),
                 ))
             }
         };

@@ -98,7 +98,15 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
     );
     bad(
         &["run", "--set", "time.scheme=rk4"],
-        &["time.scheme", "euler"],
+        &["time.scheme", "rk4", "euler", "midpoint"],
+    );
+    bad(
+        &["converge", "--steps", "0.01,0.004"],
+        &["--steps", "0.01,0.004", "half the previous"],
+    );
+    bad(
+        &["converge", "--schemes", "euler,rk4"],
+        &["time.scheme", "rk4", "midpoint"],
     );
     bad(
         &["run", "--set", "record.streams=[\"centreline\"]"],
@@ -255,5 +263,45 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
         let rec = ibrod::playback::read_recording(&dir.path().join(f)).expect("readable");
         assert!(!rec.truncated, "{f} must be finished");
         assert!(rec.geometry.len() >= 2, "{f}: first and last frames");
+    }
+}
+
+#[test]
+fn converge_with_steps_measures_the_order_of_each_scheme() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = ibrod(
+        dir.path(),
+        &[
+            "converge",
+            "convergence",
+            "--set",
+            "fluid.grid=16",
+            "--set",
+            "rod.points=30",
+            "--steps",
+            "0.02,0.01,0.005",
+            "--time",
+            "0.2",
+            "--schemes",
+            "euler,midpoint",
+            "--json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let schemes = v["schemes"].as_array().expect("one study per scheme");
+    assert_eq!(schemes.len(), 2);
+    for (s, want) in schemes.iter().zip([2.0, 4.0]) {
+        assert_eq!(s["temporal"], true);
+        let ratio = s["ratios"][0]["total"].as_f64().expect("ratio");
+        assert!(
+            (ratio - want).abs() < 0.3,
+            "{}: ratio {ratio}, want about {want}",
+            s["scheme"]
+        );
     }
 }

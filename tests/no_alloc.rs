@@ -1,7 +1,8 @@
-//! A step of the loop scene at 64³ with 120 points allocates nothing
+//! A step of the loop scene at 64³ with 120 points allocates nothing, in
+//! either scheme
 //! (solvers own their plans and scratch).
 
-use ibrod::model::{Model, ModelConfig};
+use ibrod::model::{Model, ModelConfig, Scheme};
 use ibrod::rod::RodMaterial;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -27,15 +28,21 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
-fn a_64_cubed_step_of_the_loop_scene_does_not_allocate() {
-    let config = ModelConfig {
-        material: RodMaterial {
-            intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI),
-            ..RodMaterial::default()
-        },
-        ..ModelConfig::default()
-    };
-    for threads in [1, 2] {
+fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
+    for (scheme, threads) in [
+        (Scheme::Euler, 1),
+        (Scheme::Euler, 2),
+        (Scheme::Midpoint, 1),
+        (Scheme::Midpoint, 2),
+    ] {
+        let config = ModelConfig {
+            material: RodMaterial {
+                intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI),
+                ..RodMaterial::default()
+            },
+            scheme,
+            ..ModelConfig::default()
+        };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -53,10 +60,10 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate() {
                 })
                 .collect()
         });
-        eprintln!("{threads} thread(s): allocations per step {counts:?}");
+        eprintln!("{scheme:?}, {threads} thread(s): allocations per step {counts:?}");
         assert!(
             counts.iter().all(|&c| c == 0),
-            "{threads} thread(s): allocations per step {counts:?}"
+            "{scheme:?}, {threads} thread(s): allocations per step {counts:?}"
         );
     }
 }

@@ -3,7 +3,7 @@
 
 use glam::DVec3;
 use ibrod::grid::Grid;
-use ibrod::model::{Model, ModelConfig, RodGeometry};
+use ibrod::model::{Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::{Recorder, RunInfo, Streams};
 use ibrod::rod::RodMaterial;
@@ -208,4 +208,58 @@ fn the_size_of_the_seed_decides_whether_the_twisted_rod_loops() {
     let c = &seeded.contacts[0];
     let centre = 0.5 * (c.first + c.second) as f64 / 59.0;
     assert!((centre - 0.5).abs() < 1.0 / 6.0, "contact at {c:?}");
+}
+
+/// Final positions after `end` s with step `dt`.
+fn final_positions(config: ModelConfig, dt: f64, end: f64) -> Vec<DVec3> {
+    let mut model = Model::new(config);
+    let steps = (end / dt).round() as usize;
+    for _ in 0..steps {
+        model.step(dt);
+    }
+    model.rod().positions.clone()
+}
+
+fn max_distance(a: &[DVec3], b: &[DVec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x.distance(*y))
+        .fold(0.0, f64::max)
+}
+
+/// Self-convergence in time on a fixed grid: the differences between
+/// solutions at dt, dt/2, dt/4 shrink by 2 per halving for `euler` and by 4
+/// for `midpoint`, which also has the smaller error.
+#[test]
+fn euler_is_first_order_in_time_and_midpoint_second() {
+    let mut errors = Vec::new();
+    for scheme in [Scheme::Euler, Scheme::Midpoint] {
+        let config = ModelConfig {
+            scheme,
+            geometry: RodGeometry {
+                perturbation: 1e-2,
+                ..RodGeometry::default()
+            },
+            ..config32(1.0, 2.0 * PI)
+        };
+        let end = 0.4;
+        let x: Vec<Vec<DVec3>> = [0.02, 0.01, 0.005]
+            .iter()
+            .map(|&dt| final_positions(config, dt, end))
+            .collect();
+        let (d1, d2) = (max_distance(&x[0], &x[1]), max_distance(&x[1], &x[2]));
+        let ratio = d1 / d2;
+        eprintln!("{scheme:?}: |X(dt)-X(dt/2)| = {d1:.3e}, |X(dt/2)-X(dt/4)| = {d2:.3e}, ratio {ratio:.2}");
+        errors.push(d2);
+        match scheme {
+            Scheme::Euler => assert!((1.6..2.6).contains(&ratio), "euler ratio {ratio}"),
+            Scheme::Midpoint => assert!((3.2..5.0).contains(&ratio), "midpoint ratio {ratio}"),
+        }
+    }
+    assert!(
+        errors[1] < errors[0],
+        "midpoint error {:.3e} vs euler {:.3e}",
+        errors[1],
+        errors[0]
+    );
 }

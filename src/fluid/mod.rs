@@ -34,6 +34,9 @@ pub struct FluidSolver {
     u: VectorField,
     /// Right-hand side `ρ/dt u - ρ S_h(u) + f`, built in place each step.
     rhs: VectorField,
+    /// `u^n` kept through the two solves of the midpoint scheme (allocated
+    /// by [`FluidSolver::enable_midpoint`], empty otherwise).
+    start: Option<VectorField>,
     spec: [Vec<C64>; 3],
     fft: RealFft3,
     /// `sin(2π m / N) / h` per axis index, exactly 0 at `m = 0, N/2`.
@@ -66,6 +69,7 @@ impl FluidSolver {
             params,
             u: VectorField::zeros(&grid),
             rhs: VectorField::zeros(&grid),
+            start: None,
             spec: [vec![zero; len], vec![zero; len], vec![zero; len]],
             fft,
             gradient_symbol,
@@ -105,6 +109,65 @@ impl FluidSolver {
         let rho = self.params.density;
         let g = self.grid;
         advection_rhs(&g, &self.u, rho / dt, rho, &mut self.rhs);
+    }
+
+    /// Allocates the copy of `u^n` the midpoint scheme needs (once).
+    pub fn enable_midpoint(&mut self) {
+        if self.start.is_none() {
+            self.start = Some(VectorField::zeros(&self.grid));
+        }
+    }
+
+    /// Midpoint scheme, preliminary half step (Peskin 2002 §7): keeps `u^n`
+    /// and builds `rhs = ρ/(dt/2) u^n - ρ S_h(u^n)`; the caller spreads
+    /// `f^{n+1/2}`, then transforms, solves with `dt/2` (backward Euler over
+    /// the half step) and inverts, which leaves `u^{n+1/2}` in the velocity.
+    pub fn begin_midpoint_predictor(&mut self, dt: f64) {
+        let rho = self.params.density;
+        let g = self.grid;
+        let start = self
+            .start
+            .as_mut()
+            .expect("FluidSolver::enable_midpoint before a midpoint step");
+        for (s, u) in start.comps.iter_mut().zip(&self.u.comps) {
+            s.copy_from_slice(u);
+        }
+        advection_rhs(&g, &self.u, 2.0 * rho / dt, rho, &mut self.rhs);
+    }
+
+    /// Midpoint scheme, final step: with `u^{n+1/2}` in the velocity, builds
+    /// `rhs = ρ/(dt/2) u^n - ρ S_h(u^{n+1/2})`. Crank-Nicolson,
+    /// `ρ (u^{n+1} - u^n)/dt + ρ S = μ L (u^{n+1} + u^n)/2 + f - D0 p`, is a
+    /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`, so the caller
+    /// spreads `f^{n+1/2}`, solves with `dt/2` as in the predictor and calls
+    /// [`FluidSolver::finish_midpoint`] for `u^{n+1} = 2 v - u^n`.
+    pub fn begin_midpoint_corrector(&mut self, dt: f64) {
+        let rho = self.params.density;
+        let g = self.grid;
+        advection_rhs(&g, &self.u, 0.0, rho, &mut self.rhs);
+        let a = 2.0 * rho / dt;
+        let start = self
+            .start
+            .as_ref()
+            .expect("FluidSolver::enable_midpoint before a midpoint step");
+        for (r, s) in self.rhs.comps.iter_mut().zip(&start.comps) {
+            r.par_iter_mut()
+                .zip(s.par_iter())
+                .for_each(|(r, s)| *r += a * s);
+        }
+    }
+
+    /// `u^{n+1} = 2 v - u^n` after the corrector's solve.
+    pub fn finish_midpoint(&mut self) {
+        let start = self
+            .start
+            .as_ref()
+            .expect("FluidSolver::enable_midpoint before a midpoint step");
+        for (u, s) in self.u.comps.iter_mut().zip(&start.comps) {
+            u.par_iter_mut()
+                .zip(s.par_iter())
+                .for_each(|(u, s)| *u = 2.0 * *u - s);
+        }
     }
 
     /// The right-hand side being assembled this step.
@@ -381,6 +444,47 @@ mod tests {
         for _ in 0..5 {
             fluid.begin_step(dt);
             fluid.finish_step(dt);
+        }
+        let expect = factor.powi(5);
+        for (a, b) in fluid.u.comps[0].iter().zip(&before.comps[0]) {
+            assert!((a - expect * b).abs() < 1e-13, "{a} vs {}", expect * b);
+        }
+        assert!(fluid.u.comps[1].iter().all(|v| v.abs() < 1e-14));
+    }
+
+    #[test]
+    fn the_midpoint_fluid_step_decays_a_fourier_mode_by_the_crank_nicolson_factor() {
+        let g = Grid::new(16, 10.0);
+        let (rho, mu, dt) = (1.0, 0.5, 0.05);
+        let mut fluid = FluidSolver::new(
+            g,
+            FluidParams {
+                density: rho,
+                viscosity: mu,
+            },
+        );
+        fluid.enable_midpoint();
+        let n = g.n;
+        let (m1, m2) = (2usize, 3usize);
+        let (ky, kz) = (2.0 * PI * m1 as f64 / g.side, 2.0 * PI * m2 as f64 / g.side);
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let (y, z) = (j as f64 * g.h, l as f64 * g.h);
+                    fluid.u.comps[0][g.index(i, j, l)] = (ky * y).sin() * (kz * z).cos();
+                }
+            }
+        }
+        let sym = |m: usize| -4.0 / (g.h * g.h) * (PI * m as f64 / n as f64).sin().powi(2);
+        let a = 0.5 * dt * mu / rho * -(sym(m1) + sym(m2));
+        let factor = (1.0 - a) / (1.0 + a);
+        let before = fluid.u.clone();
+        for _ in 0..5 {
+            fluid.begin_midpoint_predictor(dt);
+            fluid.finish_step(0.5 * dt);
+            fluid.begin_midpoint_corrector(dt);
+            fluid.finish_step(0.5 * dt);
+            fluid.finish_midpoint();
         }
         let expect = factor.powi(5);
         for (a, b) in fluid.u.comps[0].iter().zip(&before.comps[0]) {

@@ -1,6 +1,6 @@
 //! `ibrod bench`: the time of a real step, by stage, against its FFT floor.
 
-use crate::model::{Model, Stage};
+use crate::model::{Model, Scheme, Stage};
 use crate::record::{open_recorder, Frame, Recorder, Streams};
 use crate::scene::{Scene, ValidScene};
 use crate::study::run_info;
@@ -22,6 +22,8 @@ pub struct BenchOptions {
     pub warmup: usize,
     /// Also time recording into temporary .rrd and .mcap files.
     pub recording: bool,
+    /// Time-stepping scheme.
+    pub scheme: Scheme,
 }
 
 impl Default for BenchOptions {
@@ -33,6 +35,7 @@ impl Default for BenchOptions {
             steps: 40,
             warmup: 5,
             recording: true,
+            scheme: Scheme::Euler,
         }
     }
 }
@@ -49,7 +52,8 @@ pub struct BenchReport {
     /// Median time of recording one frame (diagnostics + both sinks at the
     /// default cadence), s per step.
     pub recording: Option<f64>,
-    /// Median time of the step's transforms (3 forward + 3 inverse), s.
+    /// Median time of the step's transforms (3 forward + 3 inverse per fluid
+    /// solve, [`Scheme::fluid_solves`] solves), s.
     pub fft_floor: f64,
     /// Median forward and inverse single 3D transform, s.
     pub fft_single: (f64, f64),
@@ -91,6 +95,7 @@ pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::Scen
     scene.set(&format!("fluid.grid={}", opts.grid))?;
     scene.set("kernel.width=\"1h\"")?;
     scene.set(&format!("rod.points={}", opts.points))?;
+    scene.set(&format!("time.scheme={}", opts.scheme.name()))?;
     scene.validate()
 }
 
@@ -152,7 +157,7 @@ fn measure(
             fft.inverse(&mut spec[c], &mut real);
             inv.push(t.elapsed().as_secs_f64());
         }
-        floor.push(t0.elapsed().as_secs_f64());
+        floor.push(t0.elapsed().as_secs_f64() * opts.scheme.fluid_solves() as f64);
     }
     Ok(BenchReport {
         options: opts.clone(),
@@ -239,8 +244,12 @@ impl BenchReport {
         let o = &self.options;
         let ms = |s: f64| s * 1e3;
         let mut out = format!(
-            "bench: loop scene, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n",
-            o.grid, o.points, o.threads, o.steps
+            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n",
+            o.scheme.name(),
+            o.grid,
+            o.points,
+            o.threads,
+            o.steps
         );
         for (name, t) in &self.stages {
             out += &format!(
@@ -259,7 +268,8 @@ impl BenchReport {
             );
         }
         out += &format!(
-            "  FFT floor (3 fwd + 3 inv) {:.3} ms  (one forward {:.3} ms, one inverse {:.3} ms)\n",
+            "  FFT floor ({} × (3 fwd + 3 inv)) {:.3} ms  (one forward {:.3} ms, one inverse {:.3} ms)\n",
+            o.scheme.fluid_solves(),
             ms(self.fft_floor),
             ms(self.fft_single.0),
             ms(self.fft_single.1)
@@ -279,7 +289,7 @@ impl BenchReport {
     pub fn json(&self) -> serde_json::Value {
         let o = &self.options;
         json!({
-            "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
+            "scheme": o.scheme.name(), "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
             "step_ms": self.step * 1e3,
             "stages_ms": self.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
             "recording_ms": self.recording.map(|r| r * 1e3),

@@ -20,15 +20,23 @@ pub struct ConvergeOptions {
     pub scene: String,
     /// Further overrides.
     pub sets: Vec<String>,
-    /// Grids, each twice the previous.
+    /// Grids, each twice the previous (refined with the step, the paper's test).
     pub grids: Vec<usize>,
+    /// Time steps, s, on the scene's own grid (a temporal study instead of
+    /// the grid study; each step half the previous). Empty: the grid study.
+    pub steps: Vec<f64>,
     /// Comparison time, s (default: the scene's end time).
     pub time: Option<f64>,
+    /// Time-stepping schemes to compare, each a whole study (`time.scheme`
+    /// values; empty: the scene's own).
+    pub schemes: Vec<String>,
 }
 
 /// One grid's run.
 #[derive(Clone, Debug)]
 pub struct GridRun {
+    /// Time-stepping scheme.
+    pub scheme: &'static str,
     /// Cells per side.
     pub grid: usize,
     /// Rod points.
@@ -43,13 +51,17 @@ pub struct GridRun {
     pub wall_seconds: f64,
 }
 
-/// The comparison of two successive grids.
+/// The comparison of two successive levels (grids, or steps on one grid).
 #[derive(Clone, Debug)]
 pub struct Difference {
     /// Coarser grid.
     pub coarse: usize,
     /// Finer grid.
     pub fine: usize,
+    /// Step of the coarser level, s.
+    pub coarse_dt: f64,
+    /// Step of the finer level, s.
+    pub fine_dt: f64,
     /// `‖u_N − u_2N‖` per component x, y, z, cm/s · cm^{3/2}.
     pub components: [f64; 3],
     /// The norm of the whole vector difference.
@@ -59,14 +71,18 @@ pub struct Difference {
 /// The convergence study's result.
 #[derive(Clone, Debug)]
 pub struct ConvergeResult {
+    /// Time-stepping scheme.
+    pub scheme: &'static str,
     /// Comparison time, s.
     pub time: f64,
     /// Kernel width, cm.
     pub kernel_width: f64,
     /// The runs.
     pub runs: Vec<GridRun>,
-    /// Successive differences.
+    /// Successive differences (`differences[i]` compares `runs[i]` with `runs[i + 1]`).
     pub differences: Vec<Difference>,
+    /// True when only the step is refined, on one grid.
+    pub temporal: bool,
 }
 
 impl ConvergeResult {
@@ -86,29 +102,59 @@ impl ConvergeResult {
 
     /// Human-readable report with the work-precision table.
     pub fn text(&self) -> String {
-        let mut s = format!(
-            "convergence at t = {} s, kernel width c = {} cm fixed; finer grid restricted to every second point\n",
-            self.time, self.kernel_width
-        );
-        s += "N → 2N        ‖Δu_x‖        ‖Δu_y‖        ‖Δu_z‖        ‖Δu‖\n";
+        let mut s = if self.temporal {
+            format!(
+                "temporal convergence of scheme {} at t = {} s on one grid ({}³, c = {} cm): the step halves\n",
+                self.scheme,
+                self.time,
+                self.runs.first().map_or(0, |r| r.grid),
+                self.kernel_width
+            )
+        } else {
+            format!(
+                "convergence of scheme {} at t = {} s, kernel width c = {} cm fixed; finer grid restricted to every second point\n",
+                self.scheme, self.time, self.kernel_width
+            )
+        };
+        let level = |grid: usize, dt: f64| {
+            if self.temporal {
+                format!("dt {dt:.2e}")
+            } else {
+                format!("{grid}")
+            }
+        };
+        s += "levels                   ‖Δu_x‖        ‖Δu_y‖        ‖Δu_z‖        ‖Δu‖\n";
         for d in &self.differences {
             s += &format!(
-                "{:>4} → {:<4}  {:<12.5e}  {:<12.5e}  {:<12.5e}  {:<12.5e}\n",
-                d.coarse, d.fine, d.components[0], d.components[1], d.components[2], d.total
+                "{:<24} {:<12.5e}  {:<12.5e}  {:<12.5e}  {:<12.5e}\n",
+                format!(
+                    "{} → {}",
+                    level(d.coarse, d.coarse_dt),
+                    level(d.fine, d.fine_dt)
+                ),
+                d.components[0],
+                d.components[1],
+                d.components[2],
+                d.total
             );
         }
         for (w, (c, t)) in self.differences.windows(2).zip(self.ratios()) {
             s += &format!(
-                "ratio {}/{}/{}  x {:.3}  y {:.3}  z {:.3}  total {:.3}\n",
-                w[0].coarse, w[0].fine, w[1].fine, c[0], c[1], c[2], t
+                "ratio {} / {} / {}  x {:.3}  y {:.3}  z {:.3}  total {:.3}\n",
+                level(w[0].coarse, w[0].coarse_dt),
+                level(w[0].fine, w[0].fine_dt),
+                level(w[1].fine, w[1].fine_dt),
+                c[0],
+                c[1],
+                c[2],
+                t
             );
         }
-        s += "work-precision: N     M     dt          steps   wall s     error ‖u_N − u_2N‖\n";
-        for r in &self.runs {
+        s += "work-precision: N     M     dt          steps   wall s     error ‖u − u_next‖\n";
+        for (i, r) in self.runs.iter().enumerate() {
             let err = self
                 .differences
-                .iter()
-                .find(|d| d.coarse == r.grid)
+                .get(i)
                 .map(|d| format!("{:.5e}", d.total))
                 .unwrap_or_else(|| "(finest)".into());
             s += &format!(
@@ -122,17 +168,19 @@ impl ConvergeResult {
     /// The result as JSON.
     pub fn json(&self) -> Value {
         json!({
-            "time": self.time, "kernel_width": self.kernel_width,
+            "scheme": self.scheme, "temporal": self.temporal, "time": self.time, "kernel_width": self.kernel_width,
             "runs": self.runs.iter().map(|r| json!({"grid": r.grid, "points": r.points, "dt": r.dt,
                 "steps": r.steps, "time": r.time, "wall_seconds": r.wall_seconds})).collect::<Vec<_>>(),
             "differences": self.differences.iter().map(|d| json!({"coarse": d.coarse, "fine": d.fine,
+                "coarse_dt": d.coarse_dt, "fine_dt": d.fine_dt,
                 "components": d.components, "total": d.total})).collect::<Vec<_>>(),
             "ratios": self.ratios().iter().map(|(c, t)| json!({"components": c, "total": t})).collect::<Vec<_>>(),
         })
     }
 }
 
-/// `‖coarse − R fine‖` per component, with `R` taking every second point.
+/// `‖coarse − R fine‖` per component, with `R` taking every second point
+/// when the fine grid is twice the coarse one (the identity on equal grids).
 pub fn restricted_difference(
     coarse: &VectorField,
     cg: &Grid,
@@ -140,6 +188,7 @@ pub fn restricted_difference(
     fg: &Grid,
 ) -> [f64; 3] {
     let n = cg.n;
+    let r = fg.n / cg.n;
     let vol = cg.cell_volume();
     [0, 1, 2].map(|c| {
         let mut sum = 0.0;
@@ -147,7 +196,7 @@ pub fn restricted_difference(
             for j in 0..n {
                 for l in 0..n {
                     let d = coarse.comps[c][cg.index(i, j, l)]
-                        - fine.comps[c][fg.index(2 * i, 2 * j, 2 * l)];
+                        - fine.comps[c][fg.index(r * i, r * j, r * l)];
                     sum += d * d;
                 }
             }
@@ -164,22 +213,72 @@ fn bad(value: String, allowed: &str) -> StudyError {
     }
 }
 
+/// Runs the study once per scheme of `o.schemes` (once with the scene's
+/// own scheme when empty); `log` is told each grid's run as it finishes.
+pub fn converge_schemes(
+    o: &ConvergeOptions,
+    log: &mut dyn FnMut(&GridRun),
+) -> Result<Vec<ConvergeResult>, StudyError> {
+    if o.schemes.is_empty() {
+        return Ok(vec![converge(o, log)?]);
+    }
+    let each: Vec<ConvergeOptions> = o
+        .schemes
+        .iter()
+        .map(|scheme| {
+            let mut one = o.clone();
+            one.sets.push(format!("time.scheme={scheme}"));
+            one
+        })
+        .collect();
+    // Every scheme's scene is checked before the first study runs.
+    for one in &each {
+        let mut s = Scene::load(&one.scene)?;
+        for a in &one.sets {
+            s.set(a)?;
+        }
+        s.validate()?;
+    }
+    each.iter().map(|one| converge(one, log)).collect()
+}
+
 /// Runs the study; `log` is told each grid's run as it finishes.
 pub fn converge(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
-    let list = o
-        .grids
-        .iter()
-        .map(|g| g.to_string())
-        .collect::<Vec<_>>()
-        .join(",");
-    if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
-        return Err(bad(
-            list,
-            "give at least two grids, each twice the previous (e.g. 32,64,128)",
-        ));
+    let temporal = !o.steps.is_empty();
+    if temporal {
+        let list = o
+            .steps
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        let halving = o
+            .steps
+            .windows(2)
+            .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
+        if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
+            return Err(StudyError::BadFlag {
+                flag: "--steps".into(),
+                value: list,
+                allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+            });
+        }
+    } else {
+        let list = o
+            .grids
+            .iter()
+            .map(|g| g.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
+            return Err(bad(
+                list,
+                "give at least two grids, each twice the previous (e.g. 32,64,128)",
+            ));
+        }
     }
     let mut base = Scene::load(&o.scene)?;
     for a in &o.sets {
@@ -206,11 +305,22 @@ pub fn converge(
     }
     let mut runs = Vec::new();
     let mut differences = Vec::new();
-    let mut previous: Option<(Grid, VectorField)> = None;
-    for &n in &o.grids {
-        let ratio = n as f64 / n0;
-        let m = (m0 * ratio).round() as usize;
-        let dt = dt0 / ratio;
+    let mut previous: Option<(Grid, f64, VectorField)> = None;
+    // (N, M, dt) per level: the paper's test refines all three; the
+    // temporal study keeps the scene's grid and points.
+    let levels: Vec<(usize, usize, f64)> = if temporal {
+        let (n, m) = (n0 as usize, m0 as usize);
+        o.steps.iter().map(|&dt| (n, m, dt)).collect()
+    } else {
+        o.grids
+            .iter()
+            .map(|&n| {
+                let ratio = n as f64 / n0;
+                (n, (m0 * ratio).round() as usize, dt0 / ratio)
+            })
+            .collect()
+    };
+    for (n, m, dt) in levels {
         let mut s = base.clone();
         s.set(&format!("fluid.grid={n}"))?;
         s.set(&format!("rod.points={m}"))?;
@@ -226,6 +336,7 @@ pub fn converge(
         sim.track_writhe = false;
         let summary = sim.run(&run_info(&scene), &mut [], None)?;
         let run = GridRun {
+            scheme: scene.model.scheme.name(),
             grid: n,
             points: m,
             dt,
@@ -238,21 +349,25 @@ pub fn converge(
         let grid = scene.model.grid;
         let u = sim.model.fluid().velocity().clone();
         drop(sim);
-        if let Some((cg, cu)) = &previous {
+        if let Some((cg, cdt, cu)) = &previous {
             let comps = restricted_difference(cu, cg, &u, &grid);
             differences.push(Difference {
                 coarse: cg.n,
                 fine: n,
+                coarse_dt: *cdt,
+                fine_dt: dt,
                 components: comps,
                 total: comps.iter().map(|x| x * x).sum::<f64>().sqrt(),
             });
         }
-        previous = Some((grid, u));
+        previous = Some((grid, dt, u));
     }
     Ok(ConvergeResult {
+        scheme: reference.model.scheme.name(),
         time,
         kernel_width: c,
         runs,
         differences,
+        temporal,
     })
 }

@@ -825,7 +825,9 @@ fn r12(st: &Settings) -> Result<RowOut, StudyError> {
         scene: "convergence".into(),
         sets: st.extra.clone(),
         grids: grids.clone(),
+        steps: Vec::new(),
         time: Some(0.28),
+        schemes: Vec::new(),
     };
     let r = converge(&o, &mut |_| {})?;
     let ratios = r.ratios();
