@@ -66,7 +66,8 @@ ibrod sweep straight --vary rod.twist=3pi..4.5pi:0.5pi --set fluid.grid=32 --set
 ibrod sweep loop --vary rod.twist=1pi..4pi:1pi --shard 0/4 --out shard0.jsonl   # SLURM_ARRAY_TASK_ID/COUNT by default\n  \
 ibrod sweep merge shard0.jsonl shard1.jsonl -o all.jsonl --csv all.csv\n\n\
 Each point runs without recordings on a one-thread solver pool (bit-identical to --threads 1); --jobs points run at once.\n\
-Each result line is written and flushed when its point finishes; rerunning the same command skips points already in --out."
+Each result line is written and flushed when its point finishes; rerunning the same command skips points already in --out
+(a point that failed, e.g. unstable after two step halvings, counts as done: delete its line to retry it)."
     )]
     Sweep(SweepArgs),
     /// Find the critical twist by bisection between \"relaxes\" and \"buckles\".
@@ -1214,9 +1215,9 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
             })
             .collect();
         let axes = Axes {
-            title: "work-precision".into(),
-            x_label: "wall time (s)".into(),
-            y_label: "L2 velocity difference".into(),
+            title: "work-precision: |u - u_next| against wall time".into(),
+            x_label: "wall time of the run (s)".into(),
+            y_label: "L2 velocity difference to the next level".into(),
             log_x: true,
             log_y: true,
             ..Axes::default()

@@ -100,6 +100,15 @@ impl CriticalResult {
         self.bracket.map(|(l, h)| 0.5 * (l + h))
     }
 
+    /// `lo/π` when the first probe, at `lo`, already buckled: then all that
+    /// is known is `τc < lo`.
+    pub fn upper_bound(&self) -> Option<f64> {
+        match (self.bracket, self.probes.first()) {
+            (None, Some(p)) if p.buckled && p.tau_over_pi == self.options.lo => Some(p.tau_over_pi),
+            _ => None,
+        }
+    }
+
     /// Human-readable report.
     pub fn text(&self) -> String {
         let o = &self.options;
@@ -247,4 +256,55 @@ pub fn critical_twist(
     result.bracket = Some((lo, hi));
     result.probes = probes;
     Ok(result)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn probe(tau_over_pi: f64, buckled: bool) -> Probe {
+        Probe {
+            tau_over_pi,
+            shape: if buckled { "loop" } else { "straight" }.into(),
+            contacts: buckled as usize,
+            buckled,
+            energy: 1.0,
+            elastic: 1.0,
+            time: 20.0,
+            time_step: 0.01,
+            wall_seconds: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_bisection_buckled_at_lo_bounds_tau_c_from_above_only() {
+        let options = CriticalOptions {
+            lo: 0.25,
+            hi: 5.0,
+            ..CriticalOptions::default()
+        };
+        let buckled_at_lo = CriticalResult {
+            options: options.clone(),
+            bracket: None,
+            probes: vec![probe(0.25, true)],
+            note: Some("already buckled".into()),
+        };
+        assert_eq!(buckled_at_lo.upper_bound(), Some(0.25));
+        assert_eq!(buckled_at_lo.tau_c(), None);
+        let relaxed_at_hi = CriticalResult {
+            options: options.clone(),
+            bracket: None,
+            probes: vec![probe(0.25, false), probe(5.0, false)],
+            note: Some("still relaxed".into()),
+        };
+        assert_eq!(relaxed_at_hi.upper_bound(), None);
+        let bracketed = CriticalResult {
+            options,
+            bracket: Some((3.0, 3.25)),
+            probes: vec![probe(0.25, false), probe(5.0, true)],
+            note: None,
+        };
+        assert_eq!(bracketed.upper_bound(), None);
+        assert_eq!(bracketed.tau_c(), Some(3.125));
+    }
 }

@@ -658,10 +658,15 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
 fn r8(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
+    // τc per κ, or the upper bound lo when the first probe already buckled
+    // (then the jump at τc is not seen, so the row is at best partial).
     let mut tcs = Vec::new();
     let mut jumps = true;
+    let mut bounded_only = false;
     for k in [0.0, 0.5, 1.5, 2.5] {
-        let (r, cmd) = bisect(st, k, 0.01, 0.25, 5.0, st.tol_coarse, &[])?;
+        // Fig. 5 and results.md R8 span τ = π … 4.75π; below π a κ = 2.5 rod
+        // coils more than twice round a 2.5 cm circle and touches itself.
+        let (r, cmd) = bisect(st, k, 0.01, 1.0, 5.0, st.tol_coarse, &[])?;
         // The energy jump across the bracket.
         if r.bracket.is_some() {
             let lo = r
@@ -686,14 +691,21 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
         } else {
             parts.push(format!("κ={k}: {}", tc_text(&r)));
         }
-        tcs.push(r.tau_c());
+        match (r.tau_c(), r.upper_bound()) {
+            (Some(tc), _) => tcs.push(Some(tc)),
+            (None, Some(b)) => {
+                bounded_only = true;
+                tcs.push(Some(b));
+            }
+            (None, None) => tcs.push(None),
+        }
         cmds.push(cmd);
     }
     let all: Option<Vec<f64>> = tcs.iter().copied().collect();
     let ordered = all
         .as_ref()
         .is_some_and(|v| v.windows(2).all(|w| w[1] <= w[0]));
-    let verdict = match (ordered, jumps) {
+    let verdict = match (ordered, jumps && !bounded_only) {
         (true, true) => Verdict::Reproduced,
         (true, false) | (false, true) if all.is_some() => Verdict::Partial,
         _ => Verdict::NotReproduced,
@@ -702,7 +714,7 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
         "larger κ bifurcates at smaller τ; energy jumps at τc".into(),
         parts.join("; "),
         verdict,
-        "τc non-increasing in κ (0, 0.5, 1.5, 2.5) and E(buckled) > 2 E(relaxed) across each bracket".into(),
+        "τc non-increasing in κ (0, 0.5, 1.5, 2.5) and E(buckled) > 2 E(relaxed) across each bracket (partial: ordered, but a jump is missing or a τc is only bounded above)".into(),
         cmds,
     ))
 }
