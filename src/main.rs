@@ -1210,14 +1210,14 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
                             .map(|g| (g.wall_seconds.max(1e-3), d.total))
                     })
                     .collect();
-                Series::from_points(format!("{}: |u - u_next| vs wall time", r.scheme), &pts)
+                Series::from_points(r.scheme, &pts)
                     .marker(*m)
             })
             .collect();
         let axes = Axes {
-            title: "work-precision: |u - u_next| against wall time".into(),
+            title: "work-precision".into(),
             x_label: "wall time of the run (s)".into(),
-            y_label: "L2 velocity difference to the next level".into(),
+            y_label: "L2 velocity difference".into(),
             log_x: true,
             log_y: true,
             ..Axes::default()
