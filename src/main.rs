@@ -1210,8 +1210,7 @@ fn cmd_converge(args: ConvergeArgs) -> Result<ExitCode> {
                             .map(|g| (g.wall_seconds.max(1e-3), d.total))
                     })
                     .collect();
-                Series::from_points(r.scheme, &pts)
-                    .marker(*m)
+                Series::from_points(r.scheme, &pts).marker(*m)
             })
             .collect();
         let axes = Axes {

@@ -263,3 +263,59 @@ fn euler_is_first_order_in_time_and_midpoint_second() {
         errors[0]
     );
 }
+
+/// The seeded loop (κ = 0, τ = 4π, ε = 1e-2) at Table I's 64³ through its
+/// buckling (to 3 s): the first-order scheme
+/// lets the elastic energy rise in single steps while the fluid returns
+/// energy at Re ~ 1e3 (paper Fig. 3 has it monotone); the midpoint scheme's
+/// elastic energy falls in every step, and both close the same loop.
+#[test]
+fn midpoint_keeps_the_elastic_energy_of_the_loop_falling() {
+    let rises = |scheme: Scheme| {
+        let config = ModelConfig {
+            scheme,
+            geometry: RodGeometry {
+                perturbation: 1e-2,
+                ..RodGeometry::default()
+            },
+            material: RodMaterial {
+                intrinsic: DVec3::new(0.0, 0.0, 4.0 * PI),
+                ..RodMaterial::default()
+            },
+            ..ModelConfig::default()
+        };
+        let (summary, mem, _) = run(config, 0.01, 3.0);
+        let e: Vec<f64> = mem
+            .scalars
+            .iter()
+            .map(|r| r.energies.elastic.total())
+            .collect();
+        let up: Vec<f64> = e
+            .windows(2)
+            .map(|w| (w[1] - w[0]) / e[0])
+            .filter(|d| *d > 0.0)
+            .collect();
+        let worst = up.iter().copied().fold(0.0, f64::max);
+        eprintln!(
+            "{scheme:?}: elastic energy rose in {} of {} steps, largest rise {worst:.2e} of E(0); contacts {:?}",
+            up.len(),
+            e.len() - 1,
+            summary.contacts
+        );
+        (up.len(), summary)
+    };
+    let (euler_rises, euler) = rises(Scheme::Euler);
+    let (midpoint_rises, midpoint) = rises(Scheme::Midpoint);
+    assert_eq!(euler.contacts.len(), 1, "euler: {:?}", euler.contacts);
+    assert_eq!(
+        midpoint.contacts.len(),
+        1,
+        "midpoint: {:?}",
+        midpoint.contacts
+    );
+    assert!(euler_rises > 0, "euler: the elastic energy never rose");
+    assert_eq!(
+        midpoint_rises, 0,
+        "midpoint: the elastic energy rose in {midpoint_rises} steps"
+    );
+}
