@@ -268,20 +268,8 @@ impl Model {
         self.fluid.begin_step(dt);
         clock.lap(&mut self.timings, Stage::Advection);
         self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        self.stencils.spread(
-            &g,
-            &self.loads.force,
-            &self.loads.torque,
-            self.fluid.rhs_mut(),
-        );
-        clock.lap(&mut self.timings, Stage::Spread);
         // 3. Fluid.
-        self.fluid.transform_rhs();
-        clock.lap(&mut self.timings, Stage::ForwardTransforms);
-        self.fluid.solve_spectral(dt);
-        clock.lap(&mut self.timings, Stage::FourierSolve);
-        self.fluid.transform_velocity();
-        clock.lap(&mut self.timings, Stage::InverseTransforms);
+        self.spread_and_solve(dt, &mut clock);
         // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
         self.stencils.interpolate(
             &g,
@@ -345,19 +333,7 @@ impl Model {
                 self.fluid.begin_midpoint_predictor(dt);
             }
             clock.lap(&mut self.timings, Stage::Advection);
-            self.stencils.spread(
-                &g,
-                &self.loads.force,
-                &self.loads.torque,
-                self.fluid.rhs_mut(),
-            );
-            clock.lap(&mut self.timings, Stage::Spread);
-            self.fluid.transform_rhs();
-            clock.lap(&mut self.timings, Stage::ForwardTransforms);
-            self.fluid.solve_spectral(0.5 * dt);
-            clock.lap(&mut self.timings, Stage::FourierSolve);
-            self.fluid.transform_velocity();
-            clock.lap(&mut self.timings, Stage::InverseTransforms);
+            self.spread_and_solve(0.5 * dt, &mut clock);
         }
         self.fluid.finish_midpoint();
         clock.lap(&mut self.timings, Stage::FourierSolve);
@@ -370,6 +346,26 @@ impl Model {
         clock.lap(&mut self.timings, Stage::RodUpdate);
         self.loads.compute(&self.rod, &self.config.material);
         clock.lap(&mut self.timings, Stage::RodLoads);
+    }
+
+    /// Adds the loads spread with the current stencils to the fluid's
+    /// right-hand side and solves `(ρ/dt - μ L_h) u = P rhs` (method.md §4
+    /// steps 2-3).
+    fn spread_and_solve(&mut self, dt: f64, clock: &mut StageClock) {
+        let g = self.config.grid;
+        self.stencils.spread(
+            &g,
+            &self.loads.force,
+            &self.loads.torque,
+            self.fluid.rhs_mut(),
+        );
+        clock.lap(&mut self.timings, Stage::Spread);
+        self.fluid.transform_rhs();
+        clock.lap(&mut self.timings, Stage::ForwardTransforms);
+        self.fluid.solve_spectral(dt);
+        clock.lap(&mut self.timings, Stage::FourierSolve);
+        self.fluid.transform_velocity();
+        clock.lap(&mut self.timings, Stage::InverseTransforms);
     }
 
     /// Turns per-stage timing of [`Model::step`] on (zeroed) or off.

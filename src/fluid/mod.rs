@@ -413,6 +413,26 @@ mod tests {
         assert!(div < 1e-12 * size.max(1.0), "max |D0·u| = {div}");
     }
 
+    /// Sets `u = (sin(k_y y) cos(k_z z), 0, 0)` (modes 2 and 3), which is
+    /// divergence-free and a steady solution of advection, and returns its
+    /// 7-point Laplacian eigenvalue.
+    fn shear_mode(fluid: &mut FluidSolver) -> f64 {
+        let g = fluid.grid;
+        let n = g.n;
+        let (m1, m2) = (2usize, 3usize);
+        let (ky, kz) = (2.0 * PI * m1 as f64 / g.side, 2.0 * PI * m2 as f64 / g.side);
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let (y, z) = (j as f64 * g.h, l as f64 * g.h);
+                    fluid.u.comps[0][g.index(i, j, l)] = (ky * y).sin() * (kz * z).cos();
+                }
+            }
+        }
+        let sym = |m: usize| -4.0 / (g.h * g.h) * (PI * m as f64 / n as f64).sin().powi(2);
+        sym(m1) + sym(m2)
+    }
+
     #[test]
     fn a_fourier_mode_decays_by_the_backward_euler_factor() {
         let g = Grid::new(16, 10.0);
@@ -424,22 +444,8 @@ mod tests {
                 viscosity: mu,
             },
         );
-        let n = g.n;
-        let (m1, m2) = (2usize, 3usize);
-        // u = (sin(k_y y), 0, 0) is divergence-free and a steady solution of advection.
-        for i in 0..n {
-            for j in 0..n {
-                for l in 0..n {
-                    let y = j as f64 * g.h;
-                    let z = l as f64 * g.h;
-                    let ky = 2.0 * PI * m1 as f64 / g.side;
-                    let kz = 2.0 * PI * m2 as f64 / g.side;
-                    fluid.u.comps[0][g.index(i, j, l)] = (ky * y).sin() * (kz * z).cos();
-                }
-            }
-        }
-        let sym = |m: usize| -4.0 / (g.h * g.h) * (PI * m as f64 / n as f64).sin().powi(2);
-        let factor = (rho / dt) / (rho / dt - mu * (sym(m1) + sym(m2)));
+        let lh = shear_mode(&mut fluid);
+        let factor = (rho / dt) / (rho / dt - mu * lh);
         let before = fluid.u.clone();
         for _ in 0..5 {
             fluid.begin_step(dt);
@@ -464,19 +470,8 @@ mod tests {
             },
         );
         fluid.enable_midpoint();
-        let n = g.n;
-        let (m1, m2) = (2usize, 3usize);
-        let (ky, kz) = (2.0 * PI * m1 as f64 / g.side, 2.0 * PI * m2 as f64 / g.side);
-        for i in 0..n {
-            for j in 0..n {
-                for l in 0..n {
-                    let (y, z) = (j as f64 * g.h, l as f64 * g.h);
-                    fluid.u.comps[0][g.index(i, j, l)] = (ky * y).sin() * (kz * z).cos();
-                }
-            }
-        }
-        let sym = |m: usize| -4.0 / (g.h * g.h) * (PI * m as f64 / n as f64).sin().powi(2);
-        let a = 0.5 * dt * mu / rho * -(sym(m1) + sym(m2));
+        let lh = shear_mode(&mut fluid);
+        let a = 0.5 * dt * mu / rho * -lh;
         let factor = (1.0 - a) / (1.0 + a);
         let before = fluid.u.clone();
         for _ in 0..5 {
