@@ -271,12 +271,7 @@ impl Model {
         // 3. Fluid.
         self.spread_and_solve(dt, &mut clock);
         // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
-        self.stencils.interpolate(
-            &g,
-            self.fluid.velocity(),
-            &mut self.velocity,
-            &mut self.spin,
-        );
+        self.interpolate_velocity();
         clock.lap(&mut self.timings, Stage::Interpolate);
         // 5. X^{n+1}, D^{n+1}; loads of the new state for the next step.
         self.rod.advance(&self.velocity, &self.spin, dt);
@@ -300,17 +295,9 @@ impl Model {
         let mut clock = StageClock::start(self.timings.is_some());
         // 1. Preliminary rod half step.
         self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        self.stencils.interpolate(
-            &g,
-            self.fluid.velocity(),
-            &mut self.velocity,
-            &mut self.spin,
-        );
+        self.interpolate_velocity();
         clock.lap(&mut self.timings, Stage::Interpolate);
-        self.rod_start
-            .positions
-            .copy_from_slice(&self.rod.positions);
-        self.rod_start.triads.copy_from_slice(&self.rod.triads);
+        self.rod_start.copy_state_from(&self.rod);
         self.rod.advance(&self.velocity, &self.spin, 0.5 * dt);
         clock.lap(&mut self.timings, Stage::RodUpdate);
         self.loads.compute(&self.rod, &self.config.material);
@@ -318,34 +305,33 @@ impl Model {
         // 2. u^{n+1/2}; 3. u^{n+1}: the same force, spread at X^{n+1/2}.
         self.stencils.update(&g, &self.kernel, &self.rod.positions);
         clock.lap(&mut self.timings, Stage::Spread);
-        for corrector in [false, true] {
-            if corrector {
-                // U, W from u^{n+1/2} at X^{n+1/2}, before it is replaced.
-                self.stencils.interpolate(
-                    &g,
-                    self.fluid.velocity(),
-                    &mut self.velocity,
-                    &mut self.spin,
-                );
-                clock.lap(&mut self.timings, Stage::Interpolate);
-                self.fluid.begin_midpoint_corrector(dt);
-            } else {
-                self.fluid.begin_midpoint_predictor(dt);
-            }
-            clock.lap(&mut self.timings, Stage::Advection);
-            self.spread_and_solve(0.5 * dt, &mut clock);
-        }
+        self.fluid.begin_midpoint_predictor(dt);
+        clock.lap(&mut self.timings, Stage::Advection);
+        self.spread_and_solve(0.5 * dt, &mut clock);
+        // U, W from u^{n+1/2} at X^{n+1/2}, before the corrector replaces it.
+        self.interpolate_velocity();
+        clock.lap(&mut self.timings, Stage::Interpolate);
+        self.fluid.begin_midpoint_corrector(dt);
+        clock.lap(&mut self.timings, Stage::Advection);
+        self.spread_and_solve(0.5 * dt, &mut clock);
         self.fluid.finish_midpoint();
         clock.lap(&mut self.timings, Stage::FourierSolve);
         // 4. The full rod step from X^n, D^n.
-        self.rod
-            .positions
-            .copy_from_slice(&self.rod_start.positions);
-        self.rod.triads.copy_from_slice(&self.rod_start.triads);
+        self.rod.copy_state_from(&self.rod_start);
         self.rod.advance(&self.velocity, &self.spin, dt);
         clock.lap(&mut self.timings, Stage::RodUpdate);
         self.loads.compute(&self.rod, &self.config.material);
         clock.lap(&mut self.timings, Stage::RodLoads);
+    }
+
+    /// `U = J u`, `W = J(½ D0 × u)` with the current stencils and velocity.
+    fn interpolate_velocity(&mut self) {
+        self.stencils.interpolate(
+            &self.config.grid,
+            self.fluid.velocity(),
+            &mut self.velocity,
+            &mut self.spin,
+        );
     }
 
     /// Adds the loads spread with the current stencils to the fluid's

@@ -413,6 +413,10 @@ mod tests {
         assert!(div < 1e-12 * size.max(1.0), "max |D0·u| = {div}");
     }
 
+    fn fluid16(density: f64, viscosity: f64) -> FluidSolver {
+        FluidSolver::new(Grid::new(16, 10.0), FluidParams { density, viscosity })
+    }
+
     /// Sets `u = (sin(k_y y) cos(k_z z), 0, 0)` (modes 2 and 3), which is
     /// divergence-free and a steady solution of advection, and returns its
     /// 7-point Laplacian eigenvalue.
@@ -435,15 +439,8 @@ mod tests {
 
     #[test]
     fn a_fourier_mode_decays_by_the_backward_euler_factor() {
-        let g = Grid::new(16, 10.0);
         let (rho, mu, dt) = (1.0, 0.5, 0.05);
-        let mut fluid = FluidSolver::new(
-            g,
-            FluidParams {
-                density: rho,
-                viscosity: mu,
-            },
-        );
+        let mut fluid = fluid16(rho, mu);
         let lh = shear_mode(&mut fluid);
         let factor = (rho / dt) / (rho / dt - mu * lh);
         let before = fluid.u.clone();
@@ -460,15 +457,8 @@ mod tests {
 
     #[test]
     fn the_midpoint_fluid_step_decays_a_fourier_mode_by_the_crank_nicolson_factor() {
-        let g = Grid::new(16, 10.0);
         let (rho, mu, dt) = (1.0, 0.5, 0.05);
-        let mut fluid = FluidSolver::new(
-            g,
-            FluidParams {
-                density: rho,
-                viscosity: mu,
-            },
-        );
+        let mut fluid = fluid16(rho, mu);
         fluid.enable_midpoint();
         let lh = shear_mode(&mut fluid);
         let a = 0.5 * dt * mu / rho * -lh;

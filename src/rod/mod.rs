@@ -52,6 +52,12 @@ impl Rod {
         }
     }
 
+    /// Copies points and triads from a rod of the same size (no allocation).
+    pub fn copy_state_from(&mut self, other: &Rod) {
+        self.positions.copy_from_slice(&other.positions);
+        self.triads.copy_from_slice(&other.triads);
+    }
+
     /// True when every coordinate and director entry is finite.
     pub fn is_finite(&self) -> bool {
         self.positions.iter().all(|x| x.is_finite()) && self.triads.iter().all(|d| d.is_finite())
