@@ -1,6 +1,8 @@
 //! Headless recording tests: runs a small model into the memory, Rerun and
 //! MCAP recorders, reads the files back and compares.
 
+mod common;
+
 use glam::{DMat3, DVec3};
 use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry};
@@ -178,7 +180,7 @@ fn check_against_memory(mem: &MemoryRecorder, rec: &Recording, tol: f64) {
 
 #[test]
 fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let (mem, rrd, mcap) = run_all(dir.path(), Streams::default());
     let steps: Vec<u64> = mem.geometry.iter().map(|g| g.step).collect();
     assert_eq!(steps, vec![0, 3, 6, 9, 10]);
@@ -251,7 +253,7 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
 
 #[test]
 fn the_same_run_twice_gives_byte_identical_mcap_files() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let a = dir.path().join("a.mcap");
     let b = dir.path().join("sub/b.mcap");
     for path in [&a, &b] {
@@ -280,7 +282,7 @@ fn the_same_run_twice_gives_byte_identical_mcap_files() {
 
 #[test]
 fn truncated_files_read_as_far_as_they_go() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let (_, rrd, mcap) = run_all(dir.path(), Streams::default());
     for (full, name) in [(&rrd, "run.rrd"), (&mcap, "run.mcap")] {
         let bytes = std::fs::read(dir.path().join(name)).expect("read");
@@ -304,7 +306,7 @@ fn truncated_files_read_as_far_as_they_go() {
 
 #[test]
 fn only_the_chosen_streams_are_recorded() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let mut streams = Streams::none();
     streams.enable("energies");
     streams.enable("triads");
@@ -339,7 +341,7 @@ fn only_the_chosen_streams_are_recorded() {
 
 #[test]
 fn unknown_extensions_and_unwritable_paths_are_refused() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     assert!(matches!(
         open_recorder(&dir.path().join("x.txt")),
         Err(ibrod::error::RecordError::UnknownFormat { .. })
@@ -377,7 +379,7 @@ fn frame<'a>(
 #[test]
 fn a_run_error_is_recorded_and_nan_is_refused() {
     use ibrod::record::{Energies, RunEnd};
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let cfg = config();
     let info = info(&cfg, Streams::default());
     let model = Model::new(cfg);
@@ -496,7 +498,7 @@ fn validate(schema: &Value, v: &Value, at: &str, errors: &mut Vec<String>) {
 
 #[test]
 fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let path = dir.path().join("v.mcap");
     let mut rec = McapRecorder::new(&path);
     run(Streams::default(), &mut [&mut rec]);
@@ -573,7 +575,7 @@ fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
 
 #[test]
 fn a_killed_run_leaves_both_files_readable() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let rrd = dir.path().join("a.rrd");
     let mcap = dir.path().join("b.mcap");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibrod"))
@@ -642,7 +644,7 @@ fn a_killed_run_leaves_both_files_readable() {
 #[test]
 #[ignore]
 fn measure_recording_overhead() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let cfg = ModelConfig {
         grid: Grid::new(32, 10.0),
         geometry: RodGeometry {

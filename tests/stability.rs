@@ -2,6 +2,8 @@
 //! Each case either runs to its end with bounded energy or stops through the
 //! guard with its message; no NaN or infinity ever reaches a recording.
 
+mod common;
+
 use ibrod::error::SimError;
 use ibrod::playback::read_recording;
 use ibrod::scene::Scene;
@@ -26,7 +28,7 @@ fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
         scene.set(s).unwrap_or_else(|e| panic!("{s}: {e}"));
     }
     let scene = scene.validate().unwrap_or_else(|e| panic!("{sets:?}: {e}"));
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let outputs = vec![dir.path().join("x.mcap"), dir.path().join("x.rrd")];
     let opts = RunOptions {
         until: Some(until),
@@ -144,7 +146,7 @@ fn a_too_large_step_is_stopped_by_the_guard_with_a_usable_message() {
 
 #[test]
 fn the_cli_exits_1_on_instability_and_finishes_the_files() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir().expect("tempdir");
     let out = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(dir.path())
         .args([

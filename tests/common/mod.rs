@@ -1,0 +1,46 @@
+//! Helpers shared by the end-to-end tests (each test file includes this
+//! module with `mod common;`).
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// A directory under the system temporary directory, removed when dropped.
+/// (Written here rather than taken from `tempfile`: a dev-dependency would
+/// change feature unification and make `cargo test --release` rebuild much
+/// of the dependency tree after `cargo build --release`.)
+pub struct TempDir {
+    path: PathBuf,
+}
+
+impl TempDir {
+    /// The directory's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.path);
+    }
+}
+
+/// A new, empty directory unique to this process and call.
+pub fn tempdir() -> TempDir {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
+    let path = std::env::temp_dir().join(format!(
+        "ibrod-test-{}-{}-{}",
+        std::process::id(),
+        n,
+        nanos
+    ));
+    std::fs::create_dir_all(&path).expect("create temporary directory");
+    TempDir { path }
+}
