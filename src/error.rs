@@ -142,6 +142,30 @@ pub enum SimError {
     /// A recorder failed.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// A checkpoint could not be written.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+}
+
+/// A checkpoint file that cannot be written, read or used.
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    /// The file system refused.
+    #[error("checkpoint {path}: {reason}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// OS error text.
+        reason: String,
+    },
+    /// The file is not a checkpoint this ibrod can continue from.
+    #[error("checkpoint {path}: {reason}")]
+    Invalid {
+        /// File.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// A study (sweep, critical twist, convergence, validation) that cannot run.
@@ -171,6 +195,12 @@ pub enum StudyError {
     /// A run of the study failed.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// A checkpoint of the study could not be used.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// Stopped by SIGINT or SIGTERM; finished parts are kept.
+    #[error("interrupted (SIGINT or SIGTERM)")]
+    Interrupted,
 }
 
 impl StudyError {
@@ -178,7 +208,10 @@ impl StudyError {
     pub fn is_user(&self) -> bool {
         matches!(
             self,
-            StudyError::BadFlag { .. } | StudyError::Scene(_) | StudyError::Io { .. }
+            StudyError::BadFlag { .. }
+                | StudyError::Scene(_)
+                | StudyError::Io { .. }
+                | StudyError::Checkpoint(_)
         )
     }
 }

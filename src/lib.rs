@@ -7,6 +7,7 @@
 //! recorders); the front ends (scene files, studies, CLI).
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod diagnostics;
 pub mod error;
 pub mod fluid;

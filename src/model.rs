@@ -8,7 +8,7 @@ use crate::grid::Grid;
 use crate::ib::{Kernel, Stencils};
 use crate::rod::energy::elastic_energy;
 use crate::rod::{initial, ElasticEnergy, Rod, RodLoads, RodMaterial};
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 use std::time::{Duration, Instant};
 
 /// The stages of one step, in order, for benchmarks.
@@ -187,6 +187,38 @@ impl Default for ModelConfig {
     }
 }
 
+/// Everything [`Model::step`] reads that is not rebuilt from the
+/// configuration: the state a checkpoint stores and a resumed run restores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelState {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Rod points `X_k`, cm.
+    pub positions: Vec<DVec3>,
+    /// Rod triads (columns `D1, D2, D3`).
+    pub triads: Vec<DMat3>,
+    /// Point velocities `U_k` of the last step (the automatic step reads them).
+    pub velocity: Vec<DVec3>,
+    /// Triad angular velocities `W_k` of the last step.
+    pub spin: Vec<DVec3>,
+    /// Fluid velocity components on the grid.
+    pub fluid: [Vec<f64>; 3],
+}
+
+impl ModelState {
+    /// True when every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.time.is_finite()
+            && self.positions.iter().all(|x| x.is_finite())
+            && self.triads.iter().all(|d| d.is_finite())
+            && self.velocity.iter().all(|x| x.is_finite())
+            && self.spin.iter().all(|x| x.is_finite())
+            && self.fluid.iter().all(|c| c.iter().all(|v| v.is_finite()))
+    }
+}
+
 /// Fluid, rod and the coupling buffers; advanced by [`Model::step`].
 pub struct Model {
     config: ModelConfig,
@@ -352,6 +384,47 @@ impl Model {
         clock.lap(&mut self.timings, Stage::FourierSolve);
         self.fluid.transform_velocity();
         clock.lap(&mut self.timings, Stage::InverseTransforms);
+    }
+
+    /// A copy of the state a resumed run needs ([`ModelState`]).
+    pub fn state(&self) -> ModelState {
+        ModelState {
+            time: self.time,
+            steps: self.steps,
+            positions: self.rod.positions.clone(),
+            triads: self.rod.triads.clone(),
+            velocity: self.velocity.clone(),
+            spin: self.spin.clone(),
+            fluid: self.fluid.velocity().comps.clone(),
+        }
+    }
+
+    /// Restores a state taken by [`Model::state`] from a model of the same
+    /// configuration; the loads are recomputed from the restored rod (the
+    /// same arithmetic as after a step). Returns false, changing nothing,
+    /// when the sizes do not match this model.
+    pub fn restore(&mut self, s: &ModelState) -> bool {
+        let m = self.rod.n_points();
+        let n3 = self.config.grid.cells();
+        if s.positions.len() != m
+            || s.triads.len() != m
+            || s.velocity.len() != m
+            || s.spin.len() != m
+            || s.fluid.iter().any(|c| c.len() != n3)
+        {
+            return false;
+        }
+        self.time = s.time;
+        self.steps = s.steps;
+        self.rod.positions.copy_from_slice(&s.positions);
+        self.rod.triads.copy_from_slice(&s.triads);
+        self.velocity.copy_from_slice(&s.velocity);
+        self.spin.copy_from_slice(&s.spin);
+        for (dst, src) in self.fluid.velocity_mut().comps.iter_mut().zip(&s.fluid) {
+            dst.copy_from_slice(src);
+        }
+        self.loads.compute(&self.rod, &self.config.material);
+        true
     }
 
     /// Turns per-stage timing of [`Model::step`] on (zeroed) or off.

@@ -350,6 +350,10 @@ pub fn parse_number_text(s: &str) -> Option<f64> {
 fn describe(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => format!("\"{s}\""),
+        // Very large or small numbers in exponent form, not hundreds of digits.
+        toml::Value::Float(x) if x.is_finite() && *x != 0.0 && !(1e-6..1e15).contains(&x.abs()) => {
+            format!("{x:e}")
+        }
         other => other.to_string(),
     }
 }
@@ -611,6 +615,18 @@ impl Scene {
                 format!(
                     "must be an integer multiple of h = box/grid = {} cm; {nearest}",
                     grid.h
+                ),
+            ));
+        }
+        // A kernel wider than the grid cannot fit (and would overflow the
+        // stencil size below).
+        if cells > n as f64 {
+            return Err(invalid(
+                "kernel.width",
+                describe(&self.values["kernel.width"]),
+                format!(
+                    "is {cells:e} cells wide; the {n}-cell grid allows at most {} (it needs twice the stencil 4c/h + 2)",
+                    (n / 2).saturating_sub(2) / 4
                 ),
             ));
         }

@@ -1,6 +1,7 @@
 //! The clock, stop criteria, the non-finite guard and the recorders on their
 //! schedules (style.md "Simulation"). Only this layer decides when output is due.
 
+use crate::checkpoint::{self, Checkpoint, CheckpointHeader, RunProgress};
 use crate::diagnostics::{
     self, classify, contact_sites, fit_helix, ContactSite, Diagnostics, HelixFit, Shape,
 };
@@ -9,12 +10,17 @@ use crate::model::Model;
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::rod::Rod;
 use crate::stability::{advective_time_step, stable_time_step, AUTO_SAFETY};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// The reason [`RunSummary::stopped_early`] gives when the interrupt flag
+/// (SIGINT, SIGTERM) stopped a run.
+pub const INTERRUPTED: &str = "interrupted (SIGINT or SIGTERM)";
+
 /// How the time step is chosen.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum TimeStep {
     /// A fixed step, s.
     Fixed(f64),
@@ -79,6 +85,15 @@ pub struct Progress {
     pub dt: f64,
 }
 
+/// Where and how often a run writes its checkpoint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckpointPlan {
+    /// The checkpoint file (replaced atomically each time).
+    pub path: PathBuf,
+    /// Wall-clock interval between checkpoints; `None`: only at the end.
+    pub every: Option<Duration>,
+}
+
 /// What a finished run reports.
 #[derive(Clone, Debug)]
 pub struct RunSummary {
@@ -110,6 +125,8 @@ pub struct RunSummary {
     pub extreme_writhe: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
+    /// The step this run continued from, when it resumed a checkpoint.
+    pub resumed_from: Option<u64>,
 }
 
 /// The clock, the stop criteria and the recording schedule around a [`Model`].
@@ -132,6 +149,14 @@ pub struct Simulation {
     pub flush_interval: Duration,
     /// Writhe is tracked every step for the summary even if not recorded.
     pub track_writhe: bool,
+    /// Checkpoints to write (at a wall-clock cadence and at the end).
+    pub checkpoint: Option<CheckpointPlan>,
+    /// Checkpoints written by the last [`Simulation::run`].
+    pub checkpoints_written: u64,
+    /// Accumulated figures of the run this one continues (set by
+    /// [`Simulation::resume`]).
+    resumed: Option<RunProgress>,
+    resumed_step: u64,
     previous: Rod,
 }
 
@@ -149,8 +174,58 @@ impl Simulation {
             interrupt: None,
             flush_interval: Duration::from_secs(1),
             track_writhe: false,
+            checkpoint: None,
+            checkpoints_written: 0,
+            resumed: None,
+            resumed_step: 0,
             previous,
         }
+    }
+
+    /// A simulation that continues the run of `checkpoint`: `model` is built
+    /// from the checkpoint's scene; its state and the run's accumulated
+    /// figures are restored, so the steps that follow, and the summary, are
+    /// those of a run that never stopped. Returns `None` when the
+    /// checkpoint's sizes do not fit `model`.
+    pub fn resume(
+        mut model: Model,
+        checkpoint: &Checkpoint,
+        time_step: TimeStep,
+        stop: StopCriteria,
+    ) -> Option<Self> {
+        if !model.restore(&checkpoint.state) {
+            return None;
+        }
+        let mut sim = Simulation::new(model, time_step, stop);
+        sim.resumed = Some(checkpoint.header.progress);
+        sim.resumed_step = checkpoint.header.steps;
+        Some(sim)
+    }
+
+    fn write_checkpoint(&mut self, info: &RunInfo, progress: RunProgress) -> Result<(), SimError> {
+        let Some(plan) = &self.checkpoint else {
+            return Ok(());
+        };
+        let state = self.model.state();
+        let c = Checkpoint {
+            header: CheckpointHeader {
+                ibrod_version: info.version.clone(),
+                scene_toml: info.scene_toml.clone(),
+                steps: state.steps,
+                time_bits: state.time.to_bits(),
+                grid: self.model.config().grid.n,
+                points: state.positions.len(),
+                time_step: self.time_step,
+                progress: RunProgress {
+                    dt_min: progress.dt_min.min(f64::MAX),
+                    ..progress
+                },
+            },
+            state,
+        };
+        checkpoint::write(&plan.path, &c)?;
+        self.checkpoints_written += 1;
+        Ok(())
     }
 
     fn energies(&self) -> Energies {
@@ -199,12 +274,12 @@ impl Simulation {
         for r in recorders.iter_mut() {
             r.begin(info)?;
         }
-        let result = self.run_loop(recorders, &mut progress, start);
+        let result = self.run_loop(info, recorders, &mut progress, start);
         let end = match &result {
-            Ok(_) => RunEnd {
+            Ok(s) => RunEnd {
                 step: self.model.steps(),
                 time: self.model.time(),
-                error: None,
+                error: s.stopped_early.clone(),
             },
             Err(e) => RunEnd {
                 step: self.model.steps(),
@@ -258,6 +333,7 @@ impl Simulation {
 
     fn run_loop(
         &mut self,
+        info: &RunInfo,
         recorders: &mut [&mut dyn Recorder],
         progress: &mut Option<&mut dyn FnMut(&Progress)>,
         start: Instant,
@@ -271,13 +347,37 @@ impl Simulation {
             self.energies(),
             diag0,
         )?;
-        let energy_cap = self.guard.energy_factor * e0.total().max(self.guard.energy_floor);
+        let fresh = RunProgress {
+            energy_cap: self.guard.energy_factor * e0.total().max(self.guard.energy_floor),
+            peak_speed: 0.0,
+            dt_min: f64::INFINITY,
+            dt_max: 0.0,
+            peak_bend: e0.elastic.bend,
+            peak_bend_time: 0.0,
+            extreme_writhe: diag0.writhe,
+        };
+        let acc = self.resumed.unwrap_or(fresh);
+        let energy_cap = acc.energy_cap;
         let mut last_flush = Instant::now();
-        let mut peak_speed: f64 = 0.0;
-        let mut dt_range = (f64::INFINITY, 0.0f64);
-        let mut peak_bend = (e0.elastic.bend, 0.0);
-        let mut extreme_writhe = diag0.writhe;
+        let mut last_checkpoint = Instant::now();
+        let mut peak_speed: f64 = acc.peak_speed;
+        let mut dt_range = (acc.dt_min, acc.dt_max);
+        let mut peak_bend = (acc.peak_bend, acc.peak_bend_time);
+        let mut extreme_writhe = acc.extreme_writhe;
         let mut stopped_early = None;
+        self.checkpoints_written = 0;
+        let progress_of = |peak_speed: f64,
+                           dt_range: (f64, f64),
+                           peak_bend: (f64, f64),
+                           extreme_writhe: Option<f64>| RunProgress {
+            energy_cap,
+            peak_speed,
+            dt_min: dt_range.0,
+            dt_max: dt_range.1,
+            peak_bend: peak_bend.0,
+            peak_bend_time: peak_bend.1,
+            extreme_writhe,
+        };
         let mut last_geometry_step = 0;
         let end_time = self.stop.end_time;
         loop {
@@ -306,7 +406,7 @@ impl Simulation {
                 .as_ref()
                 .is_some_and(|f| f.load(Ordering::Relaxed))
             {
-                stopped_early = Some("interrupted".to_string());
+                stopped_early = Some(INTERRUPTED.to_string());
                 break;
             }
             self.previous.clone_from(self.model.rod());
@@ -351,6 +451,13 @@ impl Simulation {
                     extreme_writhe = Some(w);
                 }
             }
+            if let Some(every) = self.checkpoint.as_ref().and_then(|c| c.every) {
+                if last_checkpoint.elapsed() >= every {
+                    let p = progress_of(peak_speed, dt_range, peak_bend, extreme_writhe);
+                    self.write_checkpoint(info, p)?;
+                    last_checkpoint = Instant::now();
+                }
+            }
             if last_flush.elapsed() >= self.flush_interval {
                 for r in recorders.iter_mut() {
                     r.flush()?;
@@ -367,6 +474,8 @@ impl Simulation {
                 });
             }
         }
+        let p = progress_of(peak_speed, dt_range, peak_bend, extreme_writhe);
+        self.write_checkpoint(info, p)?;
         if self.streams.geometry() && last_geometry_step != self.model.steps() {
             self.emit(
                 recorders,
@@ -412,6 +521,7 @@ impl Simulation {
             peak_bend,
             extreme_writhe,
             stopped_early,
+            resumed_from: self.resumed.map(|_| self.resumed_step),
         })
     }
 

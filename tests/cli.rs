@@ -184,6 +184,28 @@ fn bad_flags_exit_with_2() {
         &["render", "missing.mcap", "-o", "x.png"],
         &["missing.mcap"],
     );
+    // Checked before the file is read: no allocation abort, no u32 overflow.
+    bad(
+        &["render", "missing.mcap", "-o", "x.png", "--width", "4000000000"],
+        &["--width", "4000000000", "8192"],
+    );
+    bad(
+        &["render", "missing.mcap", "-o", "x.png", "--height", "9000"],
+        &["--height", "9000"],
+    );
+    // A kernel wider than the grid (its stencil size would overflow).
+    bad(
+        &["run", "--set", "kernel.width=1e300"],
+        &["kernel.width", "1e300", "at most"],
+    );
+    // clap's own refusals name the flag.
+    bad(&["run", "--steps", "-4"], &["--steps", "-4"]);
+    bad(&["sweep", "--jobs", "x"], &["--jobs", "x"]);
+    bad(
+        &["critical-twist", "--shard", "1/2"],
+        &["--shard 1/2", "--out"],
+    );
+    bad(&["validate", "--shard", "2/2", "--out", "v.jsonl"], &["--shard", "2/2"]);
 }
 
 #[test]
@@ -248,10 +270,17 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
             "1000",
         ])
         .args(["--out", "i.mcap", "--out", "i.rrd", "--quiet"])
+        // The first checkpoint tells that the run is stepping (no sleep
+        // that a loaded machine could outlast).
+        .args(["--checkpoint", "i.ckpt", "--checkpoint-every", "0.01"])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn");
-    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let started = std::time::Instant::now();
+    while !dir.path().join("i.ckpt").exists() {
+        assert!(started.elapsed().as_secs() < 120, "the run never checkpointed");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -259,7 +288,8 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
     assert!(status.success());
     let out = child.wait_with_output().expect("wait");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{err}");
+    // 130: stopped by a signal, resumable (README "Long runs").
+    assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted"), "{err}");
     for f in ["i.mcap", "i.rrd"] {
         let rec = ibrod::playback::read_recording(&dir.path().join(f)).expect("readable");

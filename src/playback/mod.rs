@@ -141,6 +141,52 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
     }
 }
 
+/// Reads the pieces of one run (a run and the runs resumed from its
+/// checkpoints, in any order) as one timeline: the pieces are ordered by
+/// their first step, and each piece contributes the rows and frames after
+/// the last step of the piece before it (a resumed run's first frame repeats
+/// the step it resumed at). Every piece must record the same resolved scene.
+/// One path reads as [`read_recording`].
+pub fn read_pieces(paths: &[PathBuf]) -> Result<Recording, RecordError> {
+    let mut pieces = Vec::with_capacity(paths.len());
+    for p in paths {
+        pieces.push(read_recording(p)?);
+    }
+    let first_step = |r: &Recording| r.step_range().map(|(a, _)| a).unwrap_or(0);
+    pieces.sort_by_key(first_step);
+    let mut pieces = pieces.into_iter();
+    let Some(mut whole) = pieces.next() else {
+        return Err(RecordError::Io {
+            path: PathBuf::new(),
+            reason: "no recording given".into(),
+        });
+    };
+    for piece in pieces {
+        if piece.scene_toml != whole.scene_toml {
+            return Err(RecordError::Io {
+                path: piece.path.clone(),
+                reason: format!(
+                    "not a piece of the same run as {}: the recorded scenes differ",
+                    whole.path.display()
+                ),
+            });
+        }
+        let last = whole.step_range().map(|(_, b)| b).unwrap_or(0);
+        whole
+            .scalars
+            .extend(piece.scalars.into_iter().filter(|r| r.step > last));
+        whole
+            .geometry
+            .extend(piece.geometry.into_iter().filter(|g| g.step > last));
+        whole
+            .ribbons
+            .extend(piece.ribbons.into_iter().filter(|g| g.step > last));
+        whole.truncated = piece.truncated;
+        whole.run_error = piece.run_error;
+    }
+    Ok(whole)
+}
+
 /// What `ibrod inspect` prints.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct InspectOptions {

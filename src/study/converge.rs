@@ -331,7 +331,7 @@ pub fn converge(
             until: Some(time),
             ..Default::default()
         };
-        let mut sim = simulation(&scene, &opts);
+        let mut sim = simulation(&scene, &opts)?;
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
         let summary = sim.run(&run_info(&scene), &mut [], None)?;

@@ -11,8 +11,13 @@ use crate::error::StudyError;
 use crate::scene::Scene;
 use crate::simulation::TimeStep;
 use crate::study::sweep::clean_number;
-use crate::study::{run_scene, with_step_halving, RunOptions};
+use crate::study::sweep::{checkpoint_dir, read_results};
+use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
 use serde_json::{json, Value};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// The stated rule, printed with every result.
 pub const RULE: &str = "buckled = the final state (at the end time) has >= 1 self-contact site \
@@ -39,6 +44,12 @@ pub struct CriticalOptions {
     pub sets: Vec<String>,
     /// End-time override, s.
     pub until: Option<f64>,
+    /// Directory where each probe keeps its checkpoint while it runs and its
+    /// result when done (`None`: neither), so an interrupted bisection
+    /// continues where it stopped.
+    pub checkpoints: Option<PathBuf>,
+    /// Ctrl-C / SIGTERM flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 impl Default for CriticalOptions {
@@ -52,6 +63,8 @@ impl Default for CriticalOptions {
             tol: 0.05,
             sets: Vec::new(),
             until: None,
+            checkpoints: None,
+            interrupt: None,
         }
     }
 }
@@ -156,14 +169,201 @@ impl CriticalResult {
             "lo": o.lo, "hi": o.hi, "tol": o.tol, "sets": o.sets, "rule": RULE,
             "tau_c_over_pi": self.tau_c(),
             "bounds_over_pi": self.bracket.map(|(l, h)| [l, h]),
+            "until": o.until,
             "note": self.note,
-            "probes": self.probes.iter().map(|p| json!({
-                "tau_over_pi": p.tau_over_pi, "shape": p.shape, "contacts": p.contacts,
-                "buckled": p.buckled, "energy": p.energy, "elastic": p.elastic,
-                "time": p.time, "time_step": p.time_step,
-                "wall_seconds": p.wall_seconds})).collect::<Vec<_>>(),
+            "probes": self.probes.iter().map(Probe::json).collect::<Vec<_>>(),
         })
     }
+
+    /// A result read back from [`CriticalResult::json`].
+    pub fn from_json(v: &Value) -> Option<CriticalResult> {
+        let options = CriticalOptions {
+            scene: v["scene"].as_str()?.to_string(),
+            kappa: v["kappa"].as_f64()?,
+            viscosity: v["viscosity"].as_f64()?,
+            lo: v["lo"].as_f64()?,
+            hi: v["hi"].as_f64()?,
+            tol: v["tol"].as_f64()?,
+            sets: v["sets"]
+                .as_array()?
+                .iter()
+                .filter_map(|s| s.as_str().map(String::from))
+                .collect(),
+            until: v["until"].as_f64(),
+            ..Default::default()
+        };
+        let bracket = match v["bounds_over_pi"].as_array() {
+            Some(b) if b.len() == 2 => Some((b[0].as_f64()?, b[1].as_f64()?)),
+            _ => None,
+        };
+        let probes = v["probes"]
+            .as_array()?
+            .iter()
+            .map(Probe::from_json)
+            .collect::<Option<Vec<_>>>()?;
+        Some(CriticalResult {
+            options,
+            bracket,
+            probes,
+            note: v["note"].as_str().map(String::from),
+        })
+    }
+}
+
+/// A map of critical twists over (κ, μ) pairs (paper Fig. 8): the study
+/// `ibrod critical-twist` runs, one bisection per pair, κ outer.
+#[derive(Clone, Debug)]
+pub struct CriticalMap {
+    /// Options shared by every pair (their `kappa`, `viscosity` are replaced).
+    pub base: CriticalOptions,
+    /// Curvatures κ, 1/cm.
+    pub kappas: Vec<f64>,
+    /// Viscosities μ, g/(cm s).
+    pub viscosities: Vec<f64>,
+    /// `(I, N)`: run only pairs with `index % N == I`.
+    pub shard: (usize, usize),
+    /// JSON-lines results file: pairs found there with the same settings are
+    /// not run again; finished pairs are appended. Probes keep checkpoints
+    /// and results in `OUT.checkpoints/`.
+    pub out: Option<PathBuf>,
+}
+
+/// What [`run_map`] did.
+#[derive(Clone, Debug, Default)]
+pub struct MapReport {
+    /// Results of this shard's pairs (read back or run), in pair order.
+    pub results: Vec<CriticalResult>,
+    /// Pairs read back from the results file.
+    pub skipped: usize,
+    /// True if interrupted before every pair of the shard finished.
+    pub interrupted: bool,
+}
+
+impl CriticalMap {
+    /// The options of every pair, in order (κ outer, μ inner).
+    pub fn pairs(&self) -> Vec<CriticalOptions> {
+        let mut out = Vec::new();
+        for &kappa in &self.kappas {
+            for &viscosity in &self.viscosities {
+                out.push(CriticalOptions {
+                    kappa,
+                    viscosity,
+                    ..self.base.clone()
+                });
+            }
+        }
+        out
+    }
+}
+
+/// The key of a pair's settings: its probes' scene at `lo` and the bracket
+/// (a resumed map reuses only results made with the same settings).
+pub fn pair_key(o: &CriticalOptions) -> Result<String, StudyError> {
+    let scene = probe_scene(o, o.lo)?.validate()?;
+    Ok(format!(
+        "{}-{:x}-{:x}-{:x}",
+        run_key(&scene, o.until),
+        o.lo.to_bits(),
+        o.hi.to_bits(),
+        o.tol.to_bits()
+    ))
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
+    StudyError::Io {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
+}
+
+/// Runs the map's pairs of this shard; `log` is told each probe.
+pub fn run_map(
+    map: &CriticalMap,
+    log: &mut dyn FnMut(&CriticalOptions, &Probe),
+) -> Result<MapReport, StudyError> {
+    let pairs = map.pairs();
+    let mut keys = Vec::with_capacity(pairs.len());
+    for o in &pairs {
+        keys.push(pair_key(o)?);
+    }
+    let previous = match &map.out {
+        Some(p) => read_results(p)?,
+        None => Vec::new(),
+    };
+    let (si, sn) = map.shard;
+    let mut report = MapReport::default();
+    for (index, (o, key)) in pairs.iter().zip(&keys).enumerate() {
+        if index % sn != si {
+            continue;
+        }
+        let id = format!("kappa={},viscosity={}", o.kappa, o.viscosity);
+        if let Some(r) = previous.iter().find(|r| r["id"].as_str() == Some(&id)) {
+            let out = map.out.as_deref().unwrap_or(Path::new(""));
+            if r["key"].as_str() != Some(key) {
+                return Err(io(
+                    out,
+                    format!(
+                        "holds a result for {id} made with other settings; use another --out, \
+                         or delete the file to start over"
+                    ),
+                ));
+            }
+            if let Some(res) = CriticalResult::from_json(&r["result"]) {
+                report.results.push(res);
+                report.skipped += 1;
+                continue;
+            }
+        }
+        let o = CriticalOptions {
+            checkpoints: map.out.as_deref().map(checkpoint_dir),
+            ..o.clone()
+        };
+        let r = match critical_twist(&o, &mut |p| log(&o, p)) {
+            Err(StudyError::Interrupted) => {
+                report.interrupted = true;
+                return Ok(report);
+            }
+            r => r?,
+        };
+        if let Some(out) = &map.out {
+            let line = json!({"pair": index, "id": id, "key": key, "result": r.json()});
+            let mut f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(out)
+                .map_err(|e| io(out, e))?;
+            writeln!(f, "{line}").and_then(|_| f.flush()).map_err(|e| io(out, e))?;
+        }
+        report.results.push(r);
+        if o.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            report.interrupted = true;
+            return Ok(report);
+        }
+    }
+    Ok(report)
+}
+
+/// Joins the results files of a map's shards: every pair once (the first
+/// record of a pair found twice), in pair order.
+pub fn merge_map(inputs: &[PathBuf]) -> Result<Vec<CriticalResult>, StudyError> {
+    let mut seen = std::collections::HashSet::new();
+    let mut all = Vec::new();
+    for p in inputs {
+        if !p.exists() {
+            return Err(io(p, "no such file"));
+        }
+        for r in read_results(p)? {
+            let id = r["id"].as_str().unwrap_or_default().to_string();
+            let pair = r["pair"].as_u64().unwrap_or(u64::MAX);
+            let res = CriticalResult::from_json(&r["result"])
+                .ok_or_else(|| io(p, format!("unreadable result for {id}")))?;
+            if seen.insert(id) {
+                all.push((pair, res));
+            }
+        }
+    }
+    all.sort_by_key(|(pair, _)| *pair);
+    Ok(all.into_iter().map(|(_, r)| r).collect())
 }
 
 /// The scene of one probe.
@@ -178,15 +378,57 @@ pub fn probe_scene(o: &CriticalOptions, tau_over_pi: f64) -> Result<Scene, Study
     Ok(s)
 }
 
-/// Runs one probe at τ = `tau_over_pi` π.
+impl Probe {
+    fn json(&self) -> Value {
+        json!({
+            "tau_over_pi": self.tau_over_pi, "shape": self.shape, "contacts": self.contacts,
+            "buckled": self.buckled, "energy": self.energy, "elastic": self.elastic,
+            "time": self.time, "time_step": self.time_step,
+            "wall_seconds": self.wall_seconds})
+    }
+
+    fn from_json(v: &Value) -> Option<Probe> {
+        Some(Probe {
+            tau_over_pi: v["tau_over_pi"].as_f64()?,
+            shape: v["shape"].as_str()?.to_string(),
+            contacts: v["contacts"].as_u64()? as usize,
+            buckled: v["buckled"].as_bool()?,
+            energy: v["energy"].as_f64()?,
+            elastic: v["elastic"].as_f64()?,
+            time: v["time"].as_f64()?,
+            time_step: v["time_step"].as_f64()?,
+            wall_seconds: v["wall_seconds"].as_f64()?,
+        })
+    }
+}
+
+/// Runs one probe at τ = `tau_over_pi` π. With `o.checkpoints`, a probe
+/// already finished is read back, and an interrupted one continues from its
+/// checkpoint.
 pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError> {
     let scene = probe_scene(o, tau_over_pi)?.validate()?;
     let opts = RunOptions {
         until: o.until,
+        interrupt: o.interrupt.clone(),
         ..Default::default()
     };
-    let ((s, _), dt) = with_step_halving(&scene, |sc| run_scene(sc, &opts, None))?;
-    Ok(Probe {
+    let dir = o.checkpoints.as_deref();
+    let done = dir.map(|d| d.join(format!("{}.probe.json", run_key(&scene, o.until))));
+    if let Some(p) = done.as_ref().filter(|p| p.exists()) {
+        let text = std::fs::read_to_string(p).map_err(|e| StudyError::Io {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
+        if let Some(probe) = serde_json::from_str(&text).ok().as_ref().and_then(Probe::from_json) {
+            return Ok(probe);
+        }
+    }
+    let every = Some(std::time::Duration::from_secs(60));
+    let ((s, _), dt) = with_step_halving(&scene, |sc| run_resumable(sc, &opts, dir, every))?;
+    if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED) {
+        return Err(StudyError::Interrupted);
+    }
+    let probe = Probe {
         tau_over_pi,
         shape: s.shape.name().into(),
         contacts: s.contacts.len(),
@@ -199,7 +441,14 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
             _ => 0.0,
         },
         wall_seconds: s.wall_seconds,
-    })
+    };
+    if let Some(p) = &done {
+        std::fs::write(p, probe.json().to_string()).map_err(|e| StudyError::Io {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
+    }
+    Ok(probe)
 }
 
 /// Bisects τ in `[lo, hi]`; `log` is told each probe as it finishes.

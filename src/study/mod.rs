@@ -8,11 +8,13 @@ pub mod stability;
 pub mod sweep;
 pub mod validate;
 
-use crate::error::SimError;
+use crate::checkpoint::Checkpoint;
+use crate::error::{CheckpointError, SimError};
 use crate::model::Model;
 use crate::record::{open_recorder, Recorder, RunInfo};
 use crate::scene::ValidScene;
-use crate::simulation::{Progress, RunSummary, Simulation, StopCriteria, TimeStep};
+use crate::scene::Scene;
+use crate::simulation::{CheckpointPlan, Progress, RunSummary, Simulation, StopCriteria, TimeStep};
 use serde_json::json;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -31,6 +33,32 @@ pub struct RunOptions {
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Wall-time limit, s.
     pub wall_time: Option<f64>,
+    /// Checkpoints to write.
+    pub checkpoint: Option<CheckpointPlan>,
+    /// The checkpoint this run continues from (its scene must be `scene`:
+    /// see [`resumed_scene`]).
+    pub resume: Option<Checkpoint>,
+}
+
+/// The scene of a checkpoint, as the run that wrote it used it (its resolved
+/// TOML, and the time-step policy the run had, which a study may have
+/// halved).
+pub fn resumed_scene(c: &Checkpoint, path: &std::path::Path) -> Result<ValidScene, CheckpointError> {
+    let invalid = |reason: String| CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let mut scene = Scene::from_toml(&c.header.scene_toml, &path.display().to_string())
+        .and_then(|s| s.validate())
+        .map_err(|e| invalid(format!("its scene no longer validates: {e}")))?;
+    if scene.model.grid.n != c.header.grid || scene.model.geometry.points != c.header.points {
+        return Err(invalid(format!(
+            "its scene has grid {} and {} points, its state grid {} and {} points",
+            scene.model.grid.n, scene.model.geometry.points, c.header.grid, c.header.points
+        )));
+    }
+    scene.time_step = c.header.time_step;
+    Ok(scene)
 }
 
 /// The [`RunInfo`] recorders receive for a scene.
@@ -52,18 +80,32 @@ pub fn run_info(scene: &ValidScene) -> RunInfo {
 }
 
 /// A simulation of `scene` ready to run.
-pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Simulation {
+pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, SimError> {
     let stop = StopCriteria {
         end_time: opts.until.unwrap_or(scene.end_time),
         max_steps: opts.steps,
         wall_time: opts.wall_time.map(std::time::Duration::from_secs_f64),
     };
-    let mut sim = Simulation::new(Model::new(scene.model), scene.time_step, stop);
+    let model = Model::new(scene.model);
+    let mut sim = match &opts.resume {
+        // Sizes were checked against the scene by `resumed_scene`.
+        Some(c) => Simulation::resume(model, c, scene.time_step, stop).ok_or_else(|| {
+            CheckpointError::Invalid {
+                path: "(resume)".into(),
+                reason: format!(
+                    "its state does not fit the scene (grid {}, {} points)",
+                    scene.model.grid.n, scene.model.geometry.points
+                ),
+            }
+        })?,
+        None => Simulation::new(model, scene.time_step, stop),
+    };
+    sim.checkpoint = opts.checkpoint.clone();
     sim.every = scene.every;
     sim.streams = scene.streams;
     sim.interrupt = opts.interrupt.clone();
     sim.track_writhe = true;
-    sim
+    Ok(sim)
 }
 
 /// Runs `scene` with recorders for `opts.outputs`; returns the summary and
@@ -74,7 +116,7 @@ pub fn run_scene(
     opts: &RunOptions,
     progress: Option<&mut dyn FnMut(&Progress)>,
 ) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
-    let mut sim = simulation(scene, opts);
+    let mut sim = simulation(scene, opts)?;
     let mut boxes: Vec<Box<dyn Recorder>> = Vec::new();
     for p in &opts.outputs {
         boxes.push(open_recorder(p)?);
@@ -101,6 +143,75 @@ pub fn run_scene(
         })
         .collect();
     Ok((summary, files))
+}
+
+/// A stable key of everything that decides a run's result: the resolved
+/// scene, the time-step policy (a study may have halved the scene's step)
+/// and the end time. Studies keep it beside each result, so a resumed study
+/// reuses only results made with the same settings; it also names a study
+/// point's checkpoint. (64-bit FNV-1a, printed as 16 hex digits.)
+pub fn run_key(scene: &ValidScene, until: Option<f64>) -> String {
+    run_key_of_text(&format!(
+        "{}\n#end={:016x}\n#time_step={:?}",
+        scene.toml,
+        until.unwrap_or(scene.end_time).to_bits(),
+        scene.time_step
+    ))
+}
+
+/// The 64-bit FNV-1a hash of `text` as 16 hex digits (stable across builds
+/// and platforms, unlike `std`'s hasher).
+pub fn run_key_of_text(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Runs `scene` like [`run_scene`], continuing from the checkpoint in
+/// `dir` when one of this run ([`run_key`]) is there, writing one there every
+/// `every` seconds of wall time and when interrupted, and removing it when
+/// the run ends. With no `dir` it is [`run_scene`].
+pub fn run_resumable(
+    scene: &ValidScene,
+    opts: &RunOptions,
+    dir: Option<&std::path::Path>,
+    every: Option<std::time::Duration>,
+) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
+    let Some(dir) = dir else {
+        return run_scene(scene, opts, None);
+    };
+    let path = dir.join(format!("{}.ckpt", run_key(scene, opts.until)));
+    let mut opts = opts.clone();
+    opts.resume = if path.exists() {
+        let c = crate::checkpoint::read(&path)?;
+        if c.header.scene_toml != scene.toml || c.header.time_step != scene.time_step {
+            return Err(CheckpointError::Invalid {
+                path,
+                reason: "holds another run (its scene differs from this point's)".into(),
+            }
+            .into());
+        }
+        Some(c)
+    } else {
+        std::fs::create_dir_all(dir).map_err(|e| CheckpointError::Io {
+            path: dir.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        None
+    };
+    opts.checkpoint = Some(CheckpointPlan {
+        path: path.clone(),
+        every,
+    });
+    let r = run_scene(scene, &opts, None);
+    let interrupted = matches!(&r, Ok((s, _)) if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED));
+    if !interrupted {
+        let _ = std::fs::remove_file(&path);
+    }
+    r
 }
 
 /// How many times a study halves a fixed time step when the instability
@@ -154,6 +265,9 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     }
     if let Some(why) = &s.stopped_early {
         out += &format!("stopped      early: {why}\n");
+    }
+    if let Some(step) = s.resumed_from {
+        out += &format!("resumed      from a checkpoint at step {step}\n");
     }
     out += &format!(
         "energy       bend {:.6e}  twist {:.6e}  shear {:.3e}  stretch {:.3e}  elastic {:.6e}  kinetic {:.3e}\n",
@@ -228,6 +342,7 @@ pub fn summary_json(
         "dt_min": s.dt_range.0,
         "dt_max": s.dt_range.1,
         "stopped_early": s.stopped_early,
+        "resumed_from": s.resumed_from,
         "energy": {
             "bend": e.elastic.bend, "twist": e.elastic.twist, "shear": e.elastic.shear,
             "stretch": e.elastic.stretch, "elastic": e.elastic.total(), "kinetic": e.kinetic, "total": e.total(),

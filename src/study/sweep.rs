@@ -7,7 +7,9 @@
 use crate::error::StudyError;
 use crate::scene::{parse_number_text, Scene};
 use crate::simulation::TimeStep;
-use crate::study::{run_scene, with_step_halving, RunOptions};
+use crate::simulation::INTERRUPTED;
+use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
+use std::collections::HashMap;
 use serde_json::{json, Value};
 use std::collections::HashSet;
 use std::io::{BufRead, Write};
@@ -207,7 +209,22 @@ pub struct SweepOptions {
     pub until: Option<f64>,
     /// Ctrl-C flag: unfinished points are not written.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Wall-clock seconds between a running point's checkpoints (in
+    /// [`checkpoint_dir`]); an interrupted point continues from its
+    /// checkpoint when the sweep is run again.
+    pub checkpoint_every: Option<f64>,
 }
+
+/// Where a study with results file `out` keeps its running points'
+/// checkpoints: `OUT.checkpoints/` beside it.
+pub fn checkpoint_dir(out: &Path) -> PathBuf {
+    let mut name = out.file_name().unwrap_or_default().to_os_string();
+    name.push(".checkpoints");
+    out.with_file_name(name)
+}
+
+/// The largest sweep product ibrod builds (points are validated up front).
+pub const MAX_POINTS: usize = 100_000;
 
 /// What a sweep did.
 #[derive(Clone, Debug, Default)]
@@ -238,19 +255,31 @@ pub fn point_scene(base: &Scene, sets: &[String], p: &SweepPoint) -> Result<Scen
     Ok(s)
 }
 
+/// How a study runs one of its points.
+#[derive(Clone, Debug, Default)]
+pub struct PointRun {
+    /// End-time override, s.
+    pub until: Option<f64>,
+    /// Ctrl-C flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Directory for the running point's checkpoint (none: no checkpoints).
+    pub checkpoints: Option<PathBuf>,
+    /// Wall-clock interval between checkpoints.
+    pub checkpoint_every: Option<std::time::Duration>,
+}
+
 /// Runs one point (no recordings) and returns its JSON record; a run that
 /// fails is recorded with its `error` text.
 pub fn run_point(
     base: &Scene,
     sets: &[String],
     p: &SweepPoint,
-    until: Option<f64>,
-    interrupt: Option<Arc<AtomicBool>>,
+    how: &PointRun,
 ) -> Result<Value, StudyError> {
     let scene = point_scene(base, sets, p)?.validate()?;
     let opts = RunOptions {
-        until,
-        interrupt,
+        until: how.until,
+        interrupt: how.interrupt.clone(),
         ..Default::default()
     };
     let started = std::time::Instant::now();
@@ -259,9 +288,13 @@ pub fn run_point(
         .iter()
         .map(|(k, v)| json!({"key": k, "value": v, "number": parse_number_text(v)}))
         .collect();
-    let mut rec = json!({"point": p.index, "id": p.id(), "values": numeric});
+    let mut rec = json!({"point": p.index, "id": p.id(), "values": numeric,
+                         "key": run_key(&scene, how.until)});
     // A point the guard stops is rerun at half the step (at most twice).
-    match with_step_halving(&scene, |sc| run_scene(sc, &opts, None)) {
+    let dir = how.checkpoints.as_deref();
+    match with_step_halving(&scene, |sc| {
+        run_resumable(sc, &opts, dir, how.checkpoint_every)
+    }) {
         Ok(((s, _), dt)) => {
             let e = &s.energies;
             let extra = json!({
@@ -340,17 +373,30 @@ pub fn run_sweep(
         return Err(bad("--vary", "(none)", "give at least one --vary KEY=..."));
     }
     let base = Scene::load(&opts.scene)?;
+    let total = opts
+        .vary
+        .iter()
+        .try_fold(1usize, |acc, v| acc.checked_mul(v.values.len()))
+        .filter(|&n| n <= MAX_POINTS);
+    if total.is_none() {
+        let sizes: Vec<String> = opts.vary.iter().map(|v| v.values.len().to_string()).collect();
+        return Err(bad(
+            "--vary",
+            &sizes.join(" x "),
+            &format!("the sweep would have over {MAX_POINTS} points; split it"),
+        ));
+    }
     let all = points(&opts.vary);
-    // Check every point's scene before running any.
+    // Check every point's scene before running any, and key it.
+    let mut keys = HashMap::new();
     for p in &all {
-        point_scene(&base, &opts.sets, p)?.validate()?;
+        let scene = point_scene(&base, &opts.sets, p)?.validate()?;
+        keys.insert(p.id(), run_key(&scene, opts.until));
     }
     let (si, sn) = opts.shard;
     let mine: Vec<&SweepPoint> = all.iter().filter(|p| p.index % sn == si).collect();
-    let done: HashSet<String> = read_results(&opts.out)?
-        .iter()
-        .filter_map(|v| v["id"].as_str().map(String::from))
-        .collect();
+    // A result is reused only when it was made with the same settings.
+    let done = done_ids(&read_results(&opts.out)?, &keys, &opts.out)?;
     let todo: Vec<&SweepPoint> = mine
         .iter()
         .copied()
@@ -403,9 +449,15 @@ pub fn run_sweep(
                     }
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(p) = todo.get(k) else { return };
-                    let rec = pool.install(|| {
-                        run_point(&base, &opts.sets, p, opts.until, opts.interrupt.clone())
-                    });
+                    let how = PointRun {
+                        until: opts.until,
+                        interrupt: opts.interrupt.clone(),
+                        checkpoints: Some(checkpoint_dir(&opts.out)),
+                        checkpoint_every: opts
+                            .checkpoint_every
+                            .map(std::time::Duration::from_secs_f64),
+                    };
+                    let rec = pool.install(|| run_point(&base, &opts.sets, p, &how));
                     let rec = match rec {
                         Ok(r) => r,
                         Err(e) => {
@@ -413,7 +465,7 @@ pub fn run_sweep(
                             return;
                         }
                     };
-                    if rec["stopped_early"].as_str() == Some("interrupted") {
+                    if rec["stopped_early"].as_str() == Some(INTERRUPTED) {
                         return;
                     }
                     if !rec["error"].is_null() {
@@ -455,6 +507,38 @@ pub fn run_sweep(
         write_csv(&read_results(&opts.out)?, csv)?;
     }
     Ok(report)
+}
+
+/// The ids of `results` that can be reused: every result whose id is a
+/// point of this study must carry that point's [`run_key`]; one made with
+/// other settings (another `--set`, `--until` or scene) is refused rather
+/// than silently reused.
+pub fn done_ids(
+    results: &[Value],
+    keys: &HashMap<String, String>,
+    out: &Path,
+) -> Result<HashSet<String>, StudyError> {
+    let mut done = HashSet::new();
+    for r in results {
+        let Some(id) = r["id"].as_str() else { continue };
+        let Some(want) = keys.get(id) else { continue };
+        match r["key"].as_str() {
+            Some(k) if k == want => {
+                done.insert(id.to_string());
+            }
+            found => {
+                return Err(StudyError::Io {
+                    path: out.to_path_buf(),
+                    reason: format!(
+                        "holds a result for {id} made with other settings (key {}, these settings {want}); \
+                         use another --out, or delete the file to start over",
+                        found.unwrap_or("none: an older ibrod")
+                    ),
+                })
+            }
+        }
+    }
+    Ok(done)
 }
 
 fn csv_cell(v: &Value) -> String {

@@ -248,7 +248,7 @@ fn run(
         ..Default::default()
     };
     let ((summary, positions, start_elastic, tr), dt) = with_step_halving(&scene, |sc| {
-        let mut sim = simulation(sc, &opts);
+        let mut sim = simulation(sc, &opts)?;
         sim.streams = Streams::none();
         sim.track_writhe = false;
         let start_elastic = sim.model.elastic_energy().total();
@@ -312,6 +312,7 @@ fn bisect(
         tol,
         sets: sets.clone(),
         until: Some(until),
+        ..Default::default()
     };
     let r = critical_twist(&o, &mut |_| {})?;
     let cmd = format!(
@@ -1034,10 +1035,61 @@ impl Report {
     pub fn json(&self) -> Value {
         json!({
             "settings": self.settings.text(),
-            "rows": self.rows.iter().map(|r| json!({
-                "row": r.row, "paper": r.paper, "ibrod": r.ibrod, "verdict": r.verdict.name(),
-                "criterion": r.criterion, "seconds": r.seconds, "commands": r.commands})).collect::<Vec<_>>(),
+            "rows": self.rows.iter().map(RowResult::json).collect::<Vec<_>>(),
         })
+    }
+}
+
+impl RowResult {
+    /// The row as JSON.
+    pub fn json(&self) -> Value {
+        json!({
+            "row": self.row, "paper": self.paper, "ibrod": self.ibrod, "verdict": self.verdict.name(),
+            "criterion": self.criterion, "seconds": self.seconds, "commands": self.commands})
+    }
+
+    /// A row read back from [`RowResult::json`].
+    pub fn from_json(v: &Value) -> Option<RowResult> {
+        let verdict = [Verdict::Reproduced, Verdict::Partial, Verdict::NotReproduced]
+            .into_iter()
+            .find(|x| Some(x.name()) == v["verdict"].as_str())?;
+        Some(RowResult {
+            row: v["row"].as_str()?.into(),
+            paper: v["paper"].as_str()?.into(),
+            ibrod: v["ibrod"].as_str()?.into(),
+            verdict,
+            criterion: v["criterion"].as_str()?.into(),
+            seconds: v["seconds"].as_f64()?,
+            commands: v["commands"]
+                .as_array()?
+                .iter()
+                .filter_map(|c| c.as_str().map(String::from))
+                .collect(),
+        })
+    }
+}
+
+/// How `ibrod validate` runs: which rows, which shard of them, and where
+/// finished rows are kept.
+#[derive(Clone, Debug)]
+pub struct ValidateOptions {
+    /// Quick or full settings.
+    pub mode: Mode,
+    /// Only these rows (empty: the mode's rows).
+    pub only: Vec<String>,
+    /// `--set` overrides for every run.
+    pub extra: Vec<String>,
+    /// `(I, N)`: run only the rows at positions `i % N == I` of the list.
+    pub shard: (usize, usize),
+    /// JSON-lines file of finished rows: rows found there with the same
+    /// settings are not run again; finished rows are appended.
+    pub out: Option<std::path::PathBuf>,
+}
+
+fn io_error(path: &std::path::Path, e: impl std::fmt::Display) -> StudyError {
+    StudyError::Io {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
     }
 }
 
@@ -1049,6 +1101,72 @@ pub fn validate(
     extra: &[String],
     log: &mut dyn FnMut(&RowResult),
 ) -> Result<Report, StudyError> {
+    let o = ValidateOptions {
+        mode,
+        only: only.to_vec(),
+        extra: extra.to_vec(),
+        shard: (0, 1),
+        out: None,
+    };
+    validate_study(&o, log)
+}
+
+/// Joins the results files of shards of one validation into one report, the
+/// rows in table order. Every file must hold the same settings.
+pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError> {
+    let mut settings: Option<(Settings, String)> = None;
+    let mut rows: Vec<RowResult> = Vec::new();
+    for p in inputs {
+        if !p.exists() {
+            return Err(io_error(p, "no such file"));
+        }
+        for line in crate::study::sweep::read_results(p)? {
+            let key = line["key"].as_str().unwrap_or_default().to_string();
+            let mode = if line["mode"].as_str() == Some("quick") {
+                Mode::Quick
+            } else {
+                Mode::Full
+            };
+            let mut st = Settings::of(mode);
+            st.extra = line["extra"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|s| s.as_str().map(String::from)).collect())
+                .unwrap_or_default();
+            match &settings {
+                None => settings = Some((st, key.clone())),
+                Some((_, k)) if *k != key => {
+                    return Err(io_error(
+                        p,
+                        "holds rows made with other settings than the first file's",
+                    ))
+                }
+                _ => {}
+            }
+            let row = RowResult::from_json(&line["result"])
+                .ok_or_else(|| io_error(p, "unreadable row result"))?;
+            if !rows.iter().any(|r| r.row == row.row) {
+                rows.push(row);
+            }
+        }
+    }
+    let Some((settings, _)) = settings else {
+        return Err(io_error(
+            inputs.first().map(|p| p.as_path()).unwrap_or(std::path::Path::new("")),
+            "no rows",
+        ));
+    };
+    let order = rows_of(Mode::Full);
+    rows.sort_by_key(|r| order.iter().position(|o| *o == r.row).unwrap_or(usize::MAX));
+    Ok(Report { settings, rows })
+}
+
+/// [`validate`] with shards and a results file (`ibrod validate --shard
+/// --out`): rows already in the file with these settings are read back.
+pub fn validate_study(
+    o: &ValidateOptions,
+    log: &mut dyn FnMut(&RowResult),
+) -> Result<Report, StudyError> {
+    let (mode, only, extra) = (o.mode, &o.only, &o.extra);
     let mut st = Settings::of(mode);
     st.extra = extra.to_vec();
     // Bad overrides fail here, before any row runs.
@@ -1070,9 +1188,46 @@ pub fn validate(
             allowed: "rows are R1 … R13".into(),
         });
     }
+    let key = crate::study::run_key_of_text(&st.text());
+    let previous = match &o.out {
+        Some(p) => crate::study::sweep::read_results(p)?,
+        None => Vec::new(),
+    };
+    let (si, sn) = o.shard;
     let mut out = Vec::new();
-    for r in &rows {
+    for (i, r) in rows.iter().enumerate() {
+        if i % sn != si {
+            continue;
+        }
+        if let Some(line) = previous.iter().find(|l| l["id"].as_str() == Some(r)) {
+            let path = o.out.as_deref().unwrap_or(std::path::Path::new(""));
+            if line["key"].as_str() != Some(&key) {
+                return Err(io_error(
+                    path,
+                    format!("holds row {r} made with other settings; use another --out, or delete the file to start over"),
+                ));
+            }
+            if let Some(row) = RowResult::from_json(&line["result"]) {
+                log(&row);
+                out.push(row);
+                continue;
+            }
+        }
         let row = run_row(&st, r)?;
+        if let Some(p) = &o.out {
+            use std::io::Write;
+            let line = json!({"id": r, "key": key,
+                "mode": if mode == Mode::Quick { "quick" } else { "full" },
+                "extra": st.extra, "result": row.json()});
+            let mut f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .map_err(|e| io_error(p, e))?;
+            writeln!(f, "{line}")
+                .and_then(|_| f.flush())
+                .map_err(|e| io_error(p, e))?;
+        }
         log(&row);
         out.push(row);
     }

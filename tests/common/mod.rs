@@ -28,7 +28,7 @@ impl Drop for TempDir {
 }
 
 /// A new, empty directory unique to this process and call.
-pub fn tempdir() -> TempDir {
+pub fn tempdir() -> std::io::Result<TempDir> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let nanos = std::time::SystemTime::now()
@@ -41,6 +41,6 @@ pub fn tempdir() -> TempDir {
         n,
         nanos
     ));
-    std::fs::create_dir_all(&path).expect("create temporary directory");
-    TempDir { path }
+    std::fs::create_dir_all(&path)?;
+    Ok(TempDir { path })
 }

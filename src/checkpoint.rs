@@ -1,0 +1,347 @@
+//! Checkpoints: the complete state a run continues from, bit for bit.
+//!
+//! A checkpoint holds the fluid velocity, the rod's points and triads, the
+//! interpolated point velocities and spins (the automatic time step reads
+//! them), the clock and step count, the run's accumulated summary figures
+//! (peaks, extremes, the guard's energy cap) and the resolved scene with
+//! ibrod's version. Resuming rebuilds the model from the scene and restores
+//! that state; the steps after it are the same arithmetic as in a run that
+//! never stopped, so the result is bit-identical.
+//!
+//! File layout (little-endian), versioned and checked:
+//!
+//! ```text
+//! b"IBRODCKP"  u32 format version  u64 header length  header (JSON, UTF-8)
+//! payload: f64 × (3 N³ + 3 M + 9 M + 3 M + 3 M)  (u; X; D columns; U; W)
+//! u32 CRC-32 of every byte before it
+//! ```
+//!
+//! Files are written atomically: to `FILE.tmp` in the same directory, synced,
+//! then renamed over `FILE`, so a crash leaves the previous checkpoint intact.
+
+use crate::error::CheckpointError;
+use crate::model::ModelState;
+use crate::simulation::TimeStep;
+use glam::{DMat3, DVec3};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The file's first eight bytes.
+pub const MAGIC: &[u8; 8] = b"IBRODCKP";
+/// The layout version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Figures a run accumulates over its steps for the summary, and the guard's
+/// threshold, so that a resumed run reports what an unbroken one would.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunProgress {
+    /// The guard's total-energy cap, fixed from the first state of the run.
+    pub energy_cap: f64,
+    /// Peak rod point speed so far, cm/s.
+    pub peak_speed: f64,
+    /// Smallest step used so far, s (infinite before the first step).
+    pub dt_min: f64,
+    /// Largest step used so far, s.
+    pub dt_max: f64,
+    /// Peak bending energy so far, g cm²/s².
+    pub peak_bend: f64,
+    /// When the peak bending energy happened, s.
+    pub peak_bend_time: f64,
+    /// Extreme (largest magnitude) writhe so far.
+    pub extreme_writhe: Option<f64>,
+}
+
+/// The metadata part of a checkpoint (the header).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointHeader {
+    /// ibrod's version that wrote the file.
+    pub ibrod_version: String,
+    /// The resolved scene (TOML) the run was made from.
+    pub scene_toml: String,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time as IEEE-754 bits (exact).
+    pub time_bits: u64,
+    /// Grid cells per side.
+    pub grid: usize,
+    /// Rod points.
+    pub points: usize,
+    /// The time-step policy the run used (a study may have halved the
+    /// scene's step).
+    pub time_step: TimeStep,
+    /// Accumulated run figures.
+    pub progress: RunProgress,
+}
+
+/// A checkpoint in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// The resolved scene, version, clock and accumulated figures.
+    pub header: CheckpointHeader,
+    /// The model state.
+    pub state: ModelState,
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
+    CheckpointError::Io {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
+}
+
+fn bad(path: &Path, reason: impl Into<String>) -> CheckpointError {
+    CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+/// The temporary file a checkpoint is written to before the rename.
+pub fn temporary_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Encodes a checkpoint into bytes (layout in the module doc).
+pub fn encode(c: &Checkpoint) -> Vec<u8> {
+    let header = serde_json::to_vec(&c.header).unwrap_or_default();
+    let s = &c.state;
+    let n_f64 = s.fluid.iter().map(Vec::len).sum::<usize>()
+        + 3 * s.positions.len()
+        + 9 * s.triads.len()
+        + 3 * s.velocity.len()
+        + 3 * s.spin.len();
+    let mut out = Vec::with_capacity(8 + 4 + 8 + header.len() + 8 * n_f64 + 4);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(header.len() as u64).to_le_bytes());
+    out.extend_from_slice(&header);
+    let mut put = |v: f64| out.extend_from_slice(&v.to_le_bytes());
+    for comp in &s.fluid {
+        for &v in comp {
+            put(v);
+        }
+    }
+    for x in &s.positions {
+        put(x.x);
+        put(x.y);
+        put(x.z);
+    }
+    for d in &s.triads {
+        for v in d.to_cols_array() {
+            put(v);
+        }
+    }
+    for list in [&s.velocity, &s.spin] {
+        for x in list.iter() {
+            put(x.x);
+            put(x.y);
+            put(x.z);
+        }
+    }
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+/// Decodes and checks a checkpoint read from `path` (the path is only for
+/// messages): magic, version, CRC, lengths and finiteness.
+pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> {
+    if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        return Err(bad(path, "not an ibrod checkpoint (wrong magic bytes)"));
+    }
+    if bytes.len() < 8 + 4 + 8 + 4 {
+        return Err(bad(path, "truncated checkpoint (shorter than its header)"));
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
+    if version != FORMAT_VERSION {
+        return Err(bad(
+            path,
+            format!(
+                "checkpoint format version {version}; this ibrod reads version {FORMAT_VERSION}"
+            ),
+        ));
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 4);
+    let stored = u32::from_le_bytes(tail.try_into().unwrap_or_default());
+    if crc32fast::hash(body) != stored {
+        return Err(bad(
+            path,
+            "checksum mismatch: the file is truncated or corrupt",
+        ));
+    }
+    let header_len = u64::from_le_bytes(body[12..20].try_into().unwrap_or_default()) as usize;
+    let payload_start = 20usize
+        .checked_add(header_len)
+        .filter(|&e| e <= body.len())
+        .ok_or_else(|| bad(path, "header length runs past the end of the file"))?;
+    let header: CheckpointHeader = serde_json::from_slice(&body[20..payload_start])
+        .map_err(|e| bad(path, format!("unreadable header: {e}")))?;
+    let n3 = header
+        .grid
+        .checked_pow(3)
+        .ok_or_else(|| bad(path, "grid size overflows"))?;
+    let m = header.points;
+    let expected = n3
+        .checked_mul(3)
+        .and_then(|a| m.checked_mul(18).and_then(|b| a.checked_add(b)))
+        .and_then(|n| n.checked_mul(8))
+        .ok_or_else(|| bad(path, "sizes overflow"))?;
+    let payload = &body[payload_start..];
+    if payload.len() != expected {
+        return Err(bad(
+            path,
+            format!(
+                "payload of {} bytes where grid {} and {m} points need {expected}",
+                payload.len(),
+                header.grid
+            ),
+        ));
+    }
+    let mut values = payload
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap_or_default()));
+    let mut next = || values.next().unwrap_or(f64::NAN);
+    let fluid = [(); 3].map(|_| (0..n3).map(|_| next()).collect::<Vec<f64>>());
+    let vec3s = |count: usize, next: &mut dyn FnMut() -> f64| {
+        (0..count)
+            .map(|_| {
+                let x = next();
+                let y = next();
+                let z = next();
+                DVec3::new(x, y, z)
+            })
+            .collect::<Vec<_>>()
+    };
+    let positions = vec3s(m, &mut next);
+    let triads = (0..m)
+        .map(|_| {
+            let mut a = [0.0; 9];
+            for v in a.iter_mut() {
+                *v = next();
+            }
+            DMat3::from_cols_array(&a)
+        })
+        .collect::<Vec<_>>();
+    let velocity = vec3s(m, &mut next);
+    let spin = vec3s(m, &mut next);
+    let state = ModelState {
+        time: f64::from_bits(header.time_bits),
+        steps: header.steps,
+        positions,
+        triads,
+        velocity,
+        spin,
+        fluid,
+    };
+    if !state.is_finite() {
+        return Err(bad(path, "the stored state holds non-finite numbers"));
+    }
+    Ok(Checkpoint { header, state })
+}
+
+/// Writes `c` to `path` atomically (temporary file, sync, rename).
+pub fn write(path: &Path, c: &Checkpoint) -> Result<(), CheckpointError> {
+    let tmp = temporary_path(path);
+    let bytes = encode(c);
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io_err(path, e)
+    })
+}
+
+/// Reads and checks the checkpoint at `path`.
+pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+    decode(&bytes, path)
+}
+
+/// Checks that `path` can take a checkpoint (its directory exists and is
+/// writable), before a run starts, so a bad `--checkpoint` fails at once.
+pub fn check_writable(path: &Path) -> Result<(), CheckpointError> {
+    let tmp = temporary_path(path);
+    std::fs::File::create(&tmp).map_err(|e| io_err(path, e))?;
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Checkpoint {
+        let m = 3;
+        let n = 2;
+        let state = ModelState {
+            time: 0.1 + 0.2,
+            steps: 30,
+            positions: (0..m).map(|k| DVec3::new(k as f64, 0.5, -1.0 / 3.0)).collect(),
+            triads: vec![DMat3::IDENTITY; m],
+            velocity: vec![DVec3::new(1e-300, -2.0, 3.0); m],
+            spin: vec![DVec3::splat(std::f64::consts::PI); m],
+            fluid: [(); 3].map(|_| (0..n * n * n).map(|j| j as f64 * 0.1).collect()),
+        };
+        Checkpoint {
+            header: CheckpointHeader {
+                ibrod_version: "0.1.0".into(),
+                scene_toml: "name = \"x\"\n".into(),
+                steps: 30,
+                time_bits: state.time.to_bits(),
+                grid: n,
+                points: m,
+                time_step: TimeStep::Fixed(0.01),
+                progress: RunProgress {
+                    energy_cap: 1e3,
+                    peak_speed: 0.25,
+                    dt_min: 0.01,
+                    dt_max: 0.01,
+                    peak_bend: 1.5,
+                    peak_bend_time: 2.2,
+                    extreme_writhe: Some(-0.7),
+                },
+            },
+            state,
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_round_trips_bit_for_bit() {
+        let c = sample();
+        let back = decode(&encode(&c), Path::new("x.ckpt")).unwrap();
+        assert_eq!(back, c);
+        assert_eq!(back.state.time.to_bits(), (0.1f64 + 0.2).to_bits());
+    }
+
+    #[test]
+    fn truncated_corrupt_and_foreign_files_are_refused() {
+        let bytes = encode(&sample());
+        let p = Path::new("x.ckpt");
+        for cut in [0, 5, 19, bytes.len() / 2, bytes.len() - 1] {
+            let e = decode(&bytes[..cut], p).unwrap_err().to_string();
+            assert!(e.contains("x.ckpt"), "{e}");
+        }
+        let mut flipped = bytes.clone();
+        flipped[40] ^= 1;
+        assert!(decode(&flipped, p)
+            .unwrap_err()
+            .to_string()
+            .contains("checksum"));
+        let e = decode(b"RIFF\0\0\0\0 some other file", p).unwrap_err();
+        assert!(e.to_string().contains("not an ibrod checkpoint"), "{e}");
+        let mut future = bytes.clone();
+        future[8] = 9;
+        assert!(decode(&future, p)
+            .unwrap_err()
+            .to_string()
+            .contains("version 9"));
+    }
+}

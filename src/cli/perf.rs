@@ -1,0 +1,179 @@
+//! The solver's limits: `bench` and `stability`.
+use super::*;
+use anyhow::Result;
+use clap::Args;
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct StabilityArgs {
+    /// Grids (cells per side).
+    #[arg(long, value_delimiter = ',', default_value = "32,64")]
+    grids: Vec<usize>,
+    /// Shear = stretch moduli b.
+    #[arg(long, value_delimiter = ',', default_value = "54,540,5400")]
+    moduli: Vec<f64>,
+    /// Viscosities μ.
+    #[arg(long, value_delimiter = ',', default_value = "0.001,0.01,1,100,1000")]
+    viscosities: Vec<f64>,
+    /// Kernel widths in cells (c = K h).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    widths: Vec<usize>,
+    /// Steps per probe run.
+    #[arg(long, default_value_t = 300)]
+    steps: u64,
+    /// Geometric bisection steps after bracketing.
+    #[arg(long, default_value_t = 4)]
+    iterations: usize,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Cells per side.
+    #[arg(long, default_value_t = 64)]
+    grid: usize,
+    /// Rod points.
+    #[arg(long, default_value_t = 120)]
+    points: usize,
+    /// Threads; several values (comma-separated) are measured in one run.
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    threads: Vec<usize>,
+    /// Timed steps (the median is reported).
+    #[arg(long, default_value_t = 40)]
+    steps: usize,
+    /// Skip timing the recorders.
+    #[arg(long)]
+    no_recording: bool,
+    /// Time-stepping schemes (comma-separated), each measured in the same run.
+    #[arg(long, value_delimiter = ',', default_value = "euler")]
+    schemes: Vec<String>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+
+
+pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
+    use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
+    if args.steps == 0 {
+        return Err(BadInput("--steps 0: must be at least 1".into()).into());
+    }
+    let mut cases = Vec::new();
+    for &grid in &args.grids {
+        for &kernel_cells in &args.widths {
+            for &modulus in &args.moduli {
+                for &viscosity in &args.viscosities {
+                    let case = StabilityCase {
+                        modulus,
+                        viscosity,
+                        grid,
+                        kernel_cells,
+                    };
+                    case_scene(&case, 0.01)?;
+                    cases.push(case);
+                }
+            }
+        }
+    }
+    if !args.json {
+        println!(
+            "stability map: loop scene, {} fixed steps per probe, bisection ×{}",
+            args.steps, args.iterations
+        );
+        println!("{}", StabilityRow::header());
+    }
+    let mut missed = 0;
+    let mut too_large = 0;
+    for case in &cases {
+        let row = measure(case, args.steps, args.iterations)?;
+        missed += usize::from(!row.estimate_ok());
+        too_large += usize::from(row.estimate_too_large());
+        if args.json {
+            println!("{}", row.json());
+        } else {
+            println!("{}", row.text());
+        }
+    }
+    if !args.json {
+        println!(
+            "{} of {} estimates within [limit/3, limit]; {too_large} above the limit",
+            cases.len() - missed,
+            cases.len()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn bench(args: BenchArgs) -> Result<ExitCode> {
+    if args.steps == 0 || args.threads.contains(&0) {
+        return Err(BadInput("--steps and --threads must be at least 1".into()).into());
+    }
+    let mut schemes = Vec::new();
+    for name in &args.schemes {
+        let scheme = ibrod::model::Scheme::from_name(name).ok_or_else(|| {
+            BadInput(format!(
+                "--schemes {name}: must be euler or midpoint (comma-separated)"
+            ))
+        })?;
+        schemes.push(scheme);
+    }
+    let mut reports = Vec::new();
+    for &scheme in &schemes {
+        for &t in &args.threads {
+            let opts = ibrod::study::bench::BenchOptions {
+                grid: args.grid,
+                points: args.points,
+                threads: t,
+                steps: args.steps,
+                recording: !args.no_recording,
+                scheme,
+                ..Default::default()
+            };
+            ibrod::study::bench::bench_scene(&opts)?;
+            let report = ibrod::study::bench::bench(&opts).map_err(|e| anyhow::anyhow!("{e}"))?;
+            if !args.json {
+                print!("{}", report.text());
+            }
+            reports.push(report);
+        }
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&reports.iter().map(|r| r.json()).collect::<Vec<_>>())?
+        );
+    } else {
+        let find = |scheme, threads| {
+            reports
+                .iter()
+                .find(|r| r.options.scheme == scheme && r.options.threads == threads)
+        };
+        for r in &reports {
+            let (scheme, threads) = (r.options.scheme, r.options.threads);
+            if let Some(one) =
+                find(scheme, args.threads[0]).filter(|o| o.options.threads != threads)
+            {
+                println!(
+                    "{}: speed-up {} threads over {}: {:.2}x",
+                    scheme.name(),
+                    threads,
+                    one.options.threads,
+                    one.step / r.step
+                );
+            }
+            if let Some(base) = find(schemes[0], threads).filter(|b| b.options.scheme != scheme) {
+                println!(
+                    "{} step / {} step at {} thread(s): {:.2}",
+                    scheme.name(),
+                    base.options.scheme.name(),
+                    threads,
+                    r.step / base.step
+                );
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

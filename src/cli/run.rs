@@ -1,0 +1,271 @@
+//! `ibrod run` and `ibrod scenes`.
+use super::*;
+use anyhow::Result;
+use clap::Args;
+use ibrod::error::{RecordError, SceneError};
+use ibrod::scene::{Scene, PRESETS, SCHEMA};
+use ibrod::study::{self, RunOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Args, Default)]
+pub struct RunArgs {
+    /// Preset name or path to a scene TOML file (default: loop).
+    scene: Option<String>,
+    /// Override a scene key, e.g. --set rod.twist=4pi (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Recording file (.rrd or .mcap); repeatable; replaces record.outputs.
+    #[arg(long = "out", value_name = "FILE")]
+    out: Vec<PathBuf>,
+    /// End time in seconds (overrides time.end).
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    until: Option<f64>,
+    /// Stop after N steps.
+    #[arg(long, value_name = "N")]
+    steps: Option<u64>,
+    /// No progress bar and no summary on stdout.
+    #[arg(long)]
+    quiet: bool,
+    /// Write the summary as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    summary_json: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+    /// Write a checkpoint to FILE (atomically) at the end of the run, when
+    /// stopped by SIGINT/SIGTERM, and every --checkpoint-every seconds.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Wall-clock seconds between checkpoints (needs --checkpoint, or --resume).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    checkpoint_every: Option<f64>,
+    /// Continue the run saved in a checkpoint FILE (no SCENE or --set: the
+    /// scene is the checkpoint's). Checkpoints go on to the same FILE unless
+    /// --checkpoint says otherwise; recordings default to new files named
+    /// `<name>-from-<step>.rrd`.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "set"])]
+    resume: Option<PathBuf>,
+}
+
+/// Exit code of a run or study stopped by SIGINT or SIGTERM before its end
+/// (after the current step, with its checkpoint and recordings finished):
+/// 128 + SIGINT, as shells report an interrupted command.
+pub const EXIT_INTERRUPTED: u8 = 130;
+
+/// `recordings/loop.rrd` → `recordings/loop-from-300.rrd`.
+fn piece_name(path: &std::path::Path, step: u64) -> PathBuf {
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}-from-{step}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-from-{step}"),
+    };
+    path.with_file_name(name)
+}
+
+#[derive(Args)]
+pub struct ScenesArgs {
+    /// Print every scene key with its unit and default.
+    #[arg(long)]
+    reference: bool,
+    /// Print a preset's TOML.
+    #[arg(long, value_name = "NAME")]
+    show: Option<String>,
+}
+
+
+pub fn run(args: RunArgs) -> Result<ExitCode> {
+    threads(args.threads)?;
+    let resume = match &args.resume {
+        Some(p) => Some(
+            ibrod::checkpoint::read(p).map_err(|e| BadInput(format!("--resume: {e}")))?,
+        ),
+        None => None,
+    };
+    let scene = match (&resume, &args.resume) {
+        (Some(c), Some(p)) => {
+            study::resumed_scene(c, p).map_err(|e| BadInput(format!("--resume: {e}")))?
+        }
+        _ => load_scene(args.scene.as_deref(), &args.set)?,
+    };
+    if let Some(s) = args.checkpoint_every {
+        if !(s > 0.0 && s.is_finite()) {
+            return Err(BadInput(format!(
+                "--checkpoint-every {s}: must be a positive number of seconds"
+            ))
+            .into());
+        }
+        if args.checkpoint.is_none() && args.resume.is_none() {
+            return Err(BadInput(format!(
+                "--checkpoint-every {s}: needs --checkpoint FILE (or --resume FILE)"
+            ))
+            .into());
+        }
+    }
+    let checkpoint_path = args.checkpoint.clone().or_else(|| args.resume.clone());
+    if let Some(p) = &checkpoint_path {
+        ibrod::checkpoint::check_writable(p)
+            .map_err(|e| BadInput(format!("--checkpoint: {e}")))?;
+    }
+    if let Some(t) = args.until {
+        if !(t > 0.0 && t.is_finite()) {
+            return Err(
+                BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
+            );
+        }
+    }
+    if args.steps == Some(0) {
+        return Err(BadInput("--steps 0: must be at least 1".into()).into());
+    }
+    let outputs = match (&resume, args.out.is_empty()) {
+        (_, false) => args.out.clone(),
+        (Some(c), true) => scene
+            .outputs
+            .iter()
+            .map(|p| piece_name(p, c.header.steps))
+            .collect(),
+        (None, true) => scene.outputs.clone(),
+    };
+    for p in &outputs {
+        ibrod::record::check_writable(p)?;
+    }
+    if let Some(p) = &args.summary_json {
+        std::fs::write(p, b"").map_err(|e| RecordError::Io {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
+    }
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        // A second Ctrl-C while finishing is ignored; the files are being closed.
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    }
+    let opts = RunOptions {
+        until: args.until,
+        steps: args.steps,
+        outputs,
+        interrupt: Some(interrupt),
+        wall_time: None,
+        checkpoint: checkpoint_path.map(|path| ibrod::simulation::CheckpointPlan {
+            path,
+            every: args
+                .checkpoint_every
+                .map(std::time::Duration::from_secs_f64),
+        }),
+        resume,
+    };
+    let end = opts.until.unwrap_or(scene.end_time);
+    let bar = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
+        let b = ProgressBar::new(1000);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {msg} (ETA {eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let mut last = std::time::Instant::now();
+    let started = std::time::Instant::now();
+    let mut on_progress = |p: &ibrod::simulation::Progress| {
+        if let Some(b) = &bar {
+            if last.elapsed().as_millis() >= 100 {
+                last = std::time::Instant::now();
+                b.set_position(((p.time / end).min(1.0) * 1000.0) as u64);
+                let rate = p.step as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                b.set_message(format!(
+                    "t = {:.3}/{end} s  {rate:.1} steps/s  E = {:.4e}",
+                    p.time, p.energy
+                ));
+            }
+        }
+    };
+    let result = study::run_scene(&scene, &opts, Some(&mut on_progress));
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let (summary, files) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("ibrod: {e}");
+            // Only the guard keeps a last good frame; a recorder that failed
+            // has finished what it could.
+            if matches!(e, ibrod::error::SimError::Unstable { .. }) {
+                for p in &opts.outputs {
+                    eprintln!(
+                        "ibrod: {} was finished with the last good frame",
+                        p.display()
+                    );
+                }
+            }
+            return Ok(ExitCode::from(1));
+        }
+    };
+    if !args.quiet {
+        print!("{}", study::summary_text(&scene, &summary, &files));
+    }
+    if let Some(p) = &args.summary_json {
+        let text = serde_json::to_string_pretty(&study::summary_json(&scene, &summary, &files))?;
+        std::fs::write(p, text).map_err(|e| RecordError::Io {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
+    }
+    if let Some(why) = &summary.stopped_early {
+        eprintln!("ibrod: stopped early ({why}); recordings were finished properly");
+        if let Some(plan) = &opts.checkpoint {
+            eprintln!(
+                "ibrod: checkpoint {} at step {} (t = {:.4} s); continue with: ibrod run --resume {}",
+                plan.path.display(),
+                summary.steps,
+                summary.time,
+                plan.path.display()
+            );
+        }
+        if why == ibrod::simulation::INTERRUPTED {
+            return Ok(ExitCode::from(EXIT_INTERRUPTED));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn scenes(args: ScenesArgs) -> Result<ExitCode> {
+    if let Some(name) = args.show {
+        let (_, text) =
+            PRESETS
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| SceneError::UnknownPreset {
+                    name: name.clone(),
+                    presets: PRESETS
+                        .iter()
+                        .map(|(n, _)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })?;
+        print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    if args.reference {
+        println!("{:<22} {:<10} {:<40} meaning", "key", "unit", "default");
+        for s in SCHEMA {
+            println!("{:<22} {:<10} {:<40} {}", s.key, s.unit, s.default, s.doc);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    for (name, _) in PRESETS {
+        let scene = Scene::load(name)?;
+        let desc = scene
+            .get("description")
+            .and_then(|v| v.as_str())
+            .unwrap_or("")
+            .to_string();
+        println!("{name:<14} {desc}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

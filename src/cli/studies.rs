@@ -1,0 +1,553 @@
+//! The studies: `sweep`, `critical-twist`, `converge`, `validate`.
+use super::*;
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use ibrod::error::RecordError;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// Preset name or scene TOML file (default: loop).
+    scene: Option<String>,
+    /// Varied key: KEY=LO..HI:STEP or KEY=V1,V2,... (repeatable; cartesian product).
+    #[arg(long = "vary", value_name = "KEY=VALUES")]
+    vary: Vec<String>,
+    /// Fixed override for every point, e.g. --set fluid.grid=32 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Results as JSON lines (appended; points already there are skipped).
+    #[arg(long, value_name = "FILE", default_value = "results.jsonl")]
+    out: PathBuf,
+    /// Also write all results as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Points run concurrently (each on one solver thread; default: all cores).
+    #[arg(long, value_name = "J")]
+    jobs: Option<usize>,
+    /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// End time in seconds (overrides time.end).
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    until: Option<f64>,
+    /// Wall-clock seconds between a running point's checkpoints (in
+    /// OUT.checkpoints/; an interrupted point continues from it).
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0, allow_negative_numbers = true)]
+    checkpoint_every: f64,
+}
+
+#[derive(Subcommand)]
+pub enum SweepCommand {
+    /// Join shard result files into one.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+pub struct MergeArgs {
+    /// Shard results (.jsonl).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Merged JSON-lines file.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    output: PathBuf,
+    /// Also write the merged results as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+pub enum CriticalCommand {
+    /// Join the results files of shards into one table, JSON and plot.
+    Merge(CriticalMergeArgs),
+}
+
+#[derive(Args)]
+pub struct CriticalMergeArgs {
+    /// Shard results (.jsonl, written by critical-twist --out).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Also write the merged results as JSON lines.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Plot τc/π against μ, one line per κ.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct CriticalArgs {
+    #[command(subcommand)]
+    command: Option<CriticalCommand>,
+    /// Results as JSON lines, one per (κ, μ) pair (appended; pairs already
+    /// there with the same settings are not run again; an interrupted probe
+    /// continues from its checkpoint in FILE.checkpoints/).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Run only pairs with index % N == I, pairs in --kappa-major order
+    /// (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT when set; needs --out).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Intrinsic curvature kappa, 1/cm (several, comma-separated: one bisection each).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    kappa: Vec<f64>,
+    /// Fluid viscosity mu, g/(cm s) (several, comma-separated: one bisection each).
+    #[arg(long, value_delimiter = ',', default_value = "0.01")]
+    viscosity: Vec<f64>,
+    /// Plot τc/π against μ (log scale), one line per κ (paper Fig. 8).
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
+    /// Lower bound of tau (e.g. 2pi).
+    #[arg(long, default_value = "2pi")]
+    lo: String,
+    /// Upper bound of tau (e.g. 5pi).
+    #[arg(long, default_value = "5pi")]
+    hi: String,
+    /// Stop when the bracket is this narrow (e.g. 0.05pi).
+    #[arg(long, default_value = "0.05pi")]
+    tol: String,
+    /// Scene the probes start from (default: straight).
+    #[arg(long, default_value = "straight")]
+    scene: String,
+    /// Override a scene key for every probe (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// End time of every probe, s (overrides time.end).
+    #[arg(long, value_name = "T")]
+    until: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct ConvergeArgs {
+    /// Preset name or scene TOML file (default: convergence).
+    scene: Option<String>,
+    /// Grids, each twice the previous.
+    #[arg(long, value_delimiter = ',', default_value = "32,64,128")]
+    grids: Vec<usize>,
+    /// Comparison time, s (default: the scene's end time).
+    #[arg(long, value_name = "T")]
+    time: Option<f64>,
+    /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
+    #[arg(long, value_delimiter = ',', value_name = "DT,DT")]
+    steps: Vec<f64>,
+    /// Time-stepping schemes, one whole study each (default: the scene's time.scheme).
+    #[arg(long, value_delimiter = ',', value_name = "S,S")]
+    schemes: Vec<String>,
+    /// Override a scene key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Plot the error of each grid (its difference to the next finer one) against its wall time.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+pub enum ValidateCommand {
+    /// Join the results files of shards into one table.
+    Merge(ValidateMergeArgs),
+}
+
+#[derive(Args)]
+pub struct ValidateMergeArgs {
+    /// Shard results (.jsonl, written by validate --out).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct ValidateArgs {
+    #[command(subcommand)]
+    command: Option<ValidateCommand>,
+    /// Finished rows as JSON lines (appended; rows already there with the
+    /// same settings are read back, not run again).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Run only the rows at positions i % N == I of the row list (default:
+    /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT when set; needs --out).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// The quick subset (32³; a few minutes).
+    #[arg(long, conflicts_with = "full")]
+    quick: bool,
+    /// Every row at Table I settings (hours).
+    #[arg(long)]
+    full: bool,
+    /// Only these rows, e.g. R1,R4.
+    #[arg(long, value_delimiter = ',')]
+    rows: Vec<String>,
+    /// Override a scene key in every run, after the mode's settings, e.g.
+    /// --set rod.perturbation=0.01 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+}
+
+
+pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
+    use ibrod::study::sweep;
+    if let Some(SweepCommand::Merge(m)) = args.command {
+        let n = sweep::merge(&m.inputs, &m.output, m.csv.as_deref()).map_err(study_err)?;
+        println!("merged {n} points into {}", m.output.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let vary = args
+        .vary
+        .iter()
+        .map(|v| sweep::Vary::parse(v))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(study_err)?;
+    let shard = shard_of(args.shard.as_deref())?;
+    if !(args.checkpoint_every > 0.0 && args.checkpoint_every.is_finite()) {
+        return Err(BadInput(format!(
+            "--checkpoint-every {}: must be a positive number of seconds",
+            args.checkpoint_every
+        ))
+        .into());
+    }
+    if args.jobs == Some(0) {
+        return Err(BadInput("--jobs 0: must be at least 1".into()).into());
+    }
+    if let Some(t) = args.until {
+        if !(t > 0.0 && t.is_finite()) {
+            return Err(
+                BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
+            );
+        }
+    }
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    }
+    let opts = sweep::SweepOptions {
+        scene: args.scene.unwrap_or_else(|| "loop".into()),
+        sets: args.set,
+        vary,
+        out: args.out,
+        csv: args.csv,
+        jobs: args.jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        }),
+        shard,
+        until: args.until,
+        interrupt: Some(interrupt),
+        checkpoint_every: Some(args.checkpoint_every),
+    };
+    let r = sweep::run_sweep(&opts, &|line| eprintln!("{line}")).map_err(study_err)?;
+    println!(
+        "sweep: {} points in total, {} in shard {}/{}, {} already done, {} run now ({} failed){}; results in {}{}",
+        r.total,
+        r.in_shard,
+        shard.0,
+        shard.1,
+        r.skipped,
+        r.ran,
+        r.failed,
+        if r.interrupted { ", interrupted: rerun to resume" } else { "" },
+        opts.out.display(),
+        opts.csv.as_ref().map(|c| format!(" and {}", c.display())).unwrap_or_default()
+    );
+    Ok(if r.interrupted {
+        ExitCode::from(super::run::EXIT_INTERRUPTED)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The shard of a study: `--shard I/N`, else the Slurm array variables, else all.
+fn shard_of(flag: Option<&str>) -> Result<(usize, usize)> {
+    use ibrod::study::sweep;
+    Ok(match flag {
+        Some(s) => sweep::parse_shard(s).map_err(study_err)?,
+        None => sweep::slurm_shard()
+            .transpose()
+            .map_err(study_err)?
+            .unwrap_or((0, 1)),
+    })
+}
+
+/// Prints the bisections' results and draws the Fig. 8 plot.
+fn critical_report(
+    results: &[ibrod::study::critical::CriticalResult],
+    json: bool,
+    plot: Option<&std::path::Path>,
+) -> Result<()> {
+    use ibrod::render::{plot_lines, Axes, Marker, Series, PALETTE};
+    for r in results {
+        if json {
+            println!("{}", serde_json::to_string(&r.json())?);
+        } else {
+            print!("{}", r.text());
+        }
+    }
+    if let Some(out) = plot {
+        let mut kappas: Vec<f64> = Vec::new();
+        for r in results {
+            if !kappas.contains(&r.options.kappa) {
+                kappas.push(r.options.kappa);
+            }
+        }
+        let mut series = Vec::new();
+        for (k, &kappa) in kappas.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = results
+                .iter()
+                .filter(|r| r.options.kappa == kappa)
+                .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
+                .collect();
+            series.push(
+                Series::from_points(format!("κ = {kappa}"), &pts)
+                    .marker(
+                        [
+                            Marker::Circle,
+                            Marker::Square,
+                            Marker::Triangle,
+                            Marker::Cross,
+                        ][k % 4],
+                    )
+                    .color(PALETTE[k % PALETTE.len()]),
+            );
+        }
+        let axes = Axes {
+            title: "critical twist vs viscosity".into(),
+            x_label: "viscosity μ (g/(cm s))".into(),
+            y_label: "τc / π".into(),
+            log_x: true,
+            ..Axes::default()
+        };
+        plot_lines(&series, &axes).write_png(out)?;
+        if !json {
+            println!("wrote {}", out.display());
+        }
+    }
+    Ok(())
+}
+
+pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
+    use ibrod::study::critical;
+    if let Some(CriticalCommand::Merge(m)) = args.command {
+        let results = critical::merge_map(&m.inputs).map_err(study_err)?;
+        if let Some(out) = &m.output {
+            let mut text = String::new();
+            for (i, r) in results.iter().enumerate() {
+                text += &serde_json::json!({"pair": i, "result": r.json()}).to_string();
+                text.push('\n');
+            }
+            std::fs::write(out, text).map_err(|e| RecordError::Io {
+                path: out.clone(),
+                reason: e.to_string(),
+            })?;
+        }
+        critical_report(&results, m.json, m.plot.as_deref())?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    threads(args.threads)?;
+    let (lo, hi, tol) = (
+        pi_multiple("--lo", &args.lo)?,
+        pi_multiple("--hi", &args.hi)?,
+        pi_multiple("--tol", &args.tol)?,
+    );
+    let shard = shard_of(args.shard.as_deref())?;
+    if shard.1 > 1 && args.out.is_none() {
+        return Err(BadInput(format!(
+            "--shard {}/{}: a shard needs --out FILE for its results",
+            shard.0, shard.1
+        ))
+        .into());
+    }
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    }
+    let json = args.json;
+    let map = critical::CriticalMap {
+        base: critical::CriticalOptions {
+            scene: args.scene.clone(),
+            lo,
+            hi,
+            tol,
+            sets: args.set.clone(),
+            until: args.until,
+            interrupt: Some(interrupt),
+            ..Default::default()
+        },
+        kappas: args.kappa.clone(),
+        viscosities: args.viscosity.clone(),
+        shard,
+        out: args.out.clone(),
+    };
+    let report = critical::run_map(&map, &mut |o, p| {
+        if !json {
+            eprintln!(
+                "κ = {}, μ = {}: probe tau = {:.4}pi -> {} ({} contact sites) in {:.1} s",
+                o.kappa, o.viscosity, p.tau_over_pi, p.shape, p.contacts, p.wall_seconds
+            )
+        }
+    })
+    .map_err(study_err)?;
+    critical_report(&report.results, json, args.plot.as_deref())?;
+    if report.interrupted {
+        eprintln!("ibrod: interrupted; run the same command again to continue");
+        return Ok(ExitCode::from(super::run::EXIT_INTERRUPTED));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
+    threads(args.threads)?;
+    let opts = ibrod::study::converge::ConvergeOptions {
+        scene: args.scene.unwrap_or_else(|| "convergence".into()),
+        sets: args.set,
+        grids: args.grids,
+        steps: args.steps,
+        time: args.time,
+        schemes: args.schemes,
+    };
+    let json = args.json;
+    let results = ibrod::study::converge::converge_schemes(&opts, &mut |g| {
+        if !json {
+            eprintln!(
+                "{}: grid {}³, {} points, dt {:.3e}: {} steps in {:.1} s",
+                g.scheme, g.grid, g.points, g.dt, g.steps, g.wall_seconds
+            )
+        }
+    })
+    .map_err(study_err)?;
+    if json {
+        let v: Vec<_> = results.iter().map(|r| r.json()).collect();
+        let out = match v.as_slice() {
+            [one] => one.clone(),
+            _ => serde_json::json!({ "schemes": v }),
+        };
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        for r in &results {
+            print!("{}", r.text());
+        }
+    }
+    if let Some(out) = &args.plot {
+        use ibrod::render::{plot_lines, Axes, Marker, Series};
+        let markers = [Marker::Circle, Marker::Square, Marker::Triangle];
+        let series: Vec<Series> = results
+            .iter()
+            .zip(markers.iter().cycle())
+            .map(|(r, m)| {
+                let pts: Vec<(f64, f64)> = r
+                    .differences
+                    .iter()
+                    .filter_map(|d| {
+                        r.runs
+                            .iter()
+                            .find(|g| g.grid == d.coarse && g.dt == d.coarse_dt)
+                            .map(|g| (g.wall_seconds.max(1e-3), d.total))
+                    })
+                    .collect();
+                Series::from_points(r.scheme, &pts).marker(*m)
+            })
+            .collect();
+        let axes = Axes {
+            title: "work-precision".into(),
+            x_label: "wall time of the run (s)".into(),
+            y_label: "L2 velocity difference".into(),
+            log_x: true,
+            log_y: true,
+            ..Axes::default()
+        };
+        plot_lines(&series, &axes).write_png(out)?;
+        if !json {
+            println!("wrote {}", out.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
+    use ibrod::study::validate;
+    let print = |report: &validate::Report, json: bool| -> Result<ExitCode> {
+        if json {
+            println!("{}", serde_json::to_string_pretty(&report.json())?);
+        } else {
+            print!("{}", report.text());
+        }
+        Ok(if report.all_pass() {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        })
+    };
+    if let Some(ValidateCommand::Merge(m)) = &args.command {
+        let report = validate::merge_reports(&m.inputs).map_err(study_err)?;
+        return print(&report, m.json);
+    }
+    threads(args.threads)?;
+    let mode = if args.full {
+        validate::Mode::Full
+    } else {
+        validate::Mode::Quick
+    };
+    let shard = shard_of(args.shard.as_deref())?;
+    if shard.1 > 1 && args.out.is_none() {
+        return Err(BadInput(format!(
+            "--shard {}/{}: a shard needs --out FILE for its rows",
+            shard.0, shard.1
+        ))
+        .into());
+    }
+    let json = args.json;
+    let opts = validate::ValidateOptions {
+        mode,
+        only: args.rows.clone(),
+        extra: args.sets.clone(),
+        shard,
+        out: args.out.clone(),
+    };
+    // Each row on stderr as it finishes (stdout stays clean JSON with --json).
+    let report = validate::validate_study(&opts, &mut |row| {
+        if json {
+            eprintln!(
+                "{} {} in {:.0} s: {}",
+                row.row,
+                row.verdict.name(),
+                row.seconds,
+                row.ibrod
+            )
+        } else {
+            eprintln!("{} {} in {:.0} s", row.row, row.verdict.name(), row.seconds)
+        }
+    })
+    .map_err(study_err)?;
+    print(&report, json)
+}
+

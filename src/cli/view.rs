@@ -1,0 +1,400 @@
+//! Reading recordings back: `inspect`, `render`, `plot`, `plot-sweep`.
+use super::*;
+use anyhow::Result;
+use clap::Args;
+use ibrod::error::RecordError;
+use ibrod::scene::Scene;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct InspectArgs {
+    /// Recording file (.rrd or .mcap); several files are the pieces of one
+    /// run resumed from checkpoints, read as one timeline.
+    #[arg(required = true, num_args = 1..)]
+    files: Vec<PathBuf>,
+    /// Print the geometry frame of step N.
+    #[arg(long, value_name = "N", conflicts_with = "time")]
+    step: Option<u64>,
+    /// Print the geometry frame nearest to T seconds.
+    #[arg(long, value_name = "T")]
+    time: Option<f64>,
+    /// Follow point K through all frames (or show it in the chosen frame).
+    #[arg(long, value_name = "K")]
+    point: Option<usize>,
+    /// Machine-readable output at full precision.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// Recording file (.rrd or .mcap); several files are the pieces of one
+    /// run resumed from checkpoints, read as one timeline.
+    #[arg(required = true, num_args = 1..)]
+    files: Vec<PathBuf>,
+    /// Render the geometry frame of step N.
+    #[arg(long, value_name = "N", conflicts_with_all = ["time", "last"])]
+    step: Option<u64>,
+    /// Render the geometry frame nearest to T seconds.
+    #[arg(long, value_name = "T", conflicts_with = "last")]
+    time: Option<f64>,
+    /// Render the last frame (the default).
+    #[arg(long)]
+    last: bool,
+    /// Output PNG.
+    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    output: Option<PathBuf>,
+    /// Also (or instead) write an animation of every K-th frame.
+    #[arg(long, value_name = "GIF")]
+    gif: Option<PathBuf>,
+    /// Frames per second of the GIF.
+    #[arg(long, default_value_t = 12.0)]
+    fps: f64,
+    /// Use every K-th geometry frame in the GIF.
+    #[arg(long, default_value_t = 1)]
+    every: usize,
+    /// Draw the triads.
+    #[arg(long)]
+    triads: bool,
+    /// Draw the D1 ribbon instead of the twist line.
+    #[arg(long)]
+    ribbon: bool,
+    /// Camera preset: side, top or iso.
+    #[arg(long, default_value = "iso")]
+    view: String,
+    /// Camera azimuth in degrees (replaces the preset's).
+    #[arg(long)]
+    azimuth: Option<f64>,
+    /// Camera elevation in degrees (replaces the preset's).
+    #[arg(long)]
+    elevation: Option<f64>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 800)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 600)]
+    height: u32,
+}
+
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Recording file (.rrd or .mcap); several files are the pieces of one
+    /// run resumed from checkpoints, read as one timeline.
+    #[arg(required = true, num_args = 1..)]
+    files: Vec<PathBuf>,
+    /// Output PNG.
+    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    output: PathBuf,
+    /// Logarithmic energy axis.
+    #[arg(long)]
+    log: bool,
+}
+
+#[derive(Args)]
+pub struct PlotSweepArgs {
+    /// Results file written by `ibrod sweep --out` (JSON lines).
+    file: PathBuf,
+    /// Varied key on the x axis, e.g. rod.twist.
+    #[arg(long)]
+    x: String,
+    /// Result field on the y axis (dotted path), e.g. energy.total, helix_radius, helix_pitch, reynolds.
+    #[arg(long)]
+    y: String,
+    /// Varied key that splits the points into lines, e.g. rod.curvature.
+    #[arg(long)]
+    group: Option<String>,
+    /// Divide x by π (for twist axes).
+    #[arg(long)]
+    over_pi: bool,
+    /// Dashed theory lines: `radius` (κ/(κ²+τ²)) or `pitch` (τ/(κ²+τ²)), κ from the group key.
+    #[arg(long)]
+    theory: Option<String>,
+    /// Logarithmic x axis.
+    #[arg(long)]
+    log_x: bool,
+    /// Logarithmic y axis.
+    #[arg(long)]
+    log_y: bool,
+    /// Title.
+    #[arg(long, default_value = "")]
+    title: String,
+    /// Output PNG.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+}
+
+
+
+/// The largest picture side `render` draws (a 8192² RGB frame is 192 MiB).
+const MAX_PIXELS: u32 = 8192;
+
+pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
+    let opts = ibrod::playback::InspectOptions {
+        step: args.step,
+        time: args.time,
+        point: args.point,
+        json: args.json,
+    };
+    let rec = ibrod::playback::read_pieces(&args.files)?;
+    print!("{}", ibrod::playback::inspect_recording(&rec, &opts)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Shape class of a recorded frame, from its contacts and curvature.
+fn frame_shape(
+    frame: &ibrod::record::memory::GeometryFrame,
+    spacing: f64,
+    width: f64,
+) -> ibrod::diagnostics::Shape {
+    let sites = ibrod::diagnostics::contact_sites(&frame.positions, spacing, width);
+    let mean = frame
+        .strains
+        .iter()
+        .map(|o| (o.x * o.x + o.y * o.y).sqrt())
+        .sum::<f64>()
+        / frame.strains.len().max(1) as f64;
+    ibrod::diagnostics::classify(&frame.positions, &sites, mean)
+}
+
+pub fn render(args: RenderArgs) -> Result<ExitCode> {
+    use ibrod::render::{
+        caption_lines, render_frame, render_frame_with, write_gif, Camera, RenderStyle, View,
+    };
+    if args.output.is_none() && args.gif.is_none() {
+        return Err(BadInput("render: give -o OUT.png and/or --gif OUT.gif".into()).into());
+    }
+    for (flag, v) in [("--width", args.width), ("--height", args.height)] {
+        if !(64..=MAX_PIXELS).contains(&v) {
+            return Err(BadInput(format!(
+                "render {flag} {v}: must be between 64 and {MAX_PIXELS} pixels"
+            ))
+            .into());
+        }
+    }
+    if !(args.fps > 0.0 && args.fps <= 100.0) {
+        return Err(BadInput(format!("render --fps {}: must be in (0, 100]", args.fps)).into());
+    }
+    if args.every == 0 {
+        return Err(BadInput("render --every 0: must be at least 1".into()).into());
+    }
+    let preset = args.view.parse().map_err(|_| {
+        BadInput(format!(
+            "--view {}: must be one of side, top, iso",
+            args.view
+        ))
+    })?;
+    let rec = ibrod::playback::read_pieces(&args.files)?;
+    if rec.geometry.is_empty() {
+        return Err(BadInput(format!(
+            "{}: the recording has no geometry frames (record.streams needs centerline)",
+            args.files[0].display()
+        ))
+        .into());
+    }
+    let scene = Scene::from_toml(&rec.scene_toml, &args.files[0].display().to_string())
+        .and_then(|s| s.validate())?;
+    let width = scene.model.kernel_cells as f64 * scene.model.grid.h;
+    let spacing = scene.model.geometry.length / (scene.model.geometry.points - 1) as f64;
+    let style = RenderStyle {
+        tube_radius: width,
+        triads: args.triads,
+        ribbon: args.ribbon,
+        twist_line: !args.ribbon,
+        ribbon_width: Some(scene.ribbon_width),
+        triad_length: Some(scene.triad_length),
+        box_side: Some(scene.model.grid.side),
+        ..RenderStyle::default()
+    };
+    let view = View {
+        preset,
+        azimuth_deg: args.azimuth,
+        elevation_deg: args.elevation,
+        width: args.width,
+        height: args.height,
+    };
+    let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
+    let caption = |f: &ibrod::record::memory::GeometryFrame| {
+        caption_lines(
+            &rec.scene_name,
+            f,
+            row_at(f.step),
+            Some(frame_shape(f, spacing, width)),
+        )
+    };
+    if let Some(out) = &args.output {
+        let frame = match (args.step, args.time) {
+            (Some(n), _) => rec.geometry.iter().find(|f| f.step == n).ok_or_else(|| {
+                BadInput(format!(
+                    "--step {n}: no geometry frame at that step (steps {}..={})",
+                    rec.geometry[0].step,
+                    rec.geometry[rec.geometry.len() - 1].step
+                ))
+            })?,
+            (None, Some(t)) => rec
+                .geometry
+                .iter()
+                .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
+                .unwrap_or(&rec.geometry[0]),
+            _ => &rec.geometry[rec.geometry.len() - 1],
+        };
+        render_frame(frame, &view, &style, &caption(frame)).write_png(out)?;
+        println!(
+            "wrote {} (step {}, t = {:.4} s)",
+            out.display(),
+            frame.step,
+            frame.time
+        );
+    }
+    if let Some(gif) = &args.gif {
+        let lines = caption(&rec.geometry[0]).len();
+        let cam = Camera::for_frames(&rec.geometry, &view, &style, lines);
+        let n = write_gif(
+            rec.geometry
+                .iter()
+                .step_by(args.every)
+                .map(|f| render_frame_with(f, &cam, &style, &caption(f))),
+            args.fps,
+            gif,
+        )?;
+        println!("wrote {} ({n} frames)", gif.display());
+    }
+    if rec.truncated {
+        eprintln!(
+            "ibrod: warning: {} was not finished (truncated); rendered what it holds",
+            args.files[0].display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn plot(args: PlotArgs) -> Result<ExitCode> {
+    let rec = ibrod::playback::read_pieces(&args.files)?;
+    if rec.scalars.is_empty() {
+        return Err(BadInput(format!(
+            "{}: the recording has no energy rows (record.streams needs energies)",
+            args.files[0].display()
+        ))
+        .into());
+    }
+    let title = format!("{}: energy vs time", rec.scene_name);
+    ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
+    use ibrod::render::{plot_lines, Axes, Marker, Series};
+    let text = std::fs::read_to_string(&args.file).map_err(|e| RecordError::Io {
+        path: args.file.clone(),
+        reason: e.to_string(),
+    })?;
+    let value_of = |rec: &serde_json::Value, key: &str| -> Option<f64> {
+        rec["values"]
+            .as_array()?
+            .iter()
+            .find(|v| v["key"] == key)
+            .and_then(|v| v["number"].as_f64())
+    };
+    let field = |rec: &serde_json::Value| -> Option<f64> {
+        args.y
+            .split('.')
+            .try_fold(rec, |v, k| v.get(k))
+            .and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
+    };
+    let scale = if args.over_pi {
+        std::f64::consts::PI
+    } else {
+        1.0
+    };
+    let mut groups: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
+    let mut seen = 0;
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let Ok(rec) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
+        seen += 1;
+        let Some(x) = value_of(&rec, &args.x) else {
+            return Err(BadInput(format!(
+                "--x {}: not a varied key of {}",
+                args.x,
+                args.file.display()
+            ))
+            .into());
+        };
+        let g = match &args.group {
+            Some(k) => value_of(&rec, k).ok_or_else(|| {
+                BadInput(format!(
+                    "--group {k}: not a varied key of {}",
+                    args.file.display()
+                ))
+            })?,
+            None => 0.0,
+        };
+        if let Some(y) = field(&rec) {
+            match groups.iter_mut().find(|(v, _)| *v == g) {
+                Some((_, pts)) => pts.push((x / scale, y)),
+                None => groups.push((g, vec![(x / scale, y)])),
+            }
+        }
+    }
+    if seen == 0 {
+        return Err(BadInput(format!("{}: no result lines", args.file.display())).into());
+    }
+    let markers = [
+        Marker::Circle,
+        Marker::Square,
+        Marker::Triangle,
+        Marker::Cross,
+    ];
+    let mut series = Vec::new();
+    groups.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (k, (g, mut pts)) in groups.into_iter().enumerate() {
+        let color = ibrod::render::PALETTE[k % ibrod::render::PALETTE.len()];
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let label = match &args.group {
+            Some(key) => format!("{} = {g}", key.rsplit('.').next().unwrap_or(key)),
+            None => args.y.clone(),
+        };
+        if let Some(th) = &args.theory {
+            let curve: Vec<(f64, f64)> = (0..=100)
+                .map(|t| {
+                    let lo = pts.first().map(|p| p.0).unwrap_or(0.0);
+                    let hi = pts.last().map(|p| p.0).unwrap_or(1.0);
+                    let x = lo + (hi - lo) * t as f64 / 100.0;
+                    let tau = x * scale;
+                    let d = g * g + tau * tau;
+                    (x, if th == "pitch" { tau / d } else { g / d })
+                })
+                .collect();
+            if th != "radius" && th != "pitch" {
+                return Err(BadInput(format!("--theory {th}: must be radius or pitch")).into());
+            }
+            series.push(
+                Series::from_points(format!("theory κ = {g}"), &curve)
+                    .dashed()
+                    .color(color),
+            );
+        }
+        series.push(
+            Series::from_points(label, &pts)
+                .marker(markers[k % markers.len()])
+                .color(color),
+        );
+    }
+    let axes = Axes {
+        title: args.title.clone(),
+        x_label: if args.over_pi {
+            format!("{} / π", args.x)
+        } else {
+            args.x.clone()
+        },
+        y_label: args.y.clone(),
+        log_x: args.log_x,
+        log_y: args.log_y,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes).write_png(&args.output)?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}

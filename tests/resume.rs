@@ -1,0 +1,434 @@
+//! Checkpoints and resume (issue: long runs that survive): a run of N steps
+//! resumed for K equals, bit for bit, a run of N + K steps; SIGKILL after a
+//! checkpoint and SIGTERM both resume to the same final state; bad
+//! checkpoint files are refused in one line with exit code 2; a study's
+//! results are reused only when made with the same settings.
+
+mod common;
+
+use ibrod::checkpoint;
+use ibrod::model::ModelState;
+use ibrod::playback::{read_pieces, read_recording};
+use ibrod::scene::{Scene, ValidScene};
+use ibrod::simulation::{CheckpointPlan, RunSummary};
+use ibrod::study::{run_key, run_resumable, run_scene, RunOptions};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The loop preset on a 16³ grid (c = h = 0.625 cm, 24 points): cheap, and
+/// with a fast transient so that every step changes every number.
+fn small(sets: &[&str]) -> ValidScene {
+    let mut s = Scene::load("loop").expect("preset");
+    for a in [
+        "fluid.grid=16",
+        "kernel.width=0.625",
+        "rod.points=24",
+        "record.every=7",
+    ]
+    .iter()
+    .chain(sets)
+    {
+        s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
+    }
+    s.validate().expect("valid")
+}
+
+fn state_bits(s: &ModelState) -> Vec<u64> {
+    let mut v = vec![s.time.to_bits(), s.steps];
+    for x in s.positions.iter().chain(&s.velocity).chain(&s.spin) {
+        v.extend([x.x.to_bits(), x.y.to_bits(), x.z.to_bits()]);
+    }
+    for d in &s.triads {
+        v.extend(d.to_cols_array().iter().map(|x| x.to_bits()));
+    }
+    for c in &s.fluid {
+        v.extend(c.iter().map(|x| x.to_bits()));
+    }
+    v
+}
+
+fn summary_bits(s: &RunSummary) -> Vec<u64> {
+    let e = &s.energies;
+    vec![
+        s.steps,
+        s.time.to_bits(),
+        e.elastic.bend.to_bits(),
+        e.elastic.twist.to_bits(),
+        e.kinetic.to_bits(),
+        s.peak_speed.to_bits(),
+        s.peak_bend.0.to_bits(),
+        s.peak_bend.1.to_bits(),
+        s.dt_range.0.to_bits(),
+        s.dt_range.1.to_bits(),
+        s.extreme_writhe.map(f64::to_bits).unwrap_or(0),
+        s.diagnostics.twist.to_bits(),
+    ]
+}
+
+/// Runs `scene` for `n` steps with a checkpoint, then resumes it to `total`
+/// steps, and runs it unbroken to `total`; returns both final states and
+/// summaries.
+fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u64>); 2] {
+    let dir = common::tempdir().expect("tempdir");
+    let ck = dir.path().join("run.ckpt");
+    let first = RunOptions {
+        steps: Some(n),
+        checkpoint: Some(CheckpointPlan {
+            path: ck.clone(),
+            every: None,
+        }),
+        ..Default::default()
+    };
+    run_scene(scene, &first, None).expect("first part");
+    let c = checkpoint::read(&ck).expect("checkpoint readable");
+    assert_eq!(c.header.steps, n);
+    let resumed_scene = ibrod::study::resumed_scene(&c, &ck).expect("scene");
+    // Restoring gives back exactly the stored state (every field a step reads).
+    let mut m = ibrod::model::Model::new(resumed_scene.model);
+    assert!(m.restore(&c.state));
+    assert!(state_bits(&m.state()) == state_bits(&c.state), "restore loses state");
+    let end = dir.path().join("end-resumed.ckpt");
+    let second = RunOptions {
+        steps: Some(total),
+        resume: Some(c),
+        checkpoint: Some(CheckpointPlan {
+            path: end.clone(),
+            every: None,
+        }),
+        ..Default::default()
+    };
+    let (s2, _) = run_scene(&resumed_scene, &second, None).expect("resumed part");
+    assert_eq!(s2.resumed_from, Some(n));
+    let whole_end = dir.path().join("end-whole.ckpt");
+    let whole = RunOptions {
+        steps: Some(total),
+        checkpoint: Some(CheckpointPlan {
+            path: whole_end.clone(),
+            every: None,
+        }),
+        ..Default::default()
+    };
+    let (s1, _) = run_scene(scene, &whole, None).expect("whole run");
+    let a = checkpoint::read(&end).expect("end checkpoint").state;
+    let b = checkpoint::read(&whole_end).expect("end checkpoint").state;
+    [
+        (state_bits(&a), summary_bits(&s2)),
+        (state_bits(&b), summary_bits(&s1)),
+    ]
+}
+
+#[test]
+fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
+    for sets in [
+        &["time.scheme=euler"][..],
+        &["time.scheme=midpoint"][..],
+        // The automatic step reads the point velocities of the last step.
+        &["time.step=auto"][..],
+    ] {
+        let scene = small(sets);
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let [resumed, whole] = pool.install(|| split_and_whole(&scene, 13, 30));
+            assert!(
+                resumed.0 == whole.0,
+                "{sets:?}, {threads} threads: the resumed state differs"
+            );
+            assert_eq!(
+                resumed.1, whole.1,
+                "{sets:?}, {threads} threads: the resumed summary differs"
+            );
+        }
+    }
+}
+
+fn ibrod(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("spawn ibrod")
+}
+
+const SMALL: [&str; 8] = [
+    "--set",
+    "fluid.grid=16",
+    "--set",
+    "kernel.width=0.625",
+    "--set",
+    "rod.points=24",
+    "--set",
+    "record.every=7",
+];
+
+fn with_small<'a>(args: &[&'a str]) -> Vec<&'a str> {
+    let mut v = args.to_vec();
+    v.extend(SMALL);
+    v
+}
+
+fn wait_for(path: &Path, limit: Duration) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(start.elapsed() < limit, "{} never appeared", path.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Runs `loop` (small) unbroken to `until` with a final checkpoint `name`.
+fn unbroken(dir: &Path, until: &str, name: &str) -> Vec<u8> {
+    let out = ibrod(
+        dir,
+        &with_small(&["run", "loop", "--quiet", "--until", until, "--checkpoint", name]),
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::read(dir.join(name)).expect("final checkpoint")
+}
+
+#[test]
+fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
+    let dir = common::tempdir().expect("tempdir");
+    let d = dir.path();
+    let reference = unbroken(d, "30", "whole.ckpt");
+    // A long run checkpointing often, killed with SIGKILL once it has one.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args(with_small(&[
+            "run",
+            "loop",
+            "--quiet",
+            "--until",
+            "1000",
+            "--checkpoint",
+            "killed.ckpt",
+            "--checkpoint-every",
+            "0.05",
+            "--out",
+            "killed.mcap",
+        ]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    wait_for(&d.join("killed.ckpt"), Duration::from_secs(120));
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let c = checkpoint::read(&d.join("killed.ckpt")).expect("the checkpoint survives SIGKILL");
+    assert!(c.header.steps > 0);
+    assert!(c.header.steps < 3000, "killed after the reference's end");
+    // Resume to t = 30 s; its final checkpoint must equal the unbroken run's.
+    let out = ibrod(
+        d,
+        &["run", "--resume", "killed.ckpt", "--until", "30", "--quiet"],
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resumed = std::fs::read(d.join("killed.ckpt")).expect("final checkpoint");
+    let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
+    assert!(
+        resumed[header_end(&resumed)..] == reference[header_end(&reference)..],
+        "state after resume differs from the unbroken run's"
+    );
+    assert_eq!(
+        checkpoint::read(&d.join("killed.ckpt")).unwrap().header,
+        checkpoint::read(&d.join("whole.ckpt")).unwrap().header,
+        "clock, step count or accumulated figures differ"
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_one_run() {
+    let dir = common::tempdir().expect("tempdir");
+    let d = dir.path();
+    let reference = unbroken(d, "30", "whole.ckpt");
+    let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args(with_small(&[
+            "run",
+            "loop",
+            "--quiet",
+            "--until",
+            "1000",
+            "--checkpoint",
+            "run.ckpt",
+            "--checkpoint-every",
+            "0.05",
+            "--out",
+            "run.mcap",
+        ]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // Once it has checkpointed it is stepping; then ask it to stop.
+    wait_for(&d.join("run.ckpt"), Duration::from_secs(120));
+    let pid = child.id().to_string();
+    let killed = Command::new("kill").args(["-TERM", &pid]).status().expect("kill");
+    assert!(killed.success());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("ibrod run --resume run.ckpt"), "{err}");
+    let c = checkpoint::read(&d.join("run.ckpt")).expect("checkpoint");
+    let stopped_at = c.header.steps;
+    // The run stops soon after its first checkpoint, far before t = 30 s.
+    assert!(stopped_at < 3000, "stopped at step {stopped_at}, after the reference's end");
+    // The recording was finished with the last frame and says why it stopped.
+    let rec = read_recording(&d.join("run.mcap")).expect("readable");
+    assert!(!rec.truncated);
+    assert_eq!(rec.step_range().map(|r| r.1), Some(stopped_at));
+    assert!(
+        rec.run_error.as_deref().unwrap_or("").contains("SIGTERM"),
+        "{:?}",
+        rec.run_error
+    );
+    // Resume to t = 30 s into a second piece.
+    let out = ibrod(
+        d,
+        &["run", "--resume", "run.ckpt", "--until", "30", "--quiet", "--out", "rest.mcap"],
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resumed = std::fs::read(d.join("run.ckpt")).expect("final checkpoint");
+    assert!(resumed == reference, "final checkpoint differs from the unbroken run's");
+    // The two pieces read as one timeline equal to an unbroken recording.
+    let out = ibrod(
+        d,
+        &with_small(&["run", "loop", "--quiet", "--until", "30", "--out", "whole.mcap"]),
+    );
+    assert!(out.status.success());
+    let pieces: Vec<PathBuf> = vec![d.join("rest.mcap"), d.join("run.mcap")];
+    let joined = read_pieces(&pieces).expect("pieces");
+    let whole = read_recording(&d.join("whole.mcap")).expect("whole");
+    assert_eq!(joined.scalars.len(), whole.scalars.len());
+    for (a, b) in joined.scalars.iter().zip(&whole.scalars) {
+        assert_eq!(a.step, b.step);
+        assert_eq!(a.energies, b.energies, "step {}", a.step);
+    }
+    let steps = |r: &ibrod::playback::Recording| r.geometry.iter().map(|g| g.step).collect::<Vec<_>>();
+    // The unbroken recording has frames every 7 steps; the pieces have those
+    // and the last frame of the first piece.
+    for s in steps(&whole) {
+        assert!(steps(&joined).contains(&s), "frame {s} missing");
+    }
+    let out = ibrod(d, &["inspect", "run.mcap", "rest.mcap"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn one_line_exit_2(out: &Output, must: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    for m in must {
+        assert!(err.contains(m), "{err} lacks {m}");
+    }
+}
+
+#[test]
+fn bad_checkpoints_and_flags_are_refused_in_one_line() {
+    let dir = common::tempdir().expect("tempdir");
+    let d = dir.path();
+    let good = unbroken(d, "0.1", "good.ckpt");
+    std::fs::write(d.join("short.ckpt"), &good[..good.len() / 2]).unwrap();
+    std::fs::write(d.join("foreign.ckpt"), b"PK\x03\x04 not a checkpoint").unwrap();
+    let mut flipped = good.clone();
+    let k = flipped.len() - 100;
+    flipped[k] ^= 0x40;
+    std::fs::write(d.join("flipped.ckpt"), &flipped).unwrap();
+    one_line_exit_2(&ibrod(d, &["run", "--resume", "short.ckpt"]), &["--resume", "short.ckpt", "truncated"]);
+    one_line_exit_2(&ibrod(d, &["run", "--resume", "foreign.ckpt"]), &["--resume", "not an ibrod checkpoint"]);
+    one_line_exit_2(&ibrod(d, &["run", "--resume", "flipped.ckpt"]), &["checksum"]);
+    one_line_exit_2(&ibrod(d, &["run", "--resume", "missing.ckpt"]), &["--resume", "missing.ckpt"]);
+    one_line_exit_2(&ibrod(d, &["run", "loop", "--resume", "good.ckpt"]), &["--resume"]);
+    one_line_exit_2(
+        &ibrod(d, &["run", "--checkpoint", "no/such/dir/x.ckpt", "--steps", "1"]),
+        &["--checkpoint", "no/such/dir/x.ckpt"],
+    );
+    one_line_exit_2(
+        &ibrod(d, &["run", "--checkpoint-every", "10", "--steps", "1"]),
+        &["--checkpoint-every", "--checkpoint FILE"],
+    );
+    one_line_exit_2(
+        &ibrod(d, &["run", "--checkpoint", "x.ckpt", "--checkpoint-every", "-1"]),
+        &["--checkpoint-every -1"],
+    );
+    // The good one still resumes (and nothing above replaced it).
+    assert_eq!(std::fs::read(d.join("good.ckpt")).unwrap(), good);
+}
+
+#[test]
+fn a_study_point_continues_from_its_checkpoint() {
+    let scene = small(&[]);
+    let dir = common::tempdir().expect("tempdir");
+    let until = Some(0.5);
+    // The checkpoint an interrupted point would have left, 20 steps in.
+    let ck = dir.path().join(format!("{}.ckpt", run_key(&scene, until)));
+    let first = RunOptions {
+        until,
+        steps: Some(20),
+        checkpoint: Some(CheckpointPlan {
+            path: ck.clone(),
+            every: None,
+        }),
+        ..Default::default()
+    };
+    run_scene(&scene, &first, None).expect("first part");
+    let opts = RunOptions {
+        until,
+        ..Default::default()
+    };
+    let (resumed, _) = run_resumable(&scene, &opts, Some(dir.path()), None).expect("resumed");
+    assert_eq!(resumed.resumed_from, Some(20));
+    assert!(!ck.exists(), "a finished point removes its checkpoint");
+    let (whole, _) = run_scene(&scene, &opts, None).expect("whole");
+    assert_eq!(summary_bits(&resumed), summary_bits(&whole));
+    // A checkpoint of another run under this point's name is refused.
+    let other = small(&["rod.twist=3pi"]);
+    run_scene(
+        &other,
+        &RunOptions {
+            until,
+            steps: Some(5),
+            checkpoint: Some(CheckpointPlan {
+                path: ck.clone(),
+                every: None,
+            }),
+            ..Default::default()
+        },
+        None,
+    )
+    .expect("other");
+    let e = run_resumable(&scene, &opts, Some(dir.path()), None).unwrap_err();
+    assert!(e.to_string().contains("another run"), "{e}");
+}
+
+#[test]
+fn a_sweep_does_not_reuse_results_made_with_other_settings() {
+    let dir = common::tempdir().expect("tempdir");
+    let d = dir.path();
+    let sweep = |until: &str| {
+        ibrod(
+            d,
+            &with_small(&[
+                "sweep",
+                "loop",
+                "--vary",
+                "rod.twist=1pi,2pi",
+                "--until",
+                until,
+                "--jobs",
+                "1",
+                "--out",
+                "r.jsonl",
+            ]),
+        )
+    };
+    let out = sweep("0.05");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = sweep("0.05");
+    assert!(String::from_utf8_lossy(&again.stdout).contains("2 already done"));
+    // Another end time with the same --out: refused, not silently reused.
+    one_line_exit_2(&sweep("0.1"), &["r.jsonl", "other settings"]);
+}
