@@ -265,9 +265,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     decode(&bytes, path)
 }
 
-/// Checks that `path` can take a checkpoint (its directory exists and is
-/// writable), before a run starts, so a bad `--checkpoint` fails at once.
+/// Checks that `path` can take a checkpoint (its directory is made, as for
+/// recordings, and must be writable), before a run starts, so a bad
+/// `--checkpoint` fails at once.
 pub fn check_writable(path: &Path) -> Result<(), CheckpointError> {
+    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| io_err(path, e))?;
+    }
     let tmp = temporary_path(path);
     std::fs::File::create(&tmp).map_err(|e| io_err(path, e))?;
     let _ = std::fs::remove_file(&tmp);

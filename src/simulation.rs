@@ -125,8 +125,8 @@ pub struct RunSummary {
     pub extreme_writhe: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
-    /// The step this run continued from, when it resumed a checkpoint.
-    pub resumed_from: Option<u64>,
+    /// The step and time this run continued from, when it resumed a checkpoint.
+    pub resumed_from: Option<(u64, f64)>,
 }
 
 /// The clock, the stop criteria and the recording schedule around a [`Model`].
@@ -156,7 +156,7 @@ pub struct Simulation {
     /// Accumulated figures of the run this one continues (set by
     /// [`Simulation::resume`]).
     resumed: Option<RunProgress>,
-    resumed_step: u64,
+    resumed_step: (u64, f64),
     previous: Rod,
 }
 
@@ -177,7 +177,7 @@ impl Simulation {
             checkpoint: None,
             checkpoints_written: 0,
             resumed: None,
-            resumed_step: 0,
+            resumed_step: (0, 0.0),
             previous,
         }
     }
@@ -198,7 +198,7 @@ impl Simulation {
         }
         let mut sim = Simulation::new(model, time_step, stop);
         sim.resumed = Some(checkpoint.header.progress);
-        sim.resumed_step = checkpoint.header.steps;
+        sim.resumed_step = (checkpoint.header.steps, checkpoint.state.time);
         Some(sim)
     }
 

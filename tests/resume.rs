@@ -99,7 +99,7 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         ..Default::default()
     };
     let (s2, _) = run_scene(&resumed_scene, &second, None).expect("resumed part");
-    assert_eq!(s2.resumed_from, Some(n));
+    assert_eq!(s2.resumed_from.map(|r| r.0), Some(n));
     let whole_end = dir.path().join("end-whole.ckpt");
     let whole = RunOptions {
         steps: Some(total),
@@ -342,9 +342,11 @@ fn bad_checkpoints_and_flags_are_refused_in_one_line() {
     one_line_exit_2(&ibrod(d, &["run", "--resume", "flipped.ckpt"]), &["checksum"]);
     one_line_exit_2(&ibrod(d, &["run", "--resume", "missing.ckpt"]), &["--resume", "missing.ckpt"]);
     one_line_exit_2(&ibrod(d, &["run", "loop", "--resume", "good.ckpt"]), &["--resume"]);
+    // A directory that cannot be made (a file is in the way).
+    std::fs::write(d.join("a-file"), b"x").unwrap();
     one_line_exit_2(
-        &ibrod(d, &["run", "--checkpoint", "no/such/dir/x.ckpt", "--steps", "1"]),
-        &["--checkpoint", "no/such/dir/x.ckpt"],
+        &ibrod(d, &["run", "--checkpoint", "a-file/x.ckpt", "--steps", "1"]),
+        &["--checkpoint", "a-file/x.ckpt"],
     );
     one_line_exit_2(
         &ibrod(d, &["run", "--checkpoint-every", "10", "--steps", "1"]),
@@ -380,7 +382,7 @@ fn a_study_point_continues_from_its_checkpoint() {
         ..Default::default()
     };
     let (resumed, _) = run_resumable(&scene, &opts, Some(dir.path()), None).expect("resumed");
-    assert_eq!(resumed.resumed_from, Some(20));
+    assert_eq!(resumed.resumed_from.map(|r| r.0), Some(20));
     assert!(!ck.exists(), "a finished point removes its checkpoint");
     let (whole, _) = run_scene(&scene, &opts, None).expect("whole");
     assert_eq!(summary_bits(&resumed), summary_bits(&whole));

@@ -247,7 +247,12 @@ pub fn with_step_halving<T>(
 pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> String {
     let e = &s.energies;
     let mut out = String::new();
-    let rate = s.steps as f64 / s.wall_seconds.max(1e-9);
+    // Rates are of the steps this process ran (a resumed run started later).
+    let (ran, t0) = match s.resumed_from {
+        Some((n, t)) => (s.steps - n, t),
+        None => (s.steps, 0.0),
+    };
+    let rate = ran as f64 / s.wall_seconds.max(1e-9);
     out += &format!("scene        {} — {}\n", scene.name, scene.description);
     out += &format!(
         "run          {} steps to t = {:.4} s in {:.2} s wall ({:.1} steps/s, {:.3} sim s per wall s)\n",
@@ -255,7 +260,7 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         s.time,
         s.wall_seconds,
         rate,
-        s.time / s.wall_seconds.max(1e-9)
+        (s.time - t0) / s.wall_seconds.max(1e-9)
     );
     if let TimeStep::Auto { .. } = scene.time_step {
         out += &format!(
@@ -266,8 +271,8 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     if let Some(why) = &s.stopped_early {
         out += &format!("stopped      early: {why}\n");
     }
-    if let Some(step) = s.resumed_from {
-        out += &format!("resumed      from a checkpoint at step {step}\n");
+    if let Some((step, t)) = s.resumed_from {
+        out += &format!("resumed      from a checkpoint at step {step} (t = {t:.4} s)\n");
     }
     out += &format!(
         "energy       bend {:.6e}  twist {:.6e}  shear {:.3e}  stretch {:.3e}  elastic {:.6e}  kinetic {:.3e}\n",
@@ -338,11 +343,11 @@ pub fn summary_json(
         "steps": s.steps,
         "time": s.time,
         "wall_seconds": s.wall_seconds,
-        "steps_per_second": s.steps as f64 / s.wall_seconds.max(1e-9),
+        "steps_per_second": (s.steps - s.resumed_from.map_or(0, |r| r.0)) as f64 / s.wall_seconds.max(1e-9),
         "dt_min": s.dt_range.0,
         "dt_max": s.dt_range.1,
         "stopped_early": s.stopped_early,
-        "resumed_from": s.resumed_from,
+        "resumed_from": s.resumed_from.map(|(step, time)| json!({"step": step, "time": time})),
         "energy": {
             "bend": e.elastic.bend, "twist": e.elastic.twist, "shear": e.elastic.shear,
             "stretch": e.elastic.stretch, "elastic": e.elastic.total(), "kinetic": e.kinetic, "total": e.total(),
