@@ -299,6 +299,32 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
 }
 
 #[test]
+fn converge_reports_the_finished_scheme_and_names_the_failed_level() {
+    // At 32³ (c = h) dt = 0.1 s holds for the midpoint scheme to t = 6 s and
+    // not for euler: midpoint's table is printed, euler's failure named.
+    let dir = common::tempdir().expect("tempdir");
+    let out = ibrod(
+        dir.path(),
+        &[
+            "converge", "loop", "--set", "fluid.grid=32", "--set", "kernel.width=0.3125",
+            "--set", "rod.points=60", "--steps", "0.1,0.05", "--schemes", "midpoint,euler",
+            "--time", "6",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stdout.contains("scheme midpoint") && stdout.contains("dt 1.00e-1 → dt 5.00e-2"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("scheme euler, level N = 32, M = 60, dt = 1e-1 s: unstable"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn converge_with_steps_measures_the_order_of_each_scheme() {
     let dir = common::tempdir().expect("tempdir");
     let out = ibrod(

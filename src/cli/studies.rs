@@ -490,6 +490,12 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
             println!("wrote {}", out.display());
         }
     }
+    if results.iter().any(|r| r.failed.is_some()) {
+        for r in results.iter().filter_map(|r| r.failed.as_ref()) {
+            eprintln!("ibrod: converge: {r}");
+        }
+        return Ok(ExitCode::from(1));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

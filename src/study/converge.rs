@@ -83,6 +83,9 @@ pub struct ConvergeResult {
     pub differences: Vec<Difference>,
     /// True when only the step is refined, on one grid.
     pub temporal: bool,
+    /// The level whose run failed (the study stops there and reports the
+    /// levels before it).
+    pub failed: Option<String>,
 }
 
 impl ConvergeResult {
@@ -107,7 +110,7 @@ impl ConvergeResult {
                 "temporal convergence of scheme {} at t = {} s on one grid ({}³, c = {} cm): the step halves\n",
                 self.scheme,
                 self.time,
-                self.runs.first().map_or(0, |r| r.grid),
+                self.runs.first().map_or("?".to_string(), |r| r.grid.to_string()),
                 self.kernel_width
             )
         } else {
@@ -162,6 +165,12 @@ impl ConvergeResult {
                 r.grid, r.points, r.dt, r.steps, r.wall_seconds, err
             );
         }
+        if let Some(f) = &self.failed {
+            s += &format!(
+                "failed: {f}; {}\n",
+                if self.runs.is_empty() { "no level finished" } else { "the levels above finished" }
+            );
+        }
         s
     }
 
@@ -175,6 +184,7 @@ impl ConvergeResult {
                 "coarse_dt": d.coarse_dt, "fine_dt": d.fine_dt,
                 "components": d.components, "total": d.total})).collect::<Vec<_>>(),
             "ratios": self.ratios().iter().map(|(c, t)| json!({"components": c, "total": t})).collect::<Vec<_>>(),
+            "failed": self.failed,
         })
     }
 }
@@ -305,6 +315,7 @@ pub fn converge(
     }
     let mut runs = Vec::new();
     let mut differences = Vec::new();
+    let mut failed = None;
     let mut previous: Option<(Grid, f64, VectorField)> = None;
     // (N, M, dt) per level: the paper's test refines all three; the
     // temporal study keeps the scene's grid and points.
@@ -334,7 +345,16 @@ pub fn converge(
         let mut sim = simulation(&scene, &opts)?;
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
-        let summary = sim.run(&run_info(&scene), &mut [], None)?;
+        let summary = match sim.run(&run_info(&scene), &mut [], None) {
+            Ok(s) => s,
+            Err(e) => {
+                failed = Some(format!(
+                    "scheme {}, level N = {n}, M = {m}, dt = {dt:e} s: {e}",
+                    scene.model.scheme.name()
+                ));
+                break;
+            }
+        };
         let run = GridRun {
             scheme: scene.model.scheme.name(),
             grid: n,
@@ -369,5 +389,6 @@ pub fn converge(
         runs,
         differences,
         temporal,
+        failed,
     })
 }
