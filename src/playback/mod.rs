@@ -152,6 +152,11 @@ pub fn read_pieces(paths: &[PathBuf]) -> Result<Recording, RecordError> {
     for p in paths {
         pieces.push(read_recording(p)?);
     }
+    join_pieces(pieces)
+}
+
+/// Joins recordings read by [`read_pieces`] (see there).
+pub fn join_pieces(mut pieces: Vec<Recording>) -> Result<Recording, RecordError> {
     let first_step = |r: &Recording| r.step_range().map(|(a, _)| a).unwrap_or(0);
     pieces.sort_by_key(first_step);
     let mut pieces = pieces.into_iter();
@@ -410,7 +415,12 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
         let _ = writeln!(
             out,
             "{k:>5} | {} | {d1:>41} | {d2:>41} | {d3:>41} | {strain:>41}",
-            v3(f.positions[k])
+            // --point was checked against the first frame only: a frame of a
+            // damaged file may hold fewer points.
+            f.positions
+                .get(k)
+                .map(|x| v3(*x))
+                .unwrap_or_else(|| format!("{:^41}", "-"))
         );
     }
     match rec.scalar_row(f.step) {
@@ -654,6 +664,57 @@ mod tests {
             ..Default::default()
         };
         assert!(inspect_recording(&rec, &o).is_err());
+    }
+
+    #[test]
+    fn a_later_frame_with_fewer_points_does_not_panic_inspect() {
+        let mut rec = sample();
+        rec.geometry[2].positions.truncate(1);
+        rec.geometry[2].triads.truncate(1);
+        for (step, json) in [(6, false), (6, true)] {
+            let o = InspectOptions {
+                step: Some(step),
+                point: Some(1),
+                json,
+                ..Default::default()
+            };
+            let text = inspect_recording(&rec, &o).expect("no panic");
+            assert!(text.contains('-') || text.contains("null"), "{text}");
+        }
+        let o = InspectOptions {
+            point: Some(1),
+            ..Default::default()
+        };
+        inspect_recording(&rec, &o).expect("no panic");
+    }
+
+    #[test]
+    fn pieces_of_a_resumed_run_join_after_the_previous_last_step() {
+        let mut a = sample();
+        a.scalars = [0u64, 3, 6]
+            .iter()
+            .map(|&step| ScalarRow {
+                step,
+                time: step as f64,
+                ..Default::default()
+            })
+            .collect();
+        let mut b = a.clone();
+        for g in &mut b.geometry {
+            g.step += 6;
+        }
+        for r in &mut b.scalars {
+            r.step += 6;
+        }
+        b.truncated = true;
+        // Joined in step order whatever the order given; step 6 only once.
+        let joined = join_pieces(vec![b.clone(), a.clone()]).expect("join");
+        let steps: Vec<u64> = joined.scalars.iter().map(|r| r.step).collect();
+        assert_eq!(steps, [0, 3, 6, 9, 12]);
+        assert!(joined.truncated, "the last piece decides");
+        let mut other = b;
+        other.scene_toml = "name = \"other\"".into();
+        assert!(join_pieces(vec![a, other]).is_err());
     }
 
     #[test]

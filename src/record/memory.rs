@@ -6,7 +6,7 @@ use crate::error::RecordError;
 use glam::{DMat3, DVec3};
 
 /// One scalar row.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct ScalarRow {
     /// Step.
     pub step: u64,
