@@ -470,41 +470,68 @@ pub fn critical_twist(
     // Validate the settings once before spending time.
     probe_scene(o, o.lo)?.validate()?;
     let mut probes = Vec::new();
-    let mut run = |t: f64, probes: &mut Vec<Probe>| -> Result<bool, StudyError> {
+    let outcome = bisect(o.lo, o.hi, o.tol, &mut |t| {
         let p = probe(o, t)?;
         log(&p);
         let b = p.buckled;
         probes.push(p);
         Ok(b)
+    })?;
+    let (bracket, note) = match outcome {
+        Bisection::Bracket(lo, hi) => (Some((lo, hi)), None),
+        Bisection::BuckledAtLo => (
+            None,
+            Some(format!("already buckled at lo = {}pi (tau_c < lo)", o.lo)),
+        ),
+        Bisection::RelaxedAtHi => (
+            None,
+            Some(format!("still relaxed at hi = {}pi (tau_c > hi)", o.hi)),
+        ),
     };
-    let mut result = CriticalResult {
+    Ok(CriticalResult {
         options: o.clone(),
-        bracket: None,
-        probes: Vec::new(),
-        note: None,
-    };
-    if run(o.lo, &mut probes)? {
-        result.note = Some(format!("already buckled at lo = {}pi (tau_c < lo)", o.lo));
-        result.probes = probes;
-        return Ok(result);
+        bracket,
+        probes,
+        note,
+    })
+}
+
+/// How a bisection ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Bisection {
+    /// `lo` relaxed, `hi` buckled, `hi - lo <= tol`.
+    Bracket(f64, f64),
+    /// The first probe, at `lo`, buckled.
+    BuckledAtLo,
+    /// The second probe, at `hi`, relaxed.
+    RelaxedAtHi,
+}
+
+/// The bisection rule of [`RULE`] on any probe: `buckles(τ/π)` runs a probe
+/// and says whether it buckled. Probes `lo`, then `hi`, then midpoints,
+/// keeping `lo` relaxed and `hi` buckled until `hi - lo <= tol`.
+pub fn bisect(
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    buckles: &mut dyn FnMut(f64) -> Result<bool, StudyError>,
+) -> Result<Bisection, StudyError> {
+    if buckles(lo)? {
+        return Ok(Bisection::BuckledAtLo);
     }
-    if !run(o.hi, &mut probes)? {
-        result.note = Some(format!("still relaxed at hi = {}pi (tau_c > hi)", o.hi));
-        result.probes = probes;
-        return Ok(result);
+    if !buckles(hi)? {
+        return Ok(Bisection::RelaxedAtHi);
     }
-    let (mut lo, mut hi) = (o.lo, o.hi);
-    while hi - lo > o.tol * (1.0 + 1e-9) {
+    let (mut lo, mut hi) = (lo, hi);
+    while hi - lo > tol * (1.0 + 1e-9) {
         let mid = 0.5 * (lo + hi);
-        if run(mid, &mut probes)? {
+        if buckles(mid)? {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    result.bracket = Some((lo, hi));
-    result.probes = probes;
-    Ok(result)
+    Ok(Bisection::Bracket(lo, hi))
 }
 
 #[cfg(test)]
@@ -523,6 +550,46 @@ mod tests {
             time_step: 0.01,
             wall_seconds: 1.0,
         }
+    }
+
+    #[test]
+    fn bisection_brackets_a_threshold_within_tol_in_the_fewest_probes() {
+        for threshold in [1.01, 2.0, 3.3, 4.99] {
+            let mut probed = Vec::new();
+            let r = bisect(1.0, 5.0, 0.05, &mut |t| {
+                probed.push(t);
+                Ok(t >= threshold)
+            })
+            .unwrap();
+            let Bisection::Bracket(lo, hi) = r else {
+                panic!("{threshold}: {r:?}")
+            };
+            assert!(lo < threshold && threshold <= hi, "{threshold}: [{lo}, {hi}]");
+            assert!(hi - lo <= 0.05 * (1.0 + 1e-9));
+            // lo, hi, then ⌈log2(4 / 0.05)⌉ = 7 midpoints.
+            assert_eq!(probed.len(), 9, "{threshold}: {probed:?}");
+            assert_eq!(&probed[..2], &[1.0, 5.0]);
+        }
+        assert_eq!(
+            bisect(1.0, 5.0, 0.05, &mut |_| Ok(true)).unwrap(),
+            Bisection::BuckledAtLo
+        );
+        assert_eq!(
+            bisect(1.0, 5.0, 0.05, &mut |_| Ok(false)).unwrap(),
+            Bisection::RelaxedAtHi
+        );
+        // A probe's error ends the bisection with that error.
+        let mut n = 0;
+        let e = bisect(1.0, 5.0, 0.05, &mut |t| {
+            n += 1;
+            if t > 2.0 && t < 5.0 {
+                Err(StudyError::Interrupted)
+            } else {
+                Ok(t >= 5.0)
+            }
+        });
+        assert!(matches!(e, Err(StudyError::Interrupted)));
+        assert_eq!(n, 3);
     }
 
     #[test]
