@@ -302,10 +302,12 @@ fn midpoint_keeps_the_elastic_energy_of_the_loop_falling() {
             e.len() - 1,
             summary.contacts
         );
-        (up.len(), summary)
+        (worst, summary)
     };
-    let (euler_rises, euler) = rises(Scheme::Euler);
-    let (midpoint_rises, midpoint) = rises(Scheme::Midpoint);
+    // Euler's one-step rises (its first-order error in the transient) are
+    // printed, not pinned: a better euler must not fail this test.
+    let (_, euler) = rises(Scheme::Euler);
+    let (midpoint_worst, midpoint) = rises(Scheme::Midpoint);
     assert_eq!(euler.contacts.len(), 1, "euler: {:?}", euler.contacts);
     assert_eq!(
         midpoint.contacts.len(),
@@ -313,9 +315,10 @@ fn midpoint_keeps_the_elastic_energy_of_the_loop_falling() {
         "midpoint: {:?}",
         midpoint.contacts
     );
-    assert!(euler_rises > 0, "euler: the elastic energy never rose");
-    assert_eq!(
-        midpoint_rises, 0,
-        "midpoint: the elastic energy rose in {midpoint_rises} steps"
+    // Tolerance: a rise of 1e-9 of E(0) (0.1 µg cm²/s²) is round-off in the
+    // 95 g cm²/s² of twist; euler's rises are 1e-4..3e-3 of E(0).
+    assert!(
+        midpoint_worst < 1e-9,
+        "midpoint: the elastic energy rose by {midpoint_worst:.2e} of E(0) in one step"
     );
 }
