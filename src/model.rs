@@ -104,6 +104,11 @@ pub struct RodGeometry {
     /// method.md §5; a fraction of `h` breaks the rod's mirror symmetry
     /// with the grid).
     pub offset: DVec3,
+    /// Amplitude of the random seed of every point (cm) and triad (rad),
+    /// [`crate::rod::noise`]; zero: none.
+    pub noise: f64,
+    /// Seed of the random perturbation.
+    pub noise_seed: u64,
 }
 
 impl Default for RodGeometry {
@@ -113,6 +118,8 @@ impl Default for RodGeometry {
             points: 120,
             perturbation: 1e-4,
             offset: DVec3::ZERO,
+            noise: 0.0,
+            noise_seed: 1,
         }
     }
 }
@@ -243,12 +250,15 @@ impl Model {
     pub fn new(config: ModelConfig) -> Self {
         let g = config.grid;
         let centre = DVec3::splat(g.side / 2.0) + config.geometry.offset;
-        let rod = initial::perturbed_straight(
+        let mut rod = initial::perturbed_straight(
             config.geometry.length,
             config.geometry.points,
             config.geometry.perturbation,
             centre,
         );
+        if config.geometry.noise > 0.0 {
+            crate::rod::noise::add_noise(&mut rod, config.geometry.noise, config.geometry.noise_seed);
+        }
         Self::with_rod(config, rod)
     }
 

@@ -167,6 +167,20 @@ pub const SCHEMA: &[KeySpec] = &[
         doc: "offset [x, y, z] of the rod's centre from the box centre (each within ±box/2)",
     },
     KeySpec {
+        key: "rod.noise",
+        kind: Kind::Number,
+        unit: "cm, rad",
+        default: "0.0",
+        doc: "amplitude of a random perturbation of every point (cm) and triad (radians), on top of ε; a seed with every wavelength",
+    },
+    KeySpec {
+        key: "rod.noise_seed",
+        kind: Kind::Integer,
+        unit: "",
+        default: "1",
+        doc: "seed of rod.noise (SplitMix64; the same seed gives the same bits)",
+    },
+    KeySpec {
         key: "kernel.width",
         kind: Kind::Width,
         unit: "cm",
@@ -671,6 +685,24 @@ impl Scene {
             }
             o
         };
+        let noise = self.number("rod.noise");
+        if !(0.0..=0.1).contains(&noise) {
+            return Err(invalid(
+                "rod.noise",
+                describe(&self.values["rod.noise"]),
+                "must be in [0, 0.1] (cm for positions, radians for triads)".into(),
+            ));
+        }
+        let noise_seed = match &self.values["rod.noise_seed"] {
+            toml::Value::Integer(i) if *i >= 0 => *i as u64,
+            v => {
+                return Err(invalid(
+                    "rod.noise_seed",
+                    describe(v),
+                    "must be a whole number >= 0".into(),
+                ))
+            }
+        };
         let time_step = match &self.values["time.step"] {
             toml::Value::String(s) if s == "auto" => TimeStep::auto(),
             v => match value_number(v) {
@@ -761,6 +793,8 @@ impl Scene {
                     points,
                     perturbation,
                     offset,
+                    noise,
+                    noise_seed,
                 },
                 scheme,
             },

@@ -115,6 +115,9 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
         &["record.streams", "centerline"],
     );
     bad(&["run", "--set", "record.every=0"], &["record.every"]);
+    bad(&["run", "--set", "rod.noise=-1e-4"], &["rod.noise", "-0.0001", "[0, 0.1]"]);
+    bad(&["run", "--set", "rod.noise_seed=-3"], &["rod.noise_seed", "-3", ">= 0"]);
+    bad(&["run", "--set", "rod.noise_seed=1.5"], &["rod.noise_seed", "whole number"]);
     bad(
         &["run", "--set", "rod.offset=[0.1, 0.2]"],
         &["rod.offset", "three numbers"],
@@ -296,6 +299,30 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
         assert!(!rec.truncated, "{f} must be finished");
         assert!(rec.geometry.len() >= 2, "{f}: first and last frames");
     }
+}
+
+#[test]
+fn rod_noise_is_reproducible_from_its_seed() {
+    let dir = common::tempdir().expect("tempdir");
+    let run = |seed: &str, name: &str| {
+        let out = ibrod(
+            dir.path(),
+            &[
+                "run", "loop", "--set", "fluid.grid=16", "--set", "kernel.width=0.625",
+                "--set", "rod.points=24", "--set", "rod.noise=1e-3", "--set",
+                &format!("rod.noise_seed={seed}"), "--steps", "20", "--quiet",
+                "--checkpoint", name,
+            ],
+        );
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let b = std::fs::read(dir.path().join(name)).expect("checkpoint");
+        // The state between the header (which names the scene, seed
+        // included) and the CRC (which covers the header).
+        let n = 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
+        b[n..b.len() - 4].to_vec()
+    };
+    assert!(run("5", "a.ckpt") == run("5", "b.ckpt"), "same seed, same bits");
+    assert!(run("5", "a.ckpt") != run("6", "c.ckpt"), "another seed, another state");
 }
 
 #[test]

@@ -4,6 +4,7 @@ pub mod energy;
 pub mod initial;
 pub mod loads;
 pub mod material;
+pub mod noise;
 
 pub use energy::ElasticEnergy;
 use glam::{DMat3, DQuat, DVec3};
