@@ -33,7 +33,8 @@ pub enum Stage {
 }
 
 impl Stage {
-    /// Every stage in step order.
+    /// Every stage, in the order of the bench table (the step itself runs
+    /// them in the order of [`Model::step`]).
     pub const ALL: [Stage; 8] = [
         Stage::RodLoads,
         Stage::Spread,

@@ -532,7 +532,8 @@ impl Simulation {
         }
         if total > cap {
             return Some(format!(
-                "the total energy grew to {total:.3e} (over {cap:.3e}, 1000× its start)"
+                "the total energy grew to {total:.3e} (over {cap:.3e}, {}× its start)",
+                self.guard.energy_factor
             ));
         }
         None

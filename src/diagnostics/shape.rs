@@ -147,7 +147,7 @@ pub fn classify(positions: &[DVec3], sites: &[ContactSite], mean_curvature: f64)
         0 => {}
         1 => return Shape::Loop,
         _ => {
-            // Nested: each later site lies inside the span of the first.
+            // Nested: every site lies inside the span of the widest one.
             let outer = sites
                 .iter()
                 .max_by(|a, b| (a.second - a.first).cmp(&(b.second - b.first)))

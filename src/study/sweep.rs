@@ -34,7 +34,7 @@ fn bad(flag: &str, value: &str, allowed: &str) -> StudyError {
     }
 }
 
-/// Formats `v` without floating-point noise (12 significant decimals).
+/// Formats `v` without floating-point noise (rounded to 9 decimal places).
 pub fn clean_number(v: f64) -> String {
     let r = (v * 1e9).round() / 1e9;
     if r == 0.0 {

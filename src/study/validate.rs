@@ -376,9 +376,6 @@ fn r1(st: &Settings) -> Result<RowOut, StudyError> {
     ))
 }
 
-fn radius_of(positions: &[DVec3]) -> Option<HelixFit> {
-    fit_helix(positions)
-}
 
 fn r2(st: &Settings) -> Result<RowOut, StudyError> {
     let tol = if st.mode == Mode::Quick { 0.10 } else { 0.05 };
@@ -393,7 +390,7 @@ fn r2(st: &Settings) -> Result<RowOut, StudyError> {
             st.t_end,
             false,
         )?;
-        let fit = radius_of(&r.positions);
+        let fit = fit_helix(&r.positions);
         let rad = fit.map(|f| f.radius).unwrap_or(f64::NAN);
         let err = (rad * kappa - 1.0).abs();
         ok &= err <= tol;
@@ -580,7 +577,7 @@ fn helix_point(
     ];
     sets.extend(extra.iter().cloned());
     let r = run(st, "helix", &sets, st.end_for(mu), false)?;
-    let fit = radius_of(&r.positions);
+    let fit = fit_helix(&r.positions);
     Ok((fit, r.summary.shape.name().to_string(), r.command))
 }
 
