@@ -403,25 +403,7 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
         None => (0..f.positions.len()).collect(),
     };
     for k in range {
-        let (d1, d2, d3) = match f.triads.get(k) {
-            Some(d) => (v3(d.x_axis), v3(d.y_axis), v3(d.z_axis)),
-            None => ("-".to_string(), "-".to_string(), "-".to_string()),
-        };
-        let strain = f
-            .strains
-            .get(k)
-            .map(|o| v3(*o))
-            .unwrap_or_else(|| "-".to_string());
-        let _ = writeln!(
-            out,
-            "{k:>5} | {} | {d1:>41} | {d2:>41} | {d3:>41} | {strain:>41}",
-            // --point was checked against the first frame only: a frame of a
-            // damaged file may hold fewer points.
-            f.positions
-                .get(k)
-                .map(|x| v3(*x))
-                .unwrap_or_else(|| format!("{:^41}", "-"))
-        );
+        let _ = writeln!(out, "{k:>5} | {}", point_columns(f, k));
     }
     match rec.scalar_row(f.step) {
         Some(r) => {
@@ -450,6 +432,20 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
     }
 }
 
+/// `X | D1 | D2 | D3 | Ω` of point `k` of a frame; `-` where the frame has
+/// no such point (`--point` is checked against the first frame only, and a
+/// frame of a damaged file may hold fewer points).
+fn point_columns(f: &GeometryFrame, k: usize) -> String {
+    let dash = || format!("{:>41}", "-");
+    let (d1, d2, d3) = match f.triads.get(k) {
+        Some(d) => (v3(d.x_axis), v3(d.y_axis), v3(d.z_axis)),
+        None => (dash(), dash(), dash()),
+    };
+    let strain = f.strains.get(k).map(|o| v3(*o)).unwrap_or_else(dash);
+    let x = f.positions.get(k).map(|x| v3(*x)).unwrap_or_else(dash);
+    format!("{x} | {d1:>41} | {d2:>41} | {d3:>41} | {strain:>41}")
+}
+
 fn point_text(out: &mut String, rec: &Recording, k: usize) {
     let _ = writeln!(
         out,
@@ -463,25 +459,7 @@ fn point_text(out: &mut String, rec: &Recording, k: usize) {
         "step", "t (s)", "X (cm)", "D1", "D2", "D3", "Omega1..3 (1/cm)"
     );
     for f in &rec.geometry {
-        let (d1, d2, d3) = match f.triads.get(k) {
-            Some(d) => (v3(d.x_axis), v3(d.y_axis), v3(d.z_axis)),
-            None => ("-".to_string(), "-".to_string(), "-".to_string()),
-        };
-        let strain = f
-            .strains
-            .get(k)
-            .map(|o| v3(*o))
-            .unwrap_or_else(|| "-".to_string());
-        let x = f
-            .positions
-            .get(k)
-            .map(|x| v3(*x))
-            .unwrap_or_else(|| "-".to_string());
-        let _ = writeln!(
-            out,
-            "{:>8} {:>14.9} | {x} | {d1:>41} | {d2:>41} | {d3:>41} | {strain:>41}",
-            f.step, f.time
-        );
+        let _ = writeln!(out, "{:>8} {:>14.9} | {}", f.step, f.time, point_columns(f, k));
     }
 }
 

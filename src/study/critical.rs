@@ -14,7 +14,6 @@ use crate::study::sweep::clean_number;
 use crate::study::sweep::{checkpoint_dir, read_results};
 use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
 use serde_json::{json, Value};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -327,12 +326,7 @@ pub fn run_map(
         };
         if let Some(out) = &map.out {
             let line = json!({"pair": index, "id": id, "key": key, "result": r.json()});
-            let mut f = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(out)
-                .map_err(|e| io(out, e))?;
-            writeln!(f, "{line}").and_then(|_| f.flush()).map_err(|e| io(out, e))?;
+            crate::study::sweep::append_result(out, &line)?;
         }
         report.results.push(r);
         if o.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
@@ -346,21 +340,16 @@ pub fn run_map(
 /// Joins the results files of a map's shards: every pair once (the first
 /// record of a pair found twice), in pair order.
 pub fn merge_map(inputs: &[PathBuf]) -> Result<Vec<CriticalResult>, StudyError> {
-    let mut seen = std::collections::HashSet::new();
     let mut all = Vec::new();
-    for p in inputs {
-        if !p.exists() {
-            return Err(io(p, "no such file"));
-        }
-        for r in read_results(p)? {
-            let id = r["id"].as_str().unwrap_or_default().to_string();
-            let pair = r["pair"].as_u64().unwrap_or(u64::MAX);
-            let res = CriticalResult::from_json(&r["result"])
-                .ok_or_else(|| io(p, format!("unreadable result for {id}")))?;
-            if seen.insert(id) {
-                all.push((pair, res));
-            }
-        }
+    for r in crate::study::sweep::read_shards(inputs)? {
+        let id = r["id"].as_str().unwrap_or_default();
+        let res = CriticalResult::from_json(&r["result"]).ok_or_else(|| {
+            io(
+                inputs.first().map(|p| p.as_path()).unwrap_or(Path::new("")),
+                format!("unreadable result for {id}"),
+            )
+        })?;
+        all.push((r["pair"].as_u64().unwrap_or(u64::MAX), res));
     }
     all.sort_by_key(|(pair, _)| *pair);
     Ok(all.into_iter().map(|(_, r)| r).collect())

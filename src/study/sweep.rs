@@ -626,9 +626,11 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
     std::fs::write(path, out).map_err(|e| io(path, e))
 }
 
-/// Joins shard result files into one (a point present twice keeps its first
-/// record), sorted by point index; returns the number of points written.
-pub fn merge(inputs: &[PathBuf], out: &Path, csv: Option<&Path>) -> Result<usize, StudyError> {
+/// The records of a study's shard files (the results format of sweep,
+/// critical-twist and validate: JSON lines with an `id`), every id once (a
+/// record found twice keeps its first), in the order read. A missing file is
+/// an error: a shard that never ran must not pass for an empty one.
+pub fn read_shards(inputs: &[PathBuf]) -> Result<Vec<Value>, StudyError> {
     let mut seen = HashSet::new();
     let mut all = Vec::new();
     for p in inputs {
@@ -642,6 +644,26 @@ pub fn merge(inputs: &[PathBuf], out: &Path, csv: Option<&Path>) -> Result<usize
             }
         }
     }
+    Ok(all)
+}
+
+/// Appends one record to a results file and flushes it (a record is either
+/// whole in the file or not there: [`read_results`] skips a torn last line).
+pub fn append_result(path: &Path, record: &Value) -> Result<(), StudyError> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| io(path, e))?;
+    writeln!(f, "{record}")
+        .and_then(|_| f.flush())
+        .map_err(|e| io(path, e))
+}
+
+/// Joins shard result files into one (a point present twice keeps its first
+/// record), sorted by point index; returns the number of points written.
+pub fn merge(inputs: &[PathBuf], out: &Path, csv: Option<&Path>) -> Result<usize, StudyError> {
+    let mut all = read_shards(inputs)?;
     all.sort_by_key(|r| r["point"].as_u64().unwrap_or(u64::MAX));
     let mut text = String::new();
     for r in &all {

@@ -1113,11 +1113,10 @@ pub fn validate(
 pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError> {
     let mut settings: Option<(Settings, String)> = None;
     let mut rows: Vec<RowResult> = Vec::new();
-    for p in inputs {
-        if !p.exists() {
-            return Err(io_error(p, "no such file"));
-        }
-        for line in crate::study::sweep::read_results(p)? {
+    let first = inputs.first().map(|p| p.as_path()).unwrap_or(std::path::Path::new(""));
+    {
+        let p = first;
+        for line in crate::study::sweep::read_shards(inputs)? {
             let key = line["key"].as_str().unwrap_or_default().to_string();
             let mode = if line["mode"].as_str() == Some("quick") {
                 Mode::Quick
@@ -1134,16 +1133,14 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
                 Some((_, k)) if *k != key => {
                     return Err(io_error(
                         p,
-                        "holds rows made with other settings than the first file's",
+                        "the shard files hold rows made with different settings",
                     ))
                 }
                 _ => {}
             }
             let row = RowResult::from_json(&line["result"])
                 .ok_or_else(|| io_error(p, "unreadable row result"))?;
-            if !rows.iter().any(|r| r.row == row.row) {
-                rows.push(row);
-            }
+            rows.push(row);
         }
     }
     let Some((settings, _)) = settings else {
@@ -1212,18 +1209,10 @@ pub fn validate_study(
         }
         let row = run_row(&st, r)?;
         if let Some(p) = &o.out {
-            use std::io::Write;
             let line = json!({"id": r, "key": key,
                 "mode": if mode == Mode::Quick { "quick" } else { "full" },
                 "extra": st.extra, "result": row.json()});
-            let mut f = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(p)
-                .map_err(|e| io_error(p, e))?;
-            writeln!(f, "{line}")
-                .and_then(|_| f.flush())
-                .map_err(|e| io_error(p, e))?;
+            crate::study::sweep::append_result(p, &line)?;
         }
         log(&row);
         out.push(row);
