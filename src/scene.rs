@@ -209,6 +209,20 @@ pub const SCHEMA: &[KeySpec] = &[
         doc: "time-stepping scheme: euler (the paper's first order) or midpoint (Peskin's second order, two fluid solves per step)",
     },
     KeySpec {
+        key: "time.settle",
+        kind: Kind::Number,
+        unit: "",
+        default: "0.0",
+        doc: "end the run when the rod is at rest: the elastic energy changed by less than this fraction of itself over the last tenth of the run, and every point moves slower than time.settle_speed; time.end is the cap; 0: off",
+    },
+    KeySpec {
+        key: "time.settle_speed",
+        kind: Kind::Number,
+        unit: "cm/s",
+        default: "1e-3",
+        doc: "peak rod point speed below which a settling rod counts as at rest (with time.settle)",
+    },
+    KeySpec {
         key: "record.every",
         kind: Kind::Integer,
         unit: "steps",
@@ -297,6 +311,8 @@ pub struct ValidScene {
     pub triad_length: f64,
     /// Output files.
     pub outputs: Vec<PathBuf>,
+    /// The settle criterion (`time.settle`), if on.
+    pub settle: Option<crate::simulation::Settle>,
     /// The resolved scene as TOML.
     pub toml: String,
 }
@@ -717,6 +733,26 @@ impl Scene {
             },
         };
         let end_time = positive("time.end")?;
+        let settle_fraction = self.number("time.settle");
+        if !(0.0..1.0).contains(&settle_fraction) {
+            return Err(invalid(
+                "time.settle",
+                describe(&self.values["time.settle"]),
+                "must be in [0, 1): the relative change of the elastic energy over the last tenth of the run (0: off)".into(),
+            ));
+        }
+        let settle_speed = self.number("time.settle_speed");
+        if !(settle_speed > 0.0 && settle_speed.is_finite()) {
+            return Err(invalid(
+                "time.settle_speed",
+                describe(&self.values["time.settle_speed"]),
+                "must be a positive speed in cm/s".into(),
+            ));
+        }
+        let settle = (settle_fraction > 0.0).then_some(crate::simulation::Settle {
+            energy_change: settle_fraction,
+            speed: settle_speed,
+        });
         let scheme = match Scheme::from_name(&self.text("time.scheme")) {
             Some(s) => s,
             None => {
@@ -805,6 +841,7 @@ impl Scene {
             ribbon_width,
             triad_length,
             outputs,
+            settle,
             toml: self.to_toml(),
         })
     }

@@ -85,6 +85,21 @@ pub struct Progress {
     pub dt: f64,
 }
 
+/// When a run counts as at rest and ends before its end time (`time.settle`):
+/// the elastic energy changed by less than `energy_change` of itself since
+/// 0.9 t (the last tenth of the run), and no rod point moves faster than
+/// `speed`. Checked every step once t ≥ 1 s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settle {
+    /// Largest relative change of the elastic energy over the last tenth.
+    pub energy_change: f64,
+    /// Largest rod point speed, cm/s.
+    pub speed: f64,
+}
+
+/// The reason [`RunSummary::stopped_early`] gives for a run that settled.
+pub const SETTLED: &str = "settled (at rest)";
+
 /// Where and how often a run writes its checkpoint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CheckpointPlan {
@@ -127,6 +142,9 @@ pub struct RunSummary {
     pub stopped_early: Option<String>,
     /// The step and time this run continued from, when it resumed a checkpoint.
     pub resumed_from: Option<(u64, f64)>,
+    /// With a settle criterion: `Some(true)` if the run ended at rest (at
+    /// [`RunSummary::time`]), `Some(false)` if it reached its end time first.
+    pub settled: Option<bool>,
 }
 
 /// The clock, the stop criteria and the recording schedule around a [`Model`].
@@ -151,6 +169,8 @@ pub struct Simulation {
     pub track_writhe: bool,
     /// Checkpoints to write (at a wall-clock cadence and at the end).
     pub checkpoint: Option<CheckpointPlan>,
+    /// End the run when the rod is at rest.
+    pub settle: Option<Settle>,
     /// Checkpoints written by the last [`Simulation::run`].
     pub checkpoints_written: u64,
     /// Accumulated figures of the run this one continues (set by
@@ -175,6 +195,7 @@ impl Simulation {
             flush_interval: Duration::from_secs(1),
             track_writhe: false,
             checkpoint: None,
+            settle: None,
             checkpoints_written: 0,
             resumed: None,
             resumed_step: (0, 0.0),
@@ -366,6 +387,9 @@ impl Simulation {
         let mut extreme_writhe = acc.extreme_writhe;
         let mut stopped_early = None;
         self.checkpoints_written = 0;
+        // (t, E_elastic) of every step, for the settle criterion.
+        let mut history: Vec<(f64, f64)> = Vec::new();
+        let mut settled = self.settle.map(|_| false);
         let progress_of = |peak_speed: f64,
                            dt_range: (f64, f64),
                            peak_bend: (f64, f64),
@@ -451,6 +475,35 @@ impl Simulation {
                     extreme_writhe = Some(w);
                 }
             }
+            if let Some(settle) = self.settle {
+                let now = self.model.time();
+                let e = energies.elastic.total();
+                history.push((now, e));
+                if now >= 1.0 {
+                    let i = history.partition_point(|(t, _)| *t < 0.9 * now);
+                    let e_ref = history[i.min(history.len() - 1)].1;
+                    let speed = self
+                        .model
+                        .point_velocities()
+                        .iter()
+                        .map(|v| v.length())
+                        .fold(0.0, f64::max);
+                    if (e - e_ref).abs() <= settle.energy_change * e.abs() && speed < settle.speed {
+                        settled = Some(true);
+                        stopped_early = Some(SETTLED.to_string());
+                        if let Some(p) = progress.as_mut() {
+                            p(&Progress {
+                                step: steps,
+                                time: now,
+                                end_time,
+                                energy: energies.total(),
+                                dt,
+                            });
+                        }
+                        break;
+                    }
+                }
+            }
             if let Some(every) = self.checkpoint.as_ref().and_then(|c| c.every) {
                 if last_checkpoint.elapsed() >= every {
                     let p = progress_of(peak_speed, dt_range, peak_bend, extreme_writhe);
@@ -521,6 +574,7 @@ impl Simulation {
             peak_bend,
             extreme_writhe,
             stopped_early,
+            settled,
             resumed_from: self.resumed.map(|_| self.resumed_step),
         })
     }

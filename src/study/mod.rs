@@ -101,6 +101,7 @@ pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, S
         None => Simulation::new(model, scene.time_step, stop),
     };
     sim.checkpoint = opts.checkpoint.clone();
+    sim.settle = scene.settle;
     sim.every = scene.every;
     sim.streams = scene.streams;
     sim.interrupt = opts.interrupt.clone();
@@ -271,6 +272,11 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     if let Some(why) = &s.stopped_early {
         out += &format!("stopped      early: {why}\n");
     }
+    match s.settled {
+        Some(true) => out += &format!("settled      at rest at t = {:.4} s\n", s.time),
+        Some(false) => out += &format!("settled      no: not at rest by t = {:.4} s (the end time)\n", s.time),
+        None => {}
+    }
     if let Some((step, t)) = s.resumed_from {
         out += &format!("resumed      from a checkpoint at step {step} (t = {t:.4} s)\n");
     }
@@ -347,6 +353,7 @@ pub fn summary_json(
         "dt_min": s.dt_range.0,
         "dt_max": s.dt_range.1,
         "stopped_early": s.stopped_early,
+        "settled": s.settled,
         "resumed_from": s.resumed_from.map(|(step, time)| json!({"step": step, "time": time})),
         "energy": {
             "bend": e.elastic.bend, "twist": e.elastic.twist, "shear": e.elastic.shear,

@@ -318,6 +318,7 @@ pub fn run_point(
                 "steps": s.steps,
                 "wall_seconds": s.wall_seconds,
                 "stopped_early": s.stopped_early,
+                "settled": s.settled,
                 "error": Value::Null,
             });
             merge_into(&mut rec, extra);
