@@ -625,8 +625,13 @@ fn frame_shape(
     frame: &ibrod::record::memory::GeometryFrame,
     spacing: f64,
     width: f64,
+    closed: bool,
 ) -> ibrod::diagnostics::Shape {
-    let sites = ibrod::diagnostics::contact_sites(&frame.positions, spacing, width);
+    let sites = if closed {
+        ibrod::diagnostics::contact_sites_closed(&frame.positions, spacing, width)
+    } else {
+        ibrod::diagnostics::contact_sites(&frame.positions, spacing, width)
+    };
     let mean = frame
         .strains
         .iter()
@@ -670,7 +675,7 @@ fn cmd_render(args: RenderArgs) -> Result<ExitCode> {
     let scene = Scene::from_toml(&rec.scene_toml, &args.file.display().to_string())
         .and_then(|s| s.validate())?;
     let width = scene.model.kernel_cells as f64 * scene.model.grid.h;
-    let spacing = scene.model.geometry.length / (scene.model.geometry.points - 1) as f64;
+    let spacing = scene.model.geometry.spacing();
     let style = RenderStyle {
         tube_radius: width,
         triads: args.triads,
@@ -694,8 +699,16 @@ fn cmd_render(args: RenderArgs) -> Result<ExitCode> {
             &rec.scene_name,
             f,
             row_at(f.step),
-            Some(frame_shape(f, spacing, width)),
+            Some(frame_shape(f, spacing, width, rec.closed)),
         )
+    };
+    // A closed rod is drawn with its closing segment M-1 → 0.
+    let drawn = |f: &ibrod::record::memory::GeometryFrame| {
+        if rec.closed {
+            f.with_closing_segment()
+        } else {
+            f.clone()
+        }
     };
     if let Some(out) = &args.output {
         let frame = match (args.step, args.time) {
@@ -713,7 +726,7 @@ fn cmd_render(args: RenderArgs) -> Result<ExitCode> {
                 .unwrap_or(&rec.geometry[0]),
             _ => &rec.geometry[rec.geometry.len() - 1],
         };
-        render_frame(frame, &view, &style, &caption(frame)).write_png(out)?;
+        render_frame(&drawn(frame), &view, &style, &caption(frame)).write_png(out)?;
         println!(
             "wrote {} (step {}, t = {:.4} s)",
             out.display(),
@@ -728,7 +741,7 @@ fn cmd_render(args: RenderArgs) -> Result<ExitCode> {
             rec.geometry
                 .iter()
                 .step_by(args.every)
-                .map(|f| render_frame_with(f, &cam, &style, &caption(f))),
+                .map(|f| render_frame_with(&drawn(f), &cam, &style, &caption(f))),
             args.fps,
             gif,
         )?;

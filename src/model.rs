@@ -104,6 +104,28 @@ pub struct RodGeometry {
     /// method.md §5; a fraction of `h` breaks the rod's mirror symmetry
     /// with the grid).
     pub offset: DVec3,
+    /// A closed rod (issue 14): `M` segments, the last joining point `M - 1`
+    /// to point `0`; `length` is then the rest circumference `2π r0` and the
+    /// initial state is the twisted ring ([`initial::twisted_ring`]).
+    pub closed: bool,
+    /// Turns of twist `p` of the closed ring's initial triads.
+    pub ring_twist_turns: f64,
+}
+
+impl RodGeometry {
+    /// Rest spacing `ds`: `L / (M - 1)` for an open rod, `L / M` for a closed one.
+    pub fn spacing(&self) -> f64 {
+        if self.closed {
+            self.length / self.points.max(1) as f64
+        } else {
+            self.length / (self.points.max(2) - 1) as f64
+        }
+    }
+
+    /// Rest radius `r0 = L / 2π` of a closed rod, cm.
+    pub fn ring_rest_radius(&self) -> f64 {
+        self.length / std::f64::consts::TAU
+    }
 }
 
 impl Default for RodGeometry {
@@ -113,6 +135,8 @@ impl Default for RodGeometry {
             points: 120,
             perturbation: 1e-4,
             offset: DVec3::ZERO,
+            closed: false,
+            ring_twist_turns: 0.0,
         }
     }
 }
@@ -207,10 +231,22 @@ pub struct Model {
 
 impl Model {
     /// The initial state of method.md §5: perturbed straight rod centred in
-    /// the box, fluid at rest.
+    /// the box, fluid at rest; for a closed rod the twisted ring of Lim et al.
+    /// (2008) centred in the box ([`initial::twisted_ring`]).
     pub fn new(config: ModelConfig) -> Self {
         let g = config.grid;
         let centre = DVec3::splat(g.side / 2.0) + config.geometry.offset;
+        if config.geometry.closed {
+            let ring = initial::TwistedRing {
+                circumference: config.geometry.length,
+                points: config.geometry.points,
+                twist_turns: config.geometry.ring_twist_turns,
+                perturbation: config.geometry.perturbation,
+                centre,
+            };
+            let rod = initial::twisted_ring(&ring, &config.material);
+            return Self::with_rod(config, rod);
+        }
         let rod = initial::perturbed_straight(
             config.geometry.length,
             config.geometry.points,
@@ -225,7 +261,7 @@ impl Model {
         let g = config.grid;
         let kernel = Kernel::new(config.kernel_cells, g.h);
         let m = rod.n_points();
-        let mut loads = RodLoads::new(m);
+        let mut loads = RodLoads::for_rod(&rod);
         loads.compute(&rod, &config.material);
         let mut fluid = FluidSolver::new(g, config.fluid);
         if config.scheme == Scheme::Midpoint {

@@ -35,6 +35,8 @@ pub enum Kind {
     Text,
     /// A list of strings.
     List,
+    /// `true` or `false`.
+    Bool,
 }
 
 /// One key of the schema.
@@ -109,6 +111,20 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "120",
         doc: "number of rod points M",
+    },
+    KeySpec {
+        key: "rod.closed",
+        kind: Kind::Bool,
+        unit: "",
+        default: "false",
+        doc: "closed rod: segment M-1 → 0 closes it, rod.length is the rest circumference 2π r0, ds = L/M, and the initial state is the twisted ring of Lim et al. (2008)",
+    },
+    KeySpec {
+        key: "rod.ring_twist_turns",
+        kind: Kind::Number,
+        unit: "turns",
+        default: "0.0",
+        doc: "turns p of twist in the closed ring's initial triads (rod.closed = true only)",
     },
     KeySpec {
         key: "rod.bending_modulus",
@@ -237,6 +253,14 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("loop", include_str!("../assets/scenes/loop.toml")),
     ("straight", include_str!("../assets/scenes/straight.toml")),
     ("ring", include_str!("../assets/scenes/ring.toml")),
+    (
+        "twisted-ring",
+        include_str!("../assets/scenes/twisted-ring.toml"),
+    ),
+    (
+        "twisted-ring-coil",
+        include_str!("../assets/scenes/twisted-ring-coil.toml"),
+    ),
     ("helix", include_str!("../assets/scenes/helix.toml")),
     (
         "plectoneme",
@@ -623,7 +647,35 @@ impl Scene {
                 format!("is too small for kernel.width = {width} cm: the grid needs at least {} cells (twice the kernel stencil of {stencil})", 2 * stencil),
             ));
         }
-        if length * (1.0 + perturbation) + 4.0 * width >= side {
+        let closed = self.values["rod.closed"].as_bool().unwrap_or(false);
+        let ring_twist_turns = self.number("rod.ring_twist_turns");
+        if !ring_twist_turns.is_finite() || ring_twist_turns.abs() > 1e6 {
+            return Err(invalid(
+                "rod.ring_twist_turns",
+                describe(&self.values["rod.ring_twist_turns"]),
+                "must be a finite number of turns".into(),
+            ));
+        }
+        if !closed && ring_twist_turns != 0.0 {
+            return Err(invalid(
+                "rod.ring_twist_turns",
+                describe(&self.values["rod.ring_twist_turns"]),
+                "applies to a closed rod only: set rod.closed = true or leave it at 0".into(),
+            ));
+        }
+        if closed {
+            let diameter = length / std::f64::consts::PI;
+            if diameter + 4.0 * width >= side {
+                return Err(invalid(
+                    "rod.length",
+                    length.to_string(),
+                    format!(
+                        "a closed rod's rest circumference L gives a ring of diameter L/π = {diameter} cm, which plus the kernel support ({} cm) must fit in the box of {side} cm",
+                        diameter + 4.0 * width
+                    ),
+                ));
+            }
+        } else if length * (1.0 + perturbation) + 4.0 * width >= side {
             return Err(invalid(
                 "rod.length",
                 length.to_string(),
@@ -745,6 +797,8 @@ impl Scene {
                     points,
                     perturbation,
                     offset,
+                    closed,
+                    ring_twist_turns,
                 },
                 scheme,
             },
@@ -807,6 +861,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
         }
         Kind::Text => v.is_str(),
         Kind::List => v.as_array().is_some_and(|a| a.iter().all(|x| x.is_str())),
+        Kind::Bool => v.is_bool(),
     };
     if ok {
         return Ok(v);
@@ -820,6 +875,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
         Kind::Width => "must be a width in cm or a multiple of h like \"2h\"",
         Kind::Text => "must be a string",
         Kind::List => "must be a list of strings",
+        Kind::Bool => "must be true or false",
     }))
 }
 

@@ -2,7 +2,7 @@
 //! schedules (style.md "Simulation"). Only this layer decides when output is due.
 
 use crate::diagnostics::{
-    self, classify, contact_sites, fit_helix, ContactSite, Diagnostics, HelixFit, Shape,
+    self, classify, fit_helix, rod_contact_sites, ContactSite, Diagnostics, HelixFit, Shape,
 };
 use crate::error::{RecordError, SimError};
 use crate::model::Model;
@@ -108,6 +108,8 @@ pub struct RunSummary {
     pub peak_bend: (f64, f64),
     /// Extreme (largest magnitude) writhe over the recorded frames.
     pub extreme_writhe: Option<f64>,
+    /// Linking number `Lk = Tw + Wr` of the initial state (closed rods).
+    pub initial_linking: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
 }
@@ -378,7 +380,7 @@ impl Simulation {
         }
         let diag = self.diagnostics(true);
         let rod = self.model.rod();
-        let contacts = contact_sites(&rod.positions, rod.spacing, self.model.kernel().width);
+        let contacts = rod_contact_sites(rod, self.model.kernel().width);
         let mean_curvature = self
             .model
             .loads()
@@ -411,6 +413,7 @@ impl Simulation {
             },
             peak_bend,
             extreme_writhe,
+            initial_linking: diag0.linking,
             stopped_early,
         })
     }
@@ -435,7 +438,7 @@ impl Simulation {
         time: f64,
     ) -> Result<(), SimError> {
         let rod = &self.previous;
-        let mut loads = crate::rod::RodLoads::new(rod.n_points());
+        let mut loads = crate::rod::RodLoads::for_rod(rod);
         loads.compute(rod, &self.model.config().material);
         let frame = Frame {
             step,

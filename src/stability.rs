@@ -35,7 +35,7 @@ pub const AUTO_SAFETY: f64 = 0.5;
 /// Estimated largest stable time step for `config`, s.
 pub fn stable_time_step(config: &ModelConfig) -> f64 {
     let c = config.kernel_cells as f64 * config.grid.h;
-    let ds = config.geometry.length / (config.geometry.points.max(2) - 1) as f64;
+    let ds = config.geometry.spacing();
     let q = (std::f64::consts::PI / (2.0 * c)).min(std::f64::consts::PI / ds);
     let mat = &config.material;
     let b = mat.shear_modulus[0]

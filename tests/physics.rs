@@ -30,6 +30,7 @@ fn info(config: &ModelConfig) -> RunInfo {
         grid: config.grid,
         kernel_width: config.kernel_cells as f64 * config.grid.h,
         n_points: config.geometry.points,
+        closed: config.geometry.closed,
         ribbon_width: 0.1,
         triad_length: 0.1,
         streams: Streams::default(),
@@ -117,6 +118,7 @@ fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
             points: 40,
             perturbation: 1e-2,
             offset: glam::DVec3::ZERO,
+            ..RodGeometry::default()
         },
         material: RodMaterial {
             intrinsic: DVec3::new(1.0, 0.5, 3.0 * PI),

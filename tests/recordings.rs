@@ -30,6 +30,7 @@ fn config() -> ModelConfig {
             points: 32,
             perturbation: 1e-2,
             offset: glam::DVec3::ZERO,
+            ..RodGeometry::default()
         },
         ..ModelConfig::default()
     }
@@ -43,6 +44,7 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
         grid: cfg.grid,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         n_points: cfg.geometry.points,
+        closed: cfg.geometry.closed,
         ribbon_width: RIBBON_WIDTH,
         triad_length: TRIAD_LENGTH,
         streams,
@@ -652,6 +654,7 @@ fn measure_recording_overhead() {
             points: 120,
             perturbation: 1e-2,
             offset: glam::DVec3::ZERO,
+            ..RodGeometry::default()
         },
         ..ModelConfig::default()
     };

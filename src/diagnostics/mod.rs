@@ -1,15 +1,18 @@
 //! Derived quantities of a rod state (method.md §7); pure functions.
 
 pub mod helix;
+pub mod ring;
 pub mod shape;
 
 use crate::rod::{Rod, RodLoads};
 use glam::DVec3;
 pub use helix::{fit_helix, HelixFit};
-pub use shape::{classify, contact_sites, ContactSite, Shape};
+pub use ring::{ring_shape, RingShape};
+pub use shape::{classify, contact_sites, contact_sites_closed, rod_contact_sites, ContactSite, Shape};
 use std::f64::consts::PI;
 
-/// Twist `Tw = (1/2π) Σ Ω3 ds`, in turns.
+/// Twist `Tw = (1/2π) Σ Ω3 ds` over the segments (the closing one
+/// included for a closed rod), in turns (method.md §7).
 pub fn twist(loads: &RodLoads, spacing: f64) -> f64 {
     loads.strains.iter().map(|o| o.z).sum::<f64>() * spacing / (2.0 * PI)
 }
@@ -37,6 +40,38 @@ pub fn writhe(positions: &[DVec3]) -> f64 {
     }
     // Each unordered pair counted once; the double integral counts it twice.
     2.0 * total / (4.0 * PI)
+}
+
+/// Writhe of the closed polygon `X_0 → X_1 → … → X_{M-1} → X_0`: the Gauss
+/// double integral of [`writhe`] over the `M` segments, the closing one
+/// included, each pair of segments that share no point counted exactly as
+/// its signed solid angle. With [`twist`] it gives the linking number
+/// `Lk = Tw + Wr` (Călugăreanu-White), an invariant of a closed rod that
+/// does not pass through itself (issue 14).
+pub fn writhe_closed(positions: &[DVec3]) -> f64 {
+    let m = positions.len();
+    if m < 4 {
+        return 0.0;
+    }
+    let p = |k: usize| positions[k % m];
+    let mut total = 0.0;
+    for i in 0..m {
+        // Segment m-1 shares point 0 with segment 0.
+        let last = if i == 0 { m - 1 } else { m };
+        for j in (i + 2)..last {
+            total += segment_solid_angle(p(i), p(i + 1), p(j), p(j + 1));
+        }
+    }
+    2.0 * total / (4.0 * PI)
+}
+
+/// Writhe of `rod`: [`writhe_closed`] for a closed rod, else [`writhe`].
+pub fn rod_writhe(rod: &Rod) -> f64 {
+    if rod.closed {
+        writhe_closed(&rod.positions)
+    } else {
+        writhe(&rod.positions)
+    }
 }
 
 /// Signed solid angle subtended by segment `p3 → p4` as seen along segment
@@ -103,6 +138,9 @@ pub struct Diagnostics {
     pub excess_twist: f64,
     /// Writhe (computed only when asked for).
     pub writhe: Option<f64>,
+    /// Linking number `Lk = Tw + Wr` of a closed rod (when the writhe is
+    /// computed; `None` for an open rod, whose `Tw + Wr` is no invariant).
+    pub linking: Option<f64>,
     /// Number of self-contact sites (computed only when asked for).
     pub contact_sites: Option<usize>,
     /// `max |DᵀD - I|`.
@@ -124,12 +162,13 @@ pub fn diagnostics(
     expensive: bool,
 ) -> Diagnostics {
     let tw = twist(loads, rod.spacing);
+    let wr = expensive.then(|| rod_writhe(rod));
     Diagnostics {
         twist: tw,
         excess_twist: tw - intrinsic_twist * rod.length() / (2.0 * PI),
-        writhe: expensive.then(|| writhe(&rod.positions)),
-        contact_sites: expensive
-            .then(|| contact_sites(&rod.positions, rod.spacing, kernel_width).len()),
+        writhe: wr,
+        linking: wr.filter(|_| rod.closed).map(|w| tw + w),
+        contact_sites: expensive.then(|| rod_contact_sites(rod, kernel_width).len()),
         orthonormality_error: rod.orthonormality_error(),
         stretch_error: stretch_error(loads),
         tangent_misalignment: tangent_misalignment(loads),
@@ -197,5 +236,59 @@ mod tests {
         let far = writhe(&loop_curve(1e-2));
         assert!(near.abs() < 1.0 && near.abs() > 0.1, "{near}");
         assert!((near - far).abs() < 0.05, "{near} vs {far}");
+    }
+
+    /// A (2,3) torus knot: non-planar, closed, strands well apart.
+    fn trefoil(n: usize, start: usize) -> Vec<DVec3> {
+        (0..n)
+            .map(|k| {
+                let t = std::f64::consts::TAU * ((k + start) % n) as f64 / n as f64;
+                let r = 2.0 + 0.8 * (3.0 * t).cos();
+                DVec3::new(r * (2.0 * t).cos(), r * (2.0 * t).sin(), 0.8 * (3.0 * t).sin())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn closed_writhe_includes_the_closing_segment() {
+        let circle: Vec<DVec3> = (0..60)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 60.0;
+                DVec3::new(t.cos(), t.sin(), 0.0)
+            })
+            .collect();
+        assert!(writhe_closed(&circle).abs() < 1e-12);
+        let w = writhe_closed(&trefoil(400, 0));
+        // Where the curve starts does not matter for a closed curve (the
+        // closing segment is an ordinary one) ...
+        for start in [1, 137, 399] {
+            let ws = writhe_closed(&trefoil(400, start));
+            assert!((ws - w).abs() < 1e-9, "{ws} vs {w}");
+        }
+        // ... the mirror image has the opposite writhe ...
+        let mirror: Vec<DVec3> = trefoil(400, 0).iter().map(|p| DVec3::new(p.x, p.y, -p.z)).collect();
+        assert!((writhe_closed(&mirror) + w).abs() < 1e-9);
+        // ... and the exact segment integral agrees with the midpoint rule
+        // over the closed polygon.
+        let p = trefoil(400, 0);
+        let mut closed = p.clone();
+        closed.push(p[0]);
+        let mid = midpoint_writhe(&closed);
+        assert!(w.abs() > 1.0, "{w}");
+        assert!((w - mid).abs() < 2e-2 * w.abs(), "{w} vs {mid}");
+    }
+
+    #[test]
+    fn closed_contacts_use_the_periodic_arc_distance() {
+        let ring: Vec<DVec3> = (0..100)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 100.0;
+                2.5 * DVec3::new(t.cos(), t.sin(), 0.0)
+            })
+            .collect();
+        let ds = std::f64::consts::TAU * 2.5 / 100.0;
+        // Open: the two ends touch, one contact site; closed: neighbours.
+        assert_eq!(contact_sites(&ring, ds, 0.3125).len(), 1);
+        assert!(contact_sites_closed(&ring, ds, 0.3125).is_empty());
     }
 }

@@ -19,12 +19,40 @@ pub struct ContactSite {
 /// grouped into sites by single linkage in index space (pairs within a few
 /// indices of each other belong to one site).
 pub fn contact_sites(positions: &[DVec3], spacing: f64, kernel_width: f64) -> Vec<ContactSite> {
+    contact_sites_with(positions, spacing, kernel_width, false)
+}
+
+/// [`contact_sites`] of a closed rod: the arc distance between points `i < j`
+/// is the periodic one, `min(j - i, M - (j - i)) ds`, so points on either
+/// side of the closing segment are neighbours, not a contact.
+pub fn contact_sites_closed(
+    positions: &[DVec3],
+    spacing: f64,
+    kernel_width: f64,
+) -> Vec<ContactSite> {
+    contact_sites_with(positions, spacing, kernel_width, true)
+}
+
+/// [`contact_sites_closed`] or [`contact_sites`], as `rod` is closed or open.
+pub fn rod_contact_sites(rod: &crate::rod::Rod, kernel_width: f64) -> Vec<ContactSite> {
+    contact_sites_with(&rod.positions, rod.spacing, kernel_width, rod.closed)
+}
+
+fn contact_sites_with(
+    positions: &[DVec3],
+    spacing: f64,
+    kernel_width: f64,
+    closed: bool,
+) -> Vec<ContactSite> {
     let m = positions.len();
     let min_sep = (4.0 * kernel_width / spacing).floor() as usize + 1;
     let reach = 2.0 * kernel_width;
     let mut pairs = Vec::new();
     for i in 0..m {
         for j in (i + min_sep)..m {
+            if closed && m - (j - i) < min_sep {
+                continue;
+            }
             let d = (positions[i] - positions[j]).length();
             if d < reach {
                 pairs.push((i, j, d));

@@ -94,6 +94,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                     .collect();
                 rec.triad_length = get("triad_length").parse().ok();
                 rec.ribbon_width = get("ribbon_width").parse().ok();
+                rec.closed = get("closed") == "true";
             }
             Record::Metadata(m) if m.name == "run_end" => {
                 rec.run_error = m.metadata.get("error").cloned();
@@ -218,6 +219,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                 stretch_error: d.stretch_error.unwrap_or(0.0),
                 tangent_misalignment: d.tangent_misalignment.unwrap_or(0.0),
                 max_curvature: d.max_curvature.unwrap_or(0.0),
+                linking: d.linking,
             };
             ScalarRow {
                 step,

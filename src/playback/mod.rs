@@ -49,6 +49,9 @@ pub struct Recording {
     pub triad_length: Option<f64>,
     /// Ribbon width, cm (if known).
     pub ribbon_width: Option<f64>,
+    /// True for a closed rod (segment `M - 1 → 0`); `positions` hold each
+    /// point once.
+    pub closed: bool,
     /// Geometry frames in step order. Rerun files give f32 values widened
     /// to f64; MCAP files give the full precision.
     pub geometry: Vec<GeometryFrame>,
@@ -75,6 +78,7 @@ impl Recording {
             channels: Vec::new(),
             triad_length: None,
             ribbon_width: None,
+            closed: false,
             geometry: Vec::new(),
             ribbons: Vec::new(),
             scalars: Vec::new(),
@@ -263,8 +267,9 @@ fn summary_text(out: &mut String, rec: &Recording) {
         (Some(a), Some(b)) => {
             let _ = writeln!(
                 out,
-                "geometry:  {} frames of {n} points, steps {}..{}, t = {:.6}..{:.6} s",
+                "geometry:  {} frames of {n} points{}, steps {}..{}, t = {:.6}..{:.6} s",
                 rec.geometry.len(),
+                if rec.closed { " (closed rod)" } else { "" },
                 a.step,
                 b.step,
                 a.time,
@@ -383,6 +388,9 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
             if let Some(w) = d.writhe {
                 let _ = write!(out, " writhe={w:.9e}");
             }
+            if let Some(l) = d.linking {
+                let _ = write!(out, " linking={l:.9e}");
+            }
             if let Some(c) = d.contact_sites {
                 let _ = write!(out, " contact_sites={c}");
             }
@@ -440,20 +448,24 @@ fn row_json(r: &ScalarRow) -> Value {
         energies.insert(name.to_string(), json!(v));
     }
     let d = r.diagnostics;
+    let mut diagnostics = json!({
+        "twist": d.twist,
+        "excess_twist": d.excess_twist,
+        "writhe": d.writhe,
+        "contact_sites": d.contact_sites,
+        "orthonormality_error": d.orthonormality_error,
+        "stretch_error": d.stretch_error,
+        "tangent_misalignment": d.tangent_misalignment,
+        "max_curvature": d.max_curvature,
+    });
+    if let (Some(l), Some(m)) = (d.linking, diagnostics.as_object_mut()) {
+        m.insert("linking".into(), json!(l));
+    }
     json!({
         "step": r.step,
         "time": r.time,
         "energies": energies,
-        "diagnostics": {
-            "twist": d.twist,
-            "excess_twist": d.excess_twist,
-            "writhe": d.writhe,
-            "contact_sites": d.contact_sites,
-            "orthonormality_error": d.orthonormality_error,
-            "stretch_error": d.stretch_error,
-            "tangent_misalignment": d.tangent_misalignment,
-            "max_curvature": d.max_curvature,
-        }
+        "diagnostics": diagnostics,
     })
 }
 
@@ -474,6 +486,9 @@ fn header_json(rec: &Recording) -> serde_json::Map<String, Value> {
     m.insert("format".into(), json!(rec.format.name()));
     m.insert("scene".into(), json!(rec.scene_name));
     m.insert("truncated".into(), json!(rec.truncated));
+    if rec.closed {
+        m.insert("closed".into(), json!(true));
+    }
     m
 }
 

@@ -38,7 +38,7 @@ struct FrameParts {
 struct RowParts {
     time: f64,
     energies: [Option<f64>; 7],
-    diagnostics: [Option<f64>; 8],
+    diagnostics: [Option<f64>; 9],
 }
 
 fn malformed(path: &Path, reason: impl std::fmt::Display) -> RecordError {
@@ -180,6 +180,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
             }
             rec.triad_length = scalar("triad_length").or(rec.triad_length);
             rec.ribbon_width = scalar("ribbon_width").or(rec.ribbon_width);
+            rec.closed = scalar("closed") == Some(1.0);
         } else if e == LOG {
             if let Some(t) = text(c_log) {
                 rec.run_error = Some(t.trim_start_matches("run stopped: ").to_string());
@@ -276,6 +277,16 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
     };
     frames.retain(|_, f| parts(f).iter().zip(seen).all(|(have, want)| *have || !want));
     let length = rec.triad_length.filter(|l| *l > 0.0);
+    if rec.closed {
+        // The centerline strip of a closed rod repeats X_0 at its end.
+        for f in frames.values_mut() {
+            if let Some(c) = f.centerline.as_mut() {
+                if c.len() > 1 && c.first() == c.last() {
+                    c.pop();
+                }
+            }
+        }
+    }
     rec.geometry = frames
         .iter()
         .map(|(&step, f)| {
@@ -339,6 +350,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
                     stretch_error: d[5].unwrap_or(0.0),
                     tangent_misalignment: d[6].unwrap_or(0.0),
                     max_curvature: d[7].unwrap_or(0.0),
+                    linking: d[8],
                 },
             }
         })

@@ -96,6 +96,7 @@ const DIAGNOSTICS_SCHEMA: &str = r#"{
     "stretch_error": { "type": "number" },
     "tangent_misalignment": { "type": "number" },
     "max_curvature": { "type": "number", "description": "1/cm" },
+    "linking": { "type": "number", "description": "linking number Lk = twist + writhe of a closed rod (absent for an open rod)" },
     "time_step": { "type": "number", "description": "the step dt that led to this state, s (absent for the initial state)" }
   },
   "required": ["step", "time"]
@@ -394,6 +395,9 @@ pub struct DiagnosticsMessage {
     /// Largest curvature, 1/cm.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_curvature: Option<f64>,
+    /// Linking number `Lk = Tw + Wr` of a closed rod.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linking: Option<f64>,
     /// The time step that led to this state, s (absent for the initial state).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_step: Option<f64>,
@@ -513,7 +517,13 @@ impl McapRecorder {
                 pose: Pose::IDENTITY,
                 thickness,
                 scale_invariant: false,
-                points: rod.positions.iter().map(|x| (*x).into()).collect(),
+                // A closed rod repeats X_0 to draw the closing segment.
+                points: rod
+                    .positions
+                    .iter()
+                    .chain(rod.closed.then(|| &rod.positions[0]))
+                    .map(|x| (*x).into())
+                    .collect(),
                 color: rgba(0.94, 0.78, 0.24, 1.0),
                 colors: Vec::new(),
                 indices: Vec::new(),
@@ -531,7 +541,9 @@ impl McapRecorder {
             let mut indices = Vec::with_capacity(6 * rod.n_segments());
             for k in 0..rod.n_segments() as u32 {
                 let a = 2 * k;
-                indices.extend_from_slice(&[a, a + 1, a + 2, a + 1, a + 3, a + 2]);
+                // The closing segment's quad joins the last pair to the first.
+                let b = 2 * rod.next(k as usize) as u32;
+                indices.extend_from_slice(&[a, a + 1, b, a + 1, b + 1, b]);
             }
             e.triangles.push(TriangleListPrimitive {
                 pose: Pose::IDENTITY,
@@ -704,6 +716,7 @@ impl Recorder for McapRecorder {
         meta.insert("version".to_string(), info.version.clone());
         meta.insert("streams".to_string(), info.streams.enabled().join(","));
         meta.insert("n_points".to_string(), info.n_points.to_string());
+        meta.insert("closed".to_string(), info.closed.to_string());
         meta.insert("every".to_string(), info.every.to_string());
         meta.insert(
             "ribbon_width".to_string(),
@@ -828,6 +841,7 @@ impl Recorder for McapRecorder {
                     stretch_error: cheap.then_some(d.stretch_error),
                     tangent_misalignment: cheap.then_some(d.tangent_misalignment),
                     max_curvature: cheap.then_some(d.max_curvature),
+                    linking: d.linking.filter(|_| info.streams.topology),
                     time_step: (frame.dt > 0.0).then_some(frame.dt),
                 };
                 let values = [
@@ -838,6 +852,7 @@ impl Recorder for McapRecorder {
                     m.stretch_error,
                     m.tangent_misalignment,
                     m.max_curvature,
+                    m.linking,
                 ];
                 ensure_finite(
                     &self.path,

@@ -33,6 +33,24 @@ pub struct GeometryFrame {
     pub strains: Vec<DVec3>,
 }
 
+impl GeometryFrame {
+    /// The frame of a closed rod as an open polyline that ends where it
+    /// starts: point and triad 0 repeated at the end, so that a renderer of
+    /// open rods draws the closing segment `M - 1 → 0` (issue 14).
+    pub fn with_closing_segment(&self) -> GeometryFrame {
+        let mut f = self.clone();
+        if let Some(x) = self.positions.first() {
+            f.positions.push(*x);
+        }
+        if let Some(d) = self.triads.first() {
+            if self.triads.len() == self.positions.len() {
+                f.triads.push(*d);
+            }
+        }
+        f
+    }
+}
+
 /// Keeps everything it is given.
 #[derive(Clone, Debug, Default)]
 pub struct MemoryRecorder {

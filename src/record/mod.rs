@@ -26,7 +26,7 @@ pub mod names {
         "bend", "twist", "shear", "stretch", "elastic", "kinetic", "total",
     ];
     /// Diagnostic series under `diagnostics/`.
-    pub const DIAGNOSTICS: [&str; 8] = [
+    pub const DIAGNOSTICS: [&str; 9] = [
         "twist",
         "excess_twist",
         "writhe",
@@ -35,6 +35,7 @@ pub mod names {
         "stretch_error",
         "tangent_misalignment",
         "max_curvature",
+        "linking",
     ];
 }
 
@@ -144,6 +145,8 @@ pub struct RunInfo {
     pub kernel_width: f64,
     /// Number of rod points.
     pub n_points: usize,
+    /// True for a closed rod: recorders draw the segment `M - 1 → 0`.
+    pub closed: bool,
     /// Width of the twist ribbon, cm.
     pub ribbon_width: f64,
     /// Length at which triad arrows are drawn, cm.

@@ -169,6 +169,10 @@ impl RerunRecorder {
             .with_component::<rerun::components::Scalar>("triad_length", [info.triad_length])
             .with_component::<rerun::components::Scalar>("ribbon_width", [info.ribbon_width])
             .with_component::<rerun::components::Scalar>("n_points", [info.n_points as f64])
+            .with_component::<rerun::components::Scalar>(
+                "closed",
+                [if info.closed { 1.0 } else { 0.0 }],
+            )
             .with_component::<rerun::components::Scalar>("every", [info.every as f64])
             .with_component::<rerun::components::Scalar>("box_side", [info.grid.side])
             .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
@@ -192,6 +196,9 @@ impl RerunRecorder {
         }
         if info.streams.diagnostics || info.streams.topology {
             for (path, name) in self.diagnostic_paths.iter().zip(names::DIAGNOSTICS) {
+                if name == "linking" && !(info.closed && info.streams.topology) {
+                    continue;
+                }
                 rec.log_static(path.clone(), &SeriesLines::new().with_names([name]))
                     .map_err(|e| self.err(e))?;
             }
@@ -209,6 +216,10 @@ impl RerunRecorder {
         if streams.centerline {
             self.points.clear();
             self.points.extend(rod.positions.iter().map(|x| f32x3(*x)));
+            if rod.closed {
+                // The closing segment M-1 → 0 (readers drop the repeated point).
+                self.points.push(f32x3(rod.positions[0]));
+            }
             rec.log(
                 names::CENTERLINE,
                 &LineStrips3D::new([self.points.iter().copied()])
@@ -224,10 +235,12 @@ impl RerunRecorder {
                 self.ribbon.push(f32x3(*x));
                 self.ribbon.push(f32x3(*x + w * d.x_axis));
             }
-            for k in 0..rod.positions.len().saturating_sub(1) as u32 {
+            for k in 0..rod.n_segments() as u32 {
                 let a = 2 * k;
-                self.ribbon_indices.push([a, a + 1, a + 2]);
-                self.ribbon_indices.push([a + 1, a + 3, a + 2]);
+                // The closing segment's quad joins the last pair to the first.
+                let b = 2 * rod.next(k as usize) as u32;
+                self.ribbon_indices.push([a, a + 1, b]);
+                self.ribbon_indices.push([a + 1, b + 1, b]);
             }
             let c = RIBBON_COLOR;
             rec.log(
@@ -288,7 +301,7 @@ impl RerunRecorder {
             }
         }
         let d = frame.diagnostics;
-        let values: [Option<f64>; 8] = [
+        let values: [Option<f64>; 9] = [
             info.streams.diagnostics.then_some(d.twist),
             info.streams.diagnostics.then_some(d.excess_twist),
             d.writhe.filter(|_| info.streams.topology),
@@ -299,6 +312,7 @@ impl RerunRecorder {
             info.streams.diagnostics.then_some(d.stretch_error),
             info.streams.diagnostics.then_some(d.tangent_misalignment),
             info.streams.diagnostics.then_some(d.max_curvature),
+            d.linking.filter(|_| info.streams.topology),
         ];
         ensure_finite(
             &self.path,

@@ -309,6 +309,9 @@ pub fn caption_lines(
         if let Some(wr) = d.writhe {
             topo.push_str(&format!("  Wr {wr:.3}"));
         }
+        if let Some(lk) = d.linking {
+            topo.push_str(&format!("  Lk {lk:.3}"));
+        }
         out.push(topo);
     }
     if let Some(s) = shape {

@@ -10,11 +10,19 @@ use glam::{DMat3, DQuat, DVec3};
 pub use loads::RodLoads;
 pub use material::RodMaterial;
 
-/// Centerline `X_k` and triads `[D1 D2 D3]_k` (as matrix columns) of an open rod.
+/// Centerline `X_k` and triads `[D1 D2 D3]_k` (as matrix columns) of an open
+/// or a closed rod.
+///
+/// An open rod has `M - 1` segments and free ends (method.md §2 step 4); a
+/// closed rod has `M` segments, the last one joining point `M - 1` to point
+/// `0`, and no ends (issue 14).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rod {
-    /// Rest spacing `ds = L / (M - 1)`, cm.
+    /// Rest spacing `ds`, cm: `L / (M - 1)` for an open rod, `L / M` for a
+    /// closed one (`L` is then the rest circumference).
     pub spacing: f64,
+    /// True when segment `M - 1 → 0` closes the rod.
+    pub closed: bool,
     /// Centerline points `X_k`, cm.
     pub positions: Vec<DVec3>,
     /// Triads with columns `D1, D2, D3` (right-handed, `D3 = D1 × D2`).
@@ -27,12 +35,27 @@ impl Rod {
         self.positions.len()
     }
 
-    /// Number of segments `M - 1`.
+    /// Number of segments: `M - 1` (open) or `M` (closed).
     pub fn n_segments(&self) -> usize {
-        self.positions.len().saturating_sub(1)
+        if self.closed {
+            self.positions.len()
+        } else {
+            self.positions.len().saturating_sub(1)
+        }
     }
 
-    /// Rest length `L = (M - 1) ds`.
+    /// The point after `k` along the rod: `k + 1`, or `0` after the last
+    /// point of a closed rod (segment `k` joins `k` and `next(k)`).
+    #[inline]
+    pub fn next(&self, k: usize) -> usize {
+        if k + 1 == self.positions.len() {
+            0
+        } else {
+            k + 1
+        }
+    }
+
+    /// Rest length `L = n_segments · ds` (the rest circumference of a closed rod).
     pub fn length(&self) -> f64 {
         self.spacing * self.n_segments() as f64
     }

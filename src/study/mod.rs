@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod converge;
 pub mod critical;
+pub mod ring;
 pub mod stability;
 pub mod sweep;
 pub mod validate;
@@ -43,6 +44,7 @@ pub fn run_info(scene: &ValidScene) -> RunInfo {
         grid: m.grid,
         kernel_width: m.kernel_cells as f64 * m.grid.h,
         n_points: m.geometry.points,
+        closed: m.geometry.closed,
         ribbon_width: scene.ribbon_width,
         triad_length: scene.triad_length,
         streams: scene.streams,
@@ -193,6 +195,13 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         d.excess_twist,
         d.writhe.unwrap_or(f64::NAN)
     );
+    if let Some(lk) = d.linking {
+        out += &format!(
+            "linking      Lk = Tw + Wr {:.6} (closed rod; initial {:.6})\n",
+            lk,
+            s.initial_linking.unwrap_or(f64::NAN)
+        );
+    }
     out += &format!(
         "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
         d.orthonormality_error, d.stretch_error, d.tangent_misalignment
@@ -219,7 +228,7 @@ pub fn summary_json(
 ) -> serde_json::Value {
     let e = &s.energies;
     let d = &s.diagnostics;
-    json!({
+    let mut v = json!({
         "scene": scene.name,
         "steps": s.steps,
         "time": s.time,
@@ -243,7 +252,12 @@ pub fn summary_json(
         "tangent_misalignment": d.tangent_misalignment, "max_curvature": d.max_curvature,
         "peak_speed": s.peak_speed, "reynolds": s.reynolds,
         "files": files.iter().map(|(p, n)| json!({"path": p.display().to_string(), "bytes": n})).collect::<Vec<_>>(),
-    })
+    });
+    if let (Some(lk), Some(m)) = (d.linking, v.as_object_mut()) {
+        m.insert("linking".into(), json!(lk));
+        m.insert("initial_linking".into(), json!(s.initial_linking));
+    }
+    v
 }
 
 #[cfg(test)]

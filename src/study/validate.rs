@@ -188,11 +188,214 @@ impl Settings {
 /// The rows run by `mode`.
 pub fn rows_of(mode: Mode) -> Vec<&'static str> {
     match mode {
-        Mode::Quick => vec!["R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12"],
+        Mode::Quick => vec![
+            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12", "C1", "C2", "C3",
+        ],
         Mode::Full => vec![
-            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12", "R13",
+            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12", "R13", "C1",
+            "C2", "C3",
         ],
     }
+}
+
+/// The settings of the closed-ring rows C1–C3 (issue 14): IBAMR ex4's
+/// ring (r0 = 2.5 cm, ε = 1e-3 in the twist angle, a = 0.3, a3 = 0.2,
+/// b = 54, μ = 0.01) at 64³ with c = h, 200 points and dt = 0.01 s (full),
+/// or at 32³ with c = h = 0.3125 cm and 100 points (quick).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RingSettings {
+    /// Cells per side.
+    pub grid: usize,
+    /// Kernel width c, cm.
+    pub kernel_width: f64,
+    /// Ring points.
+    pub points: usize,
+    /// Time step, s.
+    pub dt: f64,
+    /// End time of C1 (stable ring), s.
+    pub t_stable: f64,
+    /// End time of the C2 probes and of C3, s.
+    pub t_buckle: f64,
+    /// Bisection bracket and tolerance of C2, turns.
+    pub bisection: (f64, f64, f64),
+}
+
+impl RingSettings {
+    /// The ring settings of `mode`.
+    pub fn of(mode: Mode) -> RingSettings {
+        match mode {
+            Mode::Quick => RingSettings {
+                grid: 32,
+                kernel_width: 0.3125,
+                points: 100,
+                dt: 0.01,
+                t_stable: RING_T_STABLE,
+                t_buckle: RING_T_BUCKLE,
+                bisection: (1.5, 5.0, 0.25),
+            },
+            Mode::Full => RingSettings {
+                grid: 64,
+                kernel_width: 0.15625,
+                points: 200,
+                dt: 0.01,
+                t_stable: RING_T_STABLE,
+                t_buckle: RING_T_BUCKLE,
+                bisection: (1.5, 5.0, 0.125),
+            },
+        }
+    }
+
+    /// The overrides of every ring run (the user's `--set`s last).
+    pub fn sets(&self, extra: &[String]) -> Vec<String> {
+        let mut v = vec![
+            format!("fluid.grid={}", self.grid),
+            format!("kernel.width={}", self.kernel_width),
+            format!("rod.points={}", self.points),
+            format!("time.step={}", self.dt),
+        ];
+        v.extend(extra.iter().cloned());
+        v
+    }
+}
+
+/// End time of C1's stable ring, s.
+pub const RING_T_STABLE: f64 = 10.0;
+/// End time of C2's probes and C3's coiling ring, s.
+pub const RING_T_BUCKLE: f64 = 30.0;
+/// Turns of twist of C1's stable ring (below Michell's 2.598).
+pub const RING_P_STABLE: f64 = 2.0;
+/// Turns of twist of C3's coiling ring (IBAMR ex4).
+pub const RING_P_COIL: f64 = 5.0;
+/// C1: largest allowed `| r̄ - r1 | / r1` over the run.
+pub const C1_RADIUS_TOLERANCE: f64 = 1e-3;
+/// C3: largest allowed `| Lk(t) - Lk(0) |`, turns.
+pub const C3_LINKING_TOLERANCE: f64 = 0.05;
+
+fn ring_mode(st: &Settings) -> RingSettings {
+    RingSettings::of(st.mode)
+}
+
+fn c1(st: &Settings) -> Result<RowOut, StudyError> {
+    let rs = ring_mode(st);
+    let r = crate::study::ring::run_ring(
+        "twisted-ring",
+        &rs.sets(&st.extra),
+        RING_P_STABLE,
+        rs.t_stable,
+        false,
+    )?;
+    let rel = r.max_radius_error / r.equilibrium_radius;
+    let ok = rel < C1_RADIUS_TOLERANCE && !r.buckled();
+    Ok((
+        format!(
+            "p = {RING_P_STABLE} < 2.598: stays a circle of radius r1 = r0 cos β = {:.10} cm",
+            r.equilibrium_radius
+        ),
+        format!(
+            "mean radius {:.7} cm at {} s, max |r̄ - r1| over the run {:.2e} cm ({:.1e} r1), radial spread {:.1e} cm, out of plane {:.1e} cm",
+            r.last.mean_radius,
+            rs.t_stable,
+            r.max_radius_error,
+            rel,
+            r.last.radial_spread,
+            r.max_out_of_plane
+        ),
+        Verdict::of(ok),
+        format!("max |r̄(t) - r1| < {C1_RADIUS_TOLERANCE:e} r1 and no buckling (out of plane < 0.1 r0)"),
+        vec![r.command],
+    ))
+}
+
+fn c2(st: &Settings) -> Result<RowOut, StudyError> {
+    use crate::study::ring::{critical_ring_twist, michell_threshold};
+    let rs = ring_mode(st);
+    let (lo, hi, tol) = rs.bisection;
+    let r = critical_ring_twist(
+        "twisted-ring",
+        &rs.sets(&st.extra),
+        lo,
+        hi,
+        tol,
+        rs.t_buckle,
+    )?;
+    let tc = michell_threshold(0.3, 0.2);
+    let probes: Vec<String> = r
+        .probes
+        .iter()
+        .map(|(p, b, z)| format!("{p}{}({z:.1e})", if *b { "↑" } else { "○" }))
+        .collect();
+    let (text, verdict) = match r.bracket {
+        Some((a, b)) => {
+            let mid = 0.5 * (a + b);
+            let within = a <= tc + tol && b >= tc - tol;
+            (
+                format!(
+                    "p_c = {mid:.3} [{a:.3}, {b:.3}] turns ({:+.1} % from Michell); probes p(buckled ↑ / circular ○, max out-of-plane cm): {}",
+                    100.0 * (mid - tc) / tc,
+                    probes.join(" ")
+                ),
+                if within {
+                    Verdict::Reproduced
+                } else if b > tc {
+                    Verdict::Partial
+                } else {
+                    Verdict::NotReproduced
+                },
+            )
+        }
+        None => (
+            format!("not bracketed in [{lo}, {hi}]: {}", probes.join(" ")),
+            Verdict::NotReproduced,
+        ),
+    };
+    Ok((
+        format!("Michell: Tw_c = √3 a/a3 = {tc:.3} turns (inextensible, unshearable, no fluid)"),
+        text,
+        verdict,
+        format!(
+            "bracket within {tol} turns of 2.598 (partial: p_c above it, as a finite run time {} s biases it up); buckled = a point leaves the mean plane by > 0.1 r0 within the run",
+            rs.t_buckle
+        ),
+        r.commands,
+    ))
+}
+
+fn c3(st: &Settings) -> Result<RowOut, StudyError> {
+    let rs = ring_mode(st);
+    let r = crate::study::ring::run_ring(
+        "twisted-ring-coil",
+        &rs.sets(&st.extra),
+        RING_P_COIL,
+        rs.t_buckle,
+        true,
+    )?;
+    let Some(lk) = r.linking else {
+        return Ok((
+            String::new(),
+            "no linking number recorded".into(),
+            Verdict::NotReproduced,
+            String::new(),
+            vec![r.command],
+        ));
+    };
+    let ok = lk.max_drift < C3_LINKING_TOLERANCE && r.buckled();
+    Ok((
+        format!("p = {RING_P_COIL}: the ring buckles and coils; Lk = Tw + Wr is conserved"),
+        format!(
+            "Lk(0) = {:.4}, max |Lk - Lk(0)| = {:.2e} over {} s; Wr in [{:.3}, {:.3}], Tw in [{:.3}, {:.3}]; max out of plane {:.2} cm",
+            lk.initial,
+            lk.max_drift,
+            rs.t_buckle,
+            lk.writhe_range.0,
+            lk.writhe_range.1,
+            lk.twist_range.0,
+            lk.twist_range.1,
+            r.max_out_of_plane
+        ),
+        Verdict::of(ok),
+        format!("max |Lk(t) - Lk(0)| < {C3_LINKING_TOLERANCE} turns while the ring buckles (out of plane > 0.1 r0)"),
+        vec![r.command],
+    ))
 }
 
 /// Records the energies of every step.
@@ -953,11 +1156,14 @@ pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
         "R11" => r11(st),
         "R12" => r12(st),
         "R13" => r13(st),
+        "C1" => c1(st),
+        "C2" => c2(st),
+        "C3" => c3(st),
         other => {
             return Err(StudyError::BadFlag {
                 flag: "--rows".into(),
                 value: other.into(),
-                allowed: "rows are R1 … R13".into(),
+                allowed: "rows are R1 … R13 and C1 … C3".into(),
             })
         }
     };
@@ -1067,7 +1273,7 @@ pub fn validate(
         return Err(StudyError::BadFlag {
             flag: "--rows".into(),
             value: bad.clone(),
-            allowed: "rows are R1 … R13".into(),
+            allowed: "rows are R1 … R13 and C1 … C3".into(),
         });
     }
     let mut out = Vec::new();
