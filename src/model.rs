@@ -110,6 +110,8 @@ pub struct RodGeometry {
     pub closed: bool,
     /// Turns of twist `p` of the closed ring's initial triads.
     pub ring_twist_turns: f64,
+    /// Out-of-plane seed `δ cos 2θ` of the closed ring's points, cm.
+    pub ring_seed: f64,
 }
 
 impl RodGeometry {
@@ -137,6 +139,7 @@ impl Default for RodGeometry {
             offset: DVec3::ZERO,
             closed: false,
             ring_twist_turns: 0.0,
+            ring_seed: 0.0,
         }
     }
 }
@@ -243,6 +246,7 @@ impl Model {
                 twist_turns: config.geometry.ring_twist_turns,
                 perturbation: config.geometry.perturbation,
                 centre,
+                seed: config.geometry.ring_seed,
             };
             let rod = initial::twisted_ring(&ring, &config.material);
             return Self::with_rod(config, rod);

@@ -124,7 +124,14 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Number,
         unit: "turns",
         default: "0.0",
-        doc: "turns p of twist in the closed ring's initial triads (rod.closed = true only)",
+        doc: "turns p of twist in the closed ring's initial triads, a whole number (rod.closed = true only; rod.twist = τ makes the excess twist p - τ r0)",
+    },
+    KeySpec {
+        key: "rod.ring_seed",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "0.0",
+        doc: "out-of-plane displacement δ cos 2θ of the closed ring's points, a seed of Michell's mode (rod.closed = true only)",
     },
     KeySpec {
         key: "rod.bending_modulus",
@@ -656,6 +663,28 @@ impl Scene {
                 "must be a finite number of turns".into(),
             ));
         }
+        let ring_seed = self.number("rod.ring_seed");
+        if !ring_seed.is_finite() || ring_seed.abs() > 0.5 {
+            return Err(invalid(
+                "rod.ring_seed",
+                describe(&self.values["rod.ring_seed"]),
+                "must be a number of cm within ±0.5".into(),
+            ));
+        }
+        if ring_twist_turns.fract() != 0.0 {
+            return Err(invalid(
+                "rod.ring_twist_turns",
+                describe(&self.values["rod.ring_twist_turns"]),
+                "must be a whole number of turns (a closed rod's triads must join at the closing segment); for a non-integer excess twist set rod.twist (the excess is p - τ r0)".into(),
+            ));
+        }
+        if !closed && ring_seed != 0.0 {
+            return Err(invalid(
+                "rod.ring_seed",
+                describe(&self.values["rod.ring_seed"]),
+                "applies to a closed rod only: set rod.closed = true or leave it at 0".into(),
+            ));
+        }
         if !closed && ring_twist_turns != 0.0 {
             return Err(invalid(
                 "rod.ring_twist_turns",
@@ -799,6 +828,7 @@ impl Scene {
                     offset,
                     closed,
                     ring_twist_turns,
+                    ring_seed,
                 },
                 scheme,
             },

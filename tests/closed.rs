@@ -61,7 +61,9 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
             let d = r.diagnostics;
             let (lk, wr) = (d.linking.expect("linking"), d.writhe.expect("writhe"));
             assert!((lk - (d.twist + wr)).abs() < 1e-12);
-            assert!((lk - 5.0).abs() < 0.05, "Lk = {lk}");
+            // The discrete twist Σ ΔD1·D2 of p turns over M segments is
+            // about p (1 - (πp/M)²/6): 4.87 for p = 5, M = 40.
+            assert!((lk - 4.87).abs() < 0.02, "Lk = {lk}");
         }
         let text = ibrod::playback::inspect(
             path,
@@ -140,6 +142,14 @@ fn bad_ring_keys_get_one_line_and_exit_2() {
             vec!["run", "twisted-ring", "--set", "rod.ring_twist_turns=five"],
             vec!["rod.ring_twist_turns", "five", "number"],
         ),
+        (
+            vec!["run", "twisted-ring", "--set", "rod.ring_twist_turns=2.5"],
+            vec!["rod.ring_twist_turns", "2.5", "whole number"],
+        ),
+        (
+            vec!["run", "loop", "--set", "rod.ring_seed=0.01"],
+            vec!["rod.ring_seed", "0.01", "closed rod only"],
+        ),
     ] {
         let out = ibrod(dir.path(), &args);
         let err = String::from_utf8_lossy(&out.stderr);
@@ -156,18 +166,27 @@ const LINKING_TOLERANCE: f64 = 0.05;
 
 #[test]
 fn linking_number_stays_put_while_the_buckling_ring_trades_twist_for_writhe() {
+    // A larger ε and a seed of Michell's mode make the ring buckle within
+    // the run (at 32³ it takes 70 s from IBAMR's ε = 1e-3 alone).
     let sets: Vec<String> = [
         "fluid.grid=32",
         "kernel.width=0.3125",
         "rod.points=100",
         "time.step=0.01",
+        "rod.perturbation=0.05",
+        "rod.ring_seed=0.01",
     ]
     .iter()
     .map(|s| s.to_string())
     .collect();
     let r = run_ring("twisted-ring-coil", &sets, 5.0, LINK_TEST_END, true).expect("run");
     let lk = r.linking.expect("linking traced");
-    assert!((lk.initial - 5.0).abs() < 0.01, "Lk(0) = {}", lk.initial);
+    eprintln!(
+        "Lk(0) {:.5}, max drift {:.3e}, Wr {:?}, Tw {:?}, max out of plane {:.3} cm",
+        lk.initial, lk.max_drift, lk.writhe_range, lk.twist_range, r.max_out_of_plane
+    );
+    // p (1 - (πp/M)²/6) = 4.979 for p = 5, M = 100.
+    assert!((lk.initial - 4.979).abs() < 0.01, "Lk(0) = {}", lk.initial);
     assert!(
         lk.max_drift < LINKING_TOLERANCE,
         "max |Lk - Lk(0)| = {}",
@@ -181,4 +200,4 @@ fn linking_number_stays_put_while_the_buckling_ring_trades_twist_for_writhe() {
 }
 
 /// End time of the linking test, s.
-const LINK_TEST_END: f64 = 20.0;
+const LINK_TEST_END: f64 = 50.0;

@@ -37,23 +37,30 @@ pub struct TwistedRing {
     pub circumference: f64,
     /// Number of points `M` (= segments, the rod is closed).
     pub points: usize,
-    /// Turns of twist `p` in the triads.
+    /// Turns of twist `p` in the triads; a whole number, or the triads of
+    /// points `M - 1` and `0` would not join (a closed rod's frame closes).
     pub twist_turns: f64,
     /// Amplitude `ε` of the perturbation `ε sin θ` of the twist angle.
     pub perturbation: f64,
     /// Centre of the ring, cm; the ring lies in the plane normal to z.
     pub centre: DVec3,
+    /// Amplitude `δ` of an out-of-plane displacement `δ cos 2θ` of the
+    /// points, cm: a seed of Michell's mode (n = 2); 0 in IBAMR's example.
+    pub seed: f64,
 }
 
 /// `sin β = -a3 p / (b r0² + a3 - a)`: the tilt of `D3` out of the ring's
 /// plane at which a uniformly twisted ring of rest radius `r0` is in
 /// equilibrium in the shear-and-stretch model (`a = a1`, `b = b1 = b3`;
-/// Lim et al. 2008, IBAMR ex4).
+/// Lim et al. 2008, IBAMR ex4). With an intrinsic twist `τ` the twist
+/// moment is `a3 (Ω3 - τ)`, so `p` is replaced by the excess twist
+/// `p - τ r0` (for `τ = 0`, IBAMR's formula).
 pub fn ring_tilt_sine(material: &RodMaterial, rest_radius: f64, twist_turns: f64) -> f64 {
     let a = material.bending_modulus[0];
     let a3 = material.twist_modulus;
     let b = material.force_moduli().z;
-    -a3 * twist_turns / (b * rest_radius * rest_radius + a3 - a)
+    let excess = twist_turns - material.intrinsic.z * rest_radius;
+    -a3 * excess / (b * rest_radius * rest_radius + a3 - a)
 }
 
 /// Equilibrium radius `r1 = r0 cos β` of the twisted ring, with `sin β` of
@@ -69,7 +76,8 @@ pub fn ring_equilibrium_radius(material: &RodMaterial, rest_radius: f64, twist_t
 /// rest spacing `ds = 2π r0 / M`, with
 /// `D3 = cos β Θ + sin β Z`, `E = -sin β Θ + cos β Z`,
 /// `D1 = cos φ E + sin φ R`, `D2 = -sin φ E + cos φ R`,
-/// `φ = p θ + ε sin θ` (`R`, `Θ`, `Z` the cylindrical unit vectors).
+/// `φ = p θ + ε sin θ` (`R`, `Θ`, `Z` the cylindrical unit vectors); the
+/// points are lifted by `δ cos 2θ` along `Z` when [`TwistedRing::seed`] is set.
 pub fn twisted_ring(ring: &TwistedRing, material: &RodMaterial) -> Rod {
     let m = ring.points;
     debug_assert!(m >= 3);
@@ -84,7 +92,8 @@ pub fn twisted_ring(ring: &TwistedRing, material: &RodMaterial) -> Rod {
         let (s, c) = theta.sin_cos();
         let radial = DVec3::new(c, s, 0.0);
         let azimuthal = DVec3::new(-s, c, 0.0);
-        positions.push(ring.centre + r1 * radial);
+        let lift = ring.seed * (2.0 * theta).cos();
+        positions.push(ring.centre + r1 * radial + lift * DVec3::Z);
         let d3 = cb * azimuthal + sb * DVec3::Z;
         let e = -sb * azimuthal + cb * DVec3::Z;
         let phi = ring.twist_turns * theta + ring.perturbation * s;
@@ -122,6 +131,7 @@ mod tests {
             twist_turns: 5.0,
             perturbation: 1e-3,
             centre: DVec3::splat(5.0),
+            seed: 0.0,
         };
         let rod = twisted_ring(&ring, &RodMaterial::default());
         assert!(rod.closed);

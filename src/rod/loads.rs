@@ -404,6 +404,7 @@ mod tests {
                 twist_turns: 3.0,
                 perturbation: 0.3,
                 centre: DVec3::splat(5.0),
+                seed: 0.0,
             },
             &RodMaterial::default(),
         );
@@ -438,6 +439,6 @@ mod tests {
     }
 }
 
-/// Relative tolerance of the torque-gradient test (see there).
+/// Relative tolerance of the torque-gradient test (see there; measured 4.4e-3).
 #[cfg(test)]
-const TORQUE_GRADIENT_TOLERANCE: f64 = 0.05;
+const TORQUE_GRADIENT_TOLERANCE: f64 = 0.02;

@@ -2,10 +2,19 @@
 //! shape and linking-number trace, and the critical twist of Michell's
 //! instability by bisection over the turns of twist `p`.
 //!
-//! Rule: a probe is *buckled* when, at some step of its run, a point leaves
-//! the ring's mean plane by more than [`BUCKLED_OUT_OF_PLANE`] of the rest
-//! radius `r0`; it is *circular* otherwise. Bisection keeps `lo` circular and
-//! `hi` buckled until `hi - lo <= tol`.
+//! Rule: a probe is *unstable* when the largest out-of-plane excursion
+//! `z(t)` of its points grows over the second half of the run (the
+//! least-squares slope `σ` of `ln z` over `[T/2, T]` is positive) or when a
+//! point leaves the ring's mean plane by more than [`BUCKLED_OUT_OF_PLANE`]
+//! of the rest radius `r0`; it is *stable* otherwise. The probes of the
+//! bisection seed Michell's mode with `rod.ring_seed` so that a slowly
+//! growing mode is not hidden below the decaying response to `ε`. Bisection
+//! keeps `lo` stable and `hi` unstable until `hi - lo <= tol`.
+//!
+//! A closed rod's triads must join, so the turns `p` of the ring are a whole
+//! number; the bisection varies the *excess* twist `x = p - τ r0` through the
+//! intrinsic twist `τ = (p - x)/r0` at a fixed `p` (the twist moment is
+//! `a3 (Ω3 - τ)`, and Michell's threshold is one on the excess twist).
 
 use crate::diagnostics::{ring_shape, RingShape};
 use crate::error::{RecordError, StudyError};
@@ -42,6 +51,9 @@ pub struct RingRun {
     pub max_out_of_plane: f64,
     /// Largest `| r̄(t) - r1 |` of the mean radius over the run, cm.
     pub max_radius_error: f64,
+    /// Growth rate `σ` of the out-of-plane excursion over the second half
+    /// of the run, 1/s (least-squares slope of `ln z(t)`).
+    pub growth_rate: f64,
     /// Linking trace (when tracked).
     pub linking: Option<LinkingTrace>,
     /// The time step that held, s.
@@ -55,6 +67,11 @@ impl RingRun {
     /// [`BUCKLED_OUT_OF_PLANE`]` · r0`.
     pub fn buckled(&self) -> bool {
         self.max_out_of_plane > BUCKLED_OUT_OF_PLANE * self.rest_radius
+    }
+
+    /// True when the ring buckled or its out-of-plane excursion grows.
+    pub fn unstable(&self) -> bool {
+        self.buckled() || self.growth_rate > 0.0
     }
 }
 
@@ -79,6 +96,29 @@ struct RingProbe {
     max_radius_error: f64,
     last: Option<RingShape>,
     linking: Option<LinkingTrace>,
+    /// `(t, z)` of every step.
+    excursions: Vec<(f64, f64)>,
+}
+
+/// Least-squares slope of `ln z` against `t` over the samples with
+/// `t >= from` and `z > 0`.
+fn log_slope(samples: &[(f64, f64)], from: f64) -> f64 {
+    let pts: Vec<(f64, f64)> = samples
+        .iter()
+        .filter(|(t, z)| *t >= from && *z > 0.0)
+        .map(|(t, z)| (*t, z.ln()))
+        .collect();
+    let n = pts.len() as f64;
+    if n < 2.0 {
+        return f64::NAN;
+    }
+    let (mt, my) = pts
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (t, y)| (a + t / n, b + y / n));
+    let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(a, b), (t, y)| {
+        (a + (t - mt) * (y - my), b + (t - mt) * (t - mt))
+    });
+    sxy / sxx
 }
 
 impl Recorder for RingProbe {
@@ -92,6 +132,7 @@ impl Recorder for RingProbe {
         }
         if let Some(s) = ring_shape(&f.rod.positions) {
             self.max_out_of_plane = self.max_out_of_plane.max(s.out_of_plane);
+            self.excursions.push((f.time, s.out_of_plane));
             self.max_radius_error = self.max_radius_error.max((s.mean_radius - self.r1).abs());
             self.last = Some(s);
         }
@@ -185,6 +226,7 @@ pub fn run_ring(
         last,
         max_out_of_plane: probe.max_out_of_plane,
         max_radius_error: probe.max_radius_error,
+        growth_rate: log_slope(&probe.excursions, 0.5 * until),
         linking: probe.linking,
         time_step,
         command,
@@ -197,31 +239,41 @@ pub struct RingCritical {
     /// `[lo, hi]`: `lo` circular, `hi` buckled (`None` if the ends did not
     /// bracket a transition).
     pub bracket: Option<(f64, f64)>,
-    /// Every probe `(p, buckled, max out-of-plane excursion in cm)`.
-    pub probes: Vec<(f64, bool, f64)>,
+    /// Every probe `(x, unstable, growth rate σ in 1/s, max out-of-plane
+    /// excursion in cm)`, `x` the excess twist in turns.
+    pub probes: Vec<(f64, bool, f64, f64)>,
     /// Commands of the probes.
     pub commands: Vec<String>,
 }
 
-/// Bisection over `p` in `[lo, hi]` to width `tol` with the rule of the
-/// module docs; every probe runs `preset` with `sets` until `until` s.
+/// Bisection over the excess twist `x = p - τ r0` in `[lo, hi]` (turns) to
+/// width `tol` with the rule of the module docs; every probe runs `preset`
+/// with `sets`, `p` turns and `rod.twist = (p - x)/r0` until `until` s.
 pub fn critical_ring_twist(
     preset: &str,
     sets: &[String],
+    p: f64,
     lo: f64,
     hi: f64,
     tol: f64,
     until: f64,
 ) -> Result<RingCritical, StudyError> {
+    let mut scene = Scene::load(preset)?;
+    for a in sets {
+        scene.set(a)?;
+    }
+    let r0 = scene.validate()?.model.geometry.ring_rest_radius();
     let mut out = RingCritical {
         bracket: None,
         probes: Vec::new(),
         commands: Vec::new(),
     };
-    let probe = |p: f64, out: &mut RingCritical| -> Result<bool, StudyError> {
-        let r = run_ring(preset, sets, p, until, false)?;
-        let b = r.buckled();
-        out.probes.push((p, b, r.max_out_of_plane));
+    let probe = |x: f64, out: &mut RingCritical| -> Result<bool, StudyError> {
+        let mut s = sets.to_vec();
+        s.push(format!("rod.twist={}", (p - x) / r0));
+        let r = run_ring(preset, &s, p, until, false)?;
+        let b = r.unstable();
+        out.probes.push((x, b, r.growth_rate, r.max_out_of_plane));
         out.commands.push(r.command);
         Ok(b)
     };
@@ -244,6 +296,12 @@ pub fn critical_ring_twist(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_slope_of_an_exponential() {
+        let s: Vec<(f64, f64)> = (0..50).map(|k| (k as f64 * 0.1, 1e-3 * (0.7 * k as f64 * 0.1).exp())).collect();
+        assert!((log_slope(&s, 2.0) - 0.7).abs() < 1e-12);
+    }
 
     #[test]
     fn michell_threshold_for_the_lim_moduli() {

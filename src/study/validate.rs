@@ -214,7 +214,9 @@ pub struct RingSettings {
     pub dt: f64,
     /// End time of C1 (stable ring), s.
     pub t_stable: f64,
-    /// End time of the C2 probes and of C3, s.
+    /// End time of the C2 probes, s.
+    pub t_probe: f64,
+    /// End time of C3 (the coiling ring), s.
     pub t_buckle: f64,
     /// Bisection bracket and tolerance of C2, turns.
     pub bisection: (f64, f64, f64),
@@ -230,6 +232,7 @@ impl RingSettings {
                 points: 100,
                 dt: 0.01,
                 t_stable: RING_T_STABLE,
+                t_probe: RING_T_PROBE,
                 t_buckle: RING_T_BUCKLE,
                 bisection: (1.5, 5.0, 0.25),
             },
@@ -239,6 +242,7 @@ impl RingSettings {
                 points: 200,
                 dt: 0.01,
                 t_stable: RING_T_STABLE,
+                t_probe: RING_T_PROBE,
                 t_buckle: RING_T_BUCKLE,
                 bisection: (1.5, 5.0, 0.125),
             },
@@ -260,8 +264,12 @@ impl RingSettings {
 
 /// End time of C1's stable ring, s.
 pub const RING_T_STABLE: f64 = 10.0;
-/// End time of C2's probes and C3's coiling ring, s.
-pub const RING_T_BUCKLE: f64 = 30.0;
+/// End time of C2's probes, s.
+pub const RING_T_PROBE: f64 = 30.0;
+/// End time of C3's coiling ring, s.
+pub const RING_T_BUCKLE: f64 = 100.0;
+/// C2's seed of Michell's mode, `rod.ring_seed`, cm.
+pub const C2_SEED: f64 = 1e-3;
 /// Turns of twist of C1's stable ring (below Michell's 2.598).
 pub const RING_P_STABLE: f64 = 2.0;
 /// Turns of twist of C3's coiling ring (IBAMR ex4).
@@ -286,15 +294,21 @@ fn c1(st: &Settings) -> Result<RowOut, StudyError> {
     )?;
     let rel = r.max_radius_error / r.equilibrium_radius;
     let ok = rel < C1_RADIUS_TOLERANCE && !r.buckled();
+    // The discrete ring at rest has chords ds = 2π r0/M, so its points sit
+    // on the circle of radius r1 (π/M)/sin(π/M).
+    let m = rs.points as f64;
+    let discrete = r.equilibrium_radius * (std::f64::consts::PI / m) / (std::f64::consts::PI / m).sin();
     Ok((
         format!(
             "p = {RING_P_STABLE} < 2.598: stays a circle of radius r1 = r0 cos β = {:.10} cm",
             r.equilibrium_radius
         ),
         format!(
-            "mean radius {:.7} cm at {} s, max |r̄ - r1| over the run {:.2e} cm ({:.1e} r1), radial spread {:.1e} cm, out of plane {:.1e} cm",
+            "mean radius {:.7} cm at {} s ({:+.1e} cm from r1, {:+.1e} cm from the discrete ring's r1 (π/M)/sin(π/M) = {discrete:.7}), max |r̄ - r1| over the run {:.2e} cm ({:.1e} r1), radial spread {:.1e} cm, out of plane {:.1e} cm",
             r.last.mean_radius,
             rs.t_stable,
+            r.last.mean_radius - r.equilibrium_radius,
+            r.last.mean_radius - discrete,
             r.max_radius_error,
             rel,
             r.last.radial_spread,
@@ -310,27 +324,25 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
     use crate::study::ring::{critical_ring_twist, michell_threshold};
     let rs = ring_mode(st);
     let (lo, hi, tol) = rs.bisection;
-    let r = critical_ring_twist(
-        "twisted-ring",
-        &rs.sets(&st.extra),
-        lo,
-        hi,
-        tol,
-        rs.t_buckle,
-    )?;
+    let mut sets = rs.sets(&st.extra);
+    sets.insert(0, format!("rod.ring_seed={C2_SEED}"));
+    let r = critical_ring_twist("twisted-ring", &sets, RING_P_COIL, lo, hi, tol, rs.t_probe)?;
     let tc = michell_threshold(0.3, 0.2);
     let probes: Vec<String> = r
         .probes
         .iter()
-        .map(|(p, b, z)| format!("{p}{}({z:.1e})", if *b { "↑" } else { "○" }))
+        .map(|(p, b, g, z)| format!("{p}{}(σ {g:+.3}/s, z {z:.1e})", if *b { "↑" } else { "○" }))
         .collect();
     let (text, verdict) = match r.bracket {
         Some((a, b)) => {
             let mid = 0.5 * (a + b);
+            let rate = |x: f64| r.probes.iter().find(|q| q.0 == x).map(|q| q.2).unwrap_or(f64::NAN);
+            let (ga, gb) = (rate(a), rate(b));
+            let zero = a + (b - a) * ga / (ga - gb);
             let within = a <= tc + tol && b >= tc - tol;
             (
                 format!(
-                    "p_c = {mid:.3} [{a:.3}, {b:.3}] turns ({:+.1} % from Michell); probes p(buckled ↑ / circular ○, max out-of-plane cm): {}",
+                    "excess twist at threshold {mid:.3} [{a:.3}, {b:.3}] turns ({:+.1} % from Michell; σ = 0 at {zero:.3} by linear interpolation between the bracket's ends); probes x(unstable ↑ / stable ○, growth rate, max out-of-plane cm): {}",
                     100.0 * (mid - tc) / tc,
                     probes.join(" ")
                 ),
@@ -353,8 +365,8 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
         text,
         verdict,
         format!(
-            "bracket within {tol} turns of 2.598 (partial: p_c above it, as a finite run time {} s biases it up); buckled = a point leaves the mean plane by > 0.1 r0 within the run",
-            rs.t_buckle
+            "bisection over the excess twist x = p - τ r0 (p = {RING_P_COIL} turns, τ = (p - x)/r0); bracket within {tol} turns of 2.598 (partial: above it); unstable = the out-of-plane excursion z grows over [T/2, T] (least-squares slope of ln z > 0, T = {} s) or exceeds 0.1 r0; probes seeded with rod.ring_seed = {C2_SEED} cm",
+            rs.t_probe
         ),
         r.commands,
     ))
