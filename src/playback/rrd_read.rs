@@ -278,12 +278,17 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
     frames.retain(|_, f| parts(f).iter().zip(seen).all(|(have, want)| *have || !want));
     let length = rec.triad_length.filter(|l| *l > 0.0);
     if rec.closed {
-        // The centerline strip of a closed rod repeats X_0 at its end.
-        for f in frames.values_mut() {
+        // The centerline strip of a closed rod repeats X_0 at its end (the
+        // drawn closing segment); the frame holds each point once.
+        for (step, f) in frames.iter_mut() {
             if let Some(c) = f.centerline.as_mut() {
-                if c.len() > 1 && c.first() == c.last() {
-                    c.pop();
+                if c.len() < 2 || c.first() != c.last() {
+                    return Err(malformed(
+                        path,
+                        format!("step {step}: the closed rod's centerline does not end at its first point"),
+                    ));
                 }
+                c.pop();
             }
         }
     }
