@@ -27,8 +27,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is global: the tests of this file take turns.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     for (scheme, threads) in [
         (Scheme::Euler, 1),
         (Scheme::Euler, 2),
@@ -66,4 +70,39 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
             "{scheme:?}, {threads} thread(s): allocations per step {counts:?}"
         );
     }
+}
+
+#[test]
+fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    use ibrod::model::RodGeometry;
+    let config = ModelConfig {
+        grid: ibrod::grid::Grid::new(32, 10.0),
+        geometry: RodGeometry {
+            length: 5.0 * std::f64::consts::PI,
+            points: 100,
+            perturbation: 1e-3,
+            closed: true,
+            ring_twist_turns: 5.0,
+            ..RodGeometry::default()
+        },
+        ..ModelConfig::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let counts: Vec<usize> = pool.install(|| {
+        let mut model = Model::new(config);
+        model.step(0.01);
+        model.step(0.01);
+        (0..10)
+            .map(|_| {
+                let before = ALLOCATIONS.load(Ordering::SeqCst);
+                model.step(0.01);
+                ALLOCATIONS.load(Ordering::SeqCst) - before
+            })
+            .collect()
+    });
+    assert!(counts.iter().all(|&c| c == 0), "allocations per step {counts:?}");
 }

@@ -12,6 +12,10 @@ const BASELINE: &[(&str, Verdict)] = &[
     // [2.28π, 2.44π], below the paper's [2.5π, 3.0π]. Every other quick row
     // was `not reproduced` then (see the report printed by the test).
     ("R6", Verdict::Partial),
+    // Set 2026-12-15 (issue 14): the closed-ring rows at 32³, 100 points.
+    ("C1", Verdict::Reproduced),
+    ("C2", Verdict::Reproduced),
+    ("C3", Verdict::Reproduced),
 ];
 
 fn rank(v: Verdict) -> u8 {

@@ -1220,7 +1220,15 @@ impl Report {
 
     /// The table as text, with the criteria and commands below it.
     pub fn text(&self) -> String {
-        let mut s = format!("{}\n\n", self.settings.text());
+        let mut s = format!("{}\n", self.settings.text());
+        if self.rows.iter().any(|r| r.row.starts_with('C')) {
+            let rs = RingSettings::of(self.settings.mode);
+            s += &format!(
+                "closed-ring rows C1-C3: {}³ grid, c = {} cm, {} ring points, dt = {} s, r0 = 2.5 cm, ε = 1e-3; C1 to {} s, C2 probes to {} s, C3 to {} s\n",
+                rs.grid, rs.kernel_width, rs.points, rs.dt, rs.t_stable, rs.t_probe, rs.t_buckle
+            );
+        }
+        s += "\n";
         s += "row  verdict         time s  paper | ibrod\n";
         for r in &self.rows {
             s += &format!(
