@@ -104,5 +104,8 @@ fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
             })
             .collect()
     });
-    assert!(counts.iter().all(|&c| c == 0), "allocations per step {counts:?}");
+    assert!(
+        counts.iter().all(|&c| c == 0),
+        "allocations per step {counts:?}"
+    );
 }

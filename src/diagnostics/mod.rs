@@ -8,7 +8,9 @@ use crate::rod::{Rod, RodLoads};
 use glam::DVec3;
 pub use helix::{fit_helix, HelixFit};
 pub use ring::{ring_shape, RingShape};
-pub use shape::{classify, contact_sites, contact_sites_closed, rod_contact_sites, ContactSite, Shape};
+pub use shape::{
+    classify, contact_sites, contact_sites_closed, rod_contact_sites, ContactSite, Shape,
+};
 use std::f64::consts::PI;
 
 /// Twist `Tw = (1/2π) Σ Ω3 ds` over the segments (the closing one
@@ -244,7 +246,11 @@ mod tests {
             .map(|k| {
                 let t = std::f64::consts::TAU * ((k + start) % n) as f64 / n as f64;
                 let r = 2.0 + 0.8 * (3.0 * t).cos();
-                DVec3::new(r * (2.0 * t).cos(), r * (2.0 * t).sin(), 0.8 * (3.0 * t).sin())
+                DVec3::new(
+                    r * (2.0 * t).cos(),
+                    r * (2.0 * t).sin(),
+                    0.8 * (3.0 * t).sin(),
+                )
             })
             .collect()
     }
@@ -266,7 +272,10 @@ mod tests {
             assert!((ws - w).abs() < 1e-9, "{ws} vs {w}");
         }
         // ... the mirror image has the opposite writhe ...
-        let mirror: Vec<DVec3> = trefoil(400, 0).iter().map(|p| DVec3::new(p.x, p.y, -p.z)).collect();
+        let mirror: Vec<DVec3> = trefoil(400, 0)
+            .iter()
+            .map(|p| DVec3::new(p.x, p.y, -p.z))
+            .collect();
         assert!((writhe_closed(&mirror) + w).abs() < 1e-9);
         // ... and the exact segment integral agrees with the midpoint rule
         // over the closed polygon.

@@ -160,7 +160,8 @@ mod tests {
         // Bend the points onto a rough circle so the closing segment is short.
         for k in 0..m {
             let t = std::f64::consts::TAU * k as f64 / m as f64;
-            rod.positions[k] += DVec3::new(t.cos(), t.sin(), 0.0) - DVec3::new(0.0, 0.0, (k as f64 - 0.5 * m as f64) * rod.spacing);
+            rod.positions[k] += DVec3::new(t.cos(), t.sin(), 0.0)
+                - DVec3::new(0.0, 0.0, (k as f64 - 0.5 * m as f64) * rod.spacing);
         }
         rod
     }
@@ -346,12 +347,24 @@ mod tests {
         loads.compute(&rod, &mat);
         assert_eq!(loads.strains.len(), 30);
         for s in 0..30 {
-            assert!((loads.strains[s] - mat.intrinsic).length() < 1e-12, "Ω[{s}] = {}", loads.strains[s]);
+            assert!(
+                (loads.strains[s] - mat.intrinsic).length() < 1e-12,
+                "Ω[{s}] = {}",
+                loads.strains[s]
+            );
             assert!((loads.tangents[s] - loads.mid_triads[s].z_axis).length() < 1e-12);
         }
         for k in 0..30 {
-            assert!(loads.force[k].length() < 1e-12, "g[{k}] = {}", loads.force[k]);
-            assert!(loads.torque[k].length() < 1e-12, "m[{k}] = {}", loads.torque[k]);
+            assert!(
+                loads.force[k].length() < 1e-12,
+                "g[{k}] = {}",
+                loads.force[k]
+            );
+            assert!(
+                loads.torque[k].length() < 1e-12,
+                "m[{k}] = {}",
+                loads.torque[k]
+            );
         }
         assert!(elastic_energy(&loads, &mat, rod.spacing).total() < 1e-24);
     }
@@ -435,7 +448,10 @@ mod tests {
             worst = worst.max((loads.torque[k] + grad).length());
         }
         assert!(biggest > 1e-3, "{biggest}");
-        assert!(worst < TORQUE_GRADIENT_TOLERANCE * biggest, "|m + dE/dθ| = {worst:.3e} vs max |m| = {biggest:.3e}");
+        assert!(
+            worst < TORQUE_GRADIENT_TOLERANCE * biggest,
+            "|m + dE/dθ| = {worst:.3e} vs max |m| = {biggest:.3e}"
+        );
     }
 }
 

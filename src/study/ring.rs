@@ -299,7 +299,9 @@ mod tests {
 
     #[test]
     fn log_slope_of_an_exponential() {
-        let s: Vec<(f64, f64)> = (0..50).map(|k| (k as f64 * 0.1, 1e-3 * (0.7 * k as f64 * 0.1).exp())).collect();
+        let s: Vec<(f64, f64)> = (0..50)
+            .map(|k| (k as f64 * 0.1, 1e-3 * (0.7 * k as f64 * 0.1).exp()))
+            .collect();
         assert!((log_slope(&s, 2.0) - 0.7).abs() < 1e-12);
     }
 

@@ -297,7 +297,8 @@ fn c1(st: &Settings) -> Result<RowOut, StudyError> {
     // The discrete ring at rest has chords ds = 2π r0/M, so its points sit
     // on the circle of radius r1 (π/M)/sin(π/M).
     let m = rs.points as f64;
-    let discrete = r.equilibrium_radius * (std::f64::consts::PI / m) / (std::f64::consts::PI / m).sin();
+    let discrete =
+        r.equilibrium_radius * (std::f64::consts::PI / m) / (std::f64::consts::PI / m).sin();
     Ok((
         format!(
             "p = {RING_P_STABLE} < 2.598: stays a circle of radius r1 = r0 cos β = {:.10} cm",
@@ -336,7 +337,13 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
     let (text, verdict) = match r.bracket {
         Some((a, b)) => {
             let mid = 0.5 * (a + b);
-            let rate = |x: f64| r.probes.iter().find(|q| q.0 == x).map(|q| q.2).unwrap_or(f64::NAN);
+            let rate = |x: f64| {
+                r.probes
+                    .iter()
+                    .find(|q| q.0 == x)
+                    .map(|q| q.2)
+                    .unwrap_or(f64::NAN)
+            };
             let (ga, gb) = (rate(a), rate(b));
             let zero = a + (b - a) * ga / (ga - gb);
             let within = a <= tc + tol && b >= tc - tol;
