@@ -182,7 +182,7 @@ fn check_against_memory(mem: &MemoryRecorder, rec: &Recording, tol: f64) {
 
 #[test]
 fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let (mem, rrd, mcap) = run_all(dir.path(), Streams::default());
     let steps: Vec<u64> = mem.geometry.iter().map(|g| g.step).collect();
     assert_eq!(steps, vec![0, 3, 6, 9, 10]);
@@ -200,6 +200,8 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     entities.extend(
         names::DIAGNOSTICS
             .iter()
+            // An open rod has no linking number (closed rods only).
+            .filter(|n| **n != "linking")
             .map(|n| format!("diagnostics/{n}")),
     );
     entities.extend(
@@ -255,7 +257,7 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
 
 #[test]
 fn the_same_run_twice_gives_byte_identical_mcap_files() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let a = dir.path().join("a.mcap");
     let b = dir.path().join("sub/b.mcap");
     for path in [&a, &b] {
@@ -284,7 +286,7 @@ fn the_same_run_twice_gives_byte_identical_mcap_files() {
 
 #[test]
 fn truncated_files_read_as_far_as_they_go() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let (_, rrd, mcap) = run_all(dir.path(), Streams::default());
     for (full, name) in [(&rrd, "run.rrd"), (&mcap, "run.mcap")] {
         let bytes = std::fs::read(dir.path().join(name)).expect("read");
@@ -308,7 +310,7 @@ fn truncated_files_read_as_far_as_they_go() {
 
 #[test]
 fn only_the_chosen_streams_are_recorded() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let mut streams = Streams::none();
     streams.enable("energies");
     streams.enable("triads");
@@ -343,7 +345,7 @@ fn only_the_chosen_streams_are_recorded() {
 
 #[test]
 fn unknown_extensions_and_unwritable_paths_are_refused() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     assert!(matches!(
         open_recorder(&dir.path().join("x.txt")),
         Err(ibrod::error::RecordError::UnknownFormat { .. })
@@ -381,7 +383,7 @@ fn frame<'a>(
 #[test]
 fn a_run_error_is_recorded_and_nan_is_refused() {
     use ibrod::record::{Energies, RunEnd};
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let cfg = config();
     let info = info(&cfg, Streams::default());
     let model = Model::new(cfg);
@@ -500,7 +502,7 @@ fn validate(schema: &Value, v: &Value, at: &str, errors: &mut Vec<String>) {
 
 #[test]
 fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let path = dir.path().join("v.mcap");
     let mut rec = McapRecorder::new(&path);
     run(Streams::default(), &mut [&mut rec]);
@@ -577,7 +579,7 @@ fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
 
 #[test]
 fn a_killed_run_leaves_both_files_readable() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let rrd = dir.path().join("a.rrd");
     let mcap = dir.path().join("b.mcap");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibrod"))
@@ -646,7 +648,7 @@ fn a_killed_run_leaves_both_files_readable() {
 #[test]
 #[ignore]
 fn measure_recording_overhead() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let cfg = ModelConfig {
         grid: Grid::new(32, 10.0),
         geometry: RodGeometry {
