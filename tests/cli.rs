@@ -15,7 +15,7 @@ fn ibrod(dir: &Path, args: &[&str]) -> Output {
 }
 
 fn bad(args: &[&str], must_contain: &[&str]) {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     std::fs::write(dir.path().join("typo.toml"), "[rod]\ntwsit = \"4pi\"\n").expect("write");
     std::fs::write(dir.path().join("broken.toml"), "[rod\n").expect("write");
     std::fs::write(dir.path().join("a-file"), "x").expect("write");
@@ -188,7 +188,7 @@ fn bad_flags_exit_with_2() {
 
 #[test]
 fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let list = ibrod(dir.path(), &["scenes"]);
     assert!(list.status.success());
     let names: Vec<String> = String::from_utf8_lossy(&list.stdout)
@@ -234,7 +234,7 @@ fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
 
 #[test]
 fn ctrl_c_stops_the_run_and_finishes_both_files() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(dir.path())
         .args([
@@ -270,7 +270,7 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
 
 #[test]
 fn converge_with_steps_measures_the_order_of_each_scheme() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let out = ibrod(
         dir.path(),
         &[

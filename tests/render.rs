@@ -596,7 +596,7 @@ fn sample_pictures() {
 fn frames_rendered_from_recordings_made_here_put_the_rod_where_its_points_project() {
     use ibrod::scene::Scene;
     use ibrod::study::{run_scene, RunOptions};
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let mut scene = Scene::load("helix").expect("preset");
     for s in [
         "fluid.grid=16",

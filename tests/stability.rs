@@ -28,7 +28,7 @@ fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
         scene.set(s).unwrap_or_else(|e| panic!("{s}: {e}"));
     }
     let scene = scene.validate().unwrap_or_else(|e| panic!("{sets:?}: {e}"));
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let outputs = vec![dir.path().join("x.mcap"), dir.path().join("x.rrd")];
     let opts = RunOptions {
         until: Some(until),
@@ -146,7 +146,7 @@ fn a_too_large_step_is_stopped_by_the_guard_with_a_usable_message() {
 
 #[test]
 fn the_cli_exits_1_on_instability_and_finishes_the_files() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let out = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(dir.path())
         .args([
