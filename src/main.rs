@@ -604,7 +604,7 @@ fn cmd_scenes(args: ScenesArgs) -> Result<ExitCode> {
             .and_then(|v| v.as_str())
             .unwrap_or("")
             .to_string();
-        println!("{name:<14} {desc}");
+        println!("{name:<18} {desc}");
     }
     Ok(ExitCode::SUCCESS)
 }
