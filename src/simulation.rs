@@ -3,7 +3,7 @@
 
 use crate::checkpoint::{self, Checkpoint, CheckpointHeader, RunProgress};
 use crate::diagnostics::{
-    self, classify, contact_sites, fit_helix, ContactSite, Diagnostics, HelixFit, Shape,
+    self, classify, fit_helix, rod_contact_sites, ContactSite, Diagnostics, HelixFit, Shape,
 };
 use crate::error::{RecordError, SimError};
 use crate::model::Model;
@@ -138,6 +138,8 @@ pub struct RunSummary {
     pub peak_bend: (f64, f64),
     /// Extreme (largest magnitude) writhe over the recorded frames.
     pub extreme_writhe: Option<f64>,
+    /// Linking number `Lk = Tw + Wr` of the initial state (closed rods).
+    pub initial_linking: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
     /// The step and time this run continued from, when it resumed a checkpoint.
@@ -540,7 +542,7 @@ impl Simulation {
         }
         let diag = self.diagnostics(true);
         let rod = self.model.rod();
-        let contacts = contact_sites(&rod.positions, rod.spacing, self.model.kernel().width);
+        let contacts = rod_contact_sites(rod, self.model.kernel().width);
         let mean_curvature = self
             .model
             .loads()
@@ -573,6 +575,7 @@ impl Simulation {
             },
             peak_bend,
             extreme_writhe,
+            initial_linking: diag0.linking,
             stopped_early,
             settled,
             resumed_from: self.resumed.map(|_| self.resumed_step),
@@ -600,7 +603,7 @@ impl Simulation {
         time: f64,
     ) -> Result<(), SimError> {
         let rod = &self.previous;
-        let mut loads = crate::rod::RodLoads::new(rod.n_points());
+        let mut loads = crate::rod::RodLoads::for_rod(rod);
         loads.compute(rod, &self.model.config().material);
         let frame = Frame {
             step,

@@ -188,11 +188,233 @@ impl Settings {
 /// The rows run by `mode`.
 pub fn rows_of(mode: Mode) -> Vec<&'static str> {
     match mode {
-        Mode::Quick => vec!["R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12"],
+        Mode::Quick => vec![
+            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12", "C1", "C2", "C3",
+        ],
         Mode::Full => vec![
-            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12", "R13",
+            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12", "R13", "C1",
+            "C2", "C3",
         ],
     }
+}
+
+/// The settings of the closed-ring rows C1–C3 (issue 14): IBAMR ex4's
+/// ring (r0 = 2.5 cm, ε = 1e-3 in the twist angle, a = 0.3, a3 = 0.2,
+/// b = 54, μ = 0.01) at 64³ with c = h, 200 points and dt = 0.01 s (full),
+/// or at 32³ with c = h = 0.3125 cm and 100 points (quick).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RingSettings {
+    /// Cells per side.
+    pub grid: usize,
+    /// Kernel width c, cm.
+    pub kernel_width: f64,
+    /// Ring points.
+    pub points: usize,
+    /// Time step, s.
+    pub dt: f64,
+    /// End time of C1 (stable ring), s.
+    pub t_stable: f64,
+    /// End time of the C2 probes, s.
+    pub t_probe: f64,
+    /// End time of C3 (the coiling ring), s.
+    pub t_buckle: f64,
+    /// Bisection bracket and tolerance of C2, turns.
+    pub bisection: (f64, f64, f64),
+}
+
+impl RingSettings {
+    /// The ring settings of `mode`.
+    pub fn of(mode: Mode) -> RingSettings {
+        match mode {
+            Mode::Quick => RingSettings {
+                grid: 32,
+                kernel_width: 0.3125,
+                points: 100,
+                dt: 0.01,
+                t_stable: RING_T_STABLE,
+                t_probe: RING_T_PROBE,
+                t_buckle: RING_T_BUCKLE,
+                bisection: (1.5, 5.0, 0.25),
+            },
+            Mode::Full => RingSettings {
+                grid: 64,
+                kernel_width: 0.15625,
+                points: 200,
+                dt: 0.01,
+                t_stable: RING_T_STABLE,
+                t_probe: RING_T_PROBE,
+                t_buckle: RING_T_BUCKLE,
+                bisection: (1.5, 5.0, 0.125),
+            },
+        }
+    }
+
+    /// The overrides of every ring run (the user's `--set`s last).
+    pub fn sets(&self, extra: &[String]) -> Vec<String> {
+        let mut v = vec![
+            format!("fluid.grid={}", self.grid),
+            format!("kernel.width={}", self.kernel_width),
+            format!("rod.points={}", self.points),
+            format!("time.step={}", self.dt),
+        ];
+        v.extend(extra.iter().cloned());
+        v
+    }
+}
+
+/// End time of C1's stable ring, s.
+pub const RING_T_STABLE: f64 = 10.0;
+/// End time of C2's probes, s.
+pub const RING_T_PROBE: f64 = 30.0;
+/// End time of C3's coiling ring, s.
+pub const RING_T_BUCKLE: f64 = 100.0;
+/// C2's seed of Michell's mode, `rod.ring_seed`, cm.
+pub const C2_SEED: f64 = 1e-3;
+/// Turns of twist of C1's stable ring (below Michell's 2.598).
+pub const RING_P_STABLE: f64 = 2.0;
+/// Turns of twist of C3's coiling ring (IBAMR ex4).
+pub const RING_P_COIL: f64 = 5.0;
+/// C1: largest allowed `| r̄ - r1 | / r1` over the run.
+pub const C1_RADIUS_TOLERANCE: f64 = 1e-3;
+/// C3: largest allowed `| Lk(t) - Lk(0) |`, turns.
+pub const C3_LINKING_TOLERANCE: f64 = 0.05;
+
+fn ring_mode(st: &Settings) -> RingSettings {
+    RingSettings::of(st.mode)
+}
+
+fn c1(st: &Settings) -> Result<RowOut, StudyError> {
+    let rs = ring_mode(st);
+    let r = crate::study::ring::run_ring(
+        "twisted-ring",
+        &rs.sets(&st.extra),
+        RING_P_STABLE,
+        rs.t_stable,
+        false,
+    )?;
+    let rel = r.max_radius_error / r.equilibrium_radius;
+    let ok = rel < C1_RADIUS_TOLERANCE && !r.buckled();
+    // The discrete ring at rest has chords ds = 2π r0/M, so its points sit
+    // on the circle of radius r1 (π/M)/sin(π/M).
+    let m = rs.points as f64;
+    let discrete =
+        r.equilibrium_radius * (std::f64::consts::PI / m) / (std::f64::consts::PI / m).sin();
+    Ok((
+        format!(
+            "p = {RING_P_STABLE} < 2.598: stays a circle of radius r1 = r0 cos β = {:.10} cm",
+            r.equilibrium_radius
+        ),
+        format!(
+            "mean radius {:.7} cm at {} s ({:+.1e} cm from r1, {:+.1e} cm from the discrete ring's r1 (π/M)/sin(π/M) = {discrete:.7}), max |r̄ - r1| over the run {:.2e} cm ({:.1e} r1), radial spread {:.1e} cm, out of plane {:.1e} cm",
+            r.last.mean_radius,
+            rs.t_stable,
+            r.last.mean_radius - r.equilibrium_radius,
+            r.last.mean_radius - discrete,
+            r.max_radius_error,
+            rel,
+            r.last.radial_spread,
+            r.max_out_of_plane
+        ),
+        Verdict::of(ok),
+        format!("max |r̄(t) - r1| < {C1_RADIUS_TOLERANCE:e} r1 and no buckling (out of plane < 0.1 r0)"),
+        vec![r.command],
+    ))
+}
+
+fn c2(st: &Settings) -> Result<RowOut, StudyError> {
+    use crate::study::ring::{critical_ring_twist, michell_threshold};
+    let rs = ring_mode(st);
+    let (lo, hi, tol) = rs.bisection;
+    let mut sets = rs.sets(&st.extra);
+    sets.insert(0, format!("rod.ring_seed={C2_SEED}"));
+    let r = critical_ring_twist("twisted-ring", &sets, RING_P_COIL, lo, hi, tol, rs.t_probe)?;
+    let tc = michell_threshold(0.3, 0.2);
+    let probes: Vec<String> = r
+        .probes
+        .iter()
+        .map(|(p, b, g, z)| format!("{p}{}(σ {g:+.3}/s, z {z:.1e})", if *b { "↑" } else { "○" }))
+        .collect();
+    let (text, verdict) = match r.bracket {
+        Some((a, b)) => {
+            let mid = 0.5 * (a + b);
+            let rate = |x: f64| {
+                r.probes
+                    .iter()
+                    .find(|q| q.0 == x)
+                    .map(|q| q.2)
+                    .unwrap_or(f64::NAN)
+            };
+            let (ga, gb) = (rate(a), rate(b));
+            let zero = a + (b - a) * ga / (ga - gb);
+            let within = a <= tc + tol && b >= tc - tol;
+            (
+                format!(
+                    "excess twist at threshold {mid:.3} [{a:.3}, {b:.3}] turns ({:+.1} % from Michell; σ = 0 at {zero:.3} by linear interpolation between the bracket's ends); probes x(unstable ↑ / stable ○, growth rate, max out-of-plane cm): {}",
+                    100.0 * (mid - tc) / tc,
+                    probes.join(" ")
+                ),
+                if within {
+                    Verdict::Reproduced
+                } else if b > tc {
+                    Verdict::Partial
+                } else {
+                    Verdict::NotReproduced
+                },
+            )
+        }
+        None => (
+            format!("not bracketed in [{lo}, {hi}]: {}", probes.join(" ")),
+            Verdict::NotReproduced,
+        ),
+    };
+    Ok((
+        format!("Michell: Tw_c = √3 a/a3 = {tc:.3} turns (inextensible, unshearable, no fluid)"),
+        text,
+        verdict,
+        format!(
+            "bisection over the excess twist x = p - τ r0 (p = {RING_P_COIL} turns, τ = (p - x)/r0); bracket within {tol} turns of 2.598 (partial: above it); unstable = the out-of-plane excursion z grows over [T/2, T] (least-squares slope of ln z > 0, T = {} s) or exceeds 0.1 r0; probes seeded with rod.ring_seed = {C2_SEED} cm",
+            rs.t_probe
+        ),
+        r.commands,
+    ))
+}
+
+fn c3(st: &Settings) -> Result<RowOut, StudyError> {
+    let rs = ring_mode(st);
+    let r = crate::study::ring::run_ring(
+        "twisted-ring-coil",
+        &rs.sets(&st.extra),
+        RING_P_COIL,
+        rs.t_buckle,
+        true,
+    )?;
+    let Some(lk) = r.linking else {
+        return Ok((
+            String::new(),
+            "no linking number recorded".into(),
+            Verdict::NotReproduced,
+            String::new(),
+            vec![r.command],
+        ));
+    };
+    let ok = lk.max_drift < C3_LINKING_TOLERANCE && r.buckled();
+    Ok((
+        format!("p = {RING_P_COIL}: the ring buckles and coils; Lk = Tw + Wr is conserved"),
+        format!(
+            "Lk(0) = {:.4}, max |Lk - Lk(0)| = {:.2e} over {} s; Wr in [{:.3}, {:.3}], Tw in [{:.3}, {:.3}]; max out of plane {:.2} cm",
+            lk.initial,
+            lk.max_drift,
+            rs.t_buckle,
+            lk.writhe_range.0,
+            lk.writhe_range.1,
+            lk.twist_range.0,
+            lk.twist_range.1,
+            r.max_out_of_plane
+        ),
+        Verdict::of(ok),
+        format!("max |Lk(t) - Lk(0)| < {C3_LINKING_TOLERANCE} turns while the ring buckles (out of plane > 0.1 r0)"),
+        vec![r.command],
+    ))
 }
 
 /// Records the energies of every step.
@@ -951,11 +1173,14 @@ pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
         "R11" => r11(st),
         "R12" => r12(st),
         "R13" => r13(st),
+        "C1" => c1(st),
+        "C2" => c2(st),
+        "C3" => c3(st),
         other => {
             return Err(StudyError::BadFlag {
                 flag: "--rows".into(),
                 value: other.into(),
-                allowed: "rows are R1 … R13".into(),
+                allowed: "rows are R1 … R13 and C1 … C3".into(),
             })
         }
     };
@@ -1000,7 +1225,15 @@ impl Report {
 
     /// The table as text, with the criteria and commands below it.
     pub fn text(&self) -> String {
-        let mut s = format!("{}\n\n", self.settings.text());
+        let mut s = format!("{}\n", self.settings.text());
+        if self.rows.iter().any(|r| r.row.starts_with('C')) {
+            let rs = RingSettings::of(self.settings.mode);
+            s += &format!(
+                "closed-ring rows C1-C3: {}³ grid, c = {} cm, {} ring points, dt = {} s, r0 = 2.5 cm, ε = 1e-3; C1 to {} s, C2 probes to {} s, C3 to {} s\n",
+                rs.grid, rs.kernel_width, rs.points, rs.dt, rs.t_stable, rs.t_probe, rs.t_buckle
+            );
+        }
+        s += "\n";
         s += "row  verdict         time s  paper | ibrod\n";
         for r in &self.rows {
             s += &format!(
@@ -1179,7 +1412,7 @@ pub fn validate_study(
         return Err(StudyError::BadFlag {
             flag: "--rows".into(),
             value: bad.clone(),
-            allowed: "rows are R1 … R13".into(),
+            allowed: "rows are R1 … R13 and C1 … C3".into(),
         });
     }
     let key = crate::study::run_key_of_text(&st.text());
