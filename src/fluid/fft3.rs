@@ -6,21 +6,32 @@
 //! `i` the x index. The spectral solve is pointwise, so this transposed layout
 //! saves the passes that would put it back into z-fastest order.
 //!
-//! Forward, per x plane `i`: real-to-complex along z for each line, scattered
-//! into a `(m, j)` plane of the work buffer, then complex transforms along y.
-//! Then per z-wavenumber plane `m`: the rows `work[i][m][..]` are transposed
-//! into `spec[m]` as `(j, i)` and transformed along x. Inverse, per `m`:
-//! transforms along x, transposed into `work` as `(m, i, j)`; then per `i`:
-//! the rows `work[m][i][..]` gathered into a `(m, j)` plane, transforms along
-//! y, and complex-to-real along z. Every strided access stays inside one
-//! plane (L1/L2-resident); the passes between planes move whole rows. Every plane is an independent task for rayon whose
-//! arithmetic does not depend on the thread count, so results are
-//! bit-identical for any number of threads. Every buffer, including each
-//! plane's FFT scratch, is allocated by [`RealFft3::new`]: a transform
-//! allocates nothing.
+//! Every 1D transform is one of four rustfft plans (complex, lengths `n` and
+//! `n/2`, forward and inverse), each called on a buffer of many lines at
+//! once. The real transforms along z are realfft's even-length algorithm
+//! (a complex transform of length `n/2` plus a twiddle pass), written out
+//! here so that a whole plane of lines goes through one rustfft call and the
+//! twiddle pass writes straight into the transposed plane; the arithmetic is
+//! realfft's, operation for operation, so results are bit-identical to
+//! calling realfft line by line (checked by a test).
+//!
+//! The work buffer holds one `(m, j)` plane per x index `i`, in both
+//! directions. Forward, per x plane `i` (pass A): the `n` z lines are
+//! transformed together, the twiddle pass scatters them into the `(m, j)`
+//! plane, and the `n/2+1` y lines are transformed in place. Then per
+//! z-wavenumber plane `m` (pass B): the rows `work[i][m][..]` are transposed
+//! four at a time into `spec[m]` as `(j, i)` and transformed along x.
+//! Inverse: pass B backwards per `m` (x transforms in place in `spec`, the
+//! transposed rows written into `work[i][m]`), then pass A backwards per `i`
+//! (y transforms in place in `work[i]`, the twiddle pass gathering each z
+//! line into a batch that one rustfft call transforms into the real output).
+//!
+//! Planes are split into contiguous groups, one rayon task and one scratch
+//! slot each; a plane's arithmetic does not depend on its group, so results
+//! are bit-identical for any number of threads. Every buffer is allocated by
+//! [`RealFft3::new`]: a transform allocates nothing.
 
 use rayon::prelude::*;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
@@ -32,46 +43,99 @@ pub type C64 = Complex<f64>;
 pub struct RealFft3 {
     n: usize,
     nh: usize,
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
-    /// y-transformed planes, `(i, m, j)` order forward, `(m, i, j)` inverse.
+    /// Length `n/2` transforms inside the real transforms along z.
+    half_fwd: Arc<dyn Fft<f64>>,
+    half_inv: Arc<dyn Fft<f64>>,
+    /// realfft's twiddles `e^{-2πik/n}/2` (forward) and `e^{2πik/n}`
+    /// (inverse), `k = 1..`.
+    r2c_twiddles: Vec<C64>,
+    c2r_twiddles: Vec<C64>,
+    /// y-transformed planes, `(i, m, j)` order.
     work: Vec<C64>,
-    /// Per-plane scratch: an `(m, j)` plane, one z line of the half
-    /// spectrum, then FFT scratch.
+    /// One slot per group: `n` z lines of `n/2` values, then FFT scratch.
     scratch: Vec<C64>,
     scratch_len: usize,
+    slots: usize,
+}
+
+/// A mutable buffer that tasks write at disjoint, non-contiguous places.
+#[derive(Clone, Copy)]
+struct Disjoint(*mut C64, usize);
+
+// SAFETY: the pointer is only used through `Disjoint::row`, whose callers
+// write disjoint rows from different tasks (see there).
+unsafe impl Send for Disjoint {}
+unsafe impl Sync for Disjoint {}
+
+impl Disjoint {
+    /// The row `start..start + len`.
+    ///
+    /// # Safety
+    /// No two live rows may overlap, and the buffer must outlive them.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn row(&self, start: usize, len: usize) -> &mut [C64] {
+        assert!(start + len <= self.1);
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(start), len) }
+    }
+}
+
+/// The real lines of a plane viewed as complex pairs `(x[2l], x[2l+1])`, as
+/// realfft feeds its inner transform.
+fn as_complex(real: &mut [f64]) -> &mut [C64] {
+    debug_assert!(real.len() % 2 == 0);
+    // SAFETY: `Complex<f64>` is `repr(C)` of two f64, with f64's alignment;
+    // the length is halved and the borrow is carried over.
+    unsafe { std::slice::from_raw_parts_mut(real.as_mut_ptr().cast::<C64>(), real.len() / 2) }
 }
 
 impl RealFft3 {
-    /// Plans the transforms for an `n³` grid and allocates every buffer.
+    /// Plans the transforms for an `n³` grid (`n` even, at least 4) and
+    /// allocates every buffer, with scratch for as many parallel groups as
+    /// twice the current rayon pool's threads.
     pub fn new(n: usize) -> Self {
+        assert!(
+            n >= 4 && n % 2 == 0,
+            "RealFft3 needs an even n ≥ 4, got {n}"
+        );
         let nh = n / 2 + 1;
-        let mut rp = RealFftPlanner::<f64>::new();
-        let r2c = rp.plan_fft_forward(n);
-        let c2r = rp.plan_fft_inverse(n);
+        let half = n / 2;
         let mut cp = FftPlanner::<f64>::new();
         let fwd = cp.plan_fft_forward(n);
         let inv = cp.plan_fft_inverse(n);
-        let fft_scratch = r2c
-            .get_scratch_len()
-            .max(c2r.get_scratch_len())
-            .max(fwd.get_inplace_scratch_len())
+        let half_fwd = cp.plan_fft_forward(half);
+        let half_inv = cp.plan_fft_inverse(half);
+        // realfft 3's RealToComplexEven / ComplexToRealEven twiddles.
+        let twiddle = |k: usize| {
+            let angle = -2.0 * std::f64::consts::PI / n as f64 * k as f64;
+            C64::new(angle.cos(), angle.sin())
+        };
+        let count = if n % 4 == 0 { n / 4 } else { n / 4 + 1 };
+        let r2c_twiddles = (1..count).map(|k| twiddle(k) * 0.5).collect();
+        let c2r_twiddles = (1..count).map(|k| twiddle(k).conj()).collect();
+        let fft_scratch = fwd
+            .get_inplace_scratch_len()
             .max(inv.get_inplace_scratch_len())
+            .max(half_fwd.get_outofplace_scratch_len())
+            .max(half_inv.get_outofplace_scratch_len())
             .max(1);
-        let scratch_len = nh * n + nh + fft_scratch;
+        let scratch_len = n * half + fft_scratch;
+        let slots = (2 * rayon::current_num_threads()).clamp(1, nh);
         let zero = C64::new(0.0, 0.0);
         RealFft3 {
             n,
             nh,
-            r2c,
-            c2r,
             fwd,
             inv,
+            half_fwd,
+            half_inv,
+            r2c_twiddles,
+            c2r_twiddles,
             work: vec![zero; n * n * nh],
-            scratch: vec![zero; n * scratch_len],
+            scratch: vec![zero; slots * scratch_len],
             scratch_len,
+            slots,
         }
     }
 
@@ -85,124 +149,355 @@ impl RealFft3 {
         self.n * self.n * self.nh
     }
 
+    /// Planes per group when `planes` planes are split for the current pool.
+    fn group_size(&self, planes: usize) -> usize {
+        let groups = (2 * rayon::current_num_threads()).clamp(1, self.slots);
+        planes.div_ceil(groups)
+    }
+
     /// Unnormalized forward transform of `real` (used as scratch: its
     /// contents are destroyed) into `spec`.
     pub fn forward(&mut self, real: &mut [f64], spec: &mut [C64]) {
         let (n, nh) = (self.n, self.nh);
-        debug_assert_eq!(real.len(), n * n * n);
-        debug_assert_eq!(spec.len(), n * n * nh);
-        let (r2c, fwd) = (&self.r2c, &self.fwd);
+        let half = n / 2;
+        assert_eq!(real.len(), n * n * n);
+        assert_eq!(spec.len(), n * n * nh);
+        let (fwd, half_fwd, tw) = (&self.fwd, &self.half_fwd, &self.r2c_twiddles[..]);
+        let g = self.group_size(n);
+        // Pass A: z then y, per x plane.
         self.work
-            .par_chunks_mut(nh * n)
-            .zip(real.par_chunks_mut(n * n))
+            .par_chunks_mut(g * nh * n)
+            .zip(real.par_chunks_mut(g * n * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
-            .for_each(|((plane, input), scratch)| {
-                let (line, fft_scratch) = scratch[nh * n..].split_at_mut(nh);
-                for (j, inp) in input.chunks_mut(n).enumerate() {
-                    r2c.process_with_scratch(inp, line, fft_scratch)
-                        .expect("sizes fixed at planning");
-                    for (m, v) in line.iter().enumerate() {
-                        plane[m * n + j] = *v;
+            .for_each(|((planes, inputs), scratch)| {
+                let (lines, fft_scratch) = scratch.split_at_mut(n * half);
+                for (plane, input) in planes
+                    .chunks_exact_mut(nh * n)
+                    .zip(inputs.chunks_exact_mut(n * n))
+                {
+                    half_fwd.process_outofplace_with_scratch(as_complex(input), lines, fft_scratch);
+                    for (j, z) in lines.chunks_exact(half).enumerate() {
+                        r2c_twiddle_pass(z, tw, &mut plane[j..], n);
                     }
+                    fwd.process_with_scratch(plane, fft_scratch);
                 }
-                fwd.process_with_scratch(plane, fft_scratch);
             });
+        // Pass B: transpose and x, per z-wavenumber plane.
         let work = &self.work;
-        spec.par_chunks_mut(n * n)
+        let g = self.group_size(nh);
+        spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
-            .for_each(|(m, (out, scratch))| {
-                for i in 0..n {
-                    let row = &work[(i * nh + m) * n..(i * nh + m + 1) * n];
-                    for (j, v) in row.iter().enumerate() {
-                        out[j * n + i] = *v;
+            .for_each(|(group, (outs, scratch))| {
+                for (k, out) in outs.chunks_exact_mut(n * n).enumerate() {
+                    let m = group * g + k;
+                    // out[j][i] = work[i][m][j], four rows i at a time.
+                    let r = |i: usize| {
+                        let s = (i * nh + m) * n;
+                        &work[s..s + n]
+                    };
+                    let blocked = n - n % 4;
+                    for i0 in (0..blocked).step_by(4) {
+                        let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
+                        for (j, o) in out.chunks_exact_mut(n).enumerate() {
+                            let o = &mut o[i0..i0 + 4];
+                            o[0] = r0[j];
+                            o[1] = r1[j];
+                            o[2] = r2[j];
+                            o[3] = r3[j];
+                        }
                     }
+                    for i in blocked..n {
+                        for (o, v) in out.chunks_exact_mut(n).zip(r(i)) {
+                            o[i] = *v;
+                        }
+                    }
+                    fwd.process_with_scratch(out, &mut scratch[n * half..]);
                 }
-                fwd.process_with_scratch(out, &mut scratch[nh * n + nh..]);
             });
     }
 
     /// Unnormalized inverse transform of `spec` (destroyed) into `real`.
     pub fn inverse(&mut self, spec: &mut [C64], real: &mut [f64]) {
         let (n, nh) = (self.n, self.nh);
-        debug_assert_eq!(real.len(), n * n * n);
-        let (c2r, inv) = (&self.c2r, &self.inv);
-        let off = nh * n + nh;
-        spec.par_chunks_mut(n * n)
-            .zip(self.work.par_chunks_mut(n * n))
-            .zip(self.scratch.par_chunks_mut(self.scratch_len))
-            .for_each(|((sp, out), scratch)| {
-                inv.process_with_scratch(sp, &mut scratch[off..]);
-                // (j, i) -> (i, j)
-                for j in 0..n {
-                    for (i, v) in sp[j * n..(j + 1) * n].iter().enumerate() {
-                        out[i * n + j] = *v;
-                    }
-                }
-            });
-        let work = &self.work;
-        real.par_chunks_mut(n * n)
+        let half = n / 2;
+        assert_eq!(real.len(), n * n * n);
+        assert_eq!(spec.len(), n * n * nh);
+        let (inv, half_inv, tw) = (&self.inv, &self.half_inv, &self.c2r_twiddles[..]);
+        // Pass B backwards: x in place, then transposed into work[i][m].
+        let work = Disjoint(self.work.as_mut_ptr(), self.work.len());
+        let g = self.group_size(nh);
+        spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
-            .for_each(|(i, (out, scratch))| {
-                let (plane, rest) = scratch.split_at_mut(nh * n);
-                let (line, fft_scratch) = rest.split_at_mut(nh);
-                for m in 0..nh {
-                    plane[m * n..(m + 1) * n]
-                        .copy_from_slice(&work[(m * n + i) * n..(m * n + i + 1) * n]);
-                }
-                inv.process_with_scratch(plane, fft_scratch);
-                for (j, o) in out.chunks_mut(n).enumerate() {
-                    for (m, v) in line.iter_mut().enumerate() {
-                        *v = plane[m * n + j];
+            .for_each(|(group, (sps, scratch))| {
+                for (k, sp) in sps.chunks_exact_mut(n * n).enumerate() {
+                    let m = group * g + k;
+                    inv.process_with_scratch(sp, &mut scratch[n * half..]);
+                    // SAFETY: rows (i, m) of work for this task's own m
+                    // only (different tasks have different m), each row
+                    // dropped before it is taken again.
+                    let w = |i: usize| unsafe { work.row((i * nh + m) * n, n) };
+                    let blocked = n - n % 4;
+                    for i0 in (0..blocked).step_by(4) {
+                        let (w0, w1, w2, w3) = (w(i0), w(i0 + 1), w(i0 + 2), w(i0 + 3));
+                        for (j, s) in sp.chunks_exact(n).enumerate() {
+                            let s = &s[i0..i0 + 4];
+                            w0[j] = s[0];
+                            w1[j] = s[1];
+                            w2[j] = s[2];
+                            w3[j] = s[3];
+                        }
                     }
-                    // A real signal has real DC and Nyquist bins; round-off is removed.
-                    line[0].im = 0.0;
-                    line[nh - 1].im = 0.0;
-                    c2r.process_with_scratch(line, o, fft_scratch)
-                        .expect("sizes fixed at planning");
+                    for i in blocked..n {
+                        for (o, s) in w(i).iter_mut().zip(sp.chunks_exact(n)) {
+                            *o = s[i];
+                        }
+                    }
                 }
             });
+        // Pass A backwards: y in place, then z into the real lines.
+        let g = self.group_size(n);
+        real.par_chunks_mut(g * n * n)
+            .zip(self.work.par_chunks_mut(g * nh * n))
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .for_each(|((outs, planes), scratch)| {
+                let (lines, fft_scratch) = scratch.split_at_mut(n * half);
+                for (out, plane) in outs
+                    .chunks_exact_mut(n * n)
+                    .zip(planes.chunks_exact_mut(nh * n))
+                {
+                    inv.process_with_scratch(plane, fft_scratch);
+                    for (j, z) in lines.chunks_exact_mut(half).enumerate() {
+                        c2r_twiddle_pass(&plane[j..], tw, z, n);
+                    }
+                    half_inv.process_outofplace_with_scratch(lines, as_complex(out), fft_scratch);
+                }
+            });
+    }
+}
+
+/// realfft's forward post-processing of one z line: `z` is the length-`n/2`
+/// transform of the line's even/odd pairs; the `n/2+1` bins of the real
+/// transform are written to `out[m * stride]`.
+#[inline(always)]
+fn r2c_twiddle_pass(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
+    let half = z.len();
+    let nh = half + 1;
+    let first = z[0];
+    out[0] = C64::new(first.re + first.im, 0.0);
+    out[half * stride] = C64::new(first.re - first.im, 0.0);
+    for k in 1..nh / 2 {
+        let (a, b, t) = (z[k], z[half - k], tw[k - 1]);
+        let sum = a + b;
+        let diff = a - b;
+        let half_sum_re = 0.5 * sum.re;
+        let half_diff_im = 0.5 * diff.im;
+        let re = sum.im * t.re + diff.re * t.im;
+        let im = sum.im * t.im - diff.re * t.re;
+        out[k * stride] = C64::new(half_sum_re + re, half_diff_im + im);
+        out[(half - k) * stride] = C64::new(half_sum_re - re, im - half_diff_im);
+    }
+    if nh % 2 == 1 {
+        let c = z[nh / 2];
+        out[(nh / 2) * stride] = C64::new(c.re, -c.im);
+    }
+}
+
+/// realfft's inverse pre-processing of one z line: the `n/2+1` bins
+/// `x[m * stride]` (imaginary parts of the first and last taken as 0, as a
+/// real signal has) become the `n/2` values whose inverse transform holds the
+/// line's even/odd pairs.
+#[inline(always)]
+fn c2r_twiddle_pass(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
+    let half = z.len();
+    let nh = half + 1;
+    let first = C64::new(x[0].re, 0.0);
+    let last = C64::new(x[half * stride].re, 0.0);
+    let first_sum = first + last;
+    let first_diff = first - last;
+    z[0] = C64::new(first_sum.re - first_sum.im, first_diff.re - first_diff.im);
+    for k in 1..nh / 2 {
+        let (a, b, t) = (x[k * stride], x[(half - k) * stride], tw[k - 1]);
+        let sum = a + b;
+        let diff = a - b;
+        let re = sum.im * t.re + diff.re * t.im;
+        let im = sum.im * t.im - diff.re * t.re;
+        z[k] = C64::new(sum.re - re, diff.im - im);
+        z[half - k] = C64::new(sum.re + re, -im - diff.im);
+    }
+    if nh % 2 == 1 {
+        let c = x[(nh / 2) * stride];
+        let doubled = c + c;
+        z[nh / 2] = doubled.conj();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::lcg;
+    use realfft::RealFftPlanner;
     use std::f64::consts::PI;
 
-    #[test]
-    fn round_trip_and_single_mode() {
-        let n = 8;
-        let mut fft = RealFft3::new(n);
-        let mut real = vec![0.0; n * n * n];
-        let (kx, ky, kz) = (1usize, 2usize, 3usize);
-        for i in 0..n {
+    fn random_real(n: usize, seed: &mut u64) -> Vec<f64> {
+        (0..n * n * n).map(|_| lcg(seed) - 0.5).collect()
+    }
+
+    /// The 3D transform by the definition, `Σ x e^{-2πi k·r/n}`, at every
+    /// bin of the half spectrum, in the spectrum's `(m, j, i)` layout.
+    fn naive_dft(n: usize, real: &[f64]) -> Vec<C64> {
+        let nh = n / 2 + 1;
+        let w: Vec<C64> = (0..n)
+            .map(|k| {
+                let a = -2.0 * PI * k as f64 / n as f64;
+                C64::new(a.cos(), a.sin())
+            })
+            .collect();
+        let mut spec = vec![C64::new(0.0, 0.0); n * n * nh];
+        for m in 0..nh {
             for j in 0..n {
-                for l in 0..n {
-                    let ph = 2.0 * PI * (kx * i + ky * j + kz * l) as f64 / n as f64;
-                    real[(i * n + j) * n + l] = ph.cos() + 0.25 * ((i * 7 + j * 3 + l) % 5) as f64;
+                for i in 0..n {
+                    let mut s = C64::new(0.0, 0.0);
+                    for x in 0..n {
+                        for y in 0..n {
+                            for z in 0..n {
+                                s += w[(i * x + j * y + m * z) % n] * real[(x * n + y) * n + z];
+                            }
+                        }
+                    }
+                    spec[(m * n + j) * n + i] = s;
                 }
             }
         }
-        let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
-        let mut input = real.clone();
-        fft.forward(&mut input, &mut spec);
-        // cos mode: amplitude n³/2 at (m=kz, i=kx, j=ky)
-        let v = spec[(kz * n + ky) * n + kx];
-        let direct: C64 = (0..n * n * n)
-            .map(|idx| {
-                let (i, j, l) = (idx / (n * n), (idx / n) % n, idx % n);
-                let ph = -2.0 * PI * (kx * i + ky * j + kz * l) as f64 / n as f64;
-                C64::new(ph.cos(), ph.sin()) * real[idx]
-            })
-            .sum();
-        assert!((v - direct).norm() < 1e-9, "{v} vs {direct}");
+        spec
+    }
+
+    #[test]
+    fn the_transform_equals_the_naive_dft_and_inverts_to_the_identity() {
+        // n/2 even and odd (center bin or not), in one and two threads.
+        for (n, threads) in [(8, 1), (10, 2), (12, 1), (6, 2)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut seed = 11 + n as u64;
+                let real = random_real(n, &mut seed);
+                let mut fft = RealFft3::new(n);
+                let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+                fft.forward(&mut real.clone(), &mut spec);
+                let expect = naive_dft(n, &real);
+                let scale: f64 = real.iter().map(|v| v.abs()).sum();
+                for (k, (a, b)) in spec.iter().zip(&expect).enumerate() {
+                    assert!(
+                        (a - b).norm() < 1e-13 * scale,
+                        "n = {n}, bin {k}: {a} vs {b}"
+                    );
+                }
+                let mut back = vec![0.0; n * n * n];
+                fft.inverse(&mut spec, &mut back);
+                let volume = (n * n * n) as f64;
+                for (a, b) in real.iter().zip(&back) {
+                    assert!(
+                        (a - b / volume).abs() < 1e-14,
+                        "n = {n}: {a} vs {}",
+                        b / volume
+                    );
+                }
+            });
+        }
+    }
+
+    /// The transforms as they were before they were batched: realfft line by
+    /// line, each line scattered into the plane (the reference the batched
+    /// passes must match bit for bit).
+    fn line_by_line(n: usize, real: &[f64]) -> (Vec<C64>, Vec<f64>) {
+        let nh = n / 2 + 1;
+        let r2c = RealFftPlanner::<f64>::new().plan_fft_forward(n);
+        let c2r = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
+        let mut cp = FftPlanner::<f64>::new();
+        let (fwd, inv) = (cp.plan_fft_forward(n), cp.plan_fft_inverse(n));
+        let mut scratch = vec![C64::new(0.0, 0.0); 4 * n];
+        let mut input = real.to_vec();
+        // (i, m, j) after z and y.
+        let mut work = vec![C64::new(0.0, 0.0); n * nh * n];
+        let mut line = vec![C64::new(0.0, 0.0); nh];
+        for i in 0..n {
+            let plane = &mut work[i * nh * n..(i + 1) * nh * n];
+            for j in 0..n {
+                let row = &mut input[(i * n + j) * n..(i * n + j + 1) * n];
+                r2c.process_with_scratch(row, &mut line, &mut scratch)
+                    .unwrap();
+                for m in 0..nh {
+                    plane[m * n + j] = line[m];
+                }
+            }
+            fwd.process_with_scratch(plane, &mut scratch);
+        }
+        let mut spec = vec![C64::new(0.0, 0.0); n * n * nh];
+        for m in 0..nh {
+            let out = &mut spec[m * n * n..(m + 1) * n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    out[j * n + i] = work[(i * nh + m) * n + j];
+                }
+            }
+            fwd.process_with_scratch(out, &mut scratch);
+        }
+        let forward = spec.clone();
+        for m in 0..nh {
+            let sp = &mut spec[m * n * n..(m + 1) * n * n];
+            inv.process_with_scratch(sp, &mut scratch);
+            for i in 0..n {
+                for j in 0..n {
+                    work[(i * nh + m) * n + j] = sp[j * n + i];
+                }
+            }
+        }
         let mut back = vec![0.0; n * n * n];
-        fft.inverse(&mut spec, &mut back);
-        let scale = (n * n * n) as f64;
-        for (a, b) in real.iter().zip(&back) {
-            assert!((a - b / scale).abs() < 1e-12);
+        for i in 0..n {
+            let plane = &mut work[i * nh * n..(i + 1) * nh * n];
+            inv.process_with_scratch(plane, &mut scratch);
+            for j in 0..n {
+                for m in 0..nh {
+                    line[m] = plane[m * n + j];
+                }
+                line[0].im = 0.0;
+                line[nh - 1].im = 0.0;
+                let out = &mut back[(i * n + j) * n..(i * n + j + 1) * n];
+                c2r.process_with_scratch(&mut line, out, &mut scratch)
+                    .unwrap();
+            }
+        }
+        (forward, back)
+    }
+
+    #[test]
+    fn batched_transforms_are_bit_identical_to_realfft_line_by_line() {
+        for (n, threads) in [(8, 1), (10, 2), (16, 1), (18, 2), (32, 2), (64, 1)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut seed = 5 + n as u64;
+                let real = random_real(n, &mut seed);
+                let (spec_ref, back_ref) = line_by_line(n, &real);
+                let mut fft = RealFft3::new(n);
+                let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+                fft.forward(&mut real.clone(), &mut spec);
+                assert!(
+                    spec == spec_ref,
+                    "n = {n}: forward differs from realfft line by line"
+                );
+                let mut back = vec![0.0; n * n * n];
+                fft.inverse(&mut spec, &mut back);
+                assert!(
+                    back == back_ref,
+                    "n = {n}: inverse differs from realfft line by line"
+                );
+            });
         }
     }
 }
