@@ -106,7 +106,7 @@ ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature
     Stability(StabilityArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
-        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json"
+        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --steps 20"
     )]
     Bench(BenchArgs),
 }
@@ -267,6 +267,11 @@ struct BenchArgs {
     /// Time-stepping schemes (comma-separated), each measured in the same run.
     #[arg(long, value_delimiter = ',', default_value = "euler")]
     schemes: Vec<String>,
+    /// Time only the 3D real transforms (one forward and one inverse,
+    /// `--steps` times per thread count), e.g. to compare with FFTW
+    /// (`scripts/fftw-compare.py`).
+    #[arg(long)]
+    fft_only: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -937,6 +942,28 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
             ))
         })?;
         schemes.push(scheme);
+    }
+    if args.fft_only {
+        if args.grid < 4 || args.grid % 2 != 0 {
+            return Err(BadInput(format!(
+                "--grid {}: must be an even number of at least 4",
+                args.grid
+            ))
+            .into());
+        }
+        let mut all = Vec::new();
+        for &t in &args.threads {
+            let times = ibrod::study::bench::fft_times(args.grid, t, args.steps)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            if !args.json {
+                print!("{}", times.text());
+            }
+            all.push(times.json());
+        }
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&all)?);
+        }
+        return Ok(ExitCode::SUCCESS);
     }
     let mut reports = Vec::new();
     for &scheme in &schemes {

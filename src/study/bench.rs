@@ -303,3 +303,98 @@ impl BenchReport {
         })
     }
 }
+
+/// Times of the bare 3D transforms (`ibrod bench --fft-only`), s.
+#[derive(Clone, Debug)]
+pub struct FftTimes {
+    /// Cells per side.
+    pub grid: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// One forward transform per repetition.
+    pub forward: Vec<f64>,
+    /// One inverse transform per repetition.
+    pub inverse: Vec<f64>,
+}
+
+/// Times `reps` forward and inverse transforms of an `n³` grid, alternating,
+/// after two warm-up pairs, in a pool of `threads` threads; the input is a
+/// fixed pseudo-random field, refreshed (untimed) before each forward
+/// transform since that transform destroys it.
+pub fn fft_times(
+    n: usize,
+    threads: usize,
+    reps: usize,
+) -> Result<FftTimes, Box<dyn std::error::Error + Send + Sync>> {
+    use crate::fluid::fft3::{RealFft3, C64};
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    Ok(pool.install(|| {
+        let mut fft = RealFft3::new(n);
+        // A 64-bit LCG: the same field in every run and process.
+        let mut seed = 1u64;
+        let field: Vec<f64> = (0..n * n * n)
+            .map(|_| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        let mut real = field.clone();
+        let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+        let (mut forward, mut inverse) = (Vec::with_capacity(reps), Vec::with_capacity(reps));
+        for k in 0..reps + 2 {
+            real.copy_from_slice(&field);
+            let t0 = Instant::now();
+            fft.forward(&mut real, &mut spec);
+            let t1 = Instant::now();
+            fft.inverse(&mut spec, &mut real);
+            let t2 = Instant::now();
+            if k >= 2 {
+                forward.push((t1 - t0).as_secs_f64());
+                inverse.push((t2 - t1).as_secs_f64());
+            }
+        }
+        FftTimes {
+            grid: n,
+            threads,
+            forward,
+            inverse,
+        }
+    }))
+}
+
+impl FftTimes {
+    fn min(v: &[f64]) -> f64 {
+        v.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// One line for the terminal.
+    pub fn text(&self) -> String {
+        format!(
+            "fft: {}³ real transforms, {} thread(s), {} repetitions: forward min {:.3} ms median {:.3} ms, inverse min {:.3} ms median {:.3} ms\n",
+            self.grid,
+            self.threads,
+            self.forward.len(),
+            Self::min(&self.forward) * 1e3,
+            median(self.forward.clone()) * 1e3,
+            Self::min(&self.inverse) * 1e3,
+            median(self.inverse.clone()) * 1e3,
+        )
+    }
+
+    /// The same as JSON, with every sample.
+    pub fn json(&self) -> serde_json::Value {
+        json!({
+            "grid": self.grid, "threads": self.threads,
+            "forward_min_ms": Self::min(&self.forward) * 1e3,
+            "forward_median_ms": median(self.forward.clone()) * 1e3,
+            "inverse_min_ms": Self::min(&self.inverse) * 1e3,
+            "inverse_median_ms": median(self.inverse.clone()) * 1e3,
+            "forward_ms": self.forward.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
+            "inverse_ms": self.inverse.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
+        })
+    }
+}
