@@ -173,6 +173,34 @@ pub struct ModelConfig {
     pub scheme: Scheme,
 }
 
+/// `fluid.advection = "auto"` leaves the advection term out when
+/// [`ModelConfig::reynolds_estimate`] is below this.
+pub const CREEPING_REYNOLDS: f64 = 1.0;
+
+impl ModelConfig {
+    /// An a priori Reynolds number `Re = ρ U L / μ` of the rod's motion,
+    /// with the elastic-viscous speed `U = a k² / (μ L)`: the force scale
+    /// `a k²` of the stiffest modulus `a = max(a1, a2, a3)` at the
+    /// curvature scale `k = max(|κ1|, |κ2|, |τ|, 1/L)`, against a drag `μ`
+    /// per unit length over the length `L`. So `Re = ρ a k² / μ²`. It
+    /// overestimates the Reynolds number of the runs (peak speeds are
+    /// inertia-limited at low `μ`): 4.7e5 for the loop scene, which reaches
+    /// Re ≈ 500, and 0.027 for κ = 0, τ = π at μ = 10, which reaches 0.0036.
+    pub fn reynolds_estimate(&self) -> f64 {
+        let m = &self.material;
+        let a = m.bending_modulus[0]
+            .max(m.bending_modulus[1])
+            .max(m.twist_modulus);
+        let k = m
+            .intrinsic
+            .abs()
+            .max_element()
+            .max(1.0 / self.geometry.length);
+        let mu = self.fluid.viscosity;
+        self.fluid.density * a * k * k / (mu * mu)
+    }
+}
+
 impl Default for ModelConfig {
     /// Table I of the paper: 64³ on a 10 cm box, `c = h`, 120 points.
     fn default() -> Self {

@@ -8,7 +8,7 @@
 use crate::error::SceneError;
 use crate::fluid::FluidParams;
 use crate::grid::Grid;
-use crate::model::{ModelConfig, RodGeometry, Scheme};
+use crate::model::{ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
 use crate::record::Streams;
 use crate::rod::RodMaterial;
 use crate::simulation::TimeStep;
@@ -81,6 +81,13 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g/(cm s)",
         default: "0.01",
         doc: "dynamic viscosity μ",
+    },
+    KeySpec {
+        key: "fluid.advection",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"on\"",
+        doc: "advection term ρ S_h(u): \"on\", \"off\" (unsteady Stokes), or \"auto\" (off when the Reynolds estimate ρ a k²/μ² is below 1, k = max(|κ|, |τ|, 1/L))",
     },
     KeySpec {
         key: "fluid.box",
@@ -725,6 +732,14 @@ impl Scene {
                 ));
             }
         }
+        let advection = self.text("fluid.advection");
+        if !["on", "off", "auto"].contains(&advection.as_str()) {
+            return Err(invalid(
+                "fluid.advection",
+                format!("\"{advection}\""),
+                "must be \"on\", \"off\" or \"auto\"".into(),
+            ));
+        }
         let material = RodMaterial {
             bending_modulus: self.pair("rod.bending_modulus"),
             twist_modulus,
@@ -732,13 +747,17 @@ impl Scene {
             stretch_modulus,
             intrinsic: DVec3::new(curvature[0], curvature[1], twist),
         };
-        Ok(ValidScene {
+        let mut valid = ValidScene {
             name,
             description: self.text("description"),
             model: ModelConfig {
                 grid,
                 kernel_cells: cells,
-                fluid: FluidParams { density, viscosity },
+                fluid: FluidParams {
+                    density,
+                    viscosity,
+                    advection: advection != "off",
+                },
                 material,
                 geometry: RodGeometry {
                     length,
@@ -756,7 +775,11 @@ impl Scene {
             triad_length,
             outputs,
             toml: self.to_toml(),
-        })
+        };
+        if advection == "auto" {
+            valid.model.fluid.advection = valid.model.reynolds_estimate() >= CREEPING_REYNOLDS;
+        }
+        Ok(valid)
     }
 }
 
@@ -870,6 +893,39 @@ mod tests {
             let s = Scene::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
             s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
         }
+    }
+
+    #[test]
+    fn advection_auto_is_on_for_every_preset_and_off_in_creeping_flow() {
+        for (name, _) in PRESETS {
+            let mut s = Scene::load(name).unwrap();
+            assert!(
+                s.validate().unwrap().model.fluid.advection,
+                "{name}: default on"
+            );
+            s.set("fluid.advection=auto").unwrap();
+            let v = s.validate().unwrap();
+            assert!(
+                v.model.fluid.advection,
+                "{name}: auto must be on (Re estimate {})",
+                v.model.reynolds_estimate()
+            );
+        }
+        let mut s = Scene::load("plectoneme").unwrap();
+        s.set("fluid.advection=auto").unwrap();
+        for (mu, on) in [(1.0, true), (10.0, false), (100.0, false)] {
+            s.set(&format!("fluid.viscosity={mu}")).unwrap();
+            assert_eq!(s.validate().unwrap().model.fluid.advection, on, "μ = {mu}");
+        }
+        s.set("fluid.advection=off").unwrap();
+        s.set("fluid.viscosity=0.01").unwrap();
+        assert!(!s.validate().unwrap().model.fluid.advection);
+        s.set("fluid.advection=maybe").unwrap();
+        let e = s.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("fluid.advection") && e.contains("maybe") && e.contains("auto"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -106,7 +106,8 @@ pub struct RunSummary {
     pub dt_range: (f64, f64),
     /// Peak bending energy and when it happened.
     pub peak_bend: (f64, f64),
-    /// Extreme (largest magnitude) writhe over the recorded frames.
+    /// Extreme (largest magnitude) writhe over the geometry-cadence frames
+    /// (every `every` steps, the first and the last).
     pub extreme_writhe: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
@@ -130,7 +131,9 @@ pub struct Simulation {
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Recorders are flushed at least this often (crash-safety bound).
     pub flush_interval: Duration,
-    /// Writhe is tracked every step for the summary even if not recorded.
+    /// Writhe is tracked for the summary's extreme even if not recorded
+    /// (like the topology stream, at the geometry cadence: steps that are
+    /// multiples of `every`, the first and the last).
     pub track_writhe: bool,
     previous: Rod,
 }
@@ -330,8 +333,11 @@ impl Simulation {
             let steps = self.model.steps();
             let is_last = self.stop.max_steps.is_some_and(|m| steps >= m)
                 || self.model.time() + 0.5 * self.next_dt() > end_time;
-            let geometry = self.streams.geometry() && (steps % self.every == 0 || is_last);
-            let diag = self.diagnostics(topology);
+            // The O(M²) topology (exact writhe, contact sites) only at the
+            // geometry cadence: every step it cost about 15 % of a 64³ step.
+            let frame_due = steps % self.every == 0 || is_last;
+            let geometry = self.streams.geometry() && frame_due;
+            let diag = self.diagnostics(topology && frame_due);
             self.emit(recorders, dt, (true, geometry), energies, diag)?;
             if geometry {
                 last_geometry_step = steps;

@@ -15,6 +15,10 @@ pub struct FluidParams {
     pub density: f64,
     /// Dynamic viscosity `μ`, g/(cm s).
     pub viscosity: f64,
+    /// Whether the advection term `ρ S_h(u)` is kept (scene key
+    /// `fluid.advection`; without it the fluid is the unsteady Stokes
+    /// equations, exact in the creeping-flow limit).
+    pub advection: bool,
 }
 
 impl Default for FluidParams {
@@ -22,6 +26,7 @@ impl Default for FluidParams {
         FluidParams {
             density: 1.0,
             viscosity: 0.01,
+            advection: true,
         }
     }
 }
@@ -103,12 +108,24 @@ impl FluidSolver {
     }
 
     /// Builds `rhs = ρ/dt u - ρ S_h(u)` with the skew-symmetric advection
-    /// `S_h(u) = ½ (u·D0) u + ½ D0·(u u)`, one fused pass over the grid.
-    /// The caller then adds the spread force into [`FluidSolver::rhs_mut`].
+    /// `S_h(u) = ½ (u·D0) u + ½ D0·(u u)`, one fused pass over the grid
+    /// (`rhs = ρ/dt u` without advection). The caller then adds the spread
+    /// force into [`FluidSolver::rhs_mut`].
     pub fn begin_step(&mut self, dt: f64) {
         let rho = self.params.density;
         let g = self.grid;
-        advection_rhs(&g, &self.u, rho / dt, rho, &mut self.rhs);
+        let b = self.advection_factor();
+        let out = RhsOutput {
+            rhs: &mut self.rhs,
+            keep: None,
+            add: None,
+        };
+        explicit_rhs(&g, &self.u, rho / dt, b, out);
+    }
+
+    /// `ρ` when the advection term is kept, `None` without it.
+    fn advection_factor(&self) -> Option<f64> {
+        self.params.advection.then_some(self.params.density)
     }
 
     /// Allocates the copy of `u^n` the midpoint scheme needs (once).
@@ -122,17 +139,21 @@ impl FluidSolver {
     /// and builds `rhs = ρ/(dt/2) u^n - ρ S_h(u^n)`; the caller spreads
     /// `f^{n+1/2}`, then transforms, solves with `dt/2` (backward Euler over
     /// the half step) and inverts, which leaves `u^{n+1/2}` in the velocity.
+    /// The copy of `u^n` is made in the same pass over the grid.
     pub fn begin_midpoint_predictor(&mut self, dt: f64) {
         let rho = self.params.density;
         let g = self.grid;
+        let b = self.advection_factor();
         let start = self
             .start
             .as_mut()
             .expect("FluidSolver::enable_midpoint before a midpoint step");
-        for (s, u) in start.comps.iter_mut().zip(&self.u.comps) {
-            s.copy_from_slice(u);
-        }
-        advection_rhs(&g, &self.u, 2.0 * rho / dt, rho, &mut self.rhs);
+        let out = RhsOutput {
+            rhs: &mut self.rhs,
+            keep: Some(start),
+            add: None,
+        };
+        explicit_rhs(&g, &self.u, 2.0 * rho / dt, b, out);
     }
 
     /// Midpoint scheme, final step: with `u^{n+1/2}` in the velocity, builds
@@ -141,20 +162,21 @@ impl FluidSolver {
     /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`, so the caller
     /// spreads `f^{n+1/2}`, solves with `dt/2` as in the predictor and calls
     /// [`FluidSolver::finish_midpoint`] for `u^{n+1} = 2 v - u^n`.
+    /// The term `ρ/(dt/2) u^n` is added in the same pass over the grid.
     pub fn begin_midpoint_corrector(&mut self, dt: f64) {
         let rho = self.params.density;
         let g = self.grid;
-        advection_rhs(&g, &self.u, 0.0, rho, &mut self.rhs);
-        let a = 2.0 * rho / dt;
+        let b = self.advection_factor();
         let start = self
             .start
             .as_ref()
             .expect("FluidSolver::enable_midpoint before a midpoint step");
-        for (r, s) in self.rhs.comps.iter_mut().zip(&start.comps) {
-            r.par_iter_mut()
-                .zip(s.par_iter())
-                .for_each(|(r, s)| *r += a * s);
-        }
+        let out = RhsOutput {
+            rhs: &mut self.rhs,
+            keep: None,
+            add: Some((2.0 * rho / dt, start)),
+        };
+        explicit_rhs(&g, &self.u, 0.0, b, out);
     }
 
     /// `u^{n+1} = 2 v - u^n` after the corrector's solve.
@@ -250,23 +272,88 @@ impl FluidSolver {
 /// interior of each row is a straight zip over shifted slices so that it
 /// vectorizes, the two wrapped end cells are done alone.
 pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
+    let out = RhsOutput {
+        rhs: out,
+        keep: None,
+        add: None,
+    };
+    explicit_rhs(g, u, a, Some(b), out);
+}
+
+/// Where [`explicit_rhs`] writes, besides the right-hand side itself.
+struct RhsOutput<'a> {
+    /// `a u - b S_h(u)`.
+    rhs: &'a mut VectorField,
+    /// Receives a copy of `u` (the midpoint scheme's `u^n`).
+    keep: Option<&'a mut VectorField>,
+    /// `(c, s)`: `c s` is added to the right-hand side.
+    add: Option<(f64, &'a VectorField)>,
+}
+
+/// `rhs = a u - b S_h(u) (+ c s)` as [`advection_rhs`] (`a u` alone when `b`
+/// is `None`: no advection), optionally copying `u` aside, in one pass over
+/// the grid: each row's extra work is done while the row is in L1. The
+/// arithmetic of each cell is that of the separate passes, so results are
+/// bit-identical to them.
+fn explicit_rhs(g: &Grid, u: &VectorField, a: f64, b: Option<f64>, out: RhsOutput) {
+    let n = g.n;
+    let RhsOutput { rhs, keep, add } = out;
+    let [ox, oy, oz] = &mut rhs.comps;
+    let planes = ox
+        .par_chunks_mut(n * n)
+        .zip(oy.par_chunks_mut(n * n))
+        .zip(oz.par_chunks_mut(n * n));
+    match keep {
+        None => planes.enumerate().for_each(|(i, ((px, py), pz))| {
+            rhs_plane(g, u, i, a, b, [px, py, pz], None, add);
+        }),
+        Some(keep) => {
+            let [kx, ky, kz] = &mut keep.comps;
+            let kept = kx
+                .par_chunks_mut(n * n)
+                .zip(ky.par_chunks_mut(n * n))
+                .zip(kz.par_chunks_mut(n * n));
+            planes
+                .zip(kept)
+                .enumerate()
+                .for_each(|(i, (((px, py), pz), ((qx, qy), qz)))| {
+                    rhs_plane(g, u, i, a, b, [px, py, pz], Some([qx, qy, qz]), add);
+                })
+        }
+    }
+}
+
+/// The right-hand side of x plane `i` (see [`explicit_rhs`]).
+#[allow(clippy::too_many_arguments)]
+fn rhs_plane(
+    g: &Grid,
+    u: &VectorField,
+    i: usize,
+    a: f64,
+    b: Option<f64>,
+    [px, py, pz]: [&mut [f64]; 3],
+    mut keep: Option<[&mut [f64]; 3]>,
+    add: Option<(f64, &VectorField)>,
+) {
     let n = g.n;
     let k = 0.25 / g.h;
     let [ux, uy, uz] = &u.comps;
-    let [ox, oy, oz] = &mut out.comps;
-    ox.par_chunks_mut(n * n)
-        .zip(oy.par_chunks_mut(n * n))
-        .zip(oz.par_chunks_mut(n * n))
-        .enumerate()
-        .for_each(|(i, ((px, py), pz))| {
-            let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
-            for j in 0..n {
-                let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
-                let rows = |base: usize| Rows {
-                    x: &ux[base..base + n],
-                    y: &uy[base..base + n],
-                    z: &uz[base..base + n],
-                };
+    let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
+    for j in 0..n {
+        let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
+        let rows = |base: usize| Rows {
+            x: &ux[base..base + n],
+            y: &uy[base..base + n],
+            z: &uz[base..base + n],
+        };
+        let centre = rows(pc + jc);
+        let mut out = [
+            &mut px[jc..jc + n],
+            &mut py[jc..jc + n],
+            &mut pz[jc..jc + n],
+        ];
+        match b {
+            Some(b) => {
                 let st = Stencil {
                     c: rows(pc + jc),
                     xp: rows(pp + jc),
@@ -274,14 +361,30 @@ pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut Vector
                     yp: rows(pc + jp),
                     ym: rows(pc + jm),
                 };
-                let out = [
-                    &mut px[jc..jc + n],
-                    &mut py[jc..jc + n],
-                    &mut pz[jc..jc + n],
-                ];
-                advect_row(&st, out, a, b, k, n);
+                let [ox, oy, oz] = &mut out;
+                advect_row(&st, [&mut **ox, &mut **oy, &mut **oz], a, b, k, n);
             }
-        });
+            None => {
+                for (o, v) in out.iter_mut().zip([centre.x, centre.y, centre.z]) {
+                    for (o, v) in o.iter_mut().zip(v) {
+                        *o = a * v;
+                    }
+                }
+            }
+        }
+        if let Some(keep) = keep.as_mut() {
+            for (q, v) in keep.iter_mut().zip([centre.x, centre.y, centre.z]) {
+                q[jc..jc + n].copy_from_slice(v);
+            }
+        }
+        if let Some((c, s)) = add {
+            for (o, s) in out.iter_mut().zip(&s.comps) {
+                for (o, s) in o.iter_mut().zip(&s[pc + jc..pc + jc + n]) {
+                    *o += c * s;
+                }
+            }
+        }
+    }
 }
 
 struct Rows<'a> {
@@ -404,6 +507,7 @@ mod tests {
             FluidParams {
                 density: 1.0,
                 viscosity: 0.1,
+                advection: true,
             },
         );
         *fluid.rhs_mut() = random_field(&g, &mut seed);
@@ -414,7 +518,14 @@ mod tests {
     }
 
     fn fluid16(density: f64, viscosity: f64) -> FluidSolver {
-        FluidSolver::new(Grid::new(16, 10.0), FluidParams { density, viscosity })
+        FluidSolver::new(
+            Grid::new(16, 10.0),
+            FluidParams {
+                density,
+                viscosity,
+                advection: true,
+            },
+        )
     }
 
     /// Sets `u = (sin(k_y y) cos(k_z z), 0, 0)` (modes 2 and 3), which is
@@ -488,6 +599,7 @@ mod tests {
             FluidParams {
                 density: 1.0,
                 viscosity: 0.0,
+                advection: true,
             },
         );
         *fluid.rhs_mut() = random_field(&g, &mut seed);

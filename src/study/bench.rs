@@ -197,12 +197,14 @@ fn time_recording(
     for k in 0..steps {
         model.step(dt);
         let t0 = Instant::now();
+        // As in a run: the topology (exact writhe, contacts) at geometry frames.
+        let geometry = (k as u64) % scene.every == 0;
         let diag = crate::diagnostics::diagnostics(
             model.rod(),
             model.loads(),
             mat.intrinsic.z,
             model.kernel().width,
-            true,
+            geometry,
         );
         let energies = crate::record::Energies {
             elastic: model.elastic_energy(),
@@ -217,7 +219,7 @@ fn time_recording(
             energies,
             diagnostics: diag,
             scalars: true,
-            geometry: (k as u64) % scene.every == 0,
+            geometry,
         };
         for r in recs.iter_mut() {
             r.record(&frame)?;
