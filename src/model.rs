@@ -18,9 +18,11 @@ pub enum Stage {
     Advection,
     /// Kernel stencils, spreading of force and torque.
     Spread,
-    /// Forward 3D transforms of the right-hand side.
+    /// Forward 3D transforms of the right-hand side, with the Fourier solve.
     ForwardTransforms,
-    /// Projection and viscous solve in Fourier space.
+    /// Projection and viscous solve in Fourier space (since the solve is
+    /// fused into the last forward transform, counted there; kept so that
+    /// tables keep their columns).
     FourierSolve,
     /// Inverse 3D transforms of the velocity.
     InverseTransforms,
@@ -341,9 +343,8 @@ impl Model {
         clock.lap(&mut self.timings, Stage::Interpolate);
         self.fluid.begin_midpoint_corrector(dt);
         clock.lap(&mut self.timings, Stage::Advection);
-        self.spread_and_solve(0.5 * dt, &mut clock);
-        self.fluid.finish_midpoint();
-        clock.lap(&mut self.timings, Stage::FourierSolve);
+        // u^{n+1} = 2 v - u^n fused into the inverse transforms.
+        self.spread_and_solve_with(0.5 * dt, &mut clock, true);
         // 4. The full rod step from X^n, D^n.
         self.rod.copy_state_from(&self.rod_start);
         self.rod.advance(&self.velocity, &self.spin, dt);
@@ -366,6 +367,14 @@ impl Model {
     /// right-hand side and solves `(ρ/dt - μ L_h) u = P rhs` (method.md §4
     /// steps 2-3).
     fn spread_and_solve(&mut self, dt: f64, clock: &mut StageClock) {
+        self.spread_and_solve_with(dt, clock, false);
+    }
+
+    /// [`Model::spread_and_solve`], finishing the midpoint scheme's
+    /// corrector (`u^{n+1} = 2 v - u^n`) in the inverse transforms when
+    /// `finish_midpoint` is set. The Fourier solve runs inside the last
+    /// forward transform, so its time is counted there.
+    fn spread_and_solve_with(&mut self, dt: f64, clock: &mut StageClock, finish_midpoint: bool) {
         let g = self.config.grid;
         self.stencils.spread(
             &g,
@@ -374,11 +383,13 @@ impl Model {
             self.fluid.rhs_mut(),
         );
         clock.lap(&mut self.timings, Stage::Spread);
-        self.fluid.transform_rhs();
+        self.fluid.transform_rhs_and_solve(dt);
         clock.lap(&mut self.timings, Stage::ForwardTransforms);
-        self.fluid.solve_spectral(dt);
-        clock.lap(&mut self.timings, Stage::FourierSolve);
-        self.fluid.transform_velocity();
+        if finish_midpoint {
+            self.fluid.transform_velocity_and_finish_midpoint();
+        } else {
+            self.fluid.transform_velocity();
+        }
         clock.lap(&mut self.timings, Stage::InverseTransforms);
     }
 

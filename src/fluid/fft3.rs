@@ -158,6 +158,22 @@ impl RealFft3 {
     /// Unnormalized forward transform of `real` (used as scratch: its
     /// contents are destroyed) into `spec`.
     pub fn forward(&mut self, real: &mut [f64], spec: &mut [C64]) {
+        self.forward_then(real, spec, None, |_, _, _, _| {});
+    }
+
+    /// [`RealFft3::forward`], then `then(m, a[m], b[m], spec[m])` on each
+    /// finished z-wavenumber plane `m` of `spec` while it is in cache, with
+    /// the same planes of two other spectra `[a, b]` (a pointwise solve over
+    /// three components fused into the last component's transform).
+    pub fn forward_then<F>(
+        &mut self,
+        real: &mut [f64],
+        spec: &mut [C64],
+        others: Option<[&mut [C64]; 2]>,
+        then: F,
+    ) where
+        F: Fn(usize, &mut [C64], &mut [C64], &mut [C64]) + Sync,
+    {
         let (n, nh) = (self.n, self.nh);
         let half = n / 2;
         assert_eq!(real.len(), n * n * n);
@@ -183,6 +199,13 @@ impl RealFft3 {
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
+        let others = others.map(|[a, b]| {
+            assert!(a.len() == spec.len() && b.len() == spec.len());
+            [
+                Disjoint(a.as_mut_ptr(), a.len()),
+                Disjoint(b.as_mut_ptr(), b.len()),
+            ]
+        });
         let work = &self.work;
         let g = self.group_size(nh);
         spec.par_chunks_mut(g * n * n)
@@ -213,12 +236,27 @@ impl RealFft3 {
                         }
                     }
                     fwd.process_with_scratch(out, &mut scratch[n * half..]);
+                    if let Some([a, b]) = &others {
+                        // SAFETY: plane m of each, for this task's own m only.
+                        let (a, b) = unsafe { (a.row(m * n * n, n * n), b.row(m * n * n, n * n)) };
+                        then(m, a, b, out);
+                    }
                 }
             });
     }
 
     /// Unnormalized inverse transform of `spec` (destroyed) into `real`.
     pub fn inverse(&mut self, spec: &mut [C64], real: &mut [f64]) {
+        self.inverse_then(spec, real, |_, _| {});
+    }
+
+    /// [`RealFft3::inverse`], then `then(i, real[i])` on each finished x
+    /// plane `i` of `real` while it is in cache (a pointwise update fused
+    /// into the transform).
+    pub fn inverse_then<F>(&mut self, spec: &mut [C64], real: &mut [f64], then: F)
+    where
+        F: Fn(usize, &mut [f64]) + Sync,
+    {
         let (n, nh) = (self.n, self.nh);
         let half = n / 2;
         assert_eq!(real.len(), n * n * n);
@@ -261,17 +299,20 @@ impl RealFft3 {
         real.par_chunks_mut(g * n * n)
             .zip(self.work.par_chunks_mut(g * nh * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
-            .for_each(|((outs, planes), scratch)| {
+            .enumerate()
+            .for_each(|(group, ((outs, planes), scratch))| {
                 let (lines, fft_scratch) = scratch.split_at_mut(n * half);
-                for (out, plane) in outs
+                for (k, (out, plane)) in outs
                     .chunks_exact_mut(n * n)
                     .zip(planes.chunks_exact_mut(nh * n))
+                    .enumerate()
                 {
                     inv.process_with_scratch(plane, fft_scratch);
                     for (j, z) in lines.chunks_exact_mut(half).enumerate() {
                         c2r_twiddle_pass(&plane[j..], tw, z, n);
                     }
                     half_inv.process_outofplace_with_scratch(lines, as_complex(out), fft_scratch);
+                    then(group * g + k, out);
                 }
             });
     }

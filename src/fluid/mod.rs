@@ -218,39 +218,65 @@ impl FluidSolver {
     /// applied (method.md §4 step 3).
     pub fn solve_spectral(&mut self, dt: f64) {
         let n = self.grid.n;
-        let scale = 1.0 / (n * n * n) as f64;
-        let rho_dt = self.params.density / dt;
-        let mu = self.params.viscosity;
-        let gs = &self.gradient_symbol;
-        let ls = &self.laplacian_symbol;
+        let solve = PlaneSolver::new(
+            &self.grid,
+            &self.params,
+            dt,
+            &self.gradient_symbol,
+            &self.laplacian_symbol,
+        );
         let [sx, sy, sz] = &mut self.spec;
         sx.par_chunks_mut(n * n)
             .zip(sy.par_chunks_mut(n * n))
             .zip(sz.par_chunks_mut(n * n))
             .enumerate()
-            .for_each(|(m, ((px, py), pz))| {
-                let (gz, lz) = (gs[m], ls[m]);
-                for j in 0..n {
-                    let (gy, ly) = (gs[j], ls[j]);
-                    for i in 0..n {
-                        let (gx, lx) = (gs[i], ls[i]);
-                        let idx = j * n + i;
-                        let denom = scale / (rho_dt - mu * (lx + ly + lz));
-                        let g2 = gx * gx + gy * gy + gz * gz;
-                        let (a, b, c) = (px[idx], py[idx], pz[idx]);
-                        if g2 > 0.0 {
-                            let dot = (a * gx + b * gy + c * gz) / g2;
-                            px[idx] = (a - dot * gx) * denom;
-                            py[idx] = (b - dot * gy) * denom;
-                            pz[idx] = (c - dot * gz) * denom;
-                        } else {
-                            px[idx] = a * denom;
-                            py[idx] = b * denom;
-                            pz[idx] = c * denom;
-                        }
-                    }
+            .for_each(|(m, ((px, py), pz))| solve.plane(m, px, py, pz));
+    }
+
+    /// Forward transforms of the right-hand side and the Fourier solve, the
+    /// solve of each z-wavenumber plane fused into the last component's
+    /// transform (one pass over the spectra fewer; the same arithmetic as
+    /// [`FluidSolver::transform_rhs`] then [`FluidSolver::solve_spectral`]).
+    pub fn transform_rhs_and_solve(&mut self, dt: f64) {
+        let solve = PlaneSolver::new(
+            &self.grid,
+            &self.params,
+            dt,
+            &self.gradient_symbol,
+            &self.laplacian_symbol,
+        );
+        let [sx, sy, sz] = &mut self.spec;
+        let [rx, ry, rz] = &mut self.rhs.comps;
+        self.fft.forward(rx, sx);
+        self.fft.forward(ry, sy);
+        self.fft
+            .forward_then(rz, sz, Some([sx, sy]), |m, px, py, pz| {
+                solve.plane(m, px, py, pz)
+            });
+    }
+
+    /// Inverse transforms into the velocity with the midpoint scheme's
+    /// final `u^{n+1} = 2 v - u^n` fused into the last pass of each
+    /// (the same arithmetic as [`FluidSolver::transform_velocity`] then
+    /// [`FluidSolver::finish_midpoint`]).
+    pub fn transform_velocity_and_finish_midpoint(&mut self) {
+        let n = self.grid.n;
+        let start = self
+            .start
+            .as_ref()
+            .expect("FluidSolver::enable_midpoint before a midpoint step");
+        for ((spec, u), s) in self
+            .spec
+            .iter_mut()
+            .zip(&mut self.u.comps)
+            .zip(&start.comps)
+        {
+            self.fft.inverse_then(spec, u, |i, plane| {
+                for (u, s) in plane.iter_mut().zip(&s[i * n * n..(i + 1) * n * n]) {
+                    *u = 2.0 * *u - s;
                 }
             });
+        }
     }
 
     /// Inverse transforms of the solved spectrum into the velocity.
@@ -263,6 +289,65 @@ impl FluidSolver {
     /// The transforms, for measuring the FFT floor of a step.
     pub fn transforms_mut(&mut self) -> (&mut RealFft3, &mut VectorField, &mut [Vec<C64>; 3]) {
         (&mut self.fft, &mut self.rhs, &mut self.spec)
+    }
+}
+
+/// The constants of the pointwise Fourier solve of one step.
+struct PlaneSolver<'a> {
+    n: usize,
+    scale: f64,
+    rho_dt: f64,
+    mu: f64,
+    gradient: &'a [f64],
+    laplacian: &'a [f64],
+}
+
+impl<'a> PlaneSolver<'a> {
+    fn new(
+        grid: &Grid,
+        params: &FluidParams,
+        dt: f64,
+        gradient: &'a [f64],
+        laplacian: &'a [f64],
+    ) -> Self {
+        let n = grid.n;
+        PlaneSolver {
+            n,
+            scale: 1.0 / (n * n * n) as f64,
+            rho_dt: params.density / dt,
+            mu: params.viscosity,
+            gradient,
+            laplacian,
+        }
+    }
+
+    /// `û = P r̂ / (ρ/dt - μ L̂_h) / N³` on z-wavenumber plane `m` of the
+    /// three components.
+    fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
+        let n = self.n;
+        let (gs, ls) = (self.gradient, self.laplacian);
+        let (scale, rho_dt, mu) = (self.scale, self.rho_dt, self.mu);
+        let (gz, lz) = (gs[m], ls[m]);
+        for j in 0..n {
+            let (gy, ly) = (gs[j], ls[j]);
+            for i in 0..n {
+                let (gx, lx) = (gs[i], ls[i]);
+                let idx = j * n + i;
+                let denom = scale / (rho_dt - mu * (lx + ly + lz));
+                let g2 = gx * gx + gy * gy + gz * gz;
+                let (a, b, c) = (px[idx], py[idx], pz[idx]);
+                if g2 > 0.0 {
+                    let dot = (a * gx + b * gy + c * gz) / g2;
+                    px[idx] = (a - dot * gx) * denom;
+                    py[idx] = (b - dot * gy) * denom;
+                    pz[idx] = (c - dot * gz) * denom;
+                } else {
+                    px[idx] = a * denom;
+                    py[idx] = b * denom;
+                    pz[idx] = c * denom;
+                }
+            }
+        }
     }
 }
 
