@@ -674,6 +674,71 @@ mod tests {
         assert!(fluid.u.comps[1].iter().all(|v| v.abs() < 1e-14));
     }
 
+    fn bits(f: &VectorField) -> Vec<u64> {
+        f.comps.iter().flatten().map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn fused_passes_are_bit_identical_to_the_separate_ones() {
+        let (rho, mu, dt) = (1.3, 0.02, 0.01);
+        let g = Grid::new(16, 10.0);
+        let mut seed = 7;
+        let u = random_field(&g, &mut seed);
+        let force = random_field(&g, &mut seed);
+        let mut fused = fluid16(rho, mu);
+        fused.enable_midpoint();
+        fused.u = u.clone();
+        let mut separate = FluidSolver::new(g, *fused.params());
+        separate.u = u.clone();
+        // The predictor: rhs and the copy of u^n in one pass.
+        fused.begin_midpoint_predictor(dt);
+        let mut expect = VectorField::zeros(&g);
+        advection_rhs(&g, &u, 2.0 * rho / dt, rho, &mut expect);
+        assert_eq!(bits(&fused.rhs), bits(&expect));
+        assert_eq!(bits(fused.start.as_ref().unwrap()), bits(&u));
+        // The corrector: ρ/(dt/2) u^n added in the same pass.
+        fused.u = force.clone();
+        fused.begin_midpoint_corrector(dt);
+        advection_rhs(&g, &force, 0.0, rho, &mut expect);
+        for (r, s) in expect.comps.iter_mut().zip(&u.comps) {
+            r.iter_mut().zip(s).for_each(|(r, s)| *r += 2.0 * rho / dt * s);
+        }
+        assert_eq!(bits(&fused.rhs), bits(&expect));
+        // The solve inside the last forward transform, and 2 v - u^n inside
+        // the inverse transforms.
+        separate.rhs = fused.rhs.clone();
+        fused.transform_rhs_and_solve(0.5 * dt);
+        fused.transform_velocity_and_finish_midpoint();
+        separate.transform_rhs();
+        separate.solve_spectral(0.5 * dt);
+        separate.transform_velocity();
+        for (v, s) in separate.u.comps.iter_mut().zip(&u.comps) {
+            v.iter_mut().zip(s).for_each(|(v, s)| *v = 2.0 * *v - s);
+        }
+        assert_eq!(bits(&fused.u), bits(&separate.u));
+    }
+
+    #[test]
+    fn without_advection_the_right_hand_side_is_the_scaled_velocity() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 8;
+        let mut fluid = FluidSolver::new(
+            g,
+            FluidParams {
+                density: 2.0,
+                viscosity: 1.0,
+                advection: false,
+            },
+        );
+        fluid.u = random_field(&g, &mut seed);
+        fluid.begin_step(0.5);
+        for (r, u) in fluid.rhs.comps.iter().zip(&fluid.u.comps) {
+            for (r, u) in r.iter().zip(u) {
+                assert_eq!(*r, 4.0 * u);
+            }
+        }
+    }
+
     #[test]
     fn skew_symmetric_advection_does_no_work_and_conserves_momentum() {
         let g = Grid::new(16, 10.0);
