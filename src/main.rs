@@ -106,7 +106,7 @@ ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature
     Stability(StabilityArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
-        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --steps 20"
+        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --steps 20\n  ibrod bench --set fluid.advection=off"
     )]
     Bench(BenchArgs),
 }
@@ -267,6 +267,10 @@ struct BenchArgs {
     /// Time-stepping schemes (comma-separated), each measured in the same run.
     #[arg(long, value_delimiter = ',', default_value = "euler")]
     schemes: Vec<String>,
+    /// Override a key of the benchmarked loop scene, e.g. --set
+    /// fluid.advection=off (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
     /// Time only the 3D real transforms (one forward and one inverse,
     /// `--steps` times per thread count), e.g. to compare with FFTW
     /// (`scripts/fftw-compare.py`).
@@ -975,6 +979,7 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
                 steps: args.steps,
                 recording: !args.no_recording,
                 scheme,
+                sets: args.set.clone(),
                 ..Default::default()
             };
             ibrod::study::bench::bench_scene(&opts)?;

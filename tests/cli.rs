@@ -103,6 +103,10 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
         &["time.scheme", "rk4", "euler", "midpoint"],
     );
     bad(
+        &["run", "--set", "fluid.advection=maybe"],
+        &["fluid.advection", "maybe", "on", "off", "auto"],
+    );
+    bad(
         &["converge", "--steps", "0.01,0.004"],
         &["--steps", "0.01,0.004", "half the previous"],
     );

@@ -24,6 +24,8 @@ pub struct BenchOptions {
     pub recording: bool,
     /// Time-stepping scheme.
     pub scheme: Scheme,
+    /// Further `KEY=VALUE` overrides of the scene (e.g. `fluid.advection=off`).
+    pub sets: Vec<String>,
 }
 
 impl Default for BenchOptions {
@@ -36,6 +38,7 @@ impl Default for BenchOptions {
             warmup: 5,
             recording: true,
             scheme: Scheme::Euler,
+            sets: Vec::new(),
         }
     }
 }
@@ -96,6 +99,9 @@ pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::Scen
     scene.set("kernel.width=\"1h\"")?;
     scene.set(&format!("rod.points={}", opts.points))?;
     scene.set(&format!("time.scheme={}", opts.scheme.name()))?;
+    for set in &opts.sets {
+        scene.set(set)?;
+    }
     scene.validate()
 }
 
@@ -246,12 +252,17 @@ impl BenchReport {
         let o = &self.options;
         let ms = |s: f64| s * 1e3;
         let mut out = format!(
-            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n",
+            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps{}\n",
             o.scheme.name(),
             o.grid,
             o.points,
             o.threads,
-            o.steps
+            o.steps,
+            if o.sets.is_empty() {
+                String::new()
+            } else {
+                format!(", --set {}", o.sets.join(" --set "))
+            }
         );
         for (name, t) in &self.stages {
             out += &format!(
@@ -291,7 +302,7 @@ impl BenchReport {
     pub fn json(&self) -> serde_json::Value {
         let o = &self.options;
         json!({
-            "scheme": o.scheme.name(), "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
+            "scheme": o.scheme.name(), "sets": o.sets, "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
             "step_ms": self.step * 1e3,
             "stages_ms": self.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
             "recording_ms": self.recording.map(|r| r * 1e3),
