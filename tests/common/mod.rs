@@ -28,15 +28,19 @@ impl Drop for TempDir {
 }
 
 /// A new, empty directory unique to this process and call.
-pub fn tempdir() -> TempDir {
+pub fn tempdir() -> std::io::Result<TempDir> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
-    let path =
-        std::env::temp_dir().join(format!("ibrod-test-{}-{}-{}", std::process::id(), n, nanos));
-    std::fs::create_dir_all(&path).expect("create temporary directory");
-    TempDir { path }
+    let path = std::env::temp_dir().join(format!(
+        "ibrod-test-{}-{}-{}",
+        std::process::id(),
+        n,
+        nanos
+    ));
+    std::fs::create_dir_all(&path)?;
+    Ok(TempDir { path })
 }
