@@ -176,8 +176,13 @@ pub struct ModelConfig {
 }
 
 /// `fluid.advection = "auto"` leaves the advection term out when
-/// [`ModelConfig::reynolds_estimate`] is below this.
-pub const CREEPING_REYNOLDS: f64 = 1.0;
+/// [`ModelConfig::reynolds_estimate`] is below this. Chosen from the
+/// plectoneme scene at 64³: at μ = 10 (estimate 0.47, runs at Re ≈ 0.03)
+/// the end state without advection is the same once settled (800 s) but the
+/// plectoneme forms at a different time (at 400 s the run with advection is
+/// still a loop turning into it); at μ = 100 (estimate 0.0047) the two runs
+/// agree throughout. So the threshold sits between them.
+pub const CREEPING_REYNOLDS: f64 = 0.1;
 
 impl ModelConfig {
     /// An a priori Reynolds number `Re = ρ U L / μ` of the rod's motion,

@@ -87,7 +87,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"on\"",
-        doc: "advection term ρ S_h(u): \"on\", \"off\" (unsteady Stokes), or \"auto\" (off when the Reynolds estimate ρ a k²/μ² is below 1, k = max(|κ|, |τ|, 1/L))",
+        doc: "advection term ρ S_h(u): \"on\", \"off\" (unsteady Stokes), or \"auto\" (off when the Reynolds estimate ρ a k²/μ² is below 0.1, a the largest bending/twist modulus, k = max(|κ|, |τ|, 1/L))",
     },
     KeySpec {
         key: "fluid.box",
@@ -913,7 +913,7 @@ mod tests {
         }
         let mut s = Scene::load("plectoneme").unwrap();
         s.set("fluid.advection=auto").unwrap();
-        for (mu, on) in [(1.0, true), (10.0, false), (100.0, false)] {
+        for (mu, on) in [(1.0, true), (10.0, true), (100.0, false)] {
             s.set(&format!("fluid.viscosity={mu}")).unwrap();
             assert_eq!(s.validate().unwrap().model.fluid.advection, on, "μ = {mu}");
         }
