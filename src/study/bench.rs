@@ -60,6 +60,9 @@ pub struct BenchReport {
     pub fft_floor: f64,
     /// Median forward and inverse single 3D transform, s.
     pub fft_single: (f64, f64),
+    /// Median over steps of the step's time over the floor timed right
+    /// after it.
+    pub step_over_floor: f64,
     /// Time step of the scene, s.
     pub dt: f64,
     /// Peak resident memory of the process, bytes.
@@ -128,30 +131,28 @@ fn measure(
     }
     let mut steps = Vec::with_capacity(opts.steps);
     let mut stages = vec![Vec::with_capacity(opts.steps); Stage::ALL.len()];
+    // The FFT floor: the transforms one step must do, same plans and
+    // buffers, timed after each step so that step and floor see the same
+    // machine (the ratio is taken pair by pair). The floor's transforms
+    // overwrite only the right-hand side and the spectra, which the next
+    // step rebuilds; the velocity is untouched.
+    let mut floor = Vec::with_capacity(opts.steps);
+    let mut ratios = Vec::with_capacity(opts.steps);
+    let mut fwd = Vec::new();
+    let mut inv = Vec::new();
+    let mut real = model.fluid().velocity().comps[0].clone();
     for _ in 0..opts.steps {
         model.set_timing(true);
         let t0 = Instant::now();
         model.step(dt);
-        steps.push(t0.elapsed().as_secs_f64());
+        let step = t0.elapsed().as_secs_f64();
+        steps.push(step);
         let times = model.timings().copied().unwrap_or_default();
         for (k, d) in times.total.iter().enumerate() {
             stages[k].push(d.as_secs_f64());
         }
-    }
-    model.set_timing(false);
-    let recording = if opts.recording {
-        Some(time_recording(&mut model, scene, dt, opts.steps)?)
-    } else {
-        None
-    };
-    // The FFT floor: the transforms one step must do, same plans and buffers.
-    let fluid = model.fluid_mut();
-    let (fft, rhs, spec) = fluid.transforms_mut();
-    let mut floor = Vec::new();
-    let mut fwd = Vec::new();
-    let mut inv = Vec::new();
-    let mut real = rhs.comps[0].clone();
-    for _ in 0..opts.steps {
+        model.set_timing(false);
+        let (fft, rhs, spec) = model.fluid_mut().transforms_mut();
         let t0 = Instant::now();
         for c in 0..3 {
             let t = Instant::now();
@@ -163,8 +164,15 @@ fn measure(
             fft.inverse(&mut spec[c], &mut real);
             inv.push(t.elapsed().as_secs_f64());
         }
-        floor.push(t0.elapsed().as_secs_f64() * opts.scheme.fluid_solves() as f64);
+        let f = t0.elapsed().as_secs_f64() * opts.scheme.fluid_solves() as f64;
+        floor.push(f);
+        ratios.push(step / f);
     }
+    let recording = if opts.recording {
+        Some(time_recording(&mut model, scene, dt, opts.steps)?)
+    } else {
+        None
+    };
     Ok(BenchReport {
         options: opts.clone(),
         step: median(steps),
@@ -176,6 +184,7 @@ fn measure(
         recording,
         fft_floor: median(floor),
         fft_single: (median(fwd), median(inv)),
+        step_over_floor: median(ratios),
         dt,
         peak_memory: peak_memory(),
     })
@@ -288,11 +297,11 @@ impl BenchReport {
             ms(self.fft_single.1)
         );
         out += &format!(
-            "  {:.2} steps/s, {:.3} simulated s per wall s (dt = {} s), step / floor = {:.2}, peak memory {:.1} MiB\n",
+            "  {:.2} steps/s, {:.3} simulated s per wall s (dt = {} s), step / floor = {:.2} (median of pairs), peak memory {:.1} MiB\n",
             1.0 / self.step,
             self.dt / self.step,
             self.dt,
-            self.step / self.fft_floor,
+            self.step_over_floor,
             self.peak_memory as f64 / (1024.0 * 1024.0)
         );
         out
@@ -311,7 +320,7 @@ impl BenchReport {
             "fft_inverse_ms": self.fft_single.1 * 1e3,
             "steps_per_second": 1.0 / self.step,
             "sim_seconds_per_wall_second": self.dt / self.step,
-            "step_over_floor": self.step / self.fft_floor,
+            "step_over_floor": self.step_over_floor,
             "peak_memory_bytes": self.peak_memory,
         })
     }
