@@ -408,9 +408,49 @@ fn explicit_rhs(g: &Grid, u: &VectorField, a: f64, b: Option<f64>, out: RhsOutpu
     }
 }
 
-/// The right-hand side of x plane `i` (see [`explicit_rhs`]).
+/// The right-hand side of x plane `i` (see [`explicit_rhs`]), compiled
+/// for AVX2 where the processor has it (four lanes instead of SSE2's two;
+/// the same operations on each value, without fused multiply-adds, so the
+/// same bits).
 #[allow(clippy::too_many_arguments)]
 fn rhs_plane(
+    g: &Grid,
+    u: &VectorField,
+    i: usize,
+    a: f64,
+    b: Option<f64>,
+    out: [&mut [f64]; 3],
+    keep: Option<[&mut [f64]; 3]>,
+    add: Option<(f64, &VectorField)>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { rhs_plane_avx2(g, u, i, a, b, out, keep, add) };
+        return;
+    }
+    rhs_plane_body(g, u, i, a, b, out, keep, add);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn rhs_plane_avx2(
+    g: &Grid,
+    u: &VectorField,
+    i: usize,
+    a: f64,
+    b: Option<f64>,
+    out: [&mut [f64]; 3],
+    keep: Option<[&mut [f64]; 3]>,
+    add: Option<(f64, &VectorField)>,
+) {
+    rhs_plane_body(g, u, i, a, b, out, keep, add);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_plane_body(
     g: &Grid,
     u: &VectorField,
     i: usize,
@@ -510,6 +550,7 @@ fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f
     [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
 }
 
+#[inline(always)]
 fn advect_row(s: &Stencil, out: [&mut [f64]; 3], a: f64, b: f64, k: f64, n: usize) {
     let [ox, oy, oz] = out;
     for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
@@ -716,6 +757,33 @@ mod tests {
             v.iter_mut().zip(s).for_each(|(v, s)| *v = 2.0 * *v - s);
         }
         assert_eq!(bits(&fused.u), bits(&separate.u));
+    }
+
+    #[test]
+    fn the_dispatched_advection_is_bit_identical_to_the_portable_build() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 12;
+        let u = random_field(&g, &mut seed);
+        let s = random_field(&g, &mut seed);
+        let mut dispatched = VectorField::zeros(&g);
+        let out = RhsOutput {
+            rhs: &mut dispatched,
+            keep: None,
+            add: Some((3.0, &s)),
+        };
+        explicit_rhs(&g, &u, 7.0, Some(1.5), out);
+        let mut portable = VectorField::zeros(&g);
+        let n = g.n;
+        let [px, py, pz] = &mut portable.comps;
+        for (i, ((px, py), pz)) in px
+            .chunks_mut(n * n)
+            .zip(py.chunks_mut(n * n))
+            .zip(pz.chunks_mut(n * n))
+            .enumerate()
+        {
+            rhs_plane_body(&g, &u, i, 7.0, Some(1.5), [px, py, pz], None, Some((3.0, &s)));
+        }
+        assert_eq!(bits(&dispatched), bits(&portable));
     }
 
     #[test]
