@@ -125,7 +125,8 @@ mod tests {
         // Components of very different sizes, so that any other order or
         // grouping of the adds shows in the last bits.
         for (c, size) in u.comps.iter_mut().zip([1e3, 1.0, 1e-3]) {
-            c.iter_mut().for_each(|v| *v = (lcg(&mut seed) - 0.5) * size);
+            c.iter_mut()
+                .for_each(|v| *v = (lcg(&mut seed) - 0.5) * size);
         }
         let reference: f64 = u
             .comps
