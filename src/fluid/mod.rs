@@ -742,7 +742,9 @@ mod tests {
         fused.begin_midpoint_corrector(dt);
         advection_rhs(&g, &force, 0.0, rho, &mut expect);
         for (r, s) in expect.comps.iter_mut().zip(&u.comps) {
-            r.iter_mut().zip(s).for_each(|(r, s)| *r += 2.0 * rho / dt * s);
+            r.iter_mut()
+                .zip(s)
+                .for_each(|(r, s)| *r += 2.0 * rho / dt * s);
         }
         assert_eq!(bits(&fused.rhs), bits(&expect));
         // The solve inside the last forward transform, and 2 v - u^n inside
@@ -781,7 +783,16 @@ mod tests {
             .zip(pz.chunks_mut(n * n))
             .enumerate()
         {
-            rhs_plane_body(&g, &u, i, 7.0, Some(1.5), [px, py, pz], None, Some((3.0, &s)));
+            rhs_plane_body(
+                &g,
+                &u,
+                i,
+                7.0,
+                Some(1.5),
+                [px, py, pz],
+                None,
+                Some((3.0, &s)),
+            );
         }
         assert_eq!(bits(&dispatched), bits(&portable));
     }
