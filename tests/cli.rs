@@ -190,14 +190,7 @@ fn bad_flags_exit_with_2() {
     );
     // Checked before the file is read: no allocation abort, no u32 overflow.
     bad(
-        &[
-            "render",
-            "missing.mcap",
-            "-o",
-            "x.png",
-            "--width",
-            "4000000000",
-        ],
+        &["render", "missing.mcap", "-o", "x.png", "--width", "4000000000"],
         &["--width", "4000000000", "8192"],
     );
     bad(
@@ -216,10 +209,7 @@ fn bad_flags_exit_with_2() {
         &["critical-twist", "--shard", "1/2"],
         &["--shard 1/2", "--out"],
     );
-    bad(
-        &["validate", "--shard", "2/2", "--out", "v.jsonl"],
-        &["--shard", "2/2"],
-    );
+    bad(&["validate", "--shard", "2/2", "--out", "v.jsonl"], &["--shard", "2/2"]);
 }
 
 #[test]
@@ -292,10 +282,7 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
         .expect("spawn");
     let started = std::time::Instant::now();
     while !dir.path().join("i.ckpt").exists() {
-        assert!(
-            started.elapsed().as_secs() < 120,
-            "the run never checkpointed"
-        );
+        assert!(started.elapsed().as_secs() < 120, "the run never checkpointed");
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
     let status = Command::new("kill")
@@ -323,20 +310,9 @@ fn converge_reports_the_finished_scheme_and_names_the_failed_level() {
     let out = ibrod(
         dir.path(),
         &[
-            "converge",
-            "loop",
-            "--set",
-            "fluid.grid=32",
-            "--set",
-            "kernel.width=0.3125",
-            "--set",
-            "rod.points=60",
-            "--steps",
-            "0.1,0.05",
-            "--schemes",
-            "midpoint,euler",
-            "--time",
-            "6",
+            "converge", "loop", "--set", "fluid.grid=32", "--set", "kernel.width=0.3125",
+            "--set", "rod.points=60", "--steps", "0.1,0.05", "--schemes", "midpoint,euler",
+            "--time", "6",
         ],
     );
     let stdout = String::from_utf8_lossy(&out.stdout);

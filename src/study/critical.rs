@@ -332,15 +332,10 @@ pub fn run_map(
                 .append(true)
                 .open(out)
                 .map_err(|e| io(out, e))?;
-            writeln!(f, "{line}")
-                .and_then(|_| f.flush())
-                .map_err(|e| io(out, e))?;
+            writeln!(f, "{line}").and_then(|_| f.flush()).map_err(|e| io(out, e))?;
         }
         report.results.push(r);
-        if o.interrupt
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
-        {
+        if o.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
             report.interrupted = true;
             return Ok(report);
         }
@@ -424,11 +419,7 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
             path: p.clone(),
             reason: e.to_string(),
         })?;
-        if let Some(probe) = serde_json::from_str(&text)
-            .ok()
-            .as_ref()
-            .and_then(Probe::from_json)
-        {
+        if let Some(probe) = serde_json::from_str(&text).ok().as_ref().and_then(Probe::from_json) {
             return Ok(probe);
         }
     }
@@ -573,10 +564,7 @@ mod tests {
             let Bisection::Bracket(lo, hi) = r else {
                 panic!("{threshold}: {r:?}")
             };
-            assert!(
-                lo < threshold && threshold <= hi,
-                "{threshold}: [{lo}, {hi}]"
-            );
+            assert!(lo < threshold && threshold <= hi, "{threshold}: [{lo}, {hi}]");
             assert!(hi - lo <= 0.05 * (1.0 + 1e-9));
             // lo, hi, then ⌈log2(4 / 0.05)⌉ = 7 midpoints.
             assert_eq!(probed.len(), 9, "{threshold}: {probed:?}");

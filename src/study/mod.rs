@@ -12,8 +12,8 @@ use crate::checkpoint::Checkpoint;
 use crate::error::{CheckpointError, SimError};
 use crate::model::Model;
 use crate::record::{open_recorder, Recorder, RunInfo};
-use crate::scene::Scene;
 use crate::scene::ValidScene;
+use crate::scene::Scene;
 use crate::simulation::{CheckpointPlan, Progress, RunSummary, Simulation, StopCriteria, TimeStep};
 use serde_json::json;
 use std::path::PathBuf;
@@ -43,10 +43,7 @@ pub struct RunOptions {
 /// The scene of a checkpoint, as the run that wrote it used it (its resolved
 /// TOML, and the time-step policy the run had, which a study may have
 /// halved).
-pub fn resumed_scene(
-    c: &Checkpoint,
-    path: &std::path::Path,
-) -> Result<ValidScene, CheckpointError> {
+pub fn resumed_scene(c: &Checkpoint, path: &std::path::Path) -> Result<ValidScene, CheckpointError> {
     let invalid = |reason: String| CheckpointError::Invalid {
         path: path.to_path_buf(),
         reason,

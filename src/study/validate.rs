@@ -1050,13 +1050,9 @@ impl RowResult {
 
     /// A row read back from [`RowResult::json`].
     pub fn from_json(v: &Value) -> Option<RowResult> {
-        let verdict = [
-            Verdict::Reproduced,
-            Verdict::Partial,
-            Verdict::NotReproduced,
-        ]
-        .into_iter()
-        .find(|x| Some(x.name()) == v["verdict"].as_str())?;
+        let verdict = [Verdict::Reproduced, Verdict::Partial, Verdict::NotReproduced]
+            .into_iter()
+            .find(|x| Some(x.name()) == v["verdict"].as_str())?;
         Some(RowResult {
             row: v["row"].as_str()?.into(),
             paper: v["paper"].as_str()?.into(),
@@ -1134,11 +1130,7 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
             let mut st = Settings::of(mode);
             st.extra = line["extra"]
                 .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|s| s.as_str().map(String::from))
-                        .collect()
-                })
+                .map(|a| a.iter().filter_map(|s| s.as_str().map(String::from)).collect())
                 .unwrap_or_default();
             match &settings {
                 None => settings = Some((st, key.clone())),
@@ -1159,10 +1151,7 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
     }
     let Some((settings, _)) = settings else {
         return Err(io_error(
-            inputs
-                .first()
-                .map(|p| p.as_path())
-                .unwrap_or(std::path::Path::new("")),
+            inputs.first().map(|p| p.as_path()).unwrap_or(std::path::Path::new("")),
             "no rows",
         ));
     };

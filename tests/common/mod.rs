@@ -35,8 +35,12 @@ pub fn tempdir() -> std::io::Result<TempDir> {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
-    let path =
-        std::env::temp_dir().join(format!("ibrod-test-{}-{}-{}", std::process::id(), n, nanos));
+    let path = std::env::temp_dir().join(format!(
+        "ibrod-test-{}-{}-{}",
+        std::process::id(),
+        n,
+        nanos
+    ));
     std::fs::create_dir_all(&path)?;
     Ok(TempDir { path })
 }
