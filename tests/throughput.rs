@@ -22,7 +22,7 @@ fn run(scene: &ValidScene, until: f64, steps: Option<u64>) -> (RunSummary, Memor
         steps,
         ..RunOptions::default()
     };
-    let mut sim = simulation(scene, &opts);
+    let mut sim = simulation(scene, &opts).expect("simulation");
     let mut mem = MemoryRecorder::default();
     let summary = {
         let mut recs: [&mut dyn Recorder; 1] = [&mut mem];
