@@ -18,9 +18,11 @@ pub enum Stage {
     Advection,
     /// Kernel stencils, spreading of force and torque.
     Spread,
-    /// Forward 3D transforms of the right-hand side.
+    /// Forward 3D transforms of the right-hand side, with the Fourier solve.
     ForwardTransforms,
-    /// Projection and viscous solve in Fourier space.
+    /// Projection and viscous solve in Fourier space (since the solve is
+    /// fused into the last forward transform, counted there; kept so that
+    /// tables keep their columns).
     FourierSolve,
     /// Inverse 3D transforms of the velocity.
     InverseTransforms,
@@ -206,6 +208,39 @@ pub struct ModelConfig {
     pub geometry: RodGeometry,
     /// Time-stepping scheme.
     pub scheme: Scheme,
+}
+
+/// `fluid.advection = "auto"` leaves the advection term out when
+/// [`ModelConfig::reynolds_estimate`] is below this. Chosen from the
+/// plectoneme scene at 64³: at μ = 10 (estimate 0.47, runs at Re ≈ 0.03)
+/// the end state without advection is the same once settled (800 s) but the
+/// plectoneme forms at a different time (at 400 s the run with advection is
+/// still a loop turning into it); at μ = 100 (estimate 0.0047) the two runs
+/// agree throughout. So the threshold sits between them.
+pub const CREEPING_REYNOLDS: f64 = 0.1;
+
+impl ModelConfig {
+    /// An a priori Reynolds number `Re = ρ U L / μ` of the rod's motion,
+    /// with the elastic-viscous speed `U = a k² / (μ L)`: the force scale
+    /// `a k²` of the stiffest modulus `a = max(a1, a2, a3)` at the
+    /// curvature scale `k = max(|κ1|, |κ2|, |τ|, 1/L)`, against a drag `μ`
+    /// per unit length over the length `L`. So `Re = ρ a k² / μ²`. It
+    /// overestimates the Reynolds number of the runs (peak speeds are
+    /// inertia-limited at low `μ`): 4.7e5 for the loop scene, which reaches
+    /// Re ≈ 500, and 0.027 for κ = 0, τ = π at μ = 10, which reaches 0.0036.
+    pub fn reynolds_estimate(&self) -> f64 {
+        let m = &self.material;
+        let a = m.bending_modulus[0]
+            .max(m.bending_modulus[1])
+            .max(m.twist_modulus);
+        let k = m
+            .intrinsic
+            .abs()
+            .max_element()
+            .max(1.0 / self.geometry.length);
+        let mu = self.fluid.viscosity;
+        self.fluid.density * a * k * k / (mu * mu)
+    }
 }
 
 impl Default for ModelConfig {
@@ -399,9 +434,8 @@ impl Model {
         clock.lap(&mut self.timings, Stage::Interpolate);
         self.fluid.begin_midpoint_corrector(dt);
         clock.lap(&mut self.timings, Stage::Advection);
-        self.spread_and_solve(0.5 * dt, &mut clock);
-        self.fluid.finish_midpoint();
-        clock.lap(&mut self.timings, Stage::FourierSolve);
+        // u^{n+1} = 2 v - u^n fused into the inverse transforms.
+        self.spread_and_solve_with(0.5 * dt, &mut clock, true);
         // 4. The full rod step from X^n, D^n.
         self.rod.copy_state_from(&self.rod_start);
         self.rod.advance(&self.velocity, &self.spin, dt);
@@ -424,6 +458,14 @@ impl Model {
     /// right-hand side and solves `(ρ/dt - μ L_h) u = P rhs` (method.md §4
     /// steps 2-3).
     fn spread_and_solve(&mut self, dt: f64, clock: &mut StageClock) {
+        self.spread_and_solve_with(dt, clock, false);
+    }
+
+    /// [`Model::spread_and_solve`], finishing the midpoint scheme's
+    /// corrector (`u^{n+1} = 2 v - u^n`) in the inverse transforms when
+    /// `finish_midpoint` is set. The Fourier solve runs inside the last
+    /// forward transform, so its time is counted there.
+    fn spread_and_solve_with(&mut self, dt: f64, clock: &mut StageClock, finish_midpoint: bool) {
         let g = self.config.grid;
         self.stencils.spread(
             &g,
@@ -432,11 +474,13 @@ impl Model {
             self.fluid.rhs_mut(),
         );
         clock.lap(&mut self.timings, Stage::Spread);
-        self.fluid.transform_rhs();
+        self.fluid.transform_rhs_and_solve(dt);
         clock.lap(&mut self.timings, Stage::ForwardTransforms);
-        self.fluid.solve_spectral(dt);
-        clock.lap(&mut self.timings, Stage::FourierSolve);
-        self.fluid.transform_velocity();
+        if finish_midpoint {
+            self.fluid.transform_velocity_and_finish_midpoint();
+        } else {
+            self.fluid.transform_velocity();
+        }
         clock.lap(&mut self.timings, Stage::InverseTransforms);
     }
 

@@ -112,7 +112,7 @@ ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature
     Stability(StabilityArgs),
     /// Time the step of the loop scene by stage against its FFT floor.
     #[command(
-        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json"
+        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --steps 20\n  ibrod bench --set fluid.advection=off"
     )]
     Bench(BenchArgs),
 }

@@ -49,12 +49,19 @@ pub struct BenchArgs {
     /// Time-stepping schemes (comma-separated), each measured in the same run.
     #[arg(long, value_delimiter = ',', default_value = "euler")]
     schemes: Vec<String>,
+    /// Override a key of the benchmarked loop scene, e.g. --set
+    /// fluid.advection=off (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Time only the 3D real transforms (one forward and one inverse,
+    /// `--steps` times per thread count), e.g. to compare with FFTW
+    /// (`assets/bench/fftw-compare.py`).
+    #[arg(long)]
+    fft_only: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
 }
-
-
 
 pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
     use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
@@ -120,6 +127,28 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
         })?;
         schemes.push(scheme);
     }
+    if args.fft_only {
+        if args.grid < 4 || args.grid % 2 != 0 {
+            return Err(BadInput(format!(
+                "--grid {}: must be an even number of at least 4",
+                args.grid
+            ))
+            .into());
+        }
+        let mut all = Vec::new();
+        for &t in &args.threads {
+            let times = ibrod::study::bench::fft_times(args.grid, t, args.steps)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            if !args.json {
+                print!("{}", times.text());
+            }
+            all.push(times.json());
+        }
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&all)?);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let mut reports = Vec::new();
     for &scheme in &schemes {
         for &t in &args.threads {
@@ -130,6 +159,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
                 steps: args.steps,
                 recording: !args.no_recording,
                 scheme,
+                sets: args.set.clone(),
                 ..Default::default()
             };
             ibrod::study::bench::bench_scene(&opts)?;

@@ -15,6 +15,10 @@ pub struct FluidParams {
     pub density: f64,
     /// Dynamic viscosity `μ`, g/(cm s).
     pub viscosity: f64,
+    /// Whether the advection term `ρ S_h(u)` is kept (scene key
+    /// `fluid.advection`; without it the fluid is the unsteady Stokes
+    /// equations, exact in the creeping-flow limit).
+    pub advection: bool,
 }
 
 impl Default for FluidParams {
@@ -22,6 +26,7 @@ impl Default for FluidParams {
         FluidParams {
             density: 1.0,
             viscosity: 0.01,
+            advection: true,
         }
     }
 }
@@ -103,12 +108,24 @@ impl FluidSolver {
     }
 
     /// Builds `rhs = ρ/dt u - ρ S_h(u)` with the skew-symmetric advection
-    /// `S_h(u) = ½ (u·D0) u + ½ D0·(u u)`, one fused pass over the grid.
-    /// The caller then adds the spread force into [`FluidSolver::rhs_mut`].
+    /// `S_h(u) = ½ (u·D0) u + ½ D0·(u u)`, one fused pass over the grid
+    /// (`rhs = ρ/dt u` without advection). The caller then adds the spread
+    /// force into [`FluidSolver::rhs_mut`].
     pub fn begin_step(&mut self, dt: f64) {
         let rho = self.params.density;
         let g = self.grid;
-        advection_rhs(&g, &self.u, rho / dt, rho, &mut self.rhs);
+        let b = self.advection_factor();
+        let out = RhsOutput {
+            rhs: &mut self.rhs,
+            keep: None,
+            add: None,
+        };
+        explicit_rhs(&g, &self.u, rho / dt, b, out);
+    }
+
+    /// `ρ` when the advection term is kept, `None` without it.
+    fn advection_factor(&self) -> Option<f64> {
+        self.params.advection.then_some(self.params.density)
     }
 
     /// Allocates the copy of `u^n` the midpoint scheme needs (once).
@@ -122,17 +139,21 @@ impl FluidSolver {
     /// and builds `rhs = ρ/(dt/2) u^n - ρ S_h(u^n)`; the caller spreads
     /// `f^{n+1/2}`, then transforms, solves with `dt/2` (backward Euler over
     /// the half step) and inverts, which leaves `u^{n+1/2}` in the velocity.
+    /// The copy of `u^n` is made in the same pass over the grid.
     pub fn begin_midpoint_predictor(&mut self, dt: f64) {
         let rho = self.params.density;
         let g = self.grid;
+        let b = self.advection_factor();
         let start = self
             .start
             .as_mut()
             .expect("FluidSolver::enable_midpoint before a midpoint step");
-        for (s, u) in start.comps.iter_mut().zip(&self.u.comps) {
-            s.copy_from_slice(u);
-        }
-        advection_rhs(&g, &self.u, 2.0 * rho / dt, rho, &mut self.rhs);
+        let out = RhsOutput {
+            rhs: &mut self.rhs,
+            keep: Some(start),
+            add: None,
+        };
+        explicit_rhs(&g, &self.u, 2.0 * rho / dt, b, out);
     }
 
     /// Midpoint scheme, final step: with `u^{n+1/2}` in the velocity, builds
@@ -141,20 +162,21 @@ impl FluidSolver {
     /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`, so the caller
     /// spreads `f^{n+1/2}`, solves with `dt/2` as in the predictor and calls
     /// [`FluidSolver::finish_midpoint`] for `u^{n+1} = 2 v - u^n`.
+    /// The term `ρ/(dt/2) u^n` is added in the same pass over the grid.
     pub fn begin_midpoint_corrector(&mut self, dt: f64) {
         let rho = self.params.density;
         let g = self.grid;
-        advection_rhs(&g, &self.u, 0.0, rho, &mut self.rhs);
-        let a = 2.0 * rho / dt;
+        let b = self.advection_factor();
         let start = self
             .start
             .as_ref()
             .expect("FluidSolver::enable_midpoint before a midpoint step");
-        for (r, s) in self.rhs.comps.iter_mut().zip(&start.comps) {
-            r.par_iter_mut()
-                .zip(s.par_iter())
-                .for_each(|(r, s)| *r += a * s);
-        }
+        let out = RhsOutput {
+            rhs: &mut self.rhs,
+            keep: None,
+            add: Some((2.0 * rho / dt, start)),
+        };
+        explicit_rhs(&g, &self.u, 0.0, b, out);
     }
 
     /// `u^{n+1} = 2 v - u^n` after the corrector's solve.
@@ -196,39 +218,65 @@ impl FluidSolver {
     /// applied (method.md §4 step 3).
     pub fn solve_spectral(&mut self, dt: f64) {
         let n = self.grid.n;
-        let scale = 1.0 / (n * n * n) as f64;
-        let rho_dt = self.params.density / dt;
-        let mu = self.params.viscosity;
-        let gs = &self.gradient_symbol;
-        let ls = &self.laplacian_symbol;
+        let solve = PlaneSolver::new(
+            &self.grid,
+            &self.params,
+            dt,
+            &self.gradient_symbol,
+            &self.laplacian_symbol,
+        );
         let [sx, sy, sz] = &mut self.spec;
         sx.par_chunks_mut(n * n)
             .zip(sy.par_chunks_mut(n * n))
             .zip(sz.par_chunks_mut(n * n))
             .enumerate()
-            .for_each(|(m, ((px, py), pz))| {
-                let (gz, lz) = (gs[m], ls[m]);
-                for j in 0..n {
-                    let (gy, ly) = (gs[j], ls[j]);
-                    for i in 0..n {
-                        let (gx, lx) = (gs[i], ls[i]);
-                        let idx = j * n + i;
-                        let denom = scale / (rho_dt - mu * (lx + ly + lz));
-                        let g2 = gx * gx + gy * gy + gz * gz;
-                        let (a, b, c) = (px[idx], py[idx], pz[idx]);
-                        if g2 > 0.0 {
-                            let dot = (a * gx + b * gy + c * gz) / g2;
-                            px[idx] = (a - dot * gx) * denom;
-                            py[idx] = (b - dot * gy) * denom;
-                            pz[idx] = (c - dot * gz) * denom;
-                        } else {
-                            px[idx] = a * denom;
-                            py[idx] = b * denom;
-                            pz[idx] = c * denom;
-                        }
-                    }
+            .for_each(|(m, ((px, py), pz))| solve.plane(m, px, py, pz));
+    }
+
+    /// Forward transforms of the right-hand side and the Fourier solve, the
+    /// solve of each z-wavenumber plane fused into the last component's
+    /// transform (one pass over the spectra fewer; the same arithmetic as
+    /// [`FluidSolver::transform_rhs`] then [`FluidSolver::solve_spectral`]).
+    pub fn transform_rhs_and_solve(&mut self, dt: f64) {
+        let solve = PlaneSolver::new(
+            &self.grid,
+            &self.params,
+            dt,
+            &self.gradient_symbol,
+            &self.laplacian_symbol,
+        );
+        let [sx, sy, sz] = &mut self.spec;
+        let [rx, ry, rz] = &mut self.rhs.comps;
+        self.fft.forward(rx, sx);
+        self.fft.forward(ry, sy);
+        self.fft
+            .forward_then(rz, sz, Some([sx, sy]), |m, px, py, pz| {
+                solve.plane(m, px, py, pz)
+            });
+    }
+
+    /// Inverse transforms into the velocity with the midpoint scheme's
+    /// final `u^{n+1} = 2 v - u^n` fused into the last pass of each
+    /// (the same arithmetic as [`FluidSolver::transform_velocity`] then
+    /// [`FluidSolver::finish_midpoint`]).
+    pub fn transform_velocity_and_finish_midpoint(&mut self) {
+        let n = self.grid.n;
+        let start = self
+            .start
+            .as_ref()
+            .expect("FluidSolver::enable_midpoint before a midpoint step");
+        for ((spec, u), s) in self
+            .spec
+            .iter_mut()
+            .zip(&mut self.u.comps)
+            .zip(&start.comps)
+        {
+            self.fft.inverse_then(spec, u, |i, plane| {
+                for (u, s) in plane.iter_mut().zip(&s[i * n * n..(i + 1) * n * n]) {
+                    *u = 2.0 * *u - s;
                 }
             });
+        }
     }
 
     /// Inverse transforms of the solved spectrum into the velocity.
@@ -244,29 +292,193 @@ impl FluidSolver {
     }
 }
 
+/// The constants of the pointwise Fourier solve of one step.
+struct PlaneSolver<'a> {
+    n: usize,
+    scale: f64,
+    rho_dt: f64,
+    mu: f64,
+    gradient: &'a [f64],
+    laplacian: &'a [f64],
+}
+
+impl<'a> PlaneSolver<'a> {
+    fn new(
+        grid: &Grid,
+        params: &FluidParams,
+        dt: f64,
+        gradient: &'a [f64],
+        laplacian: &'a [f64],
+    ) -> Self {
+        let n = grid.n;
+        PlaneSolver {
+            n,
+            scale: 1.0 / (n * n * n) as f64,
+            rho_dt: params.density / dt,
+            mu: params.viscosity,
+            gradient,
+            laplacian,
+        }
+    }
+
+    /// `û = P r̂ / (ρ/dt - μ L̂_h) / N³` on z-wavenumber plane `m` of the
+    /// three components.
+    fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
+        let n = self.n;
+        let (gs, ls) = (self.gradient, self.laplacian);
+        let (scale, rho_dt, mu) = (self.scale, self.rho_dt, self.mu);
+        let (gz, lz) = (gs[m], ls[m]);
+        for j in 0..n {
+            let (gy, ly) = (gs[j], ls[j]);
+            for i in 0..n {
+                let (gx, lx) = (gs[i], ls[i]);
+                let idx = j * n + i;
+                let denom = scale / (rho_dt - mu * (lx + ly + lz));
+                let g2 = gx * gx + gy * gy + gz * gz;
+                let (a, b, c) = (px[idx], py[idx], pz[idx]);
+                if g2 > 0.0 {
+                    let dot = (a * gx + b * gy + c * gz) / g2;
+                    px[idx] = (a - dot * gx) * denom;
+                    py[idx] = (b - dot * gy) * denom;
+                    pz[idx] = (c - dot * gz) * denom;
+                } else {
+                    px[idx] = a * denom;
+                    py[idx] = b * denom;
+                    pz[idx] = c * denom;
+                }
+            }
+        }
+    }
+}
+
 /// `out = a u - b S_h(u)` with `S_h` the skew-symmetric centred advection
 /// `S_h(u)_c = ½ Σ_d [u_d D0_d u_c + D0_d (u_d u_c)]` (method.md §4 step 3).
 /// One pass over the grid, row by row (z rows), parallel over x planes; the
 /// interior of each row is a straight zip over shifted slices so that it
 /// vectorizes, the two wrapped end cells are done alone.
 pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
+    let out = RhsOutput {
+        rhs: out,
+        keep: None,
+        add: None,
+    };
+    explicit_rhs(g, u, a, Some(b), out);
+}
+
+/// Where [`explicit_rhs`] writes, besides the right-hand side itself.
+struct RhsOutput<'a> {
+    /// `a u - b S_h(u)`.
+    rhs: &'a mut VectorField,
+    /// Receives a copy of `u` (the midpoint scheme's `u^n`).
+    keep: Option<&'a mut VectorField>,
+    /// `(c, s)`: `c s` is added to the right-hand side.
+    add: Option<(f64, &'a VectorField)>,
+}
+
+/// `rhs = a u - b S_h(u) (+ c s)` as [`advection_rhs`] (`a u` alone when `b`
+/// is `None`: no advection), optionally copying `u` aside, in one pass over
+/// the grid: each row's extra work is done while the row is in L1. The
+/// arithmetic of each cell is that of the separate passes, so results are
+/// bit-identical to them.
+fn explicit_rhs(g: &Grid, u: &VectorField, a: f64, b: Option<f64>, out: RhsOutput) {
+    let n = g.n;
+    let RhsOutput { rhs, keep, add } = out;
+    let [ox, oy, oz] = &mut rhs.comps;
+    let planes = ox
+        .par_chunks_mut(n * n)
+        .zip(oy.par_chunks_mut(n * n))
+        .zip(oz.par_chunks_mut(n * n));
+    match keep {
+        None => planes.enumerate().for_each(|(i, ((px, py), pz))| {
+            rhs_plane(g, u, i, a, b, [px, py, pz], None, add);
+        }),
+        Some(keep) => {
+            let [kx, ky, kz] = &mut keep.comps;
+            let kept = kx
+                .par_chunks_mut(n * n)
+                .zip(ky.par_chunks_mut(n * n))
+                .zip(kz.par_chunks_mut(n * n));
+            planes
+                .zip(kept)
+                .enumerate()
+                .for_each(|(i, (((px, py), pz), ((qx, qy), qz)))| {
+                    rhs_plane(g, u, i, a, b, [px, py, pz], Some([qx, qy, qz]), add);
+                })
+        }
+    }
+}
+
+/// The right-hand side of x plane `i` (see [`explicit_rhs`]), compiled
+/// for AVX2 where the processor has it (four lanes instead of SSE2's two;
+/// the same operations on each value, without fused multiply-adds, so the
+/// same bits).
+#[allow(clippy::too_many_arguments)]
+fn rhs_plane(
+    g: &Grid,
+    u: &VectorField,
+    i: usize,
+    a: f64,
+    b: Option<f64>,
+    out: [&mut [f64]; 3],
+    keep: Option<[&mut [f64]; 3]>,
+    add: Option<(f64, &VectorField)>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { rhs_plane_avx2(g, u, i, a, b, out, keep, add) };
+        return;
+    }
+    rhs_plane_body(g, u, i, a, b, out, keep, add);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn rhs_plane_avx2(
+    g: &Grid,
+    u: &VectorField,
+    i: usize,
+    a: f64,
+    b: Option<f64>,
+    out: [&mut [f64]; 3],
+    keep: Option<[&mut [f64]; 3]>,
+    add: Option<(f64, &VectorField)>,
+) {
+    rhs_plane_body(g, u, i, a, b, out, keep, add);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_plane_body(
+    g: &Grid,
+    u: &VectorField,
+    i: usize,
+    a: f64,
+    b: Option<f64>,
+    [px, py, pz]: [&mut [f64]; 3],
+    mut keep: Option<[&mut [f64]; 3]>,
+    add: Option<(f64, &VectorField)>,
+) {
     let n = g.n;
     let k = 0.25 / g.h;
     let [ux, uy, uz] = &u.comps;
-    let [ox, oy, oz] = &mut out.comps;
-    ox.par_chunks_mut(n * n)
-        .zip(oy.par_chunks_mut(n * n))
-        .zip(oz.par_chunks_mut(n * n))
-        .enumerate()
-        .for_each(|(i, ((px, py), pz))| {
-            let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
-            for j in 0..n {
-                let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
-                let rows = |base: usize| Rows {
-                    x: &ux[base..base + n],
-                    y: &uy[base..base + n],
-                    z: &uz[base..base + n],
-                };
+    let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
+    for j in 0..n {
+        let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
+        let rows = |base: usize| Rows {
+            x: &ux[base..base + n],
+            y: &uy[base..base + n],
+            z: &uz[base..base + n],
+        };
+        let centre = rows(pc + jc);
+        let mut out = [
+            &mut px[jc..jc + n],
+            &mut py[jc..jc + n],
+            &mut pz[jc..jc + n],
+        ];
+        match b {
+            Some(b) => {
                 let st = Stencil {
                     c: rows(pc + jc),
                     xp: rows(pp + jc),
@@ -274,14 +486,30 @@ pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut Vector
                     yp: rows(pc + jp),
                     ym: rows(pc + jm),
                 };
-                let out = [
-                    &mut px[jc..jc + n],
-                    &mut py[jc..jc + n],
-                    &mut pz[jc..jc + n],
-                ];
-                advect_row(&st, out, a, b, k, n);
+                let [ox, oy, oz] = &mut out;
+                advect_row(&st, [&mut **ox, &mut **oy, &mut **oz], a, b, k, n);
             }
-        });
+            None => {
+                for (o, v) in out.iter_mut().zip([centre.x, centre.y, centre.z]) {
+                    for (o, v) in o.iter_mut().zip(v) {
+                        *o = a * v;
+                    }
+                }
+            }
+        }
+        if let Some(keep) = keep.as_mut() {
+            for (q, v) in keep.iter_mut().zip([centre.x, centre.y, centre.z]) {
+                q[jc..jc + n].copy_from_slice(v);
+            }
+        }
+        if let Some((c, s)) = add {
+            for (o, s) in out.iter_mut().zip(&s.comps) {
+                for (o, s) in o.iter_mut().zip(&s[pc + jc..pc + jc + n]) {
+                    *o += c * s;
+                }
+            }
+        }
+    }
 }
 
 struct Rows<'a> {
@@ -322,6 +550,7 @@ fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f
     [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
 }
 
+#[inline(always)]
 fn advect_row(s: &Stencil, out: [&mut [f64]; 3], a: f64, b: f64, k: f64, n: usize) {
     let [ox, oy, oz] = out;
     for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
@@ -404,6 +633,7 @@ mod tests {
             FluidParams {
                 density: 1.0,
                 viscosity: 0.1,
+                advection: true,
             },
         );
         *fluid.rhs_mut() = random_field(&g, &mut seed);
@@ -414,7 +644,14 @@ mod tests {
     }
 
     fn fluid16(density: f64, viscosity: f64) -> FluidSolver {
-        FluidSolver::new(Grid::new(16, 10.0), FluidParams { density, viscosity })
+        FluidSolver::new(
+            Grid::new(16, 10.0),
+            FluidParams {
+                density,
+                viscosity,
+                advection: true,
+            },
+        )
     }
 
     /// Sets `u = (sin(k_y y) cos(k_z z), 0, 0)` (modes 2 and 3), which is
@@ -478,6 +715,109 @@ mod tests {
         assert!(fluid.u.comps[1].iter().all(|v| v.abs() < 1e-14));
     }
 
+    fn bits(f: &VectorField) -> Vec<u64> {
+        f.comps.iter().flatten().map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn fused_passes_are_bit_identical_to_the_separate_ones() {
+        let (rho, mu, dt) = (1.3, 0.02, 0.01);
+        let g = Grid::new(16, 10.0);
+        let mut seed = 7;
+        let u = random_field(&g, &mut seed);
+        let force = random_field(&g, &mut seed);
+        let mut fused = fluid16(rho, mu);
+        fused.enable_midpoint();
+        fused.u = u.clone();
+        let mut separate = FluidSolver::new(g, *fused.params());
+        separate.u = u.clone();
+        // The predictor: rhs and the copy of u^n in one pass.
+        fused.begin_midpoint_predictor(dt);
+        let mut expect = VectorField::zeros(&g);
+        advection_rhs(&g, &u, 2.0 * rho / dt, rho, &mut expect);
+        assert_eq!(bits(&fused.rhs), bits(&expect));
+        assert_eq!(bits(fused.start.as_ref().unwrap()), bits(&u));
+        // The corrector: ρ/(dt/2) u^n added in the same pass.
+        fused.u = force.clone();
+        fused.begin_midpoint_corrector(dt);
+        advection_rhs(&g, &force, 0.0, rho, &mut expect);
+        for (r, s) in expect.comps.iter_mut().zip(&u.comps) {
+            r.iter_mut()
+                .zip(s)
+                .for_each(|(r, s)| *r += 2.0 * rho / dt * s);
+        }
+        assert_eq!(bits(&fused.rhs), bits(&expect));
+        // The solve inside the last forward transform, and 2 v - u^n inside
+        // the inverse transforms.
+        separate.rhs = fused.rhs.clone();
+        fused.transform_rhs_and_solve(0.5 * dt);
+        fused.transform_velocity_and_finish_midpoint();
+        separate.transform_rhs();
+        separate.solve_spectral(0.5 * dt);
+        separate.transform_velocity();
+        for (v, s) in separate.u.comps.iter_mut().zip(&u.comps) {
+            v.iter_mut().zip(s).for_each(|(v, s)| *v = 2.0 * *v - s);
+        }
+        assert_eq!(bits(&fused.u), bits(&separate.u));
+    }
+
+    #[test]
+    fn the_dispatched_advection_is_bit_identical_to_the_portable_build() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 12;
+        let u = random_field(&g, &mut seed);
+        let s = random_field(&g, &mut seed);
+        let mut dispatched = VectorField::zeros(&g);
+        let out = RhsOutput {
+            rhs: &mut dispatched,
+            keep: None,
+            add: Some((3.0, &s)),
+        };
+        explicit_rhs(&g, &u, 7.0, Some(1.5), out);
+        let mut portable = VectorField::zeros(&g);
+        let n = g.n;
+        let [px, py, pz] = &mut portable.comps;
+        for (i, ((px, py), pz)) in px
+            .chunks_mut(n * n)
+            .zip(py.chunks_mut(n * n))
+            .zip(pz.chunks_mut(n * n))
+            .enumerate()
+        {
+            rhs_plane_body(
+                &g,
+                &u,
+                i,
+                7.0,
+                Some(1.5),
+                [px, py, pz],
+                None,
+                Some((3.0, &s)),
+            );
+        }
+        assert_eq!(bits(&dispatched), bits(&portable));
+    }
+
+    #[test]
+    fn without_advection_the_right_hand_side_is_the_scaled_velocity() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 8;
+        let mut fluid = FluidSolver::new(
+            g,
+            FluidParams {
+                density: 2.0,
+                viscosity: 1.0,
+                advection: false,
+            },
+        );
+        fluid.u = random_field(&g, &mut seed);
+        fluid.begin_step(0.5);
+        for (r, u) in fluid.rhs.comps.iter().zip(&fluid.u.comps) {
+            for (r, u) in r.iter().zip(u) {
+                assert_eq!(*r, 4.0 * u);
+            }
+        }
+    }
+
     #[test]
     fn skew_symmetric_advection_does_no_work_and_conserves_momentum() {
         let g = Grid::new(16, 10.0);
@@ -488,6 +828,7 @@ mod tests {
             FluidParams {
                 density: 1.0,
                 viscosity: 0.0,
+                advection: true,
             },
         );
         *fluid.rhs_mut() = random_field(&g, &mut seed);

@@ -24,6 +24,8 @@ pub struct BenchOptions {
     pub recording: bool,
     /// Time-stepping scheme.
     pub scheme: Scheme,
+    /// Further `KEY=VALUE` overrides of the scene (e.g. `fluid.advection=off`).
+    pub sets: Vec<String>,
 }
 
 impl Default for BenchOptions {
@@ -36,6 +38,7 @@ impl Default for BenchOptions {
             warmup: 5,
             recording: true,
             scheme: Scheme::Euler,
+            sets: Vec::new(),
         }
     }
 }
@@ -57,6 +60,9 @@ pub struct BenchReport {
     pub fft_floor: f64,
     /// Median forward and inverse single 3D transform, s.
     pub fft_single: (f64, f64),
+    /// Median over steps of the step's time over the floor timed right
+    /// after it.
+    pub step_over_floor: f64,
     /// Time step of the scene, s.
     pub dt: f64,
     /// Peak resident memory of the process, bytes.
@@ -96,6 +102,9 @@ pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::Scen
     scene.set("kernel.width=\"1h\"")?;
     scene.set(&format!("rod.points={}", opts.points))?;
     scene.set(&format!("time.scheme={}", opts.scheme.name()))?;
+    for set in &opts.sets {
+        scene.set(set)?;
+    }
     scene.validate()
 }
 
@@ -122,30 +131,28 @@ fn measure(
     }
     let mut steps = Vec::with_capacity(opts.steps);
     let mut stages = vec![Vec::with_capacity(opts.steps); Stage::ALL.len()];
+    // The FFT floor: the transforms one step must do, same plans and
+    // buffers, timed after each step so that step and floor see the same
+    // machine (the ratio is taken pair by pair). The floor's transforms
+    // overwrite only the right-hand side and the spectra, which the next
+    // step rebuilds; the velocity is untouched.
+    let mut floor = Vec::with_capacity(opts.steps);
+    let mut ratios = Vec::with_capacity(opts.steps);
+    let mut fwd = Vec::new();
+    let mut inv = Vec::new();
+    let mut real = model.fluid().velocity().comps[0].clone();
     for _ in 0..opts.steps {
         model.set_timing(true);
         let t0 = Instant::now();
         model.step(dt);
-        steps.push(t0.elapsed().as_secs_f64());
+        let step = t0.elapsed().as_secs_f64();
+        steps.push(step);
         let times = model.timings().copied().unwrap_or_default();
         for (k, d) in times.total.iter().enumerate() {
             stages[k].push(d.as_secs_f64());
         }
-    }
-    model.set_timing(false);
-    let recording = if opts.recording {
-        Some(time_recording(&mut model, scene, dt, opts.steps)?)
-    } else {
-        None
-    };
-    // The FFT floor: the transforms one step must do, same plans and buffers.
-    let fluid = model.fluid_mut();
-    let (fft, rhs, spec) = fluid.transforms_mut();
-    let mut floor = Vec::new();
-    let mut fwd = Vec::new();
-    let mut inv = Vec::new();
-    let mut real = rhs.comps[0].clone();
-    for _ in 0..opts.steps {
+        model.set_timing(false);
+        let (fft, rhs, spec) = model.fluid_mut().transforms_mut();
         let t0 = Instant::now();
         for c in 0..3 {
             let t = Instant::now();
@@ -157,8 +164,15 @@ fn measure(
             fft.inverse(&mut spec[c], &mut real);
             inv.push(t.elapsed().as_secs_f64());
         }
-        floor.push(t0.elapsed().as_secs_f64() * opts.scheme.fluid_solves() as f64);
+        let f = t0.elapsed().as_secs_f64() * opts.scheme.fluid_solves() as f64;
+        floor.push(f);
+        ratios.push(step / f);
     }
+    let recording = if opts.recording {
+        Some(time_recording(&mut model, scene, dt, opts.steps)?)
+    } else {
+        None
+    };
     Ok(BenchReport {
         options: opts.clone(),
         step: median(steps),
@@ -170,6 +184,7 @@ fn measure(
         recording,
         fft_floor: median(floor),
         fft_single: (median(fwd), median(inv)),
+        step_over_floor: median(ratios),
         dt,
         peak_memory: peak_memory(),
     })
@@ -197,12 +212,14 @@ fn time_recording(
     for k in 0..steps {
         model.step(dt);
         let t0 = Instant::now();
+        // As in a run: the topology (exact writhe, contacts) at geometry frames.
+        let geometry = (k as u64) % scene.every == 0;
         let diag = crate::diagnostics::diagnostics(
             model.rod(),
             model.loads(),
             mat.intrinsic.z,
             model.kernel().width,
-            true,
+            geometry,
         );
         let energies = crate::record::Energies {
             elastic: model.elastic_energy(),
@@ -217,7 +234,7 @@ fn time_recording(
             energies,
             diagnostics: diag,
             scalars: true,
-            geometry: (k as u64) % scene.every == 0,
+            geometry,
         };
         for r in recs.iter_mut() {
             r.record(&frame)?;
@@ -244,12 +261,17 @@ impl BenchReport {
         let o = &self.options;
         let ms = |s: f64| s * 1e3;
         let mut out = format!(
-            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps\n",
+            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps{}\n",
             o.scheme.name(),
             o.grid,
             o.points,
             o.threads,
-            o.steps
+            o.steps,
+            if o.sets.is_empty() {
+                String::new()
+            } else {
+                format!(", --set {}", o.sets.join(" --set "))
+            }
         );
         for (name, t) in &self.stages {
             out += &format!(
@@ -275,11 +297,11 @@ impl BenchReport {
             ms(self.fft_single.1)
         );
         out += &format!(
-            "  {:.2} steps/s, {:.3} simulated s per wall s (dt = {} s), step / floor = {:.2}, peak memory {:.1} MiB\n",
+            "  {:.2} steps/s, {:.3} simulated s per wall s (dt = {} s), step / floor = {:.2} (median of pairs), peak memory {:.1} MiB\n",
             1.0 / self.step,
             self.dt / self.step,
             self.dt,
-            self.step / self.fft_floor,
+            self.step_over_floor,
             self.peak_memory as f64 / (1024.0 * 1024.0)
         );
         out
@@ -289,7 +311,7 @@ impl BenchReport {
     pub fn json(&self) -> serde_json::Value {
         let o = &self.options;
         json!({
-            "scheme": o.scheme.name(), "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
+            "scheme": o.scheme.name(), "sets": o.sets, "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
             "step_ms": self.step * 1e3,
             "stages_ms": self.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
             "recording_ms": self.recording.map(|r| r * 1e3),
@@ -298,8 +320,103 @@ impl BenchReport {
             "fft_inverse_ms": self.fft_single.1 * 1e3,
             "steps_per_second": 1.0 / self.step,
             "sim_seconds_per_wall_second": self.dt / self.step,
-            "step_over_floor": self.step / self.fft_floor,
+            "step_over_floor": self.step_over_floor,
             "peak_memory_bytes": self.peak_memory,
+        })
+    }
+}
+
+/// Times of the bare 3D transforms (`ibrod bench --fft-only`), s.
+#[derive(Clone, Debug)]
+pub struct FftTimes {
+    /// Cells per side.
+    pub grid: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// One forward transform per repetition.
+    pub forward: Vec<f64>,
+    /// One inverse transform per repetition.
+    pub inverse: Vec<f64>,
+}
+
+/// Times `reps` forward and inverse transforms of an `n³` grid, alternating,
+/// after two warm-up pairs, in a pool of `threads` threads; the input is a
+/// fixed pseudo-random field, refreshed (untimed) before each forward
+/// transform since that transform destroys it.
+pub fn fft_times(
+    n: usize,
+    threads: usize,
+    reps: usize,
+) -> Result<FftTimes, Box<dyn std::error::Error + Send + Sync>> {
+    use crate::fluid::fft3::{RealFft3, C64};
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    Ok(pool.install(|| {
+        let mut fft = RealFft3::new(n);
+        // A 64-bit LCG: the same field in every run and process.
+        let mut seed = 1u64;
+        let field: Vec<f64> = (0..n * n * n)
+            .map(|_| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        let mut real = field.clone();
+        let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+        let (mut forward, mut inverse) = (Vec::with_capacity(reps), Vec::with_capacity(reps));
+        for k in 0..reps + 2 {
+            real.copy_from_slice(&field);
+            let t0 = Instant::now();
+            fft.forward(&mut real, &mut spec);
+            let t1 = Instant::now();
+            fft.inverse(&mut spec, &mut real);
+            let t2 = Instant::now();
+            if k >= 2 {
+                forward.push((t1 - t0).as_secs_f64());
+                inverse.push((t2 - t1).as_secs_f64());
+            }
+        }
+        FftTimes {
+            grid: n,
+            threads,
+            forward,
+            inverse,
+        }
+    }))
+}
+
+impl FftTimes {
+    fn min(v: &[f64]) -> f64 {
+        v.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// One line for the terminal.
+    pub fn text(&self) -> String {
+        format!(
+            "fft: {}³ real transforms, {} thread(s), {} repetitions: forward min {:.3} ms median {:.3} ms, inverse min {:.3} ms median {:.3} ms\n",
+            self.grid,
+            self.threads,
+            self.forward.len(),
+            Self::min(&self.forward) * 1e3,
+            median(self.forward.clone()) * 1e3,
+            Self::min(&self.inverse) * 1e3,
+            median(self.inverse.clone()) * 1e3,
+        )
+    }
+
+    /// The same as JSON, with every sample.
+    pub fn json(&self) -> serde_json::Value {
+        json!({
+            "grid": self.grid, "threads": self.threads,
+            "forward_min_ms": Self::min(&self.forward) * 1e3,
+            "forward_median_ms": median(self.forward.clone()) * 1e3,
+            "inverse_min_ms": Self::min(&self.inverse) * 1e3,
+            "inverse_median_ms": median(self.inverse.clone()) * 1e3,
+            "forward_ms": self.forward.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
+            "inverse_ms": self.inverse.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
         })
     }
 }
