@@ -461,9 +461,13 @@ impl Simulation {
                 || self.model.time() + 0.5 * self.next_dt() > end_time;
             // The O(M²) topology (exact writhe, contact sites) only at the
             // geometry cadence: every step it cost about 15 % of a 64³ step.
+            // A closed rod's linking number Lk = Tw + Wr is reported every
+            // step (issue 14: the invariant is checked step by step), so its
+            // writhe is needed every step.
             let frame_due = steps % self.every == 0 || is_last;
             let geometry = self.streams.geometry() && frame_due;
-            let diag = self.diagnostics(topology && frame_due);
+            let topology_due = frame_due || self.model.config().geometry.closed;
+            let diag = self.diagnostics(topology && topology_due);
             self.emit(recorders, dt, (true, geometry), energies, diag)?;
             if geometry {
                 last_geometry_step = steps;

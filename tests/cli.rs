@@ -307,7 +307,7 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
 
 #[test]
 fn rod_noise_is_reproducible_from_its_seed() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let run = |seed: &str, name: &str| {
         let out = ibrod(
             dir.path(),
@@ -333,7 +333,7 @@ fn rod_noise_is_reproducible_from_its_seed() {
 fn converge_reports_the_finished_scheme_and_names_the_failed_level() {
     // At 32³ (c = h) dt = 0.1 s holds for the midpoint scheme to t = 6 s and
     // not for euler: midpoint's table is printed, euler's failure named.
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let out = ibrod(
         dir.path(),
         &[

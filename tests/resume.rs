@@ -70,7 +70,7 @@ fn summary_bits(s: &RunSummary) -> Vec<u64> {
 /// steps, and runs it unbroken to `total`; returns both final states and
 /// summaries.
 fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u64>); 2] {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let ck = dir.path().join("run.ckpt");
     let first = RunOptions {
         steps: Some(n),
@@ -190,7 +190,7 @@ fn unbroken(dir: &Path, until: &str, name: &str) -> Vec<u8> {
 
 #[test]
 fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let reference = unbroken(d, "30", "whole.ckpt");
     // A long run checkpointing often, killed with SIGKILL once it has one.
@@ -241,7 +241,7 @@ fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
 #[cfg(unix)]
 #[test]
 fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_one_run() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let reference = unbroken(d, "30", "whole.ckpt");
     let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
@@ -328,7 +328,7 @@ fn one_line_exit_2(out: &Output, must: &[&str]) {
 
 #[test]
 fn bad_checkpoints_and_flags_are_refused_in_one_line() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let good = unbroken(d, "0.1", "good.ckpt");
     std::fs::write(d.join("short.ckpt"), &good[..good.len() / 2]).unwrap();
@@ -363,7 +363,7 @@ fn bad_checkpoints_and_flags_are_refused_in_one_line() {
 #[test]
 fn a_study_point_continues_from_its_checkpoint() {
     let scene = small(&[]);
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let until = Some(0.5);
     // The checkpoint an interrupted point would have left, 20 steps in.
     let ck = dir.path().join(format!("{}.ckpt", run_key(&scene, until)));
@@ -408,7 +408,7 @@ fn a_study_point_continues_from_its_checkpoint() {
 
 #[test]
 fn a_sweep_does_not_reuse_results_made_with_other_settings() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let sweep = |until: &str| {
         ibrod(

@@ -100,7 +100,7 @@ fn table_without_times(text: &str) -> Vec<String> {
 
 #[test]
 fn the_sweep_array_and_its_merge_equal_one_process() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let study = format!("loop --vary rod.twist=1pi,2pi,3pi --vary rod.curvature=0,1 --until 0.1 {SMALL}");
     for i in 0..3 {
@@ -118,7 +118,7 @@ fn the_sweep_array_and_its_merge_equal_one_process() {
 
 #[test]
 fn the_critical_twist_array_and_its_merge_equal_one_process() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let study = format!(
         "--kappa 0,1.5 --viscosity 0.01,1 --lo 1pi --hi 5pi --tol 2pi --until 0.2 {SMALL}"
@@ -148,7 +148,7 @@ fn the_critical_twist_array_and_its_merge_equal_one_process() {
 
 #[test]
 fn the_validation_array_and_its_merge_equal_one_process() {
-    let dir = common::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let d = dir.path();
     let study = format!("--quick --rows R1,R2,R4 {SMALL}");
     for i in 0..2 {

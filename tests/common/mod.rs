@@ -27,8 +27,9 @@ impl Drop for TempDir {
     }
 }
 
-/// A new, empty directory unique to this process and call.
-pub fn tempdir() -> std::io::Result<TempDir> {
+/// A new, empty directory unique to this process and call (a test that
+/// cannot make one fails here).
+pub fn tempdir() -> TempDir {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let nanos = std::time::SystemTime::now()
@@ -41,6 +42,7 @@ pub fn tempdir() -> std::io::Result<TempDir> {
         n,
         nanos
     ));
-    std::fs::create_dir_all(&path)?;
-    Ok(TempDir { path })
+    std::fs::create_dir_all(&path)
+        .unwrap_or_else(|e| panic!("cannot make {}: {e}", path.display()));
+    TempDir { path }
 }
