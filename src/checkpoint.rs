@@ -288,7 +288,9 @@ mod tests {
         let state = ModelState {
             time: 0.1 + 0.2,
             steps: 30,
-            positions: (0..m).map(|k| DVec3::new(k as f64, 0.5, -1.0 / 3.0)).collect(),
+            positions: (0..m)
+                .map(|k| DVec3::new(k as f64, 0.5, -1.0 / 3.0))
+                .collect(),
             triads: vec![DMat3::IDENTITY; m],
             velocity: vec![DVec3::new(1e-300, -2.0, 3.0); m],
             spin: vec![DVec3::splat(std::f64::consts::PI); m],

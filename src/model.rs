@@ -325,7 +325,11 @@ impl Model {
             };
             let mut rod = initial::twisted_ring(&ring, &config.material);
             if config.geometry.noise > 0.0 {
-                crate::rod::noise::add_noise(&mut rod, config.geometry.noise, config.geometry.noise_seed);
+                crate::rod::noise::add_noise(
+                    &mut rod,
+                    config.geometry.noise,
+                    config.geometry.noise_seed,
+                );
             }
             return Self::with_rod(config, rod);
         }
@@ -336,7 +340,11 @@ impl Model {
             centre,
         );
         if config.geometry.noise > 0.0 {
-            crate::rod::noise::add_noise(&mut rod, config.geometry.noise, config.geometry.noise_seed);
+            crate::rod::noise::add_noise(
+                &mut rod,
+                config.geometry.noise,
+                config.geometry.noise_seed,
+            );
         }
         Self::with_rod(config, rod)
     }

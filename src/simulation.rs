@@ -272,17 +272,21 @@ impl Simulation {
         )
     }
 
+    /// The largest rod point speed `max |U_k|` of the last step, cm/s.
+    fn peak_point_speed(&self) -> f64 {
+        self.model
+            .point_velocities()
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f64::max)
+    }
+
     fn next_dt(&self) -> f64 {
         match self.time_step {
             TimeStep::Fixed(dt) => dt,
             TimeStep::Auto { safety } => {
                 let cfg = self.model.config();
-                let speed = self
-                    .model
-                    .point_velocities()
-                    .iter()
-                    .map(|v| v.length())
-                    .fold(0.0, f64::max);
+                let speed = self.peak_point_speed();
                 safety * stable_time_step(cfg).min(advective_time_step(cfg.grid.h, speed))
             }
         }
@@ -472,48 +476,13 @@ impl Simulation {
             if geometry {
                 last_geometry_step = steps;
             }
-            peak_speed = peak_speed.max(
-                self.model
-                    .point_velocities()
-                    .iter()
-                    .map(|v| v.length())
-                    .fold(0.0, f64::max),
-            );
+            peak_speed = peak_speed.max(self.peak_point_speed());
             if energies.elastic.bend > peak_bend.0 {
                 peak_bend = (energies.elastic.bend, self.model.time());
             }
             if let Some(w) = diag.writhe {
                 if extreme_writhe.is_none_or(|e: f64| w.abs() > e.abs()) {
                     extreme_writhe = Some(w);
-                }
-            }
-            if let Some(settle) = self.settle {
-                let now = self.model.time();
-                let e = energies.elastic.total();
-                history.push((now, e));
-                if now >= 1.0 {
-                    let i = history.partition_point(|(t, _)| *t < 0.9 * now);
-                    let e_ref = history[i.min(history.len() - 1)].1;
-                    let speed = self
-                        .model
-                        .point_velocities()
-                        .iter()
-                        .map(|v| v.length())
-                        .fold(0.0, f64::max);
-                    if (e - e_ref).abs() <= settle.energy_change * e.abs() && speed < settle.speed {
-                        settled = Some(true);
-                        stopped_early = Some(SETTLED.to_string());
-                        if let Some(p) = progress.as_mut() {
-                            p(&Progress {
-                                step: steps,
-                                time: now,
-                                end_time,
-                                energy: energies.total(),
-                                dt,
-                            });
-                        }
-                        break;
-                    }
                 }
             }
             if let Some(every) = self.checkpoint.as_ref().and_then(|c| c.every) {
@@ -537,6 +506,22 @@ impl Simulation {
                     energy: energies.total(),
                     dt,
                 });
+            }
+            if let Some(settle) = self.settle {
+                let now = self.model.time();
+                let e = energies.elastic.total();
+                history.push((now, e));
+                if now >= 1.0 {
+                    let i = history.partition_point(|(t, _)| *t < 0.9 * now);
+                    let e_ref = history[i.min(history.len() - 1)].1;
+                    if (e - e_ref).abs() <= settle.energy_change * e.abs()
+                        && self.peak_point_speed() < settle.speed
+                    {
+                        settled = Some(true);
+                        stopped_early = Some(SETTLED.to_string());
+                        break;
+                    }
+                }
             }
         }
         let p = progress_of(peak_speed, dt_range, peak_bend, extreme_writhe);

@@ -83,7 +83,10 @@ fn the_total_energy_falls_at_the_rate_of_viscous_dissipation() {
             .iter()
             .map(|&dt| budget_error(scheme, dt, t))
             .collect();
-        eprintln!("{}: budget error at dt 0.004, 0.002, 0.001: {errors:?}", scheme.name());
+        eprintln!(
+            "{}: budget error at dt 0.004, 0.002, 0.001: {errors:?}",
+            scheme.name()
+        );
         match scheme {
             // Crank-Nicolson viscosity with the midpoint rule: the budget
             // closes to the trapezoid rule's error of the dissipation.
@@ -118,12 +121,20 @@ fn a_rod_moved_by_whole_cells_follows_the_same_trajectory_moved() {
             .fold(0.0, f64::max);
         for (k, (xa, xb)) in a.rod().positions.iter().zip(&b.rod().positions).enumerate() {
             let d = (*xb - shift - *xa).length();
-            assert!(d < 1e-11 * moved, "{}: point {k} differs by {d:e}", scheme.name());
+            assert!(
+                d < 1e-11 * moved,
+                "{}: point {k} differs by {d:e}",
+                scheme.name()
+            );
         }
         for (da, db) in a.rod().triads.iter().zip(&b.rod().triads) {
             assert!((*da - *db).to_cols_array().iter().all(|v| v.abs() < 1e-11));
         }
         let (ea, eb) = (a.elastic_energy().total(), b.elastic_energy().total());
-        assert!((ea - eb).abs() < 1e-11 * ea, "{}: {ea} vs {eb}", scheme.name());
+        assert!(
+            (ea - eb).abs() < 1e-11 * ea,
+            "{}: {ea} vs {eb}",
+            scheme.name()
+        );
     }
 }

@@ -3,16 +3,9 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn ibrod(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ibrod"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("spawn ibrod")
-}
+use common::ibrod;
 
 fn bad(args: &[&str], must_contain: &[&str]) {
     let dir = common::tempdir();
@@ -119,9 +112,18 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
         &["record.streams", "centerline"],
     );
     bad(&["run", "--set", "record.every=0"], &["record.every"]);
-    bad(&["run", "--set", "rod.noise=-1e-4"], &["rod.noise", "-0.0001", "[0, 0.1]"]);
-    bad(&["run", "--set", "rod.noise_seed=-3"], &["rod.noise_seed", "-3", ">= 0"]);
-    bad(&["run", "--set", "rod.noise_seed=1.5"], &["rod.noise_seed", "whole number"]);
+    bad(
+        &["run", "--set", "rod.noise=-1e-4"],
+        &["rod.noise", "-0.0001", "[0, 0.1]"],
+    );
+    bad(
+        &["run", "--set", "rod.noise_seed=-3"],
+        &["rod.noise_seed", "-3", ">= 0"],
+    );
+    bad(
+        &["run", "--set", "rod.noise_seed=1.5"],
+        &["rod.noise_seed", "whole number"],
+    );
     bad(
         &["run", "--set", "rod.offset=[0.1, 0.2]"],
         &["rod.offset", "three numbers"],
@@ -193,7 +195,14 @@ fn bad_flags_exit_with_2() {
     );
     // Checked before the file is read: no allocation abort, no u32 overflow.
     bad(
-        &["render", "missing.mcap", "-o", "x.png", "--width", "4000000000"],
+        &[
+            "render",
+            "missing.mcap",
+            "-o",
+            "x.png",
+            "--width",
+            "4000000000",
+        ],
         &["--width", "4000000000", "8192"],
     );
     bad(
@@ -212,7 +221,10 @@ fn bad_flags_exit_with_2() {
         &["critical-twist", "--shard", "1/2"],
         &["--shard 1/2", "--out"],
     );
-    bad(&["validate", "--shard", "2/2", "--out", "v.jsonl"], &["--shard", "2/2"]);
+    bad(
+        &["validate", "--shard", "2/2", "--out", "v.jsonl"],
+        &["--shard", "2/2"],
+    );
 }
 
 #[test]
@@ -285,7 +297,10 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
         .expect("spawn");
     let started = std::time::Instant::now();
     while !dir.path().join("i.ckpt").exists() {
-        assert!(started.elapsed().as_secs() < 120, "the run never checkpointed");
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "the run never checkpointed"
+        );
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
     let status = Command::new("kill")
@@ -312,21 +327,44 @@ fn rod_noise_is_reproducible_from_its_seed() {
         let out = ibrod(
             dir.path(),
             &[
-                "run", "loop", "--set", "fluid.grid=16", "--set", "kernel.width=0.625",
-                "--set", "rod.points=24", "--set", "rod.noise=1e-3", "--set",
-                &format!("rod.noise_seed={seed}"), "--steps", "20", "--quiet",
-                "--checkpoint", name,
+                "run",
+                "loop",
+                "--set",
+                "fluid.grid=16",
+                "--set",
+                "kernel.width=0.625",
+                "--set",
+                "rod.points=24",
+                "--set",
+                "rod.noise=1e-3",
+                "--set",
+                &format!("rod.noise_seed={seed}"),
+                "--steps",
+                "20",
+                "--quiet",
+                "--checkpoint",
+                name,
             ],
         );
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let b = std::fs::read(dir.path().join(name)).expect("checkpoint");
         // The state between the header (which names the scene, seed
         // included) and the CRC (which covers the header).
         let n = 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
         b[n..b.len() - 4].to_vec()
     };
-    assert!(run("5", "a.ckpt") == run("5", "b.ckpt"), "same seed, same bits");
-    assert!(run("5", "a.ckpt") != run("6", "c.ckpt"), "another seed, another state");
+    assert!(
+        run("5", "a.ckpt") == run("5", "b.ckpt"),
+        "same seed, same bits"
+    );
+    assert!(
+        run("5", "a.ckpt") != run("6", "c.ckpt"),
+        "another seed, another state"
+    );
 }
 
 #[test]
@@ -337,9 +375,20 @@ fn converge_reports_the_finished_scheme_and_names_the_failed_level() {
     let out = ibrod(
         dir.path(),
         &[
-            "converge", "loop", "--set", "fluid.grid=32", "--set", "kernel.width=0.3125",
-            "--set", "rod.points=60", "--steps", "0.1,0.05", "--schemes", "midpoint,euler",
-            "--time", "6",
+            "converge",
+            "loop",
+            "--set",
+            "fluid.grid=32",
+            "--set",
+            "kernel.width=0.3125",
+            "--set",
+            "rod.points=60",
+            "--steps",
+            "0.1,0.05",
+            "--schemes",
+            "midpoint,euler",
+            "--time",
+            "6",
         ],
     );
     let stdout = String::from_utf8_lossy(&out.stdout);

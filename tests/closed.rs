@@ -12,16 +12,8 @@ use ibrod::scene::Scene;
 use ibrod::study::ring::run_ring;
 use ibrod::study::{run_scene, RunOptions};
 use serde_json::Value;
-use std::path::Path;
-use std::process::{Command, Output};
 
-fn ibrod(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ibrod"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("spawn ibrod")
-}
+use common::ibrod;
 
 /// The small-grid ring: 16³ (c = h = 0.625 cm), 40 points.
 const SMALL: [&str; 3] = ["fluid.grid=16", "kernel.width=0.625", "rod.points=40"];

@@ -307,15 +307,29 @@ fn truncated_files_read_as_far_as_they_go() {
             // the cut comes back (measured: all 5 frames and 11 rows in
             // both formats; at 35 % the Rerun file has the rows only).
             if percent >= 60 {
-                assert_eq!(back.geometry.len(), full.geometry.len(), "{name} at {percent}%");
-                assert_eq!(back.scalars.len(), full.scalars.len(), "{name} at {percent}%");
+                assert_eq!(
+                    back.geometry.len(),
+                    full.geometry.len(),
+                    "{name} at {percent}%"
+                );
+                assert_eq!(
+                    back.scalars.len(),
+                    full.scalars.len(),
+                    "{name} at {percent}%"
+                );
             } else {
-                assert!(!back.scalars.is_empty(), "{name} at {percent}%: nothing read");
+                assert!(
+                    !back.scalars.is_empty(),
+                    "{name} at {percent}%: nothing read"
+                );
             }
             // (Below 60 % a Rerun row may be partial: each series is its own
             // chunk, and a series not yet read back reads as 0.)
             if percent >= 60 {
-                assert_eq!(back.scalars, full.scalars, "{name}: rows before the cut are intact");
+                assert_eq!(
+                    back.scalars, full.scalars,
+                    "{name}: rows before the cut are intact"
+                );
             }
             last_frames = back.geometry.len();
         }

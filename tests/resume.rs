@@ -87,7 +87,10 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
     // Restoring gives back exactly the stored state (every field a step reads).
     let mut m = ibrod::model::Model::new(resumed_scene.model);
     assert!(m.restore(&c.state));
-    assert!(state_bits(&m.state()) == state_bits(&c.state), "restore loses state");
+    assert!(
+        state_bits(&m.state()) == state_bits(&c.state),
+        "restore loses state"
+    );
     let end = dir.path().join("end-resumed.ckpt");
     let second = RunOptions {
         steps: Some(total),
@@ -145,13 +148,7 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
     }
 }
 
-fn ibrod(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ibrod"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("spawn ibrod")
-}
+use common::ibrod;
 
 const SMALL: [&str; 8] = [
     "--set",
@@ -182,19 +179,28 @@ fn wait_for(path: &Path, limit: Duration) {
 fn unbroken(dir: &Path, until: &str, name: &str) -> Vec<u8> {
     let out = ibrod(
         dir,
-        &with_small(&["run", "loop", "--quiet", "--until", until, "--checkpoint", name]),
+        &with_small(&[
+            "run",
+            "loop",
+            "--quiet",
+            "--until",
+            until,
+            "--checkpoint",
+            name,
+        ]),
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     std::fs::read(dir.join(name)).expect("final checkpoint")
 }
 
-#[test]
-fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
-    let dir = common::tempdir();
-    let d = dir.path();
-    let reference = unbroken(d, "30", "whole.ckpt");
-    // A long run checkpointing often, killed with SIGKILL once it has one.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+/// Starts `loop` (small) towards t = 1000 s, checkpointing to `ckpt` every
+/// 0.05 s of wall time and recording to `out`: a run to stop from outside.
+fn long_run(d: &Path, ckpt: &str, out: &str, stderr: Stdio) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(d)
         .args(with_small(&[
             "run",
@@ -203,16 +209,25 @@ fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
             "--until",
             "1000",
             "--checkpoint",
-            "killed.ckpt",
+            ckpt,
             "--checkpoint-every",
             "0.05",
             "--out",
-            "killed.mcap",
+            out,
         ]))
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(stderr)
         .spawn()
-        .expect("spawn");
+        .expect("spawn")
+}
+
+#[test]
+fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let reference = unbroken(d, "30", "whole.ckpt");
+    // A long run checkpointing often, killed with SIGKILL once it has one.
+    let mut child = long_run(d, "killed.ckpt", "killed.mcap", Stdio::null());
     wait_for(&d.join("killed.ckpt"), Duration::from_secs(120));
     child.kill().expect("SIGKILL");
     child.wait().expect("reaped");
@@ -224,7 +239,11 @@ fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
         d,
         &["run", "--resume", "killed.ckpt", "--until", "30", "--quiet"],
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let resumed = std::fs::read(d.join("killed.ckpt")).expect("final checkpoint");
     let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
     assert!(
@@ -244,29 +263,14 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
     let dir = common::tempdir();
     let d = dir.path();
     let reference = unbroken(d, "30", "whole.ckpt");
-    let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
-        .current_dir(d)
-        .args(with_small(&[
-            "run",
-            "loop",
-            "--quiet",
-            "--until",
-            "1000",
-            "--checkpoint",
-            "run.ckpt",
-            "--checkpoint-every",
-            "0.05",
-            "--out",
-            "run.mcap",
-        ]))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
+    let child = long_run(d, "run.ckpt", "run.mcap", Stdio::piped());
     // Once it has checkpointed it is stepping; then ask it to stop.
     wait_for(&d.join("run.ckpt"), Duration::from_secs(120));
     let pid = child.id().to_string();
-    let killed = Command::new("kill").args(["-TERM", &pid]).status().expect("kill");
+    let killed = Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill");
     assert!(killed.success());
     let out = child.wait_with_output().expect("wait");
     let err = String::from_utf8_lossy(&out.stderr);
@@ -275,7 +279,10 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
     let c = checkpoint::read(&d.join("run.ckpt")).expect("checkpoint");
     let stopped_at = c.header.steps;
     // The run stops soon after its first checkpoint, far before t = 30 s.
-    assert!(stopped_at < 3000, "stopped at step {stopped_at}, after the reference's end");
+    assert!(
+        stopped_at < 3000,
+        "stopped at step {stopped_at}, after the reference's end"
+    );
     // The recording was finished with the last frame and says why it stopped.
     let rec = read_recording(&d.join("run.mcap")).expect("readable");
     assert!(!rec.truncated);
@@ -288,15 +295,39 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
     // Resume to t = 30 s into a second piece.
     let out = ibrod(
         d,
-        &["run", "--resume", "run.ckpt", "--until", "30", "--quiet", "--out", "rest.mcap"],
+        &[
+            "run",
+            "--resume",
+            "run.ckpt",
+            "--until",
+            "30",
+            "--quiet",
+            "--out",
+            "rest.mcap",
+        ],
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let resumed = std::fs::read(d.join("run.ckpt")).expect("final checkpoint");
-    assert!(resumed == reference, "final checkpoint differs from the unbroken run's");
+    assert!(
+        resumed == reference,
+        "final checkpoint differs from the unbroken run's"
+    );
     // The two pieces read as one timeline equal to an unbroken recording.
     let out = ibrod(
         d,
-        &with_small(&["run", "loop", "--quiet", "--until", "30", "--out", "whole.mcap"]),
+        &with_small(&[
+            "run",
+            "loop",
+            "--quiet",
+            "--until",
+            "30",
+            "--out",
+            "whole.mcap",
+        ]),
     );
     assert!(out.status.success());
     let pieces: Vec<PathBuf> = vec![d.join("rest.mcap"), d.join("run.mcap")];
@@ -307,14 +338,19 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
         assert_eq!(a.step, b.step);
         assert_eq!(a.energies, b.energies, "step {}", a.step);
     }
-    let steps = |r: &ibrod::playback::Recording| r.geometry.iter().map(|g| g.step).collect::<Vec<_>>();
+    let steps =
+        |r: &ibrod::playback::Recording| r.geometry.iter().map(|g| g.step).collect::<Vec<_>>();
     // The unbroken recording has frames every 7 steps; the pieces have those
     // and the last frame of the first piece.
     for s in steps(&whole) {
         assert!(steps(&joined).contains(&s), "frame {s} missing");
     }
     let out = ibrod(d, &["inspect", "run.mcap", "rest.mcap"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn one_line_exit_2(out: &Output, must: &[&str]) {
@@ -337,11 +373,26 @@ fn bad_checkpoints_and_flags_are_refused_in_one_line() {
     let k = flipped.len() - 100;
     flipped[k] ^= 0x40;
     std::fs::write(d.join("flipped.ckpt"), &flipped).unwrap();
-    one_line_exit_2(&ibrod(d, &["run", "--resume", "short.ckpt"]), &["--resume", "short.ckpt", "truncated"]);
-    one_line_exit_2(&ibrod(d, &["run", "--resume", "foreign.ckpt"]), &["--resume", "not an ibrod checkpoint"]);
-    one_line_exit_2(&ibrod(d, &["run", "--resume", "flipped.ckpt"]), &["checksum"]);
-    one_line_exit_2(&ibrod(d, &["run", "--resume", "missing.ckpt"]), &["--resume", "missing.ckpt"]);
-    one_line_exit_2(&ibrod(d, &["run", "loop", "--resume", "good.ckpt"]), &["--resume"]);
+    one_line_exit_2(
+        &ibrod(d, &["run", "--resume", "short.ckpt"]),
+        &["--resume", "short.ckpt", "truncated"],
+    );
+    one_line_exit_2(
+        &ibrod(d, &["run", "--resume", "foreign.ckpt"]),
+        &["--resume", "not an ibrod checkpoint"],
+    );
+    one_line_exit_2(
+        &ibrod(d, &["run", "--resume", "flipped.ckpt"]),
+        &["checksum"],
+    );
+    one_line_exit_2(
+        &ibrod(d, &["run", "--resume", "missing.ckpt"]),
+        &["--resume", "missing.ckpt"],
+    );
+    one_line_exit_2(
+        &ibrod(d, &["run", "loop", "--resume", "good.ckpt"]),
+        &["--resume"],
+    );
     // A directory that cannot be made (a file is in the way).
     std::fs::write(d.join("a-file"), b"x").unwrap();
     one_line_exit_2(
@@ -353,7 +404,10 @@ fn bad_checkpoints_and_flags_are_refused_in_one_line() {
         &["--checkpoint-every", "--checkpoint FILE"],
     );
     one_line_exit_2(
-        &ibrod(d, &["run", "--checkpoint", "x.ckpt", "--checkpoint-every", "-1"]),
+        &ibrod(
+            d,
+            &["run", "--checkpoint", "x.ckpt", "--checkpoint-every", "-1"],
+        ),
         &["--checkpoint-every -1"],
     );
     // The good one still resumes (and nothing above replaced it).
@@ -428,7 +482,11 @@ fn a_sweep_does_not_reuse_results_made_with_other_settings() {
         )
     };
     let out = sweep("0.05");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let again = sweep("0.05");
     assert!(String::from_utf8_lossy(&again.stdout).contains("2 already done"));
     // Another end time with the same --out: refused, not silently reused.

@@ -102,7 +102,8 @@ fn table_without_times(text: &str) -> Vec<String> {
 fn the_sweep_array_and_its_merge_equal_one_process() {
     let dir = common::tempdir();
     let d = dir.path();
-    let study = format!("loop --vary rod.twist=1pi,2pi,3pi --vary rod.curvature=0,1 --until 0.1 {SMALL}");
+    let study =
+        format!("loop --vary rod.twist=1pi,2pi,3pi --vary rod.curvature=0,1 --until 0.1 {SMALL}");
     for i in 0..3 {
         run_job("sweep.sbatch", d, &study, Some((i, 3)));
     }
@@ -120,14 +121,16 @@ fn the_sweep_array_and_its_merge_equal_one_process() {
 fn the_critical_twist_array_and_its_merge_equal_one_process() {
     let dir = common::tempdir();
     let d = dir.path();
-    let study = format!(
-        "--kappa 0,1.5 --viscosity 0.01,1 --lo 1pi --hi 5pi --tol 2pi --until 0.2 {SMALL}"
-    );
+    let study =
+        format!("--kappa 0,1.5 --viscosity 0.01,1 --lo 1pi --hi 5pi --tol 2pi --until 0.2 {SMALL}");
     for i in 0..3 {
         run_job("critical.sbatch", d, &study, Some((i, 3)));
     }
     run_job("critical-merge.sbatch", d, "", None);
-    let single = ibrod(d, &format!("critical-twist {study} --threads 1 --out single.jsonl"));
+    let single = ibrod(
+        d,
+        &format!("critical-twist {study} --threads 1 --out single.jsonl"),
+    );
     let merged = std::fs::read_to_string(d.join("critical.txt")).expect("table");
     assert_eq!(table_without_times(&merged), table_without_times(&single));
     let m: Vec<Value> = lines(&d.join("critical.jsonl"))
@@ -142,7 +145,10 @@ fn the_critical_twist_array_and_its_merge_equal_one_process() {
     assert_eq!(m, s);
     assert!(d.join("critical.png").exists());
     // The same command again reads every pair back instead of running it.
-    let again = ibrod(d, &format!("critical-twist {study} --threads 1 --out single.jsonl"));
+    let again = ibrod(
+        d,
+        &format!("critical-twist {study} --threads 1 --out single.jsonl"),
+    );
     assert_eq!(table_without_times(&again), table_without_times(&single));
 }
 

@@ -143,7 +143,6 @@ pub fn threads(n: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-
 pub fn study_err(e: ibrod::error::StudyError) -> anyhow::Error {
     if e.is_user() {
         BadInput(e.to_string()).into()
@@ -162,7 +161,6 @@ pub fn pi_multiple(flag: &str, s: &str) -> Result<f64> {
             .into()
         })
 }
-
 
 /// clap reports a value it took for an argument (a negative count such as
 /// `--steps -4`) without the flag it was meant for; name the flag, from the
@@ -203,7 +201,10 @@ pub fn main() -> ExitCode {
                 .next()
                 .unwrap_or("invalid arguments")
                 .trim_start_matches("error: ");
-            eprintln!("ibrod: {}{first} (see ibrod --help)", flag_of_stray_value(&e));
+            eprintln!(
+                "ibrod: {}{first} (see ibrod --help)",
+                flag_of_stray_value(&e)
+            );
             return ExitCode::from(2);
         }
     };

@@ -77,13 +77,12 @@ pub struct ScenesArgs {
     show: Option<String>,
 }
 
-
 pub fn run(args: RunArgs) -> Result<ExitCode> {
     threads(args.threads)?;
     let resume = match &args.resume {
-        Some(p) => Some(
-            ibrod::checkpoint::read(p).map_err(|e| BadInput(format!("--resume: {e}")))?,
-        ),
+        Some(p) => {
+            Some(ibrod::checkpoint::read(p).map_err(|e| BadInput(format!("--resume: {e}")))?)
+        }
         None => None,
     };
     let scene = match (&resume, &args.resume) {
@@ -108,8 +107,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     }
     let checkpoint_path = args.checkpoint.clone().or_else(|| args.resume.clone());
     if let Some(p) = &checkpoint_path {
-        ibrod::checkpoint::check_writable(p)
-            .map_err(|e| BadInput(format!("--checkpoint: {e}")))?;
+        ibrod::checkpoint::check_writable(p).map_err(|e| BadInput(format!("--checkpoint: {e}")))?;
     }
     if let Some(t) = args.until {
         if !(t > 0.0 && t.is_finite()) {

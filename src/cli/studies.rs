@@ -38,7 +38,12 @@ pub struct SweepArgs {
     until: Option<f64>,
     /// Wall-clock seconds between a running point's checkpoints (in
     /// OUT.checkpoints/; an interrupted point continues from it).
-    #[arg(long, value_name = "SECONDS", default_value_t = 60.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 60.0,
+        allow_negative_numbers = true
+    )]
     checkpoint_every: f64,
 }
 
@@ -211,7 +216,6 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "T")]
     threads: Option<usize>,
 }
-
 
 pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use ibrod::study::sweep;
@@ -556,4 +560,3 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     .map_err(study_err)?;
     print(&report, json)
 }
-

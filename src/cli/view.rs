@@ -124,8 +124,6 @@ pub struct PlotSweepArgs {
     output: PathBuf,
 }
 
-
-
 /// The largest picture side `render` draws (a 8192² RGB frame is 192 MiB).
 const MAX_PIXELS: u32 = 8192;
 

@@ -467,7 +467,13 @@ fn point_text(out: &mut String, rec: &Recording, k: usize) {
         "step", "t (s)", "X (cm)", "D1", "D2", "D3", "Omega1..3 (1/cm)"
     );
     for f in &rec.geometry {
-        let _ = writeln!(out, "{:>8} {:>14.9} | {}", f.step, f.time, point_columns(f, k));
+        let _ = writeln!(
+            out,
+            "{:>8} {:>14.9} | {}",
+            f.step,
+            f.time,
+            point_columns(f, k)
+        );
     }
 }
 

@@ -168,7 +168,11 @@ impl ConvergeResult {
         if let Some(f) = &self.failed {
             s += &format!(
                 "failed: {f}; {}\n",
-                if self.runs.is_empty() { "no level finished" } else { "the levels above finished" }
+                if self.runs.is_empty() {
+                    "no level finished"
+                } else {
+                    "the levels above finished"
+                }
             );
         }
         s

@@ -329,7 +329,10 @@ pub fn run_map(
             crate::study::sweep::append_result(out, &line)?;
         }
         report.results.push(r);
-        if o.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+        if o.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
             report.interrupted = true;
             return Ok(report);
         }
@@ -408,7 +411,11 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
             path: p.clone(),
             reason: e.to_string(),
         })?;
-        if let Some(probe) = serde_json::from_str(&text).ok().as_ref().and_then(Probe::from_json) {
+        if let Some(probe) = serde_json::from_str(&text)
+            .ok()
+            .as_ref()
+            .and_then(Probe::from_json)
+        {
             return Ok(probe);
         }
     }
@@ -553,7 +560,10 @@ mod tests {
             let Bisection::Bracket(lo, hi) = r else {
                 panic!("{threshold}: {r:?}")
             };
-            assert!(lo < threshold && threshold <= hi, "{threshold}: [{lo}, {hi}]");
+            assert!(
+                lo < threshold && threshold <= hi,
+                "{threshold}: [{lo}, {hi}]"
+            );
             assert!(hi - lo <= 0.05 * (1.0 + 1e-9));
             // lo, hi, then ⌈log2(4 / 0.05)⌉ = 7 midpoints.
             assert_eq!(probed.len(), 9, "{threshold}: {probed:?}");

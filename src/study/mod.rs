@@ -13,8 +13,8 @@ use crate::checkpoint::Checkpoint;
 use crate::error::{CheckpointError, SimError};
 use crate::model::Model;
 use crate::record::{open_recorder, Recorder, RunInfo};
-use crate::scene::ValidScene;
 use crate::scene::Scene;
+use crate::scene::ValidScene;
 use crate::simulation::{CheckpointPlan, Progress, RunSummary, Simulation, StopCriteria, TimeStep};
 use serde_json::json;
 use std::path::PathBuf;
@@ -44,7 +44,10 @@ pub struct RunOptions {
 /// The scene of a checkpoint, as the run that wrote it used it (its resolved
 /// TOML, and the time-step policy the run had, which a study may have
 /// halved).
-pub fn resumed_scene(c: &Checkpoint, path: &std::path::Path) -> Result<ValidScene, CheckpointError> {
+pub fn resumed_scene(
+    c: &Checkpoint,
+    path: &std::path::Path,
+) -> Result<ValidScene, CheckpointError> {
     let invalid = |reason: String| CheckpointError::Invalid {
         path: path.to_path_buf(),
         reason,
@@ -276,7 +279,12 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     }
     match s.settled {
         Some(true) => out += &format!("settled      at rest at t = {:.4} s\n", s.time),
-        Some(false) => out += &format!("settled      no: not at rest by t = {:.4} s (the end time)\n", s.time),
+        Some(false) => {
+            out += &format!(
+                "settled      no: not at rest by t = {:.4} s (the end time)\n",
+                s.time
+            )
+        }
         None => {}
     }
     if let Some((step, t)) = s.resumed_from {

@@ -9,8 +9,8 @@ use crate::scene::{parse_number_text, Scene};
 use crate::simulation::TimeStep;
 use crate::simulation::INTERRUPTED;
 use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
-use std::collections::HashMap;
 use serde_json::{json, Value};
+use std::collections::HashMap;
 use std::collections::HashSet;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -380,7 +380,11 @@ pub fn run_sweep(
         .try_fold(1usize, |acc, v| acc.checked_mul(v.values.len()))
         .filter(|&n| n <= MAX_POINTS);
     if total.is_none() {
-        let sizes: Vec<String> = opts.vary.iter().map(|v| v.values.len().to_string()).collect();
+        let sizes: Vec<String> = opts
+            .vary
+            .iter()
+            .map(|v| v.values.len().to_string())
+            .collect();
         return Err(bad(
             "--vary",
             &sizes.join(" x "),

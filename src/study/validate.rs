@@ -598,7 +598,6 @@ fn r1(st: &Settings) -> Result<RowOut, StudyError> {
     ))
 }
 
-
 fn r2(st: &Settings) -> Result<RowOut, StudyError> {
     let tol = if st.mode == Mode::Quick { 0.10 } else { 0.05 };
     let mut parts = Vec::new();
@@ -1280,9 +1279,13 @@ impl RowResult {
 
     /// A row read back from [`RowResult::json`].
     pub fn from_json(v: &Value) -> Option<RowResult> {
-        let verdict = [Verdict::Reproduced, Verdict::Partial, Verdict::NotReproduced]
-            .into_iter()
-            .find(|x| Some(x.name()) == v["verdict"].as_str())?;
+        let verdict = [
+            Verdict::Reproduced,
+            Verdict::Partial,
+            Verdict::NotReproduced,
+        ]
+        .into_iter()
+        .find(|x| Some(x.name()) == v["verdict"].as_str())?;
         Some(RowResult {
             row: v["row"].as_str()?.into(),
             paper: v["paper"].as_str()?.into(),
@@ -1346,7 +1349,10 @@ pub fn validate(
 pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError> {
     let mut settings: Option<(Settings, String)> = None;
     let mut rows: Vec<RowResult> = Vec::new();
-    let first = inputs.first().map(|p| p.as_path()).unwrap_or(std::path::Path::new(""));
+    let first = inputs
+        .first()
+        .map(|p| p.as_path())
+        .unwrap_or(std::path::Path::new(""));
     {
         let p = first;
         for line in crate::study::sweep::read_shards(inputs)? {
@@ -1359,7 +1365,11 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
             let mut st = Settings::of(mode);
             st.extra = line["extra"]
                 .as_array()
-                .map(|a| a.iter().filter_map(|s| s.as_str().map(String::from)).collect())
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|s| s.as_str().map(String::from))
+                        .collect()
+                })
                 .unwrap_or_default();
             match &settings {
                 None => settings = Some((st, key.clone())),
@@ -1378,7 +1388,10 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
     }
     let Some((settings, _)) = settings else {
         return Err(io_error(
-            inputs.first().map(|p| p.as_path()).unwrap_or(std::path::Path::new("")),
+            inputs
+                .first()
+                .map(|p| p.as_path())
+                .unwrap_or(std::path::Path::new("")),
             "no rows",
         ));
     };

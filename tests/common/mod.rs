@@ -36,13 +36,18 @@ pub fn tempdir() -> TempDir {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
-    let path = std::env::temp_dir().join(format!(
-        "ibrod-test-{}-{}-{}",
-        std::process::id(),
-        n,
-        nanos
-    ));
+    let path =
+        std::env::temp_dir().join(format!("ibrod-test-{}-{}-{}", std::process::id(), n, nanos));
     std::fs::create_dir_all(&path)
         .unwrap_or_else(|e| panic!("cannot make {}: {e}", path.display()));
     TempDir { path }
+}
+
+/// Runs the ibrod binary in `dir` with `args` and waits for it.
+pub fn ibrod(dir: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("spawn ibrod")
 }
