@@ -27,12 +27,13 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// The counter is global: the tests of this file take turns.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 #[test]
+fn no_step_allocates() {
+    a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme();
+    a_step_of_the_closed_twisted_ring_does_not_allocate();
+}
+
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     for (scheme, threads) in [
         (Scheme::Euler, 1),
         (Scheme::Euler, 2),
@@ -72,9 +73,10 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
     }
 }
 
-#[test]
+/// A closed twisted ring (issue 14). Run from the one test of this file:
+/// with two tests, the harness's own allocations on finishing the first
+/// (its report) can fall inside the second's counting window.
 fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     use ibrod::model::RodGeometry;
     let config = ModelConfig {
         grid: ibrod::grid::Grid::new(32, 10.0),
