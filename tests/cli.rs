@@ -321,6 +321,49 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
 }
 
 #[test]
+fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
+    let dir = common::tempdir();
+    let run = |scene: &str, until: &str| {
+        let out = ibrod(
+            dir.path(),
+            &[
+                "run",
+                scene,
+                "--set",
+                "fluid.grid=16",
+                "--set",
+                "kernel.width=0.625",
+                "--set",
+                "rod.points=24",
+                "--set",
+                "time.settle=1e-3",
+                "--until",
+                until,
+                "--quiet",
+                "--summary-json",
+                "s.json",
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
+        (v["settled"].as_bool(), v["time"].as_f64().unwrap())
+    };
+    // A straight twisted rod at 16³ comes to rest at about 40 s.
+    let (settled, t) = run("straight", "100");
+    assert_eq!(settled, Some(true));
+    assert!(t > 1.0 && t < 90.0, "settled at {t}");
+    // The loop is still moving at 3 s: not settled, end time reached.
+    let (settled, t) = run("loop", "3");
+    assert_eq!(settled, Some(false));
+    assert!((t - 3.0).abs() < 1e-9);
+}
+
+#[test]
 fn rod_noise_is_reproducible_from_its_seed() {
     let dir = common::tempdir();
     let run = |seed: &str, name: &str| {
