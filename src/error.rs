@@ -124,8 +124,8 @@ pub enum RecordError {
 pub enum SimError {
     /// Non-finite or runaway state.
     #[error(
-        "unstable at step {step} (t = {time:.6} s): {what}; the estimated stable time step is {stable_dt:.3e} s \
-         (try --set time.step={suggested:.3e} or --set time.step=auto)"
+        "unstable at step {step} (t = {time:.6} s): {what}; the estimated stable time step of the {scheme} scheme is {stable_dt:.3e} s \
+         (try --set time.step={suggested:.3e} or --set time.step=auto{hint})"
     )]
     Unstable {
         /// Step at which it was detected.
@@ -138,6 +138,11 @@ pub enum SimError {
         stable_dt: f64,
         /// A step to suggest, s.
         suggested: f64,
+        /// The scheme the estimate is for.
+        scheme: &'static str,
+        /// `, or --set time.scheme=euler (…)` when the other scheme's
+        /// estimate is more than twice as large; empty otherwise.
+        hint: String,
     },
     /// A recorder failed.
     #[error(transparent)]

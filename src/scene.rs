@@ -221,7 +221,7 @@ pub const SCHEMA: &[KeySpec] = &[
         key: "time.step",
         kind: Kind::NumberOrAuto,
         unit: "s",
-        default: "0.01",
+        default: "0.02",
         doc: "time step dt, or \"auto\"",
     },
     KeySpec {
@@ -235,8 +235,8 @@ pub const SCHEMA: &[KeySpec] = &[
         key: "time.scheme",
         kind: Kind::Text,
         unit: "",
-        default: "\"euler\"",
-        doc: "time-stepping scheme: euler (the paper's first order) or midpoint (Peskin's second order, two fluid solves per step)",
+        default: "\"midpoint\"",
+        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default) or euler (the paper's first order, which needs about half the step)",
     },
     KeySpec {
         key: "time.settle",

@@ -6,7 +6,7 @@ use crate::diagnostics::{
     self, classify, fit_helix, rod_contact_sites, ContactSite, Diagnostics, HelixFit, Shape,
 };
 use crate::error::{RecordError, SimError};
-use crate::model::Model;
+use crate::model::{Model, ModelConfig, Scheme};
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::rod::Rod;
 use crate::stability::{advective_time_step, stable_time_step, AUTO_SAFETY};
@@ -148,6 +148,25 @@ pub struct RunSummary {
     /// With a settle criterion: `Some(true)` if the run ended at rest (at
     /// [`RunSummary::time`]), `Some(false)` if it reached its end time first.
     pub settled: Option<bool>,
+}
+
+/// `, or --set time.scheme=euler (estimated stable step 1.5e0 s)` when the
+/// other scheme's estimate for `cfg` is more than twice this one's (the
+/// midpoint scheme at high viscosity, euler at low); empty otherwise.
+pub fn other_scheme_hint(cfg: &ModelConfig) -> String {
+    let this = stable_time_step(cfg);
+    Scheme::ALL
+        .into_iter()
+        .filter(|s| *s != cfg.scheme)
+        .map(|scheme| (scheme, stable_time_step(&ModelConfig { scheme, ..*cfg })))
+        .filter(|(_, dt)| *dt > 2.0 * this)
+        .map(|(scheme, dt)| {
+            format!(
+                ", or --set time.scheme={} (estimated stable step {dt:.3e} s)",
+                scheme.name()
+            )
+        })
+        .collect()
 }
 
 /// The clock, the stop criteria and the recording schedule around a [`Model`].
@@ -451,13 +470,16 @@ impl Simulation {
                 if last_geometry_step != steps && self.streams.geometry() {
                     self.record_previous(recorders, steps, t)?;
                 }
-                let stable_dt = stable_time_step(self.model.config());
+                let cfg = *self.model.config();
+                let stable_dt = stable_time_step(&cfg);
                 return Err(SimError::Unstable {
                     step: self.model.steps(),
                     time: self.model.time(),
                     what,
                     stable_dt,
                     suggested: stable_dt * AUTO_SAFETY,
+                    scheme: cfg.scheme.name(),
+                    hint: other_scheme_hint(&cfg),
                 });
             }
             let steps = self.model.steps();

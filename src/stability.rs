@@ -21,13 +21,33 @@
 //! whose limit does not follow `b`; for stiff rods at low viscosity the
 //! estimate is up to ~13× below the limit). The README's stability table
 //! shows every row.
+//!
+//! The `midpoint` scheme has its own pair, fitted the same way to its own
+//! map (`ibrod stability --schemes midpoint`, the same 60 cases): `C_m = 6.3`,
+//! `C_γ = 3.9`, at least 13 % below every measured limit. Its inertial branch
+//! reaches 1.5–3.7× further than euler's (the predictor's half step), but its
+//! limit hardly grows with the viscosity: the corrector is Crank-Nicolson in
+//! the viscous term, which damps the stiff viscous modes only weakly
+//! (amplification → −1), so at μ ≥ 100 its limit is 0.06–0.16× euler's.
 
-use crate::model::ModelConfig;
+use crate::model::{ModelConfig, Scheme};
 
-/// Mass constant `C_m` of the estimate (see the module docs).
+/// Mass constant `C_m` of the estimate for `euler` (see the module docs).
 pub const MASS_CONSTANT: f64 = 0.35;
-/// Drag constant `C_γ` of the estimate (see the module docs).
+/// Drag constant `C_γ` of the estimate for `euler` (see the module docs).
 pub const DRAG_CONSTANT: f64 = 130.0;
+/// Mass constant `C_m` of the estimate for `midpoint` (see the module docs).
+pub const MIDPOINT_MASS_CONSTANT: f64 = 6.3;
+/// Drag constant `C_γ` of the estimate for `midpoint` (see the module docs).
+pub const MIDPOINT_DRAG_CONSTANT: f64 = 3.9;
+
+/// The fitted constants `(C_m, C_γ)` of `scheme`.
+pub fn constants(scheme: Scheme) -> (f64, f64) {
+    match scheme {
+        Scheme::Euler => (MASS_CONSTANT, DRAG_CONSTANT),
+        Scheme::Midpoint => (MIDPOINT_MASS_CONSTANT, MIDPOINT_DRAG_CONSTANT),
+    }
+}
 
 /// Safety factor applied by `time.step = "auto"` to [`stable_time_step`].
 pub const AUTO_SAFETY: f64 = 0.5;
@@ -45,8 +65,9 @@ pub fn stable_time_step(config: &ModelConfig) -> f64 {
         .max(mat.bending_modulus[1])
         .max(mat.twist_modulus);
     let stiffness = b * q * q + a * q.powi(4);
-    let mass = MASS_CONSTANT * config.fluid.density * c * c;
-    let drag = DRAG_CONSTANT * config.fluid.viscosity;
+    let (mass_constant, drag_constant) = constants(config.scheme);
+    let mass = mass_constant * config.fluid.density * c * c;
+    let drag = drag_constant * config.fluid.viscosity;
     (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness
 }
 

@@ -95,8 +95,8 @@ The finer field is restricted to the coarser grid's points (every second point) 
     /// Reproduce the paper's claims R1-R13 and print a verdict per row.
     #[command(
         after_help = "Examples:\n  ibrod validate --quick\n  ibrod validate --full --json > validate.json\n  ibrod validate --full --rows R1,R4,R9\n\n\
---quick: 32³ grid, kernel.width 0.3125 cm, 60 rod points, dt 0.01 s, a subset of rows with looser criteria (a few minutes).\n\
---full: Table I (64³, c = h = 0.15625 cm, 120 points, dt 0.01 s); may take hours."
+--quick: 32³ grid, kernel.width 0.3125 cm, 60 rod points, midpoint scheme at dt 0.02 s, a subset of rows with looser criteria (a few minutes).\n\
+--full: Table I (64³, c = h = 0.15625 cm, 120 points, midpoint scheme at dt 0.02 s, tilt and noise 1e-4); may take hours."
     )]
     Validate(ValidateArgs),
     /// Plot a sweep's results (JSON lines) against a varied key, one line per group.

@@ -18,6 +18,9 @@ pub struct StabilityArgs {
     /// Kernel widths in cells (c = K h).
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     widths: Vec<usize>,
+    /// Time-stepping schemes (comma-separated): one map each.
+    #[arg(long, value_delimiter = ',', default_value = "euler,midpoint")]
+    schemes: Vec<String>,
     /// Steps per probe run.
     #[arg(long, default_value_t = 300)]
     steps: u64,
@@ -27,6 +30,10 @@ pub struct StabilityArgs {
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
+    /// Measure nothing: read a map written with --json and score it with
+    /// today's estimate (after refitting its constants).
+    #[arg(long, value_name = "JSONL")]
+    rescore: Option<std::path::PathBuf>,
 }
 
 #[derive(Args)]
@@ -63,28 +70,72 @@ pub struct BenchArgs {
     json: bool,
 }
 
+/// `--schemes euler,midpoint` as schemes, or one line naming the bad one.
+fn parse_schemes(names: &[String]) -> Result<Vec<ibrod::model::Scheme>> {
+    names
+        .iter()
+        .map(|name| {
+            ibrod::model::Scheme::from_name(name).ok_or_else(|| {
+                BadInput(format!(
+                    "--schemes {name}: must be euler or midpoint (comma-separated)"
+                ))
+                .into()
+            })
+        })
+        .collect()
+}
+
 pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
     use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
     if args.steps == 0 {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
     }
+    if let Some(path) = &args.rescore {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| BadInput(format!("--rescore {}: {e}", path.display())))?;
+        let mut rows = Vec::new();
+        for (i, line) in text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
+            let row = serde_json::from_str(line)
+                .ok()
+                .and_then(|v| StabilityRow::rescored(&v))
+                .ok_or_else(|| {
+                    BadInput(format!(
+                        "--rescore {}: line {} is not a row of `ibrod stability --json`",
+                        path.display(),
+                        i + 1
+                    ))
+                })?;
+            rows.push(row);
+        }
+        print_stability(&rows, args.json, false);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let schemes = parse_schemes(&args.schemes)?;
     let mut cases = Vec::new();
-    for &grid in &args.grids {
-        for &kernel_cells in &args.widths {
-            for &modulus in &args.moduli {
-                for &viscosity in &args.viscosities {
-                    let case = StabilityCase {
-                        modulus,
-                        viscosity,
-                        grid,
-                        kernel_cells,
-                    };
-                    case_scene(&case, 0.01)?;
-                    cases.push(case);
+    for &scheme in &schemes {
+        for &grid in &args.grids {
+            for &kernel_cells in &args.widths {
+                for &modulus in &args.moduli {
+                    for &viscosity in &args.viscosities {
+                        let case = StabilityCase {
+                            modulus,
+                            viscosity,
+                            grid,
+                            kernel_cells,
+                            scheme,
+                        };
+                        case_scene(&case, 0.01)?;
+                        cases.push(case);
+                    }
                 }
             }
         }
     }
+    let mut rows = Vec::new();
     if !args.json {
         println!(
             "stability map: loop scene, {} fixed steps per probe, bisection ×{}",
@@ -92,41 +143,52 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         );
         println!("{}", StabilityRow::header());
     }
-    let mut missed = 0;
-    let mut too_large = 0;
     for case in &cases {
         let row = measure(case, args.steps, args.iterations)?;
-        missed += usize::from(!row.estimate_ok());
-        too_large += usize::from(row.estimate_too_large());
+        // Each row as it is measured (a map takes a while).
         if args.json {
             println!("{}", row.json());
         } else {
             println!("{}", row.text());
         }
+        rows.push(row);
     }
-    if !args.json {
+    print_stability(&rows, args.json, true);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The table of `rows` (unless `rows_printed`: they went out one by one as
+/// they were measured) and the closing count.
+fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, rows_printed: bool) {
+    use ibrod::study::stability::StabilityRow;
+    if !rows_printed {
+        if !json {
+            println!("{}", StabilityRow::header());
+        }
+        for row in rows {
+            if json {
+                println!("{}", row.json());
+            } else {
+                println!("{}", row.text());
+            }
+        }
+    }
+    if !json {
+        let missed = rows.iter().filter(|r| !r.estimate_ok()).count();
+        let too_large = rows.iter().filter(|r| r.estimate_too_large()).count();
         println!(
             "{} of {} estimates within [limit/3, limit]; {too_large} above the limit",
-            cases.len() - missed,
-            cases.len()
+            rows.len() - missed,
+            rows.len()
         );
     }
-    Ok(ExitCode::SUCCESS)
 }
 
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     if args.steps == 0 || args.threads.contains(&0) {
         return Err(BadInput("--steps and --threads must be at least 1".into()).into());
     }
-    let mut schemes = Vec::new();
-    for name in &args.schemes {
-        let scheme = ibrod::model::Scheme::from_name(name).ok_or_else(|| {
-            BadInput(format!(
-                "--schemes {name}: must be euler or midpoint (comma-separated)"
-            ))
-        })?;
-        schemes.push(scheme);
-    }
+    let schemes = parse_schemes(&args.schemes)?;
     if args.fft_only {
         if args.grid < 4 || args.grid % 2 != 0 {
             return Err(BadInput(format!(

@@ -407,29 +407,31 @@ mod tests {
             what: String::new(),
             stable_dt: 0.0,
             suggested: 0.0,
+            scheme: "euler",
+            hint: String::new(),
         }
     }
 
     #[test]
     fn an_unstable_run_is_rerun_at_half_the_step_at_most_twice() {
         let scene = Scene::load("loop").unwrap().validate().unwrap();
-        assert_eq!(scene.time_step, TimeStep::Fixed(0.01));
-        // Holds below 0.004 s: 0.01 → 0.005 → 0.0025.
+        assert_eq!(scene.time_step, TimeStep::Fixed(0.02));
+        // Holds below 0.008 s: 0.02 → 0.01 → 0.005.
         let mut tried = Vec::new();
         let (v, dt) = with_step_halving(&scene, |s| {
             let TimeStep::Fixed(dt) = s.time_step else {
                 unreachable!()
             };
             tried.push(dt);
-            if dt > 0.004 {
+            if dt > 0.008 {
                 Err(unstable())
             } else {
                 Ok(7)
             }
         })
         .unwrap();
-        assert_eq!((v, dt), (7, TimeStep::Fixed(0.0025)));
-        assert_eq!(tried, vec![0.01, 0.005, 0.0025]);
+        assert_eq!((v, dt), (7, TimeStep::Fixed(0.005)));
+        assert_eq!(tried, vec![0.02, 0.01, 0.005]);
         // Never stable: the third failure is returned.
         let mut n = 0;
         let r: Result<((), TimeStep), SimError> = with_step_halving(&scene, |_| {

@@ -2,6 +2,7 @@
 //! beside the estimate of [`crate::stability::stable_time_step`].
 
 use crate::error::SceneError;
+use crate::model::Scheme;
 use crate::scene::{Scene, ValidScene};
 use crate::stability::stable_time_step;
 use crate::study::{run_scene, RunOptions};
@@ -18,6 +19,8 @@ pub struct StabilityCase {
     pub grid: usize,
     /// Kernel width `c / h`.
     pub kernel_cells: usize,
+    /// Time-stepping scheme.
+    pub scheme: Scheme,
 }
 
 /// The measured bracket of the stability limit for one case.
@@ -62,6 +65,7 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     s.set(&format!("rod.shear_modulus={}", case.modulus))?;
     s.set(&format!("rod.stretch_modulus={}", case.modulus))?;
     s.set(&format!("time.step={dt}"))?;
+    s.set(&format!("time.scheme={}", case.scheme.name()))?;
     s.validate()
 }
 
@@ -132,7 +136,8 @@ impl StabilityRow {
     pub fn text(&self) -> String {
         let c = &self.case;
         format!(
-            "{:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            "{:>8} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            c.scheme.name(),
             c.modulus,
             c.viscosity,
             c.grid,
@@ -153,13 +158,38 @@ impl StabilityRow {
 
     /// The header of [`StabilityRow::text`].
     pub fn header() -> &'static str {
-        "     b        μ  grid   c    estimate     stable   unstable  margin"
+        "  scheme      b        μ  grid   c    estimate     stable   unstable  margin"
+    }
+
+    /// A row of [`StabilityRow::json`] read back with its estimate
+    /// evaluated anew (`ibrod stability --rescore`: the measured brackets do
+    /// not depend on the estimate's constants, so a map measured once scores
+    /// refitted constants); `None` if a field is missing or wrong.
+    pub fn rescored(v: &serde_json::Value) -> Option<StabilityRow> {
+        let case = StabilityCase {
+            modulus: v["modulus"].as_f64()?,
+            viscosity: v["viscosity"].as_f64()?,
+            grid: usize::try_from(v["grid"].as_u64()?).ok()?,
+            kernel_cells: usize::try_from(v["kernel_cells"].as_u64()?).ok()?,
+            scheme: Scheme::from_name(v["scheme"].as_str()?)?,
+        };
+        let estimate = stable_time_step(&case_scene(&case, 1.0).ok()?.model);
+        Some(StabilityRow {
+            case,
+            estimate,
+            stable: v["stable"].as_f64()?,
+            unstable: if v["unstable"].is_null() {
+                f64::INFINITY
+            } else {
+                v["unstable"].as_f64()?
+            },
+        })
     }
 
     /// As JSON.
     pub fn json(&self) -> serde_json::Value {
         let c = &self.case;
-        json!({"modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
+        json!({"scheme": c.scheme.name(), "modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
             "estimate": self.estimate, "stable": self.stable,
             "unstable": if self.unstable.is_finite() { json!(self.unstable) } else { json!(null) },
             "margin": self.margin(), "estimate_ok": self.estimate_ok()})

@@ -3,23 +3,27 @@
 //! and the command that reproduces it. Only post-processing lives here.
 //!
 //! Settings (the same for every row of a mode):
-//! - `quick`: 32³ grid, c = 0.3125 cm (= h), 60 rod points, dt = 0.01 s; runs
+//! - `quick`: 32³ grid, c = 0.3125 cm (= h), 60 rod points, the midpoint
+//!   scheme at dt = 0.02 s (Table I's step); runs
 //!   end at 20 s (μ < 1) or 40 s (μ ≥ 1); bisections to 0.25π. Rows R1–R7,
 //!   R9, R11, R12 (R12 on 16/32/64 grids). Criteria are the paper's, except
 //!   R2 (10 % instead of 5 %) and R7 (no b × 10 check); a coarser, thicker rod
 //!   is expected to move τc, which the verdict reports as `partial`.
-//! - `full`: Table I: 64³, c = h = 0.15625 cm, 120 points, dt = 0.01 s; runs
+//! - `full`: Table I: 64³, c = h = 0.15625 cm, 120 points, the midpoint
+//!   scheme at Table I's dt = 0.02 s; runs
 //!   end at 20 s (μ < 1) or 60 s (μ ≥ 1); bisections to 0.05π (R8, R10, R13:
 //!   0.125π). Every row, with the criteria of `results.md`.
 //!
-//! Both modes seed ε = 1e-4 (Table I). `--set KEY=VALUE` overrides apply to
-//! every run after the mode's settings, e.g. `--set rod.perturbation=0.01`
-//! for the seed at which the paper's loops form here. A run the instability
+//! Both modes seed Table I's amplitude 1e-4 twice: as the uniform tilt ε and
+//! as `rod.noise` on every point and triad (a seed with every wavelength).
+//! `--set KEY=VALUE` overrides apply to every run after the mode's settings,
+//! e.g. `--set rod.noise=0` for the tilt alone. A run the instability
 //! guard stops is rerun at half the time step (at most twice); a row whose
 //! runs still fail reports the failure as its result.
 
 use crate::diagnostics::{fit_helix, HelixFit};
 use crate::error::{RecordError, StudyError};
+use crate::model::Scheme;
 use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::scene::Scene;
 use crate::simulation::RunSummary;
@@ -88,6 +92,19 @@ pub struct RowResult {
     pub seconds: f64,
     /// Commands that reproduce the row's runs.
     pub commands: Vec<String>,
+    /// The row's key figures (τc, radius, pitch, contact count, peak-bend
+    /// time, …) by name, for `tests/validate.rs` to pin; a figure that was
+    /// not measured is absent.
+    pub figures: Vec<Figure>,
+}
+
+/// One named figure of a row, e.g. `tau_c/pi` = 3.758.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    /// Name, e.g. `k1/radius`.
+    pub name: String,
+    /// Value.
+    pub value: f64,
 }
 
 /// The settings of a mode.
@@ -103,10 +120,15 @@ pub struct Settings {
     pub points: usize,
     /// Time step, s.
     pub dt: f64,
+    /// Time-stepping scheme (`time.scheme`).
+    pub scheme: Scheme,
     /// End time of runs with μ < 1, s.
     pub t_end: f64,
-    /// End time of runs with μ ≥ 1, s.
+    /// End time of the long runs at μ < 1 (R1, the relaxed probe of R3), s.
     pub t_end_viscous: f64,
+    /// Runs with μ ≥ 1 go until they settle, capped at this many seconds per
+    /// unit of μ (the relaxation time grows like μ).
+    pub viscous_cap: f64,
     /// Bisection tolerance, units of π.
     pub tol: f64,
     /// Bisection tolerance of the many-bisection rows (R8, R10, R13), units of π.
@@ -125,9 +147,11 @@ impl Settings {
                 grid: 32,
                 kernel_width: 0.3125,
                 points: 60,
-                dt: 0.01,
+                dt: 0.02,
+                scheme: Scheme::Midpoint,
                 t_end: 20.0,
                 t_end_viscous: 40.0,
+                viscous_cap: 40.0,
                 tol: 0.25,
                 tol_coarse: 0.25,
                 extra: Vec::new(),
@@ -137,9 +161,11 @@ impl Settings {
                 grid: 64,
                 kernel_width: 0.15625,
                 points: 120,
-                dt: 0.01,
+                dt: 0.02,
+                scheme: Scheme::Midpoint,
                 t_end: 20.0,
                 t_end_viscous: 60.0,
+                viscous_cap: 100.0,
                 tol: 0.05,
                 tol_coarse: 0.125,
                 extra: Vec::new(),
@@ -154,20 +180,45 @@ impl Settings {
             format!("kernel.width={}", self.kernel_width),
             format!("rod.points={}", self.points),
             format!("time.step={}", self.dt),
-            // Table I's seed, whatever the preset says (the loop preset seeds 1e-2).
+            format!("time.scheme={}", self.scheme.name()),
+            // Table I's amplitude, as the tilt ε and as noise on every point
+            // and triad (a seed with every wavelength), whatever the preset says.
             "rod.perturbation=1e-4".to_string(),
+            "rod.noise=1e-4".to_string(),
         ];
         v.extend(self.extra.iter().cloned());
         v
     }
 
-    /// The end time for viscosity `mu`.
+    /// The end time for viscosity `mu` (for μ ≥ 1 the cap of a run that
+    /// ends when it settles, see [`Settings::viscous_sets`]).
     pub fn end_for(&self, mu: f64) -> f64 {
         if mu < 1.0 {
             self.t_end
         } else {
-            self.t_end_viscous
+            self.viscous_cap * mu
         }
+    }
+
+    /// The keys of a run at viscosity `mu`. At μ ≥ 1 the rod creeps to rest
+    /// over a time that grows like μ, so the run goes until it settles
+    /// (elastic energy changing by less than 1e-3 of itself over the last
+    /// tenth of the run, every point slower than 1e-3/μ cm/s) with the
+    /// scheme and step whose stability limit grows with μ: `euler` at
+    /// `time.step = "auto"`. The midpoint scheme's limit hardly grows with μ
+    /// (its Crank-Nicolson half damps the stiff viscous modes weakly: 0.06-0.16×
+    /// euler's limit at μ ≥ 100 in `ibrod stability`), and in a creeping flow
+    /// there is no fast transient for its second order to pay off.
+    pub fn viscous_sets(&self, mu: f64) -> Vec<String> {
+        if mu < 1.0 {
+            return Vec::new();
+        }
+        vec![
+            "time.scheme=euler".to_string(),
+            "time.step=auto".to_string(),
+            "time.settle=1e-3".to_string(),
+            format!("time.settle_speed={}", clean_number(1e-3 / mu)),
+        ]
     }
 
     /// One line stating the settings.
@@ -178,9 +229,9 @@ impl Settings {
             format!("; overrides {}", self.extra.join(", "))
         };
         format!(
-            "settings ({}): {}³ grid, c = {} cm, {} rod points, dt = {} s, end {} s (mu < 1) / {} s (mu >= 1), bisection tol {}pi ({}pi for R8/R10/R13){extra}",
+            "settings ({}): {}³ grid, c = {} cm, {} rod points, tilt and noise 1e-4, {} scheme, dt = {} s, end {} s (mu < 1; long runs {} s); mu >= 1: euler, auto step, until settled (cap {} mu s); bisection tol {}pi ({}pi for R8/R10/R13){extra}",
             if self.mode == Mode::Quick { "quick" } else { "full" },
-            self.grid, self.kernel_width, self.points, self.dt, self.t_end, self.t_end_viscous, self.tol, self.tol_coarse
+            self.grid, self.kernel_width, self.points, self.scheme.name(), self.dt, self.t_end, self.t_end_viscous, self.viscous_cap, self.tol, self.tol_coarse
         )
     }
 }
@@ -200,7 +251,7 @@ pub fn rows_of(mode: Mode) -> Vec<&'static str> {
 
 /// The settings of the closed-ring rows C1–C3 (issue 14): IBAMR ex4's
 /// ring (r0 = 2.5 cm, ε = 1e-3 in the twist angle, a = 0.3, a3 = 0.2,
-/// b = 54, μ = 0.01) at 64³ with c = h, 200 points and dt = 0.01 s (full),
+/// b = 54, μ = 0.01) at 64³ with c = h, 200 points, midpoint, dt = 0.02 s (full),
 /// or at 32³ with c = h = 0.3125 cm and 100 points (quick).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RingSettings {
@@ -230,7 +281,7 @@ impl RingSettings {
                 grid: 32,
                 kernel_width: 0.3125,
                 points: 100,
-                dt: 0.01,
+                dt: 0.02,
                 t_stable: RING_T_STABLE,
                 t_probe: RING_T_PROBE,
                 t_buckle: RING_T_BUCKLE,
@@ -240,7 +291,7 @@ impl RingSettings {
                 grid: 64,
                 kernel_width: 0.15625,
                 points: 200,
-                dt: 0.01,
+                dt: 0.02,
                 t_stable: RING_T_STABLE,
                 t_probe: RING_T_PROBE,
                 t_buckle: RING_T_BUCKLE,
@@ -256,6 +307,7 @@ impl RingSettings {
             format!("kernel.width={}", self.kernel_width),
             format!("rod.points={}", self.points),
             format!("time.step={}", self.dt),
+            format!("time.scheme={}", Scheme::Midpoint.name()),
         ];
         v.extend(extra.iter().cloned());
         v
@@ -299,7 +351,7 @@ fn c1(st: &Settings) -> Result<RowOut, StudyError> {
     let m = rs.points as f64;
     let discrete =
         r.equilibrium_radius * (std::f64::consts::PI / m) / (std::f64::consts::PI / m).sin();
-    Ok((
+    Ok(RowOut::new(
         format!(
             "p = {RING_P_STABLE} < 2.598: stays a circle of radius r1 = r0 cos β = {:.10} cm",
             r.equilibrium_radius
@@ -318,7 +370,12 @@ fn c1(st: &Settings) -> Result<RowOut, StudyError> {
         Verdict::of(ok),
         format!("max |r̄(t) - r1| < {C1_RADIUS_TOLERANCE:e} r1 and no buckling (out of plane < 0.1 r0)"),
         vec![r.command],
-    ))
+    )
+    .with([
+        ("mean_radius".into(), r.last.mean_radius),
+        ("max_radius_error/r1".into(), rel),
+        ("max_out_of_plane".into(), r.max_out_of_plane),
+    ]))
 }
 
 fn c2(st: &Settings) -> Result<RowOut, StudyError> {
@@ -334,6 +391,7 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
         .iter()
         .map(|(p, b, g, z)| format!("{p}{}(σ {g:+.3}/s, z {z:.1e})", if *b { "↑" } else { "○" }))
         .collect();
+    let mut figures = Vec::new();
     let (text, verdict) = match r.bracket {
         Some((a, b)) => {
             let mid = 0.5 * (a + b);
@@ -347,6 +405,8 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
             let (ga, gb) = (rate(a), rate(b));
             let zero = a + (b - a) * ga / (ga - gb);
             let within = a <= tc + tol && b >= tc - tol;
+            figures.push(("threshold".to_string(), mid));
+            figures.push(("threshold_interpolated".to_string(), zero));
             (
                 format!(
                     "excess twist at threshold {mid:.3} [{a:.3}, {b:.3}] turns ({:+.1} % from Michell; σ = 0 at {zero:.3} by linear interpolation between the bracket's ends); probes x(unstable ↑ / stable ○, growth rate, max out-of-plane cm): {}",
@@ -367,7 +427,7 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
             Verdict::NotReproduced,
         ),
     };
-    Ok((
+    Ok(RowOut::new(
         format!("Michell: Tw_c = √3 a/a3 = {tc:.3} turns (inextensible, unshearable, no fluid)"),
         text,
         verdict,
@@ -376,7 +436,8 @@ fn c2(st: &Settings) -> Result<RowOut, StudyError> {
             rs.t_probe
         ),
         r.commands,
-    ))
+    )
+    .with(figures))
 }
 
 fn c3(st: &Settings) -> Result<RowOut, StudyError> {
@@ -389,7 +450,7 @@ fn c3(st: &Settings) -> Result<RowOut, StudyError> {
         true,
     )?;
     let Some(lk) = r.linking else {
-        return Ok((
+        return Ok(RowOut::new(
             String::new(),
             "no linking number recorded".into(),
             Verdict::NotReproduced,
@@ -398,7 +459,7 @@ fn c3(st: &Settings) -> Result<RowOut, StudyError> {
         ));
     };
     let ok = lk.max_drift < C3_LINKING_TOLERANCE && r.buckled();
-    Ok((
+    Ok(RowOut::new(
         format!("p = {RING_P_COIL}: the ring buckles and coils; Lk = Tw + Wr is conserved"),
         format!(
             "Lk(0) = {:.4}, max |Lk - Lk(0)| = {:.2e} over {} s; Wr in [{:.3}, {:.3}], Tw in [{:.3}, {:.3}]; max out of plane {:.2} cm",
@@ -414,7 +475,12 @@ fn c3(st: &Settings) -> Result<RowOut, StudyError> {
         Verdict::of(ok),
         format!("max |Lk(t) - Lk(0)| < {C3_LINKING_TOLERANCE} turns while the ring buckles (out of plane > 0.1 r0)"),
         vec![r.command],
-    ))
+    )
+    .with([
+        ("linking_drift".into(), lk.max_drift),
+        ("writhe_max".into(), lk.writhe_range.1),
+        ("max_out_of_plane".into(), r.max_out_of_plane),
+    ]))
 }
 
 /// Records the energies of every step.
@@ -523,6 +589,7 @@ fn bisect(
     extra: &[String],
 ) -> Result<(CriticalResult, String), StudyError> {
     let mut sets = st.sets();
+    sets.extend(st.viscous_sets(mu));
     sets.extend(extra.iter().cloned());
     let until = st.end_for(mu);
     let o = CriticalOptions {
@@ -555,6 +622,16 @@ fn tc_text(r: &CriticalResult) -> String {
     }
 }
 
+/// `, settled at 412 s` / `, not settled by 1000 s` for a run with a
+/// settle criterion; empty otherwise.
+fn settle_text(s: &RunSummary) -> String {
+    match s.settled {
+        Some(true) => format!(", settled at {:.0} s", s.time),
+        Some(false) => format!(", not settled by {:.0} s", s.time),
+        None => String::new(),
+    }
+}
+
 fn sites_text(s: &RunSummary) -> String {
     let v: Vec<String> = s
         .contacts
@@ -574,16 +651,65 @@ fn sites_text(s: &RunSummary) -> String {
     )
 }
 
-type RowOut = (String, String, Verdict, String, Vec<String>);
+/// What a row function finds, before the wall time is added.
+struct RowOut {
+    paper: String,
+    ibrod: String,
+    verdict: Verdict,
+    criterion: String,
+    commands: Vec<String>,
+    figures: Vec<Figure>,
+}
+
+impl RowOut {
+    fn new(
+        paper: String,
+        ibrod: String,
+        verdict: Verdict,
+        criterion: String,
+        commands: Vec<String>,
+    ) -> RowOut {
+        RowOut {
+            paper,
+            ibrod,
+            verdict,
+            criterion,
+            commands,
+            figures: Vec::new(),
+        }
+    }
+
+    /// Adds key figures (`name`, value); a non-finite value is left out, so
+    /// a figure that was not measured is absent rather than NaN.
+    fn with(mut self, figures: impl IntoIterator<Item = (String, f64)>) -> RowOut {
+        self.figures.extend(
+            figures
+                .into_iter()
+                .filter(|(_, v)| v.is_finite())
+                .map(|(name, value)| Figure { name, value }),
+        );
+        self
+    }
+}
 
 fn r1(st: &Settings) -> Result<RowOut, StudyError> {
     // The relaxation is exponential and slow (the shear mode decays by
     // rotational drag alone), so this row runs as long as the viscous rows.
-    let r = run(st, "straight", &[twist_set(0.0)], st.t_end_viscous, false)?;
+    // The tilt ε alone: the noise's wavelengths shorter than the kernel are
+    // invisible to the fluid (spreading and interpolation average them out),
+    // so their elastic energy hardly relaxes (64³, noise 1e-4: E/E(0) = 0.66
+    // after 60 s) and "E → 0" would test the seed, not the relaxation.
+    let r = run(
+        st,
+        "straight",
+        &[twist_set(0.0), "rod.noise=0".to_string()],
+        st.t_end_viscous,
+        false,
+    )?;
     let e = r.summary.energies.elastic.total();
     let k = r.summary.diagnostics.max_curvature;
     let ok = k < 1e-3 && e < 1e-6 * r.start_elastic;
-    Ok((
+    Ok(RowOut::new(
         "relaxes to straight, E → 0".into(),
         format!(
             "{} at {} s, max curvature {k:.2e} /cm, E {e:.2e} (start {:.2e}, ratio {:.1e})",
@@ -595,7 +721,11 @@ fn r1(st: &Settings) -> Result<RowOut, StudyError> {
         Verdict::of(ok),
         "max curvature < 1e-3 /cm and E_elastic < 1e-6 E_elastic(0)".into(),
         vec![r.command],
-    ))
+    )
+    .with([
+        ("log10_max_curvature".into(), k.log10()),
+        ("log10_elastic_ratio".into(), (e / r.start_elastic).log10()),
+    ]))
 }
 
 fn r2(st: &Settings) -> Result<RowOut, StudyError> {
@@ -603,6 +733,7 @@ fn r2(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
     let mut ok = true;
+    let mut figures = Vec::new();
     for kappa in [1.0, 1.5] {
         let r = run(
             st,
@@ -615,6 +746,7 @@ fn r2(st: &Settings) -> Result<RowOut, StudyError> {
         let rad = fit.map(|f| f.radius).unwrap_or(f64::NAN);
         let err = (rad * kappa - 1.0).abs();
         ok &= err <= tol;
+        figures.push((format!("k{kappa}/radius"), rad));
         parts.push(format!(
             "κ={kappa}: {}, r = {rad:.4} (1/κ = {:.4}, {:+.1} %)",
             r.summary.shape,
@@ -623,13 +755,14 @@ fn r2(st: &Settings) -> Result<RowOut, StudyError> {
         ));
         cmds.push(r.command);
     }
-    Ok((
+    Ok(RowOut::new(
         "ring of radius 1/κ (κ = 1, 1.5)".into(),
         parts.join("; "),
         Verdict::of(ok),
         format!("fitted radius within {:.0} % of 1/κ for both", tol * 100.0),
         cmds,
-    ))
+    )
+    .with(figures))
 }
 
 fn straight_below(
@@ -678,7 +811,7 @@ fn r3(st: &Settings) -> Result<RowOut, StudyError> {
         (Some(_), _) => Verdict::Partial,
         _ => Verdict::NotReproduced,
     };
-    Ok((
+    Ok(RowOut::new(
         "3.79π < τc < 3.80π (κ = 0, μ = 0.01)".into(),
         format!(
             "{}; {}",
@@ -691,7 +824,8 @@ fn r3(st: &Settings) -> Result<RowOut, StudyError> {
             st.t_end_viscous
         ),
         cmds,
-    ))
+    )
+    .with([("tau_c/pi".into(), r.tau_c().unwrap_or(f64::NAN))]))
 }
 
 fn r4(st: &Settings) -> Result<RowOut, StudyError> {
@@ -721,7 +855,7 @@ fn r4(st: &Settings) -> Result<RowOut, StudyError> {
         (false, false) => Verdict::NotReproduced,
         _ => Verdict::Partial,
     };
-    Ok((
+    Ok(RowOut::new(
         "loop in the middle; bend rises t≈1–2 s; E_elastic monotone".into(),
         format!(
             "{}; peak bend {:.3} at t = {:.2} s; elastic rose in {rises} of {} steps (largest rise {:.2e}, {:.2} % of E(0) = {:.2}); shear+stretch {:.1e} of {:.3e}",
@@ -738,7 +872,14 @@ fn r4(st: &Settings) -> Result<RowOut, StudyError> {
         verdict,
         "one contact site within L/6 of the middle, elastic energy never rising, shear+stretch < 5 % (partial: one of the two)".into(),
         vec![r.command],
-    ))
+    )
+    .with([
+        ("contact_sites".into(), s.contacts.len() as f64),
+        ("peak_bend".into(), s.peak_bend.0),
+        ("peak_bend_time".into(), s.peak_bend.1),
+        ("elastic_rises".into(), rises as f64),
+        ("elastic_energy".into(), e.total()),
+    ]))
 }
 
 fn r5(st: &Settings) -> Result<RowOut, StudyError> {
@@ -746,8 +887,17 @@ fn r5(st: &Settings) -> Result<RowOut, StudyError> {
     let mut cmds = Vec::new();
     let mut n_ok = 0;
     let taus = [4.25, 4.5, 4.75];
+    let mut figures = Vec::new();
     for t in taus {
         let r = run(st, "loop", &[twist_set(t)], st.t_end, false)?;
+        figures.push((
+            format!("{t}pi/contact_sites"),
+            r.summary.contacts.len() as f64,
+        ));
+        figures.push((
+            format!("{t}pi/writhe"),
+            r.summary.diagnostics.writhe.unwrap_or(f64::NAN),
+        ));
         if r.summary.contacts.len() >= 2 {
             n_ok += 1;
         }
@@ -759,13 +909,14 @@ fn r5(st: &Settings) -> Result<RowOut, StudyError> {
         0 => Verdict::NotReproduced,
         _ => Verdict::Partial,
     };
-    Ok((
+    Ok(RowOut::new(
         "τ = 4.25π…4.75π: several contact sites".into(),
         parts.join("; "),
         verdict,
         ">= 2 contact sites at each of 4.25π, 4.5π, 4.75π (partial: some)".into(),
         cmds,
-    ))
+    )
+    .with(figures))
 }
 
 fn r6(st: &Settings) -> Result<RowOut, StudyError> {
@@ -775,13 +926,14 @@ fn r6(st: &Settings) -> Result<RowOut, StudyError> {
         Some(_) => Verdict::Partial,
         None => Verdict::NotReproduced,
     };
-    Ok((
+    Ok(RowOut::new(
         "κ = 1.5: τc ≈ 2.75π".into(),
         tc_text(&r),
         verdict,
         "τc in [2.5π, 3.0π] (partial: bracketed elsewhere)".into(),
         vec![cmd],
-    ))
+    )
+    .with([("tau_c/pi".into(), r.tau_c().unwrap_or(f64::NAN))]))
 }
 
 fn helix_point(
@@ -796,10 +948,15 @@ fn helix_point(
         twist_set(tau),
         format!("fluid.viscosity={mu}"),
     ];
+    sets.extend(st.viscous_sets(mu));
     sets.extend(extra.iter().cloned());
     let r = run(st, "helix", &sets, st.end_for(mu), false)?;
     let fit = fit_helix(&r.positions);
-    Ok((fit, r.summary.shape.name().to_string(), r.command))
+    Ok((
+        fit,
+        format!("{}{}", r.summary.shape.name(), settle_text(&r.summary)),
+        r.command,
+    ))
 }
 
 fn r7(st: &Settings) -> Result<RowOut, StudyError> {
@@ -818,6 +975,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
     let mut cmds = Vec::new();
     let mut ok = true;
     let mut gap_b54 = 0.0;
+    let mut figures = Vec::new();
     for (k, t) in &cases {
         let tau = t * std::f64::consts::PI;
         let (r_th, p_th) = (k / (k * k + tau * tau), tau / (k * k + tau * tau));
@@ -830,6 +988,8 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
         if (*k, *t) == (1.0, 1.0) {
             gap_b54 = er.abs().max(ep.abs());
         }
+        figures.push((format!("k{k}_t{t}pi/radius"), r));
+        figures.push((format!("k{k}_t{t}pi/pitch"), p));
         parts.push(format!(
             "κ={k},τ={t}π: {shape} r {r:.4} ({:+.1} %) p {p:.4} ({:+.1} %)",
             100.0 * er,
@@ -862,7 +1022,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
             verdict = Verdict::Partial;
         }
     }
-    Ok((
+    Ok(RowOut::new(
         "r = κ/(κ²+τ²), p = τ/(κ²+τ²), slightly above theory".into(),
         parts.join("; "),
         verdict,
@@ -871,7 +1031,8 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
             Mode::Full => "within 10 % at b = 54 for κ = 0.5, 1, 1.5 and τ = 0.5π, π; gap shrinks at b = 540 (partial: not)".into(),
         },
         cmds,
-    ))
+    )
+    .with(figures))
 }
 
 fn r8(st: &Settings) -> Result<RowOut, StudyError> {
@@ -929,12 +1090,18 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
         (true, false) | (false, true) if all.is_some() => Verdict::Partial,
         _ => Verdict::NotReproduced,
     };
-    Ok((
+    Ok(RowOut::new(
         "larger κ bifurcates at smaller τ; energy jumps at τc".into(),
         parts.join("; "),
         verdict,
         "τc non-increasing in κ (0, 0.5, 1.5, 2.5) and E(buckled) > 2 E(relaxed) across each bracket (partial: ordered, but a jump is missing or a τc is only bounded above)".into(),
         cmds,
+    )
+    .with(
+        [0.0, 0.5, 1.5, 2.5]
+            .iter()
+            .zip(&tcs)
+            .map(|(k, t)| (format!("k{k}/tau_c/pi"), t.unwrap_or(f64::NAN))),
     ))
 }
 
@@ -946,39 +1113,48 @@ fn r9(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
     let mut ok = true;
+    let mut figures = Vec::new();
     for mu in mus {
-        let r = run(
-            st,
-            "loop",
-            &[twist_set(4.0), format!("fluid.viscosity={mu}")],
-            st.end_for(mu),
-            false,
-        )?;
+        let mut sets = vec![twist_set(4.0), format!("fluid.viscosity={mu}")];
+        sets.extend(st.viscous_sets(mu));
+        let r = run(st, "loop", &sets, st.end_for(mu), false)?;
         let n = r.summary.contacts.len();
+        if r.summary.settled.is_some() {
+            figures.push((format!("mu{mu}/time"), r.summary.time));
+        }
         ok &= if mu < 1.0 { n == 1 } else { n >= 2 };
+        figures.push((format!("mu{mu}/contact_sites"), n as f64));
+        figures.push((format!("mu{mu}/log10_reynolds"), r.summary.reynolds.log10()));
         parts.push(format!(
-            "μ={mu}: {}, Re {:.2e}",
+            "μ={mu}: {}, Re {:.2e}{}",
             sites_text(&r.summary),
-            r.summary.reynolds
+            r.summary.reynolds,
+            settle_text(&r.summary)
         ));
         cmds.push(r.command);
     }
-    Ok((
+    Ok(RowOut::new(
         "loop for μ < 1, plectoneme for μ ≥ 1; Re ~1e3 → 1e-3".into(),
         parts.join("; "),
         Verdict::of(ok),
         "one contact site for μ < 1 and >= 2 for μ >= 1".into(),
         cmds,
-    ))
+    )
+    .with(figures))
 }
 
 fn r10(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
     let mut t = Vec::new();
+    let mut figures = Vec::new();
     for (k, mu) in [(0.0, 0.1), (0.0, 10.0), (1.5, 10.0)] {
         let (r, cmd) = bisect(st, k, mu, 1.0, 5.0, st.tol_coarse, &[])?;
         parts.push(format!("κ={k},μ={mu}: {}", tc_text(&r)));
+        figures.push((
+            format!("k{k}_mu{mu}/tau_c/pi"),
+            r.tau_c().unwrap_or(f64::NAN),
+        ));
         t.push(r.tau_c());
         cmds.push(cmd);
     }
@@ -989,13 +1165,14 @@ fn r10(st: &Settings) -> Result<RowOut, StudyError> {
         (Some(a), Some(b), _) if b < a => Verdict::Partial,
         _ => Verdict::NotReproduced,
     };
-    Ok((
+    Ok(RowOut::new(
         "τc ≈ 3.8π at μ ≤ 0.1 dropping to ≈ 3π at large μ; smaller for larger κ".into(),
         parts.join("; "),
         verdict,
         "τc(κ=0, μ=10) in [2.7π, 3.3π], below τc(κ=0, μ=0.1), and τc(κ=1.5, μ=10) below it (partial: the drop only)".into(),
         cmds,
-    ))
+    )
+    .with(figures))
 }
 
 fn r11(st: &Settings) -> Result<RowOut, StudyError> {
@@ -1005,6 +1182,7 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
     };
     let mut rs = Vec::new();
     let mut ps = Vec::new();
+    let mut figures = Vec::new();
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
     for mu in &mus {
@@ -1014,7 +1192,9 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
             .unwrap_or((f64::NAN, f64::NAN));
         rs.push(r);
         ps.push(p);
-        parts.push(format!("μ={mu}: {shape} r {r:.4} p {p:.4}"));
+        figures.push((format!("mu{mu}/radius"), r));
+        figures.push((format!("mu{mu}/pitch"), p));
+        parts.push(format!("μ={mu}: {shape}; r {r:.4} p {p:.4}"));
         cmds.push(cmd);
     }
     let spread = |v: &[f64]| {
@@ -1038,13 +1218,14 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
     } else {
         Verdict::NotReproduced
     };
-    Ok((
+    Ok(RowOut::new(
         "helix r, p independent of μ within 1 % (κ = 1)".into(),
         parts.join("; "),
         verdict,
         "spread (max-min)/mean of r and p <= 1 % at κ = 1, τ = 0.5π (partial: <= 5 %)".into(),
         cmds,
-    ))
+    )
+    .with(figures))
 }
 
 fn r12(st: &Settings) -> Result<RowOut, StudyError> {
@@ -1075,7 +1256,7 @@ fn r12(st: &Settings) -> Result<RowOut, StudyError> {
         })
         .collect::<Vec<_>>()
         .join("; ");
-    Ok((
+    Ok(RowOut::new(
         "ratios 1.98, 2.02, 2.28 (64/128/256)".into(),
         format!(
             "{} grids {}: {text}",
@@ -1100,7 +1281,15 @@ fn r12(st: &Settings) -> Result<RowOut, StudyError> {
                 .collect::<Vec<_>>()
                 .join(",")
         )],
-    ))
+    )
+    .with(ratios.iter().enumerate().flat_map(|(i, (c, t))| {
+        [
+            (format!("{i}/ratio_u"), c[0]),
+            (format!("{i}/ratio_v"), c[1]),
+            (format!("{i}/ratio_w"), c[2]),
+            (format!("{i}/ratio_total"), *t),
+        ]
+    })))
 }
 
 fn r13(st: &Settings) -> Result<RowOut, StudyError> {
@@ -1146,12 +1335,20 @@ fn r13(st: &Settings) -> Result<RowOut, StudyError> {
         (false, false) => Verdict::NotReproduced,
         _ => Verdict::Partial,
     };
-    Ok((
+    Ok(RowOut::new(
         "τc ∝ 1/L (C ≈ 9.3); τc falls as c grows".into(),
         parts.join("; "),
         verdict,
         "τc decreasing in L (4, 6, 8 cm) and smaller at 2c than at c (partial: one of the two); C reported".into(),
         cmds,
+    )
+    .with(
+        fits.iter()
+            .map(|(l, t)| (format!("L{l}/tau_c/pi"), t / std::f64::consts::PI))
+            .chain([
+                ("c2/tau_c/pi".to_string(), tc_thick.unwrap_or(f64::NAN) / std::f64::consts::PI),
+                ("C".to_string(), c),
+            ]),
     ))
 }
 
@@ -1186,7 +1383,7 @@ pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
     // A run that fails even at a quarter of the step (or cannot write) is
     // this row's result, not the end of the table; user errors still stop.
     let out = match out {
-        Err(StudyError::Sim(e)) => (
+        Err(StudyError::Sim(e)) => RowOut::new(
             String::new(),
             format!("a run failed: {e}"),
             Verdict::NotReproduced,
@@ -1195,15 +1392,15 @@ pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
         ),
         other => other?,
     };
-    let (paper, ibrod, verdict, criterion, commands) = out;
     Ok(RowResult {
         row: row.into(),
-        paper,
-        ibrod,
-        verdict,
-        criterion,
+        paper: out.paper,
+        ibrod: out.ibrod,
+        verdict: out.verdict,
+        criterion: out.criterion,
         seconds: started.elapsed().as_secs_f64(),
-        commands,
+        commands: out.commands,
+        figures: out.figures,
     })
 }
 
@@ -1274,7 +1471,8 @@ impl RowResult {
     pub fn json(&self) -> Value {
         json!({
             "row": self.row, "paper": self.paper, "ibrod": self.ibrod, "verdict": self.verdict.name(),
-            "criterion": self.criterion, "seconds": self.seconds, "commands": self.commands})
+            "criterion": self.criterion, "seconds": self.seconds, "commands": self.commands,
+            "figures": self.figures.iter().map(|f| (f.name.clone(), json!(f.value))).collect::<serde_json::Map<_, _>>()})
     }
 
     /// A row read back from [`RowResult::json`].
@@ -1298,6 +1496,20 @@ impl RowResult {
                 .iter()
                 .filter_map(|c| c.as_str().map(String::from))
                 .collect(),
+            // Rows written before figures existed read back without them.
+            figures: v["figures"]
+                .as_object()
+                .map(|m| {
+                    m.iter()
+                        .filter_map(|(name, x)| {
+                            Some(Figure {
+                                name: name.clone(),
+                                value: x.as_f64()?,
+                            })
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
         })
     }
 }
