@@ -1,25 +1,58 @@
 //! A step of the loop scene at 64³ with 120 points allocates nothing, in
 //! either scheme
 //! (solvers own their plans and scratch).
+//!
+//! Only allocations by the threads of the pool under test are counted: the
+//! threads of a pool dropped earlier exit in the background, and their
+//! thread-local destructors (crossbeam-epoch's handle) allocate, which on a
+//! loaded machine fell inside a later counting window.
 
 use ibrod::model::{Model, ModelConfig, Scheme};
 use ibrod::rod::RodMaterial;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+/// The pool under test (its threads carry its number).
+static POOL: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static THREAD_POOL: Cell<usize> = const { Cell::new(usize::MAX) };
+}
+
+fn count() {
+    // `try_with`: a thread being torn down has no thread-locals left.
+    let ours = THREAD_POOL
+        .try_with(|p| p.get() == POOL.load(Ordering::Relaxed))
+        .unwrap_or(false);
+    if ours {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// A pool of `threads` threads whose allocations are counted (and no
+/// earlier pool's).
+fn counted_pool(threads: usize) -> rayon::ThreadPool {
+    let id = POOL.fetch_add(1, Ordering::SeqCst) + 1;
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .start_handler(move |_| THREAD_POOL.with(|p| p.set(id)))
+        .build()
+        .expect("pool")
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -48,10 +81,7 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
             scheme,
             ..ModelConfig::default()
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool");
+        let pool = counted_pool(threads);
         let counts: Vec<usize> = pool.install(|| {
             let mut model = Model::new(config);
             // Warm-up: the first steps start the pool's threads.
@@ -90,10 +120,7 @@ fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
         },
         ..ModelConfig::default()
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("pool");
+    let pool = counted_pool(1);
     let counts: Vec<usize> = pool.install(|| {
         let mut model = Model::new(config);
         model.step(0.01);

@@ -17,14 +17,22 @@
 //!
 //! The work buffer holds one `(m, j)` plane per x index `i`, in both
 //! directions. Forward, per x plane `i` (pass A): the `n` z lines are
-//! transformed together, the twiddle pass scatters them into the `(m, j)`
-//! plane, and the `n/2+1` y lines are transformed in place. Then per
-//! z-wavenumber plane `m` (pass B): the rows `work[i][m][..]` are transposed
-//! four at a time into `spec[m]` as `(j, i)` and transformed along x.
+//! transformed together, the twiddle pass scatters them into an `(m, j)`
+//! tile (a scratch plane that stays in cache), and the `n/2+1` y lines are
+//! transformed from the tile into the work plane. Then per z-wavenumber
+//! plane `m` (pass B): the rows `work[i][m][..]` are transposed four at a
+//! time into the tile as `(j, i)` and transformed along x into `spec[m]`.
 //! Inverse: pass B backwards per `m` (x transforms in place in `spec`, the
 //! transposed rows written into `work[i][m]`), then pass A backwards per `i`
 //! (y transforms in place in `work[i]`, the twiddle pass gathering each z
 //! line into a batch that one rustfft call transforms into the real output).
+//!
+//! Memory, not arithmetic, is what the cross-plane passes wait for once a
+//! field outgrows L2 (128³: 16–17 MB per array). So strided writes go only
+//! to the cached tile, never to a buffer in memory, and each strided loop
+//! also prefetches, a cache line per iteration, the plane the next rustfft
+//! call writes or the next plane it reads (`_mm_prefetch`, a hint that
+//! changes no value). At 128³ this took about a quarter off both transforms.
 //!
 //! Planes are split into contiguous groups, one rayon task and one scratch
 //! slot each; a plane's arithmetic does not depend on its group, so results
@@ -54,7 +62,8 @@ pub struct RealFft3 {
     c2r_twiddles: Vec<C64>,
     /// y-transformed planes, `(i, m, j)` order.
     work: Vec<C64>,
-    /// One slot per group: `n` z lines of `n/2` values, then FFT scratch.
+    /// One slot per group: `n` z lines of `n/2` values, an `n × n` tile,
+    /// then FFT scratch.
     scratch: Vec<C64>,
     scratch_len: usize,
     slots: usize,
@@ -119,8 +128,9 @@ impl RealFft3 {
             .max(inv.get_inplace_scratch_len())
             .max(half_fwd.get_outofplace_scratch_len())
             .max(half_inv.get_outofplace_scratch_len())
+            .max(fwd.get_outofplace_scratch_len())
             .max(1);
-        let scratch_len = n * half + fft_scratch;
+        let scratch_len = n * half + n * n + fft_scratch;
         let slots = (2 * rayon::current_num_threads()).clamp(1, nh);
         let zero = C64::new(0.0, 0.0);
         RealFft3 {
@@ -186,16 +196,30 @@ impl RealFft3 {
             .zip(real.par_chunks_mut(g * n * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .for_each(|((planes, inputs), scratch)| {
-                let (lines, fft_scratch) = scratch.split_at_mut(n * half);
+                let (lines, rest) = scratch.split_at_mut(n * half);
+                let (tile, fft_scratch) = rest.split_at_mut(n * n);
+                let tile = &mut tile[..nh * n];
                 for (plane, input) in planes
                     .chunks_exact_mut(nh * n)
                     .zip(inputs.chunks_exact_mut(n * n))
                 {
                     half_fwd.process_outofplace_with_scratch(as_complex(input), lines, fft_scratch);
+                    // The strided scatter goes to the cached tile; the y
+                    // transforms then write the plane in order.
+                    let dest = plane.as_ptr();
+                    let next = input.as_ptr().wrapping_add(n * n).cast::<C64>();
+                    let per_j = (nh * n).div_ceil(4 * n);
+                    let next_per_j = (n * half).div_ceil(4 * n);
                     for (j, z) in lines.chunks_exact(half).enumerate() {
-                        r2c_twiddle_pass(z, tw, &mut plane[j..], n);
+                        for l in j * per_j..(j + 1) * per_j {
+                            prefetch(dest.wrapping_add(4 * l));
+                        }
+                        for l in j * next_per_j..(j + 1) * next_per_j {
+                            prefetch(next.wrapping_add(4 * l));
+                        }
+                        r2c_twiddle_pass(z, tw, &mut tile[j..], n);
                     }
-                    fwd.process_with_scratch(plane, fft_scratch);
+                    fwd.process_outofplace_with_scratch(tile, plane, fft_scratch);
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
@@ -212,17 +236,26 @@ impl RealFft3 {
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, (outs, scratch))| {
+                let (tile, fft_scratch) = scratch[n * half..].split_at_mut(n * n);
                 for (k, out) in outs.chunks_exact_mut(n * n).enumerate() {
                     let m = group * g + k;
-                    // out[j][i] = work[i][m][j], four rows i at a time.
+                    // tile[j][i] = work[i][m][j], four rows i at a time, in
+                    // the cached tile (strided writes to `out`, which is not
+                    // in cache, would each wait for memory); the x
+                    // transforms then write `out` in order.
                     let r = |i: usize| {
                         let s = (i * nh + m) * n;
                         &work[s..s + n]
                     };
                     let blocked = n - n % 4;
+                    let dest = out.as_ptr();
                     for i0 in (0..blocked).step_by(4) {
                         let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
-                        for (j, o) in out.chunks_exact_mut(n).enumerate() {
+                        let ahead = work.as_ptr().wrapping_add(((i0 + 4) * nh + m) * n);
+                        for (j, o) in tile.chunks_exact_mut(n).enumerate() {
+                            prefetch(dest.wrapping_add(i0 * n + 4 * j));
+                            // Row i0 + 4 + j % 4, one line of it per j.
+                            prefetch(ahead.wrapping_add((j % 4) * nh * n + 4 * (j / 4)));
                             let o = &mut o[i0..i0 + 4];
                             o[0] = r0[j];
                             o[1] = r1[j];
@@ -231,11 +264,11 @@ impl RealFft3 {
                         }
                     }
                     for i in blocked..n {
-                        for (o, v) in out.chunks_exact_mut(n).zip(r(i)) {
+                        for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
                             o[i] = *v;
                         }
                     }
-                    fwd.process_with_scratch(out, &mut scratch[n * half..]);
+                    fwd.process_outofplace_with_scratch(tile, out, fft_scratch);
                     if let Some([a, b]) = &others {
                         // SAFETY: plane m of each, for this task's own m only.
                         let (a, b) = unsafe { (a.row(m * n * n, n * n), b.row(m * n * n, n * n)) };
@@ -271,15 +304,21 @@ impl RealFft3 {
             .for_each(|(group, (sps, scratch))| {
                 for (k, sp) in sps.chunks_exact_mut(n * n).enumerate() {
                     let m = group * g + k;
-                    inv.process_with_scratch(sp, &mut scratch[n * half..]);
+                    inv.process_with_scratch(sp, &mut scratch[n * half + n * n..]);
                     // SAFETY: rows (i, m) of work for this task's own m
                     // only (different tasks have different m), each row
                     // dropped before it is taken again.
                     let w = |i: usize| unsafe { work.row((i * nh + m) * n, n) };
+                    let next = sp.as_ptr().wrapping_add(n * n);
                     let blocked = n - n % 4;
                     for i0 in (0..blocked).step_by(4) {
                         let (w0, w1, w2, w3) = (w(i0), w(i0 + 1), w(i0 + 2), w(i0 + 3));
+                        let ahead = work.0.wrapping_add(((i0 + 4) * nh + m) * n).cast_const();
                         for (j, s) in sp.chunks_exact(n).enumerate() {
+                            // The next plane, which the next x transforms
+                            // read from memory.
+                            prefetch(next.wrapping_add(i0 * n + 4 * j));
+                            prefetch(ahead.wrapping_add((j % 4) * nh * n + 4 * (j / 4)));
                             let s = &s[i0..i0 + 4];
                             w0[j] = s[0];
                             w1[j] = s[1];
@@ -301,14 +340,26 @@ impl RealFft3 {
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, ((outs, planes), scratch))| {
-                let (lines, fft_scratch) = scratch.split_at_mut(n * half);
+                let (lines, rest) = scratch.split_at_mut(n * half);
+                let fft_scratch = &mut rest[n * n..];
                 for (k, (out, plane)) in outs
                     .chunks_exact_mut(n * n)
                     .zip(planes.chunks_exact_mut(nh * n))
                     .enumerate()
                 {
                     inv.process_with_scratch(plane, fft_scratch);
+                    // The real plane the z transforms write.
+                    let dest = out.as_ptr().cast::<C64>();
+                    let per_j = (n * half).div_ceil(4 * n);
+                    let next = plane.as_ptr().wrapping_add(nh * n);
+                    let next_per_j = (nh * n).div_ceil(4 * n);
                     for (j, z) in lines.chunks_exact_mut(half).enumerate() {
+                        for l in j * per_j..(j + 1) * per_j {
+                            prefetch(dest.wrapping_add(4 * l));
+                        }
+                        for l in j * next_per_j..(j + 1) * next_per_j {
+                            prefetch(next.wrapping_add(4 * l));
+                        }
                         c2r_twiddle_pass(&plane[j..], tw, z, n);
                     }
                     half_inv.process_outofplace_with_scratch(lines, as_complex(out), fft_scratch);
@@ -372,6 +423,20 @@ fn c2r_twiddle_pass(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
         let doubled = c + c;
         z[nh / 2] = doubled.conj();
     }
+}
+
+/// Asks for the cache line at `p` in L2 ahead of a write (a hint only; no
+/// value changes; past the end of a buffer it is harmless).
+#[inline(always)]
+fn prefetch(p: *const C64) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and reads nothing into the program.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+        _mm_prefetch::<_MM_HINT_T1>(p.cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 #[cfg(test)]
@@ -516,7 +581,15 @@ mod tests {
 
     #[test]
     fn batched_transforms_are_bit_identical_to_realfft_line_by_line() {
-        for (n, threads) in [(8, 1), (10, 2), (16, 1), (18, 2), (32, 2), (64, 1)] {
+        for (n, threads) in [
+            (8, 1),
+            (10, 2),
+            (16, 1),
+            (18, 2),
+            (32, 2),
+            (64, 1),
+            (128, 2),
+        ] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
