@@ -11,7 +11,9 @@ one process) and then times the same number of FFTW r2c/c2r pairs
 (FFTW_MEASURE plans, one thread, 64-byte aligned arrays, no normalisation),
 so both see the same machine state. Printed per grid and direction: minimum
 and median over all samples, and the median over rounds of the paired ratio
-ibrod / FFTW of the round minimums.
+ibrod / FFTW of the round minimums. With `--baseline EXE` each round first
+runs that other ibrod binary too (e.g. a build from before a change), and its
+rows are printed beside, with the median paired ratio ibrod / baseline.
 """
 
 import argparse
@@ -90,6 +92,7 @@ def main():
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--reps", type=int, default=10, help="transform pairs per round")
     p.add_argument("--ibrod", default=str(ROOT / "target" / "release" / "ibrod"))
+    p.add_argument("--baseline", help="another ibrod binary timed in the same rounds")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     args = p.parse_args()
     ensure_pyfftw()
@@ -99,10 +102,18 @@ def main():
     results = []
     for n in [int(g) for g in args.grid.split(",")]:
         reps = args.reps if n <= 64 else max(3, args.reps // 2)
-        samples = {k: [] for k in ("ibrod_f", "ibrod_i", "fftw_f", "fftw_i")}
+        samples = {k: [] for k in ("ibrod_f", "ibrod_i", "fftw_f", "fftw_i", "base_f", "base_i")}
         ratios = {"forward": [], "inverse": []}
+        vs_base = {"forward": [], "inverse": []}
         for _ in range(args.rounds):
+            if args.baseline:
+                bf, bi = ibrod_times(args.baseline, n, reps)
+                samples["base_f"] += bf
+                samples["base_i"] += bi
             f, i = ibrod_times(args.ibrod, n, reps)
+            if args.baseline:
+                vs_base["forward"].append(min(f) / min(bf))
+                vs_base["inverse"].append(min(i) / min(bi))
             g, j = fftw_times(n, reps, plans)
             samples["ibrod_f"] += f
             samples["ibrod_i"] += i
@@ -120,6 +131,13 @@ def main():
                 "ratio_of_minimums": min(a) / min(b),
                 "median_paired_ratio": statistics.median(ratios[d]),
             }
+            if args.baseline:
+                c = samples["base_" + k]
+                row[d].update({
+                    "baseline_min_ms": min(c), "baseline_median_ms": statistics.median(c),
+                    "baseline_ratio_of_minimums": min(c) / min(b),
+                    "median_paired_ratio_vs_baseline": statistics.median(vs_base[d]),
+                })
         results.append(row)
         if not args.json:
             for d in ("forward", "inverse"):
@@ -132,6 +150,13 @@ def main():
                     f"  ({args.rounds} rounds × {reps})",
                     flush=True,
                 )
+                if args.baseline:
+                    print(
+                        f"{n}³ {d:<7}  baseline min {r['baseline_min_ms']:.3f} ms median {r['baseline_median_ms']:.3f} ms"
+                        f"  baseline/FFTW of minimums {r['baseline_ratio_of_minimums']:.2f};"
+                        f" ibrod/baseline median paired {r['median_paired_ratio_vs_baseline']:.2f}",
+                        flush=True,
+                    )
     if args.json:
         print(json.dumps(results, indent=2))
 
