@@ -458,6 +458,8 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
             "--set",
             "fluid.grid=16",
             "--set",
+            "kernel.width=0.625",
+            "--set",
             "rod.points=30",
             "--steps",
             "0.02,0.01,0.005",
@@ -485,4 +487,55 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
             s["scheme"]
         );
     }
+}
+
+#[test]
+fn converge_with_kernel_cells_shrinks_the_kernel_with_the_grid() {
+    // 16³ → 32³: with --kernel-cells 1 the finer level runs c = 0.3125 cm,
+    // with the width fixed it keeps 0.625 cm; the differences must differ.
+    let dir = common::tempdir();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "converge",
+            "convergence",
+            "--set",
+            "fluid.grid=16",
+            "--set",
+            "kernel.width=0.625",
+            "--set",
+            "rod.points=30",
+            "--grids",
+            "16,32",
+            "--time",
+            "0.02",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = ibrod(dir.path(), &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let study = if v["schemes"].is_array() {
+            v["schemes"][0].clone()
+        } else {
+            v
+        };
+        (
+            study["kernel_cells"].clone(),
+            study["differences"][0]["total"]
+                .as_f64()
+                .expect("one difference"),
+        )
+    };
+    let (fixed_cells, fixed) = run(&[]);
+    let (cells, follows) = run(&["--kernel-cells", "1"]);
+    assert_eq!(fixed_cells, serde_json::Value::Null);
+    assert_eq!(cells, serde_json::json!(1));
+    assert!(
+        (follows - fixed).abs() > 1e-6 * fixed.abs(),
+        "the finer level kept the coarse kernel: {follows} vs {fixed}"
+    );
 }

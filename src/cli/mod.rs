@@ -88,7 +88,7 @@ it relaxes when it ends straight, ring or helix. Bisection stops when hi - lo <=
     /// Grid-convergence test: L2 norms of velocity differences between successive grids (paper §III).
     #[command(
         after_help = "Examples:\n  ibrod converge convergence --grids 32,64,128\n  ibrod converge convergence --grids 32,64,128 --schemes euler,midpoint --plot wp.png\n  ibrod converge loop --steps 0.01,0.005,0.0025,0.00125 --schemes euler,midpoint --time 1\n  ibrod converge convergence --grids 64,128,256 --time 0.28 --json\n\n\
-Each refinement doubles fluid.grid and rod.points and halves time.step relative to the scene; kernel.width stays fixed in cm.\n\
+Each refinement doubles fluid.grid and rod.points and halves time.step relative to the scene; kernel.width stays fixed in cm (or c = K h on every grid with --kernel-cells K).\n\
 The finer field is restricted to the coarser grid's points (every second point) and compared in the discrete L2 norm."
     )]
     Converge(ConvergeArgs),

@@ -165,6 +165,10 @@ pub struct ConvergeArgs {
     /// Plot the error of each grid (its difference to the next finer one) against its wall time.
     #[arg(long, value_name = "PNG")]
     plot: Option<PathBuf>,
+    /// Kernel width c = K h on every grid (it shrinks with the grid) instead
+    /// of the scene's width fixed in cm.
+    #[arg(long, value_name = "K")]
+    kernel_cells: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -438,6 +442,7 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         steps: args.steps,
         time: args.time,
         schemes: args.schemes,
+        kernel_cells: args.kernel_cells,
     };
     let json = args.json;
     let results = ibrod::study::converge::converge_schemes(&opts, &mut |g| {

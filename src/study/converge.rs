@@ -30,6 +30,10 @@ pub struct ConvergeOptions {
     /// Time-stepping schemes to compare, each a whole study (`time.scheme`
     /// values; empty: the scene's own).
     pub schemes: Vec<String>,
+    /// `Some(K)`: the kernel width is `c = K h` on every grid (it shrinks
+    /// with h, the usual IB refinement); `None`: `c` stays fixed in cm, the
+    /// scene's (the paper's test).
+    pub kernel_cells: Option<usize>,
 }
 
 /// One grid's run.
@@ -75,8 +79,10 @@ pub struct ConvergeResult {
     pub scheme: &'static str,
     /// Comparison time, s.
     pub time: f64,
-    /// Kernel width, cm.
+    /// Kernel width, cm (of the first level when it follows the grid).
     pub kernel_width: f64,
+    /// `Some(K)` when the kernel width is `K h` on every grid.
+    pub kernel_cells: Option<usize>,
     /// The runs.
     pub runs: Vec<GridRun>,
     /// Successive differences (`differences[i]` compares `runs[i]` with `runs[i + 1]`).
@@ -115,8 +121,13 @@ impl ConvergeResult {
             )
         } else {
             format!(
-                "convergence of scheme {} at t = {} s, kernel width c = {} cm fixed; finer grid restricted to every second point\n",
-                self.scheme, self.time, self.kernel_width
+                "convergence of scheme {} at t = {} s, kernel width {}; finer grid restricted to every second point\n",
+                self.scheme,
+                self.time,
+                match self.kernel_cells {
+                    Some(k) => format!("c = {k}h on every grid"),
+                    None => format!("c = {} cm fixed", self.kernel_width),
+                }
             )
         };
         let level = |grid: usize, dt: f64| {
@@ -181,7 +192,7 @@ impl ConvergeResult {
     /// The result as JSON.
     pub fn json(&self) -> Value {
         json!({
-            "scheme": self.scheme, "temporal": self.temporal, "time": self.time, "kernel_width": self.kernel_width,
+            "scheme": self.scheme, "temporal": self.temporal, "time": self.time, "kernel_width": self.kernel_width, "kernel_cells": self.kernel_cells,
             "runs": self.runs.iter().map(|r| json!({"grid": r.grid, "points": r.points, "dt": r.dt,
                 "steps": r.steps, "time": r.time, "wall_seconds": r.wall_seconds})).collect::<Vec<_>>(),
             "differences": self.differences.iter().map(|d| json!({"coarse": d.coarse, "fine": d.fine,
@@ -294,6 +305,13 @@ pub fn converge(
             ));
         }
     }
+    if o.kernel_cells == Some(0) {
+        return Err(StudyError::BadFlag {
+            flag: "--kernel-cells".into(),
+            value: "0".into(),
+            allowed: "a whole number of cells, at least 1".into(),
+        });
+    }
     let mut base = Scene::load(&o.scene)?;
     for a in &o.sets {
         base.set(a)?;
@@ -340,7 +358,11 @@ pub fn converge(
         s.set(&format!("fluid.grid={n}"))?;
         s.set(&format!("rod.points={m}"))?;
         s.set(&format!("time.step={dt:e}"))?;
-        s.set(&format!("kernel.width={c}"))?;
+        let width = match o.kernel_cells {
+            Some(k) => k as f64 * reference.model.grid.side / n as f64,
+            None => c,
+        };
+        s.set(&format!("kernel.width={width}"))?;
         let scene = s.validate()?;
         let opts = RunOptions {
             until: Some(time),
@@ -389,7 +411,13 @@ pub fn converge(
     Ok(ConvergeResult {
         scheme: reference.model.scheme.name(),
         time,
-        kernel_width: c,
+        kernel_width: match o.kernel_cells {
+            Some(k) => {
+                k as f64 * reference.model.grid.side / o.grids.first().map_or(n0, |&g| g as f64)
+            }
+            None => c,
+        },
+        kernel_cells: o.kernel_cells,
         runs,
         differences,
         temporal,

@@ -1,0 +1,172 @@
+//! The runs behind the rows: one scene run with the mode's settings, a
+//! critical-twist bisection, and the short texts the rows share.
+
+use super::*;
+
+/// Records the energies of every step.
+#[derive(Default)]
+pub(super) struct EnergyTrace {
+    /// `(t, elastic, bend)`.
+    samples: Vec<(f64, f64, f64)>,
+}
+
+impl Recorder for EnergyTrace {
+    fn begin(&mut self, _: &RunInfo) -> Result<(), RecordError> {
+        Ok(())
+    }
+    fn record(&mut self, f: &Frame) -> Result<(), RecordError> {
+        if f.scalars {
+            self.samples
+                .push((f.time, f.energies.elastic.total(), f.energies.elastic.bend));
+        }
+        Ok(())
+    }
+    fn finish(&mut self, _: &RunEnd) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// A finished run with what the rows post-process.
+pub(super) struct Run {
+    pub(super) summary: RunSummary,
+    /// Rest length L, cm.
+    pub(super) length: f64,
+    pub(super) positions: Vec<DVec3>,
+    pub(super) start_elastic: f64,
+    pub(super) trace: Vec<(f64, f64, f64)>,
+    pub(super) command: String,
+}
+
+pub(super) fn run(
+    st: &Settings,
+    preset: &str,
+    extra: &[String],
+    until: f64,
+    trace: bool,
+) -> Result<Run, StudyError> {
+    let mut scene = Scene::load(preset)?;
+    let mut all = st.sets();
+    all.extend(extra.iter().cloned());
+    for a in &all {
+        scene.set(a)?;
+    }
+    let scene = scene.validate()?;
+    let opts = RunOptions {
+        until: Some(until),
+        ..Default::default()
+    };
+    let ((summary, positions, start_elastic, tr), dt) = with_step_halving(&scene, |sc| {
+        let mut sim = simulation(sc, &opts)?;
+        sim.streams = Streams::none();
+        sim.track_writhe = false;
+        let start_elastic = sim.model.elastic_energy().total();
+        let mut tr = EnergyTrace::default();
+        let summary = if trace {
+            sim.run(&run_info(sc), &mut [&mut tr], None)?
+        } else {
+            sim.run(&run_info(sc), &mut [], None)?
+        };
+        Ok((
+            summary,
+            sim.model.rod().positions.clone(),
+            start_elastic,
+            tr,
+        ))
+    })?;
+    if dt != scene.time_step {
+        if let TimeStep::Fixed(dt) = dt {
+            all.push(format!("time.step={dt}"));
+        }
+    }
+    let command = format!(
+        "ibrod run {preset} {} --until {until}",
+        all.iter()
+            .map(|a| format!("--set '{a}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    Ok(Run {
+        summary,
+        length: scene.model.geometry.length,
+        positions,
+        start_elastic,
+        trace: tr.samples,
+        command,
+    })
+}
+
+pub(super) fn twist_set(tau_over_pi: f64) -> String {
+    format!("rod.twist={}pi", clean_number(tau_over_pi))
+}
+
+pub(super) fn bisect(
+    st: &Settings,
+    kappa: f64,
+    mu: f64,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    extra: &[String],
+) -> Result<(CriticalResult, String), StudyError> {
+    let mut sets = st.sets();
+    sets.extend(st.viscous_sets(mu));
+    sets.extend(extra.iter().cloned());
+    let until = st.end_for(mu);
+    let o = CriticalOptions {
+        scene: "straight".into(),
+        kappa,
+        viscosity: mu,
+        lo,
+        hi,
+        tol,
+        sets: sets.clone(),
+        until: Some(until),
+        ..Default::default()
+    };
+    let r = critical_twist(&o, &mut |_| {})?;
+    let cmd = format!(
+        "ibrod critical-twist --kappa {kappa} --viscosity {mu} --lo {lo}pi --hi {hi}pi --tol {tol}pi {} --until {until}",
+        sets.iter()
+            .map(|a| format!("--set '{a}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    Ok((r, cmd))
+}
+
+pub(super) fn tc_text(r: &CriticalResult) -> String {
+    match (r.bracket, &r.note) {
+        (Some((l, h)), _) => format!("τc = {:.3}π [{:.3}π, {:.3}π]", 0.5 * (l + h), l, h),
+        (None, Some(n)) => format!("τc not bracketed ({n})"),
+        _ => "τc ?".into(),
+    }
+}
+
+/// `, settled at 412 s` / `, not settled by 1000 s` for a run with a
+/// settle criterion; empty otherwise.
+pub(super) fn settle_text(s: &RunSummary) -> String {
+    match s.settled {
+        Some(true) => format!(", settled at {:.0} s", s.time),
+        Some(false) => format!(", not settled by {:.0} s", s.time),
+        None => String::new(),
+    }
+}
+
+pub(super) fn sites_text(s: &RunSummary) -> String {
+    let v: Vec<String> = s
+        .contacts
+        .iter()
+        .map(|c| format!("{}-{}", c.first, c.second))
+        .collect();
+    format!(
+        "{} ({} site{}{})",
+        s.shape,
+        s.contacts.len(),
+        if s.contacts.len() == 1 { "" } else { "s" },
+        if v.is_empty() {
+            String::new()
+        } else {
+            format!(" at {}", v.join(","))
+        }
+    )
+}
