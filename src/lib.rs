@@ -21,6 +21,7 @@ pub mod rod;
 pub mod scene;
 pub mod simulation;
 pub mod stability;
+pub mod stream;
 pub mod study;
 #[cfg(test)]
 mod testing;

@@ -9,6 +9,7 @@ use ibrod::playback::read_recording;
 use ibrod::record::mcap_log::TOPIC_SCENE;
 use ibrod::record::names;
 use ibrod::scene::Scene;
+use ibrod::stream::Quantity;
 use ibrod::study::ring::run_ring;
 use ibrod::study::{run_scene, RunOptions};
 use serde_json::Value;
@@ -50,9 +51,12 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
         }
         assert_eq!(rec.scalars.len(), 7);
         for r in &rec.scalars {
-            let d = r.diagnostics;
-            let (lk, wr) = (d.linking.expect("linking"), d.writhe.expect("writhe"));
-            assert!((lk - (d.twist + wr)).abs() < 1e-12);
+            let (lk, wr, tw) = (
+                r.get(Quantity::Linking).expect("linking"),
+                r.get(Quantity::Writhe).expect("writhe"),
+                r.get(Quantity::Twist).expect("twist"),
+            );
+            assert!((lk - (tw + wr)).abs() < 1e-12);
             // The discrete twist Σ ΔD1·D2 of p turns over M segments is
             // about p (1 - (πp/M)²/6): 4.87 for p = 5, M = 40.
             assert!((lk - 4.87).abs() < 0.02, "Lk = {lk}");

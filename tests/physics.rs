@@ -5,10 +5,17 @@ use glam::DVec3;
 use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::Energies;
 use ibrod::record::{Recorder, RunInfo, Streams};
 use ibrod::rod::RodMaterial;
 use ibrod::simulation::{RunSummary, Simulation, StopCriteria, TimeStep};
+use ibrod::stream::{Quantity, ScalarRow};
 use std::f64::consts::PI;
+
+/// The energies of a row the memory recorder kept (all streams are on).
+fn energies(r: &ScalarRow) -> Energies {
+    r.energies().expect("energies recorded")
+}
 
 fn config32(curvature: f64, twist: f64) -> ModelConfig {
     ModelConfig {
@@ -100,10 +107,13 @@ fn a_stress_free_rod_stays_straight() {
     let worst = mem
         .scalars
         .iter()
-        .map(|r| r.diagnostics.max_curvature)
+        .map(|r| {
+            r.get(Quantity::MaxCurvature)
+                .expect("max curvature recorded")
+        })
         .fold(0.0, f64::max);
     assert!(worst < 1e-3, "max curvature over the run {worst}");
-    let e0 = mem.scalars[0].energies.total();
+    let e0 = energies(&mem.scalars[0]).total();
     let e1 = summary.energies.total();
     assert!(e1 < 2e-2 * e0, "energy {e0} -> {e1}");
 }
@@ -174,7 +184,7 @@ fn energy_is_dissipated_by_a_relaxing_rod() {
         ..config32(1.5, PI)
     };
     let (_, mem, _) = run(config, 0.02, 3.0);
-    let totals: Vec<f64> = mem.scalars.iter().map(|r| r.energies.total()).collect();
+    let totals: Vec<f64> = mem.scalars.iter().map(|r| energies(r).total()).collect();
     for w in totals.windows(2) {
         assert!(
             w[1] <= w[0] * (1.0 + 1e-9) + 1e-12,
@@ -290,7 +300,7 @@ fn midpoint_keeps_the_elastic_energy_of_the_loop_falling() {
         let e: Vec<f64> = mem
             .scalars
             .iter()
-            .map(|r| r.energies.elastic.total())
+            .map(|r| energies(r).elastic.total())
             .collect();
         let up: Vec<f64> = e
             .windows(2)

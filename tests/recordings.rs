@@ -14,6 +14,7 @@ use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
 use ibrod::record::{names, open_recorder, Format, Recorder, RunInfo, Streams};
 use ibrod::simulation::{Simulation, StopCriteria, TimeStep};
+use ibrod::stream::{Quantity, FIELDS};
 use serde_json::Value;
 use std::path::Path;
 
@@ -116,10 +117,9 @@ fn check_against_memory(mem: &MemoryRecorder, rec: &Recording, tol: f64) {
             b.time
         );
         assert_eq!(
-            a.energies, b.energies,
-            "{what}: energies are f64 in both formats"
+            a.values, b.values,
+            "{what}: energies and diagnostics are f64 in both formats"
         );
-        assert_eq!(a.diagnostics, b.diagnostics, "{what}: diagnostics");
     }
     // Geometry every 3 steps plus first and last.
     let steps: Vec<u64> = rec.geometry.iter().map(|g| g.step).collect();
@@ -193,17 +193,12 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     check_against_memory(&mem, &mcap, 0.0);
     check_against_memory(&mem, &rrd, 2e-6);
 
-    let mut entities: Vec<String> = names::ENERGIES
+    // An open rod has no linking number (closed rods only).
+    let mut entities: Vec<String> = FIELDS
         .iter()
-        .map(|n| format!("energy/{n}"))
+        .filter(|f| !f.closed_only)
+        .map(|f| f.path.to_string())
         .collect();
-    entities.extend(
-        names::DIAGNOSTICS
-            .iter()
-            // An open rod has no linking number (closed rods only).
-            .filter(|n| **n != "linking")
-            .map(|n| format!("diagnostics/{n}")),
-    );
     entities.extend(
         [
             names::CENTERLINE,
@@ -213,7 +208,6 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
             "box",
             "scene",
             "ibrod",
-            "time/step",
         ]
         .map(String::from),
     );
@@ -348,7 +342,11 @@ fn only_the_chosen_streams_are_recorded() {
         assert_eq!(rec.scalars.len(), 11);
         assert_eq!(rec.geometry.len(), 5);
         assert!(rec.ribbons.is_empty());
-        assert!(rec.scalars.iter().all(|r| r.diagnostics.writhe.is_none()));
+        assert!(rec
+            .scalars
+            .iter()
+            .all(|r| r.get(Quantity::Writhe).is_none() && r.get(Quantity::Twist).is_none()));
+        assert!(rec.scalars.iter().all(|r| r.energies().is_some()));
     }
     assert!(
         !rrd.channels

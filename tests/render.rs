@@ -6,15 +6,15 @@
 mod common;
 
 use glam::{DMat3, DVec3};
-use ibrod::diagnostics::{Diagnostics, Shape};
-use ibrod::record::memory::{GeometryFrame, ScalarRow};
-use ibrod::record::Energies;
+use ibrod::diagnostics::Shape;
+use ibrod::record::{Energies, Streams};
 use ibrod::render::{
     caption_lines, plot_energy, plot_lines, render_frame, render_frame_with, render_rods,
     write_gif, Axes, Camera, Image, LegendPos, LineStyle, Marker, Plot, RenderError, RenderStyle,
     Rgb, Series, View, ViewPreset,
 };
 use ibrod::rod::ElasticEnergy;
+use ibrod::stream::{GeometryFrame, Sample, ScalarRow};
 use std::f64::consts::TAU;
 use std::fs::File;
 use std::io::BufReader;
@@ -422,12 +422,11 @@ fn rows(n: usize) -> Vec<ScalarRow> {
             } else {
                 1e-4 * (t / 0.01) * (-t / 0.01).exp()
             };
-            ScalarRow {
-                step: i as u64,
-                time: t,
+            let sample = Sample {
                 energies: Energies { elastic, kinetic },
-                diagnostics: Diagnostics::default(),
-            }
+                ..Default::default()
+            };
+            ScalarRow::of(i as u64, t, &sample, &Streams::default(), false)
         })
         .collect()
 }
@@ -451,7 +450,9 @@ fn energy_plot_draws_the_total_curve() {
         };
         let plot = Plot::new(&series, &axes);
         let r = &data[40];
-        let (x, y) = plot.to_pixel(r.time, r.energies.total()).expect("positive");
+        let (x, y) = plot
+            .to_pixel(r.time, r.energies().expect("energies").total())
+            .expect("positive");
         let dark = rows_with(&img, x as i64, [0, 0, 0]);
         assert!(
             dark.iter().any(|d| (*d as f64 - y).abs() < 3.0),

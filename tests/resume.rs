@@ -336,7 +336,8 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
     assert_eq!(joined.scalars.len(), whole.scalars.len());
     for (a, b) in joined.scalars.iter().zip(&whole.scalars) {
         assert_eq!(a.step, b.step);
-        assert_eq!(a.energies, b.energies, "step {}", a.step);
+        assert_eq!(a.energies(), b.energies(), "step {}", a.step);
+        assert!(a.energies().is_some());
     }
     let steps =
         |r: &ibrod::playback::Recording| r.geometry.iter().map(|g| g.step).collect::<Vec<_>>();

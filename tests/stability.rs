@@ -45,7 +45,7 @@ fn extreme(sets: &[&str], until: f64) -> Result<f64, String> {
         );
         for row in &rec.scalars {
             assert!(
-                row.energies.series().iter().all(|v| v.is_finite()),
+                row.energies().is_some() && row.recorded().all(|(_, v)| v.is_finite()),
                 "{sets:?}: non-finite energy recorded"
             );
         }

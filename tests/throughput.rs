@@ -6,6 +6,7 @@ use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::Recorder;
 use ibrod::scene::{Scene, ValidScene};
 use ibrod::simulation::RunSummary;
+use ibrod::stream::Quantity;
 use ibrod::study::{run_info, simulation, RunOptions};
 
 fn scene(preset: &str, sets: &[&str]) -> ValidScene {
@@ -74,18 +75,18 @@ fn the_topology_is_evaluated_at_the_geometry_cadence_only() {
     let with: Vec<u64> = mem
         .scalars
         .iter()
-        .filter(|r| r.diagnostics.writhe.is_some())
+        .filter(|r| r.get(Quantity::Writhe).is_some())
         .map(|r| r.step)
         .collect();
     assert_eq!(with, [0, 10, 20, 26], "steps with a writhe");
     assert!(mem
         .scalars
         .iter()
-        .all(|r| r.diagnostics.writhe.is_some() == r.diagnostics.contact_sites.is_some()));
+        .all(|r| r.get(Quantity::Writhe).is_some() == r.get(Quantity::ContactSites).is_some()));
     let extreme = mem
         .scalars
         .iter()
-        .filter_map(|r| r.diagnostics.writhe)
+        .filter_map(|r| r.get(Quantity::Writhe))
         .fold(0.0f64, |e, w| if w.abs() > e.abs() { w } else { e });
     assert_eq!(summary.extreme_writhe, Some(extreme));
 }

@@ -141,7 +141,7 @@ pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
 
 /// Shape class of a recorded frame, from its contacts and curvature.
 fn frame_shape(
-    frame: &ibrod::record::memory::GeometryFrame,
+    frame: &ibrod::stream::GeometryFrame,
     spacing: f64,
     width: f64,
     closed: bool,
@@ -217,7 +217,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         height: args.height,
     };
     let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
-    let caption = |f: &ibrod::record::memory::GeometryFrame| {
+    let caption = |f: &ibrod::stream::GeometryFrame| {
         caption_lines(
             &rec.scene_name,
             f,
@@ -226,7 +226,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         )
     };
     // A closed rod is drawn with its closing segment M-1 → 0.
-    let drawn = |f: &ibrod::record::memory::GeometryFrame| {
+    let drawn = |f: &ibrod::stream::GeometryFrame| {
         if rec.closed {
             f.with_closing_segment()
         } else {

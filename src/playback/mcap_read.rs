@@ -2,15 +2,12 @@
 //! `/energy`, `/diagnostics` and the `scene` metadata record.
 
 use super::{Recording, RibbonFrame};
-use crate::diagnostics::Diagnostics;
 use crate::error::RecordError;
 use crate::record::mcap_log::{
-    DiagnosticsMessage, EnergyMessage, RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY,
-    TOPIC_SCENE, TOPIC_STATE,
+    RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
 };
-use crate::record::memory::{GeometryFrame, ScalarRow};
-use crate::record::{names, Energies, Format};
-use crate::rod::ElasticEnergy;
+use crate::record::{names, Format};
+use crate::stream::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use glam::{DMat3, DVec3};
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
@@ -38,11 +35,39 @@ fn malformed(path: &Path, reason: impl std::fmt::Display) -> RecordError {
     }
 }
 
-#[derive(Default)]
-struct Row {
-    time: f64,
-    energy: Option<EnergyMessage>,
-    diagnostics: Option<DiagnosticsMessage>,
+/// Fills `rows` from one `/energy` or `/diagnostics` message: each field of
+/// `topic` in [`FIELDS`] found under its key.
+fn read_scalars(
+    path: &Path,
+    topic: Topic,
+    name: &str,
+    data: &[u8],
+    rows: &mut BTreeMap<u64, ScalarRow>,
+) -> Result<(), RecordError> {
+    let m: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(data).map_err(|e| malformed(path, format!("{name}: {e}")))?;
+    let (Some(step), Some(time)) = (
+        m.get("step").and_then(|v| v.as_u64()),
+        m.get("time").and_then(|v| v.as_f64()),
+    ) else {
+        return Err(malformed(
+            path,
+            format!("{name}: a message without step and time"),
+        ));
+    };
+    let row = rows
+        .entry(step)
+        .or_insert_with(|| ScalarRow::new(step, time));
+    row.time = time;
+    for f in FIELDS.iter().filter(|f| f.topic == topic) {
+        if let Some(v) = m.get(f.name) {
+            let v = v
+                .as_f64()
+                .ok_or_else(|| malformed(path, format!("{name}: `{}` is not a number", f.name)))?;
+            row.set(f.quantity, Some(v));
+        }
+    }
+    Ok(())
 }
 
 /// Like [`read`], from the file's bytes.
@@ -62,7 +87,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     let mut topics: HashMap<u16, String> = HashMap::new();
     let mut seen_topics: BTreeSet<String> = BTreeSet::new();
     let mut geometry: BTreeMap<u64, GeometryFrame> = BTreeMap::new();
-    let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
+    let mut rows: BTreeMap<u64, ScalarRow> = BTreeMap::new();
     let mut ribbons: BTreeMap<u64, Vec<DVec3>> = BTreeMap::new();
     let mut stamps: HashMap<u64, u64> = HashMap::new(); // ns -> step, for /rod messages
     let mut scene_updates: Vec<(u64, Vec<u8>)> = Vec::new();
@@ -139,19 +164,15 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                     }
                     TOPIC_SCENE => scene_updates.push((header.log_time, data.into_owned())),
                     TOPIC_ENERGY => {
-                        let m: EnergyMessage = serde_json::from_slice(&data)
-                            .map_err(|e| malformed(path, format!("{TOPIC_ENERGY}: {e}")))?;
-                        let row = rows.entry(m.step).or_default();
-                        row.time = m.time;
-                        row.energy = Some(m);
+                        read_scalars(path, Topic::Energy, TOPIC_ENERGY, &data, &mut rows)?
                     }
-                    TOPIC_DIAGNOSTICS => {
-                        let m: DiagnosticsMessage = serde_json::from_slice(&data)
-                            .map_err(|e| malformed(path, format!("{TOPIC_DIAGNOSTICS}: {e}")))?;
-                        let row = rows.entry(m.step).or_default();
-                        row.time = m.time;
-                        row.diagnostics = Some(m);
-                    }
+                    TOPIC_DIAGNOSTICS => read_scalars(
+                        path,
+                        Topic::Diagnostics,
+                        TOPIC_DIAGNOSTICS,
+                        &data,
+                        &mut rows,
+                    )?,
                     _ => {}
                 }
             }
@@ -194,40 +215,6 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         .into_iter()
         .map(|(step, vertices)| RibbonFrame { step, vertices })
         .collect();
-    rec.scalars = rows
-        .into_iter()
-        .map(|(step, row)| {
-            let energies = row
-                .energy
-                .map(|e| Energies {
-                    elastic: ElasticEnergy {
-                        bend: e.bend,
-                        twist: e.twist,
-                        shear: e.shear,
-                        stretch: e.stretch,
-                    },
-                    kinetic: e.kinetic,
-                })
-                .unwrap_or_default();
-            let d = row.diagnostics.unwrap_or_default();
-            let diagnostics = Diagnostics {
-                twist: d.twist.unwrap_or(0.0),
-                excess_twist: d.excess_twist.unwrap_or(0.0),
-                writhe: d.writhe,
-                contact_sites: d.contact_sites,
-                orthonormality_error: d.orthonormality_error.unwrap_or(0.0),
-                stretch_error: d.stretch_error.unwrap_or(0.0),
-                tangent_misalignment: d.tangent_misalignment.unwrap_or(0.0),
-                max_curvature: d.max_curvature.unwrap_or(0.0),
-                linking: d.linking,
-            };
-            ScalarRow {
-                step,
-                time: row.time,
-                energies,
-                diagnostics,
-            }
-        })
-        .collect();
+    rec.scalars = rows.into_values().collect();
     Ok(rec)
 }

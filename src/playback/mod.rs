@@ -1,7 +1,7 @@
 //! Reading recordings back (both formats) and `ibrod inspect`.
 //!
 //! [`read_recording`] turns a `.rrd` or `.mcap` file into one [`Recording`]
-//! (reusing the memory recorder's row types); [`inspect`] renders the text
+//! (of the row and frame types of [`crate::stream`]); [`inspect`] renders the text
 //! (or JSON) that `ibrod inspect FILE` prints. A file without its footer,
 //! as left by a killed run, reads as far as it goes and is reported with
 //! `truncated: true`, not as an error.
@@ -10,8 +10,8 @@ pub mod mcap_read;
 pub mod rrd_read;
 
 use crate::error::RecordError;
-use crate::record::memory::{GeometryFrame, ScalarRow};
-use crate::record::{names, Format};
+use crate::record::Format;
+use crate::stream::{GeometryFrame, Group, ScalarRow, Topic, FIELDS};
 use glam::DVec3;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -370,10 +370,9 @@ fn summary_text(out: &mut String, rec: &Recording) {
         rec.channels.join(", ")
     );
     if let Some(last) = rec.scalars.last() {
-        let e = last.energies.series();
         let _ = write!(out, "energies at step {}:", last.step);
-        for (name, v) in names::ENERGIES.iter().zip(e) {
-            let _ = write!(out, " {name}={v:.6e}");
+        for (f, v) in last.recorded().filter(|(f, _)| f.group == Group::Energies) {
+            let _ = write!(out, " {}={v:.6e}", f.name);
         }
         let _ = writeln!(out);
     }
@@ -413,24 +412,17 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
     match rec.scalar_row(f.step) {
         Some(r) => {
             let _ = write!(out, "energies:");
-            for (name, v) in names::ENERGIES.iter().zip(r.energies.series()) {
-                let _ = write!(out, " {name}={v:.9e}");
+            for (f, v) in r.recorded().filter(|(f, _)| f.group == Group::Energies) {
+                let _ = write!(out, " {}={v:.9e}", f.name);
             }
             let _ = writeln!(out);
-            let d = r.diagnostics;
-            let _ = write!(
-                out,
-                "diagnostics: twist={:.9e} excess_twist={:.9e} orthonormality_error={:.3e} stretch_error={:.3e} tangent_misalignment={:.3e} max_curvature={:.6e}",
-                d.twist, d.excess_twist, d.orthonormality_error, d.stretch_error, d.tangent_misalignment, d.max_curvature
-            );
-            if let Some(w) = d.writhe {
-                let _ = write!(out, " writhe={w:.9e}");
-            }
-            if let Some(l) = d.linking {
-                let _ = write!(out, " linking={l:.9e}");
-            }
-            if let Some(c) = d.contact_sites {
-                let _ = write!(out, " contact_sites={c}");
+            let _ = write!(out, "diagnostics:");
+            for (f, v) in r.recorded().filter(|(f, _)| f.group != Group::Energies) {
+                if f.integer {
+                    let _ = write!(out, " {}={v}", f.name);
+                } else {
+                    let _ = write!(out, " {}={v:.9e}", f.name);
+                }
             }
             let _ = writeln!(out);
         }
@@ -481,25 +473,23 @@ fn a3(v: DVec3) -> Value {
     json!([v.x, v.y, v.z])
 }
 
+/// A row as JSON: its energies and diagnostics by name, `null` where not
+/// recorded (a closed-rod-only field is left out for an open rod).
 fn row_json(r: &ScalarRow) -> Value {
-    let e = r.energies.series();
     let mut energies = serde_json::Map::new();
-    for (name, v) in names::ENERGIES.iter().zip(e) {
-        energies.insert(name.to_string(), json!(v));
-    }
-    let d = r.diagnostics;
-    let mut diagnostics = json!({
-        "twist": d.twist,
-        "excess_twist": d.excess_twist,
-        "writhe": d.writhe,
-        "contact_sites": d.contact_sites,
-        "orthonormality_error": d.orthonormality_error,
-        "stretch_error": d.stretch_error,
-        "tangent_misalignment": d.tangent_misalignment,
-        "max_curvature": d.max_curvature,
-    });
-    if let (Some(l), Some(m)) = (d.linking, diagnostics.as_object_mut()) {
-        m.insert("linking".into(), json!(l));
+    let mut diagnostics = serde_json::Map::new();
+    for (f, v) in FIELDS.iter().zip(r.values) {
+        let into = match f.topic {
+            Topic::Energy => &mut energies,
+            Topic::Diagnostics => &mut diagnostics,
+        };
+        if v.is_some() || !f.closed_only {
+            let v = match v {
+                Some(v) if f.integer => json!(v as u64),
+                v => json!(v),
+            };
+            into.insert(f.name.to_string(), v);
+        }
     }
     json!({
         "step": r.step,

@@ -5,15 +5,12 @@
 //! from `rod/strains`; all were f32 in the file.
 
 use super::{Recording, RibbonFrame};
-use crate::diagnostics::Diagnostics;
 use crate::error::RecordError;
-use crate::record::memory::{GeometryFrame, ScalarRow};
 use crate::record::rrd::{
-    DIAGNOSTICS_PREFIX, ENERGY_PREFIX, LOG, RUN_INFO, SCENE, STRAINS, STRAINS_COMPONENT,
-    TIMELINE_STEP, TIMELINE_TIME,
+    LOG, RUN_INFO, SCENE, STRAINS, STRAINS_COMPONENT, TIMELINE_STEP, TIMELINE_TIME,
 };
-use crate::record::{names, Energies, Format};
-use crate::rod::ElasticEnergy;
+use crate::record::{names, Format};
+use crate::stream::{field_at_path, GeometryFrame, ScalarRow};
 use glam::{DMat3, DVec3};
 use re_log_encoding::DecoderApp;
 use rerun::archetypes::{Arrows3D, LineStrips3D, Mesh3D, Scalars, TextDocument, TextLog};
@@ -32,13 +29,6 @@ struct FrameParts {
     vectors: Option<Vec<DVec3>>,
     ribbon: Option<Vec<DVec3>>,
     strains: Option<Vec<DVec3>>,
-}
-
-#[derive(Default)]
-struct RowParts {
-    time: f64,
-    energies: [Option<f64>; 7],
-    diagnostics: [Option<f64>; 9],
 }
 
 fn malformed(path: &Path, reason: impl std::fmt::Display) -> RecordError {
@@ -99,18 +89,10 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let mut decoder = DecoderApp::decode_lazy(BufReader::new(file));
     let mut rec = Recording::empty(path, Format::Rerun);
     let mut frames: BTreeMap<u64, FrameParts> = BTreeMap::new();
-    let mut rows: BTreeMap<u64, RowParts> = BTreeMap::new();
+    let mut rows: BTreeMap<u64, ScalarRow> = BTreeMap::new();
     let mut entities: BTreeSet<String> = BTreeSet::new();
     let mut decode_error = None;
     let mut messages = 0usize;
-    let energy_paths: Vec<String> = names::ENERGIES
-        .iter()
-        .map(|n| format!("/{ENERGY_PREFIX}/{n}"))
-        .collect();
-    let diag_paths: Vec<String> = names::DIAGNOSTICS
-        .iter()
-        .map(|n| format!("/{DIAGNOSTICS_PREFIX}/{n}"))
-        .collect();
     let c_strips = LineStrips3D::descriptor_strips().component;
     let c_vertices = Mesh3D::descriptor_vertex_positions().component;
     let c_vectors = Arrows3D::descriptor_vectors().component;
@@ -224,23 +206,14 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
                 f.time = t;
                 f.strains = Some(v);
             }
-        } else if let Some(i) = energy_paths.iter().position(|p| *p == entity) {
+        } else if let Some(field) = field_at_path(e) {
             for (s, t, v) in rows_of::<Scalar>(&chunk, c_scalars) {
                 let (Some(s), Some(v)) = (s, v.first()) else {
                     continue;
                 };
-                let r = rows.entry(s).or_default();
+                let r = rows.entry(s).or_insert_with(|| ScalarRow::new(s, t));
                 r.time = t;
-                r.energies[i] = Some(v.0 .0);
-            }
-        } else if let Some(i) = diag_paths.iter().position(|p| *p == entity) {
-            for (s, t, v) in rows_of::<Scalar>(&chunk, c_scalars) {
-                let (Some(s), Some(v)) = (s, v.first()) else {
-                    continue;
-                };
-                let r = rows.entry(s).or_default();
-                r.time = t;
-                r.diagnostics[i] = Some(v.0 .0);
+                r.set(field.quantity, Some(v.0 .0));
             }
         }
     }
@@ -329,37 +302,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
         .into_iter()
         .filter_map(|(step, f)| f.ribbon.map(|vertices| RibbonFrame { step, vertices }))
         .collect();
-    rec.scalars = rows
-        .into_iter()
-        .map(|(step, r)| {
-            let e = r.energies.map(|v| v.unwrap_or(0.0));
-            let d = r.diagnostics;
-            ScalarRow {
-                step,
-                time: r.time,
-                energies: Energies {
-                    elastic: ElasticEnergy {
-                        bend: e[0],
-                        twist: e[1],
-                        shear: e[2],
-                        stretch: e[3],
-                    },
-                    kinetic: e[5],
-                },
-                diagnostics: Diagnostics {
-                    twist: d[0].unwrap_or(0.0),
-                    excess_twist: d[1].unwrap_or(0.0),
-                    writhe: d[2],
-                    contact_sites: d[3].map(|c| c.round().max(0.0) as usize),
-                    orthonormality_error: d[4].unwrap_or(0.0),
-                    stretch_error: d[5].unwrap_or(0.0),
-                    tangent_misalignment: d[6].unwrap_or(0.0),
-                    max_curvature: d[7].unwrap_or(0.0),
-                    linking: d[8],
-                },
-            }
-        })
-        .collect();
+    rec.scalars = rows.into_values().collect();
     rec.channels = entities.into_iter().collect();
     Ok(rec)
 }

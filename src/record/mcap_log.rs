@@ -9,7 +9,8 @@
 //!   ([`SCENE_UPDATE_SCHEMA`]).
 //! - `/rod/state`: [`RodState`], positions, triads and strains at full f64
 //!   precision.
-//! - `/energy`: [`EnergyMessage`]; `/diagnostics`: [`DiagnosticsMessage`].
+//! - `/energy` and `/diagnostics`: a [`ScalarMessage`] each, the fields of
+//!   [`crate::stream::FIELDS`] on that topic.
 //!
 //! Log time = publish time = simulated time in ns. The resolved scene is in a
 //! Metadata record named `scene`. Nothing depends on the wall clock: the same
@@ -17,6 +18,7 @@
 
 use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
+use crate::stream::{Sample, ScalarRow, Topic};
 use glam::DVec3;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -42,9 +44,9 @@ pub const TOPIC_DIAGNOSTICS: &str = "/diagnostics";
 pub const METADATA_SCENE: &str = "scene";
 /// Schema name of [`RodState`].
 pub const SCHEMA_STATE: &str = "ibrod.RodState";
-/// Schema name of [`EnergyMessage`].
+/// Schema name of the `/energy` message.
 pub const SCHEMA_ENERGY: &str = "ibrod.Energy";
-/// Schema name of [`DiagnosticsMessage`].
+/// Schema name of the `/diagnostics` message.
 pub const SCHEMA_DIAGNOSTICS: &str = "ibrod.Diagnostics";
 /// Foxglove frame id of every entity.
 pub const FRAME_ID: &str = "world";
@@ -341,66 +343,31 @@ pub struct RodState {
     pub strains: Vec<[f64; 3]>,
 }
 
-/// `/energy`: the energies of one step.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EnergyMessage {
-    /// Step.
-    pub step: u64,
-    /// Time, s.
-    pub time: f64,
-    /// Bending.
-    pub bend: f64,
-    /// Twist.
-    pub twist: f64,
-    /// Shear.
-    pub shear: f64,
-    /// Stretch.
-    pub stretch: f64,
-    /// Elastic total.
-    pub elastic: f64,
-    /// Fluid kinetic.
-    pub kinetic: f64,
-    /// Elastic plus kinetic.
-    pub total: f64,
+/// An `/energy` or `/diagnostics` message: `step`, `time`, then the
+/// topic's recorded fields of [`crate::stream::FIELDS`] in table order
+/// (absent fields are left out; counts are JSON integers).
+pub struct ScalarMessage<'a> {
+    /// The topic.
+    pub topic: Topic,
+    /// The row.
+    pub row: &'a ScalarRow,
 }
 
-/// `/diagnostics`: the diagnostics of one step (absent fields not recorded).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticsMessage {
-    /// Step.
-    pub step: u64,
-    /// Time, s.
-    pub time: f64,
-    /// Twist, turns.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub twist: Option<f64>,
-    /// Excess twist, turns.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub excess_twist: Option<f64>,
-    /// Writhe.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub writhe: Option<f64>,
-    /// Self-contact sites.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub contact_sites: Option<usize>,
-    /// `max |DᵀD - I|`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub orthonormality_error: Option<f64>,
-    /// `max | |X'| - 1 |`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stretch_error: Option<f64>,
-    /// `max (1 - D3·X'/|X'|)`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tangent_misalignment: Option<f64>,
-    /// Largest curvature, 1/cm.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_curvature: Option<f64>,
-    /// Linking number `Lk = Tw + Wr` of a closed rod.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub linking: Option<f64>,
-    /// The time step that led to this state, s (absent for the initial state).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_step: Option<f64>,
+impl Serialize for ScalarMessage<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(None)?;
+        m.serialize_entry("step", &self.row.step)?;
+        m.serialize_entry("time", &self.row.time)?;
+        for (f, v) in self.row.recorded().filter(|(f, _)| f.topic == self.topic) {
+            if f.integer {
+                m.serialize_entry(f.name, &(v.max(0.0) as u64))?;
+            } else {
+                m.serialize_entry(f.name, &v)?;
+            }
+        }
+        m.end()
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -811,56 +778,30 @@ impl Recorder for McapRecorder {
             self.write_json(1, state_ch, frame.time, &state)?;
         }
         if frame.scalars {
-            if info.streams.energies {
-                let s = frame.energies.series();
-                ensure_finite(&self.path, frame.step, "energy", s)?;
-                let m = EnergyMessage {
-                    step: frame.step,
-                    time: frame.time,
-                    bend: s[0],
-                    twist: s[1],
-                    shear: s[2],
-                    stretch: s[3],
-                    elastic: s[4],
-                    kinetic: s[5],
-                    total: s[6],
-                };
-                self.write_json(2, energy_ch, frame.time, &m)?;
-            }
-            if info.streams.diagnostics || info.streams.topology {
-                let d = frame.diagnostics;
-                let cheap = info.streams.diagnostics;
-                let m = DiagnosticsMessage {
-                    step: frame.step,
-                    time: frame.time,
-                    twist: cheap.then_some(d.twist),
-                    excess_twist: cheap.then_some(d.excess_twist),
-                    writhe: d.writhe.filter(|_| info.streams.topology),
-                    contact_sites: d.contact_sites.filter(|_| info.streams.topology),
-                    orthonormality_error: cheap.then_some(d.orthonormality_error),
-                    stretch_error: cheap.then_some(d.stretch_error),
-                    tangent_misalignment: cheap.then_some(d.tangent_misalignment),
-                    max_curvature: cheap.then_some(d.max_curvature),
-                    linking: d.linking.filter(|_| info.streams.topology),
-                    time_step: (frame.dt > 0.0).then_some(frame.dt),
-                };
-                let values = [
-                    m.twist,
-                    m.excess_twist,
-                    m.writhe,
-                    m.orthonormality_error,
-                    m.stretch_error,
-                    m.tangent_misalignment,
-                    m.max_curvature,
-                    m.linking,
-                ];
+            let row = ScalarRow::of(
+                frame.step,
+                frame.time,
+                &Sample::of(frame),
+                &info.streams,
+                info.closed,
+            );
+            for (topic, sequence, channel, what) in [
+                (Topic::Energy, 2, energy_ch, "energy"),
+                (Topic::Diagnostics, 3, diag_ch, "diagnostic"),
+            ] {
+                if !topic.enabled(&info.streams) {
+                    continue;
+                }
                 ensure_finite(
                     &self.path,
                     frame.step,
-                    "diagnostic",
-                    values.into_iter().flatten(),
+                    what,
+                    row.recorded()
+                        .filter(|(f, _)| f.topic == topic)
+                        .map(|(_, v)| v),
                 )?;
-                self.write_json(3, diag_ch, frame.time, &m)?;
+                let m = ScalarMessage { topic, row: &row };
+                self.write_json(sequence, channel, frame.time, &m)?;
             }
         }
         Ok(())
@@ -934,6 +875,28 @@ mod tests {
                 nsec: 500_000_000
             }
         );
+    }
+
+    #[test]
+    fn the_json_schemas_list_the_fields_of_their_topic() {
+        use crate::stream::FIELDS;
+        for (schema, topic) in [
+            (ENERGY_SCHEMA, Topic::Energy),
+            (DIAGNOSTICS_SCHEMA, Topic::Diagnostics),
+        ] {
+            let v: serde_json::Value = serde_json::from_str(schema).expect("parses");
+            let mut have: Vec<&str> = v["properties"]
+                .as_object()
+                .expect("properties")
+                .keys()
+                .map(String::as_str)
+                .collect();
+            let mut want: Vec<&str> = vec!["step", "time"];
+            want.extend(FIELDS.iter().filter(|f| f.topic == topic).map(|f| f.name));
+            have.sort();
+            want.sort();
+            assert_eq!(have, want, "{topic:?}");
+        }
     }
 
     #[test]

@@ -1,55 +1,10 @@
-//! A recorder that keeps every frame in memory (tests, studies).
+//! A recorder that keeps every frame in memory (tests, studies), as the
+//! rows and frames a file with the same streams reads back as.
 
-use super::{Energies, Frame, Recorder, RunEnd, RunInfo};
-use crate::diagnostics::Diagnostics;
+use super::{Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-use glam::{DMat3, DVec3};
-
-/// One scalar row.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ScalarRow {
-    /// Step.
-    pub step: u64,
-    /// Time, s.
-    pub time: f64,
-    /// Energies.
-    pub energies: Energies,
-    /// Diagnostics.
-    pub diagnostics: Diagnostics,
-}
-
-/// One geometry frame.
-#[derive(Clone, Debug, PartialEq)]
-pub struct GeometryFrame {
-    /// Step.
-    pub step: u64,
-    /// Time, s.
-    pub time: f64,
-    /// Points.
-    pub positions: Vec<DVec3>,
-    /// Triads (columns D1, D2, D3).
-    pub triads: Vec<DMat3>,
-    /// Segment strains.
-    pub strains: Vec<DVec3>,
-}
-
-impl GeometryFrame {
-    /// The frame of a closed rod as an open polyline that ends where it
-    /// starts: point and triad 0 repeated at the end, so that a renderer of
-    /// open rods draws the closing segment `M - 1 → 0` (issue 14).
-    pub fn with_closing_segment(&self) -> GeometryFrame {
-        let mut f = self.clone();
-        if let Some(x) = self.positions.first() {
-            f.positions.push(*x);
-        }
-        if let Some(d) = self.triads.first() {
-            if self.triads.len() == self.positions.len() {
-                f.triads.push(*d);
-            }
-        }
-        f
-    }
-}
+use crate::stream::Sample;
+pub use crate::stream::{GeometryFrame, ScalarRow};
 
 /// Keeps everything it is given.
 #[derive(Clone, Debug, Default)]
@@ -72,12 +27,17 @@ impl Recorder for MemoryRecorder {
 
     fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
         if frame.scalars {
-            self.scalars.push(ScalarRow {
-                step: frame.step,
-                time: frame.time,
-                energies: frame.energies,
-                diagnostics: frame.diagnostics,
-            });
+            // What a file with the same streams would hold.
+            let (streams, closed) = self
+                .info
+                .as_ref()
+                .map(|i| (i.streams, i.closed))
+                .unwrap_or((Default::default(), frame.rod.closed));
+            let row = ScalarRow::of(frame.step, frame.time, &Sample::of(frame), &streams, closed);
+            // A file holds no row where nothing was recorded.
+            if row.recorded().next().is_some() {
+                self.scalars.push(row);
+            }
         }
         if frame.geometry {
             self.geometry.push(GeometryFrame {

@@ -2,7 +2,8 @@
 //!
 //! The [`crate::simulation::Simulation`] decides when a frame is due; a
 //! recorder only writes what it is given. Rerun entity paths and MCAP topics
-//! share the names in [`names`].
+//! share the names in [`names`]; the scalar streams are the table
+//! [`crate::stream::FIELDS`].
 
 pub mod mcap_log;
 pub mod memory;
@@ -21,22 +22,7 @@ pub mod names {
     pub const RIBBON: &str = "rod/ribbon";
     /// Triads as arrows.
     pub const TRIADS: &str = "rod/triads";
-    /// Energy series, one per part, under `energy/`.
-    pub const ENERGIES: [&str; 7] = [
-        "bend", "twist", "shear", "stretch", "elastic", "kinetic", "total",
-    ];
-    /// Diagnostic series under `diagnostics/`.
-    pub const DIAGNOSTICS: [&str; 9] = [
-        "twist",
-        "excess_twist",
-        "writhe",
-        "contact_sites",
-        "orthonormality_error",
-        "stretch_error",
-        "tangent_misalignment",
-        "max_curvature",
-        "linking",
-    ];
+    // The scalar streams' names are in [`crate::stream::FIELDS`].
 }
 
 /// Which streams a scene records; what no stream needs is not computed.
@@ -169,20 +155,6 @@ pub struct Energies {
 }
 
 impl Energies {
-    /// The seven series in [`names::ENERGIES`] order.
-    pub fn series(&self) -> [f64; 7] {
-        let e = self.elastic;
-        [
-            e.bend,
-            e.twist,
-            e.shear,
-            e.stretch,
-            e.total(),
-            self.kinetic,
-            e.total() + self.kinetic,
-        ]
-    }
-
     /// Elastic plus kinetic.
     pub fn total(&self) -> f64 {
         self.elastic.total() + self.kinetic

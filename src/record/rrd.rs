@@ -11,7 +11,8 @@
 //!   (per point D1 red, D2 green, D3 blue, in that order, of length
 //!   `triad_length`), `rod/strains` (per segment `[Ω1, Ω2, Ω3]` as an
 //!   `AnyValues` component `strains`, f32), on every geometry frame;
-//! - `energy/<part>` and `diagnostics/<name>` Scalars on every scalar frame;
+//! - the scalar fields of [`crate::stream::FIELDS`] (`energy/<part>`,
+//!   `diagnostics/<name>`, `time/step`) as Scalars on every scalar frame;
 //! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
 //!   SeriesLines styles, `scene` (TextDocument with the resolved scene TOML),
 //!   `ibrod` (run facts: scene name, version, triad length, ...), and a
@@ -21,6 +22,7 @@
 
 use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
+use crate::stream::{Group, Sample, ScalarRow, FIELDS};
 use glam::DVec3;
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
 use rerun::{
@@ -47,23 +49,7 @@ pub const SCENE: &str = "scene";
 pub const RUN_INFO: &str = "ibrod";
 /// Error log at the end of a failed run.
 pub const LOG: &str = "log";
-/// Prefix of energy series.
-pub const ENERGY_PREFIX: &str = "energy";
-/// Prefix of diagnostic series.
-pub const DIAGNOSTICS_PREFIX: &str = "diagnostics";
-/// Entity of the time step that led to each state, s.
-pub const TIME_STEP: &str = "time/step";
 
-/// Colours of the energy series, in [`names::ENERGIES`] order.
-const ENERGY_COLORS: [[u8; 3]; 7] = [
-    [31, 119, 180],  // bend
-    [255, 127, 14],  // twist
-    [44, 160, 44],   // shear
-    [148, 103, 189], // stretch
-    [127, 127, 127], // elastic
-    [214, 39, 40],   // kinetic
-    [20, 20, 20],    // total
-];
 const D_COLORS: [[u8; 3]; 3] = [[230, 40, 40], [40, 200, 40], [50, 90, 240]];
 const CENTERLINE_COLOR: [u8; 3] = [240, 200, 60];
 const RIBBON_COLOR: [u8; 4] = [90, 170, 230, 255];
@@ -73,8 +59,8 @@ pub struct RerunRecorder {
     path: PathBuf,
     rec: Option<RecordingStream>,
     info: Option<RunInfo>,
-    energy_paths: Vec<EntityPath>,
-    diagnostic_paths: Vec<EntityPath>,
+    /// The entity path of each [`FIELDS`] entry.
+    scalar_paths: Vec<EntityPath>,
     // Scratch buffers, reused across frames.
     points: Vec<[f32; 3]>,
     ribbon: Vec<[f32; 3]>,
@@ -100,14 +86,7 @@ impl RerunRecorder {
             path: path.into(),
             rec: None,
             info: None,
-            energy_paths: names::ENERGIES
-                .iter()
-                .map(|n| EntityPath::from(format!("{ENERGY_PREFIX}/{n}")))
-                .collect(),
-            diagnostic_paths: names::DIAGNOSTICS
-                .iter()
-                .map(|n| EntityPath::from(format!("{DIAGNOSTICS_PREFIX}/{n}")))
-                .collect(),
+            scalar_paths: FIELDS.iter().map(|f| EntityPath::from(f.path)).collect(),
             points: Vec::new(),
             ribbon: Vec::new(),
             ribbon_indices: Vec::new(),
@@ -178,28 +157,13 @@ impl RerunRecorder {
             .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
             .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width]);
         rec.log_static(RUN_INFO, &facts).map_err(|e| self.err(e))?;
-        if info.streams.energies {
-            for ((path, name), c) in self
-                .energy_paths
-                .iter()
-                .zip(names::ENERGIES)
-                .zip(ENERGY_COLORS)
-            {
-                rec.log_static(
-                    path.clone(),
-                    &SeriesLines::new()
-                        .with_names([name])
-                        .with_colors([color(c)]),
-                )
-                .map_err(|e| self.err(e))?;
-            }
-        }
-        if info.streams.diagnostics || info.streams.topology {
-            for (path, name) in self.diagnostic_paths.iter().zip(names::DIAGNOSTICS) {
-                if name == "linking" && !(info.closed && info.streams.topology) {
-                    continue;
+        for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
+            if f.recorded(&info.streams, info.closed) {
+                let mut style = SeriesLines::new().with_names([f.name]);
+                if let Some(c) = f.color {
+                    style = style.with_colors([color(c)]);
                 }
-                rec.log_static(path.clone(), &SeriesLines::new().with_names([name]))
+                rec.log_static(path.clone(), &style)
                     .map_err(|e| self.err(e))?;
             }
         }
@@ -292,44 +256,33 @@ impl RerunRecorder {
 
     fn log_scalars(&self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
         let rec = self.stream()?;
-        if info.streams.energies {
-            let series = frame.energies.series();
-            ensure_finite(&self.path, frame.step, "energy", series)?;
-            for (path, v) in self.energy_paths.iter().zip(series) {
-                rec.log(path.clone(), &Scalars::single(v))
-                    .map_err(|e| self.err(e))?;
-            }
-        }
-        let d = frame.diagnostics;
-        let values: [Option<f64>; 9] = [
-            info.streams.diagnostics.then_some(d.twist),
-            info.streams.diagnostics.then_some(d.excess_twist),
-            d.writhe.filter(|_| info.streams.topology),
-            d.contact_sites
-                .map(|c| c as f64)
-                .filter(|_| info.streams.topology),
-            info.streams.diagnostics.then_some(d.orthonormality_error),
-            info.streams.diagnostics.then_some(d.stretch_error),
-            info.streams.diagnostics.then_some(d.tangent_misalignment),
-            info.streams.diagnostics.then_some(d.max_curvature),
-            d.linking.filter(|_| info.streams.topology),
-        ];
-        ensure_finite(
-            &self.path,
+        let row = ScalarRow::of(
             frame.step,
-            "diagnostic",
-            values.iter().flatten().copied(),
-        )?;
-        for (path, v) in self.diagnostic_paths.iter().zip(values) {
+            frame.time,
+            &Sample::of(frame),
+            &info.streams,
+            info.closed,
+        );
+        for group in [Group::Energies, Group::Diagnostics] {
+            let what = if group == Group::Energies {
+                "energy"
+            } else {
+                "diagnostic"
+            };
+            ensure_finite(
+                &self.path,
+                frame.step,
+                what,
+                row.recorded()
+                    .filter(|(f, _)| (f.group == Group::Energies) == (group == Group::Energies))
+                    .map(|(_, v)| v),
+            )?;
+        }
+        for (path, v) in self.scalar_paths.iter().zip(row.values) {
             if let Some(v) = v {
                 rec.log(path.clone(), &Scalars::single(v))
                     .map_err(|e| self.err(e))?;
             }
-        }
-        if frame.dt > 0.0 && frame.dt.is_finite() {
-            // The step that led here: `time.step = "auto"` adapts it.
-            rec.log(TIME_STEP, &Scalars::single(frame.dt))
-                .map_err(|e| self.err(e))?;
         }
         Ok(())
     }

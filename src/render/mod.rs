@@ -12,10 +12,10 @@
 //!   log axes, ticks, a legend and a title.
 //!
 //! The renderer only reads [`GeometryFrame`] and
-//! [`crate::record::memory::ScalarRow`]; it does not care how they were
+//! [`crate::stream::ScalarRow`]; it does not care how they were
 //! recorded.
 //!
-//! [`GeometryFrame`]: crate::record::memory::GeometryFrame
+//! [`GeometryFrame`]: crate::stream::GeometryFrame
 
 mod anim;
 mod camera;

@@ -2,8 +2,7 @@
 //! tick labels, a legend and optional log scales, drawn with the 8×8 font.
 
 use super::image::{text_width, Image, Rect, Rgb};
-use crate::record::memory::ScalarRow;
-use crate::record::names;
+use crate::stream::{Quantity, ScalarRow};
 
 /// Default series colours, used in order when a series has none.
 pub const PALETTE: [Rgb; 8] = [
@@ -820,27 +819,38 @@ pub fn plot_lines(series: &[Series], axes: &Axes) -> Image {
     Plot::new(series, axes).render()
 }
 
-/// Indices into [`crate::record::Energies::series`] drawn by
-/// [`plot_energy`], with colour and style.
-const ENERGY_CURVES: [(usize, Rgb, LineStyle, f64); 6] = [
-    (0, [31, 119, 180], LineStyle::Solid, 2.0),   // bend
-    (1, [255, 127, 14], LineStyle::Solid, 2.0),   // twist
-    (2, [44, 160, 44], LineStyle::Solid, 2.0),    // shear
-    (3, [214, 39, 40], LineStyle::Solid, 2.0),    // stretch
-    (5, [148, 103, 189], LineStyle::Dashed, 2.0), // kinetic
-    (6, [0, 0, 0], LineStyle::Solid, 3.0),        // total
+/// The energy fields drawn by [`plot_energy`], with colour and style.
+const ENERGY_CURVES: [(Quantity, Rgb, LineStyle, f64); 6] = [
+    (Quantity::EnergyBend, [31, 119, 180], LineStyle::Solid, 2.0),
+    (Quantity::EnergyTwist, [255, 127, 14], LineStyle::Solid, 2.0),
+    (Quantity::EnergyShear, [44, 160, 44], LineStyle::Solid, 2.0),
+    (
+        Quantity::EnergyStretch,
+        [214, 39, 40],
+        LineStyle::Solid,
+        2.0,
+    ),
+    (
+        Quantity::EnergyKinetic,
+        [148, 103, 189],
+        LineStyle::Dashed,
+        2.0,
+    ),
+    (Quantity::EnergyTotal, [0, 0, 0], LineStyle::Solid, 3.0),
 ];
 
 /// The series [`plot_energy`] draws: bend, twist, shear, stretch, kinetic
 /// (dashed) and total (black) energy against time, named as in
-/// [`names::ENERGIES`].
+/// [`crate::stream::FIELDS`]; rows without the field are left out.
 pub fn energy_series(rows: &[ScalarRow]) -> Vec<Series> {
-    let t: Vec<f64> = rows.iter().map(|r| r.time).collect();
     ENERGY_CURVES
         .iter()
-        .map(|&(i, col, line, w)| {
-            let y = rows.iter().map(|r| r.energies.series()[i]).collect();
-            Series::new(names::ENERGIES[i], t.clone(), y)
+        .map(|&(q, col, line, w)| {
+            let (t, y) = rows
+                .iter()
+                .filter_map(|r| r.get(q).map(|v| (r.time, v)))
+                .unzip();
+            Series::new(q.field().name, t, y)
                 .color(col)
                 .line(line)
                 .width(w)

@@ -7,7 +7,7 @@
 use super::camera::{Camera, View};
 use super::image::{text_width, Image, Rgb};
 use crate::diagnostics::Shape;
-use crate::record::memory::{GeometryFrame, ScalarRow};
+use crate::stream::{GeometryFrame, Quantity, ScalarRow};
 use glam::DVec3;
 use std::f64::consts::TAU;
 
@@ -300,19 +300,25 @@ pub fn caption_lines(
         frame.time, frame.step
     )];
     if let Some(row) = row {
-        let e = row.energies.series();
-        out.push(format!("bend {:.3e}  twist {:.3e}", e[0], e[1]));
-        out.push(format!("shear {:.3e}  stretch {:.3e}", e[2], e[3]));
-        out.push(format!("total {:.4e}  kin {:.2e}", e[6], e[5]));
-        let d = &row.diagnostics;
-        let mut topo = format!("Tw {:.3}", d.twist);
-        if let Some(wr) = d.writhe {
-            topo.push_str(&format!("  Wr {wr:.3}"));
+        use Quantity::*;
+        if let Some(e) = row.energies() {
+            let el = e.elastic;
+            out.push(format!("bend {:.3e}  twist {:.3e}", el.bend, el.twist));
+            out.push(format!(
+                "shear {:.3e}  stretch {:.3e}",
+                el.shear, el.stretch
+            ));
+            out.push(format!("total {:.4e}  kin {:.2e}", e.total(), e.kinetic));
         }
-        if let Some(lk) = d.linking {
-            topo.push_str(&format!("  Lk {lk:.3}"));
+        let mut topo = Vec::new();
+        for (q, label) in [(Twist, "Tw"), (Writhe, "Wr"), (Linking, "Lk")] {
+            if let Some(v) = row.get(q) {
+                topo.push(format!("{label} {v:.3}"));
+            }
         }
-        out.push(topo);
+        if !topo.is_empty() {
+            out.push(topo.join("  "));
+        }
     }
     if let Some(s) = shape {
         out.push(format!("shape: {s}"));

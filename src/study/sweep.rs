@@ -5,9 +5,11 @@
 //! run of the same point.
 
 use crate::error::StudyError;
+use crate::record::Energies;
 use crate::scene::{parse_number_text, Scene};
 use crate::simulation::TimeStep;
 use crate::simulation::INTERRUPTED;
+use crate::stream::{fields_of, Group, Sample};
 use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
 use serde_json::{json, Value};
 use std::collections::HashMap;
@@ -296,13 +298,12 @@ pub fn run_point(
         run_resumable(sc, &opts, dir, how.checkpoint_every)
     }) {
         Ok(((s, _), dt)) => {
-            let e = &s.energies;
+            let e = s.energies;
             let extra = json!({
                 "shape": s.shape.name(),
                 "contacts": s.contacts.len(),
                 "contact_sites": s.contacts.iter().map(|c| json!({"first": c.first, "second": c.second, "distance": c.distance})).collect::<Vec<_>>(),
-                "energy": {"bend": e.elastic.bend, "twist": e.elastic.twist, "shear": e.elastic.shear,
-                    "stretch": e.elastic.stretch, "elastic": e.elastic.total(), "kinetic": e.kinetic, "total": e.total()},
+                "energy": energy_json(e),
                 "helix_radius": s.helix.map(|h| h.radius),
                 "helix_pitch": s.helix.map(|h| h.pitch),
                 "reynolds": s.reynolds,
@@ -546,6 +547,18 @@ pub fn done_ids(
     Ok(done)
 }
 
+/// A record's `energy`: each energy field of [`crate::stream::FIELDS`] by name.
+fn energy_json(e: Energies) -> Value {
+    let sample = Sample {
+        energies: e,
+        ..Default::default()
+    };
+    fields_of(Group::Energies)
+        .map(|f| (f.name.to_string(), json!((f.get)(&sample))))
+        .collect::<serde_json::Map<_, _>>()
+        .into()
+}
+
 fn csv_cell(v: &Value) -> String {
     match v {
         Value::Null => String::new(),
@@ -571,16 +584,13 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
                 .collect()
         })
         .unwrap_or_default();
-    const ENERGY: [&str; 7] = [
-        "bend", "twist", "shear", "stretch", "elastic", "kinetic", "total",
-    ];
     let mut out = String::from("point");
     for k in &keys {
         out += &format!(",{k}");
     }
     out += ",shape,contacts,contact_sites";
-    for e in ENERGY {
-        out += &format!(",energy_{e}");
+    for f in fields_of(Group::Energies) {
+        out += &format!(",energy_{}", f.name);
     }
     out += ",helix_radius,helix_pitch,reynolds,peak_speed,max_curvature,peak_bend,peak_bend_time,time_step,time,steps,wall_seconds,error\n";
     for r in recs {
@@ -607,8 +617,8 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
             csv_cell(&r["contacts"]),
             sites.join(" ")
         );
-        for e in ENERGY {
-            out += &format!(",{}", csv_cell(&r["energy"][e]));
+        for f in fields_of(Group::Energies) {
+            out += &format!(",{}", csv_cell(&r["energy"][f.name]));
         }
         for k in [
             "helix_radius",
