@@ -36,6 +36,8 @@ fn info(config: &ModelConfig) -> RunInfo {
         scene_toml: String::new(),
         grid: config.grid,
         kernel_width: config.kernel_cells as f64 * config.grid.h,
+        spacing: config.geometry.spacing(),
+        scheme: config.scheme.name().to_string(),
         n_points: config.geometry.points,
         closed: config.geometry.closed,
         ribbon_width: 0.1,

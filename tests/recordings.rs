@@ -44,6 +44,8 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
         grid: cfg.grid,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
+        spacing: cfg.geometry.spacing(),
+        scheme: cfg.scheme.name().to_string(),
         n_points: cfg.geometry.points,
         closed: cfg.geometry.closed,
         ribbon_width: RIBBON_WIDTH,

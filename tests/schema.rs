@@ -48,6 +48,8 @@ fn info(grid: Grid, streams: Streams, closed: bool) -> RunInfo {
         scene_toml: String::new(),
         grid,
         kernel_width: grid.h,
+        spacing: 0.4,
+        scheme: "euler".into(),
         n_points: 16,
         closed,
         ribbon_width: 0.1,
@@ -163,5 +165,89 @@ fn every_field_round_trips_through_both_formats_and_absent_stays_absent() {
                 mem = MemoryRecorder::default();
             }
         }
+    }
+}
+
+#[test]
+fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata() {
+    let cfg = ModelConfig {
+        grid: Grid::new(16, 10.0),
+        kernel_cells: 2,
+        geometry: RodGeometry {
+            length: 6.0,
+            points: 16,
+            ..RodGeometry::default()
+        },
+        ..ModelConfig::default()
+    };
+    let model = Model::new(cfg);
+    let (rod, loads) = (model.rod().clone(), model.loads().clone());
+    let mut info = info(cfg.grid, Streams::default(), false);
+    info.kernel_width = 2.0 * cfg.grid.h;
+    info.spacing = cfg.geometry.spacing();
+    info.scheme = "midpoint".into();
+    // A key a later ibrod no longer knows: the scene cannot be validated.
+    info.scene_toml = "[rod]\npoints = 16\nretired_key = 1\n".into();
+    let dir = common::tempdir();
+    for ext in ["rrd", "mcap"] {
+        let path = dir.path().join(format!("old-scene.{ext}"));
+        let mut r = open_recorder(&path).expect("recorder");
+        r.begin(&info).expect("begin");
+        let s = sample(0.0);
+        r.record(&Frame {
+            step: 0,
+            time: 0.0,
+            dt: 0.0,
+            rod: &rod,
+            loads: &loads,
+            energies: s.energies,
+            diagnostics: s.diagnostics,
+            scalars: true,
+            geometry: true,
+        })
+        .expect("record");
+        r.finish(&RunEnd {
+            step: 0,
+            time: 0.0,
+            error: None,
+        })
+        .expect("finish");
+        let rec = read_recording(&path).expect("reads back");
+        assert!(
+            ibrod::scene::Scene::from_toml(&rec.scene_toml, "t")
+                .and_then(|s| s.validate())
+                .is_err(),
+            "the embedded scene must not validate for this test"
+        );
+        assert_eq!(rec.run.kernel_width, Some(info.kernel_width), "{ext}");
+        assert_eq!(rec.run.spacing, Some(info.spacing), "{ext}");
+        assert_eq!(rec.run.grid_n, Some(16), "{ext}");
+        assert_eq!(rec.run.box_side, Some(10.0), "{ext}");
+        assert_eq!(rec.run.scheme.as_deref(), Some("midpoint"), "{ext}");
+        let facts = rec.draw_facts().expect("facts from the metadata");
+        assert_eq!(
+            (facts.kernel_width, facts.spacing),
+            (info.kernel_width, info.spacing)
+        );
+        let png = dir.path().join(format!("{ext}.png"));
+        let out = common::ibrod(
+            dir.path(),
+            &[
+                "render",
+                path.to_str().expect("utf-8"),
+                "-o",
+                png.to_str().expect("utf-8"),
+                "--width",
+                "64",
+                "--height",
+                "64",
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{ext}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(png.exists());
     }
 }

@@ -3,7 +3,6 @@ use super::*;
 use anyhow::Result;
 use clap::Args;
 use ibrod::error::RecordError;
-use ibrod::scene::Scene;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -195,18 +194,17 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let scene = Scene::from_toml(&rec.scene_toml, &args.files[0].display().to_string())
-        .and_then(|s| s.validate())?;
-    let width = scene.model.kernel_cells as f64 * scene.model.grid.h;
-    let spacing = scene.model.geometry.spacing();
+    // From the recording's metadata (an older file: its scene, validated).
+    let facts = rec.draw_facts()?;
+    let (width, spacing) = (facts.kernel_width, facts.spacing);
     let style = RenderStyle {
         tube_radius: width,
         triads: args.triads,
         ribbon: args.ribbon,
         twist_line: !args.ribbon,
-        ribbon_width: Some(scene.ribbon_width),
-        triad_length: Some(scene.triad_length),
-        box_side: Some(scene.model.grid.side),
+        ribbon_width: Some(facts.ribbon_width),
+        triad_length: Some(facts.triad_length),
+        box_side: Some(facts.box_side),
         ..RenderStyle::default()
     };
     let view = View {

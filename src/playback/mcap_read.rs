@@ -1,7 +1,7 @@
 //! Reading ibrod's MCAP files: `/rod/state` (full precision), `/rod` (ribbon),
 //! `/energy`, `/diagnostics` and the `scene` metadata record.
 
-use super::{Recording, RibbonFrame};
+use super::{Recording, RibbonFrame, RunMeta};
 use crate::error::RecordError;
 use crate::record::mcap_log::{
     RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
@@ -120,6 +120,13 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                 rec.triad_length = get("triad_length").parse().ok();
                 rec.ribbon_width = get("ribbon_width").parse().ok();
                 rec.closed = get("closed") == "true";
+                rec.run = RunMeta {
+                    kernel_width: get("kernel_width").parse().ok(),
+                    spacing: get("spacing").parse().ok(),
+                    grid_n: get("grid_n").parse().ok(),
+                    box_side: get("box_side").parse().ok(),
+                    scheme: m.metadata.get("scheme").cloned(),
+                };
             }
             Record::Metadata(m) if m.name == "run_end" => {
                 rec.run_error = m.metadata.get("error").cloned();

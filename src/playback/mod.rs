@@ -17,6 +17,73 @@ use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The run's facts a recording stores at its start (`ibrod` entity of a
+/// Rerun file, `scene` metadata of an MCAP file); each `None` where the
+/// file predates it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunMeta {
+    /// Kernel width `c`, cm.
+    pub kernel_width: Option<f64>,
+    /// Rest segment length `ds`, cm.
+    pub spacing: Option<f64>,
+    /// Grid points per side.
+    pub grid_n: Option<usize>,
+    /// Side of the periodic box, cm.
+    pub box_side: Option<f64>,
+    /// Time scheme (`euler`, `midpoint`).
+    pub scheme: Option<String>,
+}
+
+/// What drawing a recorded rod needs of its run, cm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawFacts {
+    /// Kernel width `c` (the tube radius and contact distance).
+    pub kernel_width: f64,
+    /// Rest segment length `ds`.
+    pub spacing: f64,
+    /// Side of the periodic box.
+    pub box_side: f64,
+    /// Twist ribbon width.
+    pub ribbon_width: f64,
+    /// Triad arrow length.
+    pub triad_length: f64,
+}
+
+impl Recording {
+    /// The facts [`DrawFacts`] lists, from the recording's metadata; a file
+    /// without them (written by an older ibrod) falls back to validating its
+    /// embedded scene, which fails if the scene no longer validates.
+    pub fn draw_facts(&self) -> Result<DrawFacts, crate::error::SceneError> {
+        let m = &self.run;
+        if let (Some(c), Some(ds), Some(side), Some(w), Some(l)) = (
+            m.kernel_width,
+            m.spacing,
+            m.box_side,
+            self.ribbon_width,
+            self.triad_length,
+        ) {
+            return Ok(DrawFacts {
+                kernel_width: c,
+                spacing: ds,
+                box_side: side,
+                ribbon_width: w,
+                triad_length: l,
+            });
+        }
+        let scene =
+            crate::scene::Scene::from_toml(&self.scene_toml, &self.path.display().to_string())
+                .and_then(|s| s.validate())?;
+        let model = &scene.model;
+        Ok(DrawFacts {
+            kernel_width: model.kernel_cells as f64 * model.grid.h,
+            spacing: model.geometry.spacing(),
+            box_side: model.grid.side,
+            ribbon_width: scene.ribbon_width,
+            triad_length: scene.triad_length,
+        })
+    }
+}
+
 /// The twist-ribbon vertices of one geometry frame: `X_0, X_0 + w D1_0, X_1, ...`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RibbonFrame {
@@ -49,6 +116,9 @@ pub struct Recording {
     pub triad_length: Option<f64>,
     /// Ribbon width, cm (if known).
     pub ribbon_width: Option<f64>,
+    /// The run's facts stored at the start of the recording (absent in
+    /// files written before ibrod stored them).
+    pub run: RunMeta,
     /// True for a closed rod (segment `M - 1 → 0`); `positions` hold each
     /// point once.
     pub closed: bool,
@@ -78,6 +148,7 @@ impl Recording {
             channels: Vec::new(),
             triad_length: None,
             ribbon_width: None,
+            run: RunMeta::default(),
             closed: false,
             geometry: Vec::new(),
             ribbons: Vec::new(),
@@ -611,6 +682,34 @@ mod tests {
             });
         }
         rec
+    }
+
+    #[test]
+    fn a_file_without_run_metadata_falls_back_to_its_scene() {
+        let mut rec = sample();
+        rec.scene_toml = String::new();
+        // No metadata: the default scene's c and ds.
+        let scene = crate::scene::Scene::from_toml("", "t")
+            .and_then(|s| s.validate())
+            .expect("defaults");
+        let facts = rec.draw_facts().expect("the scene validates");
+        assert_eq!(
+            facts.kernel_width,
+            scene.model.kernel_cells as f64 * scene.model.grid.h
+        );
+        assert_eq!(facts.spacing, scene.model.geometry.spacing());
+        rec.scene_toml = "[rod]\nretired_key = 1\n".into();
+        assert!(rec.draw_facts().is_err(), "nothing to fall back to");
+        rec.run = RunMeta {
+            kernel_width: Some(0.5),
+            spacing: Some(0.25),
+            box_side: Some(8.0),
+            ..RunMeta::default()
+        };
+        rec.ribbon_width = Some(0.1);
+        rec.triad_length = Some(0.2);
+        let f = rec.draw_facts().expect("from the metadata");
+        assert_eq!((f.kernel_width, f.spacing, f.box_side), (0.5, 0.25, 8.0));
     }
 
     #[test]

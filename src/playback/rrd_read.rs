@@ -4,7 +4,7 @@
 //! ribbon), triads from `rod/triads` (arrow vector / triad length), strains
 //! from `rod/strains`; all were f32 in the file.
 
-use super::{Recording, RibbonFrame};
+use super::{Recording, RibbonFrame, RunMeta};
 use crate::error::RecordError;
 use crate::record::rrd::{
     LOG, RUN_INFO, SCENE, STRAINS, STRAINS_COMPONENT, TIMELINE_STEP, TIMELINE_TIME,
@@ -163,6 +163,13 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
             rec.triad_length = scalar("triad_length").or(rec.triad_length);
             rec.ribbon_width = scalar("ribbon_width").or(rec.ribbon_width);
             rec.closed = scalar("closed") == Some(1.0);
+            rec.run = RunMeta {
+                kernel_width: scalar("kernel_width"),
+                spacing: scalar("spacing"),
+                grid_n: scalar("grid_n").map(|n| n as usize),
+                box_side: scalar("box_side"),
+                scheme: text(c("scheme")),
+            };
         } else if e == LOG {
             if let Some(t) = text(c_log) {
                 rec.run_error = Some(t.trim_start_matches("run stopped: ").to_string());

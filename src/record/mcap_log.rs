@@ -699,6 +699,8 @@ impl Recorder for McapRecorder {
             "kernel_width".to_string(),
             format!("{:?}", info.kernel_width),
         );
+        meta.insert("spacing".to_string(), format!("{:?}", info.spacing));
+        meta.insert("scheme".to_string(), info.scheme.clone());
         w.write_metadata(&Metadata {
             name: METADATA_SCENE.to_string(),
             metadata: meta,

@@ -129,6 +129,10 @@ pub struct RunInfo {
     pub grid: Grid,
     /// Kernel width `c`, cm.
     pub kernel_width: f64,
+    /// Rest length of a rod segment `ds`, cm.
+    pub spacing: f64,
+    /// Time scheme (its scene-file name, `euler` or `midpoint`).
+    pub scheme: String,
     /// Number of rod points.
     pub n_points: usize,
     /// True for a closed rod: recorders draw the segment `M - 1 → 0`.

@@ -155,7 +155,9 @@ impl RerunRecorder {
             .with_component::<rerun::components::Scalar>("every", [info.every as f64])
             .with_component::<rerun::components::Scalar>("box_side", [info.grid.side])
             .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
-            .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width]);
+            .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width])
+            .with_component::<rerun::components::Scalar>("spacing", [info.spacing])
+            .with_component::<rerun::components::Text>("scheme", [info.scheme.as_str()]);
         rec.log_static(RUN_INFO, &facts).map_err(|e| self.err(e))?;
         for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
             if f.recorded(&info.streams, info.closed) {

@@ -74,6 +74,8 @@ pub fn run_info(scene: &ValidScene) -> RunInfo {
         scene_toml: scene.toml.clone(),
         grid: m.grid,
         kernel_width: m.kernel_cells as f64 * m.grid.h,
+        spacing: m.geometry.spacing(),
+        scheme: m.scheme.name().to_string(),
         n_points: m.geometry.points,
         closed: m.geometry.closed,
         ribbon_width: scene.ribbon_width,
