@@ -23,8 +23,9 @@ impl Grid {
         }
     }
 
-    /// Number of cells, `N³`.
-    pub fn cells(&self) -> usize {
+    /// Number of cells, `N³` (not to be confused with [`crate::ib::Kernel::cells`],
+    /// the kernel width in cells, `c/h`).
+    pub fn cell_count(&self) -> usize {
         self.n * self.n * self.n
     }
 
@@ -56,7 +57,7 @@ pub struct VectorField {
 impl VectorField {
     /// A zero field on `grid`.
     pub fn zeros(grid: &Grid) -> Self {
-        let c = grid.cells();
+        let c = grid.cell_count();
         VectorField {
             comps: [vec![0.0; c], vec![0.0; c], vec![0.0; c]],
         }

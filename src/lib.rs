@@ -20,7 +20,7 @@ pub mod render;
 pub mod rod;
 pub mod scene;
 pub mod simulation;
-pub mod stability;
+pub mod step_limit;
 pub mod stream;
 pub mod study;
 #[cfg(test)]

@@ -511,7 +511,7 @@ impl Model {
     /// when the sizes do not match this model.
     pub fn restore(&mut self, s: &ModelState) -> bool {
         let m = self.rod.n_points();
-        let n3 = self.config.grid.cells();
+        let n3 = self.config.grid.cell_count();
         if s.positions.len() != m
             || s.triads.len() != m
             || s.velocity.len() != m

@@ -9,7 +9,7 @@ use crate::error::{RecordError, SimError};
 use crate::model::Model;
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::rod::Rod;
-use crate::stability::{advective_time_step, stable_time_step, AUTO_SAFETY};
+use crate::step_limit::{advective_time_step, stable_time_step, AUTO_SAFETY};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

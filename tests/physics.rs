@@ -143,7 +143,7 @@ fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
     for _ in 0..1000 {
         model.step(0.01);
         let u = model.fluid().velocity();
-        let scale = u.max_norm().max(1e-300) * config.grid.cells() as f64;
+        let scale = u.max_norm().max(1e-300) * config.grid.cell_count() as f64;
         for s in u.sums() {
             worst_momentum = worst_momentum.max(s.abs() / scale);
         }

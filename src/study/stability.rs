@@ -1,9 +1,9 @@
 //! `ibrod stability`: the largest stable time step measured by bisection,
-//! beside the estimate of [`crate::stability::stable_time_step`].
+//! beside the estimate of [`crate::step_limit::stable_time_step`].
 
 use crate::error::SceneError;
 use crate::scene::{Scene, ValidScene};
-use crate::stability::stable_time_step;
+use crate::step_limit::stable_time_step;
 use crate::study::{run_scene, RunOptions};
 use serde_json::json;
 
