@@ -3,7 +3,6 @@ use super::*;
 use anyhow::Result;
 use clap::Args;
 use ibrod::error::RecordError;
-use ibrod::scene::Scene;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -141,7 +140,7 @@ pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
 
 /// Shape class of a recorded frame, from its contacts and curvature.
 fn frame_shape(
-    frame: &ibrod::record::memory::GeometryFrame,
+    frame: &ibrod::stream::GeometryFrame,
     spacing: f64,
     width: f64,
     closed: bool,
@@ -195,18 +194,17 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let scene = Scene::from_toml(&rec.scene_toml, &args.files[0].display().to_string())
-        .and_then(|s| s.validate())?;
-    let width = scene.model.kernel_cells as f64 * scene.model.grid.h;
-    let spacing = scene.model.geometry.spacing();
+    // From the recording's metadata (an older file: its scene, validated).
+    let facts = rec.draw_facts()?;
+    let (width, spacing) = (facts.kernel_width, facts.spacing);
     let style = RenderStyle {
         tube_radius: width,
         triads: args.triads,
         ribbon: args.ribbon,
         twist_line: !args.ribbon,
-        ribbon_width: Some(scene.ribbon_width),
-        triad_length: Some(scene.triad_length),
-        box_side: Some(scene.model.grid.side),
+        ribbon_width: Some(facts.ribbon_width),
+        triad_length: Some(facts.triad_length),
+        box_side: Some(facts.box_side),
         ..RenderStyle::default()
     };
     let view = View {
@@ -217,7 +215,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         height: args.height,
     };
     let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
-    let caption = |f: &ibrod::record::memory::GeometryFrame| {
+    let caption = |f: &ibrod::stream::GeometryFrame| {
         caption_lines(
             &rec.scene_name,
             f,
@@ -226,7 +224,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         )
     };
     // A closed rod is drawn with its closing segment M-1 → 0.
-    let drawn = |f: &ibrod::record::memory::GeometryFrame| {
+    let drawn = |f: &ibrod::stream::GeometryFrame| {
         if rec.closed {
             f.with_closing_segment()
         } else {

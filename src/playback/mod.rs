@@ -1,7 +1,7 @@
 //! Reading recordings back (both formats) and `ibrod inspect`.
 //!
 //! [`read_recording`] turns a `.rrd` or `.mcap` file into one [`Recording`]
-//! (reusing the memory recorder's row types); [`inspect`] renders the text
+//! (of the row and frame types of [`crate::stream`]); [`inspect`] renders the text
 //! (or JSON) that `ibrod inspect FILE` prints. A file without its footer,
 //! as left by a killed run, reads as far as it goes and is reported with
 //! `truncated: true`, not as an error.
@@ -10,12 +10,79 @@ pub mod mcap_read;
 pub mod rrd_read;
 
 use crate::error::RecordError;
-use crate::record::memory::{GeometryFrame, ScalarRow};
-use crate::record::{names, Format};
+use crate::record::Format;
+use crate::stream::{GeometryFrame, Group, ScalarRow, Topic, FIELDS};
 use glam::DVec3;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// The run's facts a recording stores at its start (`ibrod` entity of a
+/// Rerun file, `scene` metadata of an MCAP file); each `None` where the
+/// file predates it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunMeta {
+    /// Kernel width `c`, cm.
+    pub kernel_width: Option<f64>,
+    /// Rest segment length `ds`, cm.
+    pub spacing: Option<f64>,
+    /// Grid points per side.
+    pub grid_n: Option<usize>,
+    /// Side of the periodic box, cm.
+    pub box_side: Option<f64>,
+    /// Time scheme (`euler`, `midpoint`).
+    pub scheme: Option<String>,
+}
+
+/// What drawing a recorded rod needs of its run, cm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawFacts {
+    /// Kernel width `c` (the tube radius and contact distance).
+    pub kernel_width: f64,
+    /// Rest segment length `ds`.
+    pub spacing: f64,
+    /// Side of the periodic box.
+    pub box_side: f64,
+    /// Twist ribbon width.
+    pub ribbon_width: f64,
+    /// Triad arrow length.
+    pub triad_length: f64,
+}
+
+impl Recording {
+    /// The facts [`DrawFacts`] lists, from the recording's metadata; a file
+    /// without them (written by an older ibrod) falls back to validating its
+    /// embedded scene, which fails if the scene no longer validates.
+    pub fn draw_facts(&self) -> Result<DrawFacts, crate::error::SceneError> {
+        let m = &self.run;
+        if let (Some(c), Some(ds), Some(side), Some(w), Some(l)) = (
+            m.kernel_width,
+            m.spacing,
+            m.box_side,
+            self.ribbon_width,
+            self.triad_length,
+        ) {
+            return Ok(DrawFacts {
+                kernel_width: c,
+                spacing: ds,
+                box_side: side,
+                ribbon_width: w,
+                triad_length: l,
+            });
+        }
+        let scene =
+            crate::scene::Scene::from_toml(&self.scene_toml, &self.path.display().to_string())
+                .and_then(|s| s.validate())?;
+        let model = &scene.model;
+        Ok(DrawFacts {
+            kernel_width: model.kernel_cells as f64 * model.grid.h,
+            spacing: model.geometry.spacing(),
+            box_side: model.grid.side,
+            ribbon_width: scene.ribbon_width,
+            triad_length: scene.triad_length,
+        })
+    }
+}
 
 /// The twist-ribbon vertices of one geometry frame: `X_0, X_0 + w D1_0, X_1, ...`.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,6 +116,9 @@ pub struct Recording {
     pub triad_length: Option<f64>,
     /// Ribbon width, cm (if known).
     pub ribbon_width: Option<f64>,
+    /// The run's facts stored at the start of the recording (absent in
+    /// files written before ibrod stored them).
+    pub run: RunMeta,
     /// True for a closed rod (segment `M - 1 → 0`); `positions` hold each
     /// point once.
     pub closed: bool,
@@ -78,6 +148,7 @@ impl Recording {
             channels: Vec::new(),
             triad_length: None,
             ribbon_width: None,
+            run: RunMeta::default(),
             closed: false,
             geometry: Vec::new(),
             ribbons: Vec::new(),
@@ -370,10 +441,9 @@ fn summary_text(out: &mut String, rec: &Recording) {
         rec.channels.join(", ")
     );
     if let Some(last) = rec.scalars.last() {
-        let e = last.energies.series();
         let _ = write!(out, "energies at step {}:", last.step);
-        for (name, v) in names::ENERGIES.iter().zip(e) {
-            let _ = write!(out, " {name}={v:.6e}");
+        for (f, v) in last.recorded().filter(|(f, _)| f.group == Group::Energies) {
+            let _ = write!(out, " {}={v:.6e}", f.name);
         }
         let _ = writeln!(out);
     }
@@ -413,24 +483,17 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
     match rec.scalar_row(f.step) {
         Some(r) => {
             let _ = write!(out, "energies:");
-            for (name, v) in names::ENERGIES.iter().zip(r.energies.series()) {
-                let _ = write!(out, " {name}={v:.9e}");
+            for (f, v) in r.recorded().filter(|(f, _)| f.group == Group::Energies) {
+                let _ = write!(out, " {}={v:.9e}", f.name);
             }
             let _ = writeln!(out);
-            let d = r.diagnostics;
-            let _ = write!(
-                out,
-                "diagnostics: twist={:.9e} excess_twist={:.9e} orthonormality_error={:.3e} stretch_error={:.3e} tangent_misalignment={:.3e} max_curvature={:.6e}",
-                d.twist, d.excess_twist, d.orthonormality_error, d.stretch_error, d.tangent_misalignment, d.max_curvature
-            );
-            if let Some(w) = d.writhe {
-                let _ = write!(out, " writhe={w:.9e}");
-            }
-            if let Some(l) = d.linking {
-                let _ = write!(out, " linking={l:.9e}");
-            }
-            if let Some(c) = d.contact_sites {
-                let _ = write!(out, " contact_sites={c}");
+            let _ = write!(out, "diagnostics:");
+            for (f, v) in r.recorded().filter(|(f, _)| f.group != Group::Energies) {
+                if f.integer {
+                    let _ = write!(out, " {}={v}", f.name);
+                } else {
+                    let _ = write!(out, " {}={v:.9e}", f.name);
+                }
             }
             let _ = writeln!(out);
         }
@@ -481,25 +544,23 @@ fn a3(v: DVec3) -> Value {
     json!([v.x, v.y, v.z])
 }
 
+/// A row as JSON: its energies and diagnostics by name, `null` where not
+/// recorded (a closed-rod-only field is left out for an open rod).
 fn row_json(r: &ScalarRow) -> Value {
-    let e = r.energies.series();
     let mut energies = serde_json::Map::new();
-    for (name, v) in names::ENERGIES.iter().zip(e) {
-        energies.insert(name.to_string(), json!(v));
-    }
-    let d = r.diagnostics;
-    let mut diagnostics = json!({
-        "twist": d.twist,
-        "excess_twist": d.excess_twist,
-        "writhe": d.writhe,
-        "contact_sites": d.contact_sites,
-        "orthonormality_error": d.orthonormality_error,
-        "stretch_error": d.stretch_error,
-        "tangent_misalignment": d.tangent_misalignment,
-        "max_curvature": d.max_curvature,
-    });
-    if let (Some(l), Some(m)) = (d.linking, diagnostics.as_object_mut()) {
-        m.insert("linking".into(), json!(l));
+    let mut diagnostics = serde_json::Map::new();
+    for (f, v) in FIELDS.iter().zip(r.values) {
+        let into = match f.topic {
+            Topic::Energy => &mut energies,
+            Topic::Diagnostics => &mut diagnostics,
+        };
+        if v.is_some() || !f.closed_only {
+            let v = match v {
+                Some(v) if f.integer => json!(v as u64),
+                v => json!(v),
+            };
+            into.insert(f.name.to_string(), v);
+        }
     }
     json!({
         "step": r.step,
@@ -621,6 +682,34 @@ mod tests {
             });
         }
         rec
+    }
+
+    #[test]
+    fn a_file_without_run_metadata_falls_back_to_its_scene() {
+        let mut rec = sample();
+        rec.scene_toml = String::new();
+        // No metadata: the default scene's c and ds.
+        let scene = crate::scene::Scene::from_toml("", "t")
+            .and_then(|s| s.validate())
+            .expect("defaults");
+        let facts = rec.draw_facts().expect("the scene validates");
+        assert_eq!(
+            facts.kernel_width,
+            scene.model.kernel_cells as f64 * scene.model.grid.h
+        );
+        assert_eq!(facts.spacing, scene.model.geometry.spacing());
+        rec.scene_toml = "[rod]\nretired_key = 1\n".into();
+        assert!(rec.draw_facts().is_err(), "nothing to fall back to");
+        rec.run = RunMeta {
+            kernel_width: Some(0.5),
+            spacing: Some(0.25),
+            box_side: Some(8.0),
+            ..RunMeta::default()
+        };
+        rec.ribbon_width = Some(0.1);
+        rec.triad_length = Some(0.2);
+        let f = rec.draw_facts().expect("from the metadata");
+        assert_eq!((f.kernel_width, f.spacing, f.box_side), (0.5, 0.25, 8.0));
     }
 
     #[test]
