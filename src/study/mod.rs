@@ -397,6 +397,18 @@ pub fn summary_json(
     v
 }
 
+/// The `ibrod run` command line that repeats a study's run of `preset` with
+/// `sets` to `until` seconds.
+pub fn run_command(preset: &str, sets: &[String], until: f64) -> String {
+    format!(
+        "ibrod run {preset} {} --until {until}",
+        sets.iter()
+            .map(|a| format!("--set '{a}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

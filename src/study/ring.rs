@@ -206,13 +206,7 @@ pub fn run_ring(
     if dt != scene.time_step {
         all.push(format!("time.step={time_step}"));
     }
-    let command = format!(
-        "ibrod run {preset} {} --until {until}",
-        all.iter()
-            .map(|a| format!("--set '{a}'"))
-            .collect::<Vec<_>>()
-            .join(" ")
-    );
+    let command = crate::study::run_command(preset, &all, until);
     let last = probe.last.ok_or_else(|| StudyError::BadFlag {
         flag: "scene".into(),
         value: preset.into(),

@@ -78,13 +78,7 @@ pub(super) fn run(
             all.push(format!("time.step={dt}"));
         }
     }
-    let command = format!(
-        "ibrod run {preset} {} --until {until}",
-        all.iter()
-            .map(|a| format!("--set '{a}'"))
-            .collect::<Vec<_>>()
-            .join(" ")
-    );
+    let command = crate::study::run_command(preset, &all, until);
     Ok(Run {
         summary,
         length: scene.model.geometry.length,
