@@ -639,3 +639,28 @@ impl Simulation {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn config(viscosity: f64, scheme: &str) -> ModelConfig {
+        let mut s = Scene::load("loop").unwrap();
+        s.set(&format!("fluid.viscosity={viscosity}")).unwrap();
+        s.set(&format!("time.scheme={scheme}")).unwrap();
+        s.validate().unwrap().model
+    }
+
+    #[test]
+    fn the_guard_suggests_the_scheme_whose_limit_is_larger() {
+        // μ = 100: the midpoint limit hardly grows with μ, euler's does.
+        let hint = other_scheme_hint(&config(100.0, "midpoint"));
+        assert!(hint.contains("--set time.scheme=euler"), "{hint}");
+        assert!(other_scheme_hint(&config(100.0, "euler")).is_empty());
+        // μ = 0.01: the midpoint scheme reaches further.
+        let hint = other_scheme_hint(&config(0.01, "euler"));
+        assert!(hint.contains("--set time.scheme=midpoint"), "{hint}");
+        assert!(other_scheme_hint(&config(0.01, "midpoint")).is_empty());
+    }
+}

@@ -539,3 +539,39 @@ fn converge_with_kernel_cells_shrinks_the_kernel_with_the_grid() {
         "the finer level kept the coarse kernel: {follows} vs {fixed}"
     );
 }
+
+#[test]
+fn stability_rescore_scores_a_saved_map_and_refuses_a_foreign_line() {
+    let dir = common::tempdir();
+    // One measured row, as `ibrod stability --json` writes it, with a wrong
+    // estimate: --rescore replaces it with today's.
+    let map = dir.path().join("map.jsonl");
+    std::fs::write(
+        &map,
+        r#"{"scheme":"midpoint","modulus":54.0,"viscosity":0.01,"grid":32,"kernel_cells":1,"estimate":1.0,"stable":0.1063,"unstable":0.1159}"#,
+    )
+    .unwrap();
+    let out = ibrod(
+        dir.path(),
+        &["stability", "--rescore", map.to_str().unwrap(), "--json"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json line");
+    let est = v["estimate"].as_f64().unwrap();
+    assert!(est < 0.1063 && est > 0.0, "rescored estimate {est}");
+    assert_eq!(v["stable"].as_f64(), Some(0.1063));
+    // A line that is not a row: one line naming the flag, the file and the line.
+    std::fs::write(&map, "{\"scheme\":\"rk4\"}\n").unwrap();
+    let out = ibrod(
+        dir.path(),
+        &["stability", "--rescore", map.to_str().unwrap()],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--rescore") && err.contains("line 1"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
