@@ -410,6 +410,11 @@ impl ScalarRow {
         row
     }
 
+    /// The row a recording with `streams` holds for a recorded `frame`.
+    pub fn of_frame(frame: &Frame, streams: &Streams, closed: bool) -> Self {
+        ScalarRow::of(frame.step, frame.time, &Sample::of(frame), streams, closed)
+    }
+
     /// The value of `q`, if recorded.
     pub fn get(&self, q: Quantity) -> Option<f64> {
         self.values[q as usize]

@@ -18,7 +18,7 @@
 
 use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-use crate::stream::{Sample, ScalarRow, Topic};
+use crate::stream::{ScalarRow, Topic};
 use glam::DVec3;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -780,13 +780,7 @@ impl Recorder for McapRecorder {
             self.write_json(1, state_ch, frame.time, &state)?;
         }
         if frame.scalars {
-            let row = ScalarRow::of(
-                frame.step,
-                frame.time,
-                &Sample::of(frame),
-                &info.streams,
-                info.closed,
-            );
+            let row = ScalarRow::of_frame(frame, &info.streams, info.closed);
             for (topic, sequence, channel, what) in [
                 (Topic::Energy, 2, energy_ch, "energy"),
                 (Topic::Diagnostics, 3, diag_ch, "diagnostic"),

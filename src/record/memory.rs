@@ -3,7 +3,6 @@
 
 use super::{Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-use crate::stream::Sample;
 pub use crate::stream::{GeometryFrame, ScalarRow};
 
 /// Keeps everything it is given.
@@ -33,7 +32,7 @@ impl Recorder for MemoryRecorder {
                 .as_ref()
                 .map(|i| (i.streams, i.closed))
                 .unwrap_or((Default::default(), frame.rod.closed));
-            let row = ScalarRow::of(frame.step, frame.time, &Sample::of(frame), &streams, closed);
+            let row = ScalarRow::of_frame(frame, &streams, closed);
             // A file holds no row where nothing was recorded.
             if row.recorded().next().is_some() {
                 self.scalars.push(row);

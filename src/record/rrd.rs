@@ -22,7 +22,7 @@
 
 use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-use crate::stream::{Group, Sample, ScalarRow, FIELDS};
+use crate::stream::{Group, ScalarRow, FIELDS};
 use glam::DVec3;
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
 use rerun::{
@@ -258,13 +258,7 @@ impl RerunRecorder {
 
     fn log_scalars(&self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
         let rec = self.stream()?;
-        let row = ScalarRow::of(
-            frame.step,
-            frame.time,
-            &Sample::of(frame),
-            &info.streams,
-            info.closed,
-        );
+        let row = ScalarRow::of_frame(frame, &info.streams, info.closed);
         for group in [Group::Energies, Group::Diagnostics] {
             let what = if group == Group::Energies {
                 "energy"
