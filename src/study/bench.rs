@@ -95,13 +95,26 @@ pub fn peak_memory() -> u64 {
         .unwrap_or(0)
 }
 
-/// The loop scene at the benchmark's size (c = h).
+/// The step the benchmark takes with `scheme`, s: the step each scheme runs
+/// the loop scene stably at c = h on 64³ (README, "The time step and the scheme"),
+/// euler 0.01 s and midpoint the default 0.02 s. Two solves of midpoint cover
+/// the simulated time of two euler steps, so the two schemes' steps compare
+/// at equal cost per simulated second. `--set time.step=…` overrides it.
+pub fn bench_step(scheme: Scheme) -> f64 {
+    match scheme {
+        Scheme::Euler => 0.01,
+        Scheme::Midpoint => 0.02,
+    }
+}
+
+/// The loop scene at the benchmark's size (c = h), at [`bench_step`].
 pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::SceneError> {
     let mut scene = Scene::load("loop")?;
     scene.set(&format!("fluid.grid={}", opts.grid))?;
     scene.set("kernel.width=\"1h\"")?;
     scene.set(&format!("rod.points={}", opts.points))?;
     scene.set(&format!("time.scheme={}", opts.scheme.name()))?;
+    scene.set(&format!("time.step={}", bench_step(opts.scheme)))?;
     for set in &opts.sets {
         scene.set(set)?;
     }
@@ -123,7 +136,9 @@ fn measure(
 ) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
     let dt = match scene.time_step {
         crate::simulation::TimeStep::Fixed(dt) => dt,
-        crate::simulation::TimeStep::Auto { .. } => 0.01,
+        crate::simulation::TimeStep::Auto { safety } => {
+            safety * crate::step_limit::stable_time_step(&scene.model)
+        }
     };
     let mut model = Model::new(scene.model);
     for _ in 0..opts.warmup {
@@ -418,5 +433,34 @@ impl FftTimes {
             "forward_ms": self.forward.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
             "inverse_ms": self.inverse.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The benchmark as `ibrod bench` runs it (64³, c = h, 40 steps, with
+    /// recordings) finishes for each scheme with positive, finite figures:
+    /// each scheme steps inside its own stability limit (euler cannot run
+    /// the default 0.02 s at c = h on 64³).
+    #[test]
+    fn the_default_benchmark_runs_for_each_scheme() {
+        for scheme in [Scheme::Euler, Scheme::Midpoint] {
+            let opts = BenchOptions {
+                scheme,
+                ..BenchOptions::default()
+            };
+            let r = bench(&opts).unwrap_or_else(|e| panic!("{}: {e}", scheme.name()));
+            assert_eq!(r.dt, bench_step(scheme));
+            let recording = r.recording.unwrap();
+            for (name, v) in [
+                ("step", r.step),
+                ("step/floor", r.step_over_floor),
+                ("recording", recording),
+            ] {
+                assert!(v.is_finite() && v > 0.0, "{}: {name} = {v}", scheme.name());
+            }
+        }
     }
 }
