@@ -3,7 +3,7 @@
 
 use crate::checkpoint::{self, Checkpoint, CheckpointHeader, RunProgress};
 use crate::diagnostics::{
-    self, classify, fit_helix, rod_contact_sites, ContactSite, Diagnostics, HelixFit, Shape,
+    self, shape_report, ContactSite, Diagnostics, HelixFit, Shape, ShapeReport,
 };
 use crate::error::{RecordError, SimError};
 use crate::model::{Model, ModelConfig, Scheme};
@@ -559,19 +559,18 @@ impl Simulation {
         }
         let diag = self.diagnostics(true);
         let rod = self.model.rod();
-        let contacts = rod_contact_sites(rod, self.model.kernel().width);
-        let mean_curvature = self
-            .model
-            .loads()
-            .strains
-            .iter()
-            .map(|o| (o.x * o.x + o.y * o.y).sqrt())
-            .sum::<f64>()
-            / self.model.loads().strains.len().max(1) as f64;
-        let shape = classify(&rod.positions, &contacts, mean_curvature);
-        let helix = matches!(shape, Shape::Helix | Shape::Ring)
-            .then(|| fit_helix(&rod.positions))
-            .flatten();
+        let ShapeReport {
+            contacts,
+            shape,
+            helix,
+            ..
+        } = shape_report(
+            &rod.positions,
+            &self.model.loads().strains,
+            rod.spacing,
+            self.model.kernel().width,
+            rod.closed,
+        );
         let cfg = self.model.config();
         let reynolds = cfg.fluid.density * peak_speed * cfg.geometry.length / cfg.fluid.viscosity;
         Ok(RunSummary {

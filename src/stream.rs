@@ -12,7 +12,7 @@
 //! recorded (its stream was off, or it does not apply, like the linking
 //! number of an open rod); [`GeometryFrame`] holds one recorded rod state.
 
-use crate::diagnostics::Diagnostics;
+use crate::diagnostics::{ContactSite, Diagnostics, HelixFit};
 use crate::record::{Energies, Frame, Streams};
 use crate::rod::ElasticEnergy;
 use glam::{DMat3, DVec3};
@@ -355,6 +355,35 @@ pub const FIELD_COUNT: usize = FIELDS.len();
 /// The fields of one group, in table order.
 pub fn fields_of(group: Group) -> impl Iterator<Item = &'static Field> {
     FIELDS.iter().filter(move |f| f.group == group)
+}
+
+/// Energies as JSON: each energy field of [`FIELDS`] by name (the run
+/// summary's and a sweep record's `energy`).
+pub fn energies_json(e: Energies) -> serde_json::Value {
+    let sample = Sample {
+        energies: e,
+        ..Default::default()
+    };
+    fields_of(Group::Energies)
+        .map(|f| (f.name.to_string(), serde_json::json!((f.get)(&sample))))
+        .collect::<serde_json::Map<_, _>>()
+        .into()
+}
+
+/// Contact sites as JSON, `[{"first", "second", "distance"}, …]` (run
+/// summaries, sweep records, `ibrod inspect --json`).
+pub fn contact_sites_json(sites: &[ContactSite]) -> serde_json::Value {
+    sites
+        .iter()
+        .map(|c| serde_json::json!({"first": c.first, "second": c.second, "distance": c.distance}))
+        .collect()
+}
+
+/// A helix fit as JSON: radius, `pitch` (the paper's, rise per radian, cm),
+/// misfit and axis.
+pub fn helix_json(h: &HelixFit) -> serde_json::Value {
+    serde_json::json!({"radius": h.radius, "pitch": h.rise_per_radian, "misfit": h.misfit,
+        "axis": [h.axis.x, h.axis.y, h.axis.z]})
 }
 
 /// The field at Rerun entity path `path` (with or without the leading `/`).

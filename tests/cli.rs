@@ -575,3 +575,63 @@ fn stability_rescore_scores_a_saved_map_and_refuses_a_foreign_line() {
     assert!(err.contains("--rescore") && err.contains("line 1"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+/// `ibrod inspect` describes a recorded state with the function the run
+/// summary uses: the same class, contact sites and helix fit for the last
+/// frame of a closed twisted ring (whose periodic contact rule matters: read
+/// as an open rod its two ends would touch).
+#[test]
+fn inspect_reports_the_shape_the_run_summary_gives() {
+    let dir = common::tempdir();
+    let out = ibrod(
+        dir.path(),
+        &[
+            "run",
+            "twisted-ring",
+            "--set",
+            "fluid.grid=32",
+            "--set",
+            "kernel.width=0.3125",
+            "--steps",
+            "4",
+            "--quiet",
+            "--out",
+            "r.mcap",
+            "--summary-json",
+            "s.json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = |name: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.path().join(name)).expect(name)).expect(name)
+    };
+    let summary = read("s.json");
+    let out = ibrod(dir.path(), &["inspect", "r.mcap", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let inspected: serde_json::Value = serde_json::from_slice(&out.stdout).expect("inspect json");
+    let last = &inspected["last_frame"];
+    assert_eq!(last["step"], 4);
+    let shape = &last["shape"];
+    assert_eq!(shape["shape"], summary["shape"]);
+    assert_eq!(shape["shape"], "ring");
+    assert_eq!(shape["contact_sites"], summary["contact_sites"]);
+    assert_eq!(shape["helix"], summary["helix"]);
+    // The text form says the same.
+    let out = ibrod(
+        dir.path(),
+        &["inspect", "r.mcap", "--step", "4", "--point", "0"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("shape: ring (0 contact sites), mean curvature"),
+        "{text}"
+    );
+}

@@ -84,9 +84,9 @@ fn helix_relaxes_to_the_kirchhoff_radius_and_pitch() {
         fit.radius
     );
     assert!(
-        (fit.pitch.abs() / p - 1.0).abs() < 0.05,
+        (fit.rise_per_radian.abs() / p - 1.0).abs() < 0.05,
         "pitch {} vs {p}",
-        fit.pitch
+        fit.rise_per_radian
     );
 }
 

@@ -56,7 +56,7 @@ fn without_advection_a_creeping_ring_ends_in_the_same_state() {
         ha.radius,
         hb.radius
     );
-    assert!((ha.pitch.abs() - hb.pitch.abs()).abs() < 1e-4 * ha.radius);
+    assert!((ha.rise_per_radian.abs() - hb.rise_per_radian.abs()).abs() < 1e-4 * ha.radius);
     let e = a.energies.elastic.total();
     assert!((e - b.energies.elastic.total()).abs() < 1e-4 * e);
     // Not trivially equal: the advection term did something.

@@ -138,27 +138,6 @@ pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Shape class of a recorded frame, from its contacts and curvature.
-fn frame_shape(
-    frame: &ibrod::stream::GeometryFrame,
-    spacing: f64,
-    width: f64,
-    closed: bool,
-) -> ibrod::diagnostics::Shape {
-    let sites = if closed {
-        ibrod::diagnostics::contact_sites_closed(&frame.positions, spacing, width)
-    } else {
-        ibrod::diagnostics::contact_sites(&frame.positions, spacing, width)
-    };
-    let mean = frame
-        .strains
-        .iter()
-        .map(|o| (o.x * o.x + o.y * o.y).sqrt())
-        .sum::<f64>()
-        / frame.strains.len().max(1) as f64;
-    ibrod::diagnostics::classify(&frame.positions, &sites, mean)
-}
-
 pub fn render(args: RenderArgs) -> Result<ExitCode> {
     use ibrod::render::{
         caption_lines, render_frame, render_frame_with, write_gif, Camera, RenderStyle, View,
@@ -196,9 +175,8 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     }
     // From the recording's metadata (an older file: its scene, validated).
     let facts = rec.draw_facts()?;
-    let (width, spacing) = (facts.kernel_width, facts.spacing);
     let style = RenderStyle {
-        tube_radius: width,
+        tube_radius: facts.kernel_width,
         triads: args.triads,
         ribbon: args.ribbon,
         twist_line: !args.ribbon,
@@ -220,7 +198,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
             &rec.scene_name,
             f,
             row_at(f.step),
-            Some(frame_shape(f, spacing, width, rec.closed)),
+            Some(rec.shape_of(f, &facts).shape),
         )
     };
     // A closed rod is drawn with its closing segment M-1 → 0.

@@ -2,8 +2,8 @@
 
 use glam::{DMat3, DVec3};
 
-/// A fitted helix: axis, radius and pitch (rise per radian, signed: positive
-/// for a right-handed helix).
+/// A fitted helix: axis, radius and rise per radian (the paper's pitch,
+/// signed: positive for a right-handed helix).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HelixFit {
     /// Unit axis direction.
@@ -12,8 +12,9 @@ pub struct HelixFit {
     pub centre: DVec3,
     /// Radius, cm.
     pub radius: f64,
-    /// Rise per radian, cm (signed).
-    pub pitch: f64,
+    /// Rise per radian, cm (signed): the paper's pitch `p = τ/(κ²+τ²)`
+    /// (eq. 23); one turn rises `2π p`.
+    pub rise_per_radian: f64,
     /// Root-mean-square radial misfit divided by the radius.
     pub misfit: f64,
 }
@@ -22,7 +23,7 @@ pub struct HelixFit {
 /// helical). The axis is the direction about which the tangents make a
 /// constant angle (smallest principal direction of the tangents' spread); the
 /// projection onto the plane normal to it is fitted by a circle (Kåsa), and the
-/// pitch is the slope of height against unwrapped angle. `None` for a straight
+/// rise per radian is the slope of height against unwrapped angle. `None` for a straight
 /// or too short centerline.
 pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
     let m = positions.len();
@@ -119,7 +120,7 @@ pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
         axis,
         centre,
         radius,
-        pitch,
+        rise_per_radian: pitch,
         misfit,
     })
 }
@@ -184,7 +185,11 @@ mod tests {
             .collect();
         let fit = fit_helix(&pts).expect("fit");
         assert!((fit.radius - r).abs() < 1e-6, "{}", fit.radius);
-        assert!((fit.pitch.abs() - p).abs() < 1e-6, "{}", fit.pitch);
+        assert!(
+            (fit.rise_per_radian.abs() - p).abs() < 1e-6,
+            "{}",
+            fit.rise_per_radian
+        );
         assert!((fit.axis.dot(q * DVec3::Z).abs() - 1.0).abs() < 1e-9);
         assert!(fit.misfit < 1e-6);
     }

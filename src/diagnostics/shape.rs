@@ -1,6 +1,6 @@
 //! Self-contact sites and the shape class of a rod state (method.md §7).
 
-use super::helix::fit_helix;
+use super::helix::{fit_helix, HelixFit};
 use glam::DVec3;
 use std::fmt;
 
@@ -162,12 +162,22 @@ pub const STRAIGHT_CURVATURE: f64 = 0.05;
 /// curvature separates straight from curved, and the fitted pitch separates
 /// ring from helix.
 pub fn classify(positions: &[DVec3], sites: &[ContactSite], mean_curvature: f64) -> Shape {
-    let fit = if mean_curvature >= STRAIGHT_CURVATURE {
+    classify_fitted(sites, mean_curvature, curved_fit(positions, mean_curvature))
+}
+
+/// The helix fit [`classify`] uses: none for a straight state.
+fn curved_fit(positions: &[DVec3], mean_curvature: f64) -> Option<HelixFit> {
+    if mean_curvature >= STRAIGHT_CURVATURE {
         fit_helix(positions)
     } else {
         None
-    };
-    let planar_circle = fit.is_some_and(|f| f.misfit < 0.05 && f.pitch.abs() < 0.05 * f.radius);
+    }
+}
+
+/// [`classify`] with the state's helix fit already made.
+fn classify_fitted(sites: &[ContactSite], mean_curvature: f64, fit: Option<HelixFit>) -> Shape {
+    let planar_circle =
+        fit.is_some_and(|f| f.misfit < 0.05 && f.rise_per_radian.abs() < 0.05 * f.radius);
     if planar_circle {
         return Shape::Ring;
     }
@@ -194,7 +204,80 @@ pub fn classify(positions: &[DVec3], sites: &[ContactSite], mean_curvature: f64)
         return Shape::Straight;
     }
     match fit {
-        Some(f) if f.pitch.abs() < 0.05 * f.radius => Shape::Ring,
+        Some(f) if f.rise_per_radian.abs() < 0.05 * f.radius => Shape::Ring,
         _ => Shape::Helix,
     }
+}
+
+/// Mean curvature `⟨√(Ω1² + Ω2²)⟩` over the segments' strains, 1/cm (0 for
+/// none).
+pub fn mean_curvature(strains: &[DVec3]) -> f64 {
+    strains
+        .iter()
+        .map(|o| (o.x * o.x + o.y * o.y).sqrt())
+        .sum::<f64>()
+        / strains.len().max(1) as f64
+}
+
+/// The shape of one rod state: the description that a run's summary, a
+/// rendered frame's caption and `ibrod inspect` share, so that the three
+/// never disagree about what a state is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShapeReport {
+    /// Self-contact sites ([`contact_sites`], periodic for a closed rod).
+    pub contacts: Vec<ContactSite>,
+    /// [`mean_curvature`] of the strains, 1/cm.
+    pub mean_curvature: f64,
+    /// The class ([`classify`]).
+    pub shape: Shape,
+    /// The helix fit when the class is a helix or a ring.
+    pub helix: Option<HelixFit>,
+}
+
+/// [`ShapeReport`] of the state with centerline `positions` and segment
+/// strains `strains`, point spacing `spacing` and kernel width
+/// `kernel_width` (cm), open or `closed`.
+pub fn shape_report(
+    positions: &[DVec3],
+    strains: &[DVec3],
+    spacing: f64,
+    kernel_width: f64,
+    closed: bool,
+) -> ShapeReport {
+    let contacts = contact_sites_with(positions, spacing, kernel_width, closed);
+    let mean_curvature = mean_curvature(strains);
+    let fit = curved_fit(positions, mean_curvature);
+    let shape = classify_fitted(&contacts, mean_curvature, fit);
+    ShapeReport {
+        contacts,
+        mean_curvature,
+        shape,
+        helix: fit.filter(|_| matches!(shape, Shape::Helix | Shape::Ring)),
+    }
+}
+
+impl ShapeReport {
+    /// One line: the class and its contact sites, e.g. `loop (1 contact
+    /// site at points 31-68)`.
+    pub fn describe(&self) -> String {
+        describe_shape(self.shape, &self.contacts)
+    }
+}
+
+/// [`ShapeReport::describe`] from a class and its contact sites.
+pub fn describe_shape(shape: Shape, contacts: &[ContactSite]) -> String {
+    let sites: Vec<String> = contacts
+        .iter()
+        .map(|c| format!("{}-{}", c.first, c.second))
+        .collect();
+    format!(
+        "{shape} ({} contact site{}{})",
+        contacts.len(),
+        if contacts.len() == 1 { "" } else { "s" },
+        if sites.is_empty() {
+            String::new()
+        } else {
+            format!(" at points {}", sites.join(", "))
+        }
+    )
 }

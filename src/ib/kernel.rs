@@ -17,25 +17,25 @@ pub fn phi4(r: f64) -> f64 {
 /// multiple of the mesh width.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Kernel {
-    /// `c / h`, a positive integer.
-    pub cells: usize,
+    /// `c / h`, the width in mesh cells, a positive integer.
+    pub width_cells: usize,
     /// `c` in cm.
     pub width: f64,
 }
 
 impl Kernel {
-    /// A kernel of width `cells · h`.
-    pub fn new(cells: usize, h: f64) -> Self {
-        debug_assert!(cells >= 1);
+    /// A kernel of width `width_cells · h`.
+    pub fn new(width_cells: usize, h: f64) -> Self {
+        debug_assert!(width_cells >= 1);
         Kernel {
-            cells,
-            width: cells as f64 * h,
+            width_cells,
+            width: width_cells as f64 * h,
         }
     }
 
     /// Grid points per axis with a non-zero weight, `4c/h`.
     pub fn support(&self) -> usize {
-        4 * self.cells
+        4 * self.width_cells
     }
 
     /// Points per axis of the stencil used for the kernel and its centred

@@ -52,7 +52,7 @@ impl Stencils {
     pub fn update(&mut self, grid: &Grid, kernel: &Kernel, positions: &[DVec3]) {
         debug_assert_eq!(positions.len(), self.start.len());
         let w = self.width;
-        let half = 2 * kernel.cells as i64;
+        let half = 2 * kernel.width_cells as i64;
         let inv2h = 0.5 / grid.h;
         for (k, x) in positions.iter().enumerate() {
             for d in 0..3 {

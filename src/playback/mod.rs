@@ -9,6 +9,7 @@
 pub mod mcap_read;
 pub mod rrd_read;
 
+use crate::diagnostics::{shape_report, ShapeReport};
 use crate::error::RecordError;
 use crate::record::Format;
 use crate::stream::{GeometryFrame, Group, ScalarRow, Topic, FIELDS};
@@ -81,6 +82,33 @@ impl Recording {
             ribbon_width: scene.ribbon_width,
             triad_length: scene.triad_length,
         })
+    }
+
+    /// The shape of recorded frame `frame` ([`shape_report`], the same
+    /// description a run's summary gives of its final state), with the
+    /// kernel width and spacing of `facts`.
+    pub fn shape_of(&self, frame: &GeometryFrame, facts: &DrawFacts) -> ShapeReport {
+        shape_report(
+            &frame.positions,
+            &frame.strains,
+            facts.spacing,
+            facts.kernel_width,
+            self.closed,
+        )
+    }
+
+    /// [`Recording::shape_of`] with the recording's own facts; `None` when
+    /// it has none (an older file whose scene no longer validates).
+    fn shape_of_frame(&self, frame: &GeometryFrame) -> Option<ShapeReport> {
+        self.draw_facts()
+            .ok()
+            .map(|facts| self.shape_of(frame, &facts))
+    }
+
+    /// The last geometry frame and its shape.
+    fn last_shape(&self) -> Option<(&GeometryFrame, ShapeReport)> {
+        let f = self.geometry.last()?;
+        Some((f, self.shape_of_frame(f)?))
     }
 }
 
@@ -440,6 +468,10 @@ fn summary_text(out: &mut String, rec: &Recording) {
         " ".repeat(10usize.saturating_sub(label.len() + 1)),
         rec.channels.join(", ")
     );
+    if let Some((f, r)) = rec.last_shape() {
+        let _ = write!(out, "last frame (step {}): ", f.step);
+        shape_line(out, &r);
+    }
     if let Some(last) = rec.scalars.last() {
         let _ = write!(out, "energies at step {}:", last.step);
         for (f, v) in last.recorded().filter(|(f, _)| f.group == Group::Energies) {
@@ -453,6 +485,35 @@ fn summary_text(out: &mut String, rec: &Recording) {
     if rec.truncated {
         let _ = writeln!(out, "truncated: yes");
     }
+}
+
+/// `shape: loop (1 contact site at points 31-68), mean curvature … 1/cm`
+/// and the helix fit of a helix or ring.
+fn shape_line(out: &mut String, r: &ShapeReport) {
+    let _ = write!(
+        out,
+        "shape: {}, mean curvature {:.6e} 1/cm",
+        r.describe(),
+        r.mean_curvature
+    );
+    if let Some(h) = &r.helix {
+        let _ = write!(
+            out,
+            ", helix radius {:.6e} cm, rise {:.6e} cm/rad",
+            h.radius, h.rise_per_radian
+        );
+    }
+    let _ = writeln!(out);
+}
+
+/// [`ShapeReport`] as JSON.
+fn shape_json(r: &ShapeReport) -> Value {
+    json!({
+        "shape": r.shape.name(),
+        "contact_sites": crate::stream::contact_sites_json(&r.contacts),
+        "mean_curvature": r.mean_curvature,
+        "helix": r.helix.as_ref().map(crate::stream::helix_json),
+    })
 }
 
 fn v3(v: DVec3) -> String {
@@ -479,6 +540,9 @@ fn frame_text(out: &mut String, rec: &Recording, f: &GeometryFrame, point: Optio
     };
     for k in range {
         let _ = writeln!(out, "{k:>5} | {}", point_columns(f, k));
+    }
+    if let Some(r) = rec.shape_of_frame(f) {
+        shape_line(out, &r);
     }
     match rec.scalar_row(f.step) {
         Some(r) => {
@@ -602,6 +666,9 @@ fn frame_json(rec: &Recording, f: &GeometryFrame, point: Option<usize>) -> Value
         None => (0..f.positions.len()).map(|k| point_value(f, k)).collect(),
     };
     m.insert("points".into(), Value::Array(points));
+    if let Some(r) = rec.shape_of_frame(f) {
+        m.insert("shape".into(), shape_json(&r));
+    }
     m.insert(
         "scalars".into(),
         rec.scalar_row(f.step).map(row_json).unwrap_or(Value::Null),
@@ -639,6 +706,12 @@ fn summary_json(rec: &Recording) -> Value {
         json!(rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0)),
     );
     m.insert("geometry_frames".into(), json!(rec.geometry.len()));
+    if let Some((f, r)) = rec.last_shape() {
+        m.insert(
+            "last_frame".into(),
+            json!({"step": f.step, "shape": shape_json(&r)}),
+        );
+    }
     m.insert(
         "geometry_steps".into(),
         json!(rec.geometry.iter().map(|g| g.step).collect::<Vec<_>>()),

@@ -301,26 +301,14 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         e.elastic.total(),
         e.kinetic
     );
-    let sites: Vec<String> = s
-        .contacts
-        .iter()
-        .map(|c| format!("{}-{}", c.first, c.second))
-        .collect();
     out += &format!(
-        "shape        {} ({} contact site{}{})\n",
-        s.shape,
-        s.contacts.len(),
-        if s.contacts.len() == 1 { "" } else { "s" },
-        if sites.is_empty() {
-            String::new()
-        } else {
-            format!(" at points {}", sites.join(", "))
-        }
+        "shape        {}\n",
+        crate::diagnostics::describe_shape(s.shape, &s.contacts)
     );
     if let Some(h) = &s.helix {
         out += &format!(
             "helix        radius {:.5} cm, pitch {:.5} cm/rad (misfit {:.1e})\n",
-            h.radius, h.pitch, h.misfit
+            h.radius, h.rise_per_radian, h.misfit
         );
     }
     let d = &s.diagnostics;
@@ -374,16 +362,12 @@ pub fn summary_json(
         "stopped_early": s.stopped_early,
         "settled": s.settled,
         "resumed_from": s.resumed_from.map(|(step, time)| json!({"step": step, "time": time})),
-        "energy": {
-            "bend": e.elastic.bend, "twist": e.elastic.twist, "shear": e.elastic.shear,
-            "stretch": e.elastic.stretch, "elastic": e.elastic.total(), "kinetic": e.kinetic, "total": e.total(),
-        },
+        "energy": crate::stream::energies_json(*e),
         "peak_bend": {"energy": s.peak_bend.0, "time": s.peak_bend.1},
         "extreme_writhe": s.extreme_writhe,
         "shape": s.shape.name(),
-        "contact_sites": s.contacts.iter().map(|c| json!({"first": c.first, "second": c.second, "distance": c.distance})).collect::<Vec<_>>(),
-        "helix": s.helix.map(|h| json!({"radius": h.radius, "pitch": h.pitch, "misfit": h.misfit,
-            "axis": [h.axis.x, h.axis.y, h.axis.z]})),
+        "contact_sites": crate::stream::contact_sites_json(&s.contacts),
+        "helix": s.helix.as_ref().map(crate::stream::helix_json),
         "twist": d.twist, "excess_twist": d.excess_twist, "writhe": d.writhe,
         "orthonormality_error": d.orthonormality_error, "stretch_error": d.stretch_error,
         "tangent_misalignment": d.tangent_misalignment, "max_curvature": d.max_curvature,

@@ -5,11 +5,10 @@
 //! run of the same point.
 
 use crate::error::StudyError;
-use crate::record::Energies;
 use crate::scene::{parse_number_text, Scene};
 use crate::simulation::TimeStep;
 use crate::simulation::INTERRUPTED;
-use crate::stream::{fields_of, Group, Sample};
+use crate::stream::{contact_sites_json, energies_json, fields_of, Group};
 use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
 use serde_json::{json, Value};
 use std::collections::HashMap;
@@ -302,10 +301,10 @@ pub fn run_point(
             let extra = json!({
                 "shape": s.shape.name(),
                 "contacts": s.contacts.len(),
-                "contact_sites": s.contacts.iter().map(|c| json!({"first": c.first, "second": c.second, "distance": c.distance})).collect::<Vec<_>>(),
-                "energy": energy_json(e),
+                "contact_sites": contact_sites_json(&s.contacts),
+                "energy": energies_json(e),
                 "helix_radius": s.helix.map(|h| h.radius),
-                "helix_pitch": s.helix.map(|h| h.pitch),
+                "helix_pitch": s.helix.map(|h| h.rise_per_radian),
                 "reynolds": s.reynolds,
                 "peak_speed": s.peak_speed,
                 "max_curvature": s.diagnostics.max_curvature,
@@ -545,18 +544,6 @@ pub fn done_ids(
         }
     }
     Ok(done)
-}
-
-/// A record's `energy`: each energy field of [`crate::stream::FIELDS`] by name.
-fn energy_json(e: Energies) -> Value {
-    let sample = Sample {
-        energies: e,
-        ..Default::default()
-    };
-    fields_of(Group::Energies)
-        .map(|f| (f.name.to_string(), json!((f.get)(&sample))))
-        .collect::<serde_json::Map<_, _>>()
-        .into()
 }
 
 fn csv_cell(v: &Value) -> String {

@@ -21,7 +21,7 @@
 //! guard stops is rerun at half the time step (at most twice); a row whose
 //! runs still fail reports the failure as its result.
 
-use crate::diagnostics::{fit_helix, HelixFit};
+use crate::diagnostics::{describe_shape, fit_helix, HelixFit};
 use crate::error::{RecordError, StudyError};
 use crate::model::Scheme;
 use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};

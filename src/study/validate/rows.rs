@@ -363,7 +363,7 @@ fn r4(st: &Settings) -> Result<RowOut, StudyError> {
         "loop in the middle; bend rises t≈1–2 s; E_elastic monotone".into(),
         format!(
             "{}; peak bend {:.3} at t = {:.2} s; elastic rose in {rises} of {} steps (largest rise {:.2e}, {:.2} % of E(0) = {:.2}); shear+stretch {:.1e} of {:.3e}",
-            sites_text(s),
+            describe_shape(s.shape, &s.contacts),
             s.peak_bend.0,
             s.peak_bend.1,
             r.trace.len().saturating_sub(1),
@@ -405,7 +405,10 @@ fn r5(st: &Settings) -> Result<RowOut, StudyError> {
         if r.summary.contacts.len() >= 2 {
             n_ok += 1;
         }
-        parts.push(format!("{t}π: {}", sites_text(&r.summary)));
+        parts.push(format!(
+            "{t}π: {}",
+            describe_shape(r.summary.shape, &r.summary.contacts)
+        ));
         cmds.push(r.command);
     }
     let verdict = match n_ok {
@@ -485,7 +488,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
         let (r_th, p_th) = (k / (k * k + tau * tau), tau / (k * k + tau * tau));
         let (fit, shape, cmd) = helix_point(st, *k, *t, 0.01, &[])?;
         let (r, p) = fit
-            .map(|f| (f.radius, f.pitch))
+            .map(|f| (f.radius, f.rise_per_radian))
             .unwrap_or((f64::NAN, f64::NAN));
         let (er, ep) = (r / r_th - 1.0, p / p_th - 1.0);
         ok &= er.abs() <= 0.1 && ep.abs() <= 0.1;
@@ -513,7 +516,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
         let tau = std::f64::consts::PI;
         let (r_th, p_th) = (1.0 / (1.0 + tau * tau), tau / (1.0 + tau * tau));
         let (r, p) = fit
-            .map(|f| (f.radius, f.pitch))
+            .map(|f| (f.radius, f.rise_per_radian))
             .unwrap_or((f64::NAN, f64::NAN));
         let gap = (r / r_th - 1.0).abs().max((p / p_th - 1.0).abs());
         parts.push(format!(
@@ -631,7 +634,7 @@ fn r9(st: &Settings) -> Result<RowOut, StudyError> {
         figures.push((format!("mu{mu}/log10_reynolds"), r.summary.reynolds.log10()));
         parts.push(format!(
             "μ={mu}: {}, Re {:.2e}{}",
-            sites_text(&r.summary),
+            describe_shape(r.summary.shape, &r.summary.contacts),
             r.summary.reynolds,
             settle_text(&r.summary)
         ));
@@ -692,7 +695,7 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
     for mu in &mus {
         let (fit, shape, cmd) = helix_point(st, 1.0, 0.5, *mu, &[])?;
         let (r, p) = fit
-            .map(|f| (f.radius, f.pitch))
+            .map(|f| (f.radius, f.rise_per_radian))
             .unwrap_or((f64::NAN, f64::NAN));
         rs.push(r);
         ps.push(p);

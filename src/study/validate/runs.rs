@@ -145,22 +145,3 @@ pub(super) fn settle_text(s: &RunSummary) -> String {
         None => String::new(),
     }
 }
-
-pub(super) fn sites_text(s: &RunSummary) -> String {
-    let v: Vec<String> = s
-        .contacts
-        .iter()
-        .map(|c| format!("{}-{}", c.first, c.second))
-        .collect();
-    format!(
-        "{} ({} site{}{})",
-        s.shape,
-        s.contacts.len(),
-        if s.contacts.len() == 1 { "" } else { "s" },
-        if v.is_empty() {
-            String::new()
-        } else {
-            format!(" at {}", v.join(","))
-        }
-    )
-}
