@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::decode_png;
+
 use glam::{DMat3, DVec3};
 use ibrod::diagnostics::Shape;
 use ibrod::record::{Energies, Streams};
@@ -16,8 +18,6 @@ use ibrod::render::{
 use ibrod::rod::ElasticEnergy;
 use ibrod::stream::{GeometryFrame, Sample, ScalarRow};
 use std::f64::consts::TAU;
-use std::fs::File;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 fn samples_dir() -> PathBuf {
@@ -75,18 +75,6 @@ fn segment(a: DVec3, b: DVec3, n: usize) -> GeometryFrame {
         triads: vec![d; n],
         strains: vec![],
     }
-}
-
-fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
-    let file = File::open(path).expect("open png");
-    let mut reader = png::Decoder::new(BufReader::new(file))
-        .read_info()
-        .expect("png header");
-    let mut buf = vec![0; reader.output_buffer_size().expect("buffer size")];
-    let info = reader.next_frame(&mut buf).expect("png frame");
-    assert_eq!(info.color_type, png::ColorType::Rgb);
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
 }
 
 fn px(rgb: &[u8], width: u32, x: f64, y: f64) -> Rgb {
@@ -300,7 +288,7 @@ fn gif_of_three_frames_decodes_to_three_frames() {
     let mut opts = gif::DecodeOptions::new();
     opts.set_color_output(gif::ColorOutput::RGBA);
     let mut dec = opts
-        .read_info(File::open(&path).expect("open gif"))
+        .read_info(std::fs::File::open(&path).expect("open gif"))
         .expect("gif header");
     assert_eq!((dec.width(), dec.height()), (120, 90));
     let mut n = 0;

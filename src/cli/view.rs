@@ -2,7 +2,6 @@
 use super::*;
 use anyhow::Result;
 use clap::Args;
-use ibrod::error::RecordError;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -271,117 +270,23 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
 }
 
 pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
-    use ibrod::render::{plot_lines, Axes, Marker, Series};
-    let text = std::fs::read_to_string(&args.file).map_err(|e| RecordError::Io {
-        path: args.file.clone(),
-        reason: e.to_string(),
-    })?;
-    let value_of = |rec: &serde_json::Value, key: &str| -> Option<f64> {
-        rec["values"]
-            .as_array()?
-            .iter()
-            .find(|v| v["key"] == key)
-            .and_then(|v| v["number"].as_f64())
+    use ibrod::study::sweep_plot::{read_sweep, sweep_lines, SweepPlot, Theory};
+    let plot = SweepPlot {
+        x: args.x,
+        y: args.y,
+        group: args.group,
+        over_pi: args.over_pi,
+        theory: args
+            .theory
+            .as_deref()
+            .map(Theory::parse)
+            .transpose()
+            .map_err(study_err)?,
     };
-    let field = |rec: &serde_json::Value| -> Option<f64> {
-        args.y
-            .split('.')
-            .try_fold(rec, |v, k| v.get(k))
-            .and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
-    };
-    let scale = if args.over_pi {
-        std::f64::consts::PI
-    } else {
-        1.0
-    };
-    let mut groups: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
-    let mut seen = 0;
-    for line in text.lines().filter(|l| !l.trim().is_empty()) {
-        let Ok(rec) = serde_json::from_str::<serde_json::Value>(line) else {
-            continue;
-        };
-        seen += 1;
-        let Some(x) = value_of(&rec, &args.x) else {
-            return Err(BadInput(format!(
-                "--x {}: not a varied key of {}",
-                args.x,
-                args.file.display()
-            ))
-            .into());
-        };
-        let g = match &args.group {
-            Some(k) => value_of(&rec, k).ok_or_else(|| {
-                BadInput(format!(
-                    "--group {k}: not a varied key of {}",
-                    args.file.display()
-                ))
-            })?,
-            None => 0.0,
-        };
-        if let Some(y) = field(&rec) {
-            match groups.iter_mut().find(|(v, _)| *v == g) {
-                Some((_, pts)) => pts.push((x / scale, y)),
-                None => groups.push((g, vec![(x / scale, y)])),
-            }
-        }
-    }
-    if seen == 0 {
-        return Err(BadInput(format!("{}: no result lines", args.file.display())).into());
-    }
-    let markers = [
-        Marker::Circle,
-        Marker::Square,
-        Marker::Triangle,
-        Marker::Cross,
-    ];
-    let mut series = Vec::new();
-    groups.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (k, (g, mut pts)) in groups.into_iter().enumerate() {
-        let color = ibrod::render::PALETTE[k % ibrod::render::PALETTE.len()];
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let label = match &args.group {
-            Some(key) => format!("{} = {g}", key.rsplit('.').next().unwrap_or(key)),
-            None => args.y.clone(),
-        };
-        if let Some(th) = &args.theory {
-            let curve: Vec<(f64, f64)> = (0..=100)
-                .map(|t| {
-                    let lo = pts.first().map(|p| p.0).unwrap_or(0.0);
-                    let hi = pts.last().map(|p| p.0).unwrap_or(1.0);
-                    let x = lo + (hi - lo) * t as f64 / 100.0;
-                    let tau = x * scale;
-                    let d = g * g + tau * tau;
-                    (x, if th == "pitch" { tau / d } else { g / d })
-                })
-                .collect();
-            if th != "radius" && th != "pitch" {
-                return Err(BadInput(format!("--theory {th}: must be radius or pitch")).into());
-            }
-            series.push(
-                Series::from_points(format!("theory κ = {g}"), &curve)
-                    .dashed()
-                    .color(color),
-            );
-        }
-        series.push(
-            Series::from_points(label, &pts)
-                .marker(markers[k % markers.len()])
-                .color(color),
-        );
-    }
-    let axes = Axes {
-        title: args.title.clone(),
-        x_label: if args.over_pi {
-            format!("{} / π", args.x)
-        } else {
-            args.x.clone()
-        },
-        y_label: args.y.clone(),
-        log_x: args.log_x,
-        log_y: args.log_y,
-        ..Axes::default()
-    };
-    plot_lines(&series, &axes).write_png(&args.output)?;
+    let records = read_sweep(&args.file).map_err(study_err)?;
+    let lines = sweep_lines(&records, &plot).map_err(study_err)?;
+    ibrod::render::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
+        .write_png(&args.output)?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -3,6 +3,7 @@
 
 use super::image::{text_width, Image, Rect, Rgb};
 use crate::stream::{Quantity, ScalarRow};
+use crate::study::sweep_plot::{SweepLine, SweepPlot};
 
 /// Default series colours, used in order when a series has none.
 pub const PALETTE: [Rgb; 8] = [
@@ -933,4 +934,61 @@ mod tests {
         assert_eq!(img.width(), 200);
         assert!(plot_energy(&[], true, "empty").width() == 800);
     }
+}
+
+/// The series of `ibrod plot-sweep`: each line's points with a marker (a
+/// marker and a colour a group, the legend naming the group key's value),
+/// its theory curve dashed in the same colour.
+pub fn sweep_series(lines: &[SweepLine], plot: &SweepPlot) -> Vec<Series> {
+    const MARKERS: [Marker; 4] = [
+        Marker::Circle,
+        Marker::Square,
+        Marker::Triangle,
+        Marker::Cross,
+    ];
+    let mut series = Vec::new();
+    for (k, l) in lines.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        if let Some(curve) = &l.theory {
+            series.push(
+                Series::from_points(format!("theory κ = {}", l.group), curve)
+                    .dashed()
+                    .color(color),
+            );
+        }
+        let label = match &plot.group {
+            Some(key) => format!("{} = {}", key.rsplit('.').next().unwrap_or(key), l.group),
+            None => plot.y.clone(),
+        };
+        series.push(
+            Series::from_points(label, &l.points)
+                .marker(MARKERS[k % MARKERS.len()])
+                .color(color),
+        );
+    }
+    series
+}
+
+/// The picture of `ibrod plot-sweep` ([`sweep_series`]), axes labelled by
+/// the plotted key and field.
+pub fn plot_sweep(
+    lines: &[SweepLine],
+    plot: &SweepPlot,
+    title: &str,
+    log_x: bool,
+    log_y: bool,
+) -> Image {
+    let axes = Axes {
+        title: title.to_string(),
+        x_label: if plot.over_pi {
+            format!("{} / π", plot.x)
+        } else {
+            plot.x.clone()
+        },
+        y_label: plot.y.clone(),
+        log_x,
+        log_y,
+        ..Axes::default()
+    };
+    plot_lines(&sweep_series(lines, plot), &axes)
 }

@@ -7,6 +7,7 @@ pub mod critical;
 pub mod ring;
 pub mod stability;
 pub mod sweep;
+pub mod sweep_plot;
 pub mod validate;
 
 use crate::checkpoint::Checkpoint;

@@ -557,6 +557,23 @@ fn csv_cell(v: &Value) -> String {
     }
 }
 
+/// The result fields of a record that [`write_csv`] writes after the shape
+/// and the energies, in column order (a column each, named as the field).
+const CSV_RESULTS: [&str; 12] = [
+    "helix_radius",
+    "helix_pitch",
+    "reynolds",
+    "peak_speed",
+    "max_curvature",
+    "peak_bend",
+    "peak_bend_time",
+    "time_step",
+    "time",
+    "steps",
+    "wall_seconds",
+    "error",
+];
+
 /// Writes records (sorted by point index) as CSV: the point, each varied key
 /// as a number, then the results.
 pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
@@ -579,7 +596,10 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
     for f in fields_of(Group::Energies) {
         out += &format!(",energy_{}", f.name);
     }
-    out += ",helix_radius,helix_pitch,reynolds,peak_speed,max_curvature,peak_bend,peak_bend_time,time_step,time,steps,wall_seconds,error\n";
+    for k in CSV_RESULTS {
+        out += &format!(",{k}");
+    }
+    out += "\n";
     for r in recs {
         out += &r["point"].to_string();
         for k in &keys {
@@ -607,20 +627,7 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
         for f in fields_of(Group::Energies) {
             out += &format!(",{}", csv_cell(&r["energy"][f.name]));
         }
-        for k in [
-            "helix_radius",
-            "helix_pitch",
-            "reynolds",
-            "peak_speed",
-            "max_curvature",
-            "peak_bend",
-            "peak_bend_time",
-            "time_step",
-            "time",
-            "steps",
-            "wall_seconds",
-            "error",
-        ] {
+        for k in CSV_RESULTS {
             out += &format!(",{}", csv_cell(&r[k]));
         }
         out += "\n";

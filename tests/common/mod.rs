@@ -51,3 +51,16 @@ pub fn ibrod(dir: &Path, args: &[&str]) -> std::process::Output {
         .output()
         .expect("spawn ibrod")
 }
+
+/// The width, height and RGB bytes of the PNG at `path` (ibrod writes RGB).
+pub fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let file = std::fs::File::open(path).expect("open png");
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("buffer size")];
+    let info = reader.next_frame(&mut buf).expect("png frame");
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}

@@ -1,0 +1,243 @@
+//! `ibrod plot-sweep`: a sweep's results (JSON lines, [`super::sweep`]) as
+//! lines of points, one line for each value of a group key, with the
+//! helix theory of the paper's eq. 23 beside them. The picture itself is
+//! drawn by [`crate::render::plot_sweep`].
+
+use super::sweep::read_results;
+use crate::error::StudyError;
+use serde_json::Value;
+use std::path::Path;
+
+/// The theory curves of a helix of curvature κ and twist τ (paper eq. 23).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Theory {
+    /// Radius `κ / (κ² + τ²)`.
+    Radius,
+    /// Pitch (rise per radian) `τ / (κ² + τ²)`.
+    Pitch,
+}
+
+impl Theory {
+    /// `radius` or `pitch`; anything else is refused, naming `--theory`.
+    pub fn parse(s: &str) -> Result<Theory, StudyError> {
+        match s {
+            "radius" => Ok(Theory::Radius),
+            "pitch" => Ok(Theory::Pitch),
+            _ => Err(bad("--theory", s, "must be radius or pitch")),
+        }
+    }
+
+    /// The curve's value at curvature `kappa` and twist `tau`.
+    pub fn at(self, kappa: f64, tau: f64) -> f64 {
+        let d = kappa * kappa + tau * tau;
+        match self {
+            Theory::Radius => kappa / d,
+            Theory::Pitch => tau / d,
+        }
+    }
+}
+
+/// What to plot of a sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepPlot {
+    /// Varied key on the x axis, e.g. `rod.twist`.
+    pub x: String,
+    /// Result field on the y axis, a dotted path into a record, e.g.
+    /// `energy.total`, `helix_radius`.
+    pub y: String,
+    /// Varied key that splits the points into lines (its value is the κ of
+    /// the theory curves); `None`: one line.
+    pub group: Option<String>,
+    /// Divide x by π (twist axes).
+    pub over_pi: bool,
+    /// Theory curves beside the points.
+    pub theory: Option<Theory>,
+}
+
+/// Points per theory curve.
+const THEORY_SAMPLES: usize = 100;
+
+/// One line of the plot: the points of one group value, sorted by x.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepLine {
+    /// The group key's value (0 without a group key).
+    pub group: f64,
+    /// `(x, y)` of each record that has the y field.
+    pub points: Vec<(f64, f64)>,
+    /// The theory curve over the points' x range, if asked for.
+    pub theory: Option<Vec<(f64, f64)>>,
+}
+
+fn bad(flag: &str, value: &str, allowed: &str) -> StudyError {
+    StudyError::BadFlag {
+        flag: flag.into(),
+        value: value.into(),
+        allowed: allowed.into(),
+    }
+}
+
+/// The number a record gives varied key `key`.
+fn varied(rec: &Value, key: &str) -> Option<f64> {
+    rec["values"]
+        .as_array()?
+        .iter()
+        .find(|v| v["key"] == key)
+        .and_then(|v| v["number"].as_f64())
+}
+
+/// The number at dotted path `path` of a record.
+fn field(rec: &Value, path: &str) -> Option<f64> {
+    path.split('.')
+        .try_fold(rec, |v, k| v.get(k))
+        .and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
+}
+
+/// The results file `path` as records; a missing or empty file is refused.
+pub fn read_sweep(path: &Path) -> Result<Vec<Value>, StudyError> {
+    if !path.exists() {
+        return Err(StudyError::Io {
+            path: path.to_path_buf(),
+            reason: "no such file".into(),
+        });
+    }
+    let records = read_results(path)?;
+    if records.is_empty() {
+        return Err(StudyError::Io {
+            path: path.to_path_buf(),
+            reason: "no result lines (a file written by ibrod sweep --out)".into(),
+        });
+    }
+    Ok(records)
+}
+
+/// The lines of `plot` from `records`, sorted by group value. A record
+/// without the y field (a failed point) is left out; a record without the
+/// x or group key is an error that names the flag, since the key is not a
+/// varied key of the sweep.
+pub fn sweep_lines(records: &[Value], plot: &SweepPlot) -> Result<Vec<SweepLine>, StudyError> {
+    let scale = if plot.over_pi {
+        std::f64::consts::PI
+    } else {
+        1.0
+    };
+    let not_varied = |flag: &str, key: &str| bad(flag, key, "not a varied key of the sweep");
+    let mut lines: Vec<SweepLine> = Vec::new();
+    for rec in records {
+        let x = varied(rec, &plot.x).ok_or_else(|| not_varied("--x", &plot.x))?;
+        let g = match &plot.group {
+            Some(k) => varied(rec, k).ok_or_else(|| not_varied("--group", k))?,
+            None => 0.0,
+        };
+        let Some(y) = field(rec, &plot.y) else {
+            continue;
+        };
+        match lines.iter_mut().find(|l| l.group == g) {
+            Some(l) => l.points.push((x / scale, y)),
+            None => lines.push(SweepLine {
+                group: g,
+                points: vec![(x / scale, y)],
+                theory: None,
+            }),
+        }
+    }
+    lines.sort_by(|a, b| a.group.total_cmp(&b.group));
+    for l in &mut lines {
+        l.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some(th) = plot.theory {
+            let lo = l.points.first().map_or(0.0, |p| p.0);
+            let hi = l.points.last().map_or(1.0, |p| p.0);
+            l.theory = Some(
+                (0..=THEORY_SAMPLES)
+                    .map(|t| {
+                        let x = lo + (hi - lo) * t as f64 / THEORY_SAMPLES as f64;
+                        (x, th.at(l.group, x * scale))
+                    })
+                    .collect(),
+            );
+        }
+    }
+    Ok(lines)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn record(kappa: f64, tau: f64, radius: Option<f64>) -> Value {
+        json!({"id": format!("{kappa}-{tau}"),
+               "values": [{"key": "rod.curvature", "number": kappa},
+                          {"key": "rod.twist", "number": tau}],
+               "helix_radius": radius, "energy": {"total": 2.0 * tau}})
+    }
+
+    #[test]
+    fn groups_sorts_scales_and_draws_the_theory() {
+        let pi = std::f64::consts::PI;
+        let records = vec![
+            record(1.0, 0.5 * pi, Some(0.3)),
+            record(0.5, 0.25 * pi, Some(0.4)),
+            record(1.0, 0.25 * pi, Some(0.5)),
+            record(1.0, 0.75 * pi, None), // a failed point
+        ];
+        let plot = SweepPlot {
+            x: "rod.twist".into(),
+            y: "helix_radius".into(),
+            group: Some("rod.curvature".into()),
+            over_pi: true,
+            theory: Some(Theory::Radius),
+        };
+        let lines = sweep_lines(&records, &plot).unwrap();
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0].group, 0.5);
+        assert_eq!(lines[1].group, 1.0);
+        let xs: Vec<f64> = lines[1].points.iter().map(|p| p.0).collect();
+        assert!(
+            (xs[0] - 0.25).abs() < 1e-12 && (xs[1] - 0.5).abs() < 1e-12,
+            "{xs:?}"
+        );
+        assert_eq!(lines[1].points[0].1, 0.5);
+        let th = lines[1].theory.as_ref().unwrap();
+        assert_eq!(th.len(), THEORY_SAMPLES + 1);
+        let (x, r) = th[THEORY_SAMPLES];
+        assert!((x - 0.5).abs() < 1e-12);
+        let tau = 0.5 * pi;
+        assert!((r - 1.0 / (1.0 + tau * tau)).abs() < 1e-12, "{r}");
+        // Pitch: τ/(κ²+τ²); a nested y path.
+        assert!((Theory::Pitch.at(1.0, tau) - tau / (1.0 + tau * tau)).abs() < 1e-15);
+        let energy = SweepPlot {
+            y: "energy.total".into(),
+            group: None,
+            theory: None,
+            over_pi: false,
+            ..plot.clone()
+        };
+        let lines = sweep_lines(&records, &energy).unwrap();
+        assert_eq!(lines.len(), 1);
+        assert_eq!(lines[0].points.len(), 4);
+        assert!(lines[0].theory.is_none());
+    }
+
+    #[test]
+    fn keys_that_were_not_varied_and_unknown_theories_name_their_flag() {
+        let records = vec![record(1.0, 1.0, Some(0.3))];
+        let plot = SweepPlot {
+            x: "rod.length".into(),
+            y: "helix_radius".into(),
+            group: None,
+            over_pi: false,
+            theory: None,
+        };
+        let e = sweep_lines(&records, &plot).unwrap_err().to_string();
+        assert_eq!(e, "--x rod.length: not a varied key of the sweep");
+        let grouped = SweepPlot {
+            x: "rod.twist".into(),
+            group: Some("fluid.viscosity".into()),
+            ..plot
+        };
+        let e = sweep_lines(&records, &grouped).unwrap_err().to_string();
+        assert_eq!(e, "--group fluid.viscosity: not a varied key of the sweep");
+        let e = Theory::parse("radii").unwrap_err().to_string();
+        assert_eq!(e, "--theory radii: must be radius or pitch");
+    }
+}
