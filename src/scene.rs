@@ -318,6 +318,26 @@ pub const PRESETS: &[(&str, &str)] = &[
     ),
 ];
 
+/// The TOML text of preset `name`.
+pub fn preset_text(name: &str) -> Result<&'static str, SceneError> {
+    PRESETS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
+        .ok_or_else(|| unknown_preset(name))
+}
+
+fn unknown_preset(name: &str) -> SceneError {
+    SceneError::UnknownPreset {
+        name: name.to_string(),
+        presets: PRESETS
+            .iter()
+            .map(|(n, _)| *n)
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
+}
+
 /// A scene: every key with a value (defaults filled in), plus where it came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
@@ -459,14 +479,7 @@ impl Scene {
             })?;
             return Self::from_toml(&text, &path.display().to_string());
         }
-        Err(SceneError::UnknownPreset {
-            name: name_or_path.to_string(),
-            presets: PRESETS
-                .iter()
-                .map(|(n, _)| *n)
-                .collect::<Vec<_>>()
-                .join(", "),
-        })
+        Err(unknown_preset(name_or_path))
     }
 
     /// Parses scene TOML text; `origin` names it in errors.
@@ -582,17 +595,25 @@ impl Scene {
             value,
             allowed,
         };
-        let positive = |key: &'static str| -> Result<f64, SceneError> {
+        // The number at `key` when `ok` holds for it; else the key, its
+        // value and `allowed`.
+        let number_where = |key: &'static str,
+                            ok: &dyn Fn(f64) -> bool,
+                            allowed: &str|
+         -> Result<f64, SceneError> {
             let v = self.number(key);
-            if v > 0.0 && v.is_finite() {
+            if ok(v) {
                 Ok(v)
             } else {
-                Err(invalid(
-                    key,
-                    describe(&self.values[key]),
-                    "must be a positive number".into(),
-                ))
+                Err(invalid(key, describe(&self.values[key]), allowed.into()))
             }
+        };
+        let positive = |key: &'static str| {
+            number_where(
+                key,
+                &|v| v > 0.0 && v.is_finite(),
+                "must be a positive number",
+            )
         };
         let density = positive("fluid.density")?;
         let viscosity = positive("fluid.viscosity")?;
@@ -638,14 +659,11 @@ impl Scene {
                 "must be finite".into(),
             ));
         }
-        let perturbation = self.number("rod.perturbation");
-        if !(0.0..0.5).contains(&perturbation) {
-            return Err(invalid(
-                "rod.perturbation",
-                describe(&self.values["rod.perturbation"]),
-                "must be in [0, 0.5)".into(),
-            ));
-        }
+        let perturbation = number_where(
+            "rod.perturbation",
+            &|v| (0.0..0.5).contains(&v),
+            "must be in [0, 0.5)",
+        )?;
         let width = match &self.values["kernel.width"] {
             toml::Value::String(s) if s.trim().ends_with('h') => {
                 let m = s.trim().trim_end_matches('h');
@@ -789,14 +807,11 @@ impl Scene {
             }
             o
         };
-        let noise = self.number("rod.noise");
-        if !(0.0..=0.1).contains(&noise) {
-            return Err(invalid(
-                "rod.noise",
-                describe(&self.values["rod.noise"]),
-                "must be in [0, 0.1] (cm for positions, radians for triads)".into(),
-            ));
-        }
+        let noise = number_where(
+            "rod.noise",
+            &|v| (0.0..=0.1).contains(&v),
+            "must be in [0, 0.1] (cm for positions, radians for triads)",
+        )?;
         let noise_seed = match &self.values["rod.noise_seed"] {
             toml::Value::Integer(i) if *i >= 0 => *i as u64,
             v => {
@@ -821,22 +836,16 @@ impl Scene {
             },
         };
         let end_time = positive("time.end")?;
-        let settle_fraction = self.number("time.settle");
-        if !(0.0..1.0).contains(&settle_fraction) {
-            return Err(invalid(
-                "time.settle",
-                describe(&self.values["time.settle"]),
-                "must be in [0, 1): the relative change of the elastic energy over the last tenth of the run (0: off)".into(),
-            ));
-        }
-        let settle_speed = self.number("time.settle_speed");
-        if !(settle_speed > 0.0 && settle_speed.is_finite()) {
-            return Err(invalid(
-                "time.settle_speed",
-                describe(&self.values["time.settle_speed"]),
-                "must be a positive speed in cm/s".into(),
-            ));
-        }
+        let settle_fraction = number_where(
+            "time.settle",
+            &|v| (0.0..1.0).contains(&v),
+            "must be in [0, 1): the relative change of the elastic energy over the last tenth of the run (0: off)",
+        )?;
+        let settle_speed = number_where(
+            "time.settle_speed",
+            &|v| v > 0.0 && v.is_finite(),
+            "must be a positive speed in cm/s",
+        )?;
         let settle = (settle_fraction > 0.0).then_some(crate::simulation::Settle {
             energy_change: settle_fraction,
             speed: settle_speed,

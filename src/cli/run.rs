@@ -2,7 +2,7 @@
 use super::*;
 use anyhow::Result;
 use clap::Args;
-use ibrod::error::{RecordError, SceneError};
+use ibrod::error::RecordError;
 use ibrod::scene::{Scene, PRESETS, SCHEMA};
 use ibrod::study::{self, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -234,18 +234,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
 
 pub fn scenes(args: ScenesArgs) -> Result<ExitCode> {
     if let Some(name) = args.show {
-        let (_, text) =
-            PRESETS
-                .iter()
-                .find(|(n, _)| *n == name)
-                .ok_or_else(|| SceneError::UnknownPreset {
-                    name: name.clone(),
-                    presets: PRESETS
-                        .iter()
-                        .map(|(n, _)| *n)
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })?;
+        let text = ibrod::scene::preset_text(&name)?;
         print!("{text}");
         return Ok(ExitCode::SUCCESS);
     }

@@ -234,7 +234,9 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
         .map(|v| sweep::Vary::parse(v))
         .collect::<Result<Vec<_>, _>>()
         .map_err(study_err)?;
-    let shard = shard_of(args.shard.as_deref())?;
+    // A sweep always writes a file (--out has a default).
+    let shard = ibrod::study::sweep::resolve_shard(args.shard.as_deref(), true, "results")
+        .map_err(study_err)?;
     if !(args.checkpoint_every > 0.0 && args.checkpoint_every.is_finite()) {
         return Err(BadInput(format!(
             "--checkpoint-every {}: must be a positive number of seconds",
@@ -295,17 +297,6 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
 }
 
 /// The shard of a study: `--shard I/N`, else the Slurm array variables, else all.
-fn shard_of(flag: Option<&str>) -> Result<(usize, usize)> {
-    use ibrod::study::sweep;
-    Ok(match flag {
-        Some(s) => sweep::parse_shard(s).map_err(study_err)?,
-        None => sweep::slurm_shard()
-            .transpose()
-            .map_err(study_err)?
-            .unwrap_or((0, 1)),
-    })
-}
-
 /// Prints the bisections' results and draws the Fig. 8 plot.
 fn critical_report(
     results: &[ibrod::study::critical::CriticalResult],
@@ -386,14 +377,9 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
         pi_multiple("--hi", &args.hi)?,
         pi_multiple("--tol", &args.tol)?,
     );
-    let shard = shard_of(args.shard.as_deref())?;
-    if shard.1 > 1 && args.out.is_none() {
-        return Err(BadInput(format!(
-            "--shard {}/{}: a shard needs --out FILE for its results",
-            shard.0, shard.1
-        ))
-        .into());
-    }
+    let shard =
+        ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "results")
+            .map_err(study_err)?;
     let interrupt = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupt.clone();
@@ -532,14 +518,9 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     } else {
         validate::Mode::Quick
     };
-    let shard = shard_of(args.shard.as_deref())?;
-    if shard.1 > 1 && args.out.is_none() {
-        return Err(BadInput(format!(
-            "--shard {}/{}: a shard needs --out FILE for its rows",
-            shard.0, shard.1
-        ))
-        .into());
-    }
+    let shard =
+        ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "rows")
+            .map_err(study_err)?;
     let json = args.json;
     let opts = validate::ValidateOptions {
         mode,

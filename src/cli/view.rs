@@ -164,14 +164,11 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
             args.view
         ))
     })?;
-    let rec = ibrod::playback::read_pieces(&args.files)?;
-    if rec.geometry.is_empty() {
-        return Err(BadInput(format!(
-            "{}: the recording has no geometry frames (record.streams needs centerline)",
-            args.files[0].display()
-        ))
-        .into());
-    }
+    let rec = read_with(
+        &args.files,
+        |r| !r.geometry.is_empty(),
+        "no geometry frames (record.streams needs centerline)",
+    )?;
     // From the recording's metadata (an older file: its scene, validated).
     let facts = rec.draw_facts()?;
     let style = RenderStyle {
@@ -254,15 +251,30 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn plot(args: PlotArgs) -> Result<ExitCode> {
-    let rec = ibrod::playback::read_pieces(&args.files)?;
-    if rec.scalars.is_empty() {
+/// The recording in `files` (pieces of one run), refused with "the
+/// recording has `missing`" unless `has` holds for it.
+fn read_with(
+    files: &[PathBuf],
+    has: impl Fn(&ibrod::playback::Recording) -> bool,
+    missing: &str,
+) -> Result<ibrod::playback::Recording> {
+    let rec = ibrod::playback::read_pieces(files)?;
+    if !has(&rec) {
         return Err(BadInput(format!(
-            "{}: the recording has no energy rows (record.streams needs energies)",
-            args.files[0].display()
+            "{}: the recording has {missing}",
+            files[0].display()
         ))
         .into());
     }
+    Ok(rec)
+}
+
+pub fn plot(args: PlotArgs) -> Result<ExitCode> {
+    let rec = read_with(
+        &args.files,
+        |r| !r.scalars.is_empty(),
+        "no energy rows (record.streams needs energies)",
+    )?;
     let title = format!("{}: energy vs time", rec.scene_name);
     ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
     println!("wrote {}", args.output.display());

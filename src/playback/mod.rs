@@ -188,27 +188,31 @@ impl Recording {
 
     /// Time range over all rows and frames, s.
     pub fn time_range(&self) -> Option<(f64, f64)> {
-        let times = self
-            .scalars
-            .iter()
-            .map(|r| r.time)
-            .chain(self.geometry.iter().map(|g| g.time));
-        times.fold(None, |acc, t| match acc {
-            None => Some((t, t)),
-            Some((a, b)) => Some((a.min(t), b.max(t))),
-        })
+        self.range_of(|r| r.time, |g| g.time, f64::min, f64::max)
     }
 
     /// Step range over all rows and frames.
     pub fn step_range(&self) -> Option<(u64, u64)> {
-        let steps = self
+        self.range_of(|r| r.step, |g| g.step, u64::min, u64::max)
+    }
+
+    /// The smallest and largest of `row(r)` and `frame(g)` over all rows
+    /// and frames.
+    fn range_of<T: Copy>(
+        &self,
+        row: impl Fn(&ScalarRow) -> T,
+        frame: impl Fn(&GeometryFrame) -> T,
+        min: fn(T, T) -> T,
+        max: fn(T, T) -> T,
+    ) -> Option<(T, T)> {
+        let all = self
             .scalars
             .iter()
-            .map(|r| r.step)
-            .chain(self.geometry.iter().map(|g| g.step));
-        steps.fold(None, |acc, s| match acc {
-            None => Some((s, s)),
-            Some((a, b)) => Some((a.min(s), b.max(s))),
+            .map(row)
+            .chain(self.geometry.iter().map(frame));
+        all.fold(None, |acc, t| match acc {
+            None => Some((t, t)),
+            Some((a, b)) => Some((min(a, t), max(b, t))),
         })
     }
 

@@ -68,6 +68,18 @@ pub struct Series {
 }
 
 impl Series {
+    /// How its line is stroked: `None` for no line, `Some(None)` solid,
+    /// `Some(Some((on, off)))` dashed with `on` px drawn and `off` px left.
+    fn dash(&self) -> Option<Option<(f64, f64)>> {
+        let w = self.line_width;
+        match self.line {
+            LineStyle::Solid => Some(None),
+            LineStyle::Dashed => Some(Some((4.0 * w + 4.0, 3.0 * w + 2.0))),
+            LineStyle::Dotted => Some(Some((w, 2.0 * w + 2.0))),
+            LineStyle::None => None,
+        }
+    }
+
     /// A solid line through `(x[i], y[i])`.
     pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Self {
         Series {
@@ -555,14 +567,7 @@ impl<'a> Plot<'a> {
                     .zip(&s.y)
                     .map(|(&x, &y)| self.to_pixel(x, y).unwrap_or((f64::NAN, f64::NAN)))
                     .collect();
-            let dash = match s.line {
-                LineStyle::Solid => Some(None),
-                LineStyle::Dashed => {
-                    Some(Some((4.0 * s.line_width + 4.0, 3.0 * s.line_width + 2.0)))
-                }
-                LineStyle::Dotted => Some(Some((s.line_width, 2.0 * s.line_width + 2.0))),
-                LineStyle::None => None,
-            };
+            let dash = s.dash();
             if let Some(dash) = dash {
                 img.draw_polyline(&pts, s.line_width, col, dash, clip);
             }
@@ -751,14 +756,7 @@ impl<'a> Plot<'a> {
             let col = self.series_color(*i);
             let yc = (y0 + 4 + row as i64 * line_h + line_h / 2) as f64;
             let (xa, xb) = ((x0 + 8) as f64, (x0 + 8 + sample) as f64);
-            let dash = match s.line {
-                LineStyle::Solid => Some(None),
-                LineStyle::Dashed => {
-                    Some(Some((4.0 * s.line_width + 4.0, 3.0 * s.line_width + 2.0)))
-                }
-                LineStyle::Dotted => Some(Some((s.line_width, 2.0 * s.line_width + 2.0))),
-                LineStyle::None => None,
-            };
+            let dash = s.dash();
             if let Some(dash) = dash {
                 img.draw_polyline(&[(xa, yc), (xb, yc)], s.line_width, col, dash, None);
             }

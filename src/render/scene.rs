@@ -423,54 +423,47 @@ fn draw_tube(
         for j in 0..sides {
             let j1 = (j + 1) % sides;
             let (a0, a1, b0, b1) = (ring(k, j), ring(k, j1), ring(k + 1, j), ring(k + 1, j1));
-            let v = [
-                Vtx {
-                    p: cam_pt(cam, pos[k] + r * a0),
-                    n: a0,
-                    s: 0.0,
-                },
-                Vtx {
-                    p: cam_pt(cam, pos[k] + r * a1),
-                    n: a1,
-                    s: 0.0,
-                },
-                Vtx {
-                    p: cam_pt(cam, pos[k + 1] + r * b1),
-                    n: b1,
-                    s: 0.0,
-                },
-                Vtx {
-                    p: cam_pt(cam, pos[k + 1] + r * b0),
-                    n: b0,
-                    s: 0.0,
-                },
-            ];
+            let v = band_quad(cam, (pos[k], pos[k + 1]), r, (a0, a1), (b0, b1));
             canvas.quad(v, &shade);
         }
     }
     // End caps.
     for (k, sign) in [(0usize, -1.0), (m - 1, 1.0)] {
         let normal = sign * g.t[k];
-        let c = Vtx {
-            p: cam_pt(cam, pos[k]),
+        let at = |x: DVec3| Vtx {
+            p: cam_pt(cam, x),
             n: normal,
             s: 0.0,
         };
+        let c = at(pos[k]);
         for j in 0..sides {
             let (a, b) = (ring(k, j), ring(k, (j + 1) % sides));
-            let va = Vtx {
-                p: cam_pt(cam, pos[k] + r * a),
-                n: normal,
-                s: 0.0,
-            };
-            let vb = Vtx {
-                p: cam_pt(cam, pos[k] + r * b),
-                n: normal,
-                s: 0.0,
-            };
-            canvas.triangle([c, va, vb], &shade);
+            canvas.triangle([c, at(pos[k] + r * a), at(pos[k] + r * b)], &shade);
         }
     }
+}
+
+/// The quad of a band around the segment `ends.0 → ends.1` at distance `r`:
+/// from directions `a.0`, `a.1` at the first end to `b.1`, `b.0` at the
+/// second, each vertex lit by its own direction.
+fn band_quad(
+    cam: &Camera,
+    ends: (DVec3, DVec3),
+    r: f64,
+    a: (DVec3, DVec3),
+    b: (DVec3, DVec3),
+) -> [Vtx; 4] {
+    let v = |c: DVec3, d: DVec3| Vtx {
+        p: cam_pt(cam, c + r * d),
+        n: d,
+        s: 0.0,
+    };
+    [
+        v(ends.0, a.0),
+        v(ends.0, a.1),
+        v(ends.1, b.1),
+        v(ends.1, b.0),
+    ]
 }
 
 /// The twist line: a narrow band just outside the tube surface centred on
@@ -493,28 +486,7 @@ fn draw_stripe(
     for k in 0..pos.len() - 1 {
         for (a0, a1) in [(-HALF_ANGLE, 0.0), (0.0, HALF_ANGLE)] {
             let (p0, p1, q0, q1) = (dir(k, a0), dir(k, a1), dir(k + 1, a0), dir(k + 1, a1));
-            let v = [
-                Vtx {
-                    p: cam_pt(cam, pos[k] + rr * p0),
-                    n: p0,
-                    s: 0.0,
-                },
-                Vtx {
-                    p: cam_pt(cam, pos[k] + rr * p1),
-                    n: p1,
-                    s: 0.0,
-                },
-                Vtx {
-                    p: cam_pt(cam, pos[k + 1] + rr * q1),
-                    n: q1,
-                    s: 0.0,
-                },
-                Vtx {
-                    p: cam_pt(cam, pos[k + 1] + rr * q0),
-                    n: q0,
-                    s: 0.0,
-                },
-            ];
+            let v = band_quad(cam, (pos[k], pos[k + 1]), rr, (p0, p1), (q0, q1));
             canvas.quad(v, &|n, _| shader.lit(col, n));
         }
     }

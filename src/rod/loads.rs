@@ -206,19 +206,16 @@ mod tests {
         };
         let mut loads = RodLoads::new(m);
         loads.compute(&rod, &mat);
-        for k in 0..m {
-            assert!(
-                loads.force[k].length() < 1e-12,
-                "g[{k}] = {}",
-                loads.force[k]
-            );
-            assert!(
-                loads.torque[k].length() < 1e-12,
-                "m[{k}] = {}",
-                loads.torque[k]
-            );
+        assert_stress_free(&loads, &mat, ds);
+    }
+
+    /// No force or torque on any point, and no elastic energy.
+    fn assert_stress_free(loads: &RodLoads, mat: &RodMaterial, ds: f64) {
+        for (k, (g, n)) in loads.force.iter().zip(&loads.torque).enumerate() {
+            assert!(g.length() < 1e-12, "g[{k}] = {g}");
+            assert!(n.length() < 1e-12, "m[{k}] = {n}");
         }
-        assert!(elastic_energy(&loads, &mat, ds).total() < 1e-24);
+        assert!(elastic_energy(loads, mat, ds).total() < 1e-24);
     }
 
     #[test]
@@ -228,18 +225,8 @@ mod tests {
         let mat = material();
         for _ in 0..5 {
             let rod = random_rod(&mut seed, m);
-            let mut loads = RodLoads::new(m);
-            loads.compute(&rod, &mat);
+            let loads = check_balance(&rod, &mat);
             let scale: f64 = loads.force.iter().map(|g| g.length()).sum::<f64>() + 1.0;
-            let total: DVec3 = loads.force.iter().sum();
-            assert!(total.length() < 1e-12 * scale, "Σ g = {total}");
-            let moment: DVec3 = (0..m)
-                .map(|k| loads.torque[k] + rod.positions[k].cross(loads.force[k]))
-                .sum();
-            assert!(
-                moment.length() < 1e-11 * scale * 10.0,
-                "Σ (m + X×g) = {moment}"
-            );
 
             let q = DQuat::from_scaled_axis(rand_vec(&mut seed) * 4.0);
             let shift = rand_vec(&mut seed) * 7.0;
@@ -258,21 +245,18 @@ mod tests {
         }
     }
 
-    #[test]
-    fn nodal_force_is_minus_the_energy_gradient() {
-        let mut seed = 23;
-        let m = 12;
-        let mat = material();
-        let rod = random_rod(&mut seed, m);
-        let mut loads = RodLoads::new(m);
-        loads.compute(&rod, &mat);
+    /// The nodal force is `-∂E/∂X` by central differences, at every point
+    /// and component.
+    fn assert_force_is_minus_the_energy_gradient(rod: &Rod, mat: &RodMaterial) {
         let energy = |r: &Rod| {
-            let mut l = RodLoads::new(m);
-            l.compute(r, &mat);
-            elastic_energy(&l, &mat, r.spacing).total()
+            let mut l = RodLoads::for_rod(r);
+            l.compute(r, mat);
+            elastic_energy(&l, mat, r.spacing).total()
         };
+        let mut loads = RodLoads::for_rod(rod);
+        loads.compute(rod, mat);
         let eps = 1e-6;
-        for k in 0..m {
+        for k in 0..rod.n_points() {
             for d in 0..3 {
                 let mut plus = rod.clone();
                 let mut minus = rod.clone();
@@ -289,7 +273,16 @@ mod tests {
         }
     }
 
-    fn check_balance(rod: &Rod, mat: &RodMaterial) {
+    #[test]
+    fn nodal_force_is_minus_the_energy_gradient() {
+        let mut seed = 23;
+        let rod = random_rod(&mut seed, 12);
+        assert_force_is_minus_the_energy_gradient(&rod, &material());
+    }
+
+    /// The loads of `rod`, after checking that they sum to no force and no
+    /// moment about the origin.
+    fn check_balance(rod: &Rod, mat: &RodMaterial) -> RodLoads {
         let m = rod.n_points();
         let mut loads = RodLoads::for_rod(rod);
         loads.compute(rod, mat);
@@ -300,6 +293,7 @@ mod tests {
             .map(|k| loads.torque[k] + rod.positions[k].cross(loads.force[k]))
             .sum();
         assert!(moment.length() < 1e-10 * scale, "Σ (m + X×g) = {moment}");
+        loads
     }
 
     #[test]
@@ -354,19 +348,7 @@ mod tests {
             );
             assert!((loads.tangents[s] - loads.mid_triads[s].z_axis).length() < 1e-12);
         }
-        for k in 0..30 {
-            assert!(
-                loads.force[k].length() < 1e-12,
-                "g[{k}] = {}",
-                loads.force[k]
-            );
-            assert!(
-                loads.torque[k].length() < 1e-12,
-                "m[{k}] = {}",
-                loads.torque[k]
-            );
-        }
-        assert!(elastic_energy(&loads, &mat, rod.spacing).total() < 1e-24);
+        assert_stress_free(&loads, &mat, rod.spacing);
     }
 
     fn closed_energy(r: &Rod, mat: &RodMaterial) -> f64 {
@@ -378,27 +360,8 @@ mod tests {
     #[test]
     fn closed_nodal_force_is_minus_the_energy_gradient() {
         let mut seed = 41;
-        let m = 12;
-        let mat = material();
-        let rod = random_closed_rod(&mut seed, m);
-        let mut loads = RodLoads::for_rod(&rod);
-        loads.compute(&rod, &mat);
-        let eps = 1e-6;
-        for k in 0..m {
-            for d in 0..3 {
-                let mut plus = rod.clone();
-                let mut minus = rod.clone();
-                plus.positions[k][d] += eps;
-                minus.positions[k][d] -= eps;
-                let grad = (closed_energy(&plus, &mat) - closed_energy(&minus, &mat)) / (2.0 * eps);
-                let g = loads.force[k][d];
-                assert!(
-                    (g + grad).abs() < 1e-6 * (1.0 + g.abs()),
-                    "k={k} d={d}: g={g}, -dE/dX={}",
-                    -grad
-                );
-            }
-        }
+        let rod = random_closed_rod(&mut seed, 12);
+        assert_force_is_minus_the_energy_gradient(&rod, &material());
     }
 
     /// The torque is the rotational energy gradient only to leading order

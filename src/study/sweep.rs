@@ -189,6 +189,29 @@ pub fn slurm_shard() -> Option<Result<(usize, usize), StudyError>> {
     )
 }
 
+/// The shard a study process runs: `--shard I/N` when given, else the
+/// Slurm array task's, else the whole study `(0, 1)`. A part of a study
+/// (N > 1) must write its results to a file (`has_out`); `results` names
+/// what it writes ("results", "rows") in the refusal.
+pub fn resolve_shard(
+    flag: Option<&str>,
+    has_out: bool,
+    results: &str,
+) -> Result<(usize, usize), StudyError> {
+    let shard = match flag {
+        Some(s) => parse_shard(s)?,
+        None => slurm_shard().transpose()?.unwrap_or((0, 1)),
+    };
+    if shard.1 > 1 && !has_out {
+        return Err(bad(
+            "--shard",
+            &format!("{}/{}", shard.0, shard.1),
+            &format!("a shard needs --out FILE for its {results}"),
+        ));
+    }
+    Ok(shard)
+}
+
 /// What a sweep runs.
 #[derive(Clone, Debug)]
 pub struct SweepOptions {
@@ -706,5 +729,13 @@ mod tests {
         assert_eq!(p[4].id(), "a=2,b=4");
         assert_eq!(parse_shard("1/3").unwrap(), (1, 3));
         assert!(parse_shard("3/3").is_err());
+        assert_eq!(resolve_shard(Some("1/3"), true, "rows").unwrap(), (1, 3));
+        assert_eq!(
+            resolve_shard(Some("1/3"), false, "rows")
+                .unwrap_err()
+                .to_string(),
+            "--shard 1/3: a shard needs --out FILE for its rows"
+        );
+        assert_eq!(resolve_shard(Some("0/1"), false, "rows").unwrap(), (0, 1));
     }
 }
