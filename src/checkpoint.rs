@@ -86,7 +86,7 @@ pub struct Checkpoint {
 fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
     CheckpointError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     }
 }
 
@@ -263,19 +263,6 @@ pub fn write(path: &Path, c: &Checkpoint) -> Result<(), CheckpointError> {
 pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
     decode(&bytes, path)
-}
-
-/// Checks that `path` can take a checkpoint (its directory is made, as for
-/// recordings, and must be writable), before a run starts, so a bad
-/// `--checkpoint` fails at once.
-pub fn check_writable(path: &Path) -> Result<(), CheckpointError> {
-    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| io_err(path, e))?;
-    }
-    let tmp = temporary_path(path);
-    std::fs::File::create(&tmp).map_err(|e| io_err(path, e))?;
-    let _ = std::fs::remove_file(&tmp);
-    Ok(())
 }
 
 #[cfg(test)]

@@ -69,6 +69,9 @@ pub enum RecordError {
         /// OS error text.
         reason: String,
     },
+    /// An output path that cannot be written.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     /// An output file name whose extension names no format.
     #[error("--out {path}: unknown format; use a .rrd (Rerun) or .mcap (MCAP) file name")]
     UnknownFormat {
@@ -186,6 +189,9 @@ pub enum StudyError {
         /// What is allowed.
         allowed: String,
     },
+    /// An output path that cannot be written.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     /// A results file that cannot be read or written.
     #[error("{path}: {reason}")]
     Io {
@@ -214,6 +220,7 @@ impl StudyError {
         matches!(
             self,
             StudyError::BadFlag { .. }
+                | StudyError::Output(_)
                 | StudyError::Scene(_)
                 | StudyError::Io { .. }
                 | StudyError::Checkpoint(_)

@@ -14,6 +14,7 @@ pub mod fluid;
 pub mod grid;
 pub mod ib;
 pub mod model;
+pub mod output;
 pub mod playback;
 pub mod record;
 pub mod render;

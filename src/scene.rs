@@ -475,7 +475,7 @@ impl Scene {
         if path.exists() || name_or_path.ends_with(".toml") {
             let text = std::fs::read_to_string(path).map_err(|e| SceneError::Unreadable {
                 path: path.to_path_buf(),
-                reason: e.to_string(),
+                reason: crate::output::plain(&e),
             })?;
             return Self::from_toml(&text, &path.display().to_string());
         }

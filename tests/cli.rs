@@ -26,6 +26,10 @@ fn bad(args: &[&str], must_contain: &[&str]) {
         "{args:?}: want one line, got {err}"
     );
     assert!(!err.contains("panicked"), "{args:?}: {err}");
+    assert!(
+        !err.contains("os error"),
+        "{args:?}: a bare OS error: {err}"
+    );
     for s in must_contain {
         assert!(err.contains(s), "{args:?}: `{s}` not in: {err}");
     }
@@ -181,6 +185,75 @@ fn outputs_that_cannot_be_written_are_refused_before_the_run() {
     bad(
         &["run", "--set", "record.outputs=[\"x.csv\"]"],
         &["record.outputs", "x.csv"],
+    );
+    // Every output flag, before any work: the flag, the path and the
+    // reason in words, never a bare OS error.
+    let under_a_file = "a-file is a file, not a folder";
+    for (args, flag) in [
+        (
+            vec!["run", "--steps", "1", "--summary-json", "a-file/s.json"],
+            "--summary-json",
+        ),
+        (
+            vec!["run", "--steps", "1", "--checkpoint", "a-file/c.ckpt"],
+            "--checkpoint",
+        ),
+        (
+            vec![
+                "run",
+                "--steps",
+                "1",
+                "--set",
+                "record.outputs=[\"a-file/x.rrd\"]",
+            ],
+            "record.outputs",
+        ),
+        (
+            vec![
+                "sweep",
+                "loop",
+                "--vary",
+                "rod.twist=1pi",
+                "--out",
+                "a-file/r.jsonl",
+            ],
+            "--out",
+        ),
+        (
+            vec![
+                "sweep",
+                "loop",
+                "--vary",
+                "rod.twist=1pi",
+                "--csv",
+                "a-file/r.csv",
+            ],
+            "--csv",
+        ),
+        (vec!["critical-twist", "--plot", "a-file/c.png"], "--plot"),
+        (vec!["converge", "--plot", "a-file/c.png"], "--plot"),
+        (vec!["validate", "--out", "a-file/v.jsonl"], "--out"),
+        (vec!["render", "missing.mcap", "-o", "a-file/p.png"], "-o"),
+        (vec!["plot", "missing.mcap", "-o", "a-file/p.png"], "-o"),
+        (
+            vec![
+                "plot-sweep",
+                "r.jsonl",
+                "--x",
+                "a",
+                "--y",
+                "b",
+                "-o",
+                "a-file/p.png",
+            ],
+            "-o",
+        ),
+    ] {
+        bad(&args, &[&format!("{flag} a-file/"), under_a_file]);
+    }
+    bad(
+        &["run", "--steps", "1", "--summary-json", "."],
+        &["--summary-json .: is a folder"],
     );
 }
 

@@ -378,12 +378,12 @@ fn unknown_extensions_and_unwritable_paths_are_refused() {
         open_recorder(&dir.path().join("x.txt")),
         Err(ibrod::error::RecordError::UnknownFormat { .. })
     ));
-    assert!(ibrod::record::check_writable(&dir.path().join("deep/er/x.mcap")).is_ok());
-    assert!(ibrod::record::check_writable(&dir.path().join("x.avi")).is_err());
+    assert!(ibrod::record::check_writable("--out", &dir.path().join("deep/er/x.mcap")).is_ok());
+    assert!(ibrod::record::check_writable("--out", &dir.path().join("x.avi")).is_err());
     let blocker = dir.path().join("file");
     std::fs::write(&blocker, b"").expect("write");
     assert!(
-        ibrod::record::check_writable(&blocker.join("x.rrd")).is_err(),
+        ibrod::record::check_writable("--out", &blocker.join("x.rrd")).is_err(),
         "a file is not a directory"
     );
     assert_eq!(Format::of(Path::new("A.RRD")), Some(Format::Rerun));

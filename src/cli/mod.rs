@@ -143,6 +143,19 @@ pub fn threads(n: Option<usize>) -> Result<()> {
     Ok(())
 }
 
+/// Checks each given output path (flag, path) before any work starts
+/// ([`ibrod::output::prepare_output`]).
+pub fn check_outputs(
+    list: &[(&str, Option<&std::path::Path>)],
+) -> Result<(), ibrod::output::OutputError> {
+    for (flag, path) in list {
+        if let Some(p) = path {
+            ibrod::output::prepare_output(flag, p)?;
+        }
+    }
+    Ok(())
+}
+
 pub fn study_err(e: ibrod::error::StudyError) -> anyhow::Error {
     if e.is_user() {
         BadInput(e.to_string()).into()
@@ -228,6 +241,7 @@ pub fn main() -> ExitCode {
             let user = e.is::<SceneError>()
                 || e.is::<ibrod::error::CheckpointError>()
                 || e.is::<RecordError>()
+                || e.is::<ibrod::output::OutputError>()
                 || e.is::<BadInput>()
                 || e.is::<ibrod::render::RenderError>();
             eprintln!("ibrod: {e}");

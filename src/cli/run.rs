@@ -2,7 +2,6 @@
 use super::*;
 use anyhow::Result;
 use clap::Args;
-use ibrod::error::RecordError;
 use ibrod::scene::{Scene, PRESETS, SCHEMA};
 use ibrod::study::{self, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -106,9 +105,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     }
     let checkpoint_path = args.checkpoint.clone().or_else(|| args.resume.clone());
-    if let Some(p) = &checkpoint_path {
-        ibrod::checkpoint::check_writable(p).map_err(|e| BadInput(format!("--checkpoint: {e}")))?;
-    }
+    let checkpoint_flag = if args.checkpoint.is_some() {
+        "--checkpoint"
+    } else {
+        "--resume"
+    };
+    check_outputs(&[
+        (checkpoint_flag, checkpoint_path.as_deref()),
+        ("--summary-json", args.summary_json.as_deref()),
+    ])?;
     if let Some(t) = args.until {
         if !(t > 0.0 && t.is_finite()) {
             return Err(
@@ -128,14 +133,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             .collect(),
         (None, true) => scene.outputs.clone(),
     };
+    let outputs_flag = if args.out.is_empty() {
+        "record.outputs"
+    } else {
+        "--out"
+    };
     for p in &outputs {
-        ibrod::record::check_writable(p)?;
-    }
-    if let Some(p) = &args.summary_json {
-        std::fs::write(p, b"").map_err(|e| RecordError::Io {
-            path: p.clone(),
-            reason: e.to_string(),
-        })?;
+        ibrod::record::check_writable(outputs_flag, p)?;
     }
     let interrupt = Arc::new(AtomicBool::new(false));
     {
@@ -209,10 +213,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     }
     if let Some(p) = &args.summary_json {
         let text = serde_json::to_string_pretty(&study::summary_json(&scene, &summary, &files))?;
-        std::fs::write(p, text).map_err(|e| RecordError::Io {
-            path: p.clone(),
-            reason: e.to_string(),
-        })?;
+        ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {
         eprintln!("ibrod: stopped early ({why}); recordings were finished properly");

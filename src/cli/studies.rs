@@ -224,6 +224,7 @@ pub struct ValidateArgs {
 pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use ibrod::study::sweep;
     if let Some(SweepCommand::Merge(m)) = args.command {
+        check_outputs(&[("-o", Some(&m.output)), ("--csv", m.csv.as_deref())])?;
         let n = sweep::merge(&m.inputs, &m.output, m.csv.as_deref()).map_err(study_err)?;
         println!("merged {n} points into {}", m.output.display());
         return Ok(ExitCode::SUCCESS);
@@ -237,6 +238,7 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     // A sweep always writes a file (--out has a default).
     let shard = ibrod::study::sweep::resolve_shard(args.shard.as_deref(), true, "results")
         .map_err(study_err)?;
+    check_outputs(&[("--out", Some(&args.out)), ("--csv", args.csv.as_deref())])?;
     if !(args.checkpoint_every > 0.0 && args.checkpoint_every.is_finite()) {
         return Err(BadInput(format!(
             "--checkpoint-every {}: must be a positive number of seconds",
@@ -356,6 +358,7 @@ fn critical_report(
 pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::study::critical;
     if let Some(CriticalCommand::Merge(m)) = args.command {
+        check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
         let results = critical::merge_map(&m.inputs).map_err(study_err)?;
         if let Some(out) = &m.output {
             let mut text = String::new();
@@ -380,6 +383,10 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     let shard =
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "results")
             .map_err(study_err)?;
+    check_outputs(&[
+        ("--out", args.out.as_deref()),
+        ("--plot", args.plot.as_deref()),
+    ])?;
     let interrupt = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupt.clone();
@@ -421,6 +428,7 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
 
 pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     threads(args.threads)?;
+    check_outputs(&[("--plot", args.plot.as_deref())])?;
     let opts = ibrod::study::converge::ConvergeOptions {
         scene: args.scene.unwrap_or_else(|| "convergence".into()),
         sets: args.set,
@@ -521,6 +529,7 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     let shard =
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "rows")
             .map_err(study_err)?;
+    check_outputs(&[("--out", args.out.as_deref())])?;
     let json = args.json;
     let opts = validate::ValidateOptions {
         mode,

@@ -144,6 +144,10 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     if args.output.is_none() && args.gif.is_none() {
         return Err(BadInput("render: give -o OUT.png and/or --gif OUT.gif".into()).into());
     }
+    check_outputs(&[
+        ("-o", args.output.as_deref()),
+        ("--gif", args.gif.as_deref()),
+    ])?;
     for (flag, v) in [("--width", args.width), ("--height", args.height)] {
         if !(64..=MAX_PIXELS).contains(&v) {
             return Err(BadInput(format!(
@@ -270,6 +274,7 @@ fn read_with(
 }
 
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
+    check_outputs(&[("-o", Some(&args.output))])?;
     let rec = read_with(
         &args.files,
         |r| !r.scalars.is_empty(),
@@ -282,6 +287,7 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
 }
 
 pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
+    check_outputs(&[("-o", Some(&args.output))])?;
     use ibrod::study::sweep_plot::{read_sweep, sweep_lines, SweepPlot, Theory};
     let plot = SweepPlot {
         x: args.x,

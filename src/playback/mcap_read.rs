@@ -23,7 +23,7 @@ pub fn has_footer(bytes: &[u8]) -> bool {
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let bytes = std::fs::read(path).map_err(|e| RecordError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     })?;
     read_bytes(path, &bytes)
 }

@@ -84,7 +84,7 @@ fn rows_of<C: Component>(
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     })?;
     let mut decoder = DecoderApp::decode_lazy(BufReader::new(file));
     let mut rec = Recording::empty(path, Format::Rerun);

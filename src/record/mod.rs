@@ -249,7 +249,7 @@ impl Format {
 fn io_error(path: &std::path::Path, e: &std::io::Error) -> RecordError {
     RecordError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     }
 }
 
@@ -269,43 +269,15 @@ pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, Record
     })
 }
 
-/// Checks before a run that `path` names a known format and can be created:
-/// creates the parent directories, then creates and removes a temporary file
-/// next to it. An existing file at `path` is left untouched.
-pub fn check_writable(path: &std::path::Path) -> Result<(), RecordError> {
+/// Checks before a run that `path` (named by `flag`: `--out` or
+/// `record.outputs`) names a known format and can be written
+/// ([`crate::output::prepare_output`]: its folders are made). An existing
+/// file at `path` is left untouched.
+pub fn check_writable(flag: &str, path: &std::path::Path) -> Result<(), RecordError> {
     Format::of(path).ok_or_else(|| RecordError::UnknownFormat {
         path: path.to_path_buf(),
     })?;
-    if path.is_dir() {
-        return Err(RecordError::Io {
-            path: path.to_path_buf(),
-            reason: "is a directory".to_string(),
-        });
-    }
-    let parent = match path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        Some(p) => {
-            std::fs::create_dir_all(p).map_err(|e| io_error(p, &e))?;
-            p.to_path_buf()
-        }
-        None => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let probe = parent.join(format!(".{name}.ibrod-probe-{}", std::process::id()));
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&probe)
-        .map_err(|e| io_error(path, &e))?;
-    std::fs::remove_file(&probe).map_err(|e| io_error(&probe, &e))?;
-    if path.exists() {
-        std::fs::OpenOptions::new()
-            .append(true)
-            .open(path)
-            .map_err(|e| io_error(path, &e))?;
-    }
+    crate::output::prepare_output(flag, path)?;
     Ok(())
 }
 

@@ -271,7 +271,7 @@ pub fn pair_key(o: &CriticalOptions) -> Result<String, StudyError> {
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
     StudyError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     }
 }
 
@@ -409,7 +409,7 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
     if let Some(p) = done.as_ref().filter(|p| p.exists()) {
         let text = std::fs::read_to_string(p).map_err(|e| StudyError::Io {
             path: p.clone(),
-            reason: e.to_string(),
+            reason: crate::output::plain(&e),
         })?;
         if let Some(probe) = serde_json::from_str(&text)
             .ok()
@@ -441,7 +441,7 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
     if let Some(p) = &done {
         std::fs::write(p, probe.json().to_string()).map_err(|e| StudyError::Io {
             path: p.clone(),
-            reason: e.to_string(),
+            reason: crate::output::plain(&e),
         })?;
     }
     Ok(probe)

@@ -207,7 +207,7 @@ pub fn run_resumable(
     } else {
         std::fs::create_dir_all(dir).map_err(|e| CheckpointError::Io {
             path: dir.to_path_buf(),
-            reason: e.to_string(),
+            reason: crate::output::plain(&e),
         })?;
         None
     };

@@ -364,7 +364,7 @@ fn merge_into(a: &mut Value, b: Value) {
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
     StudyError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     }
 }
 

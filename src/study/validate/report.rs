@@ -133,7 +133,7 @@ pub struct ValidateOptions {
 fn io_error(path: &std::path::Path, e: impl std::fmt::Display) -> StudyError {
     StudyError::Io {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: crate::output::plain(&e),
     }
 }
 
