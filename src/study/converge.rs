@@ -348,6 +348,9 @@ pub fn converge(
         o.grids
             .iter()
             .map(|&n| {
+                // The paper's test doubles the points (n_r = 120, 240,
+                // 480; results.md R12), so the spacing L/(M-1) shrinks by
+                // 119/239 (0.498), not exactly one half.
                 let ratio = n as f64 / n0;
                 (n, (m0 * ratio).round() as usize, dt0 / ratio)
             })
