@@ -288,7 +288,14 @@ fn bad_flags_exit_with_2() {
         &["kernel.width", "1e300", "at most"],
     );
     // clap's own refusals name the flag.
-    bad(&["run", "--steps", "-4"], &["--steps", "-4"]);
+    bad(
+        &["run", "--steps", "-4"],
+        &["--steps -4: must not be negative"],
+    );
+    bad(
+        &["render", "a.mcap", "-o", "x.png", "--width", "-5"],
+        &["--width -5: must not be negative"],
+    );
     bad(&["sweep", "--jobs", "x"], &["--jobs", "x"]);
     bad(
         &["critical-twist", "--shard", "1/2"],

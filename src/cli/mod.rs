@@ -178,17 +178,33 @@ pub fn pi_multiple(flag: &str, s: &str) -> Result<f64> {
 /// clap reports a value it took for an argument (a negative count such as
 /// `--steps -4`) without the flag it was meant for; name the flag, from the
 /// command line, as `--steps -4: `.
-fn flag_of_stray_value(e: &clap::Error) -> String {
+/// clap's refusal in one line that names the flag: for a value clap took
+/// for an unknown argument (a negative number, which clap reads as a flag),
+/// `--steps -4: must not be negative`; otherwise clap's first line, after
+/// the flag the stray value followed.
+fn clap_refusal(e: &clap::Error) -> String {
     use clap::error::{ContextKind, ContextValue};
+    let text = e.render().to_string();
+    let first = text
+        .lines()
+        .next()
+        .unwrap_or("invalid arguments")
+        .trim_start_matches("error: ")
+        .to_string();
     let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
-        return String::new();
+        return first;
     };
     let args: Vec<String> = std::env::args().collect();
     match args.iter().position(|a| a == arg) {
         Some(i) if i > 1 && args[i - 1].starts_with("--") && !arg.starts_with("--") => {
-            format!("{} {arg}: ", args[i - 1])
+            let flag = &args[i - 1];
+            if arg.parse::<f64>().is_ok_and(|v| v < 0.0) {
+                format!("{flag} {arg}: must not be negative")
+            } else {
+                format!("{flag} {arg}: {first}")
+            }
         }
-        _ => String::new(),
+        _ => first,
     }
 }
 
@@ -207,17 +223,8 @@ pub fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            // One line: clap's first line, without the usage block.
-            let text = e.render().to_string();
-            let first = text
-                .lines()
-                .next()
-                .unwrap_or("invalid arguments")
-                .trim_start_matches("error: ");
-            eprintln!(
-                "ibrod: {}{first} (see ibrod --help)",
-                flag_of_stray_value(&e)
-            );
+            // One line, without the usage block.
+            eprintln!("ibrod: {} (see ibrod --help)", clap_refusal(&e));
             return ExitCode::from(2);
         }
     };

@@ -227,6 +227,14 @@ struct Scale {
 }
 
 impl Scale {
+    /// The grid lines along this axis, minor then major: value and colour.
+    fn grid_lines(&self) -> impl Iterator<Item = (f64, Rgb)> + '_ {
+        self.minor
+            .iter()
+            .map(|v| (*v, GRID_MINOR))
+            .chain(self.major.iter().map(|t| (t.0, GRID)))
+    }
+
     fn tf(&self, v: f64) -> Option<f64> {
         if !v.is_finite() || (self.log && v <= 0.0) {
             return None;
@@ -529,24 +537,12 @@ impl<'a> Plot<'a> {
 
         // Grid.
         if ax.grid {
-            for (v, c) in self
-                .x
-                .minor
-                .iter()
-                .map(|v| (*v, GRID_MINOR))
-                .chain(self.x.major.iter().map(|t| (t.0, GRID)))
-            {
+            for (v, c) in self.x.grid_lines() {
                 if let Some(px) = xpx(v) {
                     img.fill_rect(px.floor() as i64, ay0, 1, ay1 - ay0, c, 1.0);
                 }
             }
-            for (v, c) in self
-                .y
-                .minor
-                .iter()
-                .map(|v| (*v, GRID_MINOR))
-                .chain(self.y.major.iter().map(|t| (t.0, GRID)))
-            {
+            for (v, c) in self.y.grid_lines() {
                 if let Some(py) = ypx(v) {
                     img.fill_rect(ax0, py.floor() as i64, ax1 - ax0, 1, c, 1.0);
                 }
