@@ -449,7 +449,8 @@ fn energy_plot_draws_the_total_curve() {
     }
 }
 
-/// Writes pictures for a human to look at (and checks they are written).
+/// Writes pictures for a human to look at, and checks that each shows
+/// something (a share of drawn pixels, shading).
 #[test]
 fn sample_pictures() {
     let dir = samples_dir();
@@ -570,14 +571,30 @@ fn sample_pictures() {
         "4 frames 800x600 rendered + GIF-encoded in {:?}",
         start.elapsed()
     );
+    assert!(dir.join("loop_turn.gif").metadata().expect("written").len() > 1000);
+    // Each picture shows something: the rod (or the plot's curves) covers
+    // a fair share of it, in more than the background's colour.
     for f in [
         "helix_iso.png",
         "loop_side.png",
         "loop_ribbon.png",
         "study_logx.png",
-        "loop_turn.gif",
     ] {
-        assert!(dir.join(f).metadata().expect("written").len() > 1000);
+        let (w, h, rgb) = decode_png(&dir.join(f));
+        let background = px(&rgb, w, (w - 1) as f64, (h - 1) as f64);
+        let drawn = rgb.chunks(3).filter(|p| *p != background).count();
+        let share = drawn as f64 / (w * h) as f64;
+        assert!(
+            share > 0.02,
+            "{f}: {:.2} % of the pixels drawn",
+            100.0 * share
+        );
+        let colours: std::collections::HashSet<&[u8]> = rgb.chunks(3).collect();
+        assert!(
+            colours.len() > 20,
+            "{f}: {} colours (no shading)",
+            colours.len()
+        );
     }
 }
 
