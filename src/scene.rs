@@ -414,25 +414,61 @@ fn suggestion(key: &str) -> String {
     }
 }
 
-/// Parses `"4pi"`, `"0.5π"`, `"pi/2"`, `"3*pi"`, `"1e-3"`.
-pub fn parse_number_text(s: &str) -> Option<f64> {
+/// A number as written in a scene or on the command line: plain (`1e-3`)
+/// or a multiple of π (`4pi`, `0.5π`, `-pi`, `3*pi`, `pi/2`).
+struct NumberText {
+    /// The number, or π's coefficient before the division.
+    coefficient: f64,
+    /// The divisor after `/` (1 without one).
+    divisor: f64,
+    /// A multiple of π.
+    pi: bool,
+}
+
+fn number_text(s: &str) -> Option<NumberText> {
     let t: String = s.trim().to_lowercase().replace('π', "pi").replace(' ', "");
     if let Ok(v) = t.parse::<f64>() {
-        return Some(v);
+        return Some(NumberText {
+            coefficient: v,
+            divisor: 1.0,
+            pi: false,
+        });
     }
-    let (num, den) = match t.split_once('/') {
+    let (num, divisor) = match t.split_once('/') {
         Some((a, b)) => (a.to_string(), b.parse::<f64>().ok()?),
         None => (t.clone(), 1.0),
     };
     let coeff = num.strip_suffix("pi")?.trim_end_matches('*');
-    let c = if coeff.is_empty() {
+    let coefficient = if coeff.is_empty() {
         1.0
     } else if coeff == "-" {
         -1.0
     } else {
         coeff.parse::<f64>().ok()?
     };
-    Some(c * std::f64::consts::PI / den)
+    Some(NumberText {
+        coefficient,
+        divisor,
+        pi: true,
+    })
+}
+
+/// Parses `"4pi"`, `"0.5π"`, `"pi/2"`, `"3*pi"`, `"1e-3"`.
+pub fn parse_number_text(s: &str) -> Option<f64> {
+    let n = number_text(s)?;
+    Some(if n.pi {
+        n.coefficient * std::f64::consts::PI / n.divisor
+    } else {
+        n.coefficient
+    })
+}
+
+/// The same texts as [`parse_number_text`], in their own unit: `"4pi"` is
+/// `(4, true)` (four times π), `"pi/2"` `(0.5, true)`, `"0.1"` `(0.1,
+/// false)`. A sweep steps through a range of π multiples in π's unit.
+pub fn split_pi(s: &str) -> Option<(f64, bool)> {
+    let n = number_text(s)?;
+    Some((n.coefficient / n.divisor, n.pi))
 }
 
 fn describe(v: &toml::Value) -> String {

@@ -5,7 +5,7 @@
 //! run of the same point.
 
 use crate::error::StudyError;
-use crate::scene::{parse_number_text, Scene};
+use crate::scene::{parse_number_text, split_pi, Scene};
 use crate::simulation::TimeStep;
 use crate::simulation::INTERRUPTED;
 use crate::stream::{contact_sites_json, energies_json, fields_of, Group};
@@ -42,18 +42,6 @@ pub fn clean_number(v: f64) -> String {
         "0".into()
     } else {
         format!("{r}")
-    }
-}
-
-/// Splits `"4pi"` into `(4, true)` and `"0.1"` into `(0.1, false)`.
-fn split_pi(s: &str) -> Option<(f64, bool)> {
-    let t = s.trim().to_lowercase().replace('π', "pi");
-    if let Some(c) = t.strip_suffix("pi") {
-        let c = c.trim_end_matches('*');
-        let v = if c.is_empty() { 1.0 } else { c.parse().ok()? };
-        Some((v, true))
-    } else {
-        Some((t.parse().ok()?, false))
     }
 }
 
@@ -717,6 +705,9 @@ mod tests {
     fn parses_ranges_and_lists() {
         let v = Vary::parse("rod.twist=1pi..2pi:0.25pi").unwrap();
         assert_eq!(v.values, ["1pi", "1.25pi", "1.5pi", "1.75pi", "2pi"]);
+        // The scene's π grammar (one parser): π, a divisor.
+        let v = Vary::parse("rod.twist=π/2..pi:pi/4").unwrap();
+        assert_eq!(v.values, ["0.5pi", "0.75pi", "1pi"]);
         let v = Vary::parse("fluid.viscosity=0.01,0.1,1").unwrap();
         assert_eq!(v.values, ["0.01", "0.1", "1"]);
         assert!(Vary::parse("rod.twist=1pi..2:0.25pi").is_err());
