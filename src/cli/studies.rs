@@ -305,7 +305,6 @@ fn critical_report(
     json: bool,
     plot: Option<&std::path::Path>,
 ) -> Result<()> {
-    use ibrod::render::{plot_lines, Axes, Marker, Series, PALETTE};
     for r in results {
         if json {
             println!("{}", serde_json::to_string(&r.json())?);
@@ -314,40 +313,7 @@ fn critical_report(
         }
     }
     if let Some(out) = plot {
-        let mut kappas: Vec<f64> = Vec::new();
-        for r in results {
-            if !kappas.contains(&r.options.kappa) {
-                kappas.push(r.options.kappa);
-            }
-        }
-        let mut series = Vec::new();
-        for (k, &kappa) in kappas.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = results
-                .iter()
-                .filter(|r| r.options.kappa == kappa)
-                .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
-                .collect();
-            series.push(
-                Series::from_points(format!("κ = {kappa}"), &pts)
-                    .marker(
-                        [
-                            Marker::Circle,
-                            Marker::Square,
-                            Marker::Triangle,
-                            Marker::Cross,
-                        ][k % 4],
-                    )
-                    .color(PALETTE[k % PALETTE.len()]),
-            );
-        }
-        let axes = Axes {
-            title: "critical twist vs viscosity".into(),
-            x_label: "viscosity μ (g/(cm s))".into(),
-            y_label: "τc / π".into(),
-            log_x: true,
-            ..Axes::default()
-        };
-        plot_lines(&series, &axes).write_png(out)?;
+        ibrod::render::plot_critical(results).write_png(out)?;
         if !json {
             println!("wrote {}", out.display());
         }
@@ -461,34 +427,7 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         }
     }
     if let Some(out) = &args.plot {
-        use ibrod::render::{plot_lines, Axes, Marker, Series};
-        let markers = [Marker::Circle, Marker::Square, Marker::Triangle];
-        let series: Vec<Series> = results
-            .iter()
-            .zip(markers.iter().cycle())
-            .map(|(r, m)| {
-                let pts: Vec<(f64, f64)> = r
-                    .differences
-                    .iter()
-                    .filter_map(|d| {
-                        r.runs
-                            .iter()
-                            .find(|g| g.grid == d.coarse && g.dt == d.coarse_dt)
-                            .map(|g| (g.wall_seconds.max(1e-3), d.total))
-                    })
-                    .collect();
-                Series::from_points(r.scheme, &pts).marker(*m)
-            })
-            .collect();
-        let axes = Axes {
-            title: "work-precision".into(),
-            x_label: "wall time of the run (s)".into(),
-            y_label: "L2 velocity difference".into(),
-            log_x: true,
-            log_y: true,
-            ..Axes::default()
-        };
-        plot_lines(&series, &axes).write_png(out)?;
+        ibrod::render::plot_work_precision(&results).write_png(out)?;
         if !json {
             println!("wrote {}", out.display());
         }

@@ -27,8 +27,8 @@ pub use anim::{write_gif, GIF_SPEED};
 pub use camera::{Camera, View, ViewPreset};
 pub use image::{glyph, text_width, Image, Rect, Rgb};
 pub use plot::{
-    energy_series, plot_energy, plot_lines, plot_sweep, sweep_series, Axes, LegendPos, LineStyle,
-    Marker, Plot, Series, PALETTE,
+    energy_series, plot_critical, plot_energy, plot_lines, plot_sweep, plot_work_precision,
+    sweep_series, Axes, LegendPos, LineStyle, Marker, Plot, Series, PALETTE,
 };
 pub use scene::{
     caption_height, caption_lines, render_frame, render_frame_with, render_rods, RenderStyle,
