@@ -548,6 +548,8 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
             "--schemes",
             "euler,midpoint",
             "--json",
+            "--plot",
+            "wp.png",
         ],
     );
     assert!(
@@ -566,6 +568,12 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
             "{}: ratio {ratio}, want about {want}",
             s["scheme"]
         );
+    }
+    // The work-precision plot draws a line of markers a scheme.
+    let (_, _, rgb) = common::decode_png(&dir.path().join("wp.png"));
+    for c in &ibrod::render::PALETTE[..2] {
+        let n = rgb.chunks(3).filter(|p| p == c).count();
+        assert!(n > 30, "scheme colour {c:?}: {n} pixels");
     }
 }
 
