@@ -5,7 +5,7 @@ mod common;
 
 use std::process::Command;
 
-use common::ibrod;
+use common::{ibrod, ibrod_ok};
 
 fn bad(args: &[&str], must_contain: &[&str]) {
     let dir = common::tempdir();
@@ -404,7 +404,7 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
 fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
     let dir = common::tempdir();
     let run = |scene: &str, until: &str| {
-        let out = ibrod(
+        ibrod_ok(
             dir.path(),
             &[
                 "run",
@@ -424,11 +424,6 @@ fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
                 "s.json",
             ],
         );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         let v: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
         (v["settled"].as_bool(), v["time"].as_f64().unwrap())
@@ -447,7 +442,7 @@ fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
 fn rod_noise_is_reproducible_from_its_seed() {
     let dir = common::tempdir();
     let run = |seed: &str, name: &str| {
-        let out = ibrod(
+        ibrod_ok(
             dir.path(),
             &[
                 "run",
@@ -468,11 +463,6 @@ fn rod_noise_is_reproducible_from_its_seed() {
                 "--checkpoint",
                 name,
             ],
-        );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
         );
         let b = std::fs::read(dir.path().join(name)).expect("checkpoint");
         // The state between the header (which names the scene, seed
@@ -599,12 +589,7 @@ fn converge_with_kernel_cells_shrinks_the_kernel_with_the_grid() {
             "--json",
         ];
         args.extend_from_slice(extra);
-        let out = ibrod(dir.path(), &args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = ibrod_ok(dir.path(), &args);
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
         let study = if v["schemes"].is_array() {
             v["schemes"][0].clone()
@@ -639,14 +624,9 @@ fn stability_rescore_scores_a_saved_map_and_refuses_a_foreign_line() {
         r#"{"scheme":"midpoint","modulus":54.0,"viscosity":0.01,"grid":32,"kernel_cells":1,"estimate":1.0,"stable":0.1063,"unstable":0.1159}"#,
     )
     .unwrap();
-    let out = ibrod(
+    let out = ibrod_ok(
         dir.path(),
         &["stability", "--rescore", map.to_str().unwrap(), "--json"],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json line");
     let est = v["estimate"].as_f64().unwrap();
@@ -698,12 +678,7 @@ fn inspect_reports_the_shape_the_run_summary_gives() {
         serde_json::from_slice(&std::fs::read(dir.path().join(name)).expect(name)).expect(name)
     };
     let summary = read("s.json");
-    let out = ibrod(dir.path(), &["inspect", "r.mcap", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = ibrod_ok(dir.path(), &["inspect", "r.mcap", "--json"]);
     let inspected: serde_json::Value = serde_json::from_slice(&out.stdout).expect("inspect json");
     let last = &inspected["last_frame"];
     assert_eq!(last["step"], 4);

@@ -148,7 +148,7 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
     }
 }
 
-use common::ibrod;
+use common::{ibrod, ibrod_ok};
 
 const SMALL: [&str; 8] = [
     "--set",
@@ -177,7 +177,7 @@ fn wait_for(path: &Path, limit: Duration) {
 
 /// Runs `loop` (small) unbroken to `until` with a final checkpoint `name`.
 fn unbroken(dir: &Path, until: &str, name: &str) -> Vec<u8> {
-    let out = ibrod(
+    ibrod_ok(
         dir,
         &with_small(&[
             "run",
@@ -188,11 +188,6 @@ fn unbroken(dir: &Path, until: &str, name: &str) -> Vec<u8> {
             "--checkpoint",
             name,
         ]),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     std::fs::read(dir.join(name)).expect("final checkpoint")
 }
@@ -235,14 +230,9 @@ fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
     assert!(c.header.steps > 0);
     assert!(c.header.steps < 3000, "killed after the reference's end");
     // Resume to t = 30 s; its final checkpoint must equal the unbroken run's.
-    let out = ibrod(
+    ibrod_ok(
         d,
         &["run", "--resume", "killed.ckpt", "--until", "30", "--quiet"],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let resumed = std::fs::read(d.join("killed.ckpt")).expect("final checkpoint");
     let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
@@ -293,7 +283,7 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
         rec.run_error
     );
     // Resume to t = 30 s into a second piece.
-    let out = ibrod(
+    ibrod_ok(
         d,
         &[
             "run",
@@ -305,11 +295,6 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
             "--out",
             "rest.mcap",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let resumed = std::fs::read(d.join("run.ckpt")).expect("final checkpoint");
     assert!(

@@ -3,14 +3,14 @@
 
 mod common;
 
-use common::{decode_png, ibrod};
+use common::{decode_png, ibrod, ibrod_ok};
 use serde_json::Value;
 use std::path::Path;
 
 /// Runs a 2 × 2 sweep of the small loop over twist and curvature, with a
 /// CSV; returns the records of its JSON lines.
 fn small_sweep(d: &Path) -> Vec<Value> {
-    let out = ibrod(
+    ibrod_ok(
         d,
         &[
             "sweep",
@@ -34,11 +34,6 @@ fn small_sweep(d: &Path) -> Vec<Value> {
             "--set",
             "rod.points=24",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     std::fs::read_to_string(d.join("r.jsonl"))
         .expect("r.jsonl")
@@ -117,7 +112,7 @@ fn the_csv_holds_every_record_a_column_a_field_and_plot_sweep_draws_each_group()
     }
 
     // plot-sweep: one marker colour per curvature (PALETTE[0], PALETTE[1]).
-    let out = ibrod(
+    ibrod_ok(
         d,
         &[
             "plot-sweep",
@@ -132,11 +127,6 @@ fn the_csv_holds_every_record_a_column_a_field_and_plot_sweep_draws_each_group()
             "-o",
             "p.png",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let (w, h, rgb) = decode_png(&d.join("p.png"));
     assert_eq!((w, h), (800, 600));

@@ -52,6 +52,17 @@ pub fn ibrod(dir: &Path, args: &[&str]) -> std::process::Output {
         .expect("spawn ibrod")
 }
 
+/// [`ibrod`], failing the test (with ibrod's stderr) unless it succeeded.
+pub fn ibrod_ok(dir: &Path, args: &[&str]) -> std::process::Output {
+    let out = ibrod(dir, args);
+    assert!(
+        out.status.success(),
+        "ibrod {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// The width, height and RGB bytes of the PNG at `path` (ibrod writes RGB).
 pub fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
     let file = std::fs::File::open(path).expect("open png");
