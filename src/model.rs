@@ -3,7 +3,7 @@
 //! `Model::step` knows nothing of files, schedules or terminals; the
 //! [`crate::simulation`] layer decides when anything is recorded.
 
-use crate::fluid::{FluidParams, FluidSolver};
+use crate::fluid::{Explicit, FluidParams, FluidSolver};
 use crate::grid::Grid;
 use crate::ib::{Kernel, Stencils};
 use crate::rod::energy::elastic_energy;
@@ -14,11 +14,15 @@ use std::time::{Duration, Instant};
 /// The stages of one step, in order, for benchmarks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
-    /// Skew-symmetric advection and the explicit right-hand side.
+    /// Skew-symmetric advection and the explicit right-hand side (since
+    /// they are built plane by plane inside the forward transforms' first
+    /// pass, counted there; kept so that tables keep their columns).
     Advection,
-    /// Kernel stencils, spreading of force and torque.
+    /// Kernel stencils (the spreading of force and torque is done plane by
+    /// plane inside the forward transforms' first pass and counted there).
     Spread,
-    /// Forward 3D transforms of the right-hand side, with the Fourier solve.
+    /// Forward 3D transforms of the right-hand side, with the explicit
+    /// right-hand side, the spreading and the Fourier solve fused in.
     ForwardTransforms,
     /// Projection and viscous solve in Fourier space (since the solve is
     /// fused into the last forward transform, counted there; kept so that
@@ -393,12 +397,10 @@ impl Model {
         let g = self.config.grid;
         let mut clock = StageClock::start(self.timings.is_some());
         // 1. Loads g_k, m_k at X^n are held in self.loads (kept current).
-        // 2. Eulerian force, added to the fluid's right-hand side.
-        self.fluid.begin_step(dt);
-        clock.lap(&mut self.timings, Stage::Advection);
+        // 2. Eulerian force, added to the fluid's right-hand side; 3. fluid.
         self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        // 3. Fluid.
-        self.spread_and_solve(dt, &mut clock);
+        clock.lap(&mut self.timings, Stage::Spread);
+        self.spread_and_solve(dt, Explicit::Euler, &mut clock);
         // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
         self.interpolate_velocity();
         clock.lap(&mut self.timings, Stage::Interpolate);
@@ -434,16 +436,12 @@ impl Model {
         // 2. u^{n+1/2}; 3. u^{n+1}: the same force, spread at X^{n+1/2}.
         self.stencils.update(&g, &self.kernel, &self.rod.positions);
         clock.lap(&mut self.timings, Stage::Spread);
-        self.fluid.begin_midpoint_predictor(dt);
-        clock.lap(&mut self.timings, Stage::Advection);
-        self.spread_and_solve(0.5 * dt, &mut clock);
+        self.spread_and_solve(dt, Explicit::Predictor, &mut clock);
         // U, W from u^{n+1/2} at X^{n+1/2}, before the corrector replaces it.
         self.interpolate_velocity();
         clock.lap(&mut self.timings, Stage::Interpolate);
-        self.fluid.begin_midpoint_corrector(dt);
-        clock.lap(&mut self.timings, Stage::Advection);
         // u^{n+1} = 2 v - u^n fused into the inverse transforms.
-        self.spread_and_solve_with(0.5 * dt, &mut clock, true);
+        self.spread_and_solve(dt, Explicit::Corrector, &mut clock);
         // 4. The full rod step from X^n, D^n.
         self.rod.copy_state_from(&self.rod_start);
         self.rod.advance(&self.velocity, &self.spin, dt);
@@ -462,29 +460,22 @@ impl Model {
         );
     }
 
-    /// Adds the loads spread with the current stencils to the fluid's
-    /// right-hand side and solves `(ρ/dt - μ L_h) u = P rhs` (method.md §4
-    /// steps 2-3).
-    fn spread_and_solve(&mut self, dt: f64, clock: &mut StageClock) {
-        self.spread_and_solve_with(dt, clock, false);
-    }
-
-    /// [`Model::spread_and_solve`], finishing the midpoint scheme's
-    /// corrector (`u^{n+1} = 2 v - u^n`) in the inverse transforms when
-    /// `finish_midpoint` is set. The Fourier solve runs inside the last
-    /// forward transform, so its time is counted there.
-    fn spread_and_solve_with(&mut self, dt: f64, clock: &mut StageClock, finish_midpoint: bool) {
+    /// Builds the fluid's right-hand side, the explicit terms of `which`
+    /// plus the loads spread with the current stencils, and solves
+    /// `(ρ/dt' - μ L_h) u = P rhs` with `dt' = which.solve_dt(dt)`
+    /// (method.md §4 steps 2-3); after the corrector, `u^{n+1} = 2 v - u^n`
+    /// is done in the inverse transforms. The right-hand side is built and
+    /// spread plane by plane inside the first pass of the forward
+    /// transforms, and the Fourier solve runs inside their last pass, so
+    /// all of it is counted as forward transforms.
+    fn spread_and_solve(&mut self, dt: f64, which: Explicit, clock: &mut StageClock) {
         let g = self.config.grid;
-        self.stencils.spread(
-            &g,
-            &self.loads.force,
-            &self.loads.torque,
-            self.fluid.rhs_mut(),
-        );
-        clock.lap(&mut self.timings, Stage::Spread);
-        self.fluid.transform_rhs_and_solve(dt);
+        let (stencils, loads) = (&self.stencils, &self.loads);
+        self.fluid.transform_explicit_and_solve(dt, which, |i, plane| {
+            stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
+        });
         clock.lap(&mut self.timings, Stage::ForwardTransforms);
-        if finish_midpoint {
+        if which == Explicit::Corrector {
             self.fluid.transform_velocity_and_finish_midpoint();
         } else {
             self.fluid.transform_velocity();

@@ -60,8 +60,12 @@ pub struct RealFft3 {
     /// (inverse), `k = 1..`.
     r2c_twiddles: Vec<C64>,
     c2r_twiddles: Vec<C64>,
-    /// y-transformed planes, `(i, m, j)` order.
+    /// y-transformed planes, `(i, m, j)` order, of three components (one
+    /// transform uses the first third).
     work: Vec<C64>,
+    /// One slot per group: an x plane of three real components, which
+    /// [`RealFft3::forward3_then`] fills.
+    real_planes: Vec<f64>,
     /// One slot per group: `n` z lines of `n/2` values, an `n × n` tile,
     /// then FFT scratch.
     scratch: Vec<C64>,
@@ -142,7 +146,8 @@ impl RealFft3 {
             half_inv,
             r2c_twiddles,
             c2r_twiddles,
-            work: vec![zero; n * n * nh],
+            work: vec![zero; 3 * n * n * nh],
+            real_planes: vec![0.0; slots * 3 * n * n],
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
             slots,
@@ -168,112 +173,110 @@ impl RealFft3 {
     /// Unnormalized forward transform of `real` (used as scratch: its
     /// contents are destroyed) into `spec`.
     pub fn forward(&mut self, real: &mut [f64], spec: &mut [C64]) {
-        self.forward_then(real, spec, None, |_, _, _, _| {});
-    }
-
-    /// [`RealFft3::forward`], then `then(m, a[m], b[m], spec[m])` on each
-    /// finished z-wavenumber plane `m` of `spec` while it is in cache, with
-    /// the same planes of two other spectra `[a, b]` (a pointwise solve over
-    /// three components fused into the last component's transform).
-    pub fn forward_then<F>(
-        &mut self,
-        real: &mut [f64],
-        spec: &mut [C64],
-        others: Option<[&mut [C64]; 2]>,
-        then: F,
-    ) where
-        F: Fn(usize, &mut [C64], &mut [C64], &mut [C64]) + Sync,
-    {
         let (n, nh) = (self.n, self.nh);
-        let half = n / 2;
         assert_eq!(real.len(), n * n * n);
         assert_eq!(spec.len(), n * n * nh);
-        let (fwd, half_fwd, tw) = (&self.fwd, &self.half_fwd, &self.r2c_twiddles[..]);
-        let g = self.group_size(n);
+        let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
+        let (ga, gb) = (self.group_size(n), self.group_size(nh));
+        let work = &mut self.work[..n * nh * n];
         // Pass A: z then y, per x plane.
-        self.work
-            .par_chunks_mut(g * nh * n)
+        let g = ga;
+        work.par_chunks_mut(g * nh * n)
             .zip(real.par_chunks_mut(g * n * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .for_each(|((planes, inputs), scratch)| {
-                let (lines, rest) = scratch.split_at_mut(n * half);
-                let (tile, fft_scratch) = rest.split_at_mut(n * n);
-                let tile = &mut tile[..nh * n];
+                let mut bufs = SlotBuffers::of(scratch, n);
                 for (plane, input) in planes
                     .chunks_exact_mut(nh * n)
                     .zip(inputs.chunks_exact_mut(n * n))
                 {
-                    half_fwd.process_outofplace_with_scratch(as_complex(input), lines, fft_scratch);
-                    // The strided scatter goes to the cached tile; the y
-                    // transforms then write the plane in order.
-                    let dest = plane.as_ptr();
                     let next = input.as_ptr().wrapping_add(n * n).cast::<C64>();
-                    let per_j = (nh * n).div_ceil(4 * n);
-                    let next_per_j = (n * half).div_ceil(4 * n);
-                    for (j, z) in lines.chunks_exact(half).enumerate() {
-                        for l in j * per_j..(j + 1) * per_j {
-                            prefetch(dest.wrapping_add(4 * l));
-                        }
-                        for l in j * next_per_j..(j + 1) * next_per_j {
-                            prefetch(next.wrapping_add(4 * l));
-                        }
-                        r2c_twiddle_pass(z, tw, &mut tile[j..], n);
-                    }
-                    fwd.process_outofplace_with_scratch(tile, plane, fft_scratch);
+                    passes.z_and_y(input, plane, next, &mut bufs);
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
-        let others = others.map(|[a, b]| {
-            assert!(a.len() == spec.len() && b.len() == spec.len());
-            [
-                Disjoint(a.as_mut_ptr(), a.len()),
-                Disjoint(b.as_mut_ptr(), b.len()),
-            ]
-        });
-        let work = &self.work;
-        let g = self.group_size(nh);
+        let work = &self.work[..n * nh * n];
+        let g = gb;
         spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, (outs, scratch))| {
-                let (tile, fft_scratch) = scratch[n * half..].split_at_mut(n * n);
+                let mut bufs = SlotBuffers::of(scratch, n);
                 for (k, out) in outs.chunks_exact_mut(n * n).enumerate() {
+                    passes.x(work, group * g + k, out, &mut bufs);
+                }
+            });
+    }
+
+    /// The forward transforms of three real fields whose x planes `fill(i,
+    /// [x, y, z])` writes (each plane of each component, `n²` values, into
+    /// a cached scratch plane just before its z and y transforms: a
+    /// right-hand side computed plane by plane is transformed while it is in
+    /// cache and never stored whole), into `specs`; then `then(m, planes)`
+    /// on the three components' z-wavenumber plane `m` as soon as all three
+    /// are done (a pointwise solve fused into the last pass). Each component
+    /// goes through the same operations as [`RealFft3::forward`], so the
+    /// spectra are the same bit for bit.
+    pub fn forward3_then<P, F>(&mut self, fill: P, specs: [&mut [C64]; 3], then: F)
+    where
+        P: Fn(usize, [&mut [f64]; 3]) + Sync,
+        F: Fn(usize, [&mut [C64]; 3]) + Sync,
+    {
+        let (n, nh) = (self.n, self.nh);
+        let part = n * nh * n;
+        let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
+        let (ga, gb) = (self.group_size(n), self.group_size(nh));
+        // Pass A: fill, then z and y of each component, per x plane.
+        let g = ga;
+        let (wx, rest) = self.work.split_at_mut(part);
+        let (wy, wz) = rest.split_at_mut(part);
+        wx.par_chunks_mut(g * part / n)
+            .zip(wy.par_chunks_mut(g * part / n))
+            .zip(wz.par_chunks_mut(g * part / n))
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .zip(self.real_planes.par_chunks_mut(3 * n * n))
+            .enumerate()
+            .for_each(|(group, ((((px, py), pz), scratch), real))| {
+                let mut bufs = SlotBuffers::of(scratch, n);
+                let (rx, rest) = real.split_at_mut(n * n);
+                let (ry, rz) = rest.split_at_mut(n * n);
+                let planes = px
+                    .chunks_exact_mut(nh * n)
+                    .zip(py.chunks_exact_mut(nh * n))
+                    .zip(pz.chunks_exact_mut(nh * n));
+                for (k, ((px, py), pz)) in planes.enumerate() {
+                    fill(group * g + k, [&mut *rx, &mut *ry, &mut *rz]);
+                    // The next component's plane, already in cache: the
+                    // prefetch of the next input has nothing to fetch.
+                    for (input, plane) in [(&mut *rx, px), (&mut *ry, py), (&mut *rz, pz)] {
+                        let next = input.as_ptr().cast::<C64>();
+                        passes.z_and_y(input, plane, next, &mut bufs);
+                    }
+                }
+            });
+        // Pass B: transpose and x of each component, then `then`, per
+        // z-wavenumber plane.
+        let [sx, sy, sz] = specs;
+        assert!(sx.len() == part && sy.len() == part && sz.len() == part);
+        let work = &self.work;
+        let g = gb;
+        sx.par_chunks_mut(g * n * n)
+            .zip(sy.par_chunks_mut(g * n * n))
+            .zip(sz.par_chunks_mut(g * n * n))
+            .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .enumerate()
+            .for_each(|(group, (((ox, oy), oz), scratch))| {
+                let mut bufs = SlotBuffers::of(scratch, n);
+                let planes = ox
+                    .chunks_exact_mut(n * n)
+                    .zip(oy.chunks_exact_mut(n * n))
+                    .zip(oz.chunks_exact_mut(n * n));
+                for (k, ((ox, oy), oz)) in planes.enumerate() {
                     let m = group * g + k;
-                    // tile[j][i] = work[i][m][j], four rows i at a time, in
-                    // the cached tile (strided writes to `out`, which is not
-                    // in cache, would each wait for memory); the x
-                    // transforms then write `out` in order.
-                    let r = |i: usize| {
-                        let s = (i * nh + m) * n;
-                        &work[s..s + n]
-                    };
-                    let blocked = n - n % 4;
-                    let dest = out.as_ptr();
-                    for i0 in (0..blocked).step_by(4) {
-                        let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
-                        let ahead = work.as_ptr().wrapping_add(((i0 + 4) * nh + m) * n);
-                        for (j, o) in tile.chunks_exact_mut(n).enumerate() {
-                            prefetch(dest.wrapping_add(i0 * n + 4 * j));
-                            // Row i0 + 4 + j % 4, one line of it per j.
-                            prefetch(ahead.wrapping_add((j % 4) * nh * n + 4 * (j / 4)));
-                            let o = &mut o[i0..i0 + 4];
-                            o[0] = r0[j];
-                            o[1] = r1[j];
-                            o[2] = r2[j];
-                            o[3] = r3[j];
-                        }
+                    for (c, out) in [&mut *ox, &mut *oy, &mut *oz].into_iter().enumerate() {
+                        passes.x(&work[c * part..(c + 1) * part], m, out, &mut bufs);
                     }
-                    for i in blocked..n {
-                        for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
-                            o[i] = *v;
-                        }
-                    }
-                    fwd.process_outofplace_with_scratch(tile, out, fft_scratch);
-                    if let Some([a, b]) = &others {
-                        // SAFETY: plane m of each, for this task's own m only.
-                        let (a, b) = unsafe { (a.row(m * n * n, n * n), b.row(m * n * n, n * n)) };
-                        then(m, a, b, out);
-                    }
+                    then(m, [ox, oy, oz]);
                 }
             });
     }
@@ -366,6 +369,106 @@ impl RealFft3 {
                     then(group * g + k, out);
                 }
             });
+    }
+}
+
+/// One scratch slot cut into its parts: `n` z lines of `n/2` values, an
+/// `n × n` tile, then FFT scratch.
+struct SlotBuffers<'a> {
+    lines: &'a mut [C64],
+    tile: &'a mut [C64],
+    fft: &'a mut [C64],
+}
+
+impl<'a> SlotBuffers<'a> {
+    fn of(slot: &'a mut [C64], n: usize) -> Self {
+        let (lines, rest) = slot.split_at_mut(n * (n / 2));
+        let (tile, fft) = rest.split_at_mut(n * n);
+        SlotBuffers { lines, tile, fft }
+    }
+}
+
+/// The plans and twiddles of the forward transform's two passes, shared by
+/// the tasks.
+struct ForwardPasses<'a> {
+    n: usize,
+    nh: usize,
+    fwd: &'a dyn Fft<f64>,
+    half_fwd: &'a dyn Fft<f64>,
+    tw: &'a [C64],
+}
+
+impl<'a> ForwardPasses<'a> {
+    fn of(n: usize, fwd: &'a Arc<dyn Fft<f64>>, half_fwd: &'a Arc<dyn Fft<f64>>, tw: &'a [C64]) -> Self {
+        ForwardPasses {
+            n,
+            nh: n / 2 + 1,
+            fwd: &**fwd,
+            half_fwd: &**half_fwd,
+            tw,
+        }
+    }
+
+    /// Pass A of one x plane: the `n` z lines of `input` (destroyed) are
+    /// transformed together, the twiddle pass scatters them into the cached
+    /// tile in `(m, j)` order, and the y transforms write `plane`. `next`,
+    /// the plane the next call reads, is prefetched on the way.
+    fn z_and_y(&self, input: &mut [f64], plane: &mut [C64], next: *const C64, b: &mut SlotBuffers) {
+        let (n, nh) = (self.n, self.nh);
+        let half = n / 2;
+        let tile = &mut b.tile[..nh * n];
+        self.half_fwd
+            .process_outofplace_with_scratch(as_complex(input), b.lines, b.fft);
+        // The strided scatter goes to the cached tile; the y transforms
+        // then write the plane in order.
+        let dest = plane.as_ptr();
+        let per_j = (nh * n).div_ceil(4 * n);
+        let next_per_j = (n * half).div_ceil(4 * n);
+        for (j, z) in b.lines.chunks_exact(half).enumerate() {
+            for l in j * per_j..(j + 1) * per_j {
+                prefetch(dest.wrapping_add(4 * l));
+            }
+            for l in j * next_per_j..(j + 1) * next_per_j {
+                prefetch(next.wrapping_add(4 * l));
+            }
+            r2c_twiddle_pass(z, self.tw, &mut tile[j..], n);
+        }
+        self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
+    }
+
+    /// Pass B of z-wavenumber plane `m`: `tile[j][i] = work[i][m][j]`, four
+    /// rows `i` at a time, in the cached tile (strided writes to `out`,
+    /// which is not in cache, would each wait for memory); the x transforms
+    /// then write `out` in order.
+    fn x(&self, work: &[C64], m: usize, out: &mut [C64], b: &mut SlotBuffers) {
+        let (n, nh) = (self.n, self.nh);
+        let tile = &mut *b.tile;
+        let r = |i: usize| {
+            let s = (i * nh + m) * n;
+            &work[s..s + n]
+        };
+        let blocked = n - n % 4;
+        let dest = out.as_ptr();
+        for i0 in (0..blocked).step_by(4) {
+            let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
+            let ahead = work.as_ptr().wrapping_add(((i0 + 4) * nh + m) * n);
+            for (j, o) in tile.chunks_exact_mut(n).enumerate() {
+                prefetch(dest.wrapping_add(i0 * n + 4 * j));
+                // Row i0 + 4 + j % 4, one line of it per j.
+                prefetch(ahead.wrapping_add((j % 4) * nh * n + 4 * (j / 4)));
+                let o = &mut o[i0..i0 + 4];
+                o[0] = r0[j];
+                o[1] = r1[j];
+                o[2] = r2[j];
+                o[3] = r3[j];
+            }
+        }
+        for i in blocked..n {
+            for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
+                o[i] = *v;
+            }
+        }
+        self.fwd.process_outofplace_with_scratch(tile, out, b.fft);
     }
 }
 

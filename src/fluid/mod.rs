@@ -107,20 +107,17 @@ impl FluidSolver {
         0.5 * self.params.density * self.u.sum_squares() * self.grid.cell_volume()
     }
 
-    /// Builds `rhs = ρ/dt u - ρ S_h(u)` with the skew-symmetric advection
-    /// `S_h(u) = ½ (u·D0) u + ½ D0·(u u)`, one fused pass over the grid
-    /// (`rhs = ρ/dt u` without advection). The caller then adds the spread
-    /// force into [`FluidSolver::rhs_mut`].
-    pub fn begin_step(&mut self, dt: f64) {
-        let rho = self.params.density;
+    /// Builds the explicit right-hand side of `which` (see [`Explicit`])
+    /// into [`FluidSolver::rhs_mut`] in one pass over the grid; the caller
+    /// then adds the spread force there and calls
+    /// [`FluidSolver::finish_step`] with [`Explicit::solve_dt`]. The
+    /// separate passes that [`FluidSolver::transform_explicit_and_solve`]
+    /// fuses (and must match bit for bit).
+    pub fn begin(&mut self, dt: f64, which: Explicit) {
         let g = self.grid;
         let b = self.advection_factor();
-        let out = RhsOutput {
-            rhs: &mut self.rhs,
-            keep: None,
-            add: None,
-        };
-        explicit_rhs(&g, &self.u, rho / dt, b, out);
+        let t = Terms::of(&self.params, &mut self.u, &mut self.start, dt, which);
+        explicit_rhs(&g, t.u, t.a, b, &mut self.rhs, t.add);
     }
 
     /// `ρ` when the advection term is kept, `None` without it.
@@ -133,50 +130,6 @@ impl FluidSolver {
         if self.start.is_none() {
             self.start = Some(VectorField::zeros(&self.grid));
         }
-    }
-
-    /// Midpoint scheme, preliminary half step (Peskin 2002 §7): keeps `u^n`
-    /// and builds `rhs = ρ/(dt/2) u^n - ρ S_h(u^n)`; the caller spreads
-    /// `f^{n+1/2}`, then transforms, solves with `dt/2` (backward Euler over
-    /// the half step) and inverts, which leaves `u^{n+1/2}` in the velocity.
-    /// The copy of `u^n` is made in the same pass over the grid.
-    pub fn begin_midpoint_predictor(&mut self, dt: f64) {
-        let rho = self.params.density;
-        let g = self.grid;
-        let b = self.advection_factor();
-        let start = self
-            .start
-            .as_mut()
-            .expect("FluidSolver::enable_midpoint before a midpoint step");
-        let out = RhsOutput {
-            rhs: &mut self.rhs,
-            keep: Some(start),
-            add: None,
-        };
-        explicit_rhs(&g, &self.u, 2.0 * rho / dt, b, out);
-    }
-
-    /// Midpoint scheme, final step: with `u^{n+1/2}` in the velocity, builds
-    /// `rhs = ρ/(dt/2) u^n - ρ S_h(u^{n+1/2})`. Crank-Nicolson,
-    /// `ρ (u^{n+1} - u^n)/dt + ρ S = μ L (u^{n+1} + u^n)/2 + f - D0 p`, is a
-    /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`, so the caller
-    /// spreads `f^{n+1/2}`, solves with `dt/2` as in the predictor and calls
-    /// [`FluidSolver::finish_midpoint`] for `u^{n+1} = 2 v - u^n`.
-    /// The term `ρ/(dt/2) u^n` is added in the same pass over the grid.
-    pub fn begin_midpoint_corrector(&mut self, dt: f64) {
-        let rho = self.params.density;
-        let g = self.grid;
-        let b = self.advection_factor();
-        let start = self
-            .start
-            .as_ref()
-            .expect("FluidSolver::enable_midpoint before a midpoint step");
-        let out = RhsOutput {
-            rhs: &mut self.rhs,
-            keep: None,
-            add: Some((2.0 * rho / dt, start)),
-        };
-        explicit_rhs(&g, &self.u, 0.0, b, out);
     }
 
     /// `u^{n+1} = 2 v - u^n` after the corrector's solve.
@@ -233,26 +186,41 @@ impl FluidSolver {
             .for_each(|(m, ((px, py), pz))| solve.plane(m, px, py, pz));
     }
 
-    /// Forward transforms of the right-hand side and the Fourier solve, the
-    /// solve of each z-wavenumber plane fused into the last component's
-    /// transform (one pass over the spectra fewer; the same arithmetic as
-    /// [`FluidSolver::transform_rhs`] then [`FluidSolver::solve_spectral`]).
-    pub fn transform_rhs_and_solve(&mut self, dt: f64) {
+    /// The forward transforms of the right-hand side `explicit + force`
+    /// and the Fourier solve, in two passes over the grid: each x plane `i`
+    /// of the explicit right-hand side of `which` is built in a cached
+    /// scratch plane, `force(i, planes)` adds the spread force to it, and
+    /// the plane is transformed along z and y at once; the solve of each
+    /// z-wavenumber plane follows its x transforms. The same arithmetic,
+    /// in the same order per value, as [`FluidSolver::begin`], spreading
+    /// into [`FluidSolver::rhs_mut`], [`FluidSolver::transform_rhs`] and
+    /// [`FluidSolver::solve_spectral`] with [`Explicit::solve_dt`], so the
+    /// same bits; the right-hand side field is not written. The inverse
+    /// transforms follow ([`FluidSolver::transform_velocity`] or, after the
+    /// corrector, [`FluidSolver::transform_velocity_and_finish_midpoint`]).
+    pub fn transform_explicit_and_solve<F>(&mut self, dt: f64, which: Explicit, force: F)
+    where
+        F: Fn(usize, [&mut [f64]; 3]) + Sync,
+    {
+        let g = self.grid;
+        let b = self.advection_factor();
+        let t = Terms::of(&self.params, &mut self.u, &mut self.start, dt, which);
         let solve = PlaneSolver::new(
-            &self.grid,
+            &g,
             &self.params,
-            dt,
+            which.solve_dt(dt),
             &self.gradient_symbol,
             &self.laplacian_symbol,
         );
         let [sx, sy, sz] = &mut self.spec;
-        let [rx, ry, rz] = &mut self.rhs.comps;
-        self.fft.forward(rx, sx);
-        self.fft.forward(ry, sy);
-        self.fft
-            .forward_then(rz, sz, Some([sx, sy]), |m, px, py, pz| {
-                solve.plane(m, px, py, pz)
-            });
+        self.fft.forward3_then(
+            |i, [px, py, pz]| {
+                rhs_plane(&g, t.u, i, t.a, b, [&mut *px, &mut *py, &mut *pz], t.add);
+                force(i, [px, py, pz]);
+            },
+            [sx, sy, sz],
+            |m, [px, py, pz]| solve.plane(m, px, py, pz),
+        );
     }
 
     /// Inverse transforms into the velocity with the midpoint scheme's
@@ -289,6 +257,83 @@ impl FluidSolver {
     /// The transforms, for measuring the FFT floor of a step.
     pub fn transforms_mut(&mut self) -> (&mut RealFft3, &mut VectorField, &mut [Vec<C64>; 3]) {
         (&mut self.fft, &mut self.rhs, &mut self.spec)
+    }
+}
+
+/// The explicit right-hand side of a fluid solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Explicit {
+    /// Backward Euler over `dt`: `ρ/dt u - ρ S_h(u)` with the skew-symmetric
+    /// advection `S_h(u) = ½ (u·D0) u + ½ D0·(u u)` (`ρ/dt u` without
+    /// advection), solved with `dt`.
+    Euler,
+    /// Midpoint scheme, preliminary half step (Peskin 2002 §7):
+    /// `ρ/(dt/2) u^n - ρ S_h(u^n)`, solved with `dt/2` (backward Euler over
+    /// the half step), which leaves `u^{n+1/2}` in the velocity. `u^n` is
+    /// kept aside for the corrector by exchanging the velocity buffer with
+    /// the kept one (no copy); the velocity's contents are then undefined
+    /// until the inverse transforms.
+    Predictor,
+    /// Midpoint scheme, final step: with `u^{n+1/2}` in the velocity,
+    /// `ρ/(dt/2) u^n - ρ S_h(u^{n+1/2})`. Crank-Nicolson,
+    /// `ρ (u^{n+1} - u^n)/dt + ρ S = μ L (u^{n+1} + u^n)/2 + f - D0 p`, is a
+    /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`: solved with
+    /// `dt/2` as the predictor, then `u^{n+1} = 2 v - u^n`
+    /// ([`FluidSolver::finish_midpoint`]).
+    Corrector,
+}
+
+impl Explicit {
+    /// The step the solve of `which` uses within a time step `dt`.
+    pub fn solve_dt(self, dt: f64) -> f64 {
+        match self {
+            Explicit::Euler => dt,
+            Explicit::Predictor | Explicit::Corrector => 0.5 * dt,
+        }
+    }
+}
+
+/// The terms of an explicit right-hand side `a u - b S_h(u) (+ c s)`
+/// ([`explicit_rhs`]).
+struct Terms<'a> {
+    a: f64,
+    u: &'a VectorField,
+    add: Option<(f64, &'a VectorField)>,
+}
+
+impl<'a> Terms<'a> {
+    /// The terms of `which` with time step `dt`; for the predictor, first
+    /// exchanges the velocity `u` with the midpoint scheme's copy of `u^n`.
+    fn of(
+        params: &FluidParams,
+        u: &'a mut VectorField,
+        start: &'a mut Option<VectorField>,
+        dt: f64,
+        which: Explicit,
+    ) -> Self {
+        let rho = params.density;
+        let kept = || "FluidSolver::enable_midpoint before a midpoint step";
+        match which {
+            Explicit::Euler => Terms {
+                a: rho / dt,
+                u,
+                add: None,
+            },
+            Explicit::Predictor => {
+                let start = start.as_mut().expect(kept());
+                std::mem::swap(u, start);
+                Terms {
+                    a: 2.0 * rho / dt,
+                    u: start,
+                    add: None,
+                }
+            }
+            Explicit::Corrector => Terms {
+                a: 0.0,
+                u,
+                add: Some((2.0 * rho / dt, start.as_ref().expect(kept()))),
+            },
+        }
     }
 }
 
@@ -357,55 +402,29 @@ impl<'a> PlaneSolver<'a> {
 /// interior of each row is a straight zip over shifted slices so that it
 /// vectorizes, the two wrapped end cells are done alone.
 pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
-    let out = RhsOutput {
-        rhs: out,
-        keep: None,
-        add: None,
-    };
-    explicit_rhs(g, u, a, Some(b), out);
-}
-
-/// Where [`explicit_rhs`] writes, besides the right-hand side itself.
-struct RhsOutput<'a> {
-    /// `a u - b S_h(u)`.
-    rhs: &'a mut VectorField,
-    /// Receives a copy of `u` (the midpoint scheme's `u^n`).
-    keep: Option<&'a mut VectorField>,
-    /// `(c, s)`: `c s` is added to the right-hand side.
-    add: Option<(f64, &'a VectorField)>,
+    explicit_rhs(g, u, a, Some(b), out, None);
 }
 
 /// `rhs = a u - b S_h(u) (+ c s)` as [`advection_rhs`] (`a u` alone when `b`
-/// is `None`: no advection), optionally copying `u` aside, in one pass over
-/// the grid: each row's extra work is done while the row is in L1. The
-/// arithmetic of each cell is that of the separate passes, so results are
-/// bit-identical to them.
-fn explicit_rhs(g: &Grid, u: &VectorField, a: f64, b: Option<f64>, out: RhsOutput) {
+/// is `None`: no advection; `add = Some((c, s))` adds `c s`), in one pass
+/// over the grid: each row's extra work is done while the row is in L1.
+/// The arithmetic of each cell is that of the separate passes, so results
+/// are bit-identical to them.
+fn explicit_rhs(
+    g: &Grid,
+    u: &VectorField,
+    a: f64,
+    b: Option<f64>,
+    rhs: &mut VectorField,
+    add: Option<(f64, &VectorField)>,
+) {
     let n = g.n;
-    let RhsOutput { rhs, keep, add } = out;
     let [ox, oy, oz] = &mut rhs.comps;
-    let planes = ox
-        .par_chunks_mut(n * n)
+    ox.par_chunks_mut(n * n)
         .zip(oy.par_chunks_mut(n * n))
-        .zip(oz.par_chunks_mut(n * n));
-    match keep {
-        None => planes.enumerate().for_each(|(i, ((px, py), pz))| {
-            rhs_plane(g, u, i, a, b, [px, py, pz], None, add);
-        }),
-        Some(keep) => {
-            let [kx, ky, kz] = &mut keep.comps;
-            let kept = kx
-                .par_chunks_mut(n * n)
-                .zip(ky.par_chunks_mut(n * n))
-                .zip(kz.par_chunks_mut(n * n));
-            planes
-                .zip(kept)
-                .enumerate()
-                .for_each(|(i, (((px, py), pz), ((qx, qy), qz)))| {
-                    rhs_plane(g, u, i, a, b, [px, py, pz], Some([qx, qy, qz]), add);
-                })
-        }
-    }
+        .zip(oz.par_chunks_mut(n * n))
+        .enumerate()
+        .for_each(|(i, ((px, py), pz))| rhs_plane(g, u, i, a, b, [px, py, pz], add));
 }
 
 /// The right-hand side of x plane `i` (see [`explicit_rhs`]), compiled
@@ -420,16 +439,15 @@ fn rhs_plane(
     a: f64,
     b: Option<f64>,
     out: [&mut [f64]; 3],
-    keep: Option<[&mut [f64]; 3]>,
     add: Option<(f64, &VectorField)>,
 ) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { rhs_plane_avx2(g, u, i, a, b, out, keep, add) };
+        unsafe { rhs_plane_avx2(g, u, i, a, b, out, add) };
         return;
     }
-    rhs_plane_body(g, u, i, a, b, out, keep, add);
+    rhs_plane_body(g, u, i, a, b, out, add);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -442,10 +460,9 @@ unsafe fn rhs_plane_avx2(
     a: f64,
     b: Option<f64>,
     out: [&mut [f64]; 3],
-    keep: Option<[&mut [f64]; 3]>,
     add: Option<(f64, &VectorField)>,
 ) {
-    rhs_plane_body(g, u, i, a, b, out, keep, add);
+    rhs_plane_body(g, u, i, a, b, out, add);
 }
 
 #[inline(always)]
@@ -457,7 +474,6 @@ fn rhs_plane_body(
     a: f64,
     b: Option<f64>,
     [px, py, pz]: [&mut [f64]; 3],
-    mut keep: Option<[&mut [f64]; 3]>,
     add: Option<(f64, &VectorField)>,
 ) {
     let n = g.n;
@@ -495,11 +511,6 @@ fn rhs_plane_body(
                         *o = a * v;
                     }
                 }
-            }
-        }
-        if let Some(keep) = keep.as_mut() {
-            for (q, v) in keep.iter_mut().zip([centre.x, centre.y, centre.z]) {
-                q[jc..jc + n].copy_from_slice(v);
             }
         }
         if let Some((c, s)) = add {
@@ -682,7 +693,7 @@ mod tests {
         let factor = (rho / dt) / (rho / dt - mu * lh);
         let before = fluid.u.clone();
         for _ in 0..5 {
-            fluid.begin_step(dt);
+            fluid.begin(dt, Explicit::Euler);
             fluid.finish_step(dt);
         }
         let expect = factor.powi(5);
@@ -702,9 +713,9 @@ mod tests {
         let factor = (1.0 - a) / (1.0 + a);
         let before = fluid.u.clone();
         for _ in 0..5 {
-            fluid.begin_midpoint_predictor(dt);
+            fluid.begin(dt, Explicit::Predictor);
             fluid.finish_step(0.5 * dt);
-            fluid.begin_midpoint_corrector(dt);
+            fluid.begin(dt, Explicit::Corrector);
             fluid.finish_step(0.5 * dt);
             fluid.finish_midpoint();
         }
@@ -720,45 +731,59 @@ mod tests {
     }
 
     #[test]
-    fn fused_passes_are_bit_identical_to_the_separate_ones() {
+    fn the_fused_solves_are_bit_identical_to_the_separate_passes() {
         let (rho, mu, dt) = (1.3, 0.02, 0.01);
         let g = Grid::new(16, 10.0);
+        let n = g.n;
         let mut seed = 7;
         let u = random_field(&g, &mut seed);
         let force = random_field(&g, &mut seed);
-        let mut fused = fluid16(rho, mu);
-        fused.enable_midpoint();
-        fused.u = u.clone();
-        let mut separate = FluidSolver::new(g, *fused.params());
-        separate.u = u.clone();
-        // The predictor: rhs and the copy of u^n in one pass.
-        fused.begin_midpoint_predictor(dt);
-        let mut expect = VectorField::zeros(&g);
-        advection_rhs(&g, &u, 2.0 * rho / dt, rho, &mut expect);
-        assert_eq!(bits(&fused.rhs), bits(&expect));
-        assert_eq!(bits(fused.start.as_ref().unwrap()), bits(&u));
-        // The corrector: ρ/(dt/2) u^n added in the same pass.
-        fused.u = force.clone();
-        fused.begin_midpoint_corrector(dt);
-        advection_rhs(&g, &force, 0.0, rho, &mut expect);
-        for (r, s) in expect.comps.iter_mut().zip(&u.comps) {
-            r.iter_mut()
-                .zip(s)
-                .for_each(|(r, s)| *r += 2.0 * rho / dt * s);
+        for (threads, advection) in [(1, true), (2, true), (1, false)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let params = FluidParams {
+                    density: rho,
+                    viscosity: mu,
+                    advection,
+                };
+                let mut fused = FluidSolver::new(g, params);
+                let mut separate = FluidSolver::new(g, params);
+                for f in [&mut fused, &mut separate] {
+                    f.enable_midpoint();
+                    f.u = u.clone();
+                }
+                let add_force = |i: usize, plane: [&mut [f64]; 3]| {
+                    for (p, f) in plane.into_iter().zip(&force.comps) {
+                        let f = &f[i * n * n..(i + 1) * n * n];
+                        p.iter_mut().zip(f).for_each(|(p, f)| *p += f);
+                    }
+                };
+                // An Euler step, then a midpoint step (its predictor keeps
+                // u^n, which the corrector needs).
+                for which in [Explicit::Euler, Explicit::Predictor, Explicit::Corrector] {
+                    fused.transform_explicit_and_solve(dt, which, add_force);
+                    separate.begin(dt, which);
+                    for (r, f) in separate.rhs.comps.iter_mut().zip(&force.comps) {
+                        r.iter_mut().zip(f).for_each(|(r, f)| *r += f);
+                    }
+                    separate.finish_step(which.solve_dt(dt));
+                    if which == Explicit::Corrector {
+                        fused.transform_velocity_and_finish_midpoint();
+                        separate.finish_midpoint();
+                    } else {
+                        fused.transform_velocity();
+                    }
+                    assert_eq!(
+                        bits(&fused.u),
+                        bits(&separate.u),
+                        "{which:?}, {threads} thread(s), advection {advection}"
+                    );
+                }
+            });
         }
-        assert_eq!(bits(&fused.rhs), bits(&expect));
-        // The solve inside the last forward transform, and 2 v - u^n inside
-        // the inverse transforms.
-        separate.rhs = fused.rhs.clone();
-        fused.transform_rhs_and_solve(0.5 * dt);
-        fused.transform_velocity_and_finish_midpoint();
-        separate.transform_rhs();
-        separate.solve_spectral(0.5 * dt);
-        separate.transform_velocity();
-        for (v, s) in separate.u.comps.iter_mut().zip(&u.comps) {
-            v.iter_mut().zip(s).for_each(|(v, s)| *v = 2.0 * *v - s);
-        }
-        assert_eq!(bits(&fused.u), bits(&separate.u));
     }
 
     #[test]
@@ -768,12 +793,7 @@ mod tests {
         let u = random_field(&g, &mut seed);
         let s = random_field(&g, &mut seed);
         let mut dispatched = VectorField::zeros(&g);
-        let out = RhsOutput {
-            rhs: &mut dispatched,
-            keep: None,
-            add: Some((3.0, &s)),
-        };
-        explicit_rhs(&g, &u, 7.0, Some(1.5), out);
+        explicit_rhs(&g, &u, 7.0, Some(1.5), &mut dispatched, Some((3.0, &s)));
         let mut portable = VectorField::zeros(&g);
         let n = g.n;
         let [px, py, pz] = &mut portable.comps;
@@ -790,7 +810,6 @@ mod tests {
                 7.0,
                 Some(1.5),
                 [px, py, pz],
-                None,
                 Some((3.0, &s)),
             );
         }
@@ -810,7 +829,7 @@ mod tests {
             },
         );
         fluid.u = random_field(&g, &mut seed);
-        fluid.begin_step(0.5);
+        fluid.begin(0.5, Explicit::Euler);
         for (r, u) in fluid.rhs.comps.iter().zip(&fluid.u.comps) {
             for (r, u) in r.iter().zip(u) {
                 assert_eq!(*r, 4.0 * u);

@@ -85,21 +85,47 @@ impl Stencils {
     /// (method.md §4 step 2; paper eq. 13 with the nodal loads of §2).
     /// Either slice may be empty to spread force or torque alone.
     pub fn spread(&self, grid: &Grid, force: &[DVec3], torque: &[DVec3], field: &mut VectorField) {
-        let w = self.width;
         let n = grid.n;
         let [fx, fy, fz] = &mut field.comps;
+        let planes = fx
+            .chunks_exact_mut(n * n)
+            .zip(fy.chunks_exact_mut(n * n))
+            .zip(fz.chunks_exact_mut(n * n));
+        for (i, ((px, py), pz)) in planes.enumerate() {
+            self.spread_plane(grid, force, torque, i, [px, py, pz]);
+        }
+    }
+
+    /// [`Stencils::spread`] restricted to x plane `i`, whose `n²` values of
+    /// each component `plane` holds: the points whose stencil reaches plane
+    /// `i` add their terms there, point after point, so that every cell
+    /// receives the same terms in the same order as from a spread over the
+    /// whole field (the same sum, bit for bit). A plane can thus take its
+    /// force while it is in cache (the fused right-hand side of
+    /// [`crate::fluid::FluidSolver::transform_explicit_and_solve`]).
+    pub fn spread_plane(
+        &self,
+        grid: &Grid,
+        force: &[DVec3],
+        torque: &[DVec3],
+        i: usize,
+        [fx, fy, fz]: [&mut [f64]; 3],
+    ) {
+        let w = self.width;
+        let n = grid.n;
         for k in 0..self.points() {
-            let g = force.get(k).copied().unwrap_or(DVec3::ZERO);
-            let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * 0.5;
-            let (wx, sx) = self.axis(k, 0);
-            let (wy, sy) = self.axis(k, 1);
-            let (wz, sz) = self.axis(k, 2);
-            let [s0, s1, s2] = self.start[k];
-            for a in 0..w {
-                let i = grid.wrap(s0 + a as i64);
+            let s0 = self.start[k][0];
+            // Plane i is cell a of the point's x stencil for these a.
+            for a in (0..w).filter(|a| grid.wrap(s0 + *a as i64) == i) {
+                let g = force.get(k).copied().unwrap_or(DVec3::ZERO);
+                let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * 0.5;
+                let (wx, sx) = self.axis(k, 0);
+                let (wy, sy) = self.axis(k, 1);
+                let (wz, sz) = self.axis(k, 2);
+                let [_, s1, s2] = self.start[k];
                 for b in 0..w {
                     let j = grid.wrap(s1 + b as i64);
-                    let row = (i * n + j) * n;
+                    let row = j * n;
                     let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
                     for c in 0..w {
                         let l = grid.wrap(s2 + c as i64);
