@@ -462,7 +462,13 @@ impl Simulation {
                 break;
             }
             self.previous.clone_from(self.model.rod());
-            self.model.step(dt);
+            // The step runs on a worker of the rayon pool (`scope` moves it
+            // there when the caller is not one): its parallel passes then
+            // start where they are called, instead of each waking a worker
+            // and waiting for it (about twenty times a step). Where the
+            // work runs changes no value.
+            let model = &mut self.model;
+            rayon::scope(|_| model.step(dt));
             dt_range = (dt_range.0.min(dt), dt_range.1.max(dt));
             let energies = self.energies();
             if let Some(what) = self.unstable(&energies, energy_cap) {
