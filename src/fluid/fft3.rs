@@ -216,9 +216,16 @@ impl RealFft3 {
     /// on the three components' z-wavenumber plane `m` as soon as all three
     /// are done (a pointwise solve fused into the last pass). Each component
     /// goes through the same operations as [`RealFft3::forward`], so the
-    /// spectra are the same bit for bit.
-    pub fn forward3_then<P, F>(&mut self, fill: P, specs: [&mut [C64]; 3], then: F)
-    where
+    /// spectra are the same bit for bit. `reads` are the three fields that
+    /// `fill` reads around plane `i` (a stencil reaching planes `i ± 1`):
+    /// while plane `i` is transformed, their plane `i + 2` is prefetched.
+    pub fn forward3_then<P, F>(
+        &mut self,
+        fill: P,
+        reads: [&[f64]; 3],
+        specs: [&mut [C64]; 3],
+        then: F,
+    ) where
         P: Fn(usize, [&mut [f64]; 3]) + Sync,
         F: Fn(usize, [&mut [C64]; 3]) + Sync,
     {
@@ -245,11 +252,12 @@ impl RealFft3 {
                     .zip(py.chunks_exact_mut(nh * n))
                     .zip(pz.chunks_exact_mut(nh * n));
                 for (k, ((px, py), pz)) in planes.enumerate() {
-                    fill(group * g + k, [&mut *rx, &mut *ry, &mut *rz]);
-                    // The next component's plane, already in cache: the
-                    // prefetch of the next input has nothing to fetch.
-                    for (input, plane) in [(&mut *rx, px), (&mut *ry, py), (&mut *rz, pz)] {
-                        let next = input.as_ptr().cast::<C64>();
+                    let i = group * g + k;
+                    fill(i, [&mut *rx, &mut *ry, &mut *rz]);
+                    let ahead = ((i + 2) % n) * n * n;
+                    let inputs = [(&mut *rx, px), (&mut *ry, py), (&mut *rz, pz)];
+                    for ((input, plane), read) in inputs.into_iter().zip(reads) {
+                        let next = read[ahead..].as_ptr().cast::<C64>();
                         passes.z_and_y(input, plane, next, &mut bufs);
                     }
                 }
