@@ -471,9 +471,10 @@ impl Model {
     fn spread_and_solve(&mut self, dt: f64, which: Explicit, clock: &mut StageClock) {
         let g = self.config.grid;
         let (stencils, loads) = (&self.stencils, &self.loads);
-        self.fluid.transform_explicit_and_solve(dt, which, |i, plane| {
-            stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
-        });
+        self.fluid
+            .transform_explicit_and_solve(dt, which, |i, plane| {
+                stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
+            });
         clock.lap(&mut self.timings, Stage::ForwardTransforms);
         if which == Explicit::Corrector {
             self.fluid.transform_velocity_and_finish_midpoint();

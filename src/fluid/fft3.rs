@@ -247,11 +247,7 @@ impl RealFft3 {
                 let mut bufs = SlotBuffers::of(scratch, n);
                 let (rx, rest) = real.split_at_mut(n * n);
                 let (ry, rz) = rest.split_at_mut(n * n);
-                let planes = px
-                    .chunks_exact_mut(nh * n)
-                    .zip(py.chunks_exact_mut(nh * n))
-                    .zip(pz.chunks_exact_mut(nh * n));
-                for (k, ((px, py), pz)) in planes.enumerate() {
+                for (k, [px, py, pz]) in chunks3([px, py, pz], nh * n).enumerate() {
                     let i = group * g + k;
                     fill(i, [&mut *rx, &mut *ry, &mut *rz]);
                     let ahead = ((i + 2) % n) * n * n;
@@ -275,11 +271,7 @@ impl RealFft3 {
             .enumerate()
             .for_each(|(group, (((ox, oy), oz), scratch))| {
                 let mut bufs = SlotBuffers::of(scratch, n);
-                let planes = ox
-                    .chunks_exact_mut(n * n)
-                    .zip(oy.chunks_exact_mut(n * n))
-                    .zip(oz.chunks_exact_mut(n * n));
-                for (k, ((ox, oy), oz)) in planes.enumerate() {
+                for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
                     let m = group * g + k;
                     for (c, out) in [&mut *ox, &mut *oy, &mut *oz].into_iter().enumerate() {
                         passes.x(&work[c * part..(c + 1) * part], m, out, &mut bufs);
@@ -380,6 +372,15 @@ impl RealFft3 {
     }
 }
 
+/// The `len`-value chunks of three buffers side by side (a plane of each
+/// of three components).
+fn chunks3([a, b, c]: [&mut [C64]; 3], len: usize) -> impl Iterator<Item = [&mut [C64]; 3]> {
+    a.chunks_exact_mut(len)
+        .zip(b.chunks_exact_mut(len))
+        .zip(c.chunks_exact_mut(len))
+        .map(|((a, b), c)| [a, b, c])
+}
+
 /// One scratch slot cut into its parts: `n` z lines of `n/2` values, an
 /// `n × n` tile, then FFT scratch.
 struct SlotBuffers<'a> {
@@ -407,7 +408,12 @@ struct ForwardPasses<'a> {
 }
 
 impl<'a> ForwardPasses<'a> {
-    fn of(n: usize, fwd: &'a Arc<dyn Fft<f64>>, half_fwd: &'a Arc<dyn Fft<f64>>, tw: &'a [C64]) -> Self {
+    fn of(
+        n: usize,
+        fwd: &'a Arc<dyn Fft<f64>>,
+        half_fwd: &'a Arc<dyn Fft<f64>>,
+        tw: &'a [C64],
+    ) -> Self {
         ForwardPasses {
             n,
             nh: n / 2 + 1,

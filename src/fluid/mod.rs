@@ -313,7 +313,7 @@ impl<'a> Terms<'a> {
         which: Explicit,
     ) -> Self {
         let rho = params.density;
-        let kept = || "FluidSolver::enable_midpoint before a midpoint step";
+        const KEPT: &str = "FluidSolver::enable_midpoint before a midpoint step";
         match which {
             Explicit::Euler => Terms {
                 a: rho / dt,
@@ -321,7 +321,7 @@ impl<'a> Terms<'a> {
                 add: None,
             },
             Explicit::Predictor => {
-                let start = start.as_mut().expect(kept());
+                let start = start.as_mut().expect(KEPT);
                 std::mem::swap(u, start);
                 Terms {
                     a: 2.0 * rho / dt,
@@ -332,7 +332,7 @@ impl<'a> Terms<'a> {
             Explicit::Corrector => Terms {
                 a: 0.0,
                 u,
-                add: Some((2.0 * rho / dt, start.as_ref().expect(kept()))),
+                add: Some((2.0 * rho / dt, start.as_ref().expect(KEPT))),
             },
         }
     }
@@ -411,9 +411,21 @@ impl<'a> PlaneSolver<'a> {
                 let (a, b, c) = (*x, *y, *z);
                 let dot = (a * gx + b * gy + c * gz) / g2;
                 let project = g2 > 0.0;
-                *x = if project { (a - dot * gx) * denom } else { a * denom };
-                *y = if project { (b - dot * gy) * denom } else { b * denom };
-                *z = if project { (c - dot * gz) * denom } else { c * denom };
+                *x = if project {
+                    (a - dot * gx) * denom
+                } else {
+                    a * denom
+                };
+                *y = if project {
+                    (b - dot * gy) * denom
+                } else {
+                    b * denom
+                };
+                *z = if project {
+                    (c - dot * gz) * denom
+                } else {
+                    c * denom
+                };
             }
         }
     }
@@ -879,15 +891,7 @@ mod tests {
             .zip(pz.chunks_mut(n * n))
             .enumerate()
         {
-            rhs_plane_body(
-                &g,
-                &u,
-                i,
-                7.0,
-                Some(1.5),
-                [px, py, pz],
-                Some((3.0, &s)),
-            );
+            rhs_plane_body(&g, &u, i, 7.0, Some(1.5), [px, py, pz], Some((3.0, &s)));
         }
         assert_eq!(bits(&dispatched), bits(&portable));
     }
