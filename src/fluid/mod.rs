@@ -368,64 +368,30 @@ impl<'a> PlaneSolver<'a> {
     }
 
     /// `û = P r̂ / (ρ/dt - μ L̂_h) / N³` on z-wavenumber plane `m` of the
-    /// three components, compiled for AVX2 where the processor has it (the
-    /// same operations on each value, without fused multiply-adds, so the
-    /// same bits as the portable build).
+    /// three components.
     fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2 (checked just above).
-            unsafe { self.plane_avx2(m, px, py, pz) };
-            return;
-        }
-        self.plane_body(m, px, py, pz);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn plane_avx2(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
-        self.plane_body(m, px, py, pz);
-    }
-
-    /// The solve of [`PlaneSolver::plane`], a row at a time. Each cell
-    /// computes both the projected and the unprojected value and keeps one
-    /// (`|ĝ|² > 0` or not) instead of branching, so that the rows vectorize;
-    /// where `|ĝ|² = 0` the discarded projection divides by zero, which is
-    /// harmless. The kept value is the same expression as with a branch.
-    #[inline(always)]
-    fn plane_body(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
         let n = self.n;
-        let (gs, ls) = (&self.gradient[..n], &self.laplacian[..n]);
+        let (gs, ls) = (self.gradient, self.laplacian);
         let (scale, rho_dt, mu) = (self.scale, self.rho_dt, self.mu);
         let (gz, lz) = (gs[m], ls[m]);
-        let rows = px
-            .chunks_exact_mut(n)
-            .zip(py.chunks_exact_mut(n))
-            .zip(pz.chunks_exact_mut(n));
-        for (j, ((rx, ry), rz)) in rows.enumerate() {
+        for j in 0..n {
             let (gy, ly) = (gs[j], ls[j]);
-            let cells = rx.iter_mut().zip(ry.iter_mut()).zip(rz.iter_mut());
-            for (((x, y), z), (&gx, &lx)) in cells.zip(gs.iter().zip(ls)) {
+            for i in 0..n {
+                let (gx, lx) = (gs[i], ls[i]);
+                let idx = j * n + i;
                 let denom = scale / (rho_dt - mu * (lx + ly + lz));
                 let g2 = gx * gx + gy * gy + gz * gz;
-                let (a, b, c) = (*x, *y, *z);
-                let dot = (a * gx + b * gy + c * gz) / g2;
-                let project = g2 > 0.0;
-                *x = if project {
-                    (a - dot * gx) * denom
+                let (a, b, c) = (px[idx], py[idx], pz[idx]);
+                if g2 > 0.0 {
+                    let dot = (a * gx + b * gy + c * gz) / g2;
+                    px[idx] = (a - dot * gx) * denom;
+                    py[idx] = (b - dot * gy) * denom;
+                    pz[idx] = (c - dot * gz) * denom;
                 } else {
-                    a * denom
-                };
-                *y = if project {
-                    (b - dot * gy) * denom
-                } else {
-                    b * denom
-                };
-                *z = if project {
-                    (c - dot * gz) * denom
-                } else {
-                    c * denom
-                };
+                    px[idx] = a * denom;
+                    py[idx] = b * denom;
+                    pz[idx] = c * denom;
+                }
             }
         }
     }
@@ -818,59 +784,6 @@ mod tests {
                     );
                 }
             });
-        }
-    }
-
-    #[test]
-    fn the_branch_free_solve_is_bit_identical_to_the_branching_one() {
-        let g = Grid::new(16, 10.0);
-        let n = g.n;
-        // Viscosity dominating the denominator, so that any other grouping
-        // of its sum shows in the last bits.
-        let fluid = fluid16(0.01, 3.0);
-        let (gs, ls) = (&fluid.gradient_symbol, &fluid.laplacian_symbol);
-        let solve = PlaneSolver::new(&g, fluid.params(), 0.5, gs, ls);
-        let mut seed = 4;
-        let mut random = |len: usize| -> Vec<C64> {
-            (0..len)
-                .map(|_| C64::new(lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5))
-                .collect()
-        };
-        // m = 0 and n/2 hold the cells where |ĝ|² = 0 (with a signed zero).
-        for m in [0, 1, 5, n / 2] {
-            let mut planes = [random(n * n), random(n * n), random(n * n)];
-            planes[0][0] = C64::new(-0.0, 0.0);
-            let mut expect = planes.clone();
-            let [x, y, z] = &mut planes;
-            solve.plane(m, x, y, z);
-            let (scale, rho_dt, mu) = (solve.scale, solve.rho_dt, solve.mu);
-            for j in 0..n {
-                for i in 0..n {
-                    let idx = j * n + i;
-                    let denom = scale / (rho_dt - mu * (ls[i] + ls[j] + ls[m]));
-                    let (gx, gy, gz) = (gs[i], gs[j], gs[m]);
-                    let g2 = gx * gx + gy * gy + gz * gz;
-                    let [px, py, pz] = &mut expect;
-                    let (a, b, c) = (px[idx], py[idx], pz[idx]);
-                    if g2 > 0.0 {
-                        let dot = (a * gx + b * gy + c * gz) / g2;
-                        px[idx] = (a - dot * gx) * denom;
-                        py[idx] = (b - dot * gy) * denom;
-                        pz[idx] = (c - dot * gz) * denom;
-                    } else {
-                        px[idx] = a * denom;
-                        py[idx] = b * denom;
-                        pz[idx] = c * denom;
-                    }
-                }
-            }
-            let bits = |p: &[Vec<C64>; 3]| -> Vec<u64> {
-                p.iter()
-                    .flatten()
-                    .flat_map(|v| [v.re.to_bits(), v.im.to_bits()])
-                    .collect()
-            };
-            assert_eq!(bits(&planes), bits(&expect), "plane m = {m}");
         }
     }
 
