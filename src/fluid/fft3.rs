@@ -27,6 +27,12 @@
 //! (y transforms in place in `work[i]`, the twiddle pass gathering each z
 //! line into a batch that one rustfft call transforms into the real output).
 //!
+//! [`RealFft3::forward3_then`] does the forward passes of three components
+//! together (the work buffer has room for three): pass A takes each x plane
+//! of the three from a caller's `fill` (a right-hand side built a plane at
+//! a time, never stored whole), pass B hands each finished z-wavenumber
+//! plane of the three to a pointwise solve.
+//!
 //! Memory, not arithmetic, is what the cross-plane passes wait for once a
 //! field outgrows L2 (128³: 16–17 MB per array). So strided writes go only
 //! to the cached tile, never to a buffer in memory, and each strided loop
