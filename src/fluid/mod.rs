@@ -640,14 +640,7 @@ mod tests {
     fn projection_leaves_discrete_divergence_at_round_off() {
         let g = Grid::new(16, 10.0);
         let mut seed = 3;
-        let mut fluid = FluidSolver::new(
-            g,
-            FluidParams {
-                density: 1.0,
-                viscosity: 0.1,
-                advection: true,
-            },
-        );
+        let mut fluid = fluid16_with(1.0, 0.1, true);
         *fluid.rhs_mut() = random_field(&g, &mut seed);
         fluid.finish_step(0.01);
         let div = max_divergence(&g, fluid.velocity());
@@ -655,13 +648,18 @@ mod tests {
         assert!(div < 1e-12 * size.max(1.0), "max |D0·u| = {div}");
     }
 
+    /// A solver on the 16³ grid of side 10 cm that the tests share.
     fn fluid16(density: f64, viscosity: f64) -> FluidSolver {
+        fluid16_with(density, viscosity, true)
+    }
+
+    fn fluid16_with(density: f64, viscosity: f64, advection: bool) -> FluidSolver {
         FluidSolver::new(
             Grid::new(16, 10.0),
             FluidParams {
                 density,
                 viscosity,
-                advection: true,
+                advection,
             },
         )
     }
@@ -813,14 +811,7 @@ mod tests {
     fn without_advection_the_right_hand_side_is_the_scaled_velocity() {
         let g = Grid::new(16, 10.0);
         let mut seed = 8;
-        let mut fluid = FluidSolver::new(
-            g,
-            FluidParams {
-                density: 2.0,
-                viscosity: 1.0,
-                advection: false,
-            },
-        );
+        let mut fluid = fluid16_with(2.0, 1.0, false);
         fluid.u = random_field(&g, &mut seed);
         fluid.begin(0.5, Explicit::Euler);
         for (r, u) in fluid.rhs.comps.iter().zip(&fluid.u.comps) {
@@ -835,14 +826,7 @@ mod tests {
         let g = Grid::new(16, 10.0);
         let mut seed = 5;
         // A discretely divergence-free field: project a random one.
-        let mut fluid = FluidSolver::new(
-            g,
-            FluidParams {
-                density: 1.0,
-                viscosity: 0.0,
-                advection: true,
-            },
-        );
+        let mut fluid = fluid16_with(1.0, 0.0, true);
         *fluid.rhs_mut() = random_field(&g, &mut seed);
         fluid.finish_step(1.0);
         let u = fluid.velocity().clone();
