@@ -150,16 +150,20 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
 
 use common::{ibrod, ibrod_ok};
 
-const SMALL: [&str; 8] = [
-    "--set",
-    "fluid.grid=16",
-    "--set",
-    "kernel.width=0.625",
-    "--set",
-    "rod.points=24",
-    "--set",
-    "record.every=7",
-];
+/// [`common::SMALL`] with a geometry frame every 7 steps.
+const SMALL: [&str; 8] = {
+    let s = common::SMALL;
+    [
+        s[0],
+        s[1],
+        s[2],
+        s[3],
+        s[4],
+        s[5],
+        "--set",
+        "record.every=7",
+    ]
+};
 
 fn with_small<'a>(args: &[&'a str]) -> Vec<&'a str> {
     let mut v = args.to_vec();

@@ -10,31 +10,24 @@ use std::path::Path;
 /// Runs a 2 × 2 sweep of the small loop over twist and curvature, with a
 /// CSV; returns the records of its JSON lines.
 fn small_sweep(d: &Path) -> Vec<Value> {
-    ibrod_ok(
-        d,
-        &[
-            "sweep",
-            "loop",
-            "--vary",
-            "rod.twist=1pi,2pi",
-            "--vary",
-            "rod.curvature=0.5,1",
-            "--until",
-            "0.06",
-            "--jobs",
-            "1",
-            "--out",
-            "r.jsonl",
-            "--csv",
-            "r.csv",
-            "--set",
-            "fluid.grid=16",
-            "--set",
-            "kernel.width=0.625",
-            "--set",
-            "rod.points=24",
-        ],
-    );
+    let mut args = vec![
+        "sweep",
+        "loop",
+        "--vary",
+        "rod.twist=1pi,2pi",
+        "--vary",
+        "rod.curvature=0.5,1",
+        "--until",
+        "0.06",
+        "--jobs",
+        "1",
+        "--out",
+        "r.jsonl",
+        "--csv",
+        "r.csv",
+    ];
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
     std::fs::read_to_string(d.join("r.jsonl"))
         .expect("r.jsonl")
         .lines()

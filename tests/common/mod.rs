@@ -43,6 +43,17 @@ pub fn tempdir() -> TempDir {
     TempDir { path }
 }
 
+/// `--set`s that make a preset small and quick: 16³, the kernel it fits,
+/// 24 points.
+pub const SMALL: [&str; 6] = [
+    "--set",
+    "fluid.grid=16",
+    "--set",
+    "kernel.width=0.625",
+    "--set",
+    "rod.points=24",
+];
+
 /// Runs the ibrod binary in `dir` with `args` and waits for it.
 pub fn ibrod(dir: &Path, args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_ibrod"))
