@@ -404,26 +404,19 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
 fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
     let dir = common::tempdir();
     let run = |scene: &str, until: &str| {
-        ibrod_ok(
-            dir.path(),
-            &[
-                "run",
-                scene,
-                "--set",
-                "fluid.grid=16",
-                "--set",
-                "kernel.width=0.625",
-                "--set",
-                "rod.points=24",
-                "--set",
-                "time.settle=1e-3",
-                "--until",
-                until,
-                "--quiet",
-                "--summary-json",
-                "s.json",
-            ],
-        );
+        let mut args = vec![
+            "run",
+            scene,
+            "--set",
+            "time.settle=1e-3",
+            "--until",
+            until,
+            "--quiet",
+            "--summary-json",
+            "s.json",
+        ];
+        args.extend(common::SMALL);
+        ibrod_ok(dir.path(), &args);
         let v: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
         (v["settled"].as_bool(), v["time"].as_f64().unwrap())
@@ -442,28 +435,22 @@ fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
 fn rod_noise_is_reproducible_from_its_seed() {
     let dir = common::tempdir();
     let run = |seed: &str, name: &str| {
-        ibrod_ok(
-            dir.path(),
-            &[
-                "run",
-                "loop",
-                "--set",
-                "fluid.grid=16",
-                "--set",
-                "kernel.width=0.625",
-                "--set",
-                "rod.points=24",
-                "--set",
-                "rod.noise=1e-3",
-                "--set",
-                &format!("rod.noise_seed={seed}"),
-                "--steps",
-                "20",
-                "--quiet",
-                "--checkpoint",
-                name,
-            ],
-        );
+        let seed_set = format!("rod.noise_seed={seed}");
+        let mut args = vec![
+            "run",
+            "loop",
+            "--set",
+            "rod.noise=1e-3",
+            "--set",
+            &seed_set,
+            "--steps",
+            "20",
+            "--quiet",
+            "--checkpoint",
+            name,
+        ];
+        args.extend(common::SMALL);
+        ibrod_ok(dir.path(), &args);
         let b = std::fs::read(dir.path().join(name)).expect("checkpoint");
         // The state between the header (which names the scene, seed
         // included) and the CRC (which covers the header).
