@@ -624,27 +624,24 @@ impl<'a> Plot<'a> {
 
         // Title and axis labels.
         let w_img = img.width() as i64;
-        if !ax.title.is_empty() {
-            let w = text_width(&ax.title, fs) as i64;
-            let cx = (ax0 + ax1) / 2;
-            img.draw_text(
-                (cx - w / 2).clamp(2, (w_img - w - 2).max(2)),
-                10,
-                &ax.title,
-                fs,
-                BLACK,
-            );
-        }
-        if !ax.x_label.is_empty() {
-            let w = text_width(&ax.x_label, fs) as i64;
-            img.draw_text(
-                (ax0 + ax1) / 2 - w / 2,
-                ay1 + TICK_LEN as i64 + 6 + ch + 10,
-                &ax.x_label,
-                fs,
-                BLACK,
-            );
-        }
+        // Centred on x (the text's width in px given to `x`), at height y.
+        let mut centred = |text: &str, x: &dyn Fn(i64) -> i64, y: i64| {
+            if !text.is_empty() {
+                let w = text_width(text, fs) as i64;
+                img.draw_text(x(w), y, text, fs, BLACK);
+            }
+        };
+        let cx = (ax0 + ax1) / 2;
+        centred(
+            &ax.title,
+            &|w| (cx - w / 2).clamp(2, (w_img - w - 2).max(2)),
+            10,
+        );
+        centred(
+            &ax.x_label,
+            &|w| cx - w / 2,
+            ay1 + TICK_LEN as i64 + 6 + ch + 10,
+        );
         if !ax.y_label.is_empty() {
             let w = text_width(&ax.y_label, fs) as i64;
             img.draw_text_vertical(

@@ -173,7 +173,12 @@ pub fn render_rods(
     );
     let shader = Shader::new(&cam);
     for (frame, style) in rods {
-        draw_rod(&mut canvas, &cam, &shader, frame, style, ss);
+        let mut pen = Pen {
+            canvas: &mut canvas,
+            cam: &cam,
+            shader: &shader,
+        };
+        draw_rod(&mut pen, frame, style, ss);
     }
     if let Some(side) = scene.box_side {
         let c = |i: u32| {
@@ -204,23 +209,21 @@ pub fn render_rods(
     img
 }
 
-fn draw_rod(
-    canvas: &mut Canvas,
-    cam: &Camera,
-    shader: &Shader,
-    frame: &GeometryFrame,
-    style: &RenderStyle,
-    ss: u32,
-) {
+/// Where and how the rod is drawn: the canvas, its camera and its light.
+struct Pen<'a> {
+    canvas: &'a mut Canvas,
+    cam: &'a Camera,
+    shader: &'a Shader,
+}
+
+fn draw_rod(pen: &mut Pen, frame: &GeometryFrame, style: &RenderStyle, ss: u32) {
     let r = style.tube_radius.max(0.0);
     let pos = &frame.positions;
     let m = pos.len();
     let geom = RodFrames::new(frame);
     if m >= 2 && r > 0.0 {
         draw_tube(
-            canvas,
-            cam,
-            shader,
+            pen,
             pos,
             &geom,
             r,
@@ -228,9 +231,10 @@ fn draw_rod(
             rgbf(style.tube_color),
         );
         if style.twist_line && geom.has_d1 {
-            draw_stripe(canvas, cam, shader, pos, &geom, r, rgbf(style.stripe_color));
+            draw_stripe(pen, pos, &geom, r, rgbf(style.stripe_color));
         }
     }
+    let (canvas, cam, shader) = (&mut *pen.canvas, pen.cam, pen.shader);
     if style.ribbon && geom.has_d1 && m >= 2 {
         let w = style.ribbon_width.unwrap_or(3.0 * r).max(0.0);
         let col = rgbf(style.ribbon_color);
@@ -402,16 +406,8 @@ impl RodFrames {
     }
 }
 
-fn draw_tube(
-    canvas: &mut Canvas,
-    cam: &Camera,
-    shader: &Shader,
-    pos: &[DVec3],
-    g: &RodFrames,
-    r: f64,
-    sides: usize,
-    col: [f32; 3],
-) {
+fn draw_tube(pen: &mut Pen, pos: &[DVec3], g: &RodFrames, r: f64, sides: usize, col: [f32; 3]) {
+    let (canvas, cam, shader) = (&mut *pen.canvas, pen.cam, pen.shader);
     let m = pos.len();
     let ring = |k: usize, j: usize| {
         let th = TAU * j as f64 / sides as f64;
@@ -468,15 +464,8 @@ fn band_quad(
 
 /// The twist line: a narrow band just outside the tube surface centred on
 /// `X + r D1`, so it is depth tested like the tube.
-fn draw_stripe(
-    canvas: &mut Canvas,
-    cam: &Camera,
-    shader: &Shader,
-    pos: &[DVec3],
-    g: &RodFrames,
-    r: f64,
-    col: [f32; 3],
-) {
+fn draw_stripe(pen: &mut Pen, pos: &[DVec3], g: &RodFrames, r: f64, col: [f32; 3]) {
+    let (canvas, cam, shader) = (&mut *pen.canvas, pen.cam, pen.shader);
     const HALF_ANGLE: f64 = 0.28; // rad: the stripe is about 0.56 r wide
     let rr = 1.03 * r;
     let dir = |k: usize, a: f64| {
