@@ -115,14 +115,8 @@ impl FluidSolver {
     /// fuses (and must match bit for bit).
     pub fn begin(&mut self, dt: f64, which: Explicit) {
         let g = self.grid;
-        let b = self.advection_factor();
         let t = Terms::of(&self.params, &mut self.u, &mut self.start, dt, which);
-        explicit_rhs(&g, t.u, t.a, b, &mut self.rhs, t.add);
-    }
-
-    /// `ρ` when the advection term is kept, `None` without it.
-    fn advection_factor(&self) -> Option<f64> {
-        self.params.advection.then_some(self.params.density)
+        explicit_rhs(&g, &t, &mut self.rhs);
     }
 
     /// Allocates the copy of `u^n` the midpoint scheme needs (once).
@@ -203,7 +197,6 @@ impl FluidSolver {
         F: Fn(usize, [&mut [f64]; 3]) + Sync,
     {
         let g = self.grid;
-        let b = self.advection_factor();
         let t = Terms::of(&self.params, &mut self.u, &mut self.start, dt, which);
         let solve = PlaneSolver::new(
             &g,
@@ -215,7 +208,7 @@ impl FluidSolver {
         let [sx, sy, sz] = &mut self.spec;
         self.fft.forward3_then(
             |i, [px, py, pz]| {
-                rhs_plane(&g, t.u, i, t.a, b, [&mut *px, &mut *py, &mut *pz], t.add);
+                rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz]);
                 force(i, [px, py, pz]);
             },
             [&t.u.comps[0], &t.u.comps[1], &t.u.comps[2]],
@@ -295,9 +288,11 @@ impl Explicit {
 }
 
 /// The terms of an explicit right-hand side `a u - b S_h(u) (+ c s)`
-/// ([`explicit_rhs`]).
+/// ([`explicit_rhs`]): `b` is `None` without advection (`a u` alone),
+/// `add = Some((c, s))` adds `c s`.
 struct Terms<'a> {
     a: f64,
+    b: Option<f64>,
     u: &'a VectorField,
     add: Option<(f64, &'a VectorField)>,
 }
@@ -313,9 +308,12 @@ impl<'a> Terms<'a> {
         which: Explicit,
     ) -> Self {
         let rho = params.density;
+        // ρ S_h(u) when the advection term is kept.
+        let b = params.advection.then_some(rho);
         const KEPT: &str = "FluidSolver::enable_midpoint before a midpoint step";
         match which {
             Explicit::Euler => Terms {
+                b,
                 a: rho / dt,
                 u,
                 add: None,
@@ -324,12 +322,14 @@ impl<'a> Terms<'a> {
                 let start = start.as_mut().expect(KEPT);
                 std::mem::swap(u, start);
                 Terms {
+                    b,
                     a: 2.0 * rho / dt,
                     u: start,
                     add: None,
                 }
             }
             Explicit::Corrector => Terms {
+                b,
                 a: 0.0,
                 u,
                 add: Some((2.0 * rho / dt, start.as_ref().expect(KEPT))),
@@ -403,80 +403,52 @@ impl<'a> PlaneSolver<'a> {
 /// interior of each row is a straight zip over shifted slices so that it
 /// vectorizes, the two wrapped end cells are done alone.
 pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
-    explicit_rhs(g, u, a, Some(b), out, None);
+    let t = Terms {
+        a,
+        b: Some(b),
+        u,
+        add: None,
+    };
+    explicit_rhs(g, &t, out);
 }
 
-/// `rhs = a u - b S_h(u) (+ c s)` as [`advection_rhs`] (`a u` alone when `b`
-/// is `None`: no advection; `add = Some((c, s))` adds `c s`), in one pass
-/// over the grid: each row's extra work is done while the row is in L1.
-/// The arithmetic of each cell is that of the separate passes, so results
-/// are bit-identical to them.
-fn explicit_rhs(
-    g: &Grid,
-    u: &VectorField,
-    a: f64,
-    b: Option<f64>,
-    rhs: &mut VectorField,
-    add: Option<(f64, &VectorField)>,
-) {
+/// `rhs = a u - b S_h(u) (+ c s)` of terms `t` as [`advection_rhs`], in
+/// one pass over the grid: each row's extra work is done while the row is
+/// in L1. The arithmetic of each cell is that of the separate passes, so
+/// results are bit-identical to them.
+fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
     let n = g.n;
     let [ox, oy, oz] = &mut rhs.comps;
     ox.par_chunks_mut(n * n)
         .zip(oy.par_chunks_mut(n * n))
         .zip(oz.par_chunks_mut(n * n))
         .enumerate()
-        .for_each(|(i, ((px, py), pz))| rhs_plane(g, u, i, a, b, [px, py, pz], add));
+        .for_each(|(i, ((px, py), pz))| rhs_plane(g, t, i, [px, py, pz]));
 }
 
 /// The right-hand side of x plane `i` (see [`explicit_rhs`]), compiled
 /// for AVX2 where the processor has it (four lanes instead of SSE2's two;
 /// the same operations on each value, without fused multiply-adds, so the
 /// same bits).
-#[allow(clippy::too_many_arguments)]
-fn rhs_plane(
-    g: &Grid,
-    u: &VectorField,
-    i: usize,
-    a: f64,
-    b: Option<f64>,
-    out: [&mut [f64]; 3],
-    add: Option<(f64, &VectorField)>,
-) {
+fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { rhs_plane_avx2(g, u, i, a, b, out, add) };
+        unsafe { rhs_plane_avx2(g, t, i, out) };
         return;
     }
-    rhs_plane_body(g, u, i, a, b, out, add);
+    rhs_plane_body(g, t, i, out);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn rhs_plane_avx2(
-    g: &Grid,
-    u: &VectorField,
-    i: usize,
-    a: f64,
-    b: Option<f64>,
-    out: [&mut [f64]; 3],
-    add: Option<(f64, &VectorField)>,
-) {
-    rhs_plane_body(g, u, i, a, b, out, add);
+unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+    rhs_plane_body(g, t, i, out);
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn rhs_plane_body(
-    g: &Grid,
-    u: &VectorField,
-    i: usize,
-    a: f64,
-    b: Option<f64>,
-    [px, py, pz]: [&mut [f64]; 3],
-    add: Option<(f64, &VectorField)>,
-) {
+fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
+    let Terms { a, b, u, add } = *t;
     let n = g.n;
     let k = 0.25 / g.h;
     let [ux, uy, uz] = &u.comps;
@@ -792,7 +764,13 @@ mod tests {
         let u = random_field(&g, &mut seed);
         let s = random_field(&g, &mut seed);
         let mut dispatched = VectorField::zeros(&g);
-        explicit_rhs(&g, &u, 7.0, Some(1.5), &mut dispatched, Some((3.0, &s)));
+        let t = Terms {
+            a: 7.0,
+            b: Some(1.5),
+            u: &u,
+            add: Some((3.0, &s)),
+        };
+        explicit_rhs(&g, &t, &mut dispatched);
         let mut portable = VectorField::zeros(&g);
         let n = g.n;
         let [px, py, pz] = &mut portable.comps;
@@ -802,7 +780,7 @@ mod tests {
             .zip(pz.chunks_mut(n * n))
             .enumerate()
         {
-            rhs_plane_body(&g, &u, i, 7.0, Some(1.5), [px, py, pz], Some((3.0, &s)));
+            rhs_plane_body(&g, &t, i, [px, py, pz]);
         }
         assert_eq!(bits(&dispatched), bits(&portable));
     }
