@@ -56,16 +56,6 @@ pub struct RunArgs {
 /// 128 + SIGINT, as shells report an interrupted command.
 pub const EXIT_INTERRUPTED: u8 = 130;
 
-/// `recordings/loop.rrd` → `recordings/loop-from-300.rrd`.
-fn piece_name(path: &std::path::Path, step: u64) -> PathBuf {
-    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
-    let name = match path.extension() {
-        Some(ext) => format!("{stem}-from-{step}.{}", ext.to_string_lossy()),
-        None => format!("{stem}-from-{step}"),
-    };
-    path.with_file_name(name)
-}
-
 #[derive(Args)]
 pub struct ScenesArgs {
     /// Print every scene key with its unit and default.
@@ -129,7 +119,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         (Some(c), true) => scene
             .outputs
             .iter()
-            .map(|p| piece_name(p, c.header.steps))
+            .map(|p| ibrod::record::piece_name(p, c.header.steps))
             .collect(),
         (None, true) => scene.outputs.clone(),
     };

@@ -253,6 +253,19 @@ fn io_error(path: &std::path::Path, e: &std::io::Error) -> RecordError {
     }
 }
 
+/// The recording a resumed run writes for its scene's output `path`, when
+/// it continues from step `step`: a new piece beside the first, which
+/// `inspect`, `render` and `plot` read together with it
+/// (`recordings/loop.rrd` → `recordings/loop-from-300.rrd`).
+pub fn piece_name(path: &std::path::Path, step: u64) -> std::path::PathBuf {
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}-from-{step}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-from-{step}"),
+    };
+    path.with_file_name(name)
+}
+
 /// A recorder for `path`, chosen by its extension (`.rrd` or `.mcap`);
 /// missing parent directories are created. The file itself is created when
 /// the run begins.
@@ -322,5 +335,20 @@ pub(crate) fn ensure_finite(
             step,
             what: what.to_string(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::piece_name;
+    use std::path::Path;
+
+    #[test]
+    fn a_resumed_run_writes_its_piece_beside_the_first() {
+        assert_eq!(
+            piece_name(Path::new("recordings/loop.rrd"), 300),
+            Path::new("recordings/loop-from-300.rrd")
+        );
+        assert_eq!(piece_name(Path::new("run"), 7), Path::new("run-from-7"));
     }
 }
