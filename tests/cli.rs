@@ -318,7 +318,7 @@ fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
         .collect();
     assert!(names.len() >= 7, "{names:?}");
     for name in &names {
-        let out = ibrod(
+        ibrod_ok(
             dir.path(),
             &[
                 "run",
@@ -330,21 +330,11 @@ fn every_preset_runs_a_few_steps_and_the_default_run_writes_loop_rrd() {
                 &format!("{name}.mcap"),
             ],
         );
-        assert!(
-            out.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         assert!(dir.path().join(format!("{name}.mcap")).exists());
     }
     let out = ibrod(dir.path(), &["--help"]);
     assert!(out.status.success());
-    let out = ibrod(dir.path(), &["run", "--steps", "3"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = ibrod_ok(dir.path(), &["run", "--steps", "3"]);
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(
         summary.contains("shape") && summary.contains("recordings/loop.rrd"),
@@ -507,7 +497,7 @@ fn converge_reports_the_finished_scheme_and_names_the_failed_level() {
 #[test]
 fn converge_with_steps_measures_the_order_of_each_scheme() {
     let dir = common::tempdir();
-    let out = ibrod(
+    let out = ibrod_ok(
         dir.path(),
         &[
             "converge",
@@ -528,11 +518,6 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
             "--plot",
             "wp.png",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     let schemes = v["schemes"].as_array().expect("one study per scheme");
@@ -638,7 +623,7 @@ fn stability_rescore_scores_a_saved_map_and_refuses_a_foreign_line() {
 #[test]
 fn inspect_reports_the_shape_the_run_summary_gives() {
     let dir = common::tempdir();
-    let out = ibrod(
+    ibrod_ok(
         dir.path(),
         &[
             "run",
@@ -655,11 +640,6 @@ fn inspect_reports_the_shape_the_run_summary_gives() {
             "--summary-json",
             "s.json",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let read = |name: &str| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(dir.path().join(name)).expect(name)).expect(name)

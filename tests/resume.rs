@@ -335,12 +335,7 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
     for s in steps(&whole) {
         assert!(steps(&joined).contains(&s), "frame {s} missing");
     }
-    let out = ibrod(d, &["inspect", "run.mcap", "rest.mcap"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ibrod_ok(d, &["inspect", "run.mcap", "rest.mcap"]);
 }
 
 fn one_line_exit_2(out: &Output, must: &[&str]) {
