@@ -494,31 +494,34 @@ fn converge_reports_the_finished_scheme_and_names_the_failed_level() {
     );
 }
 
+/// The convergence preset, small: 16³, the kernel that fits it, 30 points.
+const CONVERGE_SMALL: [&str; 8] = [
+    "converge",
+    "convergence",
+    "--set",
+    "fluid.grid=16",
+    "--set",
+    "kernel.width=0.625",
+    "--set",
+    "rod.points=30",
+];
+
 #[test]
 fn converge_with_steps_measures_the_order_of_each_scheme() {
     let dir = common::tempdir();
-    let out = ibrod_ok(
-        dir.path(),
-        &[
-            "converge",
-            "convergence",
-            "--set",
-            "fluid.grid=16",
-            "--set",
-            "kernel.width=0.625",
-            "--set",
-            "rod.points=30",
-            "--steps",
-            "0.02,0.01,0.005",
-            "--time",
-            "0.2",
-            "--schemes",
-            "euler,midpoint",
-            "--json",
-            "--plot",
-            "wp.png",
-        ],
-    );
+    let mut args = CONVERGE_SMALL.to_vec();
+    args.extend([
+        "--steps",
+        "0.02,0.01,0.005",
+        "--time",
+        "0.2",
+        "--schemes",
+        "euler,midpoint",
+        "--json",
+        "--plot",
+        "wp.png",
+    ]);
+    let out = ibrod_ok(dir.path(), &args);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     let schemes = v["schemes"].as_array().expect("one study per scheme");
     assert_eq!(schemes.len(), 2);
@@ -545,21 +548,8 @@ fn converge_with_kernel_cells_shrinks_the_kernel_with_the_grid() {
     // with the width fixed it keeps 0.625 cm; the differences must differ.
     let dir = common::tempdir();
     let run = |extra: &[&str]| {
-        let mut args = vec![
-            "converge",
-            "convergence",
-            "--set",
-            "fluid.grid=16",
-            "--set",
-            "kernel.width=0.625",
-            "--set",
-            "rod.points=30",
-            "--grids",
-            "16,32",
-            "--time",
-            "0.02",
-            "--json",
-        ];
+        let mut args = CONVERGE_SMALL.to_vec();
+        args.extend(["--grids", "16,32", "--time", "0.02", "--json"]);
         args.extend_from_slice(extra);
         let out = ibrod_ok(dir.path(), &args);
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
