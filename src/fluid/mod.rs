@@ -368,30 +368,63 @@ impl<'a> PlaneSolver<'a> {
     }
 
     /// `û = P r̂ / (ρ/dt - μ L̂_h) / N³` on z-wavenumber plane `m` of the
-    /// three components.
+    /// three components, compiled for AVX2 where the processor has it.
     fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            unsafe { self.plane_avx2(m, px, py, pz) };
+            return;
+        }
+        self.plane_body(m, px, py, pz);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn plane_avx2(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
+        self.plane_body(m, px, py, pz);
+    }
+
+    /// The solve of [`PlaneSolver::plane`] without a branch in the loop, so
+    /// that it vectorizes (four divisions at once): where `|ĝ|² = 0` the
+    /// projection is computed with `|ĝ|² = 1` and discarded by a select.
+    /// Each kept value gets the operations of the plain form, in its order
+    /// (`(a - (a·ĝ/|ĝ|²) ĝ) d` with `d = (1/N³)/(ρ/dt - μ L̂_h)`, or `a d`),
+    /// so the bits are the same.
+    #[inline(always)]
+    fn plane_body(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
         let n = self.n;
-        let (gs, ls) = (self.gradient, self.laplacian);
+        let (gs, ls) = (&self.gradient[..n], &self.laplacian[..n]);
         let (scale, rho_dt, mu) = (self.scale, self.rho_dt, self.mu);
         let (gz, lz) = (gs[m], ls[m]);
         for j in 0..n {
             let (gy, ly) = (gs[j], ls[j]);
+            let row = j * n..(j + 1) * n;
+            let (rx, ry, rz) = (&mut px[row.clone()], &mut py[row.clone()], &mut pz[row]);
             for i in 0..n {
                 let (gx, lx) = (gs[i], ls[i]);
-                let idx = j * n + i;
                 let denom = scale / (rho_dt - mu * (lx + ly + lz));
                 let g2 = gx * gx + gy * gy + gz * gz;
-                let (a, b, c) = (px[idx], py[idx], pz[idx]);
-                if g2 > 0.0 {
-                    let dot = (a * gx + b * gy + c * gz) / g2;
-                    px[idx] = (a - dot * gx) * denom;
-                    py[idx] = (b - dot * gy) * denom;
-                    pz[idx] = (c - dot * gz) * denom;
-                } else {
-                    px[idx] = a * denom;
-                    py[idx] = b * denom;
-                    pz[idx] = c * denom;
-                }
+                let project = g2 > 0.0;
+                let g2 = if project { g2 } else { 1.0 };
+                let (a, b, c) = (rx[i], ry[i], rz[i]);
+                let dot_re = (a.re * gx + b.re * gy + c.re * gz) / g2;
+                let dot_im = (a.im * gx + b.im * gy + c.im * gz) / g2;
+                let solved = |v: C64, g: f64| {
+                    let projected = C64::new(
+                        (v.re - dot_re * g) * denom,
+                        (v.im - dot_im * g) * denom,
+                    );
+                    let plain = C64::new(v.re * denom, v.im * denom);
+                    if project {
+                        projected
+                    } else {
+                        plain
+                    }
+                };
+                rx[i] = solved(a, gx);
+                ry[i] = solved(b, gy);
+                rz[i] = solved(c, gz);
             }
         }
     }
@@ -754,6 +787,74 @@ mod tests {
                     );
                 }
             });
+        }
+    }
+
+    /// The pointwise solve as first written (a branch per cell, complex
+    /// arithmetic): the reference the vectorized solve is held to.
+    fn plane_reference(s: &PlaneSolver, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
+        let n = s.n;
+        let (gz, lz) = (s.gradient[m], s.laplacian[m]);
+        for j in 0..n {
+            let (gy, ly) = (s.gradient[j], s.laplacian[j]);
+            for i in 0..n {
+                let (gx, lx) = (s.gradient[i], s.laplacian[i]);
+                let idx = j * n + i;
+                let denom = s.scale / (s.rho_dt - s.mu * (lx + ly + lz));
+                let g2 = gx * gx + gy * gy + gz * gz;
+                let (a, b, c) = (px[idx], py[idx], pz[idx]);
+                if g2 > 0.0 {
+                    let dot = (a * gx + b * gy + c * gz) / g2;
+                    px[idx] = (a - dot * gx) * denom;
+                    py[idx] = (b - dot * gy) * denom;
+                    pz[idx] = (c - dot * gz) * denom;
+                } else {
+                    px[idx] = a * denom;
+                    py[idx] = b * denom;
+                    pz[idx] = c * denom;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_vectorized_solve_is_bit_identical_to_the_plain_form() {
+        let g = Grid::new(16, 10.0);
+        let n = g.n;
+        let fluid = fluid16(1.3, 0.02);
+        let solve = PlaneSolver::new(
+            &g,
+            &fluid.params,
+            0.01,
+            &fluid.gradient_symbol,
+            &fluid.laplacian_symbol,
+        );
+        let mut seed = 21;
+        let mut plane = || -> Vec<C64> {
+            (0..n * n)
+                .map(|_| C64::new(lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5))
+                .collect()
+        };
+        let bits = |p: &[C64]| -> Vec<(u64, u64)> {
+            p.iter().map(|v| (v.re.to_bits(), v.im.to_bits())).collect()
+        };
+        // m = 0 and n/2 hold the cells where |ĝ| = 0 (no projection).
+        for m in [0, 1, n / 2, n / 2 + 1] {
+            let (mut x, mut y, mut z) = (plane(), plane(), plane());
+            // A real field's self-conjugate modes have a zero imaginary
+            // part, of either sign: the select must keep its sign.
+            for p in [&mut x, &mut y, &mut z] {
+                for idx in [0, n / 2, n / 2 * n, n / 2 * n + n / 2] {
+                    p[idx].im = -0.0;
+                }
+            }
+            let (mut fx, mut fy, mut fz) = (x.clone(), y.clone(), z.clone());
+            let (mut rx, mut ry, mut rz) = (x, y, z);
+            solve.plane(m, &mut fx, &mut fy, &mut fz);
+            plane_reference(&solve, m, &mut rx, &mut ry, &mut rz);
+            for (f, r) in [(&fx, &rx), (&fy, &ry), (&fz, &rz)] {
+                assert_eq!(bits(f), bits(r), "plane {m}");
+            }
         }
     }
 
