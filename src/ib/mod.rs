@@ -13,6 +13,7 @@ pub mod kernel;
 
 use crate::grid::{Grid, VectorField};
 use glam::DVec3;
+use rayon::prelude::*;
 pub use kernel::{phi4, Kernel};
 
 /// Per-point kernel weights along each axis, computed once per step at `X^n`
@@ -144,7 +145,10 @@ impl Stencils {
 
     /// Interpolates `U_k = Σ_j u(x_j) δ_c(x_j - X_k) h³` and
     /// `W_k = Σ_j (½ D0 × u)(x_j) δ_c(x_j - X_k) h³` (method.md §4 step 4,
-    /// paper eqs. 14-15), writing into `velocity` and `spin` (either may be empty).
+    /// paper eqs. 14-15), writing into `velocity` and `spin` (either may be
+    /// empty). Points are independent, so they are shared among the
+    /// threads; each sum runs in the same order, so the bits do not depend
+    /// on the thread count.
     pub fn interpolate(
         &self,
         grid: &Grid,
@@ -152,40 +156,58 @@ impl Stencils {
         velocity: &mut [DVec3],
         spin: &mut [DVec3],
     ) {
+        let h3 = grid.cell_volume();
+        let point = |k: usize| self.interpolate_point(grid, field, k);
+        match (velocity.is_empty(), spin.is_empty()) {
+            (false, false) => velocity
+                .par_iter_mut()
+                .zip(spin.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (v, s))| {
+                    let (vel, rot) = point(k);
+                    *v = vel * h3;
+                    *s = rot * (0.5 * h3);
+                }),
+            (false, true) => velocity
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(k, v)| *v = point(k).0 * h3),
+            (true, false) => spin
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(k, s)| *s = point(k).1 * (0.5 * h3)),
+            (true, true) => {}
+        }
+    }
+
+    /// The unscaled sums `Σ u δ` and `Σ u × ∇δ` of point `k`.
+    fn interpolate_point(&self, grid: &Grid, field: &VectorField, k: usize) -> (DVec3, DVec3) {
         let w = self.width;
         let n = grid.n;
-        let h3 = grid.cell_volume();
         let [ux, uy, uz] = &field.comps;
-        for k in 0..self.points() {
-            let (wx, sx) = self.axis(k, 0);
-            let (wy, sy) = self.axis(k, 1);
-            let (wz, sz) = self.axis(k, 2);
-            let [s0, s1, s2] = self.start[k];
-            let mut vel = DVec3::ZERO;
-            let mut rot = DVec3::ZERO;
-            for a in 0..w {
-                let i = grid.wrap(s0 + a as i64);
-                for b in 0..w {
-                    let j = grid.wrap(s1 + b as i64);
-                    let row = (i * n + j) * n;
-                    let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
-                    for c in 0..w {
-                        let idx = row + grid.wrap(s2 + c as i64);
-                        let u = DVec3::new(ux[idx], uy[idx], uz[idx]);
-                        let delta = wxy * wz[c];
-                        let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
-                        vel += u * delta;
-                        rot += u.cross(grad);
-                    }
+        let (wx, sx) = self.axis(k, 0);
+        let (wy, sy) = self.axis(k, 1);
+        let (wz, sz) = self.axis(k, 2);
+        let [s0, s1, s2] = self.start[k];
+        let mut vel = DVec3::ZERO;
+        let mut rot = DVec3::ZERO;
+        for a in 0..w {
+            let i = grid.wrap(s0 + a as i64);
+            for b in 0..w {
+                let j = grid.wrap(s1 + b as i64);
+                let row = (i * n + j) * n;
+                let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
+                for c in 0..w {
+                    let idx = row + grid.wrap(s2 + c as i64);
+                    let u = DVec3::new(ux[idx], uy[idx], uz[idx]);
+                    let delta = wxy * wz[c];
+                    let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
+                    vel += u * delta;
+                    rot += u.cross(grad);
                 }
             }
-            if let Some(v) = velocity.get_mut(k) {
-                *v = vel * h3;
-            }
-            if let Some(s) = spin.get_mut(k) {
-                *s = rot * (0.5 * h3);
-            }
         }
+        (vel, rot)
     }
 }
 
@@ -278,6 +300,38 @@ mod tests {
             let spread_total = DVec3::from_array(f.sums()) * grid.cell_volume();
             assert!((total - spread_total).length() < 1e-12);
         }
+    }
+
+    #[test]
+    fn interpolation_is_the_same_alone_together_and_on_two_threads() {
+        let grid = Grid::new(16, 10.0);
+        let kernel = Kernel::new(2, grid.h);
+        let mut seed = 31;
+        let m = 9;
+        let pos: Vec<DVec3> = (0..m)
+            .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * grid.side)
+            .collect();
+        let mut u = VectorField::zeros(&grid);
+        for c in &mut u.comps {
+            c.iter_mut().for_each(|v| *v = lcg(&mut seed) - 0.5);
+        }
+        let mut st = Stencils::new(&kernel, m);
+        st.update(&grid, &kernel, &pos);
+        let run = |threads: usize, want_vel: bool, want_spin: bool| {
+            let mut vel = vec![DVec3::ZERO; if want_vel { m } else { 0 }];
+            let mut spin = vec![DVec3::ZERO; if want_spin { m } else { 0 }];
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| st.interpolate(&grid, &u, &mut vel, &mut spin));
+            (vel, spin)
+        };
+        let (vel, spin) = run(1, true, true);
+        assert!(vel.iter().chain(&spin).all(|v| v.length() > 0.0));
+        assert_eq!(run(2, true, true), (vel.clone(), spin.clone()));
+        assert_eq!(run(2, true, false), (vel, vec![]));
+        assert_eq!(run(2, false, true), (vec![], spin));
     }
 
     #[test]
