@@ -462,7 +462,12 @@ fn sample_pictures() {
         box_side: Some(10.0),
         ..RenderStyle::default()
     };
-    let caption = caption_lines("helix", &frame, Some(&rows(1)[0]), Some(Shape::Helix));
+    let caption = caption_lines(
+        "helix",
+        &frame,
+        Some(&rows(1)[0]),
+        Some((Shape::Helix, &[])),
+    );
     render_frame(&frame, &View::default(), &style, &caption)
         .write_png(dir.join("helix_iso.png"))
         .expect("write");

@@ -194,11 +194,12 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     };
     let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
     let caption = |f: &ibrod::stream::GeometryFrame| {
+        let shape = rec.shape_of(f, &facts);
         caption_lines(
             &rec.scene_name,
             f,
             row_at(f.step),
-            Some(rec.shape_of(f, &facts).shape),
+            Some((shape.shape, &shape.contacts)),
         )
     };
     // A closed rod is drawn with its closing segment M-1 → 0.

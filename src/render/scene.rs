@@ -6,7 +6,7 @@
 
 use super::camera::{Camera, View};
 use super::image::{text_width, Image, Rgb};
-use crate::diagnostics::Shape;
+use crate::diagnostics::{describe_shape, ContactSite, Shape};
 use crate::stream::{GeometryFrame, Quantity, ScalarRow};
 use glam::DVec3;
 use std::f64::consts::TAU;
@@ -297,7 +297,7 @@ pub fn caption_lines(
     scene: &str,
     frame: &GeometryFrame,
     row: Option<&ScalarRow>,
-    shape: Option<Shape>,
+    shape: Option<(Shape, &[ContactSite])>,
 ) -> Vec<String> {
     let mut out = vec![format!(
         "{scene}  t = {:.4} s  step {}",
@@ -324,8 +324,8 @@ pub fn caption_lines(
             out.push(topo.join("  "));
         }
     }
-    if let Some(s) = shape {
-        out.push(format!("shape: {s}"));
+    if let Some((s, contacts)) = shape {
+        out.push(format!("shape: {}", describe_shape(s, contacts)));
     }
     out
 }
@@ -771,10 +771,20 @@ mod tests {
     }
 
     #[test]
-    fn caption_mentions_time_and_shape() {
+    fn caption_mentions_time_shape_and_contact_sites() {
         let f = straight(3);
-        let lines = caption_lines("helix", &f, None, Some(Shape::Helix));
+        let lines = caption_lines("helix", &f, None, Some((Shape::Helix, &[])));
         assert!(lines[0].contains("helix") && lines[0].contains("t = 0.0000 s"));
-        assert!(lines.last().is_some_and(|l| l.contains("shape")));
+        assert_eq!(lines.last().unwrap(), "shape: helix (0 contact sites)");
+        let site = ContactSite {
+            first: 31,
+            second: 68,
+            distance: 0.1,
+        };
+        let lines = caption_lines("loop", &f, None, Some((Shape::Loop, &[site])));
+        assert_eq!(
+            lines.last().unwrap(),
+            "shape: loop (1 contact site at points 31-68)"
+        );
     }
 }
