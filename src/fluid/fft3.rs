@@ -77,7 +77,15 @@ pub struct RealFft3 {
     scratch: Vec<C64>,
     scratch_len: usize,
     slots: usize,
+    /// Forward: the y transforms write straight into `spec` (rows
+    /// `spec[m][i]`), and pass B transforms each `spec[m]` plane through the
+    /// tile back into itself, so the forward never touches `work` (chosen
+    /// for grids whose arrays outgrow L2, see [`DIRECT_MIN_N`]).
+    direct: bool,
 }
+
+/// The smallest `n` whose forward transform goes through `spec` only.
+const DIRECT_MIN_N: usize = 128;
 
 /// A mutable buffer that tasks write at disjoint, non-contiguous places.
 #[derive(Clone, Copy)]
@@ -140,7 +148,7 @@ impl RealFft3 {
             .max(half_inv.get_outofplace_scratch_len())
             .max(fwd.get_outofplace_scratch_len())
             .max(1);
-        let scratch_len = n * half + n * n + fft_scratch;
+        let scratch_len = n * half + n * n + fft_scratch + 3;
         let slots = (2 * rayon::current_num_threads()).clamp(1, nh);
         let zero = C64::new(0.0, 0.0);
         RealFft3 {
@@ -157,6 +165,7 @@ impl RealFft3 {
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
             slots,
+            direct: n >= DIRECT_MIN_N,
         }
     }
 
@@ -184,6 +193,32 @@ impl RealFft3 {
         assert_eq!(spec.len(), n * n * nh);
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
+        if self.direct {
+            // Pass A: z then y, per x plane, into the rows spec[m][i].
+            let sp = Disjoint(spec.as_mut_ptr(), spec.len());
+            let g = ga;
+            real.par_chunks_mut(g * n * n)
+                .zip(self.scratch.par_chunks_mut(self.scratch_len))
+                .enumerate()
+                .for_each(|(group, (inputs, scratch))| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    for (k, input) in inputs.chunks_exact_mut(n * n).enumerate() {
+                        let next = input.as_ptr().wrapping_add(n * n).cast::<C64>();
+                        passes.z_and_y_rows(input, sp, group * g + k, next, &mut bufs);
+                    }
+                });
+            // Pass B: transpose and x, per z-wavenumber plane, in place.
+            let g = gb;
+            spec.par_chunks_mut(g * n * n)
+                .zip(self.scratch.par_chunks_mut(self.scratch_len))
+                .for_each(|(planes, scratch)| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    for plane in planes.chunks_exact_mut(n * n) {
+                        passes.x_in_place(plane, &mut bufs);
+                    }
+                });
+            return;
+        }
         let work = &mut self.work[..n * nh * n];
         // Pass A: z then y, per x plane.
         let g = ga;
@@ -239,6 +274,55 @@ impl RealFft3 {
         let part = n * nh * n;
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
+        if self.direct {
+            let [sx, sy, sz] = specs;
+            assert!(sx.len() == part && sy.len() == part && sz.len() == part);
+            // Pass A: fill, then z and y of each component, per x plane,
+            // into the rows spec[m][i].
+            let outs = [
+                Disjoint(sx.as_mut_ptr(), part),
+                Disjoint(sy.as_mut_ptr(), part),
+                Disjoint(sz.as_mut_ptr(), part),
+            ];
+            let g = ga;
+            self.scratch
+                .par_chunks_mut(self.scratch_len)
+                .zip(self.real_planes.par_chunks_mut(3 * n * n))
+                .take(n.div_ceil(g))
+                .enumerate()
+                .for_each(|(group, (scratch, real))| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    let (rx, rest) = real.split_at_mut(n * n);
+                    let (ry, rz) = rest.split_at_mut(n * n);
+                    for i in group * g..((group + 1) * g).min(n) {
+                        fill(i, [&mut *rx, &mut *ry, &mut *rz]);
+                        let ahead = ((i + 2) % n) * n * n;
+                        let inputs = [&mut *rx, &mut *ry, &mut *rz];
+                        for ((input, out), read) in inputs.into_iter().zip(outs).zip(reads) {
+                            let next = read[ahead..].as_ptr().cast::<C64>();
+                            passes.z_and_y_rows(input, out, i, next, &mut bufs);
+                        }
+                    }
+                });
+            // Pass B: transpose and x of each component in place, then
+            // `then`, per z-wavenumber plane.
+            let g = gb;
+            sx.par_chunks_mut(g * n * n)
+                .zip(sy.par_chunks_mut(g * n * n))
+                .zip(sz.par_chunks_mut(g * n * n))
+                .zip(self.scratch.par_chunks_mut(self.scratch_len))
+                .enumerate()
+                .for_each(|(group, (((ox, oy), oz), scratch))| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
+                        for plane in [&mut *ox, &mut *oy, &mut *oz] {
+                            passes.x_in_place(plane, &mut bufs);
+                        }
+                        then(group * g + k, [ox, oy, oz]);
+                    }
+                });
+            return;
+        }
         // Pass A: fill, then z and y of each component, per x plane.
         let g = ga;
         let (wx, rest) = self.work.split_at_mut(part);
@@ -397,7 +481,10 @@ struct SlotBuffers<'a> {
 
 impl<'a> SlotBuffers<'a> {
     fn of(slot: &'a mut [C64], n: usize) -> Self {
-        let (lines, rest) = slot.split_at_mut(n * (n / 2));
+        // Lines and tile start on a cache line (the slot has 3 values to
+        // spare), so that four values of a tile row fill one.
+        let skip = slot.as_ptr().align_offset(64).min(3);
+        let (lines, rest) = slot[skip..].split_at_mut(n * (n / 2));
         let (tile, fft) = rest.split_at_mut(n * n);
         SlotBuffers { lines, tile, fft }
     }
@@ -452,6 +539,93 @@ impl<'a> ForwardPasses<'a> {
                 prefetch(next.wrapping_add(4 * l));
             }
             r2c_twiddle_pass(z, self.tw, &mut tile[j..], n);
+        }
+        self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
+    }
+
+    /// [`ForwardPasses::z_and_y`] with the y transforms written into the
+    /// rows `spec[m][i]` (`(m * n + i) * n`, `m ∈ 0..n/2+1`) of x plane `i`,
+    /// one rustfft call per row, instead of into a work plane.
+    fn z_and_y_rows(
+        &self,
+        input: &mut [f64],
+        spec: Disjoint,
+        i: usize,
+        next: *const C64,
+        b: &mut SlotBuffers,
+    ) {
+        let (n, nh) = (self.n, self.nh);
+        let half = n / 2;
+        let tile = &mut b.tile[..nh * n];
+        self.half_fwd
+            .process_outofplace_with_scratch(as_complex(input), b.lines, b.fft);
+        // The rows the y transforms write, a cache line at a time: line q
+        // of row m, spread evenly over the z lines.
+        let row_lines = n.div_ceil(4);
+        let per_j = (nh * row_lines).div_ceil(n);
+        let (mut m, mut q) = (0, 0);
+        let next_per_j = (n * half).div_ceil(4 * n);
+        let mut ahead = |j: usize| {
+            for _ in 0..per_j {
+                if m < nh {
+                    prefetch(spec.0.wrapping_add((m * n + i) * n + 4 * q).cast_const());
+                    q += 1;
+                    if q == row_lines {
+                        (m, q) = (m + 1, 0);
+                    }
+                }
+            }
+            for l in j * next_per_j..(j + 1) * next_per_j {
+                prefetch(next.wrapping_add(4 * l));
+            }
+        };
+        // Four z lines at a time: each write fills a cache line of the tile.
+        let blocked = n - n % 4;
+        for j0 in (0..blocked).step_by(4) {
+            (j0..j0 + 4).for_each(&mut ahead);
+            let z = &b.lines[j0 * half..(j0 + 4) * half];
+            r2c_twiddle_pass4(z, self.tw, &mut tile[j0..], n);
+        }
+        for j in blocked..n {
+            ahead(j);
+            r2c_twiddle_pass(&b.lines[j * half..(j + 1) * half], self.tw, &mut tile[j..], n);
+        }
+        for (m, t) in tile.chunks_exact_mut(n).enumerate() {
+            // SAFETY: row (m, i) of spec; x plane i is this task's alone
+            // and the row is dropped before the next is taken.
+            let row = unsafe { spec.row((m * n + i) * n, n) };
+            self.fwd.process_outofplace_with_scratch(t, row, b.fft);
+        }
+    }
+
+    /// Pass B of one plane `spec[m]` that holds rows `[i][j]`: `tile[j][i] =
+    /// plane[i][j]`, four rows at a time, then the x transforms from the tile
+    /// back into the plane (which the transpose brought into cache).
+    fn x_in_place(&self, plane: &mut [C64], b: &mut SlotBuffers) {
+        let n = self.n;
+        let tile = &mut *b.tile;
+        let blocked = n - n % 4;
+        {
+            let plane: &[C64] = plane;
+            let r = |i: usize| &plane[i * n..(i + 1) * n];
+            for i0 in (0..blocked).step_by(4) {
+                let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
+                // Rows i0 + 4.. (past the last, the next plane).
+                let ahead = plane.as_ptr().wrapping_add((i0 + 4) * n);
+                for (j, o) in tile.chunks_exact_mut(n).enumerate() {
+                    prefetch(ahead.wrapping_add(4 * j));
+                    let o = &mut o[i0..i0 + 4];
+                    o[0] = r0[j];
+                    o[1] = r1[j];
+                    o[2] = r2[j];
+                    o[3] = r3[j];
+                }
+            }
+            for i in blocked..n {
+                for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
+                    o[i] = *v;
+                }
+            }
         }
         self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
     }
@@ -516,6 +690,49 @@ fn r2c_twiddle_pass(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
     if nh % 2 == 1 {
         let c = z[nh / 2];
         out[(nh / 2) * stride] = C64::new(c.re, -c.im);
+    }
+}
+
+/// [`r2c_twiddle_pass`] of four z lines at once (`z` holds them one after
+/// another): line `c`'s bin `m` goes to `out[m * stride + c]`, so that each
+/// write of four values fills a cache line. Each value gets the same
+/// operations as there.
+#[inline(always)]
+fn r2c_twiddle_pass4(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
+    let half = z.len() / 4;
+    let nh = half + 1;
+    let zs: [&[C64]; 4] = std::array::from_fn(|c| &z[c * half..(c + 1) * half]);
+    let zero = C64::new(0.0, 0.0);
+    let (mut lo, mut hi) = ([zero; 4], [zero; 4]);
+    for c in 0..4 {
+        let first = zs[c][0];
+        lo[c] = C64::new(first.re + first.im, 0.0);
+        hi[c] = C64::new(first.re - first.im, 0.0);
+    }
+    out[..4].copy_from_slice(&lo);
+    out[half * stride..half * stride + 4].copy_from_slice(&hi);
+    for k in 1..nh / 2 {
+        let t = tw[k - 1];
+        for c in 0..4 {
+            let (a, b) = (zs[c][k], zs[c][half - k]);
+            let sum = a + b;
+            let diff = a - b;
+            let half_sum_re = 0.5 * sum.re;
+            let half_diff_im = 0.5 * diff.im;
+            let re = sum.im * t.re + diff.re * t.im;
+            let im = sum.im * t.im - diff.re * t.re;
+            lo[c] = C64::new(half_sum_re + re, half_diff_im + im);
+            hi[c] = C64::new(half_sum_re - re, im - half_diff_im);
+        }
+        out[k * stride..k * stride + 4].copy_from_slice(&lo);
+        out[(half - k) * stride..(half - k) * stride + 4].copy_from_slice(&hi);
+    }
+    if nh % 2 == 1 {
+        for c in 0..4 {
+            let v = zs[c][nh / 2];
+            lo[c] = C64::new(v.re, -v.im);
+        }
+        out[(nh / 2) * stride..(nh / 2) * stride + 4].copy_from_slice(&lo);
     }
 }
 
@@ -723,10 +940,20 @@ mod tests {
                 let (spec_ref, back_ref) = line_by_line(n, &real);
                 let mut fft = RealFft3::new(n);
                 let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+                // Both forward paths (through work, straight into spec).
+                fft.direct = !fft.direct;
                 fft.forward(&mut real.clone(), &mut spec);
                 assert!(
                     spec == spec_ref,
-                    "n = {n}: forward differs from realfft line by line"
+                    "n = {n}, direct {}: forward differs from realfft line by line",
+                    fft.direct
+                );
+                fft.direct = !fft.direct;
+                fft.forward(&mut real.clone(), &mut spec);
+                assert!(
+                    spec == spec_ref,
+                    "n = {n}, direct {}: forward differs from realfft line by line",
+                    fft.direct
                 );
                 let mut back = vec![0.0; n * n * n];
                 fft.inverse(&mut spec, &mut back);
