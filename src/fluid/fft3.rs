@@ -588,7 +588,12 @@ impl<'a> ForwardPasses<'a> {
         }
         for j in blocked..n {
             ahead(j);
-            r2c_twiddle_pass(&b.lines[j * half..(j + 1) * half], self.tw, &mut tile[j..], n);
+            r2c_twiddle_pass(
+                &b.lines[j * half..(j + 1) * half],
+                self.tw,
+                &mut tile[j..],
+                n,
+            );
         }
         for (m, t) in tile.chunks_exact_mut(n).enumerate() {
             // SAFETY: row (m, i) of spec; x plane i is this task's alone
@@ -961,6 +966,56 @@ mod tests {
                     back == back_ref,
                     "n = {n}: inverse differs from realfft line by line"
                 );
+            });
+        }
+    }
+
+    #[test]
+    fn the_three_component_forward_is_bit_identical_to_three_forwards() {
+        // Both forward paths (through work, straight into spec).
+        for (n, threads) in [(16, 2), (18, 1), (128, 2)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut seed = 3 + n as u64;
+                let reals: Vec<Vec<f64>> = (0..3).map(|_| random_real(n, &mut seed)).collect();
+                let mut fft = RealFft3::new(n);
+                let len = fft.spectrum_len();
+                let mut expect = vec![vec![C64::new(0.0, 0.0); len]; 3];
+                for (real, spec) in reals.iter().zip(&mut expect) {
+                    fft.forward(&mut real.clone(), spec);
+                }
+                for direct in [false, true] {
+                    fft.direct = direct;
+                    let mut specs = vec![vec![C64::new(0.0, 0.0); len]; 3];
+                    let done: Vec<_> = (0..n / 2 + 1)
+                        .map(|_| std::sync::atomic::AtomicBool::new(false))
+                        .collect();
+                    let [sx, sy, sz] = &mut specs[..] else {
+                        unreachable!()
+                    };
+                    fft.forward3_then(
+                        |i, planes| {
+                            for (p, r) in planes.into_iter().zip(&reals) {
+                                p.copy_from_slice(&r[i * n * n..(i + 1) * n * n]);
+                            }
+                        },
+                        [&reals[0], &reals[1], &reals[2]],
+                        [sx, sy, sz],
+                        |m, planes| {
+                            for (p, e) in planes.into_iter().zip(&expect) {
+                                assert!(*p == e[m * n * n..(m + 1) * n * n]);
+                            }
+                            done[m].store(true, std::sync::atomic::Ordering::Relaxed);
+                        },
+                    );
+                    assert!(specs == expect, "n = {n}, direct {direct}");
+                    assert!(done
+                        .iter()
+                        .all(|d| d.load(std::sync::atomic::Ordering::Relaxed)));
+                }
             });
         }
     }
