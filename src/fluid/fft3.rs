@@ -27,6 +27,19 @@
 //! (y transforms in place in `work[i]`, the twiddle pass gathering each z
 //! line into a batch that one rustfft call transforms into the real output).
 //!
+//! From `n = 128` ([`DIRECT_MIN_N`]) the forward skips the work buffer: pass
+//! A's y transforms write each line `m` of x plane `i` straight into the row
+//! `spec[m][i][..]` (one rustfft call per row), so `spec[m]` holds `(i, j)`
+//! rows, and pass B transposes each `spec[m]` into the tile and transforms
+//! it along x back into `spec[m]`, which its own reads have just brought
+//! into cache. That saves one pass over a 17 MB array and pass B's writes to
+//! memory. There the twiddle pass also goes four z lines at a time, each
+//! write of four bins filling one (aligned) cache line of the tile; at 128³
+//! the tile is 133 KB, its rows 2 KB apart fall into two L1 sets, and one
+//! line at a time each tile line was fetched four times. (At 64³ the tile
+//! stays in L1 and the four-line pass was a little slower.) Together these
+//! took about a fifth off the 128³ forward.
+//!
 //! [`RealFft3::forward3_then`] does the forward passes of three components
 //! together (the work buffer has room for three): pass A takes each x plane
 //! of the three from a caller's `fill` (a right-hand side built a plane at
