@@ -27,7 +27,7 @@
 //! (y transforms in place in `work[i]`, the twiddle pass gathering each z
 //! line into a batch that one rustfft call transforms into the real output).
 //!
-//! From `n = 128` ([`DIRECT_MIN_N`]) the forward skips the work buffer: pass
+//! From `n = 128` (`DIRECT_MIN_N`) the forward skips the work buffer: pass
 //! A's y transforms write each line `m` of x plane `i` straight into the row
 //! `spec[m][i][..]` (one rustfft call per row), so `spec[m]` holds `(i, j)`
 //! rows, and pass B transposes each `spec[m]` into the tile and transforms
@@ -93,7 +93,7 @@ pub struct RealFft3 {
     /// Forward: the y transforms write straight into `spec` (rows
     /// `spec[m][i]`), and pass B transforms each `spec[m]` plane through the
     /// tile back into itself, so the forward never touches `work` (chosen
-    /// for grids whose arrays outgrow L2, see [`DIRECT_MIN_N`]).
+    /// for grids whose arrays outgrow L2, see `DIRECT_MIN_N`).
     direct: bool,
 }
 
