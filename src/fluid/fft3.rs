@@ -27,7 +27,7 @@
 //! (y transforms in place in `work[i]`, the twiddle pass gathering each z
 //! line into a batch that one rustfft call transforms into the real output).
 //!
-//! From `n = 128` (`DIRECT_MIN_N`) the forward skips the work buffer: pass
+//! From `n = 128` (`LARGE_MIN_N`) the forward skips the work buffer: pass
 //! A's y transforms write each line `m` of x plane `i` straight into the row
 //! `spec[m][i][..]` (one rustfft call per row), so `spec[m]` holds `(i, j)`
 //! rows, and pass B transposes each `spec[m]` into the tile and transforms
@@ -38,7 +38,9 @@
 //! the tile is 133 KB, its rows 2 KB apart fall into two L1 sets, and one
 //! line at a time each tile line was fetched four times. (At 64³ the tile
 //! stays in L1 and the four-line pass was a little slower.) Together these
-//! took about a fifth off the 128³ forward.
+//! took about a fifth off the 128³ forward. The inverse's twiddle pass
+//! likewise gathers four z lines at a time there, each read of four bins one
+//! cache line of the work plane (about 8 % off the 128³ inverse).
 //!
 //! [`RealFft3::forward3_then`] does the forward passes of three components
 //! together (the work buffer has room for three): pass A takes each x plane
@@ -90,15 +92,16 @@ pub struct RealFft3 {
     scratch: Vec<C64>,
     scratch_len: usize,
     slots: usize,
-    /// Forward: the y transforms write straight into `spec` (rows
-    /// `spec[m][i]`), and pass B transforms each `spec[m]` plane through the
-    /// tile back into itself, so the forward never touches `work` (chosen
-    /// for grids whose arrays outgrow L2, see `DIRECT_MIN_N`).
-    direct: bool,
+    /// The paths for grids whose arrays outgrow L2 (`n ≥ LARGE_MIN_N`): the
+    /// forward's y transforms write straight into `spec` (rows
+    /// `spec[m][i]`) and pass B transforms each `spec[m]` plane through the
+    /// tile back into itself, so the forward never touches `work`; and both
+    /// twiddle passes go four z lines at a time.
+    large: bool,
 }
 
-/// The smallest `n` whose forward transform goes through `spec` only.
-const DIRECT_MIN_N: usize = 128;
+/// The smallest `n` that takes the large-grid paths (see the module doc).
+const LARGE_MIN_N: usize = 128;
 
 /// A mutable buffer that tasks write at disjoint, non-contiguous places.
 #[derive(Clone, Copy)]
@@ -178,7 +181,7 @@ impl RealFft3 {
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
             slots,
-            direct: n >= DIRECT_MIN_N,
+            large: n >= LARGE_MIN_N,
         }
     }
 
@@ -206,7 +209,7 @@ impl RealFft3 {
         assert_eq!(spec.len(), n * n * nh);
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
-        if self.direct {
+        if self.large {
             // Pass A: z then y, per x plane, into the rows spec[m][i].
             let sp = Disjoint(spec.as_mut_ptr(), spec.len());
             let g = ga;
@@ -287,7 +290,7 @@ impl RealFft3 {
         let part = n * nh * n;
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
-        if self.direct {
+        if self.large {
             let [sx, sy, sz] = specs;
             assert!(sx.len() == part && sy.len() == part && sz.len() == part);
             // Pass A: fill, then z and y of each component, per x plane,
@@ -439,6 +442,7 @@ impl RealFft3 {
                     }
                 }
             });
+        let four = self.large;
         // Pass A backwards: y in place, then z into the real lines.
         let g = self.group_size(n);
         real.par_chunks_mut(g * n * n)
@@ -459,13 +463,23 @@ impl RealFft3 {
                     let per_j = (n * half).div_ceil(4 * n);
                     let next = plane.as_ptr().wrapping_add(nh * n);
                     let next_per_j = (nh * n).div_ceil(4 * n);
-                    for (j, z) in lines.chunks_exact_mut(half).enumerate() {
+                    let ahead = |j: usize| {
                         for l in j * per_j..(j + 1) * per_j {
                             prefetch(dest.wrapping_add(4 * l));
                         }
                         for l in j * next_per_j..(j + 1) * next_per_j {
                             prefetch(next.wrapping_add(4 * l));
                         }
+                    };
+                    let blocked = if four { n - n % 4 } else { 0 };
+                    for j0 in (0..blocked).step_by(4) {
+                        (j0..j0 + 4).for_each(ahead);
+                        let z = &mut lines[j0 * half..(j0 + 4) * half];
+                        c2r_twiddle_pass4(&plane[j0..], tw, z, n);
+                    }
+                    for j in blocked..n {
+                        ahead(j);
+                        let z = &mut lines[j * half..(j + 1) * half];
                         c2r_twiddle_pass(&plane[j..], tw, z, n);
                     }
                     half_inv.process_outofplace_with_scratch(lines, as_complex(out), fft_scratch);
@@ -783,6 +797,50 @@ fn c2r_twiddle_pass(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
     }
 }
 
+/// [`c2r_twiddle_pass`] of four z lines at once: line `c`'s bin `m` is
+/// `x[m * stride + c]` (so that each read of four bins is one cache line),
+/// and its `n/2` values go to `z[c * n/2..]`. Each value gets the same
+/// operations as there.
+#[inline(always)]
+fn c2r_twiddle_pass4(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
+    let half = z.len() / 4;
+    let nh = half + 1;
+    let (z01, z23) = z.split_at_mut(2 * half);
+    let (z0, z1) = z01.split_at_mut(half);
+    let (z2, z3) = z23.split_at_mut(half);
+    let zs: [&mut [C64]; 4] = [z0, z1, z2, z3];
+    let xl = &x[..4];
+    let xh = &x[half * stride..half * stride + 4];
+    for c in 0..4 {
+        let first = C64::new(xl[c].re, 0.0);
+        let last = C64::new(xh[c].re, 0.0);
+        let first_sum = first + last;
+        let first_diff = first - last;
+        zs[c][0] = C64::new(first_sum.re - first_sum.im, first_diff.re - first_diff.im);
+    }
+    for k in 1..nh / 2 {
+        let t = tw[k - 1];
+        let xa = &x[k * stride..k * stride + 4];
+        let xb = &x[(half - k) * stride..(half - k) * stride + 4];
+        for c in 0..4 {
+            let (a, b) = (xa[c], xb[c]);
+            let sum = a + b;
+            let diff = a - b;
+            let re = sum.im * t.re + diff.re * t.im;
+            let im = sum.im * t.im - diff.re * t.re;
+            zs[c][k] = C64::new(sum.re - re, diff.im - im);
+            zs[c][half - k] = C64::new(sum.re + re, -im - diff.im);
+        }
+    }
+    if nh % 2 == 1 {
+        let xc = &x[(nh / 2) * stride..(nh / 2) * stride + 4];
+        for c in 0..4 {
+            let doubled = xc[c] + xc[c];
+            zs[c][nh / 2] = doubled.conj();
+        }
+    }
+}
+
 /// Asks for the cache line at `p` in L2 ahead of a write (a hint only; no
 /// value changes; past the end of a buffer it is harmless).
 #[inline(always)]
@@ -958,27 +1016,21 @@ mod tests {
                 let (spec_ref, back_ref) = line_by_line(n, &real);
                 let mut fft = RealFft3::new(n);
                 let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
-                // Both forward paths (through work, straight into spec).
-                fft.direct = !fft.direct;
-                fft.forward(&mut real.clone(), &mut spec);
-                assert!(
-                    spec == spec_ref,
-                    "n = {n}, direct {}: forward differs from realfft line by line",
-                    fft.direct
-                );
-                fft.direct = !fft.direct;
-                fft.forward(&mut real.clone(), &mut spec);
-                assert!(
-                    spec == spec_ref,
-                    "n = {n}, direct {}: forward differs from realfft line by line",
-                    fft.direct
-                );
-                let mut back = vec![0.0; n * n * n];
-                fft.inverse(&mut spec, &mut back);
-                assert!(
-                    back == back_ref,
-                    "n = {n}: inverse differs from realfft line by line"
-                );
+                // Both sets of paths (small and large grids).
+                for large in [false, true] {
+                    fft.large = large;
+                    fft.forward(&mut real.clone(), &mut spec);
+                    assert!(
+                        spec == spec_ref,
+                        "n = {n}, large {large}: forward differs from realfft line by line"
+                    );
+                    let mut back = vec![0.0; n * n * n];
+                    fft.inverse(&mut spec, &mut back);
+                    assert!(
+                        back == back_ref,
+                        "n = {n}, large {large}: inverse differs from realfft line by line"
+                    );
+                }
             });
         }
     }
@@ -1000,8 +1052,8 @@ mod tests {
                 for (real, spec) in reals.iter().zip(&mut expect) {
                     fft.forward(&mut real.clone(), spec);
                 }
-                for direct in [false, true] {
-                    fft.direct = direct;
+                for large in [false, true] {
+                    fft.large = large;
                     let mut specs = vec![vec![C64::new(0.0, 0.0); len]; 3];
                     let done: Vec<_> = (0..n / 2 + 1)
                         .map(|_| std::sync::atomic::AtomicBool::new(false))
@@ -1024,7 +1076,7 @@ mod tests {
                             done[m].store(true, std::sync::atomic::Ordering::Relaxed);
                         },
                     );
-                    assert!(specs == expect, "n = {n}, direct {direct}");
+                    assert!(specs == expect, "n = {n}, large {large}");
                     assert!(done
                         .iter()
                         .all(|d| d.load(std::sync::atomic::Ordering::Relaxed)));
