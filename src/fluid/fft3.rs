@@ -84,6 +84,8 @@ pub struct RealFft3 {
     /// y-transformed planes, `(i, m, j)` order, of three components (one
     /// transform uses the first third).
     work: Vec<C64>,
+    /// Where in `work` the planes start (the first value on a cache line).
+    work_off: usize,
     /// One slot per group: an x plane of three real components, which
     /// [`RealFft3::forward3_then`] fills.
     real_planes: Vec<f64>,
@@ -167,6 +169,9 @@ impl RealFft3 {
         let scratch_len = n * half + n * n + fft_scratch + 3;
         let slots = (2 * rayon::current_num_threads()).clamp(1, nh);
         let zero = C64::new(0.0, 0.0);
+        // Three values to spare, so that the planes start on a cache line.
+        let work = vec![zero; 3 * n * n * nh + 3];
+        let work_off = work.as_ptr().align_offset(64).min(3);
         RealFft3 {
             n,
             nh,
@@ -176,7 +181,8 @@ impl RealFft3 {
             half_inv,
             r2c_twiddles,
             c2r_twiddles,
-            work: vec![zero; 3 * n * n * nh],
+            work,
+            work_off,
             real_planes: vec![0.0; slots * 3 * n * n],
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
@@ -235,7 +241,7 @@ impl RealFft3 {
                 });
             return;
         }
-        let work = &mut self.work[..n * nh * n];
+        let work = &mut self.work[self.work_off..][..n * nh * n];
         // Pass A: z then y, per x plane.
         let g = ga;
         work.par_chunks_mut(g * nh * n)
@@ -252,7 +258,7 @@ impl RealFft3 {
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
-        let work = &self.work[..n * nh * n];
+        let work = &self.work[self.work_off..][..n * nh * n];
         let g = gb;
         spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
@@ -341,7 +347,7 @@ impl RealFft3 {
         }
         // Pass A: fill, then z and y of each component, per x plane.
         let g = ga;
-        let (wx, rest) = self.work.split_at_mut(part);
+        let (wx, rest) = self.work[self.work_off..][..3 * part].split_at_mut(part);
         let (wy, wz) = rest.split_at_mut(part);
         wx.par_chunks_mut(g * part / n)
             .zip(wy.par_chunks_mut(g * part / n))
@@ -368,7 +374,7 @@ impl RealFft3 {
         // z-wavenumber plane.
         let [sx, sy, sz] = specs;
         assert!(sx.len() == part && sy.len() == part && sz.len() == part);
-        let work = &self.work;
+        let work = &self.work[self.work_off..][..3 * part];
         let g = gb;
         sx.par_chunks_mut(g * n * n)
             .zip(sy.par_chunks_mut(g * n * n))
@@ -405,7 +411,8 @@ impl RealFft3 {
         assert_eq!(spec.len(), n * n * nh);
         let (inv, half_inv, tw) = (&self.inv, &self.half_inv, &self.c2r_twiddles[..]);
         // Pass B backwards: x in place, then transposed into work[i][m].
-        let work = Disjoint(self.work.as_mut_ptr(), self.work.len());
+        let work = &mut self.work[self.work_off..][..3 * n * n * nh];
+        let work = Disjoint(work.as_mut_ptr(), work.len());
         let g = self.group_size(nh);
         spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
@@ -446,7 +453,7 @@ impl RealFft3 {
         // Pass A backwards: y in place, then z into the real lines.
         let g = self.group_size(n);
         real.par_chunks_mut(g * n * n)
-            .zip(self.work.par_chunks_mut(g * nh * n))
+            .zip(self.work[self.work_off..][..3 * n * n * nh].par_chunks_mut(g * nh * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, ((outs, planes), scratch))| {
