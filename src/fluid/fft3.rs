@@ -27,6 +27,21 @@
 //! (y transforms in place in `work[i]`, the twiddle pass gathering each z
 //! line into a batch that one rustfft call transforms into the real output).
 //!
+//! From `n = 128` (`LARGE_MIN_N`) the forward skips the work buffer: pass
+//! A's y transforms write each line `m` of x plane `i` straight into the row
+//! `spec[m][i][..]` (one rustfft call per row), so `spec[m]` holds `(i, j)`
+//! rows, and pass B transposes each `spec[m]` into the tile and transforms
+//! it along x back into `spec[m]`, which its own reads have just brought
+//! into cache. That saves one pass over a 17 MB array and pass B's writes to
+//! memory. There the twiddle pass also goes four z lines at a time, each
+//! write of four bins filling one (aligned) cache line of the tile; at 128³
+//! the tile is 133 KB, its rows 2 KB apart fall into two L1 sets, and one
+//! line at a time each tile line was fetched four times. (At 64³ the tile
+//! stays in L1 and the four-line pass was a little slower.) Together these
+//! took about a fifth off the 128³ forward. The inverse's twiddle pass
+//! likewise gathers four z lines at a time there, each read of four bins one
+//! cache line of the work plane (about 8 % off the 128³ inverse).
+//!
 //! [`RealFft3::forward3_then`] does the forward passes of three components
 //! together (the work buffer has room for three): pass A takes each x plane
 //! of the three from a caller's `fill` (a right-hand side built a plane at
@@ -69,6 +84,8 @@ pub struct RealFft3 {
     /// y-transformed planes, `(i, m, j)` order, of three components (one
     /// transform uses the first third).
     work: Vec<C64>,
+    /// Where in `work` the planes start (the first value on a cache line).
+    work_off: usize,
     /// One slot per group: an x plane of three real components, which
     /// [`RealFft3::forward3_then`] fills.
     real_planes: Vec<f64>,
@@ -77,7 +94,16 @@ pub struct RealFft3 {
     scratch: Vec<C64>,
     scratch_len: usize,
     slots: usize,
+    /// The paths for grids whose arrays outgrow L2 (`n ≥ LARGE_MIN_N`): the
+    /// forward's y transforms write straight into `spec` (rows
+    /// `spec[m][i]`) and pass B transforms each `spec[m]` plane through the
+    /// tile back into itself, so the forward never touches `work`; and both
+    /// twiddle passes go four z lines at a time.
+    large: bool,
 }
+
+/// The smallest `n` that takes the large-grid paths (see the module doc).
+const LARGE_MIN_N: usize = 128;
 
 /// A mutable buffer that tasks write at disjoint, non-contiguous places.
 #[derive(Clone, Copy)]
@@ -140,9 +166,12 @@ impl RealFft3 {
             .max(half_inv.get_outofplace_scratch_len())
             .max(fwd.get_outofplace_scratch_len())
             .max(1);
-        let scratch_len = n * half + n * n + fft_scratch;
+        let scratch_len = n * half + n * n + fft_scratch + 3;
         let slots = (2 * rayon::current_num_threads()).clamp(1, nh);
         let zero = C64::new(0.0, 0.0);
+        // Three values to spare, so that the planes start on a cache line.
+        let work = vec![zero; 3 * n * n * nh + 3];
+        let work_off = work.as_ptr().align_offset(64).min(3);
         RealFft3 {
             n,
             nh,
@@ -152,11 +181,13 @@ impl RealFft3 {
             half_inv,
             r2c_twiddles,
             c2r_twiddles,
-            work: vec![zero; 3 * n * n * nh],
+            work,
+            work_off,
             real_planes: vec![0.0; slots * 3 * n * n],
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
             slots,
+            large: n >= LARGE_MIN_N,
         }
     }
 
@@ -184,7 +215,33 @@ impl RealFft3 {
         assert_eq!(spec.len(), n * n * nh);
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
-        let work = &mut self.work[..n * nh * n];
+        if self.large {
+            // Pass A: z then y, per x plane, into the rows spec[m][i].
+            let sp = Disjoint(spec.as_mut_ptr(), spec.len());
+            let g = ga;
+            real.par_chunks_mut(g * n * n)
+                .zip(self.scratch.par_chunks_mut(self.scratch_len))
+                .enumerate()
+                .for_each(|(group, (inputs, scratch))| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    for (k, input) in inputs.chunks_exact_mut(n * n).enumerate() {
+                        let next = input.as_ptr().wrapping_add(n * n).cast::<C64>();
+                        passes.z_and_y_rows(input, sp, group * g + k, next, &mut bufs);
+                    }
+                });
+            // Pass B: transpose and x, per z-wavenumber plane, in place.
+            let g = gb;
+            spec.par_chunks_mut(g * n * n)
+                .zip(self.scratch.par_chunks_mut(self.scratch_len))
+                .for_each(|(planes, scratch)| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    for plane in planes.chunks_exact_mut(n * n) {
+                        passes.x_in_place(plane, &mut bufs);
+                    }
+                });
+            return;
+        }
+        let work = &mut self.work[self.work_off..][..n * nh * n];
         // Pass A: z then y, per x plane.
         let g = ga;
         work.par_chunks_mut(g * nh * n)
@@ -201,7 +258,7 @@ impl RealFft3 {
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
-        let work = &self.work[..n * nh * n];
+        let work = &self.work[self.work_off..][..n * nh * n];
         let g = gb;
         spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
@@ -239,9 +296,58 @@ impl RealFft3 {
         let part = n * nh * n;
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
+        if self.large {
+            let [sx, sy, sz] = specs;
+            assert!(sx.len() == part && sy.len() == part && sz.len() == part);
+            // Pass A: fill, then z and y of each component, per x plane,
+            // into the rows spec[m][i].
+            let outs = [
+                Disjoint(sx.as_mut_ptr(), part),
+                Disjoint(sy.as_mut_ptr(), part),
+                Disjoint(sz.as_mut_ptr(), part),
+            ];
+            let g = ga;
+            self.scratch
+                .par_chunks_mut(self.scratch_len)
+                .zip(self.real_planes.par_chunks_mut(3 * n * n))
+                .take(n.div_ceil(g))
+                .enumerate()
+                .for_each(|(group, (scratch, real))| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    let (rx, rest) = real.split_at_mut(n * n);
+                    let (ry, rz) = rest.split_at_mut(n * n);
+                    for i in group * g..((group + 1) * g).min(n) {
+                        fill(i, [&mut *rx, &mut *ry, &mut *rz]);
+                        let ahead = ((i + 2) % n) * n * n;
+                        let inputs = [&mut *rx, &mut *ry, &mut *rz];
+                        for ((input, out), read) in inputs.into_iter().zip(outs).zip(reads) {
+                            let next = read[ahead..].as_ptr().cast::<C64>();
+                            passes.z_and_y_rows(input, out, i, next, &mut bufs);
+                        }
+                    }
+                });
+            // Pass B: transpose and x of each component in place, then
+            // `then`, per z-wavenumber plane.
+            let g = gb;
+            sx.par_chunks_mut(g * n * n)
+                .zip(sy.par_chunks_mut(g * n * n))
+                .zip(sz.par_chunks_mut(g * n * n))
+                .zip(self.scratch.par_chunks_mut(self.scratch_len))
+                .enumerate()
+                .for_each(|(group, (((ox, oy), oz), scratch))| {
+                    let mut bufs = SlotBuffers::of(scratch, n);
+                    for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
+                        for plane in [&mut *ox, &mut *oy, &mut *oz] {
+                            passes.x_in_place(plane, &mut bufs);
+                        }
+                        then(group * g + k, [ox, oy, oz]);
+                    }
+                });
+            return;
+        }
         // Pass A: fill, then z and y of each component, per x plane.
         let g = ga;
-        let (wx, rest) = self.work.split_at_mut(part);
+        let (wx, rest) = self.work[self.work_off..][..3 * part].split_at_mut(part);
         let (wy, wz) = rest.split_at_mut(part);
         wx.par_chunks_mut(g * part / n)
             .zip(wy.par_chunks_mut(g * part / n))
@@ -268,7 +374,7 @@ impl RealFft3 {
         // z-wavenumber plane.
         let [sx, sy, sz] = specs;
         assert!(sx.len() == part && sy.len() == part && sz.len() == part);
-        let work = &self.work;
+        let work = &self.work[self.work_off..][..3 * part];
         let g = gb;
         sx.par_chunks_mut(g * n * n)
             .zip(sy.par_chunks_mut(g * n * n))
@@ -305,7 +411,8 @@ impl RealFft3 {
         assert_eq!(spec.len(), n * n * nh);
         let (inv, half_inv, tw) = (&self.inv, &self.half_inv, &self.c2r_twiddles[..]);
         // Pass B backwards: x in place, then transposed into work[i][m].
-        let work = Disjoint(self.work.as_mut_ptr(), self.work.len());
+        let work = &mut self.work[self.work_off..][..3 * n * n * nh];
+        let work = Disjoint(work.as_mut_ptr(), work.len());
         let g = self.group_size(nh);
         spec.par_chunks_mut(g * n * n)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
@@ -342,10 +449,11 @@ impl RealFft3 {
                     }
                 }
             });
+        let four = self.large;
         // Pass A backwards: y in place, then z into the real lines.
         let g = self.group_size(n);
         real.par_chunks_mut(g * n * n)
-            .zip(self.work.par_chunks_mut(g * nh * n))
+            .zip(self.work[self.work_off..][..3 * n * n * nh].par_chunks_mut(g * nh * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, ((outs, planes), scratch))| {
@@ -362,13 +470,23 @@ impl RealFft3 {
                     let per_j = (n * half).div_ceil(4 * n);
                     let next = plane.as_ptr().wrapping_add(nh * n);
                     let next_per_j = (nh * n).div_ceil(4 * n);
-                    for (j, z) in lines.chunks_exact_mut(half).enumerate() {
+                    let ahead = |j: usize| {
                         for l in j * per_j..(j + 1) * per_j {
                             prefetch(dest.wrapping_add(4 * l));
                         }
                         for l in j * next_per_j..(j + 1) * next_per_j {
                             prefetch(next.wrapping_add(4 * l));
                         }
+                    };
+                    let blocked = if four { n - n % 4 } else { 0 };
+                    for j0 in (0..blocked).step_by(4) {
+                        (j0..j0 + 4).for_each(ahead);
+                        let z = &mut lines[j0 * half..(j0 + 4) * half];
+                        c2r_twiddle_pass4(&plane[j0..], tw, z, n);
+                    }
+                    for j in blocked..n {
+                        ahead(j);
+                        let z = &mut lines[j * half..(j + 1) * half];
                         c2r_twiddle_pass(&plane[j..], tw, z, n);
                     }
                     half_inv.process_outofplace_with_scratch(lines, as_complex(out), fft_scratch);
@@ -397,7 +515,10 @@ struct SlotBuffers<'a> {
 
 impl<'a> SlotBuffers<'a> {
     fn of(slot: &'a mut [C64], n: usize) -> Self {
-        let (lines, rest) = slot.split_at_mut(n * (n / 2));
+        // Lines and tile start on a cache line (the slot has 3 values to
+        // spare), so that four values of a tile row fill one.
+        let skip = slot.as_ptr().align_offset(64).min(3);
+        let (lines, rest) = slot[skip..].split_at_mut(n * (n / 2));
         let (tile, fft) = rest.split_at_mut(n * n);
         SlotBuffers { lines, tile, fft }
     }
@@ -452,6 +573,98 @@ impl<'a> ForwardPasses<'a> {
                 prefetch(next.wrapping_add(4 * l));
             }
             r2c_twiddle_pass(z, self.tw, &mut tile[j..], n);
+        }
+        self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
+    }
+
+    /// [`ForwardPasses::z_and_y`] with the y transforms written into the
+    /// rows `spec[m][i]` (`(m * n + i) * n`, `m ∈ 0..n/2+1`) of x plane `i`,
+    /// one rustfft call per row, instead of into a work plane.
+    fn z_and_y_rows(
+        &self,
+        input: &mut [f64],
+        spec: Disjoint,
+        i: usize,
+        next: *const C64,
+        b: &mut SlotBuffers,
+    ) {
+        let (n, nh) = (self.n, self.nh);
+        let half = n / 2;
+        let tile = &mut b.tile[..nh * n];
+        self.half_fwd
+            .process_outofplace_with_scratch(as_complex(input), b.lines, b.fft);
+        // The rows the y transforms write, a cache line at a time: line q
+        // of row m, spread evenly over the z lines.
+        let row_lines = n.div_ceil(4);
+        let per_j = (nh * row_lines).div_ceil(n);
+        let (mut m, mut q) = (0, 0);
+        let next_per_j = (n * half).div_ceil(4 * n);
+        let mut ahead = |j: usize| {
+            for _ in 0..per_j {
+                if m < nh {
+                    prefetch(spec.0.wrapping_add((m * n + i) * n + 4 * q).cast_const());
+                    q += 1;
+                    if q == row_lines {
+                        (m, q) = (m + 1, 0);
+                    }
+                }
+            }
+            for l in j * next_per_j..(j + 1) * next_per_j {
+                prefetch(next.wrapping_add(4 * l));
+            }
+        };
+        // Four z lines at a time: each write fills a cache line of the tile.
+        let blocked = n - n % 4;
+        for j0 in (0..blocked).step_by(4) {
+            (j0..j0 + 4).for_each(&mut ahead);
+            let z = &b.lines[j0 * half..(j0 + 4) * half];
+            r2c_twiddle_pass4(z, self.tw, &mut tile[j0..], n);
+        }
+        for j in blocked..n {
+            ahead(j);
+            r2c_twiddle_pass(
+                &b.lines[j * half..(j + 1) * half],
+                self.tw,
+                &mut tile[j..],
+                n,
+            );
+        }
+        for (m, t) in tile.chunks_exact_mut(n).enumerate() {
+            // SAFETY: row (m, i) of spec; x plane i is this task's alone
+            // and the row is dropped before the next is taken.
+            let row = unsafe { spec.row((m * n + i) * n, n) };
+            self.fwd.process_outofplace_with_scratch(t, row, b.fft);
+        }
+    }
+
+    /// Pass B of one plane `spec[m]` that holds rows `[i][j]`: `tile[j][i] =
+    /// plane[i][j]`, four rows at a time, then the x transforms from the tile
+    /// back into the plane (which the transpose brought into cache).
+    fn x_in_place(&self, plane: &mut [C64], b: &mut SlotBuffers) {
+        let n = self.n;
+        let tile = &mut *b.tile;
+        let blocked = n - n % 4;
+        {
+            let plane: &[C64] = plane;
+            let r = |i: usize| &plane[i * n..(i + 1) * n];
+            for i0 in (0..blocked).step_by(4) {
+                let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
+                // Rows i0 + 4.. (past the last, the next plane).
+                let ahead = plane.as_ptr().wrapping_add((i0 + 4) * n);
+                for (j, o) in tile.chunks_exact_mut(n).enumerate() {
+                    prefetch(ahead.wrapping_add(4 * j));
+                    let o = &mut o[i0..i0 + 4];
+                    o[0] = r0[j];
+                    o[1] = r1[j];
+                    o[2] = r2[j];
+                    o[3] = r3[j];
+                }
+            }
+            for i in blocked..n {
+                for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
+                    o[i] = *v;
+                }
+            }
         }
         self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
     }
@@ -519,6 +732,49 @@ fn r2c_twiddle_pass(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
     }
 }
 
+/// [`r2c_twiddle_pass`] of four z lines at once (`z` holds them one after
+/// another): line `c`'s bin `m` goes to `out[m * stride + c]`, so that each
+/// write of four values fills a cache line. Each value gets the same
+/// operations as there.
+#[inline(always)]
+fn r2c_twiddle_pass4(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
+    let half = z.len() / 4;
+    let nh = half + 1;
+    let zs: [&[C64]; 4] = std::array::from_fn(|c| &z[c * half..(c + 1) * half]);
+    let zero = C64::new(0.0, 0.0);
+    let (mut lo, mut hi) = ([zero; 4], [zero; 4]);
+    for c in 0..4 {
+        let first = zs[c][0];
+        lo[c] = C64::new(first.re + first.im, 0.0);
+        hi[c] = C64::new(first.re - first.im, 0.0);
+    }
+    out[..4].copy_from_slice(&lo);
+    out[half * stride..half * stride + 4].copy_from_slice(&hi);
+    for k in 1..nh / 2 {
+        let t = tw[k - 1];
+        for c in 0..4 {
+            let (a, b) = (zs[c][k], zs[c][half - k]);
+            let sum = a + b;
+            let diff = a - b;
+            let half_sum_re = 0.5 * sum.re;
+            let half_diff_im = 0.5 * diff.im;
+            let re = sum.im * t.re + diff.re * t.im;
+            let im = sum.im * t.im - diff.re * t.re;
+            lo[c] = C64::new(half_sum_re + re, half_diff_im + im);
+            hi[c] = C64::new(half_sum_re - re, im - half_diff_im);
+        }
+        out[k * stride..k * stride + 4].copy_from_slice(&lo);
+        out[(half - k) * stride..(half - k) * stride + 4].copy_from_slice(&hi);
+    }
+    if nh % 2 == 1 {
+        for c in 0..4 {
+            let v = zs[c][nh / 2];
+            lo[c] = C64::new(v.re, -v.im);
+        }
+        out[(nh / 2) * stride..(nh / 2) * stride + 4].copy_from_slice(&lo);
+    }
+}
+
 /// realfft's inverse pre-processing of one z line: the `n/2+1` bins
 /// `x[m * stride]` (imaginary parts of the first and last taken as 0, as a
 /// real signal has) become the `n/2` values whose inverse transform holds the
@@ -545,6 +801,50 @@ fn c2r_twiddle_pass(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
         let c = x[(nh / 2) * stride];
         let doubled = c + c;
         z[nh / 2] = doubled.conj();
+    }
+}
+
+/// [`c2r_twiddle_pass`] of four z lines at once: line `c`'s bin `m` is
+/// `x[m * stride + c]` (so that each read of four bins is one cache line),
+/// and its `n/2` values go to `z[c * n/2..]`. Each value gets the same
+/// operations as there.
+#[inline(always)]
+fn c2r_twiddle_pass4(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
+    let half = z.len() / 4;
+    let nh = half + 1;
+    let (z01, z23) = z.split_at_mut(2 * half);
+    let (z0, z1) = z01.split_at_mut(half);
+    let (z2, z3) = z23.split_at_mut(half);
+    let zs: [&mut [C64]; 4] = [z0, z1, z2, z3];
+    let xl = &x[..4];
+    let xh = &x[half * stride..half * stride + 4];
+    for c in 0..4 {
+        let first = C64::new(xl[c].re, 0.0);
+        let last = C64::new(xh[c].re, 0.0);
+        let first_sum = first + last;
+        let first_diff = first - last;
+        zs[c][0] = C64::new(first_sum.re - first_sum.im, first_diff.re - first_diff.im);
+    }
+    for k in 1..nh / 2 {
+        let t = tw[k - 1];
+        let xa = &x[k * stride..k * stride + 4];
+        let xb = &x[(half - k) * stride..(half - k) * stride + 4];
+        for c in 0..4 {
+            let (a, b) = (xa[c], xb[c]);
+            let sum = a + b;
+            let diff = a - b;
+            let re = sum.im * t.re + diff.re * t.im;
+            let im = sum.im * t.im - diff.re * t.re;
+            zs[c][k] = C64::new(sum.re - re, diff.im - im);
+            zs[c][half - k] = C64::new(sum.re + re, -im - diff.im);
+        }
+    }
+    if nh % 2 == 1 {
+        let xc = &x[(nh / 2) * stride..(nh / 2) * stride + 4];
+        for c in 0..4 {
+            let doubled = xc[c] + xc[c];
+            zs[c][nh / 2] = doubled.conj();
+        }
     }
 }
 
@@ -723,17 +1023,71 @@ mod tests {
                 let (spec_ref, back_ref) = line_by_line(n, &real);
                 let mut fft = RealFft3::new(n);
                 let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
-                fft.forward(&mut real.clone(), &mut spec);
-                assert!(
-                    spec == spec_ref,
-                    "n = {n}: forward differs from realfft line by line"
-                );
-                let mut back = vec![0.0; n * n * n];
-                fft.inverse(&mut spec, &mut back);
-                assert!(
-                    back == back_ref,
-                    "n = {n}: inverse differs from realfft line by line"
-                );
+                // Both sets of paths (small and large grids).
+                for large in [false, true] {
+                    fft.large = large;
+                    fft.forward(&mut real.clone(), &mut spec);
+                    assert!(
+                        spec == spec_ref,
+                        "n = {n}, large {large}: forward differs from realfft line by line"
+                    );
+                    let mut back = vec![0.0; n * n * n];
+                    fft.inverse(&mut spec, &mut back);
+                    assert!(
+                        back == back_ref,
+                        "n = {n}, large {large}: inverse differs from realfft line by line"
+                    );
+                }
+            });
+        }
+    }
+
+    #[test]
+    fn the_three_component_forward_is_bit_identical_to_three_forwards() {
+        // Both forward paths (through work, straight into spec).
+        for (n, threads) in [(16, 2), (18, 1), (128, 2)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut seed = 3 + n as u64;
+                let reals: Vec<Vec<f64>> = (0..3).map(|_| random_real(n, &mut seed)).collect();
+                let mut fft = RealFft3::new(n);
+                let len = fft.spectrum_len();
+                let mut expect = vec![vec![C64::new(0.0, 0.0); len]; 3];
+                for (real, spec) in reals.iter().zip(&mut expect) {
+                    fft.forward(&mut real.clone(), spec);
+                }
+                for large in [false, true] {
+                    fft.large = large;
+                    let mut specs = vec![vec![C64::new(0.0, 0.0); len]; 3];
+                    let done: Vec<_> = (0..n / 2 + 1)
+                        .map(|_| std::sync::atomic::AtomicBool::new(false))
+                        .collect();
+                    let [sx, sy, sz] = &mut specs[..] else {
+                        unreachable!()
+                    };
+                    fft.forward3_then(
+                        |i, planes| {
+                            for (p, r) in planes.into_iter().zip(&reals) {
+                                p.copy_from_slice(&r[i * n * n..(i + 1) * n * n]);
+                            }
+                        },
+                        [&reals[0], &reals[1], &reals[2]],
+                        [sx, sy, sz],
+                        |m, planes| {
+                            for (p, e) in planes.into_iter().zip(&expect) {
+                                assert!(*p == e[m * n * n..(m + 1) * n * n]);
+                            }
+                            done[m].store(true, std::sync::atomic::Ordering::Relaxed);
+                        },
+                    );
+                    assert!(specs == expect, "n = {n}, large {large}");
+                    assert!(done
+                        .iter()
+                        .all(|d| d.load(std::sync::atomic::Ordering::Relaxed)));
+                }
             });
         }
     }
