@@ -643,28 +643,17 @@ impl<'a> ForwardPasses<'a> {
     fn x_in_place(&self, plane: &mut [C64], b: &mut SlotBuffers) {
         let n = self.n;
         let tile = &mut *b.tile;
-        let blocked = n - n % 4;
         {
-            let plane: &[C64] = plane;
-            let r = |i: usize| &plane[i * n..(i + 1) * n];
-            for i0 in (0..blocked).step_by(4) {
-                let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
-                // Rows i0 + 4.. (past the last, the next plane).
-                let ahead = plane.as_ptr().wrapping_add((i0 + 4) * n);
-                for (j, o) in tile.chunks_exact_mut(n).enumerate() {
-                    prefetch(ahead.wrapping_add(4 * j));
-                    let o = &mut o[i0..i0 + 4];
-                    o[0] = r0[j];
-                    o[1] = r1[j];
-                    o[2] = r2[j];
-                    o[3] = r3[j];
-                }
-            }
-            for i in blocked..n {
-                for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
-                    o[i] = *v;
-                }
-            }
+            let rows: &[C64] = plane;
+            transpose_into_tile(
+                tile,
+                n,
+                |i| &rows[i * n..(i + 1) * n],
+                |i0, j| {
+                    // Rows i0 + 4.. (past the last, the next plane).
+                    prefetch(rows.as_ptr().wrapping_add((i0 + 4) * n + 4 * j));
+                },
+            );
         }
         self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
     }
@@ -676,32 +665,53 @@ impl<'a> ForwardPasses<'a> {
     fn x(&self, work: &[C64], m: usize, out: &mut [C64], b: &mut SlotBuffers) {
         let (n, nh) = (self.n, self.nh);
         let tile = &mut *b.tile;
-        let r = |i: usize| {
-            let s = (i * nh + m) * n;
-            &work[s..s + n]
-        };
-        let blocked = n - n % 4;
         let dest = out.as_ptr();
-        for i0 in (0..blocked).step_by(4) {
-            let (r0, r1, r2, r3) = (r(i0), r(i0 + 1), r(i0 + 2), r(i0 + 3));
-            let ahead = work.as_ptr().wrapping_add(((i0 + 4) * nh + m) * n);
-            for (j, o) in tile.chunks_exact_mut(n).enumerate() {
+        transpose_into_tile(
+            tile,
+            n,
+            |i| {
+                let s = (i * nh + m) * n;
+                &work[s..s + n]
+            },
+            |i0, j| {
                 prefetch(dest.wrapping_add(i0 * n + 4 * j));
                 // Row i0 + 4 + j % 4, one line of it per j.
-                prefetch(ahead.wrapping_add((j % 4) * nh * n + 4 * (j / 4)));
-                let o = &mut o[i0..i0 + 4];
-                o[0] = r0[j];
-                o[1] = r1[j];
-                o[2] = r2[j];
-                o[3] = r3[j];
-            }
-        }
-        for i in blocked..n {
-            for (o, v) in tile.chunks_exact_mut(n).zip(r(i)) {
-                o[i] = *v;
-            }
-        }
+                let ahead = ((i0 + 4 + j % 4) * nh + m) * n + 4 * (j / 4);
+                prefetch(work.as_ptr().wrapping_add(ahead));
+            },
+        );
         self.fwd.process_outofplace_with_scratch(tile, out, b.fft);
+    }
+}
+
+/// `tile[j][i] = row(i)[j]` for the `n` rows, four rows at a time (each
+/// write of four values one cache line of the tile), calling
+/// `ahead(i0, j)` before each write of rows `i0..i0 + 4` (the caller's
+/// prefetches); the rows left over past a multiple of four go one at a
+/// time.
+#[inline(always)]
+fn transpose_into_tile<'a>(
+    tile: &mut [C64],
+    n: usize,
+    row: impl Fn(usize) -> &'a [C64],
+    ahead: impl Fn(usize, usize),
+) {
+    let blocked = n - n % 4;
+    for i0 in (0..blocked).step_by(4) {
+        let (r0, r1, r2, r3) = (row(i0), row(i0 + 1), row(i0 + 2), row(i0 + 3));
+        for (j, o) in tile.chunks_exact_mut(n).enumerate() {
+            ahead(i0, j);
+            let o = &mut o[i0..i0 + 4];
+            o[0] = r0[j];
+            o[1] = r1[j];
+            o[2] = r2[j];
+            o[3] = r3[j];
+        }
+    }
+    for i in blocked..n {
+        for (o, v) in tile.chunks_exact_mut(n).zip(row(i)) {
+            o[i] = *v;
+        }
     }
 }
 
