@@ -254,6 +254,22 @@ mod tests {
         }
     }
 
+    /// `m` vectors with components uniform in `[offset, offset + scale)`.
+    fn random_vectors(m: usize, seed: &mut u64, scale: f64, offset: f64) -> Vec<DVec3> {
+        (0..m)
+            .map(|_| DVec3::new(lcg(seed), lcg(seed), lcg(seed)) * scale + offset)
+            .collect()
+    }
+
+    /// A field with components uniform in `[-0.5, 0.5)`.
+    fn random_field(grid: &Grid, seed: &mut u64) -> VectorField {
+        let mut u = VectorField::zeros(grid);
+        for c in &mut u.comps {
+            c.iter_mut().for_each(|v| *v = lcg(seed) - 0.5);
+        }
+        u
+    }
+
     #[test]
     fn spreading_and_interpolation_are_adjoint_and_conserve_force() {
         let grid = Grid::new(16, 10.0);
@@ -261,19 +277,10 @@ mod tests {
         for cells in [1, 2] {
             let kernel = Kernel::new(cells, grid.h);
             let m = 9;
-            let pos: Vec<DVec3> = (0..m)
-                .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * 14.0 - 2.0)
-                .collect();
-            let g: Vec<DVec3> = (0..m)
-                .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5)
-                .collect();
-            let t: Vec<DVec3> = (0..m)
-                .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5)
-                .collect();
-            let mut u = VectorField::zeros(&grid);
-            for c in &mut u.comps {
-                c.iter_mut().for_each(|v| *v = lcg(&mut seed) - 0.5);
-            }
+            let pos = random_vectors(m, &mut seed, 14.0, -2.0);
+            let g = random_vectors(m, &mut seed, 1.0, -0.5);
+            let t = random_vectors(m, &mut seed, 1.0, -0.5);
+            let u = random_field(&grid, &mut seed);
             let mut st = Stencils::new(&kernel, m);
             st.update(&grid, &kernel, &pos);
             let mut f = VectorField::zeros(&grid);
@@ -308,13 +315,8 @@ mod tests {
         let kernel = Kernel::new(2, grid.h);
         let mut seed = 31;
         let m = 9;
-        let pos: Vec<DVec3> = (0..m)
-            .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * grid.side)
-            .collect();
-        let mut u = VectorField::zeros(&grid);
-        for c in &mut u.comps {
-            c.iter_mut().for_each(|v| *v = lcg(&mut seed) - 0.5);
-        }
+        let pos = random_vectors(m, &mut seed, grid.side, 0.0);
+        let u = random_field(&grid, &mut seed);
         let mut st = Stencils::new(&kernel, m);
         st.update(&grid, &kernel, &pos);
         let run = |threads: usize, want_vel: bool, want_spin: bool| {
