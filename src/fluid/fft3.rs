@@ -328,21 +328,11 @@ impl RealFft3 {
                 });
             // Pass B: transpose and x of each component in place, then
             // `then`, per z-wavenumber plane.
-            let g = gb;
-            sx.par_chunks_mut(g * n * n)
-                .zip(sy.par_chunks_mut(g * n * n))
-                .zip(sz.par_chunks_mut(g * n * n))
-                .zip(self.scratch.par_chunks_mut(self.scratch_len))
-                .enumerate()
-                .for_each(|(group, (((ox, oy), oz), scratch))| {
-                    let mut bufs = SlotBuffers::of(scratch, n);
-                    for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
-                        for plane in [&mut *ox, &mut *oy, &mut *oz] {
-                            passes.x_in_place(plane, &mut bufs);
-                        }
-                        then(group * g + k, [ox, oy, oz]);
-                    }
-                });
+            let x = |_: usize, _: usize, plane: &mut [C64], bufs: &mut SlotBuffers| {
+                passes.x_in_place(plane, bufs)
+            };
+            let slots = (&mut self.scratch[..], self.scratch_len);
+            x_pass3([sx, sy, sz], slots, n, gb, x, then);
             return;
         }
         // Pass A: fill, then z and y of each component, per x plane.
@@ -375,22 +365,11 @@ impl RealFft3 {
         let [sx, sy, sz] = specs;
         assert!(sx.len() == part && sy.len() == part && sz.len() == part);
         let work = &self.work[self.work_off..][..3 * part];
-        let g = gb;
-        sx.par_chunks_mut(g * n * n)
-            .zip(sy.par_chunks_mut(g * n * n))
-            .zip(sz.par_chunks_mut(g * n * n))
-            .zip(self.scratch.par_chunks_mut(self.scratch_len))
-            .enumerate()
-            .for_each(|(group, (((ox, oy), oz), scratch))| {
-                let mut bufs = SlotBuffers::of(scratch, n);
-                for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
-                    let m = group * g + k;
-                    for (c, out) in [&mut *ox, &mut *oy, &mut *oz].into_iter().enumerate() {
-                        passes.x(&work[c * part..(c + 1) * part], m, out, &mut bufs);
-                    }
-                    then(m, [ox, oy, oz]);
-                }
-            });
+        let x = |m: usize, c: usize, out: &mut [C64], bufs: &mut SlotBuffers| {
+            passes.x(&work[c * part..(c + 1) * part], m, out, bufs)
+        };
+        let slots = (&mut self.scratch[..], self.scratch_len);
+        x_pass3([sx, sy, sz], slots, n, gb, x, then);
     }
 
     /// Unnormalized inverse transform of `spec` (destroyed) into `real`.
@@ -494,6 +473,38 @@ impl RealFft3 {
                 }
             });
     }
+}
+
+/// Pass B of [`RealFft3::forward3_then`]: per z-wavenumber plane `m`, in
+/// groups of `g` planes over the pool (one scratch slot of `slots` each),
+/// `x(m, c, plane, buffers)` transforms component `c`'s plane along x, and
+/// `then(m, planes)` follows once the three are done.
+fn x_pass3<X, T>(
+    [sx, sy, sz]: [&mut [C64]; 3],
+    (scratch, slot_len): (&mut [C64], usize),
+    n: usize,
+    g: usize,
+    x: X,
+    then: T,
+) where
+    X: Fn(usize, usize, &mut [C64], &mut SlotBuffers) + Sync,
+    T: Fn(usize, [&mut [C64]; 3]) + Sync,
+{
+    sx.par_chunks_mut(g * n * n)
+        .zip(sy.par_chunks_mut(g * n * n))
+        .zip(sz.par_chunks_mut(g * n * n))
+        .zip(scratch.par_chunks_mut(slot_len))
+        .enumerate()
+        .for_each(|(group, (((ox, oy), oz), scratch))| {
+            let mut bufs = SlotBuffers::of(scratch, n);
+            for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
+                let m = group * g + k;
+                for (c, out) in [&mut *ox, &mut *oy, &mut *oz].into_iter().enumerate() {
+                    x(m, c, out, &mut bufs);
+                }
+                then(m, [ox, oy, oz]);
+            }
+        });
 }
 
 /// The `len`-value chunks of three buffers side by side (a plane of each
