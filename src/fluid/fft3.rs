@@ -230,15 +230,10 @@ impl RealFft3 {
                     }
                 });
             // Pass B: transpose and x, per z-wavenumber plane, in place.
-            let g = gb;
-            spec.par_chunks_mut(g * n * n)
-                .zip(self.scratch.par_chunks_mut(self.scratch_len))
-                .for_each(|(planes, scratch)| {
-                    let mut bufs = SlotBuffers::of(scratch, n);
-                    for plane in planes.chunks_exact_mut(n * n) {
-                        passes.x_in_place(plane, &mut bufs);
-                    }
-                });
+            let x = |_: usize, plane: &mut [C64], bufs: &mut SlotBuffers| {
+                passes.x_in_place(plane, bufs)
+            };
+            x_pass(spec, (&mut self.scratch[..], self.scratch_len), n, gb, x);
             return;
         }
         let work = &mut self.work[self.work_off..][..n * nh * n];
@@ -259,16 +254,8 @@ impl RealFft3 {
             });
         // Pass B: transpose and x, per z-wavenumber plane.
         let work = &self.work[self.work_off..][..n * nh * n];
-        let g = gb;
-        spec.par_chunks_mut(g * n * n)
-            .zip(self.scratch.par_chunks_mut(self.scratch_len))
-            .enumerate()
-            .for_each(|(group, (outs, scratch))| {
-                let mut bufs = SlotBuffers::of(scratch, n);
-                for (k, out) in outs.chunks_exact_mut(n * n).enumerate() {
-                    passes.x(work, group * g + k, out, &mut bufs);
-                }
-            });
+        let x = |m: usize, out: &mut [C64], bufs: &mut SlotBuffers| passes.x(work, m, out, bufs);
+        x_pass(spec, (&mut self.scratch[..], self.scratch_len), n, gb, x);
     }
 
     /// The forward transforms of three real fields whose x planes `fill(i,
@@ -473,6 +460,24 @@ impl RealFft3 {
                 }
             });
     }
+}
+
+/// Pass B of [`RealFft3::forward`]: `x(m, plane, buffers)` transforms
+/// z-wavenumber plane `m` of `spec` along x, in groups of `g` planes over
+/// the pool (one scratch slot of `slots` each).
+fn x_pass<X>(spec: &mut [C64], (scratch, slot_len): (&mut [C64], usize), n: usize, g: usize, x: X)
+where
+    X: Fn(usize, &mut [C64], &mut SlotBuffers) + Sync,
+{
+    spec.par_chunks_mut(g * n * n)
+        .zip(scratch.par_chunks_mut(slot_len))
+        .enumerate()
+        .for_each(|(group, (planes, scratch))| {
+            let mut bufs = SlotBuffers::of(scratch, n);
+            for (k, plane) in planes.chunks_exact_mut(n * n).enumerate() {
+                x(group * g + k, plane, &mut bufs);
+            }
+        });
 }
 
 /// Pass B of [`RealFft3::forward3_then`]: per z-wavenumber plane `m`, in
@@ -733,24 +738,39 @@ fn transpose_into_tile<'a>(
 fn r2c_twiddle_pass(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
     let half = z.len();
     let nh = half + 1;
-    let first = z[0];
-    out[0] = C64::new(first.re + first.im, 0.0);
-    out[half * stride] = C64::new(first.re - first.im, 0.0);
+    (out[0], out[half * stride]) = r2c_ends(z[0]);
     for k in 1..nh / 2 {
-        let (a, b, t) = (z[k], z[half - k], tw[k - 1]);
-        let sum = a + b;
-        let diff = a - b;
-        let half_sum_re = 0.5 * sum.re;
-        let half_diff_im = 0.5 * diff.im;
-        let re = sum.im * t.re + diff.re * t.im;
-        let im = sum.im * t.im - diff.re * t.re;
-        out[k * stride] = C64::new(half_sum_re + re, half_diff_im + im);
-        out[(half - k) * stride] = C64::new(half_sum_re - re, im - half_diff_im);
+        (out[k * stride], out[(half - k) * stride]) = r2c_pair(z[k], z[half - k], tw[k - 1]);
     }
     if nh % 2 == 1 {
-        let c = z[nh / 2];
-        out[(nh / 2) * stride] = C64::new(c.re, -c.im);
+        out[(nh / 2) * stride] = z[nh / 2].conj();
     }
+}
+
+/// Bins `0` and `n/2` of a real line from bin 0 `first` of its half-length
+/// transform (realfft's even-length post-processing).
+#[inline(always)]
+fn r2c_ends(first: C64) -> (C64, C64) {
+    (
+        C64::new(first.re + first.im, 0.0),
+        C64::new(first.re - first.im, 0.0),
+    )
+}
+
+/// Bins `k` and `n/2 - k` of a real line from bins `a = z[k]`, `b = z[n/2
+/// - k]` of its half-length transform, with twiddle `t`.
+#[inline(always)]
+fn r2c_pair(a: C64, b: C64, t: C64) -> (C64, C64) {
+    let sum = a + b;
+    let diff = a - b;
+    let half_sum_re = 0.5 * sum.re;
+    let half_diff_im = 0.5 * diff.im;
+    let re = sum.im * t.re + diff.re * t.im;
+    let im = sum.im * t.im - diff.re * t.re;
+    (
+        C64::new(half_sum_re + re, half_diff_im + im),
+        C64::new(half_sum_re - re, im - half_diff_im),
+    )
 }
 
 /// [`r2c_twiddle_pass`] of four z lines at once (`z` holds them one after
@@ -765,32 +785,21 @@ fn r2c_twiddle_pass4(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
     let zero = C64::new(0.0, 0.0);
     let (mut lo, mut hi) = ([zero; 4], [zero; 4]);
     for c in 0..4 {
-        let first = zs[c][0];
-        lo[c] = C64::new(first.re + first.im, 0.0);
-        hi[c] = C64::new(first.re - first.im, 0.0);
+        (lo[c], hi[c]) = r2c_ends(zs[c][0]);
     }
     out[..4].copy_from_slice(&lo);
     out[half * stride..half * stride + 4].copy_from_slice(&hi);
     for k in 1..nh / 2 {
         let t = tw[k - 1];
         for c in 0..4 {
-            let (a, b) = (zs[c][k], zs[c][half - k]);
-            let sum = a + b;
-            let diff = a - b;
-            let half_sum_re = 0.5 * sum.re;
-            let half_diff_im = 0.5 * diff.im;
-            let re = sum.im * t.re + diff.re * t.im;
-            let im = sum.im * t.im - diff.re * t.re;
-            lo[c] = C64::new(half_sum_re + re, half_diff_im + im);
-            hi[c] = C64::new(half_sum_re - re, im - half_diff_im);
+            (lo[c], hi[c]) = r2c_pair(zs[c][k], zs[c][half - k], t);
         }
         out[k * stride..k * stride + 4].copy_from_slice(&lo);
         out[(half - k) * stride..(half - k) * stride + 4].copy_from_slice(&hi);
     }
     if nh % 2 == 1 {
         for c in 0..4 {
-            let v = zs[c][nh / 2];
-            lo[c] = C64::new(v.re, -v.im);
+            lo[c] = zs[c][nh / 2].conj();
         }
         out[(nh / 2) * stride..(nh / 2) * stride + 4].copy_from_slice(&lo);
     }
@@ -804,25 +813,39 @@ fn r2c_twiddle_pass4(z: &[C64], tw: &[C64], out: &mut [C64], stride: usize) {
 fn c2r_twiddle_pass(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
     let half = z.len();
     let nh = half + 1;
-    let first = C64::new(x[0].re, 0.0);
-    let last = C64::new(x[half * stride].re, 0.0);
-    let first_sum = first + last;
-    let first_diff = first - last;
-    z[0] = C64::new(first_sum.re - first_sum.im, first_diff.re - first_diff.im);
+    z[0] = c2r_first(x[0], x[half * stride]);
     for k in 1..nh / 2 {
-        let (a, b, t) = (x[k * stride], x[(half - k) * stride], tw[k - 1]);
-        let sum = a + b;
-        let diff = a - b;
-        let re = sum.im * t.re + diff.re * t.im;
-        let im = sum.im * t.im - diff.re * t.re;
-        z[k] = C64::new(sum.re - re, diff.im - im);
-        z[half - k] = C64::new(sum.re + re, -im - diff.im);
+        (z[k], z[half - k]) = c2r_pair(x[k * stride], x[(half - k) * stride], tw[k - 1]);
     }
     if nh % 2 == 1 {
         let c = x[(nh / 2) * stride];
-        let doubled = c + c;
-        z[nh / 2] = doubled.conj();
+        z[nh / 2] = (c + c).conj();
     }
+}
+
+/// Value 0 of the half-length line from bins `0` and `n/2` (realfft's
+/// even-length pre-processing).
+#[inline(always)]
+fn c2r_first(x0: C64, xh: C64) -> C64 {
+    let first = C64::new(x0.re, 0.0);
+    let last = C64::new(xh.re, 0.0);
+    let first_sum = first + last;
+    let first_diff = first - last;
+    C64::new(first_sum.re - first_sum.im, first_diff.re - first_diff.im)
+}
+
+/// Values `k` and `n/2 - k` of the half-length line from bins `a = x[k]`,
+/// `b = x[n/2 - k]`, with twiddle `t`.
+#[inline(always)]
+fn c2r_pair(a: C64, b: C64, t: C64) -> (C64, C64) {
+    let sum = a + b;
+    let diff = a - b;
+    let re = sum.im * t.re + diff.re * t.im;
+    let im = sum.im * t.im - diff.re * t.re;
+    (
+        C64::new(sum.re - re, diff.im - im),
+        C64::new(sum.re + re, -im - diff.im),
+    )
 }
 
 /// [`c2r_twiddle_pass`] of four z lines at once: line `c`'s bin `m` is
@@ -840,31 +863,20 @@ fn c2r_twiddle_pass4(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
     let xl = &x[..4];
     let xh = &x[half * stride..half * stride + 4];
     for c in 0..4 {
-        let first = C64::new(xl[c].re, 0.0);
-        let last = C64::new(xh[c].re, 0.0);
-        let first_sum = first + last;
-        let first_diff = first - last;
-        zs[c][0] = C64::new(first_sum.re - first_sum.im, first_diff.re - first_diff.im);
+        zs[c][0] = c2r_first(xl[c], xh[c]);
     }
     for k in 1..nh / 2 {
         let t = tw[k - 1];
         let xa = &x[k * stride..k * stride + 4];
         let xb = &x[(half - k) * stride..(half - k) * stride + 4];
         for c in 0..4 {
-            let (a, b) = (xa[c], xb[c]);
-            let sum = a + b;
-            let diff = a - b;
-            let re = sum.im * t.re + diff.re * t.im;
-            let im = sum.im * t.im - diff.re * t.re;
-            zs[c][k] = C64::new(sum.re - re, diff.im - im);
-            zs[c][half - k] = C64::new(sum.re + re, -im - diff.im);
+            (zs[c][k], zs[c][half - k]) = c2r_pair(xa[c], xb[c], t);
         }
     }
     if nh % 2 == 1 {
         let xc = &x[(nh / 2) * stride..(nh / 2) * stride + 4];
         for c in 0..4 {
-            let doubled = xc[c] + xc[c];
-            zs[c][nh / 2] = doubled.conj();
+            zs[c][nh / 2] = (xc[c] + xc[c]).conj();
         }
     }
 }
