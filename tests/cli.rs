@@ -655,3 +655,34 @@ fn inspect_reports_the_shape_the_run_summary_gives() {
         "{text}"
     );
 }
+
+#[test]
+fn bench_times_the_loop_scenes_own_scheme_unless_told() {
+    let dir = common::tempdir();
+    let schemes = |args: &[&str]| -> Vec<String> {
+        let mut all = vec![
+            "bench",
+            "--grid",
+            "16",
+            "--steps",
+            "2",
+            "--no-recording",
+            "--json",
+        ];
+        all.extend_from_slice(args);
+        let out = ibrod_ok(dir.path(), &all);
+        let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("bench JSON");
+        let rows = rows
+            .as_array()
+            .expect("one row per scheme and thread count");
+        rows.iter()
+            .map(|r| r["scheme"].as_str().expect("scheme").to_string())
+            .collect()
+    };
+    // The loop scene runs midpoint at dt = 0.02 s: what a plain bench times.
+    assert_eq!(schemes(&[]), ["midpoint"]);
+    assert_eq!(
+        schemes(&["--schemes", "euler,midpoint"]),
+        ["euler", "midpoint"]
+    );
+}

@@ -53,8 +53,9 @@ pub struct BenchArgs {
     /// Skip timing the recorders.
     #[arg(long)]
     no_recording: bool,
-    /// Time-stepping schemes (comma-separated), each measured in the same run.
-    #[arg(long, value_delimiter = ',', default_value = "euler")]
+    /// Time-stepping schemes (comma-separated), each measured in the same
+    /// run; the default is the loop scene's own.
+    #[arg(long, value_delimiter = ',', default_value = "midpoint")]
     schemes: Vec<String>,
     /// Override a key of the benchmarked loop scene, e.g. --set
     /// fluid.advection=off (repeatable).

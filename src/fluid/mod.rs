@@ -411,10 +411,8 @@ impl<'a> PlaneSolver<'a> {
                 let dot_re = (a.re * gx + b.re * gy + c.re * gz) / g2;
                 let dot_im = (a.im * gx + b.im * gy + c.im * gz) / g2;
                 let solved = |v: C64, g: f64| {
-                    let projected = C64::new(
-                        (v.re - dot_re * g) * denom,
-                        (v.im - dot_im * g) * denom,
-                    );
+                    let projected =
+                        C64::new((v.re - dot_re * g) * denom, (v.im - dot_im * g) * denom);
                     let plain = C64::new(v.re * denom, v.im * denom);
                     if project {
                         projected

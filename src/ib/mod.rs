@@ -13,8 +13,8 @@ pub mod kernel;
 
 use crate::grid::{Grid, VectorField};
 use glam::DVec3;
-use rayon::prelude::*;
 pub use kernel::{phi4, Kernel};
+use rayon::prelude::*;
 
 /// Per-point kernel weights along each axis, computed once per step at `X^n`
 /// and shared by spreading and interpolation.
