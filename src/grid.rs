@@ -23,7 +23,7 @@ impl Grid {
         }
     }
 
-    /// Number of cells, `N³` (not to be confused with [`crate::ib::Kernel::cells`],
+    /// Number of cells, `N³` (not to be confused with [`crate::ib::Kernel::width_cells`],
     /// the kernel width in cells, `c/h`).
     pub fn cell_count(&self) -> usize {
         self.n * self.n * self.n

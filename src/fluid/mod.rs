@@ -145,7 +145,7 @@ impl FluidSolver {
     }
 
     /// Solves `(ρ/dt - μ L_h) û = P r̂` and stores `u^{n+1}` (method.md §4
-    /// step 3). Consumes the right-hand side built by [`FluidSolver::begin_step`].
+    /// step 3). Consumes the right-hand side built by [`FluidSolver::begin`].
     pub fn finish_step(&mut self, dt: f64) {
         self.transform_rhs();
         self.solve_spectral(dt);
