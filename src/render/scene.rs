@@ -6,7 +6,7 @@
 
 use super::camera::{Camera, View};
 use super::image::{text_width, Image, Rgb};
-use crate::diagnostics::{describe_shape, ContactSite, Shape};
+use crate::diagnostics::{ContactSite, Shape};
 use crate::stream::{GeometryFrame, Quantity, ScalarRow};
 use glam::DVec3;
 use std::f64::consts::TAU;
@@ -325,7 +325,21 @@ pub fn caption_lines(
         }
     }
     if let Some((s, contacts)) = shape {
-        out.push(format!("shape: {}", describe_shape(s, contacts)));
+        // The contact sites on lines of their own, three to a line, so
+        // that a plectoneme's caption fits the picture.
+        out.push(format!("shape: {s}"));
+        let sites: Vec<String> = contacts
+            .iter()
+            .map(|c| format!("{}-{}", c.first, c.second))
+            .collect();
+        for (k, three) in sites.chunks(3).enumerate() {
+            out.push(if k == 0 {
+                let plural = if sites.len() == 1 { "" } else { "s" };
+                format!("{} contact site{plural} at points {}", sites.len(), three.join(", "))
+            } else {
+                format!("  {}", three.join(", "))
+            });
+        }
     }
     out
 }
@@ -775,16 +789,26 @@ mod tests {
         let f = straight(3);
         let lines = caption_lines("helix", &f, None, Some((Shape::Helix, &[])));
         assert!(lines[0].contains("helix") && lines[0].contains("t = 0.0000 s"));
-        assert_eq!(lines.last().unwrap(), "shape: helix (0 contact sites)");
-        let site = ContactSite {
-            first: 31,
-            second: 68,
+        assert_eq!(lines.last().unwrap(), "shape: helix");
+        let site = |first, second| ContactSite {
+            first,
+            second,
             distance: 0.1,
         };
-        let lines = caption_lines("loop", &f, None, Some((Shape::Loop, &[site])));
+        let lines = caption_lines("loop", &f, None, Some((Shape::Loop, &[site(31, 68)])));
         assert_eq!(
-            lines.last().unwrap(),
-            "shape: loop (1 contact site at points 31-68)"
+            lines[lines.len() - 2..],
+            ["shape: loop", "1 contact site at points 31-68"]
+        );
+        let sites = [site(1, 90), site(10, 80), site(20, 70), site(30, 60)];
+        let lines = caption_lines("p", &f, None, Some((Shape::Plectoneme, &sites)));
+        assert_eq!(
+            lines[lines.len() - 3..],
+            [
+                "shape: plectoneme",
+                "4 contact sites at points 1-90, 10-80, 20-70",
+                "  30-60"
+            ]
         );
     }
 }
