@@ -335,7 +335,11 @@ pub fn caption_lines(
         for (k, three) in sites.chunks(3).enumerate() {
             out.push(if k == 0 {
                 let plural = if sites.len() == 1 { "" } else { "s" };
-                format!("{} contact site{plural} at points {}", sites.len(), three.join(", "))
+                format!(
+                    "{} contact site{plural} at points {}",
+                    sites.len(),
+                    three.join(", ")
+                )
             } else {
                 format!("  {}", three.join(", "))
             });
