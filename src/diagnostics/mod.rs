@@ -9,8 +9,8 @@ use glam::DVec3;
 pub use helix::{fit_helix, HelixFit};
 pub use ring::{ring_shape, RingShape};
 pub use shape::{
-    classify, contact_sites, contact_sites_closed, describe_shape, mean_curvature,
-    rod_contact_sites, shape_report, ContactSite, Shape, ShapeReport,
+    classify, contact_sites, contact_sites_closed, count_sites, describe_shape, mean_curvature,
+    rod_contact_sites, shape_report, site_labels, ContactSite, Shape, ShapeReport,
 };
 use std::f64::consts::PI;
 

@@ -266,18 +266,27 @@ impl ShapeReport {
 
 /// [`ShapeReport::describe`] from a class and its contact sites.
 pub fn describe_shape(shape: Shape, contacts: &[ContactSite]) -> String {
-    let sites: Vec<String> = contacts
-        .iter()
-        .map(|c| format!("{}-{}", c.first, c.second))
-        .collect();
+    let sites = site_labels(contacts);
     format!(
-        "{shape} ({} contact site{}{})",
-        contacts.len(),
-        if contacts.len() == 1 { "" } else { "s" },
+        "{shape} ({}{})",
+        count_sites(contacts.len()),
         if sites.is_empty() {
             String::new()
         } else {
             format!(" at points {}", sites.join(", "))
         }
     )
+}
+
+/// Each contact site as `first-second`, e.g. `31-68`.
+pub fn site_labels(contacts: &[ContactSite]) -> Vec<String> {
+    contacts
+        .iter()
+        .map(|c| format!("{}-{}", c.first, c.second))
+        .collect()
+}
+
+/// `1 contact site`, `2 contact sites`.
+pub fn count_sites(count: usize) -> String {
+    format!("{count} contact site{}", if count == 1 { "" } else { "s" })
 }

@@ -6,7 +6,7 @@
 
 use super::camera::{Camera, View};
 use super::image::{text_width, Image, Rgb};
-use crate::diagnostics::{ContactSite, Shape};
+use crate::diagnostics::{count_sites, site_labels, ContactSite, Shape};
 use crate::stream::{GeometryFrame, Quantity, ScalarRow};
 use glam::DVec3;
 use std::f64::consts::TAU;
@@ -328,16 +328,12 @@ pub fn caption_lines(
         // The contact sites on lines of their own, three to a line, so
         // that a plectoneme's caption fits the picture.
         out.push(format!("shape: {s}"));
-        let sites: Vec<String> = contacts
-            .iter()
-            .map(|c| format!("{}-{}", c.first, c.second))
-            .collect();
+        let sites = site_labels(contacts);
         for (k, three) in sites.chunks(3).enumerate() {
             out.push(if k == 0 {
-                let plural = if sites.len() == 1 { "" } else { "s" };
                 format!(
-                    "{} contact site{plural} at points {}",
-                    sites.len(),
+                    "{} at points {}",
+                    count_sites(sites.len()),
                     three.join(", ")
                 )
             } else {
