@@ -1,4 +1,4 @@
-//! The periodic Eulerian grid and cell-centred vector fields (method.md §1).
+//! The periodic Eulerian grid and cell-centred vector fields (docs/method.md §1).
 
 /// A periodic cube of side `side` cm with `n` cells per side, collocated at
 /// `x_j = j h`, `h = side / n`.

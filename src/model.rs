@@ -1,4 +1,4 @@
-//! The physics state and one time step in IBAMR's order (method.md §4).
+//! The physics state and one time step in IBAMR's order (docs/method.md §4).
 //!
 //! `Model::step` knows nothing of files, schedules or terminals; the
 //! [`crate::simulation`] layer decides when anything is recorded.
@@ -98,7 +98,7 @@ impl StageClock {
     }
 }
 
-/// Geometry of the initial rod (method.md §5).
+/// Geometry of the initial rod (docs/method.md §5).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RodGeometry {
     /// Rest length `L`, cm.
@@ -108,7 +108,7 @@ pub struct RodGeometry {
     /// Perturbation `ε` of the initial state.
     pub perturbation: f64,
     /// Offset of the rod's centre from the box centre, cm (zero in
-    /// method.md §5; a fraction of `h` breaks the rod's mirror symmetry
+    /// docs/method.md §5; a fraction of `h` breaks the rod's mirror symmetry
     /// with the grid).
     pub offset: DVec3,
     /// Amplitude of the random seed of every point (cm) and triad (rad),
@@ -116,7 +116,7 @@ pub struct RodGeometry {
     pub noise: f64,
     /// Seed of the random perturbation.
     pub noise_seed: u64,
-    /// A closed rod (issue 14): `M` segments, the last joining point `M - 1`
+    /// A closed rod: `M` segments, the last joining point `M - 1`
     /// to point `0`; `length` is then the rest circumference `2π r0` and the
     /// initial state is the twisted ring ([`initial::twisted_ring`]).
     pub closed: bool,
@@ -161,10 +161,10 @@ impl Default for RodGeometry {
 /// The time-stepping scheme.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Scheme {
-    /// The paper's first-order scheme (method.md §4).
+    /// The paper's first-order scheme (docs/method.md §4).
     #[default]
     Euler,
-    /// Peskin's formally second-order Runge-Kutta scheme (method.md §4,
+    /// Peskin's formally second-order Runge-Kutta scheme (docs/method.md §4,
     /// Peskin 2002 §7): half step for `X`, `D`, `u`, loads at the half step,
     /// Crank-Nicolson viscosity and advection at the half step. Two fluid
     /// solves per step.
@@ -312,7 +312,7 @@ pub struct Model {
 }
 
 impl Model {
-    /// The initial state of method.md §5: perturbed straight rod centred in
+    /// The initial state of docs/method.md §5: perturbed straight rod centred in
     /// the box, fluid at rest; for a closed rod the twisted ring of Lim et al.
     /// (2008) centred in the box ([`initial::twisted_ring`]).
     pub fn new(config: ModelConfig) -> Self {
@@ -380,7 +380,7 @@ impl Model {
         }
     }
 
-    /// Advances by `dt` with the configured scheme (method.md §4).
+    /// Advances by `dt` with the configured scheme (docs/method.md §4).
     pub fn step(&mut self, dt: f64) {
         match self.config.scheme {
             Scheme::Euler => self.step_euler(dt),
@@ -390,7 +390,7 @@ impl Model {
         self.steps += 1;
     }
 
-    /// Scheme `euler` (method.md §4):
+    /// Scheme `euler` (docs/method.md §4):
     /// loads at `X^n` → spread `S g + ½ D0 × S m` → fluid solve for `u^{n+1}`
     /// → interpolate `U`, `W` at `X^n` → move points, rotate triads.
     fn step_euler(&mut self, dt: f64) {
@@ -463,7 +463,7 @@ impl Model {
     /// Builds the fluid's right-hand side, the explicit terms of `which`
     /// plus the loads spread with the current stencils, and solves
     /// `(ρ/dt' - μ L_h) u = P rhs` with `dt' = which.solve_dt(dt)`
-    /// (method.md §4 steps 2-3); after the corrector, `u^{n+1} = 2 v - u^n`
+    /// (docs/method.md §4 steps 2-3); after the corrector, `u^{n+1} = 2 v - u^n`
     /// is done in the inverse transforms. The right-hand side is built and
     /// spread plane by plane inside the first pass of the forward
     /// transforms, and the Fourier solve runs inside their last pass, so
@@ -585,7 +585,7 @@ impl Model {
         self.steps
     }
 
-    /// Elastic energy of the current state (method.md §2, eq. 17).
+    /// Elastic energy of the current state (docs/method.md §2, eq. 17).
     pub fn elastic_energy(&self) -> ElasticEnergy {
         elastic_energy(&self.loads, &self.config.material, self.rod.spacing)
     }

@@ -1,5 +1,5 @@
 //! The clock, stop criteria, the non-finite guard and the recorders on their
-//! schedules (style.md "Simulation"). Only this layer decides when output is due.
+//! schedules (docs/architecture.md, "Output on schedules"). Only this layer decides when output is due.
 
 use crate::checkpoint::{self, Checkpoint, CheckpointHeader, RunProgress};
 use crate::diagnostics::{
@@ -494,7 +494,7 @@ impl Simulation {
             // The O(M²) topology (exact writhe, contact sites) only at the
             // geometry cadence: every step it cost about 15 % of a 64³ step.
             // A closed rod's linking number Lk = Tw + Wr is reported every
-            // step (issue 14: the invariant is checked step by step), so its
+            // step (the invariant is checked step by step), so its
             // writhe is needed every step.
             let frame_due = steps % self.every == 0 || is_last;
             let geometry = self.streams.geometry() && frame_due;

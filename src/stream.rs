@@ -495,7 +495,7 @@ pub struct GeometryFrame {
 impl GeometryFrame {
     /// The frame of a closed rod as an open polyline that ends where it
     /// starts: point and triad 0 repeated at the end, so that a renderer of
-    /// open rods draws the closing segment `M - 1 → 0` (issue 14).
+    /// open rods draws the closing segment `M - 1 → 0`.
     pub fn with_closing_segment(&self) -> GeometryFrame {
         let mut f = self.clone();
         if let Some(x) = self.positions.first() {

@@ -1,4 +1,4 @@
-//! Closed rods (issue 14): the twisted-ring presets validate, record to both
+//! Closed rods: the twisted-ring presets validate, record to both
 //! formats with the closing segment drawn and read back; bad ring keys get
 //! one line and exit code 2; the linking number Lk = Tw + Wr of a ring that
 //! buckles stays put while twist and writhe trade.

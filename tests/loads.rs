@@ -1,4 +1,4 @@
-//! The rod's nodal torque against the energy it comes from (method.md §2):
+//! The rod's nodal torque against the energy it comes from (docs/method.md §2):
 //! rotating triad k by a small angle θ about a fixed axis e changes the
 //! elastic energy by −(m_k · e) θ to leading order. The discrete torque of
 //! IBAMR's scheme (midpoint triads, ½ ΔX × F) is not the exact derivative of

@@ -103,7 +103,7 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
     }
 }
 
-/// A closed twisted ring (issue 14). Run from the one test of this file:
+/// A closed twisted ring. Run from the one test of this file:
 /// with two tests, the harness's own allocations on finishing the first
 /// (its report) can fall inside the second's counting window.
 fn a_step_of_the_closed_twisted_ring_does_not_allocate() {

@@ -1,6 +1,6 @@
-//! What the throughput work (issue 13) may and may not change: leaving the
-//! advection term out of a creeping flow keeps the end state, and the O(M²)
-//! topology is evaluated at the geometry cadence only.
+//! What the fast paths may and may not change: leaving the advection term
+//! out of a creeping flow keeps the end state, and the O(M²) topology is
+//! evaluated at the geometry cadence only.
 
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::Recorder;

@@ -1,4 +1,4 @@
-//! Least-squares helix fit of a centerline (method.md §7, paper eq. 23).
+//! Least-squares helix fit of a centerline (docs/method.md §7, paper eq. 23).
 
 use glam::{DMat3, DVec3};
 

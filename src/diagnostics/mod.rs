@@ -1,4 +1,4 @@
-//! Derived quantities of a rod state (method.md §7); pure functions.
+//! Derived quantities of a rod state (docs/method.md §7); pure functions.
 
 pub mod helix;
 pub mod ring;
@@ -15,7 +15,7 @@ pub use shape::{
 use std::f64::consts::PI;
 
 /// Twist `Tw = (1/2π) Σ Ω3 ds` over the segments (the closing one
-/// included for a closed rod), in turns (method.md §7).
+/// included for a closed rod), in turns (docs/method.md §7).
 pub fn twist(loads: &RodLoads, spacing: f64) -> f64 {
     loads.strains.iter().map(|o| o.z).sum::<f64>() * spacing / (2.0 * PI)
 }
@@ -50,7 +50,7 @@ pub fn writhe(positions: &[DVec3]) -> f64 {
 /// included, each pair of segments that share no point counted exactly as
 /// its signed solid angle. With [`twist`] it gives the linking number
 /// `Lk = Tw + Wr` (Călugăreanu-White), an invariant of a closed rod that
-/// does not pass through itself (issue 14).
+/// does not pass through itself.
 pub fn writhe_closed(positions: &[DVec3]) -> f64 {
     let m = positions.len();
     if m < 4 {

@@ -1,4 +1,4 @@
-//! Shape of a closed rod about its mean plane (issue 14): the radius and the
+//! Shape of a closed rod about its mean plane: the radius and the
 //! excursions that tell a circular twisted ring from one that has buckled
 //! (Michell's instability).
 

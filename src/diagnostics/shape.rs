@@ -1,4 +1,4 @@
-//! Self-contact sites and the shape class of a rod state (method.md §7).
+//! Self-contact sites and the shape class of a rod state (docs/method.md §7).
 
 use super::helix::{fit_helix, HelixFit};
 use glam::DVec3;

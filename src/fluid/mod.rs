@@ -1,5 +1,5 @@
 //! Periodic incompressible Navier-Stokes, solved exactly in Fourier space
-//! (method.md §4 step 3).
+//! (docs/method.md §4 step 3).
 
 pub mod fft3;
 
@@ -8,7 +8,7 @@ use fft3::{RealFft3, C64};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
-/// Fluid constants (method.md §6).
+/// Fluid constants (docs/method.md §6).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FluidParams {
     /// Density `ρ`, g/cm³.
@@ -102,7 +102,7 @@ impl FluidSolver {
         &mut self.u
     }
 
-    /// Kinetic energy `½ ρ Σ |u|² h³` (method.md §7).
+    /// Kinetic energy `½ ρ Σ |u|² h³` (docs/method.md §7).
     pub fn kinetic_energy(&self) -> f64 {
         0.5 * self.params.density * self.u.sum_squares() * self.grid.cell_volume()
     }
@@ -144,7 +144,7 @@ impl FluidSolver {
         &mut self.rhs
     }
 
-    /// Solves `(ρ/dt - μ L_h) û = P r̂` and stores `u^{n+1}` (method.md §4
+    /// Solves `(ρ/dt - μ L_h) û = P r̂` and stores `u^{n+1}` (docs/method.md §4
     /// step 3). Consumes the right-hand side built by [`FluidSolver::begin`].
     pub fn finish_step(&mut self, dt: f64) {
         self.transform_rhs();
@@ -162,7 +162,7 @@ impl FluidSolver {
 
     /// The pointwise Fourier solve: `û = P r̂ / (ρ/dt - μ L̂_h)`, normalized
     /// by `1/N³` for the inverse transform. Where `|ĝ| = 0` no projection is
-    /// applied (method.md §4 step 3).
+    /// applied (docs/method.md §4 step 3).
     pub fn solve_spectral(&mut self, dt: f64) {
         let n = self.grid.n;
         let solve = PlaneSolver::new(
@@ -429,7 +429,7 @@ impl<'a> PlaneSolver<'a> {
 }
 
 /// `out = a u - b S_h(u)` with `S_h` the skew-symmetric centred advection
-/// `S_h(u)_c = ½ Σ_d [u_d D0_d u_c + D0_d (u_d u_c)]` (method.md §4 step 3).
+/// `S_h(u)_c = ½ Σ_d [u_d D0_d u_c + D0_d (u_d u_c)]` (docs/method.md §4 step 3).
 /// One pass over the grid, row by row (z rows), parallel over x planes; the
 /// interior of each row is a straight zip over shifted slices so that it
 /// vectorizes, the two wrapped end cells are done alone.

@@ -1,4 +1,4 @@
-//! Peskin's four-point kernel scaled by the rod radius `c` (method.md §3, paper eq. 18).
+//! Peskin's four-point kernel scaled by the rod radius `c` (docs/method.md §3, paper eq. 18).
 
 /// Peskin's four-point function `φ(r)`, support `|r| < 2` (paper eq. 18).
 #[inline]

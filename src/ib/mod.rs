@@ -1,5 +1,5 @@
 //! Fluid-rod coupling: spreading of force and torque, interpolation of
-//! velocity and angular velocity (method.md §3-4, paper eqs. 13-15).
+//! velocity and angular velocity (docs/method.md §3-4, paper eqs. 13-15).
 //!
 //! Both directions use the same per-point [`Stencils`] (kernel values and
 //! their centred differences) and the same minimum-image wrap, so they are
@@ -49,7 +49,7 @@ impl Stencils {
         self.start.len()
     }
 
-    /// Evaluates the kernel around each position (method.md §3).
+    /// Evaluates the kernel around each position (docs/method.md §3).
     pub fn update(&mut self, grid: &Grid, kernel: &Kernel, positions: &[DVec3]) {
         debug_assert_eq!(positions.len(), self.start.len());
         let w = self.width;
@@ -83,7 +83,7 @@ impl Stencils {
     }
 
     /// Adds `Σ_k g_k δ_c(x - X_k) + ½ Σ_k ∇δ_c(x - X_k) × m_k` to `field`
-    /// (method.md §4 step 2; paper eq. 13 with the nodal loads of §2).
+    /// (docs/method.md §4 step 2; paper eq. 13 with the nodal loads of §2).
     /// Either slice may be empty to spread force or torque alone.
     pub fn spread(&self, grid: &Grid, force: &[DVec3], torque: &[DVec3], field: &mut VectorField) {
         let n = grid.n;
@@ -144,7 +144,7 @@ impl Stencils {
     }
 
     /// Interpolates `U_k = Σ_j u(x_j) δ_c(x_j - X_k) h³` and
-    /// `W_k = Σ_j (½ D0 × u)(x_j) δ_c(x_j - X_k) h³` (method.md §4 step 4,
+    /// `W_k = Σ_j (½ D0 × u)(x_j) δ_c(x_j - X_k) h³` (docs/method.md §4 step 4,
     /// paper eqs. 14-15), writing into `velocity` and `spin` (either may be
     /// empty). Points are independent, so they are shared among the
     /// threads; each sum runs in the same order, so the bits do not depend

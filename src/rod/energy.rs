@@ -1,4 +1,4 @@
-//! Discrete elastic energy of the rod (method.md §2, paper eq. 17).
+//! Discrete elastic energy of the rod (docs/method.md §2, paper eq. 17).
 
 use super::{RodLoads, RodMaterial};
 use glam::DVec3;

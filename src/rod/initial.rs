@@ -1,5 +1,5 @@
-//! Initial states: the perturbed straight rod (method.md §5, paper eqs. 1-4)
-//! and the twisted ring of Lim, Ferent, Wang & Peskin (2008) (issue 14).
+//! Initial states: the perturbed straight rod (docs/method.md §5, paper eqs. 1-4)
+//! and the twisted ring of Lim, Ferent, Wang & Peskin (2008).
 
 use super::{Rod, RodMaterial};
 use glam::{DMat3, DVec3};

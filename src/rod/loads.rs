@@ -1,5 +1,5 @@
 //! Internal force and moment of the rod and the nodal loads it applies to
-//! the fluid (method.md §2, paper eqs. 7-12).
+//! the fluid (docs/method.md §2, paper eqs. 7-12).
 
 use super::{Rod, RodMaterial};
 use glam::{DMat3, DQuat, DVec3};
@@ -46,7 +46,7 @@ impl RodLoads {
         }
     }
 
-    /// Evaluates strains, `F`, `N` and the nodal loads of `rod` (method.md §2,
+    /// Evaluates strains, `F`, `N` and the nodal loads of `rod` (docs/method.md §2,
     /// paper eqs. 9-12). An open rod has free ends, `F = N = 0` beyond its
     /// end points; a closed rod's segment `M - 1` joins point `M - 1` to
     /// point `0`, so every point has two segments and
@@ -120,7 +120,7 @@ impl RodLoads {
 }
 
 /// `sqrt(A) D_k` with `A = D_{k+1} D_kᵀ` and `sqrt` the principal square root
-/// (half the rotation angle about the same axis), method.md §2 step 1.
+/// (half the rotation angle about the same axis), docs/method.md §2 step 1.
 pub fn midpoint_triad(d0: &DMat3, d1: &DMat3) -> DMat3 {
     let a = *d1 * d0.transpose();
     let mut q = DQuat::from_mat3(&a);

@@ -1,4 +1,4 @@
-//! Elastic constants and intrinsic strains of the rod (method.md §2, §6).
+//! Elastic constants and intrinsic strains of the rod (docs/method.md §2, §6).
 
 use glam::DVec3;
 

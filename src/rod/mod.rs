@@ -1,4 +1,4 @@
-//! The Lagrangian rod: centerline points and orthonormal triads (method.md §1-2, §5).
+//! The Lagrangian rod: centerline points and orthonormal triads (docs/method.md §1-2, §5).
 
 pub mod energy;
 pub mod initial;
@@ -14,9 +14,9 @@ pub use material::RodMaterial;
 /// Centerline `X_k` and triads `[D1 D2 D3]_k` (as matrix columns) of an open
 /// or a closed rod.
 ///
-/// An open rod has `M - 1` segments and free ends (method.md §2 step 4); a
+/// An open rod has `M - 1` segments and free ends (docs/method.md §2 step 4); a
 /// closed rod has `M` segments, the last one joining point `M - 1` to point
-/// `0`, and no ends (issue 14).
+/// `0`, and no ends.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rod {
     /// Rest spacing `ds`, cm: `L / (M - 1)` for an open rod, `L / M` for a
@@ -62,7 +62,7 @@ impl Rod {
     }
 
     /// Moves each point by `dt U_k` and rotates each triad by the angle
-    /// `|W_k| dt` about `W_k` (method.md §4 step 5, paper eqs. 14, 16).
+    /// `|W_k| dt` about `W_k` (docs/method.md §4 step 5, paper eqs. 14, 16).
     pub fn advance(&mut self, velocity: &[DVec3], spin: &[DVec3], dt: f64) {
         for (x, u) in self.positions.iter_mut().zip(velocity) {
             *x += *u * dt;
@@ -87,7 +87,7 @@ impl Rod {
         self.positions.iter().all(|x| x.is_finite()) && self.triads.iter().all(|d| d.is_finite())
     }
 
-    /// `max |DᵀD - I|` over the points (method.md §7).
+    /// `max |DᵀD - I|` over the points (docs/method.md §7).
     pub fn orthonormality_error(&self) -> f64 {
         self.triads
             .iter()

@@ -1,4 +1,4 @@
-//! A seed with every wavelength (method.md §5): a deterministic random
+//! A seed with every wavelength (docs/method.md §5): a deterministic random
 //! perturbation of every point and every triad, on top of the uniform tilt ε.
 //!
 //! The generator is SplitMix64 (Steele, Lea & Flood 2014), written here so

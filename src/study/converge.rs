@@ -1,4 +1,4 @@
-//! The paper's grid-convergence test (§III, method.md §3): each refinement
+//! The paper's grid-convergence test (§III, docs/method.md §3): each refinement
 //! doubles N, doubles the rod points and halves the time step, with the kernel
 //! width c fixed in cm. Velocity fields at time T are compared between
 //! successive grids by restricting the finer grid to the coarser grid's points
@@ -349,7 +349,7 @@ pub fn converge(
             .iter()
             .map(|&n| {
                 // The paper's test doubles the points (n_r = 120, 240,
-                // 480; results.md R12), so the spacing L/(M-1) shrinks by
+                // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
                 // 119/239 (0.498), not exactly one half.
                 let ratio = n as f64 / n0;
                 (n, (m0 * ratio).round() as usize, dt0 / ratio)

@@ -2,7 +2,7 @@
 //!
 //! Rule: a probe *buckles* when the final state of its run (at the scene's
 //! end time) has at least one self-contact site (shape loop, plectoneme or
-//! loop+plectoneme, method.md §7); it *relaxes* when it ends straight, ring or
+//! loop+plectoneme, docs/method.md §7); it *relaxes* when it ends straight, ring or
 //! helix. Assuming one transition in `[lo, hi]`, bisection keeps `lo` relaxed
 //! and `hi` buckled until `hi - lo <= tol`; τc is reported as the midpoint
 //! with bounds `[lo, hi]`.

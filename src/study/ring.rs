@@ -1,4 +1,4 @@
-//! Studies of the closed twisted ring (issue 14): one run with its ring
+//! Studies of the closed twisted ring: one run with its ring
 //! shape and linking-number trace, and the critical twist of Michell's
 //! instability by bisection over the turns of twist `p`.
 //!

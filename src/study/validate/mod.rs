@@ -1,4 +1,4 @@
-//! Reproduction of the paper's claims R1–R13 (`results.md`): one function
+//! Reproduction of the paper's claims R1–R13 (`docs/claims.md`): one function
 //! per row, one set of settings for every row of a mode, a verdict per row
 //! and the command that reproduces it. Only post-processing lives here.
 //!
@@ -12,7 +12,7 @@
 //! - `full`: Table I: 64³, c = h = 0.15625 cm, 120 points, the midpoint
 //!   scheme at Table I's dt = 0.02 s; runs
 //!   end at 20 s (μ < 1) or 60 s (μ ≥ 1); bisections to 0.05π (R8, R10, R13:
-//!   0.125π). Every row, with the criteria of `results.md`.
+//!   0.125π). Every row, with the criteria of `docs/claims.md`.
 //!
 //! Both modes seed Table I's amplitude 1e-4 twice: as the uniform tilt ε and
 //! as `rod.noise` on every point and triad (a seed with every wavelength).
@@ -249,7 +249,7 @@ pub fn rows_of(mode: Mode) -> Vec<&'static str> {
     }
 }
 
-/// The settings of the closed-ring rows C1–C3 (issue 14): IBAMR ex4's
+/// The settings of the closed-ring rows C1–C3: IBAMR ex4's
 /// ring (r0 = 2.5 cm, ε = 1e-3 in the twist angle, a = 0.3, a3 = 0.2,
 /// b = 54, μ = 0.01) at 64³ with c = h, 200 points, midpoint, dt = 0.02 s (full),
 /// or at 32³ with c = h = 0.3125 cm and 100 points (quick).

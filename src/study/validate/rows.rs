@@ -551,7 +551,7 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
     let mut jumps = true;
     let mut bounded_only = false;
     for k in [0.0, 0.5, 1.5, 2.5] {
-        // Fig. 5 and results.md R8 span τ = π … 4.75π; below π a κ = 2.5 rod
+        // Fig. 5 and docs/claims.md R8 span τ = π … 4.75π; below π a κ = 2.5 rod
         // coils more than twice round a 2.5 cm circle and touches itself.
         let (r, cmd) = bisect(st, k, 0.01, 1.0, 5.0, st.tol_coarse, &[])?;
         // The energy jump across the bracket.
