@@ -3,7 +3,7 @@
 //! Fluids 22, 2010; Lim, Ferent, Wang & Peskin, SIAM J. Sci. Comput. 31, 2008).
 //!
 //! Layers, in one direction: the physics ([`grid`], [`fluid`], [`ib`],
-//! [`rod`], [`model`]); the [`simulation`] (clock, stop criteria, guard,
+//! [`rod`], [`stokes`], [`model`]); the [`simulation`] (clock, stop criteria, guard,
 //! recorders); the front ends (scene files, studies, CLI).
 #![warn(missing_docs)]
 
@@ -22,6 +22,7 @@ pub mod rod;
 pub mod scene;
 pub mod simulation;
 pub mod step_limit;
+pub mod stokes;
 pub mod stream;
 pub mod study;
 #[cfg(test)]
