@@ -13,6 +13,7 @@
 //! ```text
 //! b"IBRODCKP"  u32 format version  u64 header length  header (JSON, UTF-8)
 //! payload: f64 × (3 N³ + 3 M + 9 M + 3 M + 3 M)  (u; X; D columns; U; W)
+//!          (N = 0, no u, for the creeping-flow engine)
 //! u32 CRC-32 of every byte before it
 //! ```
 //!
@@ -63,7 +64,8 @@ pub struct CheckpointHeader {
     pub steps: u64,
     /// Simulated time as IEEE-754 bits (exact).
     pub time_bits: u64,
-    /// Grid cells per side.
+    /// Grid cells per side of the stored fluid velocity; 0 for the
+    /// creeping-flow engine, which has none (no fluid arrays in the payload).
     pub grid: usize,
     /// Rod points.
     pub points: usize,

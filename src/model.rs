@@ -1,13 +1,19 @@
 //! The physics state and one time step in IBAMR's order (docs/method.md §4).
 //!
 //! `Model::step` knows nothing of files, schedules or terminals; the
-//! [`crate::simulation`] layer decides when anything is recorded.
+//! [`crate::simulation`] layer decides when anything is recorded. The model
+//! holds one of two engines, which turn the rod's loads into its points'
+//! velocities and angular velocities ([`FluidModel`]): the immersed
+//! boundary method on the periodic grid, or regularized Stokeslets and
+//! rotlets in unbounded Stokes flow (docs/stokes.md). The rod and the
+//! schemes are the same for both.
 
 use crate::fluid::{Explicit, FluidParams, FluidSolver};
 use crate::grid::Grid;
 use crate::ib::{Kernel, Stencils};
 use crate::rod::energy::elastic_energy;
 use crate::rod::{initial, ElasticEnergy, Rod, RodLoads, RodMaterial};
+use crate::stokes::{StokesParams, StokesSolver};
 use glam::{DMat3, DVec3};
 use std::time::{Duration, Instant};
 
@@ -36,12 +42,15 @@ pub enum Stage {
     RodUpdate,
     /// Strains, forces and moments of the rod.
     RodLoads,
+    /// The creeping-flow engine's pairwise sums of regularized Stokeslets
+    /// and rotlets.
+    PairSums,
 }
 
 impl Stage {
     /// Every stage, in the order of the bench table (the step itself runs
     /// them in the order of [`Model::step`]).
-    pub const ALL: [Stage; 8] = [
+    pub const ALL: [Stage; 9] = [
         Stage::RodLoads,
         Stage::Spread,
         Stage::Advection,
@@ -50,7 +59,18 @@ impl Stage {
         Stage::InverseTransforms,
         Stage::Interpolate,
         Stage::RodUpdate,
+        Stage::PairSums,
     ];
+
+    /// True when a step of the engine of `model` has this stage.
+    pub fn runs_in(&self, model: &FluidModel) -> bool {
+        let stokes = matches!(model, FluidModel::Stokes { .. });
+        match self {
+            Stage::RodLoads | Stage::RodUpdate => true,
+            Stage::PairSums => stokes,
+            _ => !stokes,
+        }
+    }
 
     /// Short name for tables.
     pub fn name(&self) -> &'static str {
@@ -63,6 +83,7 @@ impl Stage {
             Stage::Interpolate => "interpolation",
             Stage::RodUpdate => "rod update",
             Stage::RodLoads => "rod loads",
+            Stage::PairSums => "pair sums",
         }
     }
 }
@@ -71,7 +92,7 @@ impl Stage {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
     /// Per stage, in [`Stage::ALL`] order.
-    pub total: [Duration; 8],
+    pub total: [Duration; 9],
 }
 
 impl StageTimes {
@@ -197,6 +218,51 @@ impl Scheme {
     }
 }
 
+/// The fluid the rod moves in (`fluid.model`), and so the engine that turns
+/// its loads into velocities.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum FluidModel {
+    /// Periodic Navier-Stokes on the grid, coupled to the rod by the
+    /// generalized immersed boundary method (docs/method.md §3-4): the
+    /// paper's method.
+    #[default]
+    NavierStokes,
+    /// Unbounded Stokes flow: the velocities are sums of regularized
+    /// Stokeslets and rotlets over the rod's points (docs/stokes.md); no
+    /// grid, no box, no density.
+    Stokes {
+        /// Regularization length `ε` of the blob, cm.
+        blob: f64,
+    },
+}
+
+impl FluidModel {
+    /// The scene-file names of the models (`fluid.model`).
+    pub const NAMES: [&'static str; 2] = ["navier-stokes", "stokes"];
+
+    /// The scene-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FluidModel::NavierStokes => "navier-stokes",
+            FluidModel::Stokes { .. } => "stokes",
+        }
+    }
+
+    /// The blob `ε` of the creeping-flow engine, cm (`None` for Navier-Stokes).
+    pub fn blob(&self) -> Option<f64> {
+        match self {
+            FluidModel::NavierStokes => None,
+            FluidModel::Stokes { blob } => Some(*blob),
+        }
+    }
+
+    /// True when the fluid lives on the grid (its velocity, and so its
+    /// kinetic energy, exists).
+    pub fn has_grid(&self) -> bool {
+        matches!(self, FluidModel::NavierStokes)
+    }
+}
+
 /// Everything needed to build a [`Model`]; plain data, checked by the scene layer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModelConfig {
@@ -212,6 +278,8 @@ pub struct ModelConfig {
     pub geometry: RodGeometry,
     /// Time-stepping scheme.
     pub scheme: Scheme,
+    /// The fluid model and its engine.
+    pub fluid_model: FluidModel,
 }
 
 /// `fluid.advection = "auto"` leaves the advection term out when
@@ -224,6 +292,16 @@ pub struct ModelConfig {
 pub const CREEPING_REYNOLDS: f64 = 0.1;
 
 impl ModelConfig {
+    /// Cells per side of the fluid grid the model allocates: 0 for the
+    /// creeping-flow engine, which has none.
+    pub fn fluid_cells(&self) -> usize {
+        if self.fluid_model.has_grid() {
+            self.grid.n
+        } else {
+            0
+        }
+    }
+
     /// An a priori Reynolds number `Re = ρ U L / μ` of the rod's motion,
     /// with the elastic-viscous speed `U = a k² / (μ L)`: the force scale
     /// `a k²` of the stiffest modulus `a = max(a1, a2, a3)` at the
@@ -257,6 +335,7 @@ impl Default for ModelConfig {
             material: RodMaterial::default(),
             geometry: RodGeometry::default(),
             scheme: Scheme::Euler,
+            fluid_model: FluidModel::NavierStokes,
         }
     }
 }
@@ -277,7 +356,8 @@ pub struct ModelState {
     pub velocity: Vec<DVec3>,
     /// Triad angular velocities `W_k` of the last step.
     pub spin: Vec<DVec3>,
-    /// Fluid velocity components on the grid.
+    /// Fluid velocity components on the grid (empty for the creeping-flow
+    /// engine, which has no grid).
     pub fluid: [Vec<f64>; 3],
 }
 
@@ -293,15 +373,28 @@ impl ModelState {
     }
 }
 
+/// The engine that turns the rod's loads into its points' velocities and
+/// angular velocities.
+enum Engine {
+    /// Spread, fluid solve, interpolate (docs/method.md §4).
+    Immersed {
+        /// The grid fluid.
+        fluid: FluidSolver,
+        /// Kernel weights of the rod points.
+        stencils: Stencils,
+    },
+    /// Pairwise regularized Stokeslets and rotlets (docs/stokes.md).
+    Stokes(StokesSolver),
+}
+
 /// Fluid, rod and the coupling buffers; advanced by [`Model::step`].
 pub struct Model {
     config: ModelConfig,
     kernel: Kernel,
-    fluid: FluidSolver,
+    engine: Engine,
     rod: Rod,
     /// Loads and segment strains of the current rod state.
     loads: RodLoads,
-    stencils: Stencils,
     /// `X^n, D^n` kept through the midpoint scheme's half step.
     rod_start: Rod,
     velocity: Vec<DVec3>,
@@ -353,23 +446,38 @@ impl Model {
         Self::with_rod(config, rod)
     }
 
-    /// A model with a given rod state and the fluid at rest.
+    /// A model with a given rod state and the fluid at rest. With the
+    /// creeping-flow engine no grid, fluid solver or stencil is allocated.
     pub fn with_rod(config: ModelConfig, rod: Rod) -> Self {
         let g = config.grid;
         let kernel = Kernel::new(config.kernel_cells, g.h);
         let m = rod.n_points();
         let mut loads = RodLoads::for_rod(&rod);
         loads.compute(&rod, &config.material);
-        let mut fluid = FluidSolver::new(g, config.fluid);
-        if config.scheme == Scheme::Midpoint {
-            fluid.enable_midpoint();
-        }
+        let engine = match config.fluid_model {
+            FluidModel::NavierStokes => {
+                let mut fluid = FluidSolver::new(g, config.fluid);
+                if config.scheme == Scheme::Midpoint {
+                    fluid.enable_midpoint();
+                }
+                Engine::Immersed {
+                    fluid,
+                    stencils: Stencils::new(&kernel, m),
+                }
+            }
+            FluidModel::Stokes { blob } => Engine::Stokes(StokesSolver::new(
+                StokesParams {
+                    viscosity: config.fluid.viscosity,
+                    blob,
+                },
+                m,
+            )),
+        };
         Model {
             kernel,
-            fluid,
+            engine,
             rod_start: rod.clone(),
             loads,
-            stencils: Stencils::new(&kernel, m),
             velocity: vec![DVec3::ZERO; m],
             spin: vec![DVec3::ZERO; m],
             rod,
@@ -391,97 +499,120 @@ impl Model {
     }
 
     /// Scheme `euler` (docs/method.md §4):
-    /// loads at `X^n` → spread `S g + ½ D0 × S m` → fluid solve for `u^{n+1}`
-    /// → interpolate `U`, `W` at `X^n` → move points, rotate triads.
+    /// loads at `X^n` → (immersed boundary) spread `S g + ½ D0 × S m` →
+    /// fluid solve for `u^{n+1}` → interpolate `U`, `W` at `X^n`, or
+    /// (creeping flow) `U`, `W` summed over the kernels at `X^n` → move
+    /// points, rotate triads.
     fn step_euler(&mut self, dt: f64) {
-        let g = self.config.grid;
-        let mut clock = StageClock::start(self.timings.is_some());
-        // 1. Loads g_k, m_k at X^n are held in self.loads (kept current).
-        // 2. Eulerian force, added to the fluid's right-hand side; 3. fluid.
-        self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        clock.lap(&mut self.timings, Stage::Spread);
-        self.spread_and_solve(dt, Explicit::Euler, &mut clock);
-        // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
-        self.interpolate_velocity();
-        clock.lap(&mut self.timings, Stage::Interpolate);
+        let Model {
+            config,
+            kernel,
+            engine,
+            rod,
+            loads,
+            velocity,
+            spin,
+            timings,
+            ..
+        } = self;
+        let g = config.grid;
+        let mut clock = StageClock::start(timings.is_some());
+        // 1. Loads g_k, m_k at X^n are held in loads (kept current).
+        match engine {
+            Engine::Immersed { fluid, stencils } => {
+                // 2. Eulerian force, added to the fluid's right-hand side; 3. fluid.
+                stencils.update(&g, kernel, &rod.positions);
+                clock.lap(timings, Stage::Spread);
+                let which = Explicit::Euler;
+                spread_and_solve(fluid, stencils, loads, dt, which, &mut clock, timings);
+                // 4. U = J u^{n+1}, W = J(½ D0 × u^{n+1}) at X^n.
+                stencils.interpolate(&g, fluid.velocity(), velocity, spin);
+                clock.lap(timings, Stage::Interpolate);
+            }
+            Engine::Stokes(stokes) => {
+                stokes.velocities(&rod.positions, &loads.force, &loads.torque, velocity, spin);
+                clock.lap(timings, Stage::PairSums);
+            }
+        }
         // 5. X^{n+1}, D^{n+1}; loads of the new state for the next step.
-        self.rod.advance(&self.velocity, &self.spin, dt);
-        clock.lap(&mut self.timings, Stage::RodUpdate);
-        self.loads.compute(&self.rod, &self.config.material);
-        clock.lap(&mut self.timings, Stage::RodLoads);
+        rod.advance(velocity, spin, dt);
+        clock.lap(timings, Stage::RodUpdate);
+        loads.compute(rod, &config.material);
+        clock.lap(timings, Stage::RodLoads);
     }
 
     /// Scheme `midpoint` (Peskin 2002 §7 with the triad rotation of Lim et
     /// al. 2008):
-    /// 1. `U^n, W^n` from `u^n` at `X^n`; `X^{n+1/2} = X^n + dt/2 U^n`,
-    ///    `D^{n+1/2}` = `D^n` rotated by `dt/2 W^n`; loads at the half step.
-    /// 2. `u^{n+1/2}`: backward Euler over `dt/2` with `S_h(u^n)` and the
-    ///    loads spread at `X^{n+1/2}`.
-    /// 3. `u^{n+1}`: Crank-Nicolson over `dt` with `S_h(u^{n+1/2})` and the
-    ///    same force.
-    /// 4. `X^{n+1} = X^n + dt U^{n+1/2}`, `D^{n+1}` = `D^n` rotated by
-    ///    `dt W^{n+1/2}`, with `U, W` from `u^{n+1/2}` at `X^{n+1/2}`.
+    /// 1. `U^n, W^n` at `X^n` (immersed boundary: interpolated from `u^n`;
+    ///    creeping flow: summed from the loads at `X^n`);
+    ///    `X^{n+1/2} = X^n + dt/2 U^n`, `D^{n+1/2}` = `D^n` rotated by
+    ///    `dt/2 W^n`; loads at the half step.
+    /// 2. Immersed boundary: `u^{n+1/2}` by backward Euler over `dt/2`
+    ///    with `S_h(u^n)` and the loads spread at `X^{n+1/2}`, and `U, W`
+    ///    interpolated from it at `X^{n+1/2}`; then `u^{n+1}` by
+    ///    Crank-Nicolson over `dt` with `S_h(u^{n+1/2})` and the same
+    ///    force. Creeping flow: `U, W` summed from the loads at
+    ///    `X^{n+1/2}`.
+    /// 3. `X^{n+1} = X^n + dt U^{n+1/2}`, `D^{n+1}` = `D^n` rotated by
+    ///    `dt W^{n+1/2}`.
     fn step_midpoint(&mut self, dt: f64) {
-        let g = self.config.grid;
-        let mut clock = StageClock::start(self.timings.is_some());
+        let Model {
+            config,
+            kernel,
+            engine,
+            rod,
+            loads,
+            rod_start,
+            velocity,
+            spin,
+            timings,
+            ..
+        } = self;
+        let g = config.grid;
+        let mut clock = StageClock::start(timings.is_some());
         // 1. Preliminary rod half step.
-        self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        self.interpolate_velocity();
-        clock.lap(&mut self.timings, Stage::Interpolate);
-        self.rod_start.copy_state_from(&self.rod);
-        self.rod.advance(&self.velocity, &self.spin, 0.5 * dt);
-        clock.lap(&mut self.timings, Stage::RodUpdate);
-        self.loads.compute(&self.rod, &self.config.material);
-        clock.lap(&mut self.timings, Stage::RodLoads);
-        // 2. u^{n+1/2}; 3. u^{n+1}: the same force, spread at X^{n+1/2}.
-        self.stencils.update(&g, &self.kernel, &self.rod.positions);
-        clock.lap(&mut self.timings, Stage::Spread);
-        self.spread_and_solve(dt, Explicit::Predictor, &mut clock);
-        // U, W from u^{n+1/2} at X^{n+1/2}, before the corrector replaces it.
-        self.interpolate_velocity();
-        clock.lap(&mut self.timings, Stage::Interpolate);
-        // u^{n+1} = 2 v - u^n fused into the inverse transforms.
-        self.spread_and_solve(dt, Explicit::Corrector, &mut clock);
-        // 4. The full rod step from X^n, D^n.
-        self.rod.copy_state_from(&self.rod_start);
-        self.rod.advance(&self.velocity, &self.spin, dt);
-        clock.lap(&mut self.timings, Stage::RodUpdate);
-        self.loads.compute(&self.rod, &self.config.material);
-        clock.lap(&mut self.timings, Stage::RodLoads);
-    }
-
-    /// `U = J u`, `W = J(½ D0 × u)` with the current stencils and velocity.
-    fn interpolate_velocity(&mut self) {
-        self.stencils.interpolate(
-            &self.config.grid,
-            self.fluid.velocity(),
-            &mut self.velocity,
-            &mut self.spin,
-        );
-    }
-
-    /// Builds the fluid's right-hand side, the explicit terms of `which`
-    /// plus the loads spread with the current stencils, and solves
-    /// `(ρ/dt' - μ L_h) u = P rhs` with `dt' = which.solve_dt(dt)`
-    /// (docs/method.md §4 steps 2-3); after the corrector, `u^{n+1} = 2 v - u^n`
-    /// is done in the inverse transforms. The right-hand side is built and
-    /// spread plane by plane inside the first pass of the forward
-    /// transforms, and the Fourier solve runs inside their last pass, so
-    /// all of it is counted as forward transforms.
-    fn spread_and_solve(&mut self, dt: f64, which: Explicit, clock: &mut StageClock) {
-        let g = self.config.grid;
-        let (stencils, loads) = (&self.stencils, &self.loads);
-        self.fluid
-            .transform_explicit_and_solve(dt, which, |i, plane| {
-                stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
-            });
-        clock.lap(&mut self.timings, Stage::ForwardTransforms);
-        if which == Explicit::Corrector {
-            self.fluid.transform_velocity_and_finish_midpoint();
-        } else {
-            self.fluid.transform_velocity();
+        match engine {
+            Engine::Immersed { fluid, stencils } => {
+                stencils.update(&g, kernel, &rod.positions);
+                stencils.interpolate(&g, fluid.velocity(), velocity, spin);
+                clock.lap(timings, Stage::Interpolate);
+            }
+            Engine::Stokes(stokes) => {
+                stokes.velocities(&rod.positions, &loads.force, &loads.torque, velocity, spin);
+                clock.lap(timings, Stage::PairSums);
+            }
         }
-        clock.lap(&mut self.timings, Stage::InverseTransforms);
+        rod_start.copy_state_from(rod);
+        rod.advance(velocity, spin, 0.5 * dt);
+        clock.lap(timings, Stage::RodUpdate);
+        loads.compute(rod, &config.material);
+        clock.lap(timings, Stage::RodLoads);
+        // 2. U^{n+1/2}, W^{n+1/2}.
+        match engine {
+            Engine::Immersed { fluid, stencils } => {
+                // u^{n+1/2}; u^{n+1}: the same force, spread at X^{n+1/2}.
+                stencils.update(&g, kernel, &rod.positions);
+                clock.lap(timings, Stage::Spread);
+                let which = Explicit::Predictor;
+                spread_and_solve(fluid, stencils, loads, dt, which, &mut clock, timings);
+                // U, W from u^{n+1/2} at X^{n+1/2}, before the corrector replaces it.
+                stencils.interpolate(&g, fluid.velocity(), velocity, spin);
+                clock.lap(timings, Stage::Interpolate);
+                // u^{n+1} = 2 v - u^n fused into the inverse transforms.
+                let which = Explicit::Corrector;
+                spread_and_solve(fluid, stencils, loads, dt, which, &mut clock, timings);
+            }
+            Engine::Stokes(stokes) => {
+                stokes.velocities(&rod.positions, &loads.force, &loads.torque, velocity, spin);
+                clock.lap(timings, Stage::PairSums);
+            }
+        }
+        // 3. The full rod step from X^n, D^n.
+        rod.copy_state_from(rod_start);
+        rod.advance(velocity, spin, dt);
+        clock.lap(timings, Stage::RodUpdate);
+        loads.compute(rod, &config.material);
+        clock.lap(timings, Stage::RodLoads);
     }
 
     /// A copy of the state a resumed run needs ([`ModelState`]).
@@ -493,7 +624,10 @@ impl Model {
             triads: self.rod.triads.clone(),
             velocity: self.velocity.clone(),
             spin: self.spin.clone(),
-            fluid: self.fluid.velocity().comps.clone(),
+            fluid: match &self.engine {
+                Engine::Immersed { fluid, .. } => fluid.velocity().comps.clone(),
+                Engine::Stokes(_) => Default::default(),
+            },
         }
     }
 
@@ -503,7 +637,10 @@ impl Model {
     /// when the sizes do not match this model.
     pub fn restore(&mut self, s: &ModelState) -> bool {
         let m = self.rod.n_points();
-        let n3 = self.config.grid.cell_count();
+        let n3 = match self.engine {
+            Engine::Immersed { .. } => self.config.grid.cell_count(),
+            Engine::Stokes(_) => 0,
+        };
         if s.positions.len() != m
             || s.triads.len() != m
             || s.velocity.len() != m
@@ -518,8 +655,10 @@ impl Model {
         self.rod.triads.copy_from_slice(&s.triads);
         self.velocity.copy_from_slice(&s.velocity);
         self.spin.copy_from_slice(&s.spin);
-        for (dst, src) in self.fluid.velocity_mut().comps.iter_mut().zip(&s.fluid) {
-            dst.copy_from_slice(src);
+        if let Engine::Immersed { fluid, .. } = &mut self.engine {
+            for (dst, src) in fluid.velocity_mut().comps.iter_mut().zip(&s.fluid) {
+                dst.copy_from_slice(src);
+            }
         }
         self.loads.compute(&self.rod, &self.config.material);
         true
@@ -555,14 +694,21 @@ impl Model {
         &self.loads
     }
 
-    /// The fluid solver.
-    pub fn fluid(&self) -> &FluidSolver {
-        &self.fluid
+    /// The fluid solver of the immersed boundary engine (`None` with the
+    /// creeping-flow engine, which has no grid).
+    pub fn fluid(&self) -> Option<&FluidSolver> {
+        match &self.engine {
+            Engine::Immersed { fluid, .. } => Some(fluid),
+            Engine::Stokes(_) => None,
+        }
     }
 
     /// Mutable fluid solver (initial velocity fields, benchmarks).
-    pub fn fluid_mut(&mut self) -> &mut FluidSolver {
-        &mut self.fluid
+    pub fn fluid_mut(&mut self) -> Option<&mut FluidSolver> {
+        match &mut self.engine {
+            Engine::Immersed { fluid, .. } => Some(fluid),
+            Engine::Stokes(_) => None,
+        }
     }
 
     /// Rod point velocities `U_k` interpolated in the last step.
@@ -590,13 +736,44 @@ impl Model {
         elastic_energy(&self.loads, &self.config.material, self.rod.spacing)
     }
 
-    /// Fluid kinetic energy `½ ρ Σ |u|² h³`.
-    pub fn kinetic_energy(&self) -> f64 {
-        self.fluid.kinetic_energy()
+    /// Fluid kinetic energy `½ ρ Σ |u|² h³`; `None` in Stokes flow, which
+    /// has no fluid inertia (and no grid).
+    pub fn kinetic_energy(&self) -> Option<f64> {
+        self.fluid().map(FluidSolver::kinetic_energy)
     }
 
     /// True when rod and fluid hold only finite numbers.
     pub fn is_finite(&self) -> bool {
-        self.rod.is_finite() && self.fluid.velocity().is_finite()
+        self.rod.is_finite() && self.fluid().is_none_or(|f| f.velocity().is_finite())
     }
+}
+
+/// Builds the fluid's right-hand side, the explicit terms of `which` plus
+/// the loads spread with the current stencils, and solves
+/// `(ρ/dt' - μ L_h) u = P rhs` with `dt' = which.solve_dt(dt)`
+/// (docs/method.md §4 steps 2-3); after the corrector, `u^{n+1} = 2 v - u^n`
+/// is done in the inverse transforms. The right-hand side is built and
+/// spread plane by plane inside the first pass of the forward transforms,
+/// and the Fourier solve runs inside their last pass, so all of it is
+/// counted as forward transforms.
+fn spread_and_solve(
+    fluid: &mut FluidSolver,
+    stencils: &Stencils,
+    loads: &RodLoads,
+    dt: f64,
+    which: Explicit,
+    clock: &mut StageClock,
+    timings: &mut Option<StageTimes>,
+) {
+    let g = *fluid.grid();
+    fluid.transform_explicit_and_solve(dt, which, |i, plane| {
+        stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
+    });
+    clock.lap(timings, Stage::ForwardTransforms);
+    if which == Explicit::Corrector {
+        fluid.transform_velocity_and_finish_midpoint();
+    } else {
+        fluid.transform_velocity();
+    }
+    clock.lap(timings, Stage::InverseTransforms);
 }

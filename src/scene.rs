@@ -8,7 +8,7 @@
 use crate::error::SceneError;
 use crate::fluid::FluidParams;
 use crate::grid::Grid;
-use crate::model::{ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
+use crate::model::{FluidModel, ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
 use crate::record::Streams;
 use crate::rod::RodMaterial;
 use crate::simulation::TimeStep;
@@ -104,6 +104,13 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cells",
         default: "64",
         doc: "cells N per side (even)",
+    },
+    KeySpec {
+        key: "fluid.model",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"navier-stokes\"",
+        doc: "the fluid and its engine: \"navier-stokes\" (periodic box on the grid, immersed boundary coupling: the paper's method) or \"stokes\" (unbounded creeping flow by regularized Stokeslets and rotlets over the rod's points; no grid, no box, no density: docs/stokes.md)",
     },
     KeySpec {
         key: "rod.length",
@@ -216,6 +223,13 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "0.15625",
         doc: "kernel width c, an integer multiple of h (\"2h\" accepted)",
+    },
+    KeySpec {
+        key: "stokes.blob",
+        kind: Kind::NumberOrAuto,
+        unit: "cm",
+        default: "\"auto\"",
+        doc: "regularization length ε of the creeping-flow engine's blob (fluid.model = \"stokes\"); \"auto\": the kernel width c times the calibrated ratio (docs/stokes.md), so the rod is the same rod in both engines",
     },
     KeySpec {
         key: "time.step",
@@ -950,6 +964,36 @@ impl Scene {
                 "must be \"on\", \"off\" or \"auto\"".into(),
             ));
         }
+        let fluid_model = match self.text("fluid.model").as_str() {
+            "navier-stokes" => FluidModel::NavierStokes,
+            "stokes" => FluidModel::Stokes {
+                blob: match &self.values["stokes.blob"] {
+                    toml::Value::String(s) if s == "auto" => {
+                        crate::stokes::BLOB_PER_KERNEL_WIDTH * width
+                    }
+                    v => match value_number(v) {
+                        Some(e) if e > 0.0 && e.is_finite() => e,
+                        _ => {
+                            return Err(invalid(
+                                "stokes.blob",
+                                describe(v),
+                                "must be a positive length in cm or \"auto\"".into(),
+                            ))
+                        }
+                    },
+                },
+            },
+            other => {
+                return Err(invalid(
+                    "fluid.model",
+                    format!("\"{other}\""),
+                    format!(
+                        "must be {}",
+                        FluidModel::NAMES.map(|n| format!("\"{n}\"")).join(" or ")
+                    ),
+                ))
+            }
+        };
         let material = RodMaterial {
             bending_modulus: self.pair("rod.bending_modulus"),
             twist_modulus,
@@ -981,6 +1025,7 @@ impl Scene {
                     ring_seed,
                 },
                 scheme,
+                fluid_model,
             },
             time_step,
             end_time,

@@ -9,7 +9,7 @@ use crate::error::{RecordError, SimError};
 use crate::model::{Model, ModelConfig, Scheme};
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::rod::Rod;
-use crate::step_limit::{advective_time_step, stable_time_step, AUTO_SAFETY};
+use crate::step_limit::{advective_length, advective_time_step, stable_time_step, AUTO_SAFETY};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -258,7 +258,7 @@ impl Simulation {
                 scene_toml: info.scene_toml.clone(),
                 steps: state.steps,
                 time_bits: state.time.to_bits(),
-                grid: self.model.config().grid.n,
+                grid: self.model.config().fluid_cells(),
                 points: state.positions.len(),
                 time_step: self.time_step,
                 progress: RunProgress {
@@ -306,7 +306,8 @@ impl Simulation {
             TimeStep::Auto { safety } => {
                 let cfg = self.model.config();
                 let speed = self.peak_point_speed();
-                safety * stable_time_step(cfg).min(advective_time_step(cfg.grid.h, speed))
+                let length = advective_length(cfg);
+                safety * stable_time_step(cfg).min(advective_time_step(length, speed))
             }
         }
     }
@@ -354,7 +355,7 @@ impl Simulation {
 
     /// Sends the current state to every recorder; `energies` are the
     /// current state's (computed once per step by the caller: the kinetic
-    /// energy is a pass over the whole grid).
+    /// energy is a pass over the whole grid, where there is one).
     fn emit(
         &self,
         recorders: &mut [&mut dyn Recorder],

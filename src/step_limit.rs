@@ -29,8 +29,18 @@
 //! limit hardly grows with the viscosity: the corrector is Crank-Nicolson in
 //! the viscous term, which damps the stiff viscous modes only weakly
 //! (amplification → −1), so at μ ≥ 100 its limit is 0.06–0.16× euler's.
+//!
+//! The creeping-flow engine (docs/stokes.md) has no inertia: each mode
+//! relaxes at the rate `λ K` with `λ` the mobility of the mode, and an
+//! explicit step is stable while `λ K dt ≤ 2` (for `euler` and for the
+//! two-stage `midpoint` alike: both amplification factors leave the unit
+//! disc at `λ K dt = 2`). The fastest mode that moves fluid has the
+//! wavelength of the blob, `q = π / ε` (or `π / ds` if the points are
+//! coarser), with `λ = 1 / (C_s μ)`, so `dt = 2 C_s μ / (b q² + a q⁴)`.
+//! [`STOKES_DRAG_CONSTANT`] is fitted to the map of `ibrod stability
+//! --fluid-models stokes` (docs/stokes.md, "Time step").
 
-use crate::model::{ModelConfig, Scheme};
+use crate::model::{FluidModel, ModelConfig, Scheme};
 
 /// Mass constant `C_m` of the estimate for `euler` (see the module docs).
 pub const MASS_CONSTANT: f64 = 0.35;
@@ -52,11 +62,13 @@ pub fn constants(scheme: Scheme) -> (f64, f64) {
 /// Safety factor applied by `time.step = "auto"` to [`stable_time_step`].
 pub const AUTO_SAFETY: f64 = 0.5;
 
-/// Estimated largest stable time step for `config`, s.
-pub fn stable_time_step(config: &ModelConfig) -> f64 {
-    let c = config.kernel_cells as f64 * config.grid.h;
-    let ds = config.geometry.spacing();
-    let q = (std::f64::consts::PI / (2.0 * c)).min(std::f64::consts::PI / ds);
+/// Drag constant `C_s` of the creeping-flow engine's estimate, both
+/// schemes (see the module docs).
+pub const STOKES_DRAG_CONSTANT: f64 = 100.0;
+
+/// Stiffness `b q² + a q⁴` per unit length of the rod mode of wavenumber
+/// `q`, with the largest force modulus `b` and moment modulus `a`.
+fn stiffness(config: &ModelConfig, q: f64) -> f64 {
     let mat = &config.material;
     let b = mat.shear_modulus[0]
         .max(mat.shear_modulus[1])
@@ -64,11 +76,31 @@ pub fn stable_time_step(config: &ModelConfig) -> f64 {
     let a = mat.bending_modulus[0]
         .max(mat.bending_modulus[1])
         .max(mat.twist_modulus);
-    let stiffness = b * q * q + a * q.powi(4);
+    b * q * q + a * q.powi(4)
+}
+
+/// Estimated largest stable time step for `config`, s.
+pub fn stable_time_step(config: &ModelConfig) -> f64 {
+    use std::f64::consts::PI;
+    let ds = config.geometry.spacing();
+    if let FluidModel::Stokes { blob } = config.fluid_model {
+        let q = (PI / blob).min(PI / ds);
+        return 2.0 * STOKES_DRAG_CONSTANT * config.fluid.viscosity / stiffness(config, q);
+    }
+    let c = config.kernel_cells as f64 * config.grid.h;
+    let q = (PI / (2.0 * c)).min(PI / ds);
+    let stiffness = stiffness(config, q);
     let (mass_constant, drag_constant) = constants(config.scheme);
     let mass = mass_constant * config.fluid.density * c * c;
     let drag = drag_constant * config.fluid.viscosity;
     (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness
+}
+
+/// The length a point may move in one automatic step: the mesh width `h`,
+/// or the blob `ε` of the creeping-flow engine (whose kernels change over
+/// `ε`), cm.
+pub fn advective_length(config: &ModelConfig) -> f64 {
+    config.fluid_model.blob().unwrap_or(config.grid.h)
 }
 
 /// Advective limit `h / max|u|` (infinite for fluid at rest), s.

@@ -128,6 +128,9 @@ pub struct Field {
     pub group: Group,
     /// Only a closed rod has it (the linking number).
     pub closed_only: bool,
+    /// Only a fluid on the grid has it (the kinetic energy; Stokes flow has
+    /// none, and its getter gives `None`).
+    pub grid_only: bool,
     /// A count, written as a JSON integer.
     pub integer: bool,
     /// Series colour in the Rerun viewer, if it has its own.
@@ -157,6 +160,7 @@ macro_rules! field {
             unit: $unit,
             group: Group::$group,
             closed_only: false,
+            grid_only: false,
             integer: false,
             color: None,
             get: $get,
@@ -229,6 +233,7 @@ pub const FIELDS: [Field; 17] = [
     },
     Field {
         color: Some([214, 39, 40]),
+        grid_only: true,
         ..field!(
             EnergyKinetic,
             "kinetic",
@@ -236,7 +241,7 @@ pub const FIELDS: [Field; 17] = [
             Energy,
             ENERGY,
             Energies,
-            |s| Some(s.energies.kinetic)
+            |s| s.energies.kinetic
         )
     },
     Field {
@@ -358,14 +363,15 @@ pub fn fields_of(group: Group) -> impl Iterator<Item = &'static Field> {
 }
 
 /// Energies as JSON: each energy field of [`FIELDS`] by name (the run
-/// summary's and a sweep record's `energy`).
+/// summary's and a sweep record's `energy`); a field the state does not
+/// have (the kinetic energy of Stokes flow) is left out.
 pub fn energies_json(e: Energies) -> serde_json::Value {
     let sample = Sample {
         energies: e,
         ..Default::default()
     };
     fields_of(Group::Energies)
-        .map(|f| (f.name.to_string(), serde_json::json!((f.get)(&sample))))
+        .filter_map(|f| Some((f.name.to_string(), serde_json::json!((f.get)(&sample)?))))
         .collect::<serde_json::Map<_, _>>()
         .into()
 }
@@ -454,7 +460,8 @@ impl ScalarRow {
         self.values[q as usize] = v;
     }
 
-    /// The energies, if recorded (each elastic part and the kinetic energy).
+    /// The energies, if recorded (each elastic part, and the kinetic energy
+    /// where the fluid has one).
     pub fn energies(&self) -> Option<Energies> {
         use Quantity::*;
         Some(Energies {
@@ -464,7 +471,7 @@ impl ScalarRow {
                 shear: self.get(EnergyShear)?,
                 stretch: self.get(EnergyStretch)?,
             },
-            kinetic: self.get(EnergyKinetic)?,
+            kinetic: self.get(EnergyKinetic),
         })
     }
 

@@ -13,7 +13,7 @@ use ibrod::error::{RecordError, SceneError};
 use ibrod::scene::{Scene, ValidScene};
 use std::process::ExitCode;
 
-use perf::{BenchArgs, StabilityArgs};
+use perf::{BenchArgs, CalibrateArgs, StabilityArgs};
 use run::{RunArgs, ScenesArgs};
 use studies::{ConvergeArgs, CriticalArgs, SweepArgs, ValidateArgs};
 use view::{InspectArgs, PlotArgs, PlotSweepArgs, RenderArgs};
@@ -115,6 +115,13 @@ ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature
         after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --steps 20\n  ibrod bench --set fluid.advection=off"
     )]
     Bench(BenchArgs),
+    /// The drag of a straight rod in both engines (the immersed boundary rod
+    /// in periodic boxes, extrapolated to no box) and the blob ε that makes
+    /// the creeping-flow rod the same rod.
+    #[command(
+        after_help = "Examples:\n  ibrod calibrate\n  ibrod calibrate --boxes 10,20 --kernel-cells 2 --json"
+    )]
+    Calibrate(CalibrateArgs),
 }
 
 /// An error that is the user's input: exit code 2.
@@ -233,6 +240,7 @@ pub fn main() -> ExitCode {
         Command::Scenes(a) => run::scenes(a),
         Command::Bench(a) => perf::bench(a),
         Command::Stability(a) => perf::stability(a),
+        Command::Calibrate(a) => perf::calibrate(a),
         Command::PlotSweep(a) => view::plot_sweep(a),
         Command::Sweep(a) => studies::sweep(a),
         Command::CriticalTwist(a) => studies::critical(a),

@@ -21,6 +21,10 @@ pub struct StabilityArgs {
     /// Time-stepping schemes (comma-separated): one map each.
     #[arg(long, value_delimiter = ',', default_value = "euler,midpoint")]
     schemes: Vec<String>,
+    /// Fluid models (comma-separated, `navier-stokes` or `stokes`): one map
+    /// each; with `stokes` the kernel width sets the default blob.
+    #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
+    fluid_models: Vec<String>,
     /// Steps per probe run.
     #[arg(long, default_value_t = 300)]
     steps: u64,
@@ -34,6 +38,32 @@ pub struct StabilityArgs {
     /// today's estimate (after refitting its constants).
     #[arg(long, value_name = "JSONL")]
     rescore: Option<std::path::PathBuf>,
+}
+
+#[derive(Args)]
+pub struct CalibrateArgs {
+    /// Viscosity μ, g/(cm s).
+    #[arg(long, default_value_t = 100.0)]
+    viscosity: f64,
+    /// Sides of the periodic boxes, cm, at the same mesh width (the
+    /// largest, 256³, takes a few minutes and about 1.5 GB).
+    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30,40")]
+    boxes: Vec<f64>,
+    /// Mesh width h, cm.
+    #[arg(long, default_value_t = 0.15625)]
+    mesh_width: f64,
+    /// Kernel width c = K h.
+    #[arg(long, default_value_t = 1)]
+    kernel_cells: usize,
+    /// Rod points.
+    #[arg(long, default_value_t = 120)]
+    points: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -116,8 +146,24 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let schemes = parse_schemes(&args.schemes)?;
+    let mut engines = Vec::new();
+    for name in &args.fluid_models {
+        engines.push(match name.as_str() {
+            "navier-stokes" => false,
+            "stokes" => true,
+            _ => {
+                return Err(BadInput(format!(
+                    "--fluid-models {name}: must be navier-stokes or stokes (comma-separated)"
+                ))
+                .into())
+            }
+        });
+    }
     let mut cases = Vec::new();
-    for &scheme in &schemes {
+    for (&stokes, &scheme) in engines
+        .iter()
+        .flat_map(|e| schemes.iter().map(move |s| (e, s)))
+    {
         for &grid in &args.grids {
             for &kernel_cells in &args.widths {
                 for &modulus in &args.moduli {
@@ -128,6 +174,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
                             grid,
                             kernel_cells,
                             scheme,
+                            stokes,
                         };
                         case_scene(&case, 0.01)?;
                         cases.push(case);
@@ -183,6 +230,50 @@ fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, r
             rows.len()
         );
     }
+}
+
+pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
+    threads(args.threads)?;
+    let o = ibrod::study::calibrate::CalibrateOptions {
+        viscosity: args.viscosity,
+        mesh_width: args.mesh_width,
+        kernel_cells: args.kernel_cells,
+        points: args.points,
+        boxes: args.boxes,
+        ..Default::default()
+    };
+    if !(o.viscosity > 0.0 && o.viscosity.is_finite()) {
+        return Err(BadInput(format!("--viscosity {}: must be positive", o.viscosity)).into());
+    }
+    if !(o.mesh_width > 0.0) || o.kernel_cells == 0 || o.points < 3 {
+        return Err(BadInput(
+            "--mesh-width must be positive, --kernel-cells at least 1, --points at least 3".into(),
+        )
+        .into());
+    }
+    for &side in &o.boxes {
+        let cells = side / o.mesh_width;
+        let fits = side > o.length + 4.0 * o.kernel_cells as f64 * o.mesh_width;
+        if !fits || (cells - cells.round()).abs() > 1e-9 || cells.round() as usize % 2 != 0 {
+            return Err(BadInput(format!(
+                "--boxes {side}: each box must be an even number of mesh widths ({} cm) and hold the {} cm rod with its kernel",
+                o.mesh_width, o.length
+            ))
+            .into());
+        }
+    }
+    let json = args.json;
+    let c = ibrod::study::calibrate::calibrate(&o, &mut |b| {
+        if !json {
+            eprintln!("box {} cm ({}³) measured", b.side, b.grid);
+        }
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        print!("{}", c.text());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {

@@ -150,6 +150,11 @@ pub struct ConvergeArgs {
     /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
     #[arg(long, value_delimiter = ',', value_name = "DT,DT")]
     steps: Vec<f64>,
+    /// Refine only the blob ε (cm) of the creeping-flow engine on the
+    /// scene's points and step, e.g. 0.4,0.2,0.1 (sets fluid.model=stokes;
+    /// replaces --grids).
+    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS")]
+    blobs: Vec<f64>,
     /// Time-stepping schemes, one whole study each (default: the scene's time.scheme).
     #[arg(long, value_delimiter = ',', value_name = "S,S")]
     schemes: Vec<String>,
@@ -400,6 +405,7 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         sets: args.set,
         grids: args.grids,
         steps: args.steps,
+        blobs: args.blobs,
         time: args.time,
         schemes: args.schemes,
         kernel_cells: args.kernel_cells,
@@ -408,8 +414,16 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     let results = ibrod::study::converge::converge_schemes(&opts, &mut |g| {
         if !json {
             eprintln!(
-                "{}: grid {}³, {} points, dt {:.3e}: {} steps in {:.1} s",
-                g.scheme, g.grid, g.points, g.dt, g.steps, g.wall_seconds
+                "{}: {}, {} points, dt {:.3e}: {} steps in {:.1} s",
+                g.scheme,
+                match g.blob {
+                    Some(e) => format!("creeping flow, ε = {e:.3e} cm"),
+                    None => format!("grid {}³", g.grid),
+                },
+                g.points,
+                g.dt,
+                g.steps,
+                g.wall_seconds
             )
         }
     })

@@ -126,6 +126,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                     grid_n: get("grid_n").parse().ok(),
                     box_side: get("box_side").parse().ok(),
                     scheme: m.metadata.get("scheme").cloned(),
+                    fluid_model: m.metadata.get("fluid_model").cloned(),
                 };
             }
             Record::Metadata(m) if m.name == "run_end" => {

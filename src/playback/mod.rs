@@ -33,6 +33,8 @@ pub struct RunMeta {
     pub box_side: Option<f64>,
     /// Time scheme (`euler`, `midpoint`).
     pub scheme: Option<String>,
+    /// Fluid model (`navier-stokes`, `stokes`).
+    pub fluid_model: Option<String>,
 }
 
 /// What drawing a recorded rod needs of its run, cm.

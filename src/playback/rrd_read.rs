@@ -169,6 +169,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
                 grid_n: scalar("grid_n").map(|n| n as usize),
                 box_side: scalar("box_side"),
                 scheme: text(c("scheme")),
+                fluid_model: text(c("fluid_model")),
             };
         } else if e == LOG {
             if let Some(t) = text(c_log) {

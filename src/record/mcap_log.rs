@@ -77,10 +77,10 @@ const ENERGY_SCHEMA: &str = r#"{
     "shear": { "type": "number" },
     "stretch": { "type": "number" },
     "elastic": { "type": "number" },
-    "kinetic": { "type": "number" },
+    "kinetic": { "type": "number", "description": "fluid kinetic energy; absent in Stokes flow (fluid.model = stokes)" },
     "total": { "type": "number" }
   },
-  "required": ["step", "time", "bend", "twist", "shear", "stretch", "elastic", "kinetic", "total"]
+  "required": ["step", "time", "bend", "twist", "shear", "stretch", "elastic", "total"]
 }"#;
 
 const DIAGNOSTICS_SCHEMA: &str = r#"{
@@ -701,6 +701,7 @@ impl Recorder for McapRecorder {
         );
         meta.insert("spacing".to_string(), format!("{:?}", info.spacing));
         meta.insert("scheme".to_string(), info.scheme.clone());
+        meta.insert("fluid_model".to_string(), info.fluid_model.clone());
         w.write_metadata(&Metadata {
             name: METADATA_SCENE.to_string(),
             metadata: meta,

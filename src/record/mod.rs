@@ -133,6 +133,9 @@ pub struct RunInfo {
     pub spacing: f64,
     /// Time scheme (its scene-file name, `euler` or `midpoint`).
     pub scheme: String,
+    /// Fluid model (its scene-file name, `navier-stokes` or `stokes`): a
+    /// Stokes recording has no grid, so no fluid kinetic energy.
+    pub fluid_model: String,
     /// Number of rod points.
     pub n_points: usize,
     /// True for a closed rod: recorders draw the segment `M - 1 → 0`.
@@ -149,19 +152,28 @@ pub struct RunInfo {
     pub version: String,
 }
 
+impl RunInfo {
+    /// True when the run's fluid lives on a grid (`navier-stokes`), so its
+    /// recording holds the fluid kinetic energy.
+    pub fn fluid_grid(&self) -> bool {
+        self.fluid_model != "stokes"
+    }
+}
+
 /// Energies of one state, g cm²/s².
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {
     /// Elastic parts.
     pub elastic: ElasticEnergy,
-    /// Fluid kinetic energy.
-    pub kinetic: f64,
+    /// Fluid kinetic energy; `None` where the fluid has none to record
+    /// (Stokes flow has no inertia and no grid): absent, not zero.
+    pub kinetic: Option<f64>,
 }
 
 impl Energies {
-    /// Elastic plus kinetic.
+    /// Elastic plus kinetic (the elastic energy alone in Stokes flow).
     pub fn total(&self) -> f64 {
-        self.elastic.total() + self.kinetic
+        self.elastic.total() + self.kinetic.unwrap_or(0.0)
     }
 }
 

@@ -157,10 +157,11 @@ impl RerunRecorder {
             .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
             .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width])
             .with_component::<rerun::components::Scalar>("spacing", [info.spacing])
-            .with_component::<rerun::components::Text>("scheme", [info.scheme.as_str()]);
+            .with_component::<rerun::components::Text>("scheme", [info.scheme.as_str()])
+            .with_component::<rerun::components::Text>("fluid_model", [info.fluid_model.as_str()]);
         rec.log_static(RUN_INFO, &facts).map_err(|e| self.err(e))?;
         for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
-            if f.recorded(&info.streams, info.closed) {
+            if f.recorded(&info.streams, info.closed) && (!f.grid_only || info.fluid_grid()) {
                 let mut style = SeriesLines::new().with_names([f.name]);
                 if let Some(c) = f.color {
                     style = style.with_colors([color(c)]);

@@ -1016,7 +1016,9 @@ pub fn plot_work_precision(results: &[ConvergeResult]) -> Image {
                 .filter_map(|d| {
                     r.runs
                         .iter()
-                        .find(|g| g.grid == d.coarse && g.dt == d.coarse_dt)
+                        .find(|g| {
+                            g.grid == d.coarse && g.dt == d.coarse_dt && g.blob == d.coarse_blob
+                        })
                         .map(|g| (g.wall_seconds.max(1e-3), d.total))
                 })
                 .collect();
@@ -1029,7 +1031,11 @@ pub fn plot_work_precision(results: &[ConvergeResult]) -> Image {
     let axes = Axes {
         title: "work-precision".into(),
         x_label: "wall time of the run (s)".into(),
-        y_label: "L2 velocity difference".into(),
+        y_label: if results.iter().any(|r| r.compares_points) {
+            "L2 difference of the rod points".into()
+        } else {
+            "L2 velocity difference".into()
+        },
         log_x: true,
         log_y: true,
         ..Axes::default()

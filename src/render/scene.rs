@@ -312,7 +312,10 @@ pub fn caption_lines(
                 "shear {:.3e}  stretch {:.3e}",
                 el.shear, el.stretch
             ));
-            out.push(format!("total {:.4e}  kin {:.2e}", e.total(), e.kinetic));
+            out.push(match e.kinetic {
+                Some(k) => format!("total {:.4e}  kin {k:.2e}", e.total()),
+                None => format!("total {:.4e}", e.total()),
+            });
         }
         let mut topo = Vec::new();
         for (q, label) in [(Twist, "Tw"), (Writhe, "Wr"), (Linking, "Lk")] {

@@ -37,7 +37,10 @@ pub struct RadialFactors {
     pub d_dyad: f64,
 }
 
-/// The radial factors at `r² = r2` for the blob `ε² = blob2`.
+/// The radial factors at `r² = r2` for the blob `ε² = blob2`. Products
+/// that are summed are fused (`mul_add`, one rounding): a processor
+/// without fused multiply-add gets the same bits from the library's
+/// correctly rounded `fma`.
 #[inline(always)]
 pub fn radial_factors(r2: f64, blob2: f64) -> RadialFactors {
     let big2 = r2 + blob2;
@@ -46,12 +49,14 @@ pub fn radial_factors(r2: f64, blob2: f64) -> RadialFactors {
     let inv3 = inv * inv2;
     let inv5 = inv3 * inv2;
     let inv7 = inv5 * inv2;
+    // 10ε⁴ - 7ε²r² - 2r⁴ = 4 (2.5 ε⁴ - r² (1.75 ε² + 0.5 r²)).
+    let d_iso = (-r2).mul_add(0.5f64.mul_add(r2, 1.75 * blob2), 2.5 * blob2 * blob2);
     RadialFactors {
         s_iso: (r2 + 2.0 * blob2) * inv3,
         s_dyad: inv3,
         rot: (r2 + 2.5 * blob2) * inv5,
-        d_iso: (2.5 * blob2 * blob2 - r2 * (1.75 * blob2 + 0.5 * r2)) * inv7,
-        d_dyad: (1.5 * r2 + 5.25 * blob2) * inv7,
+        d_iso: d_iso * inv7,
+        d_dyad: 1.5f64.mul_add(r2, 5.25 * blob2) * inv7,
     }
 }
 

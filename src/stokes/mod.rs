@@ -24,34 +24,43 @@ pub struct StokesParams {
     pub blob: f64,
 }
 
+/// The default blob `ε` (`stokes.blob = "auto"`) in units of the kernel
+/// width `c`, so that a rod is the same rod in both engines: the value at
+/// which a straight rod translating sideways has the drag of the immersed
+/// boundary rod (docs/stokes.md, "Calibration").
+pub const BLOB_PER_KERNEL_WIDTH: f64 = 1.73;
+
 /// Sources handled together in the inner loop (the compiler turns the
-/// lanes into vector instructions); the source arrays are padded with
-/// zero loads to a multiple of it.
+/// lanes into vector instructions); the sources are padded with zero
+/// loads to a multiple of it.
 const LANES: usize = 4;
+
+/// `x, y, z, gx, gy, gz, mx, my, mz` of [`LANES`] sources, one array per
+/// component.
+type Block = [[f64; LANES]; 9];
 
 /// Targets per parallel task: a task sums `M` pairs per target, so a few
 /// targets already outweigh the cost of handing a task to a thread.
 const TARGETS_PER_TASK: usize = 8;
 
 /// The pairwise sums of the creeping-flow engine, with its own buffers: the
-/// sources (points, forces, torques) in one array per component, padded to
-/// a multiple of the lane count, so a step allocates nothing.
+/// sources (points, forces, torques) in blocks of [`LANES`], each component
+/// contiguous, padded with zero loads, so a step allocates nothing.
 #[derive(Clone, Debug)]
 pub struct StokesSolver {
     params: StokesParams,
     points: usize,
-    /// `x, y, z, gx, gy, gz, mx, my, mz` of every source, padded.
-    sources: [Vec<f64>; 9],
+    /// The sources, [`LANES`] to a block.
+    sources: Vec<Block>,
 }
 
 impl StokesSolver {
     /// A solver for `points` points.
     pub fn new(params: StokesParams, points: usize) -> Self {
-        let padded = points.div_ceil(LANES) * LANES;
         StokesSolver {
             params,
             points,
-            sources: std::array::from_fn(|_| vec![0.0; padded]),
+            sources: vec![[[0.0; LANES]; 9]; points.div_ceil(LANES)],
         }
     }
 
@@ -81,11 +90,14 @@ impl StokesSolver {
         debug_assert_eq!(positions.len(), self.points);
         debug_assert_eq!(force.len(), self.points);
         debug_assert_eq!(torque.len(), self.points);
-        let [x, y, z, gx, gy, gz, mx, my, mz] = &mut self.sources;
         for (k, ((p, g), m)) in positions.iter().zip(force).zip(torque).enumerate() {
-            (x[k], y[k], z[k]) = (p.x, p.y, p.z);
-            (gx[k], gy[k], gz[k]) = (g.x, g.y, g.z);
-            (mx[k], my[k], mz[k]) = (m.x, m.y, m.z);
+            let (b, l) = (&mut self.sources[k / LANES], k % LANES);
+            for (c, v) in [p.x, p.y, p.z, g.x, g.y, g.z, m.x, m.y, m.z]
+                .into_iter()
+                .enumerate()
+            {
+                b[c][l] = v;
+            }
         }
         let sources = &self.sources;
         let blob2 = self.params.blob * self.params.blob;
@@ -103,34 +115,54 @@ impl StokesSolver {
     }
 }
 
-/// `8πμ U` and `8πμ W` of one target at `t` from every source.
+/// `8πμ U` and `8πμ W` of one target at `t` from every source, with the
+/// widest vector instructions the processor has. The lanes are the same
+/// arithmetic in the same order either way, and every fused multiply-add
+/// is written out (`mul_add`, correctly rounded in hardware and in the
+/// library alike), so the bits do not depend on the instruction set.
 #[inline]
-fn target_sums(t: DVec3, sources: &[Vec<f64>; 9], blob2: f64) -> (DVec3, DVec3) {
-    let [x, y, z, gx, gy, gz, mx, my, mz] = sources;
+fn target_sums(t: DVec3, sources: &[Block], blob2: f64) -> (DVec3, DVec3) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the processor has AVX2 and FMA, checked just above.
+        return unsafe { target_sums_avx(t, sources, blob2) };
+    }
+    target_sums_lanes(t, sources, blob2)
+}
+
+/// [`target_sums_lanes`] compiled for AVX2 with fused multiply-add.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn target_sums_avx(t: DVec3, sources: &[Block], blob2: f64) -> (DVec3, DVec3) {
+    target_sums_lanes(t, sources, blob2)
+}
+
+/// The sums of [`target_sums`], `LANES` sources at a time.
+#[inline(always)]
+fn target_sums_lanes(t: DVec3, sources: &[Block], blob2: f64) -> (DVec3, DVec3) {
     let mut acc = [[0.0f64; LANES]; 6];
-    let chunks = x.len() / LANES;
-    for c in 0..chunks {
-        let lane = |v: &Vec<f64>| -> [f64; LANES] {
-            let mut out = [0.0; LANES];
-            out.copy_from_slice(&v[c * LANES..(c + 1) * LANES]);
-            out
-        };
-        let (x, y, z) = (lane(x), lane(y), lane(z));
-        let (gx, gy, gz) = (lane(gx), lane(gy), lane(gz));
-        let (mx, my, mz) = (lane(mx), lane(my), lane(mz));
+    for [x, y, z, gx, gy, gz, mx, my, mz] in sources {
         for l in 0..LANES {
-            let (rx, ry, rz) = (t.x - x[l], t.y - y[l], t.z - z[l]);
-            let k = radial_factors(rx * rx + ry * ry + rz * rz, blob2);
-            let gr = gx[l] * rx + gy[l] * ry + gz[l] * rz;
-            let mr = mx[l] * rx + my[l] * ry + mz[l] * rz;
-            // u: Stokeslet of g, rotlet of m (m × r).
-            acc[0][l] += k.s_iso * gx[l] + k.s_dyad * gr * rx + k.rot * (my[l] * rz - mz[l] * ry);
-            acc[1][l] += k.s_iso * gy[l] + k.s_dyad * gr * ry + k.rot * (mz[l] * rx - mx[l] * rz);
-            acc[2][l] += k.s_iso * gz[l] + k.s_dyad * gr * rz + k.rot * (mx[l] * ry - my[l] * rx);
-            // w: rotlet of g (g × r), dipole of m.
-            acc[3][l] += k.rot * (gy[l] * rz - gz[l] * ry) + k.d_iso * mx[l] + k.d_dyad * mr * rx;
-            acc[4][l] += k.rot * (gz[l] * rx - gx[l] * rz) + k.d_iso * my[l] + k.d_dyad * mr * ry;
-            acc[5][l] += k.rot * (gx[l] * ry - gy[l] * rx) + k.d_iso * mz[l] + k.d_dyad * mr * rz;
+            let r = [t.x - x[l], t.y - y[l], t.z - z[l]];
+            let (g, m) = ([gx[l], gy[l], gz[l]], [mx[l], my[l], mz[l]]);
+            let r2 = r[0].mul_add(r[0], r[1].mul_add(r[1], r[2] * r[2]));
+            let k = radial_factors(r2, blob2);
+            let gr = g[0].mul_add(r[0], g[1].mul_add(r[1], g[2] * r[2]));
+            let mr = m[0].mul_add(r[0], m[1].mul_add(r[1], m[2] * r[2]));
+            let (sg, dm) = (k.s_dyad * gr, k.d_dyad * mr);
+            for a in 0..3 {
+                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+                // (m × r)_a and (g × r)_a.
+                let mxr = m[b].mul_add(r[c], -(m[c] * r[b]));
+                let gxr = g[b].mul_add(r[c], -(g[c] * r[b]));
+                // u: Stokeslet of g, rotlet of m; w: rotlet of g, dipole of m.
+                let u = &mut acc[a][l];
+                *u = k
+                    .rot
+                    .mul_add(mxr, sg.mul_add(r[a], k.s_iso.mul_add(g[a], *u)));
+                let w = &mut acc[3 + a][l];
+                *w = dm.mul_add(r[a], k.d_iso.mul_add(m[a], k.rot.mul_add(gxr, *w)));
+            }
         }
     }
     let total = |a: &[f64; LANES]| a.iter().sum::<f64>();

@@ -1,4 +1,6 @@
-//! `ibrod bench`: the time of a real step, by stage, against its FFT floor.
+//! `ibrod bench`: the time of a real step, by stage, against its FFT floor,
+//! and beside it the step of the same scene with the creeping-flow engine
+//! (docs/stokes.md).
 
 use crate::model::{Model, Scheme, Stage};
 use crate::record::{open_recorder, Frame, Recorder, Streams};
@@ -67,6 +69,22 @@ pub struct BenchReport {
     pub dt: f64,
     /// Peak resident memory of the process, bytes.
     pub peak_memory: u64,
+    /// The same scene's step with the creeping-flow engine
+    /// (`fluid.model = "stokes"`, the default blob).
+    pub stokes: StokesBench,
+}
+
+/// Medians of the creeping-flow engine's step, in seconds.
+#[derive(Clone, Debug)]
+pub struct StokesBench {
+    /// Blob `ε`, cm.
+    pub blob: f64,
+    /// Median wall time of one step, s.
+    pub step: f64,
+    /// Median per stage the engine runs, s.
+    pub stages: Vec<(&'static str, f64)>,
+    /// Its time step (`safety ×` its stable estimate), s.
+    pub dt: f64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -121,13 +139,66 @@ pub fn bench_scene(opts: &BenchOptions) -> Result<ValidScene, crate::error::Scen
     scene.validate()
 }
 
+/// The benchmark's scene with the fluid model `model` (`fluid.model`):
+/// the same rod, scheme and overrides in both engines.
+pub fn bench_scene_with(
+    opts: &BenchOptions,
+    model: &str,
+) -> Result<ValidScene, crate::error::SceneError> {
+    let mut with = opts.clone();
+    with.sets.push(format!("fluid.model={model}"));
+    bench_scene(&with)
+}
+
 /// Runs the benchmark in a pool of `opts.threads` threads.
 pub fn bench(opts: &BenchOptions) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
-    let scene = bench_scene(opts)?;
+    let scene = bench_scene_with(opts, "navier-stokes")?;
+    let stokes = bench_scene_with(opts, "stokes")?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build()?;
-    pool.install(|| measure(opts, &scene))
+    pool.install(|| {
+        let mut report = measure(opts, &scene)?;
+        report.stokes = measure_stokes(opts, &stokes);
+        Ok(report)
+    })
+}
+
+/// The creeping-flow step of `scene`: `opts.warmup` steps, then the
+/// median of `opts.steps` timed ones.
+fn measure_stokes(opts: &BenchOptions, scene: &ValidScene) -> StokesBench {
+    let dt = crate::step_limit::AUTO_SAFETY * crate::step_limit::stable_time_step(&scene.model);
+    let mut model = Model::new(scene.model);
+    for _ in 0..opts.warmup {
+        model.step(dt);
+    }
+    let runs: Vec<Stage> = Stage::ALL
+        .into_iter()
+        .filter(|s| s.runs_in(&scene.model.fluid_model))
+        .collect();
+    let mut steps = Vec::with_capacity(opts.steps);
+    let mut stages = vec![Vec::with_capacity(opts.steps); runs.len()];
+    for _ in 0..opts.steps {
+        model.set_timing(true);
+        let t0 = Instant::now();
+        model.step(dt);
+        steps.push(t0.elapsed().as_secs_f64());
+        let times = model.timings().copied().unwrap_or_default();
+        for (k, s) in runs.iter().enumerate() {
+            stages[k].push(times.get(*s).as_secs_f64());
+        }
+        model.set_timing(false);
+    }
+    StokesBench {
+        blob: scene.model.fluid_model.blob().unwrap_or(f64::NAN),
+        step: median(steps),
+        stages: runs
+            .iter()
+            .zip(stages)
+            .map(|(s, v)| (s.name(), median(v)))
+            .collect(),
+        dt,
+    }
 }
 
 fn measure(
@@ -155,7 +226,10 @@ fn measure(
     let mut ratios = Vec::with_capacity(opts.steps);
     let mut fwd = Vec::new();
     let mut inv = Vec::new();
-    let mut real = model.fluid().velocity().comps[0].clone();
+    let Some(fluid) = model.fluid() else {
+        return Err("the immersed boundary step needs fluid.model = navier-stokes".into());
+    };
+    let mut real = fluid.velocity().comps[0].clone();
     for _ in 0..opts.steps {
         model.set_timing(true);
         let t0 = Instant::now();
@@ -167,7 +241,10 @@ fn measure(
             stages[k].push(d.as_secs_f64());
         }
         model.set_timing(false);
-        let (fft, rhs, spec) = model.fluid_mut().transforms_mut();
+        let Some(fluid) = model.fluid_mut() else {
+            break;
+        };
+        let (fft, rhs, spec) = fluid.transforms_mut();
         let t0 = Instant::now();
         for c in 0..3 {
             let t = Instant::now();
@@ -194,6 +271,7 @@ fn measure(
         stages: Stage::ALL
             .iter()
             .zip(stages)
+            .filter(|(s, _)| s.runs_in(&scene.model.fluid_model))
             .map(|(s, v)| (s.name(), median(v)))
             .collect(),
         recording,
@@ -202,6 +280,12 @@ fn measure(
         step_over_floor: median(ratios),
         dt,
         peak_memory: peak_memory(),
+        stokes: StokesBench {
+            blob: f64::NAN,
+            step: f64::NAN,
+            stages: Vec::new(),
+            dt: f64::NAN,
+        },
     })
 }
 
@@ -319,6 +403,26 @@ impl BenchReport {
             self.step_over_floor,
             self.peak_memory as f64 / (1024.0 * 1024.0)
         );
+        let st = &self.stokes;
+        out += &format!(
+            "bench: the same scene in creeping flow (fluid.model = stokes, ε = {:.4} cm), {} points, {} thread(s)\n",
+            st.blob, o.points, o.threads
+        );
+        for (name, t) in &st.stages {
+            out += &format!(
+                "  {name:<20} {:>9.3} ms  {:>5.1} %\n",
+                ms(*t),
+                100.0 * t / st.step
+            );
+        }
+        out += &format!(
+            "  {:<20} {:>9.3} ms  ({:.0}× cheaper than the {}³ step; dt = {:.3e} s, its auto step)\n",
+            "step",
+            ms(st.step),
+            self.step / st.step,
+            o.grid,
+            st.dt
+        );
         out
     }
 
@@ -337,6 +441,13 @@ impl BenchReport {
             "sim_seconds_per_wall_second": self.dt / self.step,
             "step_over_floor": self.step_over_floor,
             "peak_memory_bytes": self.peak_memory,
+            "stokes": {
+                "blob": self.stokes.blob,
+                "step_ms": self.stokes.step * 1e3,
+                "stages_ms": self.stokes.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
+                "dt": self.stokes.dt,
+                "ib_step_over_stokes_step": self.step / self.stokes.step,
+            },
         })
     }
 }

@@ -4,12 +4,18 @@
 //! successive grids by restricting the finer grid to the coarser grid's points
 //! (collocated at `x_j = j h`, so every second point), in the discrete L2 norm
 //! `‖e‖ = (Σ_j |e_j|² h³)^½` of the coarser grid.
+//!
+//! The creeping-flow engine (`fluid.model = "stokes"`, docs/stokes.md) has
+//! no grid: its studies refine the time step or the blob `ε` (each level
+//! half the previous, on the scene's points), and compare the rod points
+//! at time T in `‖e‖ = (Σ_k |X_k - X'_k|² ds)^½`.
 
 use crate::error::StudyError;
 use crate::grid::{Grid, VectorField};
 use crate::scene::Scene;
 use crate::simulation::TimeStep;
 use crate::study::{run_info, simulation, RunOptions};
+use glam::DVec3;
 use serde_json::{json, Value};
 
 /// What to compare.
@@ -25,6 +31,10 @@ pub struct ConvergeOptions {
     /// Time steps, s, on the scene's own grid (a temporal study instead of
     /// the grid study; each step half the previous). Empty: the grid study.
     pub steps: Vec<f64>,
+    /// Blobs `ε`, cm, of the creeping-flow engine, each half the previous,
+    /// on the scene's points and step (a study in the regularization
+    /// instead of the grid study). Empty: not a blob study.
+    pub blobs: Vec<f64>,
     /// Comparison time, s (default: the scene's end time).
     pub time: Option<f64>,
     /// Time-stepping schemes to compare, each a whole study (`time.scheme`
@@ -47,6 +57,8 @@ pub struct GridRun {
     pub points: usize,
     /// Time step, s.
     pub dt: f64,
+    /// Blob `ε` of the creeping-flow engine, cm (`None` on the grid).
+    pub blob: Option<f64>,
     /// Steps taken.
     pub steps: u64,
     /// Time reached, s.
@@ -66,7 +78,12 @@ pub struct Difference {
     pub coarse_dt: f64,
     /// Step of the finer level, s.
     pub fine_dt: f64,
-    /// `‖u_N − u_2N‖` per component x, y, z, cm/s · cm^{3/2}.
+    /// Blob of the coarser level, cm (creeping flow).
+    pub coarse_blob: Option<f64>,
+    /// Blob of the finer level, cm (creeping flow).
+    pub fine_blob: Option<f64>,
+    /// `‖u_N − u_2N‖` per component x, y, z, cm/s · cm^{3/2} (creeping
+    /// flow: `‖X − X'‖` of the rod points, cm^{3/2}).
     pub components: [f64; 3],
     /// The norm of the whole vector difference.
     pub total: f64,
@@ -89,6 +106,11 @@ pub struct ConvergeResult {
     pub differences: Vec<Difference>,
     /// True when only the step is refined, on one grid.
     pub temporal: bool,
+    /// True when only the blob is refined (creeping flow).
+    pub blob_study: bool,
+    /// True when the rod points are compared (creeping flow), not the
+    /// fluid velocity on the grid.
+    pub compares_points: bool,
     /// The level whose run failed (the study stops there and reports the
     /// levels before it).
     pub failed: Option<String>,
@@ -111,7 +133,19 @@ impl ConvergeResult {
 
     /// Human-readable report with the work-precision table.
     pub fn text(&self) -> String {
-        let mut s = if self.temporal {
+        let mut s = if self.blob_study {
+            format!(
+                "convergence of scheme {} at t = {} s in the blob ε of the creeping-flow engine: ε halves; rod points compared\n",
+                self.scheme, self.time
+            )
+        } else if self.compares_points {
+            format!(
+                "temporal convergence of scheme {} at t = {} s in creeping flow (ε = {} cm): the step halves; rod points compared\n",
+                self.scheme,
+                self.time,
+                self.runs.first().and_then(|r| r.blob).unwrap_or(f64::NAN)
+            )
+        } else if self.temporal {
             format!(
                 "temporal convergence of scheme {} at t = {} s on one grid ({}³, c = {} cm): the step halves\n",
                 self.scheme,
@@ -130,21 +164,26 @@ impl ConvergeResult {
                 }
             )
         };
-        let level = |grid: usize, dt: f64| {
-            if self.temporal {
+        let level = |grid: usize, dt: f64, blob: Option<f64>| {
+            if self.blob_study {
+                format!("ε {:.3e}", blob.unwrap_or(f64::NAN))
+            } else if self.temporal {
                 format!("dt {dt:.2e}")
             } else {
                 format!("{grid}")
             }
         };
-        s += "levels                   ‖Δu_x‖        ‖Δu_y‖        ‖Δu_z‖        ‖Δu‖\n";
+        let v = if self.compares_points { "X" } else { "u" };
+        s += &format!(
+            "levels                   ‖Δ{v}_x‖        ‖Δ{v}_y‖        ‖Δ{v}_z‖        ‖Δ{v}‖\n"
+        );
         for d in &self.differences {
             s += &format!(
                 "{:<24} {:<12.5e}  {:<12.5e}  {:<12.5e}  {:<12.5e}\n",
                 format!(
                     "{} → {}",
-                    level(d.coarse, d.coarse_dt),
-                    level(d.fine, d.fine_dt)
+                    level(d.coarse, d.coarse_dt, d.coarse_blob),
+                    level(d.fine, d.fine_dt, d.fine_blob)
                 ),
                 d.components[0],
                 d.components[1],
@@ -155,25 +194,32 @@ impl ConvergeResult {
         for (w, (c, t)) in self.differences.windows(2).zip(self.ratios()) {
             s += &format!(
                 "ratio {} / {} / {}  x {:.3}  y {:.3}  z {:.3}  total {:.3}\n",
-                level(w[0].coarse, w[0].coarse_dt),
-                level(w[0].fine, w[0].fine_dt),
-                level(w[1].fine, w[1].fine_dt),
+                level(w[0].coarse, w[0].coarse_dt, w[0].coarse_blob),
+                level(w[0].fine, w[0].fine_dt, w[0].fine_blob),
+                level(w[1].fine, w[1].fine_dt, w[1].fine_blob),
                 c[0],
                 c[1],
                 c[2],
                 t
             );
         }
-        s += "work-precision: N     M     dt          steps   wall s     error ‖u − u_next‖\n";
+        s += &format!(
+            "work-precision: {:<5} M     dt          steps   wall s     error ‖{v} − {v}_next‖\n",
+            if self.compares_points { "ε" } else { "N" }
+        );
         for (i, r) in self.runs.iter().enumerate() {
             let err = self
                 .differences
                 .get(i)
                 .map(|d| format!("{:.5e}", d.total))
                 .unwrap_or_else(|| "(finest)".into());
+            let first = match r.blob {
+                Some(e) => format!("{e:.3e}"),
+                None => r.grid.to_string(),
+            };
             s += &format!(
                 "                {:<5} {:<5} {:<10.3e}  {:<6}  {:<9.2}  {}\n",
-                r.grid, r.points, r.dt, r.steps, r.wall_seconds, err
+                first, r.points, r.dt, r.steps, r.wall_seconds, err
             );
         }
         if let Some(f) = &self.failed {
@@ -192,11 +238,12 @@ impl ConvergeResult {
     /// The result as JSON.
     pub fn json(&self) -> Value {
         json!({
-            "scheme": self.scheme, "temporal": self.temporal, "time": self.time, "kernel_width": self.kernel_width, "kernel_cells": self.kernel_cells,
-            "runs": self.runs.iter().map(|r| json!({"grid": r.grid, "points": r.points, "dt": r.dt,
+            "scheme": self.scheme, "temporal": self.temporal, "blob_study": self.blob_study, "compares_points": self.compares_points,
+            "time": self.time, "kernel_width": self.kernel_width, "kernel_cells": self.kernel_cells,
+            "runs": self.runs.iter().map(|r| json!({"grid": r.grid, "points": r.points, "dt": r.dt, "blob": r.blob,
                 "steps": r.steps, "time": r.time, "wall_seconds": r.wall_seconds})).collect::<Vec<_>>(),
             "differences": self.differences.iter().map(|d| json!({"coarse": d.coarse, "fine": d.fine,
-                "coarse_dt": d.coarse_dt, "fine_dt": d.fine_dt,
+                "coarse_dt": d.coarse_dt, "fine_dt": d.fine_dt, "coarse_blob": d.coarse_blob, "fine_blob": d.fine_blob,
                 "components": d.components, "total": d.total})).collect::<Vec<_>>(),
             "ratios": self.ratios().iter().map(|(c, t)| json!({"components": c, "total": t})).collect::<Vec<_>>(),
             "failed": self.failed,
@@ -227,6 +274,15 @@ pub fn restricted_difference(
             }
         }
         (sum * vol).sqrt()
+    })
+}
+
+/// `‖X − X'‖ = (Σ_k |X_k − X'_k|² ds)^½` per component of two rods of the
+/// same points.
+pub fn points_difference(a: &[DVec3], b: &[DVec3], spacing: f64) -> [f64; 3] {
+    [0, 1, 2].map(|c| {
+        let sum: f64 = a.iter().zip(b).map(|(x, y)| (x[c] - y[c]).powi(2)).sum();
+        (sum * spacing).sqrt()
     })
 }
 
@@ -273,7 +329,27 @@ pub fn converge(
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
     let temporal = !o.steps.is_empty();
-    if temporal {
+    let blob_study = !o.blobs.is_empty();
+    if temporal && blob_study {
+        return Err(StudyError::BadFlag {
+            flag: "--blobs".into(),
+            value: list_text(&o.blobs),
+            allowed: "refine either the step (--steps) or the blob (--blobs), not both".into(),
+        });
+    }
+    if blob_study {
+        let halving = o
+            .blobs
+            .windows(2)
+            .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
+        if o.blobs.len() < 2 || !halving || !o.blobs.iter().all(|e| *e > 0.0 && e.is_finite()) {
+            return Err(StudyError::BadFlag {
+                flag: "--blobs".into(),
+                value: list_text(&o.blobs),
+                allowed: "give at least two positive blobs in cm, each half the previous (e.g. 0.4,0.2,0.1)".into(),
+            });
+        }
+    } else if temporal {
         let list = o
             .steps
             .iter()
@@ -316,7 +392,17 @@ pub fn converge(
     for a in &o.sets {
         base.set(a)?;
     }
+    if blob_study {
+        base.set("fluid.model=stokes")?;
+    }
     let reference = base.validate()?;
+    let stokes = !reference.model.fluid_model.has_grid();
+    if stokes && !temporal && !blob_study {
+        return Err(bad(
+            list_text(&o.grids),
+            "the creeping-flow engine (fluid.model = stokes) has no grid: refine the step (--steps) or the blob (--blobs)",
+        ));
+    }
     let TimeStep::Fixed(dt0) = reference.time_step else {
         return Err(StudyError::BadFlag {
             flag: "time.step".into(),
@@ -338,12 +424,15 @@ pub fn converge(
     let mut runs = Vec::new();
     let mut differences = Vec::new();
     let mut failed = None;
-    let mut previous: Option<(Grid, f64, VectorField)> = None;
-    // (N, M, dt) per level: the paper's test refines all three; the
-    // temporal study keeps the scene's grid and points.
-    let levels: Vec<(usize, usize, f64)> = if temporal {
-        let (n, m) = (n0 as usize, m0 as usize);
-        o.steps.iter().map(|&dt| (n, m, dt)).collect()
+    let mut previous: Option<(Level, Compared)> = None;
+    // (N, M, dt, ε) per level: the paper's test refines the first three;
+    // the temporal study keeps the scene's grid and points, the blob study
+    // its grid, points and step.
+    let (n, m) = (n0 as usize, m0 as usize);
+    let levels: Vec<Level> = if blob_study {
+        o.blobs.iter().map(|&e| (n, m, dt0, Some(e))).collect()
+    } else if temporal {
+        o.steps.iter().map(|&dt| (n, m, dt, None)).collect()
     } else {
         o.grids
             .iter()
@@ -352,15 +441,19 @@ pub fn converge(
                 // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
                 // 119/239 (0.498), not exactly one half.
                 let ratio = n as f64 / n0;
-                (n, (m0 * ratio).round() as usize, dt0 / ratio)
+                (n, (m0 * ratio).round() as usize, dt0 / ratio, None)
             })
             .collect()
     };
-    for (n, m, dt) in levels {
+    for level in levels {
+        let (n, m, dt, blob) = level;
         let mut s = base.clone();
         s.set(&format!("fluid.grid={n}"))?;
         s.set(&format!("rod.points={m}"))?;
         s.set(&format!("time.step={dt:e}"))?;
+        if let Some(e) = blob {
+            s.set(&format!("stokes.blob={e:e}"))?;
+        }
         let width = match o.kernel_cells {
             Some(k) => k as f64 * reference.model.grid.side / n as f64,
             None => c,
@@ -389,6 +482,7 @@ pub fn converge(
             grid: n,
             points: m,
             dt,
+            blob: scene.model.fluid_model.blob(),
             steps: summary.steps,
             time: summary.time,
             wall_seconds: summary.wall_seconds,
@@ -396,20 +490,33 @@ pub fn converge(
         log(&run);
         runs.push(run);
         let grid = scene.model.grid;
-        let u = sim.model.fluid().velocity().clone();
+        let compared = match sim.model.fluid() {
+            Some(fluid) => Compared::Velocity(grid, fluid.velocity().clone()),
+            None => Compared::Points(sim.model.rod().positions.clone()),
+        };
+        let spacing = sim.model.rod().spacing;
         drop(sim);
-        if let Some((cg, cdt, cu)) = &previous {
-            let comps = restricted_difference(cu, cg, &u, &grid);
+        if let Some(((cn, _, cdt, cblob), before)) = &previous {
+            let comps = match (before, &compared) {
+                (Compared::Velocity(cg, cu), Compared::Velocity(g, u)) => {
+                    restricted_difference(cu, cg, u, g)
+                }
+                (Compared::Points(a), Compared::Points(b)) => points_difference(a, b, spacing),
+                _ => [f64::NAN; 3],
+            };
             differences.push(Difference {
-                coarse: cg.n,
+                coarse: *cn,
                 fine: n,
                 coarse_dt: *cdt,
                 fine_dt: dt,
+                coarse_blob: *cblob,
+                fine_blob: scene.model.fluid_model.blob(),
                 components: comps,
                 total: comps.iter().map(|x| x * x).sum::<f64>().sqrt(),
             });
         }
-        previous = Some((grid, dt, u));
+        let level = (n, m, dt, scene.model.fluid_model.blob());
+        previous = Some((level, compared));
     }
     Ok(ConvergeResult {
         scheme: reference.model.scheme.name(),
@@ -424,6 +531,26 @@ pub fn converge(
         runs,
         differences,
         temporal,
+        blob_study,
+        compares_points: stokes,
         failed,
     })
+}
+
+/// Cells per side, points, step (s) and blob (cm, creeping flow) of a level.
+type Level = (usize, usize, f64, Option<f64>);
+
+/// What a level leaves to compare with the next.
+enum Compared {
+    /// The fluid velocity on the level's grid.
+    Velocity(Grid, VectorField),
+    /// The rod points (creeping flow).
+    Points(Vec<DVec3>),
+}
+
+fn list_text<T: std::fmt::Display>(v: &[T]) -> String {
+    v.iter()
+        .map(|d| d.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
 }

@@ -2,6 +2,7 @@
 //! scene with its recorders, and the summaries every run reports.
 
 pub mod bench;
+pub mod calibrate;
 pub mod converge;
 pub mod critical;
 pub mod ring;
@@ -56,10 +57,11 @@ pub fn resumed_scene(
     let mut scene = Scene::from_toml(&c.header.scene_toml, &path.display().to_string())
         .and_then(|s| s.validate())
         .map_err(|e| invalid(format!("its scene no longer validates: {e}")))?;
-    if scene.model.grid.n != c.header.grid || scene.model.geometry.points != c.header.points {
+    let grid = scene.model.fluid_cells();
+    if grid != c.header.grid || scene.model.geometry.points != c.header.points {
         return Err(invalid(format!(
-            "its scene has grid {} and {} points, its state grid {} and {} points",
-            scene.model.grid.n, scene.model.geometry.points, c.header.grid, c.header.points
+            "its scene has grid {grid} and {} points, its state grid {} and {} points",
+            scene.model.geometry.points, c.header.grid, c.header.points
         )));
     }
     scene.time_step = c.header.time_step;
@@ -77,6 +79,7 @@ pub fn run_info(scene: &ValidScene) -> RunInfo {
         kernel_width: m.kernel_cells as f64 * m.grid.h,
         spacing: m.geometry.spacing(),
         scheme: m.scheme.name().to_string(),
+        fluid_model: m.fluid_model.name().to_string(),
         n_points: m.geometry.points,
         closed: m.geometry.closed,
         ribbon_width: scene.ribbon_width,
@@ -102,7 +105,8 @@ pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, S
                 path: "(resume)".into(),
                 reason: format!(
                     "its state does not fit the scene (grid {}, {} points)",
-                    scene.model.grid.n, scene.model.geometry.points
+                    scene.model.fluid_cells(),
+                    scene.model.geometry.points
                 ),
             }
         })?,
@@ -294,13 +298,16 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         out += &format!("resumed      from a checkpoint at step {step} (t = {t:.4} s)\n");
     }
     out += &format!(
-        "energy       bend {:.6e}  twist {:.6e}  shear {:.3e}  stretch {:.3e}  elastic {:.6e}  kinetic {:.3e}\n",
+        "energy       bend {:.6e}  twist {:.6e}  shear {:.3e}  stretch {:.3e}  elastic {:.6e}{}\n",
         e.elastic.bend,
         e.elastic.twist,
         e.elastic.shear,
         e.elastic.stretch,
         e.elastic.total(),
-        e.kinetic
+        match e.kinetic {
+            Some(k) => format!("  kinetic {k:.3e}"),
+            None => String::new(),
+        }
     );
     out += &format!(
         "shape        {}\n",

@@ -21,6 +21,9 @@ pub struct StabilityCase {
     pub kernel_cells: usize,
     /// Time-stepping scheme.
     pub scheme: Scheme,
+    /// The creeping-flow engine (`fluid.model = "stokes"`, its default
+    /// blob from `c`) instead of the immersed boundary.
+    pub stokes: bool,
 }
 
 /// The measured bracket of the stability limit for one case.
@@ -66,6 +69,9 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     s.set(&format!("rod.stretch_modulus={}", case.modulus))?;
     s.set(&format!("time.step={dt}"))?;
     s.set(&format!("time.scheme={}", case.scheme.name()))?;
+    if case.stokes {
+        s.set("fluid.model=stokes")?;
+    }
     s.validate()
 }
 
@@ -136,8 +142,9 @@ impl StabilityRow {
     pub fn text(&self) -> String {
         let c = &self.case;
         format!(
-            "{:>8} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            "{:>8}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
             c.scheme.name(),
+            if c.stokes { " stokes" } else { "" },
             c.modulus,
             c.viscosity,
             c.grid,
@@ -172,6 +179,7 @@ impl StabilityRow {
             grid: usize::try_from(v["grid"].as_u64()?).ok()?,
             kernel_cells: usize::try_from(v["kernel_cells"].as_u64()?).ok()?,
             scheme: Scheme::from_name(v["scheme"].as_str()?)?,
+            stokes: v["fluid_model"].as_str() == Some("stokes"),
         };
         let estimate = stable_time_step(&case_scene(&case, 1.0).ok()?.model);
         Some(StabilityRow {
@@ -189,7 +197,7 @@ impl StabilityRow {
     /// As JSON.
     pub fn json(&self) -> serde_json::Value {
         let c = &self.case;
-        json!({"scheme": c.scheme.name(), "modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
+        json!({"scheme": c.scheme.name(), "fluid_model": if c.stokes { "stokes" } else { "navier-stokes" }, "modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
             "estimate": self.estimate, "stable": self.stable,
             "unstable": if self.unstable.is_finite() { json!(self.unstable) } else { json!(null) },
             "margin": self.margin(), "estimate_ok": self.estimate_ok()})

@@ -756,6 +756,7 @@ fn r12(st: &Settings) -> Result<RowOut, StudyError> {
         sets,
         grids: grids.clone(),
         steps: Vec::new(),
+        blobs: Vec::new(),
         time: Some(0.28),
         schemes: Vec::new(),
         kernel_cells: None,
