@@ -267,6 +267,13 @@ pub const SCHEMA: &[KeySpec] = &[
         doc: "peak rod point speed below which a settling rod counts as at rest (with time.settle)",
     },
     KeySpec {
+        key: "time.settle_after",
+        kind: Kind::Number,
+        unit: "s",
+        default: "1.0",
+        doc: "earliest time the settle criterion is checked (with time.settle): a rod that starts nearly at rest on its way to buckling is not yet at rest",
+    },
+    KeySpec {
         key: "record.every",
         kind: Kind::Integer,
         unit: "steps",
@@ -329,6 +336,14 @@ pub const PRESETS: &[(&str, &str)] = &[
     (
         "convergence",
         include_str!("../assets/scenes/convergence.toml"),
+    ),
+    (
+        "stokes-plectoneme",
+        include_str!("../assets/scenes/stokes-plectoneme.toml"),
+    ),
+    (
+        "stokes-twisted-ring",
+        include_str!("../assets/scenes/stokes-twisted-ring.toml"),
     ),
 ];
 
@@ -896,9 +911,15 @@ impl Scene {
             &|v| v > 0.0 && v.is_finite(),
             "must be a positive speed in cm/s",
         )?;
+        let settle_after = number_where(
+            "time.settle_after",
+            &|v| v >= 0.0 && v.is_finite(),
+            "must be a time in s, 0 or more",
+        )?;
         let settle = (settle_fraction > 0.0).then_some(crate::simulation::Settle {
             energy_change: settle_fraction,
             speed: settle_speed,
+            after: settle_after,
         });
         let scheme = match Scheme::from_name(&self.text("time.scheme")) {
             Some(s) => s,
@@ -1160,7 +1181,9 @@ mod tests {
 
     #[test]
     fn advection_auto_is_on_for_every_preset_and_off_in_creeping_flow() {
-        for (name, _) in PRESETS {
+        // The creeping-flow engine has no advection term to keep or leave out.
+        let grid_presets = PRESETS.iter().filter(|(n, _)| !n.starts_with("stokes-"));
+        for (name, _) in grid_presets {
             let mut s = Scene::load(name).unwrap();
             assert!(
                 s.validate().unwrap().model.fluid.advection,

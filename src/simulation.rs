@@ -88,13 +88,15 @@ pub struct Progress {
 /// When a run counts as at rest and ends before its end time (`time.settle`):
 /// the elastic energy changed by less than `energy_change` of itself since
 /// 0.9 t (the last tenth of the run), and no rod point moves faster than
-/// `speed`. Checked every step once t ≥ 1 s.
+/// `speed`. Checked every step once t ≥ `after`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settle {
     /// Largest relative change of the elastic energy over the last tenth.
     pub energy_change: f64,
     /// Largest rod point speed, cm/s.
     pub speed: f64,
+    /// Earliest time the criterion is checked, s (`time.settle_after`).
+    pub after: f64,
 }
 
 /// The reason [`RunSummary::stopped_early`] gives for a run that settled.
@@ -540,7 +542,7 @@ impl Simulation {
                 let now = self.model.time();
                 let e = energies.elastic.total();
                 history.push((now, e));
-                if now >= 1.0 {
+                if now >= settle.after {
                     let i = history.partition_point(|(t, _)| *t < 0.9 * now);
                     let e_ref = history[i.min(history.len() - 1)].1;
                     if (e - e_ref).abs() <= settle.energy_change * e.abs()

@@ -59,14 +59,14 @@ fn budget_error(scheme: Scheme, dt: f64, t: f64) -> f64 {
     let cfg = config(scheme, DVec3::ZERO);
     let mu = cfg.fluid.viscosity;
     let mut m = Model::new(cfg);
-    let energy = |m: &Model| m.elastic_energy().total() + m.kinetic_energy();
+    let energy = |m: &Model| m.elastic_energy().total() + m.kinetic_energy().expect("grid");
     let e0 = energy(&m);
     let mut dissipated = 0.0;
-    let mut d_prev = dissipation(&cfg.grid, m.fluid().velocity(), mu);
+    let mut d_prev = dissipation(&cfg.grid, m.fluid().expect("grid").velocity(), mu);
     let steps = (t / dt).round() as usize;
     for _ in 0..steps {
         m.step(dt);
-        let d = dissipation(&cfg.grid, m.fluid().velocity(), mu);
+        let d = dissipation(&cfg.grid, m.fluid().expect("grid").velocity(), mu);
         dissipated += 0.5 * (d + d_prev) * dt;
         d_prev = d;
     }

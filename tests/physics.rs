@@ -38,6 +38,7 @@ fn info(config: &ModelConfig) -> RunInfo {
         kernel_width: config.kernel_cells as f64 * config.grid.h,
         spacing: config.geometry.spacing(),
         scheme: config.scheme.name().to_string(),
+        fluid_model: config.fluid_model.name().to_string(),
         n_points: config.geometry.points,
         closed: config.geometry.closed,
         ribbon_width: 0.1,
@@ -142,14 +143,14 @@ fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
     let mut worst_momentum: f64 = 0.0;
     for _ in 0..1000 {
         model.step(0.01);
-        let u = model.fluid().velocity();
+        let u = model.fluid().expect("grid").velocity();
         let scale = u.max_norm().max(1e-300) * config.grid.cell_count() as f64;
         for s in u.sums() {
             worst_momentum = worst_momentum.max(s.abs() / scale);
         }
     }
     assert!(
-        model.fluid().velocity().max_norm() > 1e-6,
+        model.fluid().expect("grid").velocity().max_norm() > 1e-6,
         "the rod must have moved the fluid"
     );
     assert!(
@@ -172,7 +173,10 @@ fn the_same_scene_twice_is_bit_identical() {
     let a = run(config, 0.02, 1.0).2;
     let b = run(config, 0.02, 1.0).2;
     assert_eq!(a.model.rod(), b.model.rod());
-    assert_eq!(a.model.fluid().velocity(), b.model.fluid().velocity());
+    assert_eq!(
+        a.model.fluid().expect("grid").velocity(),
+        b.model.fluid().expect("grid").velocity()
+    );
 }
 
 #[test]

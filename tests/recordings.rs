@@ -46,6 +46,7 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         spacing: cfg.geometry.spacing(),
         scheme: cfg.scheme.name().to_string(),
+        fluid_model: cfg.fluid_model.name().to_string(),
         n_points: cfg.geometry.points,
         closed: cfg.geometry.closed,
         ribbon_width: RIBBON_WIDTH,
@@ -430,7 +431,7 @@ fn a_run_error_is_recorded_and_nan_is_refused() {
             Err(ibrod::error::RecordError::NonFinite { .. })
         ));
         let mut e = Energies::default();
-        e.kinetic = f64::INFINITY;
+        e.kinetic = Some(f64::INFINITY);
         assert!(
             r.record(&frame(&rod, loads, e, false)).is_err(),
             "{name}: infinite energy refused"

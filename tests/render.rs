@@ -405,11 +405,11 @@ fn rows(n: usize) -> Vec<ScalarRow> {
                 shear: 1e-6 * (1.0 + (t * 300.0).sin().abs()),
                 stretch: 3e-6,
             };
-            let kinetic = if i == 0 {
+            let kinetic = Some(if i == 0 {
                 0.0
             } else {
                 1e-4 * (t / 0.01) * (-t / 0.01).exp()
-            };
+            });
             let sample = Sample {
                 energies: Energies { elastic, kinetic },
                 ..Default::default()

@@ -55,7 +55,7 @@ fn summary_bits(s: &RunSummary) -> Vec<u64> {
         s.time.to_bits(),
         e.elastic.bend.to_bits(),
         e.elastic.twist.to_bits(),
-        e.kinetic.to_bits(),
+        e.kinetic.map(f64::to_bits).unwrap_or(0),
         s.peak_speed.to_bits(),
         s.peak_bend.0.to_bits(),
         s.peak_bend.1.to_bits(),

@@ -24,7 +24,7 @@ fn sample(dt: f64) -> Sample {
                 shear: 3.125,
                 stretch: 4.0625,
             },
-            kinetic: 5.5,
+            kinetic: Some(5.5),
         },
         diagnostics: Diagnostics {
             twist: 6.1,
@@ -50,6 +50,7 @@ fn info(grid: Grid, streams: Streams, closed: bool) -> RunInfo {
         kernel_width: grid.h,
         spacing: 0.4,
         scheme: "euler".into(),
+        fluid_model: "navier-stokes".into(),
         n_points: 16,
         closed,
         ribbon_width: 0.1,
