@@ -1,5 +1,5 @@
 //! A step of the loop scene at 64³ with 120 points allocates nothing, in
-//! either scheme
+//! either scheme and in either engine
 //! (solvers own their plans and scratch).
 //!
 //! Only allocations by the threads of the pool under test are counted: the
@@ -64,6 +64,7 @@ static GLOBAL: Counting = Counting;
 fn no_step_allocates() {
     a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme();
     a_step_of_the_closed_twisted_ring_does_not_allocate();
+    a_creeping_flow_step_does_not_allocate_in_either_scheme();
 }
 
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
@@ -137,4 +138,45 @@ fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
         counts.iter().all(|&c| c == 0),
         "allocations per step {counts:?}"
     );
+}
+
+/// The loop scene's rod in creeping flow (`fluid.model = "stokes"`): the
+/// pairwise solver keeps its source blocks. Run from the one test of this
+/// file (see above).
+fn a_creeping_flow_step_does_not_allocate_in_either_scheme() {
+    use ibrod::model::FluidModel;
+    for (scheme, threads) in [
+        (Scheme::Euler, 1),
+        (Scheme::Euler, 2),
+        (Scheme::Midpoint, 1),
+        (Scheme::Midpoint, 2),
+    ] {
+        let config = ModelConfig {
+            material: RodMaterial {
+                intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI),
+                ..RodMaterial::default()
+            },
+            fluid_model: FluidModel::Stokes { blob: 0.27 },
+            scheme,
+            ..ModelConfig::default()
+        };
+        let pool = counted_pool(threads);
+        let counts: Vec<usize> = pool.install(|| {
+            let mut model = Model::new(config);
+            model.step(1e-3);
+            model.step(1e-3);
+            (0..10)
+                .map(|_| {
+                    let before = ALLOCATIONS.load(Ordering::SeqCst);
+                    model.step(1e-3);
+                    ALLOCATIONS.load(Ordering::SeqCst) - before
+                })
+                .collect()
+        });
+        eprintln!("stokes, {scheme:?}, {threads} thread(s): allocations per step {counts:?}");
+        assert!(
+            counts.iter().all(|&c| c == 0),
+            "stokes, {scheme:?}, {threads} thread(s): allocations per step {counts:?}"
+        );
+    }
 }

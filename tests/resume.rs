@@ -128,6 +128,9 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
         &["time.scheme=midpoint"][..],
         // The automatic step reads the point velocities of the last step.
         &["time.step=auto"][..],
+        // The creeping-flow engine has no fluid state to store.
+        &["fluid.model=stokes", "time.scheme=euler", "time.step=auto"][..],
+        &["fluid.model=stokes", "time.scheme=midpoint", "time.step=auto"][..],
     ] {
         let scene = small(sets);
         for threads in [1, 2] {

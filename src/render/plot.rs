@@ -835,19 +835,23 @@ const ENERGY_CURVES: [(Quantity, Rgb, LineStyle, f64); 6] = [
 
 /// The series [`plot_energy`] draws: bend, twist, shear, stretch, kinetic
 /// (dashed) and total (black) energy against time, named as in
-/// [`crate::stream::FIELDS`]; rows without the field are left out.
+/// [`crate::stream::FIELDS`]; rows without the field are left out, and a
+/// field no row has (the kinetic energy of a creeping-flow run) is not
+/// drawn or named in the legend.
 pub fn energy_series(rows: &[ScalarRow]) -> Vec<Series> {
     ENERGY_CURVES
         .iter()
-        .map(|&(q, col, line, w)| {
-            let (t, y) = rows
+        .filter_map(|&(q, col, line, w)| {
+            let (t, y): (Vec<f64>, Vec<f64>) = rows
                 .iter()
                 .filter_map(|r| r.get(q).map(|v| (r.time, v)))
                 .unzip();
-            Series::new(q.field().name, t, y)
-                .color(col)
-                .line(line)
-                .width(w)
+            (!t.is_empty() || rows.is_empty()).then(|| {
+                Series::new(q.field().name, t, y)
+                    .color(col)
+                    .line(line)
+                    .width(w)
+            })
         })
         .collect()
 }

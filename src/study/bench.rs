@@ -423,7 +423,19 @@ impl BenchReport {
             o.grid,
             st.dt
         );
+        out += &format!(
+            "  the pair sums cost M²: as cheap as the {}³ step at M ≈ {:.0} points\n",
+            o.grid,
+            self.stokes_break_even(o.points)
+        );
         out
+    }
+
+    /// The number of points at which the creeping-flow step, whose pair
+    /// sums cost `M²`, would cost as much as the immersed boundary step
+    /// (whose cost hardly depends on `M`): `M √(t_IB / t_Stokes)`.
+    pub fn stokes_break_even(&self, points: usize) -> f64 {
+        points as f64 * (self.step / self.stokes.step).sqrt()
     }
 
     /// The same as JSON.
@@ -447,6 +459,7 @@ impl BenchReport {
                 "stages_ms": self.stokes.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
                 "dt": self.stokes.dt,
                 "ib_step_over_stokes_step": self.step / self.stokes.step,
+                "break_even_points": self.stokes_break_even(self.options.points),
             },
         })
     }
