@@ -163,8 +163,15 @@ fn a_creeping_flow_step_does_not_allocate_in_either_scheme() {
         let pool = counted_pool(threads);
         let counts: Vec<usize> = pool.install(|| {
             let mut model = Model::new(config);
-            model.step(1e-3);
-            model.step(1e-3);
+            // Warm-up: a step's tasks are so short that the second thread
+            // may not steal one for a while, and a thread's first steal
+            // can allocate once (seen as a single allocation in one of ten
+            // steps after a two-step warm-up): every thread runs a job,
+            // then 50 steps run before counting.
+            rayon::broadcast(|_| ());
+            for _ in 0..50 {
+                model.step(1e-3);
+            }
             (0..10)
                 .map(|_| {
                     let before = ALLOCATIONS.load(Ordering::SeqCst);
