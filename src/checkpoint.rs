@@ -21,7 +21,7 @@
 
 use crate::error::CheckpointError;
 use crate::model::ModelState;
-use crate::simulation::TimeStep;
+use crate::time_step::TimeStep;
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -52,6 +52,19 @@ pub struct RunProgress {
     pub extreme_writhe: Option<f64>,
 }
 
+/// What the run that wrote a checkpoint was asked to do, so that resuming
+/// from it alone finishes that run: its end, and its recordings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunPlan {
+    /// Simulated end time, s.
+    pub end_time: f64,
+    /// Largest number of steps, if the run had one.
+    pub max_steps: Option<u64>,
+    /// The recordings as first asked for; a resumed run writes its pieces
+    /// beside them ([`crate::record::piece_name`]).
+    pub outputs: Vec<PathBuf>,
+}
+
 /// The metadata part of a checkpoint (the header).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CheckpointHeader {
@@ -72,6 +85,10 @@ pub struct CheckpointHeader {
     pub time_step: TimeStep,
     /// Accumulated run figures.
     pub progress: RunProgress,
+    /// The run's end and recordings (absent in files written before ibrod
+    /// kept them: a resume then ends at the scene's end time).
+    #[serde(default)]
+    pub plan: Option<RunPlan>,
 }
 
 /// A checkpoint in memory.
@@ -301,6 +318,11 @@ mod tests {
                     peak_bend_time: 2.2,
                     extreme_writhe: Some(-0.7),
                 },
+                plan: Some(RunPlan {
+                    end_time: 3.0,
+                    max_steps: None,
+                    outputs: vec!["part.mcap".into()],
+                }),
             },
             state,
         }

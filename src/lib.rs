@@ -19,10 +19,11 @@ pub mod playback;
 pub mod record;
 pub mod render;
 pub mod rod;
+pub mod run;
 pub mod scene;
 pub mod simulation;
-pub mod step_limit;
-pub mod stream;
+pub mod time_step;
+
 pub mod study;
 #[cfg(test)]
 mod testing;

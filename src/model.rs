@@ -162,12 +162,12 @@ impl Default for RodGeometry {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Scheme {
     /// The paper's first-order scheme (docs/method.md §4).
-    #[default]
     Euler,
     /// Peskin's formally second-order Runge-Kutta scheme (docs/method.md §4,
     /// Peskin 2002 §7): half step for `X`, `D`, `u`, loads at the half step,
     /// Crank-Nicolson viscosity and advection at the half step. Two fluid
-    /// solves per step.
+    /// solves per step. The scene's default (`time.scheme`).
+    #[default]
     Midpoint,
 }
 
@@ -248,7 +248,8 @@ impl ModelConfig {
 }
 
 impl Default for ModelConfig {
-    /// Table I of the paper: 64³ on a 10 cm box, `c = h`, 120 points.
+    /// The scene schema's defaults (a test holds them equal): Table I of the
+    /// paper, 64³ on a 10 cm box, `c = h`, 120 points, the midpoint scheme.
     fn default() -> Self {
         ModelConfig {
             grid: Grid::new(64, 10.0),
@@ -256,7 +257,7 @@ impl Default for ModelConfig {
             fluid: FluidParams::default(),
             material: RodMaterial::default(),
             geometry: RodGeometry::default(),
-            scheme: Scheme::Euler,
+            scheme: Scheme::default(),
         }
     }
 }

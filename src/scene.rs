@@ -11,10 +11,12 @@ use crate::grid::Grid;
 use crate::model::{ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
 use crate::record::Streams;
 use crate::rod::RodMaterial;
-use crate::simulation::TimeStep;
+use crate::simulation::{RecordSchedules, Schedule, Schedules, Settle};
+use crate::time_step::TimeStep;
 use glam::DVec3;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// The kind of value a key takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,6 +39,57 @@ pub enum Kind {
     List,
     /// `true` or `false`.
     Bool,
+    /// When an output runs: a whole number of steps (`10`), or a text
+    /// `"10 steps"`, `"0.5 s"` (simulated), `"60 s wall"` (also `min`, `h`),
+    /// `"never"`.
+    Schedule,
+}
+
+/// The range or set of values a key allows, checked for every key before
+/// the cross-key rules of [`Scene::validate`].
+#[derive(Clone, Copy, Debug)]
+pub enum Check {
+    /// Nothing beyond its kind (or only a cross-key rule).
+    Kind,
+    /// A positive, finite number (each number of a pair).
+    Positive,
+    /// A finite number (each number of a pair or vector).
+    Finite,
+    /// A number in `[lo, hi]` (or `[lo, hi)` with `hi_open`), with a note on
+    /// its unit for the message.
+    Range {
+        /// Smallest value allowed.
+        lo: f64,
+        /// Largest value (or the bound it must stay below).
+        hi: f64,
+        /// `hi` itself is not allowed.
+        hi_open: bool,
+        /// Said after the range in the message (may be empty).
+        note: &'static str,
+    },
+    /// A whole number from `lo` to `hi` (even with `even`).
+    Whole {
+        /// Smallest value.
+        lo: i64,
+        /// Largest value (`i64::MAX`: no bound).
+        hi: i64,
+        /// Only even numbers.
+        even: bool,
+    },
+    /// One of these words.
+    OneOf(&'static [&'static str]),
+    /// Each item one of these words.
+    EachOf(&'static [&'static str]),
+    /// The name of a time-stepping scheme ([`Scheme::ALL`]).
+    Scheme,
+    /// A schedule of at least one step, or a positive time.
+    Schedule,
+    /// A schedule, or `"drawing"`: the same as `record.every`.
+    ScheduleOrDrawing,
+    /// A non-empty name without slashes.
+    Name,
+    /// Each item a path ending in one of these extensions.
+    Extensions(&'static [&'static str]),
 }
 
 /// One key of the schema.
@@ -52,6 +105,8 @@ pub struct KeySpec {
     pub default: &'static str,
     /// What the key means.
     pub doc: &'static str,
+    /// What values it allows.
+    pub check: Check,
 }
 
 /// Every key a scene file may hold, with its default (paper Table I).
@@ -62,6 +117,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "\"custom\"",
         doc: "scene name (recordings default to recordings/<name>.rrd)",
+        check: Check::Name,
     },
     KeySpec {
         key: "description",
@@ -69,6 +125,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "\"\"",
         doc: "one line saying what the scene shows",
+        check: Check::Kind,
     },
     KeySpec {
         key: "fluid.density",
@@ -76,6 +133,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g/cm³",
         default: "1.0",
         doc: "fluid density ρ",
+        check: Check::Positive,
     },
     KeySpec {
         key: "fluid.viscosity",
@@ -83,6 +141,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g/(cm s)",
         default: "0.01",
         doc: "dynamic viscosity μ",
+        check: Check::Positive,
     },
     KeySpec {
         key: "fluid.advection",
@@ -90,6 +149,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "\"on\"",
         doc: "advection term ρ S_h(u): \"on\", \"off\" (unsteady Stokes), or \"auto\" (off when the Reynolds estimate ρ a k²/μ² is below 0.1, a the largest bending/twist modulus, k = max(|κ|, |τ|, 1/L))",
+        check: Check::OneOf(&["on", "off", "auto"]),
     },
     KeySpec {
         key: "fluid.box",
@@ -97,6 +157,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "10.0",
         doc: "side Lb of the periodic box",
+        check: Check::Positive,
     },
     KeySpec {
         key: "fluid.grid",
@@ -104,6 +165,11 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cells",
         default: "64",
         doc: "cells N per side (even)",
+        check: Check::Whole {
+            lo: 8,
+            hi: 1024,
+            even: true,
+        },
     },
     KeySpec {
         key: "rod.length",
@@ -111,6 +177,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "6.0",
         doc: "rest length L",
+        check: Check::Positive,
     },
     KeySpec {
         key: "rod.points",
@@ -118,6 +185,11 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "120",
         doc: "number of rod points M",
+        check: Check::Whole {
+            lo: 3,
+            hi: 100_000,
+            even: false,
+        },
     },
     KeySpec {
         key: "rod.closed",
@@ -125,6 +197,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "false",
         doc: "closed rod: segment M-1 → 0 closes it, rod.length is the rest circumference 2π r0, ds = L/M, and the initial state is the twisted ring of Lim et al. (2008)",
+        check: Check::Kind,
     },
     KeySpec {
         key: "rod.ring_twist_turns",
@@ -132,6 +205,12 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "turns",
         default: "0.0",
         doc: "turns p of twist in the closed ring's initial triads, a whole number (rod.closed = true only; rod.twist = τ makes the excess twist p - τ r0)",
+        check: Check::Range {
+            lo: -1e6,
+            hi: 1e6,
+            hi_open: false,
+            note: "turns",
+        },
     },
     KeySpec {
         key: "rod.ring_seed",
@@ -139,6 +218,12 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "0.0",
         doc: "out-of-plane displacement δ cos 2θ of the closed ring's points, a seed of Michell's mode (rod.closed = true only)",
+        check: Check::Range {
+            lo: -0.5,
+            hi: 0.5,
+            hi_open: false,
+            note: "cm",
+        },
     },
     KeySpec {
         key: "rod.bending_modulus",
@@ -146,6 +231,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g cm³/s²",
         default: "[0.3, 0.3]",
         doc: "bending moduli [a1, a2]",
+        check: Check::Positive,
     },
     KeySpec {
         key: "rod.twist_modulus",
@@ -153,6 +239,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g cm³/s²",
         default: "0.2",
         doc: "twist modulus a3",
+        check: Check::Positive,
     },
     KeySpec {
         key: "rod.shear_modulus",
@@ -160,6 +247,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g cm/s²",
         default: "[54.0, 54.0]",
         doc: "shear moduli [b1, b2]",
+        check: Check::Positive,
     },
     KeySpec {
         key: "rod.stretch_modulus",
@@ -167,6 +255,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "g cm/s²",
         default: "54.0",
         doc: "stretch modulus b3",
+        check: Check::Positive,
     },
     KeySpec {
         key: "rod.curvature",
@@ -174,6 +263,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "1/cm",
         default: "[0.0, 0.0]",
         doc: "intrinsic curvature [κ1, κ2]",
+        check: Check::Finite,
     },
     KeySpec {
         key: "rod.twist",
@@ -181,6 +271,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "1/cm",
         default: "0.0",
         doc: "intrinsic twist τ (\"4pi\" accepted)",
+        check: Check::Finite,
     },
     KeySpec {
         key: "rod.perturbation",
@@ -188,6 +279,12 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "1e-4",
         doc: "initial perturbation ε",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 0.5,
+            hi_open: true,
+            note: "",
+        },
     },
     KeySpec {
         key: "rod.offset",
@@ -195,6 +292,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "[0.0, 0.0, 0.0]",
         doc: "offset [x, y, z] of the rod's centre from the box centre (each within ±box/2)",
+        check: Check::Finite,
     },
     KeySpec {
         key: "rod.noise",
@@ -202,6 +300,12 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm, rad",
         default: "0.0",
         doc: "amplitude of a random perturbation of every point (cm) and triad (radians), on top of ε; a seed with every wavelength",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 0.1,
+            hi_open: false,
+            note: "cm for positions, radians for triads",
+        },
     },
     KeySpec {
         key: "rod.noise_seed",
@@ -209,6 +313,11 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "1",
         doc: "seed of rod.noise (SplitMix64; the same seed gives the same bits)",
+        check: Check::Whole {
+            lo: 0,
+            hi: i64::MAX,
+            even: false,
+        },
     },
     KeySpec {
         key: "kernel.width",
@@ -216,6 +325,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "0.15625",
         doc: "kernel width c, an integer multiple of h (\"2h\" accepted)",
+        check: Check::Kind,
     },
     KeySpec {
         key: "time.step",
@@ -223,6 +333,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "s",
         default: "0.02",
         doc: "time step dt, or \"auto\"",
+        check: Check::Positive,
     },
     KeySpec {
         key: "time.end",
@@ -230,6 +341,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "s",
         default: "5.0",
         doc: "simulated end time",
+        check: Check::Positive,
     },
     KeySpec {
         key: "time.scheme",
@@ -237,6 +349,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "\"midpoint\"",
         doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default) or euler (the paper's first order, which needs about half the step)",
+        check: Check::Scheme,
     },
     KeySpec {
         key: "time.settle",
@@ -244,6 +357,12 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "0.0",
         doc: "end the run when the rod is at rest: the elastic energy changed by less than this fraction of itself over the last tenth of the run, and every point moves slower than time.settle_speed; time.end is the cap; 0: off",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1.0,
+            hi_open: true,
+            note: "the relative change of the elastic energy over the last tenth of the run (0: off)",
+        },
     },
     KeySpec {
         key: "time.settle_speed",
@@ -251,13 +370,47 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm/s",
         default: "1e-3",
         doc: "peak rod point speed below which a settling rod counts as at rest (with time.settle)",
+        check: Check::Positive,
+    },
+    KeySpec {
+        key: "time.settle_every",
+        kind: Kind::Schedule,
+        unit: "",
+        default: "1",
+        doc: "when the settle test runs (with time.settle): a schedule like record.every",
+        check: Check::Schedule,
     },
     KeySpec {
         key: "record.every",
-        kind: Kind::Integer,
-        unit: "steps",
+        kind: Kind::Schedule,
+        unit: "",
         default: "10",
-        doc: "geometry every N steps (energies every step)",
+        doc: "when the rod is drawn (Rerun's geometry, Foxglove's /rod) and its writhe and contact sites evaluated: N steps, \"0.5 s\" of simulated time or \"60 s wall\"; the first and last state always",
+        check: Check::Schedule,
+    },
+    KeySpec {
+        key: "record.state_every",
+        kind: Kind::Schedule,
+        unit: "",
+        default: "\"drawing\"",
+        doc: "when the full-precision state is written (MCAP's /rod/state): a schedule like record.every, or \"drawing\" for record.every's",
+        check: Check::ScheduleOrDrawing,
+    },
+    KeySpec {
+        key: "record.scalars_every",
+        kind: Kind::Schedule,
+        unit: "",
+        default: "1",
+        doc: "when energies and diagnostics are written: a schedule like record.every",
+        check: Check::Schedule,
+    },
+    KeySpec {
+        key: "record.flush_every",
+        kind: Kind::Schedule,
+        unit: "",
+        default: "\"1 s wall\"",
+        doc: "when recordings are flushed to disk (what a killed run can lose): a schedule like record.every",
+        check: Check::Schedule,
     },
     KeySpec {
         key: "record.streams",
@@ -266,6 +419,7 @@ pub const SCHEMA: &[KeySpec] = &[
         default:
             "[\"centerline\", \"ribbon\", \"triads\", \"energies\", \"diagnostics\", \"topology\"]",
         doc: "streams to record",
+        check: Check::EachOf(&Streams::NAMES),
     },
     KeySpec {
         key: "record.ribbon_width",
@@ -273,6 +427,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "0.1",
         doc: "width w of the D1 twist ribbon",
+        check: Check::Positive,
     },
     KeySpec {
         key: "record.triad_length",
@@ -280,6 +435,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "0.15",
         doc: "length of the drawn triad arrows",
+        check: Check::Positive,
     },
     KeySpec {
         key: "record.outputs",
@@ -287,6 +443,23 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "",
         default: "[]",
         doc: "recording files (.rrd, .mcap); empty: recordings/<name>.rrd",
+        check: Check::Extensions(&["rrd", "mcap"]),
+    },
+    KeySpec {
+        key: "checkpoint.file",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"\"",
+        doc: "checkpoint file written at the end of the run, when it is stopped and on checkpoint.every (--checkpoint FILE); empty: none",
+        check: Check::Kind,
+    },
+    KeySpec {
+        key: "checkpoint.every",
+        kind: Kind::Schedule,
+        unit: "",
+        default: "\"never\"",
+        doc: "when the checkpoint is also written while the run goes: a schedule like record.every (--checkpoint-every S: S seconds of wall time)",
+        check: Check::Schedule,
     },
 ];
 
@@ -359,8 +532,8 @@ pub struct ValidScene {
     pub time_step: TimeStep,
     /// End time, s.
     pub end_time: f64,
-    /// Geometry cadence, steps.
-    pub every: u64,
+    /// When each output runs.
+    pub schedules: Schedules,
     /// Recorded streams.
     pub streams: Streams,
     /// Ribbon width, cm.
@@ -369,8 +542,12 @@ pub struct ValidScene {
     pub triad_length: f64,
     /// Output files.
     pub outputs: Vec<PathBuf>,
+    /// The checkpoint file (`checkpoint.file`), if any.
+    pub checkpoint_file: Option<PathBuf>,
+    /// When the checkpoint is written while the run goes (`checkpoint.every`).
+    pub checkpoint_every: Schedule,
     /// The settle criterion (`time.settle`), if on.
-    pub settle: Option<crate::simulation::Settle>,
+    pub settle: Option<Settle>,
     /// The resolved scene as TOML.
     pub toml: String,
 }
@@ -592,6 +769,28 @@ impl Scene {
         value_number(&self.values[key]).expect("checked by check_kind")
     }
 
+    fn integer(&self, key: &'static str) -> i64 {
+        self.values[key]
+            .as_integer()
+            .expect("checked by check_value")
+    }
+
+    fn vector(&self, key: &'static str) -> DVec3 {
+        let v: Vec<f64> = self.values[key]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|x| value_number(x).unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .unwrap_or_default();
+        DVec3::new(v[0], v[1], v[2])
+    }
+
+    fn schedule(&self, key: &'static str) -> Schedule {
+        parse_schedule(&self.values[key]).expect("checked by check_value")
+    }
+
     fn text(&self, key: &'static str) -> String {
         self.values[key].as_str().unwrap_or_default().to_string()
     }
@@ -624,82 +823,176 @@ impl Scene {
         }
     }
 
-    /// Checks every value and builds the typed parameters.
+    /// Checks every value against its key's [`Check`], then the rules
+    /// that tie keys together, and builds the typed parameters.
     pub fn validate(&self) -> Result<ValidScene, SceneError> {
-        let invalid = |key: &str, value: String, allowed: String| SceneError::Invalid {
+        for spec in SCHEMA {
+            check_value(spec, &self.values[spec.key])?;
+        }
+        let invalid = |key: &str, allowed: String| SceneError::Invalid {
             key: key.to_string(),
-            value,
+            value: describe(&self.values[key]),
             allowed,
         };
-        // The number at `key` when `ok` holds for it; else the key, its
-        // value and `allowed`.
-        let number_where = |key: &'static str,
-                            ok: &dyn Fn(f64) -> bool,
-                            allowed: &str|
-         -> Result<f64, SceneError> {
-            let v = self.number(key);
-            if ok(v) {
-                Ok(v)
-            } else {
-                Err(invalid(key, describe(&self.values[key]), allowed.into()))
-            }
-        };
-        let positive = |key: &'static str| {
-            number_where(
-                key,
-                &|v| v > 0.0 && v.is_finite(),
-                "must be a positive number",
-            )
-        };
-        let density = positive("fluid.density")?;
-        let viscosity = positive("fluid.viscosity")?;
-        let side = positive("fluid.box")?;
-        let n = self.number("fluid.grid");
-        if n < 8.0 || n % 2.0 != 0.0 || n > 1024.0 {
-            return Err(invalid(
-                "fluid.grid",
-                describe(&self.values["fluid.grid"]),
-                "must be an even whole number from 8 to 1024".into(),
-            ));
-        }
-        let n = n as usize;
+        let side = self.number("fluid.box");
+        let n = self.number("fluid.grid") as usize;
         let grid = Grid::new(n, side);
-        let length = positive("rod.length")?;
-        let points = self.number("rod.points");
-        if points < 3.0 || points > 100_000.0 {
+        let length = self.number("rod.length");
+        let perturbation = self.number("rod.perturbation");
+        let (width, cells) = self.kernel_width(&grid)?;
+        let closed = self.values["rod.closed"].as_bool().unwrap_or(false);
+        let ring_twist_turns = self.number("rod.ring_twist_turns");
+        let ring_seed = self.number("rod.ring_seed");
+        if ring_twist_turns.fract() != 0.0 {
             return Err(invalid(
-                "rod.points",
-                describe(&self.values["rod.points"]),
-                "must be a whole number from 3 to 100000".into(),
+                "rod.ring_twist_turns",
+                "must be a whole number of turns (a closed rod's triads must join at the closing segment); for a non-integer excess twist set rod.twist (the excess is p - τ r0)".into(),
             ));
         }
-        let points = points as usize;
-        for key in ["rod.bending_modulus", "rod.shear_modulus"] {
-            let p = self.pair(key);
-            if !(p[0] > 0.0 && p[1] > 0.0 && p[0].is_finite() && p[1].is_finite()) {
+        for (key, v) in [
+            ("rod.ring_seed", ring_seed),
+            ("rod.ring_twist_turns", ring_twist_turns),
+        ] {
+            if !closed && v != 0.0 {
                 return Err(invalid(
                     key,
-                    describe(&self.values[key]),
-                    "must be two positive numbers [x, y] (or one for both)".into(),
+                    "applies to a closed rod only: set rod.closed = true or leave it at 0".into(),
                 ));
             }
         }
-        let twist_modulus = positive("rod.twist_modulus")?;
-        let stretch_modulus = positive("rod.stretch_modulus")?;
-        let curvature = self.pair("rod.curvature");
-        let twist = self.number("rod.twist");
-        if !curvature.iter().all(|c| c.is_finite()) || !twist.is_finite() {
+        if closed {
+            let diameter = length / std::f64::consts::PI;
+            if diameter + 4.0 * width >= side {
+                return Err(SceneError::Invalid {
+                    key: "rod.length".into(),
+                    value: length.to_string(),
+                    allowed: format!(
+                        "a closed rod's rest circumference L gives a ring of diameter L/π = {diameter} cm, which plus the kernel support ({} cm) must fit in the box of {side} cm",
+                        diameter + 4.0 * width
+                    ),
+                });
+            }
+        } else if length * (1.0 + perturbation) + 4.0 * width >= side {
+            return Err(SceneError::Invalid {
+                key: "rod.length".into(),
+                value: length.to_string(),
+                allowed: format!(
+                    "the rod plus the kernel support ({} cm) must fit in the box of {side} cm",
+                    length * (1.0 + perturbation) + 4.0 * width
+                ),
+            });
+        }
+        let offset = self.vector("rod.offset");
+        if offset.abs().max_element() > 0.5 * side {
             return Err(invalid(
-                "rod.twist",
-                describe(&self.values["rod.twist"]),
-                "must be finite".into(),
+                "rod.offset",
+                format!(
+                    "each component must be a finite number of cm within ±{} (half the box)",
+                    0.5 * side
+                ),
             ));
         }
-        let perturbation = number_where(
-            "rod.perturbation",
-            &|v| (0.0..0.5).contains(&v),
-            "must be in [0, 0.5)",
-        )?;
+        let time_step = match &self.values["time.step"] {
+            toml::Value::String(s) if s == "auto" => TimeStep::auto(),
+            v => TimeStep::Fixed(value_number(v).unwrap_or(f64::NAN)),
+        };
+        let settle_fraction = self.number("time.settle");
+        let settle = (settle_fraction > 0.0).then_some(Settle {
+            energy_change: settle_fraction,
+            speed: self.number("time.settle_speed"),
+        });
+        let scheme = Scheme::from_name(&self.text("time.scheme")).unwrap_or_default();
+        let mut streams = Streams::none();
+        for name in self.list("record.streams") {
+            streams.enable(&name);
+        }
+        let name = self.text("name");
+        let mut outputs: Vec<PathBuf> = self
+            .list("record.outputs")
+            .into_iter()
+            .map(PathBuf::from)
+            .collect();
+        if outputs.is_empty() {
+            outputs.push(PathBuf::from(format!("recordings/{name}.rrd")));
+        }
+        let drawing = self.schedule("record.every");
+        let schedules = Schedules {
+            record: RecordSchedules {
+                scalars: self.schedule("record.scalars_every"),
+                drawing,
+                state: match &self.values["record.state_every"] {
+                    toml::Value::String(s) if s.trim() == "drawing" => drawing,
+                    _ => self.schedule("record.state_every"),
+                },
+            },
+            flush: self.schedule("record.flush_every"),
+            settle: self.schedule("time.settle_every"),
+            ..Schedules::default()
+        };
+        let checkpoint_file = Some(self.text("checkpoint.file"))
+            .filter(|f| !f.is_empty())
+            .map(PathBuf::from);
+        let advection = self.text("fluid.advection");
+        let curvature = self.pair("rod.curvature");
+        let material = RodMaterial {
+            bending_modulus: self.pair("rod.bending_modulus"),
+            twist_modulus: self.number("rod.twist_modulus"),
+            shear_modulus: self.pair("rod.shear_modulus"),
+            stretch_modulus: self.number("rod.stretch_modulus"),
+            intrinsic: DVec3::new(curvature[0], curvature[1], self.number("rod.twist")),
+        };
+        let mut valid = ValidScene {
+            name,
+            description: self.text("description"),
+            model: ModelConfig {
+                grid,
+                kernel_cells: cells,
+                fluid: FluidParams {
+                    density: self.number("fluid.density"),
+                    viscosity: self.number("fluid.viscosity"),
+                    advection: advection != "off",
+                },
+                material,
+                geometry: RodGeometry {
+                    length,
+                    points: self.number("rod.points") as usize,
+                    perturbation,
+                    offset,
+                    noise: self.number("rod.noise"),
+                    noise_seed: self.integer("rod.noise_seed") as u64,
+                    closed,
+                    ring_twist_turns,
+                    ring_seed,
+                },
+                scheme,
+            },
+            time_step,
+            end_time: self.number("time.end"),
+            schedules,
+            streams,
+            ribbon_width: self.number("record.ribbon_width"),
+            triad_length: self.number("record.triad_length"),
+            outputs,
+            checkpoint_file,
+            checkpoint_every: self.schedule("checkpoint.every"),
+            settle,
+            toml: self.to_toml(),
+        };
+        if advection == "auto" {
+            valid.model.fluid.advection = valid.model.reynolds_estimate() >= CREEPING_REYNOLDS;
+        }
+        Ok(valid)
+    }
+
+    /// The kernel width `c` in cm and in cells of `grid`: a multiple of `h`
+    /// that fits the grid (`kernel.width`, with `fluid.grid` and `fluid.box`).
+    fn kernel_width(&self, grid: &Grid) -> Result<(f64, usize), SceneError> {
+        let n = grid.n;
+        let invalid = |allowed: String| SceneError::Invalid {
+            key: "kernel.width".into(),
+            value: describe(&self.values["kernel.width"]),
+            allowed,
+        };
         let width = match &self.values["kernel.width"] {
             toml::Value::String(s) if s.trim().ends_with('h') => {
                 let m = s.trim().trim_end_matches('h');
@@ -712,8 +1005,6 @@ impl Scene {
                     Some(m) if m >= 1.0 && m.fract() == 0.0 => m * grid.h,
                     _ => {
                         return Err(invalid(
-                            "kernel.width",
-                            describe(&self.values["kernel.width"]),
                             "a multiple of h must be a whole number like \"1h\", \"2h\"".into(),
                         ))
                     }
@@ -731,271 +1022,208 @@ impl Scene {
             } else {
                 format!("nearest valid widths: {lo} and {hi} cm")
             };
-            return Err(invalid(
-                "kernel.width",
-                describe(&self.values["kernel.width"]),
-                format!(
-                    "must be an integer multiple of h = box/grid = {} cm; {nearest}",
-                    grid.h
-                ),
-            ));
+            return Err(invalid(format!(
+                "must be an integer multiple of h = box/grid = {} cm; {nearest}",
+                grid.h
+            )));
         }
         // A kernel wider than the grid cannot fit (and would overflow the
         // stencil size below).
         if cells > n as f64 {
-            return Err(invalid(
-                "kernel.width",
-                describe(&self.values["kernel.width"]),
-                format!(
-                    "is {cells:e} cells wide; the {n}-cell grid allows at most {} (it needs twice the stencil 4c/h + 2)",
-                    (n / 2).saturating_sub(2) / 4
-                ),
-            ));
+            return Err(invalid(format!(
+                "is {cells:e} cells wide; the {n}-cell grid allows at most {} (it needs twice the stencil 4c/h + 2)",
+                (n / 2).saturating_sub(2) / 4
+            )));
         }
         let cells = cells as usize;
         let stencil = 4 * cells + 2;
         if n < 2 * stencil {
-            return Err(invalid(
-                "fluid.grid",
-                n.to_string(),
-                format!("is too small for kernel.width = {width} cm: the grid needs at least {} cells (twice the kernel stencil of {stencil})", 2 * stencil),
-            ));
+            return Err(SceneError::Invalid {
+                key: "fluid.grid".into(),
+                value: n.to_string(),
+                allowed: format!("is too small for kernel.width = {width} cm: the grid needs at least {} cells (twice the kernel stencil of {stencil})", 2 * stencil),
+            });
         }
-        let closed = self.values["rod.closed"].as_bool().unwrap_or(false);
-        let ring_twist_turns = self.number("rod.ring_twist_turns");
-        if !ring_twist_turns.is_finite() || ring_twist_turns.abs() > 1e6 {
-            return Err(invalid(
-                "rod.ring_twist_turns",
-                describe(&self.values["rod.ring_twist_turns"]),
-                "must be a finite number of turns".into(),
-            ));
+        Ok((width, cells))
+    }
+}
+
+/// Checks `v` against what `spec` allows ([`KeySpec::check`]).
+fn check_value(spec: &KeySpec, v: &toml::Value) -> Result<(), SceneError> {
+    let numbers: Vec<f64> = match v {
+        toml::Value::Array(a) => a
+            .iter()
+            .map(|x| value_number(x).unwrap_or(f64::NAN))
+            .collect(),
+        other => value_number(other).into_iter().collect(),
+    };
+    let ok = match spec.check {
+        Check::Kind | Check::Name | Check::Extensions(_) | Check::EachOf(_) => true,
+        Check::Positive => {
+            v.as_str() == Some("auto") || numbers.iter().all(|x| *x > 0.0 && x.is_finite())
         }
-        let ring_seed = self.number("rod.ring_seed");
-        if !ring_seed.is_finite() || ring_seed.abs() > 0.5 {
-            return Err(invalid(
-                "rod.ring_seed",
-                describe(&self.values["rod.ring_seed"]),
-                "must be a number of cm within ±0.5".into(),
-            ));
+        Check::Finite => numbers.iter().all(|x| x.is_finite()),
+        Check::Range {
+            lo, hi, hi_open, ..
+        } => numbers
+            .iter()
+            .all(|&x| x >= lo && if hi_open { x < hi } else { x <= hi }),
+        Check::Whole { lo, hi, even } => match v {
+            toml::Value::Integer(i) => *i >= lo && *i <= hi && (!even || i % 2 == 0),
+            _ => false,
+        },
+        Check::OneOf(words) => v.as_str().is_some_and(|s| words.contains(&s)),
+        Check::Scheme => v.as_str().and_then(Scheme::from_name).is_some(),
+        Check::Schedule => parse_schedule(v).is_some(),
+        Check::ScheduleOrDrawing => {
+            v.as_str().is_some_and(|s| s.trim() == "drawing") || parse_schedule(v).is_some()
         }
-        if ring_twist_turns.fract() != 0.0 {
-            return Err(invalid(
-                "rod.ring_twist_turns",
-                describe(&self.values["rod.ring_twist_turns"]),
-                "must be a whole number of turns (a closed rod's triads must join at the closing segment); for a non-integer excess twist set rod.twist (the excess is p - τ r0)".into(),
-            ));
-        }
-        if !closed && ring_seed != 0.0 {
-            return Err(invalid(
-                "rod.ring_seed",
-                describe(&self.values["rod.ring_seed"]),
-                "applies to a closed rod only: set rod.closed = true or leave it at 0".into(),
-            ));
-        }
-        if !closed && ring_twist_turns != 0.0 {
-            return Err(invalid(
-                "rod.ring_twist_turns",
-                describe(&self.values["rod.ring_twist_turns"]),
-                "applies to a closed rod only: set rod.closed = true or leave it at 0".into(),
-            ));
-        }
-        if closed {
-            let diameter = length / std::f64::consts::PI;
-            if diameter + 4.0 * width >= side {
-                return Err(invalid(
-                    "rod.length",
-                    length.to_string(),
-                    format!(
-                        "a closed rod's rest circumference L gives a ring of diameter L/π = {diameter} cm, which plus the kernel support ({} cm) must fit in the box of {side} cm",
-                        diameter + 4.0 * width
-                    ),
-                ));
+    };
+    let invalid = |value: String, allowed: String| SceneError::Invalid {
+        key: spec.key.to_string(),
+        value,
+        allowed,
+    };
+    if !ok {
+        return Err(invalid(describe(v), allowed(spec)));
+    }
+    // Checks on each item of a list name the item.
+    let items: Vec<&str> = v
+        .as_array()
+        .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+        .unwrap_or_default();
+    match spec.check {
+        Check::Name => {
+            let name = v.as_str().unwrap_or_default();
+            if name.is_empty() || name.contains(['/', '\\']) {
+                return Err(invalid(describe(v), allowed(spec)));
             }
-        } else if length * (1.0 + perturbation) + 4.0 * width >= side {
-            return Err(invalid(
-                "rod.length",
-                length.to_string(),
-                format!(
-                    "the rod plus the kernel support ({} cm) must fit in the box of {side} cm",
-                    length * (1.0 + perturbation) + 4.0 * width
-                ),
-            ));
         }
-        let offset = {
-            let a = self.values["rod.offset"]
-                .as_array()
-                .cloned()
-                .unwrap_or_default();
-            let v: Vec<f64> = a
-                .iter()
-                .map(|x| value_number(x).unwrap_or(f64::NAN))
-                .collect();
-            let o = DVec3::new(v[0], v[1], v[2]);
-            if !o.is_finite() || o.abs().max_element() > 0.5 * side {
-                return Err(invalid(
-                    "rod.offset",
-                    describe(&self.values["rod.offset"]),
-                    format!(
-                        "each component must be a finite number of cm within ±{} (half the box)",
-                        0.5 * side
-                    ),
-                ));
+        Check::EachOf(words) => {
+            if let Some(bad) = items.iter().find(|i| !words.contains(i)) {
+                return Err(invalid(format!("\"{bad}\""), allowed(spec)));
             }
-            o
-        };
-        let noise = number_where(
-            "rod.noise",
-            &|v| (0.0..=0.1).contains(&v),
-            "must be in [0, 0.1] (cm for positions, radians for triads)",
-        )?;
-        let noise_seed = match &self.values["rod.noise_seed"] {
-            toml::Value::Integer(i) if *i >= 0 => *i as u64,
-            v => {
-                return Err(invalid(
-                    "rod.noise_seed",
-                    describe(v),
-                    "must be a whole number >= 0".into(),
-                ))
-            }
-        };
-        let time_step = match &self.values["time.step"] {
-            toml::Value::String(s) if s == "auto" => TimeStep::auto(),
-            v => match value_number(v) {
-                Some(dt) if dt > 0.0 && dt.is_finite() => TimeStep::Fixed(dt),
-                _ => {
-                    return Err(invalid(
-                        "time.step",
-                        describe(v),
-                        "must be a positive number of seconds or \"auto\"".into(),
-                    ))
+        }
+        Check::Extensions(exts) => {
+            for item in items {
+                let ext = Path::new(item)
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .unwrap_or("");
+                if !exts.contains(&ext) {
+                    return Err(invalid(format!("\"{item}\""), allowed(spec)));
                 }
-            },
-        };
-        let end_time = positive("time.end")?;
-        let settle_fraction = number_where(
-            "time.settle",
-            &|v| (0.0..1.0).contains(&v),
-            "must be in [0, 1): the relative change of the elastic energy over the last tenth of the run (0: off)",
-        )?;
-        let settle_speed = number_where(
-            "time.settle_speed",
-            &|v| v > 0.0 && v.is_finite(),
-            "must be a positive speed in cm/s",
-        )?;
-        let settle = (settle_fraction > 0.0).then_some(crate::simulation::Settle {
-            energy_change: settle_fraction,
-            speed: settle_speed,
-        });
-        let scheme = match Scheme::from_name(&self.text("time.scheme")) {
-            Some(s) => s,
-            None => {
-                return Err(invalid(
-                    "time.scheme",
-                    format!("\"{}\"", self.text("time.scheme")),
-                    "must be \"euler\" or \"midpoint\"".into(),
-                ))
-            }
-        };
-        let every = self.number("record.every");
-        if every < 1.0 {
-            return Err(invalid(
-                "record.every",
-                describe(&self.values["record.every"]),
-                "must be a whole number ≥ 1".into(),
-            ));
-        }
-        let mut streams = Streams::none();
-        for name in self.list("record.streams") {
-            if !streams.enable(&name) {
-                return Err(invalid(
-                    "record.streams",
-                    format!("\"{name}\""),
-                    format!("each stream must be one of {}", Streams::NAMES.join(", ")),
-                ));
             }
         }
-        let ribbon_width = positive("record.ribbon_width")?;
-        let triad_length = positive("record.triad_length")?;
-        let name = self.text("name");
-        if name.is_empty() || name.contains(['/', '\\']) {
-            return Err(invalid(
-                "name",
-                format!("\"{name}\""),
-                "must be a non-empty name without slashes".into(),
-            ));
+        _ => {}
+    }
+    Ok(())
+}
+
+/// `"a"`, `"a" or "b"`, `"a", "b" or "c"`.
+fn word_list(words: &[&str]) -> String {
+    let quoted: Vec<String> = words.iter().map(|w| format!("\"{w}\"")).collect();
+    match quoted.split_last() {
+        None => String::new(),
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+    }
+}
+
+/// What `spec` allows, in words, for a refusal.
+fn allowed(spec: &KeySpec) -> String {
+    let pair = matches!(spec.kind, Kind::Pair);
+    match spec.check {
+        Check::Kind => "is not allowed here".into(),
+        Check::Positive if pair => "must be two positive numbers [x, y] (or one for both)".into(),
+        Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) => {
+            "must be a positive number of seconds or \"auto\"".into()
         }
-        let mut outputs: Vec<PathBuf> = self
-            .list("record.outputs")
-            .into_iter()
-            .map(PathBuf::from)
-            .collect();
-        if outputs.is_empty() {
-            outputs.push(PathBuf::from(format!("recordings/{name}.rrd")));
+        Check::Positive => "must be a positive number".into(),
+        Check::Finite if pair => "must be finite numbers [x, y] (or one number)".into(),
+        Check::Finite if matches!(spec.kind, Kind::Vector3) => {
+            "each component must be a finite number".into()
         }
-        for p in &outputs {
-            let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
-            if ext != "rrd" && ext != "mcap" {
-                return Err(invalid(
-                    "record.outputs",
-                    format!("\"{}\"", p.display()),
-                    "each output must end in .rrd or .mcap".into(),
-                ));
+        Check::Finite => "must be a finite number".into(),
+        Check::Range {
+            lo,
+            hi,
+            hi_open,
+            note,
+        } => {
+            let close = if hi_open { ')' } else { ']' };
+            if note.is_empty() {
+                format!("must be in [{lo}, {hi}{close}")
+            } else {
+                format!("must be in [{lo}, {hi}{close} ({note})")
             }
         }
-        let advection = self.text("fluid.advection");
-        if !["on", "off", "auto"].contains(&advection.as_str()) {
-            return Err(invalid(
-                "fluid.advection",
-                format!("\"{advection}\""),
-                "must be \"on\", \"off\" or \"auto\"".into(),
-            ));
+        Check::Whole { lo, hi, even } => {
+            let what = if even {
+                "an even whole number"
+            } else {
+                "a whole number"
+            };
+            if hi == i64::MAX {
+                format!("must be {what} >= {lo}")
+            } else {
+                format!("must be {what} from {lo} to {hi}")
+            }
         }
-        let material = RodMaterial {
-            bending_modulus: self.pair("rod.bending_modulus"),
-            twist_modulus,
-            shear_modulus: self.pair("rod.shear_modulus"),
-            stretch_modulus,
-            intrinsic: DVec3::new(curvature[0], curvature[1], twist),
-        };
-        let mut valid = ValidScene {
-            name,
-            description: self.text("description"),
-            model: ModelConfig {
-                grid,
-                kernel_cells: cells,
-                fluid: FluidParams {
-                    density,
-                    viscosity,
-                    advection: advection != "off",
-                },
-                material,
-                geometry: RodGeometry {
-                    length,
-                    points,
-                    perturbation,
-                    offset,
-                    noise,
-                    noise_seed,
-                    closed,
-                    ring_twist_turns,
-                    ring_seed,
-                },
-                scheme,
-            },
-            time_step,
-            end_time,
-            every: every as u64,
-            streams,
-            ribbon_width,
-            triad_length,
-            outputs,
-            settle,
-            toml: self.to_toml(),
-        };
-        if advection == "auto" {
-            valid.model.fluid.advection = valid.model.reynolds_estimate() >= CREEPING_REYNOLDS;
+        Check::OneOf(words) => format!("must be {}", word_list(words)),
+        Check::EachOf(words) => format!("each stream must be one of {}", words.join(", ")),
+        Check::Scheme => {
+            let names: Vec<&str> = Scheme::ALL.iter().map(|s| s.name()).collect();
+            format!("must be {}", word_list(&names))
         }
-        Ok(valid)
+        Check::Schedule => SCHEDULE_FORMS.into(),
+        Check::ScheduleOrDrawing => format!("{SCHEDULE_FORMS}, or \"drawing\""),
+        Check::Name => "must be a non-empty name without slashes".into(),
+        Check::Extensions(exts) => {
+            let e: Vec<String> = exts.iter().map(|e| format!(".{e}")).collect();
+            format!("each output must end in {}", e.join(" or "))
+        }
+    }
+}
+
+const SCHEDULE_FORMS: &str = "must be a whole number of steps >= 1 (10, \"10 steps\"), a positive simulated time (\"0.5 s\"), a wall time (\"60 s wall\", \"10 min wall\", \"1 h wall\") or \"never\"";
+
+/// A schedule as a scene writes it ([`Kind::Schedule`]); `None` when the
+/// value is none of the forms, or is zero or negative.
+pub fn parse_schedule(v: &toml::Value) -> Option<Schedule> {
+    match v {
+        toml::Value::Integer(n) if *n >= 1 => Some(Schedule::Steps(*n as u64)),
+        toml::Value::String(s) => parse_schedule_text(s),
+        _ => None,
+    }
+}
+
+/// [`parse_schedule`] of a text: `10`, `10 steps`, `1 step`, `0.5 s`,
+/// `60 s wall`, `10 min wall`, `1 h wall`, `never`.
+pub fn parse_schedule_text(text: &str) -> Option<Schedule> {
+    let t = text.trim().to_lowercase();
+    if t == "never" {
+        return Some(Schedule::Never);
+    }
+    let words: Vec<&str> = t.split_whitespace().collect();
+    let positive = |w: &str| w.parse::<f64>().ok().filter(|x| *x > 0.0 && x.is_finite());
+    let whole = |w: &str| w.parse::<u64>().ok().filter(|n| *n >= 1);
+    match words.as_slice() {
+        [n] => whole(n).map(Schedule::Steps),
+        [n, "step" | "steps"] => whole(n).map(Schedule::Steps),
+        [x, "s"] => positive(x).map(Schedule::SimTime),
+        [x, unit, "wall"] => {
+            let scale = match *unit {
+                "s" => 1.0,
+                "min" => 60.0,
+                "h" => 3600.0,
+                _ => return None,
+            };
+            positive(x)
+                .filter(|x| x * scale < 1e9)
+                .map(|x| Schedule::WallTime(Duration::from_secs_f64(x * scale)))
+        }
+        _ => None,
     }
 }
 
@@ -1047,6 +1275,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
         Kind::Text => v.is_str(),
         Kind::List => v.as_array().is_some_and(|a| a.iter().all(|x| x.is_str())),
         Kind::Bool => v.is_bool(),
+        Kind::Schedule => matches!(v, toml::Value::Integer(_) | toml::Value::String(_)),
     };
     if ok {
         return Ok(v);
@@ -1061,6 +1290,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
         Kind::Text => "must be a string",
         Kind::List => "must be a list of strings",
         Kind::Bool => "must be true or false",
+        Kind::Schedule => SCHEDULE_FORMS,
     }))
 }
 
@@ -1077,6 +1307,13 @@ mod tests {
         assert_eq!(parse_number_text("3*pi"), Some(3.0 * pi));
         assert_eq!(parse_number_text("1e-3"), Some(1e-3));
         assert_eq!(parse_number_text("four"), None);
+    }
+
+    #[test]
+    fn the_model_defaults_are_the_scene_schema_defaults() {
+        let v = Scene::defaults().validate().expect("defaults valid");
+        assert_eq!(v.model, ModelConfig::default());
+        assert_eq!(v.model.scheme, Scheme::default());
     }
 
     #[test]

@@ -8,10 +8,10 @@ mod common;
 use ibrod::playback::read_recording;
 use ibrod::record::mcap_log::TOPIC_SCENE;
 use ibrod::record::names;
+use ibrod::record::schema::Quantity;
+use ibrod::run::{run_scene, RunOptions};
 use ibrod::scene::Scene;
-use ibrod::stream::Quantity;
 use ibrod::study::ring::run_ring;
-use ibrod::study::{run_scene, RunOptions};
 use serde_json::Value;
 
 use common::ibrod;
@@ -61,9 +61,9 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
             // about p (1 - (πp/M)²/6): 4.87 for p = 5, M = 40.
             assert!((lk - 4.87).abs() < 0.02, "Lk = {lk}");
         }
-        let text = ibrod::playback::inspect(
+        let text = ibrod::playback::inspect::inspect(
             path,
-            &ibrod::playback::InspectOptions {
+            &ibrod::playback::inspect::InspectOptions {
                 step: Some(4),
                 ..Default::default()
             },

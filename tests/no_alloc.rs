@@ -118,6 +118,7 @@ fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
             ring_twist_turns: 5.0,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let pool = counted_pool(1);

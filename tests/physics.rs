@@ -5,11 +5,12 @@ use glam::DVec3;
 use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::schema::{Quantity, ScalarRow};
 use ibrod::record::Energies;
 use ibrod::record::{Recorder, RunInfo, Streams};
 use ibrod::rod::RodMaterial;
-use ibrod::simulation::{RunSummary, Simulation, StopCriteria, TimeStep};
-use ibrod::stream::{Quantity, ScalarRow};
+use ibrod::simulation::{RunSummary, Simulation, StopCriteria};
+use ibrod::time_step::TimeStep;
 use std::f64::consts::PI;
 
 /// The energies of a row the memory recorder kept (all streams are on).
@@ -25,6 +26,7 @@ fn config32(curvature: f64, twist: f64) -> ModelConfig {
             intrinsic: DVec3::new(curvature, 0.0, twist),
             ..RodMaterial::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     }
 }
@@ -58,7 +60,8 @@ fn run(config: ModelConfig, dt: f64, end: f64) -> (RunSummary, MemoryRecorder, S
             wall_time: None,
         },
     );
-    sim.every = 50;
+    sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(50);
+    sim.schedules.record.state = ibrod::simulation::Schedule::Steps(50);
     sim.streams.topology = false;
     let mut mem = MemoryRecorder::default();
     let summary = {
@@ -136,6 +139,7 @@ fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
             intrinsic: DVec3::new(1.0, 0.5, 3.0 * PI),
             ..RodMaterial::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let mut model = Model::new(config);

@@ -12,9 +12,10 @@ use ibrod::record::mcap_log::{
 };
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
+use ibrod::record::schema::{Quantity, FIELDS};
 use ibrod::record::{names, open_recorder, Format, Recorder, RunInfo, Streams};
-use ibrod::simulation::{Simulation, StopCriteria, TimeStep};
-use ibrod::stream::{Quantity, FIELDS};
+use ibrod::simulation::{Simulation, StopCriteria};
+use ibrod::time_step::TimeStep;
 use serde_json::Value;
 use std::path::Path;
 
@@ -33,6 +34,7 @@ fn config() -> ModelConfig {
             offset: glam::DVec3::ZERO,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     }
 }
@@ -69,7 +71,8 @@ fn run(streams: Streams, recorders: &mut [&mut dyn Recorder]) {
             wall_time: None,
         },
     );
-    sim.every = EVERY;
+    sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(EVERY);
+    sim.schedules.record.state = ibrod::simulation::Schedule::Steps(EVERY);
     sim.streams = streams;
     sim.run(&info, recorders, None).expect("the run succeeds");
 }
@@ -231,14 +234,15 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     ] {
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         eprintln!("{f}: {size} bytes for 11 steps, 5 geometry frames of 32 points");
-        let summary = ibrod::playback::inspect(&path, &Default::default()).expect("inspect");
+        let summary =
+            ibrod::playback::inspect::inspect(&path, &Default::default()).expect("inspect");
         assert!(
             summary.contains("recordings-test") && !summary.contains("WARNING"),
             "{summary}"
         );
-        let one = ibrod::playback::inspect(
+        let one = ibrod::playback::inspect::inspect(
             &path,
-            &ibrod::playback::InspectOptions {
+            &ibrod::playback::inspect::InspectOptions {
                 step: Some(9),
                 json: true,
                 ..Default::default()
@@ -404,7 +408,8 @@ fn frame<'a>(
         energies,
         diagnostics: ibrod::diagnostics::Diagnostics::default(),
         scalars: true,
-        geometry,
+        drawing: geometry,
+        state: geometry,
     }
 }
 
@@ -661,7 +666,7 @@ fn a_killed_run_leaves_both_files_readable() {
         );
         assert!(!rec.scalars.is_empty());
         assert_eq!(rec.scene_name, "loop");
-        let text = ibrod::playback::inspect(path, &Default::default()).expect("inspect");
+        let text = ibrod::playback::inspect::inspect(path, &Default::default()).expect("inspect");
         assert!(text.starts_with("WARNING"), "{text}");
         eprintln!(
             "{}: {} geometry frames, {} rows after the kill",
@@ -686,6 +691,7 @@ fn measure_recording_overhead() {
             offset: glam::DVec3::ZERO,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let steps = 60u64;
@@ -702,7 +708,8 @@ fn measure_recording_overhead() {
                 wall_time: None,
             },
         );
-        sim.every = every;
+        sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(every);
+        sim.schedules.record.state = ibrod::simulation::Schedule::Steps(every);
         let t = std::time::Instant::now();
         sim.run(&infos, recorders, None).expect("run");
         t.elapsed().as_secs_f64()

@@ -9,6 +9,7 @@ use common::decode_png;
 
 use glam::{DMat3, DVec3};
 use ibrod::diagnostics::Shape;
+use ibrod::record::schema::{GeometryFrame, Sample, ScalarRow};
 use ibrod::record::{Energies, Streams};
 use ibrod::render::{
     caption_lines, plot_energy, plot_lines, render_frame, render_frame_with, render_rods,
@@ -16,7 +17,6 @@ use ibrod::render::{
     Rgb, Series, View, ViewPreset,
 };
 use ibrod::rod::ElasticEnergy;
-use ibrod::stream::{GeometryFrame, Sample, ScalarRow};
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
@@ -605,8 +605,8 @@ fn sample_pictures() {
 
 #[test]
 fn frames_rendered_from_recordings_made_here_put_the_rod_where_its_points_project() {
+    use ibrod::run::{run_scene, RunOptions};
     use ibrod::scene::Scene;
-    use ibrod::study::{run_scene, RunOptions};
     let dir = common::tempdir();
     let mut scene = Scene::load("helix").expect("preset");
     for s in [

@@ -9,9 +9,9 @@ mod common;
 use ibrod::checkpoint;
 use ibrod::model::ModelState;
 use ibrod::playback::{read_pieces, read_recording};
+use ibrod::run::{run_key, run_resumable, run_scene, RunOptions};
 use ibrod::scene::{Scene, ValidScene};
 use ibrod::simulation::{CheckpointPlan, RunSummary};
-use ibrod::study::{run_key, run_resumable, run_scene, RunOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -76,14 +76,15 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         steps: Some(n),
         checkpoint: Some(CheckpointPlan {
             path: ck.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
     run_scene(scene, &first, None).expect("first part");
     let c = checkpoint::read(&ck).expect("checkpoint readable");
     assert_eq!(c.header.steps, n);
-    let resumed_scene = ibrod::study::resumed_scene(&c, &ck).expect("scene");
+    let resumed_scene = ibrod::run::resumed_scene(&c, &ck).expect("scene");
     // Restoring gives back exactly the stored state (every field a step reads).
     let mut m = ibrod::model::Model::new(resumed_scene.model);
     assert!(m.restore(&c.state));
@@ -97,7 +98,8 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         resume: Some(c),
         checkpoint: Some(CheckpointPlan {
             path: end.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
@@ -108,7 +110,8 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         steps: Some(total),
         checkpoint: Some(CheckpointPlan {
             path: whole_end.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
@@ -179,6 +182,27 @@ fn wait_for(path: &Path, limit: Duration) {
     }
 }
 
+/// Two final checkpoints hold the same run: the same payload bytes (fluid,
+/// points, triads, velocities) and the same header (clock, step count,
+/// accumulated figures, scene) but for the run's plan, whose recordings differ.
+fn assert_same_run(a: &[u8], b: &[u8]) {
+    let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
+    assert!(
+        a[header_end(a)..a.len() - 4] == b[header_end(b)..b.len() - 4],
+        "state after resume differs from the unbroken run's"
+    );
+    let header = |b: &[u8]| {
+        let mut h = checkpoint::decode(b, Path::new("x.ckpt")).unwrap().header;
+        h.plan = None;
+        h
+    };
+    assert_eq!(
+        header(a),
+        header(b),
+        "clock, step count or accumulated figures differ"
+    );
+}
+
 /// Runs `loop` (small) unbroken to `until` with a final checkpoint `name`.
 fn unbroken(dir: &Path, until: &str, name: &str) -> Vec<u8> {
     ibrod_ok(
@@ -239,16 +263,7 @@ fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
         &["run", "--resume", "killed.ckpt", "--until", "30", "--quiet"],
     );
     let resumed = std::fs::read(d.join("killed.ckpt")).expect("final checkpoint");
-    let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
-    assert!(
-        resumed[header_end(&resumed)..] == reference[header_end(&reference)..],
-        "state after resume differs from the unbroken run's"
-    );
-    assert_eq!(
-        checkpoint::read(&d.join("killed.ckpt")).unwrap().header,
-        checkpoint::read(&d.join("whole.ckpt")).unwrap().header,
-        "clock, step count or accumulated figures differ"
-    );
+    assert_same_run(&resumed, &reference);
 }
 
 #[cfg(unix)]
@@ -301,10 +316,7 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
         ],
     );
     let resumed = std::fs::read(d.join("run.ckpt")).expect("final checkpoint");
-    assert!(
-        resumed == reference,
-        "final checkpoint differs from the unbroken run's"
-    );
+    assert_same_run(&resumed, &reference);
     // The two pieces read as one timeline equal to an unbroken recording.
     let out = ibrod(
         d,
@@ -411,7 +423,8 @@ fn a_study_point_continues_from_its_checkpoint() {
         steps: Some(20),
         checkpoint: Some(CheckpointPlan {
             path: ck.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
@@ -434,7 +447,8 @@ fn a_study_point_continues_from_its_checkpoint() {
             steps: Some(5),
             checkpoint: Some(CheckpointPlan {
                 path: ck.clone(),
-                every: None,
+                schedule: ibrod::simulation::Schedule::Never,
+                outputs: Vec::new(),
             }),
             ..Default::default()
         },
@@ -476,4 +490,99 @@ fn a_sweep_does_not_reuse_results_made_with_other_settings() {
     assert!(String::from_utf8_lossy(&again.stdout).contains("2 already done"));
     // Another end time with the same --out: refused, not silently reused.
     one_line_exit_2(&sweep("0.1"), &["r.jsonl", "other settings"]);
+}
+
+/// The resume command a stopped run prints finishes that run as it was
+/// asked: to its own end time (not the preset's), into a piece beside its
+/// own recording, and to the same result as a run that never stopped.
+#[cfg(unix)]
+#[test]
+fn the_printed_resume_command_alone_finishes_the_run_as_asked() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    // A fine step so the run is still going when it is stopped.
+    let run = |extra: &[&str]| {
+        let mut args = with_small(&["run", "loop", "--set", "time.step=0.0002", "--until", "3"]);
+        args.extend_from_slice(extra);
+        args.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args(run(&[
+            "--quiet",
+            "--checkpoint",
+            "c.ckpt",
+            "--checkpoint-every",
+            "0.05",
+            "--out",
+            "part.mcap",
+        ]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    wait_for(&d.join("c.ckpt"), Duration::from_secs(120));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill")
+        .success());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let line = err
+        .lines()
+        .find_map(|l| l.split("continue with: ").nth(1))
+        .expect("a resume command");
+    assert_eq!(line.trim(), "ibrod run --resume c.ckpt");
+    let stopped_at = checkpoint::read(&d.join("c.ckpt"))
+        .expect("ckpt")
+        .header
+        .steps;
+    assert!(
+        stopped_at > 0 && stopped_at < 15_000,
+        "stopped at {stopped_at}"
+    );
+    // The printed command, as printed (plus a summary file to compare).
+    ibrod_ok(
+        d,
+        &[
+            "run",
+            "--resume",
+            "c.ckpt",
+            "--quiet",
+            "--summary-json",
+            "resumed.json",
+        ],
+    );
+    let piece = format!("part-from-{stopped_at}.mcap");
+    assert!(d.join(&piece).exists(), "{piece} beside part.mcap");
+    assert!(!d.join("recordings").exists(), "nothing written elsewhere");
+    let unbroken: Vec<String> = run(&[
+        "--quiet",
+        "--summary-json",
+        "whole.json",
+        "--out",
+        "whole.mcap",
+    ]);
+    let unbroken: Vec<&str> = unbroken.iter().map(String::as_str).collect();
+    ibrod_ok(d, &unbroken);
+    let summary = |name: &str| {
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join(name)).expect("summary")).expect("json");
+        let m = v.as_object_mut().expect("object");
+        for k in ["wall_seconds", "steps_per_second", "files", "resumed_from"] {
+            m.remove(k);
+        }
+        v
+    };
+    let (resumed, whole) = (summary("resumed.json"), summary("whole.json"));
+    assert_eq!(resumed["time"], whole["time"]);
+    assert_eq!(resumed, whole);
+    // The two pieces read as one timeline with the unbroken run's steps.
+    let joined = read_pieces(&[d.join(&piece), d.join("part.mcap")]).expect("pieces");
+    let one = read_recording(&d.join("whole.mcap")).expect("whole");
+    assert_eq!(joined.step_range(), one.step_range());
+    assert_eq!(joined.scalars.len(), one.scalars.len());
 }

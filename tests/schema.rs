@@ -1,4 +1,4 @@
-//! The stream schema round trip: every field of `ibrod::stream::FIELDS`
+//! The stream schema round trip: every field of `ibrod::record::schema::FIELDS`
 //! written by both recorders comes back from both readers with its own
 //! value, and a field whose stream is off (or that does not apply) reads
 //! back absent, never as 0.
@@ -10,9 +10,9 @@ use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry};
 use ibrod::playback::read_recording;
 use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::schema::{Sample, FIELDS};
 use ibrod::record::{open_recorder, Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
 use ibrod::rod::ElasticEnergy;
-use ibrod::stream::{Sample, FIELDS};
 
 /// A state whose every field has a value of its own.
 fn sample(dt: f64) -> Sample {
@@ -77,6 +77,7 @@ fn every_field_round_trips_through_both_formats_and_absent_stays_absent() {
             points: 16,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let grid = cfg.grid;
@@ -110,7 +111,8 @@ fn every_field_round_trips_through_both_formats_and_absent_stays_absent() {
                             energies: s.energies,
                             diagnostics: s.diagnostics,
                             scalars: true,
-                            geometry: false,
+                            drawing: false,
+                            state: false,
                         })
                         .expect("record");
                     }
@@ -178,6 +180,7 @@ fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata()
             points: 16,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let model = Model::new(cfg);
@@ -203,7 +206,8 @@ fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata()
             energies: s.energies,
             diagnostics: s.diagnostics,
             scalars: true,
-            geometry: true,
+            drawing: true,
+            state: true,
         })
         .expect("record");
         r.finish(&RunEnd {

@@ -6,8 +6,8 @@ mod common;
 
 use ibrod::error::SimError;
 use ibrod::playback::read_recording;
+use ibrod::run::{run_scene, RunOptions};
 use ibrod::scene::Scene;
-use ibrod::study::{run_scene, RunOptions};
 use std::process::Command;
 
 /// Runs the loop preset at 32³ (c = h = 0.3125 cm) with `sets`, recording
@@ -188,7 +188,7 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
         scene.set(s).expect("set");
     }
     let scene = scene.validate().expect("valid");
-    let estimate = ibrod::step_limit::stable_time_step(&scene.model);
+    let estimate = ibrod::time_step::stable_time_step(&scene.model);
     let (s, _) = run_scene(
         &scene,
         &RunOptions {
@@ -198,6 +198,6 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
         None,
     )
     .expect("runs");
-    assert!(s.dt_range.1 <= estimate * ibrod::step_limit::AUTO_SAFETY * (1.0 + 1e-12));
+    assert!(s.dt_range.1 <= estimate * ibrod::time_step::AUTO_SAFETY * (1.0 + 1e-12));
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
 }

@@ -3,11 +3,11 @@
 //! evaluated at the geometry cadence only.
 
 use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::schema::Quantity;
 use ibrod::record::Recorder;
+use ibrod::run::{run_info, simulation, RunOptions};
 use ibrod::scene::{Scene, ValidScene};
 use ibrod::simulation::RunSummary;
-use ibrod::stream::Quantity;
-use ibrod::study::{run_info, simulation, RunOptions};
 
 fn scene(preset: &str, sets: &[&str]) -> ValidScene {
     let mut s = Scene::load(preset).expect("preset");

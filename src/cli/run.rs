@@ -2,8 +2,8 @@
 use super::*;
 use anyhow::Result;
 use clap::Args;
+use ibrod::run::{self as study, RunOptions};
 use ibrod::scene::{Scene, PRESETS, SCHEMA};
-use ibrod::study::{self, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -87,18 +87,24 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             ))
             .into());
         }
-        if args.checkpoint.is_none() && args.resume.is_none() {
+        if args.checkpoint.is_none() && args.resume.is_none() && scene.checkpoint_file.is_none() {
             return Err(BadInput(format!(
                 "--checkpoint-every {s}: needs --checkpoint FILE (or --resume FILE)"
             ))
             .into());
         }
     }
-    let checkpoint_path = args.checkpoint.clone().or_else(|| args.resume.clone());
+    let checkpoint_path = args
+        .checkpoint
+        .clone()
+        .or_else(|| args.resume.clone())
+        .or_else(|| scene.checkpoint_file.clone());
     let checkpoint_flag = if args.checkpoint.is_some() {
         "--checkpoint"
-    } else {
+    } else if args.resume.is_some() {
         "--resume"
+    } else {
+        "checkpoint.file"
     };
     check_outputs(&[
         (checkpoint_flag, checkpoint_path.as_deref()),
@@ -114,14 +120,19 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     if args.steps == Some(0) {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
     }
-    let outputs = match (&resume, args.out.is_empty()) {
-        (_, false) => args.out.clone(),
-        (Some(c), true) => scene
-            .outputs
-            .iter()
-            .map(|p| ibrod::record::piece_name(p, c.header.steps))
-            .collect(),
-        (None, true) => scene.outputs.clone(),
+    let (until, steps, outputs, base_outputs) = match &resume {
+        Some(c) => {
+            let r = study::resumption(c, &scene, args.until, args.steps, &args.out);
+            (Some(r.until), r.steps, r.outputs, r.base_outputs)
+        }
+        None => {
+            let outputs = if args.out.is_empty() {
+                scene.outputs.clone()
+            } else {
+                args.out.clone()
+            };
+            (args.until, args.steps, outputs.clone(), outputs)
+        }
     };
     let outputs_flag = if args.out.is_empty() {
         "record.outputs"
@@ -138,16 +149,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
     }
     let opts = RunOptions {
-        until: args.until,
-        steps: args.steps,
+        until,
+        steps,
         outputs,
         interrupt: Some(interrupt),
         wall_time: None,
         checkpoint: checkpoint_path.map(|path| ibrod::simulation::CheckpointPlan {
             path,
-            every: args
-                .checkpoint_every
-                .map(std::time::Duration::from_secs_f64),
+            schedule: args.checkpoint_every.map_or(scene.checkpoint_every, |s| {
+                ibrod::simulation::Schedule::WallTime(std::time::Duration::from_secs_f64(s))
+            }),
+            outputs: base_outputs,
         }),
         resume,
     };

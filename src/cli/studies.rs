@@ -313,7 +313,7 @@ fn critical_report(
         }
     }
     if let Some(out) = plot {
-        ibrod::render::plot_critical(results).write_png(out)?;
+        ibrod::study::critical::plot_critical(results).write_png(out)?;
         if !json {
             println!("wrote {}", out.display());
         }
@@ -427,7 +427,7 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         }
     }
     if let Some(out) = &args.plot {
-        ibrod::render::plot_work_precision(&results).write_png(out)?;
+        ibrod::study::converge::plot_work_precision(&results).write_png(out)?;
         if !json {
             println!("wrote {}", out.display());
         }

@@ -126,14 +126,17 @@ pub struct PlotSweepArgs {
 const MAX_PIXELS: u32 = 8192;
 
 pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
-    let opts = ibrod::playback::InspectOptions {
+    let opts = ibrod::playback::inspect::InspectOptions {
         step: args.step,
         time: args.time,
         point: args.point,
         json: args.json,
     };
     let rec = ibrod::playback::read_pieces(&args.files)?;
-    print!("{}", ibrod::playback::inspect_recording(&rec, &opts)?);
+    print!(
+        "{}",
+        ibrod::playback::inspect::inspect_recording(&rec, &opts)?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -193,7 +196,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         height: args.height,
     };
     let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
-    let caption = |f: &ibrod::stream::GeometryFrame| {
+    let caption = |f: &ibrod::record::schema::GeometryFrame| {
         let shape = rec.shape_of(f, &facts);
         caption_lines(
             &rec.scene_name,
@@ -203,7 +206,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         )
     };
     // A closed rod is drawn with its closing segment M-1 → 0.
-    let drawn = |f: &ibrod::stream::GeometryFrame| {
+    let drawn = |f: &ibrod::record::schema::GeometryFrame| {
         if rec.closed {
             f.with_closing_segment()
         } else {
@@ -304,7 +307,7 @@ pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     };
     let records = read_sweep(&args.file).map_err(study_err)?;
     let lines = sweep_lines(&records, &plot).map_err(study_err)?;
-    ibrod::render::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
+    ibrod::study::sweep_plot::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
         .write_png(&args.output)?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)

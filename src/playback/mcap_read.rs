@@ -1,13 +1,13 @@
 //! Reading ibrod's MCAP files: `/rod/state` (full precision), `/rod` (ribbon),
 //! `/energy`, `/diagnostics` and the `scene` metadata record.
 
-use super::{Recording, RibbonFrame, RunMeta};
+use super::recording::{Recording, RibbonFrame, RunMeta};
 use crate::error::RecordError;
 use crate::record::mcap_log::{
     RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
 };
+use crate::record::schema::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use crate::record::{names, Format};
-use crate::stream::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use glam::{DMat3, DVec3};
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;

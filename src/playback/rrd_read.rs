@@ -4,13 +4,13 @@
 //! ribbon), triads from `rod/triads` (arrow vector / triad length), strains
 //! from `rod/strains`; all were f32 in the file.
 
-use super::{Recording, RibbonFrame, RunMeta};
+use super::recording::{Recording, RibbonFrame, RunMeta};
 use crate::error::RecordError;
 use crate::record::rrd::{
     LOG, RUN_INFO, SCENE, STRAINS, STRAINS_COMPONENT, TIMELINE_STEP, TIMELINE_TIME,
 };
+use crate::record::schema::{field_at_path, GeometryFrame, ScalarRow};
 use crate::record::{names, Format};
-use crate::stream::{field_at_path, GeometryFrame, ScalarRow};
 use glam::{DMat3, DVec3};
 use re_log_encoding::DecoderApp;
 use rerun::archetypes::{Arrows3D, LineStrips3D, Mesh3D, Scalars, TextDocument, TextLog};

@@ -10,15 +10,15 @@
 //! - `/rod/state`: [`RodState`], positions, triads and strains at full f64
 //!   precision.
 //! - `/energy` and `/diagnostics`: a [`ScalarMessage`] each, the fields of
-//!   [`crate::stream::FIELDS`] on that topic.
+//!   [`crate::record::schema::FIELDS`] on that topic.
 //!
 //! Log time = publish time = simulated time in ns. The resolved scene is in a
 //! Metadata record named `scene`. Nothing depends on the wall clock: the same
 //! run gives the same bytes.
 
-use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-use crate::stream::{ScalarRow, Topic};
+use crate::record::schema::{ScalarRow, Topic};
 use glam::DVec3;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -344,7 +344,7 @@ pub struct RodState {
 }
 
 /// An `/energy` or `/diagnostics` message: `step`, `time`, then the
-/// topic's recorded fields of [`crate::stream::FIELDS`] in table order
+/// topic's recorded fields of [`crate::record::schema::FIELDS`] in table order
 /// (absent fields are left out; counts are JSON integers).
 pub struct ScalarMessage<'a> {
     /// The topic.
@@ -755,11 +755,15 @@ impl Recorder for McapRecorder {
                 what: "time".to_string(),
             });
         }
-        if frame.geometry && info.streams.geometry() {
-            let rod = frame.rod;
+        if (frame.drawing || frame.state) && info.streams.geometry() {
             ensure_geometry_finite(&self.path, frame)?;
+        }
+        if frame.drawing && info.streams.geometry() {
             let update = self.scene_update(&info, frame);
             self.write_json(0, scene_ch, frame.time, &update)?;
+        }
+        if frame.state && info.streams.geometry() {
+            let rod = frame.rod;
             let state = RodState {
                 step: frame.step,
                 time: frame.time,
@@ -875,7 +879,7 @@ mod tests {
 
     #[test]
     fn the_json_schemas_list_the_fields_of_their_topic() {
-        use crate::stream::FIELDS;
+        use crate::record::schema::FIELDS;
         for (schema, topic) in [
             (ENERGY_SCHEMA, Topic::Energy),
             (DIAGNOSTICS_SCHEMA, Topic::Diagnostics),

@@ -1,9 +1,9 @@
 //! A recorder that keeps every frame in memory (tests, studies), as the
 //! rows and frames a file with the same streams reads back as.
 
-use super::{Frame, Recorder, RunEnd, RunInfo};
+use super::sink::{Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-pub use crate::stream::{GeometryFrame, ScalarRow};
+pub use crate::record::schema::{GeometryFrame, ScalarRow};
 
 /// Keeps everything it is given.
 #[derive(Clone, Debug, Default)]
@@ -38,7 +38,7 @@ impl Recorder for MemoryRecorder {
                 self.scalars.push(row);
             }
         }
-        if frame.geometry {
+        if frame.state {
             self.geometry.push(GeometryFrame {
                 step: frame.step,
                 time: frame.time,

@@ -11,7 +11,7 @@
 //!   (per point D1 red, D2 green, D3 blue, in that order, of length
 //!   `triad_length`), `rod/strains` (per segment `[Ω1, Ω2, Ω3]` as an
 //!   `AnyValues` component `strains`, f32), on every geometry frame;
-//! - the scalar fields of [`crate::stream::FIELDS`] (`energy/<part>`,
+//! - the scalar fields of [`crate::record::schema::FIELDS`] (`energy/<part>`,
 //!   `diagnostics/<name>`, `time/step`) as Scalars on every scalar frame;
 //! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
 //!   SeriesLines styles, `scene` (TextDocument with the resolved scene TOML),
@@ -20,9 +20,9 @@
 //!   `energy/**`);
 //! - `log` (TextLog) when the run stopped with an error.
 
-use super::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
-use crate::stream::{Group, ScalarRow, FIELDS};
+use crate::record::schema::{Group, ScalarRow, FIELDS};
 use glam::DVec3;
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
 use rerun::{
@@ -316,7 +316,7 @@ impl Recorder for RerunRecorder {
             rec.set_time_sequence(TIMELINE_STEP, frame.step as i64);
             rec.set_duration_secs(TIMELINE_TIME, frame.time);
         }
-        if frame.geometry && info.streams.geometry() {
+        if frame.drawing && info.streams.geometry() {
             self.log_geometry(&info, frame)?;
         }
         if frame.scalars {

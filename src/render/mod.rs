@@ -12,27 +12,27 @@
 //!   log axes, ticks, a legend and a title.
 //!
 //! The renderer only reads [`GeometryFrame`] and
-//! [`crate::stream::ScalarRow`]; it does not care how they were
+//! [`crate::record::schema::ScalarRow`]; it does not care how they were
 //! recorded.
 //!
-//! [`GeometryFrame`]: crate::stream::GeometryFrame
+//! [`GeometryFrame`]: crate::record::schema::GeometryFrame
 
 mod anim;
 mod camera;
+mod draw;
 mod image;
 mod plot;
-mod scene;
 
 pub use anim::{write_gif, GIF_SPEED};
 pub use camera::{Camera, View, ViewPreset};
-pub use image::{glyph, text_width, Image, Rect, Rgb};
-pub use plot::{
-    energy_series, plot_critical, plot_energy, plot_lines, plot_sweep, plot_work_precision,
-    sweep_series, Axes, LegendPos, LineStyle, Marker, Plot, Series, PALETTE,
-};
-pub use scene::{
+pub use draw::{
     caption_height, caption_lines, render_frame, render_frame_with, render_rods, RenderStyle,
     BOX_COLOR, D1_COLOR, D2_COLOR, D3_COLOR,
+};
+pub use image::{glyph, text_width, Image, Rect, Rgb};
+pub use plot::{
+    energy_series, group_style, plot_energy, plot_lines, Axes, LegendPos, LineStyle, Marker, Plot,
+    Series, PALETTE,
 };
 
 use std::path::PathBuf;

@@ -2,10 +2,7 @@
 //! tick labels, a legend and optional log scales, drawn with the 8×8 font.
 
 use super::image::{text_width, Image, Rect, Rgb};
-use crate::stream::{Quantity, ScalarRow};
-use crate::study::converge::ConvergeResult;
-use crate::study::critical::CriticalResult;
-use crate::study::sweep_plot::{SweepLine, SweepPlot};
+use crate::record::schema::{Quantity, ScalarRow};
 
 /// Default series colours, used in order when a series has none.
 pub const PALETTE: [Rgb; 8] = [
@@ -835,7 +832,7 @@ const ENERGY_CURVES: [(Quantity, Rgb, LineStyle, f64); 6] = [
 
 /// The series [`plot_energy`] draws: bend, twist, shear, stretch, kinetic
 /// (dashed) and total (black) energy against time, named as in
-/// [`crate::stream::FIELDS`]; rows without the field are left out.
+/// [`crate::record::schema::FIELDS`]; rows without the field are left out.
 pub fn energy_series(rows: &[ScalarRow]) -> Vec<Series> {
     ENERGY_CURVES
         .iter()
@@ -863,6 +860,18 @@ pub fn plot_energy(rows: &[ScalarRow], log: bool, title: &str) -> Image {
         ..Axes::default()
     };
     plot_lines(&energy_series(rows), &axes)
+}
+
+/// The marker and colour of group `k` of a study plot (sweep lines, κ of
+/// the critical-twist map, schemes of a convergence study).
+pub fn group_style(k: usize) -> (Marker, Rgb) {
+    const MARKERS: [Marker; 4] = [
+        Marker::Circle,
+        Marker::Square,
+        Marker::Triangle,
+        Marker::Cross,
+    ];
+    (MARKERS[k % MARKERS.len()], PALETTE[k % PALETTE.len()])
 }
 
 #[cfg(test)]
@@ -927,136 +936,4 @@ mod tests {
         assert_eq!(img.width(), 200);
         assert!(plot_energy(&[], true, "empty").width() == 800);
     }
-}
-
-/// The marker and colour of group `k` of a study plot (sweep lines, κ of
-/// the critical-twist map, schemes of a convergence study).
-fn group_style(k: usize) -> (Marker, Rgb) {
-    const MARKERS: [Marker; 4] = [
-        Marker::Circle,
-        Marker::Square,
-        Marker::Triangle,
-        Marker::Cross,
-    ];
-    (MARKERS[k % MARKERS.len()], PALETTE[k % PALETTE.len()])
-}
-
-/// The series of `ibrod plot-sweep`: each line's points with a marker (a
-/// marker and a colour a group, the legend naming the group key's value),
-/// its theory curve dashed in the same colour.
-pub fn sweep_series(lines: &[SweepLine], plot: &SweepPlot) -> Vec<Series> {
-    let mut series = Vec::new();
-    for (k, l) in lines.iter().enumerate() {
-        let (marker, color) = group_style(k);
-        if let Some(curve) = &l.theory {
-            series.push(
-                Series::from_points(format!("theory κ = {}", l.group), curve)
-                    .dashed()
-                    .color(color),
-            );
-        }
-        let label = match &plot.group {
-            Some(key) => format!("{} = {}", key.rsplit('.').next().unwrap_or(key), l.group),
-            None => plot.y.clone(),
-        };
-        series.push(
-            Series::from_points(label, &l.points)
-                .marker(marker)
-                .color(color),
-        );
-    }
-    series
-}
-
-/// The paper's Fig. 8 from critical-twist results: τc/π against μ (log),
-/// a line of points a curvature κ (in the order first met).
-pub fn plot_critical(results: &[CriticalResult]) -> Image {
-    let mut kappas: Vec<f64> = Vec::new();
-    for r in results {
-        if !kappas.contains(&r.options.kappa) {
-            kappas.push(r.options.kappa);
-        }
-    }
-    let series: Vec<Series> = kappas
-        .iter()
-        .enumerate()
-        .map(|(k, &kappa)| {
-            let pts: Vec<(f64, f64)> = results
-                .iter()
-                .filter(|r| r.options.kappa == kappa)
-                .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
-                .collect();
-            let (marker, color) = group_style(k);
-            Series::from_points(format!("κ = {kappa}"), &pts)
-                .marker(marker)
-                .color(color)
-        })
-        .collect();
-    let axes = Axes {
-        title: "critical twist vs viscosity".into(),
-        x_label: "viscosity μ (g/(cm s))".into(),
-        y_label: "τc / π".into(),
-        log_x: true,
-        ..Axes::default()
-    };
-    plot_lines(&series, &axes)
-}
-
-/// Work against precision of a convergence study, a line a scheme: each
-/// level's L2 velocity difference to the next finer level against the
-/// level's wall time (log-log).
-pub fn plot_work_precision(results: &[ConvergeResult]) -> Image {
-    let series: Vec<Series> = results
-        .iter()
-        .enumerate()
-        .map(|(k, r)| {
-            let pts: Vec<(f64, f64)> = r
-                .differences
-                .iter()
-                .filter_map(|d| {
-                    r.runs
-                        .iter()
-                        .find(|g| g.grid == d.coarse && g.dt == d.coarse_dt)
-                        .map(|g| (g.wall_seconds.max(1e-3), d.total))
-                })
-                .collect();
-            let (marker, color) = group_style(k);
-            Series::from_points(r.scheme, &pts)
-                .marker(marker)
-                .color(color)
-        })
-        .collect();
-    let axes = Axes {
-        title: "work-precision".into(),
-        x_label: "wall time of the run (s)".into(),
-        y_label: "L2 velocity difference".into(),
-        log_x: true,
-        log_y: true,
-        ..Axes::default()
-    };
-    plot_lines(&series, &axes)
-}
-
-/// The picture of `ibrod plot-sweep` ([`sweep_series`]), axes labelled by
-/// the plotted key and field.
-pub fn plot_sweep(
-    lines: &[SweepLine],
-    plot: &SweepPlot,
-    title: &str,
-    log_x: bool,
-    log_y: bool,
-) -> Image {
-    let axes = Axes {
-        title: title.to_string(),
-        x_label: if plot.over_pi {
-            format!("{} / π", plot.x)
-        } else {
-            plot.x.clone()
-        },
-        y_label: plot.y.clone(),
-        log_x,
-        log_y,
-        ..Axes::default()
-    };
-    plot_lines(&sweep_series(lines, plot), &axes)
 }

@@ -2,8 +2,8 @@
 
 use crate::model::{Model, Scheme, Stage};
 use crate::record::{open_recorder, Frame, Recorder, Streams};
+use crate::run::run_info;
 use crate::scene::{Scene, ValidScene};
-use crate::study::run_info;
 use serde_json::json;
 use std::time::Instant;
 
@@ -135,9 +135,9 @@ fn measure(
     scene: &ValidScene,
 ) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
     let dt = match scene.time_step {
-        crate::simulation::TimeStep::Fixed(dt) => dt,
-        crate::simulation::TimeStep::Auto { safety } => {
-            safety * crate::step_limit::stable_time_step(&scene.model)
+        crate::time_step::TimeStep::Fixed(dt) => dt,
+        crate::time_step::TimeStep::Auto { safety } => {
+            safety * crate::time_step::stable_time_step(&scene.model)
         }
     };
     let mut model = Model::new(scene.model);
@@ -228,7 +228,12 @@ fn time_recording(
         model.step(dt);
         let t0 = Instant::now();
         // As in a run: the topology (exact writhe, contacts) at geometry frames.
-        let geometry = (k as u64) % scene.every == 0;
+        let geometry = scene
+            .schedules
+            .record
+            .drawing
+            .steps()
+            .is_some_and(|n| (k as u64) % n == 0);
         let diag = crate::diagnostics::diagnostics(
             model.rod(),
             model.loads(),
@@ -249,7 +254,8 @@ fn time_recording(
             energies,
             diagnostics: diag,
             scalars: true,
-            geometry,
+            drawing: geometry,
+            state: geometry,
         };
         for r in recs.iter_mut() {
             r.record(&frame)?;

@@ -7,9 +7,10 @@
 
 use crate::error::StudyError;
 use crate::grid::{Grid, VectorField};
+use crate::render::{group_style, plot_lines, Axes, Image, Series};
+use crate::run::{run_info, simulation, RunOptions};
 use crate::scene::Scene;
-use crate::simulation::TimeStep;
-use crate::study::{run_info, simulation, RunOptions};
+use crate::time_step::TimeStep;
 use serde_json::{json, Value};
 
 /// What to compare.
@@ -426,4 +427,39 @@ pub fn converge(
         temporal,
         failed,
     })
+}
+
+/// Work against precision of a convergence study, a line a scheme: each
+/// level's L2 velocity difference to the next finer level against the
+/// level's wall time (log-log).
+pub fn plot_work_precision(results: &[ConvergeResult]) -> Image {
+    let series: Vec<Series> = results
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let pts: Vec<(f64, f64)> = r
+                .differences
+                .iter()
+                .filter_map(|d| {
+                    r.runs
+                        .iter()
+                        .find(|g| g.grid == d.coarse && g.dt == d.coarse_dt)
+                        .map(|g| (g.wall_seconds.max(1e-3), d.total))
+                })
+                .collect();
+            let (marker, color) = group_style(k);
+            Series::from_points(r.scheme, &pts)
+                .marker(marker)
+                .color(color)
+        })
+        .collect();
+    let axes = Axes {
+        title: "work-precision".into(),
+        x_label: "wall time of the run (s)".into(),
+        y_label: "L2 velocity difference".into(),
+        log_x: true,
+        log_y: true,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes)
 }

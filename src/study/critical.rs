@@ -8,11 +8,12 @@
 //! with bounds `[lo, hi]`.
 
 use crate::error::StudyError;
+use crate::render::{group_style, plot_lines, Axes, Image, Series};
+use crate::run::{run_key, run_resumable, with_step_halving, RunOptions};
 use crate::scene::Scene;
-use crate::simulation::TimeStep;
 use crate::study::sweep::clean_number;
 use crate::study::sweep::{checkpoint_dir, read_results};
-use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
+use crate::time_step::TimeStep;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -528,6 +529,40 @@ pub fn bisect(
         }
     }
     Ok(Bisection::Bracket(lo, hi))
+}
+
+/// The paper's Fig. 8 from critical-twist results: τc/π against μ (log),
+/// a line of points a curvature κ (in the order first met).
+pub fn plot_critical(results: &[CriticalResult]) -> Image {
+    let mut kappas: Vec<f64> = Vec::new();
+    for r in results {
+        if !kappas.contains(&r.options.kappa) {
+            kappas.push(r.options.kappa);
+        }
+    }
+    let series: Vec<Series> = kappas
+        .iter()
+        .enumerate()
+        .map(|(k, &kappa)| {
+            let pts: Vec<(f64, f64)> = results
+                .iter()
+                .filter(|r| r.options.kappa == kappa)
+                .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
+                .collect();
+            let (marker, color) = group_style(k);
+            Series::from_points(format!("κ = {kappa}"), &pts)
+                .marker(marker)
+                .color(color)
+        })
+        .collect();
+    let axes = Axes {
+        title: "critical twist vs viscosity".into(),
+        x_label: "viscosity μ (g/(cm s))".into(),
+        y_label: "τc / π".into(),
+        log_x: true,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes)
 }
 
 #[cfg(test)]

@@ -20,9 +20,10 @@ use crate::diagnostics::{ring_shape, RingShape};
 use crate::error::{RecordError, StudyError};
 use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::rod::initial::ring_equilibrium_radius;
+use crate::run::{run_info, simulation, with_step_halving, RunOptions};
 use crate::scene::{Scene, ValidScene};
-use crate::simulation::{RunSummary, TimeStep};
-use crate::study::{run_info, simulation, with_step_halving, RunOptions};
+use crate::simulation::RunSummary;
+use crate::time_step::TimeStep;
 
 /// Out-of-plane excursion, as a fraction of `r0`, above which a ring has
 /// buckled.
@@ -206,7 +207,7 @@ pub fn run_ring(
     if dt != scene.time_step {
         all.push(format!("time.step={time_step}"));
     }
-    let command = crate::study::run_command(preset, &all, until);
+    let command = crate::run::run_command(preset, &all, until);
     let last = probe.last.ok_or_else(|| StudyError::BadFlag {
         flag: "scene".into(),
         value: preset.into(),

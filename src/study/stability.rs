@@ -1,11 +1,11 @@
 //! `ibrod stability`: the largest stable time step measured by bisection,
-//! beside the estimate of [`crate::step_limit::stable_time_step`].
+//! beside the estimate of [`crate::time_step::stable_time_step`].
 
 use crate::error::SceneError;
 use crate::model::Scheme;
+use crate::run::{run_scene, RunOptions};
 use crate::scene::{Scene, ValidScene};
-use crate::step_limit::stable_time_step;
-use crate::study::{run_scene, RunOptions};
+use crate::time_step::stable_time_step;
 use serde_json::json;
 
 /// One point of the stability map.

@@ -5,11 +5,11 @@
 //! run of the same point.
 
 use crate::error::StudyError;
+use crate::record::schema::{contact_sites_json, energies_json, fields_of, Group};
+use crate::run::{run_key, run_resumable, with_step_halving, RunOptions};
 use crate::scene::{parse_number_text, split_pi, Scene};
-use crate::simulation::TimeStep;
 use crate::simulation::INTERRUPTED;
-use crate::stream::{contact_sites_json, energies_json, fields_of, Group};
-use crate::study::{run_key, run_resumable, with_step_halving, RunOptions};
+use crate::time_step::TimeStep;
 use serde_json::{json, Value};
 use std::collections::HashMap;
 use std::collections::HashSet;

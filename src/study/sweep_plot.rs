@@ -1,10 +1,11 @@
 //! `ibrod plot-sweep`: a sweep's results (JSON lines, [`super::sweep`]) as
 //! lines of points, one line for each value of a group key, with the
 //! helix theory of the paper's eq. 23 beside them. The picture itself is
-//! drawn by [`crate::render::plot_sweep`].
+//! drawn by [`plot_sweep`] with the plotting of [`crate::render`].
 
 use super::sweep::read_results;
 use crate::error::StudyError;
+use crate::render::{group_style, plot_lines, Axes, Image, Series};
 use serde_json::Value;
 use std::path::Path;
 
@@ -157,6 +158,57 @@ pub fn sweep_lines(records: &[Value], plot: &SweepPlot) -> Result<Vec<SweepLine>
         }
     }
     Ok(lines)
+}
+
+/// The series of `ibrod plot-sweep`: each line's points with a marker (a
+/// marker and a colour a group, the legend naming the group key's value),
+/// its theory curve dashed in the same colour.
+pub fn sweep_series(lines: &[SweepLine], plot: &SweepPlot) -> Vec<Series> {
+    let mut series = Vec::new();
+    for (k, l) in lines.iter().enumerate() {
+        let (marker, color) = group_style(k);
+        if let Some(curve) = &l.theory {
+            series.push(
+                Series::from_points(format!("theory κ = {}", l.group), curve)
+                    .dashed()
+                    .color(color),
+            );
+        }
+        let label = match &plot.group {
+            Some(key) => format!("{} = {}", key.rsplit('.').next().unwrap_or(key), l.group),
+            None => plot.y.clone(),
+        };
+        series.push(
+            Series::from_points(label, &l.points)
+                .marker(marker)
+                .color(color),
+        );
+    }
+    series
+}
+
+/// The picture of `ibrod plot-sweep` ([`sweep_series`]), axes labelled by
+/// the plotted key and field.
+pub fn plot_sweep(
+    lines: &[SweepLine],
+    plot: &SweepPlot,
+    title: &str,
+    log_x: bool,
+    log_y: bool,
+) -> Image {
+    let axes = Axes {
+        title: title.to_string(),
+        x_label: if plot.over_pi {
+            format!("{} / π", plot.x)
+        } else {
+            plot.x.clone()
+        },
+        y_label: plot.y.clone(),
+        log_x,
+        log_y,
+        ..Axes::default()
+    };
+    plot_lines(&sweep_series(lines, plot), &axes)
 }
 
 #[cfg(test)]

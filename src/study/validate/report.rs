@@ -239,7 +239,7 @@ pub fn validate_study(
             allowed: "rows are R1 … R13 and C1 … C3".into(),
         });
     }
-    let key = crate::study::run_key_of_text(&st.text());
+    let key = crate::run::run_key_of_text(&st.text());
     let previous = match &o.out {
         Some(p) => crate::study::sweep::read_results(p)?,
         None => Vec::new(),

@@ -78,7 +78,7 @@ pub(super) fn run(
             all.push(format!("time.step={dt}"));
         }
     }
-    let command = crate::study::run_command(preset, &all, until);
+    let command = crate::run::run_command(preset, &all, until);
     Ok(Run {
         summary,
         length: scene.model.geometry.length,

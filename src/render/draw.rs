@@ -7,7 +7,7 @@
 use super::camera::{Camera, View};
 use super::image::{text_width, Image, Rgb};
 use crate::diagnostics::{count_sites, site_labels, ContactSite, Shape};
-use crate::stream::{GeometryFrame, Quantity, ScalarRow};
+use crate::record::schema::{GeometryFrame, Quantity, ScalarRow};
 use glam::DVec3;
 use std::f64::consts::TAU;
 

@@ -12,8 +12,8 @@
 //! recorded (its stream was off, or it does not apply, like the linking
 //! number of an open rod); [`GeometryFrame`] holds one recorded rod state.
 
+use super::sink::{Energies, Frame, Streams};
 use crate::diagnostics::{ContactSite, Diagnostics, HelixFit};
-use crate::record::{Energies, Frame, Streams};
 use crate::rod::ElasticEnergy;
 use glam::{DMat3, DVec3};
 

@@ -1,4 +1,8 @@
-//! An estimate of the largest stable time step of the explicit rod coupling.
+//! The time-step policy (`time.step`: a fixed step or `"auto"`) and the
+//! estimate of the largest stable step of the explicit rod coupling that
+//! `"auto"` and the instability guard's message use.
+//!
+//! ## The estimate
 //!
 //! Each resolved rod mode is modelled as a point of mass `m` with drag `γ`
 //! and stiffness `K` whose elastic force is explicit while inertia and drag
@@ -31,6 +35,40 @@
 //! (amplification → −1), so at μ ≥ 100 its limit is 0.06–0.16× euler's.
 
 use crate::model::{ModelConfig, Scheme};
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum TimeStep {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// `safety ×` the smaller of the elastic estimate and the advective limit,
+    /// re-evaluated every step.
+    Auto {
+        /// Factor applied to the estimate.
+        safety: f64,
+    },
+}
+
+impl TimeStep {
+    /// The automatic step with the default safety factor.
+    pub fn auto() -> Self {
+        TimeStep::Auto {
+            safety: AUTO_SAFETY,
+        }
+    }
+
+    /// The step to take next for `config`, given the largest rod point
+    /// speed of the last step (the advective limit reads it), s.
+    pub fn next(&self, config: &ModelConfig, peak_speed: f64) -> f64 {
+        match *self {
+            TimeStep::Fixed(dt) => dt,
+            TimeStep::Auto { safety } => {
+                safety
+                    * stable_time_step(config).min(advective_time_step(config.grid.h, peak_speed))
+            }
+        }
+    }
+}
 
 /// Mass constant `C_m` of the estimate for `euler` (see the module docs).
 pub const MASS_CONSTANT: f64 = 0.35;
@@ -77,5 +115,50 @@ pub fn advective_time_step(h: f64, max_speed: f64) -> f64 {
         h / max_speed
     } else {
         f64::INFINITY
+    }
+}
+
+/// `, or --set time.scheme=euler (estimated stable step 1.5e0 s)` when the
+/// other scheme's estimate for `cfg` is more than twice this one's (the
+/// midpoint scheme at high viscosity, euler at low); empty otherwise.
+pub fn other_scheme_hint(cfg: &ModelConfig) -> String {
+    let this = stable_time_step(cfg);
+    Scheme::ALL
+        .into_iter()
+        .filter(|s| *s != cfg.scheme)
+        .map(|scheme| (scheme, stable_time_step(&ModelConfig { scheme, ..*cfg })))
+        .filter(|(_, dt)| *dt > 2.0 * this)
+        .map(|(scheme, dt)| {
+            format!(
+                ", or --set time.scheme={} (estimated stable step {dt:.3e} s)",
+                scheme.name()
+            )
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(viscosity: f64, scheme: Scheme) -> ModelConfig {
+        let mut c = ModelConfig {
+            scheme,
+            ..ModelConfig::default()
+        };
+        c.fluid.viscosity = viscosity;
+        c
+    }
+
+    #[test]
+    fn the_guard_suggests_the_scheme_whose_limit_is_larger() {
+        // μ = 100: the midpoint limit hardly grows with μ, euler's does.
+        let hint = other_scheme_hint(&config(100.0, Scheme::Midpoint));
+        assert!(hint.contains("--set time.scheme=euler"), "{hint}");
+        assert!(other_scheme_hint(&config(100.0, Scheme::Euler)).is_empty());
+        // μ = 0.01: the midpoint scheme reaches further.
+        let hint = other_scheme_hint(&config(0.01, Scheme::Euler));
+        assert!(hint.contains("--set time.scheme=midpoint"), "{hint}");
+        assert!(other_scheme_hint(&config(0.01, Scheme::Midpoint)).is_empty());
     }
 }

@@ -1,0 +1,486 @@
+//! Running one scene: the driver behind `ibrod run` and behind every run a
+//! study makes. It builds the [`Simulation`] of a validated scene with its
+//! recorders, resumes checkpoints, halves the step of a run the guard
+//! stopped, and writes the summary every run reports.
+
+use crate::checkpoint::Checkpoint;
+use crate::error::{CheckpointError, SimError};
+use crate::model::Model;
+use crate::record::{open_recorder, Recorder, RunInfo};
+use crate::scene::Scene;
+use crate::scene::ValidScene;
+use crate::simulation::{CheckpointPlan, Progress, RunSummary, Schedule, Simulation, StopCriteria};
+use crate::time_step::TimeStep;
+use serde_json::json;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// How to run a validated scene.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Override of the end time, s.
+    pub until: Option<f64>,
+    /// Largest number of steps.
+    pub steps: Option<u64>,
+    /// Recording files (empty: none).
+    pub outputs: Vec<PathBuf>,
+    /// Ctrl-C flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Wall-time limit, s.
+    pub wall_time: Option<f64>,
+    /// Checkpoints to write.
+    pub checkpoint: Option<CheckpointPlan>,
+    /// The checkpoint this run continues from (its scene must be `scene`:
+    /// see [`resumed_scene`]).
+    pub resume: Option<Checkpoint>,
+}
+
+/// The scene of a checkpoint, as the run that wrote it used it (its resolved
+/// TOML, and the time-step policy the run had, which a study may have
+/// halved).
+pub fn resumed_scene(
+    c: &Checkpoint,
+    path: &std::path::Path,
+) -> Result<ValidScene, CheckpointError> {
+    let invalid = |reason: String| CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let mut scene = Scene::from_toml(&c.header.scene_toml, &path.display().to_string())
+        .and_then(|s| s.validate())
+        .map_err(|e| invalid(format!("its scene no longer validates: {e}")))?;
+    if scene.model.grid.n != c.header.grid || scene.model.geometry.points != c.header.points {
+        return Err(invalid(format!(
+            "its scene has grid {} and {} points, its state grid {} and {} points",
+            scene.model.grid.n, scene.model.geometry.points, c.header.grid, c.header.points
+        )));
+    }
+    scene.time_step = c.header.time_step;
+    Ok(scene)
+}
+
+/// How a resumed run goes on where the command line does not say: to the
+/// end time and step count of the run that wrote the checkpoint, writing
+/// its recordings as pieces beside that run's (`part.mcap` →
+/// `part-from-80.mcap`), so the resume command alone finishes the run as it
+/// was asked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Resumption {
+    /// End time, s.
+    pub until: f64,
+    /// Largest number of steps (a total count), if any.
+    pub steps: Option<u64>,
+    /// The recordings this piece writes.
+    pub outputs: Vec<PathBuf>,
+    /// The run's recordings as first asked for (kept in the next checkpoint).
+    pub base_outputs: Vec<PathBuf>,
+}
+
+/// The [`Resumption`] of checkpoint `c` of `scene`, with what the command
+/// line gave (`until`, `steps`, `out`) taking precedence.
+pub fn resumption(
+    c: &Checkpoint,
+    scene: &ValidScene,
+    until: Option<f64>,
+    steps: Option<u64>,
+    out: &[PathBuf],
+) -> Resumption {
+    let plan = c.header.plan.as_ref();
+    let base_outputs = if !out.is_empty() {
+        out.to_vec()
+    } else {
+        plan.map_or_else(|| scene.outputs.clone(), |p| p.outputs.clone())
+    };
+    let outputs = if !out.is_empty() {
+        out.to_vec()
+    } else {
+        base_outputs
+            .iter()
+            .map(|p| crate::record::piece_name(p, c.header.steps))
+            .collect()
+    };
+    Resumption {
+        until: until.or(plan.map(|p| p.end_time)).unwrap_or(scene.end_time),
+        steps: steps.or(plan.and_then(|p| p.max_steps)),
+        outputs,
+        base_outputs,
+    }
+}
+
+/// The [`RunInfo`] recorders receive for a scene.
+pub fn run_info(scene: &ValidScene) -> RunInfo {
+    let m = &scene.model;
+    RunInfo {
+        scene_name: scene.name.clone(),
+        description: scene.description.clone(),
+        scene_toml: scene.toml.clone(),
+        grid: m.grid,
+        kernel_width: m.kernel_cells as f64 * m.grid.h,
+        spacing: m.geometry.spacing(),
+        scheme: m.scheme.name().to_string(),
+        n_points: m.geometry.points,
+        closed: m.geometry.closed,
+        ribbon_width: scene.ribbon_width,
+        triad_length: scene.triad_length,
+        streams: scene.streams,
+        every: scene.schedules.record.drawing.steps().unwrap_or(0),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+    }
+}
+
+/// A simulation of `scene` ready to run.
+pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, SimError> {
+    let stop = StopCriteria {
+        end_time: opts.until.unwrap_or(scene.end_time),
+        max_steps: opts.steps,
+        wall_time: opts.wall_time.map(std::time::Duration::from_secs_f64),
+    };
+    let model = Model::new(scene.model);
+    let mut sim = match &opts.resume {
+        // Sizes were checked against the scene by `resumed_scene`.
+        Some(c) => Simulation::resume(model, c, scene.time_step, stop).ok_or_else(|| {
+            CheckpointError::Invalid {
+                path: "(resume)".into(),
+                reason: format!(
+                    "its state does not fit the scene (grid {}, {} points)",
+                    scene.model.grid.n, scene.model.geometry.points
+                ),
+            }
+        })?,
+        None => Simulation::new(model, scene.time_step, stop),
+    };
+    sim.checkpoint = opts.checkpoint.clone();
+    sim.settle = scene.settle;
+    sim.schedules = scene.schedules;
+    sim.streams = scene.streams;
+    sim.interrupt = opts.interrupt.clone();
+    sim.track_writhe = true;
+    Ok(sim)
+}
+
+/// Runs `scene` with recorders for `opts.outputs`; returns the summary and
+/// the files written with their sizes in bytes. With no outputs, no
+/// geometry or topology stream is computed except for the final summary.
+pub fn run_scene(
+    scene: &ValidScene,
+    opts: &RunOptions,
+    progress: Option<&mut dyn FnMut(&Progress)>,
+) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
+    let mut sim = simulation(scene, opts)?;
+    let mut boxes: Vec<Box<dyn Recorder>> = Vec::new();
+    for p in &opts.outputs {
+        boxes.push(open_recorder(p)?);
+    }
+    if boxes.is_empty() {
+        sim.streams = crate::record::Streams::none();
+        sim.track_writhe = false;
+    }
+    let mut refs: Vec<&mut dyn Recorder> = boxes
+        .iter_mut()
+        .map(|b| b.as_mut() as &mut dyn Recorder)
+        .collect();
+    let summary = sim.run(&run_info(scene), &mut refs, progress)?;
+    drop(refs);
+    drop(boxes);
+    let files = opts
+        .outputs
+        .iter()
+        .map(|p| {
+            (
+                p.clone(),
+                std::fs::metadata(p).map(|m| m.len()).unwrap_or(0),
+            )
+        })
+        .collect();
+    Ok((summary, files))
+}
+
+/// A stable key of everything that decides a run's result: the resolved
+/// scene, the time-step policy (a study may have halved the scene's step)
+/// and the end time. Studies keep it beside each result, so a resumed study
+/// reuses only results made with the same settings; it also names a study
+/// point's checkpoint. (64-bit FNV-1a, printed as 16 hex digits.)
+pub fn run_key(scene: &ValidScene, until: Option<f64>) -> String {
+    run_key_of_text(&format!(
+        "{}\n#end={:016x}\n#time_step={:?}",
+        scene.toml,
+        until.unwrap_or(scene.end_time).to_bits(),
+        scene.time_step
+    ))
+}
+
+/// The 64-bit FNV-1a hash of `text` as 16 hex digits (stable across builds
+/// and platforms, unlike `std`'s hasher).
+pub fn run_key_of_text(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Runs `scene` like [`run_scene`], continuing from the checkpoint in
+/// `dir` when one of this run ([`run_key`]) is there, writing one there every
+/// `every` seconds of wall time and when interrupted, and removing it when
+/// the run ends. With no `dir` it is [`run_scene`].
+pub fn run_resumable(
+    scene: &ValidScene,
+    opts: &RunOptions,
+    dir: Option<&std::path::Path>,
+    every: Option<std::time::Duration>,
+) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
+    let Some(dir) = dir else {
+        return run_scene(scene, opts, None);
+    };
+    let path = dir.join(format!("{}.ckpt", run_key(scene, opts.until)));
+    let mut opts = opts.clone();
+    opts.resume = if path.exists() {
+        let c = crate::checkpoint::read(&path)?;
+        if c.header.scene_toml != scene.toml || c.header.time_step != scene.time_step {
+            return Err(CheckpointError::Invalid {
+                path,
+                reason: "holds another run (its scene differs from this point's)".into(),
+            }
+            .into());
+        }
+        Some(c)
+    } else {
+        std::fs::create_dir_all(dir).map_err(|e| CheckpointError::Io {
+            path: dir.to_path_buf(),
+            reason: crate::output::plain(&e),
+        })?;
+        None
+    };
+    opts.checkpoint = Some(CheckpointPlan {
+        path: path.clone(),
+        schedule: every.map_or(Schedule::Never, Schedule::WallTime),
+        outputs: opts.outputs.clone(),
+    });
+    let r = run_scene(scene, &opts, None);
+    let interrupted = matches!(&r, Ok((s, _)) if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED));
+    if !interrupted {
+        let _ = std::fs::remove_file(&path);
+    }
+    r
+}
+
+/// How many times a study halves a fixed time step when the instability
+/// guard stops a run.
+pub const STEP_HALVINGS: u32 = 2;
+
+/// Runs `f` on `scene`, and again at half its fixed time step (at most
+/// [`STEP_HALVINGS`] times) while the instability guard stops it; returns
+/// the result and the time step that held. A study compares the outcomes of
+/// many runs, so one run that is unstable at the scene's step is rerun
+/// smaller rather than ending the study; the step used is reported.
+pub fn with_step_halving<T>(
+    scene: &ValidScene,
+    mut f: impl FnMut(&ValidScene) -> Result<T, SimError>,
+) -> Result<(T, TimeStep), SimError> {
+    let mut s = scene.clone();
+    let mut left = STEP_HALVINGS;
+    loop {
+        match f(&s) {
+            Err(e @ SimError::Unstable { .. }) if left > 0 => match s.time_step {
+                TimeStep::Fixed(dt) => {
+                    s.time_step = TimeStep::Fixed(0.5 * dt);
+                    left -= 1;
+                }
+                _ => return Err(e),
+            },
+            r => return r.map(|v| (v, s.time_step)),
+        }
+    }
+}
+
+/// Human-readable multi-line summary of a run.
+pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> String {
+    let e = &s.energies;
+    let mut out = String::new();
+    // Rates are of the steps this process ran (a resumed run started later).
+    let (ran, t0) = match s.resumed_from {
+        Some((n, t)) => (s.steps - n, t),
+        None => (s.steps, 0.0),
+    };
+    let rate = ran as f64 / s.wall_seconds.max(1e-9);
+    out += &format!("scene        {} — {}\n", scene.name, scene.description);
+    out += &format!(
+        "run          {} steps to t = {:.4} s in {:.2} s wall ({:.1} steps/s, {:.3} sim s per wall s)\n",
+        s.steps,
+        s.time,
+        s.wall_seconds,
+        rate,
+        (s.time - t0) / s.wall_seconds.max(1e-9)
+    );
+    if let TimeStep::Auto { .. } = scene.time_step {
+        out += &format!(
+            "time step    auto: {:.3e} .. {:.3e} s\n",
+            s.dt_range.0, s.dt_range.1
+        );
+    }
+    if let Some(why) = &s.stopped_early {
+        out += &format!("stopped      early: {why}\n");
+    }
+    match s.settled {
+        Some(true) => out += &format!("settled      at rest at t = {:.4} s\n", s.time),
+        Some(false) => {
+            out += &format!(
+                "settled      no: not at rest by t = {:.4} s (the end time)\n",
+                s.time
+            )
+        }
+        None => {}
+    }
+    if let Some((step, t)) = s.resumed_from {
+        out += &format!("resumed      from a checkpoint at step {step} (t = {t:.4} s)\n");
+    }
+    out += &format!(
+        "energy       bend {:.6e}  twist {:.6e}  shear {:.3e}  stretch {:.3e}  elastic {:.6e}  kinetic {:.3e}\n",
+        e.elastic.bend,
+        e.elastic.twist,
+        e.elastic.shear,
+        e.elastic.stretch,
+        e.elastic.total(),
+        e.kinetic
+    );
+    out += &format!(
+        "shape        {}\n",
+        crate::diagnostics::describe_shape(s.shape, &s.contacts)
+    );
+    if let Some(h) = &s.helix {
+        out += &format!(
+            "helix        radius {:.5} cm, pitch {:.5} cm/rad (misfit {:.1e})\n",
+            h.radius, h.rise_per_radian, h.misfit
+        );
+    }
+    let d = &s.diagnostics;
+    out += &format!(
+        "twist        Tw {:.4} turns (excess {:+.4}), writhe {:.4}\n",
+        d.twist,
+        d.excess_twist,
+        d.writhe.unwrap_or(f64::NAN)
+    );
+    if let Some(lk) = d.linking {
+        out += &format!(
+            "linking      Lk = Tw + Wr {:.6} (closed rod; initial {:.6})\n",
+            lk,
+            s.initial_linking.unwrap_or(f64::NAN)
+        );
+    }
+    out += &format!(
+        "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
+        d.orthonormality_error, d.stretch_error, d.tangent_misalignment
+    );
+    out += &format!(
+        "flow         peak rod speed {:.4e} cm/s, Re = {:.3e}\n",
+        s.peak_speed, s.reynolds
+    );
+    for (p, size) in files {
+        out += &format!(
+            "wrote        {} ({:.1} KiB)\n",
+            p.display(),
+            *size as f64 / 1024.0
+        );
+    }
+    out
+}
+
+/// The same summary as JSON.
+pub fn summary_json(
+    scene: &ValidScene,
+    s: &RunSummary,
+    files: &[(PathBuf, u64)],
+) -> serde_json::Value {
+    let e = &s.energies;
+    let d = &s.diagnostics;
+    let mut v = json!({
+        "scene": scene.name,
+        "steps": s.steps,
+        "time": s.time,
+        "wall_seconds": s.wall_seconds,
+        "steps_per_second": (s.steps - s.resumed_from.map_or(0, |r| r.0)) as f64 / s.wall_seconds.max(1e-9),
+        "dt_min": s.dt_range.0,
+        "dt_max": s.dt_range.1,
+        "stopped_early": s.stopped_early,
+        "settled": s.settled,
+        "resumed_from": s.resumed_from.map(|(step, time)| json!({"step": step, "time": time})),
+        "energy": crate::record::schema::energies_json(*e),
+        "peak_bend": {"energy": s.peak_bend.0, "time": s.peak_bend.1},
+        "extreme_writhe": s.extreme_writhe,
+        "shape": s.shape.name(),
+        "contact_sites": crate::record::schema::contact_sites_json(&s.contacts),
+        "helix": s.helix.as_ref().map(crate::record::schema::helix_json),
+        "twist": d.twist, "excess_twist": d.excess_twist, "writhe": d.writhe,
+        "orthonormality_error": d.orthonormality_error, "stretch_error": d.stretch_error,
+        "tangent_misalignment": d.tangent_misalignment, "max_curvature": d.max_curvature,
+        "peak_speed": s.peak_speed, "reynolds": s.reynolds,
+        "files": files.iter().map(|(p, n)| json!({"path": p.display().to_string(), "bytes": n})).collect::<Vec<_>>(),
+    });
+    if let (Some(lk), Some(m)) = (d.linking, v.as_object_mut()) {
+        m.insert("linking".into(), json!(lk));
+        m.insert("initial_linking".into(), json!(s.initial_linking));
+    }
+    v
+}
+
+/// The `ibrod run` command line that repeats a study's run of `preset` with
+/// `sets` to `until` seconds.
+pub fn run_command(preset: &str, sets: &[String], until: f64) -> String {
+    format!(
+        "ibrod run {preset} {} --until {until}",
+        sets.iter()
+            .map(|a| format!("--set '{a}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn unstable() -> SimError {
+        SimError::Unstable {
+            step: 1,
+            time: 0.0,
+            what: String::new(),
+            stable_dt: 0.0,
+            suggested: 0.0,
+            scheme: "euler",
+            hint: String::new(),
+        }
+    }
+
+    #[test]
+    fn an_unstable_run_is_rerun_at_half_the_step_at_most_twice() {
+        let scene = Scene::load("loop").unwrap().validate().unwrap();
+        assert_eq!(scene.time_step, TimeStep::Fixed(0.02));
+        // Holds below 0.008 s: 0.02 → 0.01 → 0.005.
+        let mut tried = Vec::new();
+        let (v, dt) = with_step_halving(&scene, |s| {
+            let TimeStep::Fixed(dt) = s.time_step else {
+                unreachable!()
+            };
+            tried.push(dt);
+            if dt > 0.008 {
+                Err(unstable())
+            } else {
+                Ok(7)
+            }
+        })
+        .unwrap();
+        assert_eq!((v, dt), (7, TimeStep::Fixed(0.005)));
+        assert_eq!(tried, vec![0.02, 0.01, 0.005]);
+        // Never stable: the third failure is returned.
+        let mut n = 0;
+        let r: Result<((), TimeStep), SimError> = with_step_halving(&scene, |_| {
+            n += 1;
+            Err(unstable())
+        });
+        assert!(matches!(r, Err(SimError::Unstable { .. })));
+        assert_eq!(n, 3);
+    }
+}
