@@ -44,7 +44,7 @@ ibrod run assets/scenes/helix.toml --set rod.twist=0.5pi --until 5\n  ibrod run 
     Run(RunArgs),
     /// List the preset scenes (or every scene key with --reference).
     #[command(
-        after_help = "Examples:\n  ibrod scenes\n  ibrod scenes --reference\n  ibrod scenes --show loop"
+        after_help = "Examples:\n  ibrod scenes\n  ibrod scenes --reference\n  ibrod scenes --reference --markdown > docs/scenes.md\n  ibrod scenes --show loop"
     )]
     Scenes(ScenesArgs),
     /// List a recording (.rrd or .mcap) or print one frame or one point.
@@ -76,7 +76,7 @@ Each result line is written and flushed when its point finishes; rerunning the s
 (a point that failed, e.g. unstable after two step halvings, counts as done: delete its line to retry it)."
     )]
     Sweep(SweepArgs),
-    /// Find the critical twist by bisection between \"relaxes\" and \"buckles\".
+    /// Find the critical twist by bisection between "relaxes" and "buckles".
     #[command(
         after_help = "Examples:\n  ibrod critical-twist --kappa 0 --viscosity 0.01\n  \
 ibrod critical-twist --kappa 1.5 --viscosity 0.01 --lo 2pi --hi 3.5pi --tol 0.05pi\n  \
@@ -208,10 +208,22 @@ fn clap_refusal(e: &clap::Error) -> String {
     }
 }
 
+/// The environment variable that makes `ibrod` parse its command line and
+/// exit without running anything: 0 when clap accepts it, 2 with clap's
+/// one-line refusal otherwise (`tests/docs.rs` checks every command the
+/// documentation quotes this way).
+pub const PARSE_ONLY: &str = "IBROD_PARSE_ONLY";
+
+/// True when [`PARSE_ONLY`] is set to anything but empty or `0`.
+fn parse_only() -> bool {
+    std::env::var_os(PARSE_ONLY).is_some_and(|v| !v.is_empty() && v != "0")
+}
+
 /// Parse the command line, run the command, map errors to exit codes
 /// (2: the input; 1: the run).
 pub fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
+        Ok(_) if parse_only() => return ExitCode::SUCCESS,
         Ok(c) => c,
         Err(e)
             if matches!(

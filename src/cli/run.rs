@@ -61,6 +61,10 @@ pub struct ScenesArgs {
     /// Print every scene key with its unit and default.
     #[arg(long)]
     reference: bool,
+    /// With --reference: print the reference as Markdown (the text of
+    /// docs/scenes.md).
+    #[arg(long, requires = "reference")]
+    markdown: bool,
     /// Print a preset's TOML.
     #[arg(long, value_name = "NAME")]
     show: Option<String>,
@@ -227,6 +231,10 @@ pub fn scenes(args: ScenesArgs) -> Result<ExitCode> {
     if let Some(name) = args.show {
         let text = ibrod::scene::preset_text(&name)?;
         print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    if args.markdown {
+        print!("{}", ibrod::scene::reference_markdown());
         return Ok(ExitCode::SUCCESS);
     }
     if args.reference {
