@@ -686,3 +686,42 @@ fn bench_times_the_loop_scenes_own_scheme_unless_told() {
         ["euler", "midpoint"]
     );
 }
+
+#[test]
+fn a_missing_argument_is_named_on_the_one_line() {
+    bad(&["render"], &["required", "<FILES>"]);
+    bad(&["sweep", "merge", "a.jsonl"], &["required", "--output"]);
+}
+
+#[test]
+fn the_parse_only_switch_checks_the_command_line_and_runs_nothing() {
+    let dir = common::tempdir();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_ibrod"))
+            .current_dir(dir.path())
+            .env("IBROD_PARSE_ONLY", "1")
+            .args(args)
+            .output()
+            .expect("spawn ibrod")
+    };
+    let ok = run(&["run", "loop", "--steps", "3", "--out", "a.mcap"]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(ok.stdout.is_empty() && ok.stderr.is_empty());
+    assert!(
+        !dir.path().join("a.mcap").exists() && !dir.path().join("recordings").exists(),
+        "a parse-only run wrote files"
+    );
+    let refused = run(&["run", "loop", "--stesp", "3"]);
+    assert_eq!(refused.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("--stesp") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    // A value clap cannot parse is refused too.
+    assert_eq!(run(&["run", "--until", "soon"]).status.code(), Some(2));
+}
