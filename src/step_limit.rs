@@ -19,8 +19,8 @@
 //! `C_γ = 130` (the viscous branch then sits within 1.1–1.9× of the limit) and
 //! `C_m = 0.35` (the inertial branch, set by the soft-rod, low-viscosity rows
 //! whose limit does not follow `b`; for stiff rods at low viscosity the
-//! estimate is up to ~13× below the limit). The README's stability table
-//! shows every row.
+//! estimate is up to ~13× below the limit). docs/stability.md shows every
+//! row.
 //!
 //! The `midpoint` scheme has its own pair, fitted the same way to its own
 //! map (`ibrod stability --schemes midpoint`, the same 60 cases): `C_m = 6.3`,

@@ -380,7 +380,7 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
     assert!(status.success());
     let out = child.wait_with_output().expect("wait");
     let err = String::from_utf8_lossy(&out.stderr);
-    // 130: stopped by a signal, resumable (README "Long runs").
+    // 130: stopped by a signal, resumable (docs/long-runs.md).
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted"), "{err}");
     for f in ["i.mcap", "i.rrd"] {

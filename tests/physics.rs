@@ -1,4 +1,4 @@
-//! Physical behaviour of the coupled solver on small grids (issue: the solver).
+//! Physical behaviour of the coupled solver on small grids.
 //! Each test pins one behaviour so that an optimisation cannot silently change it.
 
 use glam::DVec3;
@@ -203,7 +203,7 @@ fn the_size_of_the_seed_decides_whether_the_twisted_rod_loops() {
     // a race between the twist spinning out through the free ends and the
     // growth of the buckle from the initial perturbation ε: from ε = 1e-4
     // the buckle stays weak and unwinds; from ε = 1e-2 it closes into one
-    // loop whose contact site lies near the middle (README, "Validation").
+    // loop whose contact site lies near the middle (docs/validation.md, "The seed").
     let loop_at = |eps: f64| {
         let config = ModelConfig {
             geometry: RodGeometry {

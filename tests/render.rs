@@ -1,4 +1,4 @@
-//! Rendering without a screen: rod frames to PNG/GIF and plots (issue: rendering).
+//! Rendering without a screen: rod frames to PNG/GIF and plots.
 //!
 //! Sample pictures are also written to `$CARGO_TARGET_TMPDIR/render-samples/`
 //! for a human to look at.

@@ -1,4 +1,4 @@
-//! Checkpoints and resume (issue: long runs that survive): a run of N steps
+//! Checkpoints and resume: a run of N steps
 //! resumed for K equals, bit for bit, a run of N + K steps; SIGKILL after a
 //! checkpoint and SIGTERM both resume to the same final state; bad
 //! checkpoint files are refused in one line with exit code 2; a study's

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every throughput figure of the README's "Performance" section in one go,
+# Every throughput figure of docs/performance.md in one go,
 # a new binary against a baseline, each comparison interleaved:
 #
 #   bash assets/bench/throughput.sh BASELINE-EXE OUT-DIR [NEW-EXE]

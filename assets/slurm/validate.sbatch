@@ -6,7 +6,7 @@
 #
 # Edit here: STUDY is what follows `ibrod validate`.
 #SBATCH --job-name=ibrod-validate
-#SBATCH --array=0-12
+#SBATCH --array=0-15
 #SBATCH --cpus-per-task=1
 #SBATCH --mem=1G
 #SBATCH --time=24:00:00

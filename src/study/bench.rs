@@ -96,7 +96,7 @@ pub fn peak_memory() -> u64 {
 }
 
 /// The step the benchmark takes with `scheme`, s: the step each scheme runs
-/// the loop scene stably at c = h on 64³ (README, "The time step and the scheme"),
+/// the loop scene stably at c = h on 64³ (docs/validation.md, "The time step and the scheme"),
 /// euler 0.01 s and midpoint the default 0.02 s. Two solves of midpoint cover
 /// the simulated time of two euler steps, so the two schemes' steps compare
 /// at equal cost per simulated second. `--set time.step=…` overrides it.

@@ -57,7 +57,7 @@ impl StabilityRow {
 /// The loop scene (the most violent preset) for a case at step `dt`.
 pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneError> {
     let mut s = Scene::load("loop")?;
-    // Table I's seed, as when the map in the README was measured.
+    // Table I's seed, as when the maps in docs/stability.md were measured.
     s.set("rod.perturbation=1e-4")?;
     s.set(&format!("fluid.grid={}", case.grid))?;
     s.set(&format!("kernel.width=\"{}h\"", case.kernel_cells))?;
