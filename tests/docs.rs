@@ -582,6 +582,7 @@ fn every_command_the_docs_quote_is_accepted_by_the_command_line() {
             }
         }
     }
+    eprintln!("{checked} quoted commands checked, {synopses} of them synopses or names");
     assert!(
         failures.is_empty(),
         "{} of {checked} quoted commands are refused:\n{}",
