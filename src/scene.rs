@@ -1349,6 +1349,7 @@ fn kind_name(kind: Kind) -> &'static str {
         Kind::Text => "string",
         Kind::List => "list of strings",
         Kind::Bool => "bool",
+        Kind::Schedule => "schedule",
     }
 }
 
@@ -1411,8 +1412,16 @@ const REFERENCE_NOTES: &str = r#"
 - `record.streams` names any of `centerline`, `ribbon`, `triads`,
   `energies`, `diagnostics`, `topology` ([recordings.md](recordings.md));
   what no stream needs is not computed. The topology stream (writhe and
-  contact sites, O(M²)) is evaluated at the geometry cadence: every
-  `record.every` steps, the first and the last.
+  contact sites, O(M²)) is evaluated on the drawing's schedule
+  (`record.every`), and at every scalar row of a closed rod.
+- A schedule (`record.every`, `record.state_every`, `record.scalars_every`,
+  `record.flush_every`, `checkpoint.every`, `time.settle_every`) is a whole
+  number of steps (`10`, `"10 steps"`), simulated time (`"0.5 s"`: at the
+  first step that reaches each multiple of 0.5 s), wall time (`"60 s wall"`,
+  `"10 min wall"`, `"1 h wall"`) or `"never"`. A recording always holds the
+  run's first and last state. With the flush on a step schedule the same
+  scene gives the same MCAP bytes; on the default `"1 s wall"` the chunk
+  boundaries follow the wall clock ([recordings.md](recordings.md)).
 - `fluid.advection = "auto"` turns the advection term off only when the a
   priori estimate ρ a k²/μ² is below 0.1; it overestimates the Reynolds
   number of a run (4.7e5 for the loop scene, which reaches about 500), so
