@@ -659,6 +659,21 @@ fn describe(v: &toml::Value) -> String {
     }
 }
 
+/// `v` as TOML that reads back as `v`, bit for bit: strings escaped,
+/// very large or small numbers in exponent form.
+fn toml_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(x) if x.is_finite() && *x != 0.0 && !(1e-6..1e15).contains(&x.abs()) => {
+            format!("{x:e}")
+        }
+        toml::Value::Array(a) => format!(
+            "[{}]",
+            a.iter().map(toml_text).collect::<Vec<_>>().join(", ")
+        ),
+        other => other.to_string(),
+    }
+}
+
 impl Scene {
     /// The scene with every key at its default.
     pub fn defaults() -> Self {
@@ -745,6 +760,18 @@ impl Scene {
         Ok(())
     }
 
+    /// Sets `key` to `value`, checked against the key's kind (its range is
+    /// checked by [`Scene::validate`]).
+    pub fn set_value(&mut self, key: &str, value: toml::Value) -> Result<(), SceneError> {
+        let s = spec(key).ok_or_else(|| SceneError::UnknownKey {
+            origin: "set_value".to_string(),
+            suggestion: suggestion(key),
+            key: key.to_string(),
+        })?;
+        self.values.insert(s.key, check_kind(s, value)?);
+        Ok(())
+    }
+
     /// The value of a key.
     pub fn get(&self, key: &str) -> Option<&toml::Value> {
         self.values.get(key)
@@ -760,7 +787,7 @@ impl Scene {
                 out.push_str(&format!("\n[{sec}]\n"));
                 section = sec;
             }
-            out.push_str(&format!("{leaf} = {}\n", describe(&self.values[s.key])));
+            out.push_str(&format!("{leaf} = {}\n", toml_text(&self.values[s.key])));
         }
         out
     }

@@ -73,6 +73,10 @@ fn run(streams: Streams, recorders: &mut [&mut dyn Recorder]) {
     );
     sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(EVERY);
     sim.schedules.record.state = ibrod::simulation::Schedule::Steps(EVERY);
+    // Flushing with every drawing (not on the default wall-clock schedule)
+    // makes the files' chunks, and so what a cut file still holds, the same
+    // on a quick machine and a slow one.
+    sim.schedules.flush = ibrod::simulation::Schedule::Steps(EVERY);
     sim.streams = streams;
     sim.run(&info, recorders, None).expect("the run succeeds");
 }
@@ -303,10 +307,13 @@ fn truncated_files_read_as_far_as_they_go() {
             for (a, b) in back.geometry.iter().zip(&full.geometry) {
                 assert_eq!(a, b, "{name}: frames before the cut are intact");
             }
-            // Not vacuous: from 60 % on, every frame and row written before
-            // the cut comes back (measured: all 5 frames and 11 rows in
-            // both formats; at 35 % the Rerun file has the rows only).
-            if percent >= 60 {
+            // Not vacuous: with a flush after every drawing, a cut keeps
+            // what was flushed before it (measured: at 35 % the Rerun file
+            // gives 2 of 5 frames and 7 of 11 rows, the MCAP file 4 and 10;
+            // at 60 % 4 and 5 frames; from 85 % on all 5 frames and 11 rows
+            // in both formats).
+            assert!(!back.geometry.is_empty(), "{name} at {percent}%: no frame read");
+            if percent >= 85 {
                 assert_eq!(
                     back.geometry.len(),
                     full.geometry.len(),
@@ -323,9 +330,9 @@ fn truncated_files_read_as_far_as_they_go() {
                     "{name} at {percent}%: nothing read"
                 );
             }
-            // (Below 60 % a Rerun row may be partial: each series is its own
+            // (Below 85 % a Rerun row may be partial: each series is its own
             // chunk, and a series not yet read back reads as 0.)
-            if percent >= 60 {
+            if percent >= 85 {
                 assert_eq!(
                     back.scalars, full.scalars,
                     "{name}: rows before the cut are intact"

@@ -9,8 +9,9 @@ use crate::record::mcap_log::{
 use crate::record::schema::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use crate::record::{names, Format};
 use glam::{DMat3, DVec3};
-use mcap::read::{ChunkFlattener, Options};
+use mcap::read::{LinearReader, Options};
 use mcap::records::Record;
+use std::collections::VecDeque;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
@@ -70,18 +71,98 @@ fn read_scalars(
     Ok(())
 }
 
+/// The largest ratio of a chunk's uncompressed size to its compressed size
+/// that a reader accepts (beyond 1 MiB). ibrod's chunks compress JSON by
+/// well under 100×; a damaged header can declare exabytes, which the
+/// decompressor would try to allocate before reading a byte.
+const MAX_CHUNK_RATIO: u64 = 1024;
+
+/// The records of an MCAP file with its chunks' records in their place, as
+/// `mcap::read::ChunkFlattener` gives them, but with every length a damaged
+/// file could inflate checked before it is allocated: a chunk's declared
+/// uncompressed size against its compressed bytes ([`MAX_CHUNK_RATIO`]), the
+/// decompressed size and CRC against the header, and each record's length
+/// against the chunk's bytes.
+struct Flattener<'a> {
+    outer: LinearReader<'a>,
+    pending: VecDeque<Result<Record<'static>, String>>,
+}
+
+impl Flattener<'_> {
+    /// The records of one chunk.
+    fn chunk(&mut self, header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<(), String> {
+        let size = header.uncompressed_size;
+        let room = (data.len() as u64)
+            .saturating_mul(MAX_CHUNK_RATIO)
+            .saturating_add(1 << 20);
+        if size > room {
+            return Err(format!(
+                "a chunk declares {size} bytes uncompressed from {} compressed",
+                data.len()
+            ));
+        }
+        let raw = match header.compression.as_str() {
+            "" => data.to_vec(),
+            "zstd" => zstd::bulk::decompress(data, size as usize)
+                .map_err(|e| format!("a chunk does not decompress: {e}"))?,
+            other => return Err(format!("a chunk compressed with unsupported `{other}`")),
+        };
+        if raw.len() as u64 != size {
+            return Err(format!(
+                "a chunk decompresses to {} bytes, its header says {size}",
+                raw.len()
+            ));
+        }
+        if header.uncompressed_crc != 0 && crc32fast::hash(&raw) != header.uncompressed_crc {
+            return Err("a chunk's CRC does not match its contents".into());
+        }
+        for r in LinearReader::sans_magic(&raw) {
+            let r = r.map(Record::into_owned).map_err(|e| e.to_string());
+            let failed = r.is_err();
+            self.pending.push_back(r);
+            if failed {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Iterator for Flattener<'_> {
+    type Item = Result<Record<'static>, String>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(r) = self.pending.pop_front() {
+                return Some(r);
+            }
+            match self.outer.next()? {
+                Ok(Record::Chunk { header, data }) => {
+                    if let Err(e) = self.chunk(&header, &data) {
+                        return Some(Err(e));
+                    }
+                }
+                other => return Some(other.map(Record::into_owned).map_err(|e| e.to_string())),
+            }
+        }
+    }
+}
+
 /// Like [`read`], from the file's bytes.
 pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(malformed(path, "not an MCAP file (no magic bytes)"));
     }
     let complete = has_footer(bytes);
-    let records = if complete {
-        ChunkFlattener::new(bytes)
-    } else {
-        ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-    }
-    .map_err(|e| malformed(path, e))?;
+    let records = Flattener {
+        outer: if complete {
+            LinearReader::new(bytes)
+        } else {
+            LinearReader::new_with_options(bytes, Options::IgnoreEndMagic.into())
+        }
+        .map_err(|e| malformed(path, e))?,
+        pending: VecDeque::new(),
+    };
     let mut rec = Recording::empty(path, Format::Mcap);
     rec.truncated = !complete;
     let mut topics: HashMap<u16, String> = HashMap::new();

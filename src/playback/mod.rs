@@ -17,15 +17,51 @@ use crate::error::RecordError;
 use crate::record::Format;
 use std::path::{Path, PathBuf};
 
+thread_local! {
+    /// Set while [`without_panics`] runs: the panic hook stays quiet then.
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic inside it (a decoding library's, on damaged
+/// input) into `Err(message)` without printing it: a reader refuses such a
+/// file in one line instead. Panics elsewhere print as before.
+pub(crate) fn without_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(|q| q.get()) {
+                previous(info);
+            }
+        }));
+    });
+    let was = QUIET.with(|q| q.replace(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(was));
+    result.map_err(|p| {
+        p.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "the decoder failed".to_string())
+    })
+}
+
 /// Reads a `.rrd` or `.mcap` recording, chosen by extension.
 pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
-    match Format::of(path) {
+    // A decoding library may panic on damaged bytes: refuse the file instead.
+    let read = || match Format::of(path) {
         Some(Format::Rerun) => rrd_read::read(path),
         Some(Format::Mcap) => mcap_read::read(path),
         None => Err(RecordError::UnknownFormat {
             path: path.to_path_buf(),
         }),
-    }
+    };
+    without_panics(read).unwrap_or_else(|why| {
+        Err(RecordError::Malformed {
+            path: path.to_path_buf(),
+            reason: format!("not a readable recording: {why}"),
+        })
+    })
 }
 
 /// Reads the pieces of one run (a run and the runs resumed from its

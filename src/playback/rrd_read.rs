@@ -80,13 +80,168 @@ fn rows_of<C: Component>(
         .collect()
 }
 
+/// The length of the longest prefix of an `.rrd` file whose frames all fit
+/// in the file. Rerun's decoder allocates a message's buffer from the length
+/// its frame header declares before reading it, so a damaged length (a flipped
+/// high bit) would ask for exabytes; the decoder is given only the frames that
+/// fit, and the file then reads as truncated where the damage starts. The
+/// walk follows the RRF2 framing: a 12-byte stream header, 16-byte message
+/// headers (kind, length), and a 32-byte stream footer after the end message;
+/// where it cannot follow, the rest is left to the decoder to refuse.
+fn plausible_prefix(file: &mut std::fs::File, size: u64) -> std::io::Result<u64> {
+    use std::io::{Read, Seek, SeekFrom};
+    const STREAM_HEADER: u64 = 12;
+    const MESSAGE_HEADER: u64 = 16;
+    const STREAM_FOOTER: u64 = 32;
+    const END: u64 = 0;
+    const ARROW_MSG: u64 = 2;
+    const KINDS: u64 = 4;
+    #[derive(PartialEq)]
+    enum Next {
+        StreamHeader,
+        Message,
+        Footer,
+    }
+    let mut read_at = |pos: u64, buf: &mut [u8]| -> std::io::Result<()> {
+        file.seek(SeekFrom::Start(pos))?;
+        file.read_exact(buf)
+    };
+    let (mut pos, mut next) = (0u64, Next::StreamHeader);
+    let found = loop {
+        match next {
+            Next::StreamHeader => {
+                if pos + STREAM_HEADER > size {
+                    break size;
+                }
+                let mut fourcc = [0u8; 4];
+                read_at(pos, &mut fourcc)?;
+                if fourcc != re_log_encoding::RRD_FOURCC {
+                    break size;
+                }
+                pos += STREAM_HEADER;
+                next = Next::Message;
+            }
+            Next::Message => {
+                if pos + MESSAGE_HEADER > size {
+                    break size;
+                }
+                let mut header = [0u8; 16];
+                read_at(pos, &mut header)?;
+                let kind = u64::from_le_bytes(header[..8].try_into().unwrap_or_default());
+                let len = u64::from_le_bytes(header[8..].try_into().unwrap_or_default());
+                if kind >= KINDS {
+                    // The decoder takes this for a new stream's header.
+                    next = Next::StreamHeader;
+                    continue;
+                }
+                if len > size - pos - MESSAGE_HEADER {
+                    break pos;
+                }
+                if kind == ARROW_MSG {
+                    let mut body = vec![0u8; len as usize];
+                    read_at(pos + MESSAGE_HEADER, &mut body)?;
+                    if !arrow_msg_fits(&body) {
+                        break pos;
+                    }
+                }
+                pos += MESSAGE_HEADER + len;
+                if kind == END {
+                    next = Next::Footer;
+                }
+            }
+            Next::Footer => {
+                if pos + STREAM_FOOTER > size {
+                    break size;
+                }
+                pos += STREAM_FOOTER;
+                next = Next::StreamHeader;
+            }
+        }
+    };
+    file.seek(SeekFrom::Start(0))?;
+    Ok(found)
+}
+
+/// Whether an `ArrowMsg` frame's declared sizes fit its bytes. Inside a
+/// frame, the decoder allocates the decompressed payload from its declared
+/// size and each Arrow IPC message's body from the length its metadata
+/// declares, both before reading; an allocation that fails aborts the
+/// process rather than unwinding. So the payload's size is held to what LZ4
+/// can expand to (255 bytes per byte), and every IPC message's metadata and
+/// body must lie inside the decompressed payload.
+fn arrow_msg_fits(body: &[u8]) -> bool {
+    use re_log_encoding::external::lz4_flex;
+    use re_protos::common::v1alpha1::Compression;
+    use re_protos::external::prost::Message;
+    use re_protos::log_msg::v1alpha1::ArrowMsg;
+    use rerun::external::arrow::ipc::root_as_message;
+    const LZ4_MAX_RATIO: u64 = 255;
+    let Ok(msg) = ArrowMsg::decode(body) else {
+        return false;
+    };
+    let expanded;
+    let ipc: &[u8] = if msg.compression == Compression::Lz4 as i32 {
+        let bound = (msg.payload.len() as u64).saturating_mul(LZ4_MAX_RATIO) + 64;
+        if msg.uncompressed_size > bound {
+            return false;
+        }
+        let mut out = vec![0u8; msg.uncompressed_size as usize];
+        if lz4_flex::block::decompress_into(&msg.payload, &mut out).is_err() {
+            return false;
+        }
+        expanded = out;
+        &expanded
+    } else {
+        &msg.payload
+    };
+    // The IPC stream: [0xFFFFFFFF] metadata length (i32), metadata, body;
+    // a zero length ends it.
+    let mut at = 0usize;
+    loop {
+        let word = |i: usize| -> Option<u32> {
+            Some(u32::from_le_bytes(ipc.get(i..i + 4)?.try_into().ok()?))
+        };
+        let Some(mut meta_len) = word(at) else {
+            return true;
+        };
+        at += 4;
+        if meta_len == u32::MAX {
+            let Some(l) = word(at) else {
+                return false;
+            };
+            meta_len = l;
+            at += 4;
+        }
+        if meta_len == 0 {
+            return true;
+        }
+        let meta_len = meta_len as usize;
+        let Some(meta) = ipc.get(at..at.saturating_add(meta_len)) else {
+            return false;
+        };
+        let Ok(message) = root_as_message(meta) else {
+            return false;
+        };
+        at += meta_len;
+        let body_len = message.bodyLength();
+        if body_len < 0 || body_len as u64 > (ipc.len() - at) as u64 {
+            return false;
+        }
+        at += body_len as usize;
+    }
+}
+
 /// Reads a `.rrd` recording written by [`crate::record::rrd::RerunRecorder`].
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
-    let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
+    use std::io::Read;
+    let io = |e: std::io::Error| RecordError::Io {
         path: path.to_path_buf(),
         reason: crate::output::plain(&e),
-    })?;
-    let mut decoder = DecoderApp::decode_lazy(BufReader::new(file));
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    let fits = plausible_prefix(&mut file, size).map_err(io)?;
+    let mut decoder = DecoderApp::decode_lazy(BufReader::new(file.take(fits)));
     let mut rec = Recording::empty(path, Format::Rerun);
     let mut frames: BTreeMap<u64, FrameParts> = BTreeMap::new();
     let mut rows: BTreeMap<u64, ScalarRow> = BTreeMap::new();
@@ -234,7 +389,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
             decode_error.unwrap_or_else(|| "not a Rerun recording (no messages)".to_string()),
         ));
     }
-    rec.truncated = decode_error.is_some() || !has_footer;
+    rec.truncated = decode_error.is_some() || !has_footer || fits < size;
     // A killed run can leave the last frame half written (its entities are
     // separate chunks): keep only frames with every recorded geometry part
     // (or, if the streams are unknown, every part that any frame has).
