@@ -2,9 +2,10 @@
 //!
 //! A checkpoint holds the fluid velocity, the rod's points and triads, the
 //! interpolated point velocities and spins (the automatic time step reads
-//! them), the clock and step count, the run's accumulated summary figures
-//! (peaks, extremes, the guard's energy cap) and the resolved scene with
-//! ibrod's version. Resuming rebuilds the model from the scene and restores
+//! them), the trapezoidal scheme's advection history (its Adams-Bashforth
+//! term reads the previous step's advection), the clock and step count, the
+//! run's accumulated summary figures (peaks, extremes, the guard's energy
+//! cap) and the resolved scene with ibrod's version. Resuming rebuilds the model from the scene and restores
 //! that state; the steps after it are the same arithmetic as in a run that
 //! never stopped, so the result is bit-identical.
 //!
@@ -13,8 +14,13 @@
 //! ```text
 //! b"IBRODCKP"  u32 format version  u64 header length  header (JSON, UTF-8)
 //! payload: f64 × (3 N³ + 3 M + 9 M + 3 M + 3 M)  (u; X; D columns; U; W)
+//!          then f64 × 3 N³ (S_h(u^{n-1})) when the header's
+//!          `advection_history_dt_bits` is set
 //! u32 CRC-32 of every byte before it
 //! ```
+//!
+//! Version 1 (no advection history, no such header field) is read too: it
+//! continues the `euler` and `midpoint` schemes bit for bit.
 //!
 //! Files are written atomically: to `FILE.tmp` in the same directory, synced,
 //! then renamed over `FILE`, so a crash leaves the previous checkpoint intact.
@@ -29,8 +35,8 @@ use std::path::{Path, PathBuf};
 
 /// The file's first eight bytes.
 pub const MAGIC: &[u8; 8] = b"IBRODCKP";
-/// The layout version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The layout version this build writes (it reads this one and version 1).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Figures a run accumulates over its steps for the summary, and the guard's
 /// threshold, so that a resumed run reports what an unbroken one would.
@@ -72,6 +78,11 @@ pub struct CheckpointHeader {
     pub time_step: TimeStep,
     /// Accumulated run figures.
     pub progress: RunProgress,
+    /// The trapezoidal scheme's step `dt_{n-1}` before its stored advection
+    /// history, as IEEE-754 bits; set when the payload holds the history
+    /// (set by [`encode`] from the state).
+    #[serde(default)]
+    pub advection_history_dt_bits: Option<u64>,
 }
 
 /// A checkpoint in memory.
@@ -106,13 +117,19 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 
 /// Encodes a checkpoint into bytes (layout in the module doc).
 pub fn encode(c: &Checkpoint) -> Vec<u8> {
-    let header = serde_json::to_vec(&c.header).unwrap_or_default();
     let s = &c.state;
+    let header = CheckpointHeader {
+        advection_history_dt_bits: s.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
+        ..c.header.clone()
+    };
+    let header = serde_json::to_vec(&header).unwrap_or_default();
+    let history = s.advection_history.as_ref().map(|(_, h)| h);
     let n_f64 = s.fluid.iter().map(Vec::len).sum::<usize>()
         + 3 * s.positions.len()
         + 9 * s.triads.len()
         + 3 * s.velocity.len()
-        + 3 * s.spin.len();
+        + 3 * s.spin.len()
+        + history.map_or(0, |h| h.iter().map(Vec::len).sum());
     let mut out = Vec::with_capacity(8 + 4 + 8 + header.len() + 8 * n_f64 + 4);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -141,6 +158,11 @@ pub fn encode(c: &Checkpoint) -> Vec<u8> {
             put(x.z);
         }
     }
+    for comp in history.into_iter().flatten() {
+        for &v in comp {
+            put(v);
+        }
+    }
     let crc = crc32fast::hash(&out);
     out.extend_from_slice(&crc.to_le_bytes());
     out
@@ -156,11 +178,11 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         return Err(bad(path, "truncated checkpoint (shorter than its header)"));
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
-    if version != FORMAT_VERSION {
+    if version != FORMAT_VERSION && version != 1 {
         return Err(bad(
             path,
             format!(
-                "checkpoint format version {version}; this ibrod reads version {FORMAT_VERSION}"
+                "checkpoint format version {version}; this ibrod reads versions 1 and {FORMAT_VERSION}"
             ),
         ));
     }
@@ -179,13 +201,18 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         .ok_or_else(|| bad(path, "header length runs past the end of the file"))?;
     let header: CheckpointHeader = serde_json::from_slice(&body[20..payload_start])
         .map_err(|e| bad(path, format!("unreadable header: {e}")))?;
+    if version == 1 && header.advection_history_dt_bits.is_some() {
+        return Err(bad(path, "a version-1 header with an advection history"));
+    }
+    let history_dt = header.advection_history_dt_bits.map(f64::from_bits);
     let n3 = header
         .grid
         .checked_pow(3)
         .ok_or_else(|| bad(path, "grid size overflows"))?;
     let m = header.points;
+    let fields = if history_dt.is_some() { 6 } else { 3 };
     let expected = n3
-        .checked_mul(3)
+        .checked_mul(fields)
         .and_then(|a| m.checked_mul(18).and_then(|b| a.checked_add(b)))
         .and_then(|n| n.checked_mul(8))
         .ok_or_else(|| bad(path, "sizes overflow"))?;
@@ -227,6 +254,8 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         .collect::<Vec<_>>();
     let velocity = vec3s(m, &mut next);
     let spin = vec3s(m, &mut next);
+    let advection_history =
+        history_dt.map(|dt| (dt, [(); 3].map(|_| (0..n3).map(|_| next()).collect::<Vec<f64>>())));
     let state = ModelState {
         time: f64::from_bits(header.time_bits),
         steps: header.steps,
@@ -235,6 +264,7 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         velocity,
         spin,
         fluid,
+        advection_history,
     };
     if !state.is_finite() {
         return Err(bad(path, "the stored state holds non-finite numbers"));
@@ -282,6 +312,7 @@ mod tests {
             velocity: vec![DVec3::new(1e-300, -2.0, 3.0); m],
             spin: vec![DVec3::splat(std::f64::consts::PI); m],
             fluid: [(); 3].map(|_| (0..n * n * n).map(|j| j as f64 * 0.1).collect()),
+            advection_history: None,
         };
         Checkpoint {
             header: CheckpointHeader {
@@ -301,17 +332,56 @@ mod tests {
                     peak_bend_time: 2.2,
                     extreme_writhe: Some(-0.7),
                 },
+                advection_history_dt_bits: None,
             },
             state,
         }
     }
 
+    /// [`sample`] with the trapezoidal scheme's advection history.
+    fn sample_with_history() -> Checkpoint {
+        let mut c = sample();
+        let cells = c.header.grid.pow(3);
+        let h = [(); 3].map(|_| (0..cells).map(|j| -(j as f64) / 7.0).collect());
+        c.state.advection_history = Some((0.01 + 1e-17, h));
+        c.header.advection_history_dt_bits = Some((0.01f64 + 1e-17).to_bits());
+        c
+    }
+
     #[test]
     fn a_checkpoint_round_trips_bit_for_bit() {
+        for c in [sample(), sample_with_history()] {
+            let back = decode(&encode(&c), Path::new("x.ckpt")).unwrap();
+            assert_eq!(back, c);
+            assert_eq!(back.state.time.to_bits(), (0.1f64 + 0.2).to_bits());
+        }
+    }
+
+    /// The layout of format version 1: the same payload without any
+    /// advection history, and a header without its field.
+    fn encode_version_1(c: &Checkpoint) -> Vec<u8> {
+        assert!(c.state.advection_history.is_none());
+        let mut bytes = encode(c);
+        bytes.truncate(bytes.len() - 4);
+        let header_len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
+        let mut header: serde_json::Value = serde_json::from_slice(&bytes[20..20 + header_len]).unwrap();
+        header.as_object_mut().unwrap().remove("advection_history_dt_bits");
+        let header = serde_json::to_vec(&header).unwrap();
+        let mut out = MAGIC.to_vec();
+        out.extend_from_slice(&1u32.to_le_bytes());
+        out.extend_from_slice(&(header.len() as u64).to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&bytes[20 + header_len..]);
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        out
+    }
+
+    #[test]
+    fn a_version_1_checkpoint_is_still_read() {
         let c = sample();
-        let back = decode(&encode(&c), Path::new("x.ckpt")).unwrap();
+        let back = decode(&encode_version_1(&c), Path::new("x.ckpt")).unwrap();
         assert_eq!(back, c);
-        assert_eq!(back.state.time.to_bits(), (0.1f64 + 0.2).to_bits());
     }
 
     #[test]
@@ -336,5 +406,18 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("version 9"));
+        // A history promised by the header but missing from the payload.
+        let mut c = sample_with_history();
+        let full = encode(&c);
+        c.state.advection_history = None;
+        let short = encode(&c);
+        let header_len = |b: &[u8]| u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
+        let (hl, sl) = (header_len(&full), header_len(&short));
+        let mut lying = full[..20 + hl].to_vec();
+        lying.extend_from_slice(&short[20 + sl..short.len() - 4]);
+        let crc = crc32fast::hash(&lying);
+        lying.extend_from_slice(&crc.to_le_bytes());
+        let e = decode(&lying, p).unwrap_err().to_string();
+        assert!(e.contains("payload of"), "{e}");
     }
 }

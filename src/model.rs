@@ -169,11 +169,18 @@ pub enum Scheme {
     /// Crank-Nicolson viscosity and advection at the half step. Two fluid
     /// solves per step.
     Midpoint,
+    /// The trapezoidal predictor-corrector of IBAMR's generalized IB method
+    /// (docs/schemes.md): predict `X`, `D` with the velocity at `X^n`, the
+    /// mean of the loads of the start and the predicted state, one fluid
+    /// solve (Crank-Nicolson viscosity, Adams-Bashforth advection), correct
+    /// with the mean of the start and the end velocities. One fluid solve
+    /// per step.
+    Trapezoidal,
 }
 
 impl Scheme {
     /// Every scheme, in the order the scene file documents them.
-    pub const ALL: [Scheme; 2] = [Scheme::Euler, Scheme::Midpoint];
+    pub const ALL: [Scheme; 3] = [Scheme::Euler, Scheme::Midpoint, Scheme::Trapezoidal];
 
     /// The scheme of a scene-file name (`time.scheme`).
     pub fn from_name(name: &str) -> Option<Scheme> {
@@ -183,7 +190,7 @@ impl Scheme {
     /// Fluid solves (3 forward and 3 inverse transforms each) per step.
     pub fn fluid_solves(&self) -> usize {
         match self {
-            Scheme::Euler => 1,
+            Scheme::Euler | Scheme::Trapezoidal => 1,
             Scheme::Midpoint => 2,
         }
     }
@@ -193,6 +200,7 @@ impl Scheme {
         match self {
             Scheme::Euler => "euler",
             Scheme::Midpoint => "midpoint",
+            Scheme::Trapezoidal => "trapezoidal",
         }
     }
 }
@@ -279,6 +287,10 @@ pub struct ModelState {
     pub spin: Vec<DVec3>,
     /// Fluid velocity components on the grid.
     pub fluid: [Vec<f64>; 3],
+    /// The trapezoidal scheme's advection history: the step `dt_{n-1}` and
+    /// `S_h(u^{n-1})` on the grid (`None` for the other schemes, without
+    /// advection, and before the first step).
+    pub advection_history: Option<(f64, [Vec<f64>; 3])>,
 }
 
 impl ModelState {
@@ -290,6 +302,9 @@ impl ModelState {
             && self.velocity.iter().all(|x| x.is_finite())
             && self.spin.iter().all(|x| x.is_finite())
             && self.fluid.iter().all(|c| c.iter().all(|v| v.is_finite()))
+            && self.advection_history.as_ref().is_none_or(|(dt, h)| {
+                dt.is_finite() && h.iter().all(|c| c.iter().all(|v| v.is_finite()))
+            })
     }
 }
 
@@ -302,8 +317,17 @@ pub struct Model {
     /// Loads and segment strains of the current rod state.
     loads: RodLoads,
     stencils: Stencils,
-    /// `X^n, D^n` kept through the midpoint scheme's half step.
+    /// `X^n, D^n` kept through the midpoint scheme's half step and the
+    /// trapezoidal scheme's prediction.
     rod_start: Rod,
+    /// The trapezoidal scheme's loads and stencils at the predicted state
+    /// `X̃, D̃` (sized for the rod with that scheme, empty otherwise).
+    predicted_loads: RodLoads,
+    predicted_stencils: Stencils,
+    /// The trapezoidal scheme's `J(X̃) u^{n+1}` and its spin (sized for the
+    /// rod with that scheme, empty otherwise).
+    end_velocity: Vec<DVec3>,
+    end_spin: Vec<DVec3>,
     velocity: Vec<DVec3>,
     spin: Vec<DVec3>,
     time: f64,
@@ -361,13 +385,26 @@ impl Model {
         let mut loads = RodLoads::for_rod(&rod);
         loads.compute(&rod, &config.material);
         let mut fluid = FluidSolver::new(g, config.fluid);
-        if config.scheme == Scheme::Midpoint {
-            fluid.enable_midpoint();
+        let trapezoidal = config.scheme == Scheme::Trapezoidal;
+        match config.scheme {
+            Scheme::Euler => {}
+            Scheme::Midpoint => fluid.enable_midpoint(),
+            Scheme::Trapezoidal => fluid.enable_trapezoidal(),
         }
+        let predicted_loads = if trapezoidal {
+            loads.clone()
+        } else {
+            RodLoads::new(0)
+        };
+        let extra = if trapezoidal { m } else { 0 };
         Model {
             kernel,
             fluid,
             rod_start: rod.clone(),
+            predicted_loads,
+            predicted_stencils: Stencils::new(&kernel, extra),
+            end_velocity: vec![DVec3::ZERO; extra],
+            end_spin: vec![DVec3::ZERO; extra],
             loads,
             stencils: Stencils::new(&kernel, m),
             velocity: vec![DVec3::ZERO; m],
@@ -385,6 +422,7 @@ impl Model {
         match self.config.scheme {
             Scheme::Euler => self.step_euler(dt),
             Scheme::Midpoint => self.step_midpoint(dt),
+            Scheme::Trapezoidal => self.step_trapezoidal(dt),
         }
         self.time += dt;
         self.steps += 1;
@@ -450,6 +488,67 @@ impl Model {
         clock.lap(&mut self.timings, Stage::RodLoads);
     }
 
+    /// Scheme `trapezoidal` (IBAMR's generalized IB method; docs/schemes.md):
+    /// 1. `U^n = J(X^n) u^n`, `W^n = J(X^n)(½ D0 × u^n)`.
+    /// 2. The prediction `X̃ = X^n + dt U^n`, `D̃` = `D^n` rotated by
+    ///    `dt W^n`, and its loads.
+    /// 3. The force of the step: the mean of the two states' spreads, each
+    ///    at its own points, `½ (S(X^n) F^n + S(X̃) F̃)`.
+    /// 4. One fluid solve for `u^{n+1}`: Crank-Nicolson viscosity,
+    ///    Adams-Bashforth advection ([`Explicit::Trapezoidal`]).
+    /// 5. `X^{n+1} = X^n + dt ½ (U^n + Ũ)`, `D^{n+1}` = `D^n` rotated by
+    ///    `dt ½ (W^n + W̃)`, with `Ũ, W̃` from `u^{n+1}` at `X̃`.
+    fn step_trapezoidal(&mut self, dt: f64) {
+        let g = self.config.grid;
+        let mut clock = StageClock::start(self.timings.is_some());
+        // 1. U^n, W^n at X^n (the last step interpolated at other points).
+        self.stencils.update(&g, &self.kernel, &self.rod.positions);
+        self.interpolate_velocity();
+        clock.lap(&mut self.timings, Stage::Interpolate);
+        // 2. The prediction; self.loads holds the loads at X^n.
+        self.rod_start.copy_state_from(&self.rod);
+        self.rod.advance(&self.velocity, &self.spin, dt);
+        clock.lap(&mut self.timings, Stage::RodUpdate);
+        self.predicted_loads
+            .compute(&self.rod, &self.config.material);
+        clock.lap(&mut self.timings, Stage::RodLoads);
+        self.predicted_stencils
+            .update(&g, &self.kernel, &self.rod.positions);
+        clock.lap(&mut self.timings, Stage::Spread);
+        // 3.-4. Both halves spread into each plane as it is built.
+        let (start, start_loads) = (&self.stencils, &self.loads);
+        let (end, end_loads) = (&self.predicted_stencils, &self.predicted_loads);
+        self.fluid
+            .transform_explicit_and_solve(dt, Explicit::Trapezoidal, |i, [x, y, z]| {
+                let (f, m) = (&start_loads.force, &start_loads.torque);
+                start.spread_plane_weighted(&g, f, m, 0.5, i, [&mut *x, &mut *y, &mut *z]);
+                let (f, m) = (&end_loads.force, &end_loads.torque);
+                end.spread_plane_weighted(&g, f, m, 0.5, i, [x, y, z]);
+            });
+        clock.lap(&mut self.timings, Stage::ForwardTransforms);
+        self.fluid.transform_velocity_and_finish_midpoint();
+        clock.lap(&mut self.timings, Stage::InverseTransforms);
+        // 5. Ũ, W̃ at X̃, then the correction from X^n, D^n.
+        self.predicted_stencils.interpolate(
+            &g,
+            self.fluid.velocity(),
+            &mut self.end_velocity,
+            &mut self.end_spin,
+        );
+        clock.lap(&mut self.timings, Stage::Interpolate);
+        for (u, e) in self.velocity.iter_mut().zip(&self.end_velocity) {
+            *u = 0.5 * (*u + *e);
+        }
+        for (w, e) in self.spin.iter_mut().zip(&self.end_spin) {
+            *w = 0.5 * (*w + *e);
+        }
+        self.rod.copy_state_from(&self.rod_start);
+        self.rod.advance(&self.velocity, &self.spin, dt);
+        clock.lap(&mut self.timings, Stage::RodUpdate);
+        self.loads.compute(&self.rod, &self.config.material);
+        clock.lap(&mut self.timings, Stage::RodLoads);
+    }
+
     /// `U = J u`, `W = J(½ D0 × u)` with the current stencils and velocity.
     fn interpolate_velocity(&mut self) {
         self.stencils.interpolate(
@@ -476,7 +575,7 @@ impl Model {
                 stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
             });
         clock.lap(&mut self.timings, Stage::ForwardTransforms);
-        if which == Explicit::Corrector {
+        if which.finishes_midpoint() {
             self.fluid.transform_velocity_and_finish_midpoint();
         } else {
             self.fluid.transform_velocity();
@@ -494,6 +593,10 @@ impl Model {
             velocity: self.velocity.clone(),
             spin: self.spin.clone(),
             fluid: self.fluid.velocity().comps.clone(),
+            advection_history: self
+                .fluid
+                .advection_history()
+                .map(|(dt, h)| (dt, h.comps.clone())),
         }
     }
 
@@ -510,6 +613,10 @@ impl Model {
             || s.spin.len() != m
             || s.fluid.iter().any(|c| c.len() != n3)
         {
+            return false;
+        }
+        let history = s.advection_history.as_ref().map(|(dt, h)| (*dt, h));
+        if !self.fluid.set_advection_history(history) {
             return false;
         }
         self.time = s.time;

@@ -236,7 +236,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"midpoint\"",
-        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default) or euler (the paper's first order, which needs about half the step)",
+        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default), euler (the paper's first order, which needs about half the step) or trapezoidal (IBAMR's second-order predictor-corrector, one fluid solve per step)",
     },
     KeySpec {
         key: "time.settle",
@@ -892,7 +892,7 @@ impl Scene {
                 return Err(invalid(
                     "time.scheme",
                     format!("\"{}\"", self.text("time.scheme")),
-                    "must be \"euler\" or \"midpoint\"".into(),
+                    "must be \"euler\", \"midpoint\" or \"trapezoidal\"".into(),
                 ))
             }
         };

@@ -265,6 +265,10 @@ impl Simulation {
                     dt_min: progress.dt_min.min(f64::MAX),
                     ..progress
                 },
+                advection_history_dt_bits: state
+                    .advection_history
+                    .as_ref()
+                    .map(|(dt, _)| dt.to_bits()),
             },
             state,
         };

@@ -41,11 +41,17 @@ pub const MIDPOINT_MASS_CONSTANT: f64 = 6.3;
 /// Drag constant `C_γ` of the estimate for `midpoint` (see the module docs).
 pub const MIDPOINT_DRAG_CONSTANT: f64 = 3.9;
 
+/// Mass constant `C_m` of the estimate for `trapezoidal` (see the module docs).
+pub const TRAPEZOIDAL_MASS_CONSTANT: f64 = 0.35;
+/// Drag constant `C_γ` of the estimate for `trapezoidal` (see the module docs).
+pub const TRAPEZOIDAL_DRAG_CONSTANT: f64 = 3.9;
+
 /// The fitted constants `(C_m, C_γ)` of `scheme`.
 pub fn constants(scheme: Scheme) -> (f64, f64) {
     match scheme {
         Scheme::Euler => (MASS_CONSTANT, DRAG_CONSTANT),
         Scheme::Midpoint => (MIDPOINT_MASS_CONSTANT, MIDPOINT_DRAG_CONSTANT),
+        Scheme::Trapezoidal => (TRAPEZOIDAL_MASS_CONSTANT, TRAPEZOIDAL_DRAG_CONSTANT),
     }
 }
 

@@ -71,14 +71,14 @@ pub struct BenchArgs {
     json: bool,
 }
 
-/// `--schemes euler,midpoint` as schemes, or one line naming the bad one.
+/// `--schemes euler,midpoint,trapezoidal` as schemes, or one line naming the bad one.
 fn parse_schemes(names: &[String]) -> Result<Vec<ibrod::model::Scheme>> {
     names
         .iter()
         .map(|name| {
             ibrod::model::Scheme::from_name(name).ok_or_else(|| {
                 BadInput(format!(
-                    "--schemes {name}: must be euler or midpoint (comma-separated)"
+                    "--schemes {name}: must be euler, midpoint or trapezoidal (comma-separated)"
                 ))
                 .into()
             })

@@ -39,9 +39,14 @@ pub struct FluidSolver {
     u: VectorField,
     /// Right-hand side `ρ/dt u - ρ S_h(u) + f`, built in place each step.
     rhs: VectorField,
-    /// `u^n` kept through the two solves of the midpoint scheme (allocated
-    /// by [`FluidSolver::enable_midpoint`], empty otherwise).
+    /// `u^n` kept through the two solves of the midpoint scheme, or through
+    /// the trapezoidal scheme's solve (allocated by
+    /// [`FluidSolver::enable_midpoint`] or
+    /// [`FluidSolver::enable_trapezoidal`], empty otherwise).
     start: Option<VectorField>,
+    /// The trapezoidal scheme's advection of the previous step (allocated by
+    /// [`FluidSolver::enable_trapezoidal`] when the advection term is kept).
+    history: Option<AdvectionHistory>,
     spec: [Vec<C64>; 3],
     fft: RealFft3,
     /// `sin(2π m / N) / h` per axis index, exactly 0 at `m = 0, N/2`.
@@ -75,6 +80,7 @@ impl FluidSolver {
             u: VectorField::zeros(&grid),
             rhs: VectorField::zeros(&grid),
             start: None,
+            history: None,
             spec: [vec![zero; len], vec![zero; len], vec![zero; len]],
             fft,
             gradient_symbol,
@@ -115,7 +121,15 @@ impl FluidSolver {
     /// fuses (and must match bit for bit).
     pub fn begin(&mut self, dt: f64, which: Explicit) {
         let g = self.grid;
-        let t = Terms::of(&self.params, &mut self.u, &mut self.start, dt, which);
+        let t = Terms::of(
+            &self.grid,
+            &self.params,
+            &mut self.u,
+            &mut self.start,
+            &mut self.history,
+            dt,
+            which,
+        );
         explicit_rhs(&g, &t, &mut self.rhs);
     }
 
@@ -123,6 +137,53 @@ impl FluidSolver {
     pub fn enable_midpoint(&mut self) {
         if self.start.is_none() {
             self.start = Some(VectorField::zeros(&self.grid));
+        }
+    }
+
+    /// Allocates what the trapezoidal scheme needs (once): the copy of
+    /// `u^n` and, when the advection term is kept, the previous step's
+    /// advection `S_h(u^{n-1})` for the Adams-Bashforth extrapolation.
+    pub fn enable_trapezoidal(&mut self) {
+        self.enable_midpoint();
+        if self.params.advection && self.history.is_none() {
+            self.history = Some(AdvectionHistory {
+                field: VectorField::zeros(&self.grid),
+                dt: None,
+            });
+        }
+    }
+
+    /// The trapezoidal scheme's previous advection `S_h(u^{n-1})` and the
+    /// step `dt_{n-1}` it was taken before; `None` before its first step,
+    /// without advection, and for the other schemes.
+    pub fn advection_history(&self) -> Option<(f64, &VectorField)> {
+        let h = self.history.as_ref()?;
+        Some((h.dt?, &h.field))
+    }
+
+    /// Restores [`FluidSolver::advection_history`] (a resumed run):
+    /// `Some((dt, field))` sets it, `None` forgets it (the next trapezoidal
+    /// step then starts the extrapolation again). Returns false, changing
+    /// nothing, when a field is given that this solver does not keep or
+    /// whose size does not match.
+    pub fn set_advection_history(&mut self, history: Option<(f64, &[Vec<f64>; 3])>) -> bool {
+        match (history, self.history.as_mut()) {
+            (None, Some(h)) => {
+                h.dt = None;
+                true
+            }
+            (None, None) => true,
+            (Some((dt, field)), Some(h)) => {
+                if field.iter().any(|c| c.len() != self.grid.cell_count()) {
+                    return false;
+                }
+                for (dst, src) in h.field.comps.iter_mut().zip(field) {
+                    dst.copy_from_slice(src);
+                }
+                h.dt = Some(dt);
+                true
+            }
+            (Some(_), None) => false,
         }
     }
 
@@ -197,7 +258,15 @@ impl FluidSolver {
         F: Fn(usize, [&mut [f64]; 3]) + Sync,
     {
         let g = self.grid;
-        let t = Terms::of(&self.params, &mut self.u, &mut self.start, dt, which);
+        let t = Terms::of(
+            &self.grid,
+            &self.params,
+            &mut self.u,
+            &mut self.start,
+            &mut self.history,
+            dt,
+            which,
+        );
         let solve = PlaneSolver::new(
             &g,
             &self.params,
@@ -275,6 +344,18 @@ pub enum Explicit {
     /// `dt/2` as the predictor, then `u^{n+1} = 2 v - u^n`
     /// ([`FluidSolver::finish_midpoint`]).
     Corrector,
+    /// Trapezoidal scheme, its one solve: Crank-Nicolson viscosity and the
+    /// advection extrapolated to `t^{n+1/2}` by Adams-Bashforth,
+    /// `ρ (u^{n+1} - u^n)/dt + ρ N^{n+1/2} = μ L (u^{n+1} + u^n)/2 + f - D0 p`
+    /// with `N^{n+1/2} = (1 + r/2) S_h(u^n) - (r/2) S_h(u^{n-1})`,
+    /// `r = dt / dt_{n-1}` (`3/2, -1/2` at a constant step), and
+    /// `N^{1/2} = S_h(u^0)` on the first step. As the corrector, a
+    /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`: the right-hand
+    /// side `ρ/(dt/2) u^n - ρ N^{n+1/2}`, solved with `dt/2`, then
+    /// `u^{n+1} = 2 v - u^n` ([`FluidSolver::finish_midpoint`]). `u^n` is
+    /// kept aside as by the predictor; `S_h(u^n)` replaces `S_h(u^{n-1})`
+    /// in the history, plane by plane, as the right-hand side is built.
+    Trapezoidal,
 }
 
 impl Explicit {
@@ -282,28 +363,91 @@ impl Explicit {
     pub fn solve_dt(self, dt: f64) -> f64 {
         match self {
             Explicit::Euler => dt,
-            Explicit::Predictor | Explicit::Corrector => 0.5 * dt,
+            Explicit::Predictor | Explicit::Corrector | Explicit::Trapezoidal => 0.5 * dt,
         }
+    }
+
+    /// True when the solve's velocity is `v = (u^{n+1} + u^n)/2`, to be
+    /// finished by `u^{n+1} = 2 v - u^n`.
+    pub fn finishes_midpoint(self) -> bool {
+        matches!(self, Explicit::Corrector | Explicit::Trapezoidal)
+    }
+}
+
+/// The trapezoidal scheme's advection `S_h(u^{n-1})` of the previous step.
+struct AdvectionHistory {
+    field: VectorField,
+    /// The step `dt_{n-1}` that followed `u^{n-1}`; `None` before the first
+    /// step (the field is then not read).
+    dt: Option<f64>,
+}
+
+/// The x planes of a field, written by parallel tasks, each plane by one.
+#[derive(Clone, Copy)]
+struct PlanesMut<'a> {
+    comps: [*mut f64; 3],
+    plane: usize,
+    planes: usize,
+    _field: std::marker::PhantomData<&'a mut VectorField>,
+}
+
+// SAFETY: the pointers are only used through `PlanesMut::plane`, whose
+// callers take each plane at most once per pass (see there).
+unsafe impl Send for PlanesMut<'_> {}
+unsafe impl Sync for PlanesMut<'_> {}
+
+impl<'a> PlanesMut<'a> {
+    fn of(field: &'a mut VectorField, n: usize) -> Self {
+        let [x, y, z] = &mut field.comps;
+        debug_assert!(x.len() == n * n * n && y.len() == x.len() && z.len() == x.len());
+        PlanesMut {
+            comps: [x.as_mut_ptr(), y.as_mut_ptr(), z.as_mut_ptr()],
+            plane: n * n,
+            planes: n,
+            _field: std::marker::PhantomData,
+        }
+    }
+
+    /// The three components' x plane `i`.
+    ///
+    /// # Safety
+    /// No two live borrows of the same plane may exist: each pass over the
+    /// grid takes every plane once ([`explicit_rhs`] and the first pass of
+    /// [`RealFft3::forward3_then`] call the right-hand side of each plane
+    /// exactly once).
+    unsafe fn plane(self, i: usize) -> [&'a mut [f64]; 3] {
+        assert!(i < self.planes);
+        let (start, len) = (i * self.plane, self.plane);
+        // SAFETY: in bounds (checked above); unaliased by the caller's contract.
+        self.comps
+            .map(|p| unsafe { std::slice::from_raw_parts_mut(p.add(start), len) })
     }
 }
 
 /// The terms of an explicit right-hand side `a u - b S_h(u) (+ c s)`
 /// ([`explicit_rhs`]): `b` is `None` without advection (`a u` alone),
-/// `add = Some((c, s))` adds `c s`.
+/// `add = Some((c, s))` adds `c s`. `keep = Some((e, h))` (with `b`):
+/// `a u - b S_h(u) + e h` instead (`a u - b S_h(u)` when `e` is `None`),
+/// and `S_h(u)` is stored into `h`, each plane after its old value is read.
 struct Terms<'a> {
     a: f64,
     b: Option<f64>,
     u: &'a VectorField,
     add: Option<(f64, &'a VectorField)>,
+    keep: Option<(Option<f64>, PlanesMut<'a>)>,
 }
 
 impl<'a> Terms<'a> {
-    /// The terms of `which` with time step `dt`; for the predictor, first
-    /// exchanges the velocity `u` with the midpoint scheme's copy of `u^n`.
+    /// The terms of `which` with time step `dt`; for the predictor and the
+    /// trapezoidal step, first exchanges the velocity `u` with the kept copy
+    /// of `u^n`; for the trapezoidal step, takes the Adams-Bashforth
+    /// weights from the history's step and records `dt` there.
     fn of(
+        grid: &Grid,
         params: &FluidParams,
         u: &'a mut VectorField,
         start: &'a mut Option<VectorField>,
+        history: &'a mut Option<AdvectionHistory>,
         dt: f64,
         which: Explicit,
     ) -> Self {
@@ -317,6 +461,7 @@ impl<'a> Terms<'a> {
                 a: rho / dt,
                 u,
                 add: None,
+                keep: None,
             },
             Explicit::Predictor => {
                 let start = start.as_mut().expect(KEPT);
@@ -326,6 +471,7 @@ impl<'a> Terms<'a> {
                     a: 2.0 * rho / dt,
                     u: start,
                     add: None,
+                    keep: None,
                 }
             }
             Explicit::Corrector => Terms {
@@ -333,10 +479,43 @@ impl<'a> Terms<'a> {
                 a: 0.0,
                 u,
                 add: Some((2.0 * rho / dt, start.as_ref().expect(KEPT))),
+                keep: None,
             },
+            Explicit::Trapezoidal => {
+                let start = start
+                    .as_mut()
+                    .expect("FluidSolver::enable_trapezoidal before a trapezoidal step");
+                std::mem::swap(u, start);
+                let (b, keep) = match (b, history.as_mut()) {
+                    (Some(_), Some(h)) => {
+                        let weights = h.dt.map(|previous| 0.5 * (dt / previous));
+                        h.dt = Some(dt);
+                        let planes = PlanesMut::of(&mut h.field, grid.n);
+                        match weights {
+                            // N = (1 + r/2) S(u^n) - (r/2) S(u^{n-1}).
+                            Some(half_r) => {
+                                (Some(rho * (1.0 + half_r)), Some((Some(rho * half_r), planes)))
+                            }
+                            None => (Some(rho), Some((None, planes))),
+                        }
+                    }
+                    (Some(_), None) => panic!(
+                        "FluidSolver::enable_trapezoidal before a trapezoidal step with advection"
+                    ),
+                    (None, _) => (None, None),
+                };
+                Terms {
+                    b,
+                    a: 2.0 * rho / dt,
+                    u: start,
+                    add: None,
+                    keep,
+                }
+            }
         }
     }
 }
+
 
 /// The constants of the pointwise Fourier solve of one step.
 struct PlaneSolver<'a> {
@@ -439,6 +618,7 @@ pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut Vector
         b: Some(b),
         u,
         add: None,
+        keep: None,
     };
     explicit_rhs(g, &t, out);
 }
@@ -479,8 +659,16 @@ unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
 
 #[inline(always)]
 fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
-    let Terms { a, b, u, add } = *t;
+    let Terms {
+        a,
+        b,
+        u,
+        add,
+        keep,
+    } = *t;
     let n = g.n;
+    // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
+    let mut keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
     let k = 0.25 / g.h;
     let [ux, uy, uz] = &u.comps;
     let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
@@ -507,7 +695,21 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
                     ym: rows(pc + jm),
                 };
                 let [ox, oy, oz] = &mut out;
-                advect_row(&st, [&mut **ox, &mut **oy, &mut **oz], a, b, k, n);
+                let out = [&mut **ox, &mut **oy, &mut **oz];
+                match &mut keep {
+                    Some((e, [hx, hy, hz])) => {
+                        let h = [
+                            &mut hx[jc..jc + n],
+                            &mut hy[jc..jc + n],
+                            &mut hz[jc..jc + n],
+                        ];
+                        match *e {
+                            Some(e) => advect_row_keep::<true>(&st, out, h, [a, b, e], k, n),
+                            None => advect_row_keep::<false>(&st, out, h, [a, b, 0.0], k, n),
+                        }
+                    }
+                    None => advect_row(&st, out, a, b, k, n),
+                }
             }
             None => {
                 for (o, v) in out.iter_mut().zip([centre.x, centre.y, centre.z]) {
@@ -544,6 +746,20 @@ struct Stencil<'a> {
 /// The right-hand side of one z row at cell `l` with z neighbours `lp`, `lm`.
 #[inline(always)]
 fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f64) -> [f64; 3] {
+    let ([vx, vy, vz], [sx, sy, sz]) = advect_cell_terms(s, l, lp, lm, k);
+    [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
+}
+
+/// The velocity `u` and the advection `S_h(u)` at cell `l` of one z row
+/// with z neighbours `lp`, `lm`.
+#[inline(always)]
+fn advect_cell_terms(
+    s: &Stencil,
+    l: usize,
+    lp: usize,
+    lm: usize,
+    k: f64,
+) -> ([f64; 3], [f64; 3]) {
     let (vx, vy, vz) = (s.c.x[l], s.c.y[l], s.c.z[l]);
     let (axp, axm) = (s.xp.x[l], s.xm.x[l]);
     let (ayp, aym) = (s.yp.y[l], s.ym.y[l]);
@@ -562,7 +778,71 @@ fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f
     let sz = term(
         s.xp.z[l], s.xm.z[l], s.yp.z[l], s.ym.z[l], s.c.z[lp], s.c.z[lm],
     );
-    [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
+    ([vx, vy, vz], [sx, sy, sz])
+}
+
+/// `a v - b s (+ e h)` with `h = s` afterwards: one value of
+/// [`advect_row_keep`].
+#[inline(always)]
+fn extrapolated<const EXTRAPOLATE: bool>([a, b, e]: [f64; 3], v: f64, s: f64, h: &mut f64) -> f64 {
+    let out = if EXTRAPOLATE {
+        a * v - b * s + e * *h
+    } else {
+        a * v - b * s
+    };
+    *h = s;
+    out
+}
+
+/// The row of [`advect_row`] with the history `keep` of the trapezoidal
+/// scheme: `out = a u - b S_h(u) + e keep` (without the last term unless
+/// `EXTRAPOLATE`), then `keep = S_h(u)`; `w = [a, b, e]`.
+#[inline(always)]
+fn advect_row_keep<const EXTRAPOLATE: bool>(
+    s: &Stencil,
+    out: [&mut [f64]; 3],
+    keep: [&mut [f64]; 3],
+    w: [f64; 3],
+    k: f64,
+    n: usize,
+) {
+    let [ox, oy, oz] = out;
+    let [hx, hy, hz] = keep;
+    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
+        let (v, sv) = advect_cell_terms(s, l, lp, lm, k);
+        ox[l] = extrapolated::<EXTRAPOLATE>(w, v[0], sv[0], &mut hx[l]);
+        oy[l] = extrapolated::<EXTRAPOLATE>(w, v[1], sv[1], &mut hy[l]);
+        oz[l] = extrapolated::<EXTRAPOLATE>(w, v[2], sv[2], &mut hz[l]);
+    }
+    let m = n - 2;
+    fn sl<'a>(r: &Rows<'a>, o: usize, m: usize) -> [&'a [f64]; 3] {
+        [&r.x[o..o + m], &r.y[o..o + m], &r.z[o..o + m]]
+    }
+    let (c, cp, cm) = (sl(&s.c, 1, m), sl(&s.c, 2, m), sl(&s.c, 0, m));
+    let (xp, xm, yp, ym) = (
+        sl(&s.xp, 1, m),
+        sl(&s.xm, 1, m),
+        sl(&s.yp, 1, m),
+        sl(&s.ym, 1, m),
+    );
+    let (ox, oy, oz) = (&mut ox[1..1 + m], &mut oy[1..1 + m], &mut oz[1..1 + m]);
+    let (hx, hy, hz) = (&mut hx[1..1 + m], &mut hy[1..1 + m], &mut hz[1..1 + m]);
+    for t in 0..m {
+        let (vx, vy, vz) = (c[0][t], c[1][t], c[2][t]);
+        let (axp, axm, ayp, aym, azp, azm) =
+            (xp[0][t], xm[0][t], yp[1][t], ym[1][t], cp[2][t], cm[2][t]);
+        let mut res = [0.0; 3];
+        for q in 0..3 {
+            let (fxp, fxm, fyp, fym, fzp, fzm) =
+                (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
+            let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
+            let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+            res[q] = k * (adv + div);
+        }
+        ox[t] = extrapolated::<EXTRAPOLATE>(w, vx, res[0], &mut hx[t]);
+        oy[t] = extrapolated::<EXTRAPOLATE>(w, vy, res[1], &mut hy[t]);
+        oz[t] = extrapolated::<EXTRAPOLATE>(w, vz, res[2], &mut hz[t]);
+    }
 }
 
 #[inline(always)]
@@ -728,6 +1008,92 @@ mod tests {
         assert!(fluid.u.comps[1].iter().all(|v| v.abs() < 1e-14));
     }
 
+    #[test]
+    fn the_trapezoidal_fluid_step_decays_a_fourier_mode_by_the_crank_nicolson_factor() {
+        // The shear mode is a steady solution of the advection term
+        // (S_h(u) = 0 exactly), so the extrapolated advection leaves the
+        // factor of the viscous term alone: (1 - a)/(1 + a) per step.
+        let (rho, mu, dt) = (1.0, 0.5, 0.05);
+        for advection in [true, false] {
+            let mut fluid = fluid16_with(rho, mu, advection);
+            fluid.enable_trapezoidal();
+            let lh = shear_mode(&mut fluid);
+            let a = 0.5 * dt * mu / rho * -lh;
+            let factor = (1.0 - a) / (1.0 + a);
+            let before = fluid.u.clone();
+            for _ in 0..5 {
+                fluid.begin(dt, Explicit::Trapezoidal);
+                fluid.finish_step(0.5 * dt);
+                fluid.finish_midpoint();
+            }
+            let expect = factor.powi(5);
+            for (a, b) in fluid.u.comps[0].iter().zip(&before.comps[0]) {
+                assert!((a - expect * b).abs() < 1e-13, "{a} vs {}", expect * b);
+            }
+            assert!(fluid.u.comps[1].iter().all(|v| v.abs() < 1e-14));
+        }
+    }
+
+    /// `S_h(u)` alone, from [`advection_rhs`].
+    fn advection_of(g: &Grid, u: &VectorField) -> VectorField {
+        let mut s = VectorField::zeros(g);
+        advection_rhs(g, u, 0.0, -1.0, &mut s);
+        s
+    }
+
+    #[test]
+    fn the_trapezoidal_right_hand_side_extrapolates_the_advection_by_adams_bashforth() {
+        let (rho, dt0) = (1.3, 0.02);
+        let g = Grid::new(16, 10.0);
+        let mut seed = 17;
+        let u0 = random_field(&g, &mut seed);
+        let u1 = random_field(&g, &mut seed);
+        let u2 = random_field(&g, &mut seed);
+        let mut fluid = fluid16_with(rho, 0.1, true);
+        fluid.enable_trapezoidal();
+        let max_diff = |a: &VectorField, b: &VectorField| {
+            a.comps
+                .iter()
+                .flatten()
+                .zip(b.comps.iter().flatten())
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        };
+        // The first step: N^{1/2} = S(u^0).
+        fluid.u = u0.clone();
+        fluid.begin(dt0, Explicit::Trapezoidal);
+        let s0 = advection_of(&g, &u0);
+        let mut expect = VectorField::zeros(&g);
+        for ((e, u), s) in expect.comps.iter_mut().zip(&u0.comps).zip(&s0.comps) {
+            for ((e, u), s) in e.iter_mut().zip(u).zip(s) {
+                *e = 2.0 * rho / dt0 * u - rho * s;
+            }
+        }
+        let scale = expect.max_norm();
+        assert!(max_diff(&fluid.rhs, &expect) < 1e-13 * scale);
+        let (dt, h) = fluid.advection_history().expect("history after a step");
+        assert_eq!(dt, dt0);
+        assert!(max_diff(h, &s0) < 1e-13 * s0.max_norm());
+        // Then 3/2 S(u^1) - 1/2 S(u^0) at the same step, and
+        // (1 + r/2) S(u^2) - (r/2) S(u^1), r = dt/dt_prev, at another.
+        for (u_prev, u, dt) in [(&u0, &u1, dt0), (&u1, &u2, 0.6 * dt0)] {
+            let r = dt / fluid.advection_history().unwrap().0;
+            fluid.u = u.clone();
+            fluid.begin(dt, Explicit::Trapezoidal);
+            let (s, sp) = (advection_of(&g, u), advection_of(&g, u_prev));
+            for c in 0..3 {
+                for j in 0..g.cell_count() {
+                    let n = (1.0 + 0.5 * r) * s.comps[c][j] - 0.5 * r * sp.comps[c][j];
+                    expect.comps[c][j] = 2.0 * rho / dt * u.comps[c][j] - rho * n;
+                }
+            }
+            let scale = expect.max_norm();
+            let err = max_diff(&fluid.rhs, &expect);
+            assert!(err < 1e-13 * scale, "r = {r}: {err:e} of {scale:e}");
+            assert_eq!(fluid.advection_history().unwrap().0, dt);
+        }
+    }
+
     fn bits(f: &VectorField) -> Vec<u64> {
         f.comps.iter().flatten().map(|v| v.to_bits()).collect()
     }
@@ -754,7 +1120,7 @@ mod tests {
                 let mut fused = FluidSolver::new(g, params);
                 let mut separate = FluidSolver::new(g, params);
                 for f in [&mut fused, &mut separate] {
-                    f.enable_midpoint();
+                    f.enable_trapezoidal();
                     f.u = u.clone();
                 }
                 let add_force = |i: usize, plane: [&mut [f64]; 3]| {
@@ -764,15 +1130,24 @@ mod tests {
                     }
                 };
                 // An Euler step, then a midpoint step (its predictor keeps
-                // u^n, which the corrector needs).
-                for which in [Explicit::Euler, Explicit::Predictor, Explicit::Corrector] {
+                // u^n, which the corrector needs), then three trapezoidal
+                // steps (the first starts the advection history, the next
+                // read it; the last at another step).
+                for (which, dt) in [
+                    (Explicit::Euler, dt),
+                    (Explicit::Predictor, dt),
+                    (Explicit::Corrector, dt),
+                    (Explicit::Trapezoidal, dt),
+                    (Explicit::Trapezoidal, dt),
+                    (Explicit::Trapezoidal, 0.7 * dt),
+                ] {
                     fused.transform_explicit_and_solve(dt, which, add_force);
                     separate.begin(dt, which);
                     for (r, f) in separate.rhs.comps.iter_mut().zip(&force.comps) {
                         r.iter_mut().zip(f).for_each(|(r, f)| *r += f);
                     }
                     separate.finish_step(which.solve_dt(dt));
-                    if which == Explicit::Corrector {
+                    if which.finishes_midpoint() {
                         fused.transform_velocity_and_finish_midpoint();
                         separate.finish_midpoint();
                     } else {
@@ -782,6 +1157,15 @@ mod tests {
                         bits(&fused.u),
                         bits(&separate.u),
                         "{which:?}, {threads} thread(s), advection {advection}"
+                    );
+                    let history = |f: &FluidSolver| {
+                        f.advection_history()
+                            .map(|(dt, h)| (dt.to_bits(), bits(h)))
+                    };
+                    assert_eq!(
+                        history(&fused),
+                        history(&separate),
+                        "{which:?}, {threads} thread(s), advection {advection}: history"
                     );
                 }
             });
@@ -868,6 +1252,7 @@ mod tests {
             b: Some(1.5),
             u: &u,
             add: Some((3.0, &s)),
+            keep: None,
         };
         explicit_rhs(&g, &t, &mut dispatched);
         let mut portable = VectorField::zeros(&g);

@@ -110,6 +110,22 @@ impl Stencils {
         force: &[DVec3],
         torque: &[DVec3],
         i: usize,
+        plane: [&mut [f64]; 3],
+    ) {
+        self.spread_plane_weighted(grid, force, torque, 1.0, i, plane);
+    }
+
+    /// [`Stencils::spread_plane`] of the loads times `weight` (each load
+    /// scaled before it is spread, so that `weight = 1` is the same
+    /// arithmetic as the unweighted spread): the trapezoidal scheme spreads
+    /// half of each of its two states' loads.
+    pub fn spread_plane_weighted(
+        &self,
+        grid: &Grid,
+        force: &[DVec3],
+        torque: &[DVec3],
+        weight: f64,
+        i: usize,
         [fx, fy, fz]: [&mut [f64]; 3],
     ) {
         let w = self.width;
@@ -118,8 +134,8 @@ impl Stencils {
             let s0 = self.start[k][0];
             // Plane i is cell a of the point's x stencil for these a.
             for a in (0..w).filter(|a| grid.wrap(s0 + *a as i64) == i) {
-                let g = force.get(k).copied().unwrap_or(DVec3::ZERO);
-                let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * 0.5;
+                let g = force.get(k).copied().unwrap_or(DVec3::ZERO) * weight;
+                let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * (0.5 * weight);
                 let (wx, sx) = self.axis(k, 0);
                 let (wy, sy) = self.axis(k, 1);
                 let (wz, sz) = self.axis(k, 2);

@@ -103,7 +103,7 @@ pub fn peak_memory() -> u64 {
 pub fn bench_step(scheme: Scheme) -> f64 {
     match scheme {
         Scheme::Euler => 0.01,
-        Scheme::Midpoint => 0.02,
+        Scheme::Midpoint | Scheme::Trapezoidal => 0.02,
     }
 }
 
@@ -446,7 +446,7 @@ mod tests {
     /// the default 0.02 s at c = h on 64³).
     #[test]
     fn the_default_benchmark_runs_for_each_scheme() {
-        for scheme in [Scheme::Euler, Scheme::Midpoint] {
+        for scheme in Scheme::ALL {
             let opts = BenchOptions {
                 scheme,
                 ..BenchOptions::default()

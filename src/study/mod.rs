@@ -62,6 +62,16 @@ pub fn resumed_scene(
             scene.model.grid.n, scene.model.geometry.points, c.header.grid, c.header.points
         )));
     }
+    let m = &scene.model;
+    let needs_history =
+        m.scheme == crate::model::Scheme::Trapezoidal && m.fluid.advection && c.header.steps > 0;
+    if needs_history && c.state.advection_history.is_none() {
+        return Err(invalid(
+            "it holds no advection history, which the trapezoidal scheme needs to continue \
+             (a checkpoint of format version 1, or written by another scheme)"
+                .into(),
+        ));
+    }
     scene.time_step = c.header.time_step;
     Ok(scene)
 }
