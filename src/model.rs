@@ -707,3 +707,126 @@ impl Model {
         self.rod.is_finite() && self.fluid.velocity().is_finite()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::VectorField;
+    use crate::testing::lcg;
+
+    /// A small twisted rod (open or closed) on 16³ with the trapezoidal
+    /// scheme, and a divergence-free fluid velocity of order 1 cm/s.
+    fn moving_model(closed: bool, advection: bool) -> Model {
+        let config = ModelConfig {
+            grid: Grid::new(16, 10.0),
+            material: RodMaterial {
+                intrinsic: DVec3::new(0.5, 0.0, 4.0 * std::f64::consts::PI),
+                ..RodMaterial::default()
+            },
+            fluid: FluidParams {
+                advection,
+                ..FluidParams::default()
+            },
+            geometry: RodGeometry {
+                length: if closed { 2.0 * std::f64::consts::PI } else { 6.0 },
+                points: 24,
+                perturbation: 1e-2,
+                closed,
+                ring_twist_turns: 2.0,
+                ..RodGeometry::default()
+            },
+            scheme: Scheme::Trapezoidal,
+            ..ModelConfig::default()
+        };
+        let mut model = Model::new(config);
+        let mut seed = 11;
+        let fluid = model.fluid_mut();
+        for c in &mut fluid.rhs_mut().comps {
+            c.iter_mut().for_each(|v| *v = 20.0 * (lcg(&mut seed) - 0.5));
+        }
+        // Projected (and smoothed) by one solve.
+        fluid.finish_step(0.1);
+        model
+    }
+
+    fn max_difference(a: &[DVec3], b: &[DVec3]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (*x - *y).length())
+            .fold(0.0, f64::max)
+    }
+
+    /// One trapezoidal step against the same step written out with the
+    /// public pieces: `U^n, W^n` at `X^n`; the prediction; the force
+    /// `½ (S(X^n) F^n + S(X̃) F̃)`, each state's loads spread at its own
+    /// points; one Crank-Nicolson solve; the correction with the mean
+    /// velocity and spin.
+    #[test]
+    fn a_trapezoidal_step_is_the_predictor_corrector_written_out() {
+        let dt = 0.01;
+        for (closed, advection) in [(false, false), (false, true), (true, true)] {
+            let mut model = moving_model(closed, advection);
+            let cfg = *model.config();
+            let g = cfg.grid;
+            let u_n = model.fluid().velocity().clone();
+            assert!(u_n.max_norm() > 0.1, "the fluid moves");
+            let rod_n = model.rod().clone();
+            let loads_n = model.loads().clone();
+            model.step(dt);
+            // By hand.
+            let kernel = Kernel::new(cfg.kernel_cells, g.h);
+            let m = rod_n.n_points();
+            let (mut u0, mut w0) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
+            let mut at_start = Stencils::new(&kernel, m);
+            at_start.update(&g, &kernel, &rod_n.positions);
+            at_start.interpolate(&g, &u_n, &mut u0, &mut w0);
+            let mut predicted = rod_n.clone();
+            predicted.advance(&u0, &w0, dt);
+            let mut loads_p = RodLoads::for_rod(&predicted);
+            loads_p.compute(&predicted, &cfg.material);
+            let mut at_end = Stencils::new(&kernel, m);
+            at_end.update(&g, &kernel, &predicted.positions);
+            let half = |v: &[DVec3]| v.iter().map(|x| *x * 0.5).collect::<Vec<_>>();
+            let mut force = VectorField::zeros(&g);
+            at_start.spread(&g, &half(&loads_n.force), &half(&loads_n.torque), &mut force);
+            at_end.spread(&g, &half(&loads_p.force), &half(&loads_p.torque), &mut force);
+            let mut fluid = FluidSolver::new(g, cfg.fluid);
+            fluid.enable_trapezoidal();
+            *fluid.velocity_mut() = u_n.clone();
+            fluid.begin(dt, Explicit::Trapezoidal);
+            for (r, f) in fluid.rhs_mut().comps.iter_mut().zip(&force.comps) {
+                r.iter_mut().zip(f).for_each(|(r, f)| *r += f);
+            }
+            fluid.finish_step(0.5 * dt);
+            fluid.finish_midpoint();
+            let u = model.fluid().velocity();
+            let du = u
+                .comps
+                .iter()
+                .flatten()
+                .zip(fluid.velocity().comps.iter().flatten())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(du < 1e-12 * u.max_norm(), "{closed}, {advection}: |Δu| = {du:e}");
+            let (mut u1, mut w1) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
+            at_end.interpolate(&g, fluid.velocity(), &mut u1, &mut w1);
+            let mean = |a: &[DVec3], b: &[DVec3]| {
+                a.iter().zip(b).map(|(a, b)| 0.5 * (*a + *b)).collect::<Vec<_>>()
+            };
+            let mut corrected = rod_n.clone();
+            corrected.advance(&mean(&u0, &u1), &mean(&w0, &w1), dt);
+            let dx = max_difference(&model.rod().positions, &corrected.positions);
+            assert!(dx < 1e-13, "{closed}, {advection}: |ΔX| = {dx:e}");
+            let dd = model
+                .rod()
+                .triads
+                .iter()
+                .zip(&corrected.triads)
+                .map(|(a, b)| (*a - *b).abs().to_cols_array().into_iter().fold(0.0, f64::max))
+                .fold(0.0, f64::max);
+            assert!(dd < 1e-13, "{closed}, {advection}: |ΔD| = {dd:e}");
+            // The step moved the rod by more than the tolerances.
+            assert!(max_difference(&model.rod().positions, &rod_n.positions) > 1e-4);
+        }
+    }
+}

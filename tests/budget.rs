@@ -2,7 +2,8 @@
 //! - the energy budget: the total energy (elastic + fluid kinetic) falls at
 //!   the rate of viscous dissipation, dE/dt = −μ Σ |∇_h u|² h³ (skew-
 //!   symmetric advection does no work, spreading and interpolation are
-//!   adjoint), to first order in dt;
+//!   adjoint), to first order in dt for `euler` and to second order for
+//!   `midpoint` and `trapezoidal`;
 //! - translation by whole cells: a rod moved by an integer number of cells
 //!   follows the same trajectory, moved.
 
@@ -54,7 +55,7 @@ fn dissipation(g: &Grid, u: &VectorField, mu: f64) -> f64 {
     mu * sum / (g.h * g.h) * g.cell_volume()
 }
 
-/// Relative budget error `|ΔE + ∫D dt| / |ΔE|` over `[0, t]` at step `dt`.
+/// Relative budget residual `(ΔE + ∫D dt) / |ΔE|` over `[0, t]` at step `dt`.
 fn budget_error(scheme: Scheme, dt: f64, t: f64) -> f64 {
     let cfg = config(scheme, DVec3::ZERO);
     let mu = cfg.fluid.viscosity;
@@ -72,13 +73,13 @@ fn budget_error(scheme: Scheme, dt: f64, t: f64) -> f64 {
     }
     let de = energy(&m) - e0;
     assert!(de < 0.0, "the energy must fall: ΔE = {de}");
-    (de + dissipated).abs() / de.abs()
+    (de + dissipated) / de.abs()
 }
 
 #[test]
 fn the_total_energy_falls_at_the_rate_of_viscous_dissipation() {
     let t = 0.4;
-    for scheme in [Scheme::Euler, Scheme::Midpoint] {
+    for scheme in Scheme::ALL {
         let errors: Vec<f64> = [0.004, 0.002, 0.001]
             .iter()
             .map(|&dt| budget_error(scheme, dt, t))
@@ -88,11 +89,21 @@ fn the_total_energy_falls_at_the_rate_of_viscous_dissipation() {
             scheme.name()
         );
         match scheme {
-            // Crank-Nicolson viscosity with the midpoint rule: the budget
-            // closes to the trapezoid rule's error of the dissipation.
-            Scheme::Midpoint => assert!(errors.iter().all(|e| *e < 1e-3), "{errors:?}"),
+            // Crank-Nicolson viscosity with a second-order coupling: the
+            // budget closes to 1e-4. The residual is `r0 + C dt²`, with an
+            // offset r0 ≈ 4.2e-5 that does not move with the step (the
+            // same for both schemes, and with the dissipation taken at the
+            // mean velocity of each step instead), so the differences of
+            // successive residuals shrink by 4 per halving.
+            Scheme::Midpoint | Scheme::Trapezoidal => {
+                assert!(errors.iter().all(|e| e.abs() < 1e-3), "{errors:?}");
+                let ratio = (errors[0] - errors[1]) / (errors[1] - errors[2]);
+                eprintln!("{}: ratio of successive differences {ratio:.2}", scheme.name());
+                assert!((3.2..5.0).contains(&ratio), "{}: {ratio}", scheme.name());
+            }
             // First order: the residual is the scheme's time error.
             Scheme::Euler => {
+                let errors: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
                 assert!(errors[2] < 0.2, "{errors:?}");
                 for w in errors.windows(2) {
                     assert!(w[1] < w[0] / 1.5, "no convergence: {errors:?}");
@@ -106,7 +117,7 @@ fn the_total_energy_falls_at_the_rate_of_viscous_dissipation() {
 fn a_rod_moved_by_whole_cells_follows_the_same_trajectory_moved() {
     let h = 10.0 / 16.0;
     let shift = DVec3::new(2.0 * h, -h, 3.0 * h);
-    for scheme in [Scheme::Euler, Scheme::Midpoint] {
+    for scheme in Scheme::ALL {
         let mut a = Model::new(config(scheme, DVec3::ZERO));
         let mut b = Model::new(config(scheme, shift));
         for _ in 0..60 {
@@ -138,3 +149,4 @@ fn a_rod_moved_by_whole_cells_follows_the_same_trajectory_moved() {
         );
     }
 }
+

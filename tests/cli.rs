@@ -516,7 +516,7 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
         "--time",
         "0.2",
         "--schemes",
-        "euler,midpoint",
+        "euler,midpoint,trapezoidal",
         "--json",
         "--plot",
         "wp.png",
@@ -524,8 +524,8 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
     let out = ibrod_ok(dir.path(), &args);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     let schemes = v["schemes"].as_array().expect("one study per scheme");
-    assert_eq!(schemes.len(), 2);
-    for (s, want) in schemes.iter().zip([2.0, 4.0]) {
+    assert_eq!(schemes.len(), 3);
+    for (s, want) in schemes.iter().zip([2.0, 4.0, 4.0]) {
         assert_eq!(s["temporal"], true);
         let ratio = s["ratios"][0]["total"].as_f64().expect("ratio");
         assert!(
@@ -536,7 +536,7 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
     }
     // The work-precision plot draws a line of markers a scheme.
     let (_, _, rgb) = common::decode_png(&dir.path().join("wp.png"));
-    for c in &ibrod::render::PALETTE[..2] {
+    for c in &ibrod::render::PALETTE[..3] {
         let n = rgb.chunks(3).filter(|p| p == c).count();
         assert!(n > 30, "scheme colour {c:?}: {n} pixels");
     }

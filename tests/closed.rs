@@ -21,6 +21,12 @@ const SMALL: [&str; 3] = ["fluid.grid=16", "kernel.width=0.625", "rod.points=40"
 
 #[test]
 fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() {
+    for scheme in ["midpoint", "trapezoidal"] {
+        closed_preset_records(scheme);
+    }
+}
+
+fn closed_preset_records(scheme: &str) {
     let dir = common::tempdir();
     let rrd = dir.path().join("ring.rrd");
     let mcap = dir.path().join("ring.mcap");
@@ -29,6 +35,7 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
         scene.set(s).expect("set");
     }
     scene.set("record.every=2").expect("set");
+    scene.set(&format!("time.scheme={scheme}")).expect("set");
     let scene = scene.validate().expect("valid");
     assert!(scene.model.geometry.closed);
     let opts = RunOptions {

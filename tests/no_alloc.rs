@@ -1,5 +1,5 @@
 //! A step of the loop scene at 64³ with 120 points allocates nothing, in
-//! either scheme
+//! any scheme
 //! (solvers own their plans and scratch).
 //!
 //! Only allocations by the threads of the pool under test are counted: the
@@ -62,16 +62,18 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn no_step_allocates() {
-    a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme();
+    a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme();
     a_step_of_the_closed_twisted_ring_does_not_allocate();
 }
 
-fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
+fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme() {
     for (scheme, threads) in [
         (Scheme::Euler, 1),
         (Scheme::Euler, 2),
         (Scheme::Midpoint, 1),
         (Scheme::Midpoint, 2),
+        (Scheme::Trapezoidal, 1),
+        (Scheme::Trapezoidal, 2),
     ] {
         let config = ModelConfig {
             material: RodMaterial {
@@ -107,8 +109,15 @@ fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_either_scheme() {
 /// with two tests, the harness's own allocations on finishing the first
 /// (its report) can fall inside the second's counting window.
 fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
+    for scheme in Scheme::ALL {
+        closed_ring_counts(scheme);
+    }
+}
+
+fn closed_ring_counts(scheme: Scheme) {
     use ibrod::model::RodGeometry;
     let config = ModelConfig {
+        scheme,
         grid: ibrod::grid::Grid::new(32, 10.0),
         geometry: RodGeometry {
             length: 5.0 * std::f64::consts::PI,
@@ -135,6 +144,6 @@ fn a_step_of_the_closed_twisted_ring_does_not_allocate() {
     });
     assert!(
         counts.iter().all(|&c| c == 0),
-        "allocations per step {counts:?}"
+        "{scheme:?}: allocations per step {counts:?}"
     );
 }

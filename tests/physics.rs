@@ -243,11 +243,11 @@ fn max_distance(a: &[DVec3], b: &[DVec3]) -> f64 {
 
 /// Self-convergence in time on a fixed grid: the differences between
 /// solutions at dt, dt/2, dt/4 shrink by 2 per halving for `euler` and by 4
-/// for `midpoint`, which also has the smaller error.
+/// for `midpoint` and `trapezoidal`, which also have the smaller errors.
 #[test]
-fn euler_is_first_order_in_time_and_midpoint_second() {
+fn euler_is_first_order_in_time_and_midpoint_and_trapezoidal_second() {
     let mut errors = Vec::new();
-    for scheme in [Scheme::Euler, Scheme::Midpoint] {
+    for scheme in Scheme::ALL {
         let config = ModelConfig {
             scheme,
             geometry: RodGeometry {
@@ -267,15 +267,19 @@ fn euler_is_first_order_in_time_and_midpoint_second() {
         errors.push(d2);
         match scheme {
             Scheme::Euler => assert!((1.6..2.6).contains(&ratio), "euler ratio {ratio}"),
-            Scheme::Midpoint => assert!((3.2..5.0).contains(&ratio), "midpoint ratio {ratio}"),
+            Scheme::Midpoint | Scheme::Trapezoidal => {
+                assert!((3.2..5.0).contains(&ratio), "{scheme:?} ratio {ratio}")
+            }
         }
     }
-    assert!(
-        errors[1] < errors[0],
-        "midpoint error {:.3e} vs euler {:.3e}",
-        errors[1],
-        errors[0]
-    );
+    for (k, scheme) in [(1, "midpoint"), (2, "trapezoidal")] {
+        assert!(
+            errors[k] < errors[0],
+            "{scheme} error {:.3e} vs euler {:.3e}",
+            errors[k],
+            errors[0]
+        );
+    }
 }
 
 /// The seeded loop (κ = 0, τ = 4π, ε = 1e-2) at Table I's 64³ through its

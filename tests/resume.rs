@@ -45,6 +45,12 @@ fn state_bits(s: &ModelState) -> Vec<u64> {
     for c in &s.fluid {
         v.extend(c.iter().map(|x| x.to_bits()));
     }
+    if let Some((dt, h)) = &s.advection_history {
+        v.push(dt.to_bits());
+        for c in h {
+            v.extend(c.iter().map(|x| x.to_bits()));
+        }
+    }
     v
 }
 
@@ -126,8 +132,12 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
     for sets in [
         &["time.scheme=euler"][..],
         &["time.scheme=midpoint"][..],
+        // The Adams-Bashforth advection reads the previous step's.
+        &["time.scheme=trapezoidal"][..],
+        &["time.scheme=trapezoidal", "fluid.advection=off"][..],
         // The automatic step reads the point velocities of the last step.
         &["time.step=auto"][..],
+        &["time.step=auto", "time.scheme=trapezoidal"][..],
     ] {
         let scene = small(sets);
         for threads in [1, 2] {
@@ -397,6 +407,34 @@ fn bad_checkpoints_and_flags_are_refused_in_one_line() {
     );
     // The good one still resumes (and nothing above replaced it).
     assert_eq!(std::fs::read(d.join("good.ckpt")).unwrap(), good);
+}
+
+#[test]
+fn a_trapezoidal_checkpoint_without_its_advection_history_is_refused_in_one_line() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let args = with_small(&[
+        "run",
+        "loop",
+        "--quiet",
+        "--steps",
+        "5",
+        "--set",
+        "time.scheme=trapezoidal",
+        "--checkpoint",
+        "t.ckpt",
+    ]);
+    ibrod_ok(d, &args);
+    let mut c = checkpoint::read(&d.join("t.ckpt")).expect("checkpoint");
+    assert!(c.state.advection_history.is_some(), "the history is stored");
+    c.state.advection_history = None;
+    checkpoint::write(&d.join("bare.ckpt"), &c).expect("write");
+    one_line_exit_2(
+        &ibrod(d, &["run", "--resume", "bare.ckpt"]),
+        &["--resume", "bare.ckpt", "advection history", "trapezoidal"],
+    );
+    // The checkpoint with its history continues.
+    ibrod_ok(d, &["run", "--resume", "t.ckpt", "--quiet", "--steps", "7"]);
 }
 
 #[test]

@@ -150,7 +150,7 @@ pub struct ConvergeArgs {
     /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
     #[arg(long, value_delimiter = ',', value_name = "DT,DT")]
     steps: Vec<f64>,
-    /// Time-stepping schemes, one whole study each (default: the scene's time.scheme).
+    /// Time-stepping schemes, one study each, their runs interleaved level by level (default: the scene's time.scheme).
     #[arg(long, value_delimiter = ',', value_name = "S,S")]
     schemes: Vec<String>,
     /// Override a scene key (repeatable).

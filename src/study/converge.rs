@@ -240,6 +240,9 @@ fn bad(value: String, allowed: &str) -> StudyError {
 
 /// Runs the study once per scheme of `o.schemes` (once with the scene's
 /// own scheme when empty); `log` is told each grid's run as it finishes.
+/// With several schemes the runs are interleaved, level by level (each
+/// scheme's run at a level, then the next level), so that a machine whose
+/// load drifts slows every scheme alike and the wall times compare.
 pub fn converge_schemes(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
@@ -257,14 +260,17 @@ pub fn converge_schemes(
         })
         .collect();
     // Every scheme's scene is checked before the first study runs.
-    for one in &each {
-        let mut s = Scene::load(&one.scene)?;
-        for a in &one.sets {
-            s.set(a)?;
+    let mut studies = each
+        .iter()
+        .map(Study::new)
+        .collect::<Result<Vec<_>, _>>()?;
+    let levels = studies.first().map_or(0, |s| s.levels.len());
+    for level in 0..levels {
+        for study in &mut studies {
+            study.run_level(level, log)?;
         }
-        s.validate()?;
     }
-    each.iter().map(|one| converge(one, log)).collect()
+    Ok(studies.into_iter().map(Study::finish).collect())
 }
 
 /// Runs the study; `log` is told each grid's run as it finishes.
@@ -272,103 +278,152 @@ pub fn converge(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
-    let temporal = !o.steps.is_empty();
-    if temporal {
-        let list = o
-            .steps
-            .iter()
-            .map(|d| d.to_string())
-            .collect::<Vec<_>>()
-            .join(",");
-        let halving = o
-            .steps
-            .windows(2)
-            .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
-        if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
+    let mut study = Study::new(o)?;
+    for level in 0..study.levels.len() {
+        study.run_level(level, log)?;
+    }
+    Ok(study.finish())
+}
+
+/// One scheme's study, run level by level.
+struct Study {
+    o: ConvergeOptions,
+    base: Scene,
+    scheme: &'static str,
+    /// The scene's grid, for the kernel width that follows the grid.
+    side: f64,
+    n0: f64,
+    /// The scene's kernel width, cm.
+    c: f64,
+    time: f64,
+    temporal: bool,
+    /// (N, M, dt) per level: the paper's test refines all three; the
+    /// temporal study keeps the scene's grid and points.
+    levels: Vec<(usize, usize, f64)>,
+    runs: Vec<GridRun>,
+    differences: Vec<Difference>,
+    failed: Option<String>,
+    previous: Option<(Grid, f64, VectorField)>,
+}
+
+impl Study {
+    /// Checks the options and the scene, and lists the levels.
+    fn new(o: &ConvergeOptions) -> Result<Study, StudyError> {
+        let temporal = !o.steps.is_empty();
+        if temporal {
+            let list = o
+                .steps
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(",");
+            let halving = o
+                .steps
+                .windows(2)
+                .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
+            if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite())
+            {
+                return Err(StudyError::BadFlag {
+                    flag: "--steps".into(),
+                    value: list,
+                    allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+                });
+            }
+        } else {
+            let list = o
+                .grids
+                .iter()
+                .map(|g| g.to_string())
+                .collect::<Vec<_>>()
+                .join(",");
+            if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
+                return Err(bad(
+                    list,
+                    "give at least two grids, each twice the previous (e.g. 32,64,128)",
+                ));
+            }
+        }
+        if o.kernel_cells == Some(0) {
             return Err(StudyError::BadFlag {
-                flag: "--steps".into(),
-                value: list,
-                allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+                flag: "--kernel-cells".into(),
+                value: "0".into(),
+                allowed: "a whole number of cells, at least 1".into(),
             });
         }
-    } else {
-        let list = o
-            .grids
-            .iter()
-            .map(|g| g.to_string())
-            .collect::<Vec<_>>()
-            .join(",");
-        if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
-            return Err(bad(
-                list,
-                "give at least two grids, each twice the previous (e.g. 32,64,128)",
-            ));
+        let mut base = Scene::load(&o.scene)?;
+        for a in &o.sets {
+            base.set(a)?;
         }
+        let reference = base.validate()?;
+        let TimeStep::Fixed(dt0) = reference.time_step else {
+            return Err(StudyError::BadFlag {
+                flag: "time.step".into(),
+                value: "auto".into(),
+                allowed: "the convergence test needs a fixed time step".into(),
+            });
+        };
+        let n0 = reference.model.grid.n as f64;
+        let m0 = reference.model.geometry.points as f64;
+        let c = reference.model.kernel_cells as f64 * reference.model.grid.h;
+        let time = o.time.unwrap_or(reference.end_time);
+        if !(time > 0.0 && time.is_finite()) {
+            return Err(StudyError::BadFlag {
+                flag: "--time".into(),
+                value: format!("{time}"),
+                allowed: "must be a positive number of seconds".into(),
+            });
+        }
+        let levels: Vec<(usize, usize, f64)> = if temporal {
+            let (n, m) = (n0 as usize, m0 as usize);
+            o.steps.iter().map(|&dt| (n, m, dt)).collect()
+        } else {
+            o.grids
+                .iter()
+                .map(|&n| {
+                    // The paper's test doubles the points (n_r = 120, 240,
+                    // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
+                    // 119/239 (0.498), not exactly one half.
+                    let ratio = n as f64 / n0;
+                    (n, (m0 * ratio).round() as usize, dt0 / ratio)
+                })
+                .collect()
+        };
+        Ok(Study {
+            o: o.clone(),
+            base,
+            scheme: reference.model.scheme.name(),
+            side: reference.model.grid.side,
+            n0,
+            c,
+            time,
+            temporal,
+            levels,
+            runs: Vec::new(),
+            differences: Vec::new(),
+            failed: None,
+            previous: None,
+        })
     }
-    if o.kernel_cells == Some(0) {
-        return Err(StudyError::BadFlag {
-            flag: "--kernel-cells".into(),
-            value: "0".into(),
-            allowed: "a whole number of cells, at least 1".into(),
-        });
-    }
-    let mut base = Scene::load(&o.scene)?;
-    for a in &o.sets {
-        base.set(a)?;
-    }
-    let reference = base.validate()?;
-    let TimeStep::Fixed(dt0) = reference.time_step else {
-        return Err(StudyError::BadFlag {
-            flag: "time.step".into(),
-            value: "auto".into(),
-            allowed: "the convergence test needs a fixed time step".into(),
-        });
-    };
-    let n0 = reference.model.grid.n as f64;
-    let m0 = reference.model.geometry.points as f64;
-    let c = reference.model.kernel_cells as f64 * reference.model.grid.h;
-    let time = o.time.unwrap_or(reference.end_time);
-    if !(time > 0.0 && time.is_finite()) {
-        return Err(StudyError::BadFlag {
-            flag: "--time".into(),
-            value: format!("{time}"),
-            allowed: "must be a positive number of seconds".into(),
-        });
-    }
-    let mut runs = Vec::new();
-    let mut differences = Vec::new();
-    let mut failed = None;
-    let mut previous: Option<(Grid, f64, VectorField)> = None;
-    // (N, M, dt) per level: the paper's test refines all three; the
-    // temporal study keeps the scene's grid and points.
-    let levels: Vec<(usize, usize, f64)> = if temporal {
-        let (n, m) = (n0 as usize, m0 as usize);
-        o.steps.iter().map(|&dt| (n, m, dt)).collect()
-    } else {
-        o.grids
-            .iter()
-            .map(|&n| {
-                // The paper's test doubles the points (n_r = 120, 240,
-                // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
-                // 119/239 (0.498), not exactly one half.
-                let ratio = n as f64 / n0;
-                (n, (m0 * ratio).round() as usize, dt0 / ratio)
-            })
-            .collect()
-    };
-    for (n, m, dt) in levels {
-        let mut s = base.clone();
+
+    /// Runs level `level` (nothing once a level has failed) and compares it
+    /// with the level before.
+    fn run_level(&mut self, level: usize, log: &mut dyn FnMut(&GridRun)) -> Result<(), StudyError> {
+        if self.failed.is_some() {
+            return Ok(());
+        }
+        let (n, m, dt) = self.levels[level];
+        let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
         s.set(&format!("rod.points={m}"))?;
         s.set(&format!("time.step={dt:e}"))?;
-        let width = match o.kernel_cells {
-            Some(k) => k as f64 * reference.model.grid.side / n as f64,
-            None => c,
+        let width = match self.o.kernel_cells {
+            Some(k) => k as f64 * self.side / n as f64,
+            None => self.c,
         };
         s.set(&format!("kernel.width={width}"))?;
         let scene = s.validate()?;
         let opts = RunOptions {
-            until: Some(time),
+            until: Some(self.time),
             ..Default::default()
         };
         let mut sim = simulation(&scene, &opts)?;
@@ -377,11 +432,11 @@ pub fn converge(
         let summary = match sim.run(&run_info(&scene), &mut [], None) {
             Ok(s) => s,
             Err(e) => {
-                failed = Some(format!(
+                self.failed = Some(format!(
                     "scheme {}, level N = {n}, M = {m}, dt = {dt:e} s: {e}",
                     scene.model.scheme.name()
                 ));
-                break;
+                return Ok(());
             }
         };
         let run = GridRun {
@@ -394,13 +449,13 @@ pub fn converge(
             wall_seconds: summary.wall_seconds,
         };
         log(&run);
-        runs.push(run);
+        self.runs.push(run);
         let grid = scene.model.grid;
         let u = sim.model.fluid().velocity().clone();
         drop(sim);
-        if let Some((cg, cdt, cu)) = &previous {
+        if let Some((cg, cdt, cu)) = &self.previous {
             let comps = restricted_difference(cu, cg, &u, &grid);
-            differences.push(Difference {
+            self.differences.push(Difference {
                 coarse: cg.n,
                 fine: n,
                 coarse_dt: *cdt,
@@ -409,21 +464,59 @@ pub fn converge(
                 total: comps.iter().map(|x| x * x).sum::<f64>().sqrt(),
             });
         }
-        previous = Some((grid, dt, u));
+        self.previous = Some((grid, dt, u));
+        Ok(())
     }
-    Ok(ConvergeResult {
-        scheme: reference.model.scheme.name(),
-        time,
-        kernel_width: match o.kernel_cells {
-            Some(k) => {
-                k as f64 * reference.model.grid.side / o.grids.first().map_or(n0, |&g| g as f64)
-            }
-            None => c,
-        },
-        kernel_cells: o.kernel_cells,
-        runs,
-        differences,
-        temporal,
-        failed,
-    })
+
+    fn finish(self) -> ConvergeResult {
+        let o = &self.o;
+        ConvergeResult {
+            scheme: self.scheme,
+            time: self.time,
+            kernel_width: match o.kernel_cells {
+                Some(k) => k as f64 * self.side / o.grids.first().map_or(self.n0, |&g| g as f64),
+                None => self.c,
+            },
+            kernel_cells: o.kernel_cells,
+            runs: self.runs,
+            differences: self.differences,
+            temporal: self.temporal,
+            failed: self.failed,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schemes_runs_are_interleaved_level_by_level() {
+        let o = ConvergeOptions {
+            scene: "convergence".into(),
+            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
+                .map(String::from)
+                .to_vec(),
+            grids: Vec::new(),
+            steps: vec![0.02, 0.01],
+            time: Some(0.04),
+            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
+            kernel_cells: None,
+        };
+        let mut order = Vec::new();
+        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
+        assert_eq!(
+            order,
+            [
+                ("euler", 0.02),
+                ("trapezoidal", 0.02),
+                ("euler", 0.01),
+                ("trapezoidal", 0.01)
+            ]
+        );
+        assert_eq!(results.len(), 2);
+        for r in &results {
+            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
+        }
+    }
 }
