@@ -3,6 +3,7 @@
 
     python3 assets/bench/loop-rate.py [--exe EXE] [--baseline EXE] [--scene loop]
         [--until T] [--threads 1,2] [--pairs 7] [--warmup 1] [--json FILE]
+        [--set KEY=VALUE ...] [--baseline-set KEY=VALUE ...]
 
 Each sample is one whole process, `EXE run SCENE --quiet --threads N --out
 DIR/run.rrd --summary-json DIR/run.json` (with `--until T` if given; without
@@ -13,7 +14,9 @@ With `--baseline EXE` the two binaries run in turn (baseline first in each
 pair, after `--warmup` unrecorded pairs), so both see the same machine state;
 printed per thread count: minimum and median wall seconds, simulated s per
 wall s at the median and at the best run, and the median over pairs of the
-paired wall ratio exe / baseline.
+paired wall ratio exe / baseline. `--set` passes `--set KEY=VALUE` to EXE's
+runs and `--baseline-set` to the baseline's, so one binary can be run in
+turn with two settings (`--baseline` the same EXE, e.g. two schemes).
 """
 
 import argparse
@@ -29,11 +32,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent.parent
 
 
-def run_once(exe, scene, until, threads, workdir):
+def run_once(exe, scene, until, threads, workdir, sets=()):
     out = Path(workdir) / "run.rrd"
     summary = Path(workdir) / "run.json"
     cmd = [exe, "run", scene, "--quiet", "--threads", str(threads),
            "--out", str(out), "--summary-json", str(summary)]
+    for kv in sets:
+        cmd += ["--set", kv]
     if until is not None:
         cmd += ["--until", str(until)]
     start = time.perf_counter()
@@ -71,28 +76,34 @@ def main():
     ap.add_argument("--pairs", type=int, default=7)
     ap.add_argument("--warmup", type=int, default=1)
     ap.add_argument("--json", help="write every sample and the summary here")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scene key for EXE's runs (repeatable)")
+    ap.add_argument("--baseline-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scene key for the baseline's runs (repeatable)")
     args = ap.parse_args()
     if args.pairs < 1 or args.warmup < 0:
         sys.exit("loop-rate: --pairs must be at least 1 and --warmup not negative")
     threads = [int(t) for t in args.threads.split(",")]
-    binaries = [("after", args.exe)]
+    binaries = [("after", args.exe, args.set)]
     if args.baseline:
-        binaries.insert(0, ("before", args.baseline))
+        binaries.insert(0, ("before", args.baseline, args.baseline_set))
     report = {"command": sys.argv, "threads": {}}
     with tempfile.TemporaryDirectory(prefix="ibrod-loop-rate-") as workdir:
         for t in threads:
-            samples = {name: [] for name, _ in binaries}
+            samples = {name: [] for name, _, _ in binaries}
             for p in range(args.warmup + args.pairs):
-                for name, exe in binaries:
-                    s = run_once(exe, args.scene, args.until, t, workdir)
+                for name, exe, sets in binaries:
+                    s = run_once(exe, args.scene, args.until, t, workdir, sets)
                     if p >= args.warmup:
                         samples[name].append(s)
             row = {name: describe(s) for name, s in samples.items()}
             row["samples"] = samples
             what = f"{args.scene}" + (f" --until {args.until:g}" if args.until else "")
             print(f"{what}, {t} thread(s), {args.pairs} runs each after {args.warmup} warm-up:")
-            for name, _ in binaries:
+            for name, _, sets in binaries:
                 d = row[name]
+                if sets:
+                    print(f"  {name:6}  --set {' --set '.join(sets)}")
                 print(f"  {name:6}  wall min {d['wall_min']:.3f} s, median {d['wall_median']:.3f} s,"
                       f" CPU median {d['cpu_median']:.3f} s: {d['rate_median']:.2f} simulated s"
                       f" per wall s (best {d['rate_best']:.2f}) over {d['sim_seconds']:g} s")

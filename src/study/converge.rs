@@ -85,21 +85,29 @@ pub struct ConvergeResult {
     pub kernel_cells: Option<usize>,
     /// The runs.
     pub runs: Vec<GridRun>,
-    /// Successive differences (`differences[i]` compares `runs[i]` with `runs[i + 1]`).
+    /// Differences of the levels that ran one after the other (without a
+    /// failed level, `differences[i]` compares `runs[i]` with `runs[i + 1]`).
     pub differences: Vec<Difference>,
     /// True when only the step is refined, on one grid.
     pub temporal: bool,
-    /// The level whose run failed (the study stops there and reports the
-    /// levels before it).
+    /// The levels whose runs failed (the study goes on with the next level
+    /// and compares only levels that ran one after the other), joined by `; `.
     pub failed: Option<String>,
 }
 
 impl ConvergeResult {
+    /// Successive pairs of differences that share a level (a failed level
+    /// breaks the chain).
+    fn chained(&self) -> impl Iterator<Item = &[Difference]> {
+        self.differences
+            .windows(2)
+            .filter(|w| w[0].fine == w[1].coarse && w[0].fine_dt == w[1].coarse_dt)
+    }
+
     /// Ratios of successive differences per component and total:
     /// `‖u_N − u_2N‖ / ‖u_2N − u_4N‖` (≈ 2 for first order).
     pub fn ratios(&self) -> Vec<([f64; 3], f64)> {
-        self.differences
-            .windows(2)
+        self.chained()
             .map(|w| {
                 (
                     [0, 1, 2].map(|c| w[0].components[c] / w[1].components[c]),
@@ -152,7 +160,7 @@ impl ConvergeResult {
                 d.total
             );
         }
-        for (w, (c, t)) in self.differences.windows(2).zip(self.ratios()) {
+        for (w, (c, t)) in self.chained().zip(self.ratios()) {
             s += &format!(
                 "ratio {} / {} / {}  x {:.3}  y {:.3}  z {:.3}  total {:.3}\n",
                 level(w[0].coarse, w[0].coarse_dt),
@@ -165,10 +173,11 @@ impl ConvergeResult {
             );
         }
         s += "work-precision: N     M     dt          steps   wall s     error ‖u − u_next‖\n";
-        for (i, r) in self.runs.iter().enumerate() {
+        for r in &self.runs {
             let err = self
                 .differences
-                .get(i)
+                .iter()
+                .find(|d| d.coarse == r.grid && d.coarse_dt == r.dt)
                 .map(|d| format!("{:.5e}", d.total))
                 .unwrap_or_else(|| "(finest)".into());
             s += &format!(
@@ -182,7 +191,7 @@ impl ConvergeResult {
                 if self.runs.is_empty() {
                     "no level finished"
                 } else {
-                    "the levels above finished"
+                    "the levels in the table finished"
                 }
             );
         }
@@ -405,12 +414,10 @@ impl Study {
         })
     }
 
-    /// Runs level `level` (nothing once a level has failed) and compares it
-    /// with the level before.
+    /// Runs level `level` and compares it with the level before, if that
+    /// one ran (a coarse step past the stability limit leaves the finer
+    /// levels to compare).
     fn run_level(&mut self, level: usize, log: &mut dyn FnMut(&GridRun)) -> Result<(), StudyError> {
-        if self.failed.is_some() {
-            return Ok(());
-        }
         let (n, m, dt) = self.levels[level];
         let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
@@ -432,10 +439,15 @@ impl Study {
         let summary = match sim.run(&run_info(&scene), &mut [], None) {
             Ok(s) => s,
             Err(e) => {
-                self.failed = Some(format!(
+                let this = format!(
                     "scheme {}, level N = {n}, M = {m}, dt = {dt:e} s: {e}",
                     scene.model.scheme.name()
-                ));
+                );
+                self.failed = Some(match self.failed.take() {
+                    Some(earlier) => format!("{earlier}; {this}"),
+                    None => this,
+                });
+                self.previous = None;
                 return Ok(());
             }
         };
