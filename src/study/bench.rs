@@ -96,14 +96,15 @@ pub fn peak_memory() -> u64 {
 }
 
 /// The step the benchmark takes with `scheme`, s: the step each scheme runs
-/// the loop scene stably at c = h on 64³ (README, "The time step and the scheme"),
-/// euler 0.01 s and midpoint the default 0.02 s. Two solves of midpoint cover
-/// the simulated time of two euler steps, so the two schemes' steps compare
-/// at equal cost per simulated second. `--set time.step=…` overrides it.
+/// the loop scene stably at c = h on 64³ (README, "The time step and the
+/// scheme"; docs/schemes.md), euler 0.01 s, midpoint the default 0.02 s and
+/// trapezoidal 0.01 s (its limit there is 0.017 s). Every scheme then does
+/// one fluid solve per 0.01 s of simulated time, so the steps compare at
+/// equal cost per simulated second. `--set time.step=…` overrides it.
 pub fn bench_step(scheme: Scheme) -> f64 {
     match scheme {
-        Scheme::Euler => 0.01,
-        Scheme::Midpoint | Scheme::Trapezoidal => 0.02,
+        Scheme::Euler | Scheme::Trapezoidal => 0.01,
+        Scheme::Midpoint => 0.02,
     }
 }
 
@@ -442,8 +443,8 @@ mod tests {
 
     /// The benchmark as `ibrod bench` runs it (64³, c = h, 40 steps, with
     /// recordings) finishes for each scheme with positive, finite figures:
-    /// each scheme steps inside its own stability limit (euler cannot run
-    /// the default 0.02 s at c = h on 64³).
+    /// each scheme steps inside its own stability limit (neither euler nor
+    /// trapezoidal can run the default 0.02 s at c = h on 64³).
     #[test]
     fn the_default_benchmark_runs_for_each_scheme() {
         for scheme in Scheme::ALL {
