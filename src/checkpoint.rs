@@ -254,8 +254,12 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         .collect::<Vec<_>>();
     let velocity = vec3s(m, &mut next);
     let spin = vec3s(m, &mut next);
-    let advection_history =
-        history_dt.map(|dt| (dt, [(); 3].map(|_| (0..n3).map(|_| next()).collect::<Vec<f64>>())));
+    let advection_history = history_dt.map(|dt| {
+        (
+            dt,
+            [(); 3].map(|_| (0..n3).map(|_| next()).collect::<Vec<f64>>()),
+        )
+    });
     let state = ModelState {
         time: f64::from_bits(header.time_bits),
         steps: header.steps,
@@ -364,8 +368,12 @@ mod tests {
         let mut bytes = encode(c);
         bytes.truncate(bytes.len() - 4);
         let header_len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
-        let mut header: serde_json::Value = serde_json::from_slice(&bytes[20..20 + header_len]).unwrap();
-        header.as_object_mut().unwrap().remove("advection_history_dt_bits");
+        let mut header: serde_json::Value =
+            serde_json::from_slice(&bytes[20..20 + header_len]).unwrap();
+        header
+            .as_object_mut()
+            .unwrap()
+            .remove("advection_history_dt_bits");
         let header = serde_json::to_vec(&header).unwrap();
         let mut out = MAGIC.to_vec();
         out.extend_from_slice(&1u32.to_le_bytes());

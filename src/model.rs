@@ -728,7 +728,11 @@ mod tests {
                 ..FluidParams::default()
             },
             geometry: RodGeometry {
-                length: if closed { 2.0 * std::f64::consts::PI } else { 6.0 },
+                length: if closed {
+                    2.0 * std::f64::consts::PI
+                } else {
+                    6.0
+                },
                 points: 24,
                 perturbation: 1e-2,
                 closed,
@@ -742,7 +746,8 @@ mod tests {
         let mut seed = 11;
         let fluid = model.fluid_mut();
         for c in &mut fluid.rhs_mut().comps {
-            c.iter_mut().for_each(|v| *v = 20.0 * (lcg(&mut seed) - 0.5));
+            c.iter_mut()
+                .for_each(|v| *v = 20.0 * (lcg(&mut seed) - 0.5));
         }
         // Projected (and smoothed) by one solve.
         fluid.finish_step(0.1);
@@ -788,8 +793,18 @@ mod tests {
             at_end.update(&g, &kernel, &predicted.positions);
             let half = |v: &[DVec3]| v.iter().map(|x| *x * 0.5).collect::<Vec<_>>();
             let mut force = VectorField::zeros(&g);
-            at_start.spread(&g, &half(&loads_n.force), &half(&loads_n.torque), &mut force);
-            at_end.spread(&g, &half(&loads_p.force), &half(&loads_p.torque), &mut force);
+            at_start.spread(
+                &g,
+                &half(&loads_n.force),
+                &half(&loads_n.torque),
+                &mut force,
+            );
+            at_end.spread(
+                &g,
+                &half(&loads_p.force),
+                &half(&loads_p.torque),
+                &mut force,
+            );
             let mut fluid = FluidSolver::new(g, cfg.fluid);
             fluid.enable_trapezoidal();
             *fluid.velocity_mut() = u_n.clone();
@@ -807,11 +822,17 @@ mod tests {
                 .zip(fluid.velocity().comps.iter().flatten())
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            assert!(du < 1e-12 * u.max_norm(), "{closed}, {advection}: |Δu| = {du:e}");
+            assert!(
+                du < 1e-12 * u.max_norm(),
+                "{closed}, {advection}: |Δu| = {du:e}"
+            );
             let (mut u1, mut w1) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
             at_end.interpolate(&g, fluid.velocity(), &mut u1, &mut w1);
             let mean = |a: &[DVec3], b: &[DVec3]| {
-                a.iter().zip(b).map(|(a, b)| 0.5 * (*a + *b)).collect::<Vec<_>>()
+                a.iter()
+                    .zip(b)
+                    .map(|(a, b)| 0.5 * (*a + *b))
+                    .collect::<Vec<_>>()
             };
             let mut corrected = rod_n.clone();
             corrected.advance(&mean(&u0, &u1), &mean(&w0, &w1), dt);
@@ -822,7 +843,13 @@ mod tests {
                 .triads
                 .iter()
                 .zip(&corrected.triads)
-                .map(|(a, b)| (*a - *b).abs().to_cols_array().into_iter().fold(0.0, f64::max))
+                .map(|(a, b)| {
+                    (*a - *b)
+                        .abs()
+                        .to_cols_array()
+                        .into_iter()
+                        .fold(0.0, f64::max)
+                })
                 .fold(0.0, f64::max);
             assert!(dd < 1e-13, "{closed}, {advection}: |ΔD| = {dd:e}");
             // The step moved the rod by more than the tolerances.

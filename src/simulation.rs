@@ -671,5 +671,9 @@ mod tests {
         let hint = other_scheme_hint(&config(0.01, "euler"));
         assert!(hint.contains("--set time.scheme=midpoint"), "{hint}");
         assert!(other_scheme_hint(&config(0.01, "midpoint")).is_empty());
+        // The trapezoidal scheme's viscous limit is the shortest.
+        let hint = other_scheme_hint(&config(100.0, "trapezoidal"));
+        assert!(hint.contains("--set time.scheme=euler"), "{hint}");
+        assert!(other_scheme_hint(&config(0.01, "trapezoidal")).is_empty());
     }
 }

@@ -29,6 +29,21 @@
 //! limit hardly grows with the viscosity: the corrector is Crank-Nicolson in
 //! the viscous term, which damps the stiff viscous modes only weakly
 //! (amplification → −1), so at μ ≥ 100 its limit is 0.06–0.16× euler's.
+//!
+//! The `trapezoidal` scheme's pair, fitted the same way to its map
+//! (`ibrod stability --schemes trapezoidal`, the same 60 cases;
+//! `assets/studies/stability-map-trapezoidal.txt`), is `C_m = 2.0`,
+//! `C_γ = 3.0`: at least 11 % below every measured limit, within 3× of it
+//! for 15 of the 60 cases and up to 13× below it for the rest. At
+//! μ ≤ 0.01 its limit is 0.9–2.6× euler's and 0.5–1.04× midpoint's (the
+//! loop scene on 64³, c = h: 0.017 s against euler's 0.013 s and
+//! midpoint's 0.024 s). At μ ≥ 100 it is 0.02–0.26× euler's (0.25–3.4×
+//! midpoint's), and it depends on the grid as well as on `c`, which this
+//! estimate does not model (c = 0.3125 cm, b = 54, μ = 1000: 35 s on 32³,
+//! 9.6 s on 64³): the velocity it predicts with, `J u^n`, carries the
+//! stiff viscous modes that Crank-Nicolson leaves undamped
+//! (`u^{n+1} ≈ 2 f/γ − u^n` when inertia is negligible), while the
+//! corrector's mean velocity does not (docs/schemes.md).
 
 use crate::model::{ModelConfig, Scheme};
 
@@ -42,9 +57,9 @@ pub const MIDPOINT_MASS_CONSTANT: f64 = 6.3;
 pub const MIDPOINT_DRAG_CONSTANT: f64 = 3.9;
 
 /// Mass constant `C_m` of the estimate for `trapezoidal` (see the module docs).
-pub const TRAPEZOIDAL_MASS_CONSTANT: f64 = 0.35;
+pub const TRAPEZOIDAL_MASS_CONSTANT: f64 = 2.0;
 /// Drag constant `C_γ` of the estimate for `trapezoidal` (see the module docs).
-pub const TRAPEZOIDAL_DRAG_CONSTANT: f64 = 3.9;
+pub const TRAPEZOIDAL_DRAG_CONSTANT: f64 = 3.0;
 
 /// The fitted constants `(C_m, C_γ)` of `scheme`.
 pub fn constants(scheme: Scheme) -> (f64, f64) {

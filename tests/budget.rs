@@ -98,7 +98,10 @@ fn the_total_energy_falls_at_the_rate_of_viscous_dissipation() {
             Scheme::Midpoint | Scheme::Trapezoidal => {
                 assert!(errors.iter().all(|e| e.abs() < 1e-3), "{errors:?}");
                 let ratio = (errors[0] - errors[1]) / (errors[1] - errors[2]);
-                eprintln!("{}: ratio of successive differences {ratio:.2}", scheme.name());
+                eprintln!(
+                    "{}: ratio of successive differences {ratio:.2}",
+                    scheme.name()
+                );
                 assert!((3.2..5.0).contains(&ratio), "{}: {ratio}", scheme.name());
             }
             // First order: the residual is the scheme's time error.
@@ -149,4 +152,3 @@ fn a_rod_moved_by_whole_cells_follows_the_same_trajectory_moved() {
         );
     }
 }
-

@@ -493,9 +493,10 @@ impl<'a> Terms<'a> {
                         let planes = PlanesMut::of(&mut h.field, grid.n);
                         match weights {
                             // N = (1 + r/2) S(u^n) - (r/2) S(u^{n-1}).
-                            Some(half_r) => {
-                                (Some(rho * (1.0 + half_r)), Some((Some(rho * half_r), planes)))
-                            }
+                            Some(half_r) => (
+                                Some(rho * (1.0 + half_r)),
+                                Some((Some(rho * half_r), planes)),
+                            ),
                             None => (Some(rho), Some((None, planes))),
                         }
                     }
@@ -515,7 +516,6 @@ impl<'a> Terms<'a> {
         }
     }
 }
-
 
 /// The constants of the pointwise Fourier solve of one step.
 struct PlaneSolver<'a> {
@@ -659,13 +659,7 @@ unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
 
 #[inline(always)]
 fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
-    let Terms {
-        a,
-        b,
-        u,
-        add,
-        keep,
-    } = *t;
+    let Terms { a, b, u, add, keep } = *t;
     let n = g.n;
     // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
     let mut keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
@@ -753,13 +747,7 @@ fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f
 /// The velocity `u` and the advection `S_h(u)` at cell `l` of one z row
 /// with z neighbours `lp`, `lm`.
 #[inline(always)]
-fn advect_cell_terms(
-    s: &Stencil,
-    l: usize,
-    lp: usize,
-    lm: usize,
-    k: f64,
-) -> ([f64; 3], [f64; 3]) {
+fn advect_cell_terms(s: &Stencil, l: usize, lp: usize, lm: usize, k: f64) -> ([f64; 3], [f64; 3]) {
     let (vx, vy, vz) = (s.c.x[l], s.c.y[l], s.c.z[l]);
     let (axp, axm) = (s.xp.x[l], s.xm.x[l]);
     let (ayp, aym) = (s.yp.y[l], s.ym.y[l]);
@@ -1159,8 +1147,7 @@ mod tests {
                         "{which:?}, {threads} thread(s), advection {advection}"
                     );
                     let history = |f: &FluidSolver| {
-                        f.advection_history()
-                            .map(|(dt, h)| (dt.to_bits(), bits(h)))
+                        f.advection_history().map(|(dt, h)| (dt.to_bits(), bits(h)))
                     };
                     assert_eq!(
                         history(&fused),

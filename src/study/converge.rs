@@ -269,10 +269,7 @@ pub fn converge_schemes(
         })
         .collect();
     // Every scheme's scene is checked before the first study runs.
-    let mut studies = each
-        .iter()
-        .map(Study::new)
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut studies = each.iter().map(Study::new).collect::<Result<Vec<_>, _>>()?;
     let levels = studies.first().map_or(0, |s| s.levels.len());
     for level in 0..levels {
         for study in &mut studies {
@@ -330,8 +327,7 @@ impl Study {
                 .steps
                 .windows(2)
                 .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
-            if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite())
-            {
+            if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
                 return Err(StudyError::BadFlag {
                     flag: "--steps".into(),
                     value: list,

@@ -136,7 +136,7 @@ impl StabilityRow {
     pub fn text(&self) -> String {
         let c = &self.case;
         format!(
-            "{:>8} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            "{:>11} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
             c.scheme.name(),
             c.modulus,
             c.viscosity,
@@ -158,7 +158,7 @@ impl StabilityRow {
 
     /// The header of [`StabilityRow::text`].
     pub fn header() -> &'static str {
-        "  scheme      b        μ  grid   c    estimate     stable   unstable  margin"
+        "     scheme      b        μ  grid   c    estimate     stable   unstable  margin"
     }
 
     /// A row of [`StabilityRow::json`] read back with its estimate
