@@ -348,7 +348,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"midpoint\"",
-        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default) or euler (the paper's first order, which needs about half the step)",
+        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default), euler (the paper's first order, which needs about half the step) or trapezoidal (IBAMR's second-order predictor-corrector, one fluid solve per step)",
         check: Check::Scheme,
     },
     KeySpec {

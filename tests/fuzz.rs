@@ -198,6 +198,10 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
         velocity: (0..m).map(|_| v3(r)).collect(),
         spin: (0..m).map(|_| v3(r)).collect(),
         fluid: [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()),
+        advection_history: (below(r, 2) == 0).then(|| {
+            let dt = any_float(r).abs();
+            (dt, [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()))
+        }),
     };
     Checkpoint {
         header: CheckpointHeader {
@@ -226,6 +230,10 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 max_steps: (below(r, 2) == 0).then(|| r.next_u64()),
                 outputs: (0..below(r, 3)).map(|_| any_text(r).into()).collect(),
             }),
+            advection_history_dt_bits: state
+                .advection_history
+                .as_ref()
+                .map(|(dt, _)| dt.to_bits()),
         },
         state,
     }

@@ -344,6 +344,10 @@ impl Simulation {
                     max_steps: self.stop.max_steps,
                     outputs: plan.outputs.clone(),
                 }),
+                advection_history_dt_bits: state
+                    .advection_history
+                    .as_ref()
+                    .map(|(dt, _)| dt.to_bits()),
             },
             state,
         };

@@ -86,21 +86,29 @@ pub struct ConvergeResult {
     pub kernel_cells: Option<usize>,
     /// The runs.
     pub runs: Vec<GridRun>,
-    /// Successive differences (`differences[i]` compares `runs[i]` with `runs[i + 1]`).
+    /// Differences of the levels that ran one after the other (without a
+    /// failed level, `differences[i]` compares `runs[i]` with `runs[i + 1]`).
     pub differences: Vec<Difference>,
     /// True when only the step is refined, on one grid.
     pub temporal: bool,
-    /// The level whose run failed (the study stops there and reports the
-    /// levels before it).
+    /// The levels whose runs failed (the study goes on with the next level
+    /// and compares only levels that ran one after the other), joined by `; `.
     pub failed: Option<String>,
 }
 
 impl ConvergeResult {
+    /// Successive pairs of differences that share a level (a failed level
+    /// breaks the chain).
+    fn chained(&self) -> impl Iterator<Item = &[Difference]> {
+        self.differences
+            .windows(2)
+            .filter(|w| w[0].fine == w[1].coarse && w[0].fine_dt == w[1].coarse_dt)
+    }
+
     /// Ratios of successive differences per component and total:
     /// `‖u_N − u_2N‖ / ‖u_2N − u_4N‖` (≈ 2 for first order).
     pub fn ratios(&self) -> Vec<([f64; 3], f64)> {
-        self.differences
-            .windows(2)
+        self.chained()
             .map(|w| {
                 (
                     [0, 1, 2].map(|c| w[0].components[c] / w[1].components[c]),
@@ -153,7 +161,7 @@ impl ConvergeResult {
                 d.total
             );
         }
-        for (w, (c, t)) in self.differences.windows(2).zip(self.ratios()) {
+        for (w, (c, t)) in self.chained().zip(self.ratios()) {
             s += &format!(
                 "ratio {} / {} / {}  x {:.3}  y {:.3}  z {:.3}  total {:.3}\n",
                 level(w[0].coarse, w[0].coarse_dt),
@@ -166,10 +174,11 @@ impl ConvergeResult {
             );
         }
         s += "work-precision: N     M     dt          steps   wall s     error ‖u − u_next‖\n";
-        for (i, r) in self.runs.iter().enumerate() {
+        for r in &self.runs {
             let err = self
                 .differences
-                .get(i)
+                .iter()
+                .find(|d| d.coarse == r.grid && d.coarse_dt == r.dt)
                 .map(|d| format!("{:.5e}", d.total))
                 .unwrap_or_else(|| "(finest)".into());
             s += &format!(
@@ -183,7 +192,7 @@ impl ConvergeResult {
                 if self.runs.is_empty() {
                     "no level finished"
                 } else {
-                    "the levels above finished"
+                    "the levels in the table finished"
                 }
             );
         }
@@ -241,6 +250,9 @@ fn bad(value: String, allowed: &str) -> StudyError {
 
 /// Runs the study once per scheme of `o.schemes` (once with the scene's
 /// own scheme when empty); `log` is told each grid's run as it finishes.
+/// With several schemes the runs are interleaved, level by level (each
+/// scheme's run at a level, then the next level), so that a machine whose
+/// load drifts slows every scheme alike and the wall times compare.
 pub fn converge_schemes(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
@@ -258,14 +270,14 @@ pub fn converge_schemes(
         })
         .collect();
     // Every scheme's scene is checked before the first study runs.
-    for one in &each {
-        let mut s = Scene::load(&one.scene)?;
-        for a in &one.sets {
-            s.set(a)?;
+    let mut studies = each.iter().map(Study::new).collect::<Result<Vec<_>, _>>()?;
+    let levels = studies.first().map_or(0, |s| s.levels.len());
+    for level in 0..levels {
+        for study in &mut studies {
+            study.run_level(level, log)?;
         }
-        s.validate()?;
     }
-    each.iter().map(|one| converge(one, log)).collect()
+    Ok(studies.into_iter().map(Study::finish).collect())
 }
 
 /// Runs the study; `log` is told each grid's run as it finishes.
@@ -273,103 +285,149 @@ pub fn converge(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
-    let temporal = !o.steps.is_empty();
-    if temporal {
-        let list = o
-            .steps
-            .iter()
-            .map(|d| d.to_string())
-            .collect::<Vec<_>>()
-            .join(",");
-        let halving = o
-            .steps
-            .windows(2)
-            .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
-        if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
+    let mut study = Study::new(o)?;
+    for level in 0..study.levels.len() {
+        study.run_level(level, log)?;
+    }
+    Ok(study.finish())
+}
+
+/// One scheme's study, run level by level.
+struct Study {
+    o: ConvergeOptions,
+    base: Scene,
+    scheme: &'static str,
+    /// The scene's grid, for the kernel width that follows the grid.
+    side: f64,
+    n0: f64,
+    /// The scene's kernel width, cm.
+    c: f64,
+    time: f64,
+    temporal: bool,
+    /// (N, M, dt) per level: the paper's test refines all three; the
+    /// temporal study keeps the scene's grid and points.
+    levels: Vec<(usize, usize, f64)>,
+    runs: Vec<GridRun>,
+    differences: Vec<Difference>,
+    failed: Option<String>,
+    previous: Option<(Grid, f64, VectorField)>,
+}
+
+impl Study {
+    /// Checks the options and the scene, and lists the levels.
+    fn new(o: &ConvergeOptions) -> Result<Study, StudyError> {
+        let temporal = !o.steps.is_empty();
+        if temporal {
+            let list = o
+                .steps
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(",");
+            let halving = o
+                .steps
+                .windows(2)
+                .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
+            if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
+                return Err(StudyError::BadFlag {
+                    flag: "--steps".into(),
+                    value: list,
+                    allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+                });
+            }
+        } else {
+            let list = o
+                .grids
+                .iter()
+                .map(|g| g.to_string())
+                .collect::<Vec<_>>()
+                .join(",");
+            if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
+                return Err(bad(
+                    list,
+                    "give at least two grids, each twice the previous (e.g. 32,64,128)",
+                ));
+            }
+        }
+        if o.kernel_cells == Some(0) {
             return Err(StudyError::BadFlag {
-                flag: "--steps".into(),
-                value: list,
-                allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+                flag: "--kernel-cells".into(),
+                value: "0".into(),
+                allowed: "a whole number of cells, at least 1".into(),
             });
         }
-    } else {
-        let list = o
-            .grids
-            .iter()
-            .map(|g| g.to_string())
-            .collect::<Vec<_>>()
-            .join(",");
-        if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
-            return Err(bad(
-                list,
-                "give at least two grids, each twice the previous (e.g. 32,64,128)",
-            ));
+        let mut base = Scene::load(&o.scene)?;
+        for a in &o.sets {
+            base.set(a)?;
         }
+        let reference = base.validate()?;
+        let TimeStep::Fixed(dt0) = reference.time_step else {
+            return Err(StudyError::BadFlag {
+                flag: "time.step".into(),
+                value: "auto".into(),
+                allowed: "the convergence test needs a fixed time step".into(),
+            });
+        };
+        let n0 = reference.model.grid.n as f64;
+        let m0 = reference.model.geometry.points as f64;
+        let c = reference.model.kernel_cells as f64 * reference.model.grid.h;
+        let time = o.time.unwrap_or(reference.end_time);
+        if !(time > 0.0 && time.is_finite()) {
+            return Err(StudyError::BadFlag {
+                flag: "--time".into(),
+                value: format!("{time}"),
+                allowed: "must be a positive number of seconds".into(),
+            });
+        }
+        let levels: Vec<(usize, usize, f64)> = if temporal {
+            let (n, m) = (n0 as usize, m0 as usize);
+            o.steps.iter().map(|&dt| (n, m, dt)).collect()
+        } else {
+            o.grids
+                .iter()
+                .map(|&n| {
+                    // The paper's test doubles the points (n_r = 120, 240,
+                    // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
+                    // 119/239 (0.498), not exactly one half.
+                    let ratio = n as f64 / n0;
+                    (n, (m0 * ratio).round() as usize, dt0 / ratio)
+                })
+                .collect()
+        };
+        Ok(Study {
+            o: o.clone(),
+            base,
+            scheme: reference.model.scheme.name(),
+            side: reference.model.grid.side,
+            n0,
+            c,
+            time,
+            temporal,
+            levels,
+            runs: Vec::new(),
+            differences: Vec::new(),
+            failed: None,
+            previous: None,
+        })
     }
-    if o.kernel_cells == Some(0) {
-        return Err(StudyError::BadFlag {
-            flag: "--kernel-cells".into(),
-            value: "0".into(),
-            allowed: "a whole number of cells, at least 1".into(),
-        });
-    }
-    let mut base = Scene::load(&o.scene)?;
-    for a in &o.sets {
-        base.set(a)?;
-    }
-    let reference = base.validate()?;
-    let TimeStep::Fixed(dt0) = reference.time_step else {
-        return Err(StudyError::BadFlag {
-            flag: "time.step".into(),
-            value: "auto".into(),
-            allowed: "the convergence test needs a fixed time step".into(),
-        });
-    };
-    let n0 = reference.model.grid.n as f64;
-    let m0 = reference.model.geometry.points as f64;
-    let c = reference.model.kernel_cells as f64 * reference.model.grid.h;
-    let time = o.time.unwrap_or(reference.end_time);
-    if !(time > 0.0 && time.is_finite()) {
-        return Err(StudyError::BadFlag {
-            flag: "--time".into(),
-            value: format!("{time}"),
-            allowed: "must be a positive number of seconds".into(),
-        });
-    }
-    let mut runs = Vec::new();
-    let mut differences = Vec::new();
-    let mut failed = None;
-    let mut previous: Option<(Grid, f64, VectorField)> = None;
-    // (N, M, dt) per level: the paper's test refines all three; the
-    // temporal study keeps the scene's grid and points.
-    let levels: Vec<(usize, usize, f64)> = if temporal {
-        let (n, m) = (n0 as usize, m0 as usize);
-        o.steps.iter().map(|&dt| (n, m, dt)).collect()
-    } else {
-        o.grids
-            .iter()
-            .map(|&n| {
-                // The paper's test doubles the points (n_r = 120, 240,
-                // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
-                // 119/239 (0.498), not exactly one half.
-                let ratio = n as f64 / n0;
-                (n, (m0 * ratio).round() as usize, dt0 / ratio)
-            })
-            .collect()
-    };
-    for (n, m, dt) in levels {
-        let mut s = base.clone();
+
+    /// Runs level `level` and compares it with the level before, if that
+    /// one ran (a coarse step past the stability limit leaves the finer
+    /// levels to compare).
+    fn run_level(&mut self, level: usize, log: &mut dyn FnMut(&GridRun)) -> Result<(), StudyError> {
+        let (n, m, dt) = self.levels[level];
+        let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
         s.set(&format!("rod.points={m}"))?;
         s.set(&format!("time.step={dt:e}"))?;
-        let width = match o.kernel_cells {
-            Some(k) => k as f64 * reference.model.grid.side / n as f64,
-            None => c,
+        let width = match self.o.kernel_cells {
+            Some(k) => k as f64 * self.side / n as f64,
+            None => self.c,
         };
         s.set(&format!("kernel.width={width}"))?;
         let scene = s.validate()?;
         let opts = RunOptions {
-            until: Some(time),
+            until: Some(self.time),
             ..Default::default()
         };
         let mut sim = simulation(&scene, &opts)?;
@@ -378,11 +436,16 @@ pub fn converge(
         let summary = match sim.run(&run_info(&scene), &mut [], None) {
             Ok(s) => s,
             Err(e) => {
-                failed = Some(format!(
+                let this = format!(
                     "scheme {}, level N = {n}, M = {m}, dt = {dt:e} s: {e}",
                     scene.model.scheme.name()
-                ));
-                break;
+                );
+                self.failed = Some(match self.failed.take() {
+                    Some(earlier) => format!("{earlier}; {this}"),
+                    None => this,
+                });
+                self.previous = None;
+                return Ok(());
             }
         };
         let run = GridRun {
@@ -395,13 +458,13 @@ pub fn converge(
             wall_seconds: summary.wall_seconds,
         };
         log(&run);
-        runs.push(run);
+        self.runs.push(run);
         let grid = scene.model.grid;
         let u = sim.model.fluid().velocity().clone();
         drop(sim);
-        if let Some((cg, cdt, cu)) = &previous {
+        if let Some((cg, cdt, cu)) = &self.previous {
             let comps = restricted_difference(cu, cg, &u, &grid);
-            differences.push(Difference {
+            self.differences.push(Difference {
                 coarse: cg.n,
                 fine: n,
                 coarse_dt: *cdt,
@@ -410,23 +473,61 @@ pub fn converge(
                 total: comps.iter().map(|x| x * x).sum::<f64>().sqrt(),
             });
         }
-        previous = Some((grid, dt, u));
+        self.previous = Some((grid, dt, u));
+        Ok(())
     }
-    Ok(ConvergeResult {
-        scheme: reference.model.scheme.name(),
-        time,
-        kernel_width: match o.kernel_cells {
-            Some(k) => {
-                k as f64 * reference.model.grid.side / o.grids.first().map_or(n0, |&g| g as f64)
-            }
-            None => c,
-        },
-        kernel_cells: o.kernel_cells,
-        runs,
-        differences,
-        temporal,
-        failed,
-    })
+
+    fn finish(self) -> ConvergeResult {
+        let o = &self.o;
+        ConvergeResult {
+            scheme: self.scheme,
+            time: self.time,
+            kernel_width: match o.kernel_cells {
+                Some(k) => k as f64 * self.side / o.grids.first().map_or(self.n0, |&g| g as f64),
+                None => self.c,
+            },
+            kernel_cells: o.kernel_cells,
+            runs: self.runs,
+            differences: self.differences,
+            temporal: self.temporal,
+            failed: self.failed,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schemes_runs_are_interleaved_level_by_level() {
+        let o = ConvergeOptions {
+            scene: "convergence".into(),
+            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
+                .map(String::from)
+                .to_vec(),
+            grids: Vec::new(),
+            steps: vec![0.02, 0.01],
+            time: Some(0.04),
+            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
+            kernel_cells: None,
+        };
+        let mut order = Vec::new();
+        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
+        assert_eq!(
+            order,
+            [
+                ("euler", 0.02),
+                ("trapezoidal", 0.02),
+                ("euler", 0.01),
+                ("trapezoidal", 0.01)
+            ]
+        );
+        assert_eq!(results.len(), 2);
+        for r in &results {
+            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
+        }
+    }
 }
 
 /// Work against precision of a convergence study, a line a scheme: each
