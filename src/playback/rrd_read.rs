@@ -468,3 +468,115 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
     rec.channels = entities.into_iter().collect();
     Ok(rec)
 }
+
+/// One view of a recording's blueprint, as far as ibrod sets it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BlueprintView {
+    /// View class (`3D`, `TimeSeries`, ...).
+    pub class: String,
+    /// Display name.
+    pub name: String,
+    /// The eye's position and look target (3D views), if set.
+    pub eye: Option<(DVec3, DVec3)>,
+    /// Entities whose visibility the view sets, with the value.
+    pub visibility: BTreeMap<String, bool>,
+    /// The view's default arrow radius (scene units), if set.
+    pub arrow_radius: Option<f64>,
+}
+
+/// The viewer setup a recording's blueprint store asks for.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ViewerBlueprint {
+    /// The views, by their blueprint id.
+    pub views: Vec<BlueprintView>,
+    /// True if the file activates the blueprint.
+    pub activated: bool,
+}
+
+impl ViewerBlueprint {
+    /// The first view of class `class`.
+    pub fn view(&self, class: &str) -> Option<&BlueprintView> {
+        self.views.iter().find(|v| v.class == class)
+    }
+}
+
+/// Reads the blueprint store of a `.rrd` file (written by
+/// [`crate::record::rrd::RerunRecorder`]).
+pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
+    use rerun::components::{Name, Radius, Visible};
+    use rerun::external::re_sdk_types::blueprint::archetypes::{
+        EntityBehavior, EyeControls3D, ViewBlueprint,
+    };
+    use rerun::external::re_sdk_types::blueprint::components::ViewClass;
+    let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
+        path: path.to_path_buf(),
+        reason: crate::output::plain(&e),
+    })?;
+    let last = |chunk: &Chunk, c: ComponentIdentifier| -> Option<Vec<_>> {
+        chunk
+            .iter_component::<Position3D>(c)
+            .last()
+            .map(|v| v.to_vec())
+    };
+    let mut views: BTreeMap<String, BlueprintView> = BTreeMap::new();
+    let mut out = ViewerBlueprint::default();
+    for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
+        let msg = msg.map_err(|e| malformed(path, e))?;
+        let arrow = match msg {
+            LogMsg::BlueprintActivationCommand(_) => {
+                out.activated = true;
+                continue;
+            }
+            LogMsg::ArrowMsg(store, arrow) if store.kind() == rerun::StoreKind::Blueprint => arrow,
+            _ => continue,
+        };
+        let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| malformed(path, e))?;
+        let entity = chunk.entity_path().to_string();
+        let parts: Vec<&str> = entity.trim_start_matches('/').split('/').collect();
+        let ["view", id, rest @ ..] = parts.as_slice() else {
+            continue;
+        };
+        let view = views.entry(id.to_string()).or_default();
+        match rest {
+            [] => {
+                let class = ViewBlueprint::descriptor_class_identifier().component;
+                if let Some(c) = chunk.iter_component::<ViewClass>(class).last() {
+                    view.class = c.first().map(|c| c.0.to_string()).unwrap_or_default();
+                }
+                let name = ViewBlueprint::descriptor_display_name().component;
+                if let Some(n) = chunk.iter_component::<Name>(name).last() {
+                    view.name = n.first().map(|n| n.0.to_string()).unwrap_or_default();
+                }
+            }
+            ["EyeControls3D"] => {
+                let position = last(&chunk, EyeControls3D::descriptor_position().component);
+                let target = last(&chunk, EyeControls3D::descriptor_look_target().component);
+                if let (Some(p), Some(t)) = (position, target) {
+                    if let (Some(p), Some(t)) = (p.first(), t.first()) {
+                        view.eye = Some((widen(p.0 .0), widen(t.0 .0)));
+                    }
+                }
+            }
+            ["defaults"] => {
+                let radii = Arrows3D::descriptor_radii().component;
+                if let Some(r) = chunk.iter_component::<Radius>(radii).last() {
+                    view.arrow_radius = r.first().map(|r| r.0 .0 as f64);
+                }
+            }
+            ["ViewContents", "overrides", target @ .., "visualizers"] if !target.is_empty() => {
+                let visible = EntityBehavior::descriptor_visible().component;
+                if let Some(v) = chunk.iter_component::<Visible>(visible).last() {
+                    if let Some(v) = v.first() {
+                        view.visibility.insert(target.join("/"), v.0 .0);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    out.views = views
+        .into_values()
+        .filter(|v| !v.class.is_empty())
+        .collect();
+    Ok(out)
+}

@@ -216,6 +216,18 @@ pub const LINE_STRIP: u8 = 0;
 /// `foxglove.LineType`: LINE_LIST.
 pub const LINE_LIST: u8 = 2;
 
+/// Thickness of the drawn centerline, cm: a quarter of the ribbon width
+/// `w` (at least 1e-3 cm).
+pub fn centerline_thickness(ribbon_width: f64) -> f64 {
+    (0.25 * ribbon_width).max(1e-3)
+}
+
+/// Thickness of the drawn triad lines, cm: half the centerline's. The Rerun
+/// recorder's triad arrows have half this as their radius: the same lines.
+pub fn triad_thickness(ribbon_width: f64) -> f64 {
+    0.5 * centerline_thickness(ribbon_width)
+}
+
 /// `foxglove.LinePrimitive`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LinePrimitive {
@@ -476,7 +488,7 @@ impl McapRecorder {
         let rod = frame.rod;
         let stamp = FoxgloveTime::from_nanos(time_to_nanos(frame.time));
         let mut entities = Vec::with_capacity(4);
-        let thickness = (0.25 * info.ribbon_width).max(1e-3);
+        let thickness = centerline_thickness(info.ribbon_width);
         if info.streams.centerline {
             let mut e = SceneEntity::new(names::CENTERLINE, stamp);
             e.lines.push(LinePrimitive {
@@ -542,7 +554,7 @@ impl McapRecorder {
             e.lines.push(LinePrimitive {
                 kind: LINE_LIST,
                 pose: Pose::IDENTITY,
-                thickness: 0.5 * thickness,
+                thickness: triad_thickness(info.ribbon_width),
                 scale_invariant: false,
                 points,
                 color: colors[0],

@@ -15,16 +15,27 @@
 //!   `diagnostics/<name>`, `time/step`) as Scalars on every scalar frame;
 //! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
 //!   SeriesLines styles, `scene` (TextDocument with the resolved scene TOML),
-//!   `ibrod` (run facts: scene name, version, triad length, ...), and a
-//!   blueprint (3D view of `rod/**` and `box` beside a time series view of
-//!   `energy/**`);
+//!   `ibrod` (run facts: scene name, version, triad length, ...);
 //! - `log` (TextLog) when the run stopped with an error.
+//!
+//! The blueprint ([`viewer_blueprint`], sent with the first geometry frame)
+//! lays out a 3D view of `rod/**` and `box` beside a time series view of
+//! `energy/**`; the 3D view's eye frames the first recorded rod
+//! ([`framing`]) and the triads start hidden ([`TRIADS_VISIBLE`]).
 
+use super::mcap_log::triad_thickness;
 use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
 use crate::error::RecordError;
 use crate::record::schema::{Group, ScalarRow, FIELDS};
 use glam::DVec3;
-use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
+use rerun::blueprint::components::{Eye3DKind, PanelState};
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, ContainerLike, Horizontal, SelectionPanel, Spatial3DView,
+    TimePanel, TimeSeriesView,
+};
+use rerun::external::re_log_types::{BlueprintActivationCommand, StoreId};
+use rerun::external::re_sdk_types::blueprint::archetypes::{EntityBehavior, EyeControls3D};
+use rerun::log::LogMsg;
 use rerun::{
     AnyValues, Arrows3D, Boxes3D, Color, EntityPath, LineStrips3D, Mesh3D, RecordingStream,
     RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog, ViewCoordinates,
@@ -59,6 +70,9 @@ pub struct RerunRecorder {
     path: PathBuf,
     rec: Option<RecordingStream>,
     info: Option<RunInfo>,
+    /// The blueprint goes out with the first geometry frame (its eye frames
+    /// that rod), else at the end.
+    blueprint_sent: bool,
     /// The entity path of each [`FIELDS`] entry.
     scalar_paths: Vec<EntityPath>,
     // Scratch buffers, reused across frames.
@@ -79,6 +93,159 @@ fn color(c: [u8; 3]) -> Color {
     Color::from_rgb(c[0], c[1], c[2])
 }
 
+/// Vertical field of view of Rerun's 3D eye, degrees.
+pub const EYE_FOV_Y_DEG: f64 = 55.0;
+/// Azimuth (from +x towards +y) and elevation of the 3D view's eye as seen
+/// from the rod, degrees: beside a rod along z, a little above it.
+pub const EYE_AZIMUTH_DEG: f64 = -60.0;
+/// See [`EYE_AZIMUTH_DEG`].
+pub const EYE_ELEVATION_DEG: f64 = 20.0;
+/// The framed sphere is the first rod's bounding sphere times this margin.
+pub const EYE_MARGIN: f64 = 1.1;
+/// Radius of the drawn triad arrows, cm: half the MCAP triads' line
+/// thickness ([`triad_thickness`], `w / 8`), so both viewers draw the same
+/// lines.
+pub fn triad_radius(ribbon_width: f64) -> f64 {
+    0.5 * triad_thickness(ribbon_width)
+}
+/// The triads start hidden in the 3D view (the blueprint panel's eye icon on
+/// `rod/triads` shows them): at every point, they hide the centerline and
+/// the ribbon.
+pub const TRIADS_VISIBLE: bool = false;
+
+/// Where the 3D view's eye starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Framing {
+    /// The point the eye looks at and orbits around (the centre of the
+    /// rod's bounding box).
+    pub target: DVec3,
+    /// The eye.
+    pub position: DVec3,
+    /// Radius of the framed sphere.
+    pub radius: f64,
+}
+
+/// The eye that frames the rod `points`: it looks at the centre of their
+/// bounding box from the direction of [`EYE_AZIMUTH_DEG`] and
+/// [`EYE_ELEVATION_DEG`], at the distance at which the bounding sphere
+/// (times [`EYE_MARGIN`], at least two kernel widths) fills the view's
+/// height. A rod that relaxes, buckles or coils stays within the sphere of
+/// its first frame (it neither stretches nor drifts far), so one eye serves
+/// the whole run; `None` without finite points.
+pub fn framing(points: &[DVec3], info: &RunInfo) -> Option<Framing> {
+    let mut finite = points.iter().filter(|p| p.is_finite());
+    let first = *finite.next()?;
+    let (lo, hi) = finite.fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let target = 0.5 * (lo + hi);
+    let reach = points
+        .iter()
+        .filter(|p| p.is_finite())
+        .map(|p| p.distance(target))
+        .fold(0.0, f64::max);
+    let radius = (EYE_MARGIN * reach).max(2.0 * info.kernel_width.max(info.ribbon_width));
+    let (az, el) = (EYE_AZIMUTH_DEG.to_radians(), EYE_ELEVATION_DEG.to_radians());
+    let direction = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+    let distance = radius / (0.5 * EYE_FOV_Y_DEG.to_radians()).sin();
+    Some(Framing {
+        target,
+        position: target + distance * direction,
+        radius,
+    })
+}
+
+/// The blueprint of the 3D view's triads entity, relative to the view.
+pub const TRIADS_BEHAVIOR_PATH: &str = "ViewContents/overrides/rod/triads/visualizers";
+
+/// The blueprint: the 3D view of `rod/**` and `box` beside the energy plot,
+/// the selection and time panels collapsed (the time panel keeps its
+/// scrubber), and in the 3D view the eye of `framing` (else Rerun's own),
+/// the triads hidden ([`TRIADS_VISIBLE`]) and drawn at [`triad_radius`]. Returns the blueprint store's messages
+/// and the command that activates it, for [`RecordingStream::send_blueprint`].
+///
+/// Rerun's Rust blueprint API has no 3D view properties or entity
+/// behaviours, so the layout is built by it and these two are logged into
+/// the same blueprint store at the paths its Python API uses
+/// (`view/<id>/EyeControls3D`, `view/<id>/` + [`TRIADS_BEHAVIOR_PATH`]).
+pub fn viewer_blueprint(
+    info: &RunInfo,
+    framing: Option<Framing>,
+) -> Result<(Vec<LogMsg>, BlueprintActivationCommand), String> {
+    let radius = triad_radius(info.ribbon_width) as f32;
+    let view3d: ContainerLike = Spatial3DView::new("rod")
+        .with_origin("/")
+        .with_contents(["+ /rod/**", "+ /box"])
+        .with_defaults(&Arrows3D::update_fields().with_radii([radius]))
+        .into();
+    let view_path = match &view3d {
+        ContainerLike::View(v) => v.blueprint_path(),
+        _ => return Err("the 3D view is not a view".to_string()),
+    };
+    let energy = TimeSeriesView::new("energy")
+        .with_origin("/energy")
+        .with_contents(["+ /energy/**"]);
+    let blueprint =
+        Blueprint::new(Horizontal::new([view3d, energy.into()]).with_column_shares([0.6, 0.4]))
+            .with_auto_views(false)
+            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+            .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed));
+    let e = |e: rerun::RecordingStreamError| e.to_string();
+    // The SDK builds the layout's messages; a memory stream catches them.
+    let (layout, caught) = RecordingStreamBuilder::new(APPLICATION_ID)
+        .recording_id(rerun::external::re_log_types::RecordingId::random())
+        .memory()
+        .map_err(e)?;
+    blueprint
+        .send(&layout, BlueprintActivation::default())
+        .map_err(e)?;
+    layout.flush_blocking().map_err(|e| e.to_string())?;
+    let mut msgs = Vec::new();
+    let mut activation = None;
+    for msg in caught.take() {
+        match msg {
+            LogMsg::BlueprintActivationCommand(cmd) => activation = Some(cmd),
+            m if m.store_id().kind() == rerun::StoreKind::Blueprint => msgs.push(m),
+            _ => {}
+        }
+    }
+    let activation = activation.ok_or("the SDK sent no blueprint activation")?;
+    let store: &StoreId = &activation.blueprint_id;
+    // The view properties, logged into the same blueprint store.
+    let (extra, caught) = RecordingStreamBuilder::new(APPLICATION_ID)
+        .recording_id(store.recording_id().clone())
+        .blueprint()
+        .memory()
+        .map_err(e)?;
+    extra.set_log_time_enabled(false);
+    extra.set_log_tick_enabled(false);
+    extra.set_time_sequence("blueprint", 0);
+    if let Some(f) = framing {
+        extra
+            .log(
+                format!("{view_path}/EyeControls3D"),
+                &EyeControls3D::new()
+                    .with_kind(Eye3DKind::Orbital)
+                    .with_position(f32x3(f.position))
+                    .with_look_target(f32x3(f.target))
+                    .with_eye_up([0.0f32, 0.0, 1.0]),
+            )
+            .map_err(e)?;
+    }
+    extra
+        .log(
+            format!("{view_path}/{TRIADS_BEHAVIOR_PATH}"),
+            &EntityBehavior::new().with_visible(TRIADS_VISIBLE),
+        )
+        .map_err(e)?;
+    extra.flush_blocking().map_err(|e| e.to_string())?;
+    msgs.extend(
+        caught
+            .take()
+            .into_iter()
+            .filter(|m| matches!(m, LogMsg::ArrowMsg(id, _) if id == store)),
+    );
+    Ok((msgs, activation))
+}
+
 impl RerunRecorder {
     /// A recorder that will write `path` when the run begins.
     pub fn new(path: impl Into<PathBuf>) -> Self {
@@ -86,6 +253,7 @@ impl RerunRecorder {
             path: path.into(),
             rec: None,
             info: None,
+            blueprint_sent: false,
             scalar_paths: FIELDS.iter().map(|f| EntityPath::from(f.path)).collect(),
             points: Vec::new(),
             ribbon: Vec::new(),
@@ -110,18 +278,18 @@ impl RerunRecorder {
             .ok_or_else(|| self.err("the recording was not begun (or is already finished)"))
     }
 
-    /// The blueprint: the 3D view of the rod beside the energy plot.
-    fn blueprint() -> Blueprint {
-        let view3d = Spatial3DView::new("rod")
-            .with_origin("/")
-            .with_contents(["+ /rod/**", "+ /box"]);
-        let energy = TimeSeriesView::new("energy")
-            .with_origin("/energy")
-            .with_contents(["+ /energy/**"]);
-        Blueprint::new(
-            Horizontal::new([view3d.into(), energy.into()]).with_column_shares([0.6, 0.4]),
-        )
-        .with_auto_views(false)
+    /// Sends the blueprint ([`viewer_blueprint`]) once, framing `points`
+    /// (the first recorded rod) when there are any.
+    fn send_blueprint(&mut self, info: &RunInfo, points: &[DVec3]) -> Result<(), RecordError> {
+        if self.blueprint_sent {
+            return Ok(());
+        }
+        let rec = self.stream()?;
+        let (msgs, activation) =
+            viewer_blueprint(info, framing(points, info)).map_err(|e| self.err(e))?;
+        rec.send_blueprint(msgs, activation);
+        self.blueprint_sent = true;
+        Ok(())
     }
 
     fn log_static(&self, info: &RunInfo) -> Result<(), RecordError> {
@@ -292,7 +460,6 @@ impl Recorder for RerunRecorder {
             // An explicit id suppresses the automatic properties chunk, which
             // would carry the wall-clock start time.
             .recording_id(rerun::external::re_log_types::RecordingId::random())
-            .with_blueprint(Self::blueprint())
             .save(&self.path)
             .map_err(|e| self.err(e))?;
         rec.set_log_time_enabled(false);
@@ -301,7 +468,11 @@ impl Recorder for RerunRecorder {
             .map_err(|e| self.err(e))?;
         self.rec = Some(rec);
         self.info = Some(info.clone());
+        self.blueprint_sent = false;
         self.log_static(info)?;
+        if !info.streams.geometry() {
+            self.send_blueprint(info, &[])?;
+        }
         // The static entities (scene, triad length, ...) go to the file
         // first, so that even a killed run's file can be read back.
         self.flush()
@@ -317,6 +488,7 @@ impl Recorder for RerunRecorder {
             rec.set_duration_secs(TIMELINE_TIME, frame.time);
         }
         if frame.drawing && info.streams.geometry() {
+            self.send_blueprint(&info, &frame.rod.positions)?;
             self.log_geometry(&info, frame)?;
         }
         if frame.scalars {
@@ -333,22 +505,28 @@ impl Recorder for RerunRecorder {
     }
 
     fn finish(&mut self, end: &RunEnd) -> Result<(), RecordError> {
+        // A run without geometry frames still gets its layout.
+        let blueprint = match self.info.clone() {
+            Some(info) if self.rec.is_some() => self.send_blueprint(&info, &[]),
+            _ => Ok(()),
+        };
         let Some(rec) = self.rec.take() else {
             return Ok(());
         };
-        let mut result = Ok(());
+        let mut result = blueprint;
         if let Some(error) = &end.error {
             rec.set_time_sequence(TIMELINE_STEP, end.step as i64);
             if end.time.is_finite() {
                 rec.set_duration_secs(TIMELINE_TIME, end.time);
             }
-            result = rec
-                .log(
+            result = result.and(
+                rec.log(
                     LOG,
                     &TextLog::new(format!("run stopped: {error}"))
                         .with_level(rerun::TextLogLevel::ERROR),
                 )
-                .map_err(|e| self.err(e));
+                .map_err(|e| self.err(e)),
+            );
         }
         let flushed = rec.flush_blocking().map_err(|e| self.err(e));
         // Dropping the last handle closes the file sink, which writes the footer.
