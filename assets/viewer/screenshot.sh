@@ -13,7 +13,7 @@
 # --max-wait, default 600 s): the viewer has then loaded the whole recording
 # and shows its last frame. With `pngquant` on PATH (`apt-get install -y
 # pngquant`) the PNG is then reduced to 256 colours, which keeps a
-# 1600x900 capture of the viewer's shaded 3D view to about a third of its size.
+# 1600x900 capture of the viewer's shaded 3D view to about a quarter of its size.
 set -euo pipefail
 
 usage() {
