@@ -159,8 +159,9 @@ pub const TRIADS_BEHAVIOR_PATH: &str = "ViewContents/overrides/rod/triads/visual
 /// The blueprint: the 3D view of `rod/**` and `box` beside the energy plot,
 /// the selection and time panels collapsed (the time panel keeps its
 /// scrubber), and in the 3D view the eye of `framing` (else Rerun's own),
-/// the triads hidden ([`TRIADS_VISIBLE`]) and drawn at [`triad_radius`]. Returns the blueprint store's messages
-/// and the command that activates it, for [`RecordingStream::send_blueprint`].
+/// the triads hidden ([`TRIADS_VISIBLE`]) and drawn at [`triad_radius`].
+/// Returns the blueprint store's messages and the command that activates
+/// it, for [`RecordingStream::send_blueprint`].
 ///
 /// Rerun's Rust blueprint API has no 3D view properties or entity
 /// behaviours, so the layout is built by it and these two are logged into
