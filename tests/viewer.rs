@@ -7,7 +7,7 @@ mod common;
 use glam::DVec3;
 use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry};
-use ibrod::playback::rrd_read::read_blueprint;
+use ibrod::playback::read_blueprint;
 use ibrod::record::mcap_log::{triad_thickness, McapRecorder, TOPIC_SCENE};
 use ibrod::record::rrd::{
     framing, triad_radius, RerunRecorder, EYE_FOV_Y_DEG, EYE_MARGIN, TRIADS_VISIBLE,
@@ -218,4 +218,26 @@ fn framing_fits_a_ring_and_ignores_non_finite_points() {
         one.radius
     );
     assert!(one.position.is_finite());
+}
+
+#[test]
+fn a_damaged_file_is_refused_or_read_as_far_as_it_goes() {
+    let dir = common::tempdir();
+    let path = dir.path().join("v.rrd");
+    let mut rec = RerunRecorder::new(&path);
+    run(Streams::default(), &mut [&mut rec]);
+    let bytes = std::fs::read(&path).expect("read");
+    let garbage = dir.path().join("garbage.rrd");
+    std::fs::write(&garbage, b"not a recording at all").expect("write");
+    assert!(read_blueprint(&garbage).is_err());
+    // Cut anywhere, a file reads without a panic; cut after the blueprint,
+    // it still has both views.
+    for cut in [16, bytes.len() / 3, bytes.len() / 2, bytes.len() - 7] {
+        let part = dir.path().join(format!("cut{cut}.rrd"));
+        std::fs::write(&part, &bytes[..cut]).expect("write");
+        let _ = read_blueprint(&part);
+    }
+    let part = dir.path().join("most.rrd");
+    std::fs::write(&part, &bytes[..bytes.len() - 7]).expect("write");
+    assert_eq!(read_blueprint(&part).map(|b| b.views.len()).ok(), Some(2));
 }

@@ -64,6 +64,18 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
     })
 }
 
+/// Reads the blueprint store of a `.rrd` recording
+/// ([`rrd_read::read_blueprint`]), refusing a file whose bytes make the
+/// decoder panic, as [`read_recording`] does.
+pub fn read_blueprint(path: &Path) -> Result<rrd_read::ViewerBlueprint, RecordError> {
+    without_panics(|| rrd_read::read_blueprint(path)).unwrap_or_else(|why| {
+        Err(RecordError::Malformed {
+            path: path.to_path_buf(),
+            reason: format!("not a readable recording: {why}"),
+        })
+    })
+}
+
 /// Reads the pieces of one run (a run and the runs resumed from its
 /// checkpoints, in any order) as one timeline: the pieces are ordered by
 /// their first step, and each piece contributes the rows and frames after

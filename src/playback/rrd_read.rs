@@ -508,10 +508,15 @@ pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
         EntityBehavior, EyeControls3D, ViewBlueprint,
     };
     use rerun::external::re_sdk_types::blueprint::components::ViewClass;
-    let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
+    use std::io::Read;
+    let io = |e: std::io::Error| RecordError::Io {
         path: path.to_path_buf(),
         reason: crate::output::plain(&e),
-    })?;
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    // Only the frames that fit go to the decoder, as in [`read`].
+    let fits = plausible_prefix(&mut file, size).map_err(io)?;
     let last = |chunk: &Chunk, c: ComponentIdentifier| -> Option<Vec<_>> {
         chunk
             .iter_component::<Position3D>(c)
@@ -520,7 +525,7 @@ pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
     };
     let mut views: BTreeMap<String, BlueprintView> = BTreeMap::new();
     let mut out = ViewerBlueprint::default();
-    for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
+    for msg in DecoderApp::decode_lazy(BufReader::new(file.take(fits))) {
         let msg = msg.map_err(|e| malformed(path, e))?;
         let arrow = match msg {
             LogMsg::BlueprintActivationCommand(_) => {
