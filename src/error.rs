@@ -200,6 +200,18 @@ pub enum StudyError {
         /// OS or parse error text.
         reason: String,
     },
+    /// A line of a results file that is not a record of the study.
+    #[error("{path}:{line}: not a {what} line: {reason}")]
+    BadLine {
+        /// File.
+        path: PathBuf,
+        /// Line number, from 1.
+        line: usize,
+        /// What the line should hold, e.g. `sweep result`.
+        what: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A scene built from the study's settings is invalid.
     #[error(transparent)]
     Scene(#[from] SceneError),
@@ -223,6 +235,7 @@ impl StudyError {
                 | StudyError::Output(_)
                 | StudyError::Scene(_)
                 | StudyError::Io { .. }
+                | StudyError::BadLine { .. }
                 | StudyError::Checkpoint(_)
         )
     }

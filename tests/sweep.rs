@@ -152,3 +152,63 @@ fn the_csv_holds_every_record_a_column_a_field_and_plot_sweep_draws_each_group()
     assert!(err.contains("--x rod.length: not a varied key"), "{err}");
     assert!(!d.join("q.png").exists());
 }
+
+/// Runs ibrod in `d`, expecting exit 2 and one line on stderr containing
+/// `want`.
+fn refused(d: &Path, args: &[&str], want: &str) {
+    let out = ibrod(d, args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    assert!(err.contains(want), "{args:?}: {err}\nwanted: {want}");
+}
+
+/// One pair's line of a critical-twist results file.
+const PAIR: &str = r#"{"pair":0,"id":"kappa=0,viscosity=0.01","key":"ab","result":{"kappa":0.0,"viscosity":0.01,"scene":"straight","lo":2.0,"hi":5.0,"tol":2.0,"sets":[],"rule":"r","tau_c_over_pi":3.5,"bounds_over_pi":[2.0,5.0],"until":null,"note":null,"probes":[{"tau_over_pi":2.0,"shape":"straight","contacts":0,"buckled":false,"energy":0.6,"elastic":0.5,"time":20.0,"time_step":0.02,"wall_seconds":3.5},{"tau_over_pi":5.0,"shape":"loop","contacts":1,"buckled":true,"energy":0.6,"elastic":0.5,"time":20.0,"time_step":0.02,"wall_seconds":3.5}]}}"#;
+
+#[test]
+fn every_merge_refuses_a_file_with_a_bad_line_or_no_result_naming_the_file_and_line() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    std::fs::write(d.join("empty.jsonl"), "").unwrap();
+    std::fs::write(d.join("table.csv"), "point,shape\n0,loop\n").unwrap();
+    std::fs::write(d.join("pair.jsonl"), format!("{PAIR}\n")).unwrap();
+    std::fs::write(
+        d.join("damaged.jsonl"),
+        format!("{PAIR}\n{}\n", &PAIR[..PAIR.len() / 2]),
+    )
+    .unwrap();
+    let critical = |inputs: &[&str], want: &str| {
+        let mut args = vec!["critical-twist", "merge"];
+        args.extend(inputs);
+        args.extend(["-o", "merged.jsonl"]);
+        refused(d, &args, want);
+        assert!(!d.join("merged.jsonl").exists());
+    };
+    critical(
+        &["empty.jsonl"],
+        "empty.jsonl: no critical-twist result line in the file",
+    );
+    critical(
+        &["table.csv"],
+        "table.csv:1: not a critical-twist result line: expected value",
+    );
+    critical(
+        &["pair.jsonl", "damaged.jsonl"],
+        "damaged.jsonl:2: not a critical-twist result line: EOF while parsing",
+    );
+    // A good file merges; the merged file is a results file of its own.
+    ibrod_ok(
+        d,
+        &[
+            "critical-twist",
+            "merge",
+            "pair.jsonl",
+            "-o",
+            "merged.jsonl",
+        ],
+    );
+    let again = ibrod_ok(d, &["critical-twist", "merge", "merged.jsonl", "--json"]);
+    let v: Value = serde_json::from_slice(&again.stdout).expect("json");
+    assert_eq!(v["tau_c_over_pi"], 3.5);
+}

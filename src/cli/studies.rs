@@ -2,7 +2,6 @@
 use super::*;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use ibrod::error::RecordError;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -307,7 +306,7 @@ fn critical_report(
 ) -> Result<()> {
     for r in results {
         if json {
-            println!("{}", serde_json::to_string(&r.json())?);
+            println!("{}", serde_json::to_string(r)?);
         } else {
             print!("{}", r.text());
         }
@@ -325,18 +324,11 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::study::critical;
     if let Some(CriticalCommand::Merge(m)) = args.command {
         check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
-        let results = critical::merge_map(&m.inputs).map_err(study_err)?;
+        let records = critical::merge_map(&m.inputs).map_err(study_err)?;
         if let Some(out) = &m.output {
-            let mut text = String::new();
-            for (i, r) in results.iter().enumerate() {
-                text += &serde_json::json!({"pair": i, "result": r.json()}).to_string();
-                text.push('\n');
-            }
-            std::fs::write(out, text).map_err(|e| RecordError::Io {
-                path: out.clone(),
-                reason: e.to_string(),
-            })?;
+            ibrod::study::results::write_results("-o", out, &records).map_err(study_err)?;
         }
+        let results: Vec<_> = records.into_iter().map(|r| r.result).collect();
         critical_report(&results, m.json, m.plot.as_deref())?;
         return Ok(ExitCode::SUCCESS);
     }

@@ -11,10 +11,11 @@ use crate::error::StudyError;
 use crate::render::{group_style, plot_lines, Axes, Image, Series};
 use crate::run::{run_key, run_resumable, with_step_halving, RunOptions};
 use crate::scene::Scene;
+use crate::study::results::{append_result, read_results, read_shards, ResultLine};
+use crate::study::sweep::checkpoint_dir;
 use crate::study::sweep::clean_number;
-use crate::study::sweep::{checkpoint_dir, read_results};
 use crate::time_step::TimeStep;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -69,8 +70,9 @@ impl Default for CriticalOptions {
     }
 }
 
-/// One run of the bisection.
-#[derive(Clone, Debug)]
+/// One run of the bisection (a JSON object of these fields in a result's
+/// `probes`, and in a probe's `.probe.json` beside its checkpoint).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Probe {
     /// τ/π.
     pub tau_over_pi: f64,
@@ -93,8 +95,9 @@ pub struct Probe {
     pub wall_seconds: f64,
 }
 
-/// The bisection's outcome.
-#[derive(Clone, Debug)]
+/// The bisection's outcome; as JSON, a [`CriticalRecord`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(into = "CriticalRecord", from = "CriticalRecord")]
 pub struct CriticalResult {
     /// The options used.
     pub options: CriticalOptions,
@@ -160,54 +163,111 @@ impl CriticalResult {
         }
         s
     }
+}
 
-    /// The result as JSON.
-    pub fn json(&self) -> Value {
-        let o = &self.options;
-        json!({
-            "kappa": o.kappa, "viscosity": o.viscosity, "scene": o.scene,
-            "lo": o.lo, "hi": o.hi, "tol": o.tol, "sets": o.sets, "rule": RULE,
-            "tau_c_over_pi": self.tau_c(),
-            "bounds_over_pi": self.bracket.map(|(l, h)| [l, h]),
-            "until": o.until,
-            "note": self.note,
-            "probes": self.probes.iter().map(Probe::json).collect::<Vec<_>>(),
-        })
-    }
+/// A [`CriticalResult`] as JSON: the settings of the bisection (its
+/// options but the flag and the checkpoints), the rule, τc/π with its
+/// bounds, and every probe.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CriticalRecord {
+    /// Intrinsic curvature κ1, 1/cm.
+    pub kappa: f64,
+    /// Viscosity μ, g/(cm s).
+    pub viscosity: f64,
+    /// Preset name or scene file.
+    pub scene: String,
+    /// Lower bound, units of π.
+    pub lo: f64,
+    /// Upper bound, units of π.
+    pub hi: f64,
+    /// Bracket width to stop at, units of π.
+    pub tol: f64,
+    /// Further overrides.
+    pub sets: Vec<String>,
+    /// The rule the probes were judged by ([`RULE`]; read back, not used).
+    #[serde(default)]
+    pub rule: String,
+    /// τc/π, the middle of the bounds (written for readers; read back from
+    /// the bounds).
+    #[serde(default)]
+    pub tau_c_over_pi: Option<f64>,
+    /// The final bracket `[lo, hi]`, units of π, if the transition was bracketed.
+    pub bounds_over_pi: Option<[f64; 2]>,
+    /// End-time override, s.
+    pub until: Option<f64>,
+    /// Why the bracket failed, if it did.
+    pub note: Option<String>,
+    /// Every probe in the order run.
+    pub probes: Vec<Probe>,
+}
 
-    /// A result read back from [`CriticalResult::json`].
-    pub fn from_json(v: &Value) -> Option<CriticalResult> {
-        let options = CriticalOptions {
-            scene: v["scene"].as_str()?.to_string(),
-            kappa: v["kappa"].as_f64()?,
-            viscosity: v["viscosity"].as_f64()?,
-            lo: v["lo"].as_f64()?,
-            hi: v["hi"].as_f64()?,
-            tol: v["tol"].as_f64()?,
-            sets: v["sets"]
-                .as_array()?
-                .iter()
-                .filter_map(|s| s.as_str().map(String::from))
-                .collect(),
-            until: v["until"].as_f64(),
-            ..Default::default()
-        };
-        let bracket = match v["bounds_over_pi"].as_array() {
-            Some(b) if b.len() == 2 => Some((b[0].as_f64()?, b[1].as_f64()?)),
-            _ => None,
-        };
-        let probes = v["probes"]
-            .as_array()?
-            .iter()
-            .map(Probe::from_json)
-            .collect::<Option<Vec<_>>>()?;
-        Some(CriticalResult {
-            options,
-            bracket,
-            probes,
-            note: v["note"].as_str().map(String::from),
-        })
+impl From<CriticalResult> for CriticalRecord {
+    fn from(r: CriticalResult) -> CriticalRecord {
+        let tau_c_over_pi = r.tau_c();
+        let o = r.options;
+        CriticalRecord {
+            kappa: o.kappa,
+            viscosity: o.viscosity,
+            scene: o.scene,
+            lo: o.lo,
+            hi: o.hi,
+            tol: o.tol,
+            sets: o.sets,
+            rule: RULE.into(),
+            tau_c_over_pi,
+            bounds_over_pi: r.bracket.map(|(l, h)| [l, h]),
+            until: o.until,
+            note: r.note,
+            probes: r.probes,
+        }
     }
+}
+
+impl From<CriticalRecord> for CriticalResult {
+    fn from(v: CriticalRecord) -> CriticalResult {
+        CriticalResult {
+            options: CriticalOptions {
+                scene: v.scene,
+                kappa: v.kappa,
+                viscosity: v.viscosity,
+                lo: v.lo,
+                hi: v.hi,
+                tol: v.tol,
+                sets: v.sets,
+                until: v.until,
+                ..Default::default()
+            },
+            bracket: v.bounds_over_pi.map(|[l, h]| (l, h)),
+            probes: v.probes,
+            note: v.note,
+        }
+    }
+}
+
+/// One line of a critical-twist results file: a (κ, μ) pair's bisection
+/// with the pair's index, its id and the key of its settings.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PairRecord {
+    /// Index of the pair in the map (κ outer, μ inner).
+    pub pair: usize,
+    /// `kappa=…,viscosity=…`.
+    pub id: String,
+    /// [`pair_key`] of the settings.
+    pub key: String,
+    /// The bisection.
+    pub result: CriticalResult,
+}
+
+impl ResultLine for PairRecord {
+    const WHAT: &'static str = "critical-twist result";
+    fn id(&self) -> &str {
+        &self.id
+    }
+}
+
+/// The id of a (κ, μ) pair in a results file.
+pub fn pair_id(o: &CriticalOptions) -> String {
+    format!("kappa={},viscosity={}", o.kappa, o.viscosity)
 }
 
 /// A map of critical twists over (κ, μ) pairs (paper Fig. 8): the study
@@ -286,7 +346,7 @@ pub fn run_map(
     for o in &pairs {
         keys.push(pair_key(o)?);
     }
-    let previous = match &map.out {
+    let previous: Vec<PairRecord> = match &map.out {
         Some(p) => read_results(p)?,
         None => Vec::new(),
     };
@@ -296,10 +356,10 @@ pub fn run_map(
         if index % sn != si {
             continue;
         }
-        let id = format!("kappa={},viscosity={}", o.kappa, o.viscosity);
-        if let Some(r) = previous.iter().find(|r| r["id"].as_str() == Some(&id)) {
+        let id = pair_id(o);
+        if let Some(r) = previous.iter().find(|r| r.id == id) {
             let out = map.out.as_deref().unwrap_or(Path::new(""));
-            if r["key"].as_str() != Some(key) {
+            if r.key != *key {
                 return Err(io(
                     out,
                     format!(
@@ -308,11 +368,9 @@ pub fn run_map(
                     ),
                 ));
             }
-            if let Some(res) = CriticalResult::from_json(&r["result"]) {
-                report.results.push(res);
-                report.skipped += 1;
-                continue;
-            }
+            report.results.push(r.result.clone());
+            report.skipped += 1;
+            continue;
         }
         let o = CriticalOptions {
             checkpoints: map.out.as_deref().map(checkpoint_dir),
@@ -326,10 +384,17 @@ pub fn run_map(
             r => r?,
         };
         if let Some(out) = &map.out {
-            let line = json!({"pair": index, "id": id, "key": key, "result": r.json()});
-            crate::study::sweep::append_result(out, &line)?;
+            let line = PairRecord {
+                pair: index,
+                id,
+                key: key.clone(),
+                result: r,
+            };
+            append_result(out, &line)?;
+            report.results.push(line.result);
+        } else {
+            report.results.push(r);
         }
-        report.results.push(r);
         if o.interrupt
             .as_ref()
             .is_some_and(|f| f.load(Ordering::Relaxed))
@@ -342,21 +407,12 @@ pub fn run_map(
 }
 
 /// Joins the results files of a map's shards: every pair once (the first
-/// record of a pair found twice), in pair order.
-pub fn merge_map(inputs: &[PathBuf]) -> Result<Vec<CriticalResult>, StudyError> {
-    let mut all = Vec::new();
-    for r in crate::study::sweep::read_shards(inputs)? {
-        let id = r["id"].as_str().unwrap_or_default();
-        let res = CriticalResult::from_json(&r["result"]).ok_or_else(|| {
-            io(
-                inputs.first().map(|p| p.as_path()).unwrap_or(Path::new("")),
-                format!("unreadable result for {id}"),
-            )
-        })?;
-        all.push((r["pair"].as_u64().unwrap_or(u64::MAX), res));
-    }
-    all.sort_by_key(|(pair, _)| *pair);
-    Ok(all.into_iter().map(|(_, r)| r).collect())
+/// record of a pair found twice), in pair order. A line that is not a
+/// pair's record, or files with none, are refused ([`read_shards`]).
+pub fn merge_map(inputs: &[PathBuf]) -> Result<Vec<PairRecord>, StudyError> {
+    let mut all: Vec<PairRecord> = read_shards(inputs)?;
+    all.sort_by_key(|r| r.pair);
+    Ok(all)
 }
 
 /// The scene of one probe.
@@ -369,30 +425,6 @@ pub fn probe_scene(o: &CriticalOptions, tau_over_pi: f64) -> Result<Scene, Study
     s.set(&format!("fluid.viscosity={}", o.viscosity))?;
     s.set(&format!("rod.twist={}pi", clean_number(tau_over_pi)))?;
     Ok(s)
-}
-
-impl Probe {
-    fn json(&self) -> Value {
-        json!({
-            "tau_over_pi": self.tau_over_pi, "shape": self.shape, "contacts": self.contacts,
-            "buckled": self.buckled, "energy": self.energy, "elastic": self.elastic,
-            "time": self.time, "time_step": self.time_step,
-            "wall_seconds": self.wall_seconds})
-    }
-
-    fn from_json(v: &Value) -> Option<Probe> {
-        Some(Probe {
-            tau_over_pi: v["tau_over_pi"].as_f64()?,
-            shape: v["shape"].as_str()?.to_string(),
-            contacts: v["contacts"].as_u64()? as usize,
-            buckled: v["buckled"].as_bool()?,
-            energy: v["energy"].as_f64()?,
-            elastic: v["elastic"].as_f64()?,
-            time: v["time"].as_f64()?,
-            time_step: v["time_step"].as_f64()?,
-            wall_seconds: v["wall_seconds"].as_f64()?,
-        })
-    }
 }
 
 /// Runs one probe at τ = `tau_over_pi` π. With `o.checkpoints`, a probe
@@ -412,11 +444,9 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
             path: p.clone(),
             reason: crate::output::plain(&e),
         })?;
-        if let Some(probe) = serde_json::from_str(&text)
-            .ok()
-            .as_ref()
-            .and_then(Probe::from_json)
-        {
+        // A probe file that does not read (cut short by a full disk, say)
+        // is run again.
+        if let Ok(probe) = serde_json::from_str::<Probe>(&text) {
             return Ok(probe);
         }
     }
@@ -440,7 +470,8 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
         wall_seconds: s.wall_seconds,
     };
     if let Some(p) = &done {
-        std::fs::write(p, probe.json().to_string()).map_err(|e| StudyError::Io {
+        let text = serde_json::to_string(&probe).map_err(|e| io(p, e))?;
+        std::fs::write(p, text).map_err(|e| StudyError::Io {
             path: p.clone(),
             reason: crate::output::plain(&e),
         })?;
@@ -656,5 +687,71 @@ mod tests {
         };
         assert_eq!(bracketed.upper_bound(), None);
         assert_eq!(bracketed.tau_c(), Some(3.125));
+    }
+
+    #[test]
+    fn a_result_line_reads_back_as_written_and_as_older_ibrods_wrote_it() {
+        let options = CriticalOptions {
+            kappa: 1.5,
+            viscosity: 0.1,
+            sets: vec!["fluid.grid=32".into()],
+            until: Some(10.0),
+            ..CriticalOptions::default()
+        };
+        let r = CriticalResult {
+            options,
+            bracket: Some((3.0, 3.25)),
+            probes: vec![probe(2.0, false), probe(5.0, true)],
+            note: None,
+        };
+        let line = PairRecord {
+            pair: 3,
+            id: pair_id(&r.options),
+            key: "k".into(),
+            result: r.clone(),
+        };
+        let text = serde_json::to_string(&line).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let keys: Vec<&str> = v["result"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        let mut want = vec![
+            "kappa",
+            "viscosity",
+            "scene",
+            "lo",
+            "hi",
+            "tol",
+            "sets",
+            "rule",
+            "tau_c_over_pi",
+            "bounds_over_pi",
+            "until",
+            "note",
+            "probes",
+        ];
+        let mut got = keys.clone();
+        got.sort();
+        want.sort();
+        assert_eq!(got, want);
+        assert_eq!(v["result"]["tau_c_over_pi"], 3.125);
+        assert_eq!(v["id"], "kappa=1.5,viscosity=0.1");
+        let back: PairRecord = serde_json::from_str(&text).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), text);
+        assert_eq!(back.result.probes, r.probes);
+        assert_eq!(back.result.bracket, r.bracket);
+        // A line as an older ibrod wrote it (keys sorted, no bracket).
+        let old = r#"{"id":"kappa=0,viscosity=0.01","key":"ab","pair":0,"result":{"bounds_over_pi":null,"hi":5.0,"kappa":0.0,"lo":2.0,"note":"already buckled at lo = 2pi (tau_c < lo)","probes":[{"buckled":true,"contacts":1,"elastic":0.5,"energy":0.6,"shape":"loop","tau_over_pi":2.0,"time":20.0,"time_step":0.02,"wall_seconds":3.5}],"rule":"r","scene":"straight","sets":[],"tau_c_over_pi":null,"tol":0.05,"until":null,"viscosity":0.01}}"#;
+        let old: PairRecord = serde_json::from_str(old).unwrap();
+        assert_eq!(old.result.bracket, None);
+        assert_eq!(old.result.upper_bound(), Some(2.0));
+        assert_eq!(old.result.probes[0].wall_seconds, 3.5);
+        assert_eq!(old.result.options.until, None);
+        // A probe without a field it needs is refused, naming the field.
+        let e = serde_json::from_str::<Probe>(r#"{"tau_over_pi":2.0}"#).unwrap_err();
+        assert!(e.to_string().contains("missing field `shape`"), "{e}");
     }
 }

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod converge;
 pub mod critical;
+pub mod results;
 pub mod ring;
 pub mod stability;
 pub mod sweep;
