@@ -100,10 +100,10 @@ pub struct Checkpoint {
     pub state: ModelState,
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
+fn io_err(path: &Path, e: std::io::Error) -> CheckpointError {
     CheckpointError::Io {
         path: path.to_path_buf(),
-        reason: crate::output::plain(&e),
+        reason: crate::output::in_words(&e),
     }
 }
 

@@ -158,8 +158,9 @@ impl Default for RodGeometry {
     }
 }
 
-/// The time-stepping scheme.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// The time-stepping scheme (in JSON records, its scene-file name).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Scheme {
     /// The paper's first-order scheme (docs/method.md §4).
     Euler,

@@ -102,13 +102,62 @@ pub fn write_atomic(flag: &str, path: &Path, bytes: &[u8]) -> Result<(), OutputE
 }
 
 /// An I/O error in words (the OS text without its "(os error N)").
-fn in_words(e: &std::io::Error) -> String {
+pub fn in_words(e: &std::io::Error) -> String {
     match e.kind() {
         ErrorKind::PermissionDenied => "permission denied".into(),
         ErrorKind::ReadOnlyFilesystem => "the file system is read-only".into(),
-        ErrorKind::StorageFull => "no space left on the device".into(),
+        ErrorKind::StorageFull => "no space left on device".into(),
+        ErrorKind::QuotaExceeded => "disk quota exceeded".into(),
         _ => plain(e),
     }
+}
+
+/// A library's error in words: the [`in_words`] of the I/O error at its
+/// root when it has one (a writer's "I/O error from writing" says no more
+/// than that; its source says why), else the OS error its text ends with
+/// ("… (os error 28)"), else its text.
+pub fn error_in_words(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(c) = cause {
+        if let Some(io) = c.downcast_ref::<std::io::Error>() {
+            return in_words(io);
+        }
+        cause = c.source();
+    }
+    text_in_words(&e.to_string())
+}
+
+/// An error text in words: the [`in_words`] of the OS error it ends with
+/// ("Failed to write: No space left on device (os error 28)" → "no space
+/// left on device"), else the text.
+pub fn text_in_words(text: &str) -> String {
+    let code = text
+        .rfind("(os error ")
+        .and_then(|i| text[i + 10..].split(')').next())
+        .and_then(|n| n.trim().parse::<i32>().ok());
+    match code {
+        Some(n) => in_words(&std::io::Error::from_raw_os_error(n)),
+        None => text.to_string(),
+    }
+}
+
+/// Whether the folder of `path` takes a small file (64 KiB, synced to
+/// disk): the error that refuses it, if any. A writer that stopped without
+/// saying why (a background thread's error lost) is explained by this: a
+/// full disk refuses the probe too.
+pub fn space_probe(path: &Path) -> Option<std::io::Error> {
+    use std::io::Write;
+    let folder = match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(p) => p.to_path_buf(),
+        None => PathBuf::from("."),
+    };
+    let probe = folder.join(format!(".ibrod-space-probe-{}", std::process::id()));
+    let result = std::fs::File::create(&probe).and_then(|mut f| {
+        f.write_all(&[0u8; 64 * 1024])?;
+        f.sync_all()
+    });
+    let _ = std::fs::remove_file(&probe);
+    result.err()
 }
 
 /// An error's text without the " (os error N)" the standard library
@@ -164,6 +213,33 @@ mod tests {
         write_atomic("--summary-json", &deep, b"{\"a\": 1}").unwrap();
         assert_eq!(std::fs::read(&deep).unwrap(), b"{\"a\": 1}");
         assert_eq!(std::fs::read_dir(d.join("x/y")).unwrap().count(), 1);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_full_disk_is_said_in_words_from_an_error_a_source_or_a_text() {
+        let full = std::io::Error::from_raw_os_error(28);
+        assert_eq!(in_words(&full), "no space left on device");
+        // The MCAP writer's error says only "I/O error from writing"; its
+        // source is the OS error.
+        let mcap = mcap::McapError::Io(std::io::Error::from_raw_os_error(28));
+        assert!(!mcap.to_string().contains("space"));
+        assert_eq!(error_in_words(&mcap), "no space left on device");
+        // Rerun's file sink passes a text.
+        assert_eq!(
+            text_in_words(
+                "Failed to encode LogMsg: Failed to write: No space left on device (os error 28)"
+            ),
+            "no space left on device"
+        );
+        assert_eq!(
+            text_in_words("shut down prematurely"),
+            "shut down prematurely"
+        );
+        // A folder that takes files passes the probe and keeps nothing.
+        let d = scratch("probe");
+        assert!(space_probe(&d.join("run.rrd")).is_none());
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
         let _ = std::fs::remove_dir_all(&d);
     }
 }

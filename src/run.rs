@@ -4,14 +4,16 @@
 //! stopped, and writes the summary every run reports.
 
 use crate::checkpoint::Checkpoint;
+use crate::diagnostics::ContactSite;
 use crate::error::{CheckpointError, SimError};
 use crate::model::Model;
-use crate::record::{open_recorder, Recorder, RunInfo};
+use crate::record::schema::{EnergyMap, HelixRecord};
+use crate::record::{open_recorder, Recorder};
 use crate::scene::Scene;
 use crate::scene::ValidScene;
 use crate::simulation::{CheckpointPlan, Progress, RunSummary, Schedule, Simulation, StopCriteria};
 use crate::time_step::TimeStep;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -108,27 +110,6 @@ pub fn resumption(
     }
 }
 
-/// The [`RunInfo`] recorders receive for a scene.
-pub fn run_info(scene: &ValidScene) -> RunInfo {
-    let m = &scene.model;
-    RunInfo {
-        scene_name: scene.name.clone(),
-        description: scene.description.clone(),
-        scene_toml: scene.toml.clone(),
-        grid: m.grid,
-        kernel_width: m.kernel_cells as f64 * m.grid.h,
-        spacing: m.geometry.spacing(),
-        scheme: m.scheme.name().to_string(),
-        n_points: m.geometry.points,
-        closed: m.geometry.closed,
-        ribbon_width: scene.ribbon_width,
-        triad_length: scene.triad_length,
-        streams: scene.streams,
-        every: scene.schedules.record.drawing.steps().unwrap_or(0),
-        version: env!("CARGO_PKG_VERSION").to_string(),
-    }
-}
-
 /// A simulation of `scene` ready to run.
 pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, SimError> {
     let stop = StopCriteria {
@@ -180,7 +161,7 @@ pub fn run_scene(
         .iter_mut()
         .map(|b| b.as_mut() as &mut dyn Recorder)
         .collect();
-    let summary = sim.run(&run_info(scene), &mut refs, progress)?;
+    let summary = sim.run(&scene.run_facts(), &mut refs, progress)?;
     drop(refs);
     drop(boxes);
     let files = opts
@@ -387,42 +368,144 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     out
 }
 
-/// The same summary as JSON.
-pub fn summary_json(
-    scene: &ValidScene,
-    s: &RunSummary,
-    files: &[(PathBuf, u64)],
-) -> serde_json::Value {
-    let e = &s.energies;
+/// The step and time a resumed run continued from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResumedFrom {
+    /// Step.
+    pub step: u64,
+    /// Time, s.
+    pub time: f64,
+}
+
+/// The peak bending energy of a run and when it happened.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PeakBend {
+    /// Bending energy, g cm²/s².
+    pub energy: f64,
+    /// Time, s.
+    pub time: f64,
+}
+
+/// A file a run wrote, with its size.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WrittenFile {
+    /// The path.
+    pub path: String,
+    /// Its size in bytes.
+    pub bytes: u64,
+}
+
+/// The summary of a run as JSON (`ibrod run --summary-json`): what
+/// [`summary_text`] says, at full precision. A value that is not finite
+/// (no step taken) is `null`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunReport {
+    /// Scene name.
+    pub scene: String,
+    /// Steps taken (counted from the start of a resumed run).
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub time: f64,
+    /// Wall time of this process, s.
+    pub wall_seconds: f64,
+    /// Steps this process ran per wall second.
+    pub steps_per_second: f64,
+    /// Smallest step used, s.
+    pub dt_min: Option<f64>,
+    /// Largest step used, s.
+    pub dt_max: Option<f64>,
+    /// Why the run stopped early, if it did.
+    pub stopped_early: Option<String>,
+    /// With a settle criterion: whether the run ended at rest.
+    pub settled: Option<bool>,
+    /// Where a resumed run continued from.
+    pub resumed_from: Option<ResumedFrom>,
+    /// Final energies by field name.
+    pub energy: EnergyMap,
+    /// Peak bending energy over the run.
+    pub peak_bend: PeakBend,
+    /// Largest-magnitude writhe over the drawn frames.
+    pub extreme_writhe: Option<f64>,
+    /// Final shape class.
+    pub shape: String,
+    /// Final contact sites.
+    pub contact_sites: Vec<ContactSite>,
+    /// Helix fit of a final helix or ring.
+    pub helix: Option<HelixRecord>,
+    /// Final twist, turns.
+    pub twist: f64,
+    /// Final excess twist, turns.
+    pub excess_twist: f64,
+    /// Final writhe, turns.
+    pub writhe: Option<f64>,
+    /// `max |DᵀD - I|`.
+    pub orthonormality_error: f64,
+    /// `max | |X'| - 1 |`.
+    pub stretch_error: f64,
+    /// `max (1 - D3·X'/|X'|)`.
+    pub tangent_misalignment: f64,
+    /// Largest curvature, 1/cm.
+    pub max_curvature: f64,
+    /// Peak rod point speed, cm/s.
+    pub peak_speed: f64,
+    /// Reynolds number of the peak speed.
+    pub reynolds: f64,
+    /// Recordings written.
+    pub files: Vec<WrittenFile>,
+    /// Final linking number (closed rods only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linking: Option<f64>,
+    /// Initial linking number (closed rods only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_linking: Option<f64>,
+}
+
+/// The summary of a run as a [`RunReport`].
+pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> RunReport {
     let d = &s.diagnostics;
-    let mut v = json!({
-        "scene": scene.name,
-        "steps": s.steps,
-        "time": s.time,
-        "wall_seconds": s.wall_seconds,
-        "steps_per_second": (s.steps - s.resumed_from.map_or(0, |r| r.0)) as f64 / s.wall_seconds.max(1e-9),
-        "dt_min": s.dt_range.0,
-        "dt_max": s.dt_range.1,
-        "stopped_early": s.stopped_early,
-        "settled": s.settled,
-        "resumed_from": s.resumed_from.map(|(step, time)| json!({"step": step, "time": time})),
-        "energy": crate::record::schema::energies_json(*e),
-        "peak_bend": {"energy": s.peak_bend.0, "time": s.peak_bend.1},
-        "extreme_writhe": s.extreme_writhe,
-        "shape": s.shape.name(),
-        "contact_sites": crate::record::schema::contact_sites_json(&s.contacts),
-        "helix": s.helix.as_ref().map(crate::record::schema::helix_json),
-        "twist": d.twist, "excess_twist": d.excess_twist, "writhe": d.writhe,
-        "orthonormality_error": d.orthonormality_error, "stretch_error": d.stretch_error,
-        "tangent_misalignment": d.tangent_misalignment, "max_curvature": d.max_curvature,
-        "peak_speed": s.peak_speed, "reynolds": s.reynolds,
-        "files": files.iter().map(|(p, n)| json!({"path": p.display().to_string(), "bytes": n})).collect::<Vec<_>>(),
-    });
-    if let (Some(lk), Some(m)) = (d.linking, v.as_object_mut()) {
-        m.insert("linking".into(), json!(lk));
-        m.insert("initial_linking".into(), json!(s.initial_linking));
+    let finite = |v: f64| Some(v).filter(|v| v.is_finite());
+    RunReport {
+        scene: scene.name.clone(),
+        steps: s.steps,
+        time: s.time,
+        wall_seconds: s.wall_seconds,
+        steps_per_second: (s.steps - s.resumed_from.map_or(0, |r| r.0)) as f64
+            / s.wall_seconds.max(1e-9),
+        dt_min: finite(s.dt_range.0),
+        dt_max: finite(s.dt_range.1),
+        stopped_early: s.stopped_early.clone(),
+        settled: s.settled,
+        resumed_from: s
+            .resumed_from
+            .map(|(step, time)| ResumedFrom { step, time }),
+        energy: EnergyMap::of(s.energies),
+        peak_bend: PeakBend {
+            energy: s.peak_bend.0,
+            time: s.peak_bend.1,
+        },
+        extreme_writhe: s.extreme_writhe,
+        shape: s.shape.name().to_string(),
+        contact_sites: s.contacts.clone(),
+        helix: s.helix.as_ref().map(HelixRecord::from),
+        twist: d.twist,
+        excess_twist: d.excess_twist,
+        writhe: d.writhe,
+        orthonormality_error: d.orthonormality_error,
+        stretch_error: d.stretch_error,
+        tangent_misalignment: d.tangent_misalignment,
+        max_curvature: d.max_curvature,
+        peak_speed: s.peak_speed,
+        reynolds: s.reynolds,
+        files: files
+            .iter()
+            .map(|(p, n)| WrittenFile {
+                path: p.display().to_string(),
+                bytes: *n,
+            })
+            .collect(),
+        linking: d.linking,
+        initial_linking: d.linking.and(s.initial_linking),
     }
-    v
 }
 
 /// The `ibrod run` command line that repeats a study's run of `preset` with
@@ -452,6 +535,27 @@ mod tests {
             scheme: "euler",
             hint: String::new(),
         }
+    }
+
+    #[test]
+    fn a_run_report_reads_back_through_its_record() {
+        let scene = Scene::load("twisted-ring")
+            .and_then(|s| s.validate())
+            .unwrap();
+        let opts = RunOptions {
+            steps: Some(2),
+            ..Default::default()
+        };
+        let (s, files) = run_scene(&scene, &opts, None).expect("two steps");
+        let report = run_report(&scene, &s, &files);
+        let text = serde_json::to_string_pretty(&report).unwrap();
+        let back: RunReport = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, report);
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["steps"], 2);
+        assert_eq!(v["energy"]["total"], s.energies.total());
+        assert_eq!(v["linking"], s.diagnostics.linking.unwrap());
+        assert_eq!(v["resumed_from"], serde_json::Value::Null);
     }
 
     #[test]

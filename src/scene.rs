@@ -552,6 +552,31 @@ pub struct ValidScene {
     pub toml: String,
 }
 
+impl ValidScene {
+    /// The facts recorders receive and recordings store for a run of this
+    /// scene.
+    pub fn run_facts(&self) -> crate::record::RunFacts {
+        let m = &self.model;
+        crate::record::RunFacts {
+            scene_name: self.name.clone(),
+            description: self.description.clone(),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            scheme: m.scheme.name().to_string(),
+            streams: self.streams,
+            n_points: m.geometry.points,
+            closed: m.geometry.closed,
+            every: self.schedules.record.drawing.steps().unwrap_or(0),
+            grid_n: m.grid.n,
+            box_side: m.grid.side,
+            kernel_width: m.kernel_cells as f64 * m.grid.h,
+            spacing: m.geometry.spacing(),
+            ribbon_width: self.ribbon_width,
+            triad_length: self.triad_length,
+            scene_toml: self.toml.clone(),
+        }
+    }
+}
+
 fn spec(key: &str) -> Option<&'static KeySpec> {
     SCHEMA.iter().find(|s| s.key == key)
 }

@@ -725,3 +725,78 @@ fn the_parse_only_switch_checks_the_command_line_and_runs_nothing() {
     // A value clap cannot parse is refused too.
     assert_eq!(run(&["run", "--until", "soon"]).status.code(), Some(2));
 }
+
+/// A full disk, as `/dev/full` plays it (every write refused with ENOSPC,
+/// no root needed): the run exits 1 saying so in words and naming the file;
+/// with a checkpoint written before the failure, it prints the command that
+/// continues the run.
+#[test]
+fn a_full_disk_is_said_in_words_naming_the_file_and_how_to_continue() {
+    if !std::path::Path::new("/dev/full").exists() {
+        return;
+    }
+    let dir = common::tempdir();
+    let d = dir.path();
+    let run = |args: &[&str]| {
+        let mut all = vec!["run", "loop", "--quiet"];
+        all.extend(args);
+        all.extend(common::SMALL);
+        ibrod(d, &all)
+    };
+    for name in ["x.mcap", "x.rrd"] {
+        std::os::unix::fs::symlink("/dev/full", d.join(name)).expect("symlink");
+        let out = run(&["--steps", "5", "--out", name]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        let format = if name.ends_with("mcap") {
+            "mcap"
+        } else {
+            "rerun"
+        };
+        assert_eq!(
+            err.lines().next(),
+            Some(format!("ibrod: {format} recording {name}: no space left on device").as_str()),
+            "{err}"
+        );
+        assert!(!err.contains("continue with"), "no checkpoint: {err}");
+    }
+    ibrod_ok(
+        d,
+        &[
+            "run",
+            "loop",
+            "--quiet",
+            "--steps",
+            "5",
+            "--checkpoint",
+            "c.ckpt",
+            "--out",
+            "a.mcap",
+            "--set",
+            "fluid.grid=16",
+            "--set",
+            "kernel.width=0.625",
+            "--set",
+            "rod.points=24",
+        ],
+    );
+    let out = ibrod(
+        d,
+        &[
+            "run", "--resume", "c.ckpt", "--steps", "10", "--out", "x.mcap", "--out", "b.mcap",
+            "--quiet",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("mcap recording x.mcap: no space left on device"),
+        "{err}"
+    );
+    assert!(
+        err.contains(
+            "checkpoint c.ckpt at step 5 (t = 0.1000 s); continue with: ibrod run --resume c.ckpt"
+        ),
+        "{err}"
+    );
+}

@@ -40,7 +40,7 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
     assert!(summary.diagnostics.linking.is_some());
     for path in [&rrd, &mcap] {
         let rec = read_recording(path).expect("read");
-        assert!(rec.closed, "{}", path.display());
+        assert!(rec.facts.closed, "{}", path.display());
         assert_eq!(rec.geometry.len(), 4, "steps 0, 2, 4, 6");
         for f in &rec.geometry {
             // Each point once (the drawn repeat of X_0 is dropped), and one

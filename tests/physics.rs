@@ -7,7 +7,7 @@ use ibrod::model::{Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::schema::{Quantity, ScalarRow};
 use ibrod::record::Energies;
-use ibrod::record::{Recorder, RunInfo, Streams};
+use ibrod::record::{Recorder, RunFacts, Streams};
 use ibrod::rod::RodMaterial;
 use ibrod::simulation::{RunSummary, Simulation, StopCriteria};
 use ibrod::time_step::TimeStep;
@@ -31,12 +31,13 @@ fn config32(curvature: f64, twist: f64) -> ModelConfig {
     }
 }
 
-fn info(config: &ModelConfig) -> RunInfo {
-    RunInfo {
+fn info(config: &ModelConfig) -> RunFacts {
+    RunFacts {
         scene_name: "test".into(),
         description: String::new(),
         scene_toml: String::new(),
-        grid: config.grid,
+        grid_n: config.grid.n,
+        box_side: config.grid.side,
         kernel_width: config.kernel_cells as f64 * config.grid.h,
         spacing: config.geometry.spacing(),
         scheme: config.scheme.name().to_string(),

@@ -13,7 +13,7 @@ use ibrod::record::mcap_log::{
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
 use ibrod::record::schema::{Quantity, FIELDS};
-use ibrod::record::{names, open_recorder, Format, Recorder, RunInfo, Streams};
+use ibrod::record::{names, open_recorder, Format, Recorder, RunFacts, Streams};
 use ibrod::simulation::{Simulation, StopCriteria};
 use ibrod::time_step::TimeStep;
 use serde_json::Value;
@@ -39,12 +39,13 @@ fn config() -> ModelConfig {
     }
 }
 
-fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
-    RunInfo {
+fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
+    RunFacts {
         scene_name: "recordings-test".to_string(),
         description: "a short run for the recording tests".to_string(),
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
-        grid: cfg.grid,
+        grid_n: cfg.grid.n,
+        box_side: cfg.grid.side,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         spacing: cfg.geometry.spacing(),
         scheme: cfg.scheme.name().to_string(),
@@ -101,15 +102,10 @@ fn orthonormality(d: &DMat3) -> f64 {
 fn check_against_memory(mem: &MemoryRecorder, rec: &Recording, tol: f64) {
     let what = rec.format.name();
     assert!(!rec.truncated, "{what}: a finished file is not truncated");
-    assert_eq!(rec.scene_name, "recordings-test", "{what}");
-    assert_eq!(
-        rec.scene_toml,
-        mem.info
-            .as_ref()
-            .map(|i| i.scene_toml.clone())
-            .unwrap_or_default(),
-        "{what}"
-    );
+    assert_eq!(rec.facts.scene_name, "recordings-test", "{what}");
+    // The run's facts, as the recorders were told them.
+    assert_eq!(Some(&rec.facts), mem.info.as_ref(), "{what}");
+    assert!(rec.facts_complete, "{what}");
     // One scalar row per step (0..=10).
     assert_eq!(rec.scalars.len(), 11, "{what}: one energy row per step");
     assert_eq!(rec.scalars.len(), mem.scalars.len());
@@ -225,8 +221,8 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
         vec![TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE],
         "mcap topic set"
     );
-    assert_eq!(rrd.triad_length, Some(TRIAD_LENGTH));
-    assert_eq!(mcap.ribbon_width, Some(RIBBON_WIDTH));
+    assert_eq!(rrd.facts.triad_length, TRIAD_LENGTH);
+    assert_eq!(mcap.facts.ribbon_width, RIBBON_WIDTH);
 
     for (path, f) in [
         (dir.path().join("run.rrd"), "rrd"),
@@ -665,7 +661,7 @@ fn a_killed_run_leaves_both_files_readable() {
             path.display()
         );
         assert!(!rec.scalars.is_empty());
-        assert_eq!(rec.scene_name, "loop");
+        assert_eq!(rec.facts.scene_name, "loop");
         let text = ibrod::playback::inspect::inspect(path, &Default::default()).expect("inspect");
         assert!(text.starts_with("WARNING"), "{text}");
         eprintln!(

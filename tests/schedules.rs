@@ -9,7 +9,6 @@ use common::{ibrod, ibrod_ok, SMALL};
 use ibrod::model::Model;
 use ibrod::record::mcap_log::{TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE};
 use ibrod::record::memory::MemoryRecorder;
-use ibrod::run::run_info;
 use ibrod::scene::Scene;
 use ibrod::simulation::{Output, RecordSchedules, Schedule, Simulation, StopCriteria};
 use std::collections::BTreeMap;
@@ -134,7 +133,7 @@ fn each_recorder_may_have_schedules_of_its_own() {
             },
         },
     ];
-    sim.run_outputs(&run_info(&scene), &mut outputs, None)
+    sim.run_outputs(&scene.run_facts(), &mut outputs, None)
         .expect("run");
     let frames = |r: &MemoryRecorder| r.geometry.iter().map(|g| g.step).collect::<Vec<_>>();
     let rows = |r: &MemoryRecorder| r.scalars.iter().map(|g| g.step).collect::<Vec<_>>();

@@ -11,7 +11,7 @@ use ibrod::model::{Model, ModelConfig, RodGeometry};
 use ibrod::playback::read_recording;
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::schema::{Sample, FIELDS};
-use ibrod::record::{open_recorder, Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
+use ibrod::record::{open_recorder, Energies, Frame, Recorder, RunEnd, RunFacts, Streams};
 use ibrod::rod::ElasticEnergy;
 
 /// A state whose every field has a value of its own.
@@ -41,12 +41,13 @@ fn sample(dt: f64) -> Sample {
     }
 }
 
-fn info(grid: Grid, streams: Streams, closed: bool) -> RunInfo {
-    RunInfo {
+fn info(grid: Grid, streams: Streams, closed: bool) -> RunFacts {
+    RunFacts {
         scene_name: "schema-test".into(),
         description: String::new(),
         scene_toml: String::new(),
-        grid,
+        grid_n: grid.n,
+        box_side: grid.side,
         kernel_width: grid.h,
         spacing: 0.4,
         scheme: "euler".into(),
@@ -218,16 +219,15 @@ fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata()
         .expect("finish");
         let rec = read_recording(&path).expect("reads back");
         assert!(
-            ibrod::scene::Scene::from_toml(&rec.scene_toml, "t")
+            ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, "t")
                 .and_then(|s| s.validate())
                 .is_err(),
             "the embedded scene must not validate for this test"
         );
-        assert_eq!(rec.run.kernel_width, Some(info.kernel_width), "{ext}");
-        assert_eq!(rec.run.spacing, Some(info.spacing), "{ext}");
-        assert_eq!(rec.run.grid_n, Some(16), "{ext}");
-        assert_eq!(rec.run.box_side, Some(10.0), "{ext}");
-        assert_eq!(rec.run.scheme.as_deref(), Some("midpoint"), "{ext}");
+        // Every fact read back as written, through the one map both
+        // formats store.
+        assert_eq!(rec.facts, info, "{ext}");
+        assert!(rec.facts_complete, "{ext}");
         let facts = rec.draw_facts().expect("facts from the metadata");
         assert_eq!(
             (facts.kernel_width, facts.spacing),

@@ -197,6 +197,28 @@ fn every_merge_refuses_a_file_with_a_bad_line_or_no_result_naming_the_file_and_l
         &["pair.jsonl", "damaged.jsonl"],
         "damaged.jsonl:2: not a critical-twist result line: EOF while parsing",
     );
+    // The sweep and validation merges refuse the same way.
+    refused(
+        d,
+        &["sweep", "merge", "empty.jsonl", "-o", "merged.jsonl"],
+        "empty.jsonl: no sweep result line in the file",
+    );
+    refused(
+        d,
+        &["sweep", "merge", "pair.jsonl", "-o", "merged.jsonl"],
+        "pair.jsonl:1: not a sweep result line: missing field `point`",
+    );
+    refused(
+        d,
+        &["validate", "merge", "table.csv"],
+        "table.csv:1: not a validation row line: expected value",
+    );
+    refused(
+        d,
+        &["validate", "merge", "empty.jsonl", "pair.jsonl"],
+        "pair.jsonl:1: not a validation row line: missing field `row`",
+    );
+    assert!(!d.join("merged.jsonl").exists());
     // A good file merges; the merged file is a results file of its own.
     ibrod_ok(
         d,
@@ -211,4 +233,42 @@ fn every_merge_refuses_a_file_with_a_bad_line_or_no_result_naming_the_file_and_l
     let again = ibrod_ok(d, &["critical-twist", "merge", "merged.jsonl", "--json"]);
     let v: Value = serde_json::from_slice(&again.stdout).expect("json");
     assert_eq!(v["tau_c_over_pi"], 3.5);
+}
+
+#[test]
+fn the_results_files_in_assets_read_through_their_records() {
+    use ibrod::study::results::read_shards;
+    use ibrod::study::stability::StabilityRecord;
+    use ibrod::study::sweep::SweepRecord;
+    use ibrod::study::validate::RowLine;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/studies");
+    let mut read = 0;
+    for e in std::fs::read_dir(&dir).expect("assets/studies") {
+        let path = e.expect("entry").path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.ends_with(".jsonl") {
+            continue;
+        }
+        let n = if name.starts_with("validate-") {
+            read_shards::<RowLine>(std::slice::from_ref(&path)).map(|r| r.len())
+        } else if name.starts_with("stability-") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            for line in text.lines() {
+                let r: StabilityRecord = serde_json::from_str(line).expect(&name);
+                r.rescored().expect(&name);
+            }
+            Ok(text.lines().count())
+        } else {
+            // A sweep written before the key, the peak bend and the settle
+            // test were recorded reads with those absent.
+            read_shards::<SweepRecord>(std::slice::from_ref(&path)).map(|r| {
+                assert!(r.iter().all(|p| p.shape.is_some() && !p.values.is_empty()));
+                r.len()
+            })
+        }
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(n > 0, "{name}");
+        read += 1;
+    }
+    assert!(read >= 9, "{read} results files");
 }

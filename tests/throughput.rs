@@ -5,7 +5,7 @@
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::schema::Quantity;
 use ibrod::record::Recorder;
-use ibrod::run::{run_info, simulation, RunOptions};
+use ibrod::run::{simulation, RunOptions};
 use ibrod::scene::{Scene, ValidScene};
 use ibrod::simulation::RunSummary;
 
@@ -27,7 +27,7 @@ fn run(scene: &ValidScene, until: f64, steps: Option<u64>) -> (RunSummary, Memor
     let mut mem = MemoryRecorder::default();
     let summary = {
         let mut recs: [&mut dyn Recorder; 1] = [&mut mem];
-        sim.run(&run_info(scene), &mut recs, None).expect("run")
+        sim.run(&scene.run_facts(), &mut recs, None).expect("run")
     };
     (summary, mem)
 }

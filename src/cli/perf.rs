@@ -87,7 +87,9 @@ fn parse_schemes(names: &[String]) -> Result<Vec<ibrod::model::Scheme>> {
 }
 
 pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
-    use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
+    use ibrod::study::stability::{
+        case_scene, measure, StabilityCase, StabilityRecord, StabilityRow,
+    };
     if args.steps == 0 {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
     }
@@ -100,19 +102,19 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty())
         {
-            let row = serde_json::from_str(line)
-                .ok()
-                .and_then(|v| StabilityRow::rescored(&v))
-                .ok_or_else(|| {
-                    BadInput(format!(
-                        "--rescore {}: line {} is not a row of `ibrod stability --json`",
-                        path.display(),
-                        i + 1
-                    ))
-                })?;
+            let bad = |reason: String| {
+                BadInput(format!(
+                    "--rescore {}: line {} is not a row of `ibrod stability --json`: {reason}",
+                    path.display(),
+                    i + 1
+                ))
+            };
+            let record: StabilityRecord =
+                serde_json::from_str(line).map_err(|e| bad(ibrod::output::plain(&e)))?;
+            let row = record.rescored().map_err(|e| bad(e.to_string()))?;
             rows.push(row);
         }
-        print_stability(&rows, args.json, false);
+        print_stability(&rows, args.json, false)?;
         return Ok(ExitCode::SUCCESS);
     }
     let schemes = parse_schemes(&args.schemes)?;
@@ -148,19 +150,23 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         let row = measure(case, args.steps, args.iterations)?;
         // Each row as it is measured (a map takes a while).
         if args.json {
-            println!("{}", row.json());
+            println!("{}", serde_json::to_string(&row.record())?);
         } else {
             println!("{}", row.text());
         }
         rows.push(row);
     }
-    print_stability(&rows, args.json, true);
+    print_stability(&rows, args.json, true)?;
     Ok(ExitCode::SUCCESS)
 }
 
 /// The table of `rows` (unless `rows_printed`: they went out one by one as
 /// they were measured) and the closing count.
-fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, rows_printed: bool) {
+fn print_stability(
+    rows: &[ibrod::study::stability::StabilityRow],
+    json: bool,
+    rows_printed: bool,
+) -> Result<()> {
     use ibrod::study::stability::StabilityRow;
     if !rows_printed {
         if !json {
@@ -168,7 +174,7 @@ fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, r
         }
         for row in rows {
             if json {
-                println!("{}", row.json());
+                println!("{}", serde_json::to_string(&row.record())?);
             } else {
                 println!("{}", row.text());
             }
@@ -183,6 +189,7 @@ fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, r
             rows.len()
         );
     }
+    Ok(())
 }
 
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {
@@ -205,7 +212,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
             if !args.json {
                 print!("{}", times.text());
             }
-            all.push(times.json());
+            all.push(times.record());
         }
         if args.json {
             println!("{}", serde_json::to_string_pretty(&all)?);
@@ -236,7 +243,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&reports.iter().map(|r| r.json()).collect::<Vec<_>>())?
+            serde_json::to_string_pretty(&reports.iter().map(|r| r.record()).collect::<Vec<_>>())?
         );
     } else {
         let find = |scheme, threads| {

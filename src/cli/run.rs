@@ -210,6 +210,35 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                         p.display()
                     );
                 }
+            } else {
+                // A recorder or the checkpoint failed (a full disk, say):
+                // the recordings hold the run to their last flush, and a
+                // checkpoint written before the failure continues it.
+                let kept: Vec<String> = opts
+                    .outputs
+                    .iter()
+                    .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
+                    .map(|p| p.display().to_string())
+                    .collect();
+                if !kept.is_empty() {
+                    eprintln!(
+                        "ibrod: {} {} the run up to {} last flush",
+                        kept.join(", "),
+                        if kept.len() == 1 { "holds" } else { "hold" },
+                        if kept.len() == 1 { "its" } else { "their" }
+                    );
+                }
+                if let Some(plan) = &opts.checkpoint {
+                    if let Ok(c) = ibrod::checkpoint::read(&plan.path) {
+                        eprintln!(
+                            "ibrod: checkpoint {} at step {} (t = {:.4} s); continue with: ibrod run --resume {}",
+                            plan.path.display(),
+                            c.header.steps,
+                            f64::from_bits(c.header.time_bits),
+                            plan.path.display()
+                        );
+                    }
+                }
             }
             return Ok(ExitCode::from(1));
         }
@@ -218,7 +247,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         print!("{}", study::summary_text(&scene, &summary, &files));
     }
     if let Some(p) = &args.summary_json {
-        let text = serde_json::to_string_pretty(&study::summary_json(&scene, &summary, &files))?;
+        let text = serde_json::to_string_pretty(&study::run_report(&scene, &summary, &files))?;
         ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {

@@ -407,12 +407,14 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     })
     .map_err(study_err)?;
     if json {
-        let v: Vec<_> = results.iter().map(|r| r.json()).collect();
-        let out = match v.as_slice() {
-            [one] => one.clone(),
-            _ => serde_json::json!({ "schemes": v }),
+        let mut records: Vec<_> = results.iter().map(|r| r.record()).collect();
+        let text = match records.len() {
+            1 => serde_json::to_string_pretty(&records.remove(0))?,
+            _ => serde_json::to_string_pretty(&ibrod::study::converge::ConvergeSchemes {
+                schemes: records,
+            })?,
         };
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        println!("{text}");
     } else {
         for r in &results {
             print!("{}", r.text());
@@ -437,7 +439,7 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     use ibrod::study::validate;
     let print = |report: &validate::Report, json: bool| -> Result<ExitCode> {
         if json {
-            println!("{}", serde_json::to_string_pretty(&report.json())?);
+            println!("{}", serde_json::to_string_pretty(&report.record())?);
         } else {
             print!("{}", report.text());
         }

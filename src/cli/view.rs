@@ -176,7 +176,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         |r| !r.geometry.is_empty(),
         "no geometry frames (record.streams needs centerline)",
     )?;
-    // From the recording's metadata (an older file: its scene, validated).
+    // From the recording's facts (an older file: completed from its scene).
     let facts = rec.draw_facts()?;
     let style = RenderStyle {
         tube_radius: facts.kernel_width,
@@ -199,7 +199,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     let caption = |f: &ibrod::record::schema::GeometryFrame| {
         let shape = rec.shape_of(f, &facts);
         caption_lines(
-            &rec.scene_name,
+            &rec.facts.scene_name,
             f,
             row_at(f.step),
             Some((shape.shape, &shape.contacts)),
@@ -207,7 +207,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     };
     // A closed rod is drawn with its closing segment M-1 → 0.
     let drawn = |f: &ibrod::record::schema::GeometryFrame| {
-        if rec.closed {
+        if rec.facts.closed {
             f.with_closing_segment()
         } else {
             f.clone()
@@ -284,7 +284,7 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
         |r| !r.scalars.is_empty(),
         "no energy rows (record.streams needs energies)",
     )?;
-    let title = format!("{}: energy vs time", rec.scene_name);
+    let title = format!("{}: energy vs time", rec.facts.scene_name);
     ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)

@@ -4,8 +4,10 @@ use super::helix::{fit_helix, HelixFit};
 use glam::DVec3;
 use std::fmt;
 
-/// A cluster of close point pairs far apart along the rod.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A cluster of close point pairs far apart along the rod (as JSON in run
+/// summaries, sweep records and `ibrod inspect --json`: `first`, `second`,
+/// `distance`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactSite {
     /// Point index on the first strand (the smaller index).
     pub first: usize,

@@ -3,12 +3,13 @@
 
 use super::read_recording;
 use super::recording::Recording;
-use crate::diagnostics::ShapeReport;
+use crate::diagnostics::{ContactSite, ShapeReport};
 use crate::error::RecordError;
-use crate::record::schema::{GeometryFrame, Group, ScalarRow, Topic, FIELDS};
+use crate::record::schema::{GeometryFrame, Group, HelixRecord, ScalarRow, Topic, FIELDS};
 use crate::record::Format;
 use glam::DVec3;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -67,12 +68,12 @@ pub fn inspect_recording(rec: &Recording, options: &InspectOptions) -> Result<St
     }
     let mut out = String::new();
     if options.json {
-        let v = match (frame, options.point) {
-            (Some(f), point) => frame_json(rec, f, point),
-            (None, Some(k)) => point_json(rec, k),
-            (None, None) => summary_json(rec),
-        };
-        out = serde_json::to_string_pretty(&v).map_err(|e| query(e.to_string()))?;
+        out = match (frame, options.point) {
+            (Some(f), point) => serde_json::to_string_pretty(&FrameRecord::of(rec, f, point)),
+            (None, Some(k)) => serde_json::to_string_pretty(&PointTrack::of(rec, k)),
+            (None, None) => serde_json::to_string_pretty(&SummaryRecord::of(rec)),
+        }
+        .map_err(|e| query(e.to_string()))?;
         out.push('\n');
         return Ok(out);
     }
@@ -119,15 +120,15 @@ fn summary_text(out: &mut String, rec: &Recording) {
     let _ = writeln!(
         out,
         "scene:     {}{}",
-        rec.scene_name,
-        if rec.description.is_empty() {
+        rec.facts.scene_name,
+        if rec.facts.description.is_empty() {
             String::new()
         } else {
-            format!(" — {}", rec.description)
+            format!(" — {}", rec.facts.description)
         }
     );
-    if !rec.version.is_empty() {
-        let _ = writeln!(out, "written by ibrod {}", rec.version);
+    if !rec.facts.version.is_empty() {
+        let _ = writeln!(out, "written by ibrod {}", rec.facts.version);
     }
     let n = rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0);
     match (rec.geometry.first(), rec.geometry.last()) {
@@ -136,7 +137,11 @@ fn summary_text(out: &mut String, rec: &Recording) {
                 out,
                 "geometry:  {} frames of {n} points{}, steps {}..{}, t = {:.6}..{:.6} s",
                 rec.geometry.len(),
-                if rec.closed { " (closed rod)" } else { "" },
+                if rec.facts.closed {
+                    " (closed rod)"
+                } else {
+                    ""
+                },
                 a.step,
                 b.step,
                 a.time,
@@ -166,13 +171,14 @@ fn summary_text(out: &mut String, rec: &Recording) {
     if let Some((a, b)) = rec.time_range() {
         let _ = writeln!(out, "time:      {a:.6} .. {b:.6} s");
     }
+    let streams = rec.facts.streams.enabled();
     let _ = writeln!(
         out,
         "streams:   {}",
-        if rec.streams.is_empty() {
+        if streams.is_empty() {
             "(unknown)".to_string()
         } else {
-            rec.streams.join(", ")
+            streams.join(", ")
         }
     );
     let label = match rec.format {
@@ -221,16 +227,6 @@ fn shape_line(out: &mut String, r: &ShapeReport) {
         );
     }
     let _ = writeln!(out);
-}
-
-/// [`ShapeReport`] as JSON.
-fn shape_json(r: &ShapeReport) -> Value {
-    json!({
-        "shape": r.shape.name(),
-        "contact_sites": crate::record::schema::contact_sites_json(&r.contacts),
-        "mean_curvature": r.mean_curvature,
-        "helix": r.helix.as_ref().map(crate::record::schema::helix_json),
-    })
 }
 
 fn v3(v: DVec3) -> String {
@@ -321,140 +317,303 @@ fn point_text(out: &mut String, rec: &Recording, k: usize) {
     }
 }
 
-fn a3(v: DVec3) -> Value {
-    json!([v.x, v.y, v.z])
+/// A frame's shape ([`ShapeReport`]) in `ibrod inspect --json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShapeRecord {
+    /// Shape class name.
+    pub shape: String,
+    /// Self-contact sites.
+    pub contact_sites: Vec<ContactSite>,
+    /// Mean curvature, 1/cm.
+    pub mean_curvature: f64,
+    /// The helix fit of a helix or ring.
+    pub helix: Option<HelixRecord>,
 }
 
-/// A row as JSON: its energies and diagnostics by name, `null` where not
-/// recorded (a closed-rod-only field is left out for an open rod).
-fn row_json(r: &ScalarRow) -> Value {
-    let mut energies = serde_json::Map::new();
-    let mut diagnostics = serde_json::Map::new();
-    for (f, v) in FIELDS.iter().zip(r.values) {
-        let into = match f.topic {
-            Topic::Energy => &mut energies,
-            Topic::Diagnostics => &mut diagnostics,
-        };
-        if v.is_some() || !f.closed_only {
-            let v = match v {
-                Some(v) if f.integer => json!(v as u64),
-                v => json!(v),
-            };
-            into.insert(f.name.to_string(), v);
+impl From<&ShapeReport> for ShapeRecord {
+    fn from(r: &ShapeReport) -> ShapeRecord {
+        ShapeRecord {
+            shape: r.shape.name().to_string(),
+            contact_sites: r.contacts.clone(),
+            mean_curvature: r.mean_curvature,
+            helix: r.helix.as_ref().map(HelixRecord::from),
         }
     }
-    json!({
-        "step": r.step,
-        "time": r.time,
-        "energies": energies,
-        "diagnostics": diagnostics,
-    })
 }
 
-fn point_value(f: &GeometryFrame, k: usize) -> Value {
-    json!({
-        "k": k,
-        "position": f.positions.get(k).map(|x| a3(*x)),
-        "d1": f.triads.get(k).map(|d| a3(d.x_axis)),
-        "d2": f.triads.get(k).map(|d| a3(d.y_axis)),
-        "d3": f.triads.get(k).map(|d| a3(d.z_axis)),
-        "strain": f.strains.get(k).map(|o| a3(*o)),
-    })
+/// A recorded value of a [`FIELDS`] entry: a count as an integer.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FieldValue {
+    /// A count ([`crate::record::schema::Field::integer`]).
+    Count(u64),
+    /// Any other value.
+    Value(f64),
 }
 
-fn header_json(rec: &Recording) -> serde_json::Map<String, Value> {
-    let mut m = serde_json::Map::new();
-    m.insert("file".into(), json!(rec.path.display().to_string()));
-    m.insert("format".into(), json!(rec.format.name()));
-    m.insert("scene".into(), json!(rec.scene_name));
-    m.insert("truncated".into(), json!(rec.truncated));
-    if rec.closed {
-        m.insert("closed".into(), json!(true));
-    }
-    m
+/// A scalar row in `ibrod inspect --json`: its energies and diagnostics by
+/// field name, `null` where not recorded (a closed-rod-only field is left
+/// out for an open rod).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RowRecord {
+    /// Step.
+    pub step: u64,
+    /// Time, s.
+    pub time: f64,
+    /// The `/energy` fields.
+    pub energies: BTreeMap<String, Option<FieldValue>>,
+    /// The `/diagnostics` fields.
+    pub diagnostics: BTreeMap<String, Option<FieldValue>>,
 }
 
-fn frame_json(rec: &Recording, f: &GeometryFrame, point: Option<usize>) -> Value {
-    let mut m = header_json(rec);
-    m.insert("step".into(), json!(f.step));
-    m.insert("time".into(), json!(f.time));
-    let points: Vec<Value> = match point {
-        Some(k) => vec![point_value(f, k)],
-        None => (0..f.positions.len()).map(|k| point_value(f, k)).collect(),
-    };
-    m.insert("points".into(), Value::Array(points));
-    if let Some(r) = rec.shape_of_frame(f) {
-        m.insert("shape".into(), shape_json(&r));
-    }
-    m.insert(
-        "scalars".into(),
-        rec.scalar_row(f.step).map(row_json).unwrap_or(Value::Null),
-    );
-    Value::Object(m)
-}
-
-fn point_json(rec: &Recording, k: usize) -> Value {
-    let mut m = header_json(rec);
-    m.insert("point".into(), json!(k));
-    let frames: Vec<Value> = rec
-        .geometry
-        .iter()
-        .map(|f| {
-            let mut v = point_value(f, k);
-            if let Value::Object(o) = &mut v {
-                o.insert("step".into(), json!(f.step));
-                o.insert("time".into(), json!(f.time));
+impl From<&ScalarRow> for RowRecord {
+    fn from(r: &ScalarRow) -> RowRecord {
+        let mut row = RowRecord {
+            step: r.step,
+            time: r.time,
+            energies: BTreeMap::new(),
+            diagnostics: BTreeMap::new(),
+        };
+        for (f, v) in FIELDS.iter().zip(r.values) {
+            let into = match f.topic {
+                Topic::Energy => &mut row.energies,
+                Topic::Diagnostics => &mut row.diagnostics,
+            };
+            if v.is_some() || !f.closed_only {
+                let v = v.filter(|v| v.is_finite()).map(|v| {
+                    if f.integer {
+                        FieldValue::Count(v as u64)
+                    } else {
+                        FieldValue::Value(v)
+                    }
+                });
+                into.insert(f.name.to_string(), v);
             }
-            v
-        })
-        .collect();
-    m.insert("frames".into(), Value::Array(frames));
-    Value::Object(m)
+        }
+        row
+    }
 }
 
-fn summary_json(rec: &Recording) -> Value {
-    let mut m = header_json(rec);
-    m.insert("description".into(), json!(rec.description));
-    m.insert("version".into(), json!(rec.version));
-    m.insert("streams".into(), json!(rec.streams));
-    m.insert("channels".into(), json!(rec.channels));
-    m.insert(
-        "points".into(),
-        json!(rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0)),
-    );
-    m.insert("geometry_frames".into(), json!(rec.geometry.len()));
-    if let Some((f, r)) = rec.last_shape() {
-        m.insert(
-            "last_frame".into(),
-            json!({"step": f.step, "shape": shape_json(&r)}),
-        );
+/// Point `k` of a frame in `ibrod inspect --json`; `null` where the frame
+/// has no such point or part.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointRecord {
+    /// Point index.
+    pub k: usize,
+    /// `X_k`, cm.
+    pub position: Option<[f64; 3]>,
+    /// `D1_k`.
+    pub d1: Option<[f64; 3]>,
+    /// `D2_k`.
+    pub d2: Option<[f64; 3]>,
+    /// `D3_k`.
+    pub d3: Option<[f64; 3]>,
+    /// Strain `[Ω1, Ω2, Ω3]` of segment `k`, 1/cm.
+    pub strain: Option<[f64; 3]>,
+}
+
+impl PointRecord {
+    fn of(f: &GeometryFrame, k: usize) -> PointRecord {
+        PointRecord {
+            k,
+            position: f.positions.get(k).map(|x| x.to_array()),
+            d1: f.triads.get(k).map(|d| d.x_axis.to_array()),
+            d2: f.triads.get(k).map(|d| d.y_axis.to_array()),
+            d3: f.triads.get(k).map(|d| d.z_axis.to_array()),
+            strain: f.strains.get(k).map(|o| o.to_array()),
+        }
     }
-    m.insert(
-        "geometry_steps".into(),
-        json!(rec.geometry.iter().map(|g| g.step).collect::<Vec<_>>()),
-    );
-    m.insert("scalar_rows".into(), json!(rec.scalars.len()));
-    m.insert(
-        "step_range".into(),
-        json!(rec.step_range().map(|(a, b)| [a, b])),
-    );
-    m.insert(
-        "time_range".into(),
-        json!(rec.time_range().map(|(a, b)| [a, b])),
-    );
-    m.insert("run_error".into(), json!(rec.run_error));
-    m.insert(
-        "last_scalars".into(),
-        rec.scalars.last().map(row_json).unwrap_or(Value::Null),
-    );
-    m.insert("scene_toml".into(), json!(rec.scene_toml));
-    Value::Object(m)
+}
+
+/// What every `ibrod inspect --json` answer starts with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InspectHeader {
+    /// The file.
+    pub file: String,
+    /// `rerun` or `mcap`.
+    pub format: String,
+    /// Scene name.
+    pub scene: String,
+    /// True when the file has no footer.
+    pub truncated: bool,
+    /// Present (true) for a closed rod.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub closed: bool,
+}
+
+impl InspectHeader {
+    fn of(rec: &Recording) -> InspectHeader {
+        InspectHeader {
+            file: rec.path.display().to_string(),
+            format: rec.format.name().to_string(),
+            scene: rec.facts.scene_name.clone(),
+            truncated: rec.truncated,
+            closed: rec.facts.closed,
+        }
+    }
+}
+
+/// `ibrod inspect FILE --step N --json` (or `--time T`): one frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    /// The file.
+    #[serde(flatten)]
+    pub header: InspectHeader,
+    /// Step.
+    pub step: u64,
+    /// Time, s.
+    pub time: f64,
+    /// Every point (or the one `--point` asked for).
+    pub points: Vec<PointRecord>,
+    /// The frame's shape, when the recording's facts allow it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape: Option<ShapeRecord>,
+    /// The scalar row of the same step, if recorded.
+    pub scalars: Option<RowRecord>,
+}
+
+impl FrameRecord {
+    fn of(rec: &Recording, f: &GeometryFrame, point: Option<usize>) -> FrameRecord {
+        FrameRecord {
+            header: InspectHeader::of(rec),
+            step: f.step,
+            time: f.time,
+            points: match point {
+                Some(k) => vec![PointRecord::of(f, k)],
+                None => (0..f.positions.len())
+                    .map(|k| PointRecord::of(f, k))
+                    .collect(),
+            },
+            shape: rec.shape_of_frame(f).as_ref().map(ShapeRecord::from),
+            scalars: rec.scalar_row(f.step).map(RowRecord::from),
+        }
+    }
+}
+
+/// One frame of [`PointTrack`]: the point, with the frame's step and time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackedPoint {
+    /// The point.
+    #[serde(flatten)]
+    pub point: PointRecord,
+    /// Step.
+    pub step: u64,
+    /// Time, s.
+    pub time: f64,
+}
+
+/// `ibrod inspect FILE --point K --json`: one point through every frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointTrack {
+    /// The file.
+    #[serde(flatten)]
+    pub header: InspectHeader,
+    /// Point index.
+    pub point: usize,
+    /// The point in every geometry frame.
+    pub frames: Vec<TrackedPoint>,
+}
+
+impl PointTrack {
+    fn of(rec: &Recording, k: usize) -> PointTrack {
+        PointTrack {
+            header: InspectHeader::of(rec),
+            point: k,
+            frames: rec
+                .geometry
+                .iter()
+                .map(|f| TrackedPoint {
+                    point: PointRecord::of(f, k),
+                    step: f.step,
+                    time: f.time,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The last frame's shape in [`SummaryRecord`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LastFrame {
+    /// Step.
+    pub step: u64,
+    /// Shape.
+    pub shape: ShapeRecord,
+}
+
+/// `ibrod inspect FILE --json`: what the recording holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SummaryRecord {
+    /// The file.
+    #[serde(flatten)]
+    pub header: InspectHeader,
+    /// Scene description.
+    pub description: String,
+    /// The ibrod version that wrote it.
+    pub version: String,
+    /// Recorded streams (empty when unknown).
+    pub streams: Vec<String>,
+    /// Rerun entity paths or MCAP topics present.
+    pub channels: Vec<String>,
+    /// Points of the first geometry frame.
+    pub points: usize,
+    /// Number of geometry frames.
+    pub geometry_frames: usize,
+    /// The last frame's shape, when the recording's facts allow it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_frame: Option<LastFrame>,
+    /// The step of every geometry frame.
+    pub geometry_steps: Vec<u64>,
+    /// Number of scalar rows.
+    pub scalar_rows: usize,
+    /// First and last step.
+    pub step_range: Option<[u64; 2]>,
+    /// First and last time, s.
+    pub time_range: Option<[f64; 2]>,
+    /// The error the run stopped with, if it recorded one.
+    pub run_error: Option<String>,
+    /// The last scalar row.
+    pub last_scalars: Option<RowRecord>,
+    /// The resolved scene as TOML.
+    pub scene_toml: String,
+}
+
+impl SummaryRecord {
+    fn of(rec: &Recording) -> SummaryRecord {
+        SummaryRecord {
+            header: InspectHeader::of(rec),
+            description: rec.facts.description.clone(),
+            version: rec.facts.version.clone(),
+            streams: rec
+                .facts
+                .streams
+                .enabled()
+                .into_iter()
+                .map(String::from)
+                .collect(),
+            channels: rec.channels.clone(),
+            points: rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0),
+            geometry_frames: rec.geometry.len(),
+            last_frame: rec.last_shape().map(|(f, r)| LastFrame {
+                step: f.step,
+                shape: ShapeRecord::from(&r),
+            }),
+            geometry_steps: rec.geometry.iter().map(|g| g.step).collect(),
+            scalar_rows: rec.scalars.len(),
+            step_range: rec.step_range().map(|(a, b)| [a, b]),
+            time_range: rec.time_range().map(|(a, b)| [a, b]),
+            run_error: rec.run_error.clone(),
+            last_scalars: rec.scalars.last().map(RowRecord::from),
+            scene_toml: rec.facts.scene_toml.clone(),
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::playback::tests::sample;
+    use serde_json::Value;
 
     #[test]
     fn inspect_selects_frames_and_points() {
@@ -518,6 +677,61 @@ mod tests {
             ..Default::default()
         };
         inspect_recording(&rec, &o).expect("no panic");
+    }
+
+    #[test]
+    fn every_json_answer_reads_back_through_its_record() {
+        let mut rec = sample();
+        rec.facts = crate::scene::Scene::load("loop")
+            .and_then(|s| s.validate())
+            .expect("preset")
+            .run_facts();
+        rec.facts_complete = true;
+        rec.facts.closed = true;
+        rec.scalars.push(ScalarRow {
+            step: 3,
+            time: 0.06,
+            values: {
+                let mut v = [Some(0.5); FIELDS.len()];
+                v[crate::record::schema::Quantity::Writhe as usize] = None;
+                v[crate::record::schema::Quantity::ContactSites as usize] = Some(2.0);
+                v
+            },
+        });
+        let json = |o: InspectOptions| inspect_recording(&rec, &o).expect("answer");
+        let frame = json(InspectOptions {
+            step: Some(3),
+            json: true,
+            ..Default::default()
+        });
+        let back: FrameRecord = serde_json::from_str(&frame).expect("a frame record");
+        assert_eq!(back, FrameRecord::of(&rec, &rec.geometry[1], None));
+        assert!(back.header.closed && back.shape.is_some());
+        let row = back.scalars.expect("the row of step 3");
+        assert_eq!(row.diagnostics["contact_sites"], Some(FieldValue::Count(2)));
+        assert_eq!(row.diagnostics["writhe"], None);
+        assert_eq!(row.energies["bend"], Some(FieldValue::Value(0.5)));
+        let v: Value = serde_json::from_str(&frame).unwrap();
+        assert_eq!(v["scalars"]["diagnostics"]["contact_sites"], 2);
+        assert_eq!(
+            v["points"][1]["position"],
+            serde_json::json!([1.0, 1.0, 0.0])
+        );
+        let track = json(InspectOptions {
+            point: Some(1),
+            json: true,
+            ..Default::default()
+        });
+        let back: PointTrack = serde_json::from_str(&track).expect("a point track");
+        assert_eq!(back, PointTrack::of(&rec, 1));
+        let summary = json(InspectOptions {
+            json: true,
+            ..Default::default()
+        });
+        let back: SummaryRecord = serde_json::from_str(&summary).expect("a summary record");
+        assert_eq!(back, SummaryRecord::of(&rec));
+        assert_eq!(back.step_range, Some([0, 6]));
+        assert_eq!(back.streams.len(), 6);
     }
 
     #[test]

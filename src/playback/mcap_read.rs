@@ -1,7 +1,8 @@
 //! Reading ibrod's MCAP files: `/rod/state` (full precision), `/rod` (ribbon),
-//! `/energy`, `/diagnostics` and the `scene` metadata record.
+//! `/energy`, `/diagnostics` and the `scene` metadata record (the run's
+//! facts, [`crate::record::RunFacts::texts`]).
 
-use super::recording::{Recording, RibbonFrame, RunMeta};
+use super::recording::{facts_of, Recording, RibbonFrame};
 use crate::error::RecordError;
 use crate::record::mcap_log::{
     RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
@@ -91,6 +92,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     let mut ribbons: BTreeMap<u64, Vec<DVec3>> = BTreeMap::new();
     let mut stamps: HashMap<u64, u64> = HashMap::new(); // ns -> step, for /rod messages
     let mut scene_updates: Vec<(u64, Vec<u8>)> = Vec::new();
+    let mut stored: BTreeMap<String, String> = BTreeMap::new();
     for record in records {
         let record = match record {
             Ok(r) => r,
@@ -106,28 +108,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
             Record::Channel(c) => {
                 topics.insert(c.id, c.topic.clone());
             }
-            Record::Metadata(m) if m.name == METADATA_SCENE => {
-                let get = |k: &str| m.metadata.get(k).cloned().unwrap_or_default();
-                rec.scene_toml = get("toml");
-                rec.scene_name = get("name");
-                rec.description = get("description");
-                rec.version = get("version");
-                rec.streams = get("streams")
-                    .split(',')
-                    .filter(|s| !s.is_empty())
-                    .map(str::to_string)
-                    .collect();
-                rec.triad_length = get("triad_length").parse().ok();
-                rec.ribbon_width = get("ribbon_width").parse().ok();
-                rec.closed = get("closed") == "true";
-                rec.run = RunMeta {
-                    kernel_width: get("kernel_width").parse().ok(),
-                    spacing: get("spacing").parse().ok(),
-                    grid_n: get("grid_n").parse().ok(),
-                    box_side: get("box_side").parse().ok(),
-                    scheme: m.metadata.get("scheme").cloned(),
-                };
-            }
+            Record::Metadata(m) if m.name == METADATA_SCENE => stored = m.metadata,
             Record::Metadata(m) if m.name == "run_end" => {
                 rec.run_error = m.metadata.get("error").cloned();
             }
@@ -216,6 +197,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
             }
         }
     }
+    (rec.facts, rec.facts_complete) = facts_of(path, &stored)?;
     rec.channels = seen_topics.into_iter().collect();
     rec.geometry = geometry.into_values().collect();
     rec.ribbons = ribbons

@@ -11,7 +11,7 @@ pub mod mcap_read;
 pub mod recording;
 pub mod rrd_read;
 
-pub use recording::{DrawFacts, Recording, RibbonFrame, RunMeta};
+pub use recording::{DrawFacts, Recording, RibbonFrame};
 
 use crate::error::RecordError;
 use crate::record::Format;
@@ -54,7 +54,7 @@ pub fn join_pieces(mut pieces: Vec<Recording>) -> Result<Recording, RecordError>
         });
     };
     for piece in pieces {
-        if piece.scene_toml != whole.scene_toml {
+        if piece.facts.scene_toml != whole.facts.scene_toml {
             return Err(RecordError::Io {
                 path: piece.path.clone(),
                 reason: format!(
@@ -83,12 +83,13 @@ pub fn join_pieces(mut pieces: Vec<Recording>) -> Result<Recording, RecordError>
 pub(crate) mod tests {
     use super::*;
     use crate::record::schema::{GeometryFrame, ScalarRow};
+    use crate::record::RunFacts;
     use glam::DMat3;
     use glam::DVec3;
 
     pub(super) fn sample() -> Recording {
         let mut rec = Recording::empty(Path::new("x.mcap"), Format::Mcap);
-        rec.scene_name = "demo".into();
+        rec.facts.scene_name = "demo".into();
         for (i, step) in [0u64, 3, 6].into_iter().enumerate() {
             rec.geometry.push(GeometryFrame {
                 step,
@@ -105,31 +106,54 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn a_file_without_run_metadata_falls_back_to_its_scene() {
-        let mut rec = sample();
-        rec.scene_toml = String::new();
-        // No metadata: the default scene's c and ds.
-        let scene = crate::scene::Scene::from_toml("", "t")
+    fn facts_a_file_lacks_are_taken_from_its_scene_and_drawing_needs_them() {
+        let path = Path::new("x.mcap");
+        let scene = crate::scene::Scene::load("loop")
             .and_then(|s| s.validate())
-            .expect("defaults");
-        let facts = rec.draw_facts().expect("the scene validates");
-        assert_eq!(
-            facts.kernel_width,
-            scene.model.kernel_cells as f64 * scene.model.grid.h
-        );
-        assert_eq!(facts.spacing, scene.model.geometry.spacing());
-        rec.scene_toml = "[rod]\nretired_key = 1\n".into();
-        assert!(rec.draw_facts().is_err(), "nothing to fall back to");
-        rec.run = RunMeta {
-            kernel_width: Some(0.5),
-            spacing: Some(0.25),
-            box_side: Some(8.0),
-            ..RunMeta::default()
-        };
-        rec.ribbon_width = Some(0.1);
-        rec.triad_length = Some(0.2);
-        let f = rec.draw_facts().expect("from the metadata");
-        assert_eq!((f.kernel_width, f.spacing, f.box_side), (0.5, 0.25, 8.0));
+            .expect("preset");
+        let written = scene.run_facts();
+        // Every fact stored: read back as written.
+        let (facts, complete) = recording::facts_of(path, &written.texts()).expect("facts");
+        assert!(complete);
+        assert_eq!(facts, written);
+        // An older file: the scene and a few facts; the rest from its scene,
+        // the version unknown.
+        let mut old = std::collections::BTreeMap::new();
+        for k in ["toml", "name", "triad_length", "closed"] {
+            let key = if k == "name" { "scene_name" } else { k };
+            old.insert(k.to_string(), written.texts()[key].clone());
+        }
+        old.insert("ribbon_width".into(), "0.5".into());
+        let (facts, complete) = recording::facts_of(path, &old).expect("facts");
+        assert!(complete);
+        assert_eq!(facts.ribbon_width, 0.5, "the file's own value wins");
+        assert_eq!(facts.kernel_width, written.kernel_width);
+        assert_eq!(facts.version, "");
+        // A scene that no longer validates, facts missing: incomplete, and
+        // drawing fails with the scene's error.
+        old.insert("toml".into(), "[rod]\nretired_key = 1\n".into());
+        let (facts, complete) = recording::facts_of(path, &old).expect("facts");
+        assert!(!complete);
+        assert_eq!(facts.scene_name, written.scene_name);
+        assert_eq!(facts.kernel_width, 0.0);
+        let mut rec = sample();
+        (rec.facts, rec.facts_complete) = (facts, complete);
+        let e = rec.draw_facts().unwrap_err().to_string();
+        assert!(e.contains("retired_key"), "{e}");
+        // No facts at all, no scene.
+        let (facts, complete) =
+            recording::facts_of(path, &Default::default()).expect("nothing is no error");
+        assert!(!complete);
+        assert_eq!(facts, RunFacts::unknown());
+        // A fact that does not read as its type is refused.
+        let mut bad = written.texts();
+        bad.insert("n_points".into(), "many".into());
+        let e = recording::facts_of(path, &bad).unwrap_err().to_string();
+        assert!(e.starts_with("x.mcap: the run's facts: "), "{e}");
+        // Complete facts draw.
+        (rec.facts, rec.facts_complete) = (written.clone(), true);
+        let f = rec.draw_facts().expect("from the facts");
+        assert_eq!(f, DrawFacts::of(&written));
     }
 
     #[test]
@@ -157,7 +181,7 @@ pub(crate) mod tests {
         assert_eq!(steps, [0, 3, 6, 9, 12]);
         assert!(joined.truncated, "the last piece decides");
         let mut other = b;
-        other.scene_toml = "name = \"other\"".into();
+        other.facts.scene_toml = "name = \"other\"".into();
         assert!(join_pieces(vec![a, other]).is_err());
     }
 }

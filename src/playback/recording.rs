@@ -2,27 +2,13 @@
 //! ([`Recording`]), whichever format it came from.
 
 use crate::diagnostics::{shape_report, ShapeReport};
+use crate::error::RecordError;
+use crate::record::facts::{current_keys, RunFacts, TOML_KEY};
 use crate::record::schema::{GeometryFrame, ScalarRow};
 use crate::record::Format;
 use glam::DVec3;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// The run's facts a recording stores at its start (`ibrod` entity of a
-/// Rerun file, `scene` metadata of an MCAP file); each `None` where the
-/// file predates it.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RunMeta {
-    /// Kernel width `c`, cm.
-    pub kernel_width: Option<f64>,
-    /// Rest segment length `ds`, cm.
-    pub spacing: Option<f64>,
-    /// Grid points per side.
-    pub grid_n: Option<usize>,
-    /// Side of the periodic box, cm.
-    pub box_side: Option<f64>,
-    /// Time scheme (`euler`, `midpoint`).
-    pub scheme: Option<String>,
-}
 
 /// What drawing a recorded rod needs of its run, cm.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -39,37 +25,72 @@ pub struct DrawFacts {
     pub triad_length: f64,
 }
 
-impl Recording {
-    /// The facts [`DrawFacts`] lists, from the recording's metadata; a file
-    /// without them (written by an older ibrod) falls back to validating its
-    /// embedded scene, which fails if the scene no longer validates.
-    pub fn draw_facts(&self) -> Result<DrawFacts, crate::error::SceneError> {
-        let m = &self.run;
-        if let (Some(c), Some(ds), Some(side), Some(w), Some(l)) = (
-            m.kernel_width,
-            m.spacing,
-            m.box_side,
-            self.ribbon_width,
-            self.triad_length,
-        ) {
-            return Ok(DrawFacts {
-                kernel_width: c,
-                spacing: ds,
-                box_side: side,
-                ribbon_width: w,
-                triad_length: l,
-            });
+impl DrawFacts {
+    /// What drawing needs of the run's facts.
+    pub fn of(facts: &RunFacts) -> DrawFacts {
+        DrawFacts {
+            kernel_width: facts.kernel_width,
+            spacing: facts.spacing,
+            box_side: facts.box_side,
+            ribbon_width: facts.ribbon_width,
+            triad_length: facts.triad_length,
         }
-        let scene =
-            crate::scene::Scene::from_toml(&self.scene_toml, &self.path.display().to_string())
-                .and_then(|s| s.validate())?;
-        let model = &scene.model;
-        Ok(DrawFacts {
-            kernel_width: model.kernel_cells as f64 * model.grid.h,
-            spacing: model.geometry.spacing(),
-            box_side: model.grid.side,
-            ribbon_width: scene.ribbon_width,
-            triad_length: scene.triad_length,
+    }
+}
+
+/// The run's facts of a recording from the map of texts it stores
+/// ([`RunFacts::texts`]), and whether they are complete. A field the file
+/// lacks (an older ibrod stored fewer) is taken from the file's own scene
+/// when that still validates; a field neither has is left at
+/// [`RunFacts::unknown`]'s value and the facts are incomplete. A field the
+/// file holds that does not read as its type is refused.
+pub(crate) fn facts_of(
+    path: &Path,
+    stored: &BTreeMap<String, String>,
+) -> Result<(RunFacts, bool), RecordError> {
+    let mut texts = match stored.get(TOML_KEY) {
+        Some(toml) => crate::scene::Scene::from_toml(toml, &path.display().to_string())
+            .and_then(|s| s.validate())
+            .map(|scene| {
+                // The program that wrote the file is not the one reading it.
+                let facts = RunFacts {
+                    version: String::new(),
+                    ..scene.run_facts()
+                };
+                facts.texts()
+            })
+            .unwrap_or_default(),
+        None => BTreeMap::new(),
+    };
+    texts.extend(current_keys(stored));
+    if let Ok(facts) = RunFacts::from_texts(&texts) {
+        return Ok((facts, true));
+    }
+    let mut all = RunFacts::unknown().texts();
+    all.extend(texts);
+    RunFacts::from_texts(&all)
+        .map(|facts| (facts, false))
+        .map_err(|e| RecordError::Malformed {
+            path: path.to_path_buf(),
+            reason: format!("the run's facts: {e}"),
+        })
+}
+
+impl Recording {
+    /// The facts [`DrawFacts`] lists, from the recording's facts (completed
+    /// from its scene where an older file lacks some); a file whose facts
+    /// are incomplete fails with the error of its scene, or with a scene
+    /// error saying none was stored.
+    pub fn draw_facts(&self) -> Result<DrawFacts, crate::error::SceneError> {
+        if self.facts_complete {
+            return Ok(DrawFacts::of(&self.facts));
+        }
+        let origin = self.path.display().to_string();
+        crate::scene::Scene::from_toml(&self.facts.scene_toml, &origin)
+            .and_then(|s| s.validate())?;
+        Err(crate::error::SceneError::Parse {
+            origin,
+            message: "the recording stores neither the run's facts nor a scene".into(),
         })
     }
 
@@ -82,7 +103,7 @@ impl Recording {
             &frame.strains,
             facts.spacing,
             facts.kernel_width,
-            self.closed,
+            self.facts.closed,
         )
     }
 
@@ -117,28 +138,16 @@ pub struct Recording {
     pub path: PathBuf,
     /// Its format.
     pub format: Format,
-    /// Scene name.
-    pub scene_name: String,
-    /// Scene description.
-    pub description: String,
-    /// The resolved scene as TOML.
-    pub scene_toml: String,
-    /// Version of the program that wrote it.
-    pub version: String,
-    /// Recorded streams (names of [`crate::record::Streams::NAMES`]).
-    pub streams: Vec<String>,
+    /// The run's facts stored at the start of the recording (see
+    /// [`facts_of`]): scene name and TOML, version, streams, grid, kernel
+    /// width, whether the rod is closed (segment `M - 1 → 0`; `positions`
+    /// hold each point once), ...
+    pub facts: RunFacts,
+    /// True when every fact was stored (or completed from the stored
+    /// scene); false leaves the missing ones at [`RunFacts::unknown`].
+    pub facts_complete: bool,
     /// Rerun entity paths or MCAP topics present, sorted.
     pub channels: Vec<String>,
-    /// Triad arrow length, cm (if known).
-    pub triad_length: Option<f64>,
-    /// Ribbon width, cm (if known).
-    pub ribbon_width: Option<f64>,
-    /// The run's facts stored at the start of the recording (absent in
-    /// files written before ibrod stored them).
-    pub run: RunMeta,
-    /// True for a closed rod (segment `M - 1 → 0`); `positions` hold each
-    /// point once.
-    pub closed: bool,
     /// Geometry frames in step order. Rerun files give f32 values widened
     /// to f64; MCAP files give the full precision.
     pub geometry: Vec<GeometryFrame>,
@@ -157,16 +166,9 @@ impl Recording {
         Recording {
             path: path.to_path_buf(),
             format,
-            scene_name: String::new(),
-            description: String::new(),
-            scene_toml: String::new(),
-            version: String::new(),
-            streams: Vec::new(),
+            facts: RunFacts::unknown(),
+            facts_complete: false,
             channels: Vec::new(),
-            triad_length: None,
-            ribbon_width: None,
-            run: RunMeta::default(),
-            closed: false,
             geometry: Vec::new(),
             ribbons: Vec::new(),
             scalars: Vec::new(),

@@ -4,8 +4,9 @@
 //! ribbon), triads from `rod/triads` (arrow vector / triad length), strains
 //! from `rod/strains`; all were f32 in the file.
 
-use super::recording::{Recording, RibbonFrame, RunMeta};
+use super::recording::{facts_of, Recording, RibbonFrame};
 use crate::error::RecordError;
+use crate::record::facts::TOML_KEY;
 use crate::record::rrd::{
     LOG, RUN_INFO, SCENE, STRAINS, STRAINS_COMPONENT, TIMELINE_STEP, TIMELINE_TIME,
 };
@@ -80,6 +81,16 @@ fn rows_of<C: Component>(
         .collect()
 }
 
+/// A number stored as a Rerun scalar by an older ibrod, as the text the
+/// run's facts hold: a whole number without a fraction (`120`, `1`).
+fn number_text(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 9.0e15 {
+        format!("{}", v as i64)
+    } else {
+        format!("{v:?}")
+    }
+}
+
 /// Reads a `.rrd` recording written by [`crate::record::rrd::RerunRecorder`].
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
@@ -92,6 +103,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let mut rows: BTreeMap<u64, ScalarRow> = BTreeMap::new();
     let mut entities: BTreeSet<String> = BTreeSet::new();
     let mut decode_error = None;
+    let mut stored: BTreeMap<String, String> = BTreeMap::new();
     let mut messages = 0usize;
     let c_strips = LineStrips3D::descriptor_strips().component;
     let c_vertices = Mesh3D::descriptor_vertex_positions().component;
@@ -124,12 +136,6 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
                 .next()
                 .and_then(|(_, _, v)| v.first().map(|t| t.0.as_str().to_string()))
         };
-        let scalar = |c: &'static str| -> Option<f64> {
-            rows_of::<Scalar>(&chunk, ComponentIdentifier::from(c))
-                .into_iter()
-                .next()
-                .and_then(|(_, _, v)| v.first().map(|s| s.0 .0))
-        };
         let vecs3 = |rows: Vec<(Option<u64>, f64, Vec<Vector3D>)>| {
             rows.into_iter()
                 .map(|(s, t, v)| (s, t, v.iter().map(|x| widen(x.0 .0)).collect::<Vec<_>>()))
@@ -144,32 +150,26 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
         let e = entity.trim_start_matches('/');
         if e == SCENE {
             if let Some(t) = text(c_doc) {
-                rec.scene_toml = t;
+                stored.insert(TOML_KEY.to_string(), t);
             }
         } else if e == RUN_INFO {
-            let c = |n: &'static str| ComponentIdentifier::from(n);
-            if let Some(t) = text(c("scene_name")) {
-                rec.scene_name = t;
+            // A text component per fact; a file from before the facts were
+            // texts holds its numbers as scalars.
+            for d in chunk.component_descriptors() {
+                let value = if d.component_type == Some(Text::name()) {
+                    text(d.component)
+                } else if d.component_type == Some(Scalar::name()) {
+                    rows_of::<Scalar>(&chunk, d.component)
+                        .into_iter()
+                        .next()
+                        .and_then(|(_, _, v)| v.first().map(|s| number_text(s.0 .0)))
+                } else {
+                    None
+                };
+                if let Some(v) = value {
+                    stored.insert(d.component.as_str().to_string(), v);
+                }
             }
-            rec.description = text(c("description")).unwrap_or_default();
-            rec.version = text(c("version")).unwrap_or_default();
-            if let Some(s) = text(c("streams")) {
-                rec.streams = s
-                    .split(',')
-                    .filter(|s| !s.is_empty())
-                    .map(str::to_string)
-                    .collect();
-            }
-            rec.triad_length = scalar("triad_length").or(rec.triad_length);
-            rec.ribbon_width = scalar("ribbon_width").or(rec.ribbon_width);
-            rec.closed = scalar("closed") == Some(1.0);
-            rec.run = RunMeta {
-                kernel_width: scalar("kernel_width"),
-                spacing: scalar("spacing"),
-                grid_n: scalar("grid_n").map(|n| n as usize),
-                box_side: scalar("box_side"),
-                scheme: text(c("scheme")),
-            };
         } else if e == LOG {
             if let Some(t) = text(c_log) {
                 rec.run_error = Some(t.trim_start_matches("run stopped: ").to_string());
@@ -235,6 +235,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
         ));
     }
     rec.truncated = decode_error.is_some() || !has_footer;
+    (rec.facts, rec.facts_complete) = facts_of(path, &stored)?;
     // A killed run can leave the last frame half written (its entities are
     // separate chunks): keep only frames with every recorded geometry part
     // (or, if the streams are unknown, every part that any frame has).
@@ -246,18 +247,18 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
             f.strains.is_some(),
         ]
     };
-    let has = |name: &str| rec.streams.iter().any(|s| s == name);
-    let seen = if rec.streams.is_empty() {
+    let streams = rec.facts.streams;
+    let seen = if streams.enabled().is_empty() {
         frames.values().fold([false; 4], |acc, f| {
             let p = parts(f);
             [acc[0] | p[0], acc[1] | p[1], acc[2] | p[2], acc[3] | p[3]]
         })
     } else {
-        [has("centerline"), has("ribbon"), has("triads"), true]
+        [streams.centerline, streams.ribbon, streams.triads, true]
     };
     frames.retain(|_, f| parts(f).iter().zip(seen).all(|(have, want)| *have || !want));
-    let length = rec.triad_length.filter(|l| *l > 0.0);
-    if rec.closed {
+    let length = Some(rec.facts.triad_length).filter(|l| *l > 0.0);
+    if rec.facts.closed {
         // The centerline strip of a closed rod repeats X_0 at its end (the
         // drawn closing segment); the frame holds each point once.
         for (step, f) in frames.iter_mut() {

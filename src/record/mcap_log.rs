@@ -12,11 +12,14 @@
 //! - `/energy` and `/diagnostics`: a [`ScalarMessage`] each, the fields of
 //!   [`crate::record::schema::FIELDS`] on that topic.
 //!
-//! Log time = publish time = simulated time in ns. The resolved scene is in a
-//! Metadata record named `scene`. Nothing depends on the wall clock: the same
+//! Log time = publish time = simulated time in ns. The run's facts
+//! ([`crate::record::RunFacts::texts`]: the resolved scene under `toml`, the
+//! scene name, version, grid, kernel width, ...) are the Metadata record
+//! named `scene`. Nothing depends on the wall clock: the same
 //! run gives the same bytes.
 
-use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::facts::RunFacts;
+use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd};
 use crate::error::RecordError;
 use crate::record::schema::{ScalarRow, Topic};
 use glam::DVec3;
@@ -384,7 +387,7 @@ pub struct McapRecorder {
     path: PathBuf,
     writer: Option<Writer<BufWriter<File>>>,
     channels: Option<Channels>,
-    info: Option<RunInfo>,
+    info: Option<RunFacts>,
     sequence: [u32; 4],
     buffer: Vec<u8>,
 }
@@ -442,6 +445,14 @@ impl McapRecorder {
         }
     }
 
+    /// A writer's error in words (a full disk: "no space left on device").
+    fn fail(&self, e: impl std::error::Error + 'static) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.clone(),
+            reason: crate::output::error_in_words(&e),
+        }
+    }
+
     fn write_json<T: Serialize>(
         &mut self,
         which: usize,
@@ -450,7 +461,7 @@ impl McapRecorder {
         message: &T,
     ) -> Result<(), RecordError> {
         self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, message).map_err(|e| self.err(e))?;
+        serde_json::to_writer(&mut self.buffer, message).map_err(|e| self.fail(e))?;
         let ns = time_to_nanos(time);
         let header = MessageHeader {
             channel_id: channel,
@@ -468,11 +479,11 @@ impl McapRecorder {
         let result = writer.write_to_known_channel(&header, &self.buffer);
         result.map_err(|e| RecordError::Mcap {
             path: self.path.clone(),
-            reason: e.to_string(),
+            reason: crate::output::error_in_words(&e),
         })
     }
 
-    fn scene_update(&self, info: &RunInfo, frame: &Frame) -> SceneUpdate {
+    fn scene_update(&self, info: &RunFacts, frame: &Frame) -> SceneUpdate {
         let rod = frame.rod;
         let stamp = FoxgloveTime::from_nanos(time_to_nanos(frame.time));
         let mut entities = Vec::with_capacity(4);
@@ -557,7 +568,7 @@ impl McapRecorder {
             pose: Pose::IDENTITY,
             thickness: 1.0,
             scale_invariant: true,
-            points: box_edges(info.grid.side),
+            points: box_edges(info.box_side),
             color: rgba(0.63, 0.63, 0.63, 1.0),
             colors: Vec::new(),
             indices: Vec::new(),
@@ -576,7 +587,7 @@ impl McapRecorder {
     fn canonicalize_summary(&self) -> Result<(), RecordError> {
         let io = |e: std::io::Error| RecordError::Io {
             path: self.path.clone(),
-            reason: e.to_string(),
+            reason: crate::output::error_in_words(&e),
         };
         let mut file = std::fs::OpenOptions::new()
             .read(true)
@@ -668,44 +679,20 @@ impl McapRecorder {
 }
 
 impl Recorder for McapRecorder {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, info: &RunFacts) -> Result<(), RecordError> {
         let file = File::create(&self.path).map_err(|e| RecordError::Io {
             path: self.path.clone(),
-            reason: e.to_string(),
+            reason: crate::output::error_in_words(&e),
         })?;
         let mut w = Self::write_options()
             .create(BufWriter::new(file))
-            .map_err(|e| self.err(e))?;
-        let mut meta = BTreeMap::new();
-        meta.insert("toml".to_string(), info.scene_toml.clone());
-        meta.insert("name".to_string(), info.scene_name.clone());
-        meta.insert("description".to_string(), info.description.clone());
-        meta.insert("version".to_string(), info.version.clone());
-        meta.insert("streams".to_string(), info.streams.enabled().join(","));
-        meta.insert("n_points".to_string(), info.n_points.to_string());
-        meta.insert("closed".to_string(), info.closed.to_string());
-        meta.insert("every".to_string(), info.every.to_string());
-        meta.insert(
-            "ribbon_width".to_string(),
-            format!("{:?}", info.ribbon_width),
-        );
-        meta.insert(
-            "triad_length".to_string(),
-            format!("{:?}", info.triad_length),
-        );
-        meta.insert("grid_n".to_string(), info.grid.n.to_string());
-        meta.insert("box_side".to_string(), format!("{:?}", info.grid.side));
-        meta.insert(
-            "kernel_width".to_string(),
-            format!("{:?}", info.kernel_width),
-        );
-        meta.insert("spacing".to_string(), format!("{:?}", info.spacing));
-        meta.insert("scheme".to_string(), info.scheme.clone());
+            .map_err(|e| self.fail(e))?;
+        let meta = info.texts();
         w.write_metadata(&Metadata {
             name: METADATA_SCENE.to_string(),
             metadata: meta,
         })
-        .map_err(|e| self.err(e))?;
+        .map_err(|e| self.fail(e))?;
         let no_meta = BTreeMap::new();
         let channel = |w: &mut Writer<BufWriter<File>>,
                        schema: &str,
@@ -733,8 +720,8 @@ impl Recorder for McapRecorder {
                 )?,
             })
         })()
-        .map_err(|e| self.err(e))?;
-        w.flush().map_err(|e| self.err(e))?;
+        .map_err(|e| self.fail(e))?;
+        w.flush().map_err(|e| self.fail(e))?;
         self.writer = Some(w);
         self.channels = Some(channels);
         self.info = Some(info.clone());
@@ -811,7 +798,7 @@ impl Recorder for McapRecorder {
         match self.writer.as_mut() {
             Some(w) => w.flush().map_err(|e| RecordError::Mcap {
                 path: self.path.clone(),
-                reason: e.to_string(),
+                reason: crate::output::error_in_words(&e),
             }),
             None => Ok(()),
         }
@@ -832,13 +819,13 @@ impl Recorder for McapRecorder {
                     name: "run_end".to_string(),
                     metadata: meta,
                 })
-                .map_err(|e| self.err(e));
+                .map_err(|e| self.fail(e));
         }
-        w.finish().map_err(|e| self.err(e))?;
+        w.finish().map_err(|e| self.fail(e))?;
         let mut inner = w.into_inner();
         inner.flush().map_err(|e| RecordError::Io {
             path: self.path.clone(),
-            reason: e.to_string(),
+            reason: crate::output::error_in_words(&e),
         })?;
         drop(inner);
         self.canonicalize_summary()?;

@@ -1,7 +1,8 @@
 //! A recorder that keeps every frame in memory (tests, studies), as the
 //! rows and frames a file with the same streams reads back as.
 
-use super::sink::{Frame, Recorder, RunEnd, RunInfo};
+use super::facts::RunFacts;
+use super::sink::{Frame, Recorder, RunEnd};
 use crate::error::RecordError;
 pub use crate::record::schema::{GeometryFrame, ScalarRow};
 
@@ -9,7 +10,7 @@ pub use crate::record::schema::{GeometryFrame, ScalarRow};
 #[derive(Clone, Debug, Default)]
 pub struct MemoryRecorder {
     /// What `begin` received.
-    pub info: Option<RunInfo>,
+    pub info: Option<RunFacts>,
     /// Scalar rows in order.
     pub scalars: Vec<ScalarRow>,
     /// Geometry frames in order.
@@ -19,7 +20,7 @@ pub struct MemoryRecorder {
 }
 
 impl Recorder for MemoryRecorder {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, info: &RunFacts) -> Result<(), RecordError> {
         self.info = Some(info.clone());
         Ok(())
     }

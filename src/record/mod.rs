@@ -5,6 +5,7 @@
 //! share the names in [`names`]; the scalar streams are the table
 //! [`schema::FIELDS`].
 
+pub mod facts;
 pub mod mcap_log;
 pub mod memory;
 pub mod rrd;
@@ -12,7 +13,8 @@ pub mod schema;
 pub mod sink;
 
 use crate::error::RecordError;
-pub use sink::{names, Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
+pub use facts::{RunFacts, Streams};
+pub use sink::{names, Energies, Frame, Recorder, RunEnd};
 
 /// The two file formats a run can record to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -15,12 +15,14 @@
 //!   `diagnostics/<name>`, `time/step`) as Scalars on every scalar frame;
 //! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
 //!   SeriesLines styles, `scene` (TextDocument with the resolved scene TOML),
-//!   `ibrod` (run facts: scene name, version, triad length, ...), and a
+//!   `ibrod` (the run's facts, [`crate::record::RunFacts::texts`], a text
+//!   component each: scene name, version, triad length, ...), and a
 //!   blueprint (3D view of `rod/**` and `box` beside a time series view of
 //!   `energy/**`);
 //! - `log` (TextLog) when the run stopped with an error.
 
-use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::facts::{RunFacts, TOML_KEY};
+use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd};
 use crate::error::RecordError;
 use crate::record::schema::{Group, ScalarRow, FIELDS};
 use glam::DVec3;
@@ -58,7 +60,7 @@ const RIBBON_COLOR: [u8; 4] = [90, 170, 230, 255];
 pub struct RerunRecorder {
     path: PathBuf,
     rec: Option<RecordingStream>,
-    info: Option<RunInfo>,
+    info: Option<RunFacts>,
     /// The entity path of each [`FIELDS`] entry.
     scalar_paths: Vec<EntityPath>,
     // Scratch buffers, reused across frames.
@@ -104,6 +106,28 @@ impl RerunRecorder {
         }
     }
 
+    /// An error of the Rerun SDK in words. Its file writer runs on a thread
+    /// of its own and passes on only an OS error met while flushing ("…
+    /// (os error 28)": said in words); one it met while writing ends the
+    /// thread with "shut down prematurely" and nothing more, so a full disk
+    /// is then found by probing the file's folder.
+    fn sdk_err(&self, e: impl std::fmt::Display) -> RecordError {
+        let text = e.to_string();
+        let words = crate::output::text_in_words(&text);
+        let reason = if words != text {
+            words
+        } else {
+            match crate::output::space_probe(&self.path) {
+                Some(io) => format!("{} ({text})", crate::output::in_words(&io)),
+                None => text,
+            }
+        };
+        RecordError::Rerun {
+            path: self.path.clone(),
+            reason,
+        }
+    }
+
     fn stream(&self) -> Result<&RecordingStream, RecordError> {
         self.rec
             .as_ref()
@@ -124,41 +148,31 @@ impl RerunRecorder {
         .with_auto_views(false)
     }
 
-    fn log_static(&self, info: &RunInfo) -> Result<(), RecordError> {
+    fn log_static(&self, info: &RunFacts) -> Result<(), RecordError> {
         let rec = self.stream()?;
         rec.log_static("/", &ViewCoordinates::RIGHT_HAND_Z_UP())
-            .map_err(|e| self.err(e))?;
-        let s = info.grid.side as f32;
+            .map_err(|e| self.sdk_err(e))?;
+        let s = info.box_side as f32;
         rec.log_static(
             BOX,
             &Boxes3D::from_mins_and_sizes([[0.0f32, 0.0, 0.0]], [[s, s, s]])
                 .with_colors([Color::from_rgb(160, 160, 160)]),
         )
-        .map_err(|e| self.err(e))?;
+        .map_err(|e| self.sdk_err(e))?;
         rec.log_static(SCENE, &TextDocument::new(info.scene_toml.as_str()))
-            .map_err(|e| self.err(e))?;
-        let facts = AnyValues::default()
-            .with_component::<rerun::components::Text>("scene_name", [info.scene_name.as_str()])
-            .with_component::<rerun::components::Text>("description", [info.description.as_str()])
-            .with_component::<rerun::components::Text>("version", [info.version.as_str()])
-            .with_component::<rerun::components::Text>(
-                "streams",
-                [info.streams.enabled().join(",")],
-            )
-            .with_component::<rerun::components::Scalar>("triad_length", [info.triad_length])
-            .with_component::<rerun::components::Scalar>("ribbon_width", [info.ribbon_width])
-            .with_component::<rerun::components::Scalar>("n_points", [info.n_points as f64])
-            .with_component::<rerun::components::Scalar>(
-                "closed",
-                [if info.closed { 1.0 } else { 0.0 }],
-            )
-            .with_component::<rerun::components::Scalar>("every", [info.every as f64])
-            .with_component::<rerun::components::Scalar>("box_side", [info.grid.side])
-            .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
-            .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width])
-            .with_component::<rerun::components::Scalar>("spacing", [info.spacing])
-            .with_component::<rerun::components::Text>("scheme", [info.scheme.as_str()]);
-        rec.log_static(RUN_INFO, &facts).map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
+        // The facts' map, a text component each; the scene TOML is the
+        // `scene` document above.
+        let mut facts = AnyValues::default();
+        for (name, text) in info.texts() {
+            if name != TOML_KEY {
+                let name =
+                    rerun::ComponentIdentifier::try_new(&name).map_err(|e| self.sdk_err(e))?;
+                facts = facts.with_component::<rerun::components::Text>(name, [text]);
+            }
+        }
+        rec.log_static(RUN_INFO, &facts)
+            .map_err(|e| self.sdk_err(e))?;
         for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
             if f.recorded(&info.streams, info.closed) {
                 let mut style = SeriesLines::new().with_names([f.name]);
@@ -166,13 +180,13 @@ impl RerunRecorder {
                     style = style.with_colors([color(c)]);
                 }
                 rec.log_static(path.clone(), &style)
-                    .map_err(|e| self.err(e))?;
+                    .map_err(|e| self.sdk_err(e))?;
             }
         }
         Ok(())
     }
 
-    fn log_geometry(&mut self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
+    fn log_geometry(&mut self, info: &RunFacts, frame: &Frame) -> Result<(), RecordError> {
         let rod = frame.rod;
         ensure_geometry_finite(&self.path, frame)?;
         let Some(rec) = self.rec.clone() else {
@@ -191,7 +205,7 @@ impl RerunRecorder {
                 &LineStrips3D::new([self.points.iter().copied()])
                     .with_colors([color(CENTERLINE_COLOR)]),
             )
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         }
         if streams.ribbon {
             let w = info.ribbon_width;
@@ -217,7 +231,7 @@ impl RerunRecorder {
                         c[0], c[1], c[2], c[3],
                     )),
             )
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         }
         if streams.triads {
             let l = info.triad_length;
@@ -240,7 +254,7 @@ impl RerunRecorder {
                     .with_origins(self.origins.iter().copied())
                     .with_colors(self.colors.iter().copied()),
             )
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         }
         self.strains.clear();
         self.strains
@@ -252,11 +266,11 @@ impl RerunRecorder {
                 self.strains.iter().copied(),
             ),
         )
-        .map_err(|e| self.err(e))?;
+        .map_err(|e| self.sdk_err(e))?;
         Ok(())
     }
 
-    fn log_scalars(&self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
+    fn log_scalars(&self, info: &RunFacts, frame: &Frame) -> Result<(), RecordError> {
         let rec = self.stream()?;
         let row = ScalarRow::of_frame(frame, &info.streams, info.closed);
         for group in [Group::Energies, Group::Diagnostics] {
@@ -277,7 +291,7 @@ impl RerunRecorder {
         for (path, v) in self.scalar_paths.iter().zip(row.values) {
             if let Some(v) = v {
                 rec.log(path.clone(), &Scalars::single(v))
-                    .map_err(|e| self.err(e))?;
+                    .map_err(|e| self.sdk_err(e))?;
             }
         }
         Ok(())
@@ -285,7 +299,7 @@ impl RerunRecorder {
 }
 
 impl Recorder for RerunRecorder {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, info: &RunFacts) -> Result<(), RecordError> {
         let rec = RecordingStreamBuilder::new(APPLICATION_ID)
             // Ignore the RERUN environment variable: a file was asked for.
             .enabled(true)
@@ -294,11 +308,11 @@ impl Recorder for RerunRecorder {
             .recording_id(rerun::external::re_log_types::RecordingId::random())
             .with_blueprint(Self::blueprint())
             .save(&self.path)
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
         rec.send_recording_name(info.scene_name.as_str())
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         self.rec = Some(rec);
         self.info = Some(info.clone());
         self.log_static(info)?;
@@ -327,7 +341,7 @@ impl Recorder for RerunRecorder {
 
     fn flush(&mut self) -> Result<(), RecordError> {
         match &self.rec {
-            Some(rec) => rec.flush_blocking().map_err(|e| self.err(e)),
+            Some(rec) => rec.flush_blocking().map_err(|e| self.sdk_err(e)),
             None => Ok(()),
         }
     }
@@ -348,9 +362,9 @@ impl Recorder for RerunRecorder {
                     &TextLog::new(format!("run stopped: {error}"))
                         .with_level(rerun::TextLogLevel::ERROR),
                 )
-                .map_err(|e| self.err(e));
+                .map_err(|e| self.sdk_err(e));
         }
-        let flushed = rec.flush_blocking().map_err(|e| self.err(e));
+        let flushed = rec.flush_blocking().map_err(|e| self.sdk_err(e));
         // Dropping the last handle closes the file sink, which writes the footer.
         drop(rec);
         result.and(flushed)

@@ -12,10 +12,13 @@
 //! recorded (its stream was off, or it does not apply, like the linking
 //! number of an open rod); [`GeometryFrame`] holds one recorded rod state.
 
-use super::sink::{Energies, Frame, Streams};
-use crate::diagnostics::{ContactSite, Diagnostics, HelixFit};
+use super::facts::Streams;
+use super::sink::{Energies, Frame};
+use crate::diagnostics::{Diagnostics, HelixFit};
 use crate::rod::ElasticEnergy;
 use glam::{DMat3, DVec3};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Which `record.streams` option turns a field on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -357,33 +360,62 @@ pub fn fields_of(group: Group) -> impl Iterator<Item = &'static Field> {
     FIELDS.iter().filter(move |f| f.group == group)
 }
 
-/// Energies as JSON: each energy field of [`FIELDS`] by name (the run
-/// summary's and a sweep record's `energy`).
-pub fn energies_json(e: Energies) -> serde_json::Value {
-    let sample = Sample {
-        energies: e,
-        ..Default::default()
-    };
-    fields_of(Group::Energies)
-        .map(|f| (f.name.to_string(), serde_json::json!((f.get)(&sample))))
-        .collect::<serde_json::Map<_, _>>()
-        .into()
+/// Energies as a record: each energy field of [`FIELDS`] by name (the run
+/// summary's and a sweep record's `energy`: `bend`, `twist`, `shear`,
+/// `stretch`, `elastic`, `kinetic`, `total`), `null` for a value that is
+/// not finite.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct EnergyMap(pub BTreeMap<String, Option<f64>>);
+
+impl EnergyMap {
+    /// The energy fields of `e`.
+    pub fn of(e: Energies) -> EnergyMap {
+        let sample = Sample {
+            energies: e,
+            ..Default::default()
+        };
+        EnergyMap(
+            fields_of(Group::Energies)
+                .map(|f| {
+                    (
+                        f.name.to_string(),
+                        (f.get)(&sample).filter(|v| v.is_finite()),
+                    )
+                })
+                .collect(),
+        )
+    }
+
+    /// The energy named `name` ([`Field::name`]), if present.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.0.get(name).copied().flatten()
+    }
 }
 
-/// Contact sites as JSON, `[{"first", "second", "distance"}, …]` (run
-/// summaries, sweep records, `ibrod inspect --json`).
-pub fn contact_sites_json(sites: &[ContactSite]) -> serde_json::Value {
-    sites
-        .iter()
-        .map(|c| serde_json::json!({"first": c.first, "second": c.second, "distance": c.distance}))
-        .collect()
+/// A helix fit as a record: radius, `pitch` (the paper's, rise per
+/// radian, cm), misfit and axis (run summaries, `ibrod inspect --json`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HelixRecord {
+    /// Radius, cm.
+    pub radius: f64,
+    /// Rise per radian, cm.
+    pub pitch: f64,
+    /// Root-mean-square radial misfit over the radius.
+    pub misfit: f64,
+    /// Unit axis direction.
+    pub axis: [f64; 3],
 }
 
-/// A helix fit as JSON: radius, `pitch` (the paper's, rise per radian, cm),
-/// misfit and axis.
-pub fn helix_json(h: &HelixFit) -> serde_json::Value {
-    serde_json::json!({"radius": h.radius, "pitch": h.rise_per_radian, "misfit": h.misfit,
-        "axis": [h.axis.x, h.axis.y, h.axis.z]})
+impl From<&HelixFit> for HelixRecord {
+    fn from(h: &HelixFit) -> HelixRecord {
+        HelixRecord {
+            radius: h.radius,
+            pitch: h.rise_per_radian,
+            misfit: h.misfit,
+            axis: h.axis.to_array(),
+        }
+    }
 }
 
 /// The field at Rerun entity path `path` (with or without the leading `/`).

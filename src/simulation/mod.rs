@@ -11,7 +11,7 @@ use crate::diagnostics::{
 };
 use crate::error::{RecordError, SimError};
 use crate::model::Model;
-use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
+use crate::record::{Energies, Frame, Recorder, RunEnd, RunFacts, Streams};
 use crate::rod::Rod;
 use crate::time_step::{other_scheme_hint, stable_time_step, TimeStep, AUTO_SAFETY};
 use std::path::PathBuf;
@@ -321,7 +321,7 @@ impl Simulation {
         Some(sim)
     }
 
-    fn write_checkpoint(&mut self, info: &RunInfo, progress: RunProgress) -> Result<(), SimError> {
+    fn write_checkpoint(&mut self, info: &RunFacts, progress: RunProgress) -> Result<(), SimError> {
         let Some(plan) = &self.checkpoint else {
             return Ok(());
         };
@@ -389,7 +389,7 @@ impl Simulation {
     /// [`Schedules::progress`]. Recorders are finished on every exit path.
     pub fn run(
         &mut self,
-        info: &RunInfo,
+        info: &RunFacts,
         recorders: &mut [&mut dyn Recorder],
         progress: Option<&mut dyn FnMut(&Progress)>,
     ) -> Result<RunSummary, SimError> {
@@ -407,7 +407,7 @@ impl Simulation {
     /// [`Simulation::run`] with a schedule of its own for each recorder.
     pub fn run_outputs(
         &mut self,
-        info: &RunInfo,
+        info: &RunFacts,
         outputs: &mut [Output],
         mut progress: Option<&mut dyn FnMut(&Progress)>,
     ) -> Result<RunSummary, SimError> {
@@ -513,7 +513,7 @@ impl Simulation {
 
     fn run_loop(
         &mut self,
-        info: &RunInfo,
+        info: &RunFacts,
         outputs: &mut [Output],
         progress: &mut Option<&mut dyn FnMut(&Progress)>,
         start: Instant,

@@ -2,9 +2,9 @@
 
 use crate::model::{Model, Scheme, Stage};
 use crate::record::{open_recorder, Frame, Recorder, Streams};
-use crate::run::run_info;
 use crate::scene::{Scene, ValidScene};
-use serde_json::json;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// What to measure.
@@ -213,7 +213,7 @@ fn time_recording(
 ) -> Result<f64, Box<dyn std::error::Error + Send + Sync>> {
     let dir = std::env::temp_dir().join(format!("ibrod-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let mut info = run_info(scene);
+    let mut info = scene.run_facts();
     info.streams = Streams::default();
     let mut recs: Vec<Box<dyn Recorder>> = vec![
         open_recorder(&dir.join("bench.rrd"))?,
@@ -328,23 +328,70 @@ impl BenchReport {
         out
     }
 
-    /// The same as JSON.
-    pub fn json(&self) -> serde_json::Value {
+    /// The same as a record (`ibrod bench --json`), times in ms.
+    pub fn record(&self) -> BenchRecord {
         let o = &self.options;
-        json!({
-            "scheme": o.scheme.name(), "sets": o.sets, "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
-            "step_ms": self.step * 1e3,
-            "stages_ms": self.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
-            "recording_ms": self.recording.map(|r| r * 1e3),
-            "fft_floor_ms": self.fft_floor * 1e3,
-            "fft_forward_ms": self.fft_single.0 * 1e3,
-            "fft_inverse_ms": self.fft_single.1 * 1e3,
-            "steps_per_second": 1.0 / self.step,
-            "sim_seconds_per_wall_second": self.dt / self.step,
-            "step_over_floor": self.step_over_floor,
-            "peak_memory_bytes": self.peak_memory,
-        })
+        BenchRecord {
+            scheme: o.scheme,
+            sets: o.sets.clone(),
+            grid: o.grid,
+            points: o.points,
+            threads: o.threads,
+            steps: o.steps,
+            step_ms: self.step * 1e3,
+            stages_ms: self
+                .stages
+                .iter()
+                .map(|(n, t)| (n.to_string(), t * 1e3))
+                .collect(),
+            recording_ms: self.recording.map(|r| r * 1e3),
+            fft_floor_ms: self.fft_floor * 1e3,
+            fft_forward_ms: self.fft_single.0 * 1e3,
+            fft_inverse_ms: self.fft_single.1 * 1e3,
+            steps_per_second: 1.0 / self.step,
+            sim_seconds_per_wall_second: self.dt / self.step,
+            step_over_floor: self.step_over_floor,
+            peak_memory_bytes: self.peak_memory,
+        }
     }
+}
+
+/// A [`BenchReport`] as JSON: the options, the step and each stage in ms
+/// (a stage by its name), the FFT floor and the rates.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BenchRecord {
+    /// Time-stepping scheme.
+    pub scheme: Scheme,
+    /// Overrides.
+    pub sets: Vec<String>,
+    /// Cells per side.
+    pub grid: usize,
+    /// Rod points.
+    pub points: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Timed steps.
+    pub steps: usize,
+    /// Median step, ms.
+    pub step_ms: f64,
+    /// Median time of each stage, ms.
+    pub stages_ms: BTreeMap<String, f64>,
+    /// Recording's share of a step, ms.
+    pub recording_ms: Option<f64>,
+    /// The step's FFT floor, ms.
+    pub fft_floor_ms: f64,
+    /// One forward transform, ms.
+    pub fft_forward_ms: f64,
+    /// One inverse transform, ms.
+    pub fft_inverse_ms: f64,
+    /// Steps per wall second.
+    pub steps_per_second: f64,
+    /// Simulated seconds per wall second.
+    pub sim_seconds_per_wall_second: f64,
+    /// Step over its FFT floor (median of pairs).
+    pub step_over_floor: f64,
+    /// Peak resident memory, bytes.
+    pub peak_memory_bytes: u64,
 }
 
 /// Times of the bare 3D transforms (`ibrod bench --fft-only`), s.
@@ -428,18 +475,40 @@ impl FftTimes {
         )
     }
 
-    /// The same as JSON, with every sample.
-    pub fn json(&self) -> serde_json::Value {
-        json!({
-            "grid": self.grid, "threads": self.threads,
-            "forward_min_ms": Self::min(&self.forward) * 1e3,
-            "forward_median_ms": median(self.forward.clone()) * 1e3,
-            "inverse_min_ms": Self::min(&self.inverse) * 1e3,
-            "inverse_median_ms": median(self.inverse.clone()) * 1e3,
-            "forward_ms": self.forward.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
-            "inverse_ms": self.inverse.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
-        })
+    /// The same as a record, with every sample (ms).
+    pub fn record(&self) -> FftRecord {
+        FftRecord {
+            grid: self.grid,
+            threads: self.threads,
+            forward_min_ms: Self::min(&self.forward) * 1e3,
+            forward_median_ms: median(self.forward.clone()) * 1e3,
+            inverse_min_ms: Self::min(&self.inverse) * 1e3,
+            inverse_median_ms: median(self.inverse.clone()) * 1e3,
+            forward_ms: self.forward.iter().map(|t| t * 1e3).collect(),
+            inverse_ms: self.inverse.iter().map(|t| t * 1e3).collect(),
+        }
     }
+}
+
+/// [`FftTimes`] as JSON (`ibrod bench --fft-only --json`), ms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FftRecord {
+    /// Cells per side.
+    pub grid: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Fastest forward transform.
+    pub forward_min_ms: f64,
+    /// Median forward transform.
+    pub forward_median_ms: f64,
+    /// Fastest inverse transform.
+    pub inverse_min_ms: f64,
+    /// Median inverse transform.
+    pub inverse_median_ms: f64,
+    /// Every forward transform.
+    pub forward_ms: Vec<f64>,
+    /// Every inverse transform.
+    pub inverse_ms: Vec<f64>,
 }
 
 #[cfg(test)]

@@ -8,10 +8,10 @@
 use crate::error::StudyError;
 use crate::grid::{Grid, VectorField};
 use crate::render::{group_style, plot_lines, Axes, Image, Series};
-use crate::run::{run_info, simulation, RunOptions};
+use crate::run::{simulation, RunOptions};
 use crate::scene::Scene;
 use crate::time_step::TimeStep;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 
 /// What to compare.
 #[derive(Clone, Debug)]
@@ -38,9 +38,10 @@ pub struct ConvergeOptions {
 }
 
 /// One grid's run.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct GridRun {
-    /// Time-stepping scheme.
+    /// Time-stepping scheme (not in its JSON record: the result says it once).
+    #[serde(skip)]
     pub scheme: &'static str,
     /// Cells per side.
     pub grid: usize,
@@ -57,7 +58,7 @@ pub struct GridRun {
 }
 
 /// The comparison of two successive levels (grids, or steps on one grid).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Difference {
     /// Coarser grid.
     pub coarse: usize,
@@ -190,19 +191,64 @@ impl ConvergeResult {
         s
     }
 
-    /// The result as JSON.
-    pub fn json(&self) -> Value {
-        json!({
-            "scheme": self.scheme, "temporal": self.temporal, "time": self.time, "kernel_width": self.kernel_width, "kernel_cells": self.kernel_cells,
-            "runs": self.runs.iter().map(|r| json!({"grid": r.grid, "points": r.points, "dt": r.dt,
-                "steps": r.steps, "time": r.time, "wall_seconds": r.wall_seconds})).collect::<Vec<_>>(),
-            "differences": self.differences.iter().map(|d| json!({"coarse": d.coarse, "fine": d.fine,
-                "coarse_dt": d.coarse_dt, "fine_dt": d.fine_dt,
-                "components": d.components, "total": d.total})).collect::<Vec<_>>(),
-            "ratios": self.ratios().iter().map(|(c, t)| json!({"components": c, "total": t})).collect::<Vec<_>>(),
-            "failed": self.failed,
-        })
+    /// The result as a record (`ibrod converge --json`).
+    pub fn record(&self) -> ConvergeRecord {
+        ConvergeRecord {
+            scheme: self.scheme.to_string(),
+            temporal: self.temporal,
+            time: self.time,
+            kernel_width: self.kernel_width,
+            kernel_cells: self.kernel_cells,
+            runs: self.runs.clone(),
+            differences: self.differences.clone(),
+            ratios: self
+                .ratios()
+                .into_iter()
+                .map(|(components, total)| Ratio { components, total })
+                .collect(),
+            failed: self.failed.clone(),
+        }
     }
+}
+
+/// The ratio of two successive differences, per component and in total.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ratio {
+    /// x, y, z.
+    pub components: [f64; 3],
+    /// Of the total.
+    pub total: f64,
+}
+
+/// A [`ConvergeResult`] as JSON: the study's settings, every level's run,
+/// the differences of successive levels and their ratios.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ConvergeRecord {
+    /// Time-stepping scheme.
+    pub scheme: String,
+    /// True when only the time step is refined.
+    pub temporal: bool,
+    /// Comparison time, s.
+    pub time: f64,
+    /// Kernel width, cm (on the coarsest level).
+    pub kernel_width: f64,
+    /// `c = K h` on every level, if asked for.
+    pub kernel_cells: Option<usize>,
+    /// Every level's run.
+    pub runs: Vec<GridRun>,
+    /// Successive differences.
+    pub differences: Vec<Difference>,
+    /// Ratios of successive differences.
+    pub ratios: Vec<Ratio>,
+    /// Why a level failed, if one did.
+    pub failed: Option<String>,
+}
+
+/// Several schemes' studies (`ibrod converge --schemes a,b --json`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ConvergeSchemes {
+    /// A study each.
+    pub schemes: Vec<ConvergeRecord>,
 }
 
 /// `‖coarse − R fine‖` per component, with `R` taking every second point
@@ -375,7 +421,7 @@ pub fn converge(
         let mut sim = simulation(&scene, &opts)?;
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
-        let summary = match sim.run(&run_info(&scene), &mut [], None) {
+        let summary = match sim.run(&scene.run_facts(), &mut [], None) {
             Ok(s) => s,
             Err(e) => {
                 failed = Some(format!(

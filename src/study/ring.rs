@@ -18,9 +18,9 @@
 
 use crate::diagnostics::{ring_shape, RingShape};
 use crate::error::{RecordError, StudyError};
-use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};
+use crate::record::{Frame, Recorder, RunEnd, RunFacts, Streams};
 use crate::rod::initial::ring_equilibrium_radius;
-use crate::run::{run_info, simulation, with_step_halving, RunOptions};
+use crate::run::{simulation, with_step_halving, RunOptions};
 use crate::scene::{Scene, ValidScene};
 use crate::simulation::RunSummary;
 use crate::time_step::TimeStep;
@@ -123,7 +123,7 @@ fn log_slope(samples: &[(f64, f64)], from: f64) -> f64 {
 }
 
 impl Recorder for RingProbe {
-    fn begin(&mut self, _: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, _: &RunFacts) -> Result<(), RecordError> {
         Ok(())
     }
 
@@ -197,7 +197,7 @@ pub fn run_ring(
             r1,
             ..RingProbe::default()
         };
-        let summary = sim.run(&run_info(sc), &mut [&mut probe], None)?;
+        let summary = sim.run(&sc.run_facts(), &mut [&mut probe], None)?;
         Ok((summary, probe))
     })?;
     let time_step = match dt {

@@ -6,10 +6,10 @@ use crate::model::Scheme;
 use crate::run::{run_scene, RunOptions};
 use crate::scene::{Scene, ValidScene};
 use crate::time_step::stable_time_step;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
 /// One point of the stability map.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StabilityCase {
     /// Shear and stretch modulus `b = b1 = b2 = b3`, g cm/s².
     pub modulus: f64,
@@ -161,37 +161,52 @@ impl StabilityRow {
         "  scheme      b        μ  grid   c    estimate     stable   unstable  margin"
     }
 
-    /// A row of [`StabilityRow::json`] read back with its estimate
-    /// evaluated anew (`ibrod stability --rescore`: the measured brackets do
-    /// not depend on the estimate's constants, so a map measured once scores
-    /// refitted constants); `None` if a field is missing or wrong.
-    pub fn rescored(v: &serde_json::Value) -> Option<StabilityRow> {
-        let case = StabilityCase {
-            modulus: v["modulus"].as_f64()?,
-            viscosity: v["viscosity"].as_f64()?,
-            grid: usize::try_from(v["grid"].as_u64()?).ok()?,
-            kernel_cells: usize::try_from(v["kernel_cells"].as_u64()?).ok()?,
-            scheme: Scheme::from_name(v["scheme"].as_str()?)?,
-        };
-        let estimate = stable_time_step(&case_scene(&case, 1.0).ok()?.model);
-        Some(StabilityRow {
-            case,
-            estimate,
-            stable: v["stable"].as_f64()?,
-            unstable: if v["unstable"].is_null() {
-                f64::INFINITY
-            } else {
-                v["unstable"].as_f64()?
-            },
-        })
+    /// As a record (`ibrod stability --json`, a line each).
+    pub fn record(&self) -> StabilityRecord {
+        StabilityRecord {
+            case: self.case,
+            estimate: self.estimate,
+            stable: self.stable,
+            unstable: Some(self.unstable).filter(|u| u.is_finite()),
+            margin: self.margin(),
+            estimate_ok: self.estimate_ok(),
+        }
     }
+}
 
-    /// As JSON.
-    pub fn json(&self) -> serde_json::Value {
-        let c = &self.case;
-        json!({"scheme": c.scheme.name(), "modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
-            "estimate": self.estimate, "stable": self.stable,
-            "unstable": if self.unstable.is_finite() { json!(self.unstable) } else { json!(null) },
-            "margin": self.margin(), "estimate_ok": self.estimate_ok()})
+/// A [`StabilityRow`] as JSON: the case, the estimate and the measured
+/// bracket (`unstable` is `null` when no step up to the cap was unstable),
+/// with the margin and verdict.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StabilityRecord {
+    /// The case.
+    #[serde(flatten)]
+    pub case: StabilityCase,
+    /// The estimate, s.
+    pub estimate: f64,
+    /// Largest step found stable, s.
+    pub stable: f64,
+    /// Smallest step found unstable, s.
+    pub unstable: Option<f64>,
+    /// `stable / estimate` (written for readers; `--rescore` works it out anew).
+    #[serde(default)]
+    pub margin: f64,
+    /// True when the estimate is safe and tight (likewise).
+    #[serde(default)]
+    pub estimate_ok: bool,
+}
+
+impl StabilityRecord {
+    /// The row with its estimate evaluated anew (`ibrod stability
+    /// --rescore`: the measured brackets do not depend on the estimate's
+    /// constants, so a map measured once scores refitted constants).
+    pub fn rescored(&self) -> Result<StabilityRow, crate::error::SceneError> {
+        let estimate = stable_time_step(&case_scene(&self.case, 1.0)?.model);
+        Ok(StabilityRow {
+            case: self.case,
+            estimate,
+            stable: self.stable,
+            unstable: self.unstable.unwrap_or(f64::INFINITY),
+        })
     }
 }

@@ -4,16 +4,20 @@
 //! a one-thread solver pool, so every result is bit-identical to a one-thread
 //! run of the same point.
 
+use crate::diagnostics::ContactSite;
 use crate::error::StudyError;
-use crate::record::schema::{contact_sites_json, energies_json, fields_of, Group};
+use crate::record::schema::{fields_of, EnergyMap, Group};
 use crate::run::{run_key, run_resumable, with_step_halving, RunOptions};
 use crate::scene::{parse_number_text, split_pi, Scene};
 use crate::simulation::INTERRUPTED;
+use crate::study::results::{
+    open_for_append, read_results, read_shards, write_line, write_results, ResultLine,
+};
 use crate::time_step::TimeStep;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use std::collections::HashMap;
 use std::collections::HashSet;
-use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -280,14 +284,114 @@ pub struct PointRun {
     pub checkpoint_every: Option<std::time::Duration>,
 }
 
-/// Runs one point (no recordings) and returns its JSON record; a run that
+/// A varied key's value in a [`SweepRecord`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PointValue {
+    /// Dotted scene key.
+    pub key: String,
+    /// The value as given (`"1.25pi"`).
+    pub value: String,
+    /// The value as a number, when it is one (π multiplied out).
+    pub number: Option<f64>,
+}
+
+/// The time step that held in a point's run: a fixed step (the scene's,
+/// or a halving of it), or the policy's name (`auto`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RecordedStep {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// A policy, `auto`.
+    Policy(String),
+}
+
+/// One line of a sweep's results file: the point, the key of its
+/// settings, and its run's result, or the run's `error` (then the results
+/// are `null`). Lines written by older ibrods lack some results (`key`,
+/// `peak_bend`, `settled`): they read as `None`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SweepRecord {
+    /// Index in the cartesian product.
+    pub point: usize,
+    /// [`SweepPoint::id`].
+    pub id: String,
+    /// The varied keys' values, in `--vary` order.
+    pub values: Vec<PointValue>,
+    /// [`run_key`] of the point's settings.
+    pub key: Option<String>,
+    /// Final shape class.
+    pub shape: Option<String>,
+    /// Number of final contact sites.
+    pub contacts: Option<usize>,
+    /// Final contact sites.
+    pub contact_sites: Option<Vec<ContactSite>>,
+    /// Final energies by field name.
+    pub energy: Option<EnergyMap>,
+    /// Radius of a final helix, cm.
+    pub helix_radius: Option<f64>,
+    /// Pitch (rise per radian) of a final helix, cm.
+    pub helix_pitch: Option<f64>,
+    /// Reynolds number of the peak speed.
+    pub reynolds: Option<f64>,
+    /// Peak rod point speed, cm/s.
+    pub peak_speed: Option<f64>,
+    /// Final largest curvature, 1/cm.
+    pub max_curvature: Option<f64>,
+    /// Peak bending energy, g cm²/s².
+    pub peak_bend: Option<f64>,
+    /// When the peak bending energy was reached, s.
+    pub peak_bend_time: Option<f64>,
+    /// The time step that held.
+    pub time_step: Option<RecordedStep>,
+    /// Simulated time reached, s.
+    pub time: Option<f64>,
+    /// Steps taken.
+    pub steps: Option<u64>,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// Why the run stopped early, if it did.
+    pub stopped_early: Option<String>,
+    /// With a settle criterion: whether the run ended at rest.
+    pub settled: Option<bool>,
+    /// Why the run failed, if it did.
+    pub error: Option<String>,
+}
+
+impl ResultLine for SweepRecord {
+    const WHAT: &'static str = "sweep result";
+    fn id(&self) -> &str {
+        &self.id
+    }
+}
+
+impl SweepRecord {
+    /// The number varied key `key` took at this point.
+    pub fn varied(&self, key: &str) -> Option<f64> {
+        self.values
+            .iter()
+            .find(|v| v.key == key)
+            .and_then(|v| v.number)
+    }
+
+    /// The number at dotted path `path` of the record as JSON
+    /// (`energy.total`, `helix_radius`), if it is one.
+    pub fn number_at(&self, path: &str) -> Option<f64> {
+        let v = serde_json::to_value(self).ok()?;
+        path.split('.')
+            .try_fold(&v, |v, k| v.get(k))
+            .and_then(|v| v.as_f64())
+    }
+}
+
+/// Runs one point (no recordings) and returns its record; a run that
 /// fails is recorded with its `error` text.
 pub fn run_point(
     base: &Scene,
     sets: &[String],
     p: &SweepPoint,
     how: &PointRun,
-) -> Result<Value, StudyError> {
+) -> Result<SweepRecord, StudyError> {
     let scene = point_scene(base, sets, p)?.validate()?;
     let opts = RunOptions {
         until: how.until,
@@ -295,58 +399,58 @@ pub fn run_point(
         ..Default::default()
     };
     let started = std::time::Instant::now();
-    let numeric: Vec<Value> = p
-        .values
-        .iter()
-        .map(|(k, v)| json!({"key": k, "value": v, "number": parse_number_text(v)}))
-        .collect();
-    let mut rec = json!({"point": p.index, "id": p.id(), "values": numeric,
-                         "key": run_key(&scene, how.until)});
+    let mut rec = SweepRecord {
+        point: p.index,
+        id: p.id(),
+        values: p
+            .values
+            .iter()
+            .map(|(k, v)| PointValue {
+                key: k.clone(),
+                value: v.clone(),
+                number: parse_number_text(v),
+            })
+            .collect(),
+        key: Some(run_key(&scene, how.until)),
+        ..SweepRecord::default()
+    };
     // A point the guard stops is rerun at half the step (at most twice).
     let dir = how.checkpoints.as_deref();
     match with_step_halving(&scene, |sc| {
         run_resumable(sc, &opts, dir, how.checkpoint_every)
     }) {
         Ok(((s, _), dt)) => {
-            let e = s.energies;
-            let extra = json!({
-                "shape": s.shape.name(),
-                "contacts": s.contacts.len(),
-                "contact_sites": contact_sites_json(&s.contacts),
-                "energy": energies_json(e),
-                "helix_radius": s.helix.map(|h| h.radius),
-                "helix_pitch": s.helix.map(|h| h.rise_per_radian),
-                "reynolds": s.reynolds,
-                "peak_speed": s.peak_speed,
-                "max_curvature": s.diagnostics.max_curvature,
-                "peak_bend": s.peak_bend.0,
-                "peak_bend_time": s.peak_bend.1,
-                "time_step": match dt {
-                    TimeStep::Fixed(dt) => Value::from(dt),
-                    _ => Value::from("auto"),
-                },
-                "time": s.time,
-                "steps": s.steps,
-                "wall_seconds": s.wall_seconds,
-                "stopped_early": s.stopped_early,
-                "settled": s.settled,
-                "error": Value::Null,
-            });
-            merge_into(&mut rec, extra);
+            rec = SweepRecord {
+                shape: Some(s.shape.name().to_string()),
+                contacts: Some(s.contacts.len()),
+                contact_sites: Some(s.contacts.clone()),
+                energy: Some(EnergyMap::of(s.energies)),
+                helix_radius: s.helix.map(|h| h.radius),
+                helix_pitch: s.helix.map(|h| h.rise_per_radian),
+                reynolds: Some(s.reynolds),
+                peak_speed: Some(s.peak_speed),
+                max_curvature: Some(s.diagnostics.max_curvature),
+                peak_bend: Some(s.peak_bend.0),
+                peak_bend_time: Some(s.peak_bend.1),
+                time_step: Some(match dt {
+                    TimeStep::Fixed(dt) => RecordedStep::Fixed(dt),
+                    _ => RecordedStep::Policy("auto".into()),
+                }),
+                time: Some(s.time),
+                steps: Some(s.steps),
+                wall_seconds: s.wall_seconds,
+                stopped_early: s.stopped_early.clone(),
+                settled: s.settled,
+                error: None,
+                ..rec
+            };
         }
-        Err(e) => merge_into(
-            &mut rec,
-            json!({"shape": Value::Null, "error": e.to_string(),
-                   "wall_seconds": started.elapsed().as_secs_f64()}),
-        ),
+        Err(e) => {
+            rec.error = Some(e.to_string());
+            rec.wall_seconds = started.elapsed().as_secs_f64();
+        }
     }
     Ok(rec)
-}
-
-fn merge_into(a: &mut Value, b: Value) {
-    if let (Some(a), Value::Object(b)) = (a.as_object_mut(), b) {
-        a.extend(b);
-    }
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
@@ -354,26 +458,6 @@ fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
         path: path.to_path_buf(),
         reason: crate::output::plain(&e),
     }
-}
-
-/// Reads the complete JSON lines of a results file (a torn last line and
-/// blank lines are ignored). A missing file reads as empty.
-pub fn read_results(path: &Path) -> Result<Vec<Value>, StudyError> {
-    let f = match std::fs::File::open(path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(io(path, e)),
-    };
-    let mut out = Vec::new();
-    for line in std::io::BufReader::new(f).lines() {
-        let line = line.map_err(|e| io(path, e))?;
-        if let Ok(v) = serde_json::from_str::<Value>(&line) {
-            if v.get("id").is_some() {
-                out.push(v);
-            }
-        }
-    }
-    Ok(out)
 }
 
 /// Runs the sweep; `log` is told one line per finished point.
@@ -412,7 +496,7 @@ pub fn run_sweep(
     let (si, sn) = opts.shard;
     let mine: Vec<&SweepPoint> = all.iter().filter(|p| p.index % sn == si).collect();
     // A result is reused only when it was made with the same settings.
-    let done = done_ids(&read_results(&opts.out)?, &keys, &opts.out)?;
+    let done = done_ids(&read_results::<SweepRecord>(&opts.out)?, &keys, &opts.out)?;
     let todo: Vec<&SweepPoint> = mine
         .iter()
         .copied()
@@ -424,21 +508,8 @@ pub fn run_sweep(
         skipped: mine.len() - todo.len(),
         ..Default::default()
     };
-    // Append; start on a fresh line if the previous run was killed mid-line.
-    let mut file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .read(true)
-        .open(&opts.out)
-        .map_err(|e| io(&opts.out, e))?;
-    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
-    if len > 0 {
-        let text = std::fs::read(&opts.out).map_err(|e| io(&opts.out, e))?;
-        if text.last() != Some(&b'\n') {
-            file.write_all(b"\n").map_err(|e| io(&opts.out, e))?;
-        }
-    }
-    let writer = Mutex::new(file);
+    // Append, after cutting a line the previous run was killed writing.
+    let writer = Mutex::new(open_for_append(&opts.out)?);
     let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);
     let failed = AtomicUsize::new(0);
@@ -481,18 +552,16 @@ pub fn run_sweep(
                             return;
                         }
                     };
-                    if rec["stopped_early"].as_str() == Some(INTERRUPTED) {
+                    if rec.stopped_early.as_deref() == Some(INTERRUPTED) {
                         return;
                     }
-                    if !rec["error"].is_null() {
+                    if rec.error.is_some() {
                         failed.fetch_add(1, Ordering::SeqCst);
                     }
-                    let line = rec.to_string();
                     {
                         let mut w = writer.lock().unwrap();
-                        let r = writeln!(w, "{line}").and_then(|_| w.flush());
-                        if let Err(e) = r {
-                            first_error.lock().unwrap().get_or_insert(io(&opts.out, e));
+                        if let Err(e) = write_line(&mut w, &opts.out, &rec) {
+                            first_error.lock().unwrap().get_or_insert(e);
                             return;
                         }
                     }
@@ -501,11 +570,11 @@ pub fn run_sweep(
                         "[{n}/{}] {} -> {} ({} contact sites) in {:.1} s{}",
                         todo.len(),
                         p.id(),
-                        rec["shape"].as_str().unwrap_or("failed"),
-                        rec["contacts"].as_u64().unwrap_or(0),
-                        rec["wall_seconds"].as_f64().unwrap_or(0.0),
-                        rec["error"]
-                            .as_str()
+                        rec.shape.as_deref().unwrap_or("failed"),
+                        rec.contacts.unwrap_or(0),
+                        rec.wall_seconds,
+                        rec.error
+                            .as_deref()
                             .map(|e| format!(": {e}"))
                             .unwrap_or_default()
                     ));
@@ -520,7 +589,7 @@ pub fn run_sweep(
     report.failed = failed.load(Ordering::SeqCst);
     report.interrupted = report.ran < todo.len();
     if let Some(csv) = &opts.csv {
-        write_csv(&read_results(&opts.out)?, csv)?;
+        write_csv(&read_results::<SweepRecord>(&opts.out)?, csv)?;
     }
     Ok(report)
 }
@@ -530,15 +599,15 @@ pub fn run_sweep(
 /// other settings (another `--set`, `--until` or scene) is refused rather
 /// than silently reused.
 pub fn done_ids(
-    results: &[Value],
+    results: &[SweepRecord],
     keys: &HashMap<String, String>,
     out: &Path,
 ) -> Result<HashSet<String>, StudyError> {
     let mut done = HashSet::new();
     for r in results {
-        let Some(id) = r["id"].as_str() else { continue };
+        let id = r.id.as_str();
         let Some(want) = keys.get(id) else { continue };
-        match r["key"].as_str() {
+        match r.key.as_deref() {
             Some(k) if k == want => {
                 done.insert(id.to_string());
             }
@@ -568,36 +637,37 @@ fn csv_cell(v: &Value) -> String {
     }
 }
 
-/// The result fields of a record that [`write_csv`] writes after the shape
-/// and the energies, in column order (a column each, named as the field).
-const CSV_RESULTS: [&str; 12] = [
-    "helix_radius",
-    "helix_pitch",
-    "reynolds",
-    "peak_speed",
-    "max_curvature",
-    "peak_bend",
-    "peak_bend_time",
-    "time_step",
-    "time",
-    "steps",
-    "wall_seconds",
-    "error",
+/// A value as a CSV cell: as its JSON text (empty for `null`, a string
+/// bare, quoted when it holds a comma, a quote or a newline).
+fn cell<T: Serialize>(v: &T) -> String {
+    csv_cell(&serde_json::to_value(v).unwrap_or_default())
+}
+
+/// The result columns [`write_csv`] writes after the shape and the
+/// energies, in column order (a column each, named as the record's field).
+const CSV_RESULTS: [(&str, fn(&SweepRecord) -> String); 12] = [
+    ("helix_radius", |r| cell(&r.helix_radius)),
+    ("helix_pitch", |r| cell(&r.helix_pitch)),
+    ("reynolds", |r| cell(&r.reynolds)),
+    ("peak_speed", |r| cell(&r.peak_speed)),
+    ("max_curvature", |r| cell(&r.max_curvature)),
+    ("peak_bend", |r| cell(&r.peak_bend)),
+    ("peak_bend_time", |r| cell(&r.peak_bend_time)),
+    ("time_step", |r| cell(&r.time_step)),
+    ("time", |r| cell(&r.time)),
+    ("steps", |r| cell(&r.steps)),
+    ("wall_seconds", |r| cell(&r.wall_seconds)),
+    ("error", |r| cell(&r.error)),
 ];
 
 /// Writes records (sorted by point index) as CSV: the point, each varied key
 /// as a number, then the results.
-pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
-    let mut recs: Vec<&Value> = records.iter().collect();
-    recs.sort_by_key(|r| r["point"].as_u64().unwrap_or(u64::MAX));
+pub fn write_csv(records: &[SweepRecord], path: &Path) -> Result<(), StudyError> {
+    let mut recs: Vec<&SweepRecord> = records.iter().collect();
+    recs.sort_by_key(|r| r.point);
     let keys: Vec<String> = recs
         .first()
-        .and_then(|r| r["values"].as_array())
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v["key"].as_str().map(String::from))
-                .collect()
-        })
+        .map(|r| r.values.iter().map(|v| v.key.clone()).collect())
         .unwrap_or_default();
     let mut out = String::from("point");
     for k in &keys {
@@ -607,90 +677,48 @@ pub fn write_csv(records: &[Value], path: &Path) -> Result<(), StudyError> {
     for f in fields_of(Group::Energies) {
         out += &format!(",energy_{}", f.name);
     }
-    for k in CSV_RESULTS {
+    for (k, _) in CSV_RESULTS {
         out += &format!(",{k}");
     }
     out += "\n";
     for r in recs {
-        out += &r["point"].to_string();
+        out += &r.point.to_string();
         for k in &keys {
-            let v = r["values"]
-                .as_array()
-                .and_then(|a| a.iter().find(|v| v["key"].as_str() == Some(k)))
-                .map(|v| v["number"].clone())
-                .unwrap_or(Value::Null);
-            out += &format!(",{}", csv_cell(&v));
+            let v = r.values.iter().find(|v| v.key == *k).and_then(|v| v.number);
+            out += &format!(",{}", cell(&v));
         }
-        let sites: Vec<String> = r["contact_sites"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .map(|c| format!("{}-{}", c["first"], c["second"]))
-                    .collect()
-            })
-            .unwrap_or_default();
+        let sites: Vec<String> = r
+            .contact_sites
+            .iter()
+            .flatten()
+            .map(|c| format!("{}-{}", c.first, c.second))
+            .collect();
         out += &format!(
             ",{},{},{}",
-            csv_cell(&r["shape"]),
-            csv_cell(&r["contacts"]),
+            cell(&r.shape),
+            cell(&r.contacts),
             sites.join(" ")
         );
         for f in fields_of(Group::Energies) {
-            out += &format!(",{}", csv_cell(&r["energy"][f.name]));
+            let v = r.energy.as_ref().and_then(|e| e.get(f.name));
+            out += &format!(",{}", cell(&v));
         }
-        for k in CSV_RESULTS {
-            out += &format!(",{}", csv_cell(&r[k]));
+        for (_, get) in CSV_RESULTS {
+            out += &format!(",{}", get(r));
         }
         out += "\n";
     }
     std::fs::write(path, out).map_err(|e| io(path, e))
 }
 
-/// The records of a study's shard files (the results format of sweep,
-/// critical-twist and validate: JSON lines with an `id`), every id once (a
-/// record found twice keeps its first), in the order read. A missing file is
-/// an error: a shard that never ran must not pass for an empty one.
-pub fn read_shards(inputs: &[PathBuf]) -> Result<Vec<Value>, StudyError> {
-    let mut seen = HashSet::new();
-    let mut all = Vec::new();
-    for p in inputs {
-        if !p.exists() {
-            return Err(io(p, "no such file"));
-        }
-        for r in read_results(p)? {
-            let id = r["id"].as_str().unwrap_or_default().to_string();
-            if seen.insert(id) {
-                all.push(r);
-            }
-        }
-    }
-    Ok(all)
-}
-
-/// Appends one record to a results file and flushes it (a record is either
-/// whole in the file or not there: [`read_results`] skips a torn last line).
-pub fn append_result(path: &Path, record: &Value) -> Result<(), StudyError> {
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .map_err(|e| io(path, e))?;
-    writeln!(f, "{record}")
-        .and_then(|_| f.flush())
-        .map_err(|e| io(path, e))
-}
-
 /// Joins shard result files into one (a point present twice keeps its first
 /// record), sorted by point index; returns the number of points written.
+/// A line that is not a sweep record, or files with none, are refused
+/// ([`read_shards`]).
 pub fn merge(inputs: &[PathBuf], out: &Path, csv: Option<&Path>) -> Result<usize, StudyError> {
-    let mut all = read_shards(inputs)?;
-    all.sort_by_key(|r| r["point"].as_u64().unwrap_or(u64::MAX));
-    let mut text = String::new();
-    for r in &all {
-        text += &r.to_string();
-        text.push('\n');
-    }
-    std::fs::write(out, text).map_err(|e| io(out, e))?;
+    let mut all: Vec<SweepRecord> = read_shards(inputs)?;
+    all.sort_by_key(|r| r.point);
+    write_results("-o", out, &all)?;
     if let Some(c) = csv {
         write_csv(&all, c)?;
     }

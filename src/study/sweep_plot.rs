@@ -3,10 +3,10 @@
 //! helix theory of the paper's eq. 23 beside them. The picture itself is
 //! drawn by [`plot_sweep`] with the plotting of [`crate::render`].
 
-use super::sweep::read_results;
+use super::results::read_results;
+use super::sweep::SweepRecord;
 use crate::error::StudyError;
 use crate::render::{group_style, plot_lines, Axes, Image, Series};
-use serde_json::Value;
 use std::path::Path;
 
 /// The theory curves of a helix of curvature κ and twist τ (paper eq. 23).
@@ -77,24 +77,8 @@ fn bad(flag: &str, value: &str, allowed: &str) -> StudyError {
     }
 }
 
-/// The number a record gives varied key `key`.
-fn varied(rec: &Value, key: &str) -> Option<f64> {
-    rec["values"]
-        .as_array()?
-        .iter()
-        .find(|v| v["key"] == key)
-        .and_then(|v| v["number"].as_f64())
-}
-
-/// The number at dotted path `path` of a record.
-fn field(rec: &Value, path: &str) -> Option<f64> {
-    path.split('.')
-        .try_fold(rec, |v, k| v.get(k))
-        .and_then(|v| v.as_f64().or_else(|| v.as_u64().map(|u| u as f64)))
-}
-
 /// The results file `path` as records; a missing or empty file is refused.
-pub fn read_sweep(path: &Path) -> Result<Vec<Value>, StudyError> {
+pub fn read_sweep(path: &Path) -> Result<Vec<SweepRecord>, StudyError> {
     if !path.exists() {
         return Err(StudyError::Io {
             path: path.to_path_buf(),
@@ -115,7 +99,10 @@ pub fn read_sweep(path: &Path) -> Result<Vec<Value>, StudyError> {
 /// without the y field (a failed point) is left out; a record without the
 /// x or group key is an error that names the flag, since the key is not a
 /// varied key of the sweep.
-pub fn sweep_lines(records: &[Value], plot: &SweepPlot) -> Result<Vec<SweepLine>, StudyError> {
+pub fn sweep_lines(
+    records: &[SweepRecord],
+    plot: &SweepPlot,
+) -> Result<Vec<SweepLine>, StudyError> {
     let scale = if plot.over_pi {
         std::f64::consts::PI
     } else {
@@ -124,12 +111,14 @@ pub fn sweep_lines(records: &[Value], plot: &SweepPlot) -> Result<Vec<SweepLine>
     let not_varied = |flag: &str, key: &str| bad(flag, key, "not a varied key of the sweep");
     let mut lines: Vec<SweepLine> = Vec::new();
     for rec in records {
-        let x = varied(rec, &plot.x).ok_or_else(|| not_varied("--x", &plot.x))?;
+        let x = rec
+            .varied(&plot.x)
+            .ok_or_else(|| not_varied("--x", &plot.x))?;
         let g = match &plot.group {
-            Some(k) => varied(rec, k).ok_or_else(|| not_varied("--group", k))?,
+            Some(k) => rec.varied(k).ok_or_else(|| not_varied("--group", k))?,
             None => 0.0,
         };
-        let Some(y) = field(rec, &plot.y) else {
+        let Some(y) = rec.number_at(&plot.y) else {
             continue;
         };
         match lines.iter_mut().find(|l| l.group == g) {
@@ -214,13 +203,22 @@ pub fn plot_sweep(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use serde_json::json;
+    use crate::record::schema::EnergyMap;
+    use crate::study::sweep::PointValue;
 
-    fn record(kappa: f64, tau: f64, radius: Option<f64>) -> Value {
-        json!({"id": format!("{kappa}-{tau}"),
-               "values": [{"key": "rod.curvature", "number": kappa},
-                          {"key": "rod.twist", "number": tau}],
-               "helix_radius": radius, "energy": {"total": 2.0 * tau}})
+    fn record(kappa: f64, tau: f64, radius: Option<f64>) -> SweepRecord {
+        let value = |key: &str, number: f64| PointValue {
+            key: key.into(),
+            value: number.to_string(),
+            number: Some(number),
+        };
+        SweepRecord {
+            id: format!("{kappa}-{tau}"),
+            values: vec![value("rod.curvature", kappa), value("rod.twist", tau)],
+            helix_radius: radius,
+            energy: Some(EnergyMap([("total".to_string(), Some(2.0 * tau))].into())),
+            ..SweepRecord::default()
+        }
     }
 
     #[test]

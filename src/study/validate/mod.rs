@@ -24,8 +24,8 @@
 use crate::diagnostics::{describe_shape, fit_helix, HelixFit};
 use crate::error::{RecordError, StudyError};
 use crate::model::Scheme;
-use crate::record::{Frame, Recorder, RunEnd, RunInfo, Streams};
-use crate::run::{run_info, simulation, with_step_halving, RunOptions};
+use crate::record::{Frame, Recorder, RunEnd, RunFacts, Streams};
+use crate::run::{simulation, with_step_halving, RunOptions};
 use crate::scene::Scene;
 use crate::simulation::RunSummary;
 use crate::study::converge::{converge, ConvergeOptions};
@@ -33,11 +33,12 @@ use crate::study::critical::{critical_twist, CriticalOptions, CriticalResult};
 use crate::study::sweep::clean_number;
 use crate::time_step::TimeStep;
 use glam::DVec3;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-/// Which settings and rows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which settings and rows (`quick`, `full` in results files).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// 32³, a subset of rows, minutes.
     Quick,
@@ -45,14 +46,17 @@ pub enum Mode {
     Full,
 }
 
-/// A row's verdict.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// A row's verdict (as JSON, its [`Verdict::name`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Verdict {
     /// The criterion holds.
+    #[serde(rename = "reproduced")]
     Reproduced,
     /// Part of the criterion holds (or only the trend).
+    #[serde(rename = "partial")]
     Partial,
     /// The criterion fails.
+    #[serde(rename = "not reproduced")]
     NotReproduced,
 }
 
@@ -75,8 +79,9 @@ impl Verdict {
     }
 }
 
-/// One row of the table.
-#[derive(Clone, Debug)]
+/// One row of the table (a JSON object of these fields; `figures` a map of
+/// name to value, absent in rows written before figures existed).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RowResult {
     /// `R1` … `R13`.
     pub row: String,
@@ -95,7 +100,47 @@ pub struct RowResult {
     /// The row's key figures (τc, radius, pitch, contact count, peak-bend
     /// time, …) by name, for `tests/validate.rs` to pin; a figure that was
     /// not measured is absent.
+    #[serde(default, with = "figure_map")]
     pub figures: Vec<Figure>,
+}
+
+/// [`RowResult::figures`] as a JSON map of name to value, in the row's
+/// order; a `null` value (a figure that was not finite) reads as absent.
+mod figure_map {
+    use super::Figure;
+    use serde::ser::SerializeMap;
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(figures: &[Figure], s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(figures.len()))?;
+        for f in figures {
+            m.serialize_entry(&f.name, &f.value)?;
+        }
+        m.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Figure>, D::Error> {
+        struct Figures;
+        impl<'de> serde::de::Visitor<'de> for Figures {
+            type Value = Vec<Figure>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a map of figure names to numbers")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Vec<Figure>, A::Error> {
+                let mut out = Vec::new();
+                while let Some((name, value)) = map.next_entry::<String, Option<f64>>()? {
+                    if let Some(value) = value {
+                        out.push(Figure { name, value });
+                    }
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_map(Figures)
+    }
 }
 
 /// One named figure of a row, e.g. `tau_c/pi` = 3.758.
@@ -236,17 +281,12 @@ impl Settings {
     }
 }
 
-/// The rows run by `mode`.
+/// The ids of the rows run by `mode`, in table order ([`ROWS`]).
 pub fn rows_of(mode: Mode) -> Vec<&'static str> {
-    match mode {
-        Mode::Quick => vec![
-            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12", "C1", "C2", "C3",
-        ],
-        Mode::Full => vec![
-            "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12", "R13", "C1",
-            "C2", "C3",
-        ],
-    }
+    ROWS.iter()
+        .filter(|r| r.in_mode(mode))
+        .map(|r| r.id)
+        .collect()
 }
 
 /// The settings of the closed-ring rows C1–C3: IBAMR ex4's
@@ -335,6 +375,8 @@ mod report;
 mod rows;
 mod runs;
 
-pub use report::{merge_reports, validate, validate_study, Report, ValidateOptions};
-pub use rows::run_row;
+pub use report::{
+    merge_reports, validate, validate_study, Report, ReportRecord, RowLine, ValidateOptions,
+};
+pub use rows::{find_row, run_row, Row, ROWS};
 use runs::*;

@@ -2,6 +2,7 @@
 //! text and JSON.
 
 use super::*;
+use crate::study::results::{append_result, read_results, read_shards, ResultLine};
 
 /// The validation table.
 #[derive(Clone, Debug)]
@@ -56,60 +57,45 @@ impl Report {
         s
     }
 
-    /// The table as JSON.
-    pub fn json(&self) -> Value {
-        json!({
-            "settings": self.settings.text(),
-            "rows": self.rows.iter().map(RowResult::json).collect::<Vec<_>>(),
-        })
+    /// The table as JSON (`ibrod validate --json`).
+    pub fn record(&self) -> ReportRecord {
+        ReportRecord {
+            settings: self.settings.text(),
+            rows: self.rows.clone(),
+        }
     }
 }
 
-impl RowResult {
-    /// The row as JSON.
-    pub fn json(&self) -> Value {
-        json!({
-            "row": self.row, "paper": self.paper, "ibrod": self.ibrod, "verdict": self.verdict.name(),
-            "criterion": self.criterion, "seconds": self.seconds, "commands": self.commands,
-            "figures": self.figures.iter().map(|f| (f.name.clone(), json!(f.value))).collect::<serde_json::Map<_, _>>()})
-    }
+/// The validation table as JSON: the settings' line and every row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReportRecord {
+    /// [`Settings::text`].
+    pub settings: String,
+    /// The rows, in table order.
+    pub rows: Vec<RowResult>,
+}
 
-    /// A row read back from [`RowResult::json`].
-    pub fn from_json(v: &Value) -> Option<RowResult> {
-        let verdict = [
-            Verdict::Reproduced,
-            Verdict::Partial,
-            Verdict::NotReproduced,
-        ]
-        .into_iter()
-        .find(|x| Some(x.name()) == v["verdict"].as_str())?;
-        Some(RowResult {
-            row: v["row"].as_str()?.into(),
-            paper: v["paper"].as_str()?.into(),
-            ibrod: v["ibrod"].as_str()?.into(),
-            verdict,
-            criterion: v["criterion"].as_str()?.into(),
-            seconds: v["seconds"].as_f64()?,
-            commands: v["commands"]
-                .as_array()?
-                .iter()
-                .filter_map(|c| c.as_str().map(String::from))
-                .collect(),
-            // Rows written before figures existed read back without them.
-            figures: v["figures"]
-                .as_object()
-                .map(|m| {
-                    m.iter()
-                        .filter_map(|(name, x)| {
-                            Some(Figure {
-                                name: name.clone(),
-                                value: x.as_f64()?,
-                            })
-                        })
-                        .collect()
-                })
-                .unwrap_or_default(),
-        })
+/// One line of a validation's results file: a finished row with the key
+/// and the mode and overrides of its settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RowLine {
+    /// The row's id, `R4`.
+    pub id: String,
+    /// The key of the settings' text ([`crate::run::run_key_of_text`]).
+    pub key: String,
+    /// The mode.
+    pub mode: Mode,
+    /// The `--set` overrides.
+    #[serde(default)]
+    pub extra: Vec<String>,
+    /// The row.
+    pub result: RowResult,
+}
+
+impl ResultLine for RowLine {
+    const WHAT: &'static str = "validation row";
+    fn id(&self) -> &str {
+        &self.id
     }
 }
 
@@ -156,58 +142,32 @@ pub fn validate(
 }
 
 /// Joins the results files of shards of one validation into one report, the
-/// rows in table order. Every file must hold the same settings.
+/// rows in table order. Every file must hold the same settings; a line that
+/// is not a row's record, or files with none, are refused
+/// ([`read_shards`]).
 pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError> {
-    let mut settings: Option<(Settings, String)> = None;
-    let mut rows: Vec<RowResult> = Vec::new();
-    let first = inputs
-        .first()
-        .map(|p| p.as_path())
-        .unwrap_or(std::path::Path::new(""));
-    {
-        let p = first;
-        for line in crate::study::sweep::read_shards(inputs)? {
-            let key = line["key"].as_str().unwrap_or_default().to_string();
-            let mode = if line["mode"].as_str() == Some("quick") {
-                Mode::Quick
-            } else {
-                Mode::Full
-            };
-            let mut st = Settings::of(mode);
-            st.extra = line["extra"]
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|s| s.as_str().map(String::from))
-                        .collect()
-                })
-                .unwrap_or_default();
-            match &settings {
-                None => settings = Some((st, key.clone())),
-                Some((_, k)) if *k != key => {
-                    return Err(io_error(
-                        p,
-                        "the shard files hold rows made with different settings",
-                    ))
-                }
-                _ => {}
-            }
-            let row = RowResult::from_json(&line["result"])
-                .ok_or_else(|| io_error(p, "unreadable row result"))?;
-            rows.push(row);
-        }
-    }
-    let Some((settings, _)) = settings else {
+    let lines: Vec<RowLine> = read_shards(inputs)?;
+    let first = &lines[0];
+    if let Some(other) = lines.iter().find(|l| l.key != first.key) {
         return Err(io_error(
             inputs
                 .first()
                 .map(|p| p.as_path())
                 .unwrap_or(std::path::Path::new("")),
-            "no rows",
+            format!(
+                "the shard files hold rows made with different settings ({} and {})",
+                first.id, other.id
+            ),
         ));
-    };
-    let order = rows_of(Mode::Full);
-    rows.sort_by_key(|r| order.iter().position(|o| *o == r.row).unwrap_or(usize::MAX));
+    }
+    let mut settings = Settings::of(first.mode);
+    settings.extra = first.extra.clone();
+    let mut rows: Vec<RowResult> = lines.into_iter().map(|l| l.result).collect();
+    rows.sort_by_key(|r| {
+        ROWS.iter()
+            .position(|o| o.id == r.row)
+            .unwrap_or(usize::MAX)
+    });
     Ok(Report { settings, rows })
 }
 
@@ -226,22 +186,14 @@ pub fn validate_study(
         probe.set(a)?;
     }
     probe.validate()?;
-    let rows: Vec<String> = if only.is_empty() {
-        rows_of(mode).iter().map(|r| r.to_string()).collect()
+    let rows: Vec<&Row> = if only.is_empty() {
+        ROWS.iter().filter(|r| r.in_mode(mode)).collect()
     } else {
-        only.iter().map(|r| r.trim().to_uppercase()).collect()
+        only.iter().map(|r| find_row(r)).collect::<Result<_, _>>()?
     };
-    let known = rows_of(Mode::Full);
-    if let Some(bad) = rows.iter().find(|r| !known.contains(&r.as_str())) {
-        return Err(StudyError::BadFlag {
-            flag: "--rows".into(),
-            value: bad.clone(),
-            allowed: "rows are R1 … R13 and C1 … C3".into(),
-        });
-    }
     let key = crate::run::run_key_of_text(&st.text());
-    let previous = match &o.out {
-        Some(p) => crate::study::sweep::read_results(p)?,
+    let previous: Vec<RowLine> = match &o.out {
+        Some(p) => read_results(p)?,
         None => Vec::new(),
     };
     let (si, sn) = o.shard;
@@ -250,29 +202,37 @@ pub fn validate_study(
         if i % sn != si {
             continue;
         }
-        if let Some(line) = previous.iter().find(|l| l["id"].as_str() == Some(r)) {
+        if let Some(line) = previous.iter().find(|l| l.id == r.id) {
             let path = o.out.as_deref().unwrap_or(std::path::Path::new(""));
-            if line["key"].as_str() != Some(&key) {
+            if line.key != key {
                 return Err(io_error(
                     path,
-                    format!("holds row {r} made with other settings; use another --out, or delete the file to start over"),
+                    format!(
+                        "holds row {} made with other settings; use another --out, or delete the file to start over",
+                        r.id
+                    ),
                 ));
             }
-            if let Some(row) = RowResult::from_json(&line["result"]) {
-                log(&row);
-                out.push(row);
-                continue;
-            }
+            log(&line.result);
+            out.push(line.result.clone());
+            continue;
         }
-        let row = run_row(&st, r)?;
+        let row = run_row(&st, r.id)?;
         if let Some(p) = &o.out {
-            let line = json!({"id": r, "key": key,
-                "mode": if mode == Mode::Quick { "quick" } else { "full" },
-                "extra": st.extra, "result": row.json()});
-            crate::study::sweep::append_result(p, &line)?;
+            let line = RowLine {
+                id: r.id.to_string(),
+                key: key.clone(),
+                mode,
+                extra: st.extra.clone(),
+                result: row,
+            };
+            append_result(p, &line)?;
+            log(&line.result);
+            out.push(line.result);
+        } else {
+            log(&row);
+            out.push(row);
         }
-        log(&row);
-        out.push(row);
     }
     Ok(Report {
         settings: st,

@@ -879,34 +879,130 @@ fn r13(st: &Settings) -> Result<RowOut, StudyError> {
     ))
 }
 
+/// One row of the validation table: its id, the paper's claim in a line
+/// (`docs/claims.md` states it in full with its criterion), whether the
+/// quick mode runs it, and the function that runs it.
+pub struct Row {
+    /// `R1` … `R13`, `C1` … `C3`.
+    pub id: &'static str,
+    /// The claim, in a line.
+    pub claim: &'static str,
+    /// True when `--quick` runs it (`--full` runs every row).
+    pub quick: bool,
+    run: fn(&Settings) -> Result<RowOut, StudyError>,
+}
+
+impl Row {
+    /// True when `mode` runs this row.
+    pub fn in_mode(&self, mode: Mode) -> bool {
+        mode == Mode::Full || self.quick
+    }
+}
+
+const fn row(
+    id: &'static str,
+    claim: &'static str,
+    quick: bool,
+    run: fn(&Settings) -> Result<RowOut, StudyError>,
+) -> Row {
+    Row {
+        id,
+        claim,
+        quick,
+        run,
+    }
+}
+
+/// Every row, in table order: what `ibrod validate` runs, `--rows` accepts,
+/// shards split and a merge sorts by.
+pub static ROWS: [Row; 16] = [
+    row(
+        "R1",
+        "κ = 0, τ = 0: the perturbed rod relaxes to straight",
+        true,
+        r1,
+    ),
+    row(
+        "R2",
+        "κ > 0, τ = 0: the rod curls into a ring of radius 1/κ",
+        true,
+        r2,
+    ),
+    row(
+        "R3",
+        "κ = 0: the straight rod is stable below τc ≈ 3.8π",
+        true,
+        r3,
+    ),
+    row(
+        "R4",
+        "κ = 0, τ = 4π: one loop in the middle, elastic energy falling",
+        true,
+        r4,
+    ),
+    row(
+        "R5",
+        "larger τ: several buckling sites, a plectoneme",
+        true,
+        r5,
+    ),
+    row("R6", "κ = 1.5: stable helices below τc ≈ 2.75π", true, r6),
+    row("R7", "helix radius and pitch follow eq. 23", true, r7),
+    row(
+        "R8",
+        "larger κ bifurcates at smaller τ; the energy jumps",
+        false,
+        r8,
+    ),
+    row(
+        "R9",
+        "τ = 4π: a loop for μ < 1, a plectoneme for μ ≥ 1",
+        true,
+        r9,
+    ),
+    row("R10", "τc drops from ≈ 3.8π to ≈ 3π at large μ", false, r10),
+    row(
+        "R11",
+        "helix radius and pitch independent of μ within 1 %",
+        true,
+        r11,
+    ),
+    row(
+        "R12",
+        "first-order convergence in space and time",
+        true,
+        r12,
+    ),
+    row("R13", "τc grows like 1/L and falls as c grows", false, r13),
+    row(
+        "C1",
+        "a ring below Michell's threshold stays a circle",
+        true,
+        c1,
+    ),
+    row("C2", "Michell's threshold, 2.598 turns", true, c2),
+    row("C3", "a ring at 5 turns coils with Lk conserved", true, c3),
+];
+
+/// The row with id `id` (case-insensitive, spaces trimmed), or the
+/// refusal of `--rows` naming the rows there are.
+pub fn find_row(id: &str) -> Result<&'static Row, StudyError> {
+    let id = id.trim().to_uppercase();
+    ROWS.iter()
+        .find(|r| r.id == id)
+        .ok_or_else(|| StudyError::BadFlag {
+            flag: "--rows".into(),
+            value: id,
+            allowed: "rows are R1 … R13 and C1 … C3".into(),
+        })
+}
+
 /// Runs one row.
-pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
+pub fn run_row(st: &Settings, id: &str) -> Result<RowResult, StudyError> {
     let started = Instant::now();
-    let out = match row {
-        "R1" => r1(st),
-        "R2" => r2(st),
-        "R3" => r3(st),
-        "R4" => r4(st),
-        "R5" => r5(st),
-        "R6" => r6(st),
-        "R7" => r7(st),
-        "R8" => r8(st),
-        "R9" => r9(st),
-        "R10" => r10(st),
-        "R11" => r11(st),
-        "R12" => r12(st),
-        "R13" => r13(st),
-        "C1" => c1(st),
-        "C2" => c2(st),
-        "C3" => c3(st),
-        other => {
-            return Err(StudyError::BadFlag {
-                flag: "--rows".into(),
-                value: other.into(),
-                allowed: "rows are R1 … R13 and C1 … C3".into(),
-            })
-        }
-    };
+    let r = find_row(id)?;
+    let row = r.id;
+    let out = (r.run)(st);
     // A run that fails even at a quarter of the step (or cannot write) is
     // this row's result, not the end of the table; user errors still stop.
     let out = match out {
@@ -929,4 +1025,87 @@ pub fn run_row(st: &Settings, row: &str) -> Result<RowResult, StudyError> {
         commands: out.commands,
         figures: out.figures,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rows_table_is_the_claims_tables_and_names_each_row_once() {
+        let claims =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/claims.md"))
+                .expect("docs/claims.md");
+        let documented: Vec<&str> = claims
+            .lines()
+            .filter_map(|l| l.strip_prefix("| "))
+            .filter_map(|l| l.split(" |").next())
+            .filter(|id| {
+                id.len() <= 3
+                    && (id.starts_with('R') || id.starts_with('C'))
+                    && id[1..].chars().all(|c| c.is_ascii_digit())
+            })
+            .collect();
+        let ids: Vec<&str> = ROWS.iter().map(|r| r.id).collect();
+        assert_eq!(ids, documented);
+        assert_eq!(
+            rows_of(Mode::Quick),
+            ["R1", "R2", "R3", "R4", "R5", "R6", "R7", "R9", "R11", "R12", "C1", "C2", "C3"]
+        );
+        assert_eq!(rows_of(Mode::Full), ids);
+        assert_eq!(find_row(" r10").map(|r| r.id).ok(), Some("R10"));
+        assert_eq!(
+            find_row("R14").err().map(|e| e.to_string()),
+            Some("--rows R14: rows are R1 … R13 and C1 … C3".to_string())
+        );
+        assert!(ROWS.iter().all(|r| !r.claim.is_empty()));
+    }
+
+    #[test]
+    fn a_row_line_reads_back_as_written_and_as_older_ibrods_wrote_it() {
+        let row = RowResult {
+            row: "R4".into(),
+            paper: "p".into(),
+            ibrod: "i".into(),
+            verdict: Verdict::NotReproduced,
+            criterion: "c".into(),
+            seconds: 1.5,
+            commands: vec!["ibrod run loop".into()],
+            figures: vec![
+                Figure {
+                    name: "tau_c/pi".into(),
+                    value: 3.75,
+                },
+                Figure {
+                    name: "a".into(),
+                    value: 1.0,
+                },
+            ],
+        };
+        let line = RowLine {
+            id: "R4".into(),
+            key: "k".into(),
+            mode: Mode::Quick,
+            extra: vec![],
+            result: row.clone(),
+        };
+        let text = serde_json::to_string(&line).unwrap();
+        assert!(text.contains(r#""verdict":"not reproduced""#), "{text}");
+        assert!(text.contains(r#""mode":"quick""#), "{text}");
+        assert!(
+            text.contains(r#""figures":{"tau_c/pi":3.75,"a":1.0}"#),
+            "{text}"
+        );
+        let back: RowLine = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, line);
+        // Without figures, and a figure that was not finite.
+        let old = r#"{"extra":[],"id":"R12","key":"f3","mode":"full","result":{"commands":[],"criterion":"c","ibrod":"i","paper":"p","row":"R12","seconds":41.5,"verdict":"partial"}}"#;
+        let old: RowLine = serde_json::from_str(old).unwrap();
+        assert_eq!(old.mode, Mode::Full);
+        assert_eq!(old.result.verdict, Verdict::Partial);
+        assert!(old.result.figures.is_empty());
+        let nan = r#"{"commands":[],"criterion":"","ibrod":"","paper":"","row":"R1","seconds":1,"verdict":"reproduced","figures":{"x":null,"y":2}}"#;
+        let r: RowResult = serde_json::from_str(nan).unwrap();
+        assert_eq!(r.figures.len(), 1);
+    }
 }

@@ -11,7 +11,7 @@ pub(super) struct EnergyTrace {
 }
 
 impl Recorder for EnergyTrace {
-    fn begin(&mut self, _: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, _: &RunFacts) -> Result<(), RecordError> {
         Ok(())
     }
     fn record(&mut self, f: &Frame) -> Result<(), RecordError> {
@@ -62,9 +62,9 @@ pub(super) fn run(
         let start_elastic = sim.model.elastic_energy().total();
         let mut tr = EnergyTrace::default();
         let summary = if trace {
-            sim.run(&run_info(sc), &mut [&mut tr], None)?
+            sim.run(&sc.run_facts(), &mut [&mut tr], None)?
         } else {
-            sim.run(&run_info(sc), &mut [], None)?
+            sim.run(&sc.run_facts(), &mut [], None)?
         };
         Ok((
             summary,
