@@ -4,12 +4,14 @@
 //! moved on since the file was written).
 //!
 //! Both formats store the same map of texts ([`RunFacts::texts`]), a field
-//! each under its name: a string as it is, any other value as its JSON
-//! text (`64`, `0.15625`, `true`), so the Rerun viewer (the `ibrod`
-//! entity's components) and Foxglove (the `scene` metadata record) show
-//! readable values. The scene TOML is the map's `toml` entry; the Rerun
-//! recorder logs it as the `scene` text document instead, where the viewer
-//! shows it as a document. [`RunFacts::from_texts`] reads the map back
+//! each under its name: a string as it is, an integer or boolean as its
+//! JSON text (`64`, `true`), a length as Rust's shortest round-trip text
+//! (`0.15625`, `1e-5`), so the Rerun viewer (the `ibrod` entity's
+//! components) and Foxglove (the `scene` metadata record) show readable
+//! values. The scene TOML is the map's `toml` entry; the Rerun recorder
+//! logs it as the `scene` text document instead, where the viewer shows it
+//! as a document. The MCAP record keeps the scene name under `name`
+//! ([`RunFacts::mcap_texts`]), as MCAP files always had it. [`RunFacts::from_texts`] reads the map back
 //! through the same serde derive.
 
 use serde::de::{self, IntoDeserializer, Visitor};
@@ -196,11 +198,29 @@ impl RunFacts {
             .map(|(k, v)| {
                 let text = match v {
                     serde_json::Value::String(s) => s,
+                    // Rust's shortest round-trip text (`10.0`, `1e-5`),
+                    // as every ibrod recording has stored its lengths.
+                    serde_json::Value::Number(n) if n.is_f64() => {
+                        format!("{:?}", n.as_f64().unwrap_or_default())
+                    }
                     other => other.to_string(),
                 };
                 (k, text)
             })
             .collect()
+    }
+
+    /// The facts' map as the MCAP `scene` metadata record stores it: the
+    /// scene name under `name` ([`RENAMED`]), as in every MCAP file ibrod
+    /// has written, the rest as [`RunFacts::texts`].
+    pub fn mcap_texts(&self) -> BTreeMap<String, String> {
+        let mut texts = self.texts();
+        for (old, new) in RENAMED {
+            if let Some(v) = texts.remove(new) {
+                texts.insert(old.to_string(), v);
+            }
+        }
+        texts
     }
 
     /// The facts from a stored map of texts ([`RunFacts::texts`]); extra
@@ -343,6 +363,15 @@ mod tests {
         assert_eq!(t["box_side"], "10.0");
         assert_eq!(t["spacing"], "0.30000000000000004");
         assert_eq!(t[TOML_KEY], "[rod]\npoints = 120\n");
+        let mut tiny = f.clone();
+        tiny.spacing = 1e-5;
+        tiny.box_side = 1e16;
+        assert_eq!(tiny.texts()["spacing"], "1e-5");
+        assert_eq!(tiny.texts()["box_side"], "1e16");
+        assert_eq!(RunFacts::from_texts(&tiny.texts()).unwrap(), tiny);
+        let m = f.mcap_texts();
+        assert_eq!((m["name"].as_str(), m.get("scene_name")), ("loop", None));
+        assert_eq!(RunFacts::from_texts(&m).unwrap(), f);
         assert_eq!(t.len(), 15);
         assert_eq!(RunFacts::from_texts(&t).unwrap(), f);
         // A string that reads as JSON stays a string.

@@ -13,8 +13,8 @@
 //!   [`crate::record::schema::FIELDS`] on that topic.
 //!
 //! Log time = publish time = simulated time in ns. The run's facts
-//! ([`crate::record::RunFacts::texts`]: the resolved scene under `toml`, the
-//! scene name, version, grid, kernel width, ...) are the Metadata record
+//! ([`crate::record::RunFacts::mcap_texts`]: the resolved scene under `toml`, the
+//! scene name under `name`, version, grid, kernel width, ...) are the Metadata record
 //! named `scene`. Nothing depends on the wall clock: the same
 //! run gives the same bytes.
 
@@ -687,7 +687,7 @@ impl Recorder for McapRecorder {
         let mut w = Self::write_options()
             .create(BufWriter::new(file))
             .map_err(|e| self.fail(e))?;
-        let meta = info.texts();
+        let meta = info.mcap_texts();
         w.write_metadata(&Metadata {
             name: METADATA_SCENE.to_string(),
             metadata: meta,
