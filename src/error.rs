@@ -122,6 +122,23 @@ pub enum RecordError {
     },
 }
 
+impl RecordError {
+    /// The recording the error is about (none for an output path refused
+    /// before any recording began).
+    pub fn path(&self) -> Option<&std::path::Path> {
+        match self {
+            RecordError::Io { path, .. }
+            | RecordError::UnknownFormat { path }
+            | RecordError::Rerun { path, .. }
+            | RecordError::Mcap { path, .. }
+            | RecordError::NonFinite { path, .. }
+            | RecordError::Query { path, .. }
+            | RecordError::Malformed { path, .. } => Some(path),
+            RecordError::Output(_) => None,
+        }
+    }
+}
+
 /// A run that could not continue.
 #[derive(Debug, Error)]
 pub enum SimError {

@@ -212,20 +212,28 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 }
             } else {
                 // A recorder or the checkpoint failed (a full disk, say):
-                // the recordings hold the run to their last flush, and a
+                // the failed recording holds the run to its last flush, the
+                // others were finished when the run stopped, and a
                 // checkpoint written before the failure continues it.
-                let kept: Vec<String> = opts
+                let failed = match &e {
+                    ibrod::error::SimError::Record(r) => r.path(),
+                    _ => None,
+                };
+                let (cut, finished): (Vec<&std::path::PathBuf>, Vec<_>) = opts
                     .outputs
                     .iter()
                     .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
-                    .map(|p| p.display().to_string())
-                    .collect();
-                if !kept.is_empty() {
+                    .partition(|p| Some(p.as_path()) == failed);
+                for p in cut {
+                    eprintln!("ibrod: {} holds the run up to its last flush", p.display());
+                }
+                if !finished.is_empty() {
+                    let names: Vec<String> =
+                        finished.iter().map(|p| p.display().to_string()).collect();
                     eprintln!(
-                        "ibrod: {} {} the run up to {} last flush",
-                        kept.join(", "),
-                        if kept.len() == 1 { "holds" } else { "hold" },
-                        if kept.len() == 1 { "its" } else { "their" }
+                        "ibrod: {} {} finished where the run stopped",
+                        names.join(", "),
+                        if names.len() == 1 { "was" } else { "were" }
                     );
                 }
                 if let Some(plan) = &opts.checkpoint {
