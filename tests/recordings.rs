@@ -735,3 +735,38 @@ fn measure_recording_overhead() {
         size(&mcap_path)
     );
 }
+
+/// Files of the run's facts as ibrod 0.1.0 first stored them (Rerun: the
+/// numbers as scalar components; MCAP: the scene name under `name`), made by
+/// `ibrod run loop --steps 2 --threads 1 --set fluid.grid=16 --set
+/// kernel.width=0.625 --set rod.points=24 --set
+/// 'record.streams=["centerline","energies"]' --out older.rrd --out
+/// older.mcap`: they read with every fact, each equal to what their own
+/// scene gives, and draw.
+#[test]
+fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for name in ["older.rrd", "older.mcap"] {
+        let rec = read_recording(&dir.join(name)).expect(name);
+        assert!(!rec.truncated, "{name}");
+        assert!(rec.facts_complete, "{name}");
+        let scene = ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, name)
+            .and_then(|s| s.validate())
+            .expect(name);
+        let want = RunFacts {
+            version: "0.1.0".into(),
+            ..scene.run_facts()
+        };
+        assert_eq!(rec.facts, want, "{name}");
+        assert_eq!(rec.facts.scene_name, "loop", "{name}");
+        assert_eq!(rec.facts.n_points, 24, "{name}");
+        assert_eq!(rec.facts.grid_n, 16, "{name}");
+        assert_eq!(rec.geometry.len(), 2, "{name}");
+        assert_eq!(rec.scalars.len(), 3, "{name}");
+        let facts = rec.draw_facts().expect(name);
+        assert_eq!(facts.kernel_width, 0.625, "{name}");
+        let text = ibrod::playback::inspect::inspect(&dir.join(name), &Default::default())
+            .expect(name);
+        assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
+    }
+}

@@ -215,8 +215,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 // the failed recording holds the run to its last flush, the
                 // others were finished when the run stopped, and a
                 // checkpoint written before the failure continues it.
+                // A refused non-finite value still finishes its file.
                 let failed = match &e {
-                    ibrod::error::SimError::Record(r) => r.path(),
+                    ibrod::error::SimError::Record(r)
+                        if !matches!(r, ibrod::error::RecordError::NonFinite { .. }) =>
+                    {
+                        r.path()
+                    }
                     _ => None,
                 };
                 let (cut, finished): (Vec<&std::path::PathBuf>, Vec<_>) = opts
