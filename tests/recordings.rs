@@ -13,7 +13,7 @@ use ibrod::record::mcap_log::{
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
 use ibrod::record::schema::{Quantity, FIELDS};
-use ibrod::record::{names, open_recorder, Format, Recorder, RunInfo, Streams};
+use ibrod::record::{names, open_recorder, Format, Recorder, RunFacts, Streams};
 use ibrod::simulation::{Simulation, StopCriteria};
 use ibrod::time_step::TimeStep;
 use serde_json::Value;
@@ -39,12 +39,13 @@ fn config() -> ModelConfig {
     }
 }
 
-fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
-    RunInfo {
+fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
+    RunFacts {
         scene_name: "recordings-test".to_string(),
         description: "a short run for the recording tests".to_string(),
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
-        grid: cfg.grid,
+        grid_n: cfg.grid.n,
+        box_side: cfg.grid.side,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         spacing: cfg.geometry.spacing(),
         scheme: cfg.scheme.name().to_string(),
@@ -105,15 +106,10 @@ fn orthonormality(d: &DMat3) -> f64 {
 fn check_against_memory(mem: &MemoryRecorder, rec: &Recording, tol: f64) {
     let what = rec.format.name();
     assert!(!rec.truncated, "{what}: a finished file is not truncated");
-    assert_eq!(rec.scene_name, "recordings-test", "{what}");
-    assert_eq!(
-        rec.scene_toml,
-        mem.info
-            .as_ref()
-            .map(|i| i.scene_toml.clone())
-            .unwrap_or_default(),
-        "{what}"
-    );
+    assert_eq!(rec.facts.scene_name, "recordings-test", "{what}");
+    // The run's facts, as the recorders were told them.
+    assert_eq!(Some(&rec.facts), mem.info.as_ref(), "{what}");
+    assert!(rec.facts_complete, "{what}");
     // One scalar row per step (0..=10).
     assert_eq!(rec.scalars.len(), 11, "{what}: one energy row per step");
     assert_eq!(rec.scalars.len(), mem.scalars.len());
@@ -229,8 +225,8 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
         vec![TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE],
         "mcap topic set"
     );
-    assert_eq!(rrd.triad_length, Some(TRIAD_LENGTH));
-    assert_eq!(mcap.ribbon_width, Some(RIBBON_WIDTH));
+    assert_eq!(rrd.facts.triad_length, TRIAD_LENGTH);
+    assert_eq!(mcap.facts.ribbon_width, RIBBON_WIDTH);
 
     for (path, f) in [
         (dir.path().join("run.rrd"), "rrd"),
@@ -672,7 +668,7 @@ fn a_killed_run_leaves_both_files_readable() {
             path.display()
         );
         assert!(!rec.scalars.is_empty());
-        assert_eq!(rec.scene_name, "loop");
+        assert_eq!(rec.facts.scene_name, "loop");
         let text = ibrod::playback::inspect::inspect(path, &Default::default()).expect("inspect");
         assert!(text.starts_with("WARNING"), "{text}");
         eprintln!(
@@ -745,4 +741,39 @@ fn measure_recording_overhead() {
         1e3 * (with_mcap - bare) / steps as f64,
         size(&mcap_path)
     );
+}
+
+/// Files of the run's facts as ibrod 0.1.0 first stored them (Rerun: the
+/// numbers as scalar components; MCAP: the scene name under `name`), made by
+/// `ibrod run loop --steps 2 --threads 1 --set fluid.grid=16 --set
+/// kernel.width=0.625 --set rod.points=24 --set
+/// 'record.streams=["centerline","energies"]' --out older.rrd --out
+/// older.mcap`: they read with every fact, each equal to what their own
+/// scene gives, and draw.
+#[test]
+fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for name in ["older.rrd", "older.mcap"] {
+        let rec = read_recording(&dir.join(name)).expect(name);
+        assert!(!rec.truncated, "{name}");
+        assert!(rec.facts_complete, "{name}");
+        let scene = ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, name)
+            .and_then(|s| s.validate())
+            .expect(name);
+        let want = RunFacts {
+            version: "0.1.0".into(),
+            ..scene.run_facts()
+        };
+        assert_eq!(rec.facts, want, "{name}");
+        assert_eq!(rec.facts.scene_name, "loop", "{name}");
+        assert_eq!(rec.facts.n_points, 24, "{name}");
+        assert_eq!(rec.facts.grid_n, 16, "{name}");
+        assert_eq!(rec.geometry.len(), 2, "{name}");
+        assert_eq!(rec.scalars.len(), 3, "{name}");
+        let facts = rec.draw_facts().expect(name);
+        assert_eq!(facts.kernel_width, 0.625, "{name}");
+        let text = ibrod::playback::inspect::inspect(&dir.join(name), &Default::default())
+            .expect(name);
+        assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
+    }
 }

@@ -12,7 +12,7 @@ use ibrod::record::mcap_log::{triad_thickness, McapRecorder, TOPIC_SCENE};
 use ibrod::record::rrd::{
     framing, triad_radius, RerunRecorder, EYE_FOV_Y_DEG, EYE_MARGIN, TRIADS_VISIBLE,
 };
-use ibrod::record::{names, Recorder, RunInfo, Streams};
+use ibrod::record::{names, Recorder, RunFacts, Streams};
 use ibrod::rod::initial::perturbed_straight;
 use ibrod::simulation::{Schedule, Simulation, StopCriteria};
 use ibrod::time_step::TimeStep;
@@ -35,12 +35,13 @@ fn config() -> ModelConfig {
     }
 }
 
-fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
-    RunInfo {
+fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
+    RunFacts {
         scene_name: "viewer-test".to_string(),
         description: "a short run for the viewer tests".to_string(),
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
-        grid: cfg.grid,
+        grid_n: cfg.grid.n,
+        box_side: cfg.grid.side,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         spacing: cfg.geometry.spacing(),
         scheme: cfg.scheme.name().to_string(),
@@ -55,7 +56,7 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
 }
 
 /// Runs 4 steps of 0.02 s into `recorders`; returns the run's facts.
-fn run(streams: Streams, recorders: &mut [&mut dyn Recorder]) -> RunInfo {
+fn run(streams: Streams, recorders: &mut [&mut dyn Recorder]) -> RunFacts {
     let cfg = config();
     let info = info(&cfg, streams);
     let mut sim = Simulation::new(

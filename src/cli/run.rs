@@ -210,6 +210,48 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                         p.display()
                     );
                 }
+            } else {
+                // A recorder or the checkpoint failed (a full disk, say):
+                // the failed recording holds the run to its last flush, the
+                // others were finished when the run stopped, and a
+                // checkpoint written before the failure continues it.
+                // A refused non-finite value still finishes its file.
+                let failed = match &e {
+                    ibrod::error::SimError::Record(r)
+                        if !matches!(r, ibrod::error::RecordError::NonFinite { .. }) =>
+                    {
+                        r.path()
+                    }
+                    _ => None,
+                };
+                let (cut, finished): (Vec<&std::path::PathBuf>, Vec<_>) = opts
+                    .outputs
+                    .iter()
+                    .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
+                    .partition(|p| Some(p.as_path()) == failed);
+                for p in cut {
+                    eprintln!("ibrod: {} holds the run up to its last flush", p.display());
+                }
+                if !finished.is_empty() {
+                    let names: Vec<String> =
+                        finished.iter().map(|p| p.display().to_string()).collect();
+                    eprintln!(
+                        "ibrod: {} {} finished where the run stopped",
+                        names.join(", "),
+                        if names.len() == 1 { "was" } else { "were" }
+                    );
+                }
+                if let Some(plan) = &opts.checkpoint {
+                    if let Ok(c) = ibrod::checkpoint::read(&plan.path) {
+                        eprintln!(
+                            "ibrod: checkpoint {} at step {} (t = {:.4} s); continue with: ibrod run --resume {}",
+                            plan.path.display(),
+                            c.header.steps,
+                            f64::from_bits(c.header.time_bits),
+                            plan.path.display()
+                        );
+                    }
+                }
             }
             return Ok(ExitCode::from(1));
         }
@@ -218,7 +260,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         print!("{}", study::summary_text(&scene, &summary, &files));
     }
     if let Some(p) = &args.summary_json {
-        let text = serde_json::to_string_pretty(&study::summary_json(&scene, &summary, &files))?;
+        let text = serde_json::to_string_pretty(&study::run_report(&scene, &summary, &files))?;
         ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {

@@ -15,7 +15,8 @@
 //!   `diagnostics/<name>`, `time/step`) as Scalars on every scalar frame;
 //! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
 //!   SeriesLines styles, `scene` (TextDocument with the resolved scene TOML),
-//!   `ibrod` (run facts: scene name, version, triad length, ...);
+//!   `ibrod` (the run's facts, [`crate::record::RunFacts::texts`], a text
+//!   component each: scene name, version, triad length, ...);
 //! - `log` (TextLog) when the run stopped with an error.
 //!
 //! The blueprint ([`viewer_blueprint`], sent with the first geometry frame)
@@ -23,8 +24,9 @@
 //! `energy/**`; the 3D view's eye frames the first recorded rod
 //! ([`framing`]) and the triads start hidden ([`TRIADS_VISIBLE`]).
 
+use super::facts::{RunFacts, TOML_KEY};
 use super::mcap_log::triad_thickness;
-use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd, RunInfo};
+use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd};
 use crate::error::RecordError;
 use crate::record::schema::{Group, ScalarRow, FIELDS};
 use glam::DVec3;
@@ -69,7 +71,7 @@ const RIBBON_COLOR: [u8; 4] = [90, 170, 230, 255];
 pub struct RerunRecorder {
     path: PathBuf,
     rec: Option<RecordingStream>,
-    info: Option<RunInfo>,
+    info: Option<RunFacts>,
     /// The blueprint goes out with the first geometry frame (its eye frames
     /// that rod), else at the end.
     blueprint_sent: bool,
@@ -132,7 +134,7 @@ pub struct Framing {
 /// height. A rod that relaxes, buckles or coils stays within the sphere of
 /// its first frame (it neither stretches nor drifts far), so one eye serves
 /// the whole run; `None` without finite points.
-pub fn framing(points: &[DVec3], info: &RunInfo) -> Option<Framing> {
+pub fn framing(points: &[DVec3], info: &RunFacts) -> Option<Framing> {
     let mut finite = points.iter().filter(|p| p.is_finite());
     let first = *finite.next()?;
     let (lo, hi) = finite.fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
@@ -168,7 +170,7 @@ pub const TRIADS_BEHAVIOR_PATH: &str = "ViewContents/overrides/rod/triads/visual
 /// the same blueprint store at the paths its Python API uses
 /// (`view/<id>/EyeControls3D`, `view/<id>/` + [`TRIADS_BEHAVIOR_PATH`]).
 pub fn viewer_blueprint(
-    info: &RunInfo,
+    info: &RunFacts,
     framing: Option<Framing>,
 ) -> Result<(Vec<LogMsg>, BlueprintActivationCommand), String> {
     let radius = triad_radius(info.ribbon_width) as f32;
@@ -273,6 +275,28 @@ impl RerunRecorder {
         }
     }
 
+    /// An error of the Rerun SDK in words. Its file writer runs on a thread
+    /// of its own and passes on only an OS error met while flushing ("…
+    /// (os error 28)": said in words); one it met while writing ends the
+    /// thread with "shut down prematurely" and nothing more, so a full disk
+    /// is then found by probing the file's folder.
+    fn sdk_err(&self, e: impl std::fmt::Display) -> RecordError {
+        let text = e.to_string();
+        let words = crate::output::text_in_words(&text);
+        let reason = if words != text {
+            words
+        } else {
+            match crate::output::space_probe(&self.path) {
+                Some(io) => format!("{} ({text})", crate::output::in_words(&io)),
+                None => text,
+            }
+        };
+        RecordError::Rerun {
+            path: self.path.clone(),
+            reason,
+        }
+    }
+
     fn stream(&self) -> Result<&RecordingStream, RecordError> {
         self.rec
             .as_ref()
@@ -281,7 +305,7 @@ impl RerunRecorder {
 
     /// Sends the blueprint ([`viewer_blueprint`]) once, framing `points`
     /// (the first recorded rod) when there are any.
-    fn send_blueprint(&mut self, info: &RunInfo, points: &[DVec3]) -> Result<(), RecordError> {
+    fn send_blueprint(&mut self, info: &RunFacts, points: &[DVec3]) -> Result<(), RecordError> {
         if self.blueprint_sent {
             return Ok(());
         }
@@ -293,41 +317,31 @@ impl RerunRecorder {
         Ok(())
     }
 
-    fn log_static(&self, info: &RunInfo) -> Result<(), RecordError> {
+    fn log_static(&self, info: &RunFacts) -> Result<(), RecordError> {
         let rec = self.stream()?;
         rec.log_static("/", &ViewCoordinates::RIGHT_HAND_Z_UP())
-            .map_err(|e| self.err(e))?;
-        let s = info.grid.side as f32;
+            .map_err(|e| self.sdk_err(e))?;
+        let s = info.box_side as f32;
         rec.log_static(
             BOX,
             &Boxes3D::from_mins_and_sizes([[0.0f32, 0.0, 0.0]], [[s, s, s]])
                 .with_colors([Color::from_rgb(160, 160, 160)]),
         )
-        .map_err(|e| self.err(e))?;
+        .map_err(|e| self.sdk_err(e))?;
         rec.log_static(SCENE, &TextDocument::new(info.scene_toml.as_str()))
-            .map_err(|e| self.err(e))?;
-        let facts = AnyValues::default()
-            .with_component::<rerun::components::Text>("scene_name", [info.scene_name.as_str()])
-            .with_component::<rerun::components::Text>("description", [info.description.as_str()])
-            .with_component::<rerun::components::Text>("version", [info.version.as_str()])
-            .with_component::<rerun::components::Text>(
-                "streams",
-                [info.streams.enabled().join(",")],
-            )
-            .with_component::<rerun::components::Scalar>("triad_length", [info.triad_length])
-            .with_component::<rerun::components::Scalar>("ribbon_width", [info.ribbon_width])
-            .with_component::<rerun::components::Scalar>("n_points", [info.n_points as f64])
-            .with_component::<rerun::components::Scalar>(
-                "closed",
-                [if info.closed { 1.0 } else { 0.0 }],
-            )
-            .with_component::<rerun::components::Scalar>("every", [info.every as f64])
-            .with_component::<rerun::components::Scalar>("box_side", [info.grid.side])
-            .with_component::<rerun::components::Scalar>("grid_n", [info.grid.n as f64])
-            .with_component::<rerun::components::Scalar>("kernel_width", [info.kernel_width])
-            .with_component::<rerun::components::Scalar>("spacing", [info.spacing])
-            .with_component::<rerun::components::Text>("scheme", [info.scheme.as_str()]);
-        rec.log_static(RUN_INFO, &facts).map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
+        // The facts' map, a text component each; the scene TOML is the
+        // `scene` document above.
+        let mut facts = AnyValues::default();
+        for (name, text) in info.texts() {
+            if name != TOML_KEY {
+                let name =
+                    rerun::ComponentIdentifier::try_new(&name).map_err(|e| self.sdk_err(e))?;
+                facts = facts.with_component::<rerun::components::Text>(name, [text]);
+            }
+        }
+        rec.log_static(RUN_INFO, &facts)
+            .map_err(|e| self.sdk_err(e))?;
         for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
             if f.recorded(&info.streams, info.closed) {
                 let mut style = SeriesLines::new().with_names([f.name]);
@@ -335,13 +349,13 @@ impl RerunRecorder {
                     style = style.with_colors([color(c)]);
                 }
                 rec.log_static(path.clone(), &style)
-                    .map_err(|e| self.err(e))?;
+                    .map_err(|e| self.sdk_err(e))?;
             }
         }
         Ok(())
     }
 
-    fn log_geometry(&mut self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
+    fn log_geometry(&mut self, info: &RunFacts, frame: &Frame) -> Result<(), RecordError> {
         let rod = frame.rod;
         ensure_geometry_finite(&self.path, frame)?;
         let Some(rec) = self.rec.clone() else {
@@ -360,7 +374,7 @@ impl RerunRecorder {
                 &LineStrips3D::new([self.points.iter().copied()])
                     .with_colors([color(CENTERLINE_COLOR)]),
             )
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         }
         if streams.ribbon {
             let w = info.ribbon_width;
@@ -386,7 +400,7 @@ impl RerunRecorder {
                         c[0], c[1], c[2], c[3],
                     )),
             )
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         }
         if streams.triads {
             let l = info.triad_length;
@@ -409,7 +423,7 @@ impl RerunRecorder {
                     .with_origins(self.origins.iter().copied())
                     .with_colors(self.colors.iter().copied()),
             )
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         }
         self.strains.clear();
         self.strains
@@ -421,11 +435,11 @@ impl RerunRecorder {
                 self.strains.iter().copied(),
             ),
         )
-        .map_err(|e| self.err(e))?;
+        .map_err(|e| self.sdk_err(e))?;
         Ok(())
     }
 
-    fn log_scalars(&self, info: &RunInfo, frame: &Frame) -> Result<(), RecordError> {
+    fn log_scalars(&self, info: &RunFacts, frame: &Frame) -> Result<(), RecordError> {
         let rec = self.stream()?;
         let row = ScalarRow::of_frame(frame, &info.streams, info.closed);
         for group in [Group::Energies, Group::Diagnostics] {
@@ -446,7 +460,7 @@ impl RerunRecorder {
         for (path, v) in self.scalar_paths.iter().zip(row.values) {
             if let Some(v) = v {
                 rec.log(path.clone(), &Scalars::single(v))
-                    .map_err(|e| self.err(e))?;
+                    .map_err(|e| self.sdk_err(e))?;
             }
         }
         Ok(())
@@ -454,7 +468,7 @@ impl RerunRecorder {
 }
 
 impl Recorder for RerunRecorder {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, info: &RunFacts) -> Result<(), RecordError> {
         let rec = RecordingStreamBuilder::new(APPLICATION_ID)
             // Ignore the RERUN environment variable: a file was asked for.
             .enabled(true)
@@ -462,11 +476,11 @@ impl Recorder for RerunRecorder {
             // would carry the wall-clock start time.
             .recording_id(rerun::external::re_log_types::RecordingId::random())
             .save(&self.path)
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
         rec.send_recording_name(info.scene_name.as_str())
-            .map_err(|e| self.err(e))?;
+            .map_err(|e| self.sdk_err(e))?;
         self.rec = Some(rec);
         self.info = Some(info.clone());
         self.blueprint_sent = false;
@@ -500,7 +514,7 @@ impl Recorder for RerunRecorder {
 
     fn flush(&mut self) -> Result<(), RecordError> {
         match &self.rec {
-            Some(rec) => rec.flush_blocking().map_err(|e| self.err(e)),
+            Some(rec) => rec.flush_blocking().map_err(|e| self.sdk_err(e)),
             None => Ok(()),
         }
     }
@@ -526,10 +540,10 @@ impl Recorder for RerunRecorder {
                     &TextLog::new(format!("run stopped: {error}"))
                         .with_level(rerun::TextLogLevel::ERROR),
                 )
-                .map_err(|e| self.err(e)),
+                .map_err(|e| self.sdk_err(e)),
             );
         }
-        let flushed = rec.flush_blocking().map_err(|e| self.err(e));
+        let flushed = rec.flush_blocking().map_err(|e| self.sdk_err(e));
         // Dropping the last handle closes the file sink, which writes the footer.
         drop(rec);
         result.and(flushed)
