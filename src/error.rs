@@ -122,6 +122,23 @@ pub enum RecordError {
     },
 }
 
+impl RecordError {
+    /// The recording the error is about (none for an output path refused
+    /// before any recording began).
+    pub fn path(&self) -> Option<&std::path::Path> {
+        match self {
+            RecordError::Io { path, .. }
+            | RecordError::UnknownFormat { path }
+            | RecordError::Rerun { path, .. }
+            | RecordError::Mcap { path, .. }
+            | RecordError::NonFinite { path, .. }
+            | RecordError::Query { path, .. }
+            | RecordError::Malformed { path, .. } => Some(path),
+            RecordError::Output(_) => None,
+        }
+    }
+}
+
 /// A run that could not continue.
 #[derive(Debug, Error)]
 pub enum SimError {
@@ -200,6 +217,18 @@ pub enum StudyError {
         /// OS or parse error text.
         reason: String,
     },
+    /// A line of a results file that is not a record of the study.
+    #[error("{path}:{line}: not a {what} line: {reason}")]
+    BadLine {
+        /// File.
+        path: PathBuf,
+        /// Line number, from 1.
+        line: usize,
+        /// What the line should hold, e.g. `sweep result`.
+        what: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A scene built from the study's settings is invalid.
     #[error(transparent)]
     Scene(#[from] SceneError),
@@ -223,6 +252,7 @@ impl StudyError {
                 | StudyError::Output(_)
                 | StudyError::Scene(_)
                 | StudyError::Io { .. }
+                | StudyError::BadLine { .. }
                 | StudyError::Checkpoint(_)
         )
     }

@@ -179,22 +179,30 @@ impl Default for RodGeometry {
     }
 }
 
-/// The time-stepping scheme.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// The time-stepping scheme (in JSON records, its scene-file name).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Scheme {
     /// The paper's first-order scheme (docs/method.md §4).
-    #[default]
     Euler,
     /// Peskin's formally second-order Runge-Kutta scheme (docs/method.md §4,
     /// Peskin 2002 §7): half step for `X`, `D`, `u`, loads at the half step,
     /// Crank-Nicolson viscosity and advection at the half step. Two fluid
-    /// solves per step.
+    /// solves per step. The scene's default (`time.scheme`).
+    #[default]
     Midpoint,
+    /// The trapezoidal predictor-corrector of IBAMR's generalized IB method
+    /// (docs/method.md §4.3): predict `X`, `D` with the velocity at `X^n`, the
+    /// mean of the loads of the start and the predicted state, one fluid
+    /// solve (Crank-Nicolson viscosity, Adams-Bashforth advection), correct
+    /// with the mean of the start and the end velocities. One fluid solve
+    /// per step.
+    Trapezoidal,
 }
 
 impl Scheme {
     /// Every scheme, in the order the scene file documents them.
-    pub const ALL: [Scheme; 2] = [Scheme::Euler, Scheme::Midpoint];
+    pub const ALL: [Scheme; 3] = [Scheme::Euler, Scheme::Midpoint, Scheme::Trapezoidal];
 
     /// The scheme of a scene-file name (`time.scheme`).
     pub fn from_name(name: &str) -> Option<Scheme> {
@@ -204,7 +212,7 @@ impl Scheme {
     /// Fluid solves (3 forward and 3 inverse transforms each) per step.
     pub fn fluid_solves(&self) -> usize {
         match self {
-            Scheme::Euler => 1,
+            Scheme::Euler | Scheme::Trapezoidal => 1,
             Scheme::Midpoint => 2,
         }
     }
@@ -214,6 +222,7 @@ impl Scheme {
         match self {
             Scheme::Euler => "euler",
             Scheme::Midpoint => "midpoint",
+            Scheme::Trapezoidal => "trapezoidal",
         }
     }
 }
@@ -326,7 +335,8 @@ impl ModelConfig {
 }
 
 impl Default for ModelConfig {
-    /// Table I of the paper: 64³ on a 10 cm box, `c = h`, 120 points.
+    /// The scene schema's defaults (a test holds them equal): Table I of the
+    /// paper, 64³ on a 10 cm box, `c = h`, 120 points, the midpoint scheme.
     fn default() -> Self {
         ModelConfig {
             grid: Grid::new(64, 10.0),
@@ -334,7 +344,7 @@ impl Default for ModelConfig {
             fluid: FluidParams::default(),
             material: RodMaterial::default(),
             geometry: RodGeometry::default(),
-            scheme: Scheme::Euler,
+            scheme: Scheme::default(),
             fluid_model: FluidModel::NavierStokes,
         }
     }
@@ -359,6 +369,10 @@ pub struct ModelState {
     /// Fluid velocity components on the grid (empty for the creeping-flow
     /// engine, which has no grid).
     pub fluid: [Vec<f64>; 3],
+    /// The trapezoidal scheme's advection history: the step `dt_{n-1}` and
+    /// `S_h(u^{n-1})` on the grid (`None` for the other schemes, without
+    /// advection, and before the first step).
+    pub advection_history: Option<(f64, [Vec<f64>; 3])>,
 }
 
 impl ModelState {
@@ -370,6 +384,9 @@ impl ModelState {
             && self.velocity.iter().all(|x| x.is_finite())
             && self.spin.iter().all(|x| x.is_finite())
             && self.fluid.iter().all(|c| c.iter().all(|v| v.is_finite()))
+            && self.advection_history.as_ref().is_none_or(|(dt, h)| {
+                dt.is_finite() && h.iter().all(|c| c.iter().all(|v| v.is_finite()))
+            })
     }
 }
 
@@ -382,6 +399,9 @@ enum Engine {
         fluid: FluidSolver,
         /// Kernel weights of the rod points.
         stencils: Stencils,
+        /// The trapezoidal scheme's kernel weights at the predicted points
+        /// `X̃` (sized for the rod with that scheme, empty otherwise).
+        predicted_stencils: Stencils,
     },
     /// Pairwise regularized Stokeslets and rotlets (docs/stokes.md).
     Stokes(StokesSolver),
@@ -395,8 +415,16 @@ pub struct Model {
     rod: Rod,
     /// Loads and segment strains of the current rod state.
     loads: RodLoads,
-    /// `X^n, D^n` kept through the midpoint scheme's half step.
+    /// `X^n, D^n` kept through the midpoint scheme's half step and the
+    /// trapezoidal scheme's prediction.
     rod_start: Rod,
+    /// The trapezoidal scheme's loads at the predicted state `X̃, D̃`
+    /// (sized for the rod with that scheme, empty otherwise).
+    predicted_loads: RodLoads,
+    /// The trapezoidal scheme's `J(X̃) u^{n+1}` and its spin (sized for the
+    /// rod with that scheme, empty otherwise).
+    end_velocity: Vec<DVec3>,
+    end_spin: Vec<DVec3>,
     velocity: Vec<DVec3>,
     spin: Vec<DVec3>,
     time: f64,
@@ -454,15 +482,20 @@ impl Model {
         let m = rod.n_points();
         let mut loads = RodLoads::for_rod(&rod);
         loads.compute(&rod, &config.material);
+        let trapezoidal = config.scheme == Scheme::Trapezoidal;
+        let extra = if trapezoidal { m } else { 0 };
         let engine = match config.fluid_model {
             FluidModel::NavierStokes => {
                 let mut fluid = FluidSolver::new(g, config.fluid);
-                if config.scheme == Scheme::Midpoint {
-                    fluid.enable_midpoint();
+                match config.scheme {
+                    Scheme::Euler => {}
+                    Scheme::Midpoint => fluid.enable_midpoint(),
+                    Scheme::Trapezoidal => fluid.enable_trapezoidal(),
                 }
                 Engine::Immersed {
                     fluid,
                     stencils: Stencils::new(&kernel, m),
+                    predicted_stencils: Stencils::new(&kernel, extra),
                 }
             }
             FluidModel::Stokes { blob } => Engine::Stokes(StokesSolver::new(
@@ -473,10 +506,18 @@ impl Model {
                 m,
             )),
         };
+        let predicted_loads = if trapezoidal {
+            loads.clone()
+        } else {
+            RodLoads::new(0)
+        };
         Model {
             kernel,
             engine,
             rod_start: rod.clone(),
+            predicted_loads,
+            end_velocity: vec![DVec3::ZERO; extra],
+            end_spin: vec![DVec3::ZERO; extra],
             loads,
             velocity: vec![DVec3::ZERO; m],
             spin: vec![DVec3::ZERO; m],
@@ -493,6 +534,7 @@ impl Model {
         match self.config.scheme {
             Scheme::Euler => self.step_euler(dt),
             Scheme::Midpoint => self.step_midpoint(dt),
+            Scheme::Trapezoidal => self.step_trapezoidal(dt),
         }
         self.time += dt;
         self.steps += 1;
@@ -519,7 +561,9 @@ impl Model {
         let mut clock = StageClock::start(timings.is_some());
         // 1. Loads g_k, m_k at X^n are held in loads (kept current).
         match engine {
-            Engine::Immersed { fluid, stencils } => {
+            Engine::Immersed {
+                fluid, stencils, ..
+            } => {
                 // 2. Eulerian force, added to the fluid's right-hand side; 3. fluid.
                 stencils.update(&g, kernel, &rod.positions);
                 clock.lap(timings, Stage::Spread);
@@ -572,7 +616,9 @@ impl Model {
         let mut clock = StageClock::start(timings.is_some());
         // 1. Preliminary rod half step.
         match engine {
-            Engine::Immersed { fluid, stencils } => {
+            Engine::Immersed {
+                fluid, stencils, ..
+            } => {
                 stencils.update(&g, kernel, &rod.positions);
                 stencils.interpolate(&g, fluid.velocity(), velocity, spin);
                 clock.lap(timings, Stage::Interpolate);
@@ -589,7 +635,9 @@ impl Model {
         clock.lap(timings, Stage::RodLoads);
         // 2. U^{n+1/2}, W^{n+1/2}.
         match engine {
-            Engine::Immersed { fluid, stencils } => {
+            Engine::Immersed {
+                fluid, stencils, ..
+            } => {
                 // u^{n+1/2}; u^{n+1}: the same force, spread at X^{n+1/2}.
                 stencils.update(&g, kernel, &rod.positions);
                 clock.lap(timings, Stage::Spread);
@@ -615,8 +663,110 @@ impl Model {
         clock.lap(timings, Stage::RodLoads);
     }
 
+    /// Scheme `trapezoidal` (IBAMR's generalized IB method; docs/method.md §4.3):
+    /// 1. `U^n = J(X^n) u^n`, `W^n = J(X^n)(½ D0 × u^n)`.
+    /// 2. The prediction `X̃ = X^n + dt U^n`, `D̃` = `D^n` rotated by
+    ///    `dt W^n`, and its loads.
+    /// 3. The force of the step: the mean of the two states' spreads, each
+    ///    at its own points, `½ (S(X^n) F^n + S(X̃) F̃)`.
+    /// 4. One fluid solve for `u^{n+1}`: Crank-Nicolson viscosity,
+    ///    Adams-Bashforth advection ([`Explicit::Trapezoidal`]).
+    /// 5. `X^{n+1} = X^n + dt ½ (U^n + Ũ)`, `D^{n+1}` = `D^n` rotated by
+    ///    `dt ½ (W^n + W̃)`, with `Ũ, W̃` from `u^{n+1}` at `X̃`.
+    ///
+    /// The scene layer refuses this scheme with the creeping-flow engine;
+    /// a model built with it directly takes Heun's step there: `U^n, W^n`
+    /// summed from the loads at `X^n`, `Ũ, W̃` from the predicted loads at
+    /// `X̃`, and the same correction.
+    fn step_trapezoidal(&mut self, dt: f64) {
+        let Model {
+            config,
+            kernel,
+            engine,
+            rod,
+            loads,
+            rod_start,
+            predicted_loads,
+            end_velocity,
+            end_spin,
+            velocity,
+            spin,
+            timings,
+            ..
+        } = self;
+        let g = config.grid;
+        let mut clock = StageClock::start(timings.is_some());
+        match engine {
+            Engine::Immersed {
+                fluid,
+                stencils,
+                predicted_stencils,
+            } => {
+                // 1. U^n, W^n at X^n (the last step interpolated at other points).
+                stencils.update(&g, kernel, &rod.positions);
+                stencils.interpolate(&g, fluid.velocity(), velocity, spin);
+                clock.lap(timings, Stage::Interpolate);
+                // 2. The prediction; loads holds the loads at X^n.
+                rod_start.copy_state_from(rod);
+                rod.advance(velocity, spin, dt);
+                clock.lap(timings, Stage::RodUpdate);
+                predicted_loads.compute(rod, &config.material);
+                clock.lap(timings, Stage::RodLoads);
+                predicted_stencils.update(&g, kernel, &rod.positions);
+                clock.lap(timings, Stage::Spread);
+                // 3.-4. Both halves spread into each plane as it is built.
+                let (start, start_loads) = (&*stencils, &*loads);
+                let (end, end_loads) = (&*predicted_stencils, &*predicted_loads);
+                fluid.transform_explicit_and_solve(dt, Explicit::Trapezoidal, |i, [x, y, z]| {
+                    let (f, m) = (&start_loads.force, &start_loads.torque);
+                    start.spread_plane_weighted(&g, f, m, 0.5, i, [&mut *x, &mut *y, &mut *z]);
+                    let (f, m) = (&end_loads.force, &end_loads.torque);
+                    end.spread_plane_weighted(&g, f, m, 0.5, i, [x, y, z]);
+                });
+                clock.lap(timings, Stage::ForwardTransforms);
+                fluid.transform_velocity_and_finish_midpoint();
+                clock.lap(timings, Stage::InverseTransforms);
+                // 5. Ũ, W̃ at X̃, then the correction from X^n, D^n.
+                predicted_stencils.interpolate(&g, fluid.velocity(), end_velocity, end_spin);
+                clock.lap(timings, Stage::Interpolate);
+            }
+            Engine::Stokes(stokes) => {
+                stokes.velocities(&rod.positions, &loads.force, &loads.torque, velocity, spin);
+                clock.lap(timings, Stage::PairSums);
+                rod_start.copy_state_from(rod);
+                rod.advance(velocity, spin, dt);
+                clock.lap(timings, Stage::RodUpdate);
+                predicted_loads.compute(rod, &config.material);
+                clock.lap(timings, Stage::RodLoads);
+                let (f, m) = (&predicted_loads.force, &predicted_loads.torque);
+                stokes.velocities(&rod.positions, f, m, end_velocity, end_spin);
+                clock.lap(timings, Stage::PairSums);
+            }
+        }
+        for (u, e) in velocity.iter_mut().zip(end_velocity.iter()) {
+            *u = 0.5 * (*u + *e);
+        }
+        for (w, e) in spin.iter_mut().zip(end_spin.iter()) {
+            *w = 0.5 * (*w + *e);
+        }
+        rod.copy_state_from(rod_start);
+        rod.advance(velocity, spin, dt);
+        clock.lap(timings, Stage::RodUpdate);
+        loads.compute(rod, &config.material);
+        clock.lap(timings, Stage::RodLoads);
+    }
+
     /// A copy of the state a resumed run needs ([`ModelState`]).
     pub fn state(&self) -> ModelState {
+        let (fluid, advection_history) = match &self.engine {
+            Engine::Immersed { fluid, .. } => (
+                fluid.velocity().comps.clone(),
+                fluid
+                    .advection_history()
+                    .map(|(dt, h)| (dt, h.comps.clone())),
+            ),
+            Engine::Stokes(_) => (Default::default(), None),
+        };
         ModelState {
             time: self.time,
             steps: self.steps,
@@ -624,10 +774,8 @@ impl Model {
             triads: self.rod.triads.clone(),
             velocity: self.velocity.clone(),
             spin: self.spin.clone(),
-            fluid: match &self.engine {
-                Engine::Immersed { fluid, .. } => fluid.velocity().comps.clone(),
-                Engine::Stokes(_) => Default::default(),
-            },
+            fluid,
+            advection_history,
         }
     }
 
@@ -648,6 +796,19 @@ impl Model {
             || s.fluid.iter().any(|c| c.len() != n3)
         {
             return false;
+        }
+        let history = s.advection_history.as_ref().map(|(dt, h)| (*dt, h));
+        match &mut self.engine {
+            Engine::Immersed { fluid, .. } => {
+                if !fluid.set_advection_history(history) {
+                    return false;
+                }
+            }
+            Engine::Stokes(_) => {
+                if history.is_some() {
+                    return false;
+                }
+            }
         }
         self.time = s.time;
         self.steps = s.steps;
@@ -770,10 +931,160 @@ fn spread_and_solve(
         stencils.spread_plane(&g, &loads.force, &loads.torque, i, plane)
     });
     clock.lap(timings, Stage::ForwardTransforms);
-    if which == Explicit::Corrector {
+    if which.finishes_midpoint() {
         fluid.transform_velocity_and_finish_midpoint();
     } else {
         fluid.transform_velocity();
     }
     clock.lap(timings, Stage::InverseTransforms);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::VectorField;
+    use crate::testing::lcg;
+
+    /// A small twisted rod (open or closed) on 16³ with the trapezoidal
+    /// scheme, and a divergence-free fluid velocity of order 1 cm/s.
+    fn moving_model(closed: bool, advection: bool) -> Model {
+        let config = ModelConfig {
+            grid: Grid::new(16, 10.0),
+            material: RodMaterial {
+                intrinsic: DVec3::new(0.5, 0.0, 4.0 * std::f64::consts::PI),
+                ..RodMaterial::default()
+            },
+            fluid: FluidParams {
+                advection,
+                ..FluidParams::default()
+            },
+            geometry: RodGeometry {
+                length: if closed {
+                    2.0 * std::f64::consts::PI
+                } else {
+                    6.0
+                },
+                points: 24,
+                perturbation: 1e-2,
+                closed,
+                ring_twist_turns: 2.0,
+                ..RodGeometry::default()
+            },
+            scheme: Scheme::Trapezoidal,
+            ..ModelConfig::default()
+        };
+        let mut model = Model::new(config);
+        let mut seed = 11;
+        let fluid = model.fluid_mut().unwrap();
+        for c in &mut fluid.rhs_mut().comps {
+            c.iter_mut()
+                .for_each(|v| *v = 20.0 * (lcg(&mut seed) - 0.5));
+        }
+        // Projected (and smoothed) by one solve.
+        fluid.finish_step(0.1);
+        model
+    }
+
+    fn max_difference(a: &[DVec3], b: &[DVec3]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (*x - *y).length())
+            .fold(0.0, f64::max)
+    }
+
+    /// One trapezoidal step against the same step written out with the
+    /// public pieces: `U^n, W^n` at `X^n`; the prediction; the force
+    /// `½ (S(X^n) F^n + S(X̃) F̃)`, each state's loads spread at its own
+    /// points; one Crank-Nicolson solve; the correction with the mean
+    /// velocity and spin.
+    #[test]
+    fn a_trapezoidal_step_is_the_predictor_corrector_written_out() {
+        let dt = 0.01;
+        for (closed, advection) in [(false, false), (false, true), (true, true)] {
+            let mut model = moving_model(closed, advection);
+            let cfg = *model.config();
+            let g = cfg.grid;
+            let u_n = model.fluid().unwrap().velocity().clone();
+            assert!(u_n.max_norm() > 0.1, "the fluid moves");
+            let rod_n = model.rod().clone();
+            let loads_n = model.loads().clone();
+            model.step(dt);
+            // By hand.
+            let kernel = Kernel::new(cfg.kernel_cells, g.h);
+            let m = rod_n.n_points();
+            let (mut u0, mut w0) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
+            let mut at_start = Stencils::new(&kernel, m);
+            at_start.update(&g, &kernel, &rod_n.positions);
+            at_start.interpolate(&g, &u_n, &mut u0, &mut w0);
+            let mut predicted = rod_n.clone();
+            predicted.advance(&u0, &w0, dt);
+            let mut loads_p = RodLoads::for_rod(&predicted);
+            loads_p.compute(&predicted, &cfg.material);
+            let mut at_end = Stencils::new(&kernel, m);
+            at_end.update(&g, &kernel, &predicted.positions);
+            let half = |v: &[DVec3]| v.iter().map(|x| *x * 0.5).collect::<Vec<_>>();
+            let mut force = VectorField::zeros(&g);
+            at_start.spread(
+                &g,
+                &half(&loads_n.force),
+                &half(&loads_n.torque),
+                &mut force,
+            );
+            at_end.spread(
+                &g,
+                &half(&loads_p.force),
+                &half(&loads_p.torque),
+                &mut force,
+            );
+            let mut fluid = FluidSolver::new(g, cfg.fluid);
+            fluid.enable_trapezoidal();
+            *fluid.velocity_mut() = u_n.clone();
+            fluid.begin(dt, Explicit::Trapezoidal);
+            for (r, f) in fluid.rhs_mut().comps.iter_mut().zip(&force.comps) {
+                r.iter_mut().zip(f).for_each(|(r, f)| *r += f);
+            }
+            fluid.finish_step(0.5 * dt);
+            fluid.finish_midpoint();
+            let u = model.fluid().unwrap().velocity();
+            let du = u
+                .comps
+                .iter()
+                .flatten()
+                .zip(fluid.velocity().comps.iter().flatten())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                du < 1e-12 * u.max_norm(),
+                "{closed}, {advection}: |Δu| = {du:e}"
+            );
+            let (mut u1, mut w1) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
+            at_end.interpolate(&g, fluid.velocity(), &mut u1, &mut w1);
+            let mean = |a: &[DVec3], b: &[DVec3]| {
+                a.iter()
+                    .zip(b)
+                    .map(|(a, b)| 0.5 * (*a + *b))
+                    .collect::<Vec<_>>()
+            };
+            let mut corrected = rod_n.clone();
+            corrected.advance(&mean(&u0, &u1), &mean(&w0, &w1), dt);
+            let dx = max_difference(&model.rod().positions, &corrected.positions);
+            assert!(dx < 1e-13, "{closed}, {advection}: |ΔX| = {dx:e}");
+            let dd = model
+                .rod()
+                .triads
+                .iter()
+                .zip(&corrected.triads)
+                .map(|(a, b)| {
+                    (*a - *b)
+                        .abs()
+                        .to_cols_array()
+                        .into_iter()
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max);
+            assert!(dd < 1e-13, "{closed}, {advection}: |ΔD| = {dd:e}");
+            // The step moved the rod by more than the tolerances.
+            assert!(max_difference(&model.rod().positions, &rod_n.positions) > 1e-4);
+        }
+    }
 }

@@ -380,7 +380,7 @@ fn ctrl_c_stops_the_run_and_finishes_both_files() {
     assert!(status.success());
     let out = child.wait_with_output().expect("wait");
     let err = String::from_utf8_lossy(&out.stderr);
-    // 130: stopped by a signal, resumable (README "Long runs").
+    // 130: stopped by a signal, resumable (docs/long-runs.md).
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted"), "{err}");
     for f in ["i.mcap", "i.rrd"] {
@@ -516,7 +516,7 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
         "--time",
         "0.2",
         "--schemes",
-        "euler,midpoint",
+        "euler,midpoint,trapezoidal",
         "--json",
         "--plot",
         "wp.png",
@@ -524,8 +524,8 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
     let out = ibrod_ok(dir.path(), &args);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     let schemes = v["schemes"].as_array().expect("one study per scheme");
-    assert_eq!(schemes.len(), 2);
-    for (s, want) in schemes.iter().zip([2.0, 4.0]) {
+    assert_eq!(schemes.len(), 3);
+    for (s, want) in schemes.iter().zip([2.0, 4.0, 4.0]) {
         assert_eq!(s["temporal"], true);
         let ratio = s["ratios"][0]["total"].as_f64().expect("ratio");
         assert!(
@@ -536,7 +536,7 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
     }
     // The work-precision plot draws a line of markers a scheme.
     let (_, _, rgb) = common::decode_png(&dir.path().join("wp.png"));
-    for c in &ibrod::render::PALETTE[..2] {
+    for c in &ibrod::render::PALETTE[..3] {
         let n = rgb.chunks(3).filter(|p| p == c).count();
         assert!(n > 30, "scheme colour {c:?}: {n} pixels");
     }
@@ -684,5 +684,119 @@ fn bench_times_the_loop_scenes_own_scheme_unless_told() {
     assert_eq!(
         schemes(&["--schemes", "euler,midpoint"]),
         ["euler", "midpoint"]
+    );
+}
+
+#[test]
+fn a_missing_argument_is_named_on_the_one_line() {
+    bad(&["render"], &["required", "<FILES>"]);
+    bad(&["sweep", "merge", "a.jsonl"], &["required", "--output"]);
+}
+
+#[test]
+fn the_parse_only_switch_checks_the_command_line_and_runs_nothing() {
+    let dir = common::tempdir();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_ibrod"))
+            .current_dir(dir.path())
+            .env("IBROD_PARSE_ONLY", "1")
+            .args(args)
+            .output()
+            .expect("spawn ibrod")
+    };
+    let ok = run(&["run", "loop", "--steps", "3", "--out", "a.mcap"]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(ok.stdout.is_empty() && ok.stderr.is_empty());
+    assert!(
+        !dir.path().join("a.mcap").exists() && !dir.path().join("recordings").exists(),
+        "a parse-only run wrote files"
+    );
+    let refused = run(&["run", "loop", "--stesp", "3"]);
+    assert_eq!(refused.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("--stesp") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    // A value clap cannot parse is refused too.
+    assert_eq!(run(&["run", "--until", "soon"]).status.code(), Some(2));
+}
+
+/// A full disk, as `/dev/full` plays it (every write refused with ENOSPC,
+/// no root needed): the run exits 1 saying so in words and naming the file;
+/// with a checkpoint written before the failure, it prints the command that
+/// continues the run.
+#[test]
+fn a_full_disk_is_said_in_words_naming_the_file_and_how_to_continue() {
+    if !std::path::Path::new("/dev/full").exists() {
+        return;
+    }
+    let dir = common::tempdir();
+    let d = dir.path();
+    let run = |args: &[&str]| {
+        let mut all = vec!["run", "loop", "--quiet"];
+        all.extend(args);
+        all.extend(common::SMALL);
+        ibrod(d, &all)
+    };
+    for name in ["x.mcap", "x.rrd"] {
+        std::os::unix::fs::symlink("/dev/full", d.join(name)).expect("symlink");
+        let out = run(&["--steps", "5", "--out", name]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        let format = if name.ends_with("mcap") {
+            "mcap"
+        } else {
+            "rerun"
+        };
+        assert_eq!(
+            err.lines().next(),
+            Some(format!("ibrod: {format} recording {name}: no space left on device").as_str()),
+            "{err}"
+        );
+        assert!(!err.contains("continue with"), "no checkpoint: {err}");
+    }
+    ibrod_ok(
+        d,
+        &[
+            "run",
+            "loop",
+            "--quiet",
+            "--steps",
+            "5",
+            "--checkpoint",
+            "c.ckpt",
+            "--out",
+            "a.mcap",
+            "--set",
+            "fluid.grid=16",
+            "--set",
+            "kernel.width=0.625",
+            "--set",
+            "rod.points=24",
+        ],
+    );
+    let out = ibrod(
+        d,
+        &[
+            "run", "--resume", "c.ckpt", "--steps", "10", "--out", "x.mcap", "--out", "b.mcap",
+            "--quiet",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("mcap recording x.mcap: no space left on device"),
+        "{err}"
+    );
+    assert!(
+        err.contains(
+            "checkpoint c.ckpt at step 5 (t = 0.1000 s); continue with: ibrod run --resume c.ckpt"
+        ),
+        "{err}"
     );
 }

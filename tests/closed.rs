@@ -8,10 +8,10 @@ mod common;
 use ibrod::playback::read_recording;
 use ibrod::record::mcap_log::TOPIC_SCENE;
 use ibrod::record::names;
+use ibrod::record::schema::Quantity;
+use ibrod::run::{run_scene, RunOptions};
 use ibrod::scene::Scene;
-use ibrod::stream::Quantity;
 use ibrod::study::ring::run_ring;
-use ibrod::study::{run_scene, RunOptions};
 use serde_json::Value;
 
 use common::ibrod;
@@ -21,6 +21,12 @@ const SMALL: [&str; 3] = ["fluid.grid=16", "kernel.width=0.625", "rod.points=40"
 
 #[test]
 fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() {
+    for scheme in ["midpoint", "trapezoidal"] {
+        closed_preset_records(scheme);
+    }
+}
+
+fn closed_preset_records(scheme: &str) {
     let dir = common::tempdir();
     let rrd = dir.path().join("ring.rrd");
     let mcap = dir.path().join("ring.mcap");
@@ -29,6 +35,7 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
         scene.set(s).expect("set");
     }
     scene.set("record.every=2").expect("set");
+    scene.set(&format!("time.scheme={scheme}")).expect("set");
     let scene = scene.validate().expect("valid");
     assert!(scene.model.geometry.closed);
     let opts = RunOptions {
@@ -40,7 +47,7 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
     assert!(summary.diagnostics.linking.is_some());
     for path in [&rrd, &mcap] {
         let rec = read_recording(path).expect("read");
-        assert!(rec.closed, "{}", path.display());
+        assert!(rec.facts.closed, "{}", path.display());
         assert_eq!(rec.geometry.len(), 4, "steps 0, 2, 4, 6");
         for f in &rec.geometry {
             // Each point once (the drawn repeat of X_0 is dropped), and one
@@ -61,9 +68,9 @@ fn closed_preset_records_both_formats_with_the_closing_segment_and_reads_back() 
             // about p (1 - (πp/M)²/6): 4.87 for p = 5, M = 40.
             assert!((lk - 4.87).abs() < 0.02, "Lk = {lk}");
         }
-        let text = ibrod::playback::inspect(
+        let text = ibrod::playback::inspect::inspect(
             path,
-            &ibrod::playback::InspectOptions {
+            &ibrod::playback::inspect::InspectOptions {
                 step: Some(4),
                 ..Default::default()
             },

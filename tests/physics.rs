@@ -1,15 +1,16 @@
-//! Physical behaviour of the coupled solver on small grids (issue: the solver).
+//! Physical behaviour of the coupled solver on small grids.
 //! Each test pins one behaviour so that an optimisation cannot silently change it.
 
 use glam::DVec3;
 use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::schema::{Quantity, ScalarRow};
 use ibrod::record::Energies;
-use ibrod::record::{Recorder, RunInfo, Streams};
+use ibrod::record::{Recorder, RunFacts, Streams};
 use ibrod::rod::RodMaterial;
-use ibrod::simulation::{RunSummary, Simulation, StopCriteria, TimeStep};
-use ibrod::stream::{Quantity, ScalarRow};
+use ibrod::simulation::{RunSummary, Simulation, StopCriteria};
+use ibrod::time_step::TimeStep;
 use std::f64::consts::PI;
 
 /// The energies of a row the memory recorder kept (all streams are on).
@@ -25,16 +26,18 @@ fn config32(curvature: f64, twist: f64) -> ModelConfig {
             intrinsic: DVec3::new(curvature, 0.0, twist),
             ..RodMaterial::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     }
 }
 
-fn info(config: &ModelConfig) -> RunInfo {
-    RunInfo {
+fn info(config: &ModelConfig) -> RunFacts {
+    RunFacts {
         scene_name: "test".into(),
         description: String::new(),
         scene_toml: String::new(),
-        grid: config.grid,
+        grid_n: config.grid.n,
+        box_side: config.grid.side,
         kernel_width: config.kernel_cells as f64 * config.grid.h,
         spacing: config.geometry.spacing(),
         scheme: config.scheme.name().to_string(),
@@ -59,7 +62,8 @@ fn run(config: ModelConfig, dt: f64, end: f64) -> (RunSummary, MemoryRecorder, S
             wall_time: None,
         },
     );
-    sim.every = 50;
+    sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(50);
+    sim.schedules.record.state = ibrod::simulation::Schedule::Steps(50);
     sim.streams.topology = false;
     let mut mem = MemoryRecorder::default();
     let summary = {
@@ -137,6 +141,7 @@ fn momentum_stays_zero_and_triads_orthonormal_over_a_long_run() {
             intrinsic: DVec3::new(1.0, 0.5, 3.0 * PI),
             ..RodMaterial::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let mut model = Model::new(config);
@@ -207,7 +212,7 @@ fn the_size_of_the_seed_decides_whether_the_twisted_rod_loops() {
     // a race between the twist spinning out through the free ends and the
     // growth of the buckle from the initial perturbation ε: from ε = 1e-4
     // the buckle stays weak and unwinds; from ε = 1e-2 it closes into one
-    // loop whose contact site lies near the middle (README, "Validation").
+    // loop whose contact site lies near the middle (docs/validation.md, "The seed").
     let loop_at = |eps: f64| {
         let config = ModelConfig {
             geometry: RodGeometry {
@@ -247,11 +252,11 @@ fn max_distance(a: &[DVec3], b: &[DVec3]) -> f64 {
 
 /// Self-convergence in time on a fixed grid: the differences between
 /// solutions at dt, dt/2, dt/4 shrink by 2 per halving for `euler` and by 4
-/// for `midpoint`, which also has the smaller error.
+/// for `midpoint` and `trapezoidal`, which also have the smaller errors.
 #[test]
-fn euler_is_first_order_in_time_and_midpoint_second() {
+fn euler_is_first_order_in_time_and_midpoint_and_trapezoidal_second() {
     let mut errors = Vec::new();
-    for scheme in [Scheme::Euler, Scheme::Midpoint] {
+    for scheme in Scheme::ALL {
         let config = ModelConfig {
             scheme,
             geometry: RodGeometry {
@@ -271,15 +276,19 @@ fn euler_is_first_order_in_time_and_midpoint_second() {
         errors.push(d2);
         match scheme {
             Scheme::Euler => assert!((1.6..2.6).contains(&ratio), "euler ratio {ratio}"),
-            Scheme::Midpoint => assert!((3.2..5.0).contains(&ratio), "midpoint ratio {ratio}"),
+            Scheme::Midpoint | Scheme::Trapezoidal => {
+                assert!((3.2..5.0).contains(&ratio), "{scheme:?} ratio {ratio}")
+            }
         }
     }
-    assert!(
-        errors[1] < errors[0],
-        "midpoint error {:.3e} vs euler {:.3e}",
-        errors[1],
-        errors[0]
-    );
+    for (k, scheme) in [(1, "midpoint"), (2, "trapezoidal")] {
+        assert!(
+            errors[k] < errors[0],
+            "{scheme} error {:.3e} vs euler {:.3e}",
+            errors[k],
+            errors[0]
+        );
+    }
 }
 
 /// The seeded loop (κ = 0, τ = 4π, ε = 1e-2) at Table I's 64³ through its

@@ -12,9 +12,10 @@ use ibrod::record::mcap_log::{
 };
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
-use ibrod::record::{names, open_recorder, Format, Recorder, RunInfo, Streams};
-use ibrod::simulation::{Simulation, StopCriteria, TimeStep};
-use ibrod::stream::{Quantity, FIELDS};
+use ibrod::record::schema::{Quantity, FIELDS};
+use ibrod::record::{names, open_recorder, Format, Recorder, RunFacts, Streams};
+use ibrod::simulation::{Simulation, StopCriteria};
+use ibrod::time_step::TimeStep;
 use serde_json::Value;
 use std::path::Path;
 
@@ -33,16 +34,18 @@ fn config() -> ModelConfig {
             offset: glam::DVec3::ZERO,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     }
 }
 
-fn info(cfg: &ModelConfig, streams: Streams) -> RunInfo {
-    RunInfo {
+fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
+    RunFacts {
         scene_name: "recordings-test".to_string(),
         description: "a short run for the recording tests".to_string(),
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
-        grid: cfg.grid,
+        grid_n: cfg.grid.n,
+        box_side: cfg.grid.side,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         spacing: cfg.geometry.spacing(),
         scheme: cfg.scheme.name().to_string(),
@@ -70,7 +73,12 @@ fn run(streams: Streams, recorders: &mut [&mut dyn Recorder]) {
             wall_time: None,
         },
     );
-    sim.every = EVERY;
+    sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(EVERY);
+    sim.schedules.record.state = ibrod::simulation::Schedule::Steps(EVERY);
+    // Flushing with every drawing (not on the default wall-clock schedule)
+    // makes the files' chunks, and so what a cut file still holds, the same
+    // on a quick machine and a slow one.
+    sim.schedules.flush = ibrod::simulation::Schedule::Steps(EVERY);
     sim.streams = streams;
     sim.run(&info, recorders, None).expect("the run succeeds");
 }
@@ -99,15 +107,10 @@ fn orthonormality(d: &DMat3) -> f64 {
 fn check_against_memory(mem: &MemoryRecorder, rec: &Recording, tol: f64) {
     let what = rec.format.name();
     assert!(!rec.truncated, "{what}: a finished file is not truncated");
-    assert_eq!(rec.scene_name, "recordings-test", "{what}");
-    assert_eq!(
-        rec.scene_toml,
-        mem.info
-            .as_ref()
-            .map(|i| i.scene_toml.clone())
-            .unwrap_or_default(),
-        "{what}"
-    );
+    assert_eq!(rec.facts.scene_name, "recordings-test", "{what}");
+    // The run's facts, as the recorders were told them.
+    assert_eq!(Some(&rec.facts), mem.info.as_ref(), "{what}");
+    assert!(rec.facts_complete, "{what}");
     // One scalar row per step (0..=10).
     assert_eq!(rec.scalars.len(), 11, "{what}: one energy row per step");
     assert_eq!(rec.scalars.len(), mem.scalars.len());
@@ -223,8 +226,8 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
         vec![TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE],
         "mcap topic set"
     );
-    assert_eq!(rrd.triad_length, Some(TRIAD_LENGTH));
-    assert_eq!(mcap.ribbon_width, Some(RIBBON_WIDTH));
+    assert_eq!(rrd.facts.triad_length, TRIAD_LENGTH);
+    assert_eq!(mcap.facts.ribbon_width, RIBBON_WIDTH);
 
     for (path, f) in [
         (dir.path().join("run.rrd"), "rrd"),
@@ -232,14 +235,15 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     ] {
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         eprintln!("{f}: {size} bytes for 11 steps, 5 geometry frames of 32 points");
-        let summary = ibrod::playback::inspect(&path, &Default::default()).expect("inspect");
+        let summary =
+            ibrod::playback::inspect::inspect(&path, &Default::default()).expect("inspect");
         assert!(
             summary.contains("recordings-test") && !summary.contains("WARNING"),
             "{summary}"
         );
-        let one = ibrod::playback::inspect(
+        let one = ibrod::playback::inspect::inspect(
             &path,
-            &ibrod::playback::InspectOptions {
+            &ibrod::playback::inspect::InspectOptions {
                 step: Some(9),
                 json: true,
                 ..Default::default()
@@ -300,10 +304,13 @@ fn truncated_files_read_as_far_as_they_go() {
             for (a, b) in back.geometry.iter().zip(&full.geometry) {
                 assert_eq!(a, b, "{name}: frames before the cut are intact");
             }
-            // Not vacuous: from 60 % on, every frame and row written before
-            // the cut comes back (measured: all 5 frames and 11 rows in
-            // both formats; at 35 % the Rerun file has the rows only).
-            if percent >= 60 {
+            // Not vacuous: with a flush after every drawing, a cut keeps
+            // what was flushed before it (measured: at 35 % the Rerun file
+            // gives 2 of 5 frames and 7 of 11 rows, the MCAP file 4 and 10;
+            // at 60 % 4 and 5 frames; from 85 % on all 5 frames and 11 rows
+            // in both formats).
+            assert!(!back.geometry.is_empty(), "{name} at {percent}%: no frame read");
+            if percent >= 85 {
                 assert_eq!(
                     back.geometry.len(),
                     full.geometry.len(),
@@ -320,9 +327,9 @@ fn truncated_files_read_as_far_as_they_go() {
                     "{name} at {percent}%: nothing read"
                 );
             }
-            // (Below 60 % a Rerun row may be partial: each series is its own
+            // (Below 85 % a Rerun row may be partial: each series is its own
             // chunk, and a series not yet read back reads as 0.)
-            if percent >= 60 {
+            if percent >= 85 {
                 assert_eq!(
                     back.scalars, full.scalars,
                     "{name}: rows before the cut are intact"
@@ -405,7 +412,8 @@ fn frame<'a>(
         energies,
         diagnostics: ibrod::diagnostics::Diagnostics::default(),
         scalars: true,
-        geometry,
+        drawing: geometry,
+        state: geometry,
     }
 }
 
@@ -661,8 +669,8 @@ fn a_killed_run_leaves_both_files_readable() {
             path.display()
         );
         assert!(!rec.scalars.is_empty());
-        assert_eq!(rec.scene_name, "loop");
-        let text = ibrod::playback::inspect(path, &Default::default()).expect("inspect");
+        assert_eq!(rec.facts.scene_name, "loop");
+        let text = ibrod::playback::inspect::inspect(path, &Default::default()).expect("inspect");
         assert!(text.starts_with("WARNING"), "{text}");
         eprintln!(
             "{}: {} geometry frames, {} rows after the kill",
@@ -687,6 +695,7 @@ fn measure_recording_overhead() {
             offset: glam::DVec3::ZERO,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let steps = 60u64;
@@ -703,7 +712,8 @@ fn measure_recording_overhead() {
                 wall_time: None,
             },
         );
-        sim.every = every;
+        sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(every);
+        sim.schedules.record.state = ibrod::simulation::Schedule::Steps(every);
         let t = std::time::Instant::now();
         sim.run(&infos, recorders, None).expect("run");
         t.elapsed().as_secs_f64()
@@ -732,4 +742,39 @@ fn measure_recording_overhead() {
         1e3 * (with_mcap - bare) / steps as f64,
         size(&mcap_path)
     );
+}
+
+/// Files of the run's facts as ibrod 0.1.0 first stored them (Rerun: the
+/// numbers as scalar components; MCAP: the scene name under `name`), made by
+/// `ibrod run loop --steps 2 --threads 1 --set fluid.grid=16 --set
+/// kernel.width=0.625 --set rod.points=24 --set
+/// 'record.streams=["centerline","energies"]' --out older.rrd --out
+/// older.mcap`: they read with every fact, each equal to what their own
+/// scene gives, and draw.
+#[test]
+fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for name in ["older.rrd", "older.mcap"] {
+        let rec = read_recording(&dir.join(name)).expect(name);
+        assert!(!rec.truncated, "{name}");
+        assert!(rec.facts_complete, "{name}");
+        let scene = ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, name)
+            .and_then(|s| s.validate())
+            .expect(name);
+        let want = RunFacts {
+            version: "0.1.0".into(),
+            ..scene.run_facts()
+        };
+        assert_eq!(rec.facts, want, "{name}");
+        assert_eq!(rec.facts.scene_name, "loop", "{name}");
+        assert_eq!(rec.facts.n_points, 24, "{name}");
+        assert_eq!(rec.facts.grid_n, 16, "{name}");
+        assert_eq!(rec.geometry.len(), 2, "{name}");
+        assert_eq!(rec.scalars.len(), 3, "{name}");
+        let facts = rec.draw_facts().expect(name);
+        assert_eq!(facts.kernel_width, 0.625, "{name}");
+        let text = ibrod::playback::inspect::inspect(&dir.join(name), &Default::default())
+            .expect(name);
+        assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
+    }
 }

@@ -1,4 +1,4 @@
-//! Checkpoints and resume (issue: long runs that survive): a run of N steps
+//! Checkpoints and resume: a run of N steps
 //! resumed for K equals, bit for bit, a run of N + K steps; SIGKILL after a
 //! checkpoint and SIGTERM both resume to the same final state; bad
 //! checkpoint files are refused in one line with exit code 2; a study's
@@ -9,9 +9,9 @@ mod common;
 use ibrod::checkpoint;
 use ibrod::model::ModelState;
 use ibrod::playback::{read_pieces, read_recording};
+use ibrod::run::{run_key, run_resumable, run_scene, RunOptions};
 use ibrod::scene::{Scene, ValidScene};
 use ibrod::simulation::{CheckpointPlan, RunSummary};
-use ibrod::study::{run_key, run_resumable, run_scene, RunOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -45,6 +45,12 @@ fn state_bits(s: &ModelState) -> Vec<u64> {
     for c in &s.fluid {
         v.extend(c.iter().map(|x| x.to_bits()));
     }
+    if let Some((dt, h)) = &s.advection_history {
+        v.push(dt.to_bits());
+        for c in h {
+            v.extend(c.iter().map(|x| x.to_bits()));
+        }
+    }
     v
 }
 
@@ -76,14 +82,15 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         steps: Some(n),
         checkpoint: Some(CheckpointPlan {
             path: ck.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
     run_scene(scene, &first, None).expect("first part");
     let c = checkpoint::read(&ck).expect("checkpoint readable");
     assert_eq!(c.header.steps, n);
-    let resumed_scene = ibrod::study::resumed_scene(&c, &ck).expect("scene");
+    let resumed_scene = ibrod::run::resumed_scene(&c, &ck).expect("scene");
     // Restoring gives back exactly the stored state (every field a step reads).
     let mut m = ibrod::model::Model::new(resumed_scene.model);
     assert!(m.restore(&c.state));
@@ -97,7 +104,8 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         resume: Some(c),
         checkpoint: Some(CheckpointPlan {
             path: end.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
@@ -108,7 +116,8 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
         steps: Some(total),
         checkpoint: Some(CheckpointPlan {
             path: whole_end.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
@@ -126,11 +135,15 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
     for sets in [
         &["time.scheme=euler"][..],
         &["time.scheme=midpoint"][..],
+        // The Adams-Bashforth advection reads the previous step's.
+        &["time.scheme=trapezoidal"][..],
+        &["time.scheme=trapezoidal", "fluid.advection=off"][..],
         // The automatic step reads the point velocities of the last step.
         &["time.step=auto"][..],
         // The creeping-flow engine has no fluid state to store.
         &["fluid.model=stokes", "time.scheme=euler", "time.step=auto"][..],
         &["fluid.model=stokes", "time.scheme=midpoint", "time.step=auto"][..],
+        &["time.step=auto", "time.scheme=trapezoidal"][..],
     ] {
         let scene = small(sets);
         for threads in [1, 2] {
@@ -180,6 +193,27 @@ fn wait_for(path: &Path, limit: Duration) {
         assert!(start.elapsed() < limit, "{} never appeared", path.display());
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Two final checkpoints hold the same run: the same payload bytes (fluid,
+/// points, triads, velocities) and the same header (clock, step count,
+/// accumulated figures, scene) but for the run's plan, whose recordings differ.
+fn assert_same_run(a: &[u8], b: &[u8]) {
+    let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
+    assert!(
+        a[header_end(a)..a.len() - 4] == b[header_end(b)..b.len() - 4],
+        "state after resume differs from the unbroken run's"
+    );
+    let header = |b: &[u8]| {
+        let mut h = checkpoint::decode(b, Path::new("x.ckpt")).unwrap().header;
+        h.plan = None;
+        h
+    };
+    assert_eq!(
+        header(a),
+        header(b),
+        "clock, step count or accumulated figures differ"
+    );
 }
 
 /// Runs `loop` (small) unbroken to `until` with a final checkpoint `name`.
@@ -242,16 +276,7 @@ fn a_run_killed_after_its_first_checkpoint_resumes_to_the_same_final_state() {
         &["run", "--resume", "killed.ckpt", "--until", "30", "--quiet"],
     );
     let resumed = std::fs::read(d.join("killed.ckpt")).expect("final checkpoint");
-    let header_end = |b: &[u8]| 20 + u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
-    assert!(
-        resumed[header_end(&resumed)..] == reference[header_end(&reference)..],
-        "state after resume differs from the unbroken run's"
-    );
-    assert_eq!(
-        checkpoint::read(&d.join("killed.ckpt")).unwrap().header,
-        checkpoint::read(&d.join("whole.ckpt")).unwrap().header,
-        "clock, step count or accumulated figures differ"
-    );
+    assert_same_run(&resumed, &reference);
 }
 
 #[cfg(unix)]
@@ -304,10 +329,7 @@ fn sigterm_finishes_the_step_checkpoints_and_exits_130_and_the_pieces_read_as_on
         ],
     );
     let resumed = std::fs::read(d.join("run.ckpt")).expect("final checkpoint");
-    assert!(
-        resumed == reference,
-        "final checkpoint differs from the unbroken run's"
-    );
+    assert_same_run(&resumed, &reference);
     // The two pieces read as one timeline equal to an unbroken recording.
     let out = ibrod(
         d,
@@ -403,6 +425,34 @@ fn bad_checkpoints_and_flags_are_refused_in_one_line() {
 }
 
 #[test]
+fn a_trapezoidal_checkpoint_without_its_advection_history_is_refused_in_one_line() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let args = with_small(&[
+        "run",
+        "loop",
+        "--quiet",
+        "--steps",
+        "5",
+        "--set",
+        "time.scheme=trapezoidal",
+        "--checkpoint",
+        "t.ckpt",
+    ]);
+    ibrod_ok(d, &args);
+    let mut c = checkpoint::read(&d.join("t.ckpt")).expect("checkpoint");
+    assert!(c.state.advection_history.is_some(), "the history is stored");
+    c.state.advection_history = None;
+    checkpoint::write(&d.join("bare.ckpt"), &c).expect("write");
+    one_line_exit_2(
+        &ibrod(d, &["run", "--resume", "bare.ckpt"]),
+        &["--resume", "bare.ckpt", "advection history", "trapezoidal"],
+    );
+    // The checkpoint with its history continues.
+    ibrod_ok(d, &["run", "--resume", "t.ckpt", "--quiet", "--steps", "7"]);
+}
+
+#[test]
 fn a_study_point_continues_from_its_checkpoint() {
     let scene = small(&[]);
     let dir = common::tempdir();
@@ -414,7 +464,8 @@ fn a_study_point_continues_from_its_checkpoint() {
         steps: Some(20),
         checkpoint: Some(CheckpointPlan {
             path: ck.clone(),
-            every: None,
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
         }),
         ..Default::default()
     };
@@ -437,7 +488,8 @@ fn a_study_point_continues_from_its_checkpoint() {
             steps: Some(5),
             checkpoint: Some(CheckpointPlan {
                 path: ck.clone(),
-                every: None,
+                schedule: ibrod::simulation::Schedule::Never,
+                outputs: Vec::new(),
             }),
             ..Default::default()
         },
@@ -479,4 +531,99 @@ fn a_sweep_does_not_reuse_results_made_with_other_settings() {
     assert!(String::from_utf8_lossy(&again.stdout).contains("2 already done"));
     // Another end time with the same --out: refused, not silently reused.
     one_line_exit_2(&sweep("0.1"), &["r.jsonl", "other settings"]);
+}
+
+/// The resume command a stopped run prints finishes that run as it was
+/// asked: to its own end time (not the preset's), into a piece beside its
+/// own recording, and to the same result as a run that never stopped.
+#[cfg(unix)]
+#[test]
+fn the_printed_resume_command_alone_finishes_the_run_as_asked() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    // A fine step so the run is still going when it is stopped.
+    let run = |extra: &[&str]| {
+        let mut args = with_small(&["run", "loop", "--set", "time.step=0.0002", "--until", "3"]);
+        args.extend_from_slice(extra);
+        args.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args(run(&[
+            "--quiet",
+            "--checkpoint",
+            "c.ckpt",
+            "--checkpoint-every",
+            "0.05",
+            "--out",
+            "part.mcap",
+        ]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    wait_for(&d.join("c.ckpt"), Duration::from_secs(120));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill")
+        .success());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let line = err
+        .lines()
+        .find_map(|l| l.split("continue with: ").nth(1))
+        .expect("a resume command");
+    assert_eq!(line.trim(), "ibrod run --resume c.ckpt");
+    let stopped_at = checkpoint::read(&d.join("c.ckpt"))
+        .expect("ckpt")
+        .header
+        .steps;
+    assert!(
+        stopped_at > 0 && stopped_at < 15_000,
+        "stopped at {stopped_at}"
+    );
+    // The printed command, as printed (plus a summary file to compare).
+    ibrod_ok(
+        d,
+        &[
+            "run",
+            "--resume",
+            "c.ckpt",
+            "--quiet",
+            "--summary-json",
+            "resumed.json",
+        ],
+    );
+    let piece = format!("part-from-{stopped_at}.mcap");
+    assert!(d.join(&piece).exists(), "{piece} beside part.mcap");
+    assert!(!d.join("recordings").exists(), "nothing written elsewhere");
+    let unbroken: Vec<String> = run(&[
+        "--quiet",
+        "--summary-json",
+        "whole.json",
+        "--out",
+        "whole.mcap",
+    ]);
+    let unbroken: Vec<&str> = unbroken.iter().map(String::as_str).collect();
+    ibrod_ok(d, &unbroken);
+    let summary = |name: &str| {
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join(name)).expect("summary")).expect("json");
+        let m = v.as_object_mut().expect("object");
+        for k in ["wall_seconds", "steps_per_second", "files", "resumed_from"] {
+            m.remove(k);
+        }
+        v
+    };
+    let (resumed, whole) = (summary("resumed.json"), summary("whole.json"));
+    assert_eq!(resumed["time"], whole["time"]);
+    assert_eq!(resumed, whole);
+    // The two pieces read as one timeline with the unbroken run's steps.
+    let joined = read_pieces(&[d.join(&piece), d.join("part.mcap")]).expect("pieces");
+    let one = read_recording(&d.join("whole.mcap")).expect("whole");
+    assert_eq!(joined.step_range(), one.step_range());
+    assert_eq!(joined.scalars.len(), one.scalars.len());
 }

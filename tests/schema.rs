@@ -1,4 +1,4 @@
-//! The stream schema round trip: every field of `ibrod::stream::FIELDS`
+//! The stream schema round trip: every field of `ibrod::record::schema::FIELDS`
 //! written by both recorders comes back from both readers with its own
 //! value, and a field whose stream is off (or that does not apply) reads
 //! back absent, never as 0.
@@ -10,9 +10,9 @@ use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry};
 use ibrod::playback::read_recording;
 use ibrod::record::memory::MemoryRecorder;
-use ibrod::record::{open_recorder, Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
+use ibrod::record::schema::{Sample, FIELDS};
+use ibrod::record::{open_recorder, Energies, Frame, Recorder, RunEnd, RunFacts, Streams};
 use ibrod::rod::ElasticEnergy;
-use ibrod::stream::{Sample, FIELDS};
 
 /// A state whose every field has a value of its own.
 fn sample(dt: f64) -> Sample {
@@ -41,12 +41,13 @@ fn sample(dt: f64) -> Sample {
     }
 }
 
-fn info(grid: Grid, streams: Streams, closed: bool) -> RunInfo {
-    RunInfo {
+fn info(grid: Grid, streams: Streams, closed: bool) -> RunFacts {
+    RunFacts {
         scene_name: "schema-test".into(),
         description: String::new(),
         scene_toml: String::new(),
-        grid,
+        grid_n: grid.n,
+        box_side: grid.side,
         kernel_width: grid.h,
         spacing: 0.4,
         scheme: "euler".into(),
@@ -78,6 +79,7 @@ fn every_field_round_trips_through_both_formats_and_absent_stays_absent() {
             points: 16,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let grid = cfg.grid;
@@ -111,7 +113,8 @@ fn every_field_round_trips_through_both_formats_and_absent_stays_absent() {
                             energies: s.energies,
                             diagnostics: s.diagnostics,
                             scalars: true,
-                            geometry: false,
+                            drawing: false,
+                            state: false,
                         })
                         .expect("record");
                     }
@@ -179,6 +182,7 @@ fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata()
             points: 16,
             ..RodGeometry::default()
         },
+        scheme: ibrod::model::Scheme::Euler,
         ..ModelConfig::default()
     };
     let model = Model::new(cfg);
@@ -204,7 +208,8 @@ fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata()
             energies: s.energies,
             diagnostics: s.diagnostics,
             scalars: true,
-            geometry: true,
+            drawing: true,
+            state: true,
         })
         .expect("record");
         r.finish(&RunEnd {
@@ -215,16 +220,15 @@ fn a_recording_whose_scene_no_longer_validates_still_renders_from_its_metadata()
         .expect("finish");
         let rec = read_recording(&path).expect("reads back");
         assert!(
-            ibrod::scene::Scene::from_toml(&rec.scene_toml, "t")
+            ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, "t")
                 .and_then(|s| s.validate())
                 .is_err(),
             "the embedded scene must not validate for this test"
         );
-        assert_eq!(rec.run.kernel_width, Some(info.kernel_width), "{ext}");
-        assert_eq!(rec.run.spacing, Some(info.spacing), "{ext}");
-        assert_eq!(rec.run.grid_n, Some(16), "{ext}");
-        assert_eq!(rec.run.box_side, Some(10.0), "{ext}");
-        assert_eq!(rec.run.scheme.as_deref(), Some("midpoint"), "{ext}");
+        // Every fact read back as written, through the one map both
+        // formats store.
+        assert_eq!(rec.facts, info, "{ext}");
+        assert!(rec.facts_complete, "{ext}");
         let facts = rec.draw_facts().expect("facts from the metadata");
         assert_eq!(
             (facts.kernel_width, facts.spacing),

@@ -253,7 +253,7 @@ fn the_auto_step_is_stable_and_within_three_times_the_limit() {
         stokes: true,
     };
     let scene = ibrod::study::stability::case_scene(&case, 1.0).expect("scene");
-    let estimate = ibrod::step_limit::stable_time_step(&scene.model);
+    let estimate = ibrod::time_step::stable_time_step(&scene.model);
     assert!(is_stable(&case, estimate, 300).expect("probe"));
     assert!(!is_stable(&case, 3.0 * estimate, 300).expect("probe"));
     // Stokes flow has no other time scale: the limit is proportional to μ.
@@ -262,7 +262,7 @@ fn the_auto_step_is_stable_and_within_three_times_the_limit() {
         ..case
     };
     let ten = ibrod::study::stability::case_scene(&slower, 1.0).expect("scene");
-    let ratio = ibrod::step_limit::stable_time_step(&ten.model) / estimate;
+    let ratio = ibrod::time_step::stable_time_step(&ten.model) / estimate;
     assert!((ratio - 10.0).abs() < 1e-9, "{ratio}");
 }
 

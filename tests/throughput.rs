@@ -3,11 +3,11 @@
 //! evaluated at the geometry cadence only.
 
 use ibrod::record::memory::MemoryRecorder;
+use ibrod::record::schema::Quantity;
 use ibrod::record::Recorder;
+use ibrod::run::{simulation, RunOptions};
 use ibrod::scene::{Scene, ValidScene};
 use ibrod::simulation::RunSummary;
-use ibrod::stream::Quantity;
-use ibrod::study::{run_info, simulation, RunOptions};
 
 fn scene(preset: &str, sets: &[&str]) -> ValidScene {
     let mut s = Scene::load(preset).expect("preset");
@@ -27,7 +27,7 @@ fn run(scene: &ValidScene, until: f64, steps: Option<u64>) -> (RunSummary, Memor
     let mut mem = MemoryRecorder::default();
     let summary = {
         let mut recs: [&mut dyn Recorder; 1] = [&mut mem];
-        sim.run(&run_info(scene), &mut recs, None).expect("run")
+        sim.run(&scene.run_facts(), &mut recs, None).expect("run")
     };
     (summary, mem)
 }

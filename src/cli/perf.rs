@@ -101,14 +101,14 @@ pub struct BenchArgs {
     json: bool,
 }
 
-/// `--schemes euler,midpoint` as schemes, or one line naming the bad one.
+/// `--schemes euler,midpoint,trapezoidal` as schemes, or one line naming the bad one.
 fn parse_schemes(names: &[String]) -> Result<Vec<ibrod::model::Scheme>> {
     names
         .iter()
         .map(|name| {
             ibrod::model::Scheme::from_name(name).ok_or_else(|| {
                 BadInput(format!(
-                    "--schemes {name}: must be euler or midpoint (comma-separated)"
+                    "--schemes {name}: must be euler, midpoint or trapezoidal (comma-separated)"
                 ))
                 .into()
             })
@@ -117,7 +117,9 @@ fn parse_schemes(names: &[String]) -> Result<Vec<ibrod::model::Scheme>> {
 }
 
 pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
-    use ibrod::study::stability::{case_scene, measure, StabilityCase, StabilityRow};
+    use ibrod::study::stability::{
+        case_scene, measure, StabilityCase, StabilityRecord, StabilityRow,
+    };
     if args.steps == 0 {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
     }
@@ -130,19 +132,19 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty())
         {
-            let row = serde_json::from_str(line)
-                .ok()
-                .and_then(|v| StabilityRow::rescored(&v))
-                .ok_or_else(|| {
-                    BadInput(format!(
-                        "--rescore {}: line {} is not a row of `ibrod stability --json`",
-                        path.display(),
-                        i + 1
-                    ))
-                })?;
+            let bad = |reason: String| {
+                BadInput(format!(
+                    "--rescore {}: line {} is not a row of `ibrod stability --json`: {reason}",
+                    path.display(),
+                    i + 1
+                ))
+            };
+            let record: StabilityRecord =
+                serde_json::from_str(line).map_err(|e| bad(ibrod::output::plain(&e)))?;
+            let row = record.rescored().map_err(|e| bad(e.to_string()))?;
             rows.push(row);
         }
-        print_stability(&rows, args.json, false);
+        print_stability(&rows, args.json, false)?;
         return Ok(ExitCode::SUCCESS);
     }
     let schemes = parse_schemes(&args.schemes)?;
@@ -195,19 +197,23 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         let row = measure(case, args.steps, args.iterations)?;
         // Each row as it is measured (a map takes a while).
         if args.json {
-            println!("{}", row.json());
+            println!("{}", serde_json::to_string(&row.record())?);
         } else {
             println!("{}", row.text());
         }
         rows.push(row);
     }
-    print_stability(&rows, args.json, true);
+    print_stability(&rows, args.json, true)?;
     Ok(ExitCode::SUCCESS)
 }
 
 /// The table of `rows` (unless `rows_printed`: they went out one by one as
 /// they were measured) and the closing count.
-fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, rows_printed: bool) {
+fn print_stability(
+    rows: &[ibrod::study::stability::StabilityRow],
+    json: bool,
+    rows_printed: bool,
+) -> Result<()> {
     use ibrod::study::stability::StabilityRow;
     if !rows_printed {
         if !json {
@@ -215,7 +221,7 @@ fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, r
         }
         for row in rows {
             if json {
-                println!("{}", row.json());
+                println!("{}", serde_json::to_string(&row.record())?);
             } else {
                 println!("{}", row.text());
             }
@@ -230,6 +236,7 @@ fn print_stability(rows: &[ibrod::study::stability::StabilityRow], json: bool, r
             rows.len()
         );
     }
+    Ok(())
 }
 
 pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
@@ -296,7 +303,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
             if !args.json {
                 print!("{}", times.text());
             }
-            all.push(times.json());
+            all.push(times.record());
         }
         if args.json {
             println!("{}", serde_json::to_string_pretty(&all)?);
@@ -327,7 +334,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&reports.iter().map(|r| r.json()).collect::<Vec<_>>())?
+            serde_json::to_string_pretty(&reports.iter().map(|r| r.record()).collect::<Vec<_>>())?
         );
     } else {
         let find = |scheme, threads| {

@@ -2,8 +2,8 @@
 use super::*;
 use anyhow::Result;
 use clap::Args;
+use ibrod::run::{self as study, RunOptions};
 use ibrod::scene::{Scene, PRESETS, SCHEMA};
-use ibrod::study::{self, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -61,6 +61,10 @@ pub struct ScenesArgs {
     /// Print every scene key with its unit and default.
     #[arg(long)]
     reference: bool,
+    /// With --reference: print the reference as Markdown (the text of
+    /// docs/scenes.md).
+    #[arg(long, requires = "reference")]
+    markdown: bool,
     /// Print a preset's TOML.
     #[arg(long, value_name = "NAME")]
     show: Option<String>,
@@ -87,18 +91,24 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             ))
             .into());
         }
-        if args.checkpoint.is_none() && args.resume.is_none() {
+        if args.checkpoint.is_none() && args.resume.is_none() && scene.checkpoint_file.is_none() {
             return Err(BadInput(format!(
                 "--checkpoint-every {s}: needs --checkpoint FILE (or --resume FILE)"
             ))
             .into());
         }
     }
-    let checkpoint_path = args.checkpoint.clone().or_else(|| args.resume.clone());
+    let checkpoint_path = args
+        .checkpoint
+        .clone()
+        .or_else(|| args.resume.clone())
+        .or_else(|| scene.checkpoint_file.clone());
     let checkpoint_flag = if args.checkpoint.is_some() {
         "--checkpoint"
-    } else {
+    } else if args.resume.is_some() {
         "--resume"
+    } else {
+        "checkpoint.file"
     };
     check_outputs(&[
         (checkpoint_flag, checkpoint_path.as_deref()),
@@ -114,14 +124,19 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     if args.steps == Some(0) {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
     }
-    let outputs = match (&resume, args.out.is_empty()) {
-        (_, false) => args.out.clone(),
-        (Some(c), true) => scene
-            .outputs
-            .iter()
-            .map(|p| ibrod::record::piece_name(p, c.header.steps))
-            .collect(),
-        (None, true) => scene.outputs.clone(),
+    let (until, steps, outputs, base_outputs) = match &resume {
+        Some(c) => {
+            let r = study::resumption(c, &scene, args.until, args.steps, &args.out);
+            (Some(r.until), r.steps, r.outputs, r.base_outputs)
+        }
+        None => {
+            let outputs = if args.out.is_empty() {
+                scene.outputs.clone()
+            } else {
+                args.out.clone()
+            };
+            (args.until, args.steps, outputs.clone(), outputs)
+        }
     };
     let outputs_flag = if args.out.is_empty() {
         "record.outputs"
@@ -138,16 +153,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
     }
     let opts = RunOptions {
-        until: args.until,
-        steps: args.steps,
+        until,
+        steps,
         outputs,
         interrupt: Some(interrupt),
         wall_time: None,
         checkpoint: checkpoint_path.map(|path| ibrod::simulation::CheckpointPlan {
             path,
-            every: args
-                .checkpoint_every
-                .map(std::time::Duration::from_secs_f64),
+            schedule: args.checkpoint_every.map_or(scene.checkpoint_every, |s| {
+                ibrod::simulation::Schedule::WallTime(std::time::Duration::from_secs_f64(s))
+            }),
+            outputs: base_outputs,
         }),
         resume,
     };
@@ -194,6 +210,48 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                         p.display()
                     );
                 }
+            } else {
+                // A recorder or the checkpoint failed (a full disk, say):
+                // the failed recording holds the run to its last flush, the
+                // others were finished when the run stopped, and a
+                // checkpoint written before the failure continues it.
+                // A refused non-finite value still finishes its file.
+                let failed = match &e {
+                    ibrod::error::SimError::Record(r)
+                        if !matches!(r, ibrod::error::RecordError::NonFinite { .. }) =>
+                    {
+                        r.path()
+                    }
+                    _ => None,
+                };
+                let (cut, finished): (Vec<&std::path::PathBuf>, Vec<_>) = opts
+                    .outputs
+                    .iter()
+                    .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
+                    .partition(|p| Some(p.as_path()) == failed);
+                for p in cut {
+                    eprintln!("ibrod: {} holds the run up to its last flush", p.display());
+                }
+                if !finished.is_empty() {
+                    let names: Vec<String> =
+                        finished.iter().map(|p| p.display().to_string()).collect();
+                    eprintln!(
+                        "ibrod: {} {} finished where the run stopped",
+                        names.join(", "),
+                        if names.len() == 1 { "was" } else { "were" }
+                    );
+                }
+                if let Some(plan) = &opts.checkpoint {
+                    if let Ok(c) = ibrod::checkpoint::read(&plan.path) {
+                        eprintln!(
+                            "ibrod: checkpoint {} at step {} (t = {:.4} s); continue with: ibrod run --resume {}",
+                            plan.path.display(),
+                            c.header.steps,
+                            f64::from_bits(c.header.time_bits),
+                            plan.path.display()
+                        );
+                    }
+                }
             }
             return Ok(ExitCode::from(1));
         }
@@ -202,7 +260,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         print!("{}", study::summary_text(&scene, &summary, &files));
     }
     if let Some(p) = &args.summary_json {
-        let text = serde_json::to_string_pretty(&study::summary_json(&scene, &summary, &files))?;
+        let text = serde_json::to_string_pretty(&study::run_report(&scene, &summary, &files))?;
         ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {
@@ -227,6 +285,10 @@ pub fn scenes(args: ScenesArgs) -> Result<ExitCode> {
     if let Some(name) = args.show {
         let text = ibrod::scene::preset_text(&name)?;
         print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    if args.markdown {
+        print!("{}", ibrod::scene::reference_markdown());
         return Ok(ExitCode::SUCCESS);
     }
     if args.reference {

@@ -2,7 +2,6 @@
 use super::*;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use ibrod::error::RecordError;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -155,7 +154,7 @@ pub struct ConvergeArgs {
     /// replaces --grids).
     #[arg(long, value_delimiter = ',', value_name = "EPS,EPS")]
     blobs: Vec<f64>,
-    /// Time-stepping schemes, one whole study each (default: the scene's time.scheme).
+    /// Time-stepping schemes, one study each, their runs interleaved level by level (default: the scene's time.scheme).
     #[arg(long, value_delimiter = ',', value_name = "S,S")]
     schemes: Vec<String>,
     /// Override a scene key (repeatable).
@@ -312,13 +311,13 @@ fn critical_report(
 ) -> Result<()> {
     for r in results {
         if json {
-            println!("{}", serde_json::to_string(&r.json())?);
+            println!("{}", serde_json::to_string(r)?);
         } else {
             print!("{}", r.text());
         }
     }
     if let Some(out) = plot {
-        ibrod::render::plot_critical(results).write_png(out)?;
+        ibrod::study::critical::plot_critical(results).write_png(out)?;
         if !json {
             println!("wrote {}", out.display());
         }
@@ -330,18 +329,11 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::study::critical;
     if let Some(CriticalCommand::Merge(m)) = args.command {
         check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
-        let results = critical::merge_map(&m.inputs).map_err(study_err)?;
+        let records = critical::merge_map(&m.inputs).map_err(study_err)?;
         if let Some(out) = &m.output {
-            let mut text = String::new();
-            for (i, r) in results.iter().enumerate() {
-                text += &serde_json::json!({"pair": i, "result": r.json()}).to_string();
-                text.push('\n');
-            }
-            std::fs::write(out, text).map_err(|e| RecordError::Io {
-                path: out.clone(),
-                reason: e.to_string(),
-            })?;
+            ibrod::study::results::write_results("-o", out, &records).map_err(study_err)?;
         }
+        let results: Vec<_> = records.into_iter().map(|r| r.result).collect();
         critical_report(&results, m.json, m.plot.as_deref())?;
         return Ok(ExitCode::SUCCESS);
     }
@@ -429,19 +421,21 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     })
     .map_err(study_err)?;
     if json {
-        let v: Vec<_> = results.iter().map(|r| r.json()).collect();
-        let out = match v.as_slice() {
-            [one] => one.clone(),
-            _ => serde_json::json!({ "schemes": v }),
+        let mut records: Vec<_> = results.iter().map(|r| r.record()).collect();
+        let text = match records.len() {
+            1 => serde_json::to_string_pretty(&records.remove(0))?,
+            _ => serde_json::to_string_pretty(&ibrod::study::converge::ConvergeSchemes {
+                schemes: records,
+            })?,
         };
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        println!("{text}");
     } else {
         for r in &results {
             print!("{}", r.text());
         }
     }
     if let Some(out) = &args.plot {
-        ibrod::render::plot_work_precision(&results).write_png(out)?;
+        ibrod::study::converge::plot_work_precision(&results).write_png(out)?;
         if !json {
             println!("wrote {}", out.display());
         }
@@ -459,7 +453,7 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     use ibrod::study::validate;
     let print = |report: &validate::Report, json: bool| -> Result<ExitCode> {
         if json {
-            println!("{}", serde_json::to_string_pretty(&report.json())?);
+            println!("{}", serde_json::to_string_pretty(&report.record())?);
         } else {
             print!("{}", report.text());
         }

@@ -126,14 +126,17 @@ pub struct PlotSweepArgs {
 const MAX_PIXELS: u32 = 8192;
 
 pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
-    let opts = ibrod::playback::InspectOptions {
+    let opts = ibrod::playback::inspect::InspectOptions {
         step: args.step,
         time: args.time,
         point: args.point,
         json: args.json,
     };
     let rec = ibrod::playback::read_pieces(&args.files)?;
-    print!("{}", ibrod::playback::inspect_recording(&rec, &opts)?);
+    print!(
+        "{}",
+        ibrod::playback::inspect::inspect_recording(&rec, &opts)?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -173,7 +176,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         |r| !r.geometry.is_empty(),
         "no geometry frames (record.streams needs centerline)",
     )?;
-    // From the recording's metadata (an older file: its scene, validated).
+    // From the recording's facts (an older file: completed from its scene).
     let facts = rec.draw_facts()?;
     let style = RenderStyle {
         tube_radius: facts.kernel_width,
@@ -193,18 +196,18 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         height: args.height,
     };
     let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
-    let caption = |f: &ibrod::stream::GeometryFrame| {
+    let caption = |f: &ibrod::record::schema::GeometryFrame| {
         let shape = rec.shape_of(f, &facts);
         caption_lines(
-            &rec.scene_name,
+            &rec.facts.scene_name,
             f,
             row_at(f.step),
             Some((shape.shape, &shape.contacts)),
         )
     };
     // A closed rod is drawn with its closing segment M-1 → 0.
-    let drawn = |f: &ibrod::stream::GeometryFrame| {
-        if rec.closed {
+    let drawn = |f: &ibrod::record::schema::GeometryFrame| {
+        if rec.facts.closed {
             f.with_closing_segment()
         } else {
             f.clone()
@@ -281,7 +284,7 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
         |r| !r.scalars.is_empty(),
         "no energy rows (record.streams needs energies)",
     )?;
-    let title = format!("{}: energy vs time", rec.scene_name);
+    let title = format!("{}: energy vs time", rec.facts.scene_name);
     ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
@@ -304,7 +307,7 @@ pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     };
     let records = read_sweep(&args.file).map_err(study_err)?;
     let lines = sweep_lines(&records, &plot).map_err(study_err)?;
-    ibrod::render::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
+    ibrod::study::sweep_plot::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
         .write_png(&args.output)?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)

@@ -1,16 +1,18 @@
 //! Reading ibrod's MCAP files: `/rod/state` (full precision), `/rod` (ribbon),
-//! `/energy`, `/diagnostics` and the `scene` metadata record.
+//! `/energy`, `/diagnostics` and the `scene` metadata record (the run's
+//! facts, [`crate::record::RunFacts::texts`]).
 
-use super::{Recording, RibbonFrame, RunMeta};
+use super::recording::{facts_of, Recording, RibbonFrame};
 use crate::error::RecordError;
 use crate::record::mcap_log::{
     RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
 };
+use crate::record::schema::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use crate::record::{names, Format};
-use crate::stream::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use glam::{DMat3, DVec3};
-use mcap::read::{ChunkFlattener, Options};
+use mcap::read::{LinearReader, Options};
 use mcap::records::Record;
+use std::collections::VecDeque;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
@@ -70,18 +72,98 @@ fn read_scalars(
     Ok(())
 }
 
+/// The largest ratio of a chunk's uncompressed size to its compressed size
+/// that a reader accepts (beyond 1 MiB). ibrod's chunks compress JSON by
+/// well under 100×; a damaged header can declare exabytes, which the
+/// decompressor would try to allocate before reading a byte.
+const MAX_CHUNK_RATIO: u64 = 1024;
+
+/// The records of an MCAP file with its chunks' records in their place, as
+/// `mcap::read::ChunkFlattener` gives them, but with every length a damaged
+/// file could inflate checked before it is allocated: a chunk's declared
+/// uncompressed size against its compressed bytes ([`MAX_CHUNK_RATIO`]), the
+/// decompressed size and CRC against the header, and each record's length
+/// against the chunk's bytes.
+struct Flattener<'a> {
+    outer: LinearReader<'a>,
+    pending: VecDeque<Result<Record<'static>, String>>,
+}
+
+impl Flattener<'_> {
+    /// The records of one chunk.
+    fn chunk(&mut self, header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<(), String> {
+        let size = header.uncompressed_size;
+        let room = (data.len() as u64)
+            .saturating_mul(MAX_CHUNK_RATIO)
+            .saturating_add(1 << 20);
+        if size > room {
+            return Err(format!(
+                "a chunk declares {size} bytes uncompressed from {} compressed",
+                data.len()
+            ));
+        }
+        let raw = match header.compression.as_str() {
+            "" => data.to_vec(),
+            "zstd" => zstd::bulk::decompress(data, size as usize)
+                .map_err(|e| format!("a chunk does not decompress: {e}"))?,
+            other => return Err(format!("a chunk compressed with unsupported `{other}`")),
+        };
+        if raw.len() as u64 != size {
+            return Err(format!(
+                "a chunk decompresses to {} bytes, its header says {size}",
+                raw.len()
+            ));
+        }
+        if header.uncompressed_crc != 0 && crc32fast::hash(&raw) != header.uncompressed_crc {
+            return Err("a chunk's CRC does not match its contents".into());
+        }
+        for r in LinearReader::sans_magic(&raw) {
+            let r = r.map(Record::into_owned).map_err(|e| e.to_string());
+            let failed = r.is_err();
+            self.pending.push_back(r);
+            if failed {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Iterator for Flattener<'_> {
+    type Item = Result<Record<'static>, String>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(r) = self.pending.pop_front() {
+                return Some(r);
+            }
+            match self.outer.next()? {
+                Ok(Record::Chunk { header, data }) => {
+                    if let Err(e) = self.chunk(&header, &data) {
+                        return Some(Err(e));
+                    }
+                }
+                other => return Some(other.map(Record::into_owned).map_err(|e| e.to_string())),
+            }
+        }
+    }
+}
+
 /// Like [`read`], from the file's bytes.
 pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(malformed(path, "not an MCAP file (no magic bytes)"));
     }
     let complete = has_footer(bytes);
-    let records = if complete {
-        ChunkFlattener::new(bytes)
-    } else {
-        ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-    }
-    .map_err(|e| malformed(path, e))?;
+    let records = Flattener {
+        outer: if complete {
+            LinearReader::new(bytes)
+        } else {
+            LinearReader::new_with_options(bytes, Options::IgnoreEndMagic.into())
+        }
+        .map_err(|e| malformed(path, e))?,
+        pending: VecDeque::new(),
+    };
     let mut rec = Recording::empty(path, Format::Mcap);
     rec.truncated = !complete;
     let mut topics: HashMap<u16, String> = HashMap::new();
@@ -91,6 +173,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     let mut ribbons: BTreeMap<u64, Vec<DVec3>> = BTreeMap::new();
     let mut stamps: HashMap<u64, u64> = HashMap::new(); // ns -> step, for /rod messages
     let mut scene_updates: Vec<(u64, Vec<u8>)> = Vec::new();
+    let mut stored: BTreeMap<String, String> = BTreeMap::new();
     for record in records {
         let record = match record {
             Ok(r) => r,
@@ -106,29 +189,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
             Record::Channel(c) => {
                 topics.insert(c.id, c.topic.clone());
             }
-            Record::Metadata(m) if m.name == METADATA_SCENE => {
-                let get = |k: &str| m.metadata.get(k).cloned().unwrap_or_default();
-                rec.scene_toml = get("toml");
-                rec.scene_name = get("name");
-                rec.description = get("description");
-                rec.version = get("version");
-                rec.streams = get("streams")
-                    .split(',')
-                    .filter(|s| !s.is_empty())
-                    .map(str::to_string)
-                    .collect();
-                rec.triad_length = get("triad_length").parse().ok();
-                rec.ribbon_width = get("ribbon_width").parse().ok();
-                rec.closed = get("closed") == "true";
-                rec.run = RunMeta {
-                    kernel_width: get("kernel_width").parse().ok(),
-                    spacing: get("spacing").parse().ok(),
-                    grid_n: get("grid_n").parse().ok(),
-                    box_side: get("box_side").parse().ok(),
-                    scheme: m.metadata.get("scheme").cloned(),
-                    fluid_model: m.metadata.get("fluid_model").cloned(),
-                };
-            }
+            Record::Metadata(m) if m.name == METADATA_SCENE => stored = m.metadata,
             Record::Metadata(m) if m.name == "run_end" => {
                 rec.run_error = m.metadata.get("error").cloned();
             }
@@ -217,6 +278,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
             }
         }
     }
+    (rec.facts, rec.facts_complete) = facts_of(path, &stored)?;
     rec.channels = seen_topics.into_iter().collect();
     rec.geometry = geometry.into_values().collect();
     rec.ribbons = ribbons

@@ -1,15 +1,16 @@
 //! A recorder that keeps every frame in memory (tests, studies), as the
 //! rows and frames a file with the same streams reads back as.
 
-use super::{Frame, Recorder, RunEnd, RunInfo};
+use super::facts::RunFacts;
+use super::sink::{Frame, Recorder, RunEnd};
 use crate::error::RecordError;
-pub use crate::stream::{GeometryFrame, ScalarRow};
+pub use crate::record::schema::{GeometryFrame, ScalarRow};
 
 /// Keeps everything it is given.
 #[derive(Clone, Debug, Default)]
 pub struct MemoryRecorder {
     /// What `begin` received.
-    pub info: Option<RunInfo>,
+    pub info: Option<RunFacts>,
     /// Scalar rows in order.
     pub scalars: Vec<ScalarRow>,
     /// Geometry frames in order.
@@ -19,7 +20,7 @@ pub struct MemoryRecorder {
 }
 
 impl Recorder for MemoryRecorder {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+    fn begin(&mut self, info: &RunFacts) -> Result<(), RecordError> {
         self.info = Some(info.clone());
         Ok(())
     }
@@ -38,7 +39,7 @@ impl Recorder for MemoryRecorder {
                 self.scalars.push(row);
             }
         }
-        if frame.geometry {
+        if frame.state {
             self.geometry.push(GeometryFrame {
                 step: frame.step,
                 time: frame.time,

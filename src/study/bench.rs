@@ -5,8 +5,8 @@
 use crate::model::{Model, Scheme, Stage};
 use crate::record::{open_recorder, Frame, Recorder, Streams};
 use crate::scene::{Scene, ValidScene};
-use crate::study::run_info;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// What to measure.
@@ -114,13 +114,14 @@ pub fn peak_memory() -> u64 {
 }
 
 /// The step the benchmark takes with `scheme`, s: the step each scheme runs
-/// the loop scene stably at c = h on 64³ (README, "The time step and the scheme"),
-/// euler 0.01 s and midpoint the default 0.02 s. Two solves of midpoint cover
-/// the simulated time of two euler steps, so the two schemes' steps compare
-/// at equal cost per simulated second. `--set time.step=…` overrides it.
+/// the loop scene stably at c = h on 64³ (docs/validation.md, "The time step and the
+/// scheme"), euler 0.01 s, midpoint the default 0.02 s and
+/// trapezoidal 0.01 s (its limit there is 0.017 s). Every scheme then does
+/// one fluid solve per 0.01 s of simulated time, so the steps compare at
+/// equal cost per simulated second. `--set time.step=…` overrides it.
 pub fn bench_step(scheme: Scheme) -> f64 {
     match scheme {
-        Scheme::Euler => 0.01,
+        Scheme::Euler | Scheme::Trapezoidal => 0.01,
         Scheme::Midpoint => 0.02,
     }
 }
@@ -167,7 +168,7 @@ pub fn bench(opts: &BenchOptions) -> Result<BenchReport, Box<dyn std::error::Err
 /// The creeping-flow step of `scene`: `opts.warmup` steps, then the
 /// median of `opts.steps` timed ones.
 fn measure_stokes(opts: &BenchOptions, scene: &ValidScene) -> StokesBench {
-    let dt = crate::step_limit::AUTO_SAFETY * crate::step_limit::stable_time_step(&scene.model);
+    let dt = crate::time_step::AUTO_SAFETY * crate::time_step::stable_time_step(&scene.model);
     let mut model = Model::new(scene.model);
     for _ in 0..opts.warmup {
         model.step(dt);
@@ -206,9 +207,9 @@ fn measure(
     scene: &ValidScene,
 ) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
     let dt = match scene.time_step {
-        crate::simulation::TimeStep::Fixed(dt) => dt,
-        crate::simulation::TimeStep::Auto { safety } => {
-            safety * crate::step_limit::stable_time_step(&scene.model)
+        crate::time_step::TimeStep::Fixed(dt) => dt,
+        crate::time_step::TimeStep::Auto { safety } => {
+            safety * crate::time_step::stable_time_step(&scene.model)
         }
     };
     let mut model = Model::new(scene.model);
@@ -297,7 +298,7 @@ fn time_recording(
 ) -> Result<f64, Box<dyn std::error::Error + Send + Sync>> {
     let dir = std::env::temp_dir().join(format!("ibrod-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let mut info = run_info(scene);
+    let mut info = scene.run_facts();
     info.streams = Streams::default();
     let mut recs: Vec<Box<dyn Recorder>> = vec![
         open_recorder(&dir.join("bench.rrd"))?,
@@ -312,7 +313,12 @@ fn time_recording(
         model.step(dt);
         let t0 = Instant::now();
         // As in a run: the topology (exact writhe, contacts) at geometry frames.
-        let geometry = (k as u64) % scene.every == 0;
+        let geometry = scene
+            .schedules
+            .record
+            .drawing
+            .steps()
+            .is_some_and(|n| (k as u64) % n == 0);
         let diag = crate::diagnostics::diagnostics(
             model.rod(),
             model.loads(),
@@ -333,7 +339,8 @@ fn time_recording(
             energies,
             diagnostics: diag,
             scalars: true,
-            geometry,
+            drawing: geometry,
+            state: geometry,
         };
         for r in recs.iter_mut() {
             r.record(&frame)?;
@@ -438,31 +445,103 @@ impl BenchReport {
         points as f64 * (self.step / self.stokes.step).sqrt()
     }
 
-    /// The same as JSON.
-    pub fn json(&self) -> serde_json::Value {
+    /// The same as a record (`ibrod bench --json`), times in ms.
+    pub fn record(&self) -> BenchRecord {
         let o = &self.options;
-        json!({
-            "scheme": o.scheme.name(), "sets": o.sets, "grid": o.grid, "points": o.points, "threads": o.threads, "steps": o.steps,
-            "step_ms": self.step * 1e3,
-            "stages_ms": self.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
-            "recording_ms": self.recording.map(|r| r * 1e3),
-            "fft_floor_ms": self.fft_floor * 1e3,
-            "fft_forward_ms": self.fft_single.0 * 1e3,
-            "fft_inverse_ms": self.fft_single.1 * 1e3,
-            "steps_per_second": 1.0 / self.step,
-            "sim_seconds_per_wall_second": self.dt / self.step,
-            "step_over_floor": self.step_over_floor,
-            "peak_memory_bytes": self.peak_memory,
-            "stokes": {
-                "blob": self.stokes.blob,
-                "step_ms": self.stokes.step * 1e3,
-                "stages_ms": self.stokes.stages.iter().map(|(n, t)| (n.to_string(), json!(t * 1e3))).collect::<serde_json::Map<_, _>>(),
-                "dt": self.stokes.dt,
-                "ib_step_over_stokes_step": self.step / self.stokes.step,
-                "break_even_points": self.stokes_break_even(self.options.points),
-            },
-        })
+        BenchRecord {
+            scheme: o.scheme,
+            sets: o.sets.clone(),
+            grid: o.grid,
+            points: o.points,
+            threads: o.threads,
+            steps: o.steps,
+            step_ms: self.step * 1e3,
+            stages_ms: self
+                .stages
+                .iter()
+                .map(|(n, t)| (n.to_string(), t * 1e3))
+                .collect(),
+            recording_ms: self.recording.map(|r| r * 1e3),
+            fft_floor_ms: self.fft_floor * 1e3,
+            fft_forward_ms: self.fft_single.0 * 1e3,
+            fft_inverse_ms: self.fft_single.1 * 1e3,
+            steps_per_second: 1.0 / self.step,
+            sim_seconds_per_wall_second: self.dt / self.step,
+            step_over_floor: self.step_over_floor,
+            peak_memory_bytes: self.peak_memory,
+            stokes: Some(StokesBenchRecord {
+                blob: self.stokes.blob,
+                step_ms: self.stokes.step * 1e3,
+                stages_ms: self
+                    .stokes
+                    .stages
+                    .iter()
+                    .map(|(n, t)| (n.to_string(), t * 1e3))
+                    .collect(),
+                dt: self.stokes.dt,
+                ib_step_over_stokes_step: self.step / self.stokes.step,
+                break_even_points: self.stokes_break_even(self.options.points),
+            }),
+        }
     }
+}
+
+/// A [`BenchReport`] as JSON: the options, the step and each stage in ms
+/// (a stage by its name), the FFT floor and the rates.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BenchRecord {
+    /// Time-stepping scheme.
+    pub scheme: Scheme,
+    /// Overrides.
+    pub sets: Vec<String>,
+    /// Cells per side.
+    pub grid: usize,
+    /// Rod points.
+    pub points: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Timed steps.
+    pub steps: usize,
+    /// Median step, ms.
+    pub step_ms: f64,
+    /// Median time of each stage, ms.
+    pub stages_ms: BTreeMap<String, f64>,
+    /// Recording's share of a step, ms.
+    pub recording_ms: Option<f64>,
+    /// The step's FFT floor, ms.
+    pub fft_floor_ms: f64,
+    /// One forward transform, ms.
+    pub fft_forward_ms: f64,
+    /// One inverse transform, ms.
+    pub fft_inverse_ms: f64,
+    /// Steps per wall second.
+    pub steps_per_second: f64,
+    /// Simulated seconds per wall second.
+    pub sim_seconds_per_wall_second: f64,
+    /// Step over its FFT floor (median of pairs).
+    pub step_over_floor: f64,
+    /// Peak resident memory, bytes.
+    pub peak_memory_bytes: u64,
+    /// The same scene's step with the creeping-flow engine.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stokes: Option<StokesBenchRecord>,
+}
+
+/// [`StokesBench`] as JSON, times in ms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StokesBenchRecord {
+    /// Blob `ε`, cm.
+    pub blob: f64,
+    /// Median step, ms.
+    pub step_ms: f64,
+    /// Median time of each stage the engine runs, ms.
+    pub stages_ms: BTreeMap<String, f64>,
+    /// Its time step, s.
+    pub dt: f64,
+    /// The immersed boundary step over the creeping-flow step.
+    pub ib_step_over_stokes_step: f64,
+    /// Points at which the two steps would cost the same.
+    pub break_even_points: f64,
 }
 
 /// Times of the bare 3D transforms (`ibrod bench --fft-only`), s.
@@ -546,18 +625,40 @@ impl FftTimes {
         )
     }
 
-    /// The same as JSON, with every sample.
-    pub fn json(&self) -> serde_json::Value {
-        json!({
-            "grid": self.grid, "threads": self.threads,
-            "forward_min_ms": Self::min(&self.forward) * 1e3,
-            "forward_median_ms": median(self.forward.clone()) * 1e3,
-            "inverse_min_ms": Self::min(&self.inverse) * 1e3,
-            "inverse_median_ms": median(self.inverse.clone()) * 1e3,
-            "forward_ms": self.forward.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
-            "inverse_ms": self.inverse.iter().map(|t| t * 1e3).collect::<Vec<_>>(),
-        })
+    /// The same as a record, with every sample (ms).
+    pub fn record(&self) -> FftRecord {
+        FftRecord {
+            grid: self.grid,
+            threads: self.threads,
+            forward_min_ms: Self::min(&self.forward) * 1e3,
+            forward_median_ms: median(self.forward.clone()) * 1e3,
+            inverse_min_ms: Self::min(&self.inverse) * 1e3,
+            inverse_median_ms: median(self.inverse.clone()) * 1e3,
+            forward_ms: self.forward.iter().map(|t| t * 1e3).collect(),
+            inverse_ms: self.inverse.iter().map(|t| t * 1e3).collect(),
+        }
     }
+}
+
+/// [`FftTimes`] as JSON (`ibrod bench --fft-only --json`), ms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FftRecord {
+    /// Cells per side.
+    pub grid: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Fastest forward transform.
+    pub forward_min_ms: f64,
+    /// Median forward transform.
+    pub forward_median_ms: f64,
+    /// Fastest inverse transform.
+    pub inverse_min_ms: f64,
+    /// Median inverse transform.
+    pub inverse_median_ms: f64,
+    /// Every forward transform.
+    pub forward_ms: Vec<f64>,
+    /// Every inverse transform.
+    pub inverse_ms: Vec<f64>,
 }
 
 #[cfg(test)]
@@ -566,11 +667,11 @@ mod tests {
 
     /// The benchmark as `ibrod bench` runs it (64³, c = h, 40 steps, with
     /// recordings) finishes for each scheme with positive, finite figures:
-    /// each scheme steps inside its own stability limit (euler cannot run
-    /// the default 0.02 s at c = h on 64³).
+    /// each scheme steps inside its own stability limit (neither euler nor
+    /// trapezoidal can run the default 0.02 s at c = h on 64³).
     #[test]
     fn the_default_benchmark_runs_for_each_scheme() {
-        for scheme in [Scheme::Euler, Scheme::Midpoint] {
+        for scheme in Scheme::ALL {
             let opts = BenchOptions {
                 scheme,
                 ..BenchOptions::default()

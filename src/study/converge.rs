@@ -12,11 +12,12 @@
 
 use crate::error::StudyError;
 use crate::grid::{Grid, VectorField};
+use crate::render::{group_style, plot_lines, Axes, Image, Series};
+use crate::run::{simulation, RunOptions};
 use crate::scene::Scene;
-use crate::simulation::TimeStep;
-use crate::study::{run_info, simulation, RunOptions};
+use crate::time_step::TimeStep;
 use glam::DVec3;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 
 /// What to compare.
 #[derive(Clone, Debug)]
@@ -47,9 +48,10 @@ pub struct ConvergeOptions {
 }
 
 /// One grid's run.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct GridRun {
-    /// Time-stepping scheme.
+    /// Time-stepping scheme (not in its JSON record: the result says it once).
+    #[serde(skip)]
     pub scheme: &'static str,
     /// Cells per side.
     pub grid: usize,
@@ -58,6 +60,7 @@ pub struct GridRun {
     /// Time step, s.
     pub dt: f64,
     /// Blob `ε` of the creeping-flow engine, cm (`None` on the grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub blob: Option<f64>,
     /// Steps taken.
     pub steps: u64,
@@ -68,7 +71,7 @@ pub struct GridRun {
 }
 
 /// The comparison of two successive levels (grids, or steps on one grid).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Difference {
     /// Coarser grid.
     pub coarse: usize,
@@ -79,8 +82,10 @@ pub struct Difference {
     /// Step of the finer level, s.
     pub fine_dt: f64,
     /// Blob of the coarser level, cm (creeping flow).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coarse_blob: Option<f64>,
     /// Blob of the finer level, cm (creeping flow).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fine_blob: Option<f64>,
     /// `‖u_N − u_2N‖` per component x, y, z, cm/s · cm^{3/2} (creeping
     /// flow: `‖X − X'‖` of the rod points, cm^{3/2}).
@@ -102,7 +107,8 @@ pub struct ConvergeResult {
     pub kernel_cells: Option<usize>,
     /// The runs.
     pub runs: Vec<GridRun>,
-    /// Successive differences (`differences[i]` compares `runs[i]` with `runs[i + 1]`).
+    /// Differences of the levels that ran one after the other (without a
+    /// failed level, `differences[i]` compares `runs[i]` with `runs[i + 1]`).
     pub differences: Vec<Difference>,
     /// True when only the step is refined, on one grid.
     pub temporal: bool,
@@ -111,17 +117,28 @@ pub struct ConvergeResult {
     /// True when the rod points are compared (creeping flow), not the
     /// fluid velocity on the grid.
     pub compares_points: bool,
-    /// The level whose run failed (the study stops there and reports the
-    /// levels before it).
+    /// The levels whose runs failed (the study goes on with the next level
+    /// and compares only levels that ran one after the other), joined by `; `.
     pub failed: Option<String>,
 }
 
 impl ConvergeResult {
+    /// Successive pairs of differences that share a level (a failed level
+    /// breaks the chain).
+    fn chained(&self) -> impl Iterator<Item = &[Difference]> {
+        self.differences
+            .windows(2)
+            .filter(|w| {
+                w[0].fine == w[1].coarse
+                    && w[0].fine_dt == w[1].coarse_dt
+                    && w[0].fine_blob == w[1].coarse_blob
+            })
+    }
+
     /// Ratios of successive differences per component and total:
     /// `‖u_N − u_2N‖ / ‖u_2N − u_4N‖` (≈ 2 for first order).
     pub fn ratios(&self) -> Vec<([f64; 3], f64)> {
-        self.differences
-            .windows(2)
+        self.chained()
             .map(|w| {
                 (
                     [0, 1, 2].map(|c| w[0].components[c] / w[1].components[c]),
@@ -191,7 +208,7 @@ impl ConvergeResult {
                 d.total
             );
         }
-        for (w, (c, t)) in self.differences.windows(2).zip(self.ratios()) {
+        for (w, (c, t)) in self.chained().zip(self.ratios()) {
             s += &format!(
                 "ratio {} / {} / {}  x {:.3}  y {:.3}  z {:.3}  total {:.3}\n",
                 level(w[0].coarse, w[0].coarse_dt, w[0].coarse_blob),
@@ -207,10 +224,11 @@ impl ConvergeResult {
             "work-precision: {:<5} M     dt          steps   wall s     error ‖{v} − {v}_next‖\n",
             if self.compares_points { "ε" } else { "N" }
         );
-        for (i, r) in self.runs.iter().enumerate() {
+        for r in &self.runs {
             let err = self
                 .differences
-                .get(i)
+                .iter()
+                .find(|d| d.coarse == r.grid && d.coarse_dt == r.dt && d.coarse_blob == r.blob)
                 .map(|d| format!("{:.5e}", d.total))
                 .unwrap_or_else(|| "(finest)".into());
             let first = match r.blob {
@@ -228,27 +246,80 @@ impl ConvergeResult {
                 if self.runs.is_empty() {
                     "no level finished"
                 } else {
-                    "the levels above finished"
+                    "the levels in the table finished"
                 }
             );
         }
         s
     }
 
-    /// The result as JSON.
-    pub fn json(&self) -> Value {
-        json!({
-            "scheme": self.scheme, "temporal": self.temporal, "blob_study": self.blob_study, "compares_points": self.compares_points,
-            "time": self.time, "kernel_width": self.kernel_width, "kernel_cells": self.kernel_cells,
-            "runs": self.runs.iter().map(|r| json!({"grid": r.grid, "points": r.points, "dt": r.dt, "blob": r.blob,
-                "steps": r.steps, "time": r.time, "wall_seconds": r.wall_seconds})).collect::<Vec<_>>(),
-            "differences": self.differences.iter().map(|d| json!({"coarse": d.coarse, "fine": d.fine,
-                "coarse_dt": d.coarse_dt, "fine_dt": d.fine_dt, "coarse_blob": d.coarse_blob, "fine_blob": d.fine_blob,
-                "components": d.components, "total": d.total})).collect::<Vec<_>>(),
-            "ratios": self.ratios().iter().map(|(c, t)| json!({"components": c, "total": t})).collect::<Vec<_>>(),
-            "failed": self.failed,
-        })
+    /// The result as a record (`ibrod converge --json`).
+    pub fn record(&self) -> ConvergeRecord {
+        ConvergeRecord {
+            scheme: self.scheme.to_string(),
+            temporal: self.temporal,
+            blob_study: self.blob_study,
+            compares_points: self.compares_points,
+            time: self.time,
+            kernel_width: self.kernel_width,
+            kernel_cells: self.kernel_cells,
+            runs: self.runs.clone(),
+            differences: self.differences.clone(),
+            ratios: self
+                .ratios()
+                .into_iter()
+                .map(|(components, total)| Ratio { components, total })
+                .collect(),
+            failed: self.failed.clone(),
+        }
     }
+}
+
+/// The ratio of two successive differences, per component and in total.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ratio {
+    /// x, y, z.
+    pub components: [f64; 3],
+    /// Of the total.
+    pub total: f64,
+}
+
+/// A [`ConvergeResult`] as JSON: the study's settings, every level's run,
+/// the differences of successive levels and their ratios.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ConvergeRecord {
+    /// Time-stepping scheme.
+    pub scheme: String,
+    /// True when only the time step is refined.
+    pub temporal: bool,
+    /// True when only the blob of the creeping-flow engine is refined.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub blob_study: bool,
+    /// True when the rod points are compared (creeping flow), not the fluid
+    /// velocity on the grid.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub compares_points: bool,
+    /// Comparison time, s.
+    pub time: f64,
+    /// Kernel width, cm (on the coarsest level).
+    pub kernel_width: f64,
+    /// `c = K h` on every level, if asked for.
+    pub kernel_cells: Option<usize>,
+    /// Every level's run.
+    pub runs: Vec<GridRun>,
+    /// Successive differences.
+    pub differences: Vec<Difference>,
+    /// Ratios of successive differences.
+    pub ratios: Vec<Ratio>,
+    /// Why a level failed, if one did.
+    pub failed: Option<String>,
+}
+
+/// Several schemes' studies (`ibrod converge --schemes a,b --json`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ConvergeSchemes {
+    /// A study each.
+    pub schemes: Vec<ConvergeRecord>,
 }
 
 /// `‖coarse − R fine‖` per component, with `R` taking every second point
@@ -296,6 +367,9 @@ fn bad(value: String, allowed: &str) -> StudyError {
 
 /// Runs the study once per scheme of `o.schemes` (once with the scene's
 /// own scheme when empty); `log` is told each grid's run as it finishes.
+/// With several schemes the runs are interleaved, level by level (each
+/// scheme's run at a level, then the next level), so that a machine whose
+/// load drifts slows every scheme alike and the wall times compare.
 pub fn converge_schemes(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
@@ -313,14 +387,14 @@ pub fn converge_schemes(
         })
         .collect();
     // Every scheme's scene is checked before the first study runs.
-    for one in &each {
-        let mut s = Scene::load(&one.scene)?;
-        for a in &one.sets {
-            s.set(a)?;
+    let mut studies = each.iter().map(Study::new).collect::<Result<Vec<_>, _>>()?;
+    let levels = studies.first().map_or(0, |s| s.levels.len());
+    for level in 0..levels {
+        for study in &mut studies {
+            study.run_level(level, log)?;
         }
-        s.validate()?;
     }
-    each.iter().map(|one| converge(one, log)).collect()
+    Ok(studies.into_iter().map(Study::finish).collect())
 }
 
 /// Runs the study; `log` is told each grid's run as it finishes.
@@ -328,153 +402,208 @@ pub fn converge(
     o: &ConvergeOptions,
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
-    let temporal = !o.steps.is_empty();
-    let blob_study = !o.blobs.is_empty();
-    if temporal && blob_study {
-        return Err(StudyError::BadFlag {
-            flag: "--blobs".into(),
-            value: list_text(&o.blobs),
-            allowed: "refine either the step (--steps) or the blob (--blobs), not both".into(),
-        });
+    let mut study = Study::new(o)?;
+    for level in 0..study.levels.len() {
+        study.run_level(level, log)?;
     }
-    if blob_study {
-        let halving = o
-            .blobs
-            .windows(2)
-            .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
-        if o.blobs.len() < 2 || !halving || !o.blobs.iter().all(|e| *e > 0.0 && e.is_finite()) {
+    Ok(study.finish())
+}
+
+/// One scheme's study, run level by level.
+struct Study {
+    o: ConvergeOptions,
+    base: Scene,
+    scheme: &'static str,
+    /// The scene's grid, for the kernel width that follows the grid.
+    side: f64,
+    n0: f64,
+    /// The scene's kernel width, cm.
+    c: f64,
+    time: f64,
+    temporal: bool,
+    blob_study: bool,
+    /// The creeping-flow engine: the rod points are compared.
+    stokes: bool,
+    /// (N, M, dt, ε) per level: the paper's test refines the first three;
+    /// the temporal study keeps the scene's grid and points, the blob study
+    /// its grid, points and step.
+    levels: Vec<Level>,
+    runs: Vec<GridRun>,
+    differences: Vec<Difference>,
+    failed: Option<String>,
+    previous: Option<(Level, Compared)>,
+}
+
+impl Study {
+    /// Checks the options and the scene, and lists the levels.
+    fn new(o: &ConvergeOptions) -> Result<Study, StudyError> {
+        let temporal = !o.steps.is_empty();
+        let blob_study = !o.blobs.is_empty();
+        if temporal && blob_study {
             return Err(StudyError::BadFlag {
                 flag: "--blobs".into(),
                 value: list_text(&o.blobs),
-                allowed: "give at least two positive blobs in cm, each half the previous (e.g. 0.4,0.2,0.1)".into(),
+                allowed: "refine either the step (--steps) or the blob (--blobs), not both".into(),
             });
         }
-    } else if temporal {
-        let list = o
-            .steps
-            .iter()
-            .map(|d| d.to_string())
-            .collect::<Vec<_>>()
-            .join(",");
-        let halving = o
-            .steps
-            .windows(2)
-            .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
-        if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
+        if blob_study {
+            let halving = o
+                .blobs
+                .windows(2)
+                .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
+            if o.blobs.len() < 2 || !halving || !o.blobs.iter().all(|e| *e > 0.0 && e.is_finite()) {
+                return Err(StudyError::BadFlag {
+                    flag: "--blobs".into(),
+                    value: list_text(&o.blobs),
+                    allowed: "give at least two positive blobs in cm, each half the previous (e.g. 0.4,0.2,0.1)".into(),
+                });
+            }
+        } else if temporal {
+            let list = o
+                .steps
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(",");
+            let halving = o
+                .steps
+                .windows(2)
+                .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
+            if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
+                return Err(StudyError::BadFlag {
+                    flag: "--steps".into(),
+                    value: list,
+                    allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+                });
+            }
+        } else {
+            let list = o
+                .grids
+                .iter()
+                .map(|g| g.to_string())
+                .collect::<Vec<_>>()
+                .join(",");
+            if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
+                return Err(bad(
+                    list,
+                    "give at least two grids, each twice the previous (e.g. 32,64,128)",
+                ));
+            }
+        }
+        if o.kernel_cells == Some(0) {
             return Err(StudyError::BadFlag {
-                flag: "--steps".into(),
-                value: list,
-                allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
+                flag: "--kernel-cells".into(),
+                value: "0".into(),
+                allowed: "a whole number of cells, at least 1".into(),
             });
         }
-    } else {
-        let list = o
-            .grids
-            .iter()
-            .map(|g| g.to_string())
-            .collect::<Vec<_>>()
-            .join(",");
-        if o.grids.len() < 2 || o.grids.windows(2).any(|w| w[1] != 2 * w[0]) {
+        let mut base = Scene::load(&o.scene)?;
+        for a in &o.sets {
+            base.set(a)?;
+        }
+        if blob_study {
+            base.set("fluid.model=stokes")?;
+        }
+        let reference = base.validate()?;
+        let stokes = !reference.model.fluid_model.has_grid();
+        if stokes && !temporal && !blob_study {
             return Err(bad(
-                list,
-                "give at least two grids, each twice the previous (e.g. 32,64,128)",
+                list_text(&o.grids),
+                "the creeping-flow engine (fluid.model = stokes) has no grid: refine the step (--steps) or the blob (--blobs)",
             ));
         }
+        let TimeStep::Fixed(dt0) = reference.time_step else {
+            return Err(StudyError::BadFlag {
+                flag: "time.step".into(),
+                value: "auto".into(),
+                allowed: "the convergence test needs a fixed time step".into(),
+            });
+        };
+        let n0 = reference.model.grid.n as f64;
+        let m0 = reference.model.geometry.points as f64;
+        let c = reference.model.kernel_cells as f64 * reference.model.grid.h;
+        let time = o.time.unwrap_or(reference.end_time);
+        if !(time > 0.0 && time.is_finite()) {
+            return Err(StudyError::BadFlag {
+                flag: "--time".into(),
+                value: format!("{time}"),
+                allowed: "must be a positive number of seconds".into(),
+            });
+        }
+        let (n, m) = (n0 as usize, m0 as usize);
+        let levels: Vec<Level> = if blob_study {
+            o.blobs.iter().map(|&e| (n, m, dt0, Some(e))).collect()
+        } else if temporal {
+            o.steps.iter().map(|&dt| (n, m, dt, None)).collect()
+        } else {
+            o.grids
+                .iter()
+                .map(|&n| {
+                    // The paper's test doubles the points (n_r = 120, 240,
+                    // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
+                    // 119/239 (0.498), not exactly one half.
+                    let ratio = n as f64 / n0;
+                    (n, (m0 * ratio).round() as usize, dt0 / ratio, None)
+                })
+                .collect()
+        };
+        Ok(Study {
+            o: o.clone(),
+            base,
+            scheme: reference.model.scheme.name(),
+            side: reference.model.grid.side,
+            n0,
+            c,
+            time,
+            temporal,
+            blob_study,
+            stokes,
+            levels,
+            runs: Vec::new(),
+            differences: Vec::new(),
+            failed: None,
+            previous: None,
+        })
     }
-    if o.kernel_cells == Some(0) {
-        return Err(StudyError::BadFlag {
-            flag: "--kernel-cells".into(),
-            value: "0".into(),
-            allowed: "a whole number of cells, at least 1".into(),
-        });
-    }
-    let mut base = Scene::load(&o.scene)?;
-    for a in &o.sets {
-        base.set(a)?;
-    }
-    if blob_study {
-        base.set("fluid.model=stokes")?;
-    }
-    let reference = base.validate()?;
-    let stokes = !reference.model.fluid_model.has_grid();
-    if stokes && !temporal && !blob_study {
-        return Err(bad(
-            list_text(&o.grids),
-            "the creeping-flow engine (fluid.model = stokes) has no grid: refine the step (--steps) or the blob (--blobs)",
-        ));
-    }
-    let TimeStep::Fixed(dt0) = reference.time_step else {
-        return Err(StudyError::BadFlag {
-            flag: "time.step".into(),
-            value: "auto".into(),
-            allowed: "the convergence test needs a fixed time step".into(),
-        });
-    };
-    let n0 = reference.model.grid.n as f64;
-    let m0 = reference.model.geometry.points as f64;
-    let c = reference.model.kernel_cells as f64 * reference.model.grid.h;
-    let time = o.time.unwrap_or(reference.end_time);
-    if !(time > 0.0 && time.is_finite()) {
-        return Err(StudyError::BadFlag {
-            flag: "--time".into(),
-            value: format!("{time}"),
-            allowed: "must be a positive number of seconds".into(),
-        });
-    }
-    let mut runs = Vec::new();
-    let mut differences = Vec::new();
-    let mut failed = None;
-    let mut previous: Option<(Level, Compared)> = None;
-    // (N, M, dt, ε) per level: the paper's test refines the first three;
-    // the temporal study keeps the scene's grid and points, the blob study
-    // its grid, points and step.
-    let (n, m) = (n0 as usize, m0 as usize);
-    let levels: Vec<Level> = if blob_study {
-        o.blobs.iter().map(|&e| (n, m, dt0, Some(e))).collect()
-    } else if temporal {
-        o.steps.iter().map(|&dt| (n, m, dt, None)).collect()
-    } else {
-        o.grids
-            .iter()
-            .map(|&n| {
-                // The paper's test doubles the points (n_r = 120, 240,
-                // 480; docs/claims.md R12), so the spacing L/(M-1) shrinks by
-                // 119/239 (0.498), not exactly one half.
-                let ratio = n as f64 / n0;
-                (n, (m0 * ratio).round() as usize, dt0 / ratio, None)
-            })
-            .collect()
-    };
-    for level in levels {
-        let (n, m, dt, blob) = level;
-        let mut s = base.clone();
+
+    /// Runs level `level` and compares it with the level before, if that
+    /// one ran (a coarse step past the stability limit leaves the finer
+    /// levels to compare).
+    fn run_level(&mut self, level: usize, log: &mut dyn FnMut(&GridRun)) -> Result<(), StudyError> {
+        let (n, m, dt, blob) = self.levels[level];
+        let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
         s.set(&format!("rod.points={m}"))?;
         s.set(&format!("time.step={dt:e}"))?;
         if let Some(e) = blob {
             s.set(&format!("stokes.blob={e:e}"))?;
         }
-        let width = match o.kernel_cells {
-            Some(k) => k as f64 * reference.model.grid.side / n as f64,
-            None => c,
+        let width = match self.o.kernel_cells {
+            Some(k) => k as f64 * self.side / n as f64,
+            None => self.c,
         };
         s.set(&format!("kernel.width={width}"))?;
         let scene = s.validate()?;
         let opts = RunOptions {
-            until: Some(time),
+            until: Some(self.time),
             ..Default::default()
         };
         let mut sim = simulation(&scene, &opts)?;
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
-        let summary = match sim.run(&run_info(&scene), &mut [], None) {
+        let summary = match sim.run(&scene.run_facts(), &mut [], None) {
             Ok(s) => s,
             Err(e) => {
-                failed = Some(format!(
+                let this = format!(
                     "scheme {}, level N = {n}, M = {m}, dt = {dt:e} s: {e}",
                     scene.model.scheme.name()
-                ));
-                break;
+                );
+                self.failed = Some(match self.failed.take() {
+                    Some(earlier) => format!("{earlier}; {this}"),
+                    None => this,
+                });
+                self.previous = None;
+                return Ok(());
             }
         };
         let run = GridRun {
@@ -488,7 +617,7 @@ pub fn converge(
             wall_seconds: summary.wall_seconds,
         };
         log(&run);
-        runs.push(run);
+        self.runs.push(run);
         let grid = scene.model.grid;
         let compared = match sim.model.fluid() {
             Some(fluid) => Compared::Velocity(grid, fluid.velocity().clone()),
@@ -496,7 +625,7 @@ pub fn converge(
         };
         let spacing = sim.model.rod().spacing;
         drop(sim);
-        if let Some(((cn, _, cdt, cblob), before)) = &previous {
+        if let Some(((cn, _, cdt, cblob), before)) = &self.previous {
             let comps = match (before, &compared) {
                 (Compared::Velocity(cg, cu), Compared::Velocity(g, u)) => {
                     restricted_difference(cu, cg, u, g)
@@ -504,7 +633,7 @@ pub fn converge(
                 (Compared::Points(a), Compared::Points(b)) => points_difference(a, b, spacing),
                 _ => [f64::NAN; 3],
             };
-            differences.push(Difference {
+            self.differences.push(Difference {
                 coarse: *cn,
                 fine: n,
                 coarse_dt: *cdt,
@@ -516,25 +645,105 @@ pub fn converge(
             });
         }
         let level = (n, m, dt, scene.model.fluid_model.blob());
-        previous = Some((level, compared));
+        self.previous = Some((level, compared));
+        Ok(())
     }
-    Ok(ConvergeResult {
-        scheme: reference.model.scheme.name(),
-        time,
-        kernel_width: match o.kernel_cells {
-            Some(k) => {
-                k as f64 * reference.model.grid.side / o.grids.first().map_or(n0, |&g| g as f64)
-            }
-            None => c,
+
+    fn finish(self) -> ConvergeResult {
+        let o = &self.o;
+        ConvergeResult {
+            scheme: self.scheme,
+            time: self.time,
+            kernel_width: match o.kernel_cells {
+                Some(k) => k as f64 * self.side / o.grids.first().map_or(self.n0, |&g| g as f64),
+                None => self.c,
+            },
+            kernel_cells: o.kernel_cells,
+            runs: self.runs,
+            differences: self.differences,
+            temporal: self.temporal,
+            blob_study: self.blob_study,
+            compares_points: self.stokes,
+            failed: self.failed,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schemes_runs_are_interleaved_level_by_level() {
+        let o = ConvergeOptions {
+            scene: "convergence".into(),
+            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
+                .map(String::from)
+                .to_vec(),
+            grids: Vec::new(),
+            steps: vec![0.02, 0.01],
+            blobs: Vec::new(),
+            time: Some(0.04),
+            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
+            kernel_cells: None,
+        };
+        let mut order = Vec::new();
+        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
+        assert_eq!(
+            order,
+            [
+                ("euler", 0.02),
+                ("trapezoidal", 0.02),
+                ("euler", 0.01),
+                ("trapezoidal", 0.01)
+            ]
+        );
+        assert_eq!(results.len(), 2);
+        for r in &results {
+            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
+        }
+    }
+}
+
+/// Work against precision of a convergence study, a line a scheme: each
+/// level's L2 velocity difference to the next finer level against the
+/// level's wall time (log-log).
+pub fn plot_work_precision(results: &[ConvergeResult]) -> Image {
+    let series: Vec<Series> = results
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let pts: Vec<(f64, f64)> = r
+                .differences
+                .iter()
+                .filter_map(|d| {
+                    r.runs
+                        .iter()
+                        .find(|g| {
+                            g.grid == d.coarse && g.dt == d.coarse_dt && g.blob == d.coarse_blob
+                        })
+                        .map(|g| (g.wall_seconds.max(1e-3), d.total))
+                })
+                .collect();
+            let (marker, color) = group_style(k);
+            Series::from_points(r.scheme, &pts)
+                .marker(marker)
+                .color(color)
+        })
+        .collect();
+    let axes = Axes {
+        title: "work-precision".into(),
+        x_label: "wall time of the run (s)".into(),
+        y_label: if results.iter().any(|r| r.compares_points) {
+            "L2 difference of the rod points".into()
+        } else {
+            "L2 velocity difference".into()
         },
-        kernel_cells: o.kernel_cells,
-        runs,
-        differences,
-        temporal,
-        blob_study,
-        compares_points: stokes,
-        failed,
-    })
+        log_x: true,
+        log_y: true,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes)
 }
 
 /// Cells per side, points, step (s) and blob (cm, creeping flow) of a level.
@@ -554,3 +763,4 @@ fn list_text<T: std::fmt::Display>(v: &[T]) -> String {
         .collect::<Vec<_>>()
         .join(",")
 }
+

@@ -1,15 +1,15 @@
 //! `ibrod stability`: the largest stable time step measured by bisection,
-//! beside the estimate of [`crate::step_limit::stable_time_step`].
+//! beside the estimate of [`crate::time_step::stable_time_step`].
 
 use crate::error::SceneError;
 use crate::model::Scheme;
+use crate::run::{run_scene, RunOptions};
 use crate::scene::{Scene, ValidScene};
-use crate::step_limit::stable_time_step;
-use crate::study::{run_scene, RunOptions};
-use serde_json::json;
+use crate::time_step::stable_time_step;
+use serde::{Deserialize, Serialize};
 
 /// One point of the stability map.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StabilityCase {
     /// Shear and stretch modulus `b = b1 = b2 = b3`, g cm/s².
     pub modulus: f64,
@@ -22,8 +22,29 @@ pub struct StabilityCase {
     /// Time-stepping scheme.
     pub scheme: Scheme,
     /// The creeping-flow engine (`fluid.model = "stokes"`, its default
-    /// blob from `c`) instead of the immersed boundary.
+    /// blob from `c`) instead of the immersed boundary; in its record the
+    /// `fluid_model` name, `navier-stokes` where a map predates it.
+    #[serde(rename = "fluid_model", default, with = "fluid_model_name")]
     pub stokes: bool,
+}
+
+/// [`StabilityCase::stokes`] as its `fluid.model` name.
+mod fluid_model_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(stokes: &bool, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(if *stokes { "stokes" } else { "navier-stokes" })
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+        match String::deserialize(d)?.as_str() {
+            "stokes" => Ok(true),
+            "navier-stokes" => Ok(false),
+            other => Err(serde::de::Error::custom(format!(
+                "fluid_model \"{other}\": must be \"navier-stokes\" or \"stokes\""
+            ))),
+        }
+    }
 }
 
 /// The measured bracket of the stability limit for one case.
@@ -60,7 +81,7 @@ impl StabilityRow {
 /// The loop scene (the most violent preset) for a case at step `dt`.
 pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneError> {
     let mut s = Scene::load("loop")?;
-    // Table I's seed, as when the map in the README was measured.
+    // Table I's seed, as when the maps in docs/stability.md were measured.
     s.set("rod.perturbation=1e-4")?;
     s.set(&format!("fluid.grid={}", case.grid))?;
     s.set(&format!("kernel.width=\"{}h\"", case.kernel_cells))?;
@@ -142,7 +163,7 @@ impl StabilityRow {
     pub fn text(&self) -> String {
         let c = &self.case;
         format!(
-            "{:>8}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            "{:>11}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
             c.scheme.name(),
             if c.stokes { " stokes" } else { "" },
             c.modulus,
@@ -165,41 +186,55 @@ impl StabilityRow {
 
     /// The header of [`StabilityRow::text`].
     pub fn header() -> &'static str {
-        "  scheme      b        μ  grid   c    estimate     stable   unstable  margin"
+        "     scheme      b        μ  grid   c    estimate     stable   unstable  margin"
     }
 
-    /// A row of [`StabilityRow::json`] read back with its estimate
-    /// evaluated anew (`ibrod stability --rescore`: the measured brackets do
-    /// not depend on the estimate's constants, so a map measured once scores
-    /// refitted constants); `None` if a field is missing or wrong.
-    pub fn rescored(v: &serde_json::Value) -> Option<StabilityRow> {
-        let case = StabilityCase {
-            modulus: v["modulus"].as_f64()?,
-            viscosity: v["viscosity"].as_f64()?,
-            grid: usize::try_from(v["grid"].as_u64()?).ok()?,
-            kernel_cells: usize::try_from(v["kernel_cells"].as_u64()?).ok()?,
-            scheme: Scheme::from_name(v["scheme"].as_str()?)?,
-            stokes: v["fluid_model"].as_str() == Some("stokes"),
-        };
-        let estimate = stable_time_step(&case_scene(&case, 1.0).ok()?.model);
-        Some(StabilityRow {
-            case,
+    /// As a record (`ibrod stability --json`, a line each).
+    pub fn record(&self) -> StabilityRecord {
+        StabilityRecord {
+            case: self.case,
+            estimate: self.estimate,
+            stable: self.stable,
+            unstable: Some(self.unstable).filter(|u| u.is_finite()),
+            margin: self.margin(),
+            estimate_ok: self.estimate_ok(),
+        }
+    }
+}
+
+/// A [`StabilityRow`] as JSON: the case, the estimate and the measured
+/// bracket (`unstable` is `null` when no step up to the cap was unstable),
+/// with the margin and verdict.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StabilityRecord {
+    /// The case.
+    #[serde(flatten)]
+    pub case: StabilityCase,
+    /// The estimate, s.
+    pub estimate: f64,
+    /// Largest step found stable, s.
+    pub stable: f64,
+    /// Smallest step found unstable, s.
+    pub unstable: Option<f64>,
+    /// `stable / estimate` (written for readers; `--rescore` works it out anew).
+    #[serde(default)]
+    pub margin: f64,
+    /// True when the estimate is safe and tight (likewise).
+    #[serde(default)]
+    pub estimate_ok: bool,
+}
+
+impl StabilityRecord {
+    /// The row with its estimate evaluated anew (`ibrod stability
+    /// --rescore`: the measured brackets do not depend on the estimate's
+    /// constants, so a map measured once scores refitted constants).
+    pub fn rescored(&self) -> Result<StabilityRow, crate::error::SceneError> {
+        let estimate = stable_time_step(&case_scene(&self.case, 1.0)?.model);
+        Ok(StabilityRow {
+            case: self.case,
             estimate,
-            stable: v["stable"].as_f64()?,
-            unstable: if v["unstable"].is_null() {
-                f64::INFINITY
-            } else {
-                v["unstable"].as_f64()?
-            },
+            stable: self.stable,
+            unstable: self.unstable.unwrap_or(f64::INFINITY),
         })
-    }
-
-    /// As JSON.
-    pub fn json(&self) -> serde_json::Value {
-        let c = &self.case;
-        json!({"scheme": c.scheme.name(), "fluid_model": if c.stokes { "stokes" } else { "navier-stokes" }, "modulus": c.modulus, "viscosity": c.viscosity, "grid": c.grid, "kernel_cells": c.kernel_cells,
-            "estimate": self.estimate, "stable": self.stable,
-            "unstable": if self.unstable.is_finite() { json!(self.unstable) } else { json!(null) },
-            "margin": self.margin(), "estimate_ok": self.estimate_ok()})
     }
 }
