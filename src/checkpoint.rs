@@ -21,6 +21,7 @@
 
 use crate::error::CheckpointError;
 use crate::model::ModelState;
+use crate::settle::SettleState;
 use crate::time_step::TimeStep;
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,11 @@ pub struct RunProgress {
     pub peak_bend_time: f64,
     /// Extreme (largest magnitude) writhe so far.
     pub extreme_writhe: Option<f64>,
+    /// The settle rule's samples so far, when the run has one (absent in
+    /// files written before ibrod kept them: a resumed run then starts the
+    /// rule afresh).
+    #[serde(default)]
+    pub settle: Option<SettleState>,
 }
 
 /// What the run that wrote a checkpoint was asked to do, so that resuming
@@ -317,6 +323,7 @@ mod tests {
                     peak_bend: 1.5,
                     peak_bend_time: 2.2,
                     extreme_writhe: Some(-0.7),
+                    settle: Some(crate::settle::SettleState::start(95.0 / 7.0, 0.1)),
                 },
                 plan: Some(RunPlan {
                     end_time: 3.0,

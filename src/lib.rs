@@ -21,6 +21,7 @@ pub mod render;
 pub mod rod;
 pub mod run;
 pub mod scene;
+pub mod settle;
 pub mod simulation;
 pub mod time_step;
 

@@ -333,6 +333,9 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         }
         None => {}
     }
+    if let Some(r) = &s.settle_report {
+        out += &format!("at rest?     {}\n", r.text());
+    }
     if let Some((step, t)) = s.resumed_from {
         out += &format!("resumed      from a checkpoint at step {step} (t = {t:.4} s)\n");
     }
@@ -405,6 +408,7 @@ pub fn summary_json(
         "dt_max": s.dt_range.1,
         "stopped_early": s.stopped_early,
         "settled": s.settled,
+        "settle": s.settle_report,
         "resumed_from": s.resumed_from.map(|(step, time)| json!({"step": step, "time": time})),
         "energy": crate::record::schema::energies_json(*e),
         "peak_bend": {"energy": s.peak_bend.0, "time": s.peak_bend.1},

@@ -11,7 +11,8 @@ use crate::grid::Grid;
 use crate::model::{ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
 use crate::record::Streams;
 use crate::rod::RodMaterial;
-use crate::simulation::{RecordSchedules, Schedule, Schedules, Settle};
+use crate::settle::{auto_window, SettleRule};
+use crate::simulation::{RecordSchedules, Schedule, Schedules};
 use crate::time_step::TimeStep;
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -356,29 +357,21 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Number,
         unit: "",
         default: "0.0",
-        doc: "end the run when the rod is at rest: the elastic energy changed by less than this fraction of itself over the last tenth of the run, and every point moves slower than time.settle_speed; time.end is the cap; 0: off",
+        doc: "end the run when the rod is at rest (docs/method.md §7): at two window boundaries in a row, the elastic energy and the writhe each moved by at most this fraction of their scale over the last window and all a geometric decay projects after it; a rigid drift does not count; time.end is the cap; 0: off",
         check: Check::Range {
             lo: 0.0,
             hi: 1.0,
             hi_open: true,
-            note: "the relative change of the elastic energy over the last tenth of the run (0: off)",
+            note: "the change still ahead, as a fraction of the elastic energy's and the writhe's scale (0: off)",
         },
     },
     KeySpec {
-        key: "time.settle_speed",
-        kind: Kind::Number,
-        unit: "cm/s",
-        default: "1e-3",
-        doc: "peak rod point speed below which a settling rod counts as at rest (with time.settle)",
+        key: "time.settle_window",
+        kind: Kind::NumberOrAuto,
+        unit: "s",
+        default: "\"auto\"",
+        doc: "the settle rule's window W (with time.settle): the elastic energy and the writhe are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ s), as every time of a creeping rod grows like μ",
         check: Check::Positive,
-    },
-    KeySpec {
-        key: "time.settle_every",
-        kind: Kind::Schedule,
-        unit: "",
-        default: "1",
-        doc: "when the settle test runs (with time.settle): a schedule like record.every",
-        check: Check::Schedule,
     },
     KeySpec {
         key: "record.every",
@@ -546,8 +539,8 @@ pub struct ValidScene {
     pub checkpoint_file: Option<PathBuf>,
     /// When the checkpoint is written while the run goes (`checkpoint.every`).
     pub checkpoint_every: Schedule,
-    /// The settle criterion (`time.settle`), if on.
-    pub settle: Option<Settle>,
+    /// The settle rule (`time.settle`, `time.settle_window`), if on.
+    pub settle: Option<SettleRule>,
     /// The resolved scene as TOML.
     pub toml: String,
 }
@@ -897,9 +890,14 @@ impl Scene {
             v => TimeStep::Fixed(value_number(v).unwrap_or(f64::NAN)),
         };
         let settle_fraction = self.number("time.settle");
-        let settle = (settle_fraction > 0.0).then_some(Settle {
-            energy_change: settle_fraction,
-            speed: self.number("time.settle_speed"),
+        let settle = (settle_fraction > 0.0).then(|| SettleRule {
+            tolerance: settle_fraction,
+            window: match &self.values["time.settle_window"] {
+                toml::Value::String(s) if s == "auto" => {
+                    auto_window(self.number("fluid.viscosity"))
+                }
+                v => value_number(v).unwrap_or(f64::NAN),
+            },
         });
         let scheme = Scheme::from_name(&self.text("time.scheme")).unwrap_or_default();
         let mut streams = Streams::none();
@@ -926,7 +924,6 @@ impl Scene {
                 },
             },
             flush: self.schedule("record.flush_every"),
-            settle: self.schedule("time.settle_every"),
             ..Schedules::default()
         };
         let checkpoint_file = Some(self.text("checkpoint.file"))
@@ -1415,7 +1412,7 @@ const REFERENCE_NOTES: &str = r#"
   contact sites, O(M²)) is evaluated on the drawing's schedule
   (`record.every`), and at every scalar row of a closed rod.
 - A schedule (`record.every`, `record.state_every`, `record.scalars_every`,
-  `record.flush_every`, `checkpoint.every`, `time.settle_every`) is a whole
+  `record.flush_every`, `checkpoint.every`) is a whole
   number of steps (`10`, `"10 steps"`), simulated time (`"0.5 s"`: at the
   first step that reaches each multiple of 0.5 s), wall time (`"60 s wall"`,
   `"10 min wall"`, `"1 h wall"`) or `"never"`. A recording always holds the

@@ -19,7 +19,7 @@ const LAYERS: &[&[&str]] = &[
     &["fluid", "ib", "rod", "stokes"],
     &["diagnostics"],
     &["model"],
-    &["time_step"],
+    &["time_step", "settle"],
     &["record", "checkpoint"],
     &["simulation", "render"],
     &["scene"],

@@ -586,3 +586,51 @@ fn the_printed_resume_command_alone_finishes_the_run_as_asked() {
     assert_eq!(joined.step_range(), one.step_range());
     assert_eq!(joined.scalars.len(), one.scalars.len());
 }
+
+#[test]
+fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
+    // The straight preset at 16³ comes to rest at tens of seconds under the
+    // settle rule; stopped half way and resumed from its checkpoint, it
+    // carries the rule's samples and stops at the same step.
+    let mut s = Scene::load("straight").expect("preset");
+    for a in [
+        "fluid.grid=16",
+        "kernel.width=0.625",
+        "rod.points=24",
+        "time.settle=1e-3",
+        "time.end=200",
+    ] {
+        s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
+    }
+    let scene = s.validate().expect("valid");
+    let dir = common::tempdir();
+    let (whole, _) = run_scene(&scene, &RunOptions::default(), None).expect("whole run");
+    assert_eq!(whole.settled, Some(true), "{:?}", whole.settle_report);
+    assert!(whole.steps > 100, "settled after {} steps", whole.steps);
+    let ck = dir.path().join("half.ckpt");
+    let first = RunOptions {
+        steps: Some(whole.steps / 2),
+        checkpoint: Some(CheckpointPlan {
+            path: ck.clone(),
+            schedule: ibrod::simulation::Schedule::Never,
+            outputs: Vec::new(),
+        }),
+        ..Default::default()
+    };
+    let (part, _) = run_scene(&scene, &first, None).expect("first half");
+    assert_eq!(part.settled, Some(false));
+    let c = checkpoint::read(&ck).expect("checkpoint readable");
+    let kept = c.header.progress.settle.expect("the checkpoint keeps the settle state");
+    assert!(kept.samples >= 2, "{kept:?}");
+    let resumed_scene = ibrod::run::resumed_scene(&c, &ck).expect("scene");
+    let second = RunOptions {
+        resume: Some(c),
+        ..Default::default()
+    };
+    let (rest, _) = run_scene(&resumed_scene, &second, None).expect("resumed half");
+    assert_eq!(rest.settled, Some(true));
+    assert_eq!(rest.steps, whole.steps);
+    assert_eq!(rest.time.to_bits(), whole.time.to_bits());
+    assert_eq!(summary_bits(&rest), summary_bits(&whole));
+    assert_eq!(rest.settle_report, whole.settle_report);
+}

@@ -132,6 +132,21 @@ pub struct CriticalArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "T")]
     threads: Option<usize>,
+    /// The departure reading's threshold: a probe has left the eq. 23
+    /// helix when its final elastic energy is above this fraction of E_ref.
+    #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE)]
+    departure: f64,
+    /// Instead of bisecting, probe every pair at each of these twists
+    /// (LO..HI:STEP or V1,V2,..., e.g. 1pi..4.75pi:0.25pi; paper Fig. 5):
+    /// a table of the energy at rest with both readings; --plot draws the
+    /// energy against τ.
+    #[arg(long, value_name = "TWISTS")]
+    scan: Option<String>,
+    /// Keep each probe's checkpoint and result in DIR instead of
+    /// FILE.checkpoints/: maps, scans and `validate --probes` that share DIR
+    /// run a probe of the same scene and end time once.
+    #[arg(long, value_name = "DIR")]
+    probes: Option<PathBuf>,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -299,6 +314,31 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
 }
 
 /// The shard of a study: `--shard I/N`, else the Slurm array variables, else all.
+/// Prints a scan's table and draws the Fig. 5 plot.
+fn scan_report(
+    points: &[ibrod::study::critical::ScanPoint],
+    json: bool,
+    plot: Option<&std::path::Path>,
+) -> Result<()> {
+    if json {
+        for p in points {
+            println!(
+                "{}",
+                serde_json::json!({"kappa": p.kappa, "viscosity": p.viscosity, "probe": p.probe.json()})
+            );
+        }
+    } else {
+        print!("{}", ibrod::study::critical::scan_text(points));
+    }
+    if let Some(out) = plot {
+        ibrod::study::critical::plot_scan(points, false).write_png(out)?;
+        if !json {
+            println!("wrote {}", out.display());
+        }
+    }
+    Ok(())
+}
+
 /// Prints the bisections' results and draws the Fig. 8 plot.
 fn critical_report(
     results: &[ibrod::study::critical::CriticalResult],
@@ -325,6 +365,22 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::study::critical;
     if let Some(CriticalCommand::Merge(m)) = args.command {
         check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
+        let scan = critical::merge_scan(&m.inputs).map_err(study_err)?;
+        if !scan.is_empty() {
+            if let Some(out) = &m.output {
+                let mut text = String::new();
+                for (i, p) in scan.iter().enumerate() {
+                    text += &serde_json::json!({"scan": i, "kappa": p.kappa, "viscosity": p.viscosity, "probe": p.probe.json()}).to_string();
+                    text.push('\n');
+                }
+                std::fs::write(out, text).map_err(|e| RecordError::Io {
+                    path: out.clone(),
+                    reason: e.to_string(),
+                })?;
+            }
+            scan_report(&scan, m.json, m.plot.as_deref())?;
+            return Ok(ExitCode::SUCCESS);
+        }
         let results = critical::merge_map(&m.inputs).map_err(study_err)?;
         if let Some(out) = &m.output {
             let mut text = String::new();
@@ -368,13 +424,54 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
             sets: args.set.clone(),
             until: args.until,
             interrupt: Some(interrupt),
+            departure: args.departure,
             ..Default::default()
         },
         kappas: args.kappa.clone(),
         viscosities: args.viscosity.clone(),
         shard,
         out: args.out.clone(),
+        probes: args.probes.clone(),
     };
+    if let Some(dir) = &map.probes {
+        std::fs::create_dir_all(dir).map_err(|e| RecordError::Io {
+            path: dir.clone(),
+            reason: e.to_string(),
+        })?;
+    }
+    if let Some(spec) = &args.scan {
+        let taus = ibrod::study::sweep::Vary::parse(&format!("rod.twist={spec}"))
+            .map_err(|_| {
+                BadInput(format!(
+                    "--scan {spec}: expected LO..HI:STEP or V1,V2,... of twists (e.g. 1pi..4.75pi:0.25pi)"
+                ))
+            })?
+            .values
+            .iter()
+            .map(|v| pi_multiple("--scan", v))
+            .collect::<Result<Vec<f64>>>()?;
+        let report = critical::run_scan(&map, &taus, &mut |p| {
+            if !json {
+                eprintln!(
+                    "κ = {}, μ = {}: probe tau = {:.4}pi -> {} ({} contact sites, E/E_ref {:.2e}) in {:.1} s",
+                    p.kappa,
+                    p.viscosity,
+                    p.probe.tau_over_pi,
+                    p.probe.shape,
+                    p.probe.contacts,
+                    p.probe.elastic / p.probe.reference_energy,
+                    p.probe.wall_seconds
+                )
+            }
+        })
+        .map_err(study_err)?;
+        scan_report(&report.points, json, args.plot.as_deref())?;
+        if report.interrupted {
+            eprintln!("ibrod: interrupted; run the same command again to continue");
+            return Ok(ExitCode::from(super::run::EXIT_INTERRUPTED));
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let report = critical::run_map(&map, &mut |o, p| {
         if !json {
             eprintln!(

@@ -23,6 +23,11 @@ pub struct InspectArgs {
     /// Machine-readable output at full precision.
     #[arg(long)]
     json: bool,
+    /// What the run still does: N rows of energies, twist, writhe, drift,
+    /// turn and shape speed between recorded states, and each quantity's
+    /// decay time over the run's last half.
+    #[arg(long, value_name = "N", conflicts_with_all = ["step", "time", "point", "json"])]
+    motion: Option<usize>,
 }
 
 #[derive(Args)]
@@ -133,6 +138,13 @@ pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
         json: args.json,
     };
     let rec = ibrod::playback::read_pieces(&args.files)?;
+    if let Some(n) = args.motion {
+        let mu = toml::from_str::<toml::Value>(&rec.scene_toml)
+            .ok()
+            .and_then(|v| v.get("fluid")?.get("viscosity")?.as_float());
+        print!("{}", ibrod::playback::motion::motion_text(&rec, n, mu));
+        return Ok(ExitCode::SUCCESS);
+    }
     print!(
         "{}",
         ibrod::playback::inspect::inspect_recording(&rec, &opts)?

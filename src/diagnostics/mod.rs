@@ -1,12 +1,14 @@
 //! Derived quantities of a rod state (docs/method.md §7); pure functions.
 
 pub mod helix;
+pub mod motion;
 pub mod ring;
 pub mod shape;
 
 use crate::rod::{Rod, RodLoads};
 use glam::DVec3;
 pub use helix::{fit_helix, HelixFit};
+pub use motion::{rigid_motion, RigidMotion};
 pub use ring::{ring_shape, RingShape};
 pub use shape::{
     classify, contact_sites, contact_sites_closed, count_sites, describe_shape, mean_curvature,

@@ -8,6 +8,7 @@
 
 pub mod inspect;
 pub mod mcap_read;
+pub mod motion;
 pub mod recording;
 pub mod rrd_read;
 

@@ -13,6 +13,7 @@ use crate::error::{RecordError, SimError};
 use crate::model::Model;
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunInfo, Streams};
 use crate::rod::Rod;
+use crate::settle::{SettleReport, SettleRule, SettleState};
 use crate::time_step::{other_scheme_hint, stable_time_step, TimeStep, AUTO_SAFETY};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -65,18 +66,6 @@ pub struct Progress {
     pub energy: f64,
     /// Current step, s.
     pub dt: f64,
-}
-
-/// When a run counts as at rest and ends before its end time (`time.settle`):
-/// the elastic energy changed by less than `energy_change` of itself since
-/// 0.9 t (the last tenth of the run), and no rod point moves faster than
-/// `speed`. Checked on [`Schedules::settle`] once t ≥ 1 s.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Settle {
-    /// Largest relative change of the elastic energy over the last tenth.
-    pub energy_change: f64,
-    /// Largest rod point speed, cm/s.
-    pub speed: f64,
 }
 
 /// The reason [`RunSummary::stopped_early`] gives for a run that settled.
@@ -135,6 +124,9 @@ pub struct RunSummary {
     /// With a settle criterion: `Some(true)` if the run ended at rest (at
     /// [`RunSummary::time`]), `Some(false)` if it reached its end time first.
     pub settled: Option<bool>,
+    /// With a settle criterion: what the elastic energy and the writhe were
+    /// doing at the last window boundary.
+    pub settle_report: Option<SettleReport>,
 }
 
 /// When each output of a recorder runs. A recorder also gets the run's
@@ -173,8 +165,6 @@ pub struct Schedules {
     pub flush: Schedule,
     /// The progress callback.
     pub progress: Schedule,
-    /// The settle test (with [`Simulation::settle`]).
-    pub settle: Schedule,
 }
 
 impl Default for Schedules {
@@ -183,7 +173,6 @@ impl Default for Schedules {
             record: RecordSchedules::default(),
             flush: Schedule::WallTime(Duration::from_secs(1)),
             progress: Schedule::EVERY_STEP,
-            settle: Schedule::EVERY_STEP,
         }
     }
 }
@@ -240,8 +229,9 @@ pub struct Simulation {
     pub track_writhe: bool,
     /// Checkpoints to write (on their schedule, at the end and when stopped).
     pub checkpoint: Option<CheckpointPlan>,
-    /// End the run when the rod is at rest.
-    pub settle: Option<Settle>,
+    /// End the run when the rod is at rest (the rule of [`crate::settle`],
+    /// tested at its window boundaries).
+    pub settle: Option<SettleRule>,
     /// Checkpoints written by the last [`Simulation::run`].
     pub checkpoints_written: u64,
     /// Accumulated figures of the run this one continues (set by
@@ -535,7 +525,6 @@ impl Simulation {
         let mut topology_due = Due::new(self.schedules.record.drawing, t0, now);
         let mut flush_due = Due::new(self.schedules.flush, t0, now);
         let mut progress_due = Due::new(self.schedules.progress, t0, now);
-        let mut settle_due = Due::new(self.schedules.settle, t0, now);
         let mut checkpoint_due = Due::new(
             self.checkpoint
                 .as_ref()
@@ -567,14 +556,17 @@ impl Simulation {
             peak_bend: e0.elastic.bend,
             peak_bend_time: 0.0,
             extreme_writhe: diag0.writhe,
+            settle: None,
         };
         let mut tally = Tally {
             progress: self.resumed.unwrap_or(fresh),
         };
         let energy_cap = tally.progress.energy_cap;
         self.checkpoints_written = 0;
-        // (t, E_elastic) of every step, for the settle criterion.
-        let mut history: Vec<(f64, f64)> = Vec::new();
+        if let (Some(rule), None) = (self.settle, tally.progress.settle) {
+            let wr = diagnostics::rod_writhe(self.model.rod());
+            tally.progress.settle = Some(SettleState::start_at(&rule, t0, e0.elastic.total(), wr));
+        }
         let mut settled = self.settle.map(|_| false);
         let mut parts = vec![Parts::default(); outputs.len()];
         let stopped_early = loop {
@@ -634,6 +626,16 @@ impl Simulation {
             self.emit(outputs, &mut dues, &parts, dt, energies, diag)?;
             tally.add_step(dt, self.peak_point_speed(), &energies, time);
             tally.add_writhe(diag.writhe);
+            // The settle rule samples before a checkpoint is written, so
+            // that a run resumed from it goes on from the same state.
+            let mut at_rest = false;
+            if let (Some(rule), Some(state)) = (self.settle, tally.progress.settle.as_mut()) {
+                if state.due(&rule, time) {
+                    // The exact writhe, O(M²), once a window.
+                    let wr = diagnostics::rod_writhe(self.model.rod());
+                    at_rest = state.observe(&rule, energies.elastic.total(), wr);
+                }
+            }
             if checkpoint_due.check(steps, time, now) {
                 self.write_checkpoint(info, tally.progress)?;
             }
@@ -653,19 +655,9 @@ impl Simulation {
                     });
                 }
             }
-            if let Some(settle) = self.settle {
-                let e = energies.elastic.total();
-                history.push((time, e));
-                if time >= 1.0 && settle_due.check(steps, time, now) {
-                    let i = history.partition_point(|(t, _)| *t < 0.9 * time);
-                    let e_ref = history[i.min(history.len() - 1)].1;
-                    if (e - e_ref).abs() <= settle.energy_change * e.abs()
-                        && self.peak_point_speed() < settle.speed
-                    {
-                        settled = Some(true);
-                        break Some(SETTLED.to_string());
-                    }
-                }
+            if at_rest {
+                settled = Some(true);
+                break Some(SETTLED.to_string());
             }
         };
         self.write_checkpoint(info, tally.progress)?;
@@ -738,6 +730,10 @@ impl Simulation {
             initial_linking,
             stopped_early,
             settled,
+            settle_report: match (self.settle, acc.settle) {
+                (Some(rule), Some(state)) => Some(state.report(&rule)),
+                _ => None,
+            },
             resumed_from: self.resumed.map(|_| self.resumed_step),
         }
     }

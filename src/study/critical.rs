@@ -1,11 +1,23 @@
-//! Critical twist by bisection on the intrinsic twist τ.
+//! Critical twist by bisection on the intrinsic twist τ, in two readings
+//! (docs/claims.md, "A critical twist").
 //!
-//! Rule: a probe *buckles* when the final state of its run (at the scene's
-//! end time) has at least one self-contact site (shape loop, plectoneme or
-//! loop+plectoneme, docs/method.md §7); it *relaxes* when it ends straight, ring or
-//! helix. Assuming one transition in `[lo, hi]`, bisection keeps `lo` relaxed
-//! and `hi` buckled until `hi - lo <= tol`; τc is reported as the midpoint
-//! with bounds `[lo, hi]`.
+//! - **Contact**: a probe *buckles* when the final state of its run (at rest,
+//!   or at the end time) has at least one self-contact site (shape loop,
+//!   plectoneme or loop+plectoneme, docs/method.md §7); it *relaxes* when it
+//!   ends straight, ring or helix.
+//! - **Departure**: a probe *departs* from the helix of eq. 23 when its final
+//!   elastic energy is above `departure` (default 2 %) of the energy of the
+//!   straight, untwisted start against the same intrinsic strains,
+//!   `E_ref = ½ L (a1 κ1² + a2 κ2² + a3 τ²)`. The eq. 23 helix (the straight
+//!   rod for κ = 0) is the one state of zero elastic energy, so this reads
+//!   "the final state is not the helix" and "the energy jumps" at once; a
+//!   curved rod can leave the helix without touching itself.
+//!
+//! Assuming one transition in `[lo, hi]` for each reading, bisection keeps
+//! `lo` relaxed and `hi` buckled until `hi - lo <= tol`; τc is reported as
+//! the midpoint with bounds `[lo, hi]`. The departure reading is bisected
+//! first, then the contact reading from the same bracket, every probe run
+//! once (the two share the probes where their paths agree).
 
 use crate::error::StudyError;
 use crate::render::{group_style, plot_lines, Axes, Image, Series};
@@ -20,10 +32,48 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// The stated rule, printed with every result.
-pub const RULE: &str = "buckled = the final state (at the end time) has >= 1 self-contact site \
-(loop/plectoneme/loop+plectoneme); relaxed = straight, ring or helix. \
-Bisection keeps lo relaxed and hi buckled until hi - lo <= tol; tau_c = (lo + hi)/2 +- (hi - lo)/2. \
+pub const RULE: &str = "contact reading: buckled = the final state (at rest, or at the end time) has >= 1 \
+self-contact site (loop/plectoneme/loop+plectoneme); relaxed = straight, ring or helix. \
+departure reading: departed = the final elastic energy is above `departure` of E_ref = L/2 (a1 k1^2 + a2 k2^2 + a3 tau^2), \
+the energy of the straight untwisted start (the eq. 23 helix has none). \
+Each reading's bisection keeps lo relaxed and hi buckled until hi - lo <= tol; tau_c = (lo + hi)/2 +- (hi - lo)/2. \
 A probe the instability guard stops is rerun at half the time step (at most twice).";
+
+/// The departure reading's default threshold: the final elastic energy as
+/// a fraction of `E_ref` above which a probe has left the eq. 23 helix.
+/// A relaxed probe at rest keeps only what the fluid cannot relax (the
+/// seed's wavelengths shorter than the kernel, the reason R1 leaves the
+/// noise out); a buckled one keeps the bend and twist of its loop. 2 % is
+/// a stated choice between the two, not a fit (docs/claims.md, "A critical
+/// twist").
+pub const DEPARTURE: f64 = 0.02;
+
+/// Which criterion a bisection follows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reading {
+    /// At least one self-contact site.
+    Contact,
+    /// The final elastic energy above `departure × E_ref`.
+    Departure,
+}
+
+impl Reading {
+    /// Lowercase name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Reading::Contact => "contact",
+            Reading::Departure => "departure",
+        }
+    }
+
+    /// True when `p` counts as buckled in this reading.
+    pub fn of(&self, p: &Probe) -> bool {
+        match self {
+            Reading::Contact => p.buckled,
+            Reading::Departure => p.departed,
+        }
+    }
+}
 
 /// What to bisect.
 #[derive(Clone, Debug)]
@@ -50,6 +100,8 @@ pub struct CriticalOptions {
     pub checkpoints: Option<PathBuf>,
     /// Ctrl-C / SIGTERM flag.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// The departure reading's threshold, a fraction of `E_ref`.
+    pub departure: f64,
 }
 
 impl Default for CriticalOptions {
@@ -65,6 +117,7 @@ impl Default for CriticalOptions {
             until: None,
             checkpoints: None,
             interrupt: None,
+            departure: DEPARTURE,
         }
     }
 }
@@ -78,8 +131,16 @@ pub struct Probe {
     pub shape: String,
     /// Number of contact sites.
     pub contacts: usize,
-    /// True when the probe buckled (the rule above).
+    /// True when the probe buckled in the contact reading.
     pub buckled: bool,
+    /// True when the probe departed from the eq. 23 helix (the departure
+    /// reading).
+    pub departed: bool,
+    /// `E_ref`, the elastic energy of the straight untwisted start against
+    /// the intrinsic strains, g cm²/s².
+    pub reference_energy: f64,
+    /// With a settle rule: whether the probe came to rest before its cap.
+    pub settled: Option<bool>,
     /// Final total energy (elastic + kinetic), g cm²/s².
     pub energy: f64,
     /// Final elastic energy, g cm²/s².
@@ -105,12 +166,29 @@ pub struct CriticalResult {
     pub probes: Vec<Probe>,
     /// Why the bracket failed, if it did.
     pub note: Option<String>,
+    /// The departure reading's bracket `(lo, hi)` in units of π.
+    pub departure: Option<(f64, f64)>,
+    /// Why the departure bracket failed, if it did.
+    pub departure_note: Option<String>,
 }
 
 impl CriticalResult {
-    /// τc/π (midpoint of the bracket).
+    /// τc/π of the contact reading (midpoint of the bracket).
     pub fn tau_c(&self) -> Option<f64> {
         self.bracket.map(|(l, h)| 0.5 * (l + h))
+    }
+
+    /// τc/π of the departure reading.
+    pub fn tau_c_departure(&self) -> Option<f64> {
+        self.departure.map(|(l, h)| 0.5 * (l + h))
+    }
+
+    /// Probes that did not come to rest before their cap.
+    pub fn unsettled(&self) -> usize {
+        self.probes
+            .iter()
+            .filter(|p| p.settled == Some(false))
+            .count()
     }
 
     /// `lo/π` when the first probe, at `lo`, already buckled: then all that
@@ -129,34 +207,52 @@ impl CriticalResult {
             "critical twist  kappa = {} /cm, mu = {} g/(cm s), scene {}, bracket [{}pi, {}pi], tol {}pi\n",
             o.kappa, o.viscosity, o.scene, o.lo, o.hi, o.tol
         );
-        s += &format!("rule            {RULE}\n");
-        s += "probe  tau/pi    shape            contacts  buckled  E_total       t_end   dt       wall s\n";
+        s += &format!("rule            {RULE} (departure = {})\n", o.departure);
+        s += "probe  tau/pi    shape            contacts  buckled  departed  E_el/E_ref  E_total       t_end     at rest  dt       wall s\n";
         for (i, p) in self.probes.iter().enumerate() {
             s += &format!(
-                "{:>5}  {:<8.4}  {:<15}  {:>8}  {:<7}  {:<12.5e}  {:<6.2}  {:<7}  {:.1}\n",
+                "{:>5}  {:<8.4}  {:<15}  {:>8}  {:<7}  {:<8}  {:<10.3e}  {:<12.5e}  {:<8.2}  {:<7}  {:<7}  {:.1}\n",
                 i + 1,
                 p.tau_over_pi,
                 p.shape,
                 p.contacts,
                 if p.buckled { "yes" } else { "no" },
+                if p.departed { "yes" } else { "no" },
+                p.elastic / p.reference_energy,
                 p.energy,
                 p.time,
+                match p.settled {
+                    Some(true) => "yes",
+                    Some(false) => "no",
+                    None => "-",
+                },
                 p.time_step,
                 p.wall_seconds
             );
         }
-        match (self.bracket, &self.note) {
-            (Some((l, h)), _) => {
-                s += &format!(
-                    "tau_c/pi        {:.4} (bounds {:.4} .. {:.4}, +-{:.4})\n",
-                    0.5 * (l + h),
-                    l,
-                    h,
-                    0.5 * (h - l)
-                )
+        for (name, bracket, note) in [
+            ("contact", self.bracket, &self.note),
+            ("departure", self.departure, &self.departure_note),
+        ] {
+            match (bracket, note) {
+                (Some((l, h)), _) => {
+                    s += &format!(
+                        "tau_c/pi        {name:<9}  {:.4} (bounds {:.4} .. {:.4}, +-{:.4})\n",
+                        0.5 * (l + h),
+                        l,
+                        h,
+                        0.5 * (h - l)
+                    )
+                }
+                (None, Some(n)) => {
+                    s += &format!("tau_c/pi        {name:<9}  not bracketed: {n}\n")
+                }
+                (None, None) => {}
             }
-            (None, Some(n)) => s += &format!("tau_c/pi        not bracketed: {n}\n"),
-            (None, None) => {}
+        }
+        let n = self.unsettled();
+        if n > 0 {
+            s += &format!("not at rest     {n} of {} probes reached their cap before rest\n", self.probes.len());
         }
         s
     }
@@ -169,6 +265,10 @@ impl CriticalResult {
             "lo": o.lo, "hi": o.hi, "tol": o.tol, "sets": o.sets, "rule": RULE,
             "tau_c_over_pi": self.tau_c(),
             "bounds_over_pi": self.bracket.map(|(l, h)| [l, h]),
+            "departure": o.departure,
+            "tau_c_departure_over_pi": self.tau_c_departure(),
+            "departure_bounds_over_pi": self.departure.map(|(l, h)| [l, h]),
+            "departure_note": self.departure_note,
             "until": o.until,
             "note": self.note,
             "probes": self.probes.iter().map(Probe::json).collect::<Vec<_>>(),
@@ -190,12 +290,15 @@ impl CriticalResult {
                 .filter_map(|s| s.as_str().map(String::from))
                 .collect(),
             until: v["until"].as_f64(),
+            departure: v["departure"].as_f64()?,
             ..Default::default()
         };
-        let bracket = match v["bounds_over_pi"].as_array() {
+        let pair = |key: &str| match v[key].as_array() {
             Some(b) if b.len() == 2 => Some((b[0].as_f64()?, b[1].as_f64()?)),
             _ => None,
         };
+        let bracket = pair("bounds_over_pi");
+        let departure = pair("departure_bounds_over_pi");
         let probes = v["probes"]
             .as_array()?
             .iter()
@@ -206,6 +309,8 @@ impl CriticalResult {
             bracket,
             probes,
             note: v["note"].as_str().map(String::from),
+            departure,
+            departure_note: v["departure_note"].as_str().map(String::from),
         })
     }
 }
@@ -226,6 +331,10 @@ pub struct CriticalMap {
     /// not run again; finished pairs are appended. Probes keep checkpoints
     /// and results in `OUT.checkpoints/`.
     pub out: Option<PathBuf>,
+    /// Where probes keep their checkpoints and results instead of
+    /// `OUT.checkpoints/` (`--probes DIR`): maps, scans and validation rows
+    /// that share it run a probe of the same scene and end time once.
+    pub probes: Option<PathBuf>,
 }
 
 /// What [`run_map`] did.
@@ -240,6 +349,14 @@ pub struct MapReport {
 }
 
 impl CriticalMap {
+    /// Where the probes keep checkpoints and results: `--probes`, else
+    /// `OUT.checkpoints/` beside the results file, else nowhere.
+    pub fn probe_dir(&self) -> Option<PathBuf> {
+        self.probes
+            .clone()
+            .or_else(|| self.out.as_deref().map(checkpoint_dir))
+    }
+
     /// The options of every pair, in order (κ outer, μ inner).
     pub fn pairs(&self) -> Vec<CriticalOptions> {
         let mut out = Vec::new();
@@ -261,11 +378,12 @@ impl CriticalMap {
 pub fn pair_key(o: &CriticalOptions) -> Result<String, StudyError> {
     let scene = probe_scene(o, o.lo)?.validate()?;
     Ok(format!(
-        "{}-{:x}-{:x}-{:x}",
+        "{}-{:x}-{:x}-{:x}-{:x}",
         run_key(&scene, o.until),
         o.lo.to_bits(),
         o.hi.to_bits(),
-        o.tol.to_bits()
+        o.tol.to_bits(),
+        o.departure.to_bits()
     ))
 }
 
@@ -315,7 +433,7 @@ pub fn run_map(
             }
         }
         let o = CriticalOptions {
-            checkpoints: map.out.as_deref().map(checkpoint_dir),
+            checkpoints: map.probe_dir(),
             ..o.clone()
         };
         let r = match critical_twist(&o, &mut |p| log(&o, p)) {
@@ -341,11 +459,260 @@ pub fn run_map(
     Ok(report)
 }
 
+/// A scan of the map's pairs over a list of twists (paper Fig. 5): one probe
+/// at every τ of every pair, with both readings, instead of a bisection.
+#[derive(Clone, Debug)]
+pub struct ScanPoint {
+    /// The pair's curvature κ, 1/cm.
+    pub kappa: f64,
+    /// The pair's viscosity μ, g/(cm s).
+    pub viscosity: f64,
+    /// The probe (its τ/π inside).
+    pub probe: Probe,
+}
+
+impl ScanPoint {
+    fn json(&self, index: usize, key: &str) -> Value {
+        json!({"scan": index, "id": scan_id(self.kappa, self.viscosity, self.probe.tau_over_pi),
+            "key": key, "kappa": self.kappa, "viscosity": self.viscosity, "probe": self.probe.json()})
+    }
+
+    fn from_json(v: &Value) -> Option<ScanPoint> {
+        Some(ScanPoint {
+            kappa: v["kappa"].as_f64()?,
+            viscosity: v["viscosity"].as_f64()?,
+            probe: Probe::from_json(&v["probe"])?,
+        })
+    }
+}
+
+fn scan_id(kappa: f64, viscosity: f64, tau_over_pi: f64) -> String {
+    format!(
+        "kappa={kappa},viscosity={viscosity},tau={}pi",
+        clean_number(tau_over_pi)
+    )
+}
+
+/// What [`run_scan`] did.
+#[derive(Clone, Debug, Default)]
+pub struct ScanReport {
+    /// This shard's points (read back or run), in order.
+    pub points: Vec<ScanPoint>,
+    /// Points read back from the results file.
+    pub skipped: usize,
+    /// True if interrupted before every point of the shard finished.
+    pub interrupted: bool,
+}
+
+/// Probes every pair of `map` at every τ/π of `taus` (pairs outer, τ
+/// inner), the shard `map.shard` taking the points with `index % N == I`;
+/// points already in the results file with the same settings are read
+/// back, finished ones appended.
+pub fn run_scan(
+    map: &CriticalMap,
+    taus: &[f64],
+    log: &mut dyn FnMut(&ScanPoint),
+) -> Result<ScanReport, StudyError> {
+    let previous = match &map.out {
+        Some(p) => read_results(p)?,
+        None => Vec::new(),
+    };
+    let (si, sn) = map.shard;
+    let mut report = ScanReport::default();
+    let mut index = 0;
+    for pair in map.pairs() {
+        for &t in taus {
+            let this = index;
+            index += 1;
+            if this % sn != si {
+                continue;
+            }
+            let scene = probe_scene(&pair, t)?.validate()?;
+            let key = format!(
+                "{}-{:x}",
+                run_key(&scene, pair.until),
+                pair.departure.to_bits()
+            );
+            let id = scan_id(pair.kappa, pair.viscosity, t);
+            if let Some(r) = previous.iter().find(|r| r["id"].as_str() == Some(&id)) {
+                if r["key"].as_str() != Some(&key) {
+                    let out = map.out.as_deref().unwrap_or(Path::new(""));
+                    return Err(io(
+                        out,
+                        format!(
+                            "holds a result for {id} made with other settings; use another --out, \
+                             or delete the file to start over"
+                        ),
+                    ));
+                }
+                if let Some(p) = ScanPoint::from_json(r) {
+                    report.points.push(p);
+                    report.skipped += 1;
+                    continue;
+                }
+            }
+            let o = CriticalOptions {
+                checkpoints: map.probe_dir(),
+                ..pair.clone()
+            };
+            let p = match probe(&o, t) {
+                Err(StudyError::Interrupted) => {
+                    report.interrupted = true;
+                    return Ok(report);
+                }
+                r => r?,
+            };
+            let point = ScanPoint {
+                kappa: pair.kappa,
+                viscosity: pair.viscosity,
+                probe: p,
+            };
+            log(&point);
+            if let Some(out) = &map.out {
+                crate::study::sweep::append_result(out, &point.json(this, &key))?;
+            }
+            report.points.push(point);
+        }
+    }
+    Ok(report)
+}
+
+/// Joins the results files of a scan's shards: every point once, in order.
+pub fn merge_scan(inputs: &[PathBuf]) -> Result<Vec<ScanPoint>, StudyError> {
+    let mut all = Vec::new();
+    for r in crate::study::sweep::read_shards(inputs)? {
+        if r.get("probe").is_none() {
+            continue;
+        }
+        let p = ScanPoint::from_json(&r).ok_or_else(|| {
+            io(
+                inputs.first().map(|p| p.as_path()).unwrap_or(Path::new("")),
+                format!("unreadable scan point {}", r["id"]),
+            )
+        })?;
+        all.push((r["scan"].as_u64().unwrap_or(u64::MAX), p));
+    }
+    all.sort_by_key(|(i, _)| *i);
+    Ok(all.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The table of a scan: for each pair, every τ with its shape, the final
+/// elastic energy and its ratio to `E_ref`, both readings and whether the
+/// probe came to rest; a jump (the energy more than doubling from one τ to
+/// the next) is marked, and each reading's first buckled τ is named.
+pub fn scan_text(points: &[ScanPoint]) -> String {
+    let mut s = String::from(
+        "kappa  mu      tau/pi   shape            sites  E_elastic     E/E_ref     contact  departed  at rest  t_end     jump\n",
+    );
+    let mut pairs: Vec<(f64, f64)> = Vec::new();
+    for p in points {
+        if !pairs.contains(&(p.kappa, p.viscosity)) {
+            pairs.push((p.kappa, p.viscosity));
+        }
+    }
+    let mut firsts = Vec::new();
+    for (k, mu) in pairs {
+        let mut row: Vec<&ScanPoint> = points
+            .iter()
+            .filter(|p| p.kappa == k && p.viscosity == mu)
+            .collect();
+        row.sort_by(|a, b| a.probe.tau_over_pi.total_cmp(&b.probe.tau_over_pi));
+        let mut previous: Option<f64> = None;
+        for p in &row {
+            let q = &p.probe;
+            let jump = previous.is_some_and(|e| q.elastic > 2.0 * e);
+            previous = Some(q.elastic);
+            s += &format!(
+                "{:<5}  {:<6}  {:<7.4}  {:<15}  {:>5}  {:<12.5e}  {:<10.3e}  {:<7}  {:<8}  {:<7}  {:<8.1}  {}\n",
+                k,
+                mu,
+                q.tau_over_pi,
+                q.shape,
+                q.contacts,
+                q.elastic,
+                q.elastic / q.reference_energy,
+                if q.buckled { "yes" } else { "no" },
+                if q.departed { "yes" } else { "no" },
+                match q.settled {
+                    Some(true) => "yes",
+                    Some(false) => "no",
+                    None => "-",
+                },
+                q.time,
+                if jump { "<- jump" } else { "" }
+            );
+        }
+        let first = |r: Reading| {
+            row.iter()
+                .find(|p| r.of(&p.probe))
+                .map(|p| format!("{}pi", clean_number(p.probe.tau_over_pi)))
+                .unwrap_or_else(|| "none".into())
+        };
+        firsts.push(format!(
+            "kappa = {k}, mu = {mu}: first departed at {}, first contact at {}",
+            first(Reading::Departure),
+            first(Reading::Contact)
+        ));
+    }
+    for f in firsts {
+        s += &f;
+        s.push('\n');
+    }
+    s
+}
+
+/// The paper's Fig. 5 from a scan: the final elastic energy against τ/π, a
+/// line a curvature κ (the first viscosity met for each), with the probes
+/// that touch themselves marked by a second, larger marker.
+pub fn plot_scan(points: &[ScanPoint], log_y: bool) -> Image {
+    let mut kappas: Vec<f64> = Vec::new();
+    for p in points {
+        if !kappas.contains(&p.kappa) {
+            kappas.push(p.kappa);
+        }
+    }
+    let mut series = Vec::new();
+    for (k, &kappa) in kappas.iter().enumerate() {
+        let mut pts: Vec<(f64, f64, bool)> = points
+            .iter()
+            .filter(|p| p.kappa == kappa)
+            .map(|p| (p.probe.tau_over_pi, p.probe.elastic, p.probe.buckled))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (marker, color) = group_style(k);
+        let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+        series.push(
+            Series::from_points(format!("κ = {kappa}"), &line)
+                .marker(marker)
+                .color(color),
+        );
+        let touching: Vec<(f64, f64)> = pts.iter().filter(|p| p.2).map(|p| (p.0, p.1)).collect();
+        if !touching.is_empty() {
+            series.push(
+                Series::from_points(String::new(), &touching)
+                    .scatter(crate::render::Marker::Cross)
+                    .color(color),
+            );
+        }
+    }
+    let axes = Axes {
+        title: "elastic energy at rest vs twist (x: self-contact)".into(),
+        x_label: "τ / π".into(),
+        y_label: "E_elastic (g cm²/s²)".into(),
+        log_y,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes)
+}
+
 /// Joins the results files of a map's shards: every pair once (the first
 /// record of a pair found twice), in pair order.
 pub fn merge_map(inputs: &[PathBuf]) -> Result<Vec<CriticalResult>, StudyError> {
     let mut all = Vec::new();
     for r in crate::study::sweep::read_shards(inputs)? {
+        if r.get("result").is_none() {
+            continue;
+        }
         let id = r["id"].as_str().unwrap_or_default();
         let res = CriticalResult::from_json(&r["result"]).ok_or_else(|| {
             io(
@@ -372,20 +739,27 @@ pub fn probe_scene(o: &CriticalOptions, tau_over_pi: f64) -> Result<Scene, Study
 }
 
 impl Probe {
-    fn json(&self) -> Value {
+    /// The probe as JSON.
+    pub fn json(&self) -> Value {
         json!({
             "tau_over_pi": self.tau_over_pi, "shape": self.shape, "contacts": self.contacts,
-            "buckled": self.buckled, "energy": self.energy, "elastic": self.elastic,
+            "buckled": self.buckled, "departed": self.departed,
+            "reference_energy": self.reference_energy, "settled": self.settled,
+            "energy": self.energy, "elastic": self.elastic,
             "time": self.time, "time_step": self.time_step,
             "wall_seconds": self.wall_seconds})
     }
 
-    fn from_json(v: &Value) -> Option<Probe> {
+    /// A probe read back from [`Probe::json`].
+    pub fn from_json(v: &Value) -> Option<Probe> {
         Some(Probe {
             tau_over_pi: v["tau_over_pi"].as_f64()?,
             shape: v["shape"].as_str()?.to_string(),
             contacts: v["contacts"].as_u64()? as usize,
             buckled: v["buckled"].as_bool()?,
+            departed: v["departed"].as_bool()?,
+            reference_energy: v["reference_energy"].as_f64()?,
+            settled: v["settled"].as_bool(),
             energy: v["energy"].as_f64()?,
             elastic: v["elastic"].as_f64()?,
             time: v["time"].as_f64()?,
@@ -393,6 +767,30 @@ impl Probe {
             wall_seconds: v["wall_seconds"].as_f64()?,
         })
     }
+}
+
+/// `E_ref = ½ L (a1 κ1² + a2 κ2² + a3 τ²)`: the elastic energy of the
+/// straight, untwisted rod against the scene's intrinsic strains (the start
+/// of a probe, without its seed), g cm²/s².
+pub fn reference_energy(scene: &crate::scene::ValidScene) -> f64 {
+    straight_energy(&scene.model.material, scene.model.geometry.length)
+}
+
+/// `E_ref` of a rod of `material` and rest length `length`:
+/// `½ L (a1 κ1² + a2 κ2² + a3 τ²)`.
+pub fn straight_energy(material: &crate::rod::RodMaterial, length: f64) -> f64 {
+    let k = material.intrinsic;
+    0.5 * length
+        * (material.bending_modulus[0] * k.x * k.x
+            + material.bending_modulus[1] * k.y * k.y
+            + material.twist_modulus * k.z * k.z)
+}
+
+/// The departure reading of one final state: true when its elastic energy
+/// `elastic` is above `departure` of `reference` (`E_ref`), i.e. the rod is
+/// not the eq. 23 helix, whose elastic energy is zero.
+pub fn departs(elastic: f64, reference: f64, departure: f64) -> bool {
+    elastic > departure * reference
 }
 
 /// Runs one probe at τ = `tau_over_pi` π. With `o.checkpoints`, a probe
@@ -425,13 +823,18 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
     if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED) {
         return Err(StudyError::Interrupted);
     }
+    let reference_energy = reference_energy(&scene);
+    let elastic = s.energies.elastic.total();
     let probe = Probe {
         tau_over_pi,
         shape: s.shape.name().into(),
         contacts: s.contacts.len(),
         buckled: s.shape.is_buckled(),
+        departed: departs(elastic, reference_energy, o.departure),
+        reference_energy,
+        settled: s.settled,
         energy: s.energies.total(),
-        elastic: s.energies.elastic.total(),
+        elastic,
         time: s.time,
         time_step: match dt {
             TimeStep::Fixed(dt) => dt,
@@ -464,17 +867,33 @@ pub fn critical_twist(
     if !(o.tol > 0.0) {
         return Err(bad("--tol", o.tol, "must be positive (in units of pi)"));
     }
+    if !(o.departure > 0.0 && o.departure.is_finite()) {
+        return Err(bad(
+            "--departure",
+            o.departure,
+            "must be a positive fraction of E_ref",
+        ));
+    }
     // Validate the settings once before spending time.
     probe_scene(o, o.lo)?.validate()?;
-    let mut probes = Vec::new();
-    let outcome = bisect(o.lo, o.hi, o.tol, &mut |t| {
-        let p = probe(o, t)?;
-        log(&p);
-        let b = p.buckled;
-        probes.push(p);
-        Ok(b)
-    })?;
-    let (bracket, note) = match outcome {
+    let mut probes: Vec<Probe> = Vec::new();
+    let mut outcomes = Vec::new();
+    // The departure reading first, then contact; a τ probed once is not
+    // run again.
+    for reading in [Reading::Departure, Reading::Contact] {
+        let outcome = bisect(o.lo, o.hi, o.tol, &mut |t| {
+            if let Some(p) = probes.iter().find(|p| p.tau_over_pi == t) {
+                return Ok(reading.of(p));
+            }
+            let p = probe(o, t)?;
+            log(&p);
+            let b = reading.of(&p);
+            probes.push(p);
+            Ok(b)
+        })?;
+        outcomes.push(outcome);
+    }
+    let read = |outcome: Bisection| match outcome {
         Bisection::Bracket(lo, hi) => (Some((lo, hi)), None),
         Bisection::BuckledAtLo => (
             None,
@@ -485,11 +904,15 @@ pub fn critical_twist(
             Some(format!("still relaxed at hi = {}pi (tau_c > hi)", o.hi)),
         ),
     };
+    let (departure, departure_note) = read(outcomes[0]);
+    let (bracket, note) = read(outcomes[1]);
     Ok(CriticalResult {
         options: o.clone(),
         bracket,
         probes,
         note,
+        departure,
+        departure_note,
     })
 }
 
@@ -575,6 +998,9 @@ mod tests {
             shape: if buckled { "loop" } else { "straight" }.into(),
             contacts: buckled as usize,
             buckled,
+            departed: buckled,
+            reference_energy: 10.0,
+            settled: Some(true),
             energy: 1.0,
             elastic: 1.0,
             time: 20.0,
@@ -638,6 +1064,8 @@ mod tests {
             bracket: None,
             probes: vec![probe(0.25, true)],
             note: Some("already buckled".into()),
+            departure: None,
+            departure_note: None,
         };
         assert_eq!(buckled_at_lo.upper_bound(), Some(0.25));
         assert_eq!(buckled_at_lo.tau_c(), None);
@@ -646,6 +1074,8 @@ mod tests {
             bracket: None,
             probes: vec![probe(0.25, false), probe(5.0, false)],
             note: Some("still relaxed".into()),
+            departure: None,
+            departure_note: None,
         };
         assert_eq!(relaxed_at_hi.upper_bound(), None);
         let bracketed = CriticalResult {
@@ -653,8 +1083,81 @@ mod tests {
             bracket: Some((3.0, 3.25)),
             probes: vec![probe(0.25, false), probe(5.0, true)],
             note: None,
+            departure: Some((2.5, 2.75)),
+            departure_note: None,
         };
         assert_eq!(bracketed.upper_bound(), None);
         assert_eq!(bracketed.tau_c(), Some(3.125));
+    }
+
+    /// The rod of 241 points over 6 cm whose discrete strains are `omega(k)`
+    /// on segment `k` (triads turning about the body axis `Ω` by `|Ω| ds`).
+    fn rod_with_strains(omega: impl Fn(usize) -> glam::DVec3) -> crate::rod::Rod {
+        use glam::{DMat3, DVec3};
+        let (m, ds) = (241, 0.025);
+        let mut positions = vec![DVec3::ZERO];
+        let mut triads = vec![DMat3::IDENTITY];
+        for k in 0..m - 1 {
+            let w = omega(k);
+            let turn = if w.length() > 0.0 {
+                DMat3::from_axis_angle(w.normalize(), w.length() * ds)
+            } else {
+                DMat3::IDENTITY
+            };
+            let next = triads[k] * turn;
+            let mid = crate::rod::loads::midpoint_triad(&triads[k], &next);
+            positions.push(positions[k] + ds * mid.z_axis);
+            triads.push(next);
+        }
+        crate::rod::Rod {
+            spacing: ds,
+            closed: false,
+            positions,
+            triads,
+        }
+    }
+
+    #[test]
+    fn the_departure_reading_tells_the_eq23_helix_from_a_rod_that_left_it() {
+        use crate::rod::{energy::elastic_energy, RodLoads, RodMaterial};
+        use glam::DVec3;
+        // Fig. 4's rod: κ = 1.5, τ = 2.5π, L = 6 cm.
+        let (kappa, tau) = (1.5, 2.5 * std::f64::consts::PI);
+        let material = RodMaterial {
+            intrinsic: DVec3::new(kappa, 0.0, tau),
+            ..RodMaterial::default()
+        };
+        let e_ref = straight_energy(&material, 6.0);
+        let ratio = |rod: &crate::rod::Rod| {
+            let mut loads = RodLoads::for_rod(rod);
+            loads.compute(rod, &material);
+            elastic_energy(&loads, &material, rod.spacing).total() / e_ref
+        };
+        let read = |rod: &crate::rod::Rod| departs(ratio(rod) * e_ref, e_ref, DEPARTURE);
+        // The eq. 23 helix: its radius and pitch are κ/(κ²+τ²), τ/(κ²+τ²),
+        // its energy the discretization's round-off of zero.
+        let helix = rod_with_strains(|_| DVec3::new(kappa, 0.0, tau));
+        let fit = crate::diagnostics::fit_helix(&helix.positions).expect("a helix");
+        let k2 = kappa * kappa + tau * tau;
+        assert!((fit.radius / (kappa / k2) - 1.0).abs() < 1e-2, "{fit:?}");
+        assert!((fit.rise_per_radian / (tau / k2) - 1.0).abs() < 1e-2, "{fit:?}");
+        assert!(ratio(&helix) < 1e-3, "{}", ratio(&helix));
+        assert!(!read(&helix));
+        // The straight, untwisted start: E = E_ref.
+        let straight = rod_with_strains(|_| DVec3::ZERO);
+        assert!((ratio(&straight) - 1.0).abs() < 1e-9);
+        assert!(read(&straight));
+        // The helix with its middle third bent 3 /cm more, as a rod that
+        // has begun to loop: no contact, but not the helix either.
+        let kinked = rod_with_strains(|k| {
+            let extra = if (80..160).contains(&k) { 3.0 } else { 0.0 };
+            DVec3::new(kappa + extra, 0.0, tau)
+        });
+        assert!(ratio(&kinked) > 2.0 * DEPARTURE, "{}", ratio(&kinked));
+        assert!(read(&kinked));
+        // A rigid motion changes nothing.
+        let mut moved = helix.clone();
+        moved.transform(glam::DQuat::from_rotation_y(0.7), DVec3::new(1.0, 2.0, -3.0));
+        assert!(!read(&moved));
     }
 }

@@ -126,9 +126,17 @@ pub struct Settings {
     pub t_end: f64,
     /// End time of the long runs at μ < 1 (R1, the relaxed probe of R3), s.
     pub t_end_viscous: f64,
+    /// Runs to rest at μ < 1 (R9, R11, and the probes of R6, R8, R10) end
+    /// when they settle, capped at this time, s.
+    pub rest_cap: f64,
     /// Runs with μ ≥ 1 go until they settle, capped at this many seconds per
     /// unit of μ (the relaxation time grows like μ).
     pub viscous_cap: f64,
+    /// The cap of a bisection's probe at μ ≥ 1, s per unit of μ: below the
+    /// runs' cap, since a buckled rod takes about 700 μ s to come to rest
+    /// (docs/validation.md, "Why runs do not settle") and a bisection at
+    /// μ ≥ 1 runs about seven probes.
+    pub viscous_probe_cap: f64,
     /// Bisection tolerance, units of π.
     pub tol: f64,
     /// Bisection tolerance of the many-bisection rows (R8, R10, R13), units of π.
@@ -136,7 +144,14 @@ pub struct Settings {
     /// The user's overrides (`KEY=VALUE`), applied to every run after the
     /// mode's settings and before each row's own keys.
     pub extra: Vec<String>,
+    /// Where bisection probes keep their checkpoints and results
+    /// (`--probes DIR`, shared with `critical-twist --probes`); not part of
+    /// the settings' key.
+    pub probes: Option<std::path::PathBuf>,
 }
+
+/// The settle rule's tolerance of every run to rest (`time.settle`).
+pub const SETTLE_TOLERANCE: f64 = 1e-3;
 
 impl Settings {
     /// The settings of `mode`.
@@ -151,10 +166,13 @@ impl Settings {
                 scheme: Scheme::Midpoint,
                 t_end: 20.0,
                 t_end_viscous: 40.0,
+                rest_cap: 20.0,
                 viscous_cap: 40.0,
+                viscous_probe_cap: 40.0,
                 tol: 0.25,
                 tol_coarse: 0.25,
                 extra: Vec::new(),
+                probes: None,
             },
             Mode::Full => Settings {
                 mode,
@@ -165,10 +183,13 @@ impl Settings {
                 scheme: Scheme::Midpoint,
                 t_end: 20.0,
                 t_end_viscous: 60.0,
-                viscous_cap: 100.0,
+                rest_cap: 60.0,
+                viscous_cap: 1000.0,
+                viscous_probe_cap: 200.0,
                 tol: 0.05,
                 tol_coarse: 0.125,
                 extra: Vec::new(),
+                probes: None,
             },
         }
     }
@@ -190,35 +211,37 @@ impl Settings {
         v
     }
 
-    /// The end time for viscosity `mu` (for μ ≥ 1 the cap of a run that
-    /// ends when it settles, see [`Settings::viscous_sets`]).
-    pub fn end_for(&self, mu: f64) -> f64 {
+    /// The cap of a run to rest at viscosity `mu` (see
+    /// [`Settings::rest_sets`]); with `probe`, of a bisection's probe.
+    pub fn rest_end(&self, mu: f64, probe: bool) -> f64 {
         if mu < 1.0 {
-            self.t_end
+            self.rest_cap
+        } else if probe {
+            self.viscous_probe_cap * mu
         } else {
             self.viscous_cap * mu
         }
     }
 
-    /// The keys of a run at viscosity `mu`. At μ ≥ 1 the rod creeps to rest
-    /// over a time that grows like μ, so the run goes until it settles
-    /// (elastic energy changing by less than 1e-3 of itself over the last
-    /// tenth of the run, every point slower than 1e-3/μ cm/s) with the
-    /// scheme and step whose stability limit grows with μ: `euler` at
-    /// `time.step = "auto"`. The midpoint scheme's limit hardly grows with μ
-    /// (its Crank-Nicolson half damps the stiff viscous modes weakly: 0.06-0.16×
-    /// euler's limit at μ ≥ 100 in `ibrod stability`), and in a creeping flow
-    /// there is no fast transient for its second order to pay off.
-    pub fn viscous_sets(&self, mu: f64) -> Vec<String> {
-        if mu < 1.0 {
-            return Vec::new();
+    /// The keys of a run to rest at viscosity `mu`: it ends when the settle
+    /// rule (docs/method.md §7, "At rest") says the rod is at rest, with
+    /// `time.settle = 1e-3` and the window `"auto"` (max(1 s, 5 μ s)). At
+    /// μ ≥ 1 the rod creeps to rest over a time that grows like μ, so the
+    /// run takes the scheme and step whose stability limit grows with μ:
+    /// `euler` at `time.step = "auto"`. The midpoint scheme's limit hardly
+    /// grows with μ (its Crank-Nicolson half damps the stiff viscous modes
+    /// weakly: 0.06-0.16× euler's limit at μ ≥ 100 in `ibrod stability`),
+    /// and in a creeping flow there is no fast transient for its second
+    /// order to pay off.
+    pub fn rest_sets(&self, mu: f64) -> Vec<String> {
+        let mut v = Vec::new();
+        if mu >= 1.0 {
+            v.push("time.scheme=euler".to_string());
+            v.push("time.step=auto".to_string());
         }
-        vec![
-            "time.scheme=euler".to_string(),
-            "time.step=auto".to_string(),
-            "time.settle=1e-3".to_string(),
-            format!("time.settle_speed={}", clean_number(1e-3 / mu)),
-        ]
+        v.push(format!("time.settle={SETTLE_TOLERANCE}"));
+        v.push("time.settle_window=auto".to_string());
+        v
     }
 
     /// One line stating the settings.
@@ -229,9 +252,9 @@ impl Settings {
             format!("; overrides {}", self.extra.join(", "))
         };
         format!(
-            "settings ({}): {}³ grid, c = {} cm, {} rod points, tilt and noise 1e-4, {} scheme, dt = {} s, end {} s (mu < 1; long runs {} s); mu >= 1: euler, auto step, until settled (cap {} mu s); bisection tol {}pi ({}pi for R8/R10/R13){extra}",
+            "settings ({}): {}³ grid, c = {} cm, {} rod points, tilt and noise 1e-4, {} scheme, dt = {} s, end {} s (long runs {} s); runs to rest (R6, R8-R11): settle {SETTLE_TOLERANCE:e}, window max(1 s, 5 mu s), cap {} s at mu < 1; mu >= 1: euler, auto step, cap {} mu s ({} mu s a probe); bisection tol {}pi ({}pi for R8/R10/R13){extra}",
             if self.mode == Mode::Quick { "quick" } else { "full" },
-            self.grid, self.kernel_width, self.points, self.scheme.name(), self.dt, self.t_end, self.t_end_viscous, self.viscous_cap, self.tol, self.tol_coarse
+            self.grid, self.kernel_width, self.points, self.scheme.name(), self.dt, self.t_end, self.t_end_viscous, self.rest_cap, self.viscous_cap, self.viscous_probe_cap, self.tol, self.tol_coarse
         )
     }
 }

@@ -306,7 +306,7 @@ fn straight_below(
 }
 
 fn r3(st: &Settings) -> Result<RowOut, StudyError> {
-    let (r, cmd) = bisect(st, 0.0, 0.01, 2.0, 5.0, st.tol, &[])?;
+    let (r, cmd) = bisect(st, 0.0, 0.01, (2.0, 5.0, st.tol), &[], Probes::Fixed)?;
     let below = straight_below(st, &r)?;
     let mut cmds = vec![cmd];
     cmds.extend(below.as_ref().map(|b| b.2.clone()));
@@ -427,37 +427,52 @@ fn r5(st: &Settings) -> Result<RowOut, StudyError> {
 }
 
 fn r6(st: &Settings) -> Result<RowOut, StudyError> {
-    let (r, cmd) = bisect(st, 1.5, 0.01, 1.5, 4.0, st.tol, &[])?;
-    let verdict = match r.tau_c() {
+    // Fig. 4's "stable helices below τc, post-buckled helices above": the
+    // helix the rod leaves, so the verdict reads the departure τc; the
+    // contact τc is reported beside it.
+    let (r, cmd) = bisect(st, 1.5, 0.01, (1.5, 4.0, st.tol), &[], Probes::Rest)?;
+    let verdict = match r.tau_c_departure() {
         Some(t) if (2.5..=3.0).contains(&t) => Verdict::Reproduced,
         Some(_) => Verdict::Partial,
         None => Verdict::NotReproduced,
     };
     Ok(RowOut::new(
-        "κ = 1.5: τc ≈ 2.75π".into(),
-        tc_text(&r),
+        "κ = 1.5: τc ≈ 2.75π (stable helices below, post-buckled above)".into(),
+        readings_text(&r),
         verdict,
-        "τc in [2.5π, 3.0π] (partial: bracketed elsewhere)".into(),
+        "departure τc in [2.5π, 3.0π] (partial: bracketed elsewhere); probes to rest; the contact τc beside it".into(),
         vec![cmd],
     )
-    .with([("tau_c/pi".into(), r.tau_c().unwrap_or(f64::NAN))]))
+    .with([
+        ("tau_c/pi".into(), r.tau_c().unwrap_or(f64::NAN)),
+        (
+            "departure/tau_c/pi".into(),
+            r.tau_c_departure().unwrap_or(f64::NAN),
+        ),
+        ("unsettled_probes".into(), r.unsettled() as f64),
+    ]))
 }
 
 fn helix_point(
     st: &Settings,
-    kappa: f64,
-    tau: f64,
-    mu: f64,
+    (kappa, tau, mu): (f64, f64, f64),
     extra: &[String],
+    to_rest: bool,
 ) -> Result<(Option<HelixFit>, String, String), StudyError> {
     let mut sets = vec![
         format!("rod.curvature=[{kappa}, 0.0]"),
         twist_set(tau),
         format!("fluid.viscosity={mu}"),
     ];
-    sets.extend(st.viscous_sets(mu));
+    let until = if to_rest {
+        sets.extend(st.rest_sets(mu));
+        st.rest_end(mu, false)
+    } else {
+        // The fixed-time runs are all at μ < 1.
+        st.t_end
+    };
     sets.extend(extra.iter().cloned());
-    let r = run(st, "helix", &sets, st.end_for(mu), false)?;
+    let r = run(st, "helix", &sets, until, false)?;
     let fit = fit_helix(&r.positions);
     Ok((
         fit,
@@ -486,7 +501,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
     for (k, t) in &cases {
         let tau = t * std::f64::consts::PI;
         let (r_th, p_th) = (k / (k * k + tau * tau), tau / (k * k + tau * tau));
-        let (fit, shape, cmd) = helix_point(st, *k, *t, 0.01, &[])?;
+        let (fit, shape, cmd) = helix_point(st, (*k, *t, 0.01), &[], false)?;
         let (r, p) = fit
             .map(|f| (f.radius, f.rise_per_radian))
             .unwrap_or((f64::NAN, f64::NAN));
@@ -512,7 +527,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
             "rod.stretch_modulus=540.0".to_string(),
             "time.step=0.0025".to_string(),
         ];
-        let (fit, shape, cmd) = helix_point(st, 1.0, 1.0, 0.01, &stiff)?;
+        let (fit, shape, cmd) = helix_point(st, (1.0, 1.0, 0.01), &stiff, false)?;
         let tau = std::f64::consts::PI;
         let (r_th, p_th) = (1.0 / (1.0 + tau * tau), tau / (1.0 + tau * tau));
         let (r, p) = fit
@@ -545,40 +560,36 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
 fn r8(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
-    // τc per κ, or the upper bound lo when the first probe already buckled
-    // (then the jump at τc is not seen, so the row is at best partial).
+    // Fig. 5 is the energy at rest against τ, so the row reads the
+    // departure τc (the energy leaving the helix's zero); the contact τc is
+    // reported beside it. Per κ: τc, or the upper bound lo when the first
+    // probe already departed (then the jump is not seen: at best partial).
     let mut tcs = Vec::new();
     let mut jumps = true;
     let mut bounded_only = false;
+    let mut figures = Vec::new();
+    let mut unsettled = 0;
     for k in [0.0, 0.5, 1.5, 2.5] {
         // Fig. 5 and docs/claims.md R8 span τ = π … 4.75π; below π a κ = 2.5 rod
         // coils more than twice round a 2.5 cm circle and touches itself.
-        let (r, cmd) = bisect(st, k, 0.01, 1.0, 5.0, st.tol_coarse, &[])?;
-        // The energy jump across the bracket.
-        if r.bracket.is_some() {
-            let lo = r
-                .probes
-                .iter()
-                .filter(|p| !p.buckled)
-                .max_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi));
-            let hi = r
-                .probes
-                .iter()
-                .filter(|p| p.buckled)
-                .min_by(|a, b| a.tau_over_pi.total_cmp(&b.tau_over_pi));
-            if let (Some(l), Some(h)) = (lo, hi) {
-                jumps &= h.energy > 2.0 * l.energy;
-                parts.push(format!(
-                    "κ={k}: {} (E {:.3} → {:.3})",
-                    tc_text(&r),
-                    l.energy,
-                    h.energy
-                ));
+        let (r, cmd) = bisect(st, k, 0.01, (1.0, 5.0, st.tol_coarse), &[], Probes::Rest)?;
+        unsettled += r.unsettled();
+        // The energy jump across the departure bracket.
+        let mut jump = String::new();
+        if let Some((lo, hi)) = r.departure {
+            let at = |t: f64| r.probes.iter().find(|p| p.tau_over_pi == t);
+            if let (Some(l), Some(h)) = (at(lo), at(hi)) {
+                jumps &= h.elastic > 2.0 * l.elastic;
+                jump = format!(" (E {:.3} → {:.3})", l.elastic, h.elastic);
             }
-        } else {
-            parts.push(format!("κ={k}: {}", tc_text(&r)));
         }
-        match (r.tau_c(), r.upper_bound()) {
+        parts.push(format!("κ={k}: {}{jump}", readings_text(&r)));
+        let dep = r.tau_c_departure();
+        let bound = match (r.departure, r.probes.first()) {
+            (None, Some(p)) if p.departed && p.tau_over_pi == r.options.lo => Some(p.tau_over_pi),
+            _ => None,
+        };
+        match (dep, bound) {
             (Some(tc), _) => tcs.push(Some(tc)),
             (None, Some(b)) => {
                 bounded_only = true;
@@ -586,8 +597,17 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
             }
             (None, None) => tcs.push(None),
         }
+        figures.push((
+            format!("k{k}/tau_c/pi"),
+            r.tau_c().unwrap_or(f64::NAN),
+        ));
+        figures.push((
+            format!("k{k}/departure/tau_c/pi"),
+            dep.unwrap_or(f64::NAN),
+        ));
         cmds.push(cmd);
     }
+    figures.push(("unsettled_probes".into(), unsettled as f64));
     let all: Option<Vec<f64>> = tcs.iter().copied().collect();
     let ordered = all
         .as_ref()
@@ -601,15 +621,10 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
         "larger κ bifurcates at smaller τ; energy jumps at τc".into(),
         parts.join("; "),
         verdict,
-        "τc non-increasing in κ (0, 0.5, 1.5, 2.5) and E(buckled) > 2 E(relaxed) across each bracket (partial: ordered, but a jump is missing or a τc is only bounded above)".into(),
+        "departure τc non-increasing in κ (0, 0.5, 1.5, 2.5) and E(departed) > 2 E(relaxed) across each bracket (partial: ordered, but a jump is missing or a τc is only bounded above); probes to rest; the contact τc beside it".into(),
         cmds,
     )
-    .with(
-        [0.0, 0.5, 1.5, 2.5]
-            .iter()
-            .zip(&tcs)
-            .map(|(k, t)| (format!("k{k}/tau_c/pi"), t.unwrap_or(f64::NAN))),
-    ))
+    .with(figures))
 }
 
 fn r9(st: &Settings) -> Result<RowOut, StudyError> {
@@ -621,30 +636,47 @@ fn r9(st: &Settings) -> Result<RowOut, StudyError> {
     let mut cmds = Vec::new();
     let mut ok = true;
     let mut figures = Vec::new();
+    let mut rest_times = Vec::new();
     for mu in mus {
         let mut sets = vec![twist_set(4.0), format!("fluid.viscosity={mu}")];
-        sets.extend(st.viscous_sets(mu));
-        let r = run(st, "loop", &sets, st.end_for(mu), false)?;
+        sets.extend(st.rest_sets(mu));
+        let r = run(st, "loop", &sets, st.rest_end(mu, false), false)?;
         let n = r.summary.contacts.len();
-        if r.summary.settled.is_some() {
-            figures.push((format!("mu{mu}/time"), r.summary.time));
+        figures.push((format!("mu{mu}/time"), r.summary.time));
+        if r.summary.settled == Some(true) {
+            rest_times.push((mu, r.summary.time));
         }
         ok &= if mu < 1.0 { n == 1 } else { n >= 2 };
         figures.push((format!("mu{mu}/contact_sites"), n as f64));
         figures.push((format!("mu{mu}/log10_reynolds"), r.summary.reynolds.log10()));
+        figures.push((
+            format!("mu{mu}/settled"),
+            (r.summary.settled == Some(true)) as u8 as f64,
+        ));
         parts.push(format!(
-            "μ={mu}: {}, Re {:.2e}{}",
+            "μ={mu}: {}, writhe {:.3}, Re {:.2e}{}",
             describe_shape(r.summary.shape, &r.summary.contacts),
+            r.summary.diagnostics.writhe.unwrap_or(f64::NAN),
             r.summary.reynolds,
             settle_text(&r.summary)
         ));
         cmds.push(r.command);
     }
+    let grows = rest_times.windows(2).all(|w| w[1].1 > w[0].1);
+    parts.push(format!(
+        "time to rest {} with μ over the runs that came to rest ({})",
+        if grows { "grows" } else { "does not grow" },
+        rest_times
+            .iter()
+            .map(|(mu, t)| format!("μ={mu}: {t:.0} s"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
     Ok(RowOut::new(
-        "loop for μ < 1, plectoneme for μ ≥ 1; Re ~1e3 → 1e-3".into(),
+        "loop for μ < 1, plectoneme for μ ≥ 1; time to equilibrium grows with μ; Re ~1e3 → 1e-3".into(),
         parts.join("; "),
         Verdict::of(ok),
-        "one contact site for μ < 1 and >= 2 for μ >= 1".into(),
+        "at rest (or the cap), one contact site for μ < 1 and >= 2 for μ >= 1; the time to rest and Re reported".into(),
         cmds,
     )
     .with(figures))
@@ -655,14 +687,24 @@ fn r10(st: &Settings) -> Result<RowOut, StudyError> {
     let mut cmds = Vec::new();
     let mut t = Vec::new();
     let mut figures = Vec::new();
+    // Fig. 8's τc, read as departure (the reading of Fig. 5, whose energies
+    // it summarizes); contact beside it.
     for (k, mu) in [(0.0, 0.1), (0.0, 10.0), (1.5, 10.0)] {
-        let (r, cmd) = bisect(st, k, mu, 1.0, 5.0, st.tol_coarse, &[])?;
-        parts.push(format!("κ={k},μ={mu}: {}", tc_text(&r)));
+        let (r, cmd) = bisect(st, k, mu, (1.0, 5.0, st.tol_coarse), &[], Probes::Rest)?;
+        parts.push(format!("κ={k},μ={mu}: {}", readings_text(&r)));
         figures.push((
             format!("k{k}_mu{mu}/tau_c/pi"),
             r.tau_c().unwrap_or(f64::NAN),
         ));
-        t.push(r.tau_c());
+        figures.push((
+            format!("k{k}_mu{mu}/departure/tau_c/pi"),
+            r.tau_c_departure().unwrap_or(f64::NAN),
+        ));
+        figures.push((
+            format!("k{k}_mu{mu}/unsettled_probes"),
+            r.unsettled() as f64,
+        ));
+        t.push(r.tau_c_departure());
         cmds.push(cmd);
     }
     let verdict = match (t[0], t[1], t[2]) {
@@ -676,7 +718,7 @@ fn r10(st: &Settings) -> Result<RowOut, StudyError> {
         "τc ≈ 3.8π at μ ≤ 0.1 dropping to ≈ 3π at large μ; smaller for larger κ".into(),
         parts.join("; "),
         verdict,
-        "τc(κ=0, μ=10) in [2.7π, 3.3π], below τc(κ=0, μ=0.1), and τc(κ=1.5, μ=10) below it (partial: the drop only)".into(),
+        "departure τc(κ=0, μ=10) in [2.7π, 3.3π], below τc(κ=0, μ=0.1), and τc(κ=1.5, μ=10) below it (partial: the drop only); probes to rest; the contact τc beside it".into(),
         cmds,
     )
     .with(figures))
@@ -693,7 +735,7 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
     for mu in &mus {
-        let (fit, shape, cmd) = helix_point(st, 1.0, 0.5, *mu, &[])?;
+        let (fit, shape, cmd) = helix_point(st, (1.0, 0.5, *mu), &[], true)?;
         let (r, p) = fit
             .map(|f| (f.radius, f.rise_per_radian))
             .unwrap_or((f64::NAN, f64::NAN));
@@ -729,7 +771,7 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
         "helix r, p independent of μ within 1 % (κ = 1)".into(),
         parts.join("; "),
         verdict,
-        "spread (max-min)/mean of r and p <= 1 % at κ = 1, τ = 0.5π (partial: <= 5 %)".into(),
+        "at rest (or the cap), spread (max-min)/mean of r and p <= 1 % at κ = 1, τ = 0.5π (partial: <= 5 %)".into(),
         cmds,
     )
     .with(figures))
@@ -827,7 +869,7 @@ fn r13(st: &Settings) -> Result<RowOut, StudyError> {
         // Same spacing as the mode's 6 cm rod.
         let m = ((st.points - 1) as f64 * l / 6.0).round() as usize + 1;
         let extra = vec![format!("rod.length={l}"), format!("rod.points={m}")];
-        let (r, cmd) = bisect(st, 0.0, 0.01, 1.0, 8.0, st.tol_coarse, &extra)?;
+        let (r, cmd) = bisect(st, 0.0, 0.01, (1.0, 8.0, st.tol_coarse), &extra, Probes::Fixed)?;
         parts.push(format!("L={l}: {}", tc_text(&r)));
         if let Some(t) = r.tau_c() {
             fits.push((l, t * std::f64::consts::PI));
@@ -838,10 +880,9 @@ fn r13(st: &Settings) -> Result<RowOut, StudyError> {
         st,
         0.0,
         0.01,
-        1.0,
-        8.0,
-        st.tol_coarse,
+        (1.0, 8.0, st.tol_coarse),
         &[format!("kernel.width={}", 2.0 * st.kernel_width)],
+        Probes::Fixed,
     )?;
     parts.push(format!("c={}: {}", 2.0 * st.kernel_width, tc_text(&r)));
     cmds.push(cmd);

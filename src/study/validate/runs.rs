@@ -93,20 +93,37 @@ pub(super) fn twist_set(tau_over_pi: f64) -> String {
     format!("rod.twist={}pi", clean_number(tau_over_pi))
 }
 
+/// How long a bisection's probes run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Probes {
+    /// To the mode's end time (R3, R13).
+    Fixed,
+    /// To rest, or their cap (R6, R8, R10).
+    Rest,
+}
+
 pub(super) fn bisect(
     st: &Settings,
     kappa: f64,
     mu: f64,
-    lo: f64,
-    hi: f64,
-    tol: f64,
+    (lo, hi, tol): (f64, f64, f64),
     extra: &[String],
+    probes: Probes,
 ) -> Result<(CriticalResult, String), StudyError> {
     let mut sets = st.sets();
-    sets.extend(st.viscous_sets(mu));
+    let until = match probes {
+        Probes::Rest => {
+            sets.extend(st.rest_sets(mu));
+            st.rest_end(mu, true)
+        }
+        Probes::Fixed => {
+            // The fixed-time bisections (R3, R13) are at μ < 1.
+            st.t_end
+        }
+    };
     sets.extend(extra.iter().cloned());
-    let until = st.end_for(mu);
     let o = CriticalOptions {
+        checkpoints: st.probes.clone(),
         scene: "straight".into(),
         kappa,
         viscosity: mu,
@@ -119,11 +136,12 @@ pub(super) fn bisect(
     };
     let r = critical_twist(&o, &mut |_| {})?;
     let cmd = format!(
-        "ibrod critical-twist --kappa {kappa} --viscosity {mu} --lo {lo}pi --hi {hi}pi --tol {tol}pi {} --until {until}",
+        "ibrod critical-twist --kappa {kappa} --viscosity {mu} --lo {lo}pi --hi {hi}pi --tol {tol}pi {} --until {}",
         sets.iter()
             .map(|a| format!("--set '{a}'"))
             .collect::<Vec<_>>()
-            .join(" ")
+            .join(" "),
+        clean_number(until)
     );
     Ok((r, cmd))
 }
@@ -134,6 +152,27 @@ pub(super) fn tc_text(r: &CriticalResult) -> String {
         (None, Some(n)) => format!("τc not bracketed ({n})"),
         _ => "τc ?".into(),
     }
+}
+
+/// Both readings of a bisection to rest: `contact τc = …; departure τc = …`,
+/// and how many probes reached their cap before rest.
+pub(super) fn readings_text(r: &CriticalResult) -> String {
+    let dep = match (r.departure, &r.departure_note) {
+        (Some((l, h)), _) => format!("{:.3}π [{:.3}π, {:.3}π]", 0.5 * (l + h), l, h),
+        (None, Some(n)) => format!("not bracketed ({n})"),
+        _ => "?".into(),
+    };
+    let n = r.unsettled();
+    let caps = if n > 0 {
+        format!(
+            "; {n} of {} probes not at rest by their cap ({:.0} s)",
+            r.probes.len(),
+            r.options.until.unwrap_or(0.0)
+        )
+    } else {
+        format!("; all {} probes at rest", r.probes.len())
+    };
+    format!("contact {}; departure τc = {dep}{caps}", tc_text(r))
 }
 
 /// `, settled at 412 s` / `, not settled by 1000 s` for a run with a
