@@ -96,7 +96,7 @@ The finer field is restricted to the coarser grid's points (every second point) 
     #[command(
         after_help = "Examples:\n  ibrod validate --quick\n  ibrod validate --full --json > validate.json\n  ibrod validate --full --rows R1,R4,R9\n\n\
 --quick: 32³ grid, kernel.width 0.3125 cm, 60 rod points, midpoint scheme at dt 0.02 s, a subset of rows with looser criteria (a few minutes).\n\
---full: Table I (64³, c = h = 0.15625 cm, 120 points, midpoint scheme at dt 0.02 s, tilt and noise 1e-4; runs at μ ≥ 1: euler at the auto step until settled, capped at 100 μ s); may take hours."
+--full: Table I (64³, c = h = 0.15625 cm, 120 points, midpoint scheme at dt 0.02 s, tilt and noise 1e-4; runs at μ ≥ 1: euler at the auto step until at rest, capped at 1000 μ s, a bisection probe at 200 μ s); may take hours."
     )]
     Validate(ValidateArgs),
     /// Plot a sweep's results (JSON lines) against a varied key, one line per group.
