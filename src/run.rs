@@ -326,6 +326,9 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
         }
         None => {}
     }
+    if let Some(r) = &s.settle_report {
+        out += &format!("at rest?     {}\n", r.text());
+    }
     if let Some((step, t)) = s.resumed_from {
         out += &format!("resumed      from a checkpoint at step {step} (t = {t:.4} s)\n");
     }
@@ -433,6 +436,10 @@ pub struct RunReport {
     pub stopped_early: Option<String>,
     /// With a settle criterion: whether the run ended at rest.
     pub settled: Option<bool>,
+    /// With a settle criterion: the rule's view of the last window boundary
+    /// (written, not read back: an infinite decay time is written as null).
+    #[serde(default, skip_deserializing)]
+    pub settle: Option<crate::settle::SettleReport>,
     /// Where a resumed run continued from.
     pub resumed_from: Option<ResumedFrom>,
     /// Final energies by field name.
@@ -490,6 +497,7 @@ pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) 
         dt_max: finite(s.dt_range.1),
         stopped_early: s.stopped_early.clone(),
         settled: s.settled,
+        settle: s.settle_report,
         resumed_from: s
             .resumed_from
             .map(|(step, time)| ResumedFrom { step, time }),

@@ -224,6 +224,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 peak_bend: any_float(r),
                 peak_bend_time: any_float(r),
                 extreme_writhe: (below(r, 2) == 0).then(|| any_float(r)),
+                settle: None,
             },
             plan: (below(r, 2) == 0).then(|| RunPlan {
                 end_time: any_float(r),

@@ -18,9 +18,9 @@ use ibrod::playback::read_recording;
 use ibrod::rod::RodMaterial;
 use ibrod::scene::Scene;
 use ibrod::stokes::{StokesParams, StokesSolver};
-use ibrod::stream::Quantity;
+use ibrod::record::schema::Quantity;
 use ibrod::study::ring::{michell_threshold, run_ring};
-use ibrod::study::{run_scene, RunOptions};
+use ibrod::run::{run_scene, RunOptions};
 use std::f64::consts::PI;
 
 /// A twisted open rod of 24 points in creeping flow at μ = 1.
@@ -285,7 +285,8 @@ fn a_stokes_run_records_both_formats_without_a_kinetic_energy() {
     assert_eq!(summary.energies.total(), summary.energies.elastic.total());
     for path in [&rrd, &mcap] {
         let rec = read_recording(path).expect("read");
-        assert_eq!(rec.run.fluid_model.as_deref(), Some("stokes"));
+        assert_eq!(rec.facts.fluid_model, "stokes");
+        assert!(rec.facts_complete);
         assert_eq!(rec.geometry.len(), 5, "steps 0, 5, 10, 15, 20");
         assert_eq!(rec.scalars.len(), 21);
         for r in &rec.scalars {
@@ -297,7 +298,7 @@ fn a_stokes_run_records_both_formats_without_a_kinetic_energy() {
             assert_eq!(total, elastic);
             assert!(r.energies().is_some());
         }
-        let text = ibrod::playback::inspect(path, &Default::default()).expect("inspect");
+        let text = ibrod::playback::inspect::inspect(path, &Default::default()).expect("inspect");
         assert!(!text.contains("kinetic"), "{text}");
     }
 }
@@ -320,6 +321,15 @@ fn bad_stokes_keys_get_one_line_and_exit_2() {
                 "stokes.blob=-1",
             ],
             vec!["stokes.blob", "-1", "positive"],
+        ),
+        (
+            vec![
+                "run",
+                "stokes-plectoneme",
+                "--set",
+                "time.scheme=trapezoidal",
+            ],
+            vec!["time.scheme", "trapezoidal", "euler", "midpoint", "stokes"],
         ),
         (
             vec!["converge", "stokes-plectoneme", "--grids", "32,64"],

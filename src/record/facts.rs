@@ -350,6 +350,7 @@ mod tests {
             description: "a twisted rod, 42".into(),
             version: "0.1.0".into(),
             scheme: "midpoint".into(),
+            fluid_model: "stokes".into(),
             streams: Streams {
                 ribbon: false,
                 ..Streams::default()
@@ -419,5 +420,12 @@ mod tests {
         t.insert("closed".into(), "1".into());
         t.insert("box_side".into(), "10".into());
         assert_eq!(RunFacts::from_texts(&t).unwrap(), f);
+        // Files from before the creeping-flow engine name no fluid model:
+        // they ran the Navier-Stokes engine.
+        let mut t = f.texts();
+        t.remove("fluid_model");
+        let read = RunFacts::from_texts(&t).unwrap();
+        assert_eq!(read.fluid_model, "navier-stokes");
+        assert!(read.fluid_grid());
     }
 }
