@@ -391,7 +391,7 @@ mod tests {
         let m = f.mcap_texts();
         assert_eq!((m["name"].as_str(), m.get("scene_name")), ("loop", None));
         assert_eq!(RunFacts::from_texts(&m).unwrap(), f);
-        assert_eq!(t.len(), 15);
+        assert_eq!(t.len(), 16);
         assert_eq!(RunFacts::from_texts(&t).unwrap(), f);
         // A string that reads as JSON stays a string.
         let mut odd = f.clone();

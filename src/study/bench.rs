@@ -70,7 +70,8 @@ pub struct BenchReport {
     /// Peak resident memory of the process, bytes.
     pub peak_memory: u64,
     /// The same scene's step with the creeping-flow engine
-    /// (`fluid.model = "stokes"`, the default blob).
+    /// (`fluid.model = "stokes"`, the default blob); no stages and NaN
+    /// times for `trapezoidal`, which that engine does not run.
     pub stokes: StokesBench,
 }
 
@@ -154,13 +155,19 @@ pub fn bench_scene_with(
 /// Runs the benchmark in a pool of `opts.threads` threads.
 pub fn bench(opts: &BenchOptions) -> Result<BenchReport, Box<dyn std::error::Error + Send + Sync>> {
     let scene = bench_scene_with(opts, "navier-stokes")?;
-    let stokes = bench_scene_with(opts, "stokes")?;
+    // The creeping-flow engine runs `euler` and `midpoint` only.
+    let stokes = match opts.scheme {
+        Scheme::Trapezoidal => None,
+        _ => Some(bench_scene_with(opts, "stokes")?),
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build()?;
     pool.install(|| {
         let mut report = measure(opts, &scene)?;
-        report.stokes = measure_stokes(opts, &stokes);
+        if let Some(stokes) = &stokes {
+            report.stokes = measure_stokes(opts, stokes);
+        }
         Ok(report)
     })
 }
@@ -411,6 +418,9 @@ impl BenchReport {
             self.peak_memory as f64 / (1024.0 * 1024.0)
         );
         let st = &self.stokes;
+        if st.stages.is_empty() {
+            return out;
+        }
         out += &format!(
             "bench: the same scene in creeping flow (fluid.model = stokes, ε = {:.4} cm), {} points, {} thread(s)\n",
             st.blob, o.points, o.threads
@@ -469,7 +479,7 @@ impl BenchReport {
             sim_seconds_per_wall_second: self.dt / self.step,
             step_over_floor: self.step_over_floor,
             peak_memory_bytes: self.peak_memory,
-            stokes: Some(StokesBenchRecord {
+            stokes: (!self.stokes.stages.is_empty()).then(|| StokesBenchRecord {
                 blob: self.stokes.blob,
                 step_ms: self.stokes.step * 1e3,
                 stages_ms: self
@@ -522,7 +532,8 @@ pub struct BenchRecord {
     pub step_over_floor: f64,
     /// Peak resident memory, bytes.
     pub peak_memory_bytes: u64,
-    /// The same scene's step with the creeping-flow engine.
+    /// The same scene's step with the creeping-flow engine (not for
+    /// `trapezoidal`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stokes: Option<StokesBenchRecord>,
 }
