@@ -591,7 +591,22 @@ fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
+/// Keys that scene files of earlier versions had, with what replaced them.
+pub const RETIRED: &[(&str, &str)] = &[
+    (
+        "time.settle_speed",
+        "the settle rule now watches the elastic energy and the writhe: set time.settle and time.settle_window",
+    ),
+    (
+        "time.settle_every",
+        "the settle rule now samples every time.settle_window",
+    ),
+];
+
 fn suggestion(key: &str) -> String {
+    if let Some((_, instead)) = RETIRED.iter().find(|(k, _)| *k == key) {
+        return format!(" (removed: {instead})");
+    }
     let last = key.rsplit('.').next().unwrap_or(key);
     let best = SCHEMA
         .iter()

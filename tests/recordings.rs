@@ -757,11 +757,22 @@ fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
         let rec = read_recording(&dir.join(name)).expect(name);
         assert!(!rec.truncated, "{name}");
         assert!(rec.facts_complete, "{name}");
-        let scene = ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, name)
+        // Keys retired since these files were made are left out of their
+        // stored scene before it is read as today's.
+        let mut stored: toml::Table = toml::from_str(&rec.facts.scene_toml).expect(name);
+        for (key, _) in ibrod::scene::RETIRED {
+            let (table, leaf) = key.split_once('.').expect("dotted");
+            if let Some(t) = stored.get_mut(table).and_then(|t| t.as_table_mut()) {
+                t.remove(leaf);
+            }
+        }
+        let scene = ibrod::scene::Scene::from_toml(&toml::to_string(&stored).expect(name), name)
             .and_then(|s| s.validate())
             .expect(name);
         let want = RunFacts {
             version: "0.1.0".into(),
+            // The text as stored, retired keys and all.
+            scene_toml: rec.facts.scene_toml.clone(),
             ..scene.run_facts()
         };
         assert_eq!(rec.facts, want, "{name}");
