@@ -102,8 +102,7 @@ impl Track {
     /// True when the quantity is still against the scale `scale` (the rule
     /// in the module doc).
     pub fn is_still(&self, tolerance: f64, scale: f64) -> bool {
-        self.change.abs() <= ROUND_OFF * scale
-            || self.projected() <= tolerance * scale
+        self.change.abs() <= ROUND_OFF * scale || self.projected() <= tolerance * scale
     }
 
     /// The decay time `T = W / ln(1/r)` of the last two windows, s
@@ -222,12 +221,8 @@ impl SettleState {
         self.observed += 1;
         // Two changes are needed for a ratio.
         let still = self.observed >= 2
-            && self
-                .energy
-                .is_still(rule.tolerance, self.energy_scale())
-            && self
-                .writhe
-                .is_still(rule.tolerance, self.writhe_scale());
+            && self.energy.is_still(rule.tolerance, self.energy_scale())
+            && self.writhe.is_still(rule.tolerance, self.writhe_scale());
         self.still_in_a_row = if still { self.still_in_a_row + 1 } else { 0 };
         self.still_in_a_row >= 2
     }
@@ -353,7 +348,10 @@ mod tests {
     fn a_growing_change_is_not_still() {
         // A buckle growing out of a quiet rod: tiny at first, growing.
         assert_eq!(
-            settle_time(|t| (1.0 - 1e-9 * (t / 5.0).exp(), 1e-9 * (t / 5.0).exp()), 60.0),
+            settle_time(
+                |t| (1.0 - 1e-9 * (t / 5.0).exp(), 1e-9 * (t / 5.0).exp()),
+                60.0
+            ),
             None
         );
     }

@@ -121,7 +121,9 @@ fn same(a: &toml::Value, b: &toml::Value) -> bool {
     use toml::Value as V;
     match (a, b) {
         (V::Float(x), V::Float(y)) => x.to_bits() == y.to_bits(),
-        (V::Array(x), V::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same(a, b)),
+        (V::Array(x), V::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same(a, b))
+        }
         _ => a == b,
     }
 }
@@ -134,7 +136,9 @@ fn a_scene_reads_back_from_its_own_toml_unchanged() {
         for _ in 0..1 + below(&mut r, 6) {
             let spec = &SCHEMA[below(&mut r, SCHEMA.len())];
             let value = any_value(&mut r, spec.kind);
-            scene.set_value(spec.key, value).expect("a value of the key's kind");
+            scene
+                .set_value(spec.key, value)
+                .expect("a value of the key's kind");
         }
         let text = scene.to_toml();
         let back = Scene::from_toml(&text, "round trip")
@@ -179,7 +183,9 @@ fn pi_texts_parse_to_their_multiple_of_pi() {
         assert_eq!(parse_number_text(&format!("{x:e}")), Some(x));
         assert_eq!(split_pi(&format!("{x}")), Some((x, false)));
     }
-    for bad in ["", "pi pi", "4p", "/2", "pi/", "pi/x", "1e", "--pi", "π/0.5.5"] {
+    for bad in [
+        "", "pi pi", "4p", "/2", "pi/", "pi/x", "1e", "--pi", "π/0.5.5",
+    ] {
         assert!(parse_number_text(bad).is_none(), "{bad:?} parsed");
     }
 }
@@ -200,7 +206,10 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
         fluid: [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()),
         advection_history: (below(r, 2) == 0).then(|| {
             let dt = any_float(r).abs();
-            (dt, [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()))
+            (
+                dt,
+                [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()),
+            )
         }),
     };
     Checkpoint {
@@ -231,10 +240,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 max_steps: (below(r, 2) == 0).then(|| r.next_u64()),
                 outputs: (0..below(r, 3)).map(|_| any_text(r).into()).collect(),
             }),
-            advection_history_dt_bits: state
-                .advection_history
-                .as_ref()
-                .map(|(dt, _)| dt.to_bits()),
+            advection_history_dt_bits: state.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
         },
         state,
     }
@@ -350,7 +356,8 @@ fn mutated_scene_files_are_refused_never_panicked_on() {
         });
         // `--set` texts: a key and a mutated value.
         let spec = &SCHEMA[below(&mut r, SCHEMA.len())];
-        let value = String::from_utf8_lossy(&mutate(&mut r, b"[1.5, \"4pi\", 2, true]")).into_owned();
+        let value =
+            String::from_utf8_lossy(&mutate(&mut r, b"[1.5, \"4pi\", 2, true]")).into_owned();
         no_panic("--set", case, || {
             let mut s = Scene::defaults();
             if s.set(&format!("{}={value}", spec.key)).is_ok() {

@@ -308,7 +308,10 @@ fn truncated_files_read_as_far_as_they_go() {
             // gives 2 of 5 frames and 7 of 11 rows, the MCAP file 4 and 10;
             // at 60 % 4 and 5 frames; from 85 % on all 5 frames and 11 rows
             // in both formats).
-            assert!(!back.geometry.is_empty(), "{name} at {percent}%: no frame read");
+            assert!(
+                !back.geometry.is_empty(),
+                "{name} at {percent}%: no frame read"
+            );
             if percent >= 85 {
                 assert_eq!(
                     back.geometry.len(),
@@ -783,8 +786,8 @@ fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
         assert_eq!(rec.scalars.len(), 3, "{name}");
         let facts = rec.draw_facts().expect(name);
         assert_eq!(facts.kernel_width, 0.625, "{name}");
-        let text = ibrod::playback::inspect::inspect(&dir.join(name), &Default::default())
-            .expect(name);
+        let text =
+            ibrod::playback::inspect::inspect(&dir.join(name), &Default::default()).expect(name);
         assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
     }
 }

@@ -658,7 +658,11 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
     let (part, _) = run_scene(&scene, &first, None).expect("first half");
     assert_eq!(part.settled, Some(false));
     let c = checkpoint::read(&ck).expect("checkpoint readable");
-    let kept = c.header.progress.settle.expect("the checkpoint keeps the settle state");
+    let kept = c
+        .header
+        .progress
+        .settle
+        .expect("the checkpoint keeps the settle state");
     assert!(kept.samples >= 2, "{kept:?}");
     let resumed_scene = ibrod::run::resumed_scene(&c, &ck).expect("scene");
     let second = RunOptions {

@@ -102,7 +102,10 @@ fn a_bend_that_decays_settles_once_what_is_left_is_below_the_tolerance() {
             a <= 1e-4 && b <= 1e-4
         })
         .unwrap();
-    assert!(t <= late, "settled at {t}, what is left was tiny from {late}");
+    assert!(
+        t <= late,
+        "settled at {t}, what is left was tiny from {late}"
+    );
 }
 
 #[test]

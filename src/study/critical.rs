@@ -250,15 +250,16 @@ impl CriticalResult {
                         0.5 * (h - l)
                     )
                 }
-                (None, Some(n)) => {
-                    s += &format!("tau_c/pi        {name:<9}  not bracketed: {n}\n")
-                }
+                (None, Some(n)) => s += &format!("tau_c/pi        {name:<9}  not bracketed: {n}\n"),
                 (None, None) => {}
             }
         }
         let n = self.unsettled();
         if n > 0 {
-            s += &format!("not at rest     {n} of {} probes reached their cap before rest\n", self.probes.len());
+            s += &format!(
+                "not at rest     {n} of {} probes reached their cap before rest\n",
+                self.probes.len()
+            );
         }
         s
     }
@@ -1293,7 +1294,10 @@ mod tests {
         let fit = crate::diagnostics::fit_helix(&helix.positions).expect("a helix");
         let k2 = kappa * kappa + tau * tau;
         assert!((fit.radius / (kappa / k2) - 1.0).abs() < 1e-2, "{fit:?}");
-        assert!((fit.rise_per_radian / (tau / k2) - 1.0).abs() < 1e-2, "{fit:?}");
+        assert!(
+            (fit.rise_per_radian / (tau / k2) - 1.0).abs() < 1e-2,
+            "{fit:?}"
+        );
         assert!(ratio(&helix) < 1e-3, "{}", ratio(&helix));
         assert!(!read(&helix));
         // The straight, untwisted start: E = E_ref.
@@ -1310,7 +1314,10 @@ mod tests {
         assert!(read(&kinked));
         // A rigid motion changes nothing.
         let mut moved = helix.clone();
-        moved.transform(glam::DQuat::from_rotation_y(0.7), DVec3::new(1.0, 2.0, -3.0));
+        moved.transform(
+            glam::DQuat::from_rotation_y(0.7),
+            DVec3::new(1.0, 2.0, -3.0),
+        );
         assert!(!read(&moved));
     }
 }

@@ -597,14 +597,8 @@ fn r8(st: &Settings) -> Result<RowOut, StudyError> {
             }
             (None, None) => tcs.push(None),
         }
-        figures.push((
-            format!("k{k}/tau_c/pi"),
-            r.tau_c().unwrap_or(f64::NAN),
-        ));
-        figures.push((
-            format!("k{k}/departure/tau_c/pi"),
-            dep.unwrap_or(f64::NAN),
-        ));
+        figures.push((format!("k{k}/tau_c/pi"), r.tau_c().unwrap_or(f64::NAN)));
+        figures.push((format!("k{k}/departure/tau_c/pi"), dep.unwrap_or(f64::NAN)));
         cmds.push(cmd);
     }
     figures.push(("unsettled_probes".into(), unsettled as f64));
@@ -869,7 +863,14 @@ fn r13(st: &Settings) -> Result<RowOut, StudyError> {
         // Same spacing as the mode's 6 cm rod.
         let m = ((st.points - 1) as f64 * l / 6.0).round() as usize + 1;
         let extra = vec![format!("rod.length={l}"), format!("rod.points={m}")];
-        let (r, cmd) = bisect(st, 0.0, 0.01, (1.0, 8.0, st.tol_coarse), &extra, Probes::Fixed)?;
+        let (r, cmd) = bisect(
+            st,
+            0.0,
+            0.01,
+            (1.0, 8.0, st.tol_coarse),
+            &extra,
+            Probes::Fixed,
+        )?;
         parts.push(format!("L={l}: {}", tc_text(&r)));
         if let Some(t) = r.tau_c() {
             fits.push((l, t * std::f64::consts::PI));
