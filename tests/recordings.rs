@@ -309,7 +309,10 @@ fn truncated_files_read_as_far_as_they_go() {
             // gives 2 of 5 frames and 7 of 11 rows, the MCAP file 4 and 10;
             // at 60 % 4 and 5 frames; from 85 % on all 5 frames and 11 rows
             // in both formats).
-            assert!(!back.geometry.is_empty(), "{name} at {percent}%: no frame read");
+            assert!(
+                !back.geometry.is_empty(),
+                "{name} at {percent}%: no frame read"
+            );
             if percent >= 85 {
                 assert_eq!(
                     back.geometry.len(),
@@ -758,11 +761,22 @@ fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
         let rec = read_recording(&dir.join(name)).expect(name);
         assert!(!rec.truncated, "{name}");
         assert!(rec.facts_complete, "{name}");
-        let scene = ibrod::scene::Scene::from_toml(&rec.facts.scene_toml, name)
+        // Keys retired since these files were made are left out of their
+        // stored scene before it is read as today's.
+        let mut stored: toml::Table = toml::from_str(&rec.facts.scene_toml).expect(name);
+        for (key, _) in ibrod::scene::RETIRED {
+            let (table, leaf) = key.split_once('.').expect("dotted");
+            if let Some(t) = stored.get_mut(table).and_then(|t| t.as_table_mut()) {
+                t.remove(leaf);
+            }
+        }
+        let scene = ibrod::scene::Scene::from_toml(&toml::to_string(&stored).expect(name), name)
             .and_then(|s| s.validate())
             .expect(name);
         let want = RunFacts {
             version: "0.1.0".into(),
+            // The text as stored, retired keys and all.
+            scene_toml: rec.facts.scene_toml.clone(),
             ..scene.run_facts()
         };
         assert_eq!(rec.facts, want, "{name}");
@@ -773,8 +787,8 @@ fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
         assert_eq!(rec.scalars.len(), 3, "{name}");
         let facts = rec.draw_facts().expect(name);
         assert_eq!(facts.kernel_width, 0.625, "{name}");
-        let text = ibrod::playback::inspect::inspect(&dir.join(name), &Default::default())
-            .expect(name);
+        let text =
+            ibrod::playback::inspect::inspect(&dir.join(name), &Default::default()).expect(name);
         assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
     }
 }
