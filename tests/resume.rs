@@ -142,7 +142,11 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
         &["time.step=auto"][..],
         // The creeping-flow engine has no fluid state to store.
         &["fluid.model=stokes", "time.scheme=euler", "time.step=auto"][..],
-        &["fluid.model=stokes", "time.scheme=midpoint", "time.step=auto"][..],
+        &[
+            "fluid.model=stokes",
+            "time.scheme=midpoint",
+            "time.step=auto",
+        ][..],
         &["time.step=auto", "time.scheme=trapezoidal"][..],
     ] {
         let scene = small(sets);

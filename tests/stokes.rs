@@ -15,12 +15,12 @@ mod common;
 use glam::DVec3;
 use ibrod::model::{FluidModel, Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::playback::read_recording;
+use ibrod::record::schema::Quantity;
 use ibrod::rod::RodMaterial;
+use ibrod::run::{run_scene, RunOptions};
 use ibrod::scene::Scene;
 use ibrod::stokes::{StokesParams, StokesSolver};
-use ibrod::record::schema::Quantity;
 use ibrod::study::ring::{michell_threshold, run_ring};
-use ibrod::run::{run_scene, RunOptions};
 use std::f64::consts::PI;
 
 /// A twisted open rod of 24 points in creeping flow at μ = 1.

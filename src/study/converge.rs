@@ -126,13 +126,11 @@ impl ConvergeResult {
     /// Successive pairs of differences that share a level (a failed level
     /// breaks the chain).
     fn chained(&self) -> impl Iterator<Item = &[Difference]> {
-        self.differences
-            .windows(2)
-            .filter(|w| {
-                w[0].fine == w[1].coarse
-                    && w[0].fine_dt == w[1].coarse_dt
-                    && w[0].fine_blob == w[1].coarse_blob
-            })
+        self.differences.windows(2).filter(|w| {
+            w[0].fine == w[1].coarse
+                && w[0].fine_dt == w[1].coarse_dt
+                && w[0].fine_blob == w[1].coarse_blob
+        })
     }
 
     /// Ratios of successive differences per component and total:
@@ -763,4 +761,3 @@ fn list_text<T: std::fmt::Display>(v: &[T]) -> String {
         .collect::<Vec<_>>()
         .join(",")
 }
-
