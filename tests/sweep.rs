@@ -251,6 +251,9 @@ fn the_results_files_in_assets_read_through_their_records() {
         }
         let n = if name.starts_with("validate-") {
             read_shards::<RowLine>(std::slice::from_ref(&path)).map(|r| r.len())
+        } else if name.starts_with("fig8-critical-twist") {
+            read_shards::<ibrod::study::critical::PairRecord>(std::slice::from_ref(&path))
+                .map(|r| r.len())
         } else if name.starts_with("stability-") {
             let text = std::fs::read_to_string(&path).unwrap();
             for line in text.lines() {
