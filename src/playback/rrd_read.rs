@@ -242,8 +242,9 @@ fn number_text(v: f64) -> String {
     }
 }
 
-/// Reads a `.rrd` recording written by [`crate::record::rrd::RerunRecorder`].
-pub fn read(path: &Path) -> Result<Recording, RecordError> {
+/// The file at `path` cut to its frames that fit ([`plausible_prefix`]),
+/// for the decoder, and whether anything was cut.
+fn open_frames_that_fit(path: &Path) -> Result<(std::io::Take<std::fs::File>, bool), RecordError> {
     use std::io::Read;
     let io = |e: std::io::Error| RecordError::Io {
         path: path.to_path_buf(),
@@ -252,7 +253,13 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let mut file = std::fs::File::open(path).map_err(io)?;
     let size = file.metadata().map_err(io)?.len();
     let fits = plausible_prefix(&mut file, size).map_err(io)?;
-    let mut decoder = DecoderApp::decode_lazy(BufReader::new(file.take(fits)));
+    Ok((file.take(fits), fits < size))
+}
+
+/// Reads a `.rrd` recording written by [`crate::record::rrd::RerunRecorder`].
+pub fn read(path: &Path) -> Result<Recording, RecordError> {
+    let (frames_that_fit, cut) = open_frames_that_fit(path)?;
+    let mut decoder = DecoderApp::decode_lazy(BufReader::new(frames_that_fit));
     let mut rec = Recording::empty(path, Format::Rerun);
     let mut frames: BTreeMap<u64, FrameParts> = BTreeMap::new();
     let mut rows: BTreeMap<u64, ScalarRow> = BTreeMap::new();
@@ -389,7 +396,7 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
             decode_error.unwrap_or_else(|| "not a Rerun recording (no messages)".to_string()),
         ));
     }
-    rec.truncated = decode_error.is_some() || !has_footer || fits < size;
+    rec.truncated = decode_error.is_some() || !has_footer || cut;
     (rec.facts, rec.facts_complete) = facts_of(path, &stored)?;
     // A killed run can leave the last frame half written (its entities are
     // separate chunks): keep only frames with every recorded geometry part
@@ -509,15 +516,7 @@ pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
         EntityBehavior, EyeControls3D, ViewBlueprint,
     };
     use rerun::external::re_sdk_types::blueprint::components::ViewClass;
-    use std::io::Read;
-    let io = |e: std::io::Error| RecordError::Io {
-        path: path.to_path_buf(),
-        reason: crate::output::plain(&e),
-    };
-    let mut file = std::fs::File::open(path).map_err(io)?;
-    let size = file.metadata().map_err(io)?.len();
-    // Only the frames that fit go to the decoder, as in [`read`].
-    let fits = plausible_prefix(&mut file, size).map_err(io)?;
+    let (frames_that_fit, _) = open_frames_that_fit(path)?;
     let last = |chunk: &Chunk, c: ComponentIdentifier| -> Option<Vec<_>> {
         chunk
             .iter_component::<Position3D>(c)
@@ -526,7 +525,7 @@ pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
     };
     let mut views: BTreeMap<String, BlueprintView> = BTreeMap::new();
     let mut out = ViewerBlueprint::default();
-    for msg in DecoderApp::decode_lazy(BufReader::new(file.take(fits))) {
+    for msg in DecoderApp::decode_lazy(BufReader::new(frames_that_fit)) {
         let msg = msg.map_err(|e| malformed(path, e))?;
         let arrow = match msg {
             LogMsg::BlueprintActivationCommand(_) => {
