@@ -226,7 +226,7 @@ fn clap_refusal(e: &clap::Error) -> String {
 
 /// The environment variable that makes `ibrod` parse its command line and
 /// exit without running anything: 0 when clap accepts it, 2 with clap's
-/// one-line refusal otherwise (`tests/docs.rs` checks every command the
+/// one-line refusal otherwise (`tests/suite/docs.rs` checks every command the
 /// documentation quotes this way).
 pub const PARSE_ONLY: &str = "IBROD_PARSE_ONLY";
 

@@ -98,7 +98,7 @@ pub struct RowResult {
     /// Commands that reproduce the row's runs.
     pub commands: Vec<String>,
     /// The row's key figures (τc, radius, pitch, contact count, peak-bend
-    /// time, …) by name, for `tests/validate.rs` to pin; a figure that was
+    /// time, …) by name, for `tests/suite/validate.rs` to pin; a figure that was
     /// not measured is absent.
     #[serde(default, with = "figure_map")]
     pub figures: Vec<Figure>,

@@ -1,7 +1,7 @@
 //! The command line: bad input gets one clear line and exit code 2; every
 //! preset validates and runs; the default run writes recordings/loop.rrd.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -2,7 +2,7 @@
 //! (the views, the eye framing the rod, the hidden triads and their radius)
 //! and the matching MCAP line thickness.
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 use ibrod::grid::Grid;

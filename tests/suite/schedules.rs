@@ -3,7 +3,7 @@
 //! recorder's own schedules, the flush and the checkpoint, set in the scene
 //! and refused in one line when malformed.
 
-mod common;
+use crate::common;
 
 use common::{ibrod, ibrod_ok, SMALL};
 use ibrod::model::Model;

@@ -1,7 +1,7 @@
 //! A real (small) sweep: its CSV holds every record of its JSON lines, a
 //! column a field, and `ibrod plot-sweep` draws it, a line a group.
 
-mod common;
+use crate::common;
 
 use common::{decode_png, ibrod, ibrod_ok};
 use serde_json::Value;

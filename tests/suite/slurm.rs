@@ -3,7 +3,7 @@
 //! them, then the merge job; the merged result must equal a single-process
 //! run of the same study (the solver is deterministic), wall times aside.
 
-mod common;
+use crate::common;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -1,5 +1,5 @@
-//! Helpers shared by the end-to-end tests (each test file includes this
-//! module with `mod common;`).
+//! Helpers shared by the integration tests (the `common` module of
+//! tests/suite/main.rs).
 
 #![allow(dead_code)]
 

@@ -2,7 +2,7 @@
 //! Each case either runs to its end with bounded energy or stops through the
 //! guard with its message; no NaN or infinity ever reaches a recording.
 
-mod common;
+use crate::common;
 
 use ibrod::error::SimError;
 use ibrod::playback::read_recording;

@@ -10,7 +10,7 @@
 //! - a run records like any run, without a fluid kinetic energy, and bad
 //!   keys get one line.
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 use ibrod::model::{FluidModel, Model, ModelConfig, RodGeometry, Scheme};

@@ -3,7 +3,7 @@
 //! (τc, radius, pitch, contact count, peak-bend time, …) must stay at the
 //! values pinned below, within a tolerance whose reason is stated. A change
 //! that moves a number on purpose (a new default, a scheme) re-pins it, and
-//! says so. Run with `cargo test --release --test validate -- --nocapture`
+//! says so. Run with `cargo test --release --test suite validate:: -- --nocapture`
 //! (a few minutes).
 
 use ibrod::study::validate::{rows_of, validate, Mode, RowResult};

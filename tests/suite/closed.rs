@@ -3,7 +3,7 @@
 //! one line and exit code 2; the linking number Lk = Tw + Wr of a ring that
 //! buckles stays put while twist and writhe trade.
 
-mod common;
+use crate::common;
 
 use ibrod::playback::read_recording;
 use ibrod::record::mcap_log::TOPIC_SCENE;

@@ -3,7 +3,7 @@
 //! value, and a field whose stream is off (or that does not apply) reads
 //! back absent, never as 0.
 
-mod common;
+use crate::common;
 
 use ibrod::diagnostics::Diagnostics;
 use ibrod::grid::Grid;

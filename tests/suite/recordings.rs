@@ -1,7 +1,7 @@
 //! Headless recording tests: runs a small model into the memory, Rerun and
 //! MCAP recorders, reads the files back and compares.
 
-mod common;
+use crate::common;
 
 use glam::{DMat3, DVec3};
 use ibrod::grid::Grid;
@@ -684,7 +684,7 @@ fn a_killed_run_leaves_both_files_readable() {
     }
 }
 
-/// Recording cost on a larger model; `cargo test --release --test recordings -- --ignored --nocapture`.
+/// Recording cost on a larger model; `cargo test --release --test suite recordings:: -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn measure_recording_overhead() {

@@ -3,7 +3,7 @@
 //! Sample pictures are also written to `$CARGO_TARGET_TMPDIR/render-samples/`
 //! for a human to look at.
 
-mod common;
+use crate::common;
 
 use common::decode_png;
 

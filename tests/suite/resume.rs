@@ -4,7 +4,7 @@
 //! checkpoint files are refused in one line with exit code 2; a study's
 //! results are reused only when made with the same settings.
 
-mod common;
+use crate::common;
 
 use ibrod::checkpoint;
 use ibrod::model::ModelState;

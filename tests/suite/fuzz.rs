@@ -8,9 +8,9 @@
 //! Each test runs a few hundred cases in CI; `IBROD_FUZZ_ITERATIONS=N`
 //! runs N of each (`IBROD_FUZZ_SEED` picks the stream), for a long search
 //! outside CI:
-//! `IBROD_FUZZ_ITERATIONS=100000 cargo test --release --test fuzz -- --nocapture`.
+//! `IBROD_FUZZ_ITERATIONS=100000 cargo test --release --test suite fuzz:: -- --nocapture`.
 
-mod common;
+use crate::common;
 
 use glam::{DMat3, DVec3};
 use ibrod::checkpoint::{self, Checkpoint, CheckpointHeader, RunPlan, RunProgress};

@@ -4,7 +4,7 @@
 //! repository, every figure and study under `assets/` is used, and no text
 //! speaks of how the project was made.
 
-mod common;
+use crate::common;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
