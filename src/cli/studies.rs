@@ -235,6 +235,11 @@ pub struct ValidateArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// Keep each bisection probe's checkpoint and result in DIR, shared
+    /// with `critical-twist --probes DIR`: a probe already run there (the
+    /// same scene and end time) is read back, not run again.
+    #[arg(long, value_name = "DIR")]
+    probes: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "T")]
     threads: Option<usize>,
@@ -581,6 +586,7 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
         extra: args.sets.clone(),
         shard,
         out: args.out.clone(),
+        probes: args.probes.clone(),
     };
     // Each row on stderr as it finishes (stdout stays clean JSON with --json).
     let report = validate::validate_study(&opts, &mut |row| {

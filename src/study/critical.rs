@@ -20,7 +20,9 @@
 //! once (the two share the probes where their paths agree).
 
 use crate::error::StudyError;
-use crate::render::{group_style, plot_lines, Axes, Image, Series};
+use crate::render::{group_style, plot_lines, Axes, Image, Marker, Series};
+#[cfg(test)]
+use crate::render::LineStyle;
 use crate::run::{run_key, run_resumable, with_step_halving, RunOptions};
 use crate::scene::Scene;
 use crate::study::results::{append_result, read_results, read_shards, ResultLine};
@@ -1036,30 +1038,23 @@ pub fn bisect(
     Ok(Bisection::Bracket(lo, hi))
 }
 
+/// The fluid engine a result's probes ran with (`fluid.model`: the
+/// scene's, after the result's overrides); `navier-stokes` when the scene
+/// no longer loads.
+pub fn engine(o: &CriticalOptions) -> &'static str {
+    probe_scene(o, o.lo)
+        .and_then(|s| s.validate().map_err(StudyError::from))
+        .map(|v| v.model.fluid_model.name())
+        .unwrap_or("navier-stokes")
+}
+
 /// The paper's Fig. 8 from critical-twist results: τc/π against μ (log),
-/// a line of points a curvature κ (in the order first met).
+/// a line of points a curvature κ (in the order first met) for each fluid
+/// engine, the contact reading. The grid's lines are solid and the
+/// creeping-flow engine's dashed, in the same colour for the same κ; where
+/// the departure reading of a pair differs from its contact reading it is
+/// drawn beside it as a cross of that colour.
 pub fn plot_critical(results: &[CriticalResult]) -> Image {
-    let mut kappas: Vec<f64> = Vec::new();
-    for r in results {
-        if !kappas.contains(&r.options.kappa) {
-            kappas.push(r.options.kappa);
-        }
-    }
-    let series: Vec<Series> = kappas
-        .iter()
-        .enumerate()
-        .map(|(k, &kappa)| {
-            let pts: Vec<(f64, f64)> = results
-                .iter()
-                .filter(|r| r.options.kappa == kappa)
-                .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
-                .collect();
-            let (marker, color) = group_style(k);
-            Series::from_points(format!("κ = {kappa}"), &pts)
-                .marker(marker)
-                .color(color)
-        })
-        .collect();
     let axes = Axes {
         title: "critical twist vs viscosity".into(),
         x_label: "viscosity μ (g/(cm s))".into(),
@@ -1067,7 +1062,67 @@ pub fn plot_critical(results: &[CriticalResult]) -> Image {
         log_x: true,
         ..Axes::default()
     };
-    plot_lines(&series, &axes)
+    plot_lines(&critical_series(results), &axes)
+}
+
+/// The series of [`plot_critical`].
+pub fn critical_series(results: &[CriticalResult]) -> Vec<Series> {
+    let mut kappas: Vec<f64> = Vec::new();
+    let mut engines: Vec<&'static str> = Vec::new();
+    let tagged: Vec<(&CriticalResult, &'static str)> =
+        results.iter().map(|r| (r, engine(&r.options))).collect();
+    for (r, e) in &tagged {
+        if !kappas.contains(&r.options.kappa) {
+            kappas.push(r.options.kappa);
+        }
+        if !engines.contains(e) {
+            engines.push(e);
+        }
+    }
+    let mut series = Vec::new();
+    for (k, &kappa) in kappas.iter().enumerate() {
+        let (marker, color) = group_style(k);
+        for &e in &engines {
+            let mine: Vec<&CriticalResult> = tagged
+                .iter()
+                .filter(|(r, en)| r.options.kappa == kappa && *en == e)
+                .map(|(r, _)| *r)
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let label = if engines.len() > 1 && e == "stokes" {
+                format!("κ = {kappa}, Stokes")
+            } else {
+                format!("κ = {kappa}")
+            };
+            let pts: Vec<(f64, f64)> = mine
+                .iter()
+                .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
+                .collect();
+            let mut line = Series::from_points(label, &pts).marker(marker).color(color);
+            if e == "stokes" {
+                line = line.dashed();
+            }
+            series.push(line);
+            let apart: Vec<(f64, f64)> = mine
+                .iter()
+                .filter_map(|r| match (r.tau_c_departure(), r.tau_c()) {
+                    (Some(d), Some(c)) if (d - c).abs() > 1e-9 => Some((r.options.viscosity, d)),
+                    (Some(d), None) => Some((r.options.viscosity, d)),
+                    _ => None,
+                })
+                .collect();
+            if !apart.is_empty() {
+                series.push(
+                    Series::from_points(format!("κ = {kappa}, departure"), &apart)
+                        .scatter(Marker::Cross)
+                        .color(color),
+                );
+            }
+        }
+    }
+    series
 }
 
 #[cfg(test)]
@@ -1170,6 +1225,54 @@ mod tests {
         };
         assert_eq!(bracketed.upper_bound(), None);
         assert_eq!(bracketed.tau_c(), Some(3.125));
+    }
+
+    #[test]
+    fn fig8_draws_a_line_per_curvature_and_engine_and_the_departure_where_it_differs() {
+        let result = |kappa: f64, mu: f64, stokes: bool, contact: f64, departure: f64| {
+            CriticalResult {
+                options: CriticalOptions {
+                    kappa,
+                    viscosity: mu,
+                    sets: if stokes {
+                        vec!["fluid.model=stokes".into(), "time.step=auto".into()]
+                    } else {
+                        Vec::new()
+                    },
+                    ..CriticalOptions::default()
+                },
+                bracket: Some((contact - 0.0625, contact + 0.0625)),
+                probes: Vec::new(),
+                note: None,
+                departure: Some((departure - 0.0625, departure + 0.0625)),
+                departure_note: None,
+            }
+        };
+        let results = [
+            result(0.0, 0.01, false, 3.8, 3.8),
+            result(0.0, 10.0, false, 3.4, 3.4),
+            result(1.5, 0.01, false, 3.7, 2.9),
+            result(0.0, 10.0, true, 3.5625, 3.5625),
+            result(0.0, 100.0, true, 3.5625, 3.5625),
+        ];
+        assert_eq!(engine(&results[3].options), "stokes");
+        assert_eq!(engine(&results[0].options), "navier-stokes");
+        let series = critical_series(&results);
+        let labels: Vec<&str> = series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            ["κ = 0", "κ = 0, Stokes", "κ = 1.5", "κ = 1.5, departure"]
+        );
+        assert_eq!(series[0].x, [0.01, 10.0]);
+        assert_eq!(series[1].x, [10.0, 100.0]);
+        assert_eq!(series[1].y, [3.5625, 3.5625]);
+        assert_eq!(series[1].line, LineStyle::Dashed);
+        assert_eq!(series[0].line, LineStyle::Solid);
+        assert_eq!(series[3].y.len(), 1);
+        assert!((series[3].y[0] - 2.9).abs() < 1e-12);
+        // One engine alone: no engine in the labels.
+        let alone = critical_series(&results[3..]);
+        assert_eq!(alone[0].label, "κ = 0");
     }
 
     #[test]

@@ -275,3 +275,80 @@ fn the_results_files_in_assets_read_through_their_records() {
     }
     assert!(read >= 9, "{read} results files");
 }
+
+/// The words of a command `validate` prints (`--set 'k=v'` quoted for a shell).
+fn shell_words(cmd: &str) -> Vec<String> {
+    let mut words = Vec::new();
+    let mut word = String::new();
+    let mut quoted = false;
+    for ch in cmd.chars() {
+        match ch {
+            '\'' => quoted = !quoted,
+            ' ' if !quoted => {
+                if !word.is_empty() {
+                    words.push(std::mem::take(&mut word));
+                }
+            }
+            c => word.push(c),
+        }
+    }
+    if !word.is_empty() {
+        words.push(word);
+    }
+    words
+}
+
+#[test]
+fn validate_and_critical_twist_that_share_probes_run_each_probe_once() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let mut args = vec!["validate", "--quick", "--rows", "R6", "--json", "--probes", "p"];
+    args.extend(common::SMALL);
+    let out = ibrod(d, &args);
+    assert!(out.status.code().is_some(), "validate ended by a signal");
+    let report: Value = serde_json::from_slice(&out.stdout).expect("validate --json");
+    let row = &report["rows"][0];
+    let cmd = row["commands"][0].as_str().expect("the bisection's command");
+    let kept = std::fs::read_dir(d.join("p"))
+        .expect("validate --probes made the directory")
+        .filter(|e| {
+            e.as_ref()
+                .map(|e| e.file_name().to_string_lossy().ends_with(".probe.json"))
+                .unwrap_or(false)
+        })
+        .count();
+    assert!(kept >= 2, "{kept} probe results kept in p/");
+    // The command validate printed, with the same probe directory, reads
+    // every probe back: the same wall times, which a rerun would not give.
+    let words = shell_words(cmd);
+    assert_eq!(words[..2], ["ibrod", "critical-twist"]);
+    let mut again: Vec<&str> = words[1..].iter().map(String::as_str).collect();
+    again.extend(["--probes", "p", "--json", "--threads", "1"]);
+    let c: Value = serde_json::from_slice(&ibrod_ok(d, &again).stdout).expect("critical-twist --json");
+    let walls = |probes: &Value| -> Vec<f64> {
+        probes
+            .as_array()
+            .expect("probes")
+            .iter()
+            .map(|p| p["wall_seconds"].as_f64().expect("wall_seconds"))
+            .collect()
+    };
+    let first: Vec<Value> = std::fs::read_dir(d.join("p"))
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            p.to_string_lossy()
+                .ends_with(".probe.json")
+                .then(|| serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok())?
+        })
+        .collect();
+    let mut kept_walls: Vec<f64> = first
+        .iter()
+        .map(|v| v.get("probe").unwrap_or(v)["wall_seconds"].as_f64().expect("kept wall_seconds"))
+        .collect();
+    let result = if c.is_array() { c[0].clone() } else { c };
+    let mut read_walls = walls(&result["probes"]);
+    kept_walls.sort_by(f64::total_cmp);
+    read_walls.sort_by(f64::total_cmp);
+    assert_eq!(read_walls, kept_walls, "every probe read back, none rerun");
+}

@@ -114,6 +114,10 @@ pub struct ValidateOptions {
     /// JSON-lines file of finished rows: rows found there with the same
     /// settings are not run again; finished rows are appended.
     pub out: Option<std::path::PathBuf>,
+    /// Where the bisections keep each probe's checkpoint and result
+    /// (`--probes DIR`): a probe of the same scene and end time that
+    /// `critical-twist --probes DIR` already ran is read back, not run again.
+    pub probes: Option<std::path::PathBuf>,
 }
 
 fn io_error(path: &std::path::Path, e: impl std::fmt::Display) -> StudyError {
@@ -137,6 +141,7 @@ pub fn validate(
         extra: extra.to_vec(),
         shard: (0, 1),
         out: None,
+        probes: None,
     };
     validate_study(&o, log)
 }
@@ -180,6 +185,7 @@ pub fn validate_study(
     let (mode, only, extra) = (o.mode, &o.only, &o.extra);
     let mut st = Settings::of(mode);
     st.extra = extra.to_vec();
+    st.probes = o.probes.clone();
     // Bad overrides fail here, before any row runs.
     let mut probe = Scene::load("straight")?;
     for a in &st.extra {
