@@ -215,6 +215,9 @@ impl CriticalResult {
             "critical twist  kappa = {} /cm, mu = {} g/(cm s), scene {}, bracket [{}pi, {}pi], tol {}pi\n",
             o.kappa, o.viscosity, o.scene, o.lo, o.hi, o.tol
         );
+        if engine(o) != "navier-stokes" {
+            s += &format!("fluid           {}\n", engine(o));
+        }
         s += &format!("rule            {RULE} (departure = {})\n", o.departure);
         s += "probe  tau/pi    shape            contacts  buckled  departed  E_el/E_ref  E_total       t_end     at rest  dt       wall s\n";
         for (i, p) in self.probes.iter().enumerate() {
@@ -385,6 +388,11 @@ impl ResultLine for PairRecord {
     const WHAT: &'static str = "critical-twist result";
     fn id(&self) -> &str {
         &self.id
+    }
+    /// A pair and its settings: a merge of maps made with different
+    /// settings (engines, caps, schemes) keeps each.
+    fn merge_id(&self) -> String {
+        format!("{} {}", self.id, self.key)
     }
 }
 
@@ -714,8 +722,10 @@ pub fn merge_scan(inputs: &[PathBuf]) -> Result<Vec<ScanPoint>, StudyError> {
 
 /// The table of a scan: for each pair, every τ with its shape, the final
 /// elastic energy and its ratio to `E_ref`, both readings and whether the
-/// probe came to rest; a jump (the energy more than doubling from one τ to
-/// the next) is marked, and each reading's first buckled τ is named.
+/// probe came to rest; a jump (from one τ to the next the energy more than
+/// doubles and rises by more than [`DEPARTURE`] of `E_ref`, so that the
+/// residues of relaxed probes, all far below that, do not count) is marked,
+/// and each reading's first buckled τ is named.
 pub fn scan_text(points: &[ScanPoint]) -> String {
     let mut s = String::from(
         "kappa  mu      tau/pi   shape            sites  E_elastic     E/E_ref     contact  departed  at rest  t_end     jump\n",
@@ -736,7 +746,9 @@ pub fn scan_text(points: &[ScanPoint]) -> String {
         let mut previous: Option<f64> = None;
         for p in &row {
             let q = &p.probe;
-            let jump = previous.is_some_and(|e| q.elastic > 2.0 * e);
+            let jump = previous.is_some_and(|e| {
+                q.elastic > 2.0 * e && q.elastic - e > DEPARTURE * q.reference_energy
+            });
             previous = Some(q.elastic);
             s += &format!(
                 "{:<5}  {:<6}  {:<7.4}  {:<15}  {:>5}  {:<12.5e}  {:<10.3e}  {:<7}  {:<8}  {:<7}  {:<8.1}  {}\n",
@@ -821,12 +833,19 @@ pub fn plot_scan(points: &[ScanPoint], log_y: bool) -> Image {
     plot_lines(&series, &axes)
 }
 
-/// Joins the results files of a map's shards: every pair once (the first
-/// record of a pair found twice), in pair order. A line that is not a
+/// Joins the results files of a map's shards, or of maps made with other
+/// settings: every pair and settings once (the first record found twice),
+/// ordered by κ, then μ, then the files' order. A line that is not a
 /// pair's record, or files with none, are refused ([`read_shards`]).
 pub fn merge_map(inputs: &[PathBuf]) -> Result<Vec<PairRecord>, StudyError> {
     let mut all: Vec<PairRecord> = read_shards(inputs)?;
-    all.sort_by_key(|r| r.pair);
+    // κ, then μ; the files' order for the same pair.
+    all.sort_by(|a, b| {
+        let (a, b) = (&a.result.options, &b.result.options);
+        a.kappa
+            .total_cmp(&b.kappa)
+            .then(a.viscosity.total_cmp(&b.viscosity))
+    });
     Ok(all)
 }
 
@@ -1228,6 +1247,36 @@ mod tests {
     }
 
     #[test]
+    fn a_scan_marks_the_jump_of_a_buckle_and_not_the_residues_of_relaxed_probes() {
+        // E_ref = 10: relaxed residues 0.004 -> 0.02 -> 0.01 (a fivefold
+        // rise, but by 0.16 % of E_ref), then a buckle at 3.5π (0.6, +5.9 %)
+        // and a second doubling at 4π (1.5, +9 %).
+        let point = |tau: f64, elastic: f64| ScanPoint {
+            kappa: 0.0,
+            viscosity: 0.01,
+            probe: Probe {
+                elastic,
+                ..probe(tau, elastic > 0.2)
+            },
+        };
+        let points = [
+            point(2.0, 0.004),
+            point(2.5, 0.02),
+            point(3.0, 0.01),
+            point(3.5, 0.6),
+            point(4.0, 1.5),
+        ];
+        let text = scan_text(&points);
+        let jumps: Vec<&str> = text
+            .lines()
+            .filter(|l| l.ends_with("<- jump"))
+            .map(|l| l.split_whitespace().nth(2).unwrap())
+            .collect();
+        assert_eq!(jumps, ["3.5000", "4.0000"], "{text}");
+        assert!(text.contains("first departed at 3.5pi, first contact at 3.5pi"), "{text}");
+    }
+
+    #[test]
     fn fig8_draws_a_line_per_curvature_and_engine_and_the_departure_where_it_differs() {
         let result = |kappa: f64, mu: f64, stokes: bool, contact: f64, departure: f64| {
             CriticalResult {
@@ -1273,6 +1322,50 @@ mod tests {
         // One engine alone: no engine in the labels.
         let alone = critical_series(&results[3..]);
         assert_eq!(alone[0].label, "κ = 0");
+    }
+
+    #[test]
+    fn a_merge_keeps_a_pair_once_per_settings_and_orders_by_kappa_then_mu() {
+        let line = |kappa: f64, viscosity: f64, key: &str, tau_c: f64| {
+            let options = CriticalOptions {
+                kappa,
+                viscosity,
+                ..CriticalOptions::default()
+            };
+            let r = CriticalResult {
+                options,
+                bracket: Some((tau_c - 0.25, tau_c + 0.25)),
+                probes: vec![probe(2.0, false), probe(5.0, true)],
+                note: None,
+                departure: None,
+                departure_note: None,
+            };
+            let rec = PairRecord {
+                pair: 0,
+                id: pair_id(&r.options),
+                key: key.into(),
+                result: r,
+            };
+            serde_json::to_string(&rec).unwrap() + "\n"
+        };
+        let dir = std::env::temp_dir().join(format!("ibrod-merge-map-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (grid, stokes) = (dir.join("grid.jsonl"), dir.join("stokes.jsonl"));
+        // The grid's shard: κ = 1.5 before κ = 0; the creeping-flow map has
+        // the same κ = 0, μ = 10 pair with other settings, and a copy of
+        // the grid's line (a shard merged twice).
+        std::fs::write(&grid, line(1.5, 10.0, "g", 2.25) + &line(0.0, 10.0, "g", 2.5)).unwrap();
+        std::fs::write(&stokes, line(0.0, 10.0, "s", 3.5) + &line(0.0, 10.0, "g", 2.5)).unwrap();
+        let merged = merge_map(&[grid, stokes]).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let got: Vec<(f64, &str, Option<f64>)> = merged
+            .iter()
+            .map(|r| (r.result.options.kappa, r.key.as_str(), r.result.tau_c()))
+            .collect();
+        assert_eq!(
+            got,
+            [(0.0, "g", Some(2.5)), (0.0, "s", Some(3.5)), (1.5, "g", Some(2.25))]
+        );
     }
 
     #[test]

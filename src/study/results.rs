@@ -22,8 +22,14 @@ pub trait ResultLine: Serialize + DeserializeOwned {
     /// What a line holds, for messages ("sweep result").
     const WHAT: &'static str;
     /// The record's identity (a sweep point's `key=value,…`, a pair's
-    /// `kappa=…,viscosity=…`, a row's `R4`): a merge keeps one record per id.
+    /// `kappa=…,viscosity=…`, a row's `R4`).
     fn id(&self) -> &str;
+    /// What a merge keeps one record of: the id, unless records of the
+    /// same id made with other settings are distinct results (a critical
+    /// twist's pair on the grid and in creeping flow).
+    fn merge_id(&self) -> String {
+        self.id().to_string()
+    }
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
@@ -127,7 +133,7 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
             return Err(io(p, "no such file"));
         }
         for r in parse_lines::<T>(p, &read_text(p, T::WHAT)?, Torn::Refuse)? {
-            if seen.insert(r.id().to_string()) {
+            if seen.insert(r.merge_id()) {
                 all.push(r);
             }
         }
