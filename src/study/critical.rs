@@ -723,9 +723,9 @@ pub fn merge_scan(inputs: &[PathBuf]) -> Result<Vec<ScanPoint>, StudyError> {
 /// The table of a scan: for each pair, every τ with its shape, the final
 /// elastic energy and its ratio to `E_ref`, both readings and whether the
 /// probe came to rest; a jump (from one τ to the next the energy more than
-/// doubles and rises by more than [`DEPARTURE`] of `E_ref`, so that the
-/// residues of relaxed probes, all far below that, do not count) is marked,
-/// and each reading's first buckled τ is named.
+/// doubles and lands on a probe that left the helix by the departure
+/// reading, so that the tiny residues of relaxed probes do not count) is
+/// marked, and each reading's first buckled τ is named.
 pub fn scan_text(points: &[ScanPoint]) -> String {
     let mut s = String::from(
         "kappa  mu      tau/pi   shape            sites  E_elastic     E/E_ref     contact  departed  at rest  t_end     jump\n",
@@ -746,9 +746,7 @@ pub fn scan_text(points: &[ScanPoint]) -> String {
         let mut previous: Option<f64> = None;
         for p in &row {
             let q = &p.probe;
-            let jump = previous.is_some_and(|e| {
-                q.elastic > 2.0 * e && q.elastic - e > DEPARTURE * q.reference_energy
-            });
+            let jump = previous.is_some_and(|e| q.departed && q.elastic > 2.0 * e);
             previous = Some(q.elastic);
             s += &format!(
                 "{:<5}  {:<6}  {:<7.4}  {:<15}  {:>5}  {:<12.5e}  {:<10.3e}  {:<7}  {:<8}  {:<7}  {:<8.1}  {}\n",
@@ -1248,9 +1246,10 @@ mod tests {
 
     #[test]
     fn a_scan_marks_the_jump_of_a_buckle_and_not_the_residues_of_relaxed_probes() {
-        // E_ref = 10: relaxed residues 0.004 -> 0.02 -> 0.01 (a fivefold
-        // rise, but by 0.16 % of E_ref), then a buckle at 3.5π (0.6, +5.9 %)
-        // and a second doubling at 4π (1.5, +9 %).
+        // E_ref = 10: relaxed residues 0.004 -> 0.02 -> 0.09 (fivefold and
+        // fourfold rises, all below the departure threshold, 0.2 = 2 % of
+        // E_ref), then a buckle at 3.5π (0.25: a rise of only 1.6 % of
+        // E_ref, onto a departed probe) and a second doubling at 4π (1.5).
         let point = |tau: f64, elastic: f64| ScanPoint {
             kappa: 0.0,
             viscosity: 0.01,
@@ -1262,8 +1261,8 @@ mod tests {
         let points = [
             point(2.0, 0.004),
             point(2.5, 0.02),
-            point(3.0, 0.01),
-            point(3.5, 0.6),
+            point(3.0, 0.09),
+            point(3.5, 0.25),
             point(4.0, 1.5),
         ];
         let text = scan_text(&points);
