@@ -377,17 +377,10 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
         let scan = critical::merge_scan(&m.inputs).map_err(study_err)?;
         if !scan.is_empty() {
             if let Some(out) = &m.output {
-                let mut text = String::new();
-                for (i, p) in scan.iter().enumerate() {
-                    text += &serde_json::json!({"scan": i, "kappa": p.kappa, "viscosity": p.viscosity, "probe": p.probe.json()}).to_string();
-                    text.push('\n');
-                }
-                std::fs::write(out, text).map_err(|e| RecordError::Io {
-                    path: out.clone(),
-                    reason: e.to_string(),
-                })?;
+                ibrod::study::results::write_results("-o", out, &scan).map_err(study_err)?;
             }
-            scan_report(&scan, m.json, m.plot.as_deref())?;
+            let points: Vec<_> = scan.iter().map(|r| r.point()).collect();
+            scan_report(&points, m.json, m.plot.as_deref())?;
             return Ok(ExitCode::SUCCESS);
         }
         let records = critical::merge_map(&m.inputs).map_err(study_err)?;

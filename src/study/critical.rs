@@ -584,6 +584,9 @@ impl ResultLine for ScanRecord {
     fn id(&self) -> &str {
         &self.id
     }
+    fn merge_id(&self) -> String {
+        format!("{} {}", self.id, self.key)
+    }
 }
 
 impl ScanPoint {
@@ -692,10 +695,11 @@ pub fn run_scan(
     Ok(report)
 }
 
-/// Joins the results files of a scan's shards: every point once, in order.
-/// Files whose first line is not a scan point (a bisection's results) give
-/// no points, for [`merge_map`] to read.
-pub fn merge_scan(inputs: &[PathBuf]) -> Result<Vec<ScanPoint>, StudyError> {
+/// Joins the results files of a scan's shards: every point and settings
+/// once, in order; the records written out are a scan's results file of
+/// their own. Files whose first line is not a scan point (a bisection's
+/// results) give no points, for [`merge_map`] to read.
+pub fn merge_scan(inputs: &[PathBuf]) -> Result<Vec<ScanRecord>, StudyError> {
     let first_line_is_scan = |p: &PathBuf| {
         std::fs::read_to_string(p)
             .ok()
@@ -710,14 +714,18 @@ pub fn merge_scan(inputs: &[PathBuf]) -> Result<Vec<ScanPoint>, StudyError> {
     }
     let mut all: Vec<ScanRecord> = read_shards(inputs)?;
     all.sort_by_key(|r| r.scan);
-    Ok(all
-        .into_iter()
-        .map(|r| ScanPoint {
-            kappa: r.kappa,
-            viscosity: r.viscosity,
-            probe: r.probe,
-        })
-        .collect())
+    Ok(all)
+}
+
+impl ScanRecord {
+    /// The point of the scan this line records.
+    pub fn point(&self) -> ScanPoint {
+        ScanPoint {
+            kappa: self.kappa,
+            viscosity: self.viscosity,
+            probe: self.probe.clone(),
+        }
+    }
 }
 
 /// The table of a scan: for each pair, every τ with its shape, the final

@@ -243,15 +243,23 @@ fn the_results_files_in_assets_read_through_their_records() {
     use ibrod::study::validate::RowLine;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/studies");
     let mut read = 0;
-    for e in std::fs::read_dir(&dir).expect("assets/studies") {
-        let path = e.expect("entry").path();
+    let mut paths: Vec<std::path::PathBuf> = Vec::new();
+    for sub in [dir.clone(), dir.join("fig8-64")] {
+        for e in std::fs::read_dir(&sub).expect("assets/studies") {
+            paths.push(e.expect("entry").path());
+        }
+    }
+    for path in paths {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         if !name.ends_with(".jsonl") {
             continue;
         }
+        let shard_of_fig8 = path.parent().is_some_and(|p| p.ends_with("fig8-64"));
         let n = if name.starts_with("validate-") {
             read_shards::<RowLine>(std::slice::from_ref(&path)).map(|r| r.len())
-        } else if name.starts_with("fig8-critical-twist") {
+        } else if name.starts_with("fig5-scan") {
+            ibrod::study::critical::merge_scan(std::slice::from_ref(&path)).map(|r| r.len())
+        } else if name.starts_with("fig8-critical-twist") || shard_of_fig8 {
             read_shards::<ibrod::study::critical::PairRecord>(std::slice::from_ref(&path))
                 .map(|r| r.len())
         } else if name.starts_with("stability-") {
@@ -351,4 +359,50 @@ fn validate_and_critical_twist_that_share_probes_run_each_probe_once() {
     kept_walls.sort_by(f64::total_cmp);
     read_walls.sort_by(f64::total_cmp);
     assert_eq!(read_walls, kept_walls, "every probe read back, none rerun");
+}
+
+#[test]
+fn a_scan_in_shards_merges_into_a_scan_file_that_merges_again() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    for shard in ["0/2", "1/2"] {
+        let out = format!("scan-{}.jsonl", &shard[..1]);
+        let mut args = vec![
+            "critical-twist",
+            "--scan",
+            "1pi,2pi,3pi",
+            "--until",
+            "0.1",
+            "--threads",
+            "1",
+            "--shard",
+            shard,
+            "--out",
+            &out,
+        ];
+        args.extend(common::SMALL);
+        ibrod_ok(d, &args);
+    }
+    let first = ibrod_ok(
+        d,
+        &[
+            "critical-twist",
+            "merge",
+            "scan-0.jsonl",
+            "scan-1.jsonl",
+            "-o",
+            "scan.jsonl",
+        ],
+    );
+    let table = String::from_utf8_lossy(&first.stdout).into_owned();
+    let taus: Vec<&str> = table
+        .lines()
+        .filter(|l| l.starts_with("0 "))
+        .map(|l| l.split_whitespace().nth(2).unwrap())
+        .collect();
+    assert_eq!(taus, ["1.0000", "2.0000", "3.0000"], "{table}");
+    // The merged file is a scan's results file: it merges again to the
+    // same table, and with a shard already in it, to the same points.
+    let again = ibrod_ok(d, &["critical-twist", "merge", "scan.jsonl", "scan-1.jsonl"]);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), table);
 }
