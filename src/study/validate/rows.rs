@@ -656,16 +656,7 @@ fn r9(st: &Settings) -> Result<RowOut, StudyError> {
         ));
         cmds.push(r.command);
     }
-    let grows = rest_times.windows(2).all(|w| w[1].1 > w[0].1);
-    parts.push(format!(
-        "time to rest {} with μ over the runs that came to rest ({})",
-        if grows { "grows" } else { "does not grow" },
-        rest_times
-            .iter()
-            .map(|(mu, t)| format!("μ={mu}: {t:.0} s"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    ));
+    parts.push(rest_times_text(&rest_times));
     Ok(RowOut::new(
         "loop for μ < 1, plectoneme for μ ≥ 1; time to equilibrium grows with μ; Re ~1e3 → 1e-3".into(),
         parts.join("; "),
@@ -1070,9 +1061,46 @@ pub fn run_row(st: &Settings, id: &str) -> Result<RowResult, StudyError> {
     })
 }
 
+/// What R9's runs say of "time to equilibrium grows with μ": whether the
+/// times of the runs that came to rest, `(μ, t)` in order of μ, grow; with
+/// fewer than two at rest there is nothing to compare, and the text says so.
+fn rest_times_text(rest_times: &[(f64, f64)]) -> String {
+    let list = rest_times
+        .iter()
+        .map(|(mu, t)| format!("μ={mu}: {t:.0} s"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    match rest_times.len() {
+        0 => "no run came to rest by its cap, so the time to rest is not measured".into(),
+        1 => format!("only one run came to rest ({list}): no time to rest to compare"),
+        _ => {
+            let grows = rest_times.windows(2).all(|w| w[1].1 > w[0].1);
+            format!(
+                "time to rest {} with μ over the runs that came to rest ({list})",
+                if grows { "grows" } else { "does not grow" }
+            )
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn r9_says_when_no_run_or_one_run_came_to_rest() {
+        assert_eq!(
+            rest_times_text(&[]),
+            "no run came to rest by its cap, so the time to rest is not measured"
+        );
+        assert!(rest_times_text(&[(1.0, 160.0)])
+            .starts_with("only one run came to rest (μ=1: 160 s)"));
+        assert_eq!(
+            rest_times_text(&[(0.01, 23.0), (1.0, 160.0)]),
+            "time to rest grows with μ over the runs that came to rest (μ=0.01: 23 s, μ=1: 160 s)"
+        );
+        assert!(rest_times_text(&[(0.01, 50.0), (1.0, 20.0)]).starts_with("time to rest does not grow"));
+    }
 
     #[test]
     fn the_rows_table_is_the_claims_tables_and_names_each_row_once() {
