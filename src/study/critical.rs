@@ -20,9 +20,9 @@
 //! once (the two share the probes where their paths agree).
 
 use crate::error::StudyError;
-use crate::render::{group_style, plot_lines, Axes, Image, Marker, Series};
 #[cfg(test)]
 use crate::render::LineStyle;
+use crate::render::{group_style, plot_lines, Axes, Image, Marker, Series};
 use crate::run::{run_key, run_resumable, with_step_halving, RunOptions};
 use crate::scene::Scene;
 use crate::study::results::{append_result, read_results, read_shards, ResultLine};
@@ -215,8 +215,9 @@ impl CriticalResult {
             "critical twist  kappa = {} /cm, mu = {} g/(cm s), scene {}, bracket [{}pi, {}pi], tol {}pi\n",
             o.kappa, o.viscosity, o.scene, o.lo, o.hi, o.tol
         );
-        if engine(o) != "navier-stokes" {
-            s += &format!("fluid           {}\n", engine(o));
+        let fluid = engine(o);
+        if fluid != "navier-stokes" {
+            s += &format!("fluid           {fluid}\n");
         }
         s += &format!("rule            {RULE} (departure = {})\n", o.departure);
         s += "probe  tau/pi    shape            contacts  buckled  departed  E_el/E_ref  E_total       t_end     at rest  dt       wall s\n";
@@ -1214,6 +1215,22 @@ mod tests {
         assert_eq!(n, 3);
     }
 
+    /// A result bisected to `bracket` by the contact reading alone.
+    fn bisected(
+        options: CriticalOptions,
+        bracket: Option<(f64, f64)>,
+        probes: Vec<Probe>,
+    ) -> CriticalResult {
+        CriticalResult {
+            options,
+            bracket,
+            probes,
+            note: None,
+            departure: None,
+            departure_note: None,
+        }
+    }
+
     #[test]
     fn a_bisection_buckled_at_lo_bounds_tau_c_from_above_only() {
         let options = CriticalOptions {
@@ -1280,13 +1297,16 @@ mod tests {
             .map(|l| l.split_whitespace().nth(2).unwrap())
             .collect();
         assert_eq!(jumps, ["3.5000", "4.0000"], "{text}");
-        assert!(text.contains("first departed at 3.5pi, first contact at 3.5pi"), "{text}");
+        assert!(
+            text.contains("first departed at 3.5pi, first contact at 3.5pi"),
+            "{text}"
+        );
     }
 
     #[test]
     fn fig8_draws_a_line_per_curvature_and_engine_and_the_departure_where_it_differs() {
-        let result = |kappa: f64, mu: f64, stokes: bool, contact: f64, departure: f64| {
-            CriticalResult {
+        let result =
+            |kappa: f64, mu: f64, stokes: bool, contact: f64, departure: f64| CriticalResult {
                 options: CriticalOptions {
                     kappa,
                     viscosity: mu,
@@ -1302,8 +1322,7 @@ mod tests {
                 note: None,
                 departure: Some((departure - 0.0625, departure + 0.0625)),
                 departure_note: None,
-            }
-        };
+            };
         let results = [
             result(0.0, 0.01, false, 3.8, 3.8),
             result(0.0, 10.0, false, 3.4, 3.4),
@@ -1339,14 +1358,11 @@ mod tests {
                 viscosity,
                 ..CriticalOptions::default()
             };
-            let r = CriticalResult {
+            let r = bisected(
                 options,
-                bracket: Some((tau_c - 0.25, tau_c + 0.25)),
-                probes: vec![probe(2.0, false), probe(5.0, true)],
-                note: None,
-                departure: None,
-                departure_note: None,
-            };
+                Some((tau_c - 0.25, tau_c + 0.25)),
+                vec![probe(2.0, false), probe(5.0, true)],
+            );
             let rec = PairRecord {
                 pair: 0,
                 id: pair_id(&r.options),
@@ -1361,8 +1377,16 @@ mod tests {
         // The grid's shard: κ = 1.5 before κ = 0; the creeping-flow map has
         // the same κ = 0, μ = 10 pair with other settings, and a copy of
         // the grid's line (a shard merged twice).
-        std::fs::write(&grid, line(1.5, 10.0, "g", 2.25) + &line(0.0, 10.0, "g", 2.5)).unwrap();
-        std::fs::write(&stokes, line(0.0, 10.0, "s", 3.5) + &line(0.0, 10.0, "g", 2.5)).unwrap();
+        std::fs::write(
+            &grid,
+            line(1.5, 10.0, "g", 2.25) + &line(0.0, 10.0, "g", 2.5),
+        )
+        .unwrap();
+        std::fs::write(
+            &stokes,
+            line(0.0, 10.0, "s", 3.5) + &line(0.0, 10.0, "g", 2.5),
+        )
+        .unwrap();
         let merged = merge_map(&[grid, stokes]).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
         let got: Vec<(f64, &str, Option<f64>)> = merged
@@ -1371,7 +1395,11 @@ mod tests {
             .collect();
         assert_eq!(
             got,
-            [(0.0, "g", Some(2.5)), (0.0, "s", Some(3.5)), (1.5, "g", Some(2.25))]
+            [
+                (0.0, "g", Some(2.5)),
+                (0.0, "s", Some(3.5)),
+                (1.5, "g", Some(2.25))
+            ]
         );
     }
 
@@ -1384,14 +1412,11 @@ mod tests {
             until: Some(10.0),
             ..CriticalOptions::default()
         };
-        let r = CriticalResult {
+        let r = bisected(
             options,
-            bracket: Some((3.0, 3.25)),
-            probes: vec![probe(2.0, false), probe(5.0, true)],
-            note: None,
-            departure: None,
-            departure_note: None,
-        };
+            Some((3.0, 3.25)),
+            vec![probe(2.0, false), probe(5.0, true)],
+        );
         let line = PairRecord {
             pair: 3,
             id: pair_id(&r.options),

@@ -310,13 +310,17 @@ fn shell_words(cmd: &str) -> Vec<String> {
 fn validate_and_critical_twist_that_share_probes_run_each_probe_once() {
     let dir = common::tempdir();
     let d = dir.path();
-    let mut args = vec!["validate", "--quick", "--rows", "R6", "--json", "--probes", "p"];
+    let mut args = vec![
+        "validate", "--quick", "--rows", "R6", "--json", "--probes", "p",
+    ];
     args.extend(common::SMALL);
     let out = ibrod(d, &args);
     assert!(out.status.code().is_some(), "validate ended by a signal");
     let report: Value = serde_json::from_slice(&out.stdout).expect("validate --json");
     let row = &report["rows"][0];
-    let cmd = row["commands"][0].as_str().expect("the bisection's command");
+    let cmd = row["commands"][0]
+        .as_str()
+        .expect("the bisection's command");
     let kept = std::fs::read_dir(d.join("p"))
         .expect("validate --probes made the directory")
         .filter(|e| {
@@ -332,7 +336,8 @@ fn validate_and_critical_twist_that_share_probes_run_each_probe_once() {
     assert_eq!(words[..2], ["ibrod", "critical-twist"]);
     let mut again: Vec<&str> = words[1..].iter().map(String::as_str).collect();
     again.extend(["--probes", "p", "--json", "--threads", "1"]);
-    let c: Value = serde_json::from_slice(&ibrod_ok(d, &again).stdout).expect("critical-twist --json");
+    let c: Value =
+        serde_json::from_slice(&ibrod_ok(d, &again).stdout).expect("critical-twist --json");
     let walls = |probes: &Value| -> Vec<f64> {
         probes
             .as_array()
@@ -352,7 +357,11 @@ fn validate_and_critical_twist_that_share_probes_run_each_probe_once() {
         .collect();
     let mut kept_walls: Vec<f64> = first
         .iter()
-        .map(|v| v.get("probe").unwrap_or(v)["wall_seconds"].as_f64().expect("kept wall_seconds"))
+        .map(|v| {
+            v.get("probe").unwrap_or(v)["wall_seconds"]
+                .as_f64()
+                .expect("kept wall_seconds")
+        })
         .collect();
     let result = if c.is_array() { c[0].clone() } else { c };
     let mut read_walls = walls(&result["probes"]);
@@ -403,6 +412,9 @@ fn a_scan_in_shards_merges_into_a_scan_file_that_merges_again() {
     assert_eq!(taus, ["1.0000", "2.0000", "3.0000"], "{table}");
     // The merged file is a scan's results file: it merges again to the
     // same table, and with a shard already in it, to the same points.
-    let again = ibrod_ok(d, &["critical-twist", "merge", "scan.jsonl", "scan-1.jsonl"]);
+    let again = ibrod_ok(
+        d,
+        &["critical-twist", "merge", "scan.jsonl", "scan-1.jsonl"],
+    );
     assert_eq!(String::from_utf8_lossy(&again.stdout), table);
 }

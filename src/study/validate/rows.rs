@@ -1093,13 +1093,16 @@ mod tests {
             rest_times_text(&[]),
             "no run came to rest by its cap, so the time to rest is not measured"
         );
-        assert!(rest_times_text(&[(1.0, 160.0)])
-            .starts_with("only one run came to rest (μ=1: 160 s)"));
+        assert!(
+            rest_times_text(&[(1.0, 160.0)]).starts_with("only one run came to rest (μ=1: 160 s)")
+        );
         assert_eq!(
             rest_times_text(&[(0.01, 23.0), (1.0, 160.0)]),
             "time to rest grows with μ over the runs that came to rest (μ=0.01: 23 s, μ=1: 160 s)"
         );
-        assert!(rest_times_text(&[(0.01, 50.0), (1.0, 20.0)]).starts_with("time to rest does not grow"));
+        assert!(
+            rest_times_text(&[(0.01, 50.0), (1.0, 20.0)]).starts_with("time to rest does not grow")
+        );
     }
 
     #[test]
