@@ -105,6 +105,33 @@ impl Track {
         self.change.abs() <= ROUND_OFF * scale || self.projected() <= tolerance * scale
     }
 
+    /// How many more windows a geometric decay at the last ratio takes
+    /// until the quantity is still against `scale`: the least `k ≥ 0` with
+    /// `|Δ_n| r^k / (1 - r) ≤ ε S` (0 when it is still now; `None` when the
+    /// changes do not decay).
+    pub fn windows_to_still(&self, tolerance: f64, scale: f64) -> Option<f64> {
+        if self.is_still(tolerance, scale) {
+            return Some(0.0);
+        }
+        let r = self.ratio();
+        if !(r > 0.0 && r < 1.0) {
+            return None;
+        }
+        let k = (self.projected() / (tolerance * scale)).ln() / (1.0 / r).ln();
+        Some(k.ceil().max(0.0))
+    }
+
+    /// The value a geometric decay at the last ratio tends to,
+    /// `value + Δ_n r / (1 - r)` (the value itself when it does not decay).
+    pub fn limit(&self) -> f64 {
+        let r = self.ratio();
+        if r < 1.0 {
+            self.value + self.change * r / (1.0 - r)
+        } else {
+            self.value
+        }
+    }
+
     /// The decay time `T = W / ln(1/r)` of the last two windows, s
     /// (`None` when they do not decay).
     pub fn decay_time(&self, window: f64) -> Option<f64> {
@@ -159,6 +186,12 @@ pub struct SettleReport {
     pub energy: TrackReport,
     /// The writhe.
     pub writhe: TrackReport,
+    /// The time at which the rule would call the run at rest if each
+    /// quantity went on decaying at its last ratio, s: the last boundary,
+    /// the windows the slower quantity needs to be still and the confirming
+    /// window (`None` when a quantity does not decay). A forecast from the
+    /// last two windows, for a run that reached its cap.
+    pub projected_rest: Option<f64>,
 }
 
 impl SettleState {
@@ -235,12 +268,30 @@ impl SettleState {
             decay_time: t.decay_time(rule.window),
             still: self.observed >= 2 && t.is_still(rule.tolerance, scale),
         };
+        let projected_rest = if self.still_in_a_row >= 2 {
+            Some(self.samples as f64 * rule.window)
+        } else if self.observed >= 2 {
+            // Against the scales the quantities tend to, which the rule
+            // will use when they are still.
+            let ke = self.energy.windows_to_still(
+                rule.tolerance,
+                self.start_energy.abs().max(self.energy.limit().abs()),
+            );
+            let kw = self
+                .writhe
+                .windows_to_still(rule.tolerance, self.writhe.limit().abs().max(1.0));
+            ke.zip(kw)
+                .map(|(a, b)| (self.samples as f64 + a.max(b) + 1.0) * rule.window)
+        } else {
+            None
+        };
         SettleReport {
             window: rule.window,
             tolerance: rule.tolerance,
             samples: self.samples,
             energy: track(&self.energy, self.energy_scale()),
             writhe: track(&self.writhe, self.writhe_scale()),
+            projected_rest,
         }
     }
 }
@@ -264,8 +315,12 @@ impl SettleReport {
                 }
             )
         };
+        let forecast = match self.projected_rest {
+            Some(t) => format!("; at the last ratios, at rest by {t:.4e} s"),
+            None => "; no forecast of rest (a quantity is not decaying)".into(),
+        };
         format!(
-            "window {} s, {} windows: {}; {}",
+            "window {} s, {} windows: {}; {}{forecast}",
             self.window,
             self.samples,
             one("elastic energy", &self.energy),
@@ -317,6 +372,44 @@ mod tests {
         }
         let d = s.report(&RULE).energy.decay_time.unwrap();
         assert!((d / tau - 1.0).abs() < 1e-9, "{d}");
+    }
+
+    #[test]
+    fn the_forecast_of_a_run_cut_off_by_its_cap_is_when_it_comes_to_rest() {
+        // Energy and writhe decaying at two rates: the writhe is the slower.
+        let f = |t: f64| {
+            (
+                10.0 + 90.0 * (-t / 15.0).exp(),
+                -2.0 - 1.5 * (-t / 40.0).exp(),
+            )
+        };
+        let rest = settle_time(f, 1e4).unwrap();
+        // Cut off at a third of the way: the forecast names the boundary
+        // the uncut run settles at.
+        let mut s = SettleState::start(f(0.0).0, f(0.0).1);
+        while s.next_boundary(&RULE) <= rest / 3.0 {
+            let t = s.next_boundary(&RULE);
+            let (e, w) = f(t);
+            assert!(!s.observe(&RULE, e, w));
+        }
+        let forecast = s.report(&RULE).projected_rest.unwrap();
+        assert_eq!(forecast, rest);
+        // At rest, the forecast is the time it came to rest.
+        let mut s = SettleState::start(f(0.0).0, f(0.0).1);
+        loop {
+            let t = s.next_boundary(&RULE);
+            let (e, w) = f(t);
+            if s.observe(&RULE, e, w) {
+                assert_eq!(s.report(&RULE).projected_rest, Some(t));
+                break;
+            }
+        }
+        // A steady drift has no forecast.
+        let mut s = SettleState::start(17.0, -1.0);
+        for n in 1..=10 {
+            s.observe(&RULE, 17.0, -1.0 - 1e-4 * n as f64);
+        }
+        assert_eq!(s.report(&RULE).projected_rest, None);
     }
 
     #[test]

@@ -89,9 +89,26 @@ pub struct PlotArgs {
     /// Output PNG.
     #[arg(short = 'o', long = "output", value_name = "PNG")]
     output: PathBuf,
-    /// Logarithmic energy axis.
+    /// Logarithmic energy axis (with --runs: the y axis).
     #[arg(long)]
     log: bool,
+    /// Each file is a run of its own: one line each of --field against
+    /// time, labelled by the run's viscosity and ending in a marker at its
+    /// last row (where a run to rest stopped).
+    #[arg(long)]
+    runs: bool,
+    /// The recorded quantity to draw with --runs, by its stream path, e.g.
+    /// diagnostics/writhe, energy/elastic.
+    #[arg(
+        long,
+        value_name = "PATH",
+        default_value = "diagnostics/writhe",
+        requires = "runs"
+    )]
+    field: String,
+    /// Logarithmic time axis (with --runs).
+    #[arg(long, requires = "runs")]
+    log_x: bool,
 }
 
 #[derive(Args)]
@@ -291,6 +308,9 @@ fn read_with(
 
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     check_outputs(&[("-o", Some(&args.output))])?;
+    if args.runs {
+        return plot_runs(args);
+    }
     let rec = read_with(
         &args.files,
         |r| !r.scalars.is_empty(),
@@ -300,6 +320,52 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// `plot --runs`: one line per recording of the field asked for.
+fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
+    use ibrod::record::schema::FIELDS;
+    let Some(field) = FIELDS.iter().find(|f| f.path == args.field) else {
+        let known: Vec<&str> = FIELDS.iter().map(|f| f.path).collect();
+        return Err(BadInput(format!(
+            "--field: unknown stream \"{}\"; known: {}",
+            args.field,
+            known.join(", ")
+        ))
+        .into());
+    };
+    let mut runs = Vec::new();
+    for file in &args.files {
+        let rec = read_with(
+            std::slice::from_ref(file),
+            |r| {
+                r.scalars
+                    .iter()
+                    .any(|row| row.get(field.quantity).is_some())
+            },
+            &format!("no rows of {}", field.path),
+        )?;
+        runs.push((run_label(&rec.facts), rec.scalars));
+    }
+    let title = format!("{} vs time", field.path);
+    ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title)
+        .write_png(&args.output)?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `μ = 0.1` (with `, stokes` for the creeping-flow engine), from the
+/// scene a recording stores; the scene's name where it names no viscosity.
+fn run_label(facts: &ibrod::record::RunFacts) -> String {
+    let mu = facts.scene_toml.parse::<toml::Table>().ok().and_then(|t| {
+        let v = t.get("fluid")?.get("viscosity")?;
+        v.as_float().or(v.as_integer().map(|i| i as f64))
+    });
+    match mu {
+        Some(mu) if facts.fluid_model == "stokes" => format!("μ = {mu}, stokes"),
+        Some(mu) => format!("μ = {mu}"),
+        None => facts.scene_name.clone(),
+    }
 }
 
 pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {

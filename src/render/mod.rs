@@ -31,8 +31,8 @@ pub use draw::{
 };
 pub use image::{glyph, text_width, Image, Rect, Rgb};
 pub use plot::{
-    energy_series, group_style, plot_energy, plot_lines, Axes, LegendPos, LineStyle, Marker, Plot,
-    Series, PALETTE,
+    energy_series, group_style, plot_energy, plot_lines, plot_runs, Axes, LegendPos, LineStyle,
+    Marker, Plot, Series, PALETTE,
 };
 
 use std::path::PathBuf;

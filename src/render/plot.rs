@@ -866,6 +866,49 @@ pub fn plot_energy(rows: &[ScalarRow], log: bool, title: &str) -> Image {
     plot_lines(&energy_series(rows), &axes)
 }
 
+/// One quantity of several runs against time, a line each in its group
+/// style, ending in the run's marker at its last recorded row (where a run
+/// to rest stopped). `runs` are `(label, rows)`; rows without the quantity
+/// are left out.
+pub fn plot_runs(
+    runs: &[(String, Vec<ScalarRow>)],
+    q: Quantity,
+    (log_x, log_y): (bool, bool),
+    title: &str,
+) -> Image {
+    let f = q.field();
+    let mut series = Vec::new();
+    for (k, (label, rows)) in runs.iter().enumerate() {
+        let (marker, col) = group_style(k);
+        let (t, y): (Vec<f64>, Vec<f64>) = rows
+            .iter()
+            .filter_map(|r| r.get(q).map(|v| (r.time, v)))
+            .unzip();
+        if let (Some(&te), Some(&ye)) = (t.last(), y.last()) {
+            series.push(
+                Series::new("", vec![te], vec![ye])
+                    .color(col)
+                    .line(LineStyle::None)
+                    .marker(marker),
+            );
+        }
+        series.push(Series::new(label, t, y).color(col));
+    }
+    let axes = Axes {
+        title: title.to_string(),
+        x_label: "t (s)".into(),
+        y_label: if f.unit.is_empty() {
+            f.path.to_string()
+        } else {
+            format!("{} ({})", f.path, f.unit)
+        },
+        log_x,
+        log_y,
+        ..Axes::default()
+    };
+    plot_lines(&series, &axes)
+}
+
 /// The marker and colour of group `k` of a study plot (sweep lines, κ of
 /// the critical-twist map, schemes of a convergence study).
 pub fn group_style(k: usize) -> (Marker, Rgb) {

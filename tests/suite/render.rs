@@ -657,3 +657,58 @@ fn frames_rendered_from_recordings_made_here_put_the_rod_where_its_points_projec
         );
     }
 }
+
+#[test]
+fn plot_runs_draws_one_line_per_recording_in_its_group_colour() {
+    use ibrod::render::group_style;
+    let dir = common::tempdir();
+    let d = dir.path();
+    let small = common::SMALL;
+    for (mu, out) in [("0.01", "a.mcap"), ("0.1", "b.rrd")] {
+        let mut args = vec!["run", "straight"];
+        args.extend_from_slice(&small);
+        let v = format!("fluid.viscosity={mu}");
+        args.extend_from_slice(&["--set", &v, "--set", "rod.twist=2pi", "--steps", "6"]);
+        args.extend_from_slice(&["--quiet", "--out", out]);
+        common::ibrod_ok(d, &args);
+    }
+    let args = [
+        "plot",
+        "--runs",
+        "a.mcap",
+        "b.rrd",
+        "--field",
+        "energy/elastic",
+        "-o",
+        "p.png",
+    ];
+    common::ibrod_ok(d, &args);
+    let (w, h, rgb) = decode_png(&d.join("p.png"));
+    assert_eq!((w, h), (800, 600));
+    // Each run's line is drawn in its own colour: the first and the second
+    // group's.
+    for k in 0..2 {
+        let c = group_style(k).1;
+        let n = rgb.chunks(3).filter(|p| p == &c).count();
+        assert!(n > 50, "group {k}'s colour {c:?} on {n} pixels");
+    }
+    // An unknown stream is refused in one line naming the flag.
+    let bad = common::ibrod(
+        d,
+        &["plot", "--runs", "a.mcap", "--field", "nope", "-o", "q.png"],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--field") && err.contains("nope") && err.contains("diagnostics/writhe"),
+        "{err}"
+    );
+    assert!(!d.join("q.png").exists());
+    // --field needs --runs.
+    let bad = common::ibrod(
+        d,
+        &["plot", "a.mcap", "--field", "energy/bend", "-o", "q.png"],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -171,9 +171,12 @@ pub struct Settings {
     pub t_end: f64,
     /// End time of the long runs at μ < 1 (R1, the relaxed probe of R3), s.
     pub t_end_viscous: f64,
-    /// Runs to rest at μ < 1 (R9, R11, and the probes of R6, R8, R10) end
-    /// when they settle, capped at this time, s.
+    /// Runs to rest at μ < 1 (R9, R11) end when they settle, capped at
+    /// this time, s.
     pub rest_cap: f64,
+    /// The cap of a bisection's probe at μ < 1 (R6, R8, R10), s: a probe
+    /// needs only to tell a buckle from a relaxed rod.
+    pub rest_probe_cap: f64,
     /// Runs with μ ≥ 1 go until they settle, capped at this many seconds per
     /// unit of μ (the relaxation time grows like μ).
     pub viscous_cap: f64,
@@ -198,6 +201,13 @@ pub struct Settings {
 /// The settle rule's tolerance of every run to rest (`time.settle`).
 pub const SETTLE_TOLERANCE: f64 = 1e-3;
 
+/// The settle tolerance of R11's helices. Their rest state is eq. 23's
+/// helix, of zero elastic energy, so the energy left is quadratic in the
+/// distance from it: at 1e-3 of the starting energy the rule stops a helix
+/// whose radius is still 7 % wide and widening (docs/validation.md, R11),
+/// while 1e-4 leaves the radius within about 0.1 % of where it ends.
+pub const HELIX_SETTLE_TOLERANCE: f64 = 1e-4;
+
 impl Settings {
     /// The settings of `mode`.
     pub fn of(mode: Mode) -> Settings {
@@ -212,6 +222,7 @@ impl Settings {
                 t_end: 20.0,
                 t_end_viscous: 40.0,
                 rest_cap: 20.0,
+                rest_probe_cap: 20.0,
                 viscous_cap: 40.0,
                 viscous_probe_cap: 40.0,
                 tol: 0.25,
@@ -228,7 +239,8 @@ impl Settings {
                 scheme: Scheme::Midpoint,
                 t_end: 20.0,
                 t_end_viscous: 60.0,
-                rest_cap: 60.0,
+                rest_cap: 600.0,
+                rest_probe_cap: 60.0,
                 viscous_cap: 1000.0,
                 viscous_probe_cap: 200.0,
                 tol: 0.05,
@@ -260,7 +272,11 @@ impl Settings {
     /// [`Settings::rest_sets`]); with `probe`, of a bisection's probe.
     pub fn rest_end(&self, mu: f64, probe: bool) -> f64 {
         if mu < 1.0 {
-            self.rest_cap
+            if probe {
+                self.rest_probe_cap
+            } else {
+                self.rest_cap
+            }
         } else if probe {
             self.viscous_probe_cap * mu
         } else {
@@ -297,9 +313,9 @@ impl Settings {
             format!("; overrides {}", self.extra.join(", "))
         };
         format!(
-            "settings ({}): {}³ grid, c = {} cm, {} rod points, tilt and noise 1e-4, {} scheme, dt = {} s, end {} s (long runs {} s); runs to rest (R6, R8-R11): settle {SETTLE_TOLERANCE:e}, window max(1 s, 5 mu s), cap {} s at mu < 1; mu >= 1: euler, auto step, cap {} mu s ({} mu s a probe); bisection tol {}pi ({}pi for R8/R10/R13){extra}",
+            "settings ({}): {}³ grid, c = {} cm, {} rod points, tilt and noise 1e-4, {} scheme, dt = {} s, end {} s (long runs {} s); runs to rest (R6, R8-R11): settle {SETTLE_TOLERANCE:e} (R11 {HELIX_SETTLE_TOLERANCE:e}), window max(1 s, 5 mu s), cap {} s at mu < 1 ({} s a probe); mu >= 1: euler, auto step, cap {} mu s ({} mu s a probe); bisection tol {}pi ({}pi for R8/R10/R13){extra}",
             if self.mode == Mode::Quick { "quick" } else { "full" },
-            self.grid, self.kernel_width, self.points, self.scheme.name(), self.dt, self.t_end, self.t_end_viscous, self.rest_cap, self.viscous_cap, self.viscous_probe_cap, self.tol, self.tol_coarse
+            self.grid, self.kernel_width, self.points, self.scheme.name(), self.dt, self.t_end, self.t_end_viscous, self.rest_cap, self.rest_probe_cap, self.viscous_cap, self.viscous_probe_cap, self.tol, self.tol_coarse
         )
     }
 }

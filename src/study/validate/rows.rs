@@ -647,6 +647,13 @@ fn r9(st: &Settings) -> Result<RowOut, StudyError> {
             format!("mu{mu}/settled"),
             (r.summary.settled == Some(true)) as u8 as f64,
         ));
+        if r.summary.settled == Some(false) {
+            let forecast = r.summary.settle_report.and_then(|s| s.projected_rest);
+            figures.push((
+                format!("mu{mu}/projected_rest"),
+                forecast.unwrap_or(f64::NAN),
+            ));
+        }
         parts.push(format!(
             "μ={mu}: {}, writhe {:.3}, Re {:.2e}{}",
             describe_shape(r.summary.shape, &r.summary.contacts),
@@ -720,7 +727,8 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
     for mu in &mus {
-        let (fit, shape, cmd) = helix_point(st, (1.0, 0.5, *mu), &[], true)?;
+        let tight = [format!("time.settle={HELIX_SETTLE_TOLERANCE}")];
+        let (fit, shape, cmd) = helix_point(st, (1.0, 0.5, *mu), &tight, true)?;
         let (r, p) = fit
             .map(|f| (f.radius, f.rise_per_radian))
             .unwrap_or((f64::NAN, f64::NAN));
@@ -756,7 +764,7 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
         "helix r, p independent of μ within 1 % (κ = 1)".into(),
         parts.join("; "),
         verdict,
-        "at rest (or the cap), spread (max-min)/mean of r and p <= 1 % at κ = 1, τ = 0.5π (partial: <= 5 %)".into(),
+        "at rest (settle 1e-4, or the cap), spread (max-min)/mean of r and p <= 1 % at κ = 1, τ = 0.5π (partial: <= 5 %)".into(),
         cmds,
     )
     .with(figures))

@@ -175,12 +175,20 @@ pub(super) fn readings_text(r: &CriticalResult) -> String {
     format!("contact {}; departure τc = {dep}{caps}", tc_text(r))
 }
 
-/// `, settled at 412 s` / `, not settled by 1000 s` for a run with a
-/// settle criterion; empty otherwise.
+/// `, settled at 412 s` / `, not settled by 1000 s (at its last decay
+/// rates at rest by about 3.1e3 s)` for a run with a settle criterion;
+/// empty otherwise.
 pub(super) fn settle_text(s: &RunSummary) -> String {
     match s.settled {
         Some(true) => format!(", settled at {:.0} s", s.time),
-        Some(false) => format!(", not settled by {:.0} s", s.time),
+        Some(false) => {
+            let forecast = match s.settle_report.map(|r| r.projected_rest) {
+                Some(Some(t)) => format!(" (at its last decay rates at rest by about {t:.1e} s)"),
+                Some(None) => " (not decaying: no forecast of rest)".into(),
+                None => String::new(),
+            };
+            format!(", not settled by {:.0} s{forecast}", s.time)
+        }
         None => String::new(),
     }
 }
