@@ -681,7 +681,9 @@ impl<'a> Plot<'a> {
         out
     }
 
-    fn draw_legend(&self, img: &mut Image) {
+    /// The legend's entries, box size and place `(x0, y0, w, h)` in px, with
+    /// how many data samples it hides there; `None` when there is none.
+    fn legend_box(&self) -> Option<(Vec<(usize, &Series)>, (i64, i64, i64, i64), usize)> {
         let ax = self.axes;
         let entries: Vec<(usize, &Series)> = self
             .series
@@ -690,18 +692,20 @@ impl<'a> Plot<'a> {
             .filter(|(_, s)| !s.label.is_empty())
             .collect();
         if ax.legend == LegendPos::Off || entries.is_empty() {
-            return;
+            return None;
         }
         let fs = ax.font_scale.max(1);
         let ch = 8 * fs as i64;
         let line_h = ch + 8;
-        let sample = 36;
         let tw = entries
             .iter()
             .map(|(_, s)| text_width(&s.label, fs))
             .max()
             .unwrap_or(0) as i64;
-        let (bw, bh) = (sample + 18 + tw + 8, line_h * entries.len() as i64 + 8);
+        let (bw, bh) = (
+            LEGEND_SAMPLE + 18 + tw + 8,
+            line_h * entries.len() as i64 + 8,
+        );
         let a = self.area;
         // Position by fractions of the free room inside the area.
         let at = |fx: f64, fy: f64| {
@@ -712,21 +716,21 @@ impl<'a> Plot<'a> {
                 (a.y0 + 10.0 + fy * room_y) as i64,
             )
         };
+        let samples = self.sample_pixels();
+        let hidden = |(x, y): (i64, i64)| {
+            let (x, y) = (x as f64 - 4.0, y as f64 - 4.0);
+            let (x1, y1) = (x + bw as f64 + 8.0, y + bh as f64 + 8.0);
+            samples
+                .iter()
+                .filter(|q| q.0 >= x && q.0 < x1 && q.1 >= y && q.1 < y1)
+                .count()
+        };
         let (x0, y0) = match ax.legend {
             LegendPos::TopLeft => at(0.0, 0.0),
             LegendPos::BottomRight => at(1.0, 1.0),
             LegendPos::BottomLeft => at(0.0, 1.0),
             LegendPos::TopRight | LegendPos::Off => at(1.0, 0.0),
             LegendPos::Auto => {
-                let samples = self.sample_pixels();
-                let hidden = |(x, y): (i64, i64)| {
-                    let (x, y) = (x as f64 - 4.0, y as f64 - 4.0);
-                    let (x1, y1) = (x + bw as f64 + 8.0, y + bh as f64 + 8.0);
-                    samples
-                        .iter()
-                        .filter(|q| q.0 >= x && q.0 < x1 && q.1 >= y && q.1 < y1)
-                        .count()
-                };
                 // Corners first, then down the right and left edges, then
                 // the middle column.
                 let mut candidates = vec![(1.0, 0.0), (0.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
@@ -742,6 +746,62 @@ impl<'a> Plot<'a> {
                     .unwrap_or(at(1.0, 0.0))
             }
         };
+        let n = hidden((x0, y0));
+        Some((entries, (x0, y0, bw, bh), n))
+    }
+
+    /// The y range that leaves room for the legend beside the data, when
+    /// the legend is placed automatically, the y range is fitted and the
+    /// best place still hides data: the range widened by the legend's
+    /// height and a margin, downwards (upwards where that would take an
+    /// axis of positive data below zero). `None` when no room is needed.
+    fn y_range_with_room_for_legend(&self) -> Option<(f64, f64)> {
+        let ax = self.axes;
+        if ax.legend != LegendPos::Auto || ax.y_range.is_some() {
+            return None;
+        }
+        let (_, (_, _, _, bh), hidden) = self.legend_box()?;
+        if hidden == 0 {
+            return None;
+        }
+        let h = self.area.y1 - self.area.y0;
+        let need = (bh as f64 + 24.0) / h;
+        if need >= 0.8 {
+            return None;
+        }
+        // Transformed units (log10 on a log axis): the data keep the top
+        // (1 - need) of the area.
+        let (lo, hi) = (self.y.lo, self.y.hi);
+        let widened = (hi - lo) / (1.0 - need);
+        // Room below the data; for data that are all positive on a linear
+        // axis, above them instead when the room below would reach under
+        // zero (labels of values no datum can take).
+        let ys_min = self
+            .series
+            .iter()
+            .flat_map(|s| s.y.iter().copied())
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let (lo2, hi2) = if !self.y.log && ys_min >= 0.0 && hi - widened < 0.0 {
+            (lo, lo + widened)
+        } else {
+            (hi - widened, hi)
+        };
+        Some(if self.y.log {
+            (10f64.powf(lo2), 10f64.powf(hi2))
+        } else {
+            (lo2, hi2)
+        })
+    }
+
+    fn draw_legend(&self, img: &mut Image) {
+        let Some((entries, (x0, y0, bw, bh), _)) = self.legend_box() else {
+            return;
+        };
+        let fs = self.axes.font_scale.max(1);
+        let ch = 8 * fs as i64;
+        let line_h = ch + 8;
+        let sample = LEGEND_SAMPLE;
         img.fill_rect(x0, y0, bw, bh, WHITE, 0.88);
         img.stroke_rect(x0, y0, bw, bh, [160, 160, 160]);
         for (row, (i, s)) in entries.iter().enumerate() {
@@ -807,8 +867,21 @@ fn draw_marker(img: &mut Image, p: (f64, f64), m: Marker, size: f64, c: Rgb) {
 
 /// A generic line/marker plot.
 pub fn plot_lines(series: &[Series], axes: &Axes) -> Image {
-    Plot::new(series, axes).render()
+    let plot = Plot::new(series, axes);
+    match plot.y_range_with_room_for_legend() {
+        Some(range) => {
+            let roomy = Axes {
+                y_range: Some(range),
+                ..axes.clone()
+            };
+            Plot::new(series, &roomy).render()
+        }
+        None => plot.render(),
+    }
 }
+
+/// The width of a legend entry's line sample, px.
+const LEGEND_SAMPLE: i64 = 36;
 
 /// The energy fields drawn by [`plot_energy`], with colour and style.
 const ENERGY_CURVES: [(Quantity, Rgb, LineStyle, f64); 6] = [
@@ -940,6 +1013,51 @@ mod tests {
         assert!(maj.len() >= 3, "{maj:?}");
         assert_eq!(fmt_general(1.5e-7), "1.5e-7");
         assert_eq!(fmt_general(250.0), "250");
+    }
+
+    #[test]
+    fn a_legend_that_hides_data_everywhere_gets_room_beside_them() {
+        // Three horizontal lines across the whole range, six legend
+        // entries: wherever the legend goes it covers a line.
+        let x: Vec<f64> = (0..=50).map(|i| i as f64 / 50.0).collect();
+        let line = |name: &str, y: f64| Series::new(name, x.clone(), vec![y; x.len()]);
+        let s = [
+            line("a", 0.0),
+            line("b", 0.5),
+            line("c", 1.0),
+            line("d", 0.25),
+            line("e", 0.75),
+            line("f", 0.9),
+        ];
+        let ax = Axes::default();
+        let p = Plot::new(&s, &ax);
+        assert!(p.legend_box().unwrap().2 > 0);
+        let (lo, hi) = p.y_range_with_room_for_legend().expect("room needed");
+        // Positive data: the room is above them, the axis keeps its fitted
+        // bottom (a small margin under 0).
+        assert!(lo > -0.1 && lo <= 0.0 && hi > 1.2, "{lo} {hi}");
+        let roomy = Axes {
+            y_range: Some((lo, hi)),
+            ..Axes::default()
+        };
+        assert_eq!(Plot::new(&s, &roomy).legend_box().unwrap().2, 0);
+        // Data that go below zero get the room below them.
+        let neg = [
+            line("a", -1.0),
+            line("b", -0.6),
+            line("c", -0.2),
+            line("d", 0.2),
+            line("e", 0.6),
+            line("f", 1.0),
+        ];
+        let (lo, hi) = Plot::new(&neg, &ax).y_range_with_room_for_legend().unwrap();
+        assert!(lo < -1.3 && hi < 1.2, "{lo} {hi}");
+        // A range the caller fixed is left alone.
+        let fixed = Axes {
+            y_range: Some((0.0, 1.0)),
+            ..Axes::default()
+        };
+        assert_eq!(Plot::new(&s, &fixed).y_range_with_room_for_legend(), None);
     }
 
     #[test]

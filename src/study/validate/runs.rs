@@ -184,7 +184,7 @@ pub(super) fn settle_text(s: &RunSummary) -> String {
         Some(false) => {
             let forecast = match s.settle_report.map(|r| r.projected_rest) {
                 Some(Some(t)) => format!(" (at its last decay rates at rest by about {t:.1e} s)"),
-                Some(None) => " (not decaying: no forecast of rest)".into(),
+                Some(None) => " (not decaying: no time to rest in sight)".into(),
                 None => String::new(),
             };
             format!(", not settled by {:.0} s{forecast}", s.time)
