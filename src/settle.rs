@@ -237,12 +237,22 @@ impl SettleState {
         time >= self.next_boundary(rule) - 1e-6 * rule.window
     }
 
+    /// `S_E` when the elastic energy is `e`: `max(E(0), |e|)`.
+    fn energy_scale_at(&self, e: f64) -> f64 {
+        self.start_energy.abs().max(e.abs())
+    }
+
+    /// `S_Wr` when the writhe is `w`: `max(|w|, 1)` turns.
+    fn writhe_scale_at(w: f64) -> f64 {
+        w.abs().max(1.0)
+    }
+
     fn energy_scale(&self) -> f64 {
-        self.start_energy.abs().max(self.energy.value.abs())
+        self.energy_scale_at(self.energy.value)
     }
 
     fn writhe_scale(&self) -> f64 {
-        self.writhe.value.abs().max(1.0)
+        Self::writhe_scale_at(self.writhe.value)
     }
 
     /// Takes the sample of a boundary: the elastic energy and the writhe
@@ -273,13 +283,12 @@ impl SettleState {
         } else if self.observed >= 2 {
             // Against the scales the quantities tend to, which the rule
             // will use when they are still.
-            let ke = self.energy.windows_to_still(
-                rule.tolerance,
-                self.start_energy.abs().max(self.energy.limit().abs()),
-            );
+            let ke = self
+                .energy
+                .windows_to_still(rule.tolerance, self.energy_scale_at(self.energy.limit()));
             let kw = self
                 .writhe
-                .windows_to_still(rule.tolerance, self.writhe.limit().abs().max(1.0));
+                .windows_to_still(rule.tolerance, Self::writhe_scale_at(self.writhe.limit()));
             ke.zip(kw)
                 .map(|(a, b)| (self.samples as f64 + a.max(b) + 1.0) * rule.window)
         } else {

@@ -205,7 +205,7 @@ pub const SETTLE_TOLERANCE: f64 = 1e-3;
 /// helix, of zero elastic energy, so the energy left is quadratic in the
 /// distance from it: at 1e-3 of the starting energy the rule stops a helix
 /// whose radius is still 7 % wide and widening (docs/validation.md, R11),
-/// while 1e-4 leaves the radius within about 0.1 % of where it ends.
+/// while at 1e-4 the radii the rule stops at are within 0.3 % of eq. 23's.
 pub const HELIX_SETTLE_TOLERANCE: f64 = 1e-4;
 
 impl Settings {

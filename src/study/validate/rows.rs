@@ -726,8 +726,8 @@ fn r11(st: &Settings) -> Result<RowOut, StudyError> {
     let mut figures = Vec::new();
     let mut parts = Vec::new();
     let mut cmds = Vec::new();
+    let tight = [format!("time.settle={HELIX_SETTLE_TOLERANCE}")];
     for mu in &mus {
-        let tight = [format!("time.settle={HELIX_SETTLE_TOLERANCE}")];
         let (fit, shape, cmd) = helix_point(st, (1.0, 0.5, *mu), &tight, true)?;
         let (r, p) = fit
             .map(|f| (f.radius, f.rise_per_radian))
