@@ -159,6 +159,25 @@ pub struct Probe {
     pub time_step: f64,
     /// Wall time, s.
     pub wall_seconds: f64,
+    /// For a probe cut off by its cap: the settle rule's forecast of the
+    /// time it would come to rest at the last decay ratios, s (absent when
+    /// it came to rest, when a quantity was not decaying, and in results
+    /// written before ibrod kept it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub projected_rest: Option<f64>,
+}
+
+/// The forecasts of rest of the probes cut off by their caps, as
+/// `"2.25pi by 1.3e4 s"`, joined by commas; `None` when no probe has one.
+fn forecasts<'a>(probes: impl IntoIterator<Item = &'a Probe>) -> Option<String> {
+    let v: Vec<String> = probes
+        .into_iter()
+        .filter_map(|p| {
+            p.projected_rest
+                .map(|t| format!("{}pi by {t:.3e} s", clean_number(p.tau_over_pi)))
+        })
+        .collect();
+    (!v.is_empty()).then(|| v.join(", "))
 }
 
 /// The bisection's outcome; as JSON, a [`CriticalRecord`].
@@ -266,6 +285,9 @@ impl CriticalResult {
                 "not at rest     {n} of {} probes reached their cap before rest\n",
                 self.probes.len()
             );
+        }
+        if let Some(f) = forecasts(&self.probes) {
+            s += &format!("forecast        at their last decay ratios at rest: {f}\n");
         }
         s
     }
@@ -788,6 +810,11 @@ pub fn scan_text(points: &[ScanPoint]) -> String {
             first(Reading::Departure),
             first(Reading::Contact)
         ));
+        if let Some(f) = forecasts(row.iter().map(|p| &p.probe)) {
+            firsts.push(format!(
+                "kappa = {k}, mu = {mu}: cut off by the cap, at their last decay ratios at rest: {f}"
+            ));
+        }
     }
     for f in firsts {
         s += &f;
@@ -950,6 +977,10 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
             _ => 0.0,
         },
         wall_seconds: s.wall_seconds,
+        projected_rest: match s.settled {
+            Some(false) => s.settle_report.as_ref().and_then(|r| r.projected_rest),
+            _ => None,
+        },
     };
     if let Some(p) = &done {
         let text = serde_json::to_string(&probe).map_err(|e| io(p, e))?;
@@ -1169,6 +1200,7 @@ mod tests {
             time: 20.0,
             time_step: 0.01,
             wall_seconds: 1.0,
+            projected_rest: None,
         }
     }
 
@@ -1547,5 +1579,37 @@ mod tests {
             DVec3::new(1.0, 2.0, -3.0),
         );
         assert!(!read(&moved));
+    }
+
+    #[test]
+    fn a_probe_cut_off_by_its_cap_carries_its_forecast_into_the_tables_and_older_records_read_without_it(
+    ) {
+        let capped = |tau: f64, forecast: Option<f64>| ScanPoint {
+            kappa: 1.5,
+            viscosity: 10.0,
+            probe: Probe {
+                settled: Some(false),
+                projected_rest: forecast,
+                ..probe(tau, false)
+            },
+        };
+        let text = scan_text(&[capped(2.25, Some(12345.0)), capped(2.5, None)]);
+        let line = text
+            .lines()
+            .find(|l| l.contains("cut off by the cap"))
+            .unwrap_or_else(|| panic!("no forecast line in\n{text}"));
+        assert!(line.ends_with("at rest: 2.25pi by 1.234e4 s"), "{line}");
+        // Without a forecast the table is what it was.
+        let plain = scan_text(&[capped(2.25, None)]);
+        assert!(!plain.contains("cut off"), "{plain}");
+        // A probe without a forecast is written as before, and a record
+        // written before the field existed reads back with none.
+        let old = serde_json::to_string(&probe(2.0, false)).unwrap();
+        assert!(!old.contains("projected_rest"), "{old}");
+        let back: Probe = serde_json::from_str(&old).unwrap();
+        assert_eq!(back.projected_rest, None);
+        let with = serde_json::to_string(&capped(2.25, Some(5.0)).probe).unwrap();
+        let back: Probe = serde_json::from_str(&with).unwrap();
+        assert_eq!(back.projected_rest, Some(5.0));
     }
 }

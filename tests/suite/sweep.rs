@@ -418,3 +418,49 @@ fn a_scan_in_shards_merges_into_a_scan_file_that_merges_again() {
     );
     assert_eq!(String::from_utf8_lossy(&again.stdout), table);
 }
+
+#[test]
+fn a_probe_cut_off_by_its_cap_while_decaying_reports_when_it_would_come_to_rest() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    // The twist of a straight rod spinning out through its free ends
+    // decays; a tolerance of 1e-9 is far from reached by 1 s.
+    let mut args = vec![
+        "critical-twist",
+        "--scan",
+        "1pi",
+        "--until",
+        "1",
+        "--threads",
+        "1",
+        "--set",
+        "time.settle=1e-9",
+        "--set",
+        "time.settle_window=0.05",
+        "--out",
+        "scan.jsonl",
+    ];
+    args.extend(common::SMALL);
+    let out = ibrod_ok(d, &args);
+    let table = String::from_utf8_lossy(&out.stdout).into_owned();
+    let line: serde_json::Value = serde_json::from_str(
+        std::fs::read_to_string(d.join("scan.jsonl"))
+            .unwrap()
+            .trim(),
+    )
+    .unwrap();
+    let probe = &line["probe"];
+    assert_eq!(probe["settled"], false, "{probe}");
+    let (reached, forecast) = (
+        probe["time"].as_f64().unwrap(),
+        probe["projected_rest"].as_f64().expect("a forecast"),
+    );
+    assert!(forecast > reached, "{forecast} after {reached}");
+    let note = format!("at rest: 1pi by {forecast:.3e} s");
+    assert!(
+        table
+            .lines()
+            .any(|l| l.contains("cut off by the cap") && l.ends_with(&note)),
+        "{table}"
+    );
+}
