@@ -168,7 +168,8 @@ pub struct Probe {
 }
 
 /// The forecasts of rest of the probes cut off by their caps, as
-/// `"2.25pi by 1.3e4 s"`, joined by commas; `None` when no probe has one.
+/// `"at their last decay ratios at rest: 2.25pi by 1.3e4 s, …"`; `None`
+/// when no probe has one.
 fn forecasts<'a>(probes: impl IntoIterator<Item = &'a Probe>) -> Option<String> {
     let v: Vec<String> = probes
         .into_iter()
@@ -177,7 +178,7 @@ fn forecasts<'a>(probes: impl IntoIterator<Item = &'a Probe>) -> Option<String> 
                 .map(|t| format!("{}pi by {t:.3e} s", clean_number(p.tau_over_pi)))
         })
         .collect();
-    (!v.is_empty()).then(|| v.join(", "))
+    (!v.is_empty()).then(|| format!("at their last decay ratios at rest: {}", v.join(", ")))
 }
 
 /// The bisection's outcome; as JSON, a [`CriticalRecord`].
@@ -287,7 +288,7 @@ impl CriticalResult {
             );
         }
         if let Some(f) = forecasts(&self.probes) {
-            s += &format!("forecast        at their last decay ratios at rest: {f}\n");
+            s += &format!("forecast        {f}\n");
         }
         s
     }
@@ -811,9 +812,7 @@ pub fn scan_text(points: &[ScanPoint]) -> String {
             first(Reading::Contact)
         ));
         if let Some(f) = forecasts(row.iter().map(|p| &p.probe)) {
-            firsts.push(format!(
-                "kappa = {k}, mu = {mu}: cut off by the cap, at their last decay ratios at rest: {f}"
-            ));
+            firsts.push(format!("kappa = {k}, mu = {mu}: cut off by the cap, {f}"));
         }
     }
     for f in firsts {
