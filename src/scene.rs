@@ -177,7 +177,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"navier-stokes\"",
-        doc: "the fluid and its engine: \"navier-stokes\" (periodic box on the grid, immersed boundary coupling: the paper's method) or \"stokes\" (unbounded creeping flow by regularized Stokeslets and rotlets over the rod's points; no grid, no box, no density: docs/stokes.md)",
+        doc: "the fluid and its engine: \"navier-stokes\" (periodic box on the grid, immersed boundary coupling: the paper's method), \"stokes\" (unbounded creeping flow by regularized Stokeslets and rotlets over the rod's points; no grid, no box, no density: docs/stokes.md) or \"stokes-periodic\" (creeping flow in the same periodic box: the steady Stokes equations on the grid with the immersed boundary kernel; no density, no velocity kept between steps)",
         check: Check::OneOf(&FluidModel::NAMES),
     },
     KeySpec {
@@ -365,7 +365,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"midpoint\"",
-        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default), euler (the paper's first order, which needs about half the step) or trapezoidal (IBAMR's second-order predictor-corrector, one fluid solve per step)",
+        doc: "time-stepping scheme: midpoint (Peskin's second order, two fluid solves per step; the default), euler (the paper's first order, which needs about half the step) or trapezoidal (IBAMR's second-order predictor-corrector, one fluid solve per step; in creeping flow, Heun's method)",
         check: Check::Scheme,
     },
     KeySpec {
@@ -579,7 +579,7 @@ impl ValidScene {
             description: self.description.clone(),
             version: env!("CARGO_PKG_VERSION").to_string(),
             scheme: m.scheme.name().to_string(),
-            fluid_model: m.fluid_model.name().to_string(),
+            fluid_model: m.fluid_model,
             streams: self.streams,
             n_points: m.geometry.points,
             closed: m.geometry.closed,
@@ -996,31 +996,19 @@ impl Scene {
             },
         });
         let scheme = Scheme::from_name(&self.text("time.scheme")).unwrap_or_default();
-        let fluid_model = match self.text("fluid.model").as_str() {
-            "stokes" => FluidModel::Stokes {
-                blob: match &self.values["stokes.blob"] {
-                    toml::Value::String(s) if s == "auto" => {
-                        crate::stokes::BLOB_PER_KERNEL_WIDTH * width
-                    }
-                    v => match value_number(v) {
-                        Some(e) if e > 0.0 && e.is_finite() => e,
-                        _ => {
-                            return Err(invalid(
-                                "stokes.blob",
-                                "must be a positive length in cm or \"auto\"".into(),
-                            ))
-                        }
-                    },
-                },
+        let fluid_model = FluidModel::from_name(&self.text("fluid.model")).unwrap_or_default();
+        let blob = match &self.values["stokes.blob"] {
+            toml::Value::String(s) if s == "auto" => crate::stokes::BLOB_PER_KERNEL_WIDTH * width,
+            v => match value_number(v) {
+                Some(e) if e > 0.0 && e.is_finite() => e,
+                _ => {
+                    return Err(invalid(
+                        "stokes.blob",
+                        "must be a positive length in cm or \"auto\"".into(),
+                    ))
+                }
             },
-            _ => FluidModel::NavierStokes,
         };
-        if !fluid_model.has_grid() && matches!(scheme, Scheme::Trapezoidal) {
-            return Err(invalid(
-                "time.scheme",
-                "must be \"euler\" or \"midpoint\" with fluid.model = \"stokes\" (the trapezoidal scheme steps the grid's fluid, which the creeping-flow engine has none of)".into(),
-            ));
-        }
         let mut streams = Streams::none();
         for name in self.list("record.streams") {
             streams.enable(&name);
@@ -1084,6 +1072,7 @@ impl Scene {
                 },
                 scheme,
                 fluid_model,
+                blob,
             },
             time_step,
             end_time: self.number("time.end"),

@@ -142,7 +142,16 @@ fn stiffness(config: &ModelConfig, q: f64) -> f64 {
 pub fn stable_time_step(config: &ModelConfig) -> f64 {
     use std::f64::consts::PI;
     let ds = config.geometry.spacing();
-    if let FluidModel::Stokes { blob } = config.fluid_model {
+    let creeping_blob = match config.fluid_model {
+        FluidModel::Stokes => Some(config.blob),
+        // The kernel's spreading regularizes like a blob of about 1.73 c
+        // (the calibration of docs/stokes.md).
+        FluidModel::StokesPeriodic => {
+            Some(crate::stokes::BLOB_PER_KERNEL_WIDTH * config.kernel_width())
+        }
+        FluidModel::NavierStokes => None,
+    };
+    if let Some(blob) = creeping_blob {
         let q = (PI / blob).min(PI / ds);
         return 2.0 * STOKES_DRAG_CONSTANT * config.fluid.viscosity / stiffness(config, q);
     }
@@ -159,7 +168,7 @@ pub fn stable_time_step(config: &ModelConfig) -> f64 {
 /// or the blob `ε` of the creeping-flow engine (whose kernels change over
 /// `ε`), cm.
 pub fn advective_length(config: &ModelConfig) -> f64 {
-    config.fluid_model.blob().unwrap_or(config.grid.h)
+    config.stokes_blob().unwrap_or(config.grid.h)
 }
 
 /// Advective limit `h / max|u|` (infinite for fluid at rest), s.

@@ -64,7 +64,7 @@ static GLOBAL: Counting = Counting;
 fn no_step_allocates() {
     a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme();
     a_step_of_the_closed_twisted_ring_does_not_allocate();
-    a_creeping_flow_step_does_not_allocate_in_either_scheme();
+    a_creeping_flow_step_does_not_allocate_in_any_scheme();
 }
 
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme() {
@@ -149,23 +149,34 @@ fn closed_ring_counts(scheme: Scheme) {
     );
 }
 
-/// The loop scene's rod in creeping flow (`fluid.model = "stokes"`): the
-/// pairwise solver keeps its source blocks. Run from the one test of this
+/// The loop scene's rod in creeping flow, unbounded (the pairwise solver
+/// keeps its source blocks) and in the periodic box of 32³ (the Fourier
+/// solve keeps its transforms and spectra). Run from the one test of this
 /// file (see above).
-fn a_creeping_flow_step_does_not_allocate_in_either_scheme() {
+fn a_creeping_flow_step_does_not_allocate_in_any_scheme() {
     use ibrod::model::FluidModel;
-    for (scheme, threads) in [
-        (Scheme::Euler, 1),
-        (Scheme::Euler, 2),
-        (Scheme::Midpoint, 1),
-        (Scheme::Midpoint, 2),
-    ] {
+    for (fluid_model, scheme, threads) in [FluidModel::Stokes, FluidModel::StokesPeriodic]
+        .into_iter()
+        .flat_map(|m| {
+            [
+                (Scheme::Euler, 1),
+                (Scheme::Euler, 2),
+                (Scheme::Midpoint, 1),
+                (Scheme::Midpoint, 2),
+                (Scheme::Trapezoidal, 1),
+                (Scheme::Trapezoidal, 2),
+            ]
+            .map(|(s, t)| (m, s, t))
+        })
+    {
         let config = ModelConfig {
+            grid: ibrod::grid::Grid::new(32, 10.0),
             material: RodMaterial {
                 intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI),
                 ..RodMaterial::default()
             },
-            fluid_model: FluidModel::Stokes { blob: 0.27 },
+            fluid_model,
+            blob: 0.27,
             scheme,
             ..ModelConfig::default()
         };
@@ -189,10 +200,10 @@ fn a_creeping_flow_step_does_not_allocate_in_either_scheme() {
                 })
                 .collect()
         });
-        eprintln!("stokes, {scheme:?}, {threads} thread(s): allocations per step {counts:?}");
+        eprintln!("{fluid_model}, {scheme:?}, {threads} thread(s): allocations per step {counts:?}");
         assert!(
             counts.iter().all(|&c| c == 0),
-            "stokes, {scheme:?}, {threads} thread(s): allocations per step {counts:?}"
+            "{fluid_model}, {scheme:?}, {threads} thread(s): allocations per step {counts:?}"
         );
     }
 }

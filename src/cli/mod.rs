@@ -10,6 +10,7 @@ pub mod view;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use ibrod::error::{RecordError, SceneError};
+use ibrod::model::FluidModel;
 use ibrod::scene::{Scene, ValidScene};
 use std::process::ExitCode;
 

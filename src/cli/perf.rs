@@ -24,7 +24,7 @@ pub struct StabilityArgs {
     /// Fluid models (comma-separated, `navier-stokes` or `stokes`): one map
     /// each; with `stokes` the kernel width sets the default blob.
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
-    fluid_models: Vec<String>,
+    fluid_models: Vec<FluidModel>,
     /// Steps per probe run.
     #[arg(long, default_value_t = 300)]
     steps: u64,
@@ -148,21 +148,9 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let schemes = parse_schemes(&args.schemes)?;
-    let mut engines = Vec::new();
-    for name in &args.fluid_models {
-        engines.push(match name.as_str() {
-            "navier-stokes" => false,
-            "stokes" => true,
-            _ => {
-                return Err(BadInput(format!(
-                    "--fluid-models {name}: must be navier-stokes or stokes (comma-separated)"
-                ))
-                .into())
-            }
-        });
-    }
     let mut cases = Vec::new();
-    for (&stokes, &scheme) in engines
+    for (&fluid_model, &scheme) in args
+        .fluid_models
         .iter()
         .flat_map(|e| schemes.iter().map(move |s| (e, s)))
     {
@@ -176,7 +164,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
                             grid,
                             kernel_cells,
                             scheme,
-                            stokes,
+                            fluid_model,
                         };
                         case_scene(&case, 0.01)?;
                         cases.push(case);

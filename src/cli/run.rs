@@ -2,7 +2,7 @@
 use super::*;
 use anyhow::Result;
 use clap::Args;
-use ibrod::run::{self as study, RunOptions};
+use ibrod::run::RunOptions;
 use ibrod::scene::{Scene, PRESETS, SCHEMA};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -80,7 +80,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     };
     let scene = match (&resume, &args.resume) {
         (Some(c), Some(p)) => {
-            study::resumed_scene(c, p).map_err(|e| BadInput(format!("--resume: {e}")))?
+            ibrod::run::resumed_scene(c, p).map_err(|e| BadInput(format!("--resume: {e}")))?
         }
         _ => load_scene(args.scene.as_deref(), &args.set)?,
     };
@@ -126,7 +126,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     }
     let (until, steps, outputs, base_outputs) = match &resume {
         Some(c) => {
-            let r = study::resumption(c, &scene, args.until, args.steps, &args.out);
+            let r = ibrod::run::resumption(c, &scene, args.until, args.steps, &args.out);
             (Some(r.until), r.steps, r.outputs, r.base_outputs)
         }
         None => {
@@ -193,7 +193,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             }
         }
     };
-    let result = study::run_scene(&scene, &opts, Some(&mut on_progress));
+    let result = ibrod::run::run_scene(&scene, &opts, Some(&mut on_progress));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -257,10 +257,10 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     if !args.quiet {
-        print!("{}", study::summary_text(&scene, &summary, &files));
+        print!("{}", ibrod::run::summary_text(&scene, &summary, &files));
     }
     if let Some(p) = &args.summary_json {
-        let text = serde_json::to_string_pretty(&study::run_report(&scene, &summary, &files))?;
+        let text = serde_json::to_string_pretty(&ibrod::run::run_report(&scene, &summary, &files))?;
         ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {

@@ -156,9 +156,7 @@ pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
     };
     let rec = ibrod::playback::read_pieces(&args.files)?;
     if let Some(n) = args.motion {
-        let mu = toml::from_str::<toml::Value>(&rec.facts.scene_toml)
-            .ok()
-            .and_then(|v| v.get("fluid")?.get("viscosity")?.as_float());
+        let mu = rec.facts.viscosity();
         print!("{}", ibrod::playback::motion::motion_text(&rec, n, mu));
         return Ok(ExitCode::SUCCESS);
     }
@@ -357,12 +355,10 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
 /// `μ = 0.1` (with `, stokes` for the creeping-flow engine), from the
 /// scene a recording stores; the scene's name where it names no viscosity.
 fn run_label(facts: &ibrod::record::RunFacts) -> String {
-    let mu = facts.scene_toml.parse::<toml::Table>().ok().and_then(|t| {
-        let v = t.get("fluid")?.get("viscosity")?;
-        v.as_float().or(v.as_integer().map(|i| i as f64))
-    });
-    match mu {
-        Some(mu) if facts.fluid_model == "stokes" => format!("μ = {mu}, stokes"),
+    match facts.viscosity() {
+        Some(mu) if facts.fluid_model != FluidModel::default() => {
+            format!("μ = {mu}, {}", facts.fluid_model)
+        }
         Some(mu) => format!("μ = {mu}"),
         None => facts.scene_name.clone(),
     }

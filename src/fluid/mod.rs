@@ -2,11 +2,12 @@
 //! (docs/method.md §4 step 3).
 
 pub mod fft3;
+pub mod stokes_box;
+pub mod symbols;
 
 use crate::grid::{Grid, VectorField};
 use fft3::{RealFft3, C64};
 use rayon::prelude::*;
-use std::f64::consts::PI;
 
 /// Fluid constants (docs/method.md §6).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,18 +63,8 @@ impl FluidSolver {
         let fft = RealFft3::new(n);
         let len = fft.spectrum_len();
         let zero = C64::new(0.0, 0.0);
-        let gradient_symbol = (0..n)
-            .map(|m| {
-                if m == 0 || 2 * m == n {
-                    0.0
-                } else {
-                    (2.0 * PI * m as f64 / n as f64).sin() / grid.h
-                }
-            })
-            .collect();
-        let laplacian_symbol = (0..n)
-            .map(|m| -4.0 / (grid.h * grid.h) * (PI * m as f64 / n as f64).sin().powi(2))
-            .collect();
+        let gradient_symbol = symbols::gradient(&grid);
+        let laplacian_symbol = symbols::laplacian(&grid);
         FluidSolver {
             grid,
             params,
@@ -876,6 +867,7 @@ fn advect_row(s: &Stencil, out: [&mut [f64]; 3], a: f64, b: f64, k: f64, n: usiz
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     use crate::testing::lcg;
 

@@ -14,6 +14,7 @@
 //! ([`RunFacts::mcap_texts`]), as MCAP files always had it. [`RunFacts::from_texts`] reads the map back
 //! through the same serde derive.
 
+use crate::model::FluidModel;
 use serde::de::{self, IntoDeserializer, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
@@ -121,10 +122,10 @@ pub struct RunFacts {
     /// Time scheme (its scene-file name, `euler`, `midpoint` or
     /// `trapezoidal`).
     pub scheme: String,
-    /// Fluid model (its scene-file name, `navier-stokes` or `stokes`);
-    /// `navier-stokes` for a file that predates the creeping-flow engine.
-    #[serde(default = "navier_stokes")]
-    pub fluid_model: String,
+    /// Fluid model (stored as its scene-file name); `navier-stokes` for a
+    /// file that predates the creeping-flow engine.
+    #[serde(default)]
+    pub fluid_model: FluidModel,
     /// Recorded streams (stored as the comma-separated names).
     pub streams: Streams,
     /// Number of rod points.
@@ -148,12 +149,6 @@ pub struct RunFacts {
     /// The resolved scene as TOML.
     #[serde(rename = "toml")]
     pub scene_toml: String,
-}
-
-/// The fluid model of a recording that names none: every file written
-/// before `fluid.model` existed ran the Navier-Stokes engine.
-fn navier_stokes() -> String {
-    "navier-stokes".to_string()
 }
 
 /// The map key of [`RunFacts::scene_toml`].
@@ -183,7 +178,7 @@ impl RunFacts {
             description: String::new(),
             version: String::new(),
             scheme: String::new(),
-            fluid_model: String::new(),
+            fluid_model: FluidModel::default(),
             streams: Streams::none(),
             n_points: 0,
             closed: false,
@@ -198,10 +193,19 @@ impl RunFacts {
         }
     }
 
-    /// True when the run's fluid lives on a grid (`navier-stokes`), so its
-    /// recording holds the fluid kinetic energy.
-    pub fn fluid_grid(&self) -> bool {
-        self.fluid_model != "stokes"
+    /// The viscosity `fluid.viscosity` of the stored scene, g/(cm s)
+    /// (written as a float or an integer); `None` when the scene does not
+    /// read or names none.
+    pub fn viscosity(&self) -> Option<f64> {
+        let table = self.scene_toml.parse::<toml::Table>().ok()?;
+        let v = table.get("fluid")?.get("viscosity")?;
+        v.as_float().or(v.as_integer().map(|i| i as f64))
+    }
+
+    /// True when the run's fluid has inertia (a velocity kept on the
+    /// grid), so its recording holds the fluid kinetic energy.
+    pub fn fluid_inertia(&self) -> bool {
+        self.fluid_model.has_inertia()
     }
 
     /// The facts as the map both formats store: a field each under its
@@ -333,9 +337,19 @@ impl<'de> Deserializer<'de> for FactText<'_> {
         }
     }
 
+    /// A unit variant by its name (the fluid model).
+    fn deserialize_enum<V: Visitor<'de>>(
+        self,
+        _name: &'static str,
+        _variants: &'static [&'static str],
+        v: V,
+    ) -> Result<V::Value, Self::Error> {
+        v.visit_enum(de::value::StrDeserializer::<serde_json::Error>::new(self.0))
+    }
+
     serde::forward_to_deserialize_any! {
         i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char bytes byte_buf
-        unit unit_struct newtype_struct seq tuple tuple_struct map struct enum
+        unit unit_struct newtype_struct seq tuple tuple_struct map struct
         identifier ignored_any
     }
 }
@@ -350,7 +364,7 @@ mod tests {
             description: "a twisted rod, 42".into(),
             version: "0.1.0".into(),
             scheme: "midpoint".into(),
-            fluid_model: "stokes".into(),
+            fluid_model: FluidModel::Stokes,
             streams: Streams {
                 ribbon: false,
                 ..Streams::default()
@@ -425,7 +439,24 @@ mod tests {
         let mut t = f.texts();
         t.remove("fluid_model");
         let read = RunFacts::from_texts(&t).unwrap();
-        assert_eq!(read.fluid_model, "navier-stokes");
-        assert!(read.fluid_grid());
+        assert_eq!(read.fluid_model, FluidModel::NavierStokes);
+        // The stored scene's viscosity, written either way.
+        for (toml, mu) in [
+            ("[fluid]\nviscosity = 10", Some(10.0)),
+            ("[fluid]\nviscosity = 0.5", Some(0.5)),
+            ("", None),
+        ] {
+            let f = RunFacts {
+                scene_toml: toml.into(),
+                ..facts()
+            };
+            assert_eq!(f.viscosity(), mu, "{toml}");
+        }
+        // A name that is no fluid model is refused, naming the names.
+        let mut t = f.texts();
+        t.insert("fluid_model".into(), "stokez".into());
+        let e = RunFacts::from_texts(&t).unwrap_err();
+        assert!(e.contains("stokez") && e.contains("navier-stokes"), "{e}");
+        assert!(read.fluid_inertia());
     }
 }

@@ -343,7 +343,7 @@ impl RerunRecorder {
         rec.log_static(RUN_INFO, &facts)
             .map_err(|e| self.sdk_err(e))?;
         for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
-            if f.recorded(&info.streams, info.closed) && (!f.grid_only || info.fluid_grid()) {
+            if f.recorded(&info.streams, info.closed) && (!f.grid_only || info.fluid_inertia()) {
                 let mut style = SeriesLines::new().with_names([f.name]);
                 if let Some(c) = f.color {
                     style = style.with_colors([color(c)]);

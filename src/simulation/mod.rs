@@ -44,6 +44,14 @@ pub struct Guard {
     pub energy_floor: f64,
 }
 
+/// Why a run stops before its next step.
+enum Stop {
+    /// At its end time or step count: a normal end.
+    Finished,
+    /// Stopped early, for the reason given.
+    Early(String),
+}
+
 impl Default for Guard {
     fn default() -> Self {
         Guard {
@@ -474,22 +482,21 @@ impl Simulation {
     }
 
     /// Why the run stops before taking a step of `dt` from the current
-    /// state, if it does: `Ok(None)` at the end time or step count (a
-    /// normal end), `Ok(Some(reason))` when stopped early, `Err(())` to go on.
-    fn stop_reason(&self, dt: f64, start: Instant) -> Result<Option<String>, ()> {
+    /// state, if it does (`None`: it goes on).
+    fn stop_reason(&self, dt: f64, start: Instant) -> Option<Stop> {
         if self
             .stop
             .max_steps
             .is_some_and(|max| self.model.steps() >= max)
         {
-            return Ok(None);
+            return Some(Stop::Finished);
         }
         if self.model.time() + 0.5 * dt > self.stop.end_time {
-            return Ok(None);
+            return Some(Stop::Finished);
         }
         if let Some(w) = self.stop.wall_time {
             if start.elapsed() >= w {
-                return Ok(Some(format!(
+                return Some(Stop::Early(format!(
                     "wall time limit of {:.1} s reached",
                     w.as_secs_f64()
                 )));
@@ -500,9 +507,9 @@ impl Simulation {
             .as_ref()
             .is_some_and(|f| f.load(Ordering::Relaxed))
         {
-            return Ok(Some(INTERRUPTED.to_string()));
+            return Some(Stop::Early(INTERRUPTED.to_string()));
         }
-        Err(())
+        None
     }
 
     fn run_loop(
@@ -576,8 +583,10 @@ impl Simulation {
         let stopped_early = loop {
             let (t, steps) = (self.model.time(), self.model.steps());
             let dt = self.next_dt();
-            if let Ok(why) = self.stop_reason(dt, start) {
-                break why;
+            match self.stop_reason(dt, start) {
+                Some(Stop::Finished) => break None,
+                Some(Stop::Early(why)) => break Some(why),
+                None => {}
             }
             self.previous.clone_from(self.model.rod());
             // The step runs on a worker of the rayon pool (`scope` moves it

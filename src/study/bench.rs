@@ -180,10 +180,7 @@ fn measure_stokes(opts: &BenchOptions, scene: &ValidScene) -> StokesBench {
     for _ in 0..opts.warmup {
         model.step(dt);
     }
-    let runs: Vec<Stage> = Stage::ALL
-        .into_iter()
-        .filter(|s| s.runs_in(&scene.model.fluid_model))
-        .collect();
+    let runs = model.stages();
     let mut steps = Vec::with_capacity(opts.steps);
     let mut stages = vec![Vec::with_capacity(opts.steps); runs.len()];
     for _ in 0..opts.steps {
@@ -198,7 +195,7 @@ fn measure_stokes(opts: &BenchOptions, scene: &ValidScene) -> StokesBench {
         model.set_timing(false);
     }
     StokesBench {
-        blob: scene.model.fluid_model.blob().unwrap_or(f64::NAN),
+        blob: scene.model.stokes_blob().unwrap_or(f64::NAN),
         step: median(steps),
         stages: runs
             .iter()
@@ -223,6 +220,7 @@ fn measure(
     for _ in 0..opts.warmup {
         model.step(dt);
     }
+    let runs = model.stages();
     let mut steps = Vec::with_capacity(opts.steps);
     let mut stages = vec![Vec::with_capacity(opts.steps); Stage::ALL.len()];
     // The FFT floor: the transforms one step must do, same plans and
@@ -279,7 +277,7 @@ fn measure(
         stages: Stage::ALL
             .iter()
             .zip(stages)
-            .filter(|(s, _)| s.runs_in(&scene.model.fluid_model))
+            .filter(|(s, _)| runs.contains(s))
             .map(|(s, v)| (s.name(), median(v)))
             .collect(),
         recording,

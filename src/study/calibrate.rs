@@ -16,6 +16,7 @@
 //! pairwise sums of the same loads; the blob is fitted to the sideways
 //! mobility `m∞`.
 
+use crate::fluid::stokes_box::StokesBox;
 use crate::fluid::{Explicit, FluidParams, FluidSolver};
 use crate::grid::Grid;
 use crate::ib::{Kernel, Stencils};
@@ -216,6 +217,32 @@ pub fn box_drag(o: &CalibrateOptions, side: f64) -> BoxDrag {
             .fold(0.0, f64::max);
         out.unsteadiness = out.unsteadiness.max(change);
         load.set(&mut out.mobilities, last);
+    }
+    out
+}
+
+/// The rod's mobilities in the periodic box of side `side` from one solve
+/// of the steady Stokes equations on the grid (`fluid.model =
+/// "stokes-periodic"`): the steady state [`box_drag`] approaches, relative
+/// to the mean flow, which the steady solve holds at zero.
+pub fn periodic_drag(o: &CalibrateOptions, side: f64) -> Mobilities {
+    let n = (side / o.mesh_width).round() as usize;
+    let grid = Grid::new(n, side);
+    let kernel = Kernel::new(o.kernel_cells, grid.h);
+    let (x, ds) = rod_points(o, DVec3::splat(side / 2.0));
+    let m = x.len();
+    let mut stencils = Stencils::new(&kernel, m);
+    stencils.update(&grid, &kernel, &x);
+    let mut solver = StokesBox::new(grid, o.viscosity);
+    let mut out = Mobilities::default();
+    let (mut u, mut w) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
+    for load in Load::ALL {
+        let (g, t) = load.nodal(ds);
+        stencils.spread(&grid, &vec![g; m], &vec![t; m], solver.clear_force());
+        solver.transform_and_solve();
+        solver.transform_velocity();
+        stencils.interpolate(&grid, solver.velocity(), &mut u, &mut w);
+        load.set(&mut out, load.of(mean(&u), mean(&w)));
     }
     out
 }

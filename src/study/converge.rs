@@ -94,6 +94,19 @@ pub struct Difference {
     pub total: f64,
 }
 
+/// What a convergence study refines, level by level (in its record, the
+/// lowercase name).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Refines {
+    /// The paper's test: grid, points and step together (`--grids`).
+    Grid,
+    /// The time step alone, on the scene's grid (`--steps`).
+    Step,
+    /// The blob of the creeping-flow engine alone (`--blobs`).
+    Blob,
+}
+
 /// The convergence study's result.
 #[derive(Clone, Debug)]
 pub struct ConvergeResult {
@@ -110,10 +123,8 @@ pub struct ConvergeResult {
     /// Differences of the levels that ran one after the other (without a
     /// failed level, `differences[i]` compares `runs[i]` with `runs[i + 1]`).
     pub differences: Vec<Difference>,
-    /// True when only the step is refined, on one grid.
-    pub temporal: bool,
-    /// True when only the blob is refined (creeping flow).
-    pub blob_study: bool,
+    /// What the study refines.
+    pub refines: Refines,
     /// True when the rod points are compared (creeping flow), not the
     /// fluid velocity on the grid.
     pub compares_points: bool,
@@ -148,7 +159,7 @@ impl ConvergeResult {
 
     /// Human-readable report with the work-precision table.
     pub fn text(&self) -> String {
-        let mut s = if self.blob_study {
+        let mut s = if self.refines == Refines::Blob {
             format!(
                 "convergence of scheme {} at t = {} s in the blob ε of the creeping-flow engine: ε halves; rod points compared\n",
                 self.scheme, self.time
@@ -160,7 +171,7 @@ impl ConvergeResult {
                 self.time,
                 self.runs.first().and_then(|r| r.blob).unwrap_or(f64::NAN)
             )
-        } else if self.temporal {
+        } else if self.refines == Refines::Step {
             format!(
                 "temporal convergence of scheme {} at t = {} s on one grid ({}³, c = {} cm): the step halves\n",
                 self.scheme,
@@ -179,14 +190,10 @@ impl ConvergeResult {
                 }
             )
         };
-        let level = |grid: usize, dt: f64, blob: Option<f64>| {
-            if self.blob_study {
-                format!("ε {:.3e}", blob.unwrap_or(f64::NAN))
-            } else if self.temporal {
-                format!("dt {dt:.2e}")
-            } else {
-                format!("{grid}")
-            }
+        let level = |grid: usize, dt: f64, blob: Option<f64>| match self.refines {
+            Refines::Blob => format!("ε {:.3e}", blob.unwrap_or(f64::NAN)),
+            Refines::Step => format!("dt {dt:.2e}"),
+            Refines::Grid => format!("{grid}"),
         };
         let v = if self.compares_points { "X" } else { "u" };
         s += &format!(
@@ -255,8 +262,7 @@ impl ConvergeResult {
     pub fn record(&self) -> ConvergeRecord {
         ConvergeRecord {
             scheme: self.scheme.to_string(),
-            temporal: self.temporal,
-            blob_study: self.blob_study,
+            refines: self.refines,
             compares_points: self.compares_points,
             time: self.time,
             kernel_width: self.kernel_width,
@@ -288,11 +294,8 @@ pub struct Ratio {
 pub struct ConvergeRecord {
     /// Time-stepping scheme.
     pub scheme: String,
-    /// True when only the time step is refined.
-    pub temporal: bool,
-    /// True when only the blob of the creeping-flow engine is refined.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub blob_study: bool,
+    /// What the study refines (`grid`, `step` or `blob`).
+    pub refines: Refines,
     /// True when the rod points are compared (creeping flow), not the fluid
     /// velocity on the grid.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -418,8 +421,7 @@ struct Study {
     /// The scene's kernel width, cm.
     c: f64,
     time: f64,
-    temporal: bool,
-    blob_study: bool,
+    refines: Refines,
     /// The creeping-flow engine: the rod points are compared.
     stokes: bool,
     /// (N, M, dt, ε) per level: the paper's test refines the first three;
@@ -435,16 +437,20 @@ struct Study {
 impl Study {
     /// Checks the options and the scene, and lists the levels.
     fn new(o: &ConvergeOptions) -> Result<Study, StudyError> {
-        let temporal = !o.steps.is_empty();
-        let blob_study = !o.blobs.is_empty();
-        if temporal && blob_study {
-            return Err(StudyError::BadFlag {
-                flag: "--blobs".into(),
-                value: list_text(&o.blobs),
-                allowed: "refine either the step (--steps) or the blob (--blobs), not both".into(),
-            });
-        }
-        if blob_study {
+        let refines = match (o.steps.is_empty(), o.blobs.is_empty()) {
+            (true, true) => Refines::Grid,
+            (false, true) => Refines::Step,
+            (true, false) => Refines::Blob,
+            (false, false) => {
+                return Err(StudyError::BadFlag {
+                    flag: "--blobs".into(),
+                    value: list_text(&o.blobs),
+                    allowed: "refine either the step (--steps) or the blob (--blobs), not both"
+                        .into(),
+                })
+            }
+        };
+        if refines == Refines::Blob {
             let halving = o
                 .blobs
                 .windows(2)
@@ -456,7 +462,7 @@ impl Study {
                     allowed: "give at least two positive blobs in cm, each half the previous (e.g. 0.4,0.2,0.1)".into(),
                 });
             }
-        } else if temporal {
+        } else if refines == Refines::Step {
             let list = o
                 .steps
                 .iter()
@@ -499,15 +505,18 @@ impl Study {
         for a in &o.sets {
             base.set(a)?;
         }
-        if blob_study {
+        if refines == Refines::Blob {
             base.set("fluid.model=stokes")?;
         }
         let reference = base.validate()?;
-        let stokes = !reference.model.fluid_model.has_grid();
-        if stokes && !temporal && !blob_study {
+        // A creeping-flow engine keeps no fluid velocity: its rod points
+        // are compared, which the paper's grid refinement (the points
+        // doubling) cannot do.
+        let stokes = reference.model.fluid_model.is_creeping();
+        if stokes && refines == Refines::Grid {
             return Err(bad(
                 list_text(&o.grids),
-                "the creeping-flow engine (fluid.model = stokes) has no grid: refine the step (--steps) or the blob (--blobs)",
+                "a creeping-flow engine keeps no fluid velocity on a grid to compare: refine the step (--steps), or in unbounded flow the blob (--blobs)",
             ));
         }
         let TimeStep::Fixed(dt0) = reference.time_step else {
@@ -529,12 +538,11 @@ impl Study {
             });
         }
         let (n, m) = (n0 as usize, m0 as usize);
-        let levels: Vec<Level> = if blob_study {
-            o.blobs.iter().map(|&e| (n, m, dt0, Some(e))).collect()
-        } else if temporal {
-            o.steps.iter().map(|&dt| (n, m, dt, None)).collect()
-        } else {
-            o.grids
+        let levels: Vec<Level> = match refines {
+            Refines::Blob => o.blobs.iter().map(|&e| (n, m, dt0, Some(e))).collect(),
+            Refines::Step => o.steps.iter().map(|&dt| (n, m, dt, None)).collect(),
+            Refines::Grid => o
+                .grids
                 .iter()
                 .map(|&n| {
                     // The paper's test doubles the points (n_r = 120, 240,
@@ -543,7 +551,7 @@ impl Study {
                     let ratio = n as f64 / n0;
                     (n, (m0 * ratio).round() as usize, dt0 / ratio, None)
                 })
-                .collect()
+                .collect(),
         };
         Ok(Study {
             o: o.clone(),
@@ -553,8 +561,7 @@ impl Study {
             n0,
             c,
             time,
-            temporal,
-            blob_study,
+            refines,
             stokes,
             levels,
             runs: Vec::new(),
@@ -609,7 +616,7 @@ impl Study {
             grid: n,
             points: m,
             dt,
-            blob: scene.model.fluid_model.blob(),
+            blob: scene.model.stokes_blob(),
             steps: summary.steps,
             time: summary.time,
             wall_seconds: summary.wall_seconds,
@@ -637,12 +644,12 @@ impl Study {
                 coarse_dt: *cdt,
                 fine_dt: dt,
                 coarse_blob: *cblob,
-                fine_blob: scene.model.fluid_model.blob(),
+                fine_blob: scene.model.stokes_blob(),
                 components: comps,
                 total: comps.iter().map(|x| x * x).sum::<f64>().sqrt(),
             });
         }
-        let level = (n, m, dt, scene.model.fluid_model.blob());
+        let level = (n, m, dt, scene.model.stokes_blob());
         self.previous = Some((level, compared));
         Ok(())
     }
@@ -659,8 +666,7 @@ impl Study {
             kernel_cells: o.kernel_cells,
             runs: self.runs,
             differences: self.differences,
-            temporal: self.temporal,
-            blob_study: self.blob_study,
+            refines: self.refines,
             compares_points: self.stokes,
             failed: self.failed,
         }

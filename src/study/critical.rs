@@ -20,6 +20,7 @@
 //! once (the two share the probes where their paths agree).
 
 use crate::error::StudyError;
+use crate::model::FluidModel;
 #[cfg(test)]
 use crate::render::LineStyle;
 use crate::render::{group_style, plot_lines, Axes, Image, Marker, Series};
@@ -236,7 +237,7 @@ impl CriticalResult {
             o.kappa, o.viscosity, o.scene, o.lo, o.hi, o.tol
         );
         let fluid = engine(o);
-        if fluid != "navier-stokes" {
+        if fluid != FluidModel::default() {
             s += &format!("fluid           {fluid}\n");
         }
         s += &format!("rule            {RULE} (departure = {})\n", o.departure);
@@ -1097,11 +1098,11 @@ pub fn bisect(
 /// The fluid engine a result's probes ran with (`fluid.model`: the
 /// scene's, after the result's overrides); `navier-stokes` when the scene
 /// no longer loads.
-pub fn engine(o: &CriticalOptions) -> &'static str {
+pub fn engine(o: &CriticalOptions) -> FluidModel {
     probe_scene(o, o.lo)
         .and_then(|s| s.validate().map_err(StudyError::from))
-        .map(|v| v.model.fluid_model.name())
-        .unwrap_or("navier-stokes")
+        .map(|v| v.model.fluid_model)
+        .unwrap_or_default()
 }
 
 /// The paper's Fig. 8 from critical-twist results: τc/π against μ (log),
@@ -1124,15 +1125,15 @@ pub fn plot_critical(results: &[CriticalResult]) -> Image {
 /// The series of [`plot_critical`].
 pub fn critical_series(results: &[CriticalResult]) -> Vec<Series> {
     let mut kappas: Vec<f64> = Vec::new();
-    let mut engines: Vec<&'static str> = Vec::new();
-    let tagged: Vec<(&CriticalResult, &'static str)> =
+    let mut engines: Vec<FluidModel> = Vec::new();
+    let tagged: Vec<(&CriticalResult, FluidModel)> =
         results.iter().map(|r| (r, engine(&r.options))).collect();
     for (r, e) in &tagged {
         if !kappas.contains(&r.options.kappa) {
             kappas.push(r.options.kappa);
         }
         if !engines.contains(e) {
-            engines.push(e);
+            engines.push(*e);
         }
     }
     let mut series = Vec::new();
@@ -1147,7 +1148,7 @@ pub fn critical_series(results: &[CriticalResult]) -> Vec<Series> {
             if mine.is_empty() {
                 continue;
             }
-            let label = if engines.len() > 1 && e == "stokes" {
+            let label = if engines.len() > 1 && e == FluidModel::Stokes {
                 format!("κ = {kappa}, Stokes")
             } else {
                 format!("κ = {kappa}")
@@ -1157,7 +1158,7 @@ pub fn critical_series(results: &[CriticalResult]) -> Vec<Series> {
                 .filter_map(|r| r.tau_c().map(|t| (r.options.viscosity, t)))
                 .collect();
             let mut line = Series::from_points(label, &pts).marker(marker).color(color);
-            if e == "stokes" {
+            if e == FluidModel::Stokes {
                 line = line.dashed();
             }
             series.push(line);
@@ -1361,8 +1362,8 @@ mod tests {
             result(0.0, 10.0, true, 3.5625, 3.5625),
             result(0.0, 100.0, true, 3.5625, 3.5625),
         ];
-        assert_eq!(engine(&results[3].options), "stokes");
-        assert_eq!(engine(&results[0].options), "navier-stokes");
+        assert_eq!(engine(&results[3].options), FluidModel::Stokes);
+        assert_eq!(engine(&results[0].options), FluidModel::NavierStokes);
         let series = critical_series(&results);
         let labels: Vec<&str> = series.iter().map(|s| s.label.as_str()).collect();
         assert_eq!(

@@ -2,7 +2,7 @@
 //! beside the estimate of [`crate::time_step::stable_time_step`].
 
 use crate::error::SceneError;
-use crate::model::Scheme;
+use crate::model::{FluidModel, Scheme};
 use crate::run::{run_scene, RunOptions};
 use crate::scene::{Scene, ValidScene};
 use crate::time_step::stable_time_step;
@@ -21,30 +21,10 @@ pub struct StabilityCase {
     pub kernel_cells: usize,
     /// Time-stepping scheme.
     pub scheme: Scheme,
-    /// The creeping-flow engine (`fluid.model = "stokes"`, its default
-    /// blob from `c`) instead of the immersed boundary; in its record the
-    /// `fluid_model` name, `navier-stokes` where a map predates it.
-    #[serde(rename = "fluid_model", default, with = "fluid_model_name")]
-    pub stokes: bool,
-}
-
-/// [`StabilityCase::stokes`] as its `fluid.model` name.
-mod fluid_model_name {
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(stokes: &bool, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(if *stokes { "stokes" } else { "navier-stokes" })
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
-        match String::deserialize(d)?.as_str() {
-            "stokes" => Ok(true),
-            "navier-stokes" => Ok(false),
-            other => Err(serde::de::Error::custom(format!(
-                "fluid_model \"{other}\": must be \"navier-stokes\" or \"stokes\""
-            ))),
-        }
-    }
+    /// The fluid model (`fluid.model`; a creeping-flow engine takes its
+    /// default blob from `c`); `navier-stokes` where a map predates it.
+    #[serde(default)]
+    pub fluid_model: FluidModel,
 }
 
 /// The measured bracket of the stability limit for one case.
@@ -90,9 +70,7 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     s.set(&format!("rod.stretch_modulus={}", case.modulus))?;
     s.set(&format!("time.step={dt}"))?;
     s.set(&format!("time.scheme={}", case.scheme.name()))?;
-    if case.stokes {
-        s.set("fluid.model=stokes")?;
-    }
+    s.set(&format!("fluid.model={}", case.fluid_model))?;
     s.validate()
 }
 
@@ -165,7 +143,11 @@ impl StabilityRow {
         format!(
             "{:>11}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
             c.scheme.name(),
-            if c.stokes { " stokes" } else { "" },
+            if c.fluid_model == FluidModel::default() {
+                String::new()
+            } else {
+                format!(" {}", c.fluid_model)
+            },
             c.modulus,
             c.viscosity,
             c.grid,

@@ -526,7 +526,7 @@ fn converge_with_steps_measures_the_order_of_each_scheme() {
     let schemes = v["schemes"].as_array().expect("one study per scheme");
     assert_eq!(schemes.len(), 3);
     for (s, want) in schemes.iter().zip([2.0, 4.0, 4.0]) {
-        assert_eq!(s["temporal"], true);
+        assert_eq!(s["refines"], "step");
         let ratio = s["ratios"][0]["total"].as_f64().expect("ratio");
         assert!(
             (ratio - want).abs() < 0.3,

@@ -14,6 +14,7 @@ mod docs;
 mod fuzz;
 mod layers;
 mod loads;
+mod periodic;
 mod physics;
 mod recordings;
 mod render;

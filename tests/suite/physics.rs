@@ -41,7 +41,7 @@ fn info(config: &ModelConfig) -> RunFacts {
         kernel_width: config.kernel_cells as f64 * config.grid.h,
         spacing: config.geometry.spacing(),
         scheme: config.scheme.name().to_string(),
-        fluid_model: config.fluid_model.name().to_string(),
+        fluid_model: config.fluid_model,
         n_points: config.geometry.points,
         closed: config.geometry.closed,
         ribbon_width: 0.1,

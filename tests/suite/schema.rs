@@ -51,7 +51,7 @@ fn info(grid: Grid, streams: Streams, closed: bool) -> RunFacts {
         kernel_width: grid.h,
         spacing: 0.4,
         scheme: "euler".into(),
-        fluid_model: "navier-stokes".into(),
+        fluid_model: ibrod::model::FluidModel::NavierStokes,
         n_points: 16,
         closed,
         ribbon_width: 0.1,

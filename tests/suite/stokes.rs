@@ -41,7 +41,8 @@ fn config(scheme: Scheme, points: usize) -> ModelConfig {
             ..Default::default()
         },
         scheme,
-        fluid_model: FluidModel::Stokes { blob: 0.27 },
+        fluid_model: FluidModel::Stokes,
+        blob: 0.27,
         ..ModelConfig::default()
     }
 }
@@ -101,7 +102,11 @@ fn the_elastic_energy_falls_at_the_rate_the_mobility_dissipates() {
     // remove the floor and fall by 2^order; doubling the points divides the
     // floor by about 4.
     let t = 0.2;
-    for (scheme, order) in [(Scheme::Euler, 1.0), (Scheme::Midpoint, 2.0)] {
+    for (scheme, order) in [
+        (Scheme::Euler, 1.0),
+        (Scheme::Midpoint, 2.0),
+        (Scheme::Trapezoidal, 2.0),
+    ] {
         let r: Vec<f64> = [0.004, 0.002, 0.001]
             .iter()
             .map(|&dt| budget_residual(scheme, 24, dt, t))
@@ -250,7 +255,7 @@ fn the_auto_step_is_stable_and_within_three_times_the_limit() {
         grid: 32,
         kernel_cells: 1,
         scheme: Scheme::Midpoint,
-        stokes: true,
+        fluid_model: FluidModel::Stokes,
     };
     let scene = ibrod::study::stability::case_scene(&case, 1.0).expect("scene");
     let estimate = ibrod::time_step::stable_time_step(&scene.model);
@@ -285,7 +290,7 @@ fn a_stokes_run_records_both_formats_without_a_kinetic_energy() {
     assert_eq!(summary.energies.total(), summary.energies.elastic.total());
     for path in [&rrd, &mcap] {
         let rec = read_recording(path).expect("read");
-        assert_eq!(rec.facts.fluid_model, "stokes");
+        assert_eq!(rec.facts.fluid_model, FluidModel::Stokes);
         assert!(rec.facts_complete);
         assert_eq!(rec.geometry.len(), 5, "steps 0, 5, 10, 15, 20");
         assert_eq!(rec.scalars.len(), 21);
@@ -323,17 +328,13 @@ fn bad_stokes_keys_get_one_line_and_exit_2() {
             vec!["stokes.blob", "-1", "positive"],
         ),
         (
-            vec![
-                "run",
-                "stokes-plectoneme",
-                "--set",
-                "time.scheme=trapezoidal",
-            ],
-            vec!["time.scheme", "trapezoidal", "euler", "midpoint", "stokes"],
+            // The blob is checked under every engine.
+            vec!["run", "loop", "--set", "stokes.blob=0"],
+            vec!["stokes.blob", "0", "positive"],
         ),
         (
             vec!["converge", "stokes-plectoneme", "--grids", "32,64"],
-            vec!["--grids", "no grid", "--blobs"],
+            vec!["--grids", "no fluid velocity", "--blobs"],
         ),
     ] {
         let out = common::ibrod(dir.path(), &args);

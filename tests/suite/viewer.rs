@@ -45,7 +45,7 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
         spacing: cfg.geometry.spacing(),
         scheme: cfg.scheme.name().to_string(),
-        fluid_model: cfg.fluid_model.name().to_string(),
+        fluid_model: cfg.fluid_model,
         n_points: cfg.geometry.points,
         closed: cfg.geometry.closed,
         ribbon_width: RIBBON_WIDTH,
