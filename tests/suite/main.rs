@@ -8,6 +8,7 @@
 mod common;
 
 mod budget;
+mod claims;
 mod cli;
 mod closed;
 mod docs;
