@@ -57,12 +57,43 @@ pub struct RenderArgs {
     /// Use every K-th geometry frame in the GIF.
     #[arg(long, default_value_t = 1)]
     every: usize,
-    /// Draw the triads.
+    /// Draw the triads: arrows D1 (red), D2 (green), D3 (blue) at every few
+    /// points, standing on the tube where it faces the camera.
     #[arg(long)]
     triads: bool,
-    /// Draw the D1 ribbon instead of the twist line.
+    /// Triad arrow length in tube radii (implies --triads).
+    #[arg(long, value_name = "R")]
+    triad_length: Option<f64>,
+    /// A triad at every K-th point (implies --triads; default: about 24
+    /// along the rod, every point of a --closeup window).
+    #[arg(long, value_name = "K")]
+    triad_every: Option<usize>,
+    /// Draw the D1 ribbon: a band on the tube's surface centred on the
+    /// twist line.
     #[arg(long)]
     ribbon: bool,
+    /// Ribbon width around the tube's surface in tube radii (implies
+    /// --ribbon; its share of the circumference is R/2π).
+    #[arg(long, value_name = "R")]
+    ribbon_width: Option<f64>,
+    /// Leave out the twist line (the stripe along X + r D1).
+    #[arg(long)]
+    no_twist_line: bool,
+    /// Colour the tube by a field along the rod, with its colour scale:
+    /// twist (density Ω3, 1/cm), curvature (1/cm), strain (|X' - D3|,
+    /// dimensionless) or none.
+    #[arg(long, value_name = "FIELD", default_value = "none")]
+    color_by: String,
+    /// Leave out the periodic box's edges.
+    #[arg(long)]
+    no_box: bool,
+    /// Frame the points K-W ... K+W with a triad at each (a GIF follows
+    /// them through the frames at one scale).
+    #[arg(long, value_name = "K")]
+    closeup: Option<usize>,
+    /// Half-width W of the --closeup window, points.
+    #[arg(long, value_name = "W", default_value_t = 5, requires = "closeup")]
+    window: usize,
     /// Camera preset: side, top or iso.
     #[arg(long, default_value = "iso")]
     view: String,
@@ -170,8 +201,9 @@ pub fn inspect(args: InspectArgs) -> Result<ExitCode> {
 }
 
 pub fn render(args: RenderArgs) -> Result<ExitCode> {
+    use ibrod::record::schema::GeometryFrame;
     use ibrod::render::{
-        caption_lines, render_frame, render_frame_with, write_gif, Camera, RenderStyle, View,
+        caption_lines, render_marked, value_range, write_gif, Camera, ColorBy, RenderStyle, View,
     };
     if args.output.is_none() && args.gif.is_none() {
         return Err(BadInput("render: give -o OUT.png and/or --gif OUT.gif".into()).into());
@@ -194,10 +226,38 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     if args.every == 0 {
         return Err(BadInput("render --every 0: must be at least 1".into()).into());
     }
+    if let Some(l) = args.triad_length {
+        if !(l > 0.0 && l <= 100.0) {
+            return Err(BadInput(format!(
+                "render --triad-length {l}: must be in (0, 100] tube radii"
+            ))
+            .into());
+        }
+    }
+    if args.triad_every == Some(0) {
+        return Err(BadInput("render --triad-every 0: must be at least 1".into()).into());
+    }
+    if let Some(w) = args.ribbon_width {
+        if !(w > 0.0 && w <= std::f64::consts::TAU) {
+            return Err(BadInput(format!(
+                "render --ribbon-width {w}: must be in (0, 2π] tube radii (the whole circumference)"
+            ))
+            .into());
+        }
+    }
+    if args.window == 0 {
+        return Err(BadInput("render --window 0: must be at least 1 point".into()).into());
+    }
     let preset = args.view.parse().map_err(|_| {
         BadInput(format!(
             "--view {}: must be one of side, top, iso",
             args.view
+        ))
+    })?;
+    let color_by: ColorBy = args.color_by.parse().map_err(|_| {
+        BadInput(format!(
+            "--color-by {}: must be one of twist, curvature, strain, none",
+            args.color_by
         ))
     })?;
     let rec = read_with(
@@ -205,18 +265,67 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         |r| !r.geometry.is_empty(),
         "no geometry frames (record.streams needs centerline)",
     )?;
+    let points = rec.geometry[0].positions.len();
+    let window = match args.closeup {
+        Some(k) if k >= points => {
+            return Err(BadInput(format!(
+                "render --closeup {k}: the rod has points 0..={}",
+                points.saturating_sub(1)
+            ))
+            .into())
+        }
+        Some(k) => Some((
+            k.saturating_sub(args.window),
+            (k + args.window).min(points - 1),
+        )),
+        None => None,
+    };
+    let triads = args.triads
+        || args.triad_length.is_some()
+        || args.triad_every.is_some()
+        || window.is_some();
+    if triads
+        && rec
+            .geometry
+            .iter()
+            .any(|f| f.triads.len() != f.positions.len())
+    {
+        return Err(BadInput(format!(
+            "render --triads: {} holds no triads (record.streams needs triads)",
+            args.files[0].display()
+        ))
+        .into());
+    }
     // From the recording's facts (an older file: completed from its scene).
     let facts = rec.draw_facts()?;
-    let style = RenderStyle {
+    let mut style = RenderStyle {
         tube_radius: facts.kernel_width,
-        triads: args.triads,
-        ribbon: args.ribbon,
-        twist_line: !args.ribbon,
-        ribbon_width: Some(facts.ribbon_width),
-        triad_length: Some(facts.triad_length),
-        box_side: Some(facts.box_side),
+        triads,
+        triad_length: args.triad_length.unwrap_or(ibrod::render::TRIAD_LENGTH),
+        triad_every: args.triad_every.unwrap_or(0),
+        triad_points: window,
+        ribbon: args.ribbon || args.ribbon_width.is_some(),
+        ribbon_width: args.ribbon_width.unwrap_or(ibrod::render::RIBBON_WIDTH),
+        twist_line: !args.no_twist_line,
+        color_by,
+        spacing: facts.spacing,
+        box_side: (!args.no_box).then_some(facts.box_side),
         ..RenderStyle::default()
     };
+    if color_by != ColorBy::None
+        && ibrod::render::point_values(&rec.geometry[0], color_by, facts.spacing).is_none()
+    {
+        return Err(BadInput(format!(
+            "render --color-by {color_by}: {} holds no {} to colour by",
+            args.files[0].display(),
+            if color_by == ColorBy::Strain {
+                "triads"
+            } else {
+                "strains"
+            }
+        ))
+        .into());
+    }
     let view = View {
         preset,
         azimuth_deg: args.azimuth,
@@ -225,17 +334,22 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         height: args.height,
     };
     let row_at = |step: u64| rec.scalars.iter().find(|r| r.step == step);
-    let caption = |f: &ibrod::record::schema::GeometryFrame| {
-        let shape = rec.shape_of(f, &facts);
-        caption_lines(
+    let shape_of = |f: &GeometryFrame| rec.shape_of(f, &facts);
+    let caption = |f: &GeometryFrame, contacts: &[ibrod::diagnostics::ContactSite]| {
+        let shape = shape_of(f);
+        let mut lines = caption_lines(
             &rec.facts.scene_name,
             f,
             row_at(f.step),
-            Some((shape.shape, &shape.contacts)),
-        )
+            Some((shape.shape, contacts)),
+        );
+        if let Some((a, b)) = window {
+            lines.push(format!("close-up of points {a}-{b}"));
+        }
+        lines
     };
     // A closed rod is drawn with its closing segment M-1 → 0.
-    let drawn = |f: &ibrod::record::schema::GeometryFrame| {
+    let drawn = |f: &GeometryFrame| {
         if rec.facts.closed {
             f.with_closing_segment()
         } else {
@@ -258,7 +372,14 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                 .unwrap_or(&rec.geometry[0]),
             _ => &rec.geometry[rec.geometry.len() - 1],
         };
-        render_frame(&drawn(frame), &view, &style, &caption(frame)).write_png(out)?;
+        let contacts = shape_of(frame).contacts;
+        let lines = caption(frame, &contacts);
+        let f = drawn(frame);
+        let cam = match window {
+            Some(w) => Camera::closeup(&f, w, &view, &style, lines.len()),
+            None => Camera::for_frame(&f, &view, &style, lines.len()),
+        };
+        render_marked(&f, &cam, &style, &lines, &contacts).write_png(out)?;
         println!(
             "wrote {} (step {}, t = {:.4} s)",
             out.display(),
@@ -267,13 +388,28 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         );
     }
     if let Some(gif) = &args.gif {
-        let lines = caption(&rec.geometry[0]).len();
-        let cam = Camera::for_frames(&rec.geometry, &view, &style, lines);
+        let frames: Vec<&GeometryFrame> = rec.geometry.iter().step_by(args.every).collect();
+        // One colour scale for the whole animation.
+        if color_by != ColorBy::None {
+            style.color_range = value_range(frames.iter().flat_map(|f| {
+                ibrod::render::point_values(f, color_by, facts.spacing).unwrap_or_default()
+            }));
+        }
+        let lines = caption(frames[0], &shape_of(frames[0]).contacts).len();
+        let drawn_frames: Vec<GeometryFrame> = frames.iter().map(|f| drawn(f)).collect();
+        let cams = match window {
+            Some(w) => Camera::closeups(&drawn_frames, w, &view, &style, lines),
+            None => vec![Camera::for_frames(&drawn_frames, &view, &style, lines); frames.len()],
+        };
         let n = write_gif(
-            rec.geometry
+            frames
                 .iter()
-                .step_by(args.every)
-                .map(|f| render_frame_with(&drawn(f), &cam, &style, &caption(f))),
+                .zip(&drawn_frames)
+                .zip(&cams)
+                .map(|((f, d), cam)| {
+                    let contacts = shape_of(f).contacts;
+                    render_marked(d, cam, &style, &caption(f, &contacts), &contacts)
+                }),
             args.fps,
             gif,
         )?;

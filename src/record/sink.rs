@@ -14,10 +14,26 @@ pub mod names {
     pub const CENTERLINE: &str = "rod/centerline";
     /// Twist ribbon between `X_k` and `X_k + w D1_k`.
     pub const RIBBON: &str = "rod/ribbon";
-    /// Triads as arrows.
+    /// Triads as arrows, at every point (hidden at first in the viewers).
     pub const TRIADS: &str = "rod/triads";
+    /// Triads at every few points, long enough to read (shown at first).
+    pub const TRIAD_SAMPLE: &str = "rod/triad_sample";
+    /// Self-contact sites, a labelled point each.
+    pub const CONTACTS: &str = "rod/contacts";
+    /// The centerline coloured by the twist density (hidden at first).
+    pub const TWIST_DENSITY: &str = "rod/twist_density";
+    /// The centerline coloured by the curvature (hidden at first).
+    pub const CURVATURE: &str = "rod/curvature";
     // The scalar streams' names are in [`schema::FIELDS`].
 }
+
+/// Colours of the directors D1, D2, D3 (red, green, blue) in every
+/// picture and viewer: Rerun's arrows, Foxglove's lines and arrows,
+/// `ibrod render`'s triads.
+pub const TRIAD_COLORS: [[u8; 3]; 3] = [[230, 40, 40], [40, 200, 40], [50, 90, 240]];
+
+/// Colour of the contact-site marks in every picture and viewer.
+pub const CONTACT_COLOR: [u8; 3] = [200, 30, 160];
 
 /// Energies of one state, g cm²/s².
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

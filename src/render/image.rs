@@ -1,10 +1,13 @@
 //! An RGB8 image buffer with 2D drawing primitives (anti-aliased segments,
-//! markers, rectangles, 8×8 bitmap text) and PNG output.
+//! markers, rectangles, 8×8 bitmap text, anti-aliased outline text) and PNG
+//! output.
 
 use super::RenderError;
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
+use std::sync::OnceLock;
 
 /// An sRGB colour, 8 bits per channel.
 pub type Rgb = [u8; 3];
@@ -263,6 +266,43 @@ impl Image {
         }
     }
 
+    /// Anti-aliased text in DejaVu Sans of height `px` pixels (the font's
+    /// ascent plus descent) with the top-left corner of its line box at
+    /// `(x, y)`; each pixel is blended by the glyph's exact coverage.
+    /// Returns the width drawn, px. (Falls back to the 8×8 font, at the
+    /// nearest whole scale, should the embedded font not parse.)
+    pub fn draw_label(&mut self, x: f64, y: f64, text: &str, px: f64, c: Rgb) -> f64 {
+        let Some(font) = label_font() else {
+            let scale = (px / 8.0).round().max(1.0) as u32;
+            self.draw_text(x.round() as i64, y.round() as i64, text, scale, c);
+            return text_width(text, scale) as f64;
+        };
+        let scaled = font.as_scaled(label_scale(font, px));
+        let baseline = y + scaled.ascent() as f64;
+        let mut caret = 0.0f32;
+        let mut last = None;
+        for ch in text.chars() {
+            let id = scaled.glyph_id(ch);
+            if let Some(prev) = last {
+                caret += scaled.kern(prev, id);
+            }
+            let glyph = id.with_scale_and_position(
+                scaled.scale(),
+                ab_glyph::point(x as f32 + caret, baseline as f32),
+            );
+            caret += scaled.h_advance(id);
+            last = Some(id);
+            if let Some(outline) = font.outline_glyph(glyph) {
+                let b = outline.px_bounds();
+                let (bx, by) = (b.min.x as i64, b.min.y as i64);
+                outline.draw(|gx, gy, cover| {
+                    self.blend(bx + gx as i64, by + gy as i64, c, cover as f64);
+                });
+            }
+        }
+        caret as f64
+    }
+
     /// Text rotated 90° counter-clockwise (reading bottom to top), with the
     /// bottom-left corner of the first glyph at `(x, y_bottom)`.
     pub fn draw_text_vertical(&mut self, x: i64, y_bottom: i64, text: &str, scale: u32, c: Rgb) {
@@ -308,6 +348,39 @@ impl Image {
             source,
         })
     }
+}
+
+/// The embedded font of [`Image::draw_label`] (DejaVu Sans), parsed once.
+fn label_font() -> Option<&'static FontRef<'static>> {
+    static FONT: OnceLock<Option<FontRef<'static>>> = OnceLock::new();
+    FONT.get_or_init(|| FontRef::try_from_slice(dejavu::sans::regular()).ok())
+        .as_ref()
+}
+
+/// The scale at which the font's ascent plus descent is `px` pixels.
+fn label_scale(font: &FontRef<'static>, px: f64) -> PxScale {
+    let unit = font.as_scaled(PxScale::from(1.0));
+    let height = (unit.ascent() - unit.descent()).max(1e-3);
+    PxScale::from((px as f32 / height).max(1.0))
+}
+
+/// Width in px of `text` drawn by [`Image::draw_label`] at height `px`.
+pub fn label_width(text: &str, px: f64) -> f64 {
+    let Some(font) = label_font() else {
+        return text_width(text, (px / 8.0).round().max(1.0) as u32) as f64;
+    };
+    let scaled = font.as_scaled(label_scale(font, px));
+    let mut w = 0.0f32;
+    let mut last = None;
+    for ch in text.chars() {
+        let id = scaled.glyph_id(ch);
+        if let Some(prev) = last {
+            w += scaled.kern(prev, id);
+        }
+        w += scaled.h_advance(id);
+        last = Some(id);
+    }
+    w as f64
 }
 
 /// Width in px of `text` in the 8×8 font at `scale`.
@@ -401,6 +474,32 @@ mod tests {
         img.draw_segment((5.0, 25.0), (45.0, 25.0), 3.0, [0, 0, 255], Some(clip));
         assert_eq!(img.pixel(30, 24), Some([255; 3]));
         assert_eq!(img.pixel(10, 24), Some([0, 0, 255]));
+    }
+
+    #[test]
+    fn labels_are_anti_aliased_and_stay_in_their_box() {
+        let mut img = Image::new(200, 40, [255; 3]);
+        let w = img.draw_label(4.0, 4.0, "Ω₃ 12.5 1/cm τ μ²", 18.0, [0; 3]);
+        assert!((w - label_width("Ω₃ 12.5 1/cm τ μ²", 18.0)).abs() < 1e-9);
+        let mut dark = 0;
+        let mut grey = 0;
+        for y in 0..40 {
+            for x in 0..200 {
+                let p = img.pixel(x, y).expect("inside")[0];
+                if p < 60 {
+                    dark += 1;
+                } else if p < 220 {
+                    grey += 1;
+                }
+                // Nothing outside the line box (a pixel of slack for kerning).
+                if (x as f64) > 4.0 + w + 1.0 || y > 4 + 18 + 1 {
+                    assert_eq!(p, 255, "({x}, {y})");
+                }
+            }
+        }
+        assert!(dark > 60, "{dark} dark pixels");
+        // Edges blend: partly covered pixels take in-between greys.
+        assert!(grey > 40, "{grey} grey pixels");
     }
 
     #[test]
