@@ -490,6 +490,8 @@ pub struct BlueprintView {
     pub visibility: BTreeMap<String, bool>,
     /// The view's default arrow radius (scene units), if set.
     pub arrow_radius: Option<f64>,
+    /// The view's contents, its query expressions (`+ /rod/**`).
+    pub contents: Vec<String>,
 }
 
 /// The viewer setup a recording's blueprint store asks for.
@@ -499,6 +501,8 @@ pub struct ViewerBlueprint {
     pub views: Vec<BlueprintView>,
     /// True if the file activates the blueprint.
     pub activated: bool,
+    /// The timeline the time panel starts on, if set.
+    pub timeline: Option<String>,
 }
 
 impl ViewerBlueprint {
@@ -513,9 +517,11 @@ impl ViewerBlueprint {
 pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
     use rerun::components::{Name, Radius, Visible};
     use rerun::external::re_sdk_types::blueprint::archetypes::{
-        EntityBehavior, EyeControls3D, ViewBlueprint,
+        EntityBehavior, EyeControls3D, TimePanelBlueprint, ViewBlueprint, ViewContents,
     };
-    use rerun::external::re_sdk_types::blueprint::components::ViewClass;
+    use rerun::external::re_sdk_types::blueprint::components::{
+        QueryExpression, TimelineName as PanelTimeline, ViewClass,
+    };
     let (frames_that_fit, _) = open_frames_that_fit(path)?;
     let last = |chunk: &Chunk, c: ComponentIdentifier| -> Option<Vec<_>> {
         chunk
@@ -538,6 +544,13 @@ pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
         let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| malformed(path, e))?;
         let entity = chunk.entity_path().to_string();
         let parts: Vec<&str> = entity.trim_start_matches('/').split('/').collect();
+        if parts == ["time_panel"] {
+            let timeline = TimePanelBlueprint::descriptor_timeline().component;
+            if let Some(t) = chunk.iter_component::<PanelTimeline>(timeline).last() {
+                out.timeline = t.first().map(|t| t.0.to_string());
+            }
+            continue;
+        }
         let ["view", id, rest @ ..] = parts.as_slice() else {
             continue;
         };
@@ -551,6 +564,12 @@ pub fn read_blueprint(path: &Path) -> Result<ViewerBlueprint, RecordError> {
                 let name = ViewBlueprint::descriptor_display_name().component;
                 if let Some(n) = chunk.iter_component::<Name>(name).last() {
                     view.name = n.first().map(|n| n.0.to_string()).unwrap_or_default();
+                }
+            }
+            ["ViewContents"] => {
+                let query = ViewContents::descriptor_query().component;
+                if let Some(q) = chunk.iter_component::<QueryExpression>(query).last() {
+                    view.contents = q.iter().map(|q| q.0.to_string()).collect();
                 }
             }
             ["EyeControls3D"] => {

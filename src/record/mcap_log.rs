@@ -3,10 +3,20 @@
 //! Topics (JSON messages, `jsonschema` schemas):
 //! - `/rod`: `foxglove.SceneUpdate` with the entities `rod/centerline` (a
 //!   LINE_STRIP line), `rod/ribbon` (a triangle list between `X_k` and
-//!   `X_k + w D1_k`), `rod/triads` (a LINE_LIST of `X_k → X_k + l D_i,k`,
-//!   coloured D1 red, D2 green, D3 blue) and `box` (the periodic cube's
-//!   edges), all in frame `world`; the schema is Foxglove's official one
-//!   ([`SCENE_UPDATE_SCHEMA`]).
+//!   `X_k + w D1_k`), `rod/triad_sample` (arrows D1 red, D2 green, D3 blue
+//!   at every few points, [`crate::record::drawing::sample_points`], three
+//!   kernel widths long), `rod/contacts` (a sphere and a text label midway
+//!   between the two points of each self-contact site, with the topology
+//!   stream) and `box` (the periodic cube's edges);
+//! - `/rod/triads`: the entity `rod/triads`, a LINE_LIST of
+//!   `X_k → X_k + l D_i,k` at every point, coloured D1 red, D2 green, D3
+//!   blue (a topic of its own, so a 3D panel shows it only when asked);
+//! - `/rod/twist_density`, `/rod/curvature`: the entities of the same
+//!   names, the centerline as a LINE_STRIP with a colour per point on the
+//!   run's fixed scale ([`crate::record::drawing::ColorScales`]);
+//!
+//!   all in frame `world`; the schema is Foxglove's official one
+//!   ([`SCENE_UPDATE_SCHEMA`]);
 //! - `/rod/state`: [`RodState`], positions, triads and strains at full f64
 //!   precision.
 //! - `/energy` and `/diagnostics`: a [`ScalarMessage`] each, the fields of
@@ -18,11 +28,15 @@
 //! named `scene`. Nothing depends on the wall clock: the same
 //! run gives the same bytes.
 
+use super::drawing::{
+    contact_label, contact_point, contact_radius, contact_sites, point_value, sample_length,
+    sample_points, sample_radius, ColorScales, LineField, CONTACT_COLOR, TRIAD_COLORS,
+};
 use super::facts::RunFacts;
 use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd};
 use crate::error::RecordError;
 use crate::record::schema::{ScalarRow, Topic};
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 use serde::{Deserialize, Serialize};
@@ -37,6 +51,12 @@ pub const SCENE_UPDATE_SCHEMA: &str = include_str!("schemas/foxglove.SceneUpdate
 
 /// Topic of the Foxglove scene.
 pub const TOPIC_SCENE: &str = "/rod";
+/// Topic of the triads at every point.
+pub const TOPIC_TRIADS: &str = "/rod/triads";
+/// Topic of the centerline coloured by the twist density.
+pub const TOPIC_TWIST_DENSITY: &str = "/rod/twist_density";
+/// Topic of the centerline coloured by the curvature.
+pub const TOPIC_CURVATURE: &str = "/rod/curvature";
 /// Topic of the full-precision rod state.
 pub const TOPIC_STATE: &str = "/rod/state";
 /// Topic of the energies.
@@ -214,6 +234,16 @@ const fn rgba(r: f64, g: f64, b: f64, a: f64) -> FoxgloveColor {
     FoxgloveColor { r, g, b, a }
 }
 
+/// An opaque Foxglove colour from 8-bit RGB.
+pub fn rgb8(c: [u8; 3]) -> FoxgloveColor {
+    rgba(
+        c[0] as f64 / 255.0,
+        c[1] as f64 / 255.0,
+        c[2] as f64 / 255.0,
+        1.0,
+    )
+}
+
 /// `foxglove.LineType`: LINE_STRIP.
 pub const LINE_STRIP: u8 = 0;
 /// `foxglove.LineType`: LINE_LIST.
@@ -253,6 +283,79 @@ pub struct LinePrimitive {
     pub indices: Vec<u32>,
 }
 
+/// `foxglove.ArrowPrimitive`: an arrow along the pose's +x axis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArrowPrimitive {
+    /// Position of the tail and orientation (+x along the arrow).
+    pub pose: Pose,
+    /// Length of the shaft, cm.
+    pub shaft_length: f64,
+    /// Diameter of the shaft, cm.
+    pub shaft_diameter: f64,
+    /// Length of the head, cm.
+    pub head_length: f64,
+    /// Diameter of the head, cm.
+    pub head_diameter: f64,
+    /// Colour.
+    pub color: FoxgloveColor,
+}
+
+impl ArrowPrimitive {
+    /// The arrow `from → from + vector` of shaft diameter `diameter`: a
+    /// quarter of it head, the head twice as wide as the shaft.
+    pub fn new(from: DVec3, vector: DVec3, diameter: f64, color: FoxgloveColor) -> Self {
+        let len = vector.length();
+        let q = match vector.try_normalize() {
+            Some(d) => DQuat::from_rotation_arc(DVec3::X, d),
+            None => DQuat::IDENTITY,
+        };
+        ArrowPrimitive {
+            pose: Pose {
+                position: from.into(),
+                orientation: Quaternion {
+                    x: q.x,
+                    y: q.y,
+                    z: q.z,
+                    w: q.w,
+                },
+            },
+            shaft_length: 0.75 * len,
+            shaft_diameter: diameter,
+            head_length: 0.25 * len,
+            head_diameter: 2.0 * diameter,
+            color,
+        }
+    }
+}
+
+/// `foxglove.SpherePrimitive`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpherePrimitive {
+    /// Centre.
+    pub pose: Pose,
+    /// Diameters along x, y, z, cm.
+    pub size: Vector3,
+    /// Colour.
+    pub color: FoxgloveColor,
+}
+
+/// `foxglove.TextPrimitive`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TextPrimitive {
+    /// Position of the text.
+    pub pose: Pose,
+    /// Always face the camera.
+    pub billboard: bool,
+    /// Font size (pixels when `scale_invariant`).
+    pub font_size: f64,
+    /// Constant size on screen.
+    pub scale_invariant: bool,
+    /// Colour.
+    pub color: FoxgloveColor,
+    /// The text.
+    pub text: String,
+}
+
 /// `foxglove.TriangleListPrimitive`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TriangleListPrimitive {
@@ -277,7 +380,8 @@ pub struct KeyValuePair {
     pub value: String,
 }
 
-/// `foxglove.SceneEntity` (ibrod uses lines and triangles only).
+/// `foxglove.SceneEntity` (ibrod uses arrows, spheres, lines, triangles and
+/// texts).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SceneEntity {
     /// Time of the entity.
@@ -292,20 +396,20 @@ pub struct SceneEntity {
     pub frame_locked: bool,
     /// Key/value metadata.
     pub metadata: Vec<KeyValuePair>,
-    /// Arrows (unused).
-    pub arrows: Vec<Unused>,
+    /// Arrows.
+    pub arrows: Vec<ArrowPrimitive>,
     /// Cubes (unused).
     pub cubes: Vec<Unused>,
-    /// Spheres (unused).
-    pub spheres: Vec<Unused>,
+    /// Spheres.
+    pub spheres: Vec<SpherePrimitive>,
     /// Cylinders (unused).
     pub cylinders: Vec<Unused>,
     /// Lines.
     pub lines: Vec<LinePrimitive>,
     /// Triangle lists.
     pub triangles: Vec<TriangleListPrimitive>,
-    /// Texts (unused).
-    pub texts: Vec<Unused>,
+    /// Texts.
+    pub texts: Vec<TextPrimitive>,
     /// Models (unused).
     pub models: Vec<Unused>,
 }
@@ -392,6 +496,9 @@ struct Channels {
     state: u16,
     energy: u16,
     diagnostics: u16,
+    triads: u16,
+    twist_density: u16,
+    curvature: u16,
 }
 
 /// Writes a run to an MCAP file.
@@ -400,8 +507,10 @@ pub struct McapRecorder {
     writer: Option<Writer<BufWriter<File>>>,
     channels: Option<Channels>,
     info: Option<RunFacts>,
-    sequence: [u32; 4],
+    sequence: [u32; 7],
     buffer: Vec<u8>,
+    /// The coloured centerlines' scales, fixed at the first drawn state.
+    scales: Option<ColorScales>,
 }
 
 /// Simulated time in whole nanoseconds (the MCAP log time).
@@ -435,8 +544,9 @@ impl McapRecorder {
             writer: None,
             channels: None,
             info: None,
-            sequence: [0; 4],
+            sequence: [0; 7],
             buffer: Vec::new(),
+            scales: None,
         }
     }
 
@@ -545,13 +655,82 @@ impl McapRecorder {
             entities.push(e);
         }
         if info.streams.triads {
+            let l = sample_length(info.kernel_width);
+            let diameter = 2.0 * sample_radius(info.kernel_width);
+            let mut e = SceneEntity::new(names::TRIAD_SAMPLE, stamp);
+            for k in sample_points(rod.positions.len()) {
+                let (x, d) = (rod.positions[k], rod.triads[k]);
+                for (axis, c) in [d.x_axis, d.y_axis, d.z_axis].into_iter().zip(TRIAD_COLORS) {
+                    e.arrows
+                        .push(ArrowPrimitive::new(x, l * axis, diameter, rgb8(c)));
+                }
+            }
+            entities.push(e);
+        }
+        if info.streams.topology {
+            let mut e = SceneEntity::new(names::CONTACTS, stamp);
+            let r = contact_radius(info.kernel_width);
+            for site in contact_sites(rod, info.kernel_width) {
+                let at = contact_point(rod, &site);
+                let pose = |p: DVec3| Pose {
+                    position: p.into(),
+                    ..Pose::IDENTITY
+                };
+                e.spheres.push(SpherePrimitive {
+                    pose: pose(at),
+                    size: DVec3::splat(2.0 * r).into(),
+                    color: rgb8(CONTACT_COLOR),
+                });
+                e.texts.push(TextPrimitive {
+                    pose: pose(at + DVec3::new(0.0, 0.0, 2.0 * r)),
+                    billboard: true,
+                    font_size: 14.0,
+                    scale_invariant: true,
+                    color: rgb8(CONTACT_COLOR),
+                    text: contact_label(&site),
+                });
+            }
+            entities.push(e);
+        }
+        let mut b = SceneEntity::new("box", stamp);
+        b.lines.push(LinePrimitive {
+            kind: LINE_LIST,
+            pose: Pose::IDENTITY,
+            thickness: 1.0,
+            scale_invariant: true,
+            points: box_edges(info.box_side),
+            color: rgba(0.63, 0.63, 0.63, 1.0),
+            colors: Vec::new(),
+            indices: Vec::new(),
+        });
+        entities.push(b);
+        SceneUpdate {
+            deletions: Vec::new(),
+            entities,
+        }
+    }
+
+    /// The updates of the other scene topics, by their index: 0 the triads
+    /// at every point ([`TOPIC_TRIADS`]), 1 and 2 the centerline coloured
+    /// by the twist density and the curvature ([`TOPIC_TWIST_DENSITY`],
+    /// [`TOPIC_CURVATURE`]), each written when its stream is recorded.
+    fn more_updates(
+        &self,
+        info: &RunFacts,
+        frame: &Frame,
+        scales: &ColorScales,
+    ) -> Vec<(usize, SceneUpdate)> {
+        let rod = frame.rod;
+        let stamp = FoxgloveTime::from_nanos(time_to_nanos(frame.time));
+        let mut out = Vec::new();
+        let update = |e: SceneEntity| SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![e],
+        };
+        if info.streams.triads {
             let l = info.triad_length;
             let mut e = SceneEntity::new(names::TRIADS, stamp);
-            let colors = [
-                rgba(0.9, 0.16, 0.16, 1.0),
-                rgba(0.16, 0.78, 0.16, 1.0),
-                rgba(0.2, 0.35, 0.94, 1.0),
-            ];
+            let colors = TRIAD_COLORS.map(rgb8);
             let mut points = Vec::with_capacity(6 * rod.positions.len());
             let mut point_colors = Vec::with_capacity(6 * rod.positions.len());
             for (x, d) in rod.positions.iter().zip(&rod.triads) {
@@ -572,24 +751,40 @@ impl McapRecorder {
                 colors: point_colors,
                 indices: Vec::new(),
             });
-            entities.push(e);
+            out.push((0, update(e)));
         }
-        let mut b = SceneEntity::new("box", stamp);
-        b.lines.push(LinePrimitive {
-            kind: LINE_LIST,
-            pose: Pose::IDENTITY,
-            thickness: 1.0,
-            scale_invariant: true,
-            points: box_edges(info.box_side),
-            color: rgba(0.63, 0.63, 0.63, 1.0),
-            colors: Vec::new(),
-            indices: Vec::new(),
-        });
-        entities.push(b);
-        SceneUpdate {
-            deletions: Vec::new(),
-            entities,
+        if info.streams.centerline {
+            let strains = &frame.loads.strains;
+            for (i, (field, id)) in LineField::ALL
+                .into_iter()
+                .zip([names::TWIST_DENSITY, names::CURVATURE])
+                .enumerate()
+            {
+                let m = rod.positions.len();
+                let value = |k| point_value(field, strains, m, rod.closed, k);
+                let mut points: Vec<Point3> = rod.positions.iter().map(|x| (*x).into()).collect();
+                let mut colors: Vec<FoxgloveColor> = (0..m)
+                    .map(|k| rgb8(scales.color(field, value(k))))
+                    .collect();
+                if rod.closed && m > 0 {
+                    points.push(rod.positions[0].into());
+                    colors.push(colors[0]);
+                }
+                let mut e = SceneEntity::new(id, stamp);
+                e.lines.push(LinePrimitive {
+                    kind: LINE_STRIP,
+                    pose: Pose::IDENTITY,
+                    thickness: 0.7 * info.kernel_width,
+                    scale_invariant: false,
+                    points,
+                    color: rgb8(scales.color(field, 0.0)),
+                    colors,
+                    indices: Vec::new(),
+                });
+                out.push((1 + i, update(e)));
+            }
         }
+        out
     }
 
     /// Reorders the Schema and Channel records of the summary section by id
@@ -730,6 +925,24 @@ impl Recorder for McapRecorder {
                     DIAGNOSTICS_SCHEMA,
                     TOPIC_DIAGNOSTICS,
                 )?,
+                triads: channel(
+                    &mut w,
+                    "foxglove.SceneUpdate",
+                    SCENE_UPDATE_SCHEMA,
+                    TOPIC_TRIADS,
+                )?,
+                twist_density: channel(
+                    &mut w,
+                    "foxglove.SceneUpdate",
+                    SCENE_UPDATE_SCHEMA,
+                    TOPIC_TWIST_DENSITY,
+                )?,
+                curvature: channel(
+                    &mut w,
+                    "foxglove.SceneUpdate",
+                    SCENE_UPDATE_SCHEMA,
+                    TOPIC_CURVATURE,
+                )?,
             })
         })()
         .map_err(|e| self.fail(e))?;
@@ -737,7 +950,8 @@ impl Recorder for McapRecorder {
         self.writer = Some(w);
         self.channels = Some(channels);
         self.info = Some(info.clone());
-        self.sequence = [0; 4];
+        self.sequence = [0; 7];
+        self.scales = None;
         Ok(())
     }
 
@@ -747,6 +961,7 @@ impl Recorder for McapRecorder {
         };
         let (scene_ch, state_ch, energy_ch, diag_ch) =
             (ch.scene, ch.state, ch.energy, ch.diagnostics);
+        let more = [ch.triads, ch.twist_density, ch.curvature];
         if !frame.time.is_finite() || frame.time < 0.0 {
             return Err(RecordError::NonFinite {
                 path: self.path.clone(),
@@ -760,6 +975,15 @@ impl Recorder for McapRecorder {
         if frame.drawing && info.streams.geometry() {
             let update = self.scene_update(&info, frame);
             self.write_json(0, scene_ch, frame.time, &update)?;
+            if self.scales.is_none() {
+                self.scales = Some(ColorScales::new(&frame.loads.strains, info.kernel_width));
+            }
+            let scales = self
+                .scales
+                .unwrap_or(ColorScales::new(&[], info.kernel_width));
+            for (i, update) in self.more_updates(&info, frame, &scales) {
+                self.write_json(4 + i, more[i], frame.time, &update)?;
+            }
         }
         if frame.state && info.streams.geometry() {
             let rod = frame.rod;

@@ -5,6 +5,7 @@
 //! share the names in [`names`]; the scalar streams are the table
 //! [`schema::FIELDS`].
 
+pub mod drawing;
 pub mod facts;
 pub mod mcap_log;
 pub mod memory;

@@ -9,8 +9,15 @@
 //! Entities, see [`crate::record::names`] for the shared ones:
 //! - `rod/centerline` LineStrips3D, `rod/ribbon` Mesh3D, `rod/triads` Arrows3D
 //!   (per point D1 red, D2 green, D3 blue, in that order, of length
-//!   `triad_length`), `rod/strains` (per segment `[Ω1, Ω2, Ω3]` as an
-//!   `AnyValues` component `strains`, f32), on every geometry frame;
+//!   `triad_length`), `rod/triad_sample` Arrows3D (the same at every few
+//!   points, [`crate::record::drawing::sample_points`], three kernel widths
+//!   long), `rod/twist_density` and `rod/curvature` Points3D (the points
+//!   coloured by the field on the run's fixed scale,
+//!   [`crate::record::drawing::ColorScales`]), `rod/strains` (per segment
+//!   `[Ω1, Ω2, Ω3]` as an `AnyValues` component `strains`, f32), on every
+//!   geometry frame; `rod/contacts` Points3D (a labelled point midway
+//!   between the two points of each self-contact site) with the topology
+//!   stream;
 //! - the scalar fields of [`crate::record::schema::FIELDS`] (`energy/<part>`,
 //!   `diagnostics/<name>`, `time/step`) as Scalars on every scalar frame;
 //! - static: `box` (Boxes3D, the periodic cube), view coordinates at `/`,
@@ -20,27 +27,35 @@
 //! - `log` (TextLog) when the run stopped with an error.
 //!
 //! The blueprint ([`viewer_blueprint`], sent with the first geometry frame)
-//! lays out a 3D view of `rod/**` and `box` beside a time series view of
-//! `energy/**`; the 3D view's eye frames the first recorded rod
-//! ([`framing`]) and the triads start hidden ([`TRIADS_VISIBLE`]).
+//! lays out a 3D view of `rod/**` and `box` beside two time series views,
+//! the energies (`energy/**`) over Tw, Wr and Lk (`diagnostics/twist`,
+//! `writhe`, `linking`); the 3D view's eye frames the first recorded rod
+//! ([`framing`]); the sampled triads and the contact sites show, the
+//! triads at every point and the coloured centerlines start hidden
+//! ([`HIDDEN_AT_FIRST`]); the time panel starts on `sim_time`.
 
+use super::drawing::{
+    contact_label, contact_point, contact_radius, contact_sites, point_value, sample_length,
+    sample_points, sample_radius, ColorScales, LineField, CONTACT_COLOR, TRIAD_COLORS,
+};
 use super::facts::{RunFacts, TOML_KEY};
 use super::mcap_log::triad_thickness;
 use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd};
 use crate::error::RecordError;
-use crate::record::schema::{Group, ScalarRow, FIELDS};
+use crate::record::schema::{Group, Quantity, ScalarRow, FIELDS};
 use glam::DVec3;
 use rerun::blueprint::components::{Eye3DKind, PanelState};
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, ContainerLike, Horizontal, SelectionPanel, Spatial3DView,
-    TimePanel, TimeSeriesView,
+    TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::external::re_log_types::{BlueprintActivationCommand, StoreId};
 use rerun::external::re_sdk_types::blueprint::archetypes::{EntityBehavior, EyeControls3D};
 use rerun::log::LogMsg;
 use rerun::{
-    AnyValues, Arrows3D, Boxes3D, Color, EntityPath, LineStrips3D, Mesh3D, RecordingStream,
-    RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog, ViewCoordinates,
+    AnyValues, Arrows3D, Boxes3D, Color, EntityPath, LineStrips3D, Mesh3D, Points3D,
+    RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog,
+    ViewCoordinates,
 };
 use std::path::{Path, PathBuf};
 
@@ -63,7 +78,6 @@ pub const RUN_INFO: &str = "ibrod";
 /// Error log at the end of a failed run.
 pub const LOG: &str = "log";
 
-const D_COLORS: [[u8; 3]; 3] = [[230, 40, 40], [40, 200, 40], [50, 90, 240]];
 const CENTERLINE_COLOR: [u8; 3] = [240, 200, 60];
 const RIBBON_COLOR: [u8; 4] = [90, 170, 230, 255];
 
@@ -77,6 +91,8 @@ pub struct RerunRecorder {
     blueprint_sent: bool,
     /// The entity path of each [`FIELDS`] entry.
     scalar_paths: Vec<EntityPath>,
+    /// The coloured centerlines' scales, fixed at the first drawn state.
+    scales: Option<ColorScales>,
     // Scratch buffers, reused across frames.
     points: Vec<[f32; 3]>,
     ribbon: Vec<[f32; 3]>,
@@ -85,6 +101,7 @@ pub struct RerunRecorder {
     vectors: Vec<[f32; 3]>,
     colors: Vec<Color>,
     strains: Vec<[f32; 3]>,
+    segment_colors: Vec<Color>,
 }
 
 fn f32x3(v: DVec3) -> [f32; 3] {
@@ -110,10 +127,35 @@ pub const EYE_MARGIN: f64 = 1.1;
 pub fn triad_radius(ribbon_width: f64) -> f64 {
     0.5 * triad_thickness(ribbon_width)
 }
-/// The triads start hidden in the 3D view (the blueprint panel's eye icon on
-/// `rod/triads` shows them): at every point, they hide the centerline and
-/// the ribbon.
+/// The triads at every point start hidden in the 3D view (the blueprint
+/// panel's eye icon on `rod/triads` shows them): they hide the centerline
+/// and the ribbon. The sample `rod/triad_sample` shows from the start.
 pub const TRIADS_VISIBLE: bool = false;
+
+/// The entities the 3D view starts with hidden, each a toggle away: the
+/// triads at every point and the two coloured centerlines.
+pub const HIDDEN_AT_FIRST: [&str; 3] = [names::TRIADS, names::TWIST_DENSITY, names::CURVATURE];
+
+/// Name of the time series view of Tw, Wr and Lk.
+pub const TOPOLOGY_VIEW: &str = "Tw, Wr, Lk (turns)";
+
+/// The entities of the Tw, Wr, Lk view.
+pub const TOPOLOGY_SERIES: [&str; 3] = [
+    "diagnostics/twist",
+    "diagnostics/writhe",
+    "diagnostics/linking",
+];
+
+/// The legend name of a scalar field's series: `Tw`, `Wr` and `Lk` for the
+/// topology view's three, the field's name otherwise.
+fn series_name(q: Quantity) -> &'static str {
+    match q {
+        Quantity::Twist => "Tw",
+        Quantity::Writhe => "Wr",
+        Quantity::Linking => "Lk",
+        _ => q.field().name,
+    }
+}
 
 /// Where the 3D view's eye starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -155,20 +197,25 @@ pub fn framing(points: &[DVec3], info: &RunFacts) -> Option<Framing> {
     })
 }
 
-/// The blueprint of the 3D view's triads entity, relative to the view.
-pub const TRIADS_BEHAVIOR_PATH: &str = "ViewContents/overrides/rod/triads/visualizers";
+/// The blueprint path of an entity's behaviour in a view, relative to the
+/// view (`ViewContents/overrides/rod/triads/visualizers`).
+pub fn behavior_path(entity: &str) -> String {
+    format!("ViewContents/overrides/{entity}/visualizers")
+}
 
-/// The blueprint: the 3D view of `rod/**` and `box` beside the energy plot,
-/// the selection and time panels collapsed (the time panel keeps its
-/// scrubber), and in the 3D view the eye of `framing` (else Rerun's own),
-/// the triads hidden ([`TRIADS_VISIBLE`]) and drawn at [`triad_radius`].
+/// The blueprint: the 3D view of `rod/**` and `box` beside the energy plot
+/// over the Tw, Wr, Lk plot ([`TOPOLOGY_VIEW`]), the selection and time
+/// panels collapsed (the time panel keeps its scrubber, on the `sim_time`
+/// timeline), and in the 3D view the eye of `framing` (else Rerun's own),
+/// the entities of [`HIDDEN_AT_FIRST`] hidden and arrows drawn at
+/// [`triad_radius`] unless they carry their own radius (the sample does).
 /// Returns the blueprint store's messages and the command that activates
 /// it, for [`RecordingStream::send_blueprint`].
 ///
 /// Rerun's Rust blueprint API has no 3D view properties or entity
 /// behaviours, so the layout is built by it and these two are logged into
 /// the same blueprint store at the paths its Python API uses
-/// (`view/<id>/EyeControls3D`, `view/<id>/` + [`TRIADS_BEHAVIOR_PATH`]).
+/// (`view/<id>/EyeControls3D`, `view/<id>/` + [`behavior_path`]).
 pub fn viewer_blueprint(
     info: &RunFacts,
     framing: Option<Framing>,
@@ -186,11 +233,19 @@ pub fn viewer_blueprint(
     let energy = TimeSeriesView::new("energy")
         .with_origin("/energy")
         .with_contents(["+ /energy/**"]);
+    let topology = TimeSeriesView::new(TOPOLOGY_VIEW)
+        .with_origin("/diagnostics")
+        .with_contents(TOPOLOGY_SERIES.map(|p| format!("+ /{p}")));
+    let plots = Vertical::new([energy.into(), topology.into()]).with_row_shares([0.5, 0.5]);
     let blueprint =
-        Blueprint::new(Horizontal::new([view3d, energy.into()]).with_column_shares([0.6, 0.4]))
+        Blueprint::new(Horizontal::new([view3d, plots.into()]).with_column_shares([0.6, 0.4]))
             .with_auto_views(false)
             .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-            .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed));
+            .with_time_panel(
+                TimePanel::new()
+                    .with_state(PanelState::Collapsed)
+                    .with_timeline(TIMELINE_TIME),
+            );
     let e = |e: rerun::RecordingStreamError| e.to_string();
     // The SDK builds the layout's messages; a memory stream catches them.
     let (layout, caught) = RecordingStreamBuilder::new(APPLICATION_ID)
@@ -233,12 +288,14 @@ pub fn viewer_blueprint(
             )
             .map_err(e)?;
     }
-    extra
-        .log(
-            format!("{view_path}/{TRIADS_BEHAVIOR_PATH}"),
-            &EntityBehavior::new().with_visible(TRIADS_VISIBLE),
-        )
-        .map_err(e)?;
+    for entity in HIDDEN_AT_FIRST {
+        extra
+            .log(
+                format!("{view_path}/{}", behavior_path(entity)),
+                &EntityBehavior::new().with_visible(false),
+            )
+            .map_err(e)?;
+    }
     extra.flush_blocking().map_err(|e| e.to_string())?;
     msgs.extend(
         caught
@@ -258,6 +315,7 @@ impl RerunRecorder {
             info: None,
             blueprint_sent: false,
             scalar_paths: FIELDS.iter().map(|f| EntityPath::from(f.path)).collect(),
+            scales: None,
             points: Vec::new(),
             ribbon: Vec::new(),
             ribbon_indices: Vec::new(),
@@ -265,6 +323,7 @@ impl RerunRecorder {
             vectors: Vec::new(),
             colors: Vec::new(),
             strains: Vec::new(),
+            segment_colors: Vec::new(),
         }
     }
 
@@ -344,7 +403,7 @@ impl RerunRecorder {
             .map_err(|e| self.sdk_err(e))?;
         for (path, f) in self.scalar_paths.iter().zip(&FIELDS) {
             if f.recorded(&info.streams, info.closed) && (!f.grid_only || info.fluid_grid()) {
-                let mut style = SeriesLines::new().with_names([f.name]);
+                let mut style = SeriesLines::new().with_names([series_name(f.quantity)]);
                 if let Some(c) = f.color {
                     style = style.with_colors([color(c)]);
                 }
@@ -414,7 +473,7 @@ impl RerunRecorder {
             }
             if self.colors.len() != self.vectors.len() {
                 self.colors = (0..self.vectors.len())
-                    .map(|i| color(D_COLORS[i % 3]))
+                    .map(|i| color(TRIAD_COLORS[i % 3]))
                     .collect();
             }
             rec.log(
@@ -422,6 +481,60 @@ impl RerunRecorder {
                 &Arrows3D::from_vectors(self.vectors.iter().copied())
                     .with_origins(self.origins.iter().copied())
                     .with_colors(self.colors.iter().copied()),
+            )
+            .map_err(|e| self.sdk_err(e))?;
+            // The sample shown at first: every few points, readable.
+            let l = sample_length(info.kernel_width);
+            self.origins.clear();
+            self.vectors.clear();
+            for k in sample_points(rod.positions.len()) {
+                let (x, d) = (rod.positions[k], rod.triads[k]);
+                for axis in [d.x_axis, d.y_axis, d.z_axis] {
+                    self.origins.push(f32x3(x));
+                    self.vectors.push(f32x3(l * axis));
+                }
+            }
+            rec.log(
+                names::TRIAD_SAMPLE,
+                &Arrows3D::from_vectors(self.vectors.iter().copied())
+                    .with_origins(self.origins.iter().copied())
+                    .with_colors(self.colors[..self.vectors.len()].iter().copied())
+                    .with_radii([sample_radius(info.kernel_width) as f32]),
+            )
+            .map_err(|e| self.sdk_err(e))?;
+        }
+        if streams.centerline {
+            let scales = *self
+                .scales
+                .get_or_insert_with(|| ColorScales::new(&frame.loads.strains, info.kernel_width));
+            let m = rod.positions.len();
+            for (field, entity) in LineField::ALL
+                .into_iter()
+                .zip([names::TWIST_DENSITY, names::CURVATURE])
+            {
+                self.segment_colors.clear();
+                self.segment_colors.extend((0..m).map(|k| {
+                    let v = point_value(field, &frame.loads.strains, m, rod.closed, k);
+                    color(scales.color(field, v))
+                }));
+                rec.log(
+                    entity,
+                    &Points3D::new(self.points[..m].iter().copied())
+                        .with_colors(self.segment_colors.iter().copied())
+                        .with_radii([0.6 * info.kernel_width as f32]),
+                )
+                .map_err(|e| self.sdk_err(e))?;
+            }
+        }
+        if streams.topology {
+            let sites = contact_sites(rod, info.kernel_width);
+            rec.log(
+                names::CONTACTS,
+                &Points3D::new(sites.iter().map(|s| f32x3(contact_point(rod, s))))
+                    .with_labels(sites.iter().map(contact_label))
+                    .with_colors([color(CONTACT_COLOR)])
+                    .with_radii([contact_radius(info.kernel_width) as f32])
+                    .with_show_labels(true),
             )
             .map_err(|e| self.sdk_err(e))?;
         }
@@ -484,6 +597,7 @@ impl Recorder for RerunRecorder {
         self.rec = Some(rec);
         self.info = Some(info.clone());
         self.blueprint_sent = false;
+        self.scales = None;
         self.log_static(info)?;
         if !info.streams.geometry() {
             self.send_blueprint(info, &[])?;

@@ -259,15 +259,18 @@ pub const FIELDS: [Field; 17] = [
             |s| Some(s.energies.total())
         )
     },
-    field!(
-        Twist,
-        "twist",
-        "diagnostics/twist",
-        Diagnostics,
-        "turns",
-        Diagnostics,
-        |s| Some(s.diagnostics.twist)
-    ),
+    Field {
+        color: Some([255, 127, 14]),
+        ..field!(
+            Twist,
+            "twist",
+            "diagnostics/twist",
+            Diagnostics,
+            "turns",
+            Diagnostics,
+            |s| Some(s.diagnostics.twist)
+        )
+    },
     field!(
         ExcessTwist,
         "excess_twist",
@@ -277,15 +280,18 @@ pub const FIELDS: [Field; 17] = [
         Diagnostics,
         |s| Some(s.diagnostics.excess_twist)
     ),
-    field!(
-        Writhe,
-        "writhe",
-        "diagnostics/writhe",
-        Diagnostics,
-        "turns",
-        Topology,
-        |s| s.diagnostics.writhe
-    ),
+    Field {
+        color: Some([31, 119, 180]),
+        ..field!(
+            Writhe,
+            "writhe",
+            "diagnostics/writhe",
+            Diagnostics,
+            "turns",
+            Topology,
+            |s| s.diagnostics.writhe
+        )
+    },
     Field {
         integer: true,
         ..field!(
@@ -336,6 +342,7 @@ pub const FIELDS: [Field; 17] = [
     ),
     Field {
         closed_only: true,
+        color: Some([20, 20, 20]),
         ..field!(
             Linking,
             "linking",

@@ -27,14 +27,6 @@ pub mod names {
     // The scalar streams' names are in [`schema::FIELDS`].
 }
 
-/// Colours of the directors D1, D2, D3 (red, green, blue) in every
-/// picture and viewer: Rerun's arrows, Foxglove's lines and arrows,
-/// `ibrod render`'s triads.
-pub const TRIAD_COLORS: [[u8; 3]; 3] = [[230, 40, 40], [40, 200, 40], [50, 90, 240]];
-
-/// Colour of the contact-site marks in every picture and viewer.
-pub const CONTACT_COLOR: [u8; 3] = [200, 30, 160];
-
 /// Energies of one state, g cm²/s².
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {

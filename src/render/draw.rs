@@ -12,8 +12,8 @@ use super::camera::{Camera, View};
 use super::field::{colormap, point_values, value_range, ColorBy};
 use super::image::{label_width, Image, Rgb};
 use crate::diagnostics::{count_sites, site_labels, ContactSite, Shape};
+use crate::record::drawing::{CONTACT_COLOR, TRIAD_COLORS};
 use crate::record::schema::{GeometryFrame, Quantity, ScalarRow};
-use crate::record::sink::{CONTACT_COLOR, TRIAD_COLORS};
 use glam::DVec3;
 use std::f64::consts::TAU;
 
@@ -785,7 +785,10 @@ fn draw_color_bar(
     let px = 14.0;
     let title = by.title();
     let unit = format!("({})", by.unit());
-    let labels = [hi, 0.5 * (lo + hi), lo].map(num);
+    let labels = [hi, 0.5 * (lo + hi), lo].map(|v| match by.unit() {
+        "dimensionless" => num(v),
+        u => format!("{} {u}", num(v)),
+    });
     let label_w = labels
         .iter()
         .map(|l| label_width(l, px))

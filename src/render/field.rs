@@ -41,7 +41,7 @@ impl ColorBy {
         match self {
             ColorBy::None => "",
             ColorBy::Twist => "twist density Ω₃",
-            ColorBy::Curvature => "curvature |Ω₁, Ω₂|",
+            ColorBy::Curvature => "curvature √(Ω₁² + Ω₂²)",
             ColorBy::Strain => "strain |X′ − D³|",
         }
     }
@@ -161,29 +161,11 @@ pub fn value_range(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> 
     }
 }
 
-/// Anchors of the colour scale: viridis (van der Walt & Smith), whose
-/// lightness rises monotonically from the low end (dark violet) to the
-/// high end (yellow), so the order of the values reads in grey too.
-const VIRIDIS: [[f64; 3]; 9] = [
-    [68.0, 1.0, 84.0],
-    [71.0, 44.0, 122.0],
-    [59.0, 81.0, 139.0],
-    [44.0, 113.0, 142.0],
-    [33.0, 144.0, 141.0],
-    [39.0, 173.0, 129.0],
-    [92.0, 200.0, 99.0],
-    [170.0, 220.0, 50.0],
-    [253.0, 231.0, 37.0],
-];
-
-/// The colour of `t` in `[0, 1]` on the scale (clamped; NaN maps to 0).
+/// The colour of `t` in `[0, 1]` on the scale every picture and viewer
+/// uses (viridis: its lightness rises monotonically from the low end, dark
+/// violet, to the high end, yellow); clamped, NaN maps to 0.
 pub fn colormap(t: f64) -> Rgb {
-    let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
-    let x = t * (VIRIDIS.len() - 1) as f64;
-    let i = (x.floor() as usize).min(VIRIDIS.len() - 2);
-    let f = x - i as f64;
-    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
-    [0, 1, 2].map(|c| (a[c] + f * (b[c] - a[c])).round().clamp(0.0, 255.0) as u8)
+    crate::record::drawing::colormap(t)
 }
 
 #[cfg(test)]
@@ -254,15 +236,7 @@ mod tests {
     }
 
     #[test]
-    fn the_scale_gets_lighter_and_ranges_widen() {
-        let lum = |c: Rgb| 0.2126 * c[0] as f64 + 0.7152 * c[1] as f64 + 0.0722 * c[2] as f64;
-        let mut last = -1.0;
-        for i in 0..=50 {
-            let l = lum(colormap(i as f64 / 50.0));
-            assert!(l > last, "lightness falls at {i}");
-            last = l;
-        }
-        assert_eq!(colormap(f64::NAN), colormap(0.0));
+    fn ranges_widen_and_names_parse() {
         assert_eq!(value_range([3.0, f64::NAN, -1.0, 2.0]), Some((-1.0, 3.0)));
         let (lo, hi) = value_range([5.0, 5.0]).expect("finite");
         assert!(lo < 5.0 && hi > 5.0);
