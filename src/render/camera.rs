@@ -165,14 +165,28 @@ impl Camera {
         view: &View,
         top_px: u32,
     ) -> Self {
+        Camera::fit_in(points, pad, view, top_px, 0)
+    }
+
+    /// Like [`Camera::fit_below`], and also leaving the rightmost
+    /// `right_px` columns free (for a colour scale; at most 40 % of the
+    /// width is given up).
+    pub fn fit_in(
+        points: impl IntoIterator<Item = DVec3>,
+        pad: f64,
+        view: &View,
+        top_px: u32,
+        right_px: u32,
+    ) -> Self {
         let pts: Vec<DVec3> = points.into_iter().filter(|p| p.is_finite()).collect();
         let (centre, radius) = bounding_sphere(&pts);
         let radius = (radius + pad.max(0.0)).max(1e-6);
         let (w, h) = (view.width.max(1) as f64, view.height.max(1) as f64);
         let top = (top_px as f64).min(0.4 * h);
-        let half = 0.5 * w.min(h - top);
+        let right = (right_px as f64).min(0.4 * w);
+        let half = 0.5 * (w - right).min(h - top);
         let mut cam = Camera::new(view, centre, FILL * half / radius);
-        cam.center_px = (0.5 * w, 0.5 * (top + h));
+        cam.center_px = (0.5 * (w - right), 0.5 * (top + h));
         cam
     }
 

@@ -90,7 +90,7 @@ impl Default for RenderStyle {
             box_side: None,
             axes_gizmo: true,
             background: [255, 255, 255],
-            tube_color: [150, 170, 200],
+            tube_color: [110, 150, 215],
             stripe_color: [160, 20, 20],
             ribbon_color: [245, 160, 30],
             text_color: [20, 20, 20],
@@ -109,6 +109,8 @@ pub const D3_COLOR: Rgb = TRIAD_COLORS[2];
 pub const BOX_COLOR: Rgb = [150, 150, 150];
 /// Colour of the contact-site marks and labels.
 pub const CONTACT_MARK_COLOR: Rgb = CONTACT_COLOR;
+/// Width kept free for the colour scale at the right edge, px.
+const COLOR_BAR_MARGIN: u32 = 120;
 /// Colour of the dark edge around each triad arrow.
 const ARROW_EDGE: Rgb = [25, 25, 25];
 
@@ -128,6 +130,16 @@ impl RenderStyle {
             (k, _) => k,
         };
         (first..=last).step_by(every).collect()
+    }
+
+    /// The columns kept free at the right edge for the colour scale, px (0
+    /// without one).
+    pub fn scale_margin(&self) -> u32 {
+        if self.color_by == ColorBy::None {
+            0
+        } else {
+            COLOR_BAR_MARGIN
+        }
     }
 
     /// How far the drawing reaches beyond the centerline, cm: the tube, and
@@ -154,7 +166,8 @@ impl Camera {
         caption_lines: usize,
     ) -> Self {
         let top = caption_height(caption_lines);
-        Camera::fit_below(frame.positions.iter().copied(), style.reach(), view, top)
+        let pts = frame.positions.iter().copied();
+        Camera::fit_in(pts, style.reach(), view, top, style.scale_margin())
     }
 
     /// One camera for a whole animation: it frames all points of all
@@ -167,7 +180,8 @@ impl Camera {
         caption_lines: usize,
     ) -> Self {
         let pts = frames.into_iter().flat_map(|f| f.positions.iter().copied());
-        Camera::fit_below(pts, style.reach(), view, caption_height(caption_lines))
+        let top = caption_height(caption_lines);
+        Camera::fit_in(pts, style.reach(), view, top, style.scale_margin())
     }
 
     /// A close-up of the points `first..=last` of `frame`: the camera frames
@@ -184,7 +198,8 @@ impl Camera {
         let pts = frame.positions[first.min(m)..(last + 1).min(m)]
             .iter()
             .copied();
-        Camera::fit_below(pts, style.reach(), view, caption_height(caption_lines))
+        let top = caption_height(caption_lines);
+        Camera::fit_in(pts, style.reach(), view, top, style.scale_margin())
     }
 
     /// Close-ups of the same points in each of `frames` at one scale (the

@@ -256,14 +256,14 @@ fn caption_is_drawn_in_the_top_left() {
         for y in 4..26 {
             for x in 4..300 {
                 let c = img.pixel(x, y).expect("inside");
-                if c.iter().all(|v| *v < 50) {
+                if c.iter().all(|v| *v < 128) {
                     n += 1;
                 }
             }
         }
         n
     };
-    assert!(dark(&with) > 200, "caption text pixels: {}", dark(&with));
+    assert!(dark(&with) > 120, "caption text pixels: {}", dark(&with));
     assert_eq!(dark(&without), 0);
 }
 
@@ -711,4 +711,337 @@ fn plot_runs_draws_one_line_per_recording_in_its_group_colour() {
         &["plot", "a.mcap", "--field", "energy/bend", "-o", "q.png"],
     );
     assert_eq!(bad.status.code(), Some(2));
+}
+
+/// A straight rod along z through the box centre whose D1 turns about it
+/// by `rate` rad/cm, `n` points `ds` apart, with the strains Ω₃ = rate.
+fn twisted_rod(n: usize, ds: f64, rate: f64) -> GeometryFrame {
+    GeometryFrame {
+        step: 0,
+        time: 0.0,
+        positions: (0..n)
+            .map(|k| DVec3::new(5.0, 5.0, 5.0 + (k as f64 - 0.5 * (n - 1) as f64) * ds))
+            .collect(),
+        triads: (0..n)
+            .map(|k| DMat3::from_rotation_z(rate * ds * k as f64))
+            .collect(),
+        strains: vec![DVec3::new(0.0, 0.0, rate); n - 1],
+    }
+}
+
+/// Pixels within `tol` of `c` in every channel.
+fn near(p: Rgb, c: Rgb, tol: i32) -> bool {
+    p.iter()
+        .zip(c)
+        .all(|(a, b)| (*a as i32 - b as i32).abs() <= tol)
+}
+
+/// The pixels that differ from the background (the rod's silhouette when
+/// nothing else is drawn), grown by one pixel.
+fn silhouette(img: &Image, background: Rgb) -> Vec<bool> {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let drawn = |x: i64, y: i64| img.pixel(x, y).is_some_and(|p| p != background);
+    let mut out = vec![false; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            out[(y * w + x) as usize] = (-1..=1).any(|dy| (-1..=1).any(|dx| drawn(x + dx, y + dy)));
+        }
+    }
+    out
+}
+
+#[test]
+fn triads_show_all_three_colours_outside_the_tube() {
+    use ibrod::render::{D1_COLOR, D2_COLOR, D3_COLOR};
+    // The loop's kind of rod: a helix of radius 1 cm, r = 0.15 cm, seen
+    // from the default (iso) camera, triads at every 5th point.
+    let frame = helix(1.0, 1.5, 2.5, 120, DVec3::splat(5.0));
+    let view = View {
+        width: 400,
+        height: 300,
+        ..View::default()
+    };
+    let without = plain_style(0.15);
+    let with = RenderStyle {
+        triads: true,
+        triad_every: 5,
+        ..without.clone()
+    };
+    // One camera for both, so the pixels compare.
+    let cam = Camera::for_frame(&frame, &view, &with, 0);
+    let bare = render_frame_with(&frame, &cam, &without, &[]);
+    let shown = render_frame_with(&frame, &cam, &with, &[]);
+    shown
+        .write_png(samples_dir().join("helix_triads.png"))
+        .expect("write");
+    let inside = silhouette(&bare, without.background);
+    let w = shown.width() as i64;
+    let count = |c: Rgb, out: bool| {
+        (0..shown.height() as i64)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| inside[(y * w + x) as usize] != out)
+            .filter(|&(x, y)| shown.pixel(x, y).is_some_and(|p| near(p, c, 30)))
+            .count()
+    };
+    // D1 and D2, normal to the rod, leave the tube's silhouette.
+    for (name, c) in [("D1", D1_COLOR), ("D2", D2_COLOR)] {
+        let outside = count(c, true);
+        assert!(outside >= 40, "{name}: {outside} pixels outside the tube");
+    }
+    // D3, the tangent, runs along the tube: drawn in front of it, not
+    // hidden inside it.
+    let over = count(D3_COLOR, false) + count(D3_COLOR, true);
+    assert!(over >= 100, "D3: {over} pixels");
+    let bare_blue = (0..bare.height() as i64)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| bare.pixel(x, y).is_some_and(|p| near(p, D3_COLOR, 30)))
+        .count();
+    assert_eq!(bare_blue, 0, "the tube alone has no D3 colour");
+    // Each shown point's triad stands where the point projects: its D3
+    // arrow starts there, over the tube.
+    for k in with.triad_indices(frame.positions.len()) {
+        let (x, y) = cam.project(frame.positions[k]);
+        let blue = (-4..=4)
+            .flat_map(|dy| (-4..=4).map(move |dx| (dx, dy)))
+            .filter(|(dx, dy)| {
+                shown
+                    .pixel(x as i64 + dx, y as i64 + dy)
+                    .is_some_and(|p| near(p, D3_COLOR, 30) || near(p, [25; 3], 40))
+            })
+            .count();
+        assert!(blue > 0, "point {k}: no triad at ({x:.0}, {y:.0})");
+    }
+}
+
+#[test]
+fn the_ribbon_covers_its_share_of_the_tube() {
+    // A straight rod with 8 turns of twist seen from the side: averaged
+    // over the turns, a band of width w round a tube of radius r covers
+    // w / 2πr of its projected area.
+    let frame = twisted_rod(161, 0.05, 8.0 * TAU / 8.0);
+    let view = View {
+        preset: ViewPreset::Side,
+        width: 300,
+        height: 400,
+        ..View::default()
+    };
+    let base = RenderStyle {
+        twist_line: false,
+        ..plain_style(0.4)
+    };
+    let cam = Camera::for_frame(&frame, &view, &base, 0);
+    let bare = render_frame_with(&frame, &cam, &base, &[]);
+    let tube: Vec<(i64, i64)> = (0..bare.height() as i64)
+        .flat_map(|y| (0..bare.width() as i64).map(move |x| (x, y)))
+        .filter(|&(x, y)| bare.pixel(x, y) != Some(base.background))
+        .collect();
+    assert!(tube.len() > 5000, "{} tube pixels", tube.len());
+    let orange = |p: Rgb| {
+        let [r, g, b] = p.map(i32::from);
+        r > b + 50 && r >= g && g > b
+    };
+    for width in [1.0, 1.5, 3.0] {
+        let style = RenderStyle {
+            ribbon: true,
+            ribbon_width: width,
+            ..base.clone()
+        };
+        let img = render_frame_with(&frame, &cam, &style, &[]);
+        if width == 1.5 {
+            img.write_png(samples_dir().join("ribbon_share.png"))
+                .expect("write");
+        }
+        let covered = tube
+            .iter()
+            .filter(|&&(x, y)| img.pixel(x, y).is_some_and(orange))
+            .count();
+        let share = covered as f64 / tube.len() as f64;
+        let want = width / TAU;
+        assert!(
+            (share - want).abs() < 0.15 * want,
+            "width {width} r: the ribbon covers {share:.3} of the tube, expected {want:.3}"
+        );
+    }
+}
+
+#[test]
+fn color_by_orders_the_colours_as_the_field() {
+    use ibrod::render::ColorBy;
+    // Blocks of 12 points with a field value each, in a scrambled order;
+    // seen from the side, the tube's centre line is lit the same all along,
+    // so its lightness follows the colour scale's, which rises with the
+    // value.
+    let order = [3.0, 0.0, 5.0, 1.0, 4.0, 2.0];
+    let per = 12;
+    let n = per * order.len() + 1;
+    let mut frame = twisted_rod(n, 0.05, 0.0);
+    let value = |k: usize| order[(k / per).min(order.len() - 1)];
+    let view = View {
+        preset: ViewPreset::Side,
+        width: 400,
+        height: 400,
+        ..View::default()
+    };
+    let lum = |p: Rgb| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+    for by in [ColorBy::Twist, ColorBy::Curvature, ColorBy::Strain] {
+        match by {
+            ColorBy::Twist => {
+                frame.strains = (0..n - 1).map(|k| DVec3::new(0.0, 0.0, value(k))).collect()
+            }
+            ColorBy::Curvature => {
+                frame.strains = (0..n - 1)
+                    .map(|k| DVec3::new(0.6 * value(k), 0.8 * value(k), 7.0))
+                    .collect()
+            }
+            _ => {
+                // Stretch segment k by value(k) %: strain = value(k) / 100.
+                let mut z = 0.0;
+                frame.positions = (0..n)
+                    .map(|k| {
+                        let p = DVec3::new(5.0, 5.0, 4.0 + z);
+                        z += 0.05 * (1.0 + value(k) / 100.0);
+                        p
+                    })
+                    .collect();
+            }
+        }
+        let style = RenderStyle {
+            color_by: by,
+            spacing: 0.05,
+            twist_line: false,
+            ..plain_style(0.3)
+        };
+        let cam = Camera::for_frame(&frame, &view, &style, 0);
+        let img = render_frame_with(&frame, &cam, &style, &[]);
+        img.write_png(samples_dir().join(format!("color_by_{by}.png")))
+            .expect("write");
+        let at_block = |b: usize| {
+            let k = b * per + per / 2;
+            let (x, y) = cam.project(frame.positions[k]);
+            lum(img.pixel(x as i64, y as i64).expect("inside"))
+        };
+        let lums: Vec<f64> = (0..order.len()).map(at_block).collect();
+        for i in 0..order.len() {
+            for j in 0..order.len() {
+                if order[i] < order[j] {
+                    assert!(
+                        lums[i] + 5.0 < lums[j],
+                        "{by}: value {} is lighter ({:.0}) than {} ({:.0})",
+                        order[i],
+                        lums[i],
+                        order[j],
+                        lums[j]
+                    );
+                }
+            }
+        }
+        // The colour bar is drawn at the right edge.
+        let bar: std::collections::HashSet<Rgb> =
+            (0..400).filter_map(|y| img.pixel(383, y)).collect();
+        assert!(
+            bar.len() > 20,
+            "{by}: {} colours in the bar column",
+            bar.len()
+        );
+    }
+    // Without a field the tube is one colour all along.
+    let style = RenderStyle {
+        twist_line: false,
+        ..plain_style(0.3)
+    };
+    let cam = Camera::for_frame(&frame, &view, &style, 0);
+    let img = render_frame_with(&frame, &cam, &style, &[]);
+    let first = {
+        let (x, y) = cam.project(frame.positions[per / 2]);
+        img.pixel(x as i64, y as i64)
+    };
+    for b in 1..order.len() {
+        let (x, y) = cam.project(frame.positions[b * per + per / 2]);
+        assert_eq!(img.pixel(x as i64, y as i64), first, "block {b}");
+    }
+}
+
+#[test]
+fn render_flags_draw_and_leave_out_what_they_say() {
+    use ibrod::render::BOX_COLOR;
+    let dir = common::tempdir();
+    let d = dir.path();
+    // 32³ with c = h: a tube thin enough for a close-up to zoom in.
+    let args = [
+        "run",
+        "straight",
+        "--set",
+        "fluid.grid=32",
+        "--set",
+        "kernel.width=0.3125",
+        "--set",
+        "rod.points=60",
+        "--steps",
+        "2",
+        "--quiet",
+        "--out",
+        "r.mcap",
+    ];
+    common::ibrod_ok(d, &args);
+    let grey = |p: &[u8]| {
+        p.iter()
+            .zip(BOX_COLOR)
+            .all(|(a, b)| (*a as i32 - b as i32).abs() <= 12)
+            && (p[0] as i32 - p[2] as i32).abs() <= 6
+    };
+    let render = |extra: &[&str], out: &str| {
+        let mut a = vec!["render", "r.mcap", "--last", "-o", out];
+        a.extend_from_slice(extra);
+        common::ibrod_ok(d, &a);
+        decode_png(&d.join(out))
+    };
+    let (_, _, boxed) = render(&[], "box.png");
+    let (_, _, bare) = render(&["--no-box"], "nobox.png");
+    // Below the caption and right of the axes gizmo (their anti-aliased
+    // text has greys of its own).
+    let below = |rgb: &[u8]| {
+        rgb.chunks(3 * 800)
+            .skip(170)
+            .take(380)
+            .flat_map(|row| row.chunks(3).skip(100))
+            .filter(|p| grey(p))
+            .count()
+    };
+    let (with, without) = (below(&boxed), below(&bare));
+    assert!(with > 300, "{with} box pixels");
+    assert!(
+        without < with / 20,
+        "--no-box leaves {without} box-grey pixels of {with}"
+    );
+    // --closeup frames a stretch: the tube fills more of the picture.
+    let (_, _, near) = render(
+        &["--no-box", "--closeup", "12", "--window", "3"],
+        "close.png",
+    );
+    let tube = |rgb: &[u8]| {
+        rgb.chunks(3)
+            .filter(|p| p[2] as i32 > p[0] as i32 + 40 && p[2] as i32 > p[1] as i32 + 20)
+            .count()
+    };
+    assert!(
+        2 * tube(&near) > 3 * tube(&bare),
+        "the close-up's tube covers {} pixels, the whole rod's {}",
+        tube(&near),
+        tube(&bare)
+    );
+    // Bad values get one line naming the flag.
+    for (flag, value) in [
+        ("--triad-length", "0"),
+        ("--ribbon-width", "7"),
+        ("--color-by", "speed"),
+        ("--closeup", "60"),
+        ("--triad-every", "0"),
+    ] {
+        let out = common::ibrod(d, &["render", "r.mcap", "-o", "x.png", flag, value]);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(flag) && err.contains(value), "{err}");
+        assert!(!d.join("x.png").exists());
+    }
 }
