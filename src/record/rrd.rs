@@ -44,7 +44,7 @@ use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder,
 use crate::error::RecordError;
 use crate::record::schema::{Group, Quantity, ScalarRow, FIELDS};
 use glam::DVec3;
-use rerun::blueprint::components::{Eye3DKind, PanelState};
+use rerun::blueprint::components::{Eye3DKind, PanelState, PlayState};
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, ContainerLike, Horizontal, SelectionPanel, Spatial3DView,
     TimePanel, TimeSeriesView, Vertical,
@@ -206,7 +206,8 @@ pub fn behavior_path(entity: &str) -> String {
 /// The blueprint: the 3D view of `rod/**` and `box` beside the energy plot
 /// over the Tw, Wr, Lk plot ([`TOPOLOGY_VIEW`]), the selection and time
 /// panels collapsed (the time panel keeps its scrubber, on the `sim_time`
-/// timeline), and in the 3D view the eye of `framing` (else Rerun's own),
+/// timeline, following the newest frame: a finished file opens on its
+/// last, a live run shows each as it comes), and in the 3D view the eye of `framing` (else Rerun's own),
 /// the entities of [`HIDDEN_AT_FIRST`] hidden and arrows drawn at
 /// [`triad_radius`] unless they carry their own radius (the sample does).
 /// Returns the blueprint store's messages and the command that activates
@@ -244,7 +245,8 @@ pub fn viewer_blueprint(
             .with_time_panel(
                 TimePanel::new()
                     .with_state(PanelState::Collapsed)
-                    .with_timeline(TIMELINE_TIME),
+                    .with_timeline(TIMELINE_TIME)
+                    .with_play_state(PlayState::Following),
             );
     let e = |e: rerun::RecordingStreamError| e.to_string();
     // The SDK builds the layout's messages; a memory stream catches them.

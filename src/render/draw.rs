@@ -692,10 +692,10 @@ fn draw_band(pen: &mut Pen, pos: &[DVec3], g: &RodFrames, rr: f64, half: f64, co
 /// Triads: at each shown point `k`, the arrows `D1`, `D2`, `D3` of length
 /// `L = triad_length · r` from the point of the tube's surface that faces
 /// the viewer (`X_k + 1.15 r v`, `v` the direction to the viewer normal to
-/// the tangent), which projects onto the centerline. Each arrow is depth
-/// tested: one pointing away from the viewer goes into the tube and shows
-/// where it leaves it; the others stand in front. A dark edge keeps each
-/// readable on the tube and on the background.
+/// the tangent), which projects onto the centerline. The arrows stand in
+/// front of their tube, one pointing away from the viewer drawn over it,
+/// and are depth tested against the rest of the rod. A dark edge keeps
+/// each readable on the tube and on the background.
 fn draw_triads(pen: &mut Pen, frame: &GeometryFrame, g: &RodFrames, style: &RenderStyle, ss: u32) {
     let (canvas, cam) = (&mut *pen.canvas, pen.cam);
     let r = style.tube_radius.max(1e-6);
@@ -731,7 +731,13 @@ fn draw_triads(pen: &mut Pen, frame: &GeometryFrame, g: &RodFrames, style: &Rend
             } else {
                 (width, 0.0, rgbf(*col))
             };
-            canvas.arrow(pa, pb, w, head, extra, c, 0.02 * r);
+            // An arrow pointing away from the camera would go into its own
+            // tube and vanish there: it is drawn over its tube (its depth
+            // raised by 1.9 r, less than the 3 r by which a strand in
+            // contact stands nearer), so every director shows.
+            let away = (*b - *a).dot(cam.toward) < 0.0;
+            let bias = if away { 1.9 * r } else { 0.02 * r };
+            canvas.arrow(pa, pb, w, head, extra, c, bias);
         }
     }
 }

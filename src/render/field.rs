@@ -105,7 +105,11 @@ pub fn segment_values(frame: &GeometryFrame, by: ColorBy, spacing: f64) -> Optio
             )
         }
         ColorBy::Strain => {
-            if frame.triads.len() != frame.positions.len() || segments == 0 || !(spacing > 0.0) {
+            if frame.triads.len() != frame.positions.len()
+                || segments == 0
+                || !spacing.is_finite()
+                || spacing <= 0.0
+            {
                 return None;
             }
             Some(
