@@ -8,7 +8,8 @@ use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry};
 use ibrod::playback::{read_recording, Recording};
 use ibrod::record::mcap_log::{
-    McapRecorder, SCENE_UPDATE_SCHEMA, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
+    McapRecorder, SCENE_UPDATE_SCHEMA, TOPIC_CURVATURE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY,
+    TOPIC_SCENE, TOPIC_STATE, TOPIC_TRIADS, TOPIC_TWIST_DENSITY,
 };
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
@@ -210,6 +211,10 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
             names::CENTERLINE,
             names::RIBBON,
             names::TRIADS,
+            names::TRIAD_SAMPLE,
+            names::CONTACTS,
+            names::TWIST_DENSITY,
+            names::CURVATURE,
             "rod/strains",
             "box",
             "scene",
@@ -223,7 +228,15 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     assert_eq!(got, entities, "rerun entity set");
     assert_eq!(
         mcap.channels,
-        vec![TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE],
+        vec![
+            TOPIC_DIAGNOSTICS,
+            TOPIC_ENERGY,
+            TOPIC_SCENE,
+            TOPIC_CURVATURE,
+            TOPIC_STATE,
+            TOPIC_TRIADS,
+            TOPIC_TWIST_DENSITY
+        ],
         "mcap topic set"
     );
     assert_eq!(rrd.facts.triad_length, TRIAD_LENGTH);
@@ -281,7 +294,7 @@ fn the_same_run_twice_gives_byte_identical_mcap_files() {
     h.update(&a[footer.summary_start as usize..footer_start + 1 + 8 + 16]);
     assert_eq!(h.finalize(), footer.summary_crc, "summary CRC");
     let summary = mcap::Summary::read(&a).expect("summary").expect("has one");
-    assert_eq!(summary.channels.len(), 4);
+    assert_eq!(summary.channels.len(), 7);
     assert_eq!(summary.schemas.len(), 4);
 }
 
@@ -599,7 +612,13 @@ fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
             .collect();
         assert_eq!(
             ids,
-            vec![names::CENTERLINE, names::RIBBON, names::TRIADS, "box"]
+            vec![
+                names::CENTERLINE,
+                names::RIBBON,
+                names::TRIAD_SAMPLE,
+                names::CONTACTS,
+                "box"
+            ]
         );
         let ns = v["entities"][0]["timestamp"]["sec"].as_u64().unwrap_or(0) * 1_000_000_000
             + v["entities"][0]["timestamp"]["nsec"].as_u64().unwrap_or(0);
