@@ -13,6 +13,7 @@ pub mod error;
 pub mod fluid;
 pub mod grid;
 pub mod ib;
+pub mod interrupt;
 pub mod model;
 pub mod output;
 pub mod playback;

@@ -5,6 +5,7 @@
 pub mod perf;
 pub mod run;
 pub mod studies;
+pub mod values;
 pub mod view;
 
 use anyhow::Result;
@@ -207,6 +208,18 @@ fn clap_refusal(e: &clap::Error) -> String {
             .collect();
         first = format!("{first} {}", items.join(", "));
     }
+    // A value a flag's parser refused ([`values`]): `--until nan: must be …`,
+    // the same words for `--until=nan` and `--until nan`.
+    if e.kind() == clap::error::ErrorKind::ValueValidation {
+        if let (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) = (
+            e.get(ContextKind::InvalidArg),
+            e.get(ContextKind::InvalidValue),
+        ) {
+            let flag = arg.split_whitespace().next().unwrap_or(arg);
+            let why = std::error::Error::source(e).map_or(first, |s| s.to_string());
+            return format!("{} {value}: {why}", flag.trim_end_matches(','));
+        }
+    }
     let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
         return first;
     };
@@ -256,6 +269,10 @@ pub fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // One handler for the process (SIGINT, SIGTERM): every long loop of
+    // the library reads the request, stops after its step and keeps what
+    // it finished; the command exits 130.
+    let _ = ctrlc::set_handler(ibrod::interrupt::request);
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => run::run(a),
         Command::Scenes(a) => run::scenes(a),

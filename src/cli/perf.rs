@@ -7,16 +7,16 @@ use std::process::ExitCode;
 #[derive(Args)]
 pub struct StabilityArgs {
     /// Grids (cells per side).
-    #[arg(long, value_delimiter = ',', default_value = "32,64")]
+    #[arg(long, value_delimiter = ',', default_value = "32,64", allow_negative_numbers = true, value_parser = values::count)]
     grids: Vec<usize>,
     /// Shear = stretch moduli b.
-    #[arg(long, value_delimiter = ',', default_value = "54,540,5400")]
+    #[arg(long, value_delimiter = ',', default_value = "54,540,5400", allow_negative_numbers = true, value_parser = values::positive)]
     moduli: Vec<f64>,
     /// Viscosities μ.
-    #[arg(long, value_delimiter = ',', default_value = "0.001,0.01,1,100,1000")]
+    #[arg(long, value_delimiter = ',', default_value = "0.001,0.01,1,100,1000", allow_negative_numbers = true, value_parser = values::positive)]
     viscosities: Vec<f64>,
     /// Kernel widths in cells (c = K h).
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    #[arg(long, value_delimiter = ',', default_value = "1,2", allow_negative_numbers = true, value_parser = values::count)]
     widths: Vec<usize>,
     /// Time-stepping schemes (comma-separated): one map each.
     #[arg(long, value_delimiter = ',', default_value = "euler,midpoint")]
@@ -26,10 +26,10 @@ pub struct StabilityArgs {
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
     fluid_models: Vec<String>,
     /// Steps per probe run.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, allow_negative_numbers = true, value_parser = values::count_u64)]
     steps: u64,
     /// Geometric bisection steps after bracketing.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, allow_negative_numbers = true, value_parser = values::index)]
     iterations: usize,
     /// Print JSON lines instead of a table.
     #[arg(long)]
@@ -43,23 +43,23 @@ pub struct StabilityArgs {
 #[derive(Args)]
 pub struct CalibrateArgs {
     /// Viscosity μ, g/(cm s).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true, value_parser = values::positive)]
     viscosity: f64,
     /// Sides of the periodic boxes, cm, at the same mesh width (the
     /// largest, 256³, takes a few minutes and about 1.5 GB).
-    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30,40")]
+    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30,40", allow_negative_numbers = true, value_parser = values::positive)]
     boxes: Vec<f64>,
     /// Mesh width h, cm.
-    #[arg(long, default_value_t = 0.15625)]
+    #[arg(long, default_value_t = 0.15625, allow_negative_numbers = true, value_parser = values::positive)]
     mesh_width: f64,
     /// Kernel width c = K h.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = values::count)]
     kernel_cells: usize,
     /// Rod points.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 120, allow_negative_numbers = true, value_parser = values::count)]
     points: usize,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::count)]
     threads: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -69,16 +69,16 @@ pub struct CalibrateArgs {
 #[derive(Args)]
 pub struct BenchArgs {
     /// Cells per side.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, allow_negative_numbers = true, value_parser = values::count)]
     grid: usize,
     /// Rod points.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 120, allow_negative_numbers = true, value_parser = values::count)]
     points: usize,
     /// Threads; several values (comma-separated) are measured in one run.
-    #[arg(long, value_delimiter = ',', default_value = "1")]
+    #[arg(long, value_delimiter = ',', default_value = "1", allow_negative_numbers = true, value_parser = values::count)]
     threads: Vec<usize>,
     /// Timed steps (the median is reported).
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, allow_negative_numbers = true, value_parser = values::count)]
     steps: usize,
     /// Skip timing the recorders.
     #[arg(long)]
@@ -195,6 +195,10 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
     }
     for case in &cases {
         let row = measure(case, args.steps, args.iterations)?;
+        // A row whose probes a signal stopped is not a measurement.
+        if ibrod::interrupt::requested() {
+            break;
+        }
         // Each row as it is measured (a map takes a while).
         if args.json {
             println!("{}", serde_json::to_string(&row.record())?);
@@ -204,7 +208,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         rows.push(row);
     }
     print_stability(&rows, args.json, true)?;
-    Ok(ExitCode::SUCCESS)
+    Ok(interrupted_or(ExitCode::SUCCESS))
 }
 
 /// The table of `rows` (unless `rows_printed`: they went out one by one as
@@ -280,7 +284,18 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
     } else {
         print!("{}", c.text());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(interrupted_or(ExitCode::SUCCESS))
+}
+
+/// 130 when SIGINT or SIGTERM stopped the command (what finished was
+/// printed), else `code`.
+fn interrupted_or(code: ExitCode) -> ExitCode {
+    if ibrod::interrupt::requested() {
+        eprintln!("ibrod: interrupted (SIGINT or SIGTERM); what finished is printed above");
+        ExitCode::from(super::run::EXIT_INTERRUPTED)
+    } else {
+        code
+    }
 }
 
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {
@@ -300,6 +315,9 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
         for &t in &args.threads {
             let times = ibrod::study::bench::fft_times(args.grid, t, args.steps)
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
+            if ibrod::interrupt::requested() {
+                break;
+            }
             if !args.json {
                 print!("{}", times.text());
             }
@@ -308,10 +326,10 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
         if args.json {
             println!("{}", serde_json::to_string_pretty(&all)?);
         }
-        return Ok(ExitCode::SUCCESS);
+        return Ok(interrupted_or(ExitCode::SUCCESS));
     }
     let mut reports = Vec::new();
-    for &scheme in &schemes {
+    'all: for &scheme in &schemes {
         for &t in &args.threads {
             let opts = ibrod::study::bench::BenchOptions {
                 grid: args.grid,
@@ -325,6 +343,10 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
             };
             ibrod::study::bench::bench_scene(&opts)?;
             let report = ibrod::study::bench::bench(&opts).map_err(|e| anyhow::anyhow!("{e}"))?;
+            // A measurement a signal cut short is dropped.
+            if ibrod::interrupt::requested() {
+                break 'all;
+            }
             if !args.json {
                 print!("{}", report.text());
             }
@@ -366,5 +388,5 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
             }
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(interrupted_or(ExitCode::SUCCESS))
 }

@@ -8,8 +8,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 #[derive(Args, Default)]
 pub struct RunArgs {
@@ -22,10 +20,10 @@ pub struct RunArgs {
     #[arg(long = "out", value_name = "FILE")]
     out: Vec<PathBuf>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Stop after N steps.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = values::count_u64)]
     steps: Option<u64>,
     /// No progress bar and no summary on stdout.
     #[arg(long)]
@@ -34,14 +32,14 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::count)]
     threads: Option<usize>,
     /// Write a checkpoint to FILE (atomically) at the end of the run, when
     /// stopped by SIGINT/SIGTERM, and every --checkpoint-every seconds.
     #[arg(long, value_name = "FILE")]
     checkpoint: Option<PathBuf>,
     /// Wall-clock seconds between checkpoints (needs --checkpoint, or --resume).
-    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = values::seconds)]
     checkpoint_every: Option<f64>,
     /// Continue the run saved in a checkpoint FILE (no SCENE or --set: the
     /// scene is the checkpoint's). Checkpoints go on to the same FILE unless
@@ -146,12 +144,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     for p in &outputs {
         ibrod::record::check_writable(outputs_flag, p)?;
     }
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        // A second Ctrl-C while finishing is ignored; the files are being closed.
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    }
+    let interrupt = ibrod::interrupt::flag();
     let opts = RunOptions {
         until,
         steps,

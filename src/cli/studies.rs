@@ -4,8 +4,6 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -27,13 +25,13 @@ pub struct SweepArgs {
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
     /// Points run concurrently (each on one solver thread; default: all cores).
-    #[arg(long, value_name = "J")]
+    #[arg(long, value_name = "J", allow_negative_numbers = true, value_parser = values::count)]
     jobs: Option<usize>,
     /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Wall-clock seconds between a running point's checkpoints (in
     /// OUT.checkpoints/; an interrupted point continues from it).
@@ -41,7 +39,8 @@ pub struct SweepArgs {
         long,
         value_name = "SECONDS",
         default_value_t = 60.0,
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        value_parser = values::seconds
     )]
     checkpoint_every: f64,
 }
@@ -156,18 +155,18 @@ pub struct ConvergeArgs {
     /// Preset name or scene TOML file (default: convergence).
     scene: Option<String>,
     /// Grids, each twice the previous.
-    #[arg(long, value_delimiter = ',', default_value = "32,64,128")]
+    #[arg(long, value_delimiter = ',', default_value = "32,64,128", allow_negative_numbers = true, value_parser = values::count)]
     grids: Vec<usize>,
     /// Comparison time, s (default: the scene's end time).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::seconds)]
     time: Option<f64>,
     /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "DT,DT")]
+    #[arg(long, value_delimiter = ',', value_name = "DT,DT", allow_negative_numbers = true, value_parser = values::seconds)]
     steps: Vec<f64>,
     /// Refine only the blob ε (cm) of the creeping-flow engine on the
     /// scene's points and step, e.g. 0.4,0.2,0.1 (sets fluid.model=stokes;
     /// replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS")]
+    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS", allow_negative_numbers = true, value_parser = values::positive)]
     blobs: Vec<f64>,
     /// Time-stepping schemes, one study each, their runs interleaved level by level (default: the scene's time.scheme).
     #[arg(long, value_delimiter = ',', value_name = "S,S")]
@@ -176,7 +175,7 @@ pub struct ConvergeArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::count)]
     threads: Option<usize>,
     /// Print JSON.
     #[arg(long)]
@@ -186,7 +185,7 @@ pub struct ConvergeArgs {
     plot: Option<PathBuf>,
     /// Kernel width c = K h on every grid (it shrinks with the grid) instead
     /// of the scene's width fixed in cm.
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = values::count)]
     kernel_cells: Option<usize>,
 }
 
@@ -241,7 +240,7 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::count)]
     threads: Option<usize>,
 }
 
@@ -280,11 +279,7 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
             );
         }
     }
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    }
+    let interrupt = ibrod::interrupt::flag();
     let opts = sweep::SweepOptions {
         scene: args.scene.unwrap_or_else(|| "loop".into()),
         sets: args.set,
@@ -404,11 +399,7 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
         ("--out", args.out.as_deref()),
         ("--plot", args.plot.as_deref()),
     ])?;
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    }
+    let interrupt = ibrod::interrupt::flag();
     let json = args.json;
     let map = critical::CriticalMap {
         base: critical::CriticalOptions {
@@ -535,6 +526,10 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
             println!("wrote {}", out.display());
         }
     }
+    if results.iter().any(|r| r.interrupted) {
+        eprintln!("ibrod: converge: interrupted; the levels printed finished");
+        return Ok(ExitCode::from(super::run::EXIT_INTERRUPTED));
+    }
     if results.iter().any(|r| r.failed.is_some()) {
         for r in results.iter().filter_map(|r| r.failed.as_ref()) {
             eprintln!("ibrod: converge: {r}");
@@ -552,7 +547,9 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
         } else {
             print!("{}", report.text());
         }
-        Ok(if report.all_pass() {
+        Ok(if report.interrupted {
+            ExitCode::from(super::run::EXIT_INTERRUPTED)
+        } else if report.all_pass() {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(1)

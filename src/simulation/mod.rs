@@ -222,7 +222,8 @@ pub struct Simulation {
     pub streams: Streams,
     /// Guard thresholds.
     pub guard: Guard,
-    /// Set from another thread (Ctrl-C) to stop after the current step.
+    /// Set from another thread to stop after the current step (the
+    /// process's [`crate::interrupt`] request stops every run too).
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Writhe is tracked for the summary's extreme even if not recorded (on
     /// the drawing schedule, like the topology stream).
@@ -495,10 +496,11 @@ impl Simulation {
                 )));
             }
         }
-        if self
-            .interrupt
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
+        if crate::interrupt::requested()
+            || self
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
         {
             return Ok(Some(INTERRUPTED.to_string()));
         }

@@ -178,6 +178,9 @@ fn measure_stokes(opts: &BenchOptions, scene: &ValidScene) -> StokesBench {
     let dt = crate::time_step::AUTO_SAFETY * crate::time_step::stable_time_step(&scene.model);
     let mut model = Model::new(scene.model);
     for _ in 0..opts.warmup {
+        if crate::interrupt::requested() {
+            break;
+        }
         model.step(dt);
     }
     let runs: Vec<Stage> = Stage::ALL
@@ -187,6 +190,10 @@ fn measure_stokes(opts: &BenchOptions, scene: &ValidScene) -> StokesBench {
     let mut steps = Vec::with_capacity(opts.steps);
     let mut stages = vec![Vec::with_capacity(opts.steps); runs.len()];
     for _ in 0..opts.steps {
+        // A signal ends the timing after this step (the caller drops the report).
+        if crate::interrupt::requested() {
+            break;
+        }
         model.set_timing(true);
         let t0 = Instant::now();
         model.step(dt);
@@ -221,6 +228,9 @@ fn measure(
     };
     let mut model = Model::new(scene.model);
     for _ in 0..opts.warmup {
+        if crate::interrupt::requested() {
+            break;
+        }
         model.step(dt);
     }
     let mut steps = Vec::with_capacity(opts.steps);
@@ -239,6 +249,10 @@ fn measure(
     };
     let mut real = fluid.velocity().comps[0].clone();
     for _ in 0..opts.steps {
+        // A signal ends the timing after this step (the caller drops the report).
+        if crate::interrupt::requested() {
+            break;
+        }
         model.set_timing(true);
         let t0 = Instant::now();
         model.step(dt);
@@ -317,6 +331,9 @@ fn time_recording(
     let mut times = Vec::with_capacity(steps);
     let mat = model.config().material;
     for k in 0..steps {
+        if crate::interrupt::requested() {
+            break;
+        }
         model.step(dt);
         let t0 = Instant::now();
         // As in a run: the topology (exact writhe, contacts) at geometry frames.
@@ -597,6 +614,9 @@ pub fn fft_times(
         let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
         let (mut forward, mut inverse) = (Vec::with_capacity(reps), Vec::with_capacity(reps));
         for k in 0..reps + 2 {
+            if crate::interrupt::requested() {
+                break;
+            }
             real.copy_from_slice(&field);
             let t0 = Instant::now();
             fft.forward(&mut real, &mut spec);

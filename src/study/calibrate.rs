@@ -121,6 +121,10 @@ pub struct Calibration {
     pub blob_per_kernel_width: f64,
     /// The creeping-flow rod's mobilities at that blob.
     pub stokes: Mobilities,
+    /// True when SIGINT or SIGTERM stopped the measurement: `boxes` are the
+    /// boxes that finished, and the fit is of those alone.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// Loads of one of the three cases: uniform nodal force or torque.
@@ -199,6 +203,9 @@ pub fn box_drag(o: &CalibrateOptions, side: f64) -> BoxDrag {
         let mut history = Vec::with_capacity(o.steps);
         let dt = o.dt * (side / 10.0).powi(2);
         for _ in 0..o.steps {
+            if crate::interrupt::requested() {
+                break;
+            }
             fluid.transform_explicit_and_solve(dt, Explicit::Euler, |i, plane| {
                 stencils.spread_plane(&grid, &force, &torque, i, plane)
             });
@@ -292,6 +299,10 @@ pub fn calibrate(o: &CalibrateOptions, log: &mut dyn FnMut(&BoxDrag)) -> Calibra
     let mut boxes = Vec::new();
     for &side in &o.boxes {
         let b = box_drag(o, side);
+        // A box a signal cut short is not a measurement.
+        if crate::interrupt::requested() {
+            break;
+        }
         log(&b);
         boxes.push(b);
     }
@@ -324,6 +335,7 @@ pub fn calibrate(o: &CalibrateOptions, log: &mut dyn FnMut(&BoxDrag)) -> Calibra
         blob,
         blob_per_kernel_width: blob / c,
         stokes: stokes_drag(o, blob),
+        interrupted: crate::interrupt::requested(),
     }
 }
 
@@ -373,6 +385,9 @@ impl Calibration {
             100.0 * (self.stokes.axial / self.unbounded.axial - 1.0),
             100.0 * (self.stokes.spin / self.unbounded.spin - 1.0)
         );
+        if self.interrupted {
+            s += "  interrupted (SIGINT or SIGTERM): only the boxes above were measured, and the fit is of them alone\n";
+        }
         s
     }
 }

@@ -120,6 +120,9 @@ pub struct ConvergeResult {
     /// The levels whose runs failed (the study goes on with the next level
     /// and compares only levels that ran one after the other), joined by `; `.
     pub failed: Option<String>,
+    /// True when SIGINT or SIGTERM stopped the study: the levels in
+    /// `runs` finished, the rest did not run.
+    pub interrupted: bool,
 }
 
 impl ConvergeResult {
@@ -238,6 +241,9 @@ impl ConvergeResult {
                 first, r.points, r.dt, r.steps, r.wall_seconds, err
             );
         }
+        if self.interrupted {
+            s += "interrupted (SIGINT or SIGTERM): the levels in the table finished, the rest did not run\n";
+        }
         if let Some(f) = &self.failed {
             s += &format!(
                 "failed: {f}; {}\n",
@@ -269,6 +275,7 @@ impl ConvergeResult {
                 .map(|(components, total)| Ratio { components, total })
                 .collect(),
             failed: self.failed.clone(),
+            interrupted: self.interrupted,
         }
     }
 }
@@ -311,6 +318,9 @@ pub struct ConvergeRecord {
     pub ratios: Vec<Ratio>,
     /// Why a level failed, if one did.
     pub failed: Option<String>,
+    /// True when SIGINT or SIGTERM stopped the study before its last level.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// Several schemes' studies (`ibrod converge --schemes a,b --json`).
@@ -387,12 +397,21 @@ pub fn converge_schemes(
     // Every scheme's scene is checked before the first study runs.
     let mut studies = each.iter().map(Study::new).collect::<Result<Vec<_>, _>>()?;
     let levels = studies.first().map_or(0, |s| s.levels.len());
-    for level in 0..levels {
+    'levels: for level in 0..levels {
         for study in &mut studies {
-            study.run_level(level, log)?;
+            if !study.run_level(level, log)? {
+                break 'levels;
+            }
         }
     }
-    Ok(studies.into_iter().map(Study::finish).collect())
+    let interrupted = crate::interrupt::requested();
+    Ok(studies
+        .into_iter()
+        .map(|s| ConvergeResult {
+            interrupted,
+            ..s.finish()
+        })
+        .collect())
 }
 
 /// Runs the study; `log` is told each grid's run as it finishes.
@@ -402,9 +421,14 @@ pub fn converge(
 ) -> Result<ConvergeResult, StudyError> {
     let mut study = Study::new(o)?;
     for level in 0..study.levels.len() {
-        study.run_level(level, log)?;
+        if !study.run_level(level, log)? {
+            break;
+        }
     }
-    Ok(study.finish())
+    Ok(ConvergeResult {
+        interrupted: crate::interrupt::requested(),
+        ..study.finish()
+    })
 }
 
 /// One scheme's study, run level by level.
@@ -566,8 +590,13 @@ impl Study {
 
     /// Runs level `level` and compares it with the level before, if that
     /// one ran (a coarse step past the stability limit leaves the finer
-    /// levels to compare).
-    fn run_level(&mut self, level: usize, log: &mut dyn FnMut(&GridRun)) -> Result<(), StudyError> {
+    /// levels to compare). False when SIGINT or SIGTERM stopped the run:
+    /// the level is dropped and the study ends.
+    fn run_level(
+        &mut self,
+        level: usize,
+        log: &mut dyn FnMut(&GridRun),
+    ) -> Result<bool, StudyError> {
         let (n, m, dt, blob) = self.levels[level];
         let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
@@ -590,6 +619,9 @@ impl Study {
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
         let summary = match sim.run(&scene.run_facts(), &mut [], None) {
+            Ok(s) if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED) => {
+                return Ok(false)
+            }
             Ok(s) => s,
             Err(e) => {
                 let this = format!(
@@ -601,7 +633,7 @@ impl Study {
                     None => this,
                 });
                 self.previous = None;
-                return Ok(());
+                return Ok(true);
             }
         };
         let run = GridRun {
@@ -644,7 +676,7 @@ impl Study {
         }
         let level = (n, m, dt, scene.model.fluid_model.blob());
         self.previous = Some((level, compared));
-        Ok(())
+        Ok(true)
     }
 
     fn finish(self) -> ConvergeResult {
@@ -663,6 +695,7 @@ impl Study {
             blob_study: self.blob_study,
             compares_points: self.stokes,
             failed: self.failed,
+            interrupted: false,
         }
     }
 }

@@ -98,6 +98,10 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
 
 /// True when `steps` steps of `dt` finish without the guard stopping them.
 pub fn is_stable(case: &StabilityCase, dt: f64, steps: u64) -> Result<bool, SceneError> {
+    // After a signal the bisection ends without running (its row is dropped).
+    if crate::interrupt::requested() {
+        return Ok(false);
+    }
     let scene = case_scene(case, dt)?;
     let opts = RunOptions {
         steps: Some(steps),

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 /// The layers, lowest first: a module may import only from rows above its own.
 const LAYERS: &[&[&str]] = &[
-    &["output", "testing"],
+    &["output", "testing", "interrupt"],
     &["error"],
     &["grid"],
     &["fluid", "ib", "rod", "stokes"],

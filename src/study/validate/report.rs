@@ -11,6 +11,9 @@ pub struct Report {
     pub settings: Settings,
     /// The rows.
     pub rows: Vec<RowResult>,
+    /// True when SIGINT or SIGTERM stopped the validation: `rows` are the
+    /// rows that finished; the row that was running is not among them.
+    pub interrupted: bool,
 }
 
 impl Report {
@@ -54,6 +57,9 @@ impl Report {
             .filter(|r| r.verdict == Verdict::Reproduced)
             .count();
         s += &format!("\n{n} of {} rows reproduced\n", self.rows.len());
+        if self.interrupted {
+            s += "interrupted (SIGINT or SIGTERM): the rows above finished, the rest did not run\n";
+        }
         s
     }
 
@@ -62,6 +68,7 @@ impl Report {
         ReportRecord {
             settings: self.settings.text(),
             rows: self.rows.clone(),
+            interrupted: self.interrupted,
         }
     }
 }
@@ -73,6 +80,9 @@ pub struct ReportRecord {
     pub settings: String,
     /// The rows, in table order.
     pub rows: Vec<RowResult>,
+    /// True when SIGINT or SIGTERM stopped the validation before its last row.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// One line of a validation's results file: a finished row with the key
@@ -173,7 +183,11 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
             .position(|o| o.id == r.row)
             .unwrap_or(usize::MAX)
     });
-    Ok(Report { settings, rows })
+    Ok(Report {
+        settings,
+        rows,
+        interrupted: false,
+    })
 }
 
 /// [`validate`] with shards and a results file (`ibrod validate --shard
@@ -208,6 +222,9 @@ pub fn validate_study(
         if i % sn != si {
             continue;
         }
+        if crate::interrupt::requested() {
+            break;
+        }
         if let Some(line) = previous.iter().find(|l| l.id == r.id) {
             let path = o.out.as_deref().unwrap_or(std::path::Path::new(""));
             if line.key != key {
@@ -223,7 +240,13 @@ pub fn validate_study(
             out.push(line.result.clone());
             continue;
         }
-        let row = run_row(&st, r.id)?;
+        // A row whose runs a signal stopped is not a result: it is dropped
+        // and the rows before it are kept.
+        let row = match run_row(&st, r.id) {
+            Err(StudyError::Interrupted) => break,
+            _ if crate::interrupt::requested() => break,
+            r => r?,
+        };
         if let Some(p) = &o.out {
             let line = RowLine {
                 id: r.id.to_string(),
@@ -243,5 +266,6 @@ pub fn validate_study(
     Ok(Report {
         settings: st,
         rows: out,
+        interrupted: crate::interrupt::requested(),
     })
 }
