@@ -76,6 +76,10 @@ pub struct RunPlan {
     /// The recordings as first asked for; a resumed run writes its pieces
     /// beside them ([`crate::record::piece_name`]).
     pub outputs: Vec<PathBuf>,
+    /// The run's `--summary-json` file, which a resumed run rewrites with
+    /// the whole run's summary (absent in files written before ibrod kept it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub summary_json: Option<PathBuf>,
 }
 
 /// The metadata part of a checkpoint (the header).
@@ -366,6 +370,7 @@ mod tests {
                     end_time: 3.0,
                     max_steps: None,
                     outputs: vec!["part.mcap".into()],
+                    summary_json: Some("part.json".into()),
                 }),
                 advection_history_dt_bits: None,
             },

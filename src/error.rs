@@ -73,8 +73,10 @@ pub enum RecordError {
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
     /// An output file name whose extension names no format.
-    #[error("--out {path}: unknown format; use a .rrd (Rerun) or .mcap (MCAP) file name")]
+    #[error("{flag} {path}: unknown format; use a .rrd (Rerun) or .mcap (MCAP) file name")]
     UnknownFormat {
+        /// The flag or scene key that named it (`--out`, `record.outputs`).
+        flag: String,
         /// File.
         path: PathBuf,
     },
@@ -128,7 +130,7 @@ impl RecordError {
     pub fn path(&self) -> Option<&std::path::Path> {
         match self {
             RecordError::Io { path, .. }
-            | RecordError::UnknownFormat { path }
+            | RecordError::UnknownFormat { path, .. }
             | RecordError::Rerun { path, .. }
             | RecordError::Mcap { path, .. }
             | RecordError::NonFinite { path, .. }
@@ -144,8 +146,8 @@ impl RecordError {
 pub enum SimError {
     /// Non-finite or runaway state.
     #[error(
-        "unstable at step {step} (t = {time:.6} s): {what}; the estimated stable time step of the {scheme} scheme is {stable_dt:.3e} s \
-         (try --set time.step={suggested:.3e} or --set time.step=auto{hint})"
+        "unstable at step {step} (t = {time:.6} s): {what}; {}",
+        unstable_advice(*.stable_dt, *.suggested, .scheme, .hint, *.auto)
     )]
     Unstable {
         /// Step at which it was detected.
@@ -163,6 +165,9 @@ pub enum SimError {
         /// `, or --set time.scheme=euler (…)` when the other scheme's
         /// estimate is more than twice as large; empty otherwise.
         hint: String,
+        /// The run used the automatic step (`time.step = "auto"`), so the
+        /// advice is a fixed step below the estimate.
+        auto: bool,
     },
     /// A recorder failed.
     #[error(transparent)]
@@ -170,6 +175,28 @@ pub enum SimError {
     /// A checkpoint could not be written.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+}
+
+/// What a run the guard stopped can do next: a smaller fixed step (only a
+/// value `time.step` accepts, a positive finite number, written so that it
+/// reads back), or the automatic step.
+fn unstable_advice(stable_dt: f64, suggested: f64, scheme: &str, hint: &str, auto: bool) -> String {
+    let usable = |v: f64| v > 0.0 && v.is_finite();
+    match (usable(stable_dt) && usable(suggested), auto) {
+        (true, false) => format!(
+            "the estimated stable time step of the {scheme} scheme is {stable_dt:.3e} s \
+             (try --set time.step={suggested:.3e} or --set time.step=auto{hint})"
+        ),
+        (true, true) => format!(
+            "the automatic step did not hold; the estimated stable time step of the {scheme} scheme is {stable_dt:.3e} s \
+             (try a fixed step below it, --set time.step={:.3e}{hint})",
+            0.5 * suggested
+        ),
+        (false, false) => format!("try a smaller --set time.step, or --set time.step=auto{hint}"),
+        (false, true) => format!(
+            "the automatic step did not hold (try a fixed --set time.step smaller than the steps it took{hint})"
+        ),
+    }
 }
 
 /// A checkpoint file that cannot be written, read or used.
@@ -241,6 +268,29 @@ pub enum StudyError {
     /// Stopped by SIGINT or SIGTERM; finished parts are kept.
     #[error("interrupted (SIGINT or SIGTERM)")]
     Interrupted,
+    /// Two records of a merge made with different settings: shards of
+    /// different studies, which a merge refuses to mix.
+    #[error(
+        "{path}:{line} was made with {setting} = {value}, but {first}:{first_line} with {setting} = {first_value}: \
+         a merge joins the shards of one study only, all made with the same settings; \
+         merge each study's shards on their own"
+    )]
+    MixedSettings {
+        /// The setting that differs (a scene key, a flag, `ibrod version`).
+        setting: String,
+        /// The file of the record that differs.
+        path: PathBuf,
+        /// Its line, from 1.
+        line: usize,
+        /// Its value of the setting.
+        value: String,
+        /// The file of the first record of the merge.
+        first: PathBuf,
+        /// Its line.
+        first_line: usize,
+        /// Its value of the setting.
+        first_value: String,
+    },
 }
 
 impl StudyError {
@@ -254,6 +304,7 @@ impl StudyError {
                 | StudyError::Io { .. }
                 | StudyError::BadLine { .. }
                 | StudyError::Checkpoint(_)
+                | StudyError::MixedSettings { .. }
         )
     }
 }

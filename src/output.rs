@@ -80,6 +80,187 @@ pub fn prepare_output(flag: &str, path: &Path) -> Result<(), OutputError> {
     Ok(())
 }
 
+/// The identity of an output path, for telling whether two paths name one
+/// file: the canonical path of the file when it exists, else of its folder
+/// (which [`prepare_output`] made) joined with its name. `a.rrd`,
+/// `./a.rrd` and `../here/a.rrd` are one file; so are a link and its target.
+pub fn identity(path: &Path) -> PathBuf {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return p;
+    }
+    in_its_folder(path)
+}
+
+/// `path` as its canonical folder joined with its name (a link stays the
+/// link: its lock file lies beside it, not beside what it points to).
+fn in_its_folder(path: &Path) -> PathBuf {
+    let folder = match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(p) => p.to_path_buf(),
+        None => PathBuf::from("."),
+    };
+    let name = path.file_name().map(PathBuf::from).unwrap_or_default();
+    std::fs::canonicalize(&folder).unwrap_or(folder).join(name)
+}
+
+/// Refuses two outputs of one command that are one file (`--summary-json`
+/// equal to `--out`, say): the later one, named by its flag, with the flag
+/// of the first. `outputs` are (flag, path) in the order of the command line.
+pub fn distinct(outputs: &[(&str, &Path)]) -> Result<(), OutputError> {
+    let ids: Vec<PathBuf> = outputs.iter().map(|(_, p)| identity(p)).collect();
+    for (j, (flag, path)) in outputs.iter().enumerate() {
+        if let Some(i) = ids[..j].iter().position(|id| *id == ids[j]) {
+            let (first_flag, first_path) = outputs[i];
+            let also = if first_path.as_os_str() == path.as_os_str() {
+                format!("is also {first_flag}")
+            } else {
+                format!("is also {first_flag} {}", first_path.display())
+            };
+            return Err(OutputError {
+                flag: flag.to_string(),
+                path: path.to_path_buf(),
+                reason: format!("{also}; give each output its own file"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Refuses an output (named by `flag`) that is one of the files a command
+/// reads (`inputs`, named by `what`): a merge must not write over a shard.
+pub fn not_an_input(
+    flag: &str,
+    path: &Path,
+    inputs: &[PathBuf],
+    what: &str,
+) -> Result<(), OutputError> {
+    let id = identity(path);
+    match inputs.iter().find(|p| identity(p) == id) {
+        Some(input) => Err(OutputError {
+            flag: flag.to_string(),
+            path: path.to_path_buf(),
+            reason: format!("is also {what} ({}); write to a new file", input.display()),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// A file this process writes, held for it alone: another ibrod that asks
+/// for the same file is refused while this lock lives. The lock is the
+/// operating system's advisory lock on a small file beside the output
+/// (`.NAME.ibrod-lock`), so it ends with the process however it ends (a
+/// killed run holds no file); the lock file is removed when the lock is
+/// dropped.
+#[derive(Debug)]
+pub struct Lock {
+    file: std::fs::File,
+    path: PathBuf,
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        // Removed while still held, so no other process's lock is removed.
+        let _ = std::fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
+}
+
+/// The lock file of output `path`.
+pub fn lock_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.ibrod-lock"))
+}
+
+/// Takes the lock of output `path` (named by `flag`; its folder exists,
+/// [`prepare_output`]), or refuses it when another process holds it: one
+/// file, one writer.
+pub fn lock(flag: &str, path: &Path) -> Result<Lock, OutputError> {
+    use std::io::{Read, Seek, Write};
+    let fail = |reason: String| OutputError {
+        flag: flag.to_string(),
+        path: path.to_path_buf(),
+        reason,
+    };
+    let lock_file = lock_path(&in_its_folder(path));
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&lock_file)
+        .map_err(|e| {
+            fail(format!(
+                "cannot create its lock file {}: {}",
+                lock_file.display(),
+                in_words(&e)
+            ))
+        })?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut holder = String::new();
+            let _ = file.read_to_string(&mut holder);
+            let who = match holder.trim().parse::<u32>() {
+                Ok(pid) => format!("another ibrod (process {pid})"),
+                Err(_) => "another ibrod".to_string(),
+            };
+            return Err(fail(format!(
+                "{who} is writing it; wait for it to finish, or give another file"
+            )));
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            return Err(fail(format!("cannot lock it: {}", in_words(&e))));
+        }
+    }
+    // Who holds it, for the refusal another process prints.
+    let _ = file
+        .set_len(0)
+        .and_then(|_| file.rewind())
+        .and_then(|_| write!(file, "{}", std::process::id()))
+        .and_then(|_| file.flush());
+    Ok(Lock {
+        file,
+        path: lock_file,
+    })
+}
+
+/// [`lock`] of each (flag, path), refusing the first that another process
+/// holds; the locks live as long as the returned list.
+pub fn lock_all(outputs: &[(&str, &Path)]) -> Result<Vec<Lock>, OutputError> {
+    outputs
+        .iter()
+        .map(|(flag, path)| lock(flag, path))
+        .collect()
+}
+
+/// Refuses a `path` (named by `flag`) whose extension is none of `allowed`
+/// (lower case, without the dot): a file is written in the format its name
+/// says, or not at all.
+pub fn require_extension(flag: &str, path: &Path, allowed: &[&str]) -> Result<(), OutputError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if ext.as_deref().is_some_and(|e| allowed.contains(&e)) {
+        return Ok(());
+    }
+    let names: Vec<String> = allowed.iter().map(|e| format!(".{e}")).collect();
+    Err(OutputError {
+        flag: flag.to_string(),
+        path: path.to_path_buf(),
+        reason: format!(
+            "{}; ibrod writes this output as {} only",
+            match &ext {
+                Some(e) => format!("a .{e} file name"),
+                None => "a file name without an extension".to_string(),
+            },
+            names.join(" or ")
+        ),
+    })
+}
+
 /// Writes `bytes` to `path` (named by `flag`) whole or not at all: into a
 /// temporary file beside it, then renamed over it, so a reader (or a crash)
 /// never sees a half-written file.
@@ -89,15 +270,31 @@ pub fn write_atomic(flag: &str, path: &Path, bytes: &[u8]) -> Result<(), OutputE
         path: path.to_path_buf(),
         reason: format!("cannot write: {}", in_words(&e)),
     };
+    let tmp = temporary_path(path);
+    std::fs::write(&tmp, bytes).map_err(fail)?;
+    commit(flag, &tmp, path)
+}
+
+/// The temporary file beside `path` that an atomic write fills before
+/// [`commit`] renames it over `path` (one per process).
+pub fn temporary_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.ibrod-tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(fail)?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        fail(e)
+    path.with_file_name(format!(".{name}.ibrod-tmp-{}", std::process::id()))
+}
+
+/// Renames the finished temporary file `tmp` over `path` (named by
+/// `flag`), or removes it when that fails.
+pub fn commit(flag: &str, tmp: &Path, path: &Path) -> Result<(), OutputError> {
+    std::fs::rename(tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(tmp);
+        OutputError {
+            flag: flag.to_string(),
+            path: path.to_path_buf(),
+            reason: format!("cannot write: {}", in_words(&e)),
+        }
     })
 }
 
@@ -214,6 +411,106 @@ mod tests {
         assert_eq!(std::fs::read(&deep).unwrap(), b"{\"a\": 1}");
         assert_eq!(std::fs::read_dir(d.join("x/y")).unwrap().count(), 1);
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn two_outputs_that_are_one_file_are_refused_naming_both_flags() {
+        let d = scratch("distinct");
+        let a = d.join("run.mcap");
+        let dotted = d.join(".").join("run.mcap");
+        let other = d.join("run.rrd");
+        distinct(&[("--out", &a), ("--out", &other)]).unwrap();
+        let e = distinct(&[
+            ("--out", &a),
+            ("--out", &other),
+            ("--summary-json", &dotted),
+        ])
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "--summary-json {}: is also --out {}; give each output its own file",
+                dotted.display(),
+                a.display()
+            )
+        );
+        let e = distinct(&[("--out", &a), ("--out", &a)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.ends_with("is also --out; give each output its own file"),
+            "{e}"
+        );
+        // An existing file through a link is the file.
+        std::fs::write(&a, "x").unwrap();
+        let link = d.join("link.mcap");
+        std::os::unix::fs::symlink(&a, &link).unwrap();
+        assert!(distinct(&[("--out", &a), ("--checkpoint", &link)]).is_err());
+        // A merge's output must not be one of its shards.
+        let shard = d.join("s0.jsonl");
+        let e = not_an_input(
+            "-o",
+            &shard,
+            &[a.clone(), shard.clone()],
+            "a shard it reads",
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "-o {}: is also a shard it reads ({}); write to a new file",
+                shard.display(),
+                shard.display()
+            )
+        );
+        not_an_input("-o", &d.join("all.jsonl"), &[shard], "a shard it reads").unwrap();
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_locked_output_is_refused_to_a_second_writer_until_it_is_released() {
+        let d = scratch("lock");
+        let out = d.join("run.rrd");
+        let held = lock("--out", &out).unwrap();
+        assert!(lock_path(&in_its_folder(&out)).exists());
+        // Another open file description is another writer (as another
+        // process is), whatever the path's spelling.
+        let e = lock("--out", &d.join(".").join("run.rrd"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("another ibrod (process {})", std::process::id()))
+                && e.contains("is writing it"),
+            "{e}"
+        );
+        drop(held);
+        assert!(
+            !lock_path(&in_its_folder(&out)).exists(),
+            "the lock file goes with the lock"
+        );
+        let again = lock_all(&[("--out", &out), ("--csv", &d.join("r.csv"))]).unwrap();
+        assert_eq!(again.len(), 2);
+        drop(again);
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn an_output_is_written_in_the_format_its_name_says_or_refused() {
+        require_extension("-o", Path::new("a/b.PNG"), &["png"]).unwrap();
+        let e = require_extension("-o", Path::new("x.jpg"), &["png"])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "-o x.jpg: a .jpg file name; ibrod writes this output as .png only"
+        );
+        let e = require_extension("--gif", Path::new("anim"), &["gif"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("without an extension"), "{e}");
     }
 
     #[test]

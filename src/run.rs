@@ -88,6 +88,13 @@ pub struct Resumption {
     pub outputs: Vec<PathBuf>,
     /// The run's recordings as first asked for (kept in the next checkpoint).
     pub base_outputs: Vec<PathBuf>,
+    /// The run's summary file, which the resumed run rewrites (unless the
+    /// command line names another).
+    pub summary_json: Option<PathBuf>,
+    /// The recordings that hold the run up to the checkpoint (its first
+    /// pieces, and those of earlier resumes): no output of the resumed
+    /// run may be one of them.
+    pub earlier_pieces: Vec<PathBuf>,
 }
 
 /// The [`Resumption`] of checkpoint `c` of `scene`, with what the command
@@ -113,11 +120,62 @@ pub fn resumption(
             .map(|p| crate::record::piece_name(p, c.header.steps))
             .collect()
     };
+    let first_pieces = plan.map_or_else(|| scene.outputs.clone(), |p| p.outputs.clone());
     Resumption {
         until: until.or(plan.map(|p| p.end_time)).unwrap_or(scene.end_time),
         steps: steps.or(plan.and_then(|p| p.max_steps)),
         outputs,
         base_outputs,
+        summary_json: plan.and_then(|p| p.summary_json.clone()),
+        earlier_pieces: first_pieces
+            .iter()
+            .flat_map(|p| crate::record::pieces_before(p, c.header.steps))
+            .collect(),
+    }
+}
+
+/// Refuses an output of a resumed run (named by `flag`) that is one of the
+/// recordings holding the run up to its checkpoint
+/// ([`Resumption::earlier_pieces`]): writing it would lose those steps.
+pub fn check_not_an_earlier_piece(
+    flag: &str,
+    path: &std::path::Path,
+    r: &Resumption,
+    step: u64,
+) -> Result<(), crate::output::OutputError> {
+    let id = crate::output::identity(path);
+    match r
+        .earlier_pieces
+        .iter()
+        .find(|p| crate::output::identity(p) == id)
+    {
+        Some(piece) => Err(crate::output::OutputError {
+            flag: flag.to_string(),
+            path: path.to_path_buf(),
+            reason: format!(
+                "is {}, a recording of this run before step {step}, where the resume starts; \
+                 a resumed run writes a new piece (by default {})",
+                piece.display(),
+                crate::record::piece_name(
+                    r.base_outputs.first().map_or(path, |p| p.as_path()),
+                    step
+                )
+                .display()
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Why a run of `scene` cannot end at `end` seconds, if it cannot: a run
+/// takes whole steps, so an end time shorter than one fixed step would end
+/// after no step, or after one step past it (the auto step adapts).
+pub fn end_time_fault(scene: &ValidScene, end: f64) -> Option<String> {
+    match scene.time_step {
+        TimeStep::Fixed(dt) if end < dt => Some(format!(
+            "is shorter than one step (time.step = {dt} s); give a longer time or a smaller time.step"
+        )),
+        _ => None,
     }
 }
 
@@ -250,6 +308,7 @@ pub fn run_resumable(
         path: path.clone(),
         schedule: every.map_or(Schedule::Never, Schedule::WallTime),
         outputs: opts.outputs.clone(),
+        summary_json: None,
     });
     let r = run_scene(scene, &opts, None);
     let interrupted = matches!(&r, Ok((s, _)) if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED));
@@ -288,8 +347,14 @@ pub fn with_step_halving<T>(
     }
 }
 
-/// Human-readable multi-line summary of a run.
-pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> String {
+/// Human-readable multi-line summary of a run; `replaced` are the files
+/// that existed before the run and were written over (said on their line).
+pub fn summary_text(
+    scene: &ValidScene,
+    s: &RunSummary,
+    files: &[(PathBuf, u64)],
+    replaced: &[PathBuf],
+) -> String {
     let e = &s.energies;
     let mut out = String::new();
     // Rates are of the steps this process ran (a resumed run started later).
@@ -378,9 +443,14 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     );
     for (p, size) in files {
         out += &format!(
-            "wrote        {} ({:.1} KiB)\n",
+            "wrote        {} ({:.1} KiB{})\n",
             p.display(),
-            *size as f64 / 1024.0
+            *size as f64 / 1024.0,
+            if replaced.contains(p) {
+                ", replacing the file that was there"
+            } else {
+                ""
+            }
         );
     }
     out
@@ -411,6 +481,9 @@ pub struct WrittenFile {
     pub path: String,
     /// Its size in bytes.
     pub bytes: u64,
+    /// True when it replaced a file that was there before the run.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub replaced: bool,
 }
 
 /// The summary of a run as JSON (`ibrod run --summary-json`): what
@@ -482,8 +555,14 @@ pub struct RunReport {
     pub initial_linking: Option<f64>,
 }
 
-/// The summary of a run as a [`RunReport`].
-pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> RunReport {
+/// The summary of a run as a [`RunReport`] (`replaced` as for
+/// [`summary_text`]).
+pub fn run_report(
+    scene: &ValidScene,
+    s: &RunSummary,
+    files: &[(PathBuf, u64)],
+    replaced: &[PathBuf],
+) -> RunReport {
     let d = &s.diagnostics;
     let finite = |v: f64| Some(v).filter(|v| v.is_finite());
     RunReport {
@@ -524,6 +603,7 @@ pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) 
             .map(|(p, n)| WrittenFile {
                 path: p.display().to_string(),
                 bytes: *n,
+                replaced: replaced.contains(p),
             })
             .collect(),
         linking: d.linking,
@@ -557,6 +637,7 @@ mod tests {
             suggested: 0.0,
             scheme: "euler",
             hint: String::new(),
+            auto: false,
         }
     }
 
@@ -570,7 +651,7 @@ mod tests {
             ..Default::default()
         };
         let (s, files) = run_scene(&scene, &opts, None).expect("two steps");
-        let report = run_report(&scene, &s, &files);
+        let report = run_report(&scene, &s, &files, &[]);
         let text = serde_json::to_string_pretty(&report).unwrap();
         let back: RunReport = serde_json::from_str(&text).unwrap();
         assert_eq!(back, report);

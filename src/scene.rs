@@ -342,7 +342,7 @@ pub const SCHEMA: &[KeySpec] = &[
         unit: "cm",
         default: "\"auto\"",
         doc: "regularization length ε of the creeping-flow engine's blob (fluid.model = \"stokes\"); \"auto\": the kernel width c times the calibrated ratio (docs/stokes.md), so the rod is the same rod in both engines",
-        check: Check::Kind,
+        check: Check::Positive,
     },
     KeySpec {
         key: "time.step",
@@ -839,6 +839,49 @@ impl Scene {
         self.values.get(key)
     }
 
+    /// Every key's value as a text that is the same for the same value
+    /// however it was written (`"4pi"` and `12.566370614359172`, `32` and
+    /// `32.0`, `1.5` and `[1.5, 0]` for the curvature): numbers as the exact
+    /// decimal of their `f64`, everything else as TOML.
+    pub fn value_texts(&self) -> BTreeMap<&'static str, String> {
+        let exact = |x: f64| format!("{x:?}");
+        SCHEMA
+            .iter()
+            .map(|spec| {
+                let v = &self.values[spec.key];
+                let text = match (spec.kind, v) {
+                    (Kind::Pair, _) => {
+                        let [a, b] = self.pair(spec.key);
+                        format!("[{}, {}]", exact(a), exact(b))
+                    }
+                    (Kind::Vector3, toml::Value::Array(a)) => format!(
+                        "[{}]",
+                        a.iter()
+                            .map(|x| value_number(x).map_or(x.to_string(), exact))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                    (Kind::Number | Kind::NumberOrAuto | Kind::Width, _) => {
+                        value_number(v).map_or(v.to_string(), exact)
+                    }
+                    _ => v.to_string(),
+                };
+                (spec.key, text)
+            })
+            .collect()
+    }
+
+    /// The keys whose values differ from Table I's defaults, as
+    /// [`Scene::value_texts`]: what makes this scene this scene.
+    pub fn non_default_texts(&self) -> BTreeMap<String, String> {
+        let defaults = Scene::defaults().value_texts();
+        self.value_texts()
+            .into_iter()
+            .filter(|(k, v)| defaults.get(k) != Some(v))
+            .map(|(k, v)| (k.to_string(), v))
+            .collect()
+    }
+
     /// The resolved scene as TOML text, sections in schema order.
     pub fn to_toml(&self) -> String {
         let mut out = String::new();
@@ -926,9 +969,13 @@ impl Scene {
         let side = self.number("fluid.box");
         let n = self.number("fluid.grid") as usize;
         let grid = Grid::new(n, side);
+        // The box's constraints (the rod fits in it, the grid holds the
+        // kernel's stencil) are the grid engine's: the creeping-flow engine
+        // has no box. Its keys are checked all the same (above).
+        let boxed = self.text("fluid.model") != "stokes";
         let length = self.number("rod.length");
         let perturbation = self.number("rod.perturbation");
-        let (width, cells) = self.kernel_width(&grid)?;
+        let (width, cells) = self.kernel_width(&grid, boxed)?;
         let closed = self.values["rod.closed"].as_bool().unwrap_or(false);
         let ring_twist_turns = self.number("rod.ring_twist_turns");
         let ring_seed = self.number("rod.ring_seed");
@@ -949,7 +996,7 @@ impl Scene {
                 ));
             }
         }
-        if closed {
+        if boxed && closed {
             let diameter = length / std::f64::consts::PI;
             if diameter + 4.0 * width >= side {
                 return Err(SceneError::Invalid {
@@ -961,7 +1008,7 @@ impl Scene {
                     ),
                 });
             }
-        } else if length * (1.0 + perturbation) + 4.0 * width >= side {
+        } else if boxed && !closed && length * (1.0 + perturbation) + 4.0 * width >= side {
             return Err(SceneError::Invalid {
                 key: "rod.length".into(),
                 value: length.to_string(),
@@ -972,7 +1019,7 @@ impl Scene {
             });
         }
         let offset = self.vector("rod.offset");
-        if offset.abs().max_element() > 0.5 * side {
+        if boxed && offset.abs().max_element() > 0.5 * side {
             return Err(invalid(
                 "rod.offset",
                 format!(
@@ -985,6 +1032,17 @@ impl Scene {
             toml::Value::String(s) if s == "auto" => TimeStep::auto(),
             v => TimeStep::Fixed(value_number(v).unwrap_or(f64::NAN)),
         };
+        // A run takes whole steps: one longer than the run would end after
+        // no step, or one step past its end.
+        let end = self.number("time.end");
+        if let TimeStep::Fixed(dt) = time_step {
+            if dt > end {
+                return Err(invalid(
+                    "time.step",
+                    format!("is longer than the run (time.end = {end} s); a run takes whole steps: give a step of at most time.end, or \"auto\""),
+                ));
+            }
+        }
         let settle_fraction = self.number("time.settle");
         let settle = (settle_fraction > 0.0).then(|| SettleRule {
             tolerance: settle_fraction,
@@ -1104,8 +1162,9 @@ impl Scene {
     }
 
     /// The kernel width `c` in cm and in cells of `grid`: a multiple of `h`
-    /// that fits the grid (`kernel.width`, with `fluid.grid` and `fluid.box`).
-    fn kernel_width(&self, grid: &Grid) -> Result<(f64, usize), SceneError> {
+    /// that fits the grid (`kernel.width`, with `fluid.grid` and `fluid.box`;
+    /// the stencil must fit only a grid that is allocated, `boxed`).
+    fn kernel_width(&self, grid: &Grid, boxed: bool) -> Result<(f64, usize), SceneError> {
         let n = grid.n;
         let invalid = |allowed: String| SceneError::Invalid {
             key: "kernel.width".into(),
@@ -1156,7 +1215,7 @@ impl Scene {
         }
         let cells = cells as usize;
         let stencil = 4 * cells + 2;
-        if n < 2 * stencil {
+        if boxed && n < 2 * stencil {
             return Err(SceneError::Invalid {
                 key: "fluid.grid".into(),
                 value: n.to_string(),
@@ -1255,8 +1314,11 @@ fn allowed(spec: &KeySpec) -> String {
     match spec.check {
         Check::Kind => "is not allowed here".into(),
         Check::Positive if pair => "must be two positive numbers [x, y] (or one for both)".into(),
-        Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) => {
+        Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) && spec.unit == "s" => {
             "must be a positive number of seconds or \"auto\"".into()
+        }
+        Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) => {
+            format!("must be a positive length in {} or \"auto\"", spec.unit)
         }
         Check::Positive => "must be a positive number".into(),
         Check::Finite if pair => "must be finite numbers [x, y] (or one number)".into(),
@@ -1554,6 +1616,100 @@ const REFERENCE_NOTES: &str = r#"
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every numeric key, in a file or a `--set`, under either engine:
+    /// a value that is no number (`nan`, `inf`, `1e309`) is refused in one
+    /// line naming the key, and so is a zero or a negative number where
+    /// the key takes none; nothing panics.
+    #[test]
+    fn every_numeric_key_refuses_non_finite_values_under_both_engines() {
+        let numeric = |k: Kind| {
+            matches!(
+                k,
+                Kind::Number
+                    | Kind::Integer
+                    | Kind::Pair
+                    | Kind::Vector3
+                    | Kind::NumberOrAuto
+                    | Kind::Width
+            )
+        };
+        for engine in ["navier-stokes", "stokes"] {
+            for spec in SCHEMA.iter().filter(|s| numeric(s.kind)) {
+                for bad in ["nan", "inf", "-inf", "1e309", "\"1e309\"", "\"nan\""] {
+                    let value = match spec.kind {
+                        Kind::Pair => format!("[{bad}, 1]"),
+                        Kind::Vector3 => format!("[0, {bad}, 0]"),
+                        _ => bad.to_string(),
+                    };
+                    let mut scene = Scene::load("straight").unwrap();
+                    scene.set(&format!("fluid.model={engine}")).unwrap();
+                    let refusal = match scene.set(&format!("{}={value}", spec.key)) {
+                        Err(e) => e.to_string(),
+                        Ok(()) => match scene.validate() {
+                            Err(e) => e.to_string(),
+                            Ok(_) => panic!("{engine}: {} = {value} accepted", spec.key),
+                        },
+                    };
+                    assert!(
+                        refusal.starts_with(spec.key) && refusal.lines().count() == 1,
+                        "{engine}: {} = {value}: {refusal}",
+                        spec.key
+                    );
+                }
+                for edge in ["0", "-1", "-0.5"] {
+                    let mut scene = Scene::load("straight").unwrap();
+                    scene.set(&format!("fluid.model={engine}")).unwrap();
+                    let _ = scene
+                        .set(&format!("{}={edge}", spec.key))
+                        .and_then(|_| scene.validate().map(|_| ()));
+                }
+            }
+        }
+    }
+
+    /// A key of one engine is checked under the other too, and constrains
+    /// only its own engine: the creeping-flow engine has no box to fit in.
+    #[test]
+    fn keys_of_one_engine_are_checked_under_both_and_constrain_their_own() {
+        let with = |sets: &[&str]| {
+            let mut s = Scene::load("straight").unwrap();
+            for a in sets {
+                s.set(a).unwrap();
+            }
+            s.validate()
+        };
+        let e = with(&["stokes.blob=-1"]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("stokes.blob = -1: must be a positive length in cm"),
+            "{e}"
+        );
+        assert!(with(&["stokes.blob=0"]).is_err());
+        assert!(with(&["fluid.model=stokes", "stokes.blob=-1"]).is_err());
+        // The grid's box: a 12 cm rod, an offset past half the box, a grid
+        // too small for the kernel, a ring wider than the box.
+        for sets in [
+            &["rod.length=12"][..],
+            &["rod.offset=[7, 0, 0]"],
+            &["fluid.grid=16", "kernel.width=2.5"],
+            &["rod.closed=true", "rod.length=40", "rod.points=200"],
+        ] {
+            assert!(with(sets).is_err(), "{sets:?} on the grid");
+            let mut stokes = vec!["fluid.model=stokes"];
+            stokes.extend(sets);
+            with(&stokes).unwrap_or_else(|e| panic!("{sets:?} in creeping flow: {e}"));
+        }
+        // A step longer than the run.
+        let e = with(&["time.step=10", "time.end=6"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("time.step = 10: is longer than the run (time.end = 6 s)"),
+            "{e}"
+        );
+        with(&["time.step=6", "time.end=6"]).unwrap();
+        with(&["time.step=\"auto\"", "time.end=0.001"]).unwrap();
+    }
 
     #[test]
     fn pi_expressions_parse() {

@@ -151,16 +151,32 @@ pub fn threads(n: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-/// Checks each given output path (flag, path) before any work starts
-/// ([`ibrod::output::prepare_output`]).
+/// Checks the output paths of a command (flag, path) before any work
+/// starts: each can be written ([`ibrod::output::prepare_output`]), no two
+/// are one file, and no other ibrod is writing one of them. Returns their
+/// locks, to be held until the command ends.
 pub fn check_outputs(
     list: &[(&str, Option<&std::path::Path>)],
-) -> Result<(), ibrod::output::OutputError> {
-    for (flag, path) in list {
-        if let Some(p) = path {
-            ibrod::output::prepare_output(flag, p)?;
-        }
+) -> Result<Vec<ibrod::output::Lock>, ibrod::output::OutputError> {
+    let given: Vec<(&str, &std::path::Path)> = list
+        .iter()
+        .filter_map(|(f, p)| p.map(|p| (*f, p)))
+        .collect();
+    for (flag, path) in &given {
+        ibrod::output::prepare_output(flag, path)?;
     }
+    ibrod::output::distinct(&given)?;
+    ibrod::output::lock_all(&given)
+}
+
+/// Writes a picture as PNG to `path` (named by `flag`) whole or not at all
+/// ([`ibrod::output::write_atomic`]).
+pub fn write_png(flag: &str, path: &std::path::Path, image: &ibrod::render::Image) -> Result<()> {
+    let mut bytes = Vec::new();
+    image
+        .encode_png(&mut bytes)
+        .map_err(|e| anyhow::anyhow!("{flag} {}: {e}", path.display()))?;
+    ibrod::output::write_atomic(flag, path, &bytes)?;
     Ok(())
 }
 
@@ -248,9 +264,35 @@ fn parse_only() -> bool {
     std::env::var_os(PARSE_ONLY).is_some_and(|v| !v.is_empty() && v != "0")
 }
 
+/// The exit code of a command whose output was cut short by its reader
+/// (`ibrod inspect … | head`): 128 + SIGPIPE, as shells report a command
+/// the closed pipe ended.
+pub const EXIT_BROKEN_PIPE: i32 = 141;
+
+/// Ends the process quietly when standard output or error is a pipe its
+/// reader closed. Rust ignores SIGPIPE, so the print macros panic on the
+/// closed pipe instead; this hook turns that one panic, wherever in the
+/// commands a print meets it, into a quiet exit.
+fn quiet_on_broken_pipe() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let text = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.starts_with("failed printing to std") && text.contains("Broken pipe") {
+            std::process::exit(EXIT_BROKEN_PIPE);
+        }
+        previous(info);
+    }));
+}
+
 /// Parse the command line, run the command, map errors to exit codes
 /// (2: the input; 1: the run).
 pub fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = match Cli::try_parse() {
         Ok(_) if parse_only() => return ExitCode::SUCCESS,
         Ok(c) => c,

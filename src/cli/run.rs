@@ -108,25 +108,21 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     } else {
         "checkpoint.file"
     };
-    check_outputs(&[
-        (checkpoint_flag, checkpoint_path.as_deref()),
-        ("--summary-json", args.summary_json.as_deref()),
-    ])?;
     if let Some(t) = args.until {
-        if !(t > 0.0 && t.is_finite()) {
-            return Err(
-                BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
-            );
+        if let Some(why) = study::end_time_fault(&scene, t) {
+            return Err(BadInput(format!("--until {t}: {why}")).into());
         }
     }
-    if args.steps == Some(0) {
-        return Err(BadInput("--steps 0: must be at least 1".into()).into());
-    }
-    let (until, steps, outputs, base_outputs) = match &resume {
-        Some(c) => {
-            let r = study::resumption(c, &scene, args.until, args.steps, &args.out);
-            (Some(r.until), r.steps, r.outputs, r.base_outputs)
-        }
+    let resumption = resume
+        .as_ref()
+        .map(|c| study::resumption(c, &scene, args.until, args.steps, &args.out));
+    let (until, steps, outputs, base_outputs) = match &resumption {
+        Some(r) => (
+            Some(r.until),
+            r.steps,
+            r.outputs.clone(),
+            r.base_outputs.clone(),
+        ),
         None => {
             let outputs = if args.out.is_empty() {
                 scene.outputs.clone()
@@ -136,6 +132,12 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             (args.until, args.steps, outputs.clone(), outputs)
         }
     };
+    // A resumed run rewrites the summary file of the run it continues.
+    let (summary_json, summary_flag) = match (&args.summary_json, &resumption) {
+        (Some(p), _) => (Some(p.clone()), "--summary-json"),
+        (None, Some(r)) => (r.summary_json.clone(), "--resume (its --summary-json)"),
+        (None, None) => (None, "--summary-json"),
+    };
     let outputs_flag = if args.out.is_empty() {
         "record.outputs"
     } else {
@@ -144,6 +146,27 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     for p in &outputs {
         ibrod::record::check_writable(outputs_flag, p)?;
     }
+    // Every output once, none of them a piece of the run before the resume,
+    // none being written by another ibrod.
+    let mut all: Vec<(&str, Option<&std::path::Path>)> = outputs
+        .iter()
+        .map(|p| (outputs_flag, Some(p.as_path())))
+        .collect();
+    all.push((checkpoint_flag, checkpoint_path.as_deref()));
+    all.push((summary_flag, summary_json.as_deref()));
+    if let (Some(r), Some(c)) = (&resumption, &resume) {
+        for (flag, p) in all.iter().filter_map(|(f, p)| p.map(|p| (*f, p))) {
+            if flag != "--resume" {
+                study::check_not_an_earlier_piece(flag, p, r, c.header.steps)?;
+            }
+        }
+    }
+    let _locks = check_outputs(&all)?;
+    let replaced: Vec<PathBuf> = outputs
+        .iter()
+        .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
+        .cloned()
+        .collect();
     let interrupt = ibrod::interrupt::flag();
     let opts = RunOptions {
         until,
@@ -157,6 +180,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 ibrod::simulation::Schedule::WallTime(std::time::Duration::from_secs_f64(s))
             }),
             outputs: base_outputs,
+            summary_json: summary_json.clone(),
         }),
         resume,
     };
@@ -205,34 +229,28 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 }
             } else {
                 // A recorder or the checkpoint failed (a full disk, say):
-                // the failed recording holds the run to its last flush, the
-                // others were finished when the run stopped, and a
-                // checkpoint written before the failure continues it.
-                // A refused non-finite value still finishes its file.
-                let failed = match &e {
-                    ibrod::error::SimError::Record(r)
-                        if !matches!(r, ibrod::error::RecordError::NonFinite { .. }) =>
-                    {
-                        r.path()
+                // each recording is read back to say what it holds, whole
+                // (its footer written) or truncated, since a full disk can
+                // cut a file whose writer reported no error; a checkpoint
+                // written before the failure continues the run.
+                use ibrod::playback::FileState;
+                let upto = |s: Option<u64>| s.map_or("no step".into(), |s| format!("step {s}"));
+                for p in &opts.outputs {
+                    match ibrod::playback::file_state(p) {
+                        FileState::Complete { last_step } => eprintln!(
+                            "ibrod: {} is complete: it holds the run to {} and was finished where the run stopped",
+                            p.display(),
+                            upto(last_step)
+                        ),
+                        FileState::Truncated { last_step } => eprintln!(
+                            "ibrod: {} is truncated (no footer): it holds the run to {}",
+                            p.display(),
+                            upto(last_step)
+                        ),
+                        FileState::Unreadable(why) => {
+                            eprintln!("ibrod: {} holds nothing readable ({why})", p.display())
+                        }
                     }
-                    _ => None,
-                };
-                let (cut, finished): (Vec<&std::path::PathBuf>, Vec<_>) = opts
-                    .outputs
-                    .iter()
-                    .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
-                    .partition(|p| Some(p.as_path()) == failed);
-                for p in cut {
-                    eprintln!("ibrod: {} holds the run up to its last flush", p.display());
-                }
-                if !finished.is_empty() {
-                    let names: Vec<String> =
-                        finished.iter().map(|p| p.display().to_string()).collect();
-                    eprintln!(
-                        "ibrod: {} {} finished where the run stopped",
-                        names.join(", "),
-                        if names.len() == 1 { "was" } else { "were" }
-                    );
                 }
                 if let Some(plan) = &opts.checkpoint {
                     if let Ok(c) = ibrod::checkpoint::read(&plan.path) {
@@ -250,11 +268,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     if !args.quiet {
-        print!("{}", study::summary_text(&scene, &summary, &files));
+        print!(
+            "{}",
+            study::summary_text(&scene, &summary, &files, &replaced)
+        );
     }
-    if let Some(p) = &args.summary_json {
-        let text = serde_json::to_string_pretty(&study::run_report(&scene, &summary, &files))?;
-        ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
+    if let Some(p) = &summary_json {
+        let report = study::run_report(&scene, &summary, &files, &replaced);
+        let text = serde_json::to_string_pretty(&report)?;
+        ibrod::output::write_atomic(summary_flag, p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {
         eprintln!("ibrod: stopped early ({why}); recordings were finished properly");

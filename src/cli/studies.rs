@@ -247,7 +247,11 @@ pub struct ValidateArgs {
 pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use ibrod::study::sweep;
     if let Some(SweepCommand::Merge(m)) = args.command {
-        check_outputs(&[("-o", Some(&m.output)), ("--csv", m.csv.as_deref())])?;
+        let _locks = check_outputs(&[("-o", Some(&m.output)), ("--csv", m.csv.as_deref())])?;
+        ibrod::output::not_an_input("-o", &m.output, &m.inputs, "a shard it reads")?;
+        if let Some(csv) = &m.csv {
+            ibrod::output::not_an_input("--csv", csv, &m.inputs, "a shard it reads")?;
+        }
         let n = sweep::merge(&m.inputs, &m.output, m.csv.as_deref()).map_err(study_err)?;
         println!("merged {n} points into {}", m.output.display());
         return Ok(ExitCode::SUCCESS);
@@ -261,7 +265,7 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     // A sweep always writes a file (--out has a default).
     let shard = ibrod::study::sweep::resolve_shard(args.shard.as_deref(), true, "results")
         .map_err(study_err)?;
-    check_outputs(&[("--out", Some(&args.out)), ("--csv", args.csv.as_deref())])?;
+    let _locks = check_outputs(&[("--out", Some(&args.out)), ("--csv", args.csv.as_deref())])?;
     if !(args.checkpoint_every > 0.0 && args.checkpoint_every.is_finite()) {
         return Err(BadInput(format!(
             "--checkpoint-every {}: must be a positive number of seconds",
@@ -477,7 +481,10 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
 
 pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     threads(args.threads)?;
-    check_outputs(&[("--plot", args.plot.as_deref())])?;
+    let _locks = check_outputs(&[("--plot", args.plot.as_deref())])?;
+    if let Some(p) = &args.plot {
+        ibrod::output::require_extension("--plot", p, &["png"])?;
+    }
     let opts = ibrod::study::converge::ConvergeOptions {
         scene: args.scene.unwrap_or_else(|| "convergence".into()),
         sets: args.set,
@@ -521,7 +528,11 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         }
     }
     if let Some(out) = &args.plot {
-        ibrod::study::converge::plot_work_precision(&results).write_png(out)?;
+        write_png(
+            "--plot",
+            out,
+            &ibrod::study::converge::plot_work_precision(&results),
+        )?;
         if !json {
             println!("wrote {}", out.display());
         }
@@ -568,7 +579,7 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     let shard =
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "rows")
             .map_err(study_err)?;
-    check_outputs(&[("--out", args.out.as_deref())])?;
+    let _locks = check_outputs(&[("--out", args.out.as_deref())])?;
     let json = args.json;
     let opts = validate::ValidateOptions {
         mode,

@@ -176,10 +176,16 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     if args.output.is_none() && args.gif.is_none() {
         return Err(BadInput("render: give -o OUT.png and/or --gif OUT.gif".into()).into());
     }
-    check_outputs(&[
+    let _locks = check_outputs(&[
         ("-o", args.output.as_deref()),
         ("--gif", args.gif.as_deref()),
     ])?;
+    if let Some(p) = &args.output {
+        ibrod::output::require_extension("-o", p, &["png"])?;
+    }
+    if let Some(p) = &args.gif {
+        ibrod::output::require_extension("--gif", p, &["gif"])?;
+    }
     for (flag, v) in [("--width", args.width), ("--height", args.height)] {
         if !(64..=MAX_PIXELS).contains(&v) {
             return Err(BadInput(format!(
@@ -252,13 +258,15 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                 ))
             })?,
             (None, Some(t)) => rec
-                .geometry
-                .iter()
-                .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
-                .unwrap_or(&rec.geometry[0]),
+                .frame_in_time(t)
+                .map_err(|why| BadInput(format!("--time {t}: {why}")))?,
             _ => &rec.geometry[rec.geometry.len() - 1],
         };
-        render_frame(&drawn(frame), &view, &style, &caption(frame)).write_png(out)?;
+        write_png(
+            "-o",
+            out,
+            &render_frame(&drawn(frame), &view, &style, &caption(frame)),
+        )?;
         println!(
             "wrote {} (step {}, t = {:.4} s)",
             out.display(),
@@ -269,14 +277,20 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     if let Some(gif) = &args.gif {
         let lines = caption(&rec.geometry[0]).len();
         let cam = Camera::for_frames(&rec.geometry, &view, &style, lines);
+        // Into a temporary file, renamed when whole.
+        let tmp = ibrod::output::temporary_path(gif);
         let n = write_gif(
             rec.geometry
                 .iter()
                 .step_by(args.every)
                 .map(|f| render_frame_with(&drawn(f), &cam, &style, &caption(f))),
             args.fps,
-            gif,
-        )?;
+            &tmp,
+        )
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&tmp);
+        })?;
+        ibrod::output::commit("--gif", &tmp, gif)?;
         println!("wrote {} ({n} frames)", gif.display());
     }
     if rec.truncated {
@@ -307,7 +321,8 @@ fn read_with(
 }
 
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
-    check_outputs(&[("-o", Some(&args.output))])?;
+    let _locks = check_outputs(&[("-o", Some(&args.output))])?;
+    ibrod::output::require_extension("-o", &args.output, &["png"])?;
     if args.runs {
         return plot_runs(args);
     }
@@ -317,7 +332,11 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
         "no energy rows (record.streams needs energies)",
     )?;
     let title = format!("{}: energy vs time", rec.facts.scene_name);
-    ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::render::plot_energy(&rec.scalars, args.log, &title),
+    )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -348,8 +367,11 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         runs.push((run_label(&rec.facts), rec.scalars));
     }
     let title = format!("{} vs time", field.path);
-    ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title)
-        .write_png(&args.output)?;
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title),
+    )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -369,7 +391,8 @@ fn run_label(facts: &ibrod::record::RunFacts) -> String {
 }
 
 pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
-    check_outputs(&[("-o", Some(&args.output))])?;
+    let _locks = check_outputs(&[("-o", Some(&args.output))])?;
+    ibrod::output::require_extension("-o", &args.output, &["png"])?;
     use ibrod::study::sweep_plot::{read_sweep, sweep_lines, SweepPlot, Theory};
     let plot = SweepPlot {
         x: args.x,
@@ -385,8 +408,11 @@ pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     };
     let records = read_sweep(&args.file).map_err(study_err)?;
     let lines = sweep_lines(&records, &plot).map_err(study_err)?;
-    ibrod::study::sweep_plot::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
-        .write_png(&args.output)?;
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::study::sweep_plot::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y),
+    )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }

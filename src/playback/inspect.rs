@@ -51,8 +51,8 @@ pub fn inspect_recording(rec: &Recording, options: &InspectOptions) -> Result<St
                 return Err(query(format!("--time {t} is not a time")));
             }
             Some(
-                rec.frame_near_time(t)
-                    .ok_or_else(|| query("the recording has no geometry frames".to_string()))?,
+                rec.frame_in_time(t)
+                    .map_err(|why| query(format!("--time {t}: {why}")))?,
             )
         }
         (None, None) => None,

@@ -53,8 +53,9 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
     let read = || match Format::of(path) {
         Some(Format::Rerun) => rrd_read::read(path),
         Some(Format::Mcap) => mcap_read::read(path),
-        None => Err(RecordError::UnknownFormat {
+        None => Err(RecordError::Malformed {
             path: path.to_path_buf(),
+            reason: "not a recording: ibrod reads .rrd (Rerun) and .mcap (MCAP) files".into(),
         }),
     };
     without_panics(read).unwrap_or_else(|why| {
@@ -63,6 +64,43 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
             reason: format!("not a readable recording: {why}"),
         })
     })
+}
+
+/// What a recording holds after its run stopped on a fault (a full disk,
+/// a recorder that failed), as read back from the file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FileState {
+    /// Finished: its footer is written; it holds the run to this step.
+    Complete {
+        /// Its last step, if it holds any.
+        last_step: Option<u64>,
+    },
+    /// No footer: it holds the run to this step and reads as truncated.
+    Truncated {
+        /// Its last whole step, if any.
+        last_step: Option<u64>,
+    },
+    /// It does not read as a recording at all.
+    Unreadable(String),
+}
+
+/// The [`FileState`] of the recording at `path`.
+pub fn file_state(path: &Path) -> FileState {
+    // A device (a link to /dev/full, say) is not read back: it never ends.
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
+        return FileState::Unreadable("not a regular file".into());
+    }
+    match read_recording(path) {
+        Ok(r) => {
+            let last_step = r.step_range().map(|(_, b)| b);
+            if r.truncated {
+                FileState::Truncated { last_step }
+            } else {
+                FileState::Complete { last_step }
+            }
+        }
+        Err(e) => FileState::Unreadable(e.to_string()),
+    }
 }
 
 /// Reads the blueprint store of a `.rrd` recording
@@ -80,8 +118,8 @@ pub fn read_blueprint(path: &Path) -> Result<rrd_read::ViewerBlueprint, RecordEr
 /// Reads the pieces of one run (a run and the runs resumed from its
 /// checkpoints, in any order) as one timeline: the pieces are ordered by
 /// their first step, and each piece contributes the rows and frames after
-/// the last step of the piece before it (a resumed run's first frame repeats
-/// the step it resumed at). Every piece must record the same resolved scene.
+/// the last row (or frame) of the pieces before it, stream by stream (a
+/// resumed run's first frame repeats the step it resumed at). Every piece must record the same resolved scene.
 /// One path reads as [`read_recording`].
 pub fn read_pieces(paths: &[PathBuf]) -> Result<Recording, RecordError> {
     let mut pieces = Vec::with_capacity(paths.len());
@@ -112,16 +150,23 @@ pub fn join_pieces(mut pieces: Vec<Recording>) -> Result<Recording, RecordError>
                 ),
             });
         }
-        let last = whole.step_range().map(|(_, b)| b).unwrap_or(0);
+        // Each stream goes on after its own last step: a piece cut short
+        // by a killed run may end its streams at different steps (its last
+        // flush held a frame but not the row of that step, or the other
+        // way round), and the next piece holds what the first lost.
+        let after = |last: Option<u64>| move |step: u64| last.is_none_or(|l| step > l);
+        let rows = after(whole.scalars.iter().map(|r| r.step).max());
         whole
             .scalars
-            .extend(piece.scalars.into_iter().filter(|r| r.step > last));
+            .extend(piece.scalars.into_iter().filter(|r| rows(r.step)));
+        let frames = after(whole.geometry.iter().map(|g| g.step).max());
         whole
             .geometry
-            .extend(piece.geometry.into_iter().filter(|g| g.step > last));
+            .extend(piece.geometry.into_iter().filter(|g| frames(g.step)));
+        let ribbons = after(whole.ribbons.iter().map(|g| g.step).max());
         whole
             .ribbons
-            .extend(piece.ribbons.into_iter().filter(|g| g.step > last));
+            .extend(piece.ribbons.into_iter().filter(|g| ribbons(g.step)));
         whole.truncated = piece.truncated;
         whole.run_error = piece.run_error;
     }

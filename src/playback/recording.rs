@@ -220,6 +220,34 @@ impl Recording {
         self.geometry.iter().find(|g| g.step == step)
     }
 
+    /// The geometry frame nearest to time `t`, when `t` is within the
+    /// recorded frames (up to half a frame's interval before the first or
+    /// after the last); otherwise why not, in words: a time past the end of
+    /// the run is refused, not answered with the last frame.
+    pub fn frame_in_time(&self, t: f64) -> Result<&GeometryFrame, String> {
+        let (Some(first), Some(last)) = (self.geometry.first(), self.geometry.last()) else {
+            return Err("the recording has no geometry frames".into());
+        };
+        let n = self.geometry.len();
+        let (before, after) = if n > 1 {
+            (
+                0.5 * (self.geometry[1].time - first.time),
+                0.5 * (last.time - self.geometry[n - 2].time),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let slack = 1e-9 * last.time.abs().max(1.0);
+        if !(t >= first.time - before - slack && t <= last.time + after + slack) {
+            return Err(format!(
+                "outside the recording: its geometry frames span t = {} to {} s (steps {} to {})",
+                first.time, last.time, first.step, last.step
+            ));
+        }
+        self.frame_near_time(t)
+            .ok_or_else(|| "the recording has no geometry frames".into())
+    }
+
     /// The geometry frame nearest to time `t`.
     pub fn frame_near_time(&self, t: f64) -> Option<&GeometryFrame> {
         self.geometry

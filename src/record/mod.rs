@@ -65,11 +65,47 @@ pub fn piece_name(path: &std::path::Path, step: u64) -> std::path::PathBuf {
     path.with_file_name(name)
 }
 
+/// The pieces of a run whose first recording is `path` that cover the
+/// steps before `step`: `path` itself and every `STEM-from-K.EXT` beside
+/// it with `K < step` (the pieces earlier resumes wrote). A run resumed at
+/// `step` must write none of them: they hold the run up to it.
+pub fn pieces_before(path: &std::path::Path, step: u64) -> Vec<std::path::PathBuf> {
+    let mut out = vec![path.to_path_buf()];
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned());
+    let folder = match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(p) => p.to_path_buf(),
+        None => std::path::PathBuf::from("."),
+    };
+    let prefix = format!("{stem}-from-");
+    let Ok(entries) = std::fs::read_dir(&folder) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let rest = match &ext {
+            Some(ext) => name
+                .strip_prefix(&prefix)
+                .and_then(|r| r.strip_suffix(&format!(".{ext}"))),
+            None => name.strip_prefix(&prefix),
+        };
+        if rest
+            .and_then(|k| k.parse::<u64>().ok())
+            .is_some_and(|k| k < step)
+        {
+            out.push(path.with_file_name(name));
+        }
+    }
+    out.sort();
+    out
+}
+
 /// A recorder for `path`, chosen by its extension (`.rrd` or `.mcap`);
 /// missing parent directories are created. The file itself is created when
 /// the run begins.
 pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, RecordError> {
     let format = Format::of(path).ok_or_else(|| RecordError::UnknownFormat {
+        flag: "recording".into(),
         path: path.to_path_buf(),
     })?;
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -87,6 +123,7 @@ pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, Record
 /// file at `path` is left untouched.
 pub fn check_writable(flag: &str, path: &std::path::Path) -> Result<(), RecordError> {
     Format::of(path).ok_or_else(|| RecordError::UnknownFormat {
+        flag: flag.to_string(),
         path: path.to_path_buf(),
     })?;
     crate::output::prepare_output(flag, path)?;

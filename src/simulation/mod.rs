@@ -35,21 +35,75 @@ pub struct StopCriteria {
     pub wall_time: Option<Duration>,
 }
 
-/// Guard thresholds for runaway states.
+/// Guard thresholds for runaway states. No force drives the rod and the
+/// viscous fluid only takes energy from it, so the total energy (elastic
+/// and kinetic) can only fall: a total that grows is the scheme's
+/// instability, caught either way it shows, a climb past a cap or a fast
+/// rise.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Guard {
     /// Stop when the total energy exceeds `factor × max(E(0), floor)`.
     pub energy_factor: f64,
     /// Energy floor, g cm²/s².
     pub energy_floor: f64,
+    /// Stop when the total energy rises by this factor within
+    /// [`Guard::growth_steps`] steps (once it is above a hundredth of
+    /// `max(E(0), floor)`, so that the rounding noise of a rod at rest
+    /// does not count).
+    pub growth_factor: f64,
+    /// The steps over which a rise counts, at most [`GROWTH_WINDOW`].
+    pub growth_steps: usize,
 }
+
+/// The most steps [`Guard::growth_steps`] may span.
+pub const GROWTH_WINDOW: usize = 8;
 
 impl Default for Guard {
     fn default() -> Self {
         Guard {
             energy_factor: 1e3,
             energy_floor: 1e-2,
+            growth_factor: 10.0,
+            growth_steps: 5,
         }
+    }
+}
+
+/// The total energies of the last few states (the guard's memory of a
+/// fast rise), in a fixed array: a step allocates nothing.
+#[derive(Clone, Copy, Debug)]
+struct Recent {
+    energies: [f64; GROWTH_WINDOW],
+    len: usize,
+    next: usize,
+}
+
+impl Recent {
+    fn new() -> Self {
+        Recent {
+            energies: [0.0; GROWTH_WINDOW],
+            len: 0,
+            next: 0,
+        }
+    }
+
+    /// Keeps `e`, forgetting the oldest beyond the last `span` energies.
+    fn push(&mut self, e: f64, span: usize) {
+        let span = span.clamp(1, GROWTH_WINDOW);
+        self.energies[self.next % span] = e;
+        self.next = (self.next + 1) % span;
+        self.len = (self.len + 1).min(span);
+    }
+
+    /// The smallest kept energy and how many steps back it is, if any.
+    fn lowest(&self, span: usize) -> Option<(f64, usize)> {
+        let span = span.clamp(1, GROWTH_WINDOW);
+        (0..self.len)
+            .map(|back| {
+                let i = (self.next + span - 1 - back) % span;
+                (self.energies[i], back + 1)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
     }
 }
 
@@ -83,6 +137,8 @@ pub struct CheckpointPlan {
     /// The recordings of the run, as first asked for (a resumed run writes
     /// its pieces beside them).
     pub outputs: Vec<PathBuf>,
+    /// The run's summary file, rewritten by a resumed run.
+    pub summary_json: Option<PathBuf>,
 }
 
 /// What a finished run reports.
@@ -334,6 +390,7 @@ impl Simulation {
                     end_time: self.stop.end_time,
                     max_steps: self.stop.max_steps,
                     outputs: plan.outputs.clone(),
+                    summary_json: plan.summary_json.clone(),
                 }),
                 advection_history_dt_bits: state
                     .advection_history
@@ -568,6 +625,8 @@ impl Simulation {
             progress: self.resumed.unwrap_or(fresh),
         };
         let energy_cap = tally.progress.energy_cap;
+        let mut recent = Recent::new();
+        recent.push(e0.total(), self.guard.growth_steps);
         self.checkpoints_written = 0;
         if let (Some(rule), None) = (self.settle, tally.progress.settle) {
             let wr = diagnostics::rod_writhe(self.model.rod());
@@ -590,7 +649,9 @@ impl Simulation {
             let model = &mut self.model;
             rayon::scope(|_| model.step(dt));
             let energies = self.energies();
-            if let Some(what) = self.unstable(&energies, energy_cap) {
+            let unstable = self.unstable(&energies, energy_cap, &recent);
+            recent.push(energies.total(), self.guard.growth_steps);
+            if let Some(what) = unstable {
                 // Keep the last good geometry in the recordings.
                 if geometry {
                     self.record_previous(outputs, &dues, steps, t)?;
@@ -605,6 +666,7 @@ impl Simulation {
                     suggested: stable_dt * AUTO_SAFETY,
                     scheme: cfg.scheme.name(),
                     hint: other_scheme_hint(&cfg),
+                    auto: matches!(self.time_step, TimeStep::Auto { .. }),
                 });
             }
             let (time, steps, now) = (self.model.time(), self.model.steps(), Instant::now());
@@ -643,6 +705,12 @@ impl Simulation {
                 }
             }
             if checkpoint_due.check(steps, time, now) {
+                // The recordings first: on disk they then hold every step
+                // the checkpoint holds, and the pieces of a killed run that
+                // was resumed from it join without a gap.
+                for o in outputs.iter_mut() {
+                    o.recorder.flush()?;
+                }
                 self.write_checkpoint(info, tally.progress)?;
             }
             if flush_due.check(steps, time, now) {
@@ -744,7 +812,8 @@ impl Simulation {
         }
     }
 
-    fn unstable(&self, energies: &Energies, cap: f64) -> Option<String> {
+    fn unstable(&self, energies: &Energies, cap: f64, recent: &Recent) -> Option<String> {
+        let g = &self.guard;
         let total = energies.total();
         if !total.is_finite() || !self.model.rod().is_finite() {
             return Some("the state became non-finite".to_string());
@@ -752,8 +821,19 @@ impl Simulation {
         if total > cap {
             return Some(format!(
                 "the total energy grew to {total:.3e} (over {cap:.3e}, {}× its start)",
-                self.guard.energy_factor
+                g.energy_factor
             ));
+        }
+        // The cap is `factor × max(E(0), floor)`, which a resumed run keeps.
+        let significant = 1e-2 * cap / g.energy_factor;
+        if let Some((low, back)) = recent.lowest(g.growth_steps) {
+            if total > significant && total > g.growth_factor * low.max(0.0) {
+                return Some(format!(
+                    "the total energy rose {:.0}× in {back} step{} (from {low:.3e} to {total:.3e}; a rod in a viscous fluid only loses energy)",
+                    total / low,
+                    if back == 1 { "" } else { "s" }
+                ));
+            }
         }
         None
     }

@@ -13,7 +13,7 @@
 use crate::error::StudyError;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
-use std::collections::HashSet;
+use std::collections::HashMap;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
@@ -30,6 +30,40 @@ pub trait ResultLine: Serialize + DeserializeOwned {
     fn merge_id(&self) -> String {
         self.id().to_string()
     }
+    /// The settings the record was made with beyond its id, as (name,
+    /// value) texts, most telling first: the scene's keys, the flags, the
+    /// version. A merge refuses records whose settings differ, naming the
+    /// first that does ([`read_shards`]). Empty: the records are not
+    /// compared.
+    fn settings(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
+}
+
+/// The first setting in which `b` differs from `a` (in `a`'s order, then
+/// the names only `b` has), with both values; a setting one list lacks
+/// reads as `(not recorded)`.
+pub fn first_difference(
+    a: &[(String, String)],
+    b: &[(String, String)],
+) -> Option<(String, String, String)> {
+    const ABSENT: &str = "(not recorded)";
+    let find = |list: &[(String, String)], name: &str| {
+        list.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone())
+    };
+    a.iter()
+        .map(|(n, _)| n)
+        .chain(b.iter().map(|(n, _)| n))
+        .find_map(|name| {
+            let (va, vb) = (find(a, name), find(b, name));
+            (va != vb).then(|| {
+                (
+                    name.clone(),
+                    va.unwrap_or_else(|| ABSENT.into()),
+                    vb.unwrap_or_else(|| ABSENT.into()),
+                )
+            })
+        })
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
@@ -60,6 +94,18 @@ enum Torn {
 }
 
 fn parse_lines<T: ResultLine>(path: &Path, text: &str, torn: Torn) -> Result<Vec<T>, StudyError> {
+    Ok(parse_numbered(path, text, torn)?
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect())
+}
+
+/// [`parse_lines`] with each record's line number (from 1).
+fn parse_numbered<T: ResultLine>(
+    path: &Path,
+    text: &str,
+    torn: Torn,
+) -> Result<Vec<(usize, T)>, StudyError> {
     let mut out = Vec::new();
     let ends_whole = text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();
@@ -69,7 +115,7 @@ fn parse_lines<T: ResultLine>(path: &Path, text: &str, torn: Torn) -> Result<Vec
         }
         let last_torn = i + 1 == lines.len() && !ends_whole;
         match serde_json::from_str::<T>(line) {
-            Ok(r) => out.push(r),
+            Ok(r) => out.push((i + 1, r)),
             Err(_) if last_torn && torn == Torn::Skip => {}
             Err(e) => {
                 let reason = if last_torn {
@@ -120,24 +166,54 @@ pub fn read_results<T: ResultLine>(path: &Path) -> Result<Vec<T>, StudyError> {
     parse_lines(path, &read_text(path, T::WHAT)?, Torn::Skip)
 }
 
-/// The records of a study's shard files, every id once (a record found
-/// twice keeps its first), in the order read. Every line of every file must
-/// be a whole record; a missing file is an error (a shard that never ran
-/// must not pass for an empty one), and so are files that hold no record
-/// at all.
+/// The records of a study's shard files, every id once, in the order
+/// first read. Every record must have been made with the settings of the
+/// first ([`ResultLine::settings`]): a record of another study is refused
+/// naming the setting that differs, its file and line. A record found
+/// twice with the same settings (a shard run again) is kept once, the same
+/// one whatever the order of the files (the smaller of the two lines as
+/// text), so that any order of the shards merges the same. Every line of
+/// every file must be a whole record; a missing file is an error (a shard
+/// that never ran must not pass for an empty one), and so are files that
+/// hold no record at all.
 pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyError> {
-    let mut seen = HashSet::new();
-    let mut all = Vec::new();
+    let mut at: HashMap<String, usize> = HashMap::new();
+    let mut all: Vec<(String, T)> = Vec::new();
+    let mut first: Option<(PathBuf, usize, Vec<(String, String)>)> = None;
     for p in inputs {
         if !p.exists() {
             return Err(io(p, "no such file"));
         }
-        for r in parse_lines::<T>(p, &read_text(p, T::WHAT)?, Torn::Refuse)? {
-            if seen.insert(r.merge_id()) {
-                all.push(r);
+        for (line, r) in parse_numbered::<T>(p, &read_text(p, T::WHAT)?, Torn::Refuse)? {
+            let settings = r.settings();
+            match &first {
+                None => first = Some((p.clone(), line, settings)),
+                Some((first_path, first_line, want)) => {
+                    if let Some((setting, first_value, value)) = first_difference(want, &settings) {
+                        return Err(StudyError::MixedSettings {
+                            setting,
+                            path: p.clone(),
+                            line,
+                            value,
+                            first: first_path.clone(),
+                            first_line: *first_line,
+                            first_value,
+                        });
+                    }
+                }
+            }
+            let text = serde_json::to_string(&r).map_err(|e| io(p, e))?;
+            match at.get(&r.merge_id()) {
+                Some(&i) if text < all[i].0 => all[i] = (text, r),
+                Some(_) => {}
+                None => {
+                    at.insert(r.merge_id(), all.len());
+                    all.push((text, r));
+                }
             }
         }
     }
+    let all: Vec<T> = all.into_iter().map(|(_, r)| r).collect();
     if all.is_empty() {
         let names: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
         return Err(StudyError::Io {
@@ -271,6 +347,160 @@ mod tests {
             "{\"id\":\"a\",\"x\":1.0}\n{\"id\":\"b\",\"x\":2.0}\n"
         );
         assert_eq!(read_shards::<Rec>(&[p.clone()]).unwrap().len(), 2);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// A record with settings, for the merge rule.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    struct Made {
+        id: String,
+        x: f64,
+        made: Vec<(String, String)>,
+    }
+
+    impl ResultLine for Made {
+        const WHAT: &'static str = "test result";
+        fn id(&self) -> &str {
+            &self.id
+        }
+        fn settings(&self) -> Vec<(String, String)> {
+            self.made.clone()
+        }
+    }
+
+    fn below(seed: &mut u64, n: usize) -> usize {
+        ((crate::testing::lcg(seed) * n as f64) as usize).min(n - 1)
+    }
+
+    /// A study's records spread over 1 to 4 shard files, some records in
+    /// two shards (a shard run again: the same settings, another wall
+    /// time), written into `d`; returns the files.
+    fn shards(seed: &mut u64, d: &Path, made: &[(String, String)]) -> Vec<PathBuf> {
+        let n_files = 1 + below(seed, 4);
+        let mut lines = vec![String::new(); n_files];
+        for k in 0..1 + below(seed, 12) {
+            let copies = if below(seed, 4) == 0 { 2 } else { 1 };
+            for _ in 0..copies {
+                let r = Made {
+                    id: format!("p{k}"),
+                    x: crate::testing::lcg(seed),
+                    made: made.to_vec(),
+                };
+                lines[below(seed, n_files)] += &(serde_json::to_string(&r).unwrap() + "\n");
+            }
+        }
+        // A shard with no record of its own still holds one line.
+        let files: Vec<PathBuf> = (0..n_files)
+            .map(|i| d.join(format!("s{i}.jsonl")))
+            .collect();
+        for (f, text) in files.iter().zip(&lines) {
+            let text = if text.is_empty() { &lines[0] } else { text };
+            std::fs::write(f, if text.is_empty() { "\n" } else { text }).unwrap();
+        }
+        files
+    }
+
+    fn shuffled(seed: &mut u64, files: &[PathBuf]) -> Vec<PathBuf> {
+        let mut v = files.to_vec();
+        for i in (1..v.len()).rev() {
+            v.swap(i, below(seed, i + 1));
+        }
+        v
+    }
+
+    #[test]
+    fn any_order_of_the_shards_merges_the_same() {
+        let mut seed = 33;
+        for case in 0..60 {
+            let d = scratch(&format!("perm-{case}"));
+            let made: Vec<(String, String)> = (0..1 + below(&mut seed, 4))
+                .map(|i| (format!("key{i}"), format!("{}", below(&mut seed, 3))))
+                .collect();
+            let files = shards(&mut seed, &d, &made);
+            let merged = |files: &[PathBuf]| {
+                let mut all: Vec<Made> = read_shards(files).unwrap();
+                all.sort_by(|a, b| a.id.cmp(&b.id));
+                all
+            };
+            let first = merged(&files);
+            // Every id once.
+            let mut ids: Vec<&str> = first.iter().map(|r| r.id.as_str()).collect();
+            ids.dedup();
+            assert_eq!(ids.len(), first.len());
+            for _ in 0..6 {
+                assert_eq!(merged(&shuffled(&mut seed, &files)), first, "case {case}");
+            }
+            let _ = std::fs::remove_dir_all(&d);
+        }
+    }
+
+    #[test]
+    fn a_record_made_with_any_other_setting_is_refused_naming_it_in_any_order() {
+        let mut seed = 7;
+        for case in 0..60 {
+            let d = scratch(&format!("mixed-{case}"));
+            let made: Vec<(String, String)> = (0..1 + below(&mut seed, 4))
+                .map(|i| (format!("key{i}"), format!("{}", below(&mut seed, 3))))
+                .collect();
+            let mut files = shards(&mut seed, &d, &made);
+            // One more shard: one record made with one setting changed, or
+            // with a setting the others do not have.
+            let mut other = made.clone();
+            let changed = if below(&mut seed, 3) == 0 {
+                other.push(("extra".into(), "1".into()));
+                "extra".to_string()
+            } else {
+                let i = below(&mut seed, other.len());
+                other[i].1 += "-other";
+                other[i].0.clone()
+            };
+            let stray = Made {
+                id: format!("p{}", below(&mut seed, 3)),
+                x: 0.5,
+                made: other,
+            };
+            let path = d.join("stray.jsonl");
+            std::fs::write(&path, serde_json::to_string(&stray).unwrap() + "\n").unwrap();
+            files.push(path);
+            for _ in 0..6 {
+                let order = shuffled(&mut seed, &files);
+                match read_shards::<Made>(&order) {
+                    Err(StudyError::MixedSettings { setting, .. }) => {
+                        assert_eq!(setting, changed, "case {case}")
+                    }
+                    other => panic!("case {case}: {other:?}"),
+                }
+            }
+            let _ = std::fs::remove_dir_all(&d);
+        }
+    }
+
+    #[test]
+    fn a_mix_is_refused_in_one_line_naming_the_setting_both_files_and_values() {
+        let d = scratch("mixed-text");
+        let rec = |id: &str, grid: &str| Made {
+            id: id.into(),
+            x: 1.0,
+            made: vec![("fluid.grid".into(), grid.into())],
+        };
+        let (a, b) = (d.join("a.jsonl"), d.join("b.jsonl"));
+        write_results("-o", &a, &[rec("p0", "32")]).unwrap();
+        write_results("-o", &b, &[rec("p1", "32"), rec("p0", "64")]).unwrap();
+        let e = read_shards::<Made>(&[a.clone(), b.clone()])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e.lines().count(), 1, "one line: {e}");
+        assert!(
+            e.starts_with(&format!(
+                "{}:2 was made with fluid.grid = 64, but {}:1 with fluid.grid = 32: ",
+                b.display(),
+                a.display()
+            )),
+            "{e}"
+        );
+        // The same point with the same settings is kept once.
+        write_results("-o", &b, &[rec("p1", "32"), rec("p0", "32")]).unwrap();
+        assert_eq!(read_shards::<Made>(&[a, b]).unwrap().len(), 2);
         let _ = std::fs::remove_dir_all(&d);
     }
 

@@ -282,6 +282,96 @@ pub struct PointRun {
     pub checkpoints: Option<PathBuf>,
     /// Wall-clock interval between checkpoints.
     pub checkpoint_every: Option<std::time::Duration>,
+    /// The study's settings, written into the point's record.
+    pub settings: Option<SweepSettings>,
+}
+
+/// What a sweep's points share beyond their varied values, written with
+/// each point's record: the settings a merge compares, so that it never
+/// joins the shards of two studies.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SweepSettings {
+    /// The scene after `--set`, by the keys that differ from Table I's
+    /// defaults ([`Scene::non_default_texts`]), the varied keys left out.
+    pub scene: std::collections::BTreeMap<String, String>,
+    /// Each `--vary` as `KEY=V1,V2,...`, in order.
+    pub vary: Vec<String>,
+    /// The end time of every point, s (`--until`, or `time.end`).
+    pub end_time: f64,
+    /// ibrod's version.
+    pub version: String,
+}
+
+impl SweepSettings {
+    /// The settings of a sweep of `base` with `sets`, `vary` and `until`.
+    pub fn of(
+        base: &Scene,
+        sets: &[String],
+        vary: &[Vary],
+        until: Option<f64>,
+    ) -> Result<SweepSettings, StudyError> {
+        let mut s = base.clone();
+        for a in sets {
+            s.set(a)?;
+        }
+        let mut scene = s.non_default_texts();
+        for v in vary {
+            scene.remove(&v.key);
+        }
+        // The end is compared as the end every point ran to.
+        scene.remove("time.end");
+        let end_time = match until {
+            Some(t) => t,
+            None => crate::scene::parse_number_text(&scene_end(&s)).unwrap_or(f64::NAN),
+        };
+        Ok(SweepSettings {
+            scene,
+            vary: vary
+                .iter()
+                .map(|v| format!("{}={}", v.key, v.values.join(",")))
+                .collect(),
+            end_time,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        })
+    }
+
+    /// As (name, value) texts for a merge ([`ResultLine::settings`]):
+    /// the varied keys, the end time, every scene key but the varied ones
+    /// and `time.end` (a key at its default is named by its default), the
+    /// version.
+    pub fn named(&self) -> Vec<(String, String)> {
+        static DEFAULTS: std::sync::OnceLock<std::collections::BTreeMap<&'static str, String>> =
+            std::sync::OnceLock::new();
+        let defaults = DEFAULTS.get_or_init(|| Scene::defaults().value_texts());
+        let varied: Vec<&str> = self
+            .vary
+            .iter()
+            .map(|v| v.split_once('=').map_or(v.as_str(), |(k, _)| k))
+            .collect();
+        let mut out = vec![
+            ("--vary".to_string(), self.vary.join(" --vary ")),
+            (
+                "the end time (--until)".to_string(),
+                format!("{:?} s", self.end_time),
+            ),
+        ];
+        for (key, default) in defaults {
+            if *key == "time.end" || varied.contains(key) {
+                continue;
+            }
+            let value = match self.scene.get(*key) {
+                Some(v) => v.clone(),
+                None => format!("{default} (the default)"),
+            };
+            out.push((key.to_string(), value));
+        }
+        out.push(("ibrod version".to_string(), self.version.clone()));
+        out
+    }
+}
+
+fn scene_end(s: &Scene) -> String {
+    s.value_texts().get("time.end").cloned().unwrap_or_default()
 }
 
 /// A varied key's value in a [`SweepRecord`].
@@ -356,12 +446,24 @@ pub struct SweepRecord {
     pub settled: Option<bool>,
     /// Why the run failed, if it did.
     pub error: Option<String>,
+    /// The study's settings (absent in lines of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings: Option<SweepSettings>,
 }
 
 impl ResultLine for SweepRecord {
     const WHAT: &'static str = "sweep result";
     fn id(&self) -> &str {
         &self.id
+    }
+    fn settings(&self) -> Vec<(String, String)> {
+        match &self.settings {
+            Some(s) => s.named(),
+            None => vec![(
+                "the settings".to_string(),
+                "(not recorded: a line of an older ibrod)".to_string(),
+            )],
+        }
     }
 }
 
@@ -412,6 +514,7 @@ pub fn run_point(
             })
             .collect(),
         key: Some(run_key(&scene, how.until)),
+        settings: how.settings.clone(),
         ..SweepRecord::default()
     };
     // A point the guard stops is rerun at half the step (at most twice).
@@ -487,6 +590,7 @@ pub fn run_sweep(
         ));
     }
     let all = points(&opts.vary);
+    let settings = SweepSettings::of(&base, &opts.sets, &opts.vary, opts.until)?;
     // Check every point's scene before running any, and key it.
     let mut keys = HashMap::new();
     for p in &all {
@@ -543,6 +647,7 @@ pub fn run_sweep(
                         checkpoint_every: opts
                             .checkpoint_every
                             .map(std::time::Duration::from_secs_f64),
+                        settings: Some(settings.clone()),
                     };
                     let rec = pool.install(|| run_point(&base, &opts.sets, p, &how));
                     let rec = match rec {
@@ -708,7 +813,8 @@ pub fn write_csv(records: &[SweepRecord], path: &Path) -> Result<(), StudyError>
         }
         out += "\n";
     }
-    std::fs::write(path, out).map_err(|e| io(path, e))
+    crate::output::write_atomic("--csv", path, out.as_bytes())?;
+    Ok(())
 }
 
 /// Joins shard result files into one (a point present twice keeps its first
@@ -728,6 +834,69 @@ pub fn merge(inputs: &[PathBuf], out: &Path, csv: Option<&Path>) -> Result<usize
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::results::first_difference;
+
+    #[test]
+    fn a_sweeps_settings_name_what_differs_and_not_how_it_was_written() {
+        let base = Scene::load("straight").unwrap();
+        let vary = [Vary::parse("rod.twist=1pi,2pi").unwrap()];
+        let of = |sets: &[&str], until: Option<f64>| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            SweepSettings::of(&base, &sets, &vary, until)
+                .unwrap()
+                .named()
+        };
+        let plain = of(&["fluid.grid=32"], None);
+        // The same values however written; the varied key's base value and
+        // the end time given as --set or --until do not count.
+        assert_eq!(
+            first_difference(
+                &of(
+                    &["fluid.grid=32", "rod.curvature=1.5", "fluid.density=1"],
+                    None
+                ),
+                &of(
+                    &[
+                        "fluid.grid=32",
+                        "rod.curvature=[1.5, 0]",
+                        "fluid.density=1.0",
+                        "rod.twist=9pi"
+                    ],
+                    None
+                )
+            ),
+            None
+        );
+        assert_eq!(
+            first_difference(&of(&["time.end=2"], None), &of(&[], Some(2.0))),
+            None
+        );
+        assert_eq!(
+            first_difference(&plain, &of(&["fluid.grid=32", "fluid.viscosity=0.1"], None)),
+            Some((
+                "fluid.viscosity".into(),
+                "0.01 (the default)".into(),
+                "0.1".into()
+            ))
+        );
+        let (name, ..) = first_difference(&plain, &of(&["fluid.grid=32"], Some(1.0))).unwrap();
+        assert_eq!(name, "the end time (--until)");
+        let (name, ..) =
+            first_difference(&plain, &of(&["fluid.grid=32", "fluid.model=stokes"], None)).unwrap();
+        assert_eq!(name, "fluid.model");
+        let other_vary = [Vary::parse("rod.twist=1pi,3pi").unwrap()];
+        let sets = vec!["fluid.grid=32".to_string()];
+        let o = SweepSettings::of(&base, &sets, &other_vary, None).unwrap();
+        assert_eq!(first_difference(&plain, &o.named()).unwrap().0, "--vary");
+        // A line of an older ibrod names no settings: it is not mixed with
+        // lines that do.
+        let old = SweepRecord::default();
+        let new = SweepRecord {
+            settings: Some(SweepSettings::of(&base, &sets, &vary, None).unwrap()),
+            ..SweepRecord::default()
+        };
+        assert!(first_difference(&old.settings(), &ResultLine::settings(&new)).is_some());
+    }
 
     #[test]
     fn parses_ranges_and_lists() {

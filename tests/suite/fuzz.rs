@@ -239,6 +239,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 end_time: any_float(r),
                 max_steps: (below(r, 2) == 0).then(|| r.next_u64()),
                 outputs: (0..below(r, 3)).map(|_| any_text(r).into()).collect(),
+                summary_json: (below(r, 2) == 0).then(|| any_text(r).into()),
             }),
             advection_history_dt_bits: state.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
         },

@@ -84,6 +84,7 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
             path: ck.clone(),
             schedule: ibrod::simulation::Schedule::Never,
             outputs: Vec::new(),
+            summary_json: None,
         }),
         ..Default::default()
     };
@@ -106,6 +107,7 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
             path: end.clone(),
             schedule: ibrod::simulation::Schedule::Never,
             outputs: Vec::new(),
+            summary_json: None,
         }),
         ..Default::default()
     };
@@ -118,6 +120,7 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
             path: whole_end.clone(),
             schedule: ibrod::simulation::Schedule::Never,
             outputs: Vec::new(),
+            summary_json: None,
         }),
         ..Default::default()
     };
@@ -470,6 +473,7 @@ fn a_study_point_continues_from_its_checkpoint() {
             path: ck.clone(),
             schedule: ibrod::simulation::Schedule::Never,
             outputs: Vec::new(),
+            summary_json: None,
         }),
         ..Default::default()
     };
@@ -494,6 +498,7 @@ fn a_study_point_continues_from_its_checkpoint() {
                 path: ck.clone(),
                 schedule: ibrod::simulation::Schedule::Never,
                 outputs: Vec::new(),
+                summary_json: None,
             }),
             ..Default::default()
         },
@@ -659,6 +664,7 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
             path: ck.clone(),
             schedule: ibrod::simulation::Schedule::Never,
             outputs: Vec::new(),
+            summary_json: None,
         }),
         ..Default::default()
     };

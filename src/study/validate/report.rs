@@ -98,6 +98,9 @@ pub struct RowLine {
     /// The `--set` overrides.
     #[serde(default)]
     pub extra: Vec<String>,
+    /// ibrod's version (absent in lines of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
     /// The row.
     pub result: RowResult,
 }
@@ -106,6 +109,35 @@ impl ResultLine for RowLine {
     const WHAT: &'static str = "validation row";
     fn id(&self) -> &str {
         &self.id
+    }
+    /// The mode, each `--set` key (its last value, the number as a number:
+    /// `4pi` is `12.566…`), the version, and last the key of the whole
+    /// settings' text, which catches what the others do not name.
+    fn settings(&self) -> Vec<(String, String)> {
+        let mode = match self.mode {
+            Mode::Quick => "--quick",
+            Mode::Full => "--full",
+        };
+        let mut out = vec![("the mode".to_string(), mode.to_string())];
+        let mut sets: Vec<(String, String)> = Vec::new();
+        for a in &self.extra {
+            let (k, v) = a.split_once('=').unwrap_or((a.as_str(), ""));
+            let v = crate::scene::parse_number_text(v)
+                .map_or_else(|| v.trim().to_string(), |x| format!("{x:?}"));
+            let k = format!("--set {}", k.trim());
+            sets.retain(|(n, _)| *n != k);
+            sets.push((k, v));
+        }
+        sets.sort();
+        out.extend(sets);
+        out.push((
+            "ibrod version".to_string(),
+            self.version
+                .clone()
+                .unwrap_or_else(|| "(not recorded: a line of an older ibrod)".into()),
+        ));
+        out.push(("the settings (their key)".to_string(), self.key.clone()));
+        out
     }
 }
 
@@ -157,24 +189,13 @@ pub fn validate(
 }
 
 /// Joins the results files of shards of one validation into one report, the
-/// rows in table order. Every file must hold the same settings; a line that
+/// rows in table order. Every row must have been made with the same
+/// settings (mode, `--set`, version: [`RowLine`]'s settings); a line that
 /// is not a row's record, or files with none, are refused
 /// ([`read_shards`]).
 pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError> {
     let lines: Vec<RowLine> = read_shards(inputs)?;
     let first = &lines[0];
-    if let Some(other) = lines.iter().find(|l| l.key != first.key) {
-        return Err(io_error(
-            inputs
-                .first()
-                .map(|p| p.as_path())
-                .unwrap_or(std::path::Path::new("")),
-            format!(
-                "the shard files hold rows made with different settings ({} and {})",
-                first.id, other.id
-            ),
-        ));
-    }
     let mut settings = Settings::of(first.mode);
     settings.extra = first.extra.clone();
     let mut rows: Vec<RowResult> = lines.into_iter().map(|l| l.result).collect();
@@ -253,6 +274,7 @@ pub fn validate_study(
                 key: key.clone(),
                 mode,
                 extra: st.extra.clone(),
+                version: Some(env!("CARGO_PKG_VERSION").to_string()),
                 result: row,
             };
             append_result(p, &line)?;

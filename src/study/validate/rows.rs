@@ -1169,6 +1169,7 @@ mod tests {
             key: "k".into(),
             mode: Mode::Quick,
             extra: vec![],
+            version: None,
             result: row.clone(),
         };
         let text = serde_json::to_string(&line).unwrap();
