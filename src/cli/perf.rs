@@ -7,16 +7,16 @@ use std::process::ExitCode;
 #[derive(Args)]
 pub struct StabilityArgs {
     /// Grids (cells per side).
-    #[arg(long, value_delimiter = ',', default_value = "32,64", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_delimiter = ',', default_value = "32,64", allow_hyphen_values = true, value_parser = values::count)]
     grids: Vec<usize>,
     /// Shear = stretch moduli b.
-    #[arg(long, value_delimiter = ',', default_value = "54,540,5400", allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, value_delimiter = ',', default_value = "54,540,5400", allow_hyphen_values = true, value_parser = values::positive)]
     moduli: Vec<f64>,
     /// Viscosities μ.
-    #[arg(long, value_delimiter = ',', default_value = "0.001,0.01,1,100,1000", allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, value_delimiter = ',', default_value = "0.001,0.01,1,100,1000", allow_hyphen_values = true, value_parser = values::positive)]
     viscosities: Vec<f64>,
     /// Kernel widths in cells (c = K h).
-    #[arg(long, value_delimiter = ',', default_value = "1,2", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_delimiter = ',', default_value = "1,2", allow_hyphen_values = true, value_parser = values::count)]
     widths: Vec<usize>,
     /// Time-stepping schemes (comma-separated): one map each.
     #[arg(long, value_delimiter = ',', default_value = "euler,midpoint")]
@@ -26,10 +26,10 @@ pub struct StabilityArgs {
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
     fluid_models: Vec<String>,
     /// Steps per probe run.
-    #[arg(long, default_value_t = 300, allow_negative_numbers = true, value_parser = values::count_u64)]
+    #[arg(long, default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: u64,
     /// Geometric bisection steps after bracketing.
-    #[arg(long, default_value_t = 4, allow_negative_numbers = true, value_parser = values::index)]
+    #[arg(long, default_value_t = 4, allow_hyphen_values = true, value_parser = values::index)]
     iterations: usize,
     /// Print JSON lines instead of a table.
     #[arg(long)]
@@ -43,23 +43,23 @@ pub struct StabilityArgs {
 #[derive(Args)]
 pub struct CalibrateArgs {
     /// Viscosity μ, g/(cm s).
-    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 100.0, allow_hyphen_values = true, value_parser = values::positive)]
     viscosity: f64,
     /// Sides of the periodic boxes, cm, at the same mesh width (the
     /// largest, 256³, takes a few minutes and about 1.5 GB).
-    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30,40", allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30,40", allow_hyphen_values = true, value_parser = values::positive)]
     boxes: Vec<f64>,
     /// Mesh width h, cm.
-    #[arg(long, default_value_t = 0.15625, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.15625, allow_hyphen_values = true, value_parser = values::positive)]
     mesh_width: f64,
     /// Kernel width c = K h.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = values::count)]
     kernel_cells: usize,
     /// Rod points.
-    #[arg(long, default_value_t = 120, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, default_value_t = 120, allow_hyphen_values = true, value_parser = values::count)]
     points: usize,
     /// Worker threads (default: all cores).
-    #[arg(long, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::count)]
     threads: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -69,16 +69,16 @@ pub struct CalibrateArgs {
 #[derive(Args)]
 pub struct BenchArgs {
     /// Cells per side.
-    #[arg(long, default_value_t = 64, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, default_value_t = 64, allow_hyphen_values = true, value_parser = values::count)]
     grid: usize,
     /// Rod points.
-    #[arg(long, default_value_t = 120, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, default_value_t = 120, allow_hyphen_values = true, value_parser = values::count)]
     points: usize,
     /// Threads; several values (comma-separated) are measured in one run.
-    #[arg(long, value_delimiter = ',', default_value = "1", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_delimiter = ',', default_value = "1", allow_hyphen_values = true, value_parser = values::count)]
     threads: Vec<usize>,
     /// Timed steps (the median is reported).
-    #[arg(long, default_value_t = 40, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, default_value_t = 40, allow_hyphen_values = true, value_parser = values::count)]
     steps: usize,
     /// Skip timing the recorders.
     #[arg(long)]
@@ -101,6 +101,12 @@ pub struct BenchArgs {
     json: bool,
 }
 
+/// The most geometric bisection steps `stability` takes.
+const MAX_BISECTIONS: usize = 52;
+
+/// The largest grid side a command allocates (`fluid.grid`'s range).
+const MAX_GRID: usize = 1024;
+
 /// `--schemes euler,midpoint,trapezoidal` as schemes, or one line naming the bad one.
 fn parse_schemes(names: &[String]) -> Result<Vec<ibrod::model::Scheme>> {
     names
@@ -122,6 +128,15 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
     };
     if args.steps == 0 {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
+    }
+    // A geometric bisection of a bracket [dt, 2 dt] stops moving in f64
+    // after 52 halvings of its log ratio.
+    if args.iterations > MAX_BISECTIONS {
+        return Err(BadInput(format!(
+            "--iterations {}: must be at most {MAX_BISECTIONS} (the bracket no longer narrows in f64 after that)",
+            args.iterations
+        ))
+        .into());
     }
     if let Some(path) = &args.rescore {
         let text = std::fs::read_to_string(path)
@@ -262,9 +277,23 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
         )
         .into());
     }
+    if o.points > 100_000 {
+        return Err(BadInput(format!(
+            "--points {}: must be at most 100000 (rod.points's range)",
+            o.points
+        ))
+        .into());
+    }
     for &side in &o.boxes {
         let cells = side / o.mesh_width;
         let fits = side > o.length + 4.0 * o.kernel_cells as f64 * o.mesh_width;
+        if cells > MAX_GRID as f64 {
+            return Err(BadInput(format!(
+                "--boxes {side}: is {cells:.0} mesh widths of {} cm; a box may be at most {MAX_GRID} cells a side",
+                o.mesh_width
+            ))
+            .into());
+        }
         if !fits || (cells - cells.round()).abs() > 1e-9 || cells.round() as usize % 2 != 0 {
             return Err(BadInput(format!(
                 "--boxes {side}: each box must be an even number of mesh widths ({} cm) and hold the {} cm rod with its kernel",
@@ -304,9 +333,9 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     }
     let schemes = parse_schemes(&args.schemes)?;
     if args.fft_only {
-        if args.grid < 4 || args.grid % 2 != 0 {
+        if args.grid < 4 || args.grid % 2 != 0 || args.grid > MAX_GRID {
             return Err(BadInput(format!(
-                "--grid {}: must be an even number of at least 4",
+                "--grid {}: must be an even number from 4 to {MAX_GRID}",
                 args.grid
             ))
             .into());

@@ -20,10 +20,10 @@ pub struct RunArgs {
     #[arg(long = "out", value_name = "FILE")]
     out: Vec<PathBuf>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Stop after N steps.
-    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = values::count_u64)]
+    #[arg(long, value_name = "N", allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: Option<u64>,
     /// No progress bar and no summary on stdout.
     #[arg(long)]
@@ -32,14 +32,14 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
     threads: Option<usize>,
     /// Write a checkpoint to FILE (atomically) at the end of the run, when
     /// stopped by SIGINT/SIGTERM, and every --checkpoint-every seconds.
     #[arg(long, value_name = "FILE")]
     checkpoint: Option<PathBuf>,
     /// Wall-clock seconds between checkpoints (needs --checkpoint, or --resume).
-    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true, value_parser = values::seconds)]
     checkpoint_every: Option<f64>,
     /// Continue the run saved in a checkpoint FILE (no SCENE or --set: the
     /// scene is the checkpoint's). Checkpoints go on to the same FILE unless

@@ -25,13 +25,13 @@ pub struct SweepArgs {
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
     /// Points run concurrently (each on one solver thread; default: all cores).
-    #[arg(long, value_name = "J", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_name = "J", allow_hyphen_values = true, value_parser = values::count)]
     jobs: Option<usize>,
     /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Wall-clock seconds between a running point's checkpoints (in
     /// OUT.checkpoints/; an interrupted point continues from it).
@@ -39,7 +39,7 @@ pub struct SweepArgs {
         long,
         value_name = "SECONDS",
         default_value_t = 60.0,
-        allow_negative_numbers = true,
+        allow_hyphen_values = true,
         value_parser = values::seconds
     )]
     checkpoint_every: f64,
@@ -101,10 +101,10 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// Intrinsic curvature kappa, 1/cm (several, comma-separated: one bisection each).
-    #[arg(long, value_delimiter = ',', default_value = "0")]
+    #[arg(long, value_delimiter = ',', default_value = "0", allow_hyphen_values = true, value_parser = values::finite)]
     kappa: Vec<f64>,
     /// Fluid viscosity mu, g/(cm s) (several, comma-separated: one bisection each).
-    #[arg(long, value_delimiter = ',', default_value = "0.01")]
+    #[arg(long, value_delimiter = ',', default_value = "0.01", allow_hyphen_values = true, value_parser = values::positive)]
     viscosity: Vec<f64>,
     /// Plot τc/π against μ (log scale), one line per κ (paper Fig. 8).
     #[arg(long, value_name = "PNG")]
@@ -125,14 +125,14 @@ pub struct CriticalArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// End time of every probe, s (overrides time.end).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
     threads: Option<usize>,
     /// The departure reading's threshold: a probe has left the eq. 23
     /// helix when its final elastic energy is above this fraction of E_ref.
-    #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE)]
+    #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE, allow_hyphen_values = true, value_parser = values::non_negative)]
     departure: f64,
     /// Instead of bisecting, probe every pair at each of these twists
     /// (LO..HI:STEP or V1,V2,..., e.g. 1pi..4.75pi:0.25pi; paper Fig. 5):
@@ -155,18 +155,18 @@ pub struct ConvergeArgs {
     /// Preset name or scene TOML file (default: convergence).
     scene: Option<String>,
     /// Grids, each twice the previous.
-    #[arg(long, value_delimiter = ',', default_value = "32,64,128", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_delimiter = ',', default_value = "32,64,128", allow_hyphen_values = true, value_parser = values::count)]
     grids: Vec<usize>,
     /// Comparison time, s (default: the scene's end time).
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     time: Option<f64>,
     /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "DT,DT", allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, value_delimiter = ',', value_name = "DT,DT", allow_hyphen_values = true, value_parser = values::seconds)]
     steps: Vec<f64>,
     /// Refine only the blob ε (cm) of the creeping-flow engine on the
     /// scene's points and step, e.g. 0.4,0.2,0.1 (sets fluid.model=stokes;
     /// replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS", allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS", allow_hyphen_values = true, value_parser = values::positive)]
     blobs: Vec<f64>,
     /// Time-stepping schemes, one study each, their runs interleaved level by level (default: the scene's time.scheme).
     #[arg(long, value_delimiter = ',', value_name = "S,S")]
@@ -175,7 +175,7 @@ pub struct ConvergeArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
     threads: Option<usize>,
     /// Print JSON.
     #[arg(long)]
@@ -185,7 +185,7 @@ pub struct ConvergeArgs {
     plot: Option<PathBuf>,
     /// Kernel width c = K h on every grid (it shrinks with the grid) instead
     /// of the scene's width fixed in cm.
-    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = values::count)]
     kernel_cells: Option<usize>,
 }
 
@@ -240,7 +240,7 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
     threads: Option<usize>,
 }
 

@@ -1,9 +1,9 @@
 //! The value parsers of numeric flags: one rule per kind of number, so that
 //! a flag refuses `nan`, `inf`, `1e309`, `0` or a negative number in the
 //! same words whether it is given as `--x=v` or `--x v` (every numeric flag
-//! also takes `allow_negative_numbers`, so that clap hands a negative value
-//! to its parser instead of reading it as a flag). clap reports a refusal
-//! as `--x v: what is allowed` ([`super::clap_refusal`]).
+//! also takes `allow_hyphen_values`, so that clap hands `-1`, `-inf` or
+//! `-0.01,0.005` to its parser instead of reading it as a flag). clap
+//! reports a refusal as `--x v: what is allowed` ([`super::clap_refusal`]).
 
 /// A number as the scene files write them (`0.5`, `1e-3`, `2pi`); `what`
 /// names what it must be, for the refusal of a text that is no number.

@@ -12,13 +12,13 @@ pub struct InspectArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Print the geometry frame of step N.
-    #[arg(long, value_name = "N", conflicts_with = "time", allow_negative_numbers = true, value_parser = values::index_u64)]
+    #[arg(long, value_name = "N", conflicts_with = "time", allow_hyphen_values = true, value_parser = values::index_u64)]
     step: Option<u64>,
     /// Print the geometry frame nearest to T seconds.
-    #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = values::time)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::time)]
     time: Option<f64>,
     /// Follow point K through all frames (or show it in the chosen frame).
-    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = values::index)]
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = values::index)]
     point: Option<usize>,
     /// Machine-readable output at full precision.
     #[arg(long)]
@@ -26,7 +26,7 @@ pub struct InspectArgs {
     /// What the run still does: N rows of energies, twist, writhe, drift,
     /// turn and shape speed between recorded states, and each quantity's
     /// decay time over the run's last half.
-    #[arg(long, value_name = "N", conflicts_with_all = ["step", "time", "point", "json"], allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, value_name = "N", conflicts_with_all = ["step", "time", "point", "json"], allow_hyphen_values = true, value_parser = values::count)]
     motion: Option<usize>,
 }
 
@@ -37,10 +37,10 @@ pub struct RenderArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Render the geometry frame of step N.
-    #[arg(long, value_name = "N", conflicts_with_all = ["time", "last"], allow_negative_numbers = true, value_parser = values::index_u64)]
+    #[arg(long, value_name = "N", conflicts_with_all = ["time", "last"], allow_hyphen_values = true, value_parser = values::index_u64)]
     step: Option<u64>,
     /// Render the geometry frame nearest to T seconds.
-    #[arg(long, value_name = "T", conflicts_with = "last", allow_negative_numbers = true, value_parser = values::time)]
+    #[arg(long, value_name = "T", conflicts_with = "last", allow_hyphen_values = true, value_parser = values::time)]
     time: Option<f64>,
     /// Render the last frame (the default).
     #[arg(long)]
@@ -52,10 +52,10 @@ pub struct RenderArgs {
     #[arg(long, value_name = "GIF")]
     gif: Option<PathBuf>,
     /// Frames per second of the GIF.
-    #[arg(long, default_value_t = 12.0, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 12.0, allow_hyphen_values = true, value_parser = values::positive)]
     fps: f64,
     /// Use every K-th geometry frame in the GIF.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = values::count)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = values::count)]
     every: usize,
     /// Draw the triads.
     #[arg(long)]
@@ -67,16 +67,16 @@ pub struct RenderArgs {
     #[arg(long, default_value = "iso")]
     view: String,
     /// Camera azimuth in degrees (replaces the preset's).
-    #[arg(long, allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::finite)]
     azimuth: Option<f64>,
     /// Camera elevation in degrees (replaces the preset's).
-    #[arg(long, allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::finite)]
     elevation: Option<f64>,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 800, allow_negative_numbers = true, value_parser = values::pixels)]
+    #[arg(long, default_value_t = 800, allow_hyphen_values = true, value_parser = values::pixels)]
     width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 600, allow_negative_numbers = true, value_parser = values::pixels)]
+    #[arg(long, default_value_t = 600, allow_hyphen_values = true, value_parser = values::pixels)]
     height: u32,
 }
 

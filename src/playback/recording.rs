@@ -240,7 +240,7 @@ impl Recording {
         let slack = 1e-9 * last.time.abs().max(1.0);
         if !(t >= first.time - before - slack && t <= last.time + after + slack) {
             return Err(format!(
-                "outside the recording: its geometry frames span t = {} to {} s (steps {} to {})",
+                "outside the recording: its geometry frames span t = {:.4} to {:.4} s (steps {} to {})",
                 first.time, last.time, first.step, last.step
             ));
         }

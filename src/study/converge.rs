@@ -396,6 +396,9 @@ pub fn converge_schemes(
         .collect();
     // Every scheme's scene is checked before the first study runs.
     let mut studies = each.iter().map(Study::new).collect::<Result<Vec<_>, _>>()?;
+    for study in &studies {
+        study.check_levels()?;
+    }
     let levels = studies.first().map_or(0, |s| s.levels.len());
     'levels: for level in 0..levels {
         for study in &mut studies {
@@ -420,6 +423,7 @@ pub fn converge(
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
     let mut study = Study::new(o)?;
+    study.check_levels()?;
     for level in 0..study.levels.len() {
         if !study.run_level(level, log)? {
             break;
@@ -588,15 +592,19 @@ impl Study {
         })
     }
 
-    /// Runs level `level` and compares it with the level before, if that
-    /// one ran (a coarse step past the stability limit leaves the finer
-    /// levels to compare). False when SIGINT or SIGTERM stopped the run:
-    /// the level is dropped and the study ends.
-    fn run_level(
-        &mut self,
-        level: usize,
-        log: &mut dyn FnMut(&GridRun),
-    ) -> Result<bool, StudyError> {
+    /// Checks every level's scene, before the first level runs: a level
+    /// its scene refuses (a grid past `fluid.grid`'s range, a kernel width
+    /// that is no multiple of its `h`) is refused now, not after the
+    /// levels before it ran.
+    fn check_levels(&self) -> Result<(), StudyError> {
+        for level in 0..self.levels.len() {
+            self.level_scene(level)?;
+        }
+        Ok(())
+    }
+
+    /// The scene of level `level`.
+    fn level_scene(&self, level: usize) -> Result<crate::scene::ValidScene, StudyError> {
         let (n, m, dt, blob) = self.levels[level];
         let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
@@ -610,7 +618,20 @@ impl Study {
             None => self.c,
         };
         s.set(&format!("kernel.width={width}"))?;
-        let scene = s.validate()?;
+        Ok(s.validate()?)
+    }
+
+    /// Runs level `level` and compares it with the level before, if that
+    /// one ran (a coarse step past the stability limit leaves the finer
+    /// levels to compare). False when SIGINT or SIGTERM stopped the run:
+    /// the level is dropped and the study ends.
+    fn run_level(
+        &mut self,
+        level: usize,
+        log: &mut dyn FnMut(&GridRun),
+    ) -> Result<bool, StudyError> {
+        let (n, m, dt, _) = self.levels[level];
+        let scene = self.level_scene(level)?;
         let opts = RunOptions {
             until: Some(self.time),
             ..Default::default()

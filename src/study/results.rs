@@ -40,30 +40,36 @@ pub trait ResultLine: Serialize + DeserializeOwned {
     }
 }
 
-/// The first setting in which `b` differs from `a` (in `a`'s order, then
-/// the names only `b` has), with both values; a setting one list lacks
-/// reads as `(not recorded)`.
+/// The first setting in which `b` differs from `a`, with `a`'s value and
+/// `b`'s: of the first differing setting in each list's own order (most
+/// telling first), the one nearer its list's head, so that a setting only
+/// one list names counts where that list puts it. A setting one list
+/// lacks reads as `(not given)`.
 pub fn first_difference(
     a: &[(String, String)],
     b: &[(String, String)],
 ) -> Option<(String, String, String)> {
-    const ABSENT: &str = "(not recorded)";
+    const ABSENT: &str = "(not given)";
     let find = |list: &[(String, String)], name: &str| {
         list.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone())
     };
-    a.iter()
-        .map(|(n, _)| n)
-        .chain(b.iter().map(|(n, _)| n))
-        .find_map(|name| {
-            let (va, vb) = (find(a, name), find(b, name));
-            (va != vb).then(|| {
-                (
-                    name.clone(),
-                    va.unwrap_or_else(|| ABSENT.into()),
-                    vb.unwrap_or_else(|| ABSENT.into()),
-                )
-            })
-        })
+    let first_in = |x: &[(String, String)], y: &[(String, String)]| {
+        x.iter()
+            .enumerate()
+            .find(|(_, (n, v))| find(y, n).as_ref() != Some(v))
+            .map(|(i, (n, _))| (i, n.clone()))
+    };
+    let name = match (first_in(a, b), first_in(b, a)) {
+        (Some(p), Some(q)) if q.0 < p.0 => q.1,
+        (Some(p), _) => p.1,
+        (None, Some(q)) => q.1,
+        (None, None) => return None,
+    };
+    Some((
+        name.clone(),
+        find(a, &name).unwrap_or_else(|| ABSENT.into()),
+        find(b, &name).unwrap_or_else(|| ABSENT.into()),
+    ))
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {

@@ -290,11 +290,11 @@ fn bad_flags_exit_with_2() {
     // clap's own refusals name the flag.
     bad(
         &["run", "--steps", "-4"],
-        &["--steps -4: must not be negative"],
+        &["--steps -4: must be a whole number >= 1"],
     );
     bad(
         &["render", "a.mcap", "-o", "x.png", "--width", "-5"],
-        &["--width -5: must not be negative"],
+        &["--width -5: must be a whole number of pixels >= 1"],
     );
     bad(&["sweep", "--jobs", "x"], &["--jobs", "x"]);
     bad(
@@ -799,4 +799,429 @@ fn a_full_disk_is_said_in_words_naming_the_file_and_how_to_continue() {
         ),
         "{err}"
     );
+}
+
+/// Every numeric flag of every command refuses what is no value of it
+/// (`nan`, `inf`, `1e309`, zero or a negative number where it takes none),
+/// in one line naming the flag and the value, and in the same words
+/// whether the value is given as `--x=v` or `--x v`.
+#[test]
+fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
+    let cases: &[(&[&str], &str, &[&str])] = &[
+        (&["run"], "--until", &["nan", "inf", "0", "-1", "1e309"]),
+        (&["run"], "--steps", &["0", "-4", "1.5", "1e309"]),
+        (&["run"], "--threads", &["0", "-1"]),
+        (
+            &["run", "--checkpoint", "c.ckpt"],
+            "--checkpoint-every",
+            &["nan", "0", "-5", "inf"],
+        ),
+        (
+            &["sweep", "loop", "--vary", "rod.twist=1pi"],
+            "--until",
+            &["nan", "-1", "0"],
+        ),
+        (
+            &["sweep", "loop", "--vary", "rod.twist=1pi"],
+            "--jobs",
+            &["0", "-2"],
+        ),
+        (
+            &["sweep", "loop", "--vary", "rod.twist=1pi"],
+            "--checkpoint-every",
+            &["0", "nan"],
+        ),
+        (&["converge"], "--time", &["nan", "0", "-1", "inf"]),
+        (&["converge"], "--grids", &["0", "-32", "32,nan"]),
+        (
+            &["converge"],
+            "--steps",
+            &["0.01,nan", "-0.01,0.005", "0,0"],
+        ),
+        (&["converge"], "--blobs", &["0.4,-0.2", "inf,0.1"]),
+        (&["converge"], "--kernel-cells", &["0", "-1"]),
+        (&["validate"], "--threads", &["0", "-1"]),
+        (&["inspect", "a.mcap"], "--time", &["nan", "-1", "inf"]),
+        (&["inspect", "a.mcap"], "--step", &["-1", "1.5"]),
+        (&["inspect", "a.mcap"], "--point", &["-2", "nan"]),
+        (&["inspect", "a.mcap"], "--motion", &["0", "-3"]),
+        (
+            &["render", "a.mcap", "-o", "x.png"],
+            "--time",
+            &["nan", "-1"],
+        ),
+        (
+            &["render", "a.mcap", "-o", "x.png"],
+            "--fps",
+            &["nan", "0", "-1", "inf"],
+        ),
+        (
+            &["render", "a.mcap", "-o", "x.png"],
+            "--every",
+            &["0", "-1"],
+        ),
+        (
+            &["render", "a.mcap", "-o", "x.png"],
+            "--azimuth",
+            &["nan", "inf"],
+        ),
+        (
+            &["render", "a.mcap", "-o", "x.png"],
+            "--elevation",
+            &["nan", "-inf"],
+        ),
+        (&["stability"], "--viscosities", &["0.01,nan", "-1", "0"]),
+        (&["stability"], "--moduli", &["0", "inf"]),
+        (&["stability"], "--grids", &["0", "-32"]),
+        (&["stability"], "--steps", &["0", "-1"]),
+        (&["stability"], "--iterations", &["-1", "1000"]),
+        (
+            &["calibrate"],
+            "--viscosity",
+            &["nan", "0", "-100", "1e309"],
+        ),
+        (&["calibrate"], "--boxes", &["10,nan", "-10", "1e6"]),
+        (&["calibrate"], "--mesh-width", &["0", "nan", "-0.1"]),
+        (&["calibrate"], "--points", &["0", "-3", "1000000"]),
+        (&["bench"], "--grid", &["0", "-64"]),
+        (&["bench", "--fft-only"], "--grid", &["100000"]),
+        (&["bench"], "--threads", &["0", "1,-1"]),
+        (&["bench"], "--steps", &["0", "-1"]),
+        (&["critical-twist"], "--kappa", &["nan", "-inf", "0,1e309"]),
+        (&["critical-twist"], "--viscosity", &["0", "-1", "0.01,nan"]),
+        (&["critical-twist"], "--until", &["nan", "0", "-1", "inf"]),
+        (&["critical-twist"], "--threads", &["0"]),
+        (&["critical-twist"], "--departure", &["nan", "-0.1"]),
+    ];
+    let dir = common::tempdir();
+    for (prefix, flag, values) in cases {
+        for v in *values {
+            let mut spaced: Vec<&str> = prefix.to_vec();
+            spaced.extend([*flag, v]);
+            let joined_arg = format!("{flag}={v}");
+            let mut joined: Vec<&str> = prefix.to_vec();
+            joined.push(&joined_arg);
+            let mut lines = Vec::new();
+            for args in [&spaced, &joined] {
+                let out = ibrod(dir.path(), args);
+                let err = String::from_utf8_lossy(&out.stderr).to_string();
+                assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+                assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+                assert!(!err.contains("panicked"), "{args:?}: {err}");
+                assert!(err.contains(flag), "{args:?} does not name {flag}: {err}");
+                lines.push(err);
+            }
+            assert_eq!(
+                lines[0], lines[1],
+                "{prefix:?} {flag} {v}: the two forms differ"
+            );
+        }
+    }
+}
+
+/// No two outputs of one command are one file, however spelled; a merge
+/// writes none of its shards; a picture is written in the format its name
+/// says or refused.
+#[test]
+fn outputs_that_are_one_file_or_of_another_format_are_refused_before_any_work() {
+    let run = ["run", "loop", "--steps", "1"];
+    for (extra, must) in [
+        (
+            vec!["--out", "a.mcap", "--summary-json", "a.mcap"],
+            "--summary-json a.mcap: is also --out",
+        ),
+        (
+            vec!["--out", "a.mcap", "--checkpoint", "./a.mcap"],
+            "--checkpoint ./a.mcap: is also --out a.mcap",
+        ),
+        (
+            vec!["--out", "a.rrd", "--out", "a.rrd"],
+            "--out a.rrd: is also --out",
+        ),
+        (
+            vec!["--checkpoint", "c.ckpt", "--summary-json", "c.ckpt"],
+            "--summary-json c.ckpt: is also --checkpoint",
+        ),
+    ] {
+        let mut args = run.to_vec();
+        args.extend(extra);
+        bad(&args, &[must, "give each output its own file"]);
+    }
+    bad(
+        &[
+            "sweep",
+            "loop",
+            "--vary",
+            "rod.twist=1pi",
+            "--out",
+            "r.jsonl",
+            "--csv",
+            "r.jsonl",
+        ],
+        &["--csv r.jsonl: is also --out"],
+    );
+    bad(
+        &["render", "a.mcap", "-o", "x.jpg"],
+        &["-o x.jpg: a .jpg file name; ibrod writes this output as .png only"],
+    );
+    bad(
+        &["render", "a.mcap", "-o", "x.mp4"],
+        &["-o x.mp4", ".png only"],
+    );
+    bad(
+        &["render", "a.mcap", "--gif", "x.png"],
+        &["--gif x.png", ".gif only"],
+    );
+    bad(
+        &["render", "a.mcap", "-o", "x.png", "--gif", "x.png"],
+        &["--gif x.png"],
+    );
+    bad(
+        &["plot", "a.mcap", "-o", "x.svg"],
+        &["-o x.svg", ".png only"],
+    );
+    bad(
+        &[
+            "plot-sweep",
+            "r.jsonl",
+            "--x",
+            "a",
+            "--y",
+            "b",
+            "-o",
+            "x.pdf",
+        ],
+        &["-o x.pdf", ".png only"],
+    );
+    bad(
+        &["converge", "--plot", "wp.jpeg"],
+        &["--plot wp.jpeg", ".png only"],
+    );
+    // Nothing was written by any of them.
+    let dir = common::tempdir();
+    let out = ibrod(
+        dir.path(),
+        &[
+            "run",
+            "loop",
+            "--steps",
+            "1",
+            "--out",
+            "a.mcap",
+            "--summary-json",
+            "a.mcap",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "nothing written"
+    );
+}
+
+/// A file another ibrod is writing is refused, naming the process, and is
+/// free again once that process ends, however it ends.
+#[test]
+fn a_second_writer_of_a_file_is_refused_while_the_first_writes() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let mut first = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args([
+            "run",
+            "loop",
+            "--until",
+            "1000",
+            "--quiet",
+            "--out",
+            "shared.mcap",
+        ])
+        .args(common::SMALL)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let lock = d.join(".shared.mcap.ibrod-lock");
+    let start = std::time::Instant::now();
+    while !lock.exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    for args in [
+        &[
+            "run",
+            "loop",
+            "--steps",
+            "2",
+            "--quiet",
+            "--out",
+            "shared.mcap",
+        ][..],
+        &[
+            "run",
+            "loop",
+            "--steps",
+            "2",
+            "--quiet",
+            "--out",
+            "./shared.mcap",
+        ],
+    ] {
+        let mut all = args.to_vec();
+        all.extend(common::SMALL);
+        let out = ibrod(d, &all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!(
+                "another ibrod (process {}) is writing it",
+                first.id()
+            )),
+            "{err}"
+        );
+    }
+    // SIGKILL: the lock goes with the process; the file is free.
+    first.kill().expect("kill");
+    first.wait().expect("wait");
+    let mut all = vec![
+        "run",
+        "loop",
+        "--steps",
+        "2",
+        "--quiet",
+        "--out",
+        "shared.mcap",
+    ];
+    all.extend(common::SMALL);
+    ibrod_ok(d, &all);
+    assert!(!lock.exists(), "the lock file is removed when the run ends");
+}
+
+/// A run replaces a recording that is there, and says so.
+#[test]
+fn a_replaced_recording_is_said_in_the_summary() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let mut args = vec![
+        "run",
+        "straight",
+        "--steps",
+        "2",
+        "--out",
+        "r.mcap",
+        "--summary-json",
+        "s.json",
+    ];
+    args.extend(common::SMALL);
+    let first = ibrod_ok(d, &args);
+    assert!(!String::from_utf8_lossy(&first.stdout).contains("replacing"));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("s.json")).unwrap()).unwrap();
+    assert_eq!(s["files"][0].get("replaced"), None);
+    let again = ibrod_ok(d, &args);
+    let text = String::from_utf8_lossy(&again.stdout);
+    assert!(
+        text.lines().any(|l| l.starts_with("wrote        r.mcap")
+            && l.contains("replacing the file that was there")),
+        "{text}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("s.json")).unwrap()).unwrap();
+    assert_eq!(s["files"][0]["replaced"], true);
+}
+
+/// No silent fallback: a time outside the recording, a step longer than
+/// the run, a file that is no recording named as itself.
+#[test]
+fn what_a_recording_or_a_scene_cannot_answer_is_refused_not_guessed() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let mut args = vec![
+        "run", "straight", "--until", "0.2", "--quiet", "--out", "r.mcap", "--out", "r.rrd",
+    ];
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
+    for file in ["r.mcap", "r.rrd"] {
+        let out = ibrod(d, &["inspect", file, "--time", "99"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(
+                "--time 99: outside the recording: its geometry frames span t = 0.0000 to 0.2000 s"
+            ),
+            "{err}"
+        );
+        let out = ibrod(d, &["render", file, "--time", "99", "-o", "x.png"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("--time 99: outside the recording"), "{err}");
+        assert!(!d.join("x.png").exists());
+        // Within the frames (the last one at 0.2 s) it answers.
+        ibrod_ok(d, &["inspect", file, "--time", "0.2"]);
+    }
+    std::fs::write(d.join("notes.txt"), "notes").unwrap();
+    let out = ibrod(d, &["plot", "--runs", "notes.txt", "-o", "p.png"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("notes.txt: not a recording") && !err.contains("--out"),
+        "{err}"
+    );
+    bad(
+        &[
+            "run",
+            "straight",
+            "--set",
+            "time.step=10",
+            "--set",
+            "time.end=6",
+        ],
+        &["time.step = 10: is longer than the run (time.end = 6 s)"],
+    );
+    bad(
+        &["run", "straight", "--until", "0.01"],
+        &["--until 0.01: is shorter than one step (time.step = 0.02 s)"],
+    );
+}
+
+/// A reader that stops reading (`| head`) ends the command quietly.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    // More than a pipe holds (64 KiB): a frame every step, a line each.
+    let mut args = vec![
+        "run",
+        "straight",
+        "--until",
+        "20",
+        "--quiet",
+        "--out",
+        "r.mcap",
+        "--set",
+        "record.every=1",
+    ];
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args(["inspect", "r.mcap", "--point", "3"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // Read one line, then close the pipe, as `head -1` does.
+    {
+        use std::io::BufRead;
+        let stdout = child.stdout.take().expect("stdout");
+        let mut line = String::new();
+        std::io::BufReader::new(stdout)
+            .read_line(&mut line)
+            .unwrap();
+        assert!(!line.is_empty());
+    }
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(141), "{err}");
+    assert!(err.trim().is_empty(), "quietly: {err}");
 }

@@ -689,3 +689,208 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
     assert_eq!(summary_bits(&rest), summary_bits(&whole));
     assert_eq!(rest.settle_report, whole.settle_report);
 }
+
+/// A run killed with SIGKILL after a checkpoint and resumed from it: the
+/// pieces joined hold every row and frame of an unbroken run (the
+/// recordings are flushed before each checkpoint, so none of the steps
+/// between the last flush and the checkpoint is lost at the join), and the
+/// resume rewrites the stopped run's summary file.
+#[test]
+fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let until = "12";
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+        .current_dir(d)
+        .args(with_small(&[
+            "run",
+            "loop",
+            "--quiet",
+            "--until",
+            until,
+            "--checkpoint",
+            "k.ckpt",
+            "--checkpoint-every",
+            "0.3",
+            "--out",
+            "k.mcap",
+            "--out",
+            "k.rrd",
+            "--summary-json",
+            "k.json",
+        ]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    wait_for(&d.join("k.ckpt"), Duration::from_secs(120));
+    // Let it write a few more checkpoints between its flushes.
+    std::thread::sleep(Duration::from_millis(700));
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let at = checkpoint::read(&d.join("k.ckpt"))
+        .expect("checkpoint")
+        .header
+        .steps;
+    assert!(at > 0 && at < 600, "killed at step {at}, not mid-run");
+    // A stale summary, as a killed run cannot write one.
+    std::fs::write(d.join("k.json"), "{}").unwrap();
+    ibrod_ok(d, &["run", "--resume", "k.ckpt", "--quiet"]);
+    ibrod_ok(
+        d,
+        &with_small(&[
+            "run", "loop", "--quiet", "--until", until, "--out", "w.mcap", "--out", "w.rrd",
+        ]),
+    );
+    for ext in ["mcap", "rrd"] {
+        let piece = d.join(format!("k-from-{at}.{ext}"));
+        let joined = read_pieces(&[d.join(format!("k.{ext}")), piece]).expect("pieces");
+        let whole = read_recording(&d.join(format!("w.{ext}"))).expect("whole");
+        let rows =
+            |r: &ibrod::playback::Recording| r.scalars.iter().map(|s| s.step).collect::<Vec<_>>();
+        let frames =
+            |r: &ibrod::playback::Recording| r.geometry.iter().map(|g| g.step).collect::<Vec<_>>();
+        assert_eq!(rows(&joined), rows(&whole), "{ext}: rows");
+        assert_eq!(frames(&joined), frames(&whole), "{ext}: frames");
+        assert!(!joined.truncated, "{ext}: the last piece is whole");
+    }
+    // The resume rewrote the run's summary file with the whole run's.
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("k.json")).expect("summary")).expect("json");
+    assert_eq!(s["steps"], 600, "{s}");
+    assert_eq!(s["resumed_from"]["step"], at, "{s}");
+}
+
+/// A resume never writes over a recording that holds the run before its
+/// checkpoint.
+#[test]
+fn a_resume_refuses_to_write_over_an_earlier_piece() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    ibrod_ok(
+        d,
+        &with_small(&[
+            "run",
+            "loop",
+            "--quiet",
+            "--steps",
+            "5",
+            "--until",
+            "1",
+            "--checkpoint",
+            "c.ckpt",
+            "--out",
+            "p.mcap",
+        ]),
+    );
+    ibrod_ok(d, &["run", "--resume", "c.ckpt", "--quiet", "--steps", "9"]);
+    assert!(d.join("p-from-5.mcap").exists());
+    let before: Vec<u8> = std::fs::read(d.join("p.mcap")).unwrap();
+    for (args, must) in [
+        (
+            vec!["--out", "p.mcap"],
+            "--out p.mcap: is p.mcap, a recording of this run before step 9",
+        ),
+        (
+            vec!["--out", "./p-from-5.mcap"],
+            "--out ./p-from-5.mcap: is p-from-5.mcap",
+        ),
+        (
+            vec!["--summary-json", "p.mcap"],
+            "--summary-json p.mcap: is p.mcap",
+        ),
+    ] {
+        let mut all = vec!["run", "--resume", "c.ckpt", "--quiet"];
+        all.extend(args);
+        let out = common::ibrod(d, &all);
+        one_line_exit_2(
+            &out,
+            &[must, "a resumed run writes a new piece (by default"],
+        );
+    }
+    assert_eq!(
+        std::fs::read(d.join("p.mcap")).unwrap(),
+        before,
+        "untouched"
+    );
+    // The piece the resume writes by default is new, and allowed.
+    ibrod_ok(
+        d,
+        &["run", "--resume", "c.ckpt", "--quiet", "--steps", "12"],
+    );
+    assert!(d.join("p-from-9.mcap").exists());
+}
+
+/// Every long command stops on SIGTERM (a scheduler's stop) within a few
+/// seconds, in the step it is taking, and exits 130.
+#[cfg(unix)]
+#[test]
+fn every_long_command_stops_on_sigterm_and_exits_130() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let commands: Vec<Vec<&str>> = vec![
+        with_small(&[
+            "sweep",
+            "loop",
+            "--vary",
+            "rod.twist=1pi,2pi,3pi,4pi",
+            "--until",
+            "500",
+            "--out",
+            "s.jsonl",
+            "--jobs",
+            "1",
+        ]),
+        vec!["converge", "convergence", "--grids", "64,128"],
+        vec!["validate", "--quick", "--out", "v.jsonl"],
+        vec!["stability", "--grids", "64", "--steps", "100000"],
+        vec![
+            "bench",
+            "--grid",
+            "64",
+            "--steps",
+            "100000",
+            "--no-recording",
+        ],
+        vec!["bench", "--fft-only", "--grid", "128", "--steps", "100000"],
+        vec!["calibrate", "--boxes", "20,40"],
+        with_small(&["critical-twist", "--until", "500"]),
+    ];
+    let children: Vec<(Vec<&str>, std::process::Child)> = commands
+        .into_iter()
+        .map(|args| {
+            let child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
+                .current_dir(d)
+                .args(&args)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("spawn");
+            (args, child)
+        })
+        .collect();
+    // Each has installed its handler and is in its loop by now.
+    std::thread::sleep(Duration::from_secs(3));
+    for (_, child) in &children {
+        let pid = child.id().to_string();
+        assert!(Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .expect("kill")
+            .success());
+    }
+    let signalled = Instant::now();
+    for (args, child) in children {
+        let out = child.wait_with_output().expect("wait");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    // Within a step: the slowest here (a 128³ transform pair, a 256³ box
+    // step on a loaded machine) takes seconds, not minutes.
+    assert!(
+        signalled.elapsed() < Duration::from_secs(60),
+        "took {:?} to stop",
+        signalled.elapsed()
+    );
+}

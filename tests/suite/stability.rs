@@ -201,3 +201,50 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
     assert!(s.dt_range.1 <= estimate * ibrod::time_step::AUTO_SAFETY * (1.0 + 1e-12));
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
 }
+
+/// The step at which the guard stops the creeping-flow straight rod at a
+/// fixed step three times its limit (the energy rises about 1.9× a step),
+/// with `growth` as the guard's fast-rise factor, and the guard's message.
+fn stopped_at(growth: f64) -> (u64, String) {
+    let mut scene = Scene::load("straight").expect("preset");
+    for s in ["fluid.model=stokes", "time.step=4.7e-4"] {
+        scene.set(s).expect("set");
+    }
+    let scene = scene.validate().expect("valid");
+    let opts = RunOptions {
+        until: Some(1.0),
+        ..RunOptions::default()
+    };
+    let mut sim = ibrod::run::simulation(&scene, &opts).expect("simulation");
+    sim.guard.growth_factor = growth;
+    match sim.run(&scene.run_facts(), &mut [], None) {
+        Err(e @ SimError::Unstable { step, .. }) => (step, e.to_string()),
+        other => panic!("not stopped by the guard: {:?}", other.map(|s| s.steps)),
+    }
+}
+
+/// A fast rise stops a run at once: the energy of a rod in a viscous fluid
+/// only falls, so a rise of 10× within five steps is the scheme's blow-up,
+/// stopped there rather than when the energy passes 1000× its start; the
+/// advice names a step the scene accepts.
+#[test]
+fn the_guard_stops_a_fast_rise_before_the_energy_cap_would() {
+    let (fast, message) = stopped_at(10.0);
+    let (capped, _) = stopped_at(f64::INFINITY);
+    assert!(
+        fast + 3 < capped,
+        "the rise stopped the run at step {fast}, the cap alone at {capped}"
+    );
+    assert!(message.contains("the total energy rose"), "{message}");
+    let advice = message
+        .split("--set time.step=")
+        .nth(1)
+        .and_then(|rest| rest.split([' ', ')']).next())
+        .expect("a time step advised");
+    let mut scene = Scene::load("straight").expect("preset");
+    scene.set("fluid.model=stokes").expect("set");
+    scene
+        .set(&format!("time.step={advice}"))
+        .and_then(|_| scene.validate())
+        .unwrap_or_else(|e| panic!("the advice {advice} is refused: {e}"));
+}

@@ -464,3 +464,151 @@ fn a_probe_cut_off_by_its_cap_while_decaying_reports_when_it_would_come_to_rest(
         "{table}"
     );
 }
+
+/// Runs shard `shard` of a small 3-point twist sweep with `extra` flags
+/// into `out`.
+fn shard(d: &Path, shard: &str, out: &str, extra: &[&str]) {
+    let mut args = vec![
+        "sweep",
+        "straight",
+        "--vary",
+        "rod.twist=1pi,2pi,3pi",
+        "--until",
+        "0.06",
+        "--jobs",
+        "1",
+        "--shard",
+        shard,
+        "--out",
+        out,
+    ];
+    args.extend(extra);
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
+}
+
+/// A merge joins the shards of one study only: a shard made with another
+/// `--set`, `--until` or `--vary` is refused naming the setting, the files
+/// and both values; the shards of one study merge, in any order, to the
+/// same file, a point run twice kept once.
+#[test]
+fn a_sweep_merge_refuses_shards_of_other_settings_and_merges_any_order_the_same() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    shard(d, "0/2", "a.jsonl", &[]);
+    shard(d, "1/2", "b.jsonl", &[]);
+    // The same shard run again elsewhere: the same points, other wall times.
+    shard(d, "1/2", "b-again.jsonl", &[]);
+    shard(d, "1/2", "grid.jsonl", &["--set", "fluid.viscosity=0.1"]);
+    let mut args = vec![
+        "sweep",
+        "straight",
+        "--vary",
+        "rod.twist=1pi,2pi,3pi",
+        "--until",
+        "0.1",
+        "--jobs",
+        "1",
+        "--shard",
+        "1/2",
+        "--out",
+        "until.jsonl",
+    ];
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
+    let mut args = vec![
+        "sweep",
+        "straight",
+        "--vary",
+        "rod.twist=1pi,2pi,4pi",
+        "--until",
+        "0.06",
+        "--jobs",
+        "1",
+        "--shard",
+        "1/2",
+        "--out",
+        "vary.jsonl",
+    ];
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
+    for (stray, want) in [
+        ("grid.jsonl", "grid.jsonl:1 was made with fluid.viscosity = 0.1, but a.jsonl:1 with fluid.viscosity = 0.01 (the default)"),
+        ("until.jsonl", "until.jsonl:1 was made with the end time (--until) = 0.1 s, but a.jsonl:1 with the end time (--until) = 0.06 s"),
+        ("vary.jsonl", "vary.jsonl:1 was made with --vary = rod.twist=1pi,2pi,4pi, but a.jsonl:1 with --vary = rod.twist=1pi,2pi,3pi"),
+    ] {
+        refused(d, &["sweep", "merge", "a.jsonl", "b.jsonl", stray, "-o", "m.jsonl"], want);
+        assert!(!d.join("m.jsonl").exists(), "nothing written");
+    }
+    // The refusal does not depend on the order either.
+    refused(
+        d,
+        &["sweep", "merge", "grid.jsonl", "a.jsonl", "-o", "m.jsonl"],
+        "a.jsonl:1 was made with fluid.viscosity = 0.01 (the default), but grid.jsonl:1 with fluid.viscosity = 0.1",
+    );
+    // Every order of the shards of one study merges to the same bytes,
+    // a shard run twice among them.
+    let merge = |files: &[&str], out: &str| {
+        let mut args = vec!["sweep", "merge"];
+        args.extend(files);
+        args.extend(["-o", out]);
+        ibrod_ok(d, &args);
+        std::fs::read(d.join(out)).unwrap()
+    };
+    assert_eq!(
+        merge(&["a.jsonl", "b.jsonl"], "m0.jsonl"),
+        merge(&["b.jsonl", "a.jsonl"], "m1.jsonl")
+    );
+    let orders: [&[&str]; 4] = [
+        &["a.jsonl", "b.jsonl", "b-again.jsonl"],
+        &["b-again.jsonl", "a.jsonl", "b.jsonl"],
+        &["b.jsonl", "b-again.jsonl", "a.jsonl"],
+        &["b-again.jsonl", "b.jsonl", "a.jsonl"],
+    ];
+    let merged: Vec<Vec<u8>> = orders
+        .iter()
+        .enumerate()
+        .map(|(i, files)| merge(files, &format!("o{i}.jsonl")))
+        .collect();
+    assert_eq!(
+        String::from_utf8_lossy(&merged[0]).lines().count(),
+        3,
+        "three points once each"
+    );
+    for m in &merged {
+        assert_eq!(m, &merged[0]);
+    }
+}
+
+/// A validation merge refuses rows of other settings, the same row made
+/// twice with other settings included (it does not keep the first).
+#[test]
+fn a_validation_merge_refuses_rows_of_other_settings_naming_the_setting() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let row = |id: &str, key: &str, mode: &str, extra: &str| {
+        format!(
+            r#"{{"id":"{id}","key":"{key}","mode":"{mode}","extra":[{extra}],"version":"{}","result":{{"row":"{id}","paper":"p","ibrod":"i","verdict":"reproduced","criterion":"c","seconds":1.0,"commands":[]}}}}"#,
+            env!("CARGO_PKG_VERSION")
+        ) + "\n"
+    };
+    std::fs::write(d.join("v0.jsonl"), row("R1", "k1", "quick", "")).unwrap();
+    std::fs::write(d.join("v1.jsonl"), row("R4", "k1", "quick", "")).unwrap();
+    std::fs::write(
+        d.join("v1-grid.jsonl"),
+        row("R1", "k2", "quick", r#""fluid.grid=64""#),
+    )
+    .unwrap();
+    std::fs::write(d.join("v1-full.jsonl"), row("R4", "k3", "full", "")).unwrap();
+    ibrod_ok(d, &["validate", "merge", "v0.jsonl", "v1.jsonl", "--json"]);
+    refused(
+        d,
+        &["validate", "merge", "v0.jsonl", "v1-grid.jsonl"],
+        "v1-grid.jsonl:1 was made with --set fluid.grid = 64.0, but v0.jsonl:1 with --set fluid.grid = (not given)",
+    );
+    refused(
+        d,
+        &["validate", "merge", "v0.jsonl", "v1-full.jsonl"],
+        "v1-full.jsonl:1 was made with the mode = --full, but v0.jsonl:1 with the mode = --quick",
+    );
+}
