@@ -169,6 +169,29 @@ pub fn check_outputs(
     ibrod::output::lock_all(&given)
 }
 
+/// Refuses an output whose name is not of the format it is written in:
+/// each (flag, path, extensions) ([`ibrod::output::require_extension`]).
+pub fn check_formats(
+    list: &[(&str, Option<&std::path::Path>, &[&str])],
+) -> Result<(), ibrod::output::OutputError> {
+    for (flag, path, exts) in list {
+        if let Some(p) = path {
+            ibrod::output::require_extension(flag, p, exts)?;
+        }
+    }
+    Ok(())
+}
+
+/// The scene file a command reads, when SCENE names a file rather than a
+/// preset: no output may write over it.
+pub fn scene_file(scene: Option<&str>) -> Vec<std::path::PathBuf> {
+    scene
+        .map(std::path::PathBuf::from)
+        .filter(|p| p.is_file())
+        .into_iter()
+        .collect()
+}
+
 /// Writes a picture as PNG to `path` (named by `flag`) whole or not at all
 /// ([`ibrod::output::write_atomic`]).
 pub fn write_png(flag: &str, path: &std::path::Path, image: &ibrod::render::Image) -> Result<()> {

@@ -59,7 +59,7 @@ pub struct CalibrateArgs {
     #[arg(long, default_value_t = 120, allow_hyphen_values = true, value_parser = values::count)]
     points: usize,
     /// Worker threads (default: all cores).
-    #[arg(long, allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -75,7 +75,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 120, allow_hyphen_values = true, value_parser = values::count)]
     points: usize,
     /// Threads; several values (comma-separated) are measured in one run.
-    #[arg(long, value_delimiter = ',', default_value = "1", allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long, value_delimiter = ',', default_value = "1", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Vec<usize>,
     /// Timed steps (the median is reported).
     #[arg(long, default_value_t = 40, allow_hyphen_values = true, value_parser = values::count)]

@@ -32,7 +32,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// Write a checkpoint to FILE (atomically) at the end of the run, when
     /// stopped by SIGINT/SIGTERM, and every --checkpoint-every seconds.
@@ -161,6 +161,18 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             }
         }
     }
+    check_formats(&[("--summary-json", args.summary_json.as_deref(), &["json"])])?;
+    // Nothing is written over what the run reads: its scene file, or the
+    // checkpoint it resumes when its checkpoints go to another file.
+    let mut inputs = scene_file(args.scene.as_deref());
+    if let (Some(r), Some(_)) = (&args.resume, &args.checkpoint) {
+        inputs.push(r.clone());
+    }
+    for (flag, p) in all.iter().filter_map(|(f, p)| p.map(|p| (*f, p))) {
+        if flag != "--resume" {
+            ibrod::output::not_an_input(flag, p, &inputs, "a file the run reads")?;
+        }
+    }
     let _locks = check_outputs(&all)?;
     let replaced: Vec<PathBuf> = outputs
         .iter()
@@ -234,21 +246,30 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 // cut a file whose writer reported no error; a checkpoint
                 // written before the failure continues the run.
                 use ibrod::playback::FileState;
-                let upto = |s: Option<u64>| s.map_or("no step".into(), |s| format!("step {s}"));
                 for p in &opts.outputs {
+                    let name = p.display();
                     match ibrod::playback::file_state(p) {
-                        FileState::Complete { last_step } => eprintln!(
-                            "ibrod: {} is complete: it holds the run to {} and was finished where the run stopped",
-                            p.display(),
-                            upto(last_step)
+                        FileState::Complete {
+                            last_step: Some(s),
+                        } => eprintln!(
+                            "ibrod: {name} is complete (finished where the run stopped): it holds the run to step {s}"
                         ),
-                        FileState::Truncated { last_step } => eprintln!(
-                            "ibrod: {} is truncated (no footer): it holds the run to {}",
-                            p.display(),
-                            upto(last_step)
+                        FileState::Complete { last_step: None } => eprintln!(
+                            "ibrod: {name} is complete and empty: the run stopped before its first frame"
                         ),
+                        FileState::Truncated {
+                            last_step: Some(s),
+                        } => eprintln!(
+                            "ibrod: {name} is truncated (no footer): it holds the run to step {s}"
+                        ),
+                        FileState::Truncated { last_step: None } => {
+                            eprintln!("ibrod: {name} is truncated (no footer) and holds no step")
+                        }
                         FileState::Unreadable(why) => {
-                            eprintln!("ibrod: {} holds nothing readable ({why})", p.display())
+                            eprintln!("ibrod: {name} holds nothing readable ({why})")
+                        }
+                        FileState::Missing => {
+                            eprintln!("ibrod: {name} was not written: the run stopped before it began")
                         }
                     }
                 }

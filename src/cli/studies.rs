@@ -128,7 +128,7 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// The departure reading's threshold: a probe has left the eq. 23
     /// helix when its final elastic energy is above this fraction of E_ref.
@@ -175,7 +175,7 @@ pub struct ConvergeArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// Print JSON.
     #[arg(long)]
@@ -240,7 +240,7 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
 }
 
@@ -248,6 +248,10 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use ibrod::study::sweep;
     if let Some(SweepCommand::Merge(m)) = args.command {
         let _locks = check_outputs(&[("-o", Some(&m.output)), ("--csv", m.csv.as_deref())])?;
+        check_formats(&[
+            ("-o", Some(&m.output), &["jsonl"]),
+            ("--csv", m.csv.as_deref(), &["csv"]),
+        ])?;
         ibrod::output::not_an_input("-o", &m.output, &m.inputs, "a shard it reads")?;
         if let Some(csv) = &m.csv {
             ibrod::output::not_an_input("--csv", csv, &m.inputs, "a shard it reads")?;
@@ -266,6 +270,15 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     let shard = ibrod::study::sweep::resolve_shard(args.shard.as_deref(), true, "results")
         .map_err(study_err)?;
     let _locks = check_outputs(&[("--out", Some(&args.out)), ("--csv", args.csv.as_deref())])?;
+    check_formats(&[
+        ("--out", Some(&args.out), &["jsonl"]),
+        ("--csv", args.csv.as_deref(), &["csv"]),
+    ])?;
+    let inputs = scene_file(args.scene.as_deref());
+    ibrod::output::not_an_input("--out", &args.out, &inputs, "the scene file")?;
+    if let Some(csv) = &args.csv {
+        ibrod::output::not_an_input("--csv", csv, &inputs, "the scene file")?;
+    }
     if !(args.checkpoint_every > 0.0 && args.checkpoint_every.is_finite()) {
         return Err(BadInput(format!(
             "--checkpoint-every {}: must be a positive number of seconds",
@@ -580,6 +593,7 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "rows")
             .map_err(study_err)?;
     let _locks = check_outputs(&[("--out", args.out.as_deref())])?;
+    check_formats(&[("--out", args.out.as_deref(), &["jsonl"])])?;
     let json = args.json;
     let opts = validate::ValidateOptions {
         mode,

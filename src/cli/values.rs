@@ -68,6 +68,18 @@ pub fn count(s: &str) -> Result<usize, String> {
     whole(s, 1, "must be a whole number >= 1").and_then(fits)
 }
 
+/// The most worker threads a flag asks for.
+pub const MAX_THREADS: usize = 1024;
+
+/// A number of worker threads, 1 to [`MAX_THREADS`].
+pub fn threads(s: &str) -> Result<usize, String> {
+    const WHAT: &str = "must be a whole number of threads from 1 to 1024";
+    match count(s) {
+        Ok(n) if n <= MAX_THREADS => Ok(n),
+        _ => Err(WHAT.into()),
+    }
+}
+
 /// [`count`] as a `u64` (a step count).
 pub fn count_u64(s: &str) -> Result<u64, String> {
     whole(s, 1, "must be a whole number >= 1")
@@ -126,6 +138,8 @@ mod tests {
         assert_eq!(finite("-30"), Ok(-30.0));
         assert_eq!(count("3"), Ok(3));
         assert_eq!(index("0"), Ok(0));
+        assert_eq!(threads("2"), Ok(2));
+        assert!(threads("1025").is_err() && threads("0").is_err());
         assert!(count("1.5").is_err() && count("1e3").is_err());
         assert_eq!(
             seconds("nan").unwrap_err(),

@@ -82,13 +82,17 @@ pub enum FileState {
     },
     /// It does not read as a recording at all.
     Unreadable(String),
+    /// There is no such file: the run stopped before it began to write it.
+    Missing,
 }
 
 /// The [`FileState`] of the recording at `path`.
 pub fn file_state(path: &Path) -> FileState {
     // A device (a link to /dev/full, say) is not read back: it never ends.
-    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
-        return FileState::Unreadable("not a regular file".into());
+    match std::fs::metadata(path) {
+        Err(_) if std::fs::symlink_metadata(path).is_err() => return FileState::Missing,
+        Ok(m) if m.is_file() => {}
+        _ => return FileState::Unreadable("not a regular file".into()),
     }
     match read_recording(path) {
         Ok(r) => {

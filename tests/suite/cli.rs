@@ -789,6 +789,32 @@ fn a_full_disk_is_said_in_words_naming_the_file_and_how_to_continue() {
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
+    // Each recording read back: the one on the full disk holds nothing,
+    // the one after it was never begun; one begun before the failure was
+    // finished where the run stopped.
+    assert!(
+        err.contains("ibrod: x.mcap holds nothing readable (not a regular file)"),
+        "{err}"
+    );
+    assert!(
+        err.contains("ibrod: b.mcap was not written: the run stopped before it began"),
+        "{err}"
+    );
+    let out = ibrod(
+        d,
+        &[
+            "run", "--resume", "c.ckpt", "--steps", "10", "--out", "b.mcap", "--out", "x.mcap",
+            "--quiet",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("ibrod: b.mcap is complete (finished where the run stopped)")
+            || err.contains("ibrod: b.mcap is complete and empty"),
+        "{err}"
+    );
+    assert!(!err.contains("b.mcap is truncated"), "{err}");
     assert!(
         err.contains("mcap recording x.mcap: no space left on device"),
         "{err}"

@@ -792,3 +792,49 @@ fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
         assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
     }
 }
+
+/// What a run reports of each recording after a fault is read back from
+/// the file: complete (its footer written) with its last step, truncated
+/// with the last step it holds, or nothing readable.
+#[test]
+fn a_recording_read_back_is_complete_truncated_or_unreadable() {
+    use ibrod::playback::{file_state, FileState};
+    let dir = common::tempdir();
+    let (_, rrd, _) = run_all(dir.path(), Streams::default());
+    let last = rrd.step_range().map(|(_, b)| b);
+    for name in ["run.rrd", "run.mcap"] {
+        let path = dir.path().join(name);
+        assert_eq!(
+            file_state(&path),
+            FileState::Complete { last_step: last },
+            "{name}"
+        );
+        let bytes = std::fs::read(&path).expect("read");
+        let cut = dir.path().join(format!("cut-{name}"));
+        std::fs::write(&cut, &bytes[..bytes.len() * 85 / 100]).expect("write");
+        match file_state(&cut) {
+            FileState::Truncated { last_step } => {
+                assert!(
+                    last_step.is_some() && last_step <= last,
+                    "{name}: {last_step:?}"
+                )
+            }
+            other => panic!("{name} cut short reads as {other:?}"),
+        }
+        let junk = dir.path().join(format!("junk-{name}"));
+        std::fs::write(&junk, b"not a recording").expect("write");
+        assert!(
+            matches!(file_state(&junk), FileState::Unreadable(_)),
+            "{name}"
+        );
+    }
+    // A device is not read back (a link to /dev/full never ends).
+    if Path::new("/dev/full").exists() {
+        let link = dir.path().join("full.mcap");
+        std::os::unix::fs::symlink("/dev/full", &link).expect("symlink");
+        assert_eq!(
+            file_state(&link),
+            FileState::Unreadable("not a regular file".into())
+        );
+    }
+}

@@ -693,8 +693,10 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
 /// A run killed with SIGKILL after a checkpoint and resumed from it: the
 /// pieces joined hold every row and frame of an unbroken run (the
 /// recordings are flushed before each checkpoint, so none of the steps
-/// between the last flush and the checkpoint is lost at the join), and the
-/// resume rewrites the stopped run's summary file.
+/// between the last flush and the checkpoint is lost at the join; here the
+/// recordings are flushed at checkpoints only, so that wherever the kill
+/// falls the files would otherwise lag the checkpoint), and the resume
+/// rewrites the stopped run's summary file.
 #[test]
 fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary() {
     let dir = common::tempdir();
@@ -718,6 +720,8 @@ fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary
             "k.rrd",
             "--summary-json",
             "k.json",
+            "--set",
+            "record.flush_every=\"never\"",
         ]))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
