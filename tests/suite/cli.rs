@@ -1023,6 +1023,36 @@ fn outputs_that_are_one_file_or_of_another_format_are_refused_before_any_work() 
         &["converge", "--plot", "wp.jpeg"],
         &["--plot wp.jpeg", ".png only"],
     );
+    bad(
+        &["run", "loop", "--steps", "1", "--summary-json", "s.txt"],
+        &["--summary-json s.txt", ".json only"],
+    );
+    bad(
+        &["sweep", "loop", "--vary", "rod.twist=1pi", "--csv", "r.xlsx"],
+        &["--csv r.xlsx", ".csv only"],
+    );
+    bad(
+        &["sweep", "loop", "--vary", "rod.twist=1pi", "--out", "r.csv"],
+        &["--out r.csv", ".jsonl only"],
+    );
+    // Nothing is written over the scene file the command reads.
+    let scenes = common::tempdir();
+    let scene = "[rod]\ntwist = \"4pi\"\n";
+    for (file, args) in [
+        ("s.json", &["run", "s.json", "--steps", "1", "--summary-json", "s.json"][..]),
+        ("s.csv", &["sweep", "s.csv", "--vary", "rod.twist=1pi", "--csv", "s.csv"]),
+    ] {
+        std::fs::write(scenes.path().join(file), scene).unwrap();
+        let out = ibrod(scenes.path(), args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(&format!("{file}: is also the scene file ({file})"))
+                || err.contains(&format!("{file}: is also a file the run reads ({file})")),
+            "{args:?}: {err}"
+        );
+        assert_eq!(std::fs::read_to_string(scenes.path().join(file)).unwrap(), scene);
+    }
     // Nothing was written by any of them.
     let dir = common::tempdir();
     let out = ibrod(
