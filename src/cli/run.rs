@@ -161,7 +161,6 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             }
         }
     }
-    check_formats(&[("--summary-json", args.summary_json.as_deref(), &["json"])])?;
     // Nothing is written over what the run reads: its scene file, or the
     // checkpoint it resumes when its checkpoints go to another file.
     let mut inputs = scene_file(args.scene.as_deref());
@@ -174,6 +173,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     }
     let _locks = check_outputs(&all)?;
+    check_formats(&[("--summary-json", args.summary_json.as_deref(), &["json"])])?;
     let replaced: Vec<PathBuf> = outputs
         .iter()
         .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))

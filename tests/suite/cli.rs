@@ -1028,7 +1028,14 @@ fn outputs_that_are_one_file_or_of_another_format_are_refused_before_any_work() 
         &["--summary-json s.txt", ".json only"],
     );
     bad(
-        &["sweep", "loop", "--vary", "rod.twist=1pi", "--csv", "r.xlsx"],
+        &[
+            "sweep",
+            "loop",
+            "--vary",
+            "rod.twist=1pi",
+            "--csv",
+            "r.xlsx",
+        ],
         &["--csv r.xlsx", ".csv only"],
     );
     bad(
@@ -1039,8 +1046,21 @@ fn outputs_that_are_one_file_or_of_another_format_are_refused_before_any_work() 
     let scenes = common::tempdir();
     let scene = "[rod]\ntwist = \"4pi\"\n";
     for (file, args) in [
-        ("s.json", &["run", "s.json", "--steps", "1", "--summary-json", "s.json"][..]),
-        ("s.csv", &["sweep", "s.csv", "--vary", "rod.twist=1pi", "--csv", "s.csv"]),
+        (
+            "s.json",
+            &["run", "s.json", "--steps", "1", "--summary-json", "s.json"][..],
+        ),
+        (
+            "s.csv",
+            &[
+                "sweep",
+                "s.csv",
+                "--vary",
+                "rod.twist=1pi",
+                "--csv",
+                "s.csv",
+            ],
+        ),
     ] {
         std::fs::write(scenes.path().join(file), scene).unwrap();
         let out = ibrod(scenes.path(), args);
@@ -1051,7 +1071,10 @@ fn outputs_that_are_one_file_or_of_another_format_are_refused_before_any_work() 
                 || err.contains(&format!("{file}: is also a file the run reads ({file})")),
             "{args:?}: {err}"
         );
-        assert_eq!(std::fs::read_to_string(scenes.path().join(file)).unwrap(), scene);
+        assert_eq!(
+            std::fs::read_to_string(scenes.path().join(file)).unwrap(),
+            scene
+        );
     }
     // Nothing was written by any of them.
     let dir = common::tempdir();
