@@ -5,6 +5,7 @@
 pub mod perf;
 pub mod run;
 pub mod studies;
+pub mod values;
 pub mod view;
 
 use anyhow::Result;
@@ -151,16 +152,55 @@ pub fn threads(n: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-/// Checks each given output path (flag, path) before any work starts
-/// ([`ibrod::output::prepare_output`]).
+/// Checks the output paths of a command (flag, path) before any work
+/// starts: each can be written ([`ibrod::output::prepare_output`]), no two
+/// are one file, and no other ibrod is writing one of them. Returns their
+/// locks, to be held until the command ends.
 pub fn check_outputs(
     list: &[(&str, Option<&std::path::Path>)],
+) -> Result<Vec<ibrod::output::Lock>, ibrod::output::OutputError> {
+    let given: Vec<(&str, &std::path::Path)> = list
+        .iter()
+        .filter_map(|(f, p)| p.map(|p| (*f, p)))
+        .collect();
+    for (flag, path) in &given {
+        ibrod::output::prepare_output(flag, path)?;
+    }
+    ibrod::output::distinct(&given)?;
+    ibrod::output::lock_all(&given)
+}
+
+/// Refuses an output whose name is not of the format it is written in:
+/// each (flag, path, extensions) ([`ibrod::output::require_extension`]).
+pub fn check_formats(
+    list: &[(&str, Option<&std::path::Path>, &[&str])],
 ) -> Result<(), ibrod::output::OutputError> {
-    for (flag, path) in list {
+    for (flag, path, exts) in list {
         if let Some(p) = path {
-            ibrod::output::prepare_output(flag, p)?;
+            ibrod::output::require_extension(flag, p, exts)?;
         }
     }
+    Ok(())
+}
+
+/// The scene file a command reads, when SCENE names a file rather than a
+/// preset: no output may write over it.
+pub fn scene_file(scene: Option<&str>) -> Vec<std::path::PathBuf> {
+    scene
+        .map(std::path::PathBuf::from)
+        .filter(|p| p.is_file())
+        .into_iter()
+        .collect()
+}
+
+/// Writes a picture as PNG to `path` (named by `flag`) whole or not at all
+/// ([`ibrod::output::write_atomic`]).
+pub fn write_png(flag: &str, path: &std::path::Path, image: &ibrod::render::Image) -> Result<()> {
+    let mut bytes = Vec::new();
+    image
+        .encode_png(&mut bytes)
+        .map_err(|e| anyhow::anyhow!("{flag} {}: {e}", path.display()))?;
+    ibrod::output::write_atomic(flag, path, &bytes)?;
     Ok(())
 }
 
@@ -208,6 +248,18 @@ fn clap_refusal(e: &clap::Error) -> String {
             .collect();
         first = format!("{first} {}", items.join(", "));
     }
+    // A value a flag's parser refused ([`values`]): `--until nan: must be …`,
+    // the same words for `--until=nan` and `--until nan`.
+    if e.kind() == clap::error::ErrorKind::ValueValidation {
+        if let (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) = (
+            e.get(ContextKind::InvalidArg),
+            e.get(ContextKind::InvalidValue),
+        ) {
+            let flag = arg.split_whitespace().next().unwrap_or(arg);
+            let why = std::error::Error::source(e).map_or(first, |s| s.to_string());
+            return format!("{} {value}: {why}", flag.trim_end_matches(','));
+        }
+    }
     let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
         return first;
     };
@@ -236,9 +288,35 @@ fn parse_only() -> bool {
     std::env::var_os(PARSE_ONLY).is_some_and(|v| !v.is_empty() && v != "0")
 }
 
+/// The exit code of a command whose output was cut short by its reader
+/// (`ibrod inspect … | head`): 128 + SIGPIPE, as shells report a command
+/// the closed pipe ended.
+pub const EXIT_BROKEN_PIPE: i32 = 141;
+
+/// Ends the process quietly when standard output or error is a pipe its
+/// reader closed. Rust ignores SIGPIPE, so the print macros panic on the
+/// closed pipe instead; this hook turns that one panic, wherever in the
+/// commands a print meets it, into a quiet exit.
+fn quiet_on_broken_pipe() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let text = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.starts_with("failed printing to std") && text.contains("Broken pipe") {
+            std::process::exit(EXIT_BROKEN_PIPE);
+        }
+        previous(info);
+    }));
+}
+
 /// Parse the command line, run the command, map errors to exit codes
 /// (2: the input; 1: the run).
 pub fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = match Cli::try_parse() {
         Ok(_) if parse_only() => return ExitCode::SUCCESS,
         Ok(c) => c,
@@ -257,6 +335,10 @@ pub fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // One handler for the process (SIGINT, SIGTERM): every long loop of
+    // the library reads the request, stops after its step and keeps what
+    // it finished; the command exits 130.
+    let _ = ctrlc::set_handler(ibrod::interrupt::request);
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => run::run(a),
         Command::Scenes(a) => run::scenes(a),

@@ -8,8 +8,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 #[derive(Args, Default)]
 pub struct RunArgs {
@@ -22,10 +20,10 @@ pub struct RunArgs {
     #[arg(long = "out", value_name = "FILE")]
     out: Vec<PathBuf>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Stop after N steps.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: Option<u64>,
     /// No progress bar and no summary on stdout.
     #[arg(long)]
@@ -34,14 +32,14 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// Write a checkpoint to FILE (atomically) at the end of the run, when
     /// stopped by SIGINT/SIGTERM, and every --checkpoint-every seconds.
     #[arg(long, value_name = "FILE")]
     checkpoint: Option<PathBuf>,
     /// Wall-clock seconds between checkpoints (needs --checkpoint, or --resume).
-    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true, value_parser = values::seconds)]
     checkpoint_every: Option<f64>,
     /// Continue the run saved in a checkpoint FILE (no SCENE or --set: the
     /// scene is the checkpoint's). Checkpoints go on to the same FILE unless
@@ -110,25 +108,21 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     } else {
         "checkpoint.file"
     };
-    check_outputs(&[
-        (checkpoint_flag, checkpoint_path.as_deref()),
-        ("--summary-json", args.summary_json.as_deref()),
-    ])?;
     if let Some(t) = args.until {
-        if !(t > 0.0 && t.is_finite()) {
-            return Err(
-                BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
-            );
+        if let Some(why) = ibrod::run::end_time_fault(&scene, t) {
+            return Err(BadInput(format!("--until {t}: {why}")).into());
         }
     }
-    if args.steps == Some(0) {
-        return Err(BadInput("--steps 0: must be at least 1".into()).into());
-    }
-    let (until, steps, outputs, base_outputs) = match &resume {
-        Some(c) => {
-            let r = ibrod::run::resumption(c, &scene, args.until, args.steps, &args.out);
-            (Some(r.until), r.steps, r.outputs, r.base_outputs)
-        }
+    let resumption = resume
+        .as_ref()
+        .map(|c| ibrod::run::resumption(c, &scene, args.until, args.steps, &args.out));
+    let (until, steps, outputs, base_outputs) = match &resumption {
+        Some(r) => (
+            Some(r.until),
+            r.steps,
+            r.outputs.clone(),
+            r.base_outputs.clone(),
+        ),
         None => {
             let outputs = if args.out.is_empty() {
                 scene.outputs.clone()
@@ -138,6 +132,12 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             (args.until, args.steps, outputs.clone(), outputs)
         }
     };
+    // A resumed run rewrites the summary file of the run it continues.
+    let (summary_json, summary_flag) = match (&args.summary_json, &resumption) {
+        (Some(p), _) => (Some(p.clone()), "--summary-json"),
+        (None, Some(r)) => (r.summary_json.clone(), "--resume (its --summary-json)"),
+        (None, None) => (None, "--summary-json"),
+    };
     let outputs_flag = if args.out.is_empty() {
         "record.outputs"
     } else {
@@ -146,12 +146,40 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     for p in &outputs {
         ibrod::record::check_writable(outputs_flag, p)?;
     }
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        // A second Ctrl-C while finishing is ignored; the files are being closed.
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    // Every output once, none of them a piece of the run before the resume,
+    // none being written by another ibrod.
+    let mut all: Vec<(&str, Option<&std::path::Path>)> = outputs
+        .iter()
+        .map(|p| (outputs_flag, Some(p.as_path())))
+        .collect();
+    all.push((checkpoint_flag, checkpoint_path.as_deref()));
+    all.push((summary_flag, summary_json.as_deref()));
+    if let (Some(r), Some(c)) = (&resumption, &resume) {
+        for (flag, p) in all.iter().filter_map(|(f, p)| p.map(|p| (*f, p))) {
+            if flag != "--resume" {
+                ibrod::run::check_not_an_earlier_piece(flag, p, r, c.header.steps)?;
+            }
+        }
     }
+    // Nothing is written over what the run reads: its scene file, or the
+    // checkpoint it resumes when its checkpoints go to another file.
+    let mut inputs = scene_file(args.scene.as_deref());
+    if let (Some(r), Some(_)) = (&args.resume, &args.checkpoint) {
+        inputs.push(r.clone());
+    }
+    for (flag, p) in all.iter().filter_map(|(f, p)| p.map(|p| (*f, p))) {
+        if flag != "--resume" {
+            ibrod::output::not_an_input(flag, p, &inputs, "a file the run reads")?;
+        }
+    }
+    let _locks = check_outputs(&all)?;
+    check_formats(&[("--summary-json", args.summary_json.as_deref(), &["json"])])?;
+    let replaced: Vec<PathBuf> = outputs
+        .iter()
+        .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
+        .cloned()
+        .collect();
+    let interrupt = ibrod::interrupt::flag();
     let opts = RunOptions {
         until,
         steps,
@@ -164,6 +192,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 ibrod::simulation::Schedule::WallTime(std::time::Duration::from_secs_f64(s))
             }),
             outputs: base_outputs,
+            summary_json: summary_json.clone(),
         }),
         resume,
     };
@@ -212,34 +241,37 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 }
             } else {
                 // A recorder or the checkpoint failed (a full disk, say):
-                // the failed recording holds the run to its last flush, the
-                // others were finished when the run stopped, and a
-                // checkpoint written before the failure continues it.
-                // A refused non-finite value still finishes its file.
-                let failed = match &e {
-                    ibrod::error::SimError::Record(r)
-                        if !matches!(r, ibrod::error::RecordError::NonFinite { .. }) =>
-                    {
-                        r.path()
+                // each recording is read back to say what it holds, whole
+                // (its footer written) or truncated, since a full disk can
+                // cut a file whose writer reported no error; a checkpoint
+                // written before the failure continues the run.
+                use ibrod::playback::FileState;
+                for p in &opts.outputs {
+                    let name = p.display();
+                    match ibrod::playback::file_state(p) {
+                        FileState::Complete {
+                            last_step: Some(s),
+                        } => eprintln!(
+                            "ibrod: {name} is complete (finished where the run stopped): it holds the run to step {s}"
+                        ),
+                        FileState::Complete { last_step: None } => eprintln!(
+                            "ibrod: {name} is complete and empty: the run stopped before its first frame"
+                        ),
+                        FileState::Truncated {
+                            last_step: Some(s),
+                        } => eprintln!(
+                            "ibrod: {name} is truncated (no footer): it holds the run to step {s}"
+                        ),
+                        FileState::Truncated { last_step: None } => {
+                            eprintln!("ibrod: {name} is truncated (no footer) and holds no step")
+                        }
+                        FileState::Unreadable(why) => {
+                            eprintln!("ibrod: {name} holds nothing readable ({why})")
+                        }
+                        FileState::Missing => {
+                            eprintln!("ibrod: {name} was not written: the run stopped before it began")
+                        }
                     }
-                    _ => None,
-                };
-                let (cut, finished): (Vec<&std::path::PathBuf>, Vec<_>) = opts
-                    .outputs
-                    .iter()
-                    .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0))
-                    .partition(|p| Some(p.as_path()) == failed);
-                for p in cut {
-                    eprintln!("ibrod: {} holds the run up to its last flush", p.display());
-                }
-                if !finished.is_empty() {
-                    let names: Vec<String> =
-                        finished.iter().map(|p| p.display().to_string()).collect();
-                    eprintln!(
-                        "ibrod: {} {} finished where the run stopped",
-                        names.join(", "),
-                        if names.len() == 1 { "was" } else { "were" }
-                    );
                 }
                 if let Some(plan) = &opts.checkpoint {
                     if let Ok(c) = ibrod::checkpoint::read(&plan.path) {
@@ -257,11 +289,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     if !args.quiet {
-        print!("{}", ibrod::run::summary_text(&scene, &summary, &files));
+        print!(
+            "{}",
+            ibrod::run::summary_text(&scene, &summary, &files, &replaced)
+        );
     }
-    if let Some(p) = &args.summary_json {
-        let text = serde_json::to_string_pretty(&ibrod::run::run_report(&scene, &summary, &files))?;
-        ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
+    if let Some(p) = &summary_json {
+        let report = ibrod::run::run_report(&scene, &summary, &files, &replaced);
+        let text = serde_json::to_string_pretty(&report)?;
+        ibrod::output::write_atomic(summary_flag, p, text.as_bytes())?;
     }
     if let Some(why) = &summary.stopped_early {
         eprintln!("ibrod: stopped early ({why}); recordings were finished properly");

@@ -12,13 +12,13 @@ pub struct InspectArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Print the geometry frame of step N.
-    #[arg(long, value_name = "N", conflicts_with = "time")]
+    #[arg(long, value_name = "N", conflicts_with = "time", allow_hyphen_values = true, value_parser = values::index_u64)]
     step: Option<u64>,
     /// Print the geometry frame nearest to T seconds.
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::time)]
     time: Option<f64>,
     /// Follow point K through all frames (or show it in the chosen frame).
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = values::index)]
     point: Option<usize>,
     /// Machine-readable output at full precision.
     #[arg(long)]
@@ -26,7 +26,7 @@ pub struct InspectArgs {
     /// What the run still does: N rows of energies, twist, writhe, drift,
     /// turn and shape speed between recorded states, and each quantity's
     /// decay time over the run's last half.
-    #[arg(long, value_name = "N", conflicts_with_all = ["step", "time", "point", "json"])]
+    #[arg(long, value_name = "N", conflicts_with_all = ["step", "time", "point", "json"], allow_hyphen_values = true, value_parser = values::count)]
     motion: Option<usize>,
 }
 
@@ -37,10 +37,10 @@ pub struct RenderArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Render the geometry frame of step N.
-    #[arg(long, value_name = "N", conflicts_with_all = ["time", "last"])]
+    #[arg(long, value_name = "N", conflicts_with_all = ["time", "last"], allow_hyphen_values = true, value_parser = values::index_u64)]
     step: Option<u64>,
     /// Render the geometry frame nearest to T seconds.
-    #[arg(long, value_name = "T", conflicts_with = "last")]
+    #[arg(long, value_name = "T", conflicts_with = "last", allow_hyphen_values = true, value_parser = values::time)]
     time: Option<f64>,
     /// Render the last frame (the default).
     #[arg(long)]
@@ -52,21 +52,21 @@ pub struct RenderArgs {
     #[arg(long, value_name = "GIF")]
     gif: Option<PathBuf>,
     /// Frames per second of the GIF.
-    #[arg(long, default_value_t = 12.0)]
+    #[arg(long, default_value_t = 12.0, allow_hyphen_values = true, value_parser = values::positive)]
     fps: f64,
     /// Use every K-th geometry frame in the GIF.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = values::count)]
     every: usize,
     /// Draw the triads: arrows D1 (red), D2 (green), D3 (blue) at every few
     /// points, standing on the tube where it faces the camera.
     #[arg(long)]
     triads: bool,
     /// Triad arrow length in tube radii (implies --triads).
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", allow_hyphen_values = true, value_parser = values::positive)]
     triad_length: Option<f64>,
     /// A triad at every K-th point (implies --triads; default: about 24
     /// along the rod, every point of a --closeup window).
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = values::count)]
     triad_every: Option<usize>,
     /// Draw the D1 ribbon: a band on the tube's surface centred on the
     /// twist line.
@@ -74,7 +74,7 @@ pub struct RenderArgs {
     ribbon: bool,
     /// Ribbon width around the tube's surface in tube radii (implies
     /// --ribbon; its share of the circumference is R/2π).
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", allow_hyphen_values = true, value_parser = values::positive)]
     ribbon_width: Option<f64>,
     /// Leave out the twist line (the stripe along X + r D1).
     #[arg(long)]
@@ -89,25 +89,32 @@ pub struct RenderArgs {
     no_box: bool,
     /// Frame the points K-W ... K+W with a triad at each (a GIF follows
     /// them through the frames at one scale).
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = values::index)]
     closeup: Option<usize>,
     /// Half-width W of the --closeup window, points.
-    #[arg(long, value_name = "W", default_value_t = 5, requires = "closeup")]
+    #[arg(
+        long,
+        value_name = "W",
+        default_value_t = 5,
+        requires = "closeup",
+        allow_hyphen_values = true,
+        value_parser = values::index
+    )]
     window: usize,
     /// Camera preset: side, top or iso.
     #[arg(long, default_value = "iso")]
     view: String,
     /// Camera azimuth in degrees (replaces the preset's).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::finite)]
     azimuth: Option<f64>,
     /// Camera elevation in degrees (replaces the preset's).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::finite)]
     elevation: Option<f64>,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 800)]
+    #[arg(long, default_value_t = 800, allow_hyphen_values = true, value_parser = values::pixels)]
     width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 600)]
+    #[arg(long, default_value_t = 600, allow_hyphen_values = true, value_parser = values::pixels)]
     height: u32,
 }
 
@@ -206,10 +213,16 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
     if args.output.is_none() && args.gif.is_none() {
         return Err(BadInput("render: give -o OUT.png and/or --gif OUT.gif".into()).into());
     }
-    check_outputs(&[
+    let _locks = check_outputs(&[
         ("-o", args.output.as_deref()),
         ("--gif", args.gif.as_deref()),
     ])?;
+    if let Some(p) = &args.output {
+        ibrod::output::require_extension("-o", p, &["png"])?;
+    }
+    if let Some(p) = &args.gif {
+        ibrod::output::require_extension("--gif", p, &["gif"])?;
+    }
     for (flag, v) in [("--width", args.width), ("--height", args.height)] {
         if !(64..=MAX_PIXELS).contains(&v) {
             return Err(BadInput(format!(
@@ -364,10 +377,8 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                 ))
             })?,
             (None, Some(t)) => rec
-                .geometry
-                .iter()
-                .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
-                .unwrap_or(&rec.geometry[0]),
+                .frame_in_time(t)
+                .map_err(|why| BadInput(format!("--time {t}: {why}")))?,
             _ => &rec.geometry[rec.geometry.len() - 1],
         };
         let contacts = shape_of(frame).contacts;
@@ -377,7 +388,11 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
             Some(w) => Camera::closeup(&f, w, &view, &style, lines.len()),
             None => Camera::for_frame(&f, &view, &style, lines.len()),
         };
-        render_marked(&f, &cam, &style, &lines, &contacts).write_png(out)?;
+        write_png(
+            "-o",
+            out,
+            &render_marked(&f, &cam, &style, &lines, &contacts),
+        )?;
         println!(
             "wrote {} (step {}, t = {:.4} s)",
             out.display(),
@@ -399,6 +414,8 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
             Some(w) => Camera::closeups(&drawn_frames, w, &view, &style, lines),
             None => vec![Camera::for_frames(&drawn_frames, &view, &style, lines); frames.len()],
         };
+        // Into a temporary file, renamed when whole.
+        let tmp = ibrod::output::temporary_path(gif);
         let n = write_gif(
             frames
                 .iter()
@@ -409,8 +426,12 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                     render_marked(d, cam, &style, &caption(f, &contacts), &contacts)
                 }),
             args.fps,
-            gif,
-        )?;
+            &tmp,
+        )
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&tmp);
+        })?;
+        ibrod::output::commit("--gif", &tmp, gif)?;
         println!("wrote {} ({n} frames)", gif.display());
     }
     if rec.truncated {
@@ -441,7 +462,8 @@ fn read_with(
 }
 
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
-    check_outputs(&[("-o", Some(&args.output))])?;
+    let _locks = check_outputs(&[("-o", Some(&args.output))])?;
+    ibrod::output::require_extension("-o", &args.output, &["png"])?;
     if args.runs {
         return plot_runs(args);
     }
@@ -451,7 +473,11 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
         "no energy rows (record.streams needs energies)",
     )?;
     let title = format!("{}: energy vs time", rec.facts.scene_name);
-    ibrod::render::plot_energy(&rec.scalars, args.log, &title).write_png(&args.output)?;
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::render::plot_energy(&rec.scalars, args.log, &title),
+    )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -482,8 +508,11 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         runs.push((run_label(&rec.facts), rec.scalars));
     }
     let title = format!("{} vs time", field.path);
-    ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title)
-        .write_png(&args.output)?;
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title),
+    )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -501,7 +530,8 @@ fn run_label(facts: &ibrod::record::RunFacts) -> String {
 }
 
 pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
-    check_outputs(&[("-o", Some(&args.output))])?;
+    let _locks = check_outputs(&[("-o", Some(&args.output))])?;
+    ibrod::output::require_extension("-o", &args.output, &["png"])?;
     use ibrod::study::sweep_plot::{read_sweep, sweep_lines, SweepPlot, Theory};
     let plot = SweepPlot {
         x: args.x,
@@ -517,8 +547,11 @@ pub fn plot_sweep(args: PlotSweepArgs) -> Result<ExitCode> {
     };
     let records = read_sweep(&args.file).map_err(study_err)?;
     let lines = sweep_lines(&records, &plot).map_err(study_err)?;
-    ibrod::study::sweep_plot::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y)
-        .write_png(&args.output)?;
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::study::sweep_plot::plot_sweep(&lines, &plot, &args.title, args.log_x, args.log_y),
+    )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -11,6 +11,9 @@ pub struct Report {
     pub settings: Settings,
     /// The rows.
     pub rows: Vec<RowResult>,
+    /// True when SIGINT or SIGTERM stopped the validation: `rows` are the
+    /// rows that finished; the row that was running is not among them.
+    pub interrupted: bool,
 }
 
 impl Report {
@@ -54,6 +57,9 @@ impl Report {
             .filter(|r| r.verdict == Verdict::Reproduced)
             .count();
         s += &format!("\n{n} of {} rows reproduced\n", self.rows.len());
+        if self.interrupted {
+            s += "interrupted (SIGINT or SIGTERM): the rows above finished, the rest did not run\n";
+        }
         s
     }
 
@@ -62,6 +68,7 @@ impl Report {
         ReportRecord {
             settings: self.settings.text(),
             rows: self.rows.clone(),
+            interrupted: self.interrupted,
         }
     }
 }
@@ -73,6 +80,9 @@ pub struct ReportRecord {
     pub settings: String,
     /// The rows, in table order.
     pub rows: Vec<RowResult>,
+    /// True when SIGINT or SIGTERM stopped the validation before its last row.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// One line of a validation's results file: a finished row with the key
@@ -88,6 +98,9 @@ pub struct RowLine {
     /// The `--set` overrides.
     #[serde(default)]
     pub extra: Vec<String>,
+    /// ibrod's version (absent in lines of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
     /// The row.
     pub result: RowResult,
 }
@@ -96,6 +109,35 @@ impl ResultLine for RowLine {
     const WHAT: &'static str = "validation row";
     fn id(&self) -> &str {
         &self.id
+    }
+    /// The mode, each `--set` key (its last value, the number as a number:
+    /// `4pi` is `12.566…`), the version, and last the key of the whole
+    /// settings' text, which catches what the others do not name.
+    fn settings(&self) -> Vec<(String, String)> {
+        let mode = match self.mode {
+            Mode::Quick => "--quick",
+            Mode::Full => "--full",
+        };
+        let mut out = vec![("the mode".to_string(), mode.to_string())];
+        let mut sets: Vec<(String, String)> = Vec::new();
+        for a in &self.extra {
+            let (k, v) = a.split_once('=').unwrap_or((a.as_str(), ""));
+            let v = crate::scene::parse_number_text(v)
+                .map_or_else(|| v.trim().to_string(), |x| format!("{x:?}"));
+            let k = format!("--set {}", k.trim());
+            sets.retain(|(n, _)| *n != k);
+            sets.push((k, v));
+        }
+        sets.sort();
+        out.extend(sets);
+        out.push((
+            "ibrod version".to_string(),
+            self.version
+                .clone()
+                .unwrap_or_else(|| "(not recorded: a line of an older ibrod)".into()),
+        ));
+        out.push(("the settings (their key)".to_string(), self.key.clone()));
+        out
     }
 }
 
@@ -147,24 +189,13 @@ pub fn validate(
 }
 
 /// Joins the results files of shards of one validation into one report, the
-/// rows in table order. Every file must hold the same settings; a line that
+/// rows in table order. Every row must have been made with the same
+/// settings (mode, `--set`, version: [`RowLine`]'s settings); a line that
 /// is not a row's record, or files with none, are refused
 /// ([`read_shards`]).
 pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError> {
     let lines: Vec<RowLine> = read_shards(inputs)?;
     let first = &lines[0];
-    if let Some(other) = lines.iter().find(|l| l.key != first.key) {
-        return Err(io_error(
-            inputs
-                .first()
-                .map(|p| p.as_path())
-                .unwrap_or(std::path::Path::new("")),
-            format!(
-                "the shard files hold rows made with different settings ({} and {})",
-                first.id, other.id
-            ),
-        ));
-    }
     let mut settings = Settings::of(first.mode);
     settings.extra = first.extra.clone();
     let mut rows: Vec<RowResult> = lines.into_iter().map(|l| l.result).collect();
@@ -173,7 +204,11 @@ pub fn merge_reports(inputs: &[std::path::PathBuf]) -> Result<Report, StudyError
             .position(|o| o.id == r.row)
             .unwrap_or(usize::MAX)
     });
-    Ok(Report { settings, rows })
+    Ok(Report {
+        settings,
+        rows,
+        interrupted: false,
+    })
 }
 
 /// [`validate`] with shards and a results file (`ibrod validate --shard
@@ -208,6 +243,9 @@ pub fn validate_study(
         if i % sn != si {
             continue;
         }
+        if crate::interrupt::requested() {
+            break;
+        }
         if let Some(line) = previous.iter().find(|l| l.id == r.id) {
             let path = o.out.as_deref().unwrap_or(std::path::Path::new(""));
             if line.key != key {
@@ -223,13 +261,20 @@ pub fn validate_study(
             out.push(line.result.clone());
             continue;
         }
-        let row = run_row(&st, r.id)?;
+        // A row whose runs a signal stopped is not a result: it is dropped
+        // and the rows before it are kept.
+        let row = match run_row(&st, r.id) {
+            Err(StudyError::Interrupted) => break,
+            _ if crate::interrupt::requested() => break,
+            r => r?,
+        };
         if let Some(p) = &o.out {
             let line = RowLine {
                 id: r.id.to_string(),
                 key: key.clone(),
                 mode,
                 extra: st.extra.clone(),
+                version: Some(env!("CARGO_PKG_VERSION").to_string()),
                 result: row,
             };
             append_result(p, &line)?;
@@ -243,5 +288,6 @@ pub fn validate_study(
     Ok(Report {
         settings: st,
         rows: out,
+        interrupted: crate::interrupt::requested(),
     })
 }
