@@ -2,6 +2,7 @@
 //! validates and wires: it calls the library and prints, and makes no
 //! decision a test cannot reach in the library.
 
+pub mod export;
 pub mod perf;
 pub mod run;
 pub mod studies;
@@ -13,6 +14,7 @@ use ibrod::error::{RecordError, SceneError};
 use ibrod::scene::{Scene, ValidScene};
 use std::process::ExitCode;
 
+use export::ExportArgs;
 use perf::{BenchArgs, CalibrateArgs, StabilityArgs};
 use run::{RunArgs, ScenesArgs};
 use studies::{ConvergeArgs, CriticalArgs, SweepArgs, ValidateArgs};
@@ -60,11 +62,24 @@ ibrod render recordings/loop.mcap --time 2 --view side -o loop-2s.png --triads\n
 ibrod render recordings/loop.rrd --gif loop.gif --fps 15 --every 2"
     )]
     Render(RenderArgs),
-    /// Plot the energy curves of a recording (paper Fig. 3).
+    /// Plot the energy curves of a recording (paper Fig. 3), its topology or any recorded quantities against time.
     #[command(
-        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log"
+        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log\n  \
+ibrod plot recordings/loop.mcap --topology -o topology.png\n  ibrod plot recordings/loop.mcap --field twist,writhe -o tw-wr.png\n  \
+ibrod plot --runs a.mcap b.mcap --field energy/elastic --label 'mu = 0.01' --label 'mu = 0.1' -o runs.png"
     )]
     Plot(PlotArgs),
+    /// Export a recording's numbers: positions, triads, strains, energies, diagnostics as CSV, NumPy (.npz) or Parquet.
+    #[command(
+        after_help = "Examples:\n  ibrod export recordings/loop.mcap -o loop.csv\n  \
+ibrod export recordings/loop.mcap --fields energies,diagnostics -o loop-energy.parquet\n  \
+ibrod export recordings/loop.rrd -o loop.npz --every 5 --time 1..3\n  \
+ibrod export part.mcap part-from-150.mcap -o whole.npz   # the pieces of a resumed run, as one\n\n\
+A .csv or .parquet file holds one table: one row per frame and point (step, time, point, x, y, z, d1x ... d3z,\n\
+omega1, omega2, omega3), or one row per scalar row (step, time, energy_bend, ..., writhe, ...). An .npz file\n\
+holds both as arrays (positions: frames x points x 3). Columns: docs/analysis.md."
+    )]
+    Export(ExportArgs),
     /// Run a scene over the cartesian product of varied keys (JSON lines + CSV; resumable; shards).
     #[command(
         after_help = "Examples:\n  ibrod sweep loop --vary rod.twist=1pi..4.75pi:0.25pi --vary fluid.viscosity=0.01,0.1,1,10 --out results.jsonl --csv results.csv\n  \
@@ -270,6 +285,7 @@ pub fn main() -> ExitCode {
         Command::Inspect(a) => view::inspect(a),
         Command::Render(a) => view::render(a),
         Command::Plot(a) => view::plot(a),
+        Command::Export(a) => export::export(a),
     };
     match result {
         Ok(code) => code,

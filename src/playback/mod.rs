@@ -6,6 +6,7 @@
 //! as left by a killed run, reads as far as it goes and is reported with
 //! `truncated: true`, not as an error.
 
+pub mod export;
 pub mod inspect;
 pub mod mcap_read;
 pub mod motion;

@@ -428,6 +428,25 @@ pub fn field_at_path(path: &str) -> Option<&'static Field> {
     FIELDS.iter().find(|f| f.path == p)
 }
 
+impl Field {
+    /// Its name as a column of a table (`ibrod export`) and in `plot
+    /// --field`: `energy_<name>` for an energy (`energy_twist`), the name
+    /// itself for a diagnostic (`twist`, `writhe`, `time_step`).
+    pub fn column(&self) -> String {
+        match self.topic {
+            Topic::Energy => format!("energy_{}", self.name),
+            Topic::Diagnostics => self.name.to_string(),
+        }
+    }
+}
+
+/// The field a user names: its path (`diagnostics/writhe`), its
+/// [`Field::column`] (`writhe`, `energy_bend`), or `link` for `linking`.
+pub fn field_named(name: &str) -> Option<&'static Field> {
+    let name = if name == "link" { "linking" } else { name };
+    field_at_path(name).or_else(|| FIELDS.iter().find(|f| f.column() == name))
+}
+
 impl Quantity {
     /// Its row in [`FIELDS`].
     pub fn field(self) -> &'static Field {
@@ -564,6 +583,25 @@ mod tests {
         keys.sort();
         keys.dedup();
         assert_eq!(keys.len(), FIELD_COUNT, "an MCAP key used twice in a topic");
+        let mut columns: Vec<String> = FIELDS.iter().map(|f| f.column()).collect();
+        columns.sort();
+        columns.dedup();
+        assert_eq!(columns.len(), FIELD_COUNT, "a column name used twice");
+        for f in &FIELDS {
+            assert_eq!(
+                field_named(&f.column()).map(|g| g.quantity),
+                Some(f.quantity)
+            );
+        }
+        assert_eq!(
+            field_named("twist").map(|f| f.path),
+            Some("diagnostics/twist")
+        );
+        assert_eq!(
+            field_named("link").map(|f| f.quantity),
+            Some(Quantity::Linking)
+        );
+        assert!(field_named("bend").is_none(), "an energy is energy_bend");
     }
 
     #[test]

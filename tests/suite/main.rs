@@ -11,6 +11,7 @@ mod budget;
 mod cli;
 mod closed;
 mod docs;
+mod export;
 mod fuzz;
 mod layers;
 mod loads;
