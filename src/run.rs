@@ -543,6 +543,138 @@ pub fn run_command(preset: &str, sets: &[String], until: f64) -> String {
     )
 }
 
+/// The line a run whose standard error is not a terminal prints on its
+/// progress schedule: the simulated time of the end time, the steps, the
+/// rate (steps and simulated seconds per wall second, over this run), the
+/// settle rule's forecast of rest where it has one, and the wall time left
+/// until the end time, the forecast of rest (while it lies ahead) or the
+/// step count, whichever comes first.
+pub fn progress_line(p: &Progress) -> String {
+    let (step0, t0) = p.start;
+    let wall = p.wall_seconds;
+    let steps = p.step.saturating_sub(step0);
+    let mut line = format!(
+        "progress: t = {} s of {} s, step {}",
+        sig3(p.time),
+        sig3(p.end_time),
+        p.step
+    );
+    if let Some(m) = p.max_steps {
+        line.push_str(&format!(" of {m}"));
+    }
+    if !(wall > 0.0 && steps > 0) {
+        return line + ", ETA unknown";
+    }
+    let (step_rate, sim_rate) = (steps as f64 / wall, (p.time - t0) / wall);
+    line.push_str(&format!(
+        ", {} steps/s ({} s simulated per s)",
+        sig3(step_rate),
+        sig3(sim_rate)
+    ));
+    let mut target = p.end_time;
+    if let Some(rest) = p.projected_rest {
+        line.push_str(&format!(
+            ", at rest by about {} s (settle forecast)",
+            sig3(rest)
+        ));
+        if rest > p.time {
+            target = target.min(rest);
+        }
+    }
+    let mut eta = (target - p.time).max(0.0) / sim_rate;
+    if let Some(m) = p.max_steps {
+        eta = eta.min(m.saturating_sub(p.step) as f64 / step_rate);
+    }
+    if eta.is_finite() {
+        line + &format!(", ETA {}", wall_text(eta))
+    } else {
+        line + ", ETA unknown"
+    }
+}
+
+/// `v` with three significant digits (at least the units).
+fn sig3(v: f64) -> String {
+    let a = v.abs();
+    if a >= 100.0 || a == 0.0 {
+        format!("{v:.0}")
+    } else if a >= 1e-3 {
+        let d = 2 - a.log10().floor() as i32;
+        format!("{v:.*}", d.max(0) as usize)
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// A wall-clock duration as `42 s`, `5 min 07 s` or `3 h 02 min`.
+fn wall_text(seconds: f64) -> String {
+    let s = seconds.round() as u64;
+    match s {
+        0..=59 => format!("{s} s"),
+        60..=3599 => format!("{} min {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} min", s / 3600, (s % 3600) / 60),
+    }
+}
+
+#[cfg(test)]
+mod progress_tests {
+    use super::*;
+
+    fn at(step: u64, time: f64, wall_seconds: f64) -> Progress {
+        Progress {
+            step,
+            time,
+            end_time: 6.0,
+            energy: 0.0,
+            dt: 0.02,
+            max_steps: None,
+            start: (0, 0.0),
+            wall_seconds,
+            projected_rest: None,
+        }
+    }
+
+    #[test]
+    fn the_progress_line_gives_the_rate_and_the_time_left() {
+        // 100 steps of 0.02 s in 4 s of wall time: 25 steps/s, 0.5 s per s;
+        // 4 s simulated left to the end: 8 s.
+        let p = at(100, 2.0, 4.0);
+        assert_eq!(
+            progress_line(&p),
+            "progress: t = 2.00 s of 6.00 s, step 100, 25.0 steps/s (0.500 s simulated per s), ETA 8 s"
+        );
+        // The settle rule expects rest at 3 s: the ETA is to then.
+        let rest = Progress {
+            projected_rest: Some(3.0),
+            ..p
+        };
+        assert!(
+            progress_line(&rest).ends_with(", at rest by about 3.00 s (settle forecast), ETA 2 s")
+        );
+        // A step count that comes first: 20 more steps at 25 steps/s.
+        let capped = Progress {
+            max_steps: Some(120),
+            ..p
+        };
+        assert!(progress_line(&capped).contains("step 100 of 120"));
+        assert!(progress_line(&capped).ends_with("ETA 1 s"));
+        // A resumed run's rate counts its own steps from where it resumed.
+        let resumed = Progress {
+            start: (50, 1.0),
+            ..p
+        };
+        assert!(progress_line(&resumed).contains("12.5 steps/s (0.250 s simulated per s)"));
+        assert!(progress_line(&resumed).ends_with("ETA 16 s"));
+        // Long runs in minutes and hours; nothing done yet: no ETA.
+        assert!(progress_line(&at(1, 0.02, 10.0)).ends_with("ETA 49 min 50 s"));
+        assert!(progress_line(&Progress {
+            end_time: 600.0,
+            ..at(1, 0.02, 10.0)
+        })
+        .ends_with("ETA 83 h 19 min"));
+        assert!(progress_line(&at(0, 0.0, 0.0)).ends_with("ETA unknown"));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

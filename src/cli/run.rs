@@ -27,9 +27,13 @@ pub struct RunArgs {
     /// Stop after N steps.
     #[arg(long, value_name = "N")]
     steps: Option<u64>,
-    /// No progress bar and no summary on stdout.
+    /// No progress bar or progress lines, and no summary on stdout.
     #[arg(long)]
     quiet: bool,
+    /// When standard error is not a terminal (a log file, a Slurm job):
+    /// a progress line every S seconds of wall time (default 30).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    progress_every: Option<f64>,
     /// Write the summary as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
@@ -50,6 +54,9 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "set"])]
     resume: Option<PathBuf>,
 }
+
+/// Wall seconds between progress lines in a log, without --progress-every.
+const PROGRESS_EVERY: f64 = 30.0;
 
 /// Exit code of a run or study stopped by SIGINT or SIGTERM before its end
 /// (after the current step, with its checkpoint and recordings finished):
@@ -78,7 +85,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         None => None,
     };
-    let scene = match (&resume, &args.resume) {
+    let mut scene = match (&resume, &args.resume) {
         (Some(c), Some(p)) => {
             study::resumed_scene(c, p).map_err(|e| BadInput(format!("--resume: {e}")))?
         }
@@ -120,6 +127,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 BadInput(format!("--until {t}: must be a positive number of seconds")).into(),
             );
         }
+    }
+    let progress_every = args.progress_every.unwrap_or(PROGRESS_EVERY);
+    if !(progress_every > 0.0 && progress_every.is_finite()) {
+        return Err(BadInput(format!(
+            "--progress-every {progress_every}: must be a positive number of seconds"
+        ))
+        .into());
     }
     if args.steps == Some(0) {
         return Err(BadInput("--steps 0: must be at least 1".into()).into());
@@ -168,7 +182,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         resume,
     };
     let end = opts.until.unwrap_or(scene.end_time);
-    let bar = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
+    let terminal = std::io::stderr().is_terminal();
+    // The bar is redrawn ten times a second; a log gets a line every
+    // --progress-every seconds. Both on the simulation's progress schedule.
+    scene.schedules.progress = ibrod::simulation::Schedule::WallTime(if terminal {
+        std::time::Duration::from_millis(100)
+    } else {
+        std::time::Duration::from_secs_f64(progress_every)
+    });
+    let bar = (!args.quiet && terminal).then(|| {
         let b = ProgressBar::new(1000);
         b.set_style(
             ProgressStyle::with_template(
@@ -178,19 +200,16 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         );
         b
     });
-    let mut last = std::time::Instant::now();
-    let started = std::time::Instant::now();
     let mut on_progress = |p: &ibrod::simulation::Progress| {
         if let Some(b) = &bar {
-            if last.elapsed().as_millis() >= 100 {
-                last = std::time::Instant::now();
-                b.set_position(((p.time / end).min(1.0) * 1000.0) as u64);
-                let rate = p.step as f64 / started.elapsed().as_secs_f64().max(1e-9);
-                b.set_message(format!(
-                    "t = {:.3}/{end} s  {rate:.1} steps/s  E = {:.4e}",
-                    p.time, p.energy
-                ));
-            }
+            b.set_position(((p.time / end).min(1.0) * 1000.0) as u64);
+            let rate = p.step.saturating_sub(p.start.0) as f64 / p.wall_seconds.max(1e-9);
+            b.set_message(format!(
+                "t = {:.3}/{end} s  {rate:.1} steps/s  E = {:.4e}",
+                p.time, p.energy
+            ));
+        } else if !args.quiet {
+            eprintln!("{}", study::progress_line(p));
         }
     };
     let result = study::run_scene(&scene, &opts, Some(&mut on_progress));

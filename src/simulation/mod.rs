@@ -66,6 +66,16 @@ pub struct Progress {
     pub energy: f64,
     /// Current step, s.
     pub dt: f64,
+    /// The largest number of steps, if the run has one.
+    pub max_steps: Option<u64>,
+    /// The step and simulated time this run started at (where a resumed
+    /// run resumed), s.
+    pub start: (u64, f64),
+    /// Wall time since this run started, s.
+    pub wall_seconds: f64,
+    /// The settle rule's forecast of when the run comes to rest, s
+    /// ([`crate::settle::SettleReport::projected_rest`]), where it has one.
+    pub projected_rest: Option<f64>,
 }
 
 /// The reason [`RunSummary::stopped_early`] gives for a run that settled.
@@ -516,6 +526,7 @@ impl Simulation {
         let geometry = self.streams.geometry();
         let closed = self.model.config().geometry.closed;
         let (t0, now) = (self.model.time(), Instant::now());
+        let first_step = self.model.steps();
         let mut dues: Vec<OutputDue> = outputs
             .iter()
             .map(|o| OutputDue {
@@ -650,12 +661,17 @@ impl Simulation {
             }
             if let Some(p) = progress.as_mut() {
                 if progress_due.check(steps, time, now) || is_last {
+                    let settle = self.settle.zip(tally.progress.settle);
                     p(&Progress {
                         step: steps,
                         time,
                         end_time: self.stop.end_time,
                         energy: energies.total(),
                         dt,
+                        max_steps: self.stop.max_steps,
+                        start: (first_step, t0),
+                        wall_seconds: now.duration_since(start).as_secs_f64(),
+                        projected_rest: settle.and_then(|(r, s)| s.report(&r).projected_rest),
                     });
                 }
             }

@@ -16,6 +16,7 @@ mod fuzz;
 mod layers;
 mod loads;
 mod physics;
+mod progress;
 mod recordings;
 mod render;
 mod resume;
