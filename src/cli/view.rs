@@ -97,15 +97,20 @@ pub struct PlotArgs {
     /// last row (where a run to rest stopped).
     #[arg(long)]
     runs: bool,
-    /// The recorded quantity to draw with --runs, by its stream path, e.g.
-    /// diagnostics/writhe, energy/elastic.
-    #[arg(
-        long,
-        value_name = "PATH",
-        default_value = "diagnostics/writhe",
-        requires = "runs"
-    )]
-    field: String,
+    /// The recorded quantities to draw against time, by name (twist,
+    /// writhe, linking or link, energy_elastic, ...) or stream path
+    /// (diagnostics/writhe): a comma-separated list of one run's, or one
+    /// with --runs (default there: diagnostics/writhe).
+    #[arg(long, value_name = "LIST")]
+    field: Option<String>,
+    /// One run's topology against time: twist Tw, writhe Wr and the linking
+    /// number Lk = Tw + Wr of a closed rod (of an open rod: Tw + Wr).
+    #[arg(long, conflicts_with_all = ["runs", "field"])]
+    topology: bool,
+    /// With --runs: each run's legend text, in the order of the files
+    /// (repeatable; default: the run's viscosity).
+    #[arg(long, value_name = "TEXT", requires = "runs")]
+    label: Vec<String>,
     /// Logarithmic time axis (with --runs).
     #[arg(long, requires = "runs")]
     log_x: bool,
@@ -311,6 +316,49 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     if args.runs {
         return plot_runs(args);
     }
+    if args.topology {
+        use ibrod::record::schema::Quantity;
+        let rec = read_with(
+            &args.files,
+            |r| {
+                r.scalars
+                    .iter()
+                    .any(|row| row.get(Quantity::Twist).is_some())
+                    && r.scalars
+                        .iter()
+                        .any(|row| row.get(Quantity::Writhe).is_some())
+            },
+            "no twist and writhe rows (record.streams needs diagnostics and topology)",
+        )?;
+        let title = format!("{}: topology vs time", rec.facts.scene_name);
+        ibrod::render::plot_topology(&rec.scalars, &title).write_png(&args.output)?;
+        println!("wrote {}", args.output.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    if let Some(list) = &args.field {
+        let fields = list
+            .split(',')
+            .map(|name| named_field(name.trim()))
+            .collect::<Result<Vec<_>>>()?;
+        let rec = ibrod::playback::read_pieces(&args.files)?;
+        for f in &fields {
+            if !rec.scalars.iter().any(|row| row.get(f.quantity).is_some()) {
+                return Err(BadInput(format!(
+                    "{}: the recording has no rows of {}",
+                    args.files[0].display(),
+                    f.path
+                ))
+                .into());
+            }
+        }
+        let names: Vec<String> = fields.iter().map(|f| f.column()).collect();
+        let title = format!("{}: {} vs time", rec.facts.scene_name, names.join(", "));
+        let quantities: Vec<_> = fields.iter().map(|f| f.quantity).collect();
+        ibrod::render::plot_fields(&rec.scalars, &quantities, args.log, &title)
+            .write_png(&args.output)?;
+        println!("wrote {}", args.output.display());
+        return Ok(ExitCode::SUCCESS);
+    }
     let rec = read_with(
         &args.files,
         |r| !r.scalars.is_empty(),
@@ -322,20 +370,40 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `plot --runs`: one line per recording of the field asked for.
-fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
-    use ibrod::record::schema::FIELDS;
-    let Some(field) = FIELDS.iter().find(|f| f.path == args.field) else {
+/// The stream `--field` names ([`ibrod::record::schema::field_named`]),
+/// refused in one line that lists the known ones.
+fn named_field(name: &str) -> Result<&'static ibrod::record::schema::Field> {
+    use ibrod::record::schema::{field_named, FIELDS};
+    field_named(name).ok_or_else(|| {
         let known: Vec<&str> = FIELDS.iter().map(|f| f.path).collect();
-        return Err(BadInput(format!(
-            "--field: unknown stream \"{}\"; known: {}",
-            args.field,
+        BadInput(format!(
+            "--field: unknown stream \"{name}\"; known: {} (or their names: writhe, energy_bend, ...)",
             known.join(", ")
         ))
+        .into()
+    })
+}
+
+/// `plot --runs`: one line per recording of the field asked for.
+fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
+    let name = args.field.as_deref().unwrap_or("diagnostics/writhe");
+    if name.contains(',') {
+        return Err(BadInput(format!(
+            "--field {name}: --runs draws one field of each run; give one"
+        ))
         .into());
-    };
+    }
+    let field = named_field(name)?;
+    if !args.label.is_empty() && args.label.len() != args.files.len() {
+        return Err(BadInput(format!(
+            "--label: {} labels for {} runs; give one per file, in their order",
+            args.label.len(),
+            args.files.len()
+        ))
+        .into());
+    }
     let mut runs = Vec::new();
-    for file in &args.files {
+    for (k, file) in args.files.iter().enumerate() {
         let rec = read_with(
             std::slice::from_ref(file),
             |r| {
@@ -345,7 +413,12 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
             },
             &format!("no rows of {}", field.path),
         )?;
-        runs.push((run_label(&rec.facts), rec.scalars));
+        let label = args
+            .label
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| run_label(&rec.facts));
+        runs.push((label, rec.scalars));
     }
     let title = format!("{} vs time", field.path);
     ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title)

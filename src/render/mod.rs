@@ -31,8 +31,9 @@ pub use draw::{
 };
 pub use image::{glyph, text_width, Image, Rect, Rgb};
 pub use plot::{
-    energy_series, group_style, plot_energy, plot_lines, plot_runs, Axes, LegendPos, LineStyle,
-    Marker, Plot, Series, PALETTE,
+    energy_series, field_series, group_style, plot_energy, plot_fields, plot_lines, plot_runs,
+    plot_topology, topology_series, Axes, LegendPos, LineStyle, Marker, Plot, Series, PALETTE,
+    TOPOLOGY_COLORS,
 };
 
 use std::path::PathBuf;

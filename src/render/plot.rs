@@ -982,6 +982,104 @@ pub fn plot_runs(
     plot_lines(&series, &axes)
 }
 
+/// The series of recorded fields `fields` of one run against time, a line
+/// each in [`PALETTE`]'s colours, labelled by the field's name
+/// ([`crate::record::schema::Field::column`]); a row without a field is
+/// left out of its line.
+pub fn field_series(rows: &[ScalarRow], fields: &[Quantity]) -> Vec<Series> {
+    fields
+        .iter()
+        .enumerate()
+        .map(|(k, &q)| {
+            let (t, y): (Vec<f64>, Vec<f64>) = rows
+                .iter()
+                .filter_map(|r| r.get(q).map(|v| (r.time, v)))
+                .unzip();
+            Series::new(q.field().column(), t, y).color(PALETTE[k % PALETTE.len()])
+        })
+        .collect()
+}
+
+/// The y-axis label of `fields`: the unit they share (`turns`), or each
+/// field with its unit.
+fn fields_label(fields: &[Quantity]) -> String {
+    let with_unit = |q: &Quantity| {
+        let f = q.field();
+        if f.unit.is_empty() {
+            f.column()
+        } else {
+            format!("{} ({})", f.column(), f.unit)
+        }
+    };
+    match fields {
+        [one] => with_unit(one),
+        [first, rest @ ..]
+            if !first.field().unit.is_empty()
+                && rest.iter().all(|q| q.field().unit == first.field().unit) =>
+        {
+            first.field().unit.to_string()
+        }
+        _ => fields.iter().map(with_unit).collect::<Vec<_>>().join(", "),
+    }
+}
+
+/// Recorded fields of one run against time (`ibrod plot FILE --field
+/// twist,writhe`), a line each ([`field_series`]).
+pub fn plot_fields(rows: &[ScalarRow], fields: &[Quantity], log_y: bool, title: &str) -> Image {
+    let axes = Axes {
+        title: title.to_string(),
+        x_label: "t (s)".into(),
+        y_label: fields_label(fields),
+        log_y,
+        ..Axes::default()
+    };
+    plot_lines(&field_series(rows, fields), &axes)
+}
+
+/// The colours of the topology plot's twist, writhe and linking lines.
+pub const TOPOLOGY_COLORS: [Rgb; 3] = [[255, 127, 14], [31, 119, 180], [0, 0, 0]];
+
+/// The topology of one run against time, turns: the twist Tw, the writhe
+/// Wr (at the rows that hold it, the drawing's cadence) and the linking
+/// number, recorded for a closed rod (Lk = Tw + Wr); for an open rod, whose
+/// ends turn freely and which has no linking number, the sum Tw + Wr at the
+/// rows that hold both.
+pub fn topology_series(rows: &[ScalarRow]) -> Vec<Series> {
+    let line = |label: &str, k: usize, get: &dyn Fn(&ScalarRow) -> Option<f64>| {
+        let (t, y): (Vec<f64>, Vec<f64>) = rows
+            .iter()
+            .filter_map(|r| get(r).map(|v| (r.time, v)))
+            .unzip();
+        Series::new(label, t, y).color(TOPOLOGY_COLORS[k])
+    };
+    let closed = rows.iter().any(|r| r.get(Quantity::Linking).is_some());
+    let sum = if closed {
+        line("linking Lk = Tw + Wr", 2, &|r| r.get(Quantity::Linking))
+    } else {
+        line("Tw + Wr (open rod)", 2, &|r| {
+            Some(r.get(Quantity::Twist)? + r.get(Quantity::Writhe)?)
+        })
+        .line(LineStyle::Dashed)
+    };
+    vec![
+        line("twist Tw", 0, &|r| r.get(Quantity::Twist)),
+        line("writhe Wr", 1, &|r| r.get(Quantity::Writhe)),
+        sum,
+    ]
+}
+
+/// The topology plot of one run ([`topology_series`]; `ibrod plot FILE
+/// --topology`).
+pub fn plot_topology(rows: &[ScalarRow], title: &str) -> Image {
+    let axes = Axes {
+        title: title.to_string(),
+        x_label: "t (s)".into(),
+        y_label: "turns".into(),
+        ..Axes::default()
+    };
+    plot_lines(&topology_series(rows), &axes)
+}
+
 /// The marker and colour of group `k` of a study plot (sweep lines, κ of
 /// the critical-twist map, schemes of a convergence study).
 pub fn group_style(k: usize) -> (Marker, Rgb) {

@@ -705,10 +705,198 @@ fn plot_runs_draws_one_line_per_recording_in_its_group_colour() {
         "{err}"
     );
     assert!(!d.join("q.png").exists());
-    // --field needs --runs.
+    // --label needs --runs.
+    let bad = common::ibrod(d, &["plot", "a.mcap", "--label", "x", "-o", "q.png"]);
+    assert_eq!(bad.status.code(), Some(2));
+    // --label names each run, in the order of the files: the picture is
+    // the library's plot of the two runs under those names.
+    let args = [
+        "plot", "--runs", "a.mcap", "b.rrd", "--label", "first", "--label", "second", "-o", "l.png",
+    ];
+    common::ibrod_ok(d, &args);
+    let runs: Vec<(String, Vec<ScalarRow>)> = [("first", "a.mcap"), ("second", "b.rrd")]
+        .iter()
+        .map(|(label, f)| {
+            let rec = ibrod::playback::read_recording(&d.join(f)).expect("read");
+            (label.to_string(), rec.scalars)
+        })
+        .collect();
+    let q = ibrod::record::schema::Quantity::Writhe;
+    ibrod::render::plot_runs(&runs, q, (false, false), "diagnostics/writhe vs time")
+        .write_png(d.join("expected.png"))
+        .expect("write");
+    assert!(
+        std::fs::read(d.join("l.png")).unwrap() == std::fs::read(d.join("expected.png")).unwrap(),
+        "--label: not the plot of the runs under their labels"
+    );
+    let mut default = args.to_vec();
+    default.drain(4..8);
+    default[5] = "d.png";
+    common::ibrod_ok(d, &default);
+    assert!(
+        std::fs::read(d.join("l.png")).unwrap() != std::fs::read(d.join("d.png")).unwrap(),
+        "the labels changed nothing"
+    );
+    // One label per file.
     let bad = common::ibrod(
         d,
-        &["plot", "a.mcap", "--field", "energy/bend", "-o", "q.png"],
+        &[
+            "plot", "--runs", "a.mcap", "b.rrd", "--label", "one", "-o", "q.png",
+        ],
+    );
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("--label: 1 labels for 2 runs"), "{err}");
+    // --runs draws one field.
+    let bad = common::ibrod(
+        d,
+        &[
+            "plot",
+            "--runs",
+            "a.mcap",
+            "--field",
+            "twist,writhe",
+            "-o",
+            "q.png",
+        ],
     );
     assert_eq!(bad.status.code(), Some(2));
+}
+
+/// The PNG at `a` has the same bytes as the one at `b`.
+fn same_png(a: &Path, b: &Path) -> bool {
+    std::fs::read(a).expect("read") == std::fs::read(b).expect("read")
+}
+
+#[test]
+fn one_runs_topology_is_twist_writhe_and_linking_against_time() {
+    use ibrod::record::schema::Quantity;
+    use ibrod::render::{plot_fields, plot_topology, topology_series, TOPOLOGY_COLORS};
+    let dir = common::tempdir();
+    let d = dir.path();
+    // A closed ring (it has a linking number) and the open loop rod.
+    let ring = [
+        "run",
+        "twisted-ring-coil",
+        "--set",
+        "fluid.grid=16",
+        "--set",
+        "kernel.width=0.625",
+        "--set",
+        "rod.points=40",
+        "--set",
+        "record.every=2",
+        "--steps",
+        "6",
+        "--quiet",
+        "--out",
+        "ring.mcap",
+    ];
+    common::ibrod_ok(d, &ring);
+    let mut open = vec!["run", "loop"];
+    open.extend_from_slice(&common::SMALL);
+    open.extend_from_slice(&["--set", "record.every=3", "--steps", "9", "--quiet"]);
+    open.extend_from_slice(&["--out", "open.rrd"]);
+    common::ibrod_ok(d, &open);
+    for (file, closed) in [("ring.mcap", true), ("open.rrd", false)] {
+        let rec = ibrod::playback::read_recording(&d.join(file)).expect("read");
+        let rows = &rec.scalars;
+        let s = topology_series(rows);
+        assert_eq!(s.len(), 3);
+        let of = |q: Quantity| -> (Vec<f64>, Vec<f64>) {
+            rows.iter()
+                .filter_map(|r| r.get(q).map(|v| (r.time, v)))
+                .unzip()
+        };
+        assert_eq!(
+            (s[0].x.clone(), s[0].y.clone()),
+            of(Quantity::Twist),
+            "{file}: Tw"
+        );
+        assert_eq!(
+            (s[1].x.clone(), s[1].y.clone()),
+            of(Quantity::Writhe),
+            "{file}: Wr"
+        );
+        assert_eq!(
+            s[1].x.len(),
+            if closed { 7 } else { 4 },
+            "{file}: writhe rows"
+        );
+        if closed {
+            // The recorded Lk, every row: Tw + Wr, and it stays put.
+            assert!(s[2].label.starts_with("linking Lk"));
+            assert_eq!((s[2].x.clone(), s[2].y.clone()), of(Quantity::Linking));
+            for ((tw, wr), lk) in s[0].y.iter().zip(&s[1].y).zip(&s[2].y) {
+                assert!((lk - (tw + wr)).abs() < 1e-12);
+            }
+        } else {
+            // Tw + Wr where both were recorded (the drawn steps 0, 3, 6, 9).
+            assert!(s[2].label.starts_with("Tw + Wr"));
+            assert_eq!(s[2].line, LineStyle::Dashed);
+            assert_eq!(s[2].x, s[1].x);
+            for (k, x) in s[2].x.iter().enumerate() {
+                let r = rows.iter().find(|r| r.time == *x).unwrap();
+                let sum = r.get(Quantity::Twist).unwrap() + r.get(Quantity::Writhe).unwrap();
+                assert_eq!(s[2].y[k], sum);
+            }
+        }
+        // The command draws exactly that plot; the twist and the writhe
+        // in their colours.
+        let out = format!("{file}.png");
+        common::ibrod_ok(d, &["plot", file, "--topology", "-o", &out]);
+        let title = format!("{}: topology vs time", rec.facts.scene_name);
+        plot_topology(rows, &title)
+            .write_png(d.join("expected.png"))
+            .expect("write");
+        assert!(same_png(&d.join(&out), &d.join("expected.png")), "{file}");
+        let (_, _, rgb) = decode_png(&d.join(&out));
+        for c in &TOPOLOGY_COLORS[..2] {
+            let n = rgb.chunks(3).filter(|p| p == c).count();
+            assert!(n > 50, "{file}: colour {c:?} on {n} pixels");
+        }
+        // --field draws the fields named, by column name or stream path.
+        common::ibrod_ok(
+            d,
+            &[
+                "plot",
+                file,
+                "--field",
+                "twist,diagnostics/writhe",
+                "-o",
+                "f.png",
+            ],
+        );
+        let title = format!("{}: twist, writhe vs time", rec.facts.scene_name);
+        plot_fields(rows, &[Quantity::Twist, Quantity::Writhe], false, &title)
+            .write_png(d.join("expected.png"))
+            .expect("write");
+        assert!(
+            same_png(&d.join("f.png"), &d.join("expected.png")),
+            "{file}"
+        );
+    }
+    // `link` is the linking number; an open rod has none.
+    common::ibrod_ok(d, &["plot", "ring.mcap", "--field", "link", "-o", "lk.png"]);
+    for (args, says) in [
+        (
+            &["plot", "open.rrd", "--field", "link", "-o", "q.png"][..],
+            "has no rows of diagnostics/linking",
+        ),
+        (
+            &["plot", "open.rrd", "--field", "twist,nope", "-o", "q.png"][..],
+            "unknown stream \"nope\"",
+        ),
+        (
+            &["plot", "open.rrd", "--topology", "--runs", "-o", "q.png"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let out = common::ibrod(d, args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    assert!(!d.join("q.png").exists());
 }
