@@ -598,7 +598,11 @@ fn sig3(v: f64) -> String {
     if a >= 100.0 || a == 0.0 {
         format!("{v:.0}")
     } else if a >= 1e-3 {
-        let d = 2 - a.log10().floor() as i32;
+        let mut d = 2 - a.log10().floor() as i32;
+        // 99.96 rounds to 100, which has one digit more before the point.
+        if (a * 10f64.powi(d)).round() >= 1000.0 {
+            d -= 1;
+        }
         format!("{v:.*}", d.max(0) as usize)
     } else {
         format!("{v:.2e}")
@@ -672,6 +676,17 @@ mod progress_tests {
         })
         .ends_with("ETA 83 h 19 min"));
         assert!(progress_line(&at(0, 0.0, 0.0)).ends_with("ETA unknown"));
+        // Three significant digits after rounding: 99.99 s is 100 s.
+        let near = Progress {
+            time: 99.99,
+            end_time: 100.0,
+            ..p
+        };
+        assert!(progress_line(&near).starts_with("progress: t = 100 s of 100 s,"));
+        assert_eq!(
+            (sig3(0.0123456), sig3(9.996), sig3(-2.5e-4)),
+            ("0.0123".into(), "10.0".into(), "-2.50e-4".into())
+        );
     }
 }
 

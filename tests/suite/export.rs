@@ -550,3 +550,23 @@ fn bad_exports_are_refused_in_one_line_and_write_nothing() {
         assert!(!d.join(f).exists(), "{f} written");
     }
 }
+
+#[test]
+fn the_analysis_page_quotes_each_snippet_in_full() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let page = std::fs::read_to_string(root.join("docs/analysis.md")).expect("docs/analysis.md");
+    let mut quoted = 0;
+    for entry in std::fs::read_dir(root.join("assets/analysis")).expect("assets/analysis") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|x| x == "py") {
+            let text = std::fs::read_to_string(&path).expect("a snippet");
+            assert!(
+                page.contains(&format!("```python\n{text}```\n")),
+                "docs/analysis.md does not quote {} as it is",
+                path.display()
+            );
+            quoted += 1;
+        }
+    }
+    assert_eq!(quoted, 4, "the snippets of docs/analysis.md");
+}
