@@ -29,7 +29,7 @@ pub struct ExportArgs {
     step: Option<String>,
     /// Simulated times to export, s: a range T0..T1 (T0.. and ..T1 leave an
     /// end open).
-    #[arg(long, value_name = "T0..T1", allow_hyphen_values = true)]
+    #[arg(long, value_name = "T0..T1")]
     time: Option<String>,
 }
 
@@ -69,11 +69,17 @@ pub fn export(args: ExportArgs) -> Result<ExitCode> {
     ibrod::output::write_atomic("-o", &args.output, &out.bytes)?;
     let c = out.counts;
     let mut held = Vec::new();
+    let plural = |n: usize| if n == 1 { "" } else { "s" };
     if c.frames > 0 {
-        held.push(format!("{} frames of {} points", c.frames, c.points));
+        held.push(format!(
+            "{} frame{} of {} points",
+            c.frames,
+            plural(c.frames),
+            c.points
+        ));
     }
     if c.rows > 0 {
-        held.push(format!("{} scalar rows", c.rows));
+        held.push(format!("{} scalar row{}", c.rows, plural(c.rows)));
     }
     let steps = c
         .steps
