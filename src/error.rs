@@ -257,3 +257,16 @@ impl StudyError {
         )
     }
 }
+
+/// A live stream to a Rerun viewer that cannot be opened (`ibrod run
+/// --connect`, `--serve-web`, `--stdout`, `--spawn`): the user's input.
+#[derive(Debug, Error)]
+#[error("{}{reason}", if value.is_empty() { format!("{flag}: ") } else { format!("{flag} {value}: ") })]
+pub struct LiveError {
+    /// The flag.
+    pub flag: String,
+    /// Its value (empty for a switch).
+    pub value: String,
+    /// What is wrong and what is allowed.
+    pub reason: String,
+}

@@ -7,8 +7,9 @@ use crate::checkpoint::Checkpoint;
 use crate::diagnostics::ContactSite;
 use crate::error::{CheckpointError, SimError};
 use crate::model::Model;
+use crate::record::live::LiveLink;
 use crate::record::schema::{EnergyMap, HelixRecord};
-use crate::record::{open_recorder, Recorder};
+use crate::record::{open_live_recorder, open_recorder, Recorder};
 use crate::scene::Scene;
 use crate::scene::ValidScene;
 use crate::simulation::{CheckpointPlan, Progress, RunSummary, Schedule, Simulation, StopCriteria};
@@ -36,6 +37,9 @@ pub struct RunOptions {
     /// The checkpoint this run continues from (its scene must be `scene`:
     /// see [`resumed_scene`]).
     pub resume: Option<Checkpoint>,
+    /// A live stream to a viewer, beside the files (its recorder never
+    /// stops the run).
+    pub live: Option<LiveLink>,
 }
 
 /// The scene of a checkpoint, as the run that wrote it used it (its resolved
@@ -152,7 +156,7 @@ pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, S
     Ok(sim)
 }
 
-/// Runs `scene` with recorders for `opts.outputs`; returns the summary and
+/// Runs `scene` with recorders for `opts.outputs` (and `opts.live`); returns the summary and
 /// the files written with their sizes in bytes. With no outputs, no
 /// geometry or topology stream is computed except for the final summary.
 pub fn run_scene(
@@ -164,6 +168,9 @@ pub fn run_scene(
     let mut boxes: Vec<Box<dyn Recorder>> = Vec::new();
     for p in &opts.outputs {
         boxes.push(open_recorder(p)?);
+    }
+    if let Some(link) = &opts.live {
+        boxes.push(open_live_recorder(link));
     }
     if boxes.is_empty() {
         sim.streams = crate::record::Streams::none();

@@ -2,6 +2,7 @@
 //! validates and wires: it calls the library and prints, and makes no
 //! decision a test cannot reach in the library.
 
+pub mod live;
 pub mod perf;
 pub mod run;
 pub mod studies;

@@ -19,7 +19,7 @@ pub struct RunArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Recording file (.rrd or .mcap); repeatable; replaces record.outputs.
-    #[arg(long = "out", value_name = "FILE")]
+    #[arg(long = "out", visible_alias = "save", value_name = "FILE")]
     out: Vec<PathBuf>,
     /// End time in seconds (overrides time.end).
     #[arg(long, value_name = "T", allow_negative_numbers = true)]
@@ -49,6 +49,8 @@ pub struct RunArgs {
     /// `<name>-from-<step>.rrd`.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "set"])]
     resume: Option<PathBuf>,
+    #[command(flatten)]
+    live: super::live::LiveArgs,
 }
 
 /// Exit code of a run or study stopped by SIGINT or SIGTERM before its end
@@ -152,11 +154,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         // A second Ctrl-C while finishing is ignored; the files are being closed.
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
     }
+    let live = args.live.open(args.quiet)?;
     let opts = RunOptions {
+        live: live.as_ref().map(|l| l.link()),
         until,
         steps,
         outputs,
-        interrupt: Some(interrupt),
+        interrupt: Some(interrupt.clone()),
         wall_time: None,
         checkpoint: checkpoint_path.map(|path| ibrod::simulation::CheckpointPlan {
             path,
@@ -257,11 +261,21 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     if !args.quiet {
-        print!("{}", study::summary_text(&scene, &summary, &files));
+        let text = study::summary_text(&scene, &summary, &files);
+        // With --stdout, standard output carries the recording.
+        if args.live.stdout {
+            eprint!("{text}");
+        } else {
+            print!("{text}");
+        }
     }
     if let Some(p) = &args.summary_json {
         let text = serde_json::to_string_pretty(&study::run_report(&scene, &summary, &files))?;
         ibrod::output::write_atomic("--summary-json", p, text.as_bytes())?;
+    }
+    if let Some(stream) = live {
+        args.live
+            .finish(stream, &interrupt, summary.stopped_early.is_some());
     }
     if let Some(why) = &summary.stopped_early {
         eprintln!("ibrod: stopped early ({why}); recordings were finished properly");

@@ -6,6 +6,7 @@
 //! [`schema::FIELDS`].
 
 pub mod facts;
+pub mod live;
 pub mod mcap_log;
 pub mod memory;
 pub mod rrd;
@@ -79,6 +80,16 @@ pub fn open_recorder(path: &std::path::Path) -> Result<Box<dyn Recorder>, Record
         Format::Rerun => Box::new(rrd::RerunRecorder::new(path)),
         Format::Mcap => Box::new(mcap_log::McapRecorder::new(path)),
     })
+}
+
+/// A recorder that streams a run live into `link`'s stream (Rerun's
+/// entities and blueprint, as in an `.rrd`); its errors never stop the run
+/// ([`live::LiveRecorder`]).
+pub fn open_live_recorder(link: &live::LiveLink) -> Box<dyn Recorder> {
+    Box::new(live::LiveRecorder::new(
+        Box::new(rrd::RerunRecorder::live(link.clone())),
+        link.clone(),
+    ))
 }
 
 /// Checks before a run that `path` (named by `flag`: `--out` or

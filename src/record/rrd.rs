@@ -25,6 +25,7 @@
 //! ([`framing`]) and the triads start hidden ([`TRIADS_VISIBLE`]).
 
 use super::facts::{RunFacts, TOML_KEY};
+use super::live::LiveLink;
 use super::mcap_log::triad_thickness;
 use super::sink::{ensure_finite, ensure_geometry_finite, names, Frame, Recorder, RunEnd};
 use crate::error::RecordError;
@@ -67,9 +68,13 @@ const D_COLORS: [[u8; 3]; 3] = [[230, 40, 40], [40, 200, 40], [50, 90, 240]];
 const CENTERLINE_COLOR: [u8; 3] = [240, 200, 60];
 const RIBBON_COLOR: [u8; 4] = [90, 170, 230, 255];
 
-/// Writes a run to a Rerun `.rrd` file.
+/// Writes a run to a Rerun `.rrd` file, or streams it live
+/// ([`RerunRecorder::live`]).
 pub struct RerunRecorder {
+    /// The file, or for a live stream the receiver's name (in messages).
     path: PathBuf,
+    /// The live stream that takes the place of the file.
+    live: Option<LiveLink>,
     rec: Option<RecordingStream>,
     info: Option<RunFacts>,
     /// The blueprint goes out with the first geometry frame (its eye frames
@@ -254,6 +259,7 @@ impl RerunRecorder {
     pub fn new(path: impl Into<PathBuf>) -> Self {
         RerunRecorder {
             path: path.into(),
+            live: None,
             rec: None,
             info: None,
             blueprint_sent: false,
@@ -266,6 +272,15 @@ impl RerunRecorder {
             colors: Vec::new(),
             strains: Vec::new(),
         }
+    }
+
+    /// A recorder that streams the run into `link`'s live stream (a viewer,
+    /// a server, standard output) instead of a file: the same entities,
+    /// timelines and blueprint.
+    pub fn live(link: LiveLink) -> Self {
+        let mut r = RerunRecorder::new(link.name());
+        r.live = Some(link);
+        r
     }
 
     fn err(&self, e: impl std::fmt::Display) -> RecordError {
@@ -283,7 +298,7 @@ impl RerunRecorder {
     fn sdk_err(&self, e: impl std::fmt::Display) -> RecordError {
         let text = e.to_string();
         let words = crate::output::text_in_words(&text);
-        let reason = if words != text {
+        let reason = if words != text || self.live.is_some() {
             words
         } else {
             match crate::output::space_probe(&self.path) {
@@ -469,14 +484,17 @@ impl RerunRecorder {
 
 impl Recorder for RerunRecorder {
     fn begin(&mut self, info: &RunFacts) -> Result<(), RecordError> {
-        let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+        let builder = RecordingStreamBuilder::new(APPLICATION_ID)
             // Ignore the RERUN environment variable: a file was asked for.
             .enabled(true)
             // An explicit id suppresses the automatic properties chunk, which
             // would carry the wall-clock start time.
-            .recording_id(rerun::external::re_log_types::RecordingId::random())
-            .save(&self.path)
-            .map_err(|e| self.sdk_err(e))?;
+            .recording_id(rerun::external::re_log_types::RecordingId::random());
+        let rec = match &self.live {
+            Some(link) => link.stream(builder),
+            None => builder.save(&self.path),
+        }
+        .map_err(|e| self.sdk_err(e))?;
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
         rec.send_recording_name(info.scene_name.as_str())
@@ -550,6 +568,6 @@ impl Recorder for RerunRecorder {
     }
 
     fn path(&self) -> Option<&Path> {
-        Some(&self.path)
+        self.live.is_none().then_some(self.path.as_path())
     }
 }

@@ -3,7 +3,8 @@
 //! (docs/stokes.md).
 
 use crate::model::{Model, Scheme, Stage};
-use crate::record::{open_recorder, Frame, Recorder, Streams};
+use crate::record::live::{LiveStream, LiveTarget, ServeOptions};
+use crate::record::{open_live_recorder, open_recorder, Frame, Recorder, Streams};
 use crate::scene::{Scene, ValidScene};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -22,7 +23,8 @@ pub struct BenchOptions {
     pub steps: usize,
     /// Warm-up steps.
     pub warmup: usize,
-    /// Also time recording into temporary .rrd and .mcap files.
+    /// Also time recording into temporary .rrd and .mcap files, and the
+    /// step streaming live beside the step without ([`time_live`]).
     pub recording: bool,
     /// Time-stepping scheme.
     pub scheme: Scheme,
@@ -57,6 +59,9 @@ pub struct BenchReport {
     /// Median time of recording one frame (diagnostics + both sinks at the
     /// default cadence), s per step.
     pub recording: Option<f64>,
+    /// The step with a live stream to a connected receiver and without
+    /// ([`time_live`]).
+    pub live: Option<LiveBench>,
     /// Median time of the step's transforms (3 forward + 3 inverse per fluid
     /// solve, [`Scheme::fluid_solves`] solves), s.
     pub fft_floor: f64,
@@ -74,6 +79,22 @@ pub struct BenchReport {
     /// times for `trapezoidal`, which that engine does not run.
     pub stokes: StokesBench,
 }
+
+/// The step of a run streaming live and of the same run without, s.
+#[derive(Clone, Copy, Debug)]
+pub struct LiveBench {
+    /// Median over blocks of the mean step, streaming, s.
+    pub with: f64,
+    /// The same without the stream, s.
+    pub without: f64,
+    /// Median over pairs of blocks of the ratio with / without.
+    pub ratio: f64,
+    /// Pairs of blocks of [`LIVE_BLOCK`] steps.
+    pub pairs: usize,
+}
+
+/// Steps in a block of [`time_live`] (a run draws the rod every 10 steps).
+pub const LIVE_BLOCK: usize = 10;
 
 /// Medians of the creeping-flow engine's step, in seconds.
 #[derive(Clone, Debug)]
@@ -273,6 +294,11 @@ fn measure(
     } else {
         None
     };
+    let live = if opts.recording {
+        Some(time_live(&mut model, scene, dt, opts.steps)?)
+    } else {
+        None
+    };
     Ok(BenchReport {
         options: opts.clone(),
         step: median(steps),
@@ -283,6 +309,7 @@ fn measure(
             .map(|(s, v)| (s.name(), median(v)))
             .collect(),
         recording,
+        live,
         fft_floor: median(floor),
         fft_single: (median(fwd), median(inv)),
         step_over_floor: median(ratios),
@@ -368,6 +395,104 @@ fn time_recording(
     Ok(median(times) + finish)
 }
 
+/// The step of a run that streams live to a connected receiver, beside
+/// the same run's step without: blocks of [`LIVE_BLOCK`] steps, taken in
+/// turn (ABBA), each step computing its frame's diagnostics as a run does
+/// (the rod drawn on a block's first step, scalars on every step); a
+/// streaming block also sends its frames and waits for the receiver to
+/// have them. The receiver is the SDK's gRPC server on 127.0.0.1 in this
+/// process, which the stream connects to over gRPC as to a viewer.
+fn time_live(
+    model: &mut Model,
+    scene: &ValidScene,
+    dt: f64,
+    steps: usize,
+) -> Result<LiveBench, Box<dyn std::error::Error + Send + Sync>> {
+    let server = LiveStream::open(
+        &LiveTarget::Serve(ServeOptions {
+            bind: std::net::IpAddr::from([127, 0, 0, 1]),
+            grpc_port: 0,
+            web_port: None,
+            memory_limit: crate::record::live::DEFAULT_SERVER_MEMORY_LIMIT.to_string(),
+        }),
+        |_| {},
+    )?;
+    let url = server.endpoints().grpc.clone().unwrap_or_default();
+    let client = LiveStream::open(&LiveTarget::Connect(url), |_| {})?;
+    let link = client.link();
+    let mut live = open_live_recorder(&link);
+    let mut info = scene.run_facts();
+    info.streams = Streams::default();
+    live.begin(&info)?;
+    let wait = std::time::Duration::from_secs(30);
+    if !link.drain(wait) {
+        return Err("bench: the live stream's receiver on 127.0.0.1 did not answer".into());
+    }
+    let mat = model.config().material;
+    let pairs = (steps / LIVE_BLOCK).max(2);
+    let (mut with, mut without, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for p in 0..pairs {
+        let mut pair = [0.0; 2];
+        for streaming in [p % 2 == 0, p % 2 == 1] {
+            let t0 = Instant::now();
+            for k in 0..LIVE_BLOCK {
+                model.step(dt);
+                let drawing = k == 0;
+                let diag = crate::diagnostics::diagnostics(
+                    model.rod(),
+                    model.loads(),
+                    mat.intrinsic.z,
+                    model.kernel().width,
+                    drawing,
+                );
+                let frame = Frame {
+                    step: model.steps(),
+                    time: model.time(),
+                    dt,
+                    rod: model.rod(),
+                    loads: model.loads(),
+                    energies: crate::record::Energies {
+                        elastic: model.elastic_energy(),
+                        kinetic: model.kinetic_energy(),
+                    },
+                    diagnostics: diag,
+                    scalars: true,
+                    drawing,
+                    state: drawing,
+                };
+                if streaming {
+                    live.record(&frame)?;
+                }
+            }
+            if streaming {
+                live.flush()?;
+                link.drain(wait);
+            }
+            pair[usize::from(!streaming)] = t0.elapsed().as_secs_f64() / LIVE_BLOCK as f64;
+        }
+        with.push(pair[0]);
+        without.push(pair[1]);
+        ratios.push(pair[0] / pair[1]);
+    }
+    live.finish(&crate::record::RunEnd {
+        step: model.steps(),
+        time: model.time(),
+        error: None,
+    })?;
+    if link.gone() {
+        return Err("bench: the live stream's receiver on 127.0.0.1 went away".into());
+    }
+    drop(live);
+    client.close(wait);
+    server.close(wait);
+    Ok(LiveBench {
+        with: median(with),
+        without: median(without),
+        ratio: median(ratios),
+        pairs,
+    })
+}
+
 impl BenchReport {
     /// A table for the terminal.
     pub fn text(&self) -> String {
@@ -400,6 +525,17 @@ impl BenchReport {
                 "recording",
                 ms(r),
                 10
+            );
+        }
+        if let Some(l) = self.live {
+            out += &format!(
+                "  {:<20} {:>9.3} ms per step streaming live to a receiver on 127.0.0.1 (gRPC), {:.3} ms without: {:+.1} % (median of {} ABBA pairs of {}-step blocks)\n",
+                "live view",
+                ms(l.with),
+                ms(l.without),
+                100.0 * (l.ratio - 1.0),
+                l.pairs,
+                LIVE_BLOCK
             );
         }
         out += &format!(
@@ -472,6 +608,8 @@ impl BenchReport {
                 .map(|(n, t)| (n.to_string(), t * 1e3))
                 .collect(),
             recording_ms: self.recording.map(|r| r * 1e3),
+            live_step_ms: self.live.map(|l| l.with * 1e3),
+            live_off_step_ms: self.live.map(|l| l.without * 1e3),
             fft_floor_ms: self.fft_floor * 1e3,
             fft_forward_ms: self.fft_single.0 * 1e3,
             fft_inverse_ms: self.fft_single.1 * 1e3,
@@ -518,6 +656,12 @@ pub struct BenchRecord {
     pub stages_ms: BTreeMap<String, f64>,
     /// Recording's share of a step, ms.
     pub recording_ms: Option<f64>,
+    /// The step streaming live to a connected receiver, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub live_step_ms: Option<f64>,
+    /// The same blocks' step without the stream, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub live_off_step_ms: Option<f64>,
     /// The step's FFT floor, ms.
     pub fft_floor_ms: f64,
     /// One forward transform, ms.

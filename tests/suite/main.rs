@@ -13,6 +13,7 @@ mod closed;
 mod docs;
 mod fuzz;
 mod layers;
+mod live;
 mod loads;
 mod physics;
 mod recordings;
