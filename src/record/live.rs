@@ -215,7 +215,7 @@ impl LogSink for QueueSink {
 
     /// Returns at once: the SDK flushes its sink from the recorder's
     /// `flush` (on the step's thread, every second); the wait for the
-    /// viewer is [`LiveLink::drain`]'s, at the end.
+    /// viewer is [`LiveStream::close`]'s, after the run.
     fn flush_blocking(&self, _timeout: Duration) -> Result<(), SinkFlushError> {
         Ok(())
     }
@@ -233,6 +233,7 @@ fn forward(inner: Inner, rx: Receiver<Cmd>, shared: Arc<Shared>, done: Sender<()
     let mut pending: VecDeque<(LogMsg, u64)> = VecDeque::new();
     let mut drains: Vec<Sender<bool>> = Vec::new();
     let mut open = true;
+    let mut closed: Option<Instant> = None;
     let mut probed = Instant::now();
     while open || !pending.is_empty() {
         match rx.recv_timeout(POLL) {
@@ -247,7 +248,10 @@ fn forward(inner: Inner, rx: Receiver<Cmd>, shared: Arc<Shared>, done: Sender<()
                 }
             }
             Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => open = false,
+            Err(RecvTimeoutError::Disconnected) => {
+                open = false;
+                closed.get_or_insert_with(Instant::now);
+            }
         }
         let probe = probed.elapsed() >= Duration::from_secs(1);
         if probe {
@@ -272,12 +276,14 @@ fn forward(inner: Inner, rx: Receiver<Cmd>, shared: Arc<Shared>, done: Sender<()
                         &shared.warned_quiet,
                         &format!(
                             "{} does not answer yet: the run goes on, and the live stream \
-                             waits for it (start the viewer with `rerun`)",
-                            shared.name
+                             waits for it until {} s after the run's end (start the viewer \
+                             with `rerun`)",
+                            shared.name,
+                            FINISH_WAIT.as_secs()
                         ),
                     );
                 }
-                if !open {
+                if closed.is_some_and(|t| t.elapsed() >= FINISH_WAIT) {
                     break;
                 }
             }
@@ -577,7 +583,8 @@ impl LiveStream {
     }
 
     /// Closes the stream: what is queued goes on to the receiver for at
-    /// most `wait`, then the servers stop.
+    /// most `wait` (a viewer that has not answered is waited for
+    /// [`FINISH_WAIT`]), then the servers stop.
     pub fn close(mut self, wait: Duration) {
         self.shut(wait);
     }
@@ -587,7 +594,20 @@ impl LiveStream {
             tx.take();
         }
         if let Some(done) = self.done.take() {
-            let _ = done.recv_timeout(wait);
+            // The sending thread gives up on a viewer that never answered
+            // `FINISH_WAIT` after the end; one that is slow is left behind.
+            if done.recv_timeout(wait + 4 * POLL).is_err() {
+                let shared = &self.shared;
+                shared.warn_once(
+                    &shared.warned_quiet,
+                    &format!(
+                        "{} had not received the whole run {} s after its end; the rest of \
+                         the live stream is dropped (the run's files are complete)",
+                        shared.name,
+                        wait.as_secs()
+                    ),
+                );
+            }
         }
         self.web.take();
     }
@@ -719,22 +739,11 @@ impl Recorder for LiveRecorder {
         self.tolerate(r)
     }
 
+    /// Finishes the recording into the queue without waiting for the
+    /// receiver ([`LiveStream::close`] does, after the run).
     fn finish(&mut self, end: &RunEnd) -> Result<(), RecordError> {
         let r = self.inner.finish(end);
-        self.tolerate(r)?;
-        if !self.link.gone() && !self.link.drain(FINISH_WAIT) && !self.link.gone() {
-            let shared = &self.link.shared;
-            shared.warn_once(
-                &shared.warned_quiet,
-                &format!(
-                    "{} had not received the whole run {} s after its end; the rest of the \
-                     live stream is dropped (the run's files are complete)",
-                    shared.name,
-                    FINISH_WAIT.as_secs()
-                ),
-            );
-        }
-        Ok(())
+        self.tolerate(r)
     }
 }
 
