@@ -43,10 +43,12 @@ pub enum SceneError {
         allowed: String,
     },
     /// A preset name that does not exist.
-    #[error("unknown scene `{name}`: not a file, and the presets are {presets}")]
+    #[error("unknown scene `{name}`: not a file{suggestion}, and the presets are {presets}")]
     UnknownPreset {
         /// Name given.
         name: String,
+        /// ", nor a preset: did you mean `...`?" or empty.
+        suggestion: String,
         /// Comma-separated preset list.
         presets: String,
     },
@@ -307,4 +309,17 @@ impl StudyError {
                 | StudyError::MixedSettings { .. }
         )
     }
+}
+
+/// A live stream to a Rerun viewer that cannot be opened (`ibrod run
+/// --connect`, `--serve-web`, `--stdout`, `--spawn`): the user's input.
+#[derive(Debug, Error)]
+#[error("{}{reason}", if value.is_empty() { format!("{flag}: ") } else { format!("{flag} {value}: ") })]
+pub struct LiveError {
+    /// The flag.
+    pub flag: String,
+    /// Its value (empty for a switch).
+    pub value: String,
+    /// What is wrong and what is allowed.
+    pub reason: String,
 }

@@ -518,8 +518,18 @@ pub fn preset_text(name: &str) -> Result<&'static str, SceneError> {
 }
 
 fn unknown_preset(name: &str) -> SceneError {
+    // The nearest preset when a slip of the keys away (a third of its
+    // letters at most), or one whose name holds the name given.
+    let best = PRESETS
+        .iter()
+        .map(|(n, _)| (edit_distance(name, n), *n))
+        .filter(|(d, n)| 3 * d <= n.len() || (name.len() > 2 && n.contains(name)))
+        .min();
     SceneError::UnknownPreset {
         name: name.to_string(),
+        suggestion: best
+            .map(|(_, n)| format!(", nor a preset: did you mean `{n}`?"))
+            .unwrap_or_default(),
         presets: PRESETS
             .iter()
             .map(|(n, _)| *n)
@@ -1605,6 +1615,28 @@ const REFERENCE_NOTES: &str = r#"
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_misspelt_preset_is_answered_with_the_nearest_one() {
+        let says = |name: &str| {
+            Scene::load(name)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        };
+        assert!(
+            says("lop").contains("did you mean `loop`?"),
+            "{}",
+            says("lop")
+        );
+        assert!(says("helx").contains("did you mean `helix`?"));
+        assert!(says("coil").contains("did you mean `twisted-ring-coil`?"));
+        let far = says("nothing-like-it");
+        assert!(
+            far.contains("unknown scene") && !far.contains("did you mean"),
+            "{far}"
+        );
+    }
 
     /// Every numeric key, in a file or a `--set`, under either engine:
     /// a value that is no number (`nan`, `inf`, `1e309`) is refused in one

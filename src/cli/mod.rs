@@ -3,6 +3,7 @@
 //! decision a test cannot reach in the library.
 
 pub mod export;
+pub mod live;
 pub mod perf;
 pub mod run;
 pub mod studies;
@@ -27,8 +28,9 @@ use view::{InspectArgs, PlotArgs, PlotSweepArgs, RenderArgs};
     name = "ibrod",
     version,
     about = "Elastic rod with intrinsic curvature and twist in a viscous fluid (generalized immersed boundary method)",
-    long_about = "ibrod simulates a Kirchhoff rod with intrinsic curvature and twist immersed in a periodic \
-viscous incompressible fluid (Lim, Phys. Fluids 2010) and records every step to Rerun (.rrd) or MCAP files.\n\n\
+    long_about = "ibrod simulates a Kirchhoff rod with intrinsic curvature and twist immersed in a viscous \
+incompressible fluid (Lim, Phys. Fluids 2010): the paper's periodic box, with inertia (Navier-Stokes) or in creeping flow, \
+or unbounded creeping flow (fluid.model); it records every step to Rerun (.rrd) or MCAP files.\n\n\
 Examples:\n  ibrod run                       # the loop preset -> recordings/loop.rrd\n  \
 ibrod run helix --out recordings/helix.mcap\n  ibrod run loop --set rod.twist=4.5pi --set fluid.grid=32 --set kernel.width=0.3125\n  \
 ibrod scenes --reference"
@@ -85,10 +87,10 @@ holds both as arrays (positions: frames x points x 3). Columns: docs/analysis.md
     /// Run a scene over the cartesian product of varied keys (JSON lines + CSV; resumable; shards).
     #[command(
         after_help = "Examples:\n  ibrod sweep loop --vary rod.twist=1pi..4.75pi:0.25pi --vary fluid.viscosity=0.01,0.1,1,10 --out results.jsonl --csv results.csv\n  \
-ibrod sweep straight --vary rod.twist=3pi..4.5pi:0.5pi --set fluid.grid=32 --set kernel.width=0.3125 --jobs 2\n  \
+ibrod sweep straight --vary rod.twist=3pi..4.5pi:0.5pi --set fluid.grid=32 --set kernel.width=0.3125 --threads 2\n  \
 ibrod sweep loop --vary rod.twist=1pi..4pi:1pi --shard 0/4 --out shard0.jsonl   # SLURM_ARRAY_TASK_ID/COUNT by default\n  \
 ibrod sweep merge shard0.jsonl shard1.jsonl -o all.jsonl --csv all.csv\n\n\
-Each point runs without recordings on a one-thread solver pool (bit-identical to --threads 1); --jobs points run at once.\n\
+Each point runs without recordings on a one-thread solver pool (bit-identical to --threads 1); --threads points run at once.\n\
 Each result line is written and flushed when its point finishes; rerunning the same command skips points already in --out
 (a point that failed, e.g. unstable after two step halvings, counts as done: delete its line to retry it)."
     )]
@@ -104,16 +106,16 @@ it relaxes when it ends straight, ring or helix. Bisection stops when hi - lo <=
     CriticalTwist(CriticalArgs),
     /// Grid-convergence test: L2 norms of velocity differences between successive grids (paper §III).
     #[command(
-        after_help = "Examples:\n  ibrod converge convergence --grids 32,64,128\n  ibrod converge convergence --grids 32,64,128 --schemes euler,midpoint --plot wp.png\n  ibrod converge loop --steps 0.01,0.005,0.0025,0.00125 --schemes euler,midpoint --time 1\n  ibrod converge convergence --grids 64,128,256 --time 0.28 --json\n\n\
+        after_help = "Examples:\n  ibrod converge convergence --grids 32,64,128\n  ibrod converge convergence --grids 32,64,128 --schemes euler,midpoint --plot wp.png\n  ibrod converge loop --time-steps 0.01,0.005,0.0025,0.00125 --schemes euler,midpoint --until 1\n  ibrod converge convergence --grids 64,128,256 --until 0.28 --json\n\n\
 Each refinement doubles fluid.grid and rod.points and halves time.step relative to the scene; kernel.width stays fixed in cm (or c = K h on every grid with --kernel-cells K).\n\
 The finer field is restricted to the coarser grid's points (every second point) and compared in the discrete L2 norm."
     )]
     Converge(ConvergeArgs),
-    /// Reproduce the paper's claims R1-R13 and print a verdict per row.
+    /// Reproduce the paper's claims R1-R13 and the closed-ring checks C1-C3, and print a verdict per row.
     #[command(
         after_help = "Examples:\n  ibrod validate --quick\n  ibrod validate --full --json > validate.json\n  ibrod validate --full --rows R1,R4,R9\n\n\
 --quick: 32³ grid, kernel.width 0.3125 cm, 60 rod points, midpoint scheme at dt 0.02 s, a subset of rows with looser criteria (a few minutes).\n\
---full: Table I (64³, c = h = 0.15625 cm, 120 points, midpoint scheme at dt 0.02 s, tilt and noise 1e-4; runs at μ ≥ 1: euler at the auto step until at rest, capped at 1000 μ s, a bisection probe at 200 μ s); may take hours."
+--full: Table I (64³, c = h = 0.15625 cm, 120 points, midpoint scheme at dt 0.02 s, tilt and noise 1e-4; runs at μ ≥ 1: euler at the auto step until at rest, capped at 1000 μ·s (μ in g/(cm s) times seconds: 1000 s at μ = 1), a bisection probe at 200 μ·s); may take hours."
     )]
     Validate(ValidateArgs),
     /// Plot a sweep's results (JSON lines) against a varied key, one line per group.
@@ -127,9 +129,9 @@ ibrod plot-sweep fig6.jsonl --x rod.twist --y helix_radius --group rod.curvature
         after_help = "Examples:\n  ibrod stability\n  ibrod stability --grids 32 --moduli 54 --viscosities 0.01,1 --widths 1\n  ibrod stability --json > map.json"
     )]
     Stability(StabilityArgs),
-    /// Time the step of the loop scene by stage against its FFT floor.
+    /// Time the step of the loop scene by stage against its FFT floor (the time of the step's 3D transforms alone).
     #[command(
-        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --steps 20\n  ibrod bench --set fluid.advection=off"
+        after_help = "Examples:\n  ibrod bench\n  ibrod bench --grid 128 --threads 2\n  ibrod bench --schemes euler,midpoint --threads 1,2\n  ibrod bench --grid 32 --json\n  ibrod bench --fft-only --grid 128 --timed-steps 20\n  ibrod bench --set fluid.advection=off"
     )]
     Bench(BenchArgs),
     /// The drag of a straight rod in both engines (the immersed boundary rod

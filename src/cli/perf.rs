@@ -21,12 +21,13 @@ pub struct StabilityArgs {
     /// Time-stepping schemes (comma-separated): one map each.
     #[arg(long, value_delimiter = ',', default_value = "euler,midpoint")]
     schemes: Vec<String>,
-    /// Fluid models (comma-separated, `navier-stokes` or `stokes`): one map
-    /// each; with `stokes` the kernel width sets the default blob.
+    /// Fluid models (comma-separated: navier-stokes, stokes or
+    /// stokes-periodic): one map each; with the creeping-flow models the
+    /// kernel width sets the default blob.
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
     fluid_models: Vec<FluidModel>,
     /// Steps per probe run.
-    #[arg(long, default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
+    #[arg(long = "probe-steps", alias = "steps", default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: u64,
     /// Geometric bisection steps after bracketing.
     #[arg(long, default_value_t = 4, allow_hyphen_values = true, value_parser = values::index)]
@@ -78,7 +79,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "1", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Vec<usize>,
     /// Timed steps (the median is reported).
-    #[arg(long, default_value_t = 40, allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long = "timed-steps", alias = "steps", default_value_t = 40, allow_hyphen_values = true, value_parser = values::count)]
     steps: usize,
     /// Skip timing the recorders.
     #[arg(long)]
@@ -92,8 +93,8 @@ pub struct BenchArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Time only the 3D real transforms (one forward and one inverse,
-    /// `--steps` times per thread count), e.g. to compare with FFTW
-    /// (`assets/bench/fftw-compare.py`).
+    /// --timed-steps times per thread count), e.g. to compare with FFTW
+    /// (assets/bench/fftw-compare.py).
     #[arg(long)]
     fft_only: bool,
     /// Print JSON instead of a table.
@@ -127,7 +128,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         case_scene, measure, StabilityCase, StabilityRecord, StabilityRow,
     };
     if args.steps == 0 {
-        return Err(BadInput("--steps 0: must be at least 1".into()).into());
+        return Err(BadInput("--probe-steps 0: must be at least 1".into()).into());
     }
     // A geometric bisection of a bracket [dt, 2 dt] stops moving in f64
     // after 52 halvings of its log ratio.
@@ -317,7 +318,7 @@ fn interrupted_or(code: ExitCode) -> ExitCode {
 
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     if args.steps == 0 || args.threads.contains(&0) {
-        return Err(BadInput("--steps and --threads must be at least 1".into()).into());
+        return Err(BadInput("--timed-steps and --threads must be at least 1".into()).into());
     }
     let schemes = parse_schemes(&args.schemes)?;
     if args.fft_only {

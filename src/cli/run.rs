@@ -17,7 +17,7 @@ pub struct RunArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Recording file (.rrd or .mcap); repeatable; replaces record.outputs.
-    #[arg(long = "out", value_name = "FILE")]
+    #[arg(long = "out", visible_alias = "save", value_name = "FILE")]
     out: Vec<PathBuf>,
     /// End time in seconds (overrides time.end).
     #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
@@ -48,9 +48,11 @@ pub struct RunArgs {
     /// Continue the run saved in a checkpoint FILE (no SCENE or --set: the
     /// scene is the checkpoint's). Checkpoints go on to the same FILE unless
     /// --checkpoint says otherwise; recordings default to new files named
-    /// `<name>-from-<step>.rrd`.
+    /// NAME-from-STEP.rrd.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "set"])]
     resume: Option<PathBuf>,
+    #[command(flatten)]
+    live: super::live::LiveArgs,
 }
 
 /// Wall seconds between progress lines in a log, without --progress-every.
@@ -194,11 +196,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         .cloned()
         .collect();
     let interrupt = ibrod::interrupt::flag();
+    let live = args.live.open(args.quiet)?;
     let opts = RunOptions {
+        live: live.as_ref().map(|l| l.link()),
         until,
         steps,
         outputs,
-        interrupt: Some(interrupt),
+        interrupt: Some(interrupt.clone()),
         wall_time: None,
         checkpoint: checkpoint_path.map(|path| ibrod::simulation::CheckpointPlan {
             path,
@@ -308,15 +312,22 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     if !args.quiet {
-        print!(
-            "{}",
-            ibrod::run::summary_text(&scene, &summary, &files, &replaced)
-        );
+        let text = ibrod::run::summary_text(&scene, &summary, &files, &replaced);
+        // With --stdout, standard output carries the recording.
+        if args.live.stdout {
+            eprint!("{text}");
+        } else {
+            print!("{text}");
+        }
     }
     if let Some(p) = &summary_json {
         let report = ibrod::run::run_report(&scene, &summary, &files, &replaced);
         let text = serde_json::to_string_pretty(&report)?;
         ibrod::output::write_atomic(summary_flag, p, text.as_bytes())?;
+    }
+    if let Some(stream) = live {
+        args.live
+            .finish(stream, &interrupt, summary.stopped_early.is_some());
     }
     if let Some(why) = &summary.stopped_early {
         eprintln!("ibrod: stopped early ({why}); recordings were finished properly");
@@ -347,12 +358,27 @@ pub fn scenes(args: ScenesArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     if args.reference {
-        println!("{:<22} {:<10} {:<40} meaning", "key", "unit", "default");
+        // Columns as wide as their widest entry.
+        let width = |f: fn(&ibrod::scene::KeySpec) -> &str, head: &str| {
+            SCHEMA
+                .iter()
+                .map(|s| f(s).chars().count())
+                .max()
+                .unwrap_or(0)
+                .max(head.len())
+        };
+        let (k, u, d) = (
+            width(|s| s.key, "key"),
+            width(|s| s.unit, "unit"),
+            width(|s| s.default, "default"),
+        );
+        println!("{:<k$} {:<u$} {:<d$} meaning", "key", "unit", "default");
         for s in SCHEMA {
-            println!("{:<22} {:<10} {:<40} {}", s.key, s.unit, s.default, s.doc);
+            println!("{:<k$} {:<u$} {:<d$} {}", s.key, s.unit, s.default, s.doc);
         }
         return Ok(ExitCode::SUCCESS);
     }
+    let width = PRESETS.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
     for (name, _) in PRESETS {
         let scene = Scene::load(name)?;
         let desc = scene
@@ -360,7 +386,7 @@ pub fn scenes(args: ScenesArgs) -> Result<ExitCode> {
             .and_then(|v| v.as_str())
             .unwrap_or("")
             .to_string();
-        println!("{name:<18} {desc}");
+        println!("{name:<width$}  {desc}");
     }
     Ok(ExitCode::SUCCESS)
 }

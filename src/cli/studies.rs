@@ -24,8 +24,9 @@ pub struct SweepArgs {
     /// Also write all results as CSV.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
-    /// Points run concurrently (each on one solver thread; default: all cores).
-    #[arg(long, value_name = "J", allow_hyphen_values = true, value_parser = values::count)]
+    /// Worker threads: points run concurrently, each on one solver thread
+    /// (default: all cores).
+    #[arg(long = "threads", alias = "jobs", value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     jobs: Option<usize>,
     /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
     #[arg(long, value_name = "I/N")]
@@ -57,7 +58,7 @@ pub struct MergeArgs {
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Merged JSON-lines file.
-    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "FILE")]
     output: PathBuf,
     /// Also write the merged results as CSV.
     #[arg(long, value_name = "FILE")]
@@ -76,7 +77,7 @@ pub struct CriticalMergeArgs {
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Also write the merged results as JSON lines.
-    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "FILE")]
     output: Option<PathBuf>,
     /// Plot τc/π against μ, one line per κ.
     #[arg(long, value_name = "PNG")]
@@ -118,9 +119,13 @@ pub struct CriticalArgs {
     /// Stop when the bracket is this narrow (e.g. 0.05pi).
     #[arg(long, default_value = "0.05pi")]
     tol: String,
-    /// Scene the probes start from (default: straight).
-    #[arg(long, default_value = "straight")]
-    scene: String,
+    /// Preset name or scene TOML file the probes start from (default:
+    /// straight).
+    #[arg(value_name = "SCENE")]
+    scene_arg: Option<String>,
+    /// The scene as a flag (the positional SCENE is the usual form).
+    #[arg(long = "scene", hide = true, conflicts_with = "scene_arg")]
+    scene_flag: Option<String>,
     /// Override a scene key for every probe (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -131,7 +136,9 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// The departure reading's threshold: a probe has left the eq. 23
-    /// helix when its final elastic energy is above this fraction of E_ref.
+    /// helix when its final elastic energy is above this fraction of
+    /// E_ref = L/2 (a1 κ1² + a2 κ2² + a3 τ²), the elastic energy of the
+    /// straight untwisted rod it starts as.
     #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE, allow_hyphen_values = true, value_parser = values::non_negative)]
     departure: f64,
     /// Instead of bisecting, probe every pair at each of these twists
@@ -141,7 +148,7 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "TWISTS")]
     scan: Option<String>,
     /// Keep each probe's checkpoint and result in DIR instead of
-    /// FILE.checkpoints/: maps, scans and `validate --probes` that share DIR
+    /// FILE.checkpoints/: maps, scans and validate --probes that share DIR
     /// run a probe of the same scene and end time once.
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
@@ -157,11 +164,13 @@ pub struct ConvergeArgs {
     /// Grids, each twice the previous.
     #[arg(long, value_delimiter = ',', default_value = "32,64,128", allow_hyphen_values = true, value_parser = values::count)]
     grids: Vec<usize>,
-    /// Comparison time, s (default: the scene's end time).
-    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
+    /// End time of every run, where the fields are compared, s (default:
+    /// the scene's end time).
+    #[arg(long = "until", alias = "time", value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     time: Option<f64>,
-    /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "DT,DT", allow_hyphen_values = true, value_parser = values::seconds)]
+    /// Refine only the time step on the scene's grid, s, e.g.
+    /// 0.01,0.005,0.0025 (replaces --grids).
+    #[arg(long = "time-steps", alias = "steps", value_delimiter = ',', value_name = "DT,DT", allow_hyphen_values = true, value_parser = values::seconds)]
     steps: Vec<f64>,
     /// Refine only the blob ε (cm) of the creeping-flow engine on the
     /// scene's points and step, e.g. 0.4,0.2,0.1 (sets fluid.model=stokes;
@@ -235,7 +244,7 @@ pub struct ValidateArgs {
     #[arg(long)]
     json: bool,
     /// Keep each bisection probe's checkpoint and result in DIR, shared
-    /// with `critical-twist --probes DIR`: a probe already run there (the
+    /// with critical-twist --probes DIR: a probe already run there (the
     /// same scene and end time) is read back, not run again.
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
@@ -287,7 +296,7 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
         .into());
     }
     if args.jobs == Some(0) {
-        return Err(BadInput("--jobs 0: must be at least 1".into()).into());
+        return Err(BadInput("--threads 0: must be at least 1".into()).into());
     }
     if let Some(t) = args.until {
         if !(t > 0.0 && t.is_finite()) {
@@ -420,7 +429,11 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     let json = args.json;
     let map = critical::CriticalMap {
         base: critical::CriticalOptions {
-            scene: args.scene.clone(),
+            scene: args
+                .scene_arg
+                .clone()
+                .or_else(|| args.scene_flag.clone())
+                .unwrap_or_else(|| "straight".into()),
             lo,
             hi,
             tol,

@@ -46,7 +46,7 @@ pub struct RenderArgs {
     #[arg(long)]
     last: bool,
     /// Output PNG.
-    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "PNG")]
     output: Option<PathBuf>,
     /// Also (or instead) write an animation of every K-th frame.
     #[arg(long, value_name = "GIF")]
@@ -125,10 +125,10 @@ pub struct PlotArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Output PNG.
-    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "PNG")]
     output: PathBuf,
-    /// Logarithmic energy axis (with --runs: the y axis).
-    #[arg(long)]
+    /// Logarithmic y axis (the energies', or the --field's).
+    #[arg(long = "log-y", alias = "log")]
     log: bool,
     /// Each file is a run of its own: one line each of --field against
     /// time, labelled by the run's viscosity and ending in a marker at its
@@ -156,7 +156,7 @@ pub struct PlotArgs {
 
 #[derive(Args)]
 pub struct PlotSweepArgs {
-    /// Results file written by `ibrod sweep --out` (JSON lines).
+    /// Results file written by ibrod sweep --out (JSON lines).
     file: PathBuf,
     /// Varied key on the x axis, e.g. rod.twist.
     #[arg(long)]
@@ -170,7 +170,7 @@ pub struct PlotSweepArgs {
     /// Divide x by π (for twist axes).
     #[arg(long)]
     over_pi: bool,
-    /// Dashed theory lines: `radius` (κ/(κ²+τ²)) or `pitch` (τ/(κ²+τ²)), κ from the group key.
+    /// Dashed theory lines: radius (κ/(κ²+τ²)) or pitch (τ/(κ²+τ²)), κ from the group key.
     #[arg(long)]
     theory: Option<String>,
     /// Logarithmic x axis.
@@ -183,7 +183,7 @@ pub struct PlotSweepArgs {
     #[arg(long, default_value = "")]
     title: String,
     /// Output PNG.
-    #[arg(short = 'o', long = "output")]
+    #[arg(short = 'o', long = "out", alias = "output")]
     output: PathBuf,
 }
 

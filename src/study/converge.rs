@@ -101,7 +101,7 @@ pub struct Difference {
 pub enum Refines {
     /// The paper's test: grid, points and step together (`--grids`).
     Grid,
-    /// The time step alone, on the scene's grid (`--steps`).
+    /// The time step alone, on the scene's grid (`--time-steps`).
     Step,
     /// The blob of the creeping-flow engine alone (`--blobs`).
     Blob,
@@ -473,8 +473,9 @@ impl Study {
                 return Err(StudyError::BadFlag {
                     flag: "--blobs".into(),
                     value: list_text(&o.blobs),
-                    allowed: "refine either the step (--steps) or the blob (--blobs), not both"
-                        .into(),
+                    allowed:
+                        "refine either the step (--time-steps) or the blob (--blobs), not both"
+                            .into(),
                 })
             }
         };
@@ -503,7 +504,7 @@ impl Study {
                 .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
             if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
                 return Err(StudyError::BadFlag {
-                    flag: "--steps".into(),
+                    flag: "--time-steps".into(),
                     value: list,
                     allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
                 });
@@ -544,7 +545,7 @@ impl Study {
         if stokes && refines == Refines::Grid {
             return Err(bad(
                 list_text(&o.grids),
-                "a creeping-flow engine keeps no fluid velocity on a grid to compare: refine the step (--steps), or in unbounded flow the blob (--blobs)",
+                "a creeping-flow engine keeps no fluid velocity on a grid to compare: refine the step (--time-steps), or in unbounded flow the blob (--blobs)",
             ));
         }
         let TimeStep::Fixed(dt0) = reference.time_step else {
@@ -560,7 +561,7 @@ impl Study {
         let time = o.time.unwrap_or(reference.end_time);
         if !(time > 0.0 && time.is_finite()) {
             return Err(StudyError::BadFlag {
-                flag: "--time".into(),
+                flag: "--until".into(),
                 value: format!("{time}"),
                 allowed: "must be a positive number of seconds".into(),
             });

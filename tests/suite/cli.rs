@@ -690,7 +690,68 @@ fn bench_times_the_loop_scenes_own_scheme_unless_told() {
 #[test]
 fn a_missing_argument_is_named_on_the_one_line() {
     bad(&["render"], &["required", "<FILES>"]);
-    bad(&["sweep", "merge", "a.jsonl"], &["required", "--output"]);
+    bad(&["sweep", "merge", "a.jsonl"], &["required", "--out"]);
+}
+
+/// Each renamed flag: the new name is in the help, the old spelling is
+/// not, and the old spelling still parses to the same command line.
+#[test]
+fn renamed_flags_keep_their_old_spelling_as_a_hidden_alias() {
+    let dir = common::tempdir();
+    let ibrod = |env: bool, args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ibrod"));
+        c.current_dir(dir.path()).args(args);
+        if env {
+            c.env("IBROD_PARSE_ONLY", "1");
+        }
+        c.output().expect("spawn ibrod")
+    };
+    for (command, new, old, value) in [
+        ("render", "--out", "--output", "a.png"),
+        ("plot", "--out", "--output", "a.png"),
+        ("export", "--out", "--output", "a.csv"),
+        ("sweep", "--threads", "--jobs", "2"),
+        ("converge", "--time-steps", "--steps", "0.01,0.005"),
+        ("converge", "--until", "--time", "1"),
+        ("bench", "--timed-steps", "--steps", "5"),
+        ("stability", "--probe-steps", "--steps", "5"),
+        ("plot", "--log-y", "--log", ""),
+        ("critical-twist", "", "--scene", "straight"),
+    ] {
+        let help = String::from_utf8_lossy(&ibrod(false, &[command, "--help"]).stdout).to_string();
+        let flags: Vec<&str> = help
+            .split(|c: char| c.is_whitespace() || c == ',' || c == '=')
+            .filter(|w| w.starts_with("--"))
+            .collect();
+        assert!(!flags.contains(&old), "{command}: {old} in the help");
+        if !new.is_empty() {
+            assert!(flags.contains(&new), "{command}: {new} not in the help");
+        }
+        let mut base: Vec<&str> = vec![command];
+        if ["render", "plot", "export"].contains(&command) {
+            base.push("a.mcap");
+        }
+        for flag in [old, new].into_iter().filter(|f| !f.is_empty()) {
+            let mut args = base.clone();
+            args.push(flag);
+            if !value.is_empty() {
+                args.push(value);
+            }
+            if flag == "--log-y" || flag == "--log" {
+                args.extend(["-o", "a.png"]);
+            }
+            let out = ibrod(true, &args);
+            assert!(
+                out.status.success(),
+                "{args:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
+    // The positional scene of critical-twist.
+    assert!(ibrod(true, &["critical-twist", "straight"])
+        .status
+        .success());
 }
 
 #[test]

@@ -15,6 +15,7 @@ mod docs;
 mod export;
 mod fuzz;
 mod layers;
+mod live;
 mod loads;
 mod periodic;
 mod physics;
