@@ -271,28 +271,34 @@ pub enum StudyError {
     #[error("interrupted (SIGINT or SIGTERM)")]
     Interrupted,
     /// Two records of a merge made with different settings: shards of
-    /// different studies, which a merge refuses to mix.
-    #[error(
-        "{path}:{line} was made with {setting} = {value}, but {first}:{first_line} with {setting} = {first_value}: \
-         a merge joins the shards of one study only, all made with the same settings; \
-         merge each study's shards on their own"
-    )]
-    MixedSettings {
-        /// The setting that differs (a scene key, a flag, `ibrod version`).
-        setting: String,
-        /// The file of the record that differs.
-        path: PathBuf,
-        /// Its line, from 1.
-        line: usize,
-        /// Its value of the setting.
-        value: String,
-        /// The file of the first record of the merge.
-        first: PathBuf,
-        /// Its line.
-        first_line: usize,
-        /// Its value of the setting.
-        first_value: String,
-    },
+    /// different studies, which a merge refuses to mix (boxed: the error
+    /// of every study's result stays small).
+    #[error("{0}")]
+    MixedSettings(Box<MixedSettings>),
+}
+
+/// Where two records of a merge differ in their settings.
+#[derive(Debug, Error)]
+#[error(
+    "{path}:{line} was made with {setting} = {value}, but {first}:{first_line} with {setting} = {first_value}: \
+     a merge joins the shards of one study only, all made with the same settings; \
+     merge each study's shards on their own"
+)]
+pub struct MixedSettings {
+    /// The setting that differs (a scene key, a flag, `ibrod version`).
+    pub setting: String,
+    /// The file of the record that differs.
+    pub path: PathBuf,
+    /// Its line, from 1.
+    pub line: usize,
+    /// Its value of the setting.
+    pub value: String,
+    /// The file of the first record of the merge.
+    pub first: PathBuf,
+    /// Its line.
+    pub first_line: usize,
+    /// Its value of the setting.
+    pub first_value: String,
 }
 
 impl StudyError {

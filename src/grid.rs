@@ -15,7 +15,7 @@ pub struct Grid {
 impl Grid {
     /// A grid of `n` cells per side on a box of side `side`.
     pub fn new(n: usize, side: f64) -> Self {
-        debug_assert!(n >= 4 && n % 2 == 0);
+        debug_assert!(n >= 4 && n.is_multiple_of(2));
         Grid {
             n,
             side,

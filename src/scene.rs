@@ -1191,7 +1191,11 @@ impl Scene {
         };
         let ratio = width / grid.h;
         let cells = ratio.round();
-        if !(width > 0.0) || cells < 1.0 || (ratio - cells).abs() > 1e-9 * ratio.max(1.0) {
+        if width.is_nan()
+            || width <= 0.0
+            || cells < 1.0
+            || (ratio - cells).abs() > 1e-9 * ratio.max(1.0)
+        {
             let lo = (ratio.floor().max(1.0)) * grid.h;
             let hi = (ratio.floor().max(0.0) + 1.0) * grid.h;
             let nearest = if lo == hi {

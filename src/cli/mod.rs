@@ -68,7 +68,7 @@ ibrod render recordings/loop.rrd --gif loop.gif --fps 15 --every 2"
     Render(RenderArgs),
     /// Plot the energy curves of a recording (paper Fig. 3), its topology or any recorded quantities against time.
     #[command(
-        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log\n  \
+        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log-y\n  \
 ibrod plot recordings/loop.mcap --topology -o topology.png\n  ibrod plot recordings/loop.mcap --field twist,writhe -o tw-wr.png\n  \
 ibrod plot --runs a.mcap b.mcap --field energy/elastic --label 'mu = 0.01' --label 'mu = 0.1' -o runs.png"
     )]

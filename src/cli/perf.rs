@@ -260,7 +260,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
     if !(o.viscosity > 0.0 && o.viscosity.is_finite()) {
         return Err(BadInput(format!("--viscosity {}: must be positive", o.viscosity)).into());
     }
-    if !(o.mesh_width > 0.0) || o.kernel_cells == 0 || o.points < 3 {
+    if o.mesh_width.is_nan() || o.mesh_width <= 0.0 || o.kernel_cells == 0 || o.points < 3 {
         return Err(BadInput(
             "--mesh-width must be positive, --kernel-cells at least 1, --points at least 3".into(),
         )
@@ -283,7 +283,10 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
             ))
             .into());
         }
-        if !fits || (cells - cells.round()).abs() > 1e-9 || cells.round() as usize % 2 != 0 {
+        if !fits
+            || (cells - cells.round()).abs() > 1e-9
+            || !(cells.round() as usize).is_multiple_of(2)
+        {
             return Err(BadInput(format!(
                 "--boxes {side}: each box must be an even number of mesh widths ({} cm) and hold the {} cm rod with its kernel",
                 o.mesh_width, o.length
@@ -322,7 +325,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     }
     let schemes = parse_schemes(&args.schemes)?;
     if args.fft_only {
-        if args.grid < 4 || args.grid % 2 != 0 || args.grid > MAX_GRID {
+        if args.grid < 4 || !args.grid.is_multiple_of(2) || args.grid > MAX_GRID {
             return Err(BadInput(format!(
                 "--grid {}: must be an even number from 4 to {MAX_GRID}",
                 args.grid

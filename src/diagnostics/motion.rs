@@ -81,13 +81,14 @@ fn solve_symmetric(a: DMat3, b: DVec3) -> DVec3 {
             let t = if theta == 0.0 { 1.0 } else { t };
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
-            for k in 0..3 {
-                let (mkp, mkq) = (m[k][p], m[k][q]);
-                m[k][p] = c * mkp - s * mkq;
-                m[k][q] = s * mkp + c * mkq;
+            for row in m.iter_mut() {
+                let (mkp, mkq) = (row[p], row[q]);
+                row[p] = c * mkp - s * mkq;
+                row[q] = s * mkp + c * mkq;
             }
+            let (row_p, row_q) = (m[p], m[q]);
             for k in 0..3 {
-                let (mpk, mqk) = (m[p][k], m[q][k]);
+                let (mpk, mqk) = (row_p[k], row_q[k]);
                 m[p][k] = c * mpk - s * mqk;
                 m[q][k] = s * mpk + c * mqk;
             }

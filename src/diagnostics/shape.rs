@@ -82,9 +82,8 @@ fn contact_sites_with(
         }
     }
     let mut sites: Vec<(usize, ContactSite)> = Vec::new();
-    for a in 0..pairs.len() {
+    for (a, &(i, j, d)) in pairs.iter().enumerate() {
         let r = root(&mut label, a);
-        let (i, j, d) = pairs[a];
         match sites.iter_mut().find(|(l, _)| *l == r) {
             Some((_, s)) if d < s.distance => {
                 *s = ContactSite {

@@ -129,7 +129,7 @@ impl Disjoint {
 /// The real lines of a plane viewed as complex pairs `(x[2l], x[2l+1])`, as
 /// realfft feeds its inner transform.
 fn as_complex(real: &mut [f64]) -> &mut [C64] {
-    debug_assert!(real.len() % 2 == 0);
+    debug_assert!(real.len().is_multiple_of(2));
     // SAFETY: `Complex<f64>` is `repr(C)` of two f64, with f64's alignment;
     // the length is halved and the borrow is carried over.
     unsafe { std::slice::from_raw_parts_mut(real.as_mut_ptr().cast::<C64>(), real.len() / 2) }
@@ -141,7 +141,7 @@ impl RealFft3 {
     /// twice the current rayon pool's threads.
     pub fn new(n: usize) -> Self {
         assert!(
-            n >= 4 && n % 2 == 0,
+            n >= 4 && n.is_multiple_of(2),
             "RealFft3 needs an even n ≥ 4, got {n}"
         );
         let nh = n / 2 + 1;
@@ -156,7 +156,11 @@ impl RealFft3 {
             let angle = -2.0 * std::f64::consts::PI / n as f64 * k as f64;
             C64::new(angle.cos(), angle.sin())
         };
-        let count = if n % 4 == 0 { n / 4 } else { n / 4 + 1 };
+        let count = if n.is_multiple_of(4) {
+            n / 4
+        } else {
+            n / 4 + 1
+        };
         let r2c_twiddles = (1..count).map(|k| twiddle(k) * 0.5).collect();
         let c2r_twiddles = (1..count).map(|k| twiddle(k).conj()).collect();
         let fft_scratch = fwd

@@ -75,6 +75,9 @@ impl ModelState {
 /// The engine of a model: one variant per fluid model, each an
 /// implementation of [`Engine`]. A new engine is one more variant here and
 /// one more arm in [`AnyEngine::new`] and [`each_engine`].
+// One per model, built once: the grid engine's size is its own plans and
+// buffers' headers, and a box would add a pointer to every call.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyEngine {
     /// Periodic Navier-Stokes on the grid ([`FluidModel::NavierStokes`]).
     Immersed(ImmersedEngine),

@@ -10,6 +10,9 @@ use crate::record::schema::Quantity;
 use glam::DVec3;
 use std::fmt::Write as _;
 
+/// A named column of the motion table and how to read it from a row.
+type Column = (&'static str, fn(&MotionRow) -> f64);
+
 /// One interval between two recorded states.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionRow {
@@ -179,7 +182,7 @@ pub fn motion_text(rec: &Recording, n: usize, mu: Option<f64>) -> String {
         "decay over the last half (samples at t = {:.4}, {:.4}, {:.4} s): q(t) = q_inf + A exp(-t/T)",
         picks[0].time, picks[1].time, picks[2].time
     );
-    let quantities: [(&str, fn(&MotionRow) -> f64); 7] = [
+    let quantities: [Column; 7] = [
         ("E_elastic", |r| r.elastic),
         ("E_bend", |r| r.bend),
         ("E_twist", |r| r.twist_energy),

@@ -221,7 +221,7 @@ impl LogSink for QueueSink {
     }
 
     fn default_batcher_config(&self) -> ChunkBatcherConfig {
-        self.shared.batcher.clone()
+        self.shared.batcher
     }
 }
 

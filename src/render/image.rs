@@ -111,9 +111,9 @@ impl Image {
             return;
         }
         if let Some(i) = self.offset(x, y) {
-            for k in 0..3 {
+            for (k, &ck) in c.iter().enumerate() {
                 let old = self.data[i + k] as f64;
-                self.data[i + k] = (old + (c[k] as f64 - old) * a).round() as u8;
+                self.data[i + k] = (old + (ck as f64 - old) * a).round() as u8;
             }
         }
     }

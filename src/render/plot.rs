@@ -4,6 +4,10 @@
 use super::image::{text_width, Image, Rect, Rgb};
 use crate::record::schema::{Quantity, ScalarRow};
 
+/// A legend's entries (series index and series), its box `(x0, y0, w, h)`
+/// in px, and the data samples it hides.
+type LegendBox<'a> = (Vec<(usize, &'a Series)>, (i64, i64, i64, i64), usize);
+
 /// Default series colours, used in order when a series has none.
 pub const PALETTE: [Rgb; 8] = [
     [31, 119, 180],
@@ -683,7 +687,7 @@ impl<'a> Plot<'a> {
 
     /// The legend's entries, box size and place `(x0, y0, w, h)` in px, with
     /// how many data samples it hides there; `None` when there is none.
-    fn legend_box(&self) -> Option<(Vec<(usize, &Series)>, (i64, i64, i64, i64), usize)> {
+    fn legend_box(&self) -> Option<LegendBox<'_>> {
         let ax = self.axes;
         let entries: Vec<(usize, &Series)> = self
             .series

@@ -135,6 +135,9 @@ pub fn midpoint_triad(d0: &DMat3, d1: &DMat3) -> DMat3 {
 mod tests {
     use super::*;
     use crate::rod::energy::elastic_energy;
+
+    /// Relative tolerance of the torque-gradient test (see there; measured 4.4e-3).
+    const TORQUE_GRADIENT_TOLERANCE: f64 = 0.02;
     use crate::rod::initial::perturbed_straight;
 
     use crate::testing::lcg;
@@ -417,7 +420,3 @@ mod tests {
         );
     }
 }
-
-/// Relative tolerance of the torque-gradient test (see there; measured 4.4e-3).
-#[cfg(test)]
-const TORQUE_GRADIENT_TOLERANCE: f64 = 0.02;

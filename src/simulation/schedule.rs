@@ -94,7 +94,7 @@ impl Due {
     /// reached at `now`; firing advances the schedule.
     pub fn check(&mut self, step: u64, time: f64, now: Instant) -> bool {
         match self.schedule {
-            Schedule::Steps(n) => n > 0 && step % n == 0,
+            Schedule::Steps(n) => n > 0 && step.is_multiple_of(n),
             Schedule::SimTime(interval) => {
                 if time + TIME_SLACK * interval >= self.next_time {
                     self.next_time = Self::next_multiple(time, interval);
@@ -120,7 +120,7 @@ impl Due {
     /// wall-clock schedule has no such states.
     pub fn holds(&self, step: u64, time: f64) -> bool {
         match self.schedule {
-            Schedule::Steps(n) => n > 0 && step % n == 0,
+            Schedule::Steps(n) => n > 0 && step.is_multiple_of(n),
             Schedule::SimTime(interval) => {
                 let k = (time / interval).round();
                 interval > 0.0 && (time - k * interval).abs() <= TIME_SLACK * interval

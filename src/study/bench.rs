@@ -287,14 +287,14 @@ fn measure(
         };
         let (fft, rhs, spec) = fluid.transforms_mut();
         let t0 = Instant::now();
-        for c in 0..3 {
+        for (comp, s) in rhs.comps.iter_mut().zip(spec.iter_mut()) {
             let t = Instant::now();
-            fft.forward(&mut rhs.comps[c], &mut spec[c]);
+            fft.forward(comp, s);
             fwd.push(t.elapsed().as_secs_f64());
         }
-        for c in 0..3 {
+        for s in spec.iter_mut() {
             let t = Instant::now();
-            fft.inverse(&mut spec[c], &mut real);
+            fft.inverse(s, &mut real);
             inv.push(t.elapsed().as_secs_f64());
         }
         let f = t0.elapsed().as_secs_f64() * opts.scheme.fluid_solves() as f64;
@@ -367,7 +367,7 @@ fn time_recording(
             .record
             .drawing
             .steps()
-            .is_some_and(|n| (k as u64) % n == 0);
+            .is_some_and(|n| (k as u64).is_multiple_of(n));
         let diag = crate::diagnostics::diagnostics(
             model.rod(),
             model.loads(),

@@ -728,42 +728,6 @@ impl Study {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_schemes_runs_are_interleaved_level_by_level() {
-        let o = ConvergeOptions {
-            scene: "convergence".into(),
-            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
-                .map(String::from)
-                .to_vec(),
-            grids: Vec::new(),
-            steps: vec![0.02, 0.01],
-            blobs: Vec::new(),
-            time: Some(0.04),
-            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
-            kernel_cells: None,
-        };
-        let mut order = Vec::new();
-        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
-        assert_eq!(
-            order,
-            [
-                ("euler", 0.02),
-                ("trapezoidal", 0.02),
-                ("euler", 0.01),
-                ("trapezoidal", 0.01)
-            ]
-        );
-        assert_eq!(results.len(), 2);
-        for r in &results {
-            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
-        }
-    }
-}
-
 /// Work against precision of a convergence study, a line a scheme: each
 /// level's L2 velocity difference to the next finer level against the
 /// level's wall time (log-log).
@@ -821,4 +785,40 @@ fn list_text<T: std::fmt::Display>(v: &[T]) -> String {
         .map(|d| d.to_string())
         .collect::<Vec<_>>()
         .join(",")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schemes_runs_are_interleaved_level_by_level() {
+        let o = ConvergeOptions {
+            scene: "convergence".into(),
+            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
+                .map(String::from)
+                .to_vec(),
+            grids: Vec::new(),
+            steps: vec![0.02, 0.01],
+            blobs: Vec::new(),
+            time: Some(0.04),
+            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
+            kernel_cells: None,
+        };
+        let mut order = Vec::new();
+        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
+        assert_eq!(
+            order,
+            [
+                ("euler", 0.02),
+                ("trapezoidal", 0.02),
+                ("euler", 0.01),
+                ("trapezoidal", 0.01)
+            ]
+        );
+        assert_eq!(results.len(), 2);
+        for r in &results {
+            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
+        }
+    }
 }

@@ -10,12 +10,15 @@
 //! that is not a record of the study, or a file with no record at all, is
 //! damage (or the wrong file), refused naming the file and the line.
 
-use crate::error::StudyError;
+use crate::error::{MixedSettings, StudyError};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+
+/// The first record of a merge: its file, its line and its settings.
+type FirstRecord = (PathBuf, usize, Vec<(String, String)>);
 
 /// One record of a study's results file.
 pub trait ResultLine: Serialize + DeserializeOwned {
@@ -185,7 +188,7 @@ pub fn read_results<T: ResultLine>(path: &Path) -> Result<Vec<T>, StudyError> {
 pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyError> {
     let mut at: HashMap<String, usize> = HashMap::new();
     let mut all: Vec<(String, T)> = Vec::new();
-    let mut first: Option<(PathBuf, usize, Vec<(String, String)>)> = None;
+    let mut first: Option<FirstRecord> = None;
     for p in inputs {
         if !p.exists() {
             return Err(io(p, "no such file"));
@@ -196,7 +199,7 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
                 None => first = Some((p.clone(), line, settings)),
                 Some((first_path, first_line, want)) => {
                     if let Some((setting, first_value, value)) = first_difference(want, &settings) {
-                        return Err(StudyError::MixedSettings {
+                        return Err(StudyError::MixedSettings(Box::new(MixedSettings {
                             setting,
                             path: p.clone(),
                             line,
@@ -204,7 +207,7 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
                             first: first_path.clone(),
                             first_line: *first_line,
                             first_value,
-                        });
+                        })));
                     }
                 }
             }
@@ -352,7 +355,10 @@ mod tests {
             std::fs::read_to_string(&p).unwrap(),
             "{\"id\":\"a\",\"x\":1.0}\n{\"id\":\"b\",\"x\":2.0}\n"
         );
-        assert_eq!(read_shards::<Rec>(&[p.clone()]).unwrap().len(), 2);
+        assert_eq!(
+            read_shards::<Rec>(std::slice::from_ref(&p)).unwrap().len(),
+            2
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 
@@ -471,8 +477,8 @@ mod tests {
             for _ in 0..6 {
                 let order = shuffled(&mut seed, &files);
                 match read_shards::<Made>(&order) {
-                    Err(StudyError::MixedSettings { setting, .. }) => {
-                        assert_eq!(setting, changed, "case {case}")
+                    Err(StudyError::MixedSettings(m)) => {
+                        assert_eq!(m.setting, changed, "case {case}")
                     }
                     other => panic!("case {case}: {other:?}"),
                 }
@@ -525,13 +531,15 @@ mod tests {
         );
         assert_eq!(read_results::<Rec>(&p).unwrap_err().to_string(), want);
         assert_eq!(
-            read_shards::<Rec>(&[p.clone()]).unwrap_err().to_string(),
+            read_shards::<Rec>(std::slice::from_ref(&p))
+                .unwrap_err()
+                .to_string(),
             want
         );
         let empty = d.join("empty.jsonl");
         std::fs::write(&empty, "").unwrap();
         assert_eq!(
-            read_shards::<Rec>(&[empty.clone()])
+            read_shards::<Rec>(std::slice::from_ref(&empty))
                 .unwrap_err()
                 .to_string(),
             format!("{}: no test result line in the file", empty.display())

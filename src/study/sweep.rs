@@ -22,6 +22,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
+/// A CSV column: its name and how a record writes its cell.
+type CsvColumn = (&'static str, fn(&SweepRecord) -> String);
+
 /// One varied key and the values it takes, as scene-value text.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Vary {
@@ -77,7 +80,14 @@ impl Vary {
                     "LO, HI and STEP must all be multiples of pi or all plain numbers",
                 ));
             }
-            if !(step > 0.0) || !(hi >= lo) || !lo.is_finite() || !hi.is_finite() {
+            if step.is_nan()
+                || step <= 0.0
+                || lo.is_nan()
+                || hi.is_nan()
+                || hi < lo
+                || !lo.is_finite()
+                || !hi.is_finite()
+            {
                 return Err(bad("--vary", arg, "needs LO <= HI and STEP > 0"));
             }
             let n = ((hi - lo) / step + 1e-9).floor() as usize + 1;
@@ -750,7 +760,7 @@ fn cell<T: Serialize>(v: &T) -> String {
 
 /// The result columns [`write_csv`] writes after the shape and the
 /// energies, in column order (a column each, named as the record's field).
-const CSV_RESULTS: [(&str, fn(&SweepRecord) -> String); 12] = [
+const CSV_RESULTS: [CsvColumn; 12] = [
     ("helix_radius", |r| cell(&r.helix_radius)),
     ("helix_pitch", |r| cell(&r.helix_pitch)),
     ("reynolds", |r| cell(&r.reynolds)),

@@ -104,8 +104,8 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
         &["fluid.advection", "maybe", "on", "off", "auto"],
     );
     bad(
-        &["converge", "--steps", "0.01,0.004"],
-        &["--steps", "0.01,0.004", "half the previous"],
+        &["converge", "--time-steps", "0.01,0.004"],
+        &["--time-steps", "0.01,0.004", "half the previous"],
     );
     bad(
         &["converge", "--schemes", "euler,rk4"],
@@ -296,7 +296,7 @@ fn bad_flags_exit_with_2() {
         &["render", "a.mcap", "-o", "x.png", "--width", "-5"],
         &["--width -5: must be a whole number of pixels >= 1"],
     );
-    bad(&["sweep", "--jobs", "x"], &["--jobs", "x"]);
+    bad(&["sweep", "--threads", "x"], &["--threads", "x"]);
     bad(
         &["critical-twist", "--shard", "1/2"],
         &["--shard 1/2", "--out"],
@@ -910,7 +910,7 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
         ),
         (
             &["sweep", "loop", "--vary", "rod.twist=1pi"],
-            "--jobs",
+            "--threads",
             &["0", "-2"],
         ),
         (
@@ -918,11 +918,11 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
             "--checkpoint-every",
             &["0", "nan"],
         ),
-        (&["converge"], "--time", &["nan", "0", "-1", "inf"]),
+        (&["converge"], "--until", &["nan", "0", "-1", "inf"]),
         (&["converge"], "--grids", &["0", "-32", "32,nan"]),
         (
             &["converge"],
-            "--steps",
+            "--time-steps",
             &["0.01,nan", "-0.01,0.005", "0,0"],
         ),
         (&["converge"], "--blobs", &["0.4,-0.2", "inf,0.1"]),
@@ -960,7 +960,7 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
         (&["stability"], "--viscosities", &["0.01,nan", "-1", "0"]),
         (&["stability"], "--moduli", &["0", "inf"]),
         (&["stability"], "--grids", &["0", "-32"]),
-        (&["stability"], "--steps", &["0", "-1"]),
+        (&["stability"], "--probe-steps", &["0", "-1"]),
         (&["stability"], "--iterations", &["-1", "1000"]),
         (
             &["calibrate"],
@@ -973,7 +973,7 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
         (&["bench"], "--grid", &["0", "-64"]),
         (&["bench", "--fft-only"], "--grid", &["100000"]),
         (&["bench"], "--threads", &["0", "1,-1"]),
-        (&["bench"], "--steps", &["0", "-1"]),
+        (&["bench"], "--timed-steps", &["0", "-1"]),
         (&["critical-twist"], "--kappa", &["nan", "-inf", "0,1e309"]),
         (&["critical-twist"], "--viscosity", &["0", "-1", "0.01,nan"]),
         (&["critical-twist"], "--until", &["nan", "0", "-1", "inf"]),

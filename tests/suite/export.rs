@@ -130,8 +130,8 @@ fn read_npz(path: &Path) -> BTreeMap<String, Npy> {
             .collect();
         let descr = dict_value(dict, "descr").trim_matches('\'').to_string();
         let data = npy[10 + header_len..].to_vec();
-        let item = if descr.starts_with("<U") {
-            4 * descr[2..].parse::<usize>().unwrap()
+        let item = if let Some(chars) = descr.strip_prefix("<U") {
+            4 * chars.parse::<usize>().unwrap()
         } else {
             8
         };

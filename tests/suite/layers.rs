@@ -112,11 +112,9 @@ fn references(module: &str, is_mod_file: bool, code: &str) -> BTreeSet<String> {
     let mut found = BTreeSet::new();
     // The module `super` names from this file.
     let mut parent: Vec<&str> = module.split("::").filter(|s| !s.is_empty()).collect();
-    if !is_mod_file {
-        parent.pop();
-    } else {
-        parent.pop();
-    }
+    // `super` of a::b is a, whether b is a/b.rs or a/b/mod.rs.
+    let _ = is_mod_file;
+    parent.pop();
     let super_prefix = parent.join("::");
     let bytes: Vec<char> = code.chars().collect();
     let text: String = bytes.iter().collect();

@@ -208,7 +208,12 @@ fn a_run_streams_every_frame_in_order_with_its_blueprint_and_its_file_beside() {
         d,
         &small(&["--steps", "40", "--out", "run.rrd", "--connect", &url]),
     );
-    let err = String::from_utf8_lossy(&out.stderr);
+    // Besides the progress lines a run prints to a pipe.
+    let err: String = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter(|l| !l.starts_with("progress: "))
+        .map(|l| format!("{l}\n"))
+        .collect();
     assert_eq!(
         err.trim_end(),
         format!("ibrod: streaming live to {url}"),

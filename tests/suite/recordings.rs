@@ -454,8 +454,10 @@ fn a_run_error_is_recorded_and_nan_is_refused() {
             r.record(&frame(&bad, loads, Energies::default(), true)),
             Err(ibrod::error::RecordError::NonFinite { .. })
         ));
-        let mut e = Energies::default();
-        e.kinetic = Some(f64::INFINITY);
+        let e = Energies {
+            kinetic: Some(f64::INFINITY),
+            ..Energies::default()
+        };
         assert!(
             r.record(&frame(&rod, loads, e, false)).is_err(),
             "{name}: infinite energy refused"

@@ -130,7 +130,7 @@ fn the_blueprint_frames_the_rod_and_hides_the_triads() {
     for shown in [names::TRIAD_SAMPLE, names::CONTACTS, names::CENTERLINE] {
         assert!(!view.visibility.contains_key(shown), "{shown}");
     }
-    assert!(!TRIADS_VISIBLE);
+    const { assert!(!TRIADS_VISIBLE) };
     // Thin when shown, as thick as the MCAP lines.
     let r = view.arrow_radius.expect("a default arrow radius");
     assert!((r - triad_radius(RIBBON_WIDTH)).abs() < 1e-7, "{r}");
@@ -552,7 +552,7 @@ fn contact_sites_are_labelled_points_in_both_viewers() {
             .iter()
             .map(|t| t.0.to_string())
             .collect::<Vec<_>>(),
-        [want_label.clone()]
+        std::slice::from_ref(&want_label)
     );
     // Foxglove: a sphere and a text.
     let bytes = std::fs::read(&mcap).expect("read");

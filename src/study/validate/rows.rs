@@ -540,7 +540,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
             100.0 * gap_b54
         ));
         cmds.push(cmd);
-        if ok && !(gap < gap_b54) {
+        if ok && (gap.is_nan() || gap_b54.is_nan() || gap >= gap_b54) {
             verdict = Verdict::Partial;
         }
     }
