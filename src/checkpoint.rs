@@ -108,6 +108,11 @@ pub struct CheckpointHeader {
     /// (set by [`encode`] from the state).
     #[serde(default)]
     pub advection_history_dt_bits: Option<u64>,
+    /// The work done by the rod's end loads so far as IEEE-754 bits (absent
+    /// for a free rod, and in files written before ibrod had end loads;
+    /// set by [`encode`] from the state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_work_bits: Option<u64>,
 }
 
 /// A checkpoint in memory.
@@ -145,6 +150,7 @@ pub fn encode(c: &Checkpoint) -> Vec<u8> {
     let s = &c.state;
     let header = CheckpointHeader {
         advection_history_dt_bits: s.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
+        end_work_bits: (s.end_work != 0.0).then(|| s.end_work.to_bits()),
         ..c.header.clone()
     };
     let header = serde_json::to_vec(&header).unwrap_or_default();
@@ -294,6 +300,7 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         spin,
         fluid,
         advection_history,
+        end_work: header.end_work_bits.map_or(0.0, f64::from_bits),
     };
     if !state.is_finite() {
         return Err(bad(path, "the stored state holds non-finite numbers"));
@@ -342,6 +349,7 @@ mod tests {
             spin: vec![DVec3::splat(std::f64::consts::PI); m],
             fluid: [(); 3].map(|_| (0..n * n * n).map(|j| j as f64 * 0.1).collect()),
             advection_history: None,
+            end_work: 0.0,
         };
         Checkpoint {
             header: CheckpointHeader {
@@ -368,6 +376,7 @@ mod tests {
                     outputs: vec!["part.mcap".into()],
                 }),
                 advection_history_dt_bits: None,
+                end_work_bits: None,
             },
             state,
         }

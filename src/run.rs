@@ -368,6 +368,25 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
             s.initial_linking.unwrap_or(f64::NAN)
         );
     }
+    if let Some(ends) = &d.ends {
+        out += &format!(
+            "ends         force {:.4e} dyn at the start, {:.4e} dyn at the end; torque {:.4e}, {:.4e} dyn cm (along the pulling axis)\n",
+            ends.start_force, ends.end_force, ends.start_torque, ends.end_torque
+        );
+        out += &format!(
+            "             extension {:.6} cm, imposed turns {:.4}, Lk = Tw + Wr {:.4} + {:.4} = {:.4} (closed far along the axis; initial {:.4})\n",
+            ends.extension,
+            ends.imposed_turns,
+            d.twist,
+            ends.writhe.unwrap_or(f64::NAN),
+            ends.linking.unwrap_or(f64::NAN),
+            s.initial_linking.unwrap_or(f64::NAN)
+        );
+        out += &format!(
+            "             tether energy {:.6e}, work of the loads {:.6e} g cm²/s²\n",
+            ends.tether_energy, ends.work
+        );
+    }
     out += &format!(
         "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
         d.orthonormality_error, d.stretch_error, d.tangent_misalignment
@@ -480,6 +499,41 @@ pub struct RunReport {
     /// Initial linking number (closed rods only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_linking: Option<f64>,
+    /// The ends of a held or loaded open rod (absent for a free rod).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ends: Option<EndsRecord>,
+}
+
+/// The ends of a held or loaded open rod at the end of a run
+/// (docs/ends.md): the external loads on the end points along the pulling
+/// axis, the extension, the imposed turns, and `Tw`, `Wr`, `Lk` of the rod
+/// closed far along the axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EndsRecord {
+    /// Force on point 0 along the axis, dyn.
+    pub start_force: f64,
+    /// Force on point `M - 1` along the axis, dyn.
+    pub end_force: f64,
+    /// Torque on triad 0 along the axis, dyn cm.
+    pub start_torque: f64,
+    /// Torque on triad `M - 1` along the axis, dyn cm.
+    pub end_torque: f64,
+    /// End-to-end extension along the axis, cm.
+    pub extension: f64,
+    /// Turns imposed on the end triads.
+    pub imposed_turns: f64,
+    /// Twist, turns.
+    pub twist: f64,
+    /// Writhe with the closure, turns.
+    pub writhe: Option<f64>,
+    /// `Lk = Tw + Wr` with the closure, turns.
+    pub linking: Option<f64>,
+    /// The same at the start of the run, turns.
+    pub initial_linking: Option<f64>,
+    /// The tethers' spring energy, g cm²/s².
+    pub tether_energy: f64,
+    /// The work done on the rod by its loads and moving tethers, g cm²/s².
+    pub work: f64,
 }
 
 /// The summary of a run as a [`RunReport`].
@@ -528,6 +582,20 @@ pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) 
             .collect(),
         linking: d.linking,
         initial_linking: d.linking.and(s.initial_linking),
+        ends: d.ends.map(|e| EndsRecord {
+            start_force: e.start_force,
+            end_force: e.end_force,
+            start_torque: e.start_torque,
+            end_torque: e.end_torque,
+            extension: e.extension,
+            imposed_turns: e.imposed_turns,
+            twist: d.twist,
+            writhe: e.writhe,
+            linking: e.linking,
+            initial_linking: e.linking.and(s.initial_linking),
+            tether_energy: e.tether_energy,
+            work: e.work,
+        }),
     }
 }
 

@@ -10,6 +10,7 @@ use crate::fluid::FluidParams;
 use crate::grid::Grid;
 use crate::model::{FluidModel, ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
 use crate::record::Streams;
+use crate::rod::ends::{EndCondition, EndKind, Ends};
 use crate::rod::RodMaterial;
 use crate::settle::{auto_window, SettleRule};
 use crate::simulation::{RecordSchedules, Schedule, Schedules};
@@ -327,6 +328,172 @@ pub const SCHEMA: &[KeySpec] = &[
             hi: i64::MAX,
             even: false,
         },
+    },
+    KeySpec {
+        key: "ends.start.kind",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"free\"",
+        doc: "what holds the end at point 0 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.start.speed, the triad turned by ends.start.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.start.force)",
+        check: Check::OneOf(&EndKind::NAMES),
+    },
+    KeySpec {
+        key: "ends.start.speed",
+        kind: Kind::Vector3,
+        unit: "cm/s",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "velocity [x, y, z] of a driven end's target point",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.start.turns",
+        kind: Kind::Number,
+        unit: "turns",
+        default: "0.0",
+        doc: "turns imposed on a driven or turned end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
+        check: Check::Range {
+            lo: -1e6,
+            hi: 1e6,
+            hi_open: false,
+            note: "turns",
+        },
+    },
+    KeySpec {
+        key: "ends.start.turn_time",
+        kind: Kind::Number,
+        unit: "s",
+        default: "1.0",
+        doc: "time over which ends.start.turns are imposed at a steady rate (0: at once)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.start.force",
+        kind: Kind::Vector3,
+        unit: "dyn",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "force [x, y, z] applied to the end point (g cm/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.start.torque",
+        kind: Kind::Vector3,
+        unit: "dyn cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "torque [x, y, z] applied to the end triad (g cm²/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.start.ramp",
+        kind: Kind::Number,
+        unit: "s",
+        default: "0.0",
+        doc: "the end's force and torque rise linearly from zero over this time (0: constant from the start)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.end.kind",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"free\"",
+        doc: "what holds the end at point M-1 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.end.speed, the triad turned by ends.end.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.end.force)",
+        check: Check::OneOf(&EndKind::NAMES),
+    },
+    KeySpec {
+        key: "ends.end.speed",
+        kind: Kind::Vector3,
+        unit: "cm/s",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "velocity [x, y, z] of a driven end's target point",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.end.turns",
+        kind: Kind::Number,
+        unit: "turns",
+        default: "0.0",
+        doc: "turns imposed on a driven or turned end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
+        check: Check::Range {
+            lo: -1e6,
+            hi: 1e6,
+            hi_open: false,
+            note: "turns",
+        },
+    },
+    KeySpec {
+        key: "ends.end.turn_time",
+        kind: Kind::Number,
+        unit: "s",
+        default: "1.0",
+        doc: "time over which ends.end.turns are imposed at a steady rate (0: at once)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.end.force",
+        kind: Kind::Vector3,
+        unit: "dyn",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "force [x, y, z] applied to the end point (g cm/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.end.torque",
+        kind: Kind::Vector3,
+        unit: "dyn cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "torque [x, y, z] applied to the end triad (g cm²/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.end.ramp",
+        kind: Kind::Number,
+        unit: "s",
+        default: "0.0",
+        doc: "the end's force and torque rise linearly from zero over this time (0: constant from the start)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.body_force",
+        kind: Kind::Vector3,
+        unit: "dyn/cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "uniform body force [x, y, z] per unit length on an open rod (gravity-like)",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.stiffness",
+        kind: Kind::NumberOrAuto,
+        unit: "dyn/cm",
+        default: "\"auto\"",
+        doc: "stiffness k of a held point's tether spring; \"auto\": max(b1, b2, b3)/ds, one segment's stretch stiffness, so a held point moves by |F| ds/b under a force F and the stable step is the rod's",
+        check: Check::Positive,
+    },
+    KeySpec {
+        key: "ends.rotational_stiffness",
+        kind: Kind::NumberOrAuto,
+        unit: "dyn cm/rad",
+        default: "\"auto\"",
+        doc: "stiffness k_r of a clamped triad's tether spring; \"auto\": max(a1, a2, a3)/ds, one segment's bending or twist stiffness",
+        check: Check::Positive,
     },
     KeySpec {
         key: "kernel.width",
@@ -843,7 +1010,17 @@ impl Scene {
     pub fn to_toml(&self) -> String {
         let mut out = String::new();
         let mut section = "";
+        // The ends of a rod that is free and unloaded are not written: a
+        // free rod's resolved scene reads as it did before rods had ends.
+        let defaults = Scene::defaults();
+        let ends_default = SCHEMA
+            .iter()
+            .filter(|s| s.key.starts_with("ends."))
+            .all(|s| self.values[s.key] == defaults.values[s.key]);
         for s in SCHEMA {
+            if ends_default && s.key.starts_with("ends.") {
+                continue;
+            }
             let (sec, leaf) = s.key.rsplit_once('.').unwrap_or(("", s.key));
             if sec != section {
                 out.push_str(&format!("\n[{sec}]\n"));
@@ -1009,10 +1186,12 @@ impl Scene {
                 }
             },
         };
+        let ends = self.ends(closed)?;
         let mut streams = Streams::none();
         for name in self.list("record.streams") {
             streams.enable(&name);
         }
+        streams.ends = !ends.is_free();
         let name = self.text("name");
         let mut outputs: Vec<PathBuf> = self
             .list("record.outputs")
@@ -1073,6 +1252,7 @@ impl Scene {
                 scheme,
                 fluid_model,
                 blob,
+                ends,
             },
             time_step,
             end_time: self.number("time.end"),
@@ -1090,6 +1270,68 @@ impl Scene {
             valid.model.fluid.advection = valid.model.reynolds_estimate() >= CREEPING_REYNOLDS;
         }
         Ok(valid)
+    }
+
+    /// The end conditions and loads (`ends.*`), checked against each other
+    /// and against the rod (a closed rod has no ends).
+    fn ends(&self, closed: bool) -> Result<Ends, SceneError> {
+        let invalid = |key: &str, allowed: &str| SceneError::Invalid {
+            key: key.to_string(),
+            value: describe(&self.values[key]),
+            allowed: allowed.to_string(),
+        };
+        let end = |which: &str| -> Result<EndCondition, SceneError> {
+            let key = |leaf: &str| -> &'static str {
+                let k = format!("ends.{which}.{leaf}");
+                spec(&k).map(|s| s.key).expect("an ends key of the schema")
+            };
+            let kind = EndKind::from_name(&self.text(key("kind"))).unwrap_or_default();
+            let c = EndCondition {
+                kind,
+                speed: self.vector(key("speed")),
+                turns: self.number(key("turns")),
+                turn_time: self.number(key("turn_time")),
+                force: self.vector(key("force")),
+                torque: self.vector(key("torque")),
+                ramp: self.number(key("ramp")),
+            };
+            if c.speed != DVec3::ZERO && kind != EndKind::Driven {
+                return Err(invalid(
+                    key("speed"),
+                    "applies to a driven end only: set the end's kind to \"driven\" or leave the speed at [0, 0, 0]",
+                ));
+            }
+            if c.turns != 0.0 && !matches!(kind, EndKind::Driven | EndKind::Turned) {
+                return Err(invalid(
+                    key("turns"),
+                    "applies to a driven or turned end only: set the end's kind to \"driven\" or \"turned\" or leave the turns at 0",
+                ));
+            }
+            Ok(c)
+        };
+        let stiffness = |key: &'static str| match &self.values[key] {
+            toml::Value::String(s) if s == "auto" => None,
+            v => value_number(v),
+        };
+        let ends = Ends {
+            start: end("start")?,
+            end: end("end")?,
+            body_force: self.vector("ends.body_force"),
+            stiffness: stiffness("ends.stiffness"),
+            rotational_stiffness: stiffness("ends.rotational_stiffness"),
+        };
+        if closed && !ends.is_free() {
+            let key = SCHEMA
+                .iter()
+                .filter(|s| s.key.starts_with("ends."))
+                .find(|s| self.values[s.key] != Scene::defaults().values[s.key])
+                .map_or("ends.start.kind", |s| s.key);
+            return Err(invalid(
+                key,
+                "applies to an open rod only (a closed rod has no ends): set rod.closed = false or leave the ends free and unloaded",
+            ));
+        }
+        Ok(ends)
     }
 
     /// The kernel width `c` in cm and in cells of `grid`: a multiple of `h`

@@ -200,7 +200,9 @@ fn a_creeping_flow_step_does_not_allocate_in_any_scheme() {
                 })
                 .collect()
         });
-        eprintln!("{fluid_model}, {scheme:?}, {threads} thread(s): allocations per step {counts:?}");
+        eprintln!(
+            "{fluid_model}, {scheme:?}, {threads} thread(s): allocations per step {counts:?}"
+        );
         assert!(
             counts.iter().all(|&c| c == 0),
             "{fluid_model}, {scheme:?}, {threads} thread(s): allocations per step {counts:?}"

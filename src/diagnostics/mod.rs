@@ -1,11 +1,13 @@
 //! Derived quantities of a rod state (docs/method.md §7); pure functions.
 
+pub mod ends;
 pub mod helix;
 pub mod motion;
 pub mod ring;
 pub mod shape;
 
 use crate::rod::{Rod, RodLoads};
+pub use ends::{end_diagnostics, EndDiagnostics};
 use glam::DVec3;
 pub use helix::{fit_helix, HelixFit};
 pub use motion::{rigid_motion, RigidMotion};
@@ -156,6 +158,9 @@ pub struct Diagnostics {
     pub tangent_misalignment: f64,
     /// Largest curvature, 1/cm.
     pub max_curvature: f64,
+    /// What the ends of a held or loaded open rod do (`None` for a free
+    /// rod).
+    pub ends: Option<EndDiagnostics>,
 }
 
 /// Evaluates the diagnostics; the O(M²) ones only when `expensive` is set.
@@ -178,6 +183,7 @@ pub fn diagnostics(
         stretch_error: stretch_error(loads),
         tangent_misalignment: tangent_misalignment(loads),
         max_curvature: max_curvature(loads),
+        ends: None,
     }
 }
 

@@ -4,7 +4,7 @@
 
 use crate::fluid::FluidParams;
 use crate::grid::Grid;
-use crate::rod::RodMaterial;
+use crate::rod::{Ends, RodMaterial};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -243,6 +243,9 @@ pub struct ModelConfig {
     /// Regularization length `ε` of the creeping-flow engine's blob, cm
     /// (`stokes.blob`; read by [`FluidModel::Stokes`] only).
     pub blob: f64,
+    /// What holds, pulls and turns the rod's ends (`[ends]`; free by
+    /// default: the paper's rod).
+    pub ends: Ends,
 }
 
 /// `fluid.advection = "auto"` leaves the advection term out when
@@ -313,6 +316,7 @@ impl Default for ModelConfig {
             scheme: Scheme::default(),
             fluid_model: FluidModel::NavierStokes,
             blob: crate::stokes::BLOB_PER_KERNEL_WIDTH * grid.h,
+            ends: Ends::default(),
         }
     }
 }

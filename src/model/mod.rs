@@ -22,14 +22,15 @@ pub use timing::{Stage, StageTimes};
 
 use crate::fluid::FluidSolver;
 use crate::ib::Kernel;
+use crate::rod::ends::{EndLoads, EndSnapshot};
 use crate::rod::energy::elastic_energy;
-use crate::rod::{initial, ElasticEnergy, Rod, RodLoads};
+use crate::rod::{initial, ElasticEnergy, EndTethers, Rod, RodLoads};
 use creeping::CreepingEngine;
 use engine::{Engine, EngineState, Forcing, Solve, Velocities};
 use glam::{DMat3, DVec3};
 use immersed::ImmersedEngine;
 use periodic::PeriodicStokesEngine;
-use schemes::{RodState, Scratch};
+use schemes::{Loading, RodState, Scratch};
 use timing::Timer;
 
 /// Everything [`Model::step`] reads that is not rebuilt from the
@@ -55,12 +56,16 @@ pub struct ModelState {
     /// `S_h(u^{n-1})` on the grid (`None` for the other schemes, without
     /// advection, and before the first step).
     pub advection_history: Option<(f64, [Vec<f64>; 3])>,
+    /// The work done on the rod by its end loads, body force and moving
+    /// tethers so far, g cm²/s² (zero for a free rod).
+    pub end_work: f64,
 }
 
 impl ModelState {
     /// True when every number is finite.
     pub fn is_finite(&self) -> bool {
         self.time.is_finite()
+            && self.end_work.is_finite()
             && self.positions.iter().all(|x| x.is_finite())
             && self.triads.iter().all(|d| d.is_finite())
             && self.velocity.iter().all(|x| x.is_finite())
@@ -159,6 +164,8 @@ pub struct Model {
     engine: AnyEngine,
     now: RodState,
     scratch: Scratch,
+    ends: EndTethers,
+    end_work: f64,
     time: f64,
     steps: u64,
     timer: Timer,
@@ -203,8 +210,13 @@ impl Model {
     /// without a grid allocates no grid, fluid solver or stencil.
     pub fn with_rod(config: ModelConfig, rod: Rod) -> Self {
         let m = rod.n_points();
+        let ends = EndTethers::new(config.ends, &rod, &config.material);
         let mut loads = RodLoads::for_rod(&rod);
-        loads.compute(&rod, &config.material);
+        let loading = Loading {
+            material: &config.material,
+            ends: &ends,
+        };
+        loading.compute(&mut loads, &rod, 0.0);
         let scratch = Scratch::new(config.scheme, &rod, &loads);
         Model {
             kernel: Kernel::new(config.kernel_cells, config.grid.h),
@@ -215,6 +227,8 @@ impl Model {
                 velocities: Velocities::zeros(m),
             },
             scratch,
+            ends,
+            end_work: 0.0,
             time: 0.0,
             steps: 0,
             timer: Timer::default(),
@@ -224,17 +238,27 @@ impl Model {
 
     /// Advances by `dt` with the configured scheme (docs/method.md §4).
     pub fn step(&mut self, dt: f64) {
+        let before = (!self.ends.is_free()).then(|| self.ends.snapshot(&self.now.rod, self.time));
+        let loading = Loading {
+            material: &self.config.material,
+            ends: &self.ends,
+        };
         schemes::step(
             self.config.scheme,
+            self.time,
             dt,
             &mut self.engine,
-            &self.config.material,
+            loading,
             &mut self.now,
             &mut self.scratch,
             &mut self.timer,
         );
         self.time += dt;
         self.steps += 1;
+        if let Some(before) = before {
+            let after: EndSnapshot = self.ends.snapshot(&self.now.rod, self.time);
+            self.end_work += self.ends.work(&before, &after);
+        }
     }
 
     /// A copy of the state a resumed run needs ([`ModelState`]).
@@ -252,6 +276,7 @@ impl Model {
             spin: self.now.velocities.angular.clone(),
             fluid,
             advection_history,
+            end_work: self.end_work,
         }
     }
 
@@ -281,7 +306,12 @@ impl Model {
         self.now.rod.triads.copy_from_slice(&s.triads);
         self.now.velocities.linear.copy_from_slice(&s.velocity);
         self.now.velocities.angular.copy_from_slice(&s.spin);
-        self.now.loads.compute(&self.now.rod, &self.config.material);
+        self.end_work = s.end_work;
+        let loading = Loading {
+            material: &self.config.material,
+            ends: &self.ends,
+        };
+        loading.compute(&mut self.now.loads, &self.now.rod, self.time);
         true
     }
 
@@ -370,6 +400,22 @@ impl Model {
     /// inertia (creeping flow).
     pub fn kinetic_energy(&self) -> Option<f64> {
         self.engine.kinetic_energy()
+    }
+
+    /// The end conditions and loads of the rod, with their targets.
+    pub fn end_tethers(&self) -> &EndTethers {
+        &self.ends
+    }
+
+    /// The loads on the rod's ends now (`None` for a free rod).
+    pub fn end_loads(&self) -> Option<EndLoads> {
+        (!self.ends.is_free()).then(|| self.ends.loads(&self.now.rod, self.time))
+    }
+
+    /// The work done on the rod by its end loads, body force and moving
+    /// tethers since the start, g cm²/s² (zero for a free rod).
+    pub fn end_work(&self) -> f64 {
+        self.end_work
     }
 
     /// True when rod and fluid hold only finite numbers.

@@ -5,7 +5,27 @@
 use super::config::Scheme;
 use super::engine::{Engine, Forcing, Solve, Source, Velocities};
 use super::timing::{Stage, Timer};
-use crate::rod::{Rod, RodLoads, RodMaterial};
+use crate::rod::{EndTethers, Rod, RodLoads, RodMaterial};
+
+/// What the loads of a rod state are made of: the rod's elasticity and
+/// whatever holds or loads its ends ([`EndTethers`], nothing for a free
+/// rod), which may depend on time.
+#[derive(Clone, Copy)]
+pub struct Loading<'a> {
+    /// The rod's material.
+    pub material: &'a RodMaterial,
+    /// End conditions, end loads and body force.
+    pub ends: &'a EndTethers,
+}
+
+impl Loading<'_> {
+    /// The loads of `rod` at time `t` into `loads`: elastic, then the
+    /// ends' (a free rod's are the elastic loads alone, bit for bit).
+    pub fn compute(&self, loads: &mut RodLoads, rod: &Rod, t: f64) {
+        loads.compute(rod, self.material);
+        self.ends.apply(rod, t, loads);
+    }
+}
 
 /// The rod as a step leaves it: its state, the loads of that state, and
 /// the velocities the last step moved it with.
@@ -50,31 +70,36 @@ impl Scratch {
     }
 }
 
-/// Advances `now` by `dt` with `scheme`, the fluid by `engine`.
+/// Advances `now`, the state at time `t`, by `dt` with `scheme`, the
+/// fluid by `engine`.
+#[allow(clippy::too_many_arguments)]
 pub fn step<E: Engine + ?Sized>(
     scheme: Scheme,
+    t: f64,
     dt: f64,
     engine: &mut E,
-    material: &RodMaterial,
+    loading: Loading<'_>,
     now: &mut RodState,
     scratch: &mut Scratch,
     timer: &mut Timer,
 ) {
     timer.start();
     match scheme {
-        Scheme::Euler => euler(dt, engine, material, now, timer),
-        Scheme::Midpoint => midpoint(dt, engine, material, now, scratch, timer),
-        Scheme::Trapezoidal => trapezoidal(dt, engine, material, now, scratch, timer),
+        Scheme::Euler => euler(t, dt, engine, loading, now, timer),
+        Scheme::Midpoint => midpoint(t, dt, engine, loading, now, scratch, timer),
+        Scheme::Trapezoidal => trapezoidal(t, dt, engine, loading, now, scratch, timer),
     }
 }
 
 /// Moves the points and rotates the triads of `rod` from `start` (when
-/// given) by `dt` at `v`, then recomputes the loads of the new state.
+/// given) by `dt` at `v`, then recomputes the loads of the new state, at
+/// time `t_new`.
 fn advance(
     now: &mut RodState,
     start: Option<&Rod>,
     dt: f64,
-    material: &RodMaterial,
+    t_new: f64,
+    loading: Loading<'_>,
     timer: &mut Timer,
 ) {
     if let Some(start) = start {
@@ -83,7 +108,7 @@ fn advance(
     now.rod
         .advance(&now.velocities.linear, &now.velocities.angular, dt);
     timer.lap(Stage::RodUpdate);
-    now.loads.compute(&now.rod, material);
+    loading.compute(&mut now.loads, &now.rod, t_new);
     timer.lap(Stage::RodLoads);
 }
 
@@ -92,9 +117,10 @@ fn advance(
 /// `U, W` at `X^n`; creeping flow: `U, W` of the loads at `X^n`), then
 /// `X^{n+1} = X^n + dt U`, `D^{n+1}` = `D^n` rotated by `dt W`.
 fn euler<E: Engine + ?Sized>(
+    t: f64,
     dt: f64,
     engine: &mut E,
-    material: &RodMaterial,
+    loading: Loading<'_>,
     now: &mut RodState,
     timer: &mut Timer,
 ) {
@@ -109,7 +135,7 @@ fn euler<E: Engine + ?Sized>(
         Some(&mut now.velocities),
         timer,
     );
-    advance(now, None, dt, material, timer);
+    advance(now, None, dt, t + dt, loading, timer);
 }
 
 /// Scheme `midpoint` (Peskin 2002 §7 with the triad rotation of Lim et
@@ -123,16 +149,17 @@ fn euler<E: Engine + ?Sized>(
 /// 3. `X^{n+1} = X^n + dt U^{n+1/2}`, `D^{n+1}` = `D^n` rotated by
 ///    `dt W^{n+1/2}`.
 fn midpoint<E: Engine + ?Sized>(
+    t: f64,
     dt: f64,
     engine: &mut E,
-    material: &RodMaterial,
+    loading: Loading<'_>,
     now: &mut RodState,
     scratch: &mut Scratch,
     timer: &mut Timer,
 ) {
     engine.velocities_now(&now.rod.positions, &now.loads, &mut now.velocities, timer);
     scratch.start.copy_state_from(&now.rod);
-    advance(now, None, 0.5 * dt, material, timer);
+    advance(now, None, 0.5 * dt, t + 0.5 * dt, loading, timer);
     let half = Source {
         positions: &now.rod.positions,
         loads: &now.loads,
@@ -145,7 +172,7 @@ fn midpoint<E: Engine + ?Sized>(
         timer,
     );
     engine.solve(dt, Solve::FullStep, Forcing::At(half), None, timer);
-    advance(now, Some(&scratch.start), dt, material, timer);
+    advance(now, Some(&scratch.start), dt, t + dt, loading, timer);
 }
 
 /// Scheme `trapezoidal` (IBAMR's generalized IB method; docs/method.md §4.3):
@@ -159,9 +186,10 @@ fn midpoint<E: Engine + ?Sized>(
 /// 4. `X^{n+1} = X^n + dt ½ (U^n + Ũ)`, `D^{n+1}` = `D^n` rotated by
 ///    `dt ½ (W^n + W̃)`.
 fn trapezoidal<E: Engine + ?Sized>(
+    t: f64,
     dt: f64,
     engine: &mut E,
-    material: &RodMaterial,
+    loading: Loading<'_>,
     now: &mut RodState,
     scratch: &mut Scratch,
     timer: &mut Timer,
@@ -171,7 +199,7 @@ fn trapezoidal<E: Engine + ?Sized>(
     now.rod
         .advance(&now.velocities.linear, &now.velocities.angular, dt);
     timer.lap(Stage::RodUpdate);
-    scratch.predicted_loads.compute(&now.rod, material);
+    loading.compute(&mut scratch.predicted_loads, &now.rod, t + dt);
     timer.lap(Stage::RodLoads);
     let forcing = Forcing::Mean {
         start: Source {
@@ -191,5 +219,5 @@ fn trapezoidal<E: Engine + ?Sized>(
         timer,
     );
     now.velocities.average_with(&scratch.end);
-    advance(now, Some(&scratch.start), dt, material, timer);
+    advance(now, Some(&scratch.start), dt, t + dt, loading, timer);
 }

@@ -364,6 +364,9 @@ pub struct RowRecord {
     pub energies: BTreeMap<String, Option<FieldValue>>,
     /// The `/diagnostics` fields.
     pub diagnostics: BTreeMap<String, Option<FieldValue>>,
+    /// The `/ends` fields of a held or loaded rod (absent for a free rod).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub ends: BTreeMap<String, Option<FieldValue>>,
 }
 
 impl From<&ScalarRow> for RowRecord {
@@ -373,13 +376,16 @@ impl From<&ScalarRow> for RowRecord {
             time: r.time,
             energies: BTreeMap::new(),
             diagnostics: BTreeMap::new(),
+            ends: BTreeMap::new(),
         };
         for (f, v) in FIELDS.iter().zip(r.values) {
             let into = match f.topic {
                 Topic::Energy => &mut row.energies,
                 Topic::Diagnostics => &mut row.diagnostics,
+                Topic::Ends => &mut row.ends,
             };
-            if v.is_some() || !f.closed_only {
+            // A free rod's recording has no ends' fields at all.
+            if v.is_some() || !(f.closed_only || f.topic == Topic::Ends) {
                 let v = v.filter(|v| v.is_finite()).map(|v| {
                     if f.integer {
                         FieldValue::Count(v as u64)

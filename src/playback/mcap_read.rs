@@ -5,7 +5,7 @@
 use super::recording::{facts_of, Recording, RibbonFrame};
 use crate::error::RecordError;
 use crate::record::mcap_log::{
-    RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
+    RodState, METADATA_SCENE, TOPIC_DIAGNOSTICS, TOPIC_ENDS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
 };
 use crate::record::schema::{GeometryFrame, ScalarRow, Topic, FIELDS};
 use crate::record::{names, Format};
@@ -242,6 +242,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                         &data,
                         &mut rows,
                     )?,
+                    TOPIC_ENDS => read_scalars(path, Topic::Ends, TOPIC_ENDS, &data, &mut rows)?,
                     _ => {}
                 }
             }

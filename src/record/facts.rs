@@ -34,6 +34,10 @@ pub struct Streams {
     pub diagnostics: bool,
     /// Writhe and contact sites, O(M²).
     pub topology: bool,
+    /// `ends/*` and the tether and load energies: on for a rod whose ends
+    /// are held or loaded (set from the scene's `[ends]`, not a
+    /// `record.streams` name).
+    pub ends: bool,
 }
 
 impl Default for Streams {
@@ -45,9 +49,15 @@ impl Default for Streams {
             energies: true,
             diagnostics: true,
             topology: true,
+            ends: false,
         }
     }
 }
+
+/// The name under which a recording's facts list the ends' streams
+/// ([`Streams::ends`]); not a `record.streams` name (the scene's `[ends]`
+/// turns them on).
+pub const ENDS_STREAM: &str = "ends";
 
 impl Streams {
     /// Names accepted in `record.streams`.
@@ -69,6 +79,7 @@ impl Streams {
             energies: false,
             diagnostics: false,
             topology: false,
+            ends: false,
         }
     }
 
@@ -81,6 +92,7 @@ impl Streams {
             "energies" => self.energies = true,
             "diagnostics" => self.diagnostics = true,
             "topology" => self.topology = true,
+            ENDS_STREAM => self.ends = true,
             _ => return false,
         }
         true
@@ -101,6 +113,7 @@ impl Streams {
             .zip(flags)
             .filter(|(_, f)| *f)
             .map(|(n, _)| *n)
+            .chain(self.ends.then_some(ENDS_STREAM))
             .collect()
     }
 

@@ -43,6 +43,8 @@ pub const TOPIC_STATE: &str = "/rod/state";
 pub const TOPIC_ENERGY: &str = "/energy";
 /// Topic of the diagnostics.
 pub const TOPIC_DIAGNOSTICS: &str = "/diagnostics";
+/// Topic of the ends of a held or loaded rod.
+pub const TOPIC_ENDS: &str = "/ends";
 /// Name of the metadata record holding the scene.
 pub const METADATA_SCENE: &str = "scene";
 /// Schema name of [`RodState`].
@@ -51,6 +53,8 @@ pub const SCHEMA_STATE: &str = "ibrod.RodState";
 pub const SCHEMA_ENERGY: &str = "ibrod.Energy";
 /// Schema name of the `/diagnostics` message.
 pub const SCHEMA_DIAGNOSTICS: &str = "ibrod.Diagnostics";
+/// Schema name of the `/ends` message.
+pub const SCHEMA_ENDS: &str = "ibrod.Ends";
 /// Foxglove frame id of every entity.
 pub const FRAME_ID: &str = "world";
 
@@ -103,6 +107,27 @@ const DIAGNOSTICS_SCHEMA: &str = r#"{
     "max_curvature": { "type": "number", "description": "1/cm" },
     "linking": { "type": "number", "description": "linking number Lk = twist + writhe of a closed rod (absent for an open rod)" },
     "time_step": { "type": "number", "description": "the step dt that led to this state, s (absent for the initial state)" }
+  },
+  "required": ["step", "time"]
+}"#;
+
+const ENDS_SCHEMA: &str = r#"{
+  "title": "ibrod.Ends",
+  "description": "The ends of a held or loaded open rod (docs/ends.md); forces and torques are the external ones on the end points, along the pulling axis (the rod's initial end-to-end direction)",
+  "type": "object",
+  "properties": {
+    "step": { "type": "integer", "minimum": 0 },
+    "time": { "type": "number" },
+    "tether_energy": { "type": "number", "description": "the tether springs' energy, g cm^2/s^2" },
+    "work": { "type": "number", "description": "work done on the rod by the end loads, the body force and the moving tethers so far, g cm^2/s^2" },
+    "start_force": { "type": "number", "description": "dyn" },
+    "end_force": { "type": "number", "description": "dyn" },
+    "start_torque": { "type": "number", "description": "dyn cm" },
+    "end_torque": { "type": "number", "description": "dyn cm" },
+    "extension": { "type": "number", "description": "end-to-end extension along the pulling axis, cm" },
+    "imposed_turns": { "type": "number", "description": "turns imposed on the end triads" },
+    "open_writhe": { "type": "number", "description": "writhe of the rod closed far away along the pulling axis, turns; only when the topology stream is recorded" },
+    "open_linking": { "type": "number", "description": "twist + writhe with that closure, turns" }
   },
   "required": ["step", "time"]
 }"#;
@@ -392,6 +417,9 @@ struct Channels {
     state: u16,
     energy: u16,
     diagnostics: u16,
+    /// `/ends`, only in a recording of a held or loaded rod (a free rod's
+    /// recording has no such channel).
+    ends: Option<u16>,
 }
 
 /// Writes a run to an MCAP file.
@@ -400,7 +428,7 @@ pub struct McapRecorder {
     writer: Option<Writer<BufWriter<File>>>,
     channels: Option<Channels>,
     info: Option<RunFacts>,
-    sequence: [u32; 4],
+    sequence: [u32; 5],
     buffer: Vec<u8>,
 }
 
@@ -435,7 +463,7 @@ impl McapRecorder {
             writer: None,
             channels: None,
             info: None,
-            sequence: [0; 4],
+            sequence: [0; 5],
             buffer: Vec::new(),
         }
     }
@@ -730,6 +758,11 @@ impl Recorder for McapRecorder {
                     DIAGNOSTICS_SCHEMA,
                     TOPIC_DIAGNOSTICS,
                 )?,
+                ends: if info.streams.ends {
+                    Some(channel(&mut w, SCHEMA_ENDS, ENDS_SCHEMA, TOPIC_ENDS)?)
+                } else {
+                    None
+                },
             })
         })()
         .map_err(|e| self.fail(e))?;
@@ -737,7 +770,7 @@ impl Recorder for McapRecorder {
         self.writer = Some(w);
         self.channels = Some(channels);
         self.info = Some(info.clone());
-        self.sequence = [0; 4];
+        self.sequence = [0; 5];
         Ok(())
     }
 
@@ -745,8 +778,8 @@ impl Recorder for McapRecorder {
         let (Some(info), Some(ch)) = (self.info.clone(), self.channels.as_ref()) else {
             return Err(self.err("record called before begin"));
         };
-        let (scene_ch, state_ch, energy_ch, diag_ch) =
-            (ch.scene, ch.state, ch.energy, ch.diagnostics);
+        let (scene_ch, state_ch, energy_ch, diag_ch, ends_ch) =
+            (ch.scene, ch.state, ch.energy, ch.diagnostics, ch.ends);
         if !frame.time.is_finite() || frame.time < 0.0 {
             return Err(RecordError::NonFinite {
                 path: self.path.clone(),
@@ -785,12 +818,13 @@ impl Recorder for McapRecorder {
         if frame.scalars {
             let row = ScalarRow::of_frame(frame, &info.streams, info.closed);
             for (topic, sequence, channel, what) in [
-                (Topic::Energy, 2, energy_ch, "energy"),
-                (Topic::Diagnostics, 3, diag_ch, "diagnostic"),
+                (Topic::Energy, 2, Some(energy_ch), "energy"),
+                (Topic::Diagnostics, 3, Some(diag_ch), "diagnostic"),
+                (Topic::Ends, 4, ends_ch, "end"),
             ] {
-                if !topic.enabled(&info.streams) {
+                let Some(channel) = channel.filter(|_| topic.enabled(&info.streams)) else {
                     continue;
-                }
+                };
                 ensure_finite(
                     &self.path,
                     frame.step,
@@ -882,6 +916,7 @@ mod tests {
         for (schema, topic) in [
             (ENERGY_SCHEMA, Topic::Energy),
             (DIAGNOSTICS_SCHEMA, Topic::Diagnostics),
+            (ENDS_SCHEMA, Topic::Ends),
         ] {
             let v: serde_json::Value = serde_json::from_str(schema).expect("parses");
             let mut have: Vec<&str> = v["properties"]
@@ -903,7 +938,7 @@ mod tests {
         let v: serde_json::Value =
             serde_json::from_str(SCENE_UPDATE_SCHEMA).expect("schema parses");
         assert_eq!(v["title"], "foxglove.SceneUpdate");
-        for s in [STATE_SCHEMA, ENERGY_SCHEMA, DIAGNOSTICS_SCHEMA] {
+        for s in [STATE_SCHEMA, ENERGY_SCHEMA, DIAGNOSTICS_SCHEMA, ENDS_SCHEMA] {
             serde_json::from_str::<serde_json::Value>(s).expect("own schema parses");
         }
     }

@@ -14,7 +14,7 @@
 
 use super::facts::Streams;
 use super::sink::{Energies, Frame};
-use crate::diagnostics::{Diagnostics, HelixFit};
+use crate::diagnostics::{Diagnostics, EndDiagnostics, HelixFit};
 use crate::rod::ElasticEnergy;
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
@@ -31,6 +31,8 @@ pub enum Group {
     Topology,
     /// On whenever scalars are recorded (the time step).
     Clock,
+    /// The ends of a held or loaded rod ([`Streams::ends`]).
+    Ends,
 }
 
 impl Group {
@@ -41,6 +43,7 @@ impl Group {
             Group::Diagnostics => streams.diagnostics,
             Group::Topology => streams.topology,
             Group::Clock => true,
+            Group::Ends => streams.ends,
         }
     }
 }
@@ -52,11 +55,14 @@ pub enum Topic {
     Energy,
     /// `/diagnostics`.
     Diagnostics,
+    /// `/ends`: the ends of a held or loaded rod, with the tethers' energy
+    /// and the loads' work.
+    Ends,
 }
 
 impl Topic {
-    /// Both topics.
-    pub const ALL: [Topic; 2] = [Topic::Energy, Topic::Diagnostics];
+    /// Every topic.
+    pub const ALL: [Topic; 3] = [Topic::Energy, Topic::Diagnostics, Topic::Ends];
 
     /// True if a message of this topic is written for `streams`. (The time
     /// step rides on `/diagnostics`, so an MCAP file without that topic has
@@ -65,6 +71,7 @@ impl Topic {
         match self {
             Topic::Energy => streams.energies,
             Topic::Diagnostics => streams.diagnostics || streams.topology,
+            Topic::Ends => streams.ends,
         }
     }
 }
@@ -112,6 +119,16 @@ pub enum Quantity {
     MaxCurvature,
     Linking,
     TimeStep,
+    TetherEnergy,
+    LoadWork,
+    StartForce,
+    EndForce,
+    StartTorque,
+    EndTorque,
+    Extension,
+    ImposedTurns,
+    OpenWrithe,
+    OpenLinking,
 }
 
 /// One scalar stream.
@@ -171,9 +188,15 @@ macro_rules! field {
     };
 }
 
+/// The ends' value `get` of a state (`None` for a free rod).
+fn ends_of(s: &Sample, get: fn(&EndDiagnostics) -> f64) -> Option<f64> {
+    s.diagnostics.ends.as_ref().map(get)
+}
+
 /// Every scalar field, in the order both formats have always written them
-/// (energies, diagnostics, then the time step).
-pub const FIELDS: [Field; 17] = [
+/// (energies, diagnostics, the time step, then the ends of a held or loaded
+/// rod).
+pub const FIELDS: [Field; 27] = [
     Field {
         color: Some([31, 119, 180]),
         ..field!(
@@ -354,6 +377,90 @@ pub const FIELDS: [Field; 17] = [
         "s",
         Clock,
         |s| (s.dt > 0.0 && s.dt.is_finite()).then_some(s.dt)
+    ),
+    field!(
+        TetherEnergy,
+        "tether_energy",
+        "energy/tether",
+        Ends,
+        ENERGY,
+        Ends,
+        |s| ends_of(s, |e| e.tether_energy)
+    ),
+    field!(LoadWork, "work", "energy/work", Ends, ENERGY, Ends, |s| {
+        ends_of(s, |e| e.work)
+    }),
+    field!(
+        StartForce,
+        "start_force",
+        "ends/start_force",
+        Ends,
+        "dyn",
+        Ends,
+        |s| ends_of(s, |e| e.start_force)
+    ),
+    field!(
+        EndForce,
+        "end_force",
+        "ends/end_force",
+        Ends,
+        "dyn",
+        Ends,
+        |s| ends_of(s, |e| e.end_force)
+    ),
+    field!(
+        StartTorque,
+        "start_torque",
+        "ends/start_torque",
+        Ends,
+        "dyn cm",
+        Ends,
+        |s| ends_of(s, |e| e.start_torque)
+    ),
+    field!(
+        EndTorque,
+        "end_torque",
+        "ends/end_torque",
+        Ends,
+        "dyn cm",
+        Ends,
+        |s| ends_of(s, |e| e.end_torque)
+    ),
+    field!(
+        Extension,
+        "extension",
+        "ends/extension",
+        Ends,
+        "cm",
+        Ends,
+        |s| ends_of(s, |e| e.extension)
+    ),
+    field!(
+        ImposedTurns,
+        "imposed_turns",
+        "ends/imposed_turns",
+        Ends,
+        "turns",
+        Ends,
+        |s| ends_of(s, |e| e.imposed_turns)
+    ),
+    field!(
+        OpenWrithe,
+        "open_writhe",
+        "ends/writhe",
+        Ends,
+        "turns",
+        Ends,
+        |s| s.diagnostics.ends.and_then(|e| e.writhe)
+    ),
+    field!(
+        OpenLinking,
+        "open_linking",
+        "ends/linking",
+        Ends,
+        "turns",
+        Ends,
+        |s| s.diagnostics.ends.and_then(|e| e.linking)
     ),
 ];
 

@@ -1,11 +1,13 @@
 //! The Lagrangian rod: centerline points and orthonormal triads (docs/method.md §1-2, §5).
 
+pub mod ends;
 pub mod energy;
 pub mod initial;
 pub mod loads;
 pub mod material;
 pub mod noise;
 
+pub use ends::{EndTethers, Ends};
 pub use energy::ElasticEnergy;
 use glam::{DMat3, DQuat, DVec3};
 pub use loads::RodLoads;

@@ -123,7 +123,9 @@ pub struct RunSummary {
     /// Extreme (largest magnitude) writhe over the geometry-cadence frames
     /// (every `every` steps, the first and the last).
     pub extreme_writhe: Option<f64>,
-    /// Linking number `Lk = Tw + Wr` of the initial state (closed rods).
+    /// Linking number `Lk = Tw + Wr` of the initial state (closed rods;
+    /// an open rod with held or loaded ends: with the closure of
+    /// [`crate::diagnostics::ends::closed_writhe`]).
     pub initial_linking: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
@@ -346,6 +348,7 @@ impl Simulation {
                     .advection_history
                     .as_ref()
                     .map(|(dt, _)| dt.to_bits()),
+                end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
             },
             state,
         };
@@ -363,13 +366,25 @@ impl Simulation {
 
     fn diagnostics(&self, expensive: bool) -> Diagnostics {
         let m = &self.model;
-        diagnostics::diagnostics(
+        let mut d = diagnostics::diagnostics(
             m.rod(),
             m.loads(),
             m.config().material.intrinsic.z,
             m.kernel().width,
             expensive,
-        )
+        );
+        d.ends = m.end_loads().map(|loads| {
+            diagnostics::end_diagnostics(
+                m.rod(),
+                m.end_tethers(),
+                &loads,
+                m.end_work(),
+                m.time(),
+                d.twist,
+                expensive,
+            )
+        });
+        d
     }
 
     /// The largest rod point speed `max |U_k|` of the last step, cm/s.
@@ -694,7 +709,8 @@ impl Simulation {
                 Diagnostics::default(),
             )?;
         }
-        Ok(self.summary(diag0.linking, tally.progress, stopped_early, settled))
+        let initial_linking = diag0.linking.or(diag0.ends.and_then(|e| e.linking));
+        Ok(self.summary(initial_linking, tally.progress, stopped_early, settled))
     }
 
     /// The summary of the state reached, with the run's accumulated figures.

@@ -211,6 +211,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()),
             )
         }),
+        end_work: 0.0,
     };
     Checkpoint {
         header: CheckpointHeader {
