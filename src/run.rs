@@ -377,7 +377,7 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
             "             extension {:.6} cm, imposed turns {:.4}, Lk = Tw + Wr {:.4} + {:.4} = {:.4} (closed far along the axis; initial {:.4})\n",
             ends.extension,
             ends.imposed_turns,
-            d.twist,
+            ends.twist,
             ends.writhe.unwrap_or(f64::NAN),
             ends.linking.unwrap_or(f64::NAN),
             s.initial_linking.unwrap_or(f64::NAN)
@@ -522,7 +522,7 @@ pub struct EndsRecord {
     pub extension: f64,
     /// Turns imposed on the end triads.
     pub imposed_turns: f64,
-    /// Twist, turns.
+    /// Twist as the triads' angles about their tangents, turns.
     pub twist: f64,
     /// Writhe with the closure, turns.
     pub writhe: Option<f64>,
@@ -589,7 +589,7 @@ pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) 
             end_torque: e.end_torque,
             extension: e.extension,
             imposed_turns: e.imposed_turns,
-            twist: d.twist,
+            twist: e.twist,
             writhe: e.writhe,
             linking: e.linking,
             initial_linking: e.linking.and(s.initial_linking),

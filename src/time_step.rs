@@ -135,7 +135,20 @@ fn stiffness(config: &ModelConfig, q: f64) -> f64 {
     let a = mat.bending_modulus[0]
         .max(mat.bending_modulus[1])
         .max(mat.twist_modulus);
-    b * q * q + a * q.powi(4)
+    let rod = b * q * q + a * q.powi(4);
+    // A tethered end (docs/ends.md): its springs per unit length of the
+    // point's share `ds`, the triad's over the length `π / q` the fluid
+    // resolves. At the default stiffnesses (`b / ds`, `a / ds`) this stays
+    // near the rod's own stiffest resolved mode; a stiffer tether lowers
+    // the step.
+    if config.ends.has_tethers() {
+        let ds = config.geometry.spacing();
+        let (k, k_r) = config.ends.stiffness(mat, ds);
+        let reach = std::f64::consts::PI / q;
+        rod.max((k + k_r / (reach * reach)) / ds)
+    } else {
+        rod
+    }
 }
 
 /// Estimated largest stable time step for `config`, s.

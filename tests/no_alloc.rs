@@ -151,10 +151,13 @@ fn closed_ring_counts(scheme: Scheme) {
 
 /// The loop scene's rod in creeping flow, unbounded (the pairwise solver
 /// keeps its source blocks) and in the periodic box of 32³ (the Fourier
-/// solve keeps its transforms and spectra). Run from the one test of this
-/// file (see above).
+/// solve keeps its transforms and spectra); with two threads its ends held,
+/// pulled and turned and a body force on it (the loads of the ends and the
+/// work they do, in every scheme). Run from the one test of this file (see
+/// above).
 fn a_creeping_flow_step_does_not_allocate_in_any_scheme() {
     use ibrod::model::FluidModel;
+    use ibrod::rod::ends::{EndCondition, EndKind, Ends};
     for (fluid_model, scheme, threads) in [FluidModel::Stokes, FluidModel::StokesPeriodic]
         .into_iter()
         .flat_map(|m| {
@@ -178,6 +181,27 @@ fn a_creeping_flow_step_does_not_allocate_in_any_scheme() {
             fluid_model,
             blob: 0.27,
             scheme,
+            ends: if threads == 2 {
+                Ends {
+                    start: EndCondition {
+                        kind: EndKind::Clamped,
+                        ..EndCondition::default()
+                    },
+                    end: EndCondition {
+                        kind: EndKind::Driven,
+                        speed: glam::DVec3::new(0.0, 0.0, 0.1),
+                        turns: 2.0,
+                        turn_time: 1.0,
+                        force: glam::DVec3::new(0.0, 0.0, 1.0),
+                        ramp: 0.5,
+                        ..EndCondition::default()
+                    },
+                    body_force: glam::DVec3::new(0.0, -0.1, 0.0),
+                    ..Ends::default()
+                }
+            } else {
+                Ends::default()
+            },
             ..ModelConfig::default()
         };
         let pool = counted_pool(threads);

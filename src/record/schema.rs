@@ -127,6 +127,7 @@ pub enum Quantity {
     EndTorque,
     Extension,
     ImposedTurns,
+    OpenTwist,
     OpenWrithe,
     OpenLinking,
 }
@@ -196,7 +197,7 @@ fn ends_of(s: &Sample, get: fn(&EndDiagnostics) -> f64) -> Option<f64> {
 /// Every scalar field, in the order both formats have always written them
 /// (energies, diagnostics, the time step, then the ends of a held or loaded
 /// rod).
-pub const FIELDS: [Field; 27] = [
+pub const FIELDS: [Field; 28] = [
     Field {
         color: Some([31, 119, 180]),
         ..field!(
@@ -443,6 +444,15 @@ pub const FIELDS: [Field; 27] = [
         "turns",
         Ends,
         |s| ends_of(s, |e| e.imposed_turns)
+    ),
+    field!(
+        OpenTwist,
+        "open_twist",
+        "ends/twist",
+        Ends,
+        "turns",
+        Ends,
+        |s| ends_of(s, |e| e.twist)
     ),
     field!(
         OpenWrithe,

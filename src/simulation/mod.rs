@@ -376,11 +376,11 @@ impl Simulation {
         d.ends = m.end_loads().map(|loads| {
             diagnostics::end_diagnostics(
                 m.rod(),
+                m.loads(),
                 m.end_tethers(),
                 &loads,
                 m.end_work(),
                 m.time(),
-                d.twist,
                 expensive,
             )
         });

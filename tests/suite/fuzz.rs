@@ -242,6 +242,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 outputs: (0..below(r, 3)).map(|_| any_text(r).into()).collect(),
             }),
             advection_history_dt_bits: state.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
+            end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
         },
         state,
     }

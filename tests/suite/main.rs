@@ -11,6 +11,7 @@ mod budget;
 mod cli;
 mod closed;
 mod docs;
+mod ends;
 mod fuzz;
 mod layers;
 mod loads;

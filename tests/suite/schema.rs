@@ -36,6 +36,19 @@ fn sample(dt: f64) -> Sample {
             stretch_error: 2.2e-5,
             tangent_misalignment: 3.3e-7,
             max_curvature: 0.75,
+            ends: Some(ibrod::diagnostics::EndDiagnostics {
+                start_force: -1.25,
+                end_force: 1.375,
+                start_torque: -0.625,
+                end_torque: 0.6875,
+                tether_energy: 0.03125,
+                work: 2.75,
+                extension: 6.0625,
+                imposed_turns: 1.875,
+                twist: 1.0625,
+                writhe: Some(0.4375),
+                linking: Some(2.3125),
+            }),
         },
         dt,
     }
@@ -86,7 +99,7 @@ fn every_field_round_trips_through_both_formats_and_absent_stays_absent() {
     let model = Model::new(cfg);
     let (rod, loads) = (model.rod().clone(), model.loads().clone());
     let mut sets = vec![Streams::default(), Streams::none()];
-    for name in ["energies", "diagnostics", "topology"] {
+    for name in ["energies", "diagnostics", "topology", "ends"] {
         let mut one = Streams::none();
         one.enable(name);
         sets.push(one);
