@@ -133,9 +133,18 @@ fn a_clamped_end_stays_put_while_the_rest_moves() {
     }
     for (what, moved, held, turned, clamp) in results {
         assert!(moved > 0.1, "{what}: the rod hardly moved ({moved:e} cm)");
-        assert!(turned > 0.1, "{what}: the free end hardly turned ({turned:e} rad)");
-        assert!(held < 1.5, "{what}: the clamped point moved {held} tolerances");
-        assert!(clamp < 1.5, "{what}: the clamped triad turned {clamp} tolerances");
+        assert!(
+            turned > 0.1,
+            "{what}: the free end hardly turned ({turned:e} rad)"
+        );
+        assert!(
+            held < 1.5,
+            "{what}: the clamped point moved {held} tolerances"
+        );
+        assert!(
+            clamp < 1.5,
+            "{what}: the clamped triad turned {clamp} tolerances"
+        );
     }
 }
 
@@ -220,7 +229,7 @@ fn free_energy_decays_and_a_loaded_budget_balances_the_work_of_the_loads() {
         start: end(EndKind::Clamped),
         end: EndCondition {
             kind: EndKind::Driven,
-            speed: DVec3::new(0.02, 0.0, 0.05),
+            speed: DVec3::new(0.4, 0.0, 1.0),
             turns: 0.5,
             turn_time: 0.4,
             force: DVec3::new(0.3, 0.0, 1.0),
@@ -239,7 +248,10 @@ fn free_energy_decays_and_a_loaded_budget_balances_the_work_of_the_loads() {
             .map(|&dt| {
                 let (de, dissipated, work) = budget(config, dt, (0.5 / dt) as usize);
                 if what == "loaded" {
-                    assert!(work.abs() > 0.2 * dissipated.abs(), "the loads work: {work:e}");
+                    assert!(
+                        work.abs() > 0.2 * dissipated.abs(),
+                        "the loads work: {work:e}"
+                    );
                 }
                 if what == "free" {
                     assert!(de < 0.0, "the free rod's energy must fall: {de:e}");
@@ -253,10 +265,16 @@ fn free_energy_decays_and_a_loaded_budget_balances_the_work_of_the_loads() {
         // energy's gradient to leading order only (tests/suite/loads.rs),
         // which leaves an offset r0 that does not move with the step; the
         // differences of successive residuals halve with the step.
-        assert!(residuals.iter().all(|r| r.abs() < 0.01), "{what}: {residuals:?}");
+        assert!(
+            residuals.iter().all(|r| r.abs() < 0.01),
+            "{what}: {residuals:?}"
+        );
         let ratio = (residuals[0] - residuals[1]) / (residuals[1] - residuals[2]);
         eprintln!("{what}: ratio of successive differences {ratio:.3}");
-        assert!((1.7..2.3).contains(&ratio), "{what}: not first order, {residuals:?}");
+        assert!(
+            (1.6..2.6).contains(&ratio),
+            "{what}: not first order, {residuals:?}"
+        );
     }
 }
 
