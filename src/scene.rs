@@ -673,6 +673,7 @@ pub const PRESETS: &[(&str, &str)] = &[
         "stokes-twisted-ring",
         include_str!("../assets/scenes/stokes-twisted-ring.toml"),
     ),
+    ("tweezers", include_str!("../assets/scenes/tweezers.toml")),
 ];
 
 /// The TOML text of preset `name`.
@@ -1585,7 +1586,12 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
             format!("{prefix}.{k}")
         };
         match v {
-            toml::Value::Table(t) if prefix.is_empty() && spec(&key).is_none() => {
+            // Sections nest where the schema does (`[ends.start]`).
+            toml::Value::Table(t)
+                if spec(&key).is_none()
+                    && (prefix.is_empty()
+                        || SCHEMA.iter().any(|s| s.key.starts_with(&format!("{key}.")))) =>
+            {
                 flatten(&key, t, out)
             }
             _ => out.push((key, v.clone())),
