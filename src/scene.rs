@@ -1847,7 +1847,10 @@ mod tests {
     #[test]
     fn advection_auto_is_on_for_every_preset_and_off_in_creeping_flow() {
         // The creeping-flow engine has no advection term to keep or leave out.
-        let grid_presets = PRESETS.iter().filter(|(n, _)| !n.starts_with("stokes-"));
+        let grid_presets = PRESETS.iter().filter(|(n, _)| {
+            let v = Scene::load(n).unwrap().validate().unwrap();
+            !v.model.fluid_model.is_creeping()
+        });
         for (name, _) in grid_presets {
             let mut s = Scene::load(name).unwrap();
             assert!(

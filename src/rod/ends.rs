@@ -70,7 +70,7 @@ impl EndKind {
 }
 
 /// The condition and loads of one end.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EndCondition {
     /// What holds it.
     pub kind: EndKind,
@@ -89,6 +89,22 @@ pub struct EndCondition {
     pub torque: DVec3,
     /// The loads rise linearly from zero over this time, s (zero: constant).
     pub ramp: f64,
+}
+
+impl Default for EndCondition {
+    /// A free, unloaded end (the scene schema's defaults: turns, if set,
+    /// over one second).
+    fn default() -> Self {
+        EndCondition {
+            kind: EndKind::Free,
+            speed: DVec3::ZERO,
+            turns: 0.0,
+            turn_time: 1.0,
+            force: DVec3::ZERO,
+            torque: DVec3::ZERO,
+            ramp: 0.0,
+        }
+    }
 }
 
 impl EndCondition {

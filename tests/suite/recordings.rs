@@ -199,10 +199,11 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     check_against_memory(&mem, &mcap, 0.0);
     check_against_memory(&mem, &rrd, 2e-6);
 
-    // An open rod has no linking number (closed rods only).
+    // An open rod has no linking number (closed rods only), and a free
+    // rod no ends' streams.
     let mut entities: Vec<String> = FIELDS
         .iter()
-        .filter(|f| !f.closed_only)
+        .filter(|f| !f.closed_only && f.group != ibrod::record::schema::Group::Ends)
         .map(|f| f.path.to_string())
         .collect();
     entities.extend(
