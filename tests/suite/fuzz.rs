@@ -211,6 +211,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()),
             )
         }),
+        end_work: 0.0,
     };
     Checkpoint {
         header: CheckpointHeader {
@@ -242,6 +243,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 summary_json: (below(r, 2) == 0).then(|| any_text(r).into()),
             }),
             advection_history_dt_bits: state.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
+            end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
         },
         state,
     }

@@ -13,6 +13,7 @@ mod cli;
 mod closed;
 mod docs;
 mod export;
+mod ends;
 mod fuzz;
 mod layers;
 mod live;
