@@ -84,6 +84,12 @@ pub struct CriticalMergeArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// The inputs are several studies made with other settings on purpose
+    /// (other engines, caps, lists of κ or μ): nothing is compared, and a
+    /// pair made with two settings is kept for each. Without it, a file
+    /// made with other settings than the first is refused.
+    #[arg(long)]
+    studies: bool,
 }
 
 #[derive(Args)]
@@ -385,8 +391,22 @@ fn critical_report(
 pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::study::critical;
     if let Some(CriticalCommand::Merge(m)) = args.command {
-        check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
-        let scan = critical::merge_scan(&m.inputs).map_err(study_err)?;
+        let _locks = check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
+        check_formats(&[
+            ("-o", m.output.as_deref(), &["jsonl"]),
+            ("--plot", m.plot.as_deref(), &["png"]),
+        ])?;
+        for (flag, out) in [("-o", &m.output), ("--plot", &m.plot)] {
+            if let Some(out) = out {
+                ibrod::output::not_an_input(flag, out, &m.inputs, "a shard it reads")?;
+            }
+        }
+        let scan = if m.studies {
+            critical::merge_scan_studies(&m.inputs)
+        } else {
+            critical::merge_scan(&m.inputs)
+        }
+        .map_err(study_err)?;
         if !scan.is_empty() {
             if let Some(out) = &m.output {
                 ibrod::study::results::write_results("-o", out, &scan).map_err(study_err)?;
@@ -395,7 +415,12 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
             scan_report(&points, m.json, m.plot.as_deref())?;
             return Ok(ExitCode::SUCCESS);
         }
-        let records = critical::merge_map(&m.inputs).map_err(study_err)?;
+        let records = if m.studies {
+            critical::merge_map_studies(&m.inputs)
+        } else {
+            critical::merge_map(&m.inputs)
+        }
+        .map_err(study_err)?;
         if let Some(out) = &m.output {
             ibrod::study::results::write_results("-o", out, &records).map_err(study_err)?;
         }
@@ -412,7 +437,7 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     let shard =
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "results")
             .map_err(study_err)?;
-    check_outputs(&[
+    let _locks = check_outputs(&[
         ("--out", args.out.as_deref()),
         ("--plot", args.plot.as_deref()),
     ])?;

@@ -11,9 +11,10 @@
 //! damage (or the wrong file), refused naming the file and the line.
 
 use crate::error::StudyError;
+use crate::scene::Scene;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
@@ -38,6 +39,71 @@ pub trait ResultLine: Serialize + DeserializeOwned {
     fn settings(&self) -> Vec<(String, String)> {
         Vec::new()
     }
+}
+
+/// The settings of a line written before ibrod recorded them: one
+/// setting, so that such lines merge with each other and not with lines
+/// that name theirs.
+pub fn unrecorded_settings() -> Vec<(String, String)> {
+    vec![(
+        "the settings".to_string(),
+        "(not recorded: a line of an older ibrod)".to_string(),
+    )]
+}
+
+/// What of a study's scene a merge compares: the keys that differ from
+/// Table I's defaults after `--set` ([`Scene::non_default_texts`]), but the
+/// `varied` keys and `time.end`, and the end time every run ran to, s
+/// (`until`, else `time.end`).
+pub fn compared_scene(
+    s: &Scene,
+    varied: &[&str],
+    until: Option<f64>,
+) -> (BTreeMap<String, String>, f64) {
+    let mut scene = s.non_default_texts();
+    for v in varied {
+        scene.remove(*v);
+    }
+    // The end is compared as the end every run ran to.
+    scene.remove("time.end");
+    let end_time = match until {
+        Some(t) => t,
+        None => s
+            .value_texts()
+            .get("time.end")
+            .and_then(|t| crate::scene::parse_number_text(t))
+            .unwrap_or(f64::NAN),
+    };
+    (scene, end_time)
+}
+
+/// The end time of [`compared_scene`] as a setting.
+pub fn named_end_time(end_time: f64) -> (String, String) {
+    (
+        "the end time (--until)".to_string(),
+        format!("{end_time:?} s"),
+    )
+}
+
+/// The scene of [`compared_scene`] as settings: every key of the schema
+/// but the `varied` ones and `time.end`, a key at its default named by
+/// its default.
+pub fn named_scene(scene: &BTreeMap<String, String>, varied: &[&str]) -> Vec<(String, String)> {
+    static DEFAULTS: std::sync::OnceLock<BTreeMap<&'static str, String>> =
+        std::sync::OnceLock::new();
+    let defaults = DEFAULTS.get_or_init(|| Scene::defaults().value_texts());
+    let mut out = Vec::new();
+    for (key, default) in defaults {
+        if *key == "time.end" || varied.contains(key) {
+            continue;
+        }
+        let value = match scene.get(*key) {
+            Some(v) => v.clone(),
+            None => format!("{default} (the default)"),
+        };
+        out.push((key.to_string(), value));
+    }
+    out
 }
 
 /// The first setting in which `b` differs from `a`, with `a`'s value and
@@ -228,6 +294,32 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
         });
     }
     Ok(all)
+}
+
+/// The records of the results files of several studies, made with other
+/// settings on purpose: as [`read_shards`], but no settings are compared,
+/// so that each record keeps its own; a record of the same
+/// [`ResultLine::merge_id`] found twice is kept once.
+pub fn read_studies<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyError> {
+    Ok(read_shards::<Apart<T>>(inputs)?
+        .into_iter()
+        .map(|a| a.0)
+        .collect())
+}
+
+/// A record read by [`read_studies`]: its settings not compared.
+#[derive(Serialize, serde::Deserialize)]
+#[serde(transparent)]
+struct Apart<T>(T);
+
+impl<T: ResultLine> ResultLine for Apart<T> {
+    const WHAT: &'static str = T::WHAT;
+    fn id(&self) -> &str {
+        self.0.id()
+    }
+    fn merge_id(&self) -> String {
+        self.0.merge_id()
+    }
 }
 
 fn plural(n: usize) -> &'static str {

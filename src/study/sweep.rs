@@ -314,16 +314,8 @@ impl SweepSettings {
         for a in sets {
             s.set(a)?;
         }
-        let mut scene = s.non_default_texts();
-        for v in vary {
-            scene.remove(&v.key);
-        }
-        // The end is compared as the end every point ran to.
-        scene.remove("time.end");
-        let end_time = match until {
-            Some(t) => t,
-            None => crate::scene::parse_number_text(&scene_end(&s)).unwrap_or(f64::NAN),
-        };
+        let varied: Vec<&str> = vary.iter().map(|v| v.key.as_str()).collect();
+        let (scene, end_time) = crate::study::results::compared_scene(&s, &varied, until);
         Ok(SweepSettings {
             scene,
             vary: vary
@@ -340,9 +332,7 @@ impl SweepSettings {
     /// and `time.end` (a key at its default is named by its default), the
     /// version.
     pub fn named(&self) -> Vec<(String, String)> {
-        static DEFAULTS: std::sync::OnceLock<std::collections::BTreeMap<&'static str, String>> =
-            std::sync::OnceLock::new();
-        let defaults = DEFAULTS.get_or_init(|| Scene::defaults().value_texts());
+        use crate::study::results::{named_end_time, named_scene};
         let varied: Vec<&str> = self
             .vary
             .iter()
@@ -350,28 +340,12 @@ impl SweepSettings {
             .collect();
         let mut out = vec![
             ("--vary".to_string(), self.vary.join(" --vary ")),
-            (
-                "the end time (--until)".to_string(),
-                format!("{:?} s", self.end_time),
-            ),
+            named_end_time(self.end_time),
         ];
-        for (key, default) in defaults {
-            if *key == "time.end" || varied.contains(key) {
-                continue;
-            }
-            let value = match self.scene.get(*key) {
-                Some(v) => v.clone(),
-                None => format!("{default} (the default)"),
-            };
-            out.push((key.to_string(), value));
-        }
+        out.extend(named_scene(&self.scene, &varied));
         out.push(("ibrod version".to_string(), self.version.clone()));
         out
     }
-}
-
-fn scene_end(s: &Scene) -> String {
-    s.value_texts().get("time.end").cloned().unwrap_or_default()
 }
 
 /// A varied key's value in a [`SweepRecord`].
@@ -459,10 +433,7 @@ impl ResultLine for SweepRecord {
     fn settings(&self) -> Vec<(String, String)> {
         match &self.settings {
             Some(s) => s.named(),
-            None => vec![(
-                "the settings".to_string(),
-                "(not recorded: a line of an older ibrod)".to_string(),
-            )],
+            None => crate::study::results::unrecorded_settings(),
         }
     }
 }

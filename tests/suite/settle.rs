@@ -156,3 +156,52 @@ fn a_rod_still_coiling_at_a_steady_rate_does_not_settle() {
     assert!(dwr > 0.0 && dwr < 1e-3, "writhe change a window {dwr}");
     assert_eq!(settle_time(&m, rod_at, 2000.0), None);
 }
+
+/// The departure reading of critical-twist (a final elastic energy above
+/// a fraction of `E_ref`) on rods made by hand: the eq. 23 helix has not
+/// departed, the straight start and a helix bent in its middle have.
+#[test]
+fn the_departure_reading_tells_the_eq23_helix_from_a_rod_that_left_it() {
+    use ibrod::study::critical::{departs, straight_energy, DEPARTURE};
+    // Fig. 4's rod: κ = 1.5, τ = 2.5π, L = 6 cm.
+    let (kappa, tau) = (1.5, 2.5 * std::f64::consts::PI);
+    let material = RodMaterial {
+        intrinsic: DVec3::new(kappa, 0.0, tau),
+        ..RodMaterial::default()
+    };
+    let e_ref = straight_energy(&material, 6.0);
+    let ratio = |rod: &Rod| {
+        let mut loads = RodLoads::for_rod(rod);
+        loads.compute(rod, &material);
+        elastic_energy(&loads, &material, rod.spacing).total() / e_ref
+    };
+    let read = |rod: &Rod| departs(ratio(rod) * e_ref, e_ref, DEPARTURE);
+    // The eq. 23 helix: its radius and pitch are κ/(κ²+τ²), τ/(κ²+τ²),
+    // its energy the discretization's round-off of zero.
+    let helix = rod_with_strains(241, 6.0, |_| DVec3::new(kappa, 0.0, tau));
+    let fit = ibrod::diagnostics::fit_helix(&helix.positions).expect("a helix");
+    let k2 = kappa * kappa + tau * tau;
+    assert!((fit.radius / (kappa / k2) - 1.0).abs() < 1e-2, "{fit:?}");
+    assert!(
+        (fit.rise_per_radian / (tau / k2) - 1.0).abs() < 1e-2,
+        "{fit:?}"
+    );
+    assert!(ratio(&helix) < 1e-3, "{}", ratio(&helix));
+    assert!(!read(&helix));
+    // The straight, untwisted start: E = E_ref.
+    let straight = rod_with_strains(241, 6.0, |_| DVec3::ZERO);
+    assert!((ratio(&straight) - 1.0).abs() < 1e-9);
+    assert!(read(&straight));
+    // The helix with its middle third bent 3 /cm more, as a rod that
+    // has begun to loop: no contact, but not the helix either.
+    let kinked = rod_with_strains(241, 6.0, |k| {
+        let extra = if (80..160).contains(&k) { 3.0 } else { 0.0 };
+        DVec3::new(kappa + extra, 0.0, tau)
+    });
+    assert!(ratio(&kinked) > 2.0 * DEPARTURE, "{}", ratio(&kinked));
+    assert!(read(&kinked));
+    // A rigid motion changes nothing.
+    let mut moved = helix.clone();
+    moved.transform(DQuat::from_rotation_y(0.7), DVec3::new(1.0, 2.0, -3.0));
+    assert!(!read(&moved));
+}

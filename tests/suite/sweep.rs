@@ -612,3 +612,230 @@ fn a_validation_merge_refuses_rows_of_other_settings_naming_the_setting() {
         "v1-full.jsonl:1 was made with the mode = --full, but v0.jsonl:1 with the mode = --quick",
     );
 }
+
+/// Runs shard `shard` of a small critical-twist map (κ = 0, 1; each
+/// bisection probes lo and hi only) into `out`, with `extra` flags in place
+/// of the map's and after them.
+fn critical_shard(d: &Path, shard: &str, out: &str, extra: &[&str]) {
+    let mut args = vec!["critical-twist"];
+    for (flag, value) in [
+        ("--kappa", "0,1"),
+        ("--lo", "1pi"),
+        ("--hi", "5pi"),
+        ("--tol", "4pi"),
+        ("--until", "0.06"),
+    ] {
+        if !extra.contains(&flag) {
+            args.extend([flag, value]);
+        }
+    }
+    args.extend(["--threads", "1", "--shard", shard, "--out", out]);
+    args.extend(common::SMALL);
+    args.extend(extra);
+    ibrod_ok(d, &args);
+}
+
+/// Every permutation of `files`.
+fn permutations<'a>(files: &[&'a str]) -> Vec<Vec<&'a str>> {
+    if files.len() <= 1 {
+        return vec![files.to_vec()];
+    }
+    let mut all = Vec::new();
+    for i in 0..files.len() {
+        let mut rest = files.to_vec();
+        let first = rest.remove(i);
+        for mut p in permutations(&rest) {
+            p.insert(0, first);
+            all.push(p);
+        }
+    }
+    all
+}
+
+/// A critical-twist merge joins the shards of one map only: a shard made
+/// with another scene key (the engine, the scheme), `--until`, `--kappa`,
+/// bracket or departure threshold is refused wherever it stands among the
+/// shards, naming the setting and both values, the same pair made with
+/// other settings included; every order of the shards of one map merges to
+/// the same file, a shard run twice among them. `--studies` keeps several
+/// maps apart on purpose.
+#[test]
+fn a_critical_twist_merge_refuses_shards_of_other_settings_and_merges_any_order_the_same() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    critical_shard(d, "0/2", "a.jsonl", &[]);
+    critical_shard(d, "1/2", "b.jsonl", &[]);
+    critical_shard(d, "1/2", "b-again.jsonl", &[]);
+    // Each stray: its file, its flags, and the setting as the refusal
+    // names it with the stray's value and with the map's.
+    let strays: [(&str, &[&str], &str, &str); 7] = [
+        (
+            "until.jsonl",
+            &["--until", "0.1"],
+            "the end time (--until) = 0.1 s",
+            "the end time (--until) = 0.06 s",
+        ),
+        (
+            "stokes.jsonl",
+            &["--set", "fluid.model=stokes"],
+            "fluid.model = \"stokes\"",
+            "fluid.model = \"navier-stokes\" (the default)",
+        ),
+        (
+            "euler.jsonl",
+            &["--set", "time.scheme=euler"],
+            "time.scheme = \"euler\"",
+            "time.scheme = \"midpoint\" (the default)",
+        ),
+        (
+            "departure.jsonl",
+            &["--departure", "0.05"],
+            "--departure = 0.05",
+            "--departure = 0.02",
+        ),
+        (
+            "kappa.jsonl",
+            &["--kappa", "0,2"],
+            "--kappa = 0,2",
+            "--kappa = 0,1",
+        ),
+        ("tol.jsonl", &["--tol", "2pi"], "--tol = 2pi", "--tol = 4pi"),
+        (
+            "grid.jsonl",
+            &["--set", "fluid.grid=24"],
+            "fluid.grid = 24",
+            "fluid.grid = 16",
+        ),
+    ];
+    for (file, extra, ..) in &strays {
+        critical_shard(d, "1/2", file, extra);
+    }
+    let merge = |files: &[&str], out: &str| {
+        let mut args = vec!["critical-twist", "merge"];
+        args.extend(files);
+        args.extend(["-o", out]);
+        ibrod_ok(d, &args);
+        std::fs::read(d.join(out)).unwrap()
+    };
+    let orders = permutations(&["a.jsonl", "b.jsonl", "b-again.jsonl"]);
+    assert_eq!(orders.len(), 6);
+    let merged: Vec<Vec<u8>> = orders
+        .iter()
+        .enumerate()
+        .map(|(i, files)| merge(files, &format!("o{i}.jsonl")))
+        .collect();
+    assert_eq!(
+        String::from_utf8_lossy(&merged[0]).lines().count(),
+        2,
+        "two pairs once each"
+    );
+    for m in &merged {
+        assert_eq!(m, &merged[0]);
+    }
+    // A stray shard anywhere among the shards is refused, naming the
+    // setting; the stray holds pair 1 of b.jsonl made with other settings.
+    for (file, _, stray, map) in &strays {
+        for order in permutations(&["a.jsonl", "b.jsonl", file]) {
+            let mut args = vec!["critical-twist", "merge"];
+            args.extend(&order);
+            args.extend(["-o", "m.jsonl"]);
+            refused(d, &args, stray);
+            refused(d, &args, map);
+            assert!(!d.join("m.jsonl").exists(), "nothing written");
+        }
+    }
+    // The same pair made with other settings is refused, not deduped.
+    refused(
+        d,
+        &["critical-twist", "merge", "b.jsonl", "until.jsonl"],
+        "until.jsonl:1 was made with the end time (--until) = 0.1 s, but b.jsonl:1 with the end time (--until) = 0.06 s",
+    );
+    // Several maps on purpose: each pair kept once for each settings.
+    let out = ibrod_ok(
+        d,
+        &[
+            "critical-twist",
+            "merge",
+            "--studies",
+            "a.jsonl",
+            "b.jsonl",
+            "until.jsonl",
+            "--json",
+        ],
+    );
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 3);
+}
+
+/// A scan's shards are held to the same rule.
+#[test]
+fn a_scan_merge_refuses_a_shard_of_other_settings() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let scan = |shard: &str, out: &str, until: &str| {
+        let mut args = vec![
+            "critical-twist",
+            "--scan",
+            "1pi,2pi",
+            "--until",
+            until,
+            "--threads",
+            "1",
+            "--shard",
+            shard,
+            "--out",
+            out,
+        ];
+        args.extend(common::SMALL);
+        ibrod_ok(d, &args);
+    };
+    scan("0/2", "s0.jsonl", "0.06");
+    scan("1/2", "s1.jsonl", "0.06");
+    scan("1/2", "s1-until.jsonl", "0.1");
+    ibrod_ok(d, &["critical-twist", "merge", "s1.jsonl", "s0.jsonl"]);
+    refused(
+        d,
+        &["critical-twist", "merge", "s0.jsonl", "s1-until.jsonl"],
+        "s1-until.jsonl:1 was made with the end time (--until) = 0.1 s, but s0.jsonl:1 with the end time (--until) = 0.06 s",
+    );
+}
+
+/// A bisection tolerance below what a probe resolves is refused before any
+/// probe, with the smallest useful value, which is taken.
+#[test]
+fn a_tolerance_below_what_a_probe_resolves_is_refused_with_the_smallest_useful_value() {
+    let dir = common::tempdir();
+    let d = dir.path();
+    let mut args = vec![
+        "critical-twist",
+        "--tol",
+        "1e-12pi",
+        "--until",
+        "0.06",
+        "--threads",
+        "1",
+        "--out",
+        "c.jsonl",
+    ];
+    args.extend(common::SMALL);
+    refused(
+        d,
+        &args,
+        "--tol 1e-12pi: below what a probe resolves (its twist is written to 1e-9pi); the smallest useful value is 2e-9pi",
+    );
+    assert!(!d.join("c.jsonl").exists(), "no probe ran");
+    let mut args = vec![
+        "critical-twist",
+        "--lo",
+        "1pi",
+        "--hi",
+        "1.000000004pi",
+        "--tol",
+        "2e-9pi",
+        "--until",
+        "0.06",
+        "--threads",
+        "1",
+    ];
+    args.extend(common::SMALL);
+    ibrod_ok(d, &args);
+}
