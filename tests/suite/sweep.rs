@@ -702,8 +702,8 @@ fn a_critical_twist_merge_refuses_shards_of_other_settings_and_merges_any_order_
         ("tol.jsonl", &["--tol", "2pi"], "--tol = 2pi", "--tol = 4pi"),
         (
             "grid.jsonl",
-            &["--set", "fluid.grid=24"],
-            "fluid.grid = 24",
+            &["--set", "fluid.grid=32"],
+            "fluid.grid = 32",
             "fluid.grid = 16",
         ),
     ];
