@@ -376,6 +376,9 @@ fn scalar_fields(rec: &Recording, parts: &Selection) -> Vec<&'static Field> {
         .filter(|f| match f.topic {
             Topic::Energy => parts.has(Part::Energies),
             Topic::Diagnostics => parts.has(Part::Diagnostics),
+            // A held or loaded rod's ends, their tethers' energy and the
+            // loads' work go with either table of scalars.
+            Topic::Ends => parts.has(Part::Energies) || parts.has(Part::Diagnostics),
         })
         .filter(|f| rec.scalars.iter().any(|r| r.get(f.quantity).is_some()))
         .collect()

@@ -555,11 +555,12 @@ pub fn field_at_path(path: &str) -> Option<&'static Field> {
 impl Field {
     /// Its name as a column of a table (`ibrod export`) and in `plot
     /// --field`: `energy_<name>` for an energy (`energy_twist`), the name
-    /// itself for a diagnostic (`twist`, `writhe`, `time_step`).
+    /// itself for a diagnostic or an end's stream (`twist`, `writhe`,
+    /// `time_step`, `tether_energy`, `start_force`).
     pub fn column(&self) -> String {
         match self.topic {
             Topic::Energy => format!("energy_{}", self.name),
-            Topic::Diagnostics => self.name.to_string(),
+            Topic::Diagnostics | Topic::Ends => self.name.to_string(),
         }
     }
 }
