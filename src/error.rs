@@ -175,6 +175,9 @@ pub enum SimError {
     /// A checkpoint could not be written.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The starting state could not be read or used.
+    #[error(transparent)]
+    Start(#[from] StartError),
 }
 
 /// What a run the guard stopped can do next: a smaller fixed step (only a
@@ -218,6 +221,19 @@ pub enum CheckpointError {
         /// What is wrong with it.
         reason: String,
     },
+}
+
+/// A starting state (`ibrod run --from`, `rod.initial`) that cannot be
+/// used: the file, where it was named, and what is wrong.
+#[derive(Debug, Error)]
+#[error("{flag} {path}: {reason}")]
+pub struct StartError {
+    /// Where the file was named: `--from` or `rod.initial`.
+    pub flag: String,
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong with it, and what is allowed.
+    pub reason: String,
 }
 
 /// A study (sweep, critical twist, convergence, validation) that cannot run.

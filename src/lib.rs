@@ -24,6 +24,7 @@ pub mod run;
 pub mod scene;
 pub mod settle;
 pub mod simulation;
+pub mod start;
 pub mod stokes;
 pub mod time_step;
 

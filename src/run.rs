@@ -5,12 +5,13 @@
 
 use crate::checkpoint::Checkpoint;
 use crate::diagnostics::ContactSite;
-use crate::error::{CheckpointError, SimError};
+use crate::error::{CheckpointError, SimError, StartError};
 use crate::model::Model;
 use crate::record::schema::{EnergyMap, HelixRecord};
 use crate::record::{open_recorder, Recorder};
 use crate::scene::Scene;
 use crate::scene::ValidScene;
+use crate::start::StartState;
 use crate::simulation::{CheckpointPlan, Progress, RunSummary, Schedule, Simulation, StopCriteria};
 use crate::time_step::TimeStep;
 use serde::{Deserialize, Serialize};
@@ -36,6 +37,23 @@ pub struct RunOptions {
     /// The checkpoint this run continues from (its scene must be `scene`:
     /// see [`resumed_scene`]).
     pub resume: Option<Checkpoint>,
+    /// The state a new run starts from instead of the scene's own start
+    /// (checked against `scene` by [`StartState::checked`]); without it, the
+    /// scene's `rod.initial` file when it names one. A resume ignores it.
+    pub start: Option<StartState>,
+}
+
+/// The state a run of `scene` with `opts` starts from, when not the scene's
+/// own: `opts.start`, else the scene's `rod.initial` file; none for a resume.
+pub fn start_state(
+    scene: &ValidScene,
+    opts: &RunOptions,
+) -> Result<Option<StartState>, StartError> {
+    match (&opts.resume, &opts.start) {
+        (Some(_), _) => Ok(None),
+        (None, Some(s)) => Ok(Some(s.clone())),
+        (None, None) => crate::start::initial_state(scene),
+    }
 }
 
 /// The scene of a checkpoint, as the run that wrote it used it (its resolved
@@ -181,12 +199,25 @@ pub fn end_time_fault(scene: &ValidScene, end: f64) -> Option<String> {
 
 /// A simulation of `scene` ready to run.
 pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, SimError> {
+    let start = start_state(scene, opts)?;
+    simulation_from(scene, opts, start.as_ref())
+}
+
+/// [`simulation`] from the state [`start_state`] gave.
+fn simulation_from(
+    scene: &ValidScene,
+    opts: &RunOptions,
+    start: Option<&StartState>,
+) -> Result<Simulation, SimError> {
     let stop = StopCriteria {
         end_time: opts.until.unwrap_or(scene.end_time),
         max_steps: opts.steps,
         wall_time: opts.wall_time.map(std::time::Duration::from_secs_f64),
     };
-    let model = Model::new(scene.model);
+    let model = match start {
+        Some(s) => s.model(scene.model),
+        None => Model::new(scene.model),
+    };
     let mut sim = match &opts.resume {
         // Sizes were checked against the scene by `resumed_scene`.
         Some(c) => Simulation::resume(model, c, scene.time_step, stop).ok_or_else(|| {
@@ -218,7 +249,12 @@ pub fn run_scene(
     opts: &RunOptions,
     progress: Option<&mut dyn FnMut(&Progress)>,
 ) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
-    let mut sim = simulation(scene, opts)?;
+    let start = start_state(scene, opts)?;
+    let mut sim = simulation_from(scene, opts, start.as_ref())?;
+    let mut facts = scene.run_facts();
+    if let Some(s) = &start {
+        facts.started_from = s.describe();
+    }
     let mut boxes: Vec<Box<dyn Recorder>> = Vec::new();
     for p in &opts.outputs {
         boxes.push(open_recorder(p)?);
@@ -231,7 +267,7 @@ pub fn run_scene(
         .iter_mut()
         .map(|b| b.as_mut() as &mut dyn Recorder)
         .collect();
-    let summary = sim.run(&scene.run_facts(), &mut refs, progress)?;
+    let summary = sim.run(&facts, &mut refs, progress)?;
     drop(refs);
     drop(boxes);
     let files = opts

@@ -235,6 +235,14 @@ pub const SCHEMA: &[KeySpec] = &[
         },
     },
     KeySpec {
+        key: "rod.initial",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"\"",
+        doc: "a long-form CSV file (columns step, point, x, y, z, d1x … d3z, one step: what ibrod export writes with --fields positions,triads) whose centerline and triads the run starts from instead of the straight rod or the ring, relative to the working directory; rod.points and rod.closed must fit it; empty: the scene's own start",
+        check: Check::Kind,
+    },
+    KeySpec {
         key: "rod.bending_modulus",
         kind: Kind::Pair,
         unit: "g cm³/s²",
@@ -565,6 +573,8 @@ pub struct ValidScene {
     pub checkpoint_every: Schedule,
     /// The settle rule (`time.settle`, `time.settle_window`), if on.
     pub settle: Option<SettleRule>,
+    /// The CSV file the rod starts from (`rod.initial`), if any.
+    pub initial: Option<PathBuf>,
     /// The resolved scene as TOML.
     pub toml: String,
 }
@@ -591,6 +601,7 @@ impl ValidScene {
             ribbon_width: self.ribbon_width,
             triad_length: self.triad_length,
             scene_toml: self.toml.clone(),
+            started_from: String::new(),
         }
     }
 }
@@ -887,6 +898,11 @@ impl Scene {
         let mut out = String::new();
         let mut section = "";
         for s in SCHEMA {
+            // An empty rod.initial is left out: the resolved text (and so the
+            // run key of every scene that has none) is the same as without the key.
+            if s.key == "rod.initial" && self.text(s.key).is_empty() {
+                continue;
+            }
             let (sec, leaf) = s.key.rsplit_once('.').unwrap_or(("", s.key));
             if sec != section {
                 out.push_str(&format!("\n[{sec}]\n"));
@@ -1093,6 +1109,18 @@ impl Scene {
             flush: self.schedule("record.flush_every"),
             ..Schedules::default()
         };
+        let initial = Some(self.text("rod.initial"))
+            .filter(|f| !f.is_empty())
+            .map(PathBuf::from);
+        if let Some(p) = &initial {
+            if p.extension().and_then(|e| e.to_str()) != Some("csv") {
+                return Err(invalid(
+                    "rod.initial",
+                    "must name a .csv file (the long form `ibrod export` writes) or be empty"
+                        .into(),
+                ));
+            }
+        }
         let checkpoint_file = Some(self.text("checkpoint.file"))
             .filter(|f| !f.is_empty())
             .map(PathBuf::from);
@@ -1142,6 +1170,7 @@ impl Scene {
             checkpoint_file,
             checkpoint_every: self.schedule("checkpoint.every"),
             settle,
+            initial,
             toml: self.to_toml(),
         };
         if advection == "auto" {

@@ -375,6 +375,7 @@ pub fn main() -> ExitCode {
         Err(e) => {
             let user = e.is::<SceneError>()
                 || e.is::<ibrod::error::CheckpointError>()
+                || e.is::<ibrod::error::StartError>()
                 || e.is::<RecordError>()
                 || e.is::<ibrod::output::OutputError>()
                 || e.is::<BadInput>()

@@ -51,6 +51,23 @@ pub struct RunArgs {
     /// `<name>-from-<step>.rrd`.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "set"])]
     resume: Option<PathBuf>,
+    /// Start from the rod (points and triads) of a frame of FILE instead of
+    /// the scene's start, with the scene's and --set's parameters: a
+    /// recording (.rrd, .mcap; repeat --from for the pieces of a resumed
+    /// run), a long-form CSV (as ibrod export writes), or a checkpoint (its
+    /// fluid too, when the grids match). The frame: --step, --time or
+    /// --last (the default).
+    #[arg(long = "from", value_name = "FILE", conflicts_with = "resume")]
+    from: Vec<PathBuf>,
+    /// With --from: the frame of this step.
+    #[arg(long = "step", value_name = "N", requires = "from", conflicts_with_all = ["from_time", "last"], allow_hyphen_values = true, value_parser = values::index_u64)]
+    from_step: Option<u64>,
+    /// With --from: the frame nearest this simulated time, s.
+    #[arg(long = "time", value_name = "T", requires = "from", conflicts_with = "last", allow_hyphen_values = true, value_parser = values::time)]
+    from_time: Option<f64>,
+    /// With --from: the last frame (the default).
+    #[arg(long, requires = "from")]
+    last: bool,
 }
 
 /// Wall seconds between progress lines in a log, without --progress-every.
@@ -89,6 +106,19 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
         _ => load_scene(args.scene.as_deref(), &args.set)?,
     };
+    let start = if args.from.is_empty() {
+        ibrod::start::initial_state(&scene)
+    } else {
+        let pick = match (args.from_step, args.from_time) {
+            (Some(n), _) => Some(ibrod::start::Pick::Step(n)),
+            (None, Some(t)) => Some(ibrod::start::Pick::Time(t)),
+            (None, None) => args.last.then_some(ibrod::start::Pick::Last),
+        };
+        ibrod::playback::start_from(&args.from, pick, "--from")
+            .and_then(|s| s.checked(&scene))
+            .map(Some)
+    }
+    .map_err(|e| BadInput(e.to_string()))?;
     if let Some(s) = args.checkpoint_every {
         if !(s > 0.0 && s.is_finite()) {
             return Err(BadInput(format!(
@@ -178,6 +208,8 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     // Nothing is written over what the run reads: its scene file, or the
     // checkpoint it resumes when its checkpoints go to another file.
     let mut inputs = scene_file(args.scene.as_deref());
+    inputs.extend(args.from.iter().cloned());
+    inputs.extend(scene.initial.iter().cloned());
     if let (Some(r), Some(_)) = (&args.resume, &args.checkpoint) {
         inputs.push(r.clone());
     }
@@ -209,6 +241,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             summary_json: summary_json.clone(),
         }),
         resume,
+        start,
     };
     let end = opts.until.unwrap_or(scene.end_time);
     let terminal = std::io::stderr().is_terminal();

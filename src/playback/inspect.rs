@@ -130,6 +130,9 @@ fn summary_text(out: &mut String, rec: &Recording) {
     if !rec.facts.version.is_empty() {
         let _ = writeln!(out, "written by ibrod {}", rec.facts.version);
     }
+    if !rec.facts.started_from.is_empty() {
+        let _ = writeln!(out, "started from {}", rec.facts.started_from);
+    }
     let n = rec.geometry.first().map(|g| g.positions.len()).unwrap_or(0);
     match (rec.geometry.first(), rec.geometry.last()) {
         (Some(a), Some(b)) => {

@@ -284,3 +284,119 @@ pub(crate) mod tests {
         assert!(join_pieces(vec![a, other]).is_err());
     }
 }
+
+/// The starting state (`ibrod run --from`) of frame `pick` of a recording
+/// (its pieces read as one, [`read_pieces`]); `flag` names where the file
+/// was given. An MCAP file's frames are its `/rod/state` messages, at full
+/// precision (`record.state_every`); a Rerun file's are its drawings, whose
+/// f32 triads [`crate::start::StartState::checked`] makes orthonormal
+/// again. A recording without triads at the frame is refused, in one line.
+pub fn start_state(
+    paths: &[PathBuf],
+    pick: crate::start::Pick,
+    flag: &str,
+) -> Result<crate::start::StartState, crate::error::StartError> {
+    let first = paths.first().cloned().unwrap_or_default();
+    let refuse = |reason: String| crate::error::StartError {
+        flag: flag.to_string(),
+        path: first.clone(),
+        reason,
+    };
+    let rec = read_pieces(paths).map_err(|e| refuse(format!("cannot be read ({e})")))?;
+    let rerun = rec.format == Format::Rerun;
+    let what = if rerun {
+        "drawn frames (record.every)"
+    } else {
+        "full-precision states (/rod/state, record.state_every)"
+    };
+    if rec.geometry.is_empty() {
+        return Err(refuse(if rerun {
+            "holds no drawn frame of the rod (record.streams needs centerline and triads)".into()
+        } else {
+            "holds no full-precision state (/rod/state): the run recorded none \
+             (record.state_every)"
+                .into()
+        }));
+    }
+    let frames: Vec<(u64, f64)> = rec.geometry.iter().map(|g| (g.step, g.time)).collect();
+    let i = crate::start::StartState::pick_frame(&frames, pick, what).map_err(refuse)?;
+    let g = &rec.geometry[i];
+    if g.triads.len() != g.positions.len() {
+        return Err(refuse(format!(
+            "holds no triads at step {} (record.streams needs triads; an .mcap recording \
+             holds the full-precision state)",
+            g.step
+        )));
+    }
+    let mut notes = Vec::new();
+    if rerun {
+        notes.push("f32 values of a Rerun recording".to_string());
+    }
+    Ok(crate::start::StartState {
+        flag: flag.to_string(),
+        path: first.clone(),
+        step: g.step,
+        time: g.time,
+        positions: g.positions.clone(),
+        triads: g.triads.clone(),
+        closed: rec.facts_complete.then_some(rec.facts.closed),
+        fluid: None,
+        notes,
+    })
+}
+
+/// The starting state in `paths` for `ibrod run --from`: a recording's
+/// frame (`.rrd`, `.mcap`, its pieces as one), a CSV file's step
+/// ([`crate::start::read_csv`]), or else a checkpoint's state with its
+/// fluid (`pick` must then be its step or time, or the last).
+pub fn start_from(
+    paths: &[PathBuf],
+    pick: Option<crate::start::Pick>,
+    flag: &str,
+) -> Result<crate::start::StartState, crate::error::StartError> {
+    use crate::start::Pick;
+    let first = paths.first().cloned().unwrap_or_default();
+    let refuse = |reason: String| crate::error::StartError {
+        flag: flag.to_string(),
+        path: first.clone(),
+        reason,
+    };
+    let ext = first.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let one = || {
+        if paths.len() > 1 {
+            Err(refuse(
+                "only the pieces of a recording are read as one; give one CSV file or checkpoint"
+                    .into(),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    if Format::of(&first).is_some() {
+        return start_state(paths, pick.unwrap_or(Pick::Last), flag);
+    }
+    if ext == "csv" {
+        one()?;
+        return crate::start::read_csv(&first, flag, Some(pick.unwrap_or(Pick::Last)));
+    }
+    one()?;
+    let c = crate::checkpoint::read(&first).map_err(|e| {
+        refuse(format!(
+            "is not a recording (.rrd, .mcap), a CSV file (.csv) or a checkpoint ({e})"
+        ))
+    })?;
+    let s = crate::start::from_checkpoint(&c, &first, flag);
+    let fits = match pick {
+        None | Some(Pick::Last) => true,
+        Some(Pick::Step(n)) => n == s.step,
+        Some(Pick::Time(t)) => (t - s.time).abs() <= 1e-9 * s.time.abs().max(1.0),
+    };
+    if !fits {
+        let p = pick.map(|p| p.flag()).unwrap_or_default();
+        return Err(refuse(format!(
+            "{p}: a checkpoint holds one state, at step {} (t = {} s)",
+            s.step, s.time
+        )));
+    }
+    Ok(s)
+}

@@ -149,6 +149,11 @@ pub struct RunFacts {
     /// The resolved scene as TOML.
     #[serde(rename = "toml")]
     pub scene_toml: String,
+    /// The state the run started from, when not the scene's own start
+    /// (`FILE at step N (t = T s)`, from `--from` or `rod.initial`); empty
+    /// and not stored otherwise.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub started_from: String,
 }
 
 /// The map key of [`RunFacts::scene_toml`].
@@ -190,6 +195,7 @@ impl RunFacts {
             ribbon_width: 0.0,
             triad_length: 0.0,
             scene_toml: String::new(),
+            started_from: String::new(),
         }
     }
 
@@ -379,6 +385,7 @@ mod tests {
             ribbon_width: 0.1,
             triad_length: 0.25,
             scene_toml: "[rod]\npoints = 120\n".into(),
+            started_from: String::new(),
         }
     }
 

@@ -23,6 +23,7 @@ const LAYERS: &[&[&str]] = &[
     &["record", "checkpoint"],
     &["simulation", "render"],
     &["scene"],
+    &["start"],
     &["run", "playback"],
     &["study"],
 ];

@@ -36,6 +36,7 @@ fn info(config: &ModelConfig) -> RunFacts {
         scene_name: "test".into(),
         description: String::new(),
         scene_toml: String::new(),
+        started_from: String::new(),
         grid_n: config.grid.n,
         box_side: config.grid.side,
         kernel_width: config.kernel_cells as f64 * config.grid.h,
