@@ -200,11 +200,7 @@ impl StartState {
 
     /// The frame picked from `frames` (`(step, time, index)` in step
     /// order), or why there is none.
-    pub fn pick_frame(
-        frames: &[(u64, f64)],
-        pick: Pick,
-        what: &str,
-    ) -> Result<usize, String> {
+    pub fn pick_frame(frames: &[(u64, f64)], pick: Pick, what: &str) -> Result<usize, String> {
         let (Some(first), Some(last)) = (frames.first(), frames.last()) else {
             return Err(format!("it holds no {what}"));
         };
@@ -288,9 +284,7 @@ impl StartState {
 /// The largest entry of `DᵀD - I`.
 pub fn orthonormality(d: &DMat3) -> f64 {
     let e = d.transpose() * *d - DMat3::IDENTITY;
-    e.to_cols_array()
-        .iter()
-        .fold(0.0f64, |a, v| a.max(v.abs()))
+    e.to_cols_array().iter().fold(0.0f64, |a, v| a.max(v.abs()))
 }
 
 /// The right-handed orthonormal frame nearest `d` by Gram-Schmidt: `D3`
@@ -349,9 +343,14 @@ pub fn read_csv(path: &Path, flag: &str, pick: Option<Pick>) -> Result<StartStat
     };
     let text = std::fs::read_to_string(path)
         .map_err(|e| refuse(format!("cannot be read: {}", crate::output::plain(&e))))?;
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     let Some((_, header)) = lines.next() else {
-        return Err(refuse("is empty; it needs a header line and a line per point".into()));
+        return Err(refuse(
+            "is empty; it needs a header line and a line per point".into(),
+        ));
     };
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let col = |name: &str| names.iter().position(|n| *n == name);
@@ -416,7 +415,9 @@ pub fn read_csv(path: &Path, flag: &str, pick: Option<Pick>) -> Result<StartStat
         }
     }
     if frames.is_empty() {
-        return Err(refuse("holds no point: a line per point follows the header".into()));
+        return Err(refuse(
+            "holds no point: a line per point follows the header".into(),
+        ));
     }
     let index = match pick {
         Some(p) => {
@@ -485,7 +486,10 @@ mod tests {
         let fixed = orthonormalized(&off);
         assert!(orthonormality(&off) > 1e-7);
         assert!(orthonormality(&fixed) < 1e-15);
-        assert!((fixed - exact).to_cols_array().iter().all(|v| v.abs() < 1e-6));
+        assert!((fixed - exact)
+            .to_cols_array()
+            .iter()
+            .all(|v| v.abs() < 1e-6));
         assert!(fixed.determinant() > 0.0);
     }
 
@@ -493,10 +497,19 @@ mod tests {
     fn a_frame_is_picked_by_step_time_or_last_and_a_missing_one_is_named() {
         let frames = [(0, 0.0), (10, 0.5), (20, 1.0)];
         assert_eq!(StartState::pick_frame(&frames, Pick::Last, "frames"), Ok(2));
-        assert_eq!(StartState::pick_frame(&frames, Pick::Step(10), "frames"), Ok(1));
-        assert_eq!(StartState::pick_frame(&frames, Pick::Time(0.7), "frames"), Ok(1));
+        assert_eq!(
+            StartState::pick_frame(&frames, Pick::Step(10), "frames"),
+            Ok(1)
+        );
+        assert_eq!(
+            StartState::pick_frame(&frames, Pick::Time(0.7), "frames"),
+            Ok(1)
+        );
         let e = StartState::pick_frame(&frames, Pick::Step(15), "frames").unwrap_err();
-        assert!(e.contains("--step 15") && e.contains("steps 0 to 20"), "{e}");
+        assert!(
+            e.contains("--step 15") && e.contains("steps 0 to 20"),
+            "{e}"
+        );
         assert!(StartState::pick_frame(&frames, Pick::Time(2.0), "frames").is_err());
         assert!(StartState::pick_frame(&[], Pick::Last, "frames").is_err());
     }

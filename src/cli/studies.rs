@@ -43,6 +43,15 @@ pub struct SweepArgs {
         value_parser = values::seconds
     )]
     checkpoint_every: f64,
+    /// A continuation: run the points of the one --vary in order, each
+    /// from the state the one before ended in (the first as the scene
+    /// starts), each to rest by time.settle; one chain, in one process (no
+    /// --shard). Its end states stay in OUT.checkpoints/.
+    #[arg(long = "continue")]
+    continuation: bool,
+    /// With --continue: up the list, then back down it to its first value.
+    #[arg(long, requires = "continuation")]
+    there_and_back: bool,
 }
 
 #[derive(Subcommand)]
@@ -312,6 +321,11 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
         until: args.until,
         interrupt: Some(interrupt),
         checkpoint_every: Some(args.checkpoint_every),
+        chain: match (args.continuation, args.there_and_back) {
+            (false, _) => None,
+            (true, false) => Some(sweep::Chain::Up),
+            (true, true) => Some(sweep::Chain::ThereAndBack),
+        },
     };
     let r = sweep::run_sweep(&opts, &|line| eprintln!("{line}")).map_err(study_err)?;
     println!(

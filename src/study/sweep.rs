@@ -229,6 +229,66 @@ pub struct SweepOptions {
     /// [`checkpoint_dir`]); an interrupted point continues from its
     /// checkpoint when the sweep is run again.
     pub checkpoint_every: Option<f64>,
+    /// Run the points as a continuation ([`run_chain`]): each from the
+    /// end state of the one before.
+    pub chain: Option<Chain>,
+}
+
+/// The order of a continuation's points: along the one varied key's list,
+/// each point starting from the state the previous point ended in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Chain {
+    /// Up the list (`--continue`).
+    Up,
+    /// Up the list, then down it again to its first value (`--continue
+    /// --there-and-back`); the last value is run once.
+    ThereAndBack,
+}
+
+/// One point of a continuation: the sweep point of its value, its branch
+/// (`up` or `down`) and its place in the chain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainPoint {
+    /// The value's point (its `index` is the place in the chain).
+    pub point: SweepPoint,
+    /// `"up"` or `"down"`.
+    pub branch: &'static str,
+}
+
+impl ChainPoint {
+    /// The identity used to resume and merge: `up:KEY=VALUE`, `down:KEY=VALUE`.
+    pub fn id(&self) -> String {
+        format!("{}:{}", self.branch, self.point.id())
+    }
+}
+
+/// The points of a continuation of `vary` (one key) in the order `chain`
+/// runs them.
+pub fn chain_points(vary: &Vary, chain: Chain) -> Vec<ChainPoint> {
+    let up = vary.values.iter().map(|v| ("up", v));
+    let down = vary.values.iter().rev().skip(1).map(|v| ("down", v));
+    let order: Vec<(&'static str, &String)> = match chain {
+        Chain::Up => up.collect(),
+        Chain::ThereAndBack => up.chain(down).collect(),
+    };
+    order
+        .into_iter()
+        .enumerate()
+        .map(|(index, (branch, v))| ChainPoint {
+            point: SweepPoint {
+                index,
+                values: vec![(vary.key.clone(), v.clone())],
+            },
+            branch,
+        })
+        .collect()
+}
+
+/// The file a continuation keeps point `k`'s state in, beside its results:
+/// its checkpoints while it runs, then its end state, which point `k + 1`
+/// starts from.
+pub fn chain_state_path(out: &Path, k: usize) -> PathBuf {
+    checkpoint_dir(out).join(format!("chain-{k}.ckpt"))
 }
 
 /// Where a study with results file `out` keeps its running points'
@@ -449,6 +509,22 @@ pub struct SweepRecord {
     /// The study's settings (absent in lines of older ibrods).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settings: Option<SweepSettings>,
+    /// Final total twist `Tw`, turns (absent in lines of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub twist: Option<f64>,
+    /// Final writhe `Wr` (absent in lines of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub writhe: Option<f64>,
+    /// Final linking number `Lk = Tw + Wr` of a closed rod.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<f64>,
+    /// In a continuation: the branch, `up` or `down`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub branch: Option<String>,
+    /// In a continuation: the point whose end state this one started from
+    /// (its id), absent for the first point, which starts as the scene does.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_from: Option<String>,
 }
 
 impl ResultLine for SweepRecord {
@@ -519,11 +595,23 @@ pub fn run_point(
     };
     // A point the guard stops is rerun at half the step (at most twice).
     let dir = how.checkpoints.as_deref();
-    match with_step_halving(&scene, |sc| {
+    let result = with_step_halving(&scene, |sc| {
         run_resumable(sc, &opts, dir, how.checkpoint_every)
-    }) {
-        Ok(((s, _), dt)) => {
-            rec = SweepRecord {
+    });
+    record_result(&mut rec, result.map(|((s, _), dt)| (s, dt)), started);
+    Ok(rec)
+}
+
+/// Fills `rec` with the outcome of its point's run: the final state's
+/// figures, or the run's error.
+fn record_result(
+    rec: &mut SweepRecord,
+    result: Result<(crate::simulation::RunSummary, TimeStep), crate::error::SimError>,
+    started: std::time::Instant,
+) {
+    match result {
+        Ok((s, dt)) => {
+            *rec = SweepRecord {
                 shape: Some(s.shape.name().to_string()),
                 contacts: Some(s.contacts.len()),
                 contact_sites: Some(s.contacts.clone()),
@@ -545,7 +633,10 @@ pub fn run_point(
                 stopped_early: s.stopped_early.clone(),
                 settled: s.settled,
                 error: None,
-                ..rec
+                twist: Some(s.diagnostics.twist),
+                writhe: s.diagnostics.writhe,
+                link: s.diagnostics.linking,
+                ..std::mem::take(rec)
             };
         }
         Err(e) => {
@@ -553,7 +644,6 @@ pub fn run_point(
             rec.wall_seconds = started.elapsed().as_secs_f64();
         }
     }
-    Ok(rec)
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
@@ -570,6 +660,9 @@ pub fn run_sweep(
 ) -> Result<SweepReport, StudyError> {
     if opts.vary.is_empty() {
         return Err(bad("--vary", "(none)", "give at least one --vary KEY=..."));
+    }
+    if let Some(chain) = opts.chain {
+        return run_chain(opts, chain, log);
     }
     let base = Scene::load(&opts.scene)?;
     let total = opts
@@ -699,6 +792,216 @@ pub fn run_sweep(
     Ok(report)
 }
 
+/// Runs a continuation: the points of the one varied key in the order of
+/// `chain` ([`chain_points`]), one after another in this process, each
+/// started from the end state of the point before (its checkpoint,
+/// [`chain_state_path`], with the fluid) and run to rest by the scene's
+/// settle rule (`time.settle`, required), `time.end` (or `--until`) the cap.
+/// The first point starts as the scene does. Results go to the same results
+/// file as a sweep's, a line per point with its `branch` and `started_from`;
+/// an interrupted chain resumes at its first unfinished point, from the end
+/// state of the one before (kept beside the results). A chain is one
+/// sequence: it cannot be split into shards, and `--jobs` does not apply.
+pub fn run_chain(
+    opts: &SweepOptions,
+    chain: Chain,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<SweepReport, StudyError> {
+    if opts.vary.len() != 1 {
+        return Err(bad(
+            "--vary",
+            &opts
+                .vary
+                .iter()
+                .map(|v| v.key.as_str())
+                .collect::<Vec<_>>()
+                .join(" --vary "),
+            "--continue follows one key along its list: give one --vary",
+        ));
+    }
+    if opts.shard.1 > 1 {
+        return Err(bad(
+            "--shard",
+            &format!("{}/{}", opts.shard.0, opts.shard.1),
+            "a continuation is one chain, each point starting from the end of the one before: \
+             it runs in one process (give a long chain's parts as sweeps of their own)",
+        ));
+    }
+    let base = Scene::load(&opts.scene)?;
+    let points = chain_points(&opts.vary[0], chain);
+    let settings = SweepSettings::of(&base, &opts.sets, &opts.vary, opts.until)?;
+    let mut scenes = Vec::with_capacity(points.len());
+    let mut keys = HashMap::new();
+    for (k, c) in points.iter().enumerate() {
+        let scene = point_scene(&base, &opts.sets, &c.point)?.validate()?;
+        if scene.settle.is_none() {
+            return Err(bad(
+                "--continue",
+                "",
+                "each point runs to rest before the next starts from it: set time.settle \
+                 (e.g. --set time.settle=1e-3)",
+            ));
+        }
+        // The key names the place in the chain: the same value up and down
+        // starts from different states.
+        let key = crate::run::run_key_of_text(&format!(
+            "{}\n#chain={k}:{}",
+            run_key(&scene, opts.until),
+            c.id()
+        ));
+        keys.insert(c.id(), key);
+        scenes.push(scene);
+    }
+    let results = read_results::<SweepRecord>(&opts.out)?;
+    let done = done_ids(&results, &keys, &opts.out)?;
+    let mut report = SweepReport {
+        total: points.len(),
+        in_shard: points.len(),
+        ..Default::default()
+    };
+    let dir = checkpoint_dir(&opts.out);
+    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+    let mut writer = open_for_append(&opts.out)?;
+    let todo = points.len() - points.iter().filter(|c| done.contains(&c.id())).count();
+    let stop = || {
+        opts.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    };
+    for (k, c) in points.iter().enumerate() {
+        let id = c.id();
+        let here = chain_state_path(&opts.out, k);
+        if done.contains(&id) {
+            if let Some(r) = results.iter().find(|r| r.id == id) {
+                if let Some(e) = &r.error {
+                    return Err(io(
+                        &opts.out,
+                        format!(
+                            "holds point {id} of the chain as failed ({e}): the chain cannot go \
+                             on from it; use another --out, or delete the file to start over"
+                        ),
+                    ));
+                }
+            }
+            report.skipped += 1;
+            continue;
+        }
+        if stop() {
+            report.interrupted = true;
+            break;
+        }
+        let scene = &scenes[k];
+        let start = match k.checked_sub(1) {
+            None => None,
+            Some(j) => {
+                let before = chain_state_path(&opts.out, j);
+                if !before.exists() {
+                    return Err(io(
+                        &before,
+                        format!(
+                            "is missing: it holds the end state of point {} of the chain, which \
+                             point {id} starts from; delete {} to run the chain again",
+                            points[j].id(),
+                            opts.out.display()
+                        ),
+                    ));
+                }
+                let ckpt = crate::checkpoint::read(&before)?;
+                Some(
+                    crate::start::from_checkpoint(&ckpt, &before, "--continue")
+                        .checked(scene)
+                        .map_err(|e| io(&before, e.reason))?,
+                )
+            }
+        };
+        // A run of this point that was stopped goes on from its checkpoint.
+        let partial = match crate::checkpoint::read(&here) {
+            Ok(c) if c.header.scene_toml == scene.toml => Some(c),
+            _ => None,
+        };
+        let started = std::time::Instant::now();
+        let mut rec = SweepRecord {
+            point: k,
+            id: id.clone(),
+            values: c
+                .point
+                .values
+                .iter()
+                .map(|(key, v)| PointValue {
+                    key: key.clone(),
+                    value: v.clone(),
+                    number: parse_number_text(v),
+                })
+                .collect(),
+            key: keys.get(&id).cloned(),
+            settings: Some(settings.clone()),
+            branch: Some(c.branch.to_string()),
+            started_from: k.checked_sub(1).map(|j| points[j].id()),
+            ..SweepRecord::default()
+        };
+        let every = opts
+            .checkpoint_every
+            .map(std::time::Duration::from_secs_f64);
+        let result = with_step_halving(scene, |sc| {
+            let resume = partial
+                .clone()
+                .filter(|p| p.header.time_step == sc.time_step);
+            let run = RunOptions {
+                until: opts.until,
+                interrupt: opts.interrupt.clone(),
+                checkpoint: Some(crate::simulation::CheckpointPlan {
+                    path: here.clone(),
+                    schedule: every.map_or(crate::simulation::Schedule::Never, |d| {
+                        crate::simulation::Schedule::WallTime(d)
+                    }),
+                    outputs: Vec::new(),
+                    summary_json: None,
+                }),
+                start: if resume.is_some() {
+                    None
+                } else {
+                    start.clone()
+                },
+                resume,
+                ..Default::default()
+            };
+            crate::run::run_scene(sc, &run, None).map(|(s, _)| s)
+        });
+        record_result(&mut rec, result, started);
+        if rec.stopped_early.as_deref() == Some(INTERRUPTED) {
+            report.interrupted = true;
+            break;
+        }
+        write_line(&mut writer, &opts.out, &rec)?;
+        report.ran += 1;
+        log(&format!(
+            "[{}/{todo}] {id} -> {} ({} contact sites, Wr {}){} in {:.1} s{}",
+            report.ran,
+            rec.shape.as_deref().unwrap_or("failed"),
+            rec.contacts.unwrap_or(0),
+            rec.writhe.map_or("-".into(), |w| format!("{w:.3}")),
+            match rec.settled {
+                Some(true) => ", at rest",
+                Some(false) => ", not at rest by the end time",
+                None => "",
+            },
+            rec.wall_seconds,
+            rec.error
+                .as_deref()
+                .map(|e| format!(": {e}"))
+                .unwrap_or_default()
+        ));
+        if rec.error.is_some() {
+            report.failed += 1;
+            break;
+        }
+    }
+    if let Some(csv) = &opts.csv {
+        write_csv(&read_results::<SweepRecord>(&opts.out)?, csv)?;
+    }
+    Ok(report)
+}
+
 /// The ids of `results` that can be reused: every result whose id is a
 /// point of this study must carry that point's [`run_key`]; one made with
 /// other settings (another `--set`, `--until` or scene) is refused rather
@@ -750,7 +1053,10 @@ fn cell<T: Serialize>(v: &T) -> String {
 
 /// The result columns [`write_csv`] writes after the shape and the
 /// energies, in column order (a column each, named as the record's field).
-const CSV_RESULTS: [(&str, fn(&SweepRecord) -> String); 12] = [
+const CSV_RESULTS: [(&str, fn(&SweepRecord) -> String); 17] = [
+    ("twist", |r| cell(&r.twist)),
+    ("writhe", |r| cell(&r.writhe)),
+    ("link", |r| cell(&r.link)),
     ("helix_radius", |r| cell(&r.helix_radius)),
     ("helix_pitch", |r| cell(&r.helix_pitch)),
     ("reynolds", |r| cell(&r.reynolds)),
@@ -763,6 +1069,8 @@ const CSV_RESULTS: [(&str, fn(&SweepRecord) -> String); 12] = [
     ("steps", |r| cell(&r.steps)),
     ("wall_seconds", |r| cell(&r.wall_seconds)),
     ("error", |r| cell(&r.error)),
+    ("branch", |r| cell(&r.branch)),
+    ("started_from", |r| cell(&r.started_from)),
 ];
 
 /// Writes records (sorted by point index) as CSV: the point, each varied key

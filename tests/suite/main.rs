@@ -11,6 +11,7 @@ mod budget;
 mod claims;
 mod cli;
 mod closed;
+mod continuation;
 mod docs;
 mod export;
 mod fuzz;

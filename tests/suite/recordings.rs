@@ -45,6 +45,7 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
         scene_name: "recordings-test".to_string(),
         description: "a short run for the recording tests".to_string(),
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
+        started_from: String::new(),
         grid_n: cfg.grid.n,
         box_side: cfg.grid.side,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,

@@ -46,6 +46,7 @@ fn info(grid: Grid, streams: Streams, closed: bool) -> RunFacts {
         scene_name: "schema-test".into(),
         description: String::new(),
         scene_toml: String::new(),
+        started_from: String::new(),
         grid_n: grid.n,
         box_side: grid.side,
         kernel_width: grid.h,
