@@ -166,6 +166,15 @@ pub struct Probe {
     /// written before ibrod kept it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub projected_rest: Option<f64>,
+    /// Final total twist `Tw`, turns (absent in results of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub twist: Option<f64>,
+    /// Final writhe `Wr` (absent in results of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub writhe: Option<f64>,
+    /// Final contact sites (absent in results of older ibrods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_sites: Option<Vec<crate::diagnostics::ContactSite>>,
 }
 
 /// The forecasts of rest of the probes cut off by their caps, as
@@ -981,6 +990,9 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
             Some(false) => s.settle_report.as_ref().and_then(|r| r.projected_rest),
             _ => None,
         },
+        twist: Some(s.diagnostics.twist),
+        writhe: s.diagnostics.writhe,
+        contact_sites: Some(s.contacts.clone()),
     };
     if let Some(p) = &done {
         let text = serde_json::to_string(&probe).map_err(|e| io(p, e))?;
@@ -1201,6 +1213,9 @@ mod tests {
             time_step: 0.01,
             wall_seconds: 1.0,
             projected_rest: None,
+            twist: None,
+            writhe: None,
+            contact_sites: None,
         }
     }
 
