@@ -22,6 +22,9 @@ fn probe(tau_over_pi: f64, buckled: bool) -> Probe {
         time_step: 0.01,
         wall_seconds: 1.0,
         projected_rest: None,
+        twist: None,
+        writhe: None,
+        contact_sites: None,
     }
 }
 
