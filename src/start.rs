@@ -19,6 +19,10 @@ use crate::scene::{Scene, ValidScene};
 use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
 
+/// A frame of a long-form CSV: its step, its time and its points' rows
+/// (index, position, triad).
+type CsvFrame = (u64, f64, Vec<(usize, DVec3, DMat3)>);
+
 /// Triads further than this from orthonormal (the largest entry of
 /// `DᵀD - I`) are refused. A file of f64 triads is orthonormal to round-off
 /// (1e-15); an f32 recording (.rrd) or a hand-written file with six or more
@@ -150,7 +154,7 @@ impl StartState {
         let mut worst = (0.0f64, 0usize);
         for (k, d) in self.triads.iter().enumerate() {
             let e = orthonormality(d);
-            if !(e <= ORTHONORMAL_TOLERANCE) {
+            if e.is_nan() || e > ORTHONORMAL_TOLERANCE {
                 return Err(self.refuse(format!(
                     "the triad of point {k} is not orthonormal (largest entry of DᵀD - I \
                      {e:.2e}; allowed {ORTHONORMAL_TOLERANCE:e})"
@@ -367,7 +371,7 @@ pub fn read_csv(path: &Path, flag: &str, pick: Option<Pick>) -> Result<StartStat
     }
     let time_at = col("time");
     // (step, time, [(point, x, D)])
-    let mut frames: Vec<(u64, f64, Vec<(usize, DVec3, DMat3)>)> = Vec::new();
+    let mut frames: Vec<CsvFrame> = Vec::new();
     for (i, line) in lines {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let line_no = i + 1;

@@ -178,113 +178,6 @@ pub fn join_pieces(mut pieces: Vec<Recording>) -> Result<Recording, RecordError>
     Ok(whole)
 }
 
-#[cfg(test)]
-pub(crate) mod tests {
-    use super::*;
-    use crate::record::schema::{GeometryFrame, ScalarRow};
-    use crate::record::RunFacts;
-    use glam::DMat3;
-    use glam::DVec3;
-
-    pub(super) fn sample() -> Recording {
-        let mut rec = Recording::empty(Path::new("x.mcap"), Format::Mcap);
-        rec.facts.scene_name = "demo".into();
-        for (i, step) in [0u64, 3, 6].into_iter().enumerate() {
-            rec.geometry.push(GeometryFrame {
-                step,
-                time: step as f64 * 0.02,
-                positions: vec![
-                    DVec3::new(i as f64, 0.0, 0.0),
-                    DVec3::new(i as f64, 1.0, 0.0),
-                ],
-                triads: vec![DMat3::IDENTITY; 2],
-                strains: vec![DVec3::new(0.1, 0.2, 0.3)],
-            });
-        }
-        rec
-    }
-
-    #[test]
-    fn facts_a_file_lacks_are_taken_from_its_scene_and_drawing_needs_them() {
-        let path = Path::new("x.mcap");
-        let scene = crate::scene::Scene::load("loop")
-            .and_then(|s| s.validate())
-            .expect("preset");
-        let written = scene.run_facts();
-        // Every fact stored: read back as written.
-        let (facts, complete) = recording::facts_of(path, &written.texts()).expect("facts");
-        assert!(complete);
-        assert_eq!(facts, written);
-        // An older file: the scene and a few facts; the rest from its scene,
-        // the version unknown.
-        let mut old = std::collections::BTreeMap::new();
-        for k in ["toml", "name", "triad_length", "closed"] {
-            let key = if k == "name" { "scene_name" } else { k };
-            old.insert(k.to_string(), written.texts()[key].clone());
-        }
-        old.insert("ribbon_width".into(), "0.5".into());
-        let (facts, complete) = recording::facts_of(path, &old).expect("facts");
-        assert!(complete);
-        assert_eq!(facts.ribbon_width, 0.5, "the file's own value wins");
-        assert_eq!(facts.kernel_width, written.kernel_width);
-        assert_eq!(facts.version, "");
-        // A scene that no longer validates, facts missing: incomplete, and
-        // drawing fails with the scene's error.
-        old.insert("toml".into(), "[rod]\nretired_key = 1\n".into());
-        let (facts, complete) = recording::facts_of(path, &old).expect("facts");
-        assert!(!complete);
-        assert_eq!(facts.scene_name, written.scene_name);
-        assert_eq!(facts.kernel_width, 0.0);
-        let mut rec = sample();
-        (rec.facts, rec.facts_complete) = (facts, complete);
-        let e = rec.draw_facts().unwrap_err().to_string();
-        assert!(e.contains("retired_key"), "{e}");
-        // No facts at all, no scene.
-        let (facts, complete) =
-            recording::facts_of(path, &Default::default()).expect("nothing is no error");
-        assert!(!complete);
-        assert_eq!(facts, RunFacts::unknown());
-        // A fact that does not read as its type is refused.
-        let mut bad = written.texts();
-        bad.insert("n_points".into(), "many".into());
-        let e = recording::facts_of(path, &bad).unwrap_err().to_string();
-        assert!(e.starts_with("x.mcap: the run's facts: "), "{e}");
-        // Complete facts draw.
-        (rec.facts, rec.facts_complete) = (written.clone(), true);
-        let f = rec.draw_facts().expect("from the facts");
-        assert_eq!(f, DrawFacts::of(&written));
-    }
-
-    #[test]
-    fn pieces_of_a_resumed_run_join_after_the_previous_last_step() {
-        let mut a = sample();
-        a.scalars = [0u64, 3, 6]
-            .iter()
-            .map(|&step| ScalarRow {
-                step,
-                time: step as f64,
-                ..Default::default()
-            })
-            .collect();
-        let mut b = a.clone();
-        for g in &mut b.geometry {
-            g.step += 6;
-        }
-        for r in &mut b.scalars {
-            r.step += 6;
-        }
-        b.truncated = true;
-        // Joined in step order whatever the order given; step 6 only once.
-        let joined = join_pieces(vec![b.clone(), a.clone()]).expect("join");
-        let steps: Vec<u64> = joined.scalars.iter().map(|r| r.step).collect();
-        assert_eq!(steps, [0, 3, 6, 9, 12]);
-        assert!(joined.truncated, "the last piece decides");
-        let mut other = b;
-        other.facts.scene_toml = "name = \"other\"".into();
-        assert!(join_pieces(vec![a, other]).is_err());
-    }
-}
-
 /// The starting state (`ibrod run --from`) of frame `pick` of a recording
 /// (its pieces read as one, [`read_pieces`]); `flag` names where the file
 /// was given. An MCAP file's frames are its `/rod/state` messages, at full
@@ -399,4 +292,111 @@ pub fn start_from(
         )));
     }
     Ok(s)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::record::schema::{GeometryFrame, ScalarRow};
+    use crate::record::RunFacts;
+    use glam::DMat3;
+    use glam::DVec3;
+
+    pub(super) fn sample() -> Recording {
+        let mut rec = Recording::empty(Path::new("x.mcap"), Format::Mcap);
+        rec.facts.scene_name = "demo".into();
+        for (i, step) in [0u64, 3, 6].into_iter().enumerate() {
+            rec.geometry.push(GeometryFrame {
+                step,
+                time: step as f64 * 0.02,
+                positions: vec![
+                    DVec3::new(i as f64, 0.0, 0.0),
+                    DVec3::new(i as f64, 1.0, 0.0),
+                ],
+                triads: vec![DMat3::IDENTITY; 2],
+                strains: vec![DVec3::new(0.1, 0.2, 0.3)],
+            });
+        }
+        rec
+    }
+
+    #[test]
+    fn facts_a_file_lacks_are_taken_from_its_scene_and_drawing_needs_them() {
+        let path = Path::new("x.mcap");
+        let scene = crate::scene::Scene::load("loop")
+            .and_then(|s| s.validate())
+            .expect("preset");
+        let written = scene.run_facts();
+        // Every fact stored: read back as written.
+        let (facts, complete) = recording::facts_of(path, &written.texts()).expect("facts");
+        assert!(complete);
+        assert_eq!(facts, written);
+        // An older file: the scene and a few facts; the rest from its scene,
+        // the version unknown.
+        let mut old = std::collections::BTreeMap::new();
+        for k in ["toml", "name", "triad_length", "closed"] {
+            let key = if k == "name" { "scene_name" } else { k };
+            old.insert(k.to_string(), written.texts()[key].clone());
+        }
+        old.insert("ribbon_width".into(), "0.5".into());
+        let (facts, complete) = recording::facts_of(path, &old).expect("facts");
+        assert!(complete);
+        assert_eq!(facts.ribbon_width, 0.5, "the file's own value wins");
+        assert_eq!(facts.kernel_width, written.kernel_width);
+        assert_eq!(facts.version, "");
+        // A scene that no longer validates, facts missing: incomplete, and
+        // drawing fails with the scene's error.
+        old.insert("toml".into(), "[rod]\nretired_key = 1\n".into());
+        let (facts, complete) = recording::facts_of(path, &old).expect("facts");
+        assert!(!complete);
+        assert_eq!(facts.scene_name, written.scene_name);
+        assert_eq!(facts.kernel_width, 0.0);
+        let mut rec = sample();
+        (rec.facts, rec.facts_complete) = (facts, complete);
+        let e = rec.draw_facts().unwrap_err().to_string();
+        assert!(e.contains("retired_key"), "{e}");
+        // No facts at all, no scene.
+        let (facts, complete) =
+            recording::facts_of(path, &Default::default()).expect("nothing is no error");
+        assert!(!complete);
+        assert_eq!(facts, RunFacts::unknown());
+        // A fact that does not read as its type is refused.
+        let mut bad = written.texts();
+        bad.insert("n_points".into(), "many".into());
+        let e = recording::facts_of(path, &bad).unwrap_err().to_string();
+        assert!(e.starts_with("x.mcap: the run's facts: "), "{e}");
+        // Complete facts draw.
+        (rec.facts, rec.facts_complete) = (written.clone(), true);
+        let f = rec.draw_facts().expect("from the facts");
+        assert_eq!(f, DrawFacts::of(&written));
+    }
+
+    #[test]
+    fn pieces_of_a_resumed_run_join_after_the_previous_last_step() {
+        let mut a = sample();
+        a.scalars = [0u64, 3, 6]
+            .iter()
+            .map(|&step| ScalarRow {
+                step,
+                time: step as f64,
+                ..Default::default()
+            })
+            .collect();
+        let mut b = a.clone();
+        for g in &mut b.geometry {
+            g.step += 6;
+        }
+        for r in &mut b.scalars {
+            r.step += 6;
+        }
+        b.truncated = true;
+        // Joined in step order whatever the order given; step 6 only once.
+        let joined = join_pieces(vec![b.clone(), a.clone()]).expect("join");
+        let steps: Vec<u64> = joined.scalars.iter().map(|r| r.step).collect();
+        assert_eq!(steps, [0, 3, 6, 9, 12]);
+        assert!(joined.truncated, "the last piece decides");
+        let mut other = b;
+        other.facts.scene_toml = "name = \"other\"".into();
+        assert!(join_pieces(vec![a, other]).is_err());
+    }
 }

@@ -471,7 +471,8 @@ fn a_maps_settings_name_each_setting_that_differs_and_not_how_it_was_written() {
         ),
         None
     );
-    let changes: [(&str, &dyn Fn(&mut CriticalSettings)); 10] = [
+    type Change<'a> = (&'a str, &'a dyn Fn(&mut CriticalSettings));
+    let changes: [Change; 10] = [
         ("--kappa", &|s| s.kappas = vec![0.0, 2.5]),
         ("--viscosity", &|s| s.viscosities.push(0.1)),
         ("--lo", &|s| {
