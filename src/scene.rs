@@ -1271,6 +1271,24 @@ impl Scene {
                 }
             },
         };
+        if fluid_model == FluidModel::Stokes {
+            let points = self.number("rod.points");
+            let ds = if closed {
+                length / points.max(1.0)
+            } else {
+                length / (points.max(2.0) - 1.0)
+            };
+            let least = crate::stokes::MIN_BLOB_PER_SPACING * ds;
+            if blob < least {
+                return Err(invalid(
+                    "stokes.blob",
+                    format!(
+                        "must be at least {} of the point spacing ({ds:.4} cm), {least:.4} cm: below about half of it the creeping-flow step does not hold (or use fewer rod.points)",
+                        crate::stokes::MIN_BLOB_PER_SPACING
+                    ),
+                ));
+            }
+        }
         let ends = self.ends(closed)?;
         let mut streams = Streams::none();
         for name in self.list("record.streams") {

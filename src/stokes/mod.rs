@@ -30,6 +30,12 @@ pub struct StokesParams {
 /// boundary rod (docs/stokes.md, "Calibration").
 pub const BLOB_PER_KERNEL_WIDTH: f64 = 1.73;
 
+/// The smallest blob the creeping-flow engine takes, as a fraction of the
+/// rod's point spacing: below about half the spacing the pair sums couple
+/// neighbouring points so stiffly that the automatic step does not hold
+/// (docs/stokes.md, "The blob"); the scene refuses such blobs.
+pub const MIN_BLOB_PER_SPACING: f64 = 0.75;
+
 /// Sources handled together in the inner loop (the compiler turns the
 /// lanes into vector instructions); the sources are padded with zero
 /// loads to a multiple of it.

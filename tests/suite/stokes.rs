@@ -336,6 +336,17 @@ fn bad_stokes_keys_get_one_line_and_exit_2() {
             vec!["converge", "stokes-plectoneme", "--grids", "32,64"],
             vec!["--grids", "no fluid velocity", "--blobs"],
         ),
+        (
+            // Half the point spacing (6 cm / 119): the automatic step
+            // does not hold there (the guard stops such a run at step 13).
+            vec!["run", "stokes-plectoneme", "--set", "stokes.blob=0.025"],
+            vec![
+                "stokes.blob",
+                "0.025",
+                "point spacing (0.0504 cm)",
+                "0.0378",
+            ],
+        ),
     ] {
         let out = common::ibrod(dir.path(), &args);
         let err = String::from_utf8_lossy(&out.stderr);
