@@ -4,7 +4,7 @@
 //! are those of its own loads, whatever the kind of solve.
 
 use super::config::ModelConfig;
-use super::engine::{Engine, EngineState, Forcing, Solve, Velocities};
+use super::engine::{Engine, Forcing, Solve, Velocities};
 use super::timing::{Stage, Timer};
 use crate::rod::RodLoads;
 use crate::stokes::{StokesParams, StokesSolver};
@@ -67,18 +67,6 @@ impl Engine for CreepingEngine {
             self.answer(s.positions, s.loads, out);
             timer.lap(Stage::PairSums);
         }
-    }
-
-    fn state(&self) -> EngineState {
-        EngineState::default()
-    }
-
-    fn restore(&mut self, s: &EngineState) -> bool {
-        s.fluid.iter().all(Vec::is_empty) && s.advection_history.is_none()
-    }
-
-    fn kinetic_energy(&self) -> Option<f64> {
-        None
     }
 
     fn is_finite(&self) -> bool {

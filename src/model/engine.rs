@@ -141,16 +141,24 @@ pub trait Engine {
         timer: &mut Timer,
     );
 
-    /// The state this engine keeps between steps.
-    fn state(&self) -> EngineState;
+    /// The state this engine keeps between steps (by default none: a
+    /// creeping flow keeps no velocity between steps).
+    fn state(&self) -> EngineState {
+        EngineState::default()
+    }
 
     /// Restores a state taken by [`Engine::state`] from an engine of the
-    /// same configuration; false, changing nothing, when it does not fit.
-    fn restore(&mut self, state: &EngineState) -> bool;
+    /// same configuration; false, changing nothing, when it does not fit
+    /// (by default only the empty state of an engine that keeps none).
+    fn restore(&mut self, state: &EngineState) -> bool {
+        state.fluid.iter().all(Vec::is_empty) && state.advection_history.is_none()
+    }
 
-    /// The fluid's kinetic energy, g cm²/s²; `None` for a fluid without
-    /// inertia.
-    fn kinetic_energy(&self) -> Option<f64>;
+    /// The fluid's kinetic energy, g cm²/s²; `None` (the default) for a
+    /// fluid without inertia.
+    fn kinetic_energy(&self) -> Option<f64> {
+        None
+    }
 
     /// True when the engine's state holds only finite numbers.
     fn is_finite(&self) -> bool;

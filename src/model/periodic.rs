@@ -7,7 +7,7 @@
 //! [`super::creeping`]).
 
 use super::config::ModelConfig;
-use super::engine::{Engine, EngineState, Forcing, Solve, Velocities};
+use super::engine::{Engine, Forcing, Solve, Velocities};
 use super::timing::{Stage, Timer};
 use crate::fluid::stokes_box::StokesBox;
 use crate::grid::VectorField;
@@ -92,18 +92,6 @@ impl Engine for PeriodicStokesEngine {
             let s = forcing.last();
             self.answer(s.positions, s.loads, out, timer);
         }
-    }
-
-    fn state(&self) -> EngineState {
-        EngineState::default()
-    }
-
-    fn restore(&mut self, s: &EngineState) -> bool {
-        s.fluid.iter().all(Vec::is_empty) && s.advection_history.is_none()
-    }
-
-    fn kinetic_energy(&self) -> Option<f64> {
-        None
     }
 
     fn is_finite(&self) -> bool {
