@@ -23,6 +23,11 @@ pub struct Stencils {
     width: usize,
     /// First (unwrapped) grid index of each point's stencil per axis.
     start: Vec<[i64; 3]>,
+    /// The wrapped grid index of each cell `start + a` of each point's
+    /// stencil, per point and axis (laid out as `weight`): spreading and
+    /// interpolation read them instead of wrapping each index again (a
+    /// wrap is an integer division).
+    cells: Vec<usize>,
     /// `φ((j h - X_d)/c)/c` for `j = start..start+width`, per point and axis.
     weight: Vec<f64>,
     /// Centred difference `(w_{j+1} - w_{j-1}) / 2h` of `weight`.
@@ -38,6 +43,7 @@ impl Stencils {
         Stencils {
             width,
             start: vec![[0; 3]; points],
+            cells: vec![0; points * 3 * width],
             weight: vec![0.0; points * 3 * width],
             slope: vec![0.0; points * 3 * width],
             row: vec![0.0; width + 2],
@@ -66,11 +72,19 @@ impl Stencils {
                 }
                 let base = (k * 3 + d) * w;
                 for a in 0..w {
+                    self.cells[base + a] = grid.wrap(start + a as i64);
                     self.weight[base + a] = self.row[a + 1];
                     self.slope[base + a] = (self.row[a + 2] - self.row[a]) * inv2h;
                 }
             }
         }
+    }
+
+    /// The wrapped grid indices of point `k`'s stencil along axis `d`.
+    #[inline]
+    fn axis_cells(&self, k: usize, d: usize) -> &[usize] {
+        let base = (k * 3 + d) * self.width;
+        &self.cells[base..base + self.width]
     }
 
     #[inline]
@@ -131,25 +145,23 @@ impl Stencils {
         let w = self.width;
         let n = grid.n;
         for k in 0..self.points() {
-            let s0 = self.start[k][0];
+            let xs = self.axis_cells(k, 0);
             // Plane i is cell a of the point's x stencil for these a.
-            for a in (0..w).filter(|a| grid.wrap(s0 + *a as i64) == i) {
+            for a in (0..w).filter(|a| xs[*a] == i) {
                 let g = force.get(k).copied().unwrap_or(DVec3::ZERO) * weight;
                 let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * (0.5 * weight);
                 let (wx, sx) = self.axis(k, 0);
                 let (wy, sy) = self.axis(k, 1);
                 let (wz, sz) = self.axis(k, 2);
-                let [_, s1, s2] = self.start[k];
+                let (ys, zs) = (self.axis_cells(k, 1), self.axis_cells(k, 2));
                 for b in 0..w {
-                    let j = grid.wrap(s1 + b as i64);
-                    let row = j * n;
+                    let row = ys[b] * n;
                     let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
                     for c in 0..w {
-                        let l = grid.wrap(s2 + c as i64);
                         let delta = wxy * wz[c];
                         let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
                         let v = g * delta + grad.cross(m);
-                        let idx = row + l;
+                        let idx = row + zs[c];
                         fx[idx] += v.x;
                         fy[idx] += v.y;
                         fz[idx] += v.z;
@@ -204,17 +216,19 @@ impl Stencils {
         let (wx, sx) = self.axis(k, 0);
         let (wy, sy) = self.axis(k, 1);
         let (wz, sz) = self.axis(k, 2);
-        let [s0, s1, s2] = self.start[k];
+        let (xs, ys, zs) = (
+            self.axis_cells(k, 0),
+            self.axis_cells(k, 1),
+            self.axis_cells(k, 2),
+        );
         let mut vel = DVec3::ZERO;
         let mut rot = DVec3::ZERO;
         for a in 0..w {
-            let i = grid.wrap(s0 + a as i64);
             for b in 0..w {
-                let j = grid.wrap(s1 + b as i64);
-                let row = (i * n + j) * n;
+                let row = (xs[a] * n + ys[b]) * n;
                 let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
                 for c in 0..w {
-                    let idx = row + grid.wrap(s2 + c as i64);
+                    let idx = row + zs[c];
                     let u = DVec3::new(ux[idx], uy[idx], uz[idx]);
                     let delta = wxy * wz[c];
                     let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
