@@ -7,6 +7,7 @@ pub mod symbols;
 
 use crate::grid::{Grid, VectorField};
 use fft3::{RealFft3, C64};
+#[cfg(test)]
 use rayon::prelude::*;
 
 /// Fluid constants (docs/method.md §6).
@@ -60,7 +61,7 @@ impl FluidSolver {
     /// A fluid at rest on `grid`.
     pub fn new(grid: Grid, params: FluidParams) -> Self {
         let n = grid.n;
-        let fft = RealFft3::new(n);
+        let fft = RealFft3::with_fill_scratch(n, rhs_scratch_len(n));
         let len = fft.spectrum_len();
         let zero = C64::new(0.0, 0.0);
         let gradient_symbol = symbols::gradient(&grid);
@@ -102,26 +103,6 @@ impl FluidSolver {
     /// Kinetic energy `½ ρ Σ |u|² h³` (docs/method.md §7).
     pub fn kinetic_energy(&self) -> f64 {
         0.5 * self.params.density * self.u.sum_squares() * self.grid.cell_volume()
-    }
-
-    /// Builds the explicit right-hand side of `which` (see [`Explicit`])
-    /// into [`FluidSolver::rhs_mut`] in one pass over the grid; the caller
-    /// then adds the spread force there and calls
-    /// [`FluidSolver::finish_step`] with [`Explicit::solve_dt`]. The
-    /// separate passes that [`FluidSolver::transform_explicit_and_solve`]
-    /// fuses (and must match bit for bit).
-    pub fn begin(&mut self, dt: f64, which: Explicit) {
-        let g = self.grid;
-        let t = Terms::of(
-            &self.grid,
-            &self.params,
-            &mut self.u,
-            &mut self.start,
-            &mut self.history,
-            dt,
-            which,
-        );
-        explicit_rhs(&g, &t, &mut self.rhs);
     }
 
     /// Allocates the copy of `u^n` the midpoint scheme needs (once).
@@ -178,70 +159,17 @@ impl FluidSolver {
         }
     }
 
-    /// `u^{n+1} = 2 v - u^n` after the corrector's solve.
-    pub fn finish_midpoint(&mut self) {
-        let start = self
-            .start
-            .as_ref()
-            .expect("FluidSolver::enable_midpoint before a midpoint step");
-        for (u, s) in self.u.comps.iter_mut().zip(&start.comps) {
-            u.par_iter_mut()
-                .zip(s.par_iter())
-                .for_each(|(u, s)| *u = 2.0 * *u - s);
-        }
-    }
-
-    /// The right-hand side being assembled this step.
-    pub fn rhs_mut(&mut self) -> &mut VectorField {
-        &mut self.rhs
-    }
-
-    /// Solves `(ρ/dt - μ L_h) û = P r̂` and stores `u^{n+1}` (docs/method.md §4
-    /// step 3). Consumes the right-hand side built by [`FluidSolver::begin`].
-    pub fn finish_step(&mut self, dt: f64) {
-        self.transform_rhs();
-        self.solve_spectral(dt);
-        self.transform_velocity();
-    }
-
-    /// Forward transforms of the three right-hand-side components (the
-    /// right-hand side is consumed).
-    pub fn transform_rhs(&mut self) {
-        for c in 0..3 {
-            self.fft.forward(&mut self.rhs.comps[c], &mut self.spec[c]);
-        }
-    }
-
-    /// The pointwise Fourier solve: `û = P r̂ / (ρ/dt - μ L̂_h)`, normalized
-    /// by `1/N³` for the inverse transform. Where `|ĝ| = 0` no projection is
-    /// applied (docs/method.md §4 step 3).
-    pub fn solve_spectral(&mut self, dt: f64) {
-        let n = self.grid.n;
-        let solve = PlaneSolver::new(
-            &self.grid,
-            &self.params,
-            dt,
-            &self.gradient_symbol,
-            &self.laplacian_symbol,
-        );
-        let [sx, sy, sz] = &mut self.spec;
-        sx.par_chunks_mut(n * n)
-            .zip(sy.par_chunks_mut(n * n))
-            .zip(sz.par_chunks_mut(n * n))
-            .enumerate()
-            .for_each(|(m, ((px, py), pz))| solve.plane(m, px, py, pz));
-    }
-
     /// The forward transforms of the right-hand side `explicit + force`
     /// and the Fourier solve, in two passes over the grid: each x plane `i`
     /// of the explicit right-hand side of `which` is built in a cached
     /// scratch plane, `force(i, planes)` adds the spread force to it, and
     /// the plane is transformed along z and y at once; the solve of each
     /// z-wavenumber plane follows its x transforms. The same arithmetic,
-    /// in the same order per value, as [`FluidSolver::begin`], spreading
-    /// into [`FluidSolver::rhs_mut`], [`FluidSolver::transform_rhs`] and
-    /// [`FluidSolver::solve_spectral`] with [`Explicit::solve_dt`], so the
-    /// same bits; the right-hand side field is not written. The inverse
+    /// in the same order per value, as the separate passes (the explicit
+    /// right-hand side over the whole grid, the force added to it, the
+    /// three forward transforms, the solve with [`Explicit::solve_dt`]),
+    /// which a test holds it to bit for bit; the right-hand side field is
+    /// not written. The inverse
     /// transforms follow ([`FluidSolver::transform_velocity`] or, after the
     /// corrector, [`FluidSolver::transform_velocity_and_finish_midpoint`]).
     pub fn transform_explicit_and_solve<F>(&mut self, dt: f64, which: Explicit, force: F)
@@ -267,8 +195,8 @@ impl FluidSolver {
         );
         let [sx, sy, sz] = &mut self.spec;
         self.fft.forward3_then(
-            |i, [px, py, pz]| {
-                rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz]);
+            |i, [px, py, pz], scratch| {
+                rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz], scratch);
                 force(i, [px, py, pz]);
             },
             [&t.u.comps[0], &t.u.comps[1], &t.u.comps[2]],
@@ -280,7 +208,7 @@ impl FluidSolver {
     /// Inverse transforms into the velocity with the midpoint scheme's
     /// final `u^{n+1} = 2 v - u^n` fused into the last pass of each
     /// (the same arithmetic as [`FluidSolver::transform_velocity`] then
-    /// [`FluidSolver::finish_midpoint`]).
+    /// `2 v - u^n` over the whole field).
     pub fn transform_velocity_and_finish_midpoint(&mut self) {
         let n = self.grid.n;
         let start = self
@@ -314,6 +242,87 @@ impl FluidSolver {
     }
 }
 
+/// The step in separate passes over the grid, which the fused passes of
+/// [`FluidSolver::transform_explicit_and_solve`] and
+/// [`FluidSolver::transform_velocity_and_finish_midpoint`] are held to bit
+/// for bit, and a way to set a right-hand side by hand (tests only).
+#[cfg(test)]
+impl FluidSolver {
+    /// Builds the explicit right-hand side of `which` (see [`Explicit`])
+    /// into [`FluidSolver::rhs_mut`] in one pass over the grid; the caller
+    /// then adds the spread force there and calls
+    /// [`FluidSolver::finish_step`] with [`Explicit::solve_dt`]. The
+    /// separate passes that [`FluidSolver::transform_explicit_and_solve`]
+    /// fuses (and must match bit for bit).
+    pub(crate) fn begin(&mut self, dt: f64, which: Explicit) {
+        let g = self.grid;
+        let t = Terms::of(
+            &self.grid,
+            &self.params,
+            &mut self.u,
+            &mut self.start,
+            &mut self.history,
+            dt,
+            which,
+        );
+        explicit_rhs(&g, &t, &mut self.rhs);
+    }
+
+    /// `u^{n+1} = 2 v - u^n` after the corrector's solve.
+    pub(crate) fn finish_midpoint(&mut self) {
+        let start = self
+            .start
+            .as_ref()
+            .expect("FluidSolver::enable_midpoint before a midpoint step");
+        for (u, s) in self.u.comps.iter_mut().zip(&start.comps) {
+            u.par_iter_mut()
+                .zip(s.par_iter())
+                .for_each(|(u, s)| *u = 2.0 * *u - s);
+        }
+    }
+
+    /// The right-hand side being assembled this step.
+    pub(crate) fn rhs_mut(&mut self) -> &mut VectorField {
+        &mut self.rhs
+    }
+
+    /// Solves `(ρ/dt - μ L_h) û = P r̂` and stores `u^{n+1}` (docs/method.md §4
+    /// step 3). Consumes the right-hand side built by [`FluidSolver::begin`].
+    pub(crate) fn finish_step(&mut self, dt: f64) {
+        self.transform_rhs();
+        self.solve_spectral(dt);
+        self.transform_velocity();
+    }
+
+    /// Forward transforms of the three right-hand-side components (the
+    /// right-hand side is consumed).
+    pub(crate) fn transform_rhs(&mut self) {
+        for c in 0..3 {
+            self.fft.forward(&mut self.rhs.comps[c], &mut self.spec[c]);
+        }
+    }
+
+    /// The pointwise Fourier solve: `û = P r̂ / (ρ/dt - μ L̂_h)`, normalized
+    /// by `1/N³` for the inverse transform. Where `|ĝ| = 0` no projection is
+    /// applied (docs/method.md §4 step 3).
+    pub(crate) fn solve_spectral(&mut self, dt: f64) {
+        let n = self.grid.n;
+        let solve = PlaneSolver::new(
+            &self.grid,
+            &self.params,
+            dt,
+            &self.gradient_symbol,
+            &self.laplacian_symbol,
+        );
+        let [sx, sy, sz] = &mut self.spec;
+        sx.par_chunks_mut(n * n)
+            .zip(sy.par_chunks_mut(n * n))
+            .zip(sz.par_chunks_mut(n * n))
+            .enumerate()
+            .for_each(|(m, ((px, py), pz))| solve.plane(m, px, py, pz));
+    }
+}
+
 /// The explicit right-hand side of a fluid solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Explicit {
@@ -333,7 +342,7 @@ pub enum Explicit {
     /// `ρ (u^{n+1} - u^n)/dt + ρ S = μ L (u^{n+1} + u^n)/2 + f - D0 p`, is a
     /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`: solved with
     /// `dt/2` as the predictor, then `u^{n+1} = 2 v - u^n`
-    /// ([`FluidSolver::finish_midpoint`]).
+    /// ([`FluidSolver::transform_velocity_and_finish_midpoint`]).
     Corrector,
     /// Trapezoidal scheme, its one solve: Crank-Nicolson viscosity and the
     /// advection extrapolated to `t^{n+1/2}` by Adams-Bashforth,
@@ -343,7 +352,8 @@ pub enum Explicit {
     /// `N^{1/2} = S_h(u^0)` on the first step. As the corrector, a
     /// backward-Euler half step for `v = (u^{n+1} + u^n)/2`: the right-hand
     /// side `ρ/(dt/2) u^n - ρ N^{n+1/2}`, solved with `dt/2`, then
-    /// `u^{n+1} = 2 v - u^n` ([`FluidSolver::finish_midpoint`]). `u^n` is
+    /// `u^{n+1} = 2 v - u^n`
+    /// ([`FluidSolver::transform_velocity_and_finish_midpoint`]). `u^n` is
     /// kept aside as by the predictor; `S_h(u^n)` replaces `S_h(u^{n-1})`
     /// in the history, plane by plane, as the right-hand side is built.
     Trapezoidal,
@@ -403,9 +413,9 @@ impl<'a> PlanesMut<'a> {
     ///
     /// # Safety
     /// No two live borrows of the same plane may exist: each pass over the
-    /// grid takes every plane once ([`explicit_rhs`] and the first pass of
-    /// [`RealFft3::forward3_then`] call the right-hand side of each plane
-    /// exactly once).
+    /// grid takes every plane once (the first pass of
+    /// [`RealFft3::forward3_then`], and the tests' pass over the whole
+    /// grid, call the right-hand side of each plane exactly once).
     unsafe fn plane(self, i: usize) -> [&'a mut [f64]; 3] {
         assert!(i < self.planes);
         let (start, len) = (i * self.plane, self.plane);
@@ -416,10 +426,11 @@ impl<'a> PlanesMut<'a> {
 }
 
 /// The terms of an explicit right-hand side `a u - b S_h(u) (+ c s)`
-/// ([`explicit_rhs`]): `b` is `None` without advection (`a u` alone),
-/// `add = Some((c, s))` adds `c s`. `keep = Some((e, h))` (with `b`):
-/// `a u - b S_h(u) + e h` instead (`a u - b S_h(u)` when `e` is `None`),
-/// and `S_h(u)` is stored into `h`, each plane after its old value is read.
+/// ([`rhs_plane`]): `b` is `None` without advection (`a u` alone),
+/// `add = Some((c, s))` adds `c s`. `keep = Some((e, h))` (with `b`, never
+/// with `add`): `a u - b S_h(u) + e h` instead (`a u - b S_h(u)` when `e`
+/// is `None`), and `S_h(u)` is stored into `h`, each plane after its old
+/// value is read.
 struct Terms<'a> {
     a: f64,
     b: Option<f64>,
@@ -600,10 +611,8 @@ impl<'a> PlaneSolver<'a> {
 
 /// `out = a u - b S_h(u)` with `S_h` the skew-symmetric centred advection
 /// `S_h(u)_c = ½ Σ_d [u_d D0_d u_c + D0_d (u_d u_c)]` (docs/method.md §4 step 3).
-/// One pass over the grid, row by row (z rows), parallel over x planes; the
-/// interior of each row is a straight zip over shifted slices so that it
-/// vectorizes, the two wrapped end cells are done alone.
-pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
+#[cfg(test)]
+fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut VectorField) {
     let t = Terms {
         a,
         b: Some(b),
@@ -614,10 +623,10 @@ pub fn advection_rhs(g: &Grid, u: &VectorField, a: f64, b: f64, out: &mut Vector
     explicit_rhs(g, &t, out);
 }
 
-/// `rhs = a u - b S_h(u) (+ c s)` of terms `t` as [`advection_rhs`], in
-/// one pass over the grid: each row's extra work is done while the row is
-/// in L1. The arithmetic of each cell is that of the separate passes, so
-/// results are bit-identical to them.
+/// `rhs = a u - b S_h(u) (+ c s)` of terms `t`, in one pass over the grid
+/// (parallel over x planes), the same arithmetic per cell as the fused pass
+/// of [`FluidSolver::transform_explicit_and_solve`].
+#[cfg(test)]
 fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
     let n = g.n;
     let [ox, oy, oz] = &mut rhs.comps;
@@ -625,242 +634,325 @@ fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
         .zip(oy.par_chunks_mut(n * n))
         .zip(oz.par_chunks_mut(n * n))
         .enumerate()
-        .for_each(|(i, ((px, py), pz))| rhs_plane(g, t, i, [px, py, pz]));
+        .for_each(|(i, ((px, py), pz))| {
+            let mut scratch = vec![0.0; rhs_scratch_len(n)];
+            rhs_plane(g, t, i, [px, py, pz], &mut scratch)
+        });
 }
 
-/// The right-hand side of x plane `i` (see [`explicit_rhs`]), compiled
-/// for AVX2 where the processor has it (four lanes instead of SSE2's two;
-/// the same operations on each value, without fused multiply-adds, so the
-/// same bits).
-fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+/// The scratch rows one x plane's right-hand side is built from: the three
+/// components' rows `j - 1, j, j + 1` of the plane (a ring of three rows
+/// each), then row `j` of the planes `i + 1` and `i - 1`.
+const SCRATCH_ROWS: usize = 15;
+
+/// Values between scratch rows: a row's `n` values start on a cache line,
+/// one value before them and one after hold its periodic neighbours.
+fn row_stride(n: usize) -> usize {
+    (n + 9).next_multiple_of(8)
+}
+
+/// Scratch values [`rhs_plane`] needs on an `n³` grid (with room to start
+/// the rows on a cache line).
+fn rhs_scratch_len(n: usize) -> usize {
+    SCRATCH_ROWS * row_stride(n) + 8
+}
+
+/// The right-hand side of x plane `i` of terms `t` (see [`Terms`]), into
+/// the three components' planes `out`, `scratch` holding
+/// [`rhs_scratch_len`] values; compiled for AVX2 where the processor has it
+/// (four lanes instead of SSE2's two; the same operations on each value,
+/// without fused multiply-adds, so the same bits).
+fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3], scratch: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { rhs_plane_avx2(g, t, i, out) };
+        unsafe { rhs_plane_avx2(g, t, i, out, scratch) };
         return;
     }
-    rhs_plane_body(g, t, i, out);
+    rhs_plane_body(g, t, i, out, scratch);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
-    rhs_plane_body(g, t, i, out);
+unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3], scratch: &mut [f64]) {
+    rhs_plane_body(g, t, i, out, scratch);
 }
 
+/// [`rhs_plane`]. The stencil's rows are copied into the scratch first:
+/// the components and the planes `i ± 1` lie a multiple of 4 KiB apart in
+/// memory, so the fifteen rows read in step would share one set of the L1
+/// cache and evict one another; copied one at a time into rows that follow
+/// one another they do not. Each plane row is copied once (the ring keeps
+/// rows `j` and `j + 1` for the next two rows), with its periodic
+/// neighbours on either side, so that every cell of a row, the two ends
+/// too, is the same straight-line code.
 #[inline(always)]
-fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
+fn rhs_plane_body(
+    g: &Grid,
+    t: &Terms,
+    i: usize,
+    [px, py, pz]: [&mut [f64]; 3],
+    scratch: &mut [f64],
+) {
     let Terms { a, b, u, add, keep } = *t;
     let n = g.n;
+    let nn = n * n;
+    let (pc, pp, pm) = (i * nn, ((i + 1) % n) * nn, ((i + n - 1) % n) * nn);
+    let Some(b) = b else {
+        // a u (+ c s): no stencil.
+        for (q, o) in [px, py, pz].into_iter().enumerate() {
+            let v = &u.comps[q][pc..pc + nn];
+            match add {
+                None => o.iter_mut().zip(v).for_each(|(o, v)| *o = a * v),
+                Some((c, s)) => {
+                    let s = &s.comps[q][pc..pc + nn];
+                    for ((o, v), s) in o.iter_mut().zip(v).zip(s) {
+                        *o = a * v + c * s;
+                    }
+                }
+            }
+        }
+        return;
+    };
+    debug_assert!(keep.is_none() || add.is_none(), "keep excludes add");
     // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
     let mut keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
     let k = 0.25 / g.h;
-    let [ux, uy, uz] = &u.comps;
-    let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
+    let mut rows = Rows::of(scratch, n);
+    let row_of = |base: usize| -> [&[f64]; 3] {
+        [
+            &u.comps[0][base..base + n],
+            &u.comps[1][base..base + n],
+            &u.comps[2][base..base + n],
+        ]
+    };
+    rows.put_ring(2, row_of(pc + (n - 1) * n));
+    rows.put_ring(0, row_of(pc));
     for j in 0..n {
-        let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
-        let rows = |base: usize| Rows {
-            x: &ux[base..base + n],
-            y: &uy[base..base + n],
-            z: &uz[base..base + n],
-        };
-        let centre = rows(pc + jc);
-        let mut out = [
+        let jc = j * n;
+        rows.put_ring((j + 1) % 3, row_of(pc + ((j + 1) % n) * n));
+        rows.put_x(row_of(pp + jc), row_of(pm + jc));
+        let st = rows.stencil(j);
+        let o = [
             &mut px[jc..jc + n],
             &mut py[jc..jc + n],
             &mut pz[jc..jc + n],
         ];
-        match b {
-            Some(b) => {
-                let st = Stencil {
-                    c: rows(pc + jc),
-                    xp: rows(pp + jc),
-                    xm: rows(pm + jc),
-                    yp: rows(pc + jp),
-                    ym: rows(pc + jm),
-                };
-                let [ox, oy, oz] = &mut out;
-                let out = [&mut **ox, &mut **oy, &mut **oz];
-                match &mut keep {
-                    Some((e, [hx, hy, hz])) => {
-                        let h = [
-                            &mut hx[jc..jc + n],
-                            &mut hy[jc..jc + n],
-                            &mut hz[jc..jc + n],
-                        ];
-                        match *e {
-                            Some(e) => advect_row_keep::<true>(&st, out, h, [a, b, e], k, n),
-                            None => advect_row_keep::<false>(&st, out, h, [a, b, 0.0], k, n),
-                        }
-                    }
-                    None => advect_row(&st, out, a, b, k, n),
+        match (&mut keep, add) {
+            (Some((e, [hx, hy, hz])), _) => {
+                let h = [
+                    &mut hx[jc..jc + n],
+                    &mut hy[jc..jc + n],
+                    &mut hz[jc..jc + n],
+                ];
+                match *e {
+                    Some(e) => advect_row(&st, k, n, &mut Kept::<true> { o, h, a, b, e }),
+                    None => advect_row(&st, k, n, &mut Kept::<false> { o, h, a, b, e: 0.0 }),
                 }
             }
-            None => {
-                for (o, v) in out.iter_mut().zip([centre.x, centre.y, centre.z]) {
-                    for (o, v) in o.iter_mut().zip(v) {
-                        *o = a * v;
-                    }
-                }
+            (None, Some((c, s0))) => {
+                let s0 = row_of_field(s0, pc + jc, n);
+                advect_row(&st, k, n, &mut Added { o, s0, a, b, c });
             }
-        }
-        if let Some((c, s)) = add {
-            for (o, s) in out.iter_mut().zip(&s.comps) {
-                for (o, s) in o.iter_mut().zip(&s[pc + jc..pc + jc + n]) {
-                    *o += c * s;
-                }
-            }
+            (None, None) => advect_row(&st, k, n, &mut Plain { o, a, b }),
         }
     }
 }
 
+/// What a row of the right-hand side makes of the velocity `u` and the
+/// advection `S = S_h(u)` at each of its cells `l` (one per scheme's
+/// terms, see [`Terms`]).
+trait RowTerms {
+    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]);
+}
+
+/// `a u - b S`.
+struct Plain<'r> {
+    o: [&'r mut [f64]; 3],
+    a: f64,
+    b: f64,
+}
+
+impl RowTerms for Plain<'_> {
+    #[inline(always)]
+    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]) {
+        let (a, b) = (self.a, self.b);
+        for q in 0..3 {
+            self.o[q][l] = a * u[q] - b * s[q];
+        }
+    }
+}
+
+/// `(a u - b S) + c s0`.
+struct Added<'r> {
+    o: [&'r mut [f64]; 3],
+    s0: [&'r [f64]; 3],
+    a: f64,
+    b: f64,
+    c: f64,
+}
+
+impl RowTerms for Added<'_> {
+    #[inline(always)]
+    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]) {
+        let (a, b, c) = (self.a, self.b, self.c);
+        for q in 0..3 {
+            self.o[q][l] = (a * u[q] - b * s[q]) + c * self.s0[q][l];
+        }
+    }
+}
+
+/// `a u - b S`, plus `e h` when `EXTRAPOLATE`; then `h = S`.
+struct Kept<'r, const EXTRAPOLATE: bool> {
+    o: [&'r mut [f64]; 3],
+    h: [&'r mut [f64]; 3],
+    a: f64,
+    b: f64,
+    e: f64,
+}
+
+impl<const EXTRAPOLATE: bool> RowTerms for Kept<'_, EXTRAPOLATE> {
+    #[inline(always)]
+    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]) {
+        let (a, b, e) = (self.a, self.b, self.e);
+        for q in 0..3 {
+            let plain = a * u[q] - b * s[q];
+            self.o[q][l] = if EXTRAPOLATE {
+                plain + e * self.h[q][l]
+            } else {
+                plain
+            };
+            self.h[q][l] = s[q];
+        }
+    }
+}
+
+/// Row `base..base + n` of each component of `f`.
+#[inline(always)]
+fn row_of_field(f: &VectorField, base: usize, n: usize) -> [&[f64]; 3] {
+    [
+        &f.comps[0][base..base + n],
+        &f.comps[1][base..base + n],
+        &f.comps[2][base..base + n],
+    ]
+}
+
+/// The scratch rows of [`rhs_plane_body`]: row `3 s + q` is slot `s` of
+/// the ring of component `q`'s plane rows, rows `9 + q` and `12 + q` row
+/// `j` of the planes `i + 1` and `i - 1`. A row's values are at
+/// `8..8 + n`, its periodic neighbours at `7` and `8 + n`.
 struct Rows<'a> {
-    x: &'a [f64],
-    y: &'a [f64],
-    z: &'a [f64],
-}
-
-struct Stencil<'a> {
-    c: Rows<'a>,
-    xp: Rows<'a>,
-    xm: Rows<'a>,
-    yp: Rows<'a>,
-    ym: Rows<'a>,
-}
-
-/// The right-hand side of one z row at cell `l` with z neighbours `lp`, `lm`.
-#[inline(always)]
-fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f64) -> [f64; 3] {
-    let ([vx, vy, vz], [sx, sy, sz]) = advect_cell_terms(s, l, lp, lm, k);
-    [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
-}
-
-/// The velocity `u` and the advection `S_h(u)` at cell `l` of one z row
-/// with z neighbours `lp`, `lm`.
-#[inline(always)]
-fn advect_cell_terms(s: &Stencil, l: usize, lp: usize, lm: usize, k: f64) -> ([f64; 3], [f64; 3]) {
-    let (vx, vy, vz) = (s.c.x[l], s.c.y[l], s.c.z[l]);
-    let (axp, axm) = (s.xp.x[l], s.xm.x[l]);
-    let (ayp, aym) = (s.yp.y[l], s.ym.y[l]);
-    let (azp, azm) = (s.c.z[lp], s.c.z[lm]);
-    let term = |fxp: f64, fxm: f64, fyp: f64, fym: f64, fzp: f64, fzm: f64| {
-        let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
-        let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
-        k * (adv + div)
-    };
-    let sx = term(
-        s.xp.x[l], s.xm.x[l], s.yp.x[l], s.ym.x[l], s.c.x[lp], s.c.x[lm],
-    );
-    let sy = term(
-        s.xp.y[l], s.xm.y[l], s.yp.y[l], s.ym.y[l], s.c.y[lp], s.c.y[lm],
-    );
-    let sz = term(
-        s.xp.z[l], s.xm.z[l], s.yp.z[l], s.ym.z[l], s.c.z[lp], s.c.z[lm],
-    );
-    ([vx, vy, vz], [sx, sy, sz])
-}
-
-/// `a v - b s (+ e h)` with `h = s` afterwards: one value of
-/// [`advect_row_keep`].
-#[inline(always)]
-fn extrapolated<const EXTRAPOLATE: bool>([a, b, e]: [f64; 3], v: f64, s: f64, h: &mut f64) -> f64 {
-    let out = if EXTRAPOLATE {
-        a * v - b * s + e * *h
-    } else {
-        a * v - b * s
-    };
-    *h = s;
-    out
-}
-
-/// The row of [`advect_row`] with the history `keep` of the trapezoidal
-/// scheme: `out = a u - b S_h(u) + e keep` (without the last term unless
-/// `EXTRAPOLATE`), then `keep = S_h(u)`; `w = [a, b, e]`.
-#[inline(always)]
-fn advect_row_keep<const EXTRAPOLATE: bool>(
-    s: &Stencil,
-    out: [&mut [f64]; 3],
-    keep: [&mut [f64]; 3],
-    w: [f64; 3],
-    k: f64,
+    buf: &'a mut [f64],
+    stride: usize,
     n: usize,
-) {
-    let [ox, oy, oz] = out;
-    let [hx, hy, hz] = keep;
-    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
-        let (v, sv) = advect_cell_terms(s, l, lp, lm, k);
-        ox[l] = extrapolated::<EXTRAPOLATE>(w, v[0], sv[0], &mut hx[l]);
-        oy[l] = extrapolated::<EXTRAPOLATE>(w, v[1], sv[1], &mut hy[l]);
-        oz[l] = extrapolated::<EXTRAPOLATE>(w, v[2], sv[2], &mut hz[l]);
-    }
-    let m = n - 2;
-    fn sl<'a>(r: &Rows<'a>, o: usize, m: usize) -> [&'a [f64]; 3] {
-        [&r.x[o..o + m], &r.y[o..o + m], &r.z[o..o + m]]
-    }
-    let (c, cp, cm) = (sl(&s.c, 1, m), sl(&s.c, 2, m), sl(&s.c, 0, m));
-    let (xp, xm, yp, ym) = (
-        sl(&s.xp, 1, m),
-        sl(&s.xm, 1, m),
-        sl(&s.yp, 1, m),
-        sl(&s.ym, 1, m),
-    );
-    let (ox, oy, oz) = (&mut ox[1..1 + m], &mut oy[1..1 + m], &mut oz[1..1 + m]);
-    let (hx, hy, hz) = (&mut hx[1..1 + m], &mut hy[1..1 + m], &mut hz[1..1 + m]);
-    for t in 0..m {
-        let (vx, vy, vz) = (c[0][t], c[1][t], c[2][t]);
-        let (axp, axm, ayp, aym, azp, azm) =
-            (xp[0][t], xm[0][t], yp[1][t], ym[1][t], cp[2][t], cm[2][t]);
-        let mut res = [0.0; 3];
-        for q in 0..3 {
-            let (fxp, fxm, fyp, fym, fzp, fzm) =
-                (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
-            let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
-            let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
-            res[q] = k * (adv + div);
+}
+
+impl<'a> Rows<'a> {
+    fn of(scratch: &'a mut [f64], n: usize) -> Self {
+        let skip = scratch.as_ptr().align_offset(64).min(7);
+        let stride = row_stride(n);
+        Rows {
+            buf: &mut scratch[skip..skip + SCRATCH_ROWS * stride],
+            stride,
+            n,
         }
-        ox[t] = extrapolated::<EXTRAPOLATE>(w, vx, res[0], &mut hx[t]);
-        oy[t] = extrapolated::<EXTRAPOLATE>(w, vy, res[1], &mut hy[t]);
-        oz[t] = extrapolated::<EXTRAPOLATE>(w, vz, res[2], &mut hz[t]);
+    }
+
+    /// Ring slot `slot` of the three components: `src` with its neighbours.
+    #[inline(always)]
+    fn put_ring(&mut self, slot: usize, src: [&[f64]; 3]) {
+        let n = self.n;
+        for (q, src) in src.into_iter().enumerate() {
+            let row = &mut self.buf[(3 * slot + q) * self.stride..][..n + 9];
+            row[7] = src[n - 1];
+            row[8..8 + n].copy_from_slice(src);
+            row[8 + n] = src[0];
+        }
+    }
+
+    /// Row `j` of the planes `i + 1` and `i - 1`.
+    #[inline(always)]
+    fn put_x(&mut self, plus: [&[f64]; 3], minus: [&[f64]; 3]) {
+        let n = self.n;
+        for (r, src) in plus.into_iter().chain(minus).enumerate() {
+            self.buf[(9 + r) * self.stride + 8..][..n].copy_from_slice(src);
+        }
+    }
+
+    /// The stencil of row `j` (its ring slots `j mod 3` and the two beside).
+    #[inline(always)]
+    fn stencil(&self, j: usize) -> Stencil<'_> {
+        let n = self.n;
+        let at = |r: usize, shift: usize| -> &[f64] { &self.buf[r * self.stride + shift..][..n] };
+        let ring = |slot: usize, shift: usize| [0, 1, 2].map(|q| at(3 * slot + q, shift));
+        let (c, yp, ym) = (j % 3, (j + 1) % 3, (j + 2) % 3);
+        Stencil {
+            c: ring(c, 8),
+            zp: ring(c, 9),
+            zm: ring(c, 7),
+            yp: ring(yp, 8),
+            ym: ring(ym, 8),
+            xp: [0, 1, 2].map(|q| at(9 + q, 8)),
+            xm: [0, 1, 2].map(|q| at(12 + q, 8)),
+        }
     }
 }
 
+/// The rows around one z row of the three components, each `n` values
+/// aligned on the row's cells: the row itself (`c`), its z neighbours
+/// (`zp`, `zm`: the row shifted by one, wrapped), and the rows beside it in
+/// y and x.
+struct Stencil<'a> {
+    c: [&'a [f64]; 3],
+    zp: [&'a [f64]; 3],
+    zm: [&'a [f64]; 3],
+    xp: [&'a [f64]; 3],
+    xm: [&'a [f64]; 3],
+    yp: [&'a [f64]; 3],
+    ym: [&'a [f64]; 3],
+}
+
+/// The velocity `u` and the advection `S_h(u)` at cell `l` of the row:
+/// `S_c = ¼/h Σ_d [u_d (u_c⁺ - u_c⁻) + (u_d⁺ u_c⁺ - u_d⁻ u_c⁻)]`, the
+/// neighbours `±` along `d`. The one place the stencil is written.
 #[inline(always)]
-fn advect_row(s: &Stencil, out: [&mut [f64]; 3], a: f64, b: f64, k: f64, n: usize) {
-    let [ox, oy, oz] = out;
-    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
-        let v = advect_cell(s, l, lp, lm, a, b, k);
-        ox[l] = v[0];
-        oy[l] = v[1];
-        oz[l] = v[2];
+fn advection_at(s: &Stencil, l: usize, k: f64) -> ([f64; 3], [f64; 3]) {
+    let v = [s.c[0][l], s.c[1][l], s.c[2][l]];
+    let (axp, axm) = (s.xp[0][l], s.xm[0][l]);
+    let (ayp, aym) = (s.yp[1][l], s.ym[1][l]);
+    let (azp, azm) = (s.zp[2][l], s.zm[2][l]);
+    let mut out = [0.0; 3];
+    for (q, out) in out.iter_mut().enumerate() {
+        let (fxp, fxm) = (s.xp[q][l], s.xm[q][l]);
+        let (fyp, fym) = (s.yp[q][l], s.ym[q][l]);
+        let (fzp, fzm) = (s.zp[q][l], s.zm[q][l]);
+        let adv = v[0] * (fxp - fxm) + v[1] * (fyp - fym) + v[2] * (fzp - fzm);
+        let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+        *out = k * (adv + div);
     }
-    // Interior: fixed-length slices let the compiler drop bounds checks.
-    let m = n - 2;
-    fn sl<'a>(r: &Rows<'a>, o: usize, m: usize) -> [&'a [f64]; 3] {
-        [&r.x[o..o + m], &r.y[o..o + m], &r.z[o..o + m]]
+    (v, out)
+}
+
+/// `terms.put(l, u, S_h(u))` for each cell `l` of the `n` cells of the
+/// row, in order (every row cut to `n` first, so that the loop has no
+/// bounds checks and vectorizes).
+#[inline(always)]
+fn advect_row(s: &Stencil, k: f64, n: usize, terms: &mut impl RowTerms) {
+    fn cut(rows: [&[f64]; 3], n: usize) -> [&[f64]; 3] {
+        rows.map(|r| &r[..n])
     }
-    let (c, cp, cm) = (sl(&s.c, 1, m), sl(&s.c, 2, m), sl(&s.c, 0, m));
-    let (xp, xm, yp, ym) = (
-        sl(&s.xp, 1, m),
-        sl(&s.xm, 1, m),
-        sl(&s.yp, 1, m),
-        sl(&s.ym, 1, m),
-    );
-    let (ox, oy, oz) = (&mut ox[1..1 + m], &mut oy[1..1 + m], &mut oz[1..1 + m]);
-    for t in 0..m {
-        let (vx, vy, vz) = (c[0][t], c[1][t], c[2][t]);
-        let (axp, axm, ayp, aym, azp, azm) =
-            (xp[0][t], xm[0][t], yp[1][t], ym[1][t], cp[2][t], cm[2][t]);
-        let mut res = [0.0; 3];
-        for q in 0..3 {
-            let (fxp, fxm, fyp, fym, fzp, fzm) =
-                (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
-            let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
-            let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
-            res[q] = k * (adv + div);
-        }
-        ox[t] = a * vx - b * res[0];
-        oy[t] = a * vy - b * res[1];
-        oz[t] = a * vz - b * res[2];
+    let s = Stencil {
+        c: cut(s.c, n),
+        zp: cut(s.zp, n),
+        zm: cut(s.zm, n),
+        xp: cut(s.xp, n),
+        xm: cut(s.xm, n),
+        yp: cut(s.yp, n),
+        ym: cut(s.ym, n),
+    };
+    for l in 0..n {
+        let (v, sv) = advection_at(&s, l, k);
+        terms.put(l, v, sv);
     }
 }
 
@@ -1243,7 +1335,7 @@ mod tests {
             .zip(pz.chunks_mut(n * n))
             .enumerate()
         {
-            rhs_plane_body(&g, &t, i, [px, py, pz]);
+            rhs_plane_body(&g, &t, i, [px, py, pz], &mut vec![0.0; rhs_scratch_len(n)]);
         }
         assert_eq!(bits(&dispatched), bits(&portable));
     }
@@ -1295,5 +1387,383 @@ mod tests {
         for m in s.sums() {
             assert!(m.abs() < 1e-13 * scale, "Σ S(u) = {m}");
         }
+    }
+}
+
+#[cfg(test)]
+mod timing_scratch {
+    use super::*;
+    use crate::testing::lcg;
+
+    #[repr(C)]
+    struct Timespec {
+        sec: i64,
+        nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clk: i32, tp: *mut Timespec) -> i32;
+    }
+    fn cpu_ns() -> u64 {
+        let mut t = Timespec { sec: 0, nsec: 0 };
+        unsafe { clock_gettime(3, &mut t) };
+        (t.sec * 1_000_000_000 + t.nsec) as u64
+    }
+
+    fn best<F: FnMut()>(reps: usize, mut f: F) -> f64 {
+        let mut best = u64::MAX;
+        for _ in 0..reps {
+            let t0 = cpu_ns();
+            f();
+            best = best.min(cpu_ns() - t0);
+        }
+        best as f64 * 1e-6
+    }
+
+
+    #[allow(dead_code, clippy::all)]
+    mod old {
+        use super::super::Terms;
+        use crate::grid::Grid;
+        pub(super) fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2 (checked just above).
+                unsafe { rhs_plane_avx2(g, t, i, out) };
+                return;
+            }
+            rhs_plane_body(g, t, i, out);
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+            rhs_plane_body(g, t, i, out);
+        }
+
+        #[inline(always)]
+        fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
+            let Terms { a, b, u, add, keep } = *t;
+            let n = g.n;
+            // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
+            let mut keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
+            let k = 0.25 / g.h;
+            let [ux, uy, uz] = &u.comps;
+            let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
+            for j in 0..n {
+                let (jc, jp, jm) = (j * n, ((j + 1) % n) * n, ((j + n - 1) % n) * n);
+                let rows = |base: usize| Rows {
+                    x: &ux[base..base + n],
+                    y: &uy[base..base + n],
+                    z: &uz[base..base + n],
+                };
+                let centre = rows(pc + jc);
+                let mut out = [
+                    &mut px[jc..jc + n],
+                    &mut py[jc..jc + n],
+                    &mut pz[jc..jc + n],
+                ];
+                match b {
+                    Some(b) => {
+                        let st = Stencil {
+                            c: rows(pc + jc),
+                            xp: rows(pp + jc),
+                            xm: rows(pm + jc),
+                            yp: rows(pc + jp),
+                            ym: rows(pc + jm),
+                        };
+                        let [ox, oy, oz] = &mut out;
+                        let out = [&mut **ox, &mut **oy, &mut **oz];
+                        match &mut keep {
+                            Some((e, [hx, hy, hz])) => {
+                                let h = [
+                                    &mut hx[jc..jc + n],
+                                    &mut hy[jc..jc + n],
+                                    &mut hz[jc..jc + n],
+                                ];
+                                match *e {
+                                    Some(e) => advect_row_keep::<true>(&st, out, h, [a, b, e], k, n),
+                                    None => advect_row_keep::<false>(&st, out, h, [a, b, 0.0], k, n),
+                                }
+                            }
+                            None => advect_row(&st, out, a, b, k, n),
+                        }
+                    }
+                    None => {
+                        for (o, v) in out.iter_mut().zip([centre.x, centre.y, centre.z]) {
+                            for (o, v) in o.iter_mut().zip(v) {
+                                *o = a * v;
+                            }
+                        }
+                    }
+                }
+                if let Some((c, s)) = add {
+                    for (o, s) in out.iter_mut().zip(&s.comps) {
+                        for (o, s) in o.iter_mut().zip(&s[pc + jc..pc + jc + n]) {
+                            *o += c * s;
+                        }
+                    }
+                }
+            }
+        }
+
+        struct Rows<'a> {
+            x: &'a [f64],
+            y: &'a [f64],
+            z: &'a [f64],
+        }
+
+        struct Stencil<'a> {
+            c: Rows<'a>,
+            xp: Rows<'a>,
+            xm: Rows<'a>,
+            yp: Rows<'a>,
+            ym: Rows<'a>,
+        }
+
+        /// The right-hand side of one z row at cell `l` with z neighbours `lp`, `lm`.
+        #[inline(always)]
+        fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f64) -> [f64; 3] {
+            let ([vx, vy, vz], [sx, sy, sz]) = advect_cell_terms(s, l, lp, lm, k);
+            [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
+        }
+
+        /// The velocity `u` and the advection `S_h(u)` at cell `l` of one z row
+        /// with z neighbours `lp`, `lm`.
+        #[inline(always)]
+        fn advect_cell_terms(s: &Stencil, l: usize, lp: usize, lm: usize, k: f64) -> ([f64; 3], [f64; 3]) {
+            let (vx, vy, vz) = (s.c.x[l], s.c.y[l], s.c.z[l]);
+            let (axp, axm) = (s.xp.x[l], s.xm.x[l]);
+            let (ayp, aym) = (s.yp.y[l], s.ym.y[l]);
+            let (azp, azm) = (s.c.z[lp], s.c.z[lm]);
+            let term = |fxp: f64, fxm: f64, fyp: f64, fym: f64, fzp: f64, fzm: f64| {
+                let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
+                let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+                k * (adv + div)
+            };
+            let sx = term(
+                s.xp.x[l], s.xm.x[l], s.yp.x[l], s.ym.x[l], s.c.x[lp], s.c.x[lm],
+            );
+            let sy = term(
+                s.xp.y[l], s.xm.y[l], s.yp.y[l], s.ym.y[l], s.c.y[lp], s.c.y[lm],
+            );
+            let sz = term(
+                s.xp.z[l], s.xm.z[l], s.yp.z[l], s.ym.z[l], s.c.z[lp], s.c.z[lm],
+            );
+            ([vx, vy, vz], [sx, sy, sz])
+        }
+
+        /// `a v - b s (+ e h)` with `h = s` afterwards: one value of
+        /// [`advect_row_keep`].
+        #[inline(always)]
+        fn extrapolated<const EXTRAPOLATE: bool>([a, b, e]: [f64; 3], v: f64, s: f64, h: &mut f64) -> f64 {
+            let out = if EXTRAPOLATE {
+                a * v - b * s + e * *h
+            } else {
+                a * v - b * s
+            };
+            *h = s;
+            out
+        }
+
+        /// The row of [`advect_row`] with the history `keep` of the trapezoidal
+        /// scheme: `out = a u - b S_h(u) + e keep` (without the last term unless
+        /// `EXTRAPOLATE`), then `keep = S_h(u)`; `w = [a, b, e]`.
+        #[inline(always)]
+        fn advect_row_keep<const EXTRAPOLATE: bool>(
+            s: &Stencil,
+            out: [&mut [f64]; 3],
+            keep: [&mut [f64]; 3],
+            w: [f64; 3],
+            k: f64,
+            n: usize,
+        ) {
+            let [ox, oy, oz] = out;
+            let [hx, hy, hz] = keep;
+            for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
+                let (v, sv) = advect_cell_terms(s, l, lp, lm, k);
+                ox[l] = extrapolated::<EXTRAPOLATE>(w, v[0], sv[0], &mut hx[l]);
+                oy[l] = extrapolated::<EXTRAPOLATE>(w, v[1], sv[1], &mut hy[l]);
+                oz[l] = extrapolated::<EXTRAPOLATE>(w, v[2], sv[2], &mut hz[l]);
+            }
+            let m = n - 2;
+            fn sl<'a>(r: &Rows<'a>, o: usize, m: usize) -> [&'a [f64]; 3] {
+                [&r.x[o..o + m], &r.y[o..o + m], &r.z[o..o + m]]
+            }
+            let (c, cp, cm) = (sl(&s.c, 1, m), sl(&s.c, 2, m), sl(&s.c, 0, m));
+            let (xp, xm, yp, ym) = (
+                sl(&s.xp, 1, m),
+                sl(&s.xm, 1, m),
+                sl(&s.yp, 1, m),
+                sl(&s.ym, 1, m),
+            );
+            let (ox, oy, oz) = (&mut ox[1..1 + m], &mut oy[1..1 + m], &mut oz[1..1 + m]);
+            let (hx, hy, hz) = (&mut hx[1..1 + m], &mut hy[1..1 + m], &mut hz[1..1 + m]);
+            for t in 0..m {
+                let (vx, vy, vz) = (c[0][t], c[1][t], c[2][t]);
+                let (axp, axm, ayp, aym, azp, azm) =
+                    (xp[0][t], xm[0][t], yp[1][t], ym[1][t], cp[2][t], cm[2][t]);
+                let mut res = [0.0; 3];
+                for q in 0..3 {
+                    let (fxp, fxm, fyp, fym, fzp, fzm) =
+                        (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
+                    let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
+                    let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+                    res[q] = k * (adv + div);
+                }
+                ox[t] = extrapolated::<EXTRAPOLATE>(w, vx, res[0], &mut hx[t]);
+                oy[t] = extrapolated::<EXTRAPOLATE>(w, vy, res[1], &mut hy[t]);
+                oz[t] = extrapolated::<EXTRAPOLATE>(w, vz, res[2], &mut hz[t]);
+            }
+        }
+
+        #[inline(always)]
+        fn advect_row(s: &Stencil, out: [&mut [f64]; 3], a: f64, b: f64, k: f64, n: usize) {
+            let [ox, oy, oz] = out;
+            for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
+                let v = advect_cell(s, l, lp, lm, a, b, k);
+                ox[l] = v[0];
+                oy[l] = v[1];
+                oz[l] = v[2];
+            }
+            // Interior: fixed-length slices let the compiler drop bounds checks.
+            let m = n - 2;
+            fn sl<'a>(r: &Rows<'a>, o: usize, m: usize) -> [&'a [f64]; 3] {
+                [&r.x[o..o + m], &r.y[o..o + m], &r.z[o..o + m]]
+            }
+            let (c, cp, cm) = (sl(&s.c, 1, m), sl(&s.c, 2, m), sl(&s.c, 0, m));
+            let (xp, xm, yp, ym) = (
+                sl(&s.xp, 1, m),
+                sl(&s.xm, 1, m),
+                sl(&s.yp, 1, m),
+                sl(&s.ym, 1, m),
+            );
+            let (ox, oy, oz) = (&mut ox[1..1 + m], &mut oy[1..1 + m], &mut oz[1..1 + m]);
+            for t in 0..m {
+                let (vx, vy, vz) = (c[0][t], c[1][t], c[2][t]);
+                let (axp, axm, ayp, aym, azp, azm) =
+                    (xp[0][t], xm[0][t], yp[1][t], ym[1][t], cp[2][t], cm[2][t]);
+                let mut res = [0.0; 3];
+                for q in 0..3 {
+                    let (fxp, fxm, fyp, fym, fzp, fzm) =
+                        (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
+                    let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
+                    let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+                    res[q] = k * (adv + div);
+                }
+                ox[t] = a * vx - b * res[0];
+                oy[t] = a * vy - b * res[1];
+                oz[t] = a * vz - b * res[2];
+            }
+        }
+
+    }
+
+    #[target_feature(enable = "avx2")]
+    unsafe fn compute_row_avx2(st: &Stencil, k: f64, n: usize, t: &mut Plain) {
+        advect_row(st, k, n, t);
+    }
+
+    #[test]
+    #[ignore]
+    fn time_rhs() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        pool.install(|| {
+            let n = 64;
+            let g = Grid::new(n, 10.0);
+            let mut seed = 3;
+            let mut u = VectorField::zeros(&g);
+            for c in &mut u.comps {
+                c.iter_mut().for_each(|v| *v = lcg(&mut seed) - 0.5);
+            }
+            let s0 = u.clone();
+            let mut out = VectorField::zeros(&g);
+            let mut scratch = vec![0.0; rhs_scratch_len(n)];
+            let plain = Terms { a: 7.0, b: Some(1.5), u: &u, add: None, keep: None };
+            let added = Terms { a: 0.0, b: Some(1.5), u: &u, add: Some((3.0, &s0)), keep: None };
+            let mut fluid = FluidSolver::new(g, FluidParams::default());
+            fluid.enable_midpoint();
+            *fluid.velocity_mut() = u.clone();
+            let mut real = u.comps[0].clone();
+            for round in 0..3 {
+                let tcache = best(20, || {
+                    let [ox, oy, oz] = &mut out.comps;
+                    let (px, py, pz) = (&mut ox[..n * n], &mut oy[..n * n], &mut oz[..n * n]);
+                    for _ in 0..n {
+                        rhs_plane(&g, &plain, 5, [&mut *px, &mut *py, &mut *pz], &mut scratch);
+                    }
+                });
+                let big: Vec<f64> = vec![1.0; 1 << 22];
+                let mut dst: Vec<f64> = vec![0.0; 1 << 22];
+                let tcopy = best(10, || dst.copy_from_slice(&big));
+                let tcache_old = best(20, || {
+                    let [ox, oy, oz] = &mut out.comps;
+                    let (px, py, pz) = (&mut ox[..n * n], &mut oy[..n * n], &mut oz[..n * n]);
+                    for _ in 0..n {
+                        old::rhs_plane(&g, &plain, 5, [&mut *px, &mut *py, &mut *pz]);
+                    }
+                });
+                let tfull_old = best(20, || {
+                    let [ox, oy, oz] = &mut out.comps;
+                    for (i, ((px, py), pz)) in ox.chunks_mut(n * n).zip(oy.chunks_mut(n * n)).zip(oz.chunks_mut(n * n)).enumerate() {
+                        old::rhs_plane(&g, &plain, i, [px, py, pz]);
+                    }
+                });
+                let row_of = |base: usize| -> [&[f64]; 3] {
+                    [&u.comps[0][base..base + n], &u.comps[1][base..base + n], &u.comps[2][base..base + n]]
+                };
+                let tcopy_only = best(20, || {
+                    for i in 0..n {
+                        let (pc, pp, pm) = (i * n * n, ((i + 1) % n) * n * n, ((i + n - 1) % n) * n * n);
+                        let mut rows = Rows::of(&mut scratch, n);
+                        rows.put_ring(2, row_of(pc + (n - 1) * n));
+                        rows.put_ring(0, row_of(pc));
+                        for j in 0..n {
+                            rows.put_ring((j + 1) % 3, row_of(pc + ((j + 1) % n) * n));
+                            rows.put_x(row_of(pp + j * n), row_of(pm + j * n));
+                        }
+                    }
+                });
+                let tcompute_only = best(20, || {
+                    let [ox, oy, oz] = &mut out.comps;
+                    for i in 0..n {
+                        let rows = Rows::of(&mut scratch, n);
+                        for j in 0..n {
+                            let jc = i * n * n + j * n;
+                            let st = rows.stencil(j);
+                            let o = [&mut ox[jc..jc + n], &mut oy[jc..jc + n], &mut oz[jc..jc + n]];
+                            unsafe { compute_row_avx2(&st, 0.1, n, &mut Plain { o, a: 7.0, b: 1.5 }) };
+                        }
+                    }
+                });
+                eprintln!("round {round}: NEW copies only {tcopy_only:.3} ms, compute only {tcompute_only:.3} ms");
+                eprintln!("round {round}: OLD rhs cached {tcache_old:.3} ms, full {tfull_old:.3} ms");
+                eprintln!("round {round}: rhs of one plane 64 times (cached) {tcache:.3} ms; 32 MiB copy {tcopy:.3} ms ({:.1} GB/s read+write)", 2.0 * 32.0 * 1.048576 / tcopy);
+                let mut pass = |t: &Terms| {
+                    let [ox, oy, oz] = &mut out.comps;
+                    for (i, ((px, py), pz)) in ox.chunks_mut(n * n).zip(oy.chunks_mut(n * n)).zip(oz.chunks_mut(n * n)).enumerate() {
+                        rhs_plane(&g, t, i, [px, py, pz], &mut scratch);
+                    }
+                };
+                let tp = best(20, || pass(&plain));
+                let ta = best(20, || pass(&added));
+                let tf = best(20, || {
+                    fluid.transform_explicit_and_solve(0.02, Explicit::Euler, |_, _| {});
+                });
+                let tfft = best(20, || {
+                    let (fft, _rhs, spec) = fluid.transforms_mut();
+                    for c in 0..3 {
+                        real.copy_from_slice(&u.comps[c]);
+                        fft.forward(&mut real, &mut spec[c]);
+                    }
+                });
+                let tinv = best(20, || {
+                    let (fft, _rhs, spec) = fluid.transforms_mut();
+                    for c in 0..3 {
+                        fft.inverse(&mut spec[c], &mut real);
+                    }
+                });
+                eprintln!("round {round}: rhs plain {tp:.3} ms, rhs corrector {ta:.3} ms, fused euler forward+rhs+solve {tf:.3} ms, 3 forward (with copies) {tfft:.3} ms, 3 inverse {tinv:.3} ms");
+            }
+        });
     }
 }
