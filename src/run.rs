@@ -494,6 +494,9 @@ pub fn summary_text(
             "             tether energy {:.6e}, work of the loads {:.6e} g cm²/s²\n",
             ends.tether_energy, ends.work
         );
+        if let Some(c) = ends.contact_energy {
+            out += &format!("             strands' repulsion energy {c:.6e} g cm²/s²\n");
+        }
     }
     out += &format!(
         "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
@@ -650,6 +653,9 @@ pub struct EndsRecord {
     pub tether_energy: f64,
     /// The work done on the rod by its loads and moving tethers, g cm²/s².
     pub work: f64,
+    /// The strands' repulsion energy, g cm²/s² (with the repulsion only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_energy: Option<f64>,
 }
 
 /// The summary of a run as a [`RunReport`] (`replaced` as for
@@ -718,6 +724,7 @@ pub fn run_report(
             initial_linking: e.linking.and(s.initial_linking),
             tether_energy: e.tether_energy,
             work: e.work,
+            contact_energy: e.contact_energy,
         }),
     }
 }

@@ -342,7 +342,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"free\"",
-        doc: "what holds the end at point 0 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.start.speed, the triad turned by ends.start.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.start.force)",
+        doc: "what holds the end at point 0 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.start.speed, the triad turned by ends.start.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.start.force), \"pulled\" (as turned, the point held on the pulling axis and free along it: a bead the rod cannot pass round)",
         check: Check::OneOf(&EndKind::NAMES),
     },
     KeySpec {
@@ -358,7 +358,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Number,
         unit: "turns",
         default: "0.0",
-        doc: "turns imposed on a driven or turned end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
+        doc: "turns imposed on a driven, turned or pulled end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
         check: Check::Range {
             lo: -1e6,
             hi: 1e6,
@@ -413,7 +413,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Text,
         unit: "",
         default: "\"free\"",
-        doc: "what holds the end at point M-1 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.end.speed, the triad turned by ends.end.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.end.force)",
+        doc: "what holds the end at point M-1 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.end.speed, the triad turned by ends.end.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.end.force), \"pulled\" (as turned, the point held on the pulling axis and free along it: a bead the rod cannot pass round)",
         check: Check::OneOf(&EndKind::NAMES),
     },
     KeySpec {
@@ -429,7 +429,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Number,
         unit: "turns",
         default: "0.0",
-        doc: "turns imposed on a driven or turned end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
+        doc: "turns imposed on a driven, turned or pulled end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
         check: Check::Range {
             lo: -1e6,
             hi: 1e6,
@@ -504,6 +504,27 @@ pub const SCHEMA: &[KeySpec] = &[
         check: Check::Positive,
     },
     KeySpec {
+        key: "ends.contact_diameter",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "0.0",
+        doc: "diameter d of the strands' repulsion on an open rod: segments whose gap along the rod is at least π d/2 push apart while closer than d, and at a held, clamped, driven or pulled end a plane across the pulling axis (the surface, the bead) keeps the other points d/2 away (0: strands pass through each other, the paper's rod; docs/ends.md)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e3,
+            hi_open: false,
+            note: "cm",
+        },
+    },
+    KeySpec {
+        key: "ends.contact_stiffness",
+        kind: Kind::NumberOrAuto,
+        unit: "dyn/cm",
+        default: "\"auto\"",
+        doc: "stiffness k of one pair of touching segments (energy ½ k (d - r)² at distance r < d); \"auto\": max(b1, b2, b3)/ds, a held point's tether",
+        check: Check::Positive,
+    },
+    KeySpec {
         key: "kernel.width",
         kind: Kind::Width,
         unit: "cm",
@@ -561,7 +582,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::NumberOrAuto,
         unit: "s",
         default: "\"auto\"",
-        doc: "the settle rule's window W (with time.settle): the elastic energy and the writhe are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ s), as every time of a creeping rod grows like μ",
+        doc: "the settle rule's window W (with time.settle): the elastic energy and the writhe are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ·s), as every time of a creeping rod grows like μ",
         check: Check::Positive,
     },
     KeySpec {
@@ -682,6 +703,7 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../assets/scenes/stokes-twisted-ring.toml"),
     ),
     ("tweezers", include_str!("../assets/scenes/tweezers.toml")),
+    ("greenhill", include_str!("../assets/scenes/greenhill.toml")),
 ];
 
 /// The TOML text of preset `name`.
@@ -1417,10 +1439,10 @@ impl Scene {
                     "applies to a driven end only: set the end's kind to \"driven\" or leave the speed at [0, 0, 0]",
                 ));
             }
-            if c.turns != 0.0 && !matches!(kind, EndKind::Driven | EndKind::Turned) {
+            if c.turns != 0.0 && !kind.turns() {
                 return Err(invalid(
                     key("turns"),
-                    "applies to a driven or turned end only: set the end's kind to \"driven\" or \"turned\" or leave the turns at 0",
+                    "applies to a driven, turned or pulled end only: set the end's kind to \"driven\", \"turned\" or \"pulled\" or leave the turns at 0",
                 ));
             }
             Ok(c)
@@ -1435,6 +1457,8 @@ impl Scene {
             body_force: self.vector("ends.body_force"),
             stiffness: stiffness("ends.stiffness"),
             rotational_stiffness: stiffness("ends.rotational_stiffness"),
+            contact_diameter: self.number("ends.contact_diameter"),
+            contact_stiffness: stiffness("ends.contact_stiffness"),
         };
         if closed && !ends.is_free() {
             let key = SCHEMA

@@ -49,9 +49,9 @@ pub struct SettleRule {
 /// instead would stop a run on a buckle still growing out of a quiet rod.
 pub const ROUND_OFF: f64 = 1e-11;
 
-/// The window `"auto"` picks at viscosity `mu`: `max(1 s, 5 μ s)`. In a
+/// The window `"auto"` picks at viscosity `mu`: `max(1 s, 5 μ·s)`. In a
 /// creeping flow every time grows like μ (the twist runs out of the rod in
-/// about 6 μ s, the slowest bend relaxes in about 100 μ s: docs/method.md
+/// about 6 μ·s, the slowest bend relaxes in about 100 μ·s: docs/method.md
 /// §7), and below μ = 0.2 a second resolves the fast transients.
 pub fn auto_window(viscosity: f64) -> f64 {
     (5.0 * viscosity).max(1.0)

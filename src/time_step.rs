@@ -141,13 +141,23 @@ fn stiffness(config: &ModelConfig, q: f64) -> f64 {
     // resolves. At the default stiffnesses (`b / ds`, `a / ds`) this stays
     // near the rod's own stiffest resolved mode; a stiffer tether lowers
     // the step.
-    if config.ends.has_tethers() {
-        let ds = config.geometry.spacing();
+    let ds = config.geometry.spacing();
+    let tethers = if config.ends.has_tethers() {
         let (k, k_r) = config.ends.stiffness(mat, ds);
         let reach = std::f64::consts::PI / q;
         rod.max((k + k_r / (reach * reach)) / ds)
     } else {
         rod
+    };
+    // The strands' repulsion: a pair's spring over the point's share, as a
+    // held point's tether, four times: in a plectoneme pressed together a
+    // point's two segments each touch two of the other strand's (at one
+    // spring the euler step at this estimate blew up once the plectoneme
+    // reached the bead).
+    if config.ends.contact_diameter > 0.0 {
+        tethers.max(4.0 * config.ends.contact_stiffness(mat, ds) / ds)
+    } else {
+        tethers
     }
 }
 

@@ -70,7 +70,8 @@ ibrod render recordings/loop.rrd --gif loop.gif --fps 15 --every 2"
     #[command(
         after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log-y\n  \
 ibrod plot recordings/loop.mcap --topology -o topology.png\n  ibrod plot recordings/loop.mcap --field twist,writhe -o tw-wr.png\n  \
-ibrod plot --runs a.mcap b.mcap --field energy/elastic --label 'mu = 0.01' --label 'mu = 0.1' -o runs.png"
+ibrod plot --runs a.mcap b.mcap --field energy/elastic --label 'mu = 0.01' --label 'mu = 0.1' -o runs.png
+  ibrod plot --runs t1.mcap t2.mcap --field ends/extension --against ends/imposed_turns -o hat.png"
     )]
     Plot(PlotArgs),
     /// Export a recording's numbers: positions, triads, strains, energies, diagnostics as CSV, NumPy (.npz) or Parquet.

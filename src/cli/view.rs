@@ -152,6 +152,10 @@ pub struct PlotArgs {
     /// Logarithmic time axis (with --runs).
     #[arg(long, requires = "runs")]
     log_x: bool,
+    /// With --runs: draw --field against this recorded quantity instead of
+    /// time, by name or stream path (e.g. ends/imposed_turns: a hat curve).
+    #[arg(long, value_name = "FIELD", requires = "runs")]
+    against: Option<String>,
 }
 
 #[derive(Args)]
@@ -554,6 +558,7 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         .into());
     }
     let field = named_field(name)?;
+    let against = args.against.as_deref().map(named_field).transpose()?;
     if !args.label.is_empty() && args.label.len() != args.files.len() {
         return Err(BadInput(format!(
             "--label: {} labels for {} runs; give one per file, in their order",
@@ -580,11 +585,20 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
             .unwrap_or_else(|| run_label(&rec.facts));
         runs.push((label, rec.scalars));
     }
-    let title = format!("{} vs time", field.path);
+    let title = match against {
+        Some(a) => format!("{} vs {}", field.path, a.path),
+        None => format!("{} vs time", field.path),
+    };
     write_png(
         "-o",
         &args.output,
-        &ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title),
+        &ibrod::render::plot_runs(
+            &runs,
+            field.quantity,
+            against.map(|a| a.quantity),
+            (args.log_x, args.log),
+            &title,
+        ),
     )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)

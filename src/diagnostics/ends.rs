@@ -24,6 +24,8 @@ pub struct EndDiagnostics {
     /// The work done on the rod by its loads and moving tethers so far,
     /// g cm²/s².
     pub work: f64,
+    /// The strands' repulsion energy, g cm²/s² (`None` without it).
+    pub contact_energy: Option<f64>,
     /// `(X_{M-1} - X_0) · e`, cm.
     pub extension: f64,
     /// Turns imposed on the ends so far.
@@ -110,6 +112,10 @@ pub fn end_diagnostics(
         end_torque: loads.end.total_torque().dot(e),
         tether_energy: loads.tether_energy,
         work,
+        contact_energy: tethers
+            .contact()
+            .is_on()
+            .then(|| tethers.contact().energy(rod)),
         extension: tethers.extension(rod),
         imposed_turns: tethers.imposed_turns(time),
         twist: tw,

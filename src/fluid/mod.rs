@@ -1419,7 +1419,6 @@ mod timing_scratch {
         best as f64 * 1e-6
     }
 
-
     #[allow(dead_code, clippy::all)]
     mod old {
         use super::super::Terms;
@@ -1481,8 +1480,12 @@ mod timing_scratch {
                                     &mut hz[jc..jc + n],
                                 ];
                                 match *e {
-                                    Some(e) => advect_row_keep::<true>(&st, out, h, [a, b, e], k, n),
-                                    None => advect_row_keep::<false>(&st, out, h, [a, b, 0.0], k, n),
+                                    Some(e) => {
+                                        advect_row_keep::<true>(&st, out, h, [a, b, e], k, n)
+                                    }
+                                    None => {
+                                        advect_row_keep::<false>(&st, out, h, [a, b, 0.0], k, n)
+                                    }
                                 }
                             }
                             None => advect_row(&st, out, a, b, k, n),
@@ -1522,7 +1525,15 @@ mod timing_scratch {
 
         /// The right-hand side of one z row at cell `l` with z neighbours `lp`, `lm`.
         #[inline(always)]
-        fn advect_cell(s: &Stencil, l: usize, lp: usize, lm: usize, a: f64, b: f64, k: f64) -> [f64; 3] {
+        fn advect_cell(
+            s: &Stencil,
+            l: usize,
+            lp: usize,
+            lm: usize,
+            a: f64,
+            b: f64,
+            k: f64,
+        ) -> [f64; 3] {
             let ([vx, vy, vz], [sx, sy, sz]) = advect_cell_terms(s, l, lp, lm, k);
             [a * vx - b * sx, a * vy - b * sy, a * vz - b * sz]
         }
@@ -1530,14 +1541,21 @@ mod timing_scratch {
         /// The velocity `u` and the advection `S_h(u)` at cell `l` of one z row
         /// with z neighbours `lp`, `lm`.
         #[inline(always)]
-        fn advect_cell_terms(s: &Stencil, l: usize, lp: usize, lm: usize, k: f64) -> ([f64; 3], [f64; 3]) {
+        fn advect_cell_terms(
+            s: &Stencil,
+            l: usize,
+            lp: usize,
+            lm: usize,
+            k: f64,
+        ) -> ([f64; 3], [f64; 3]) {
             let (vx, vy, vz) = (s.c.x[l], s.c.y[l], s.c.z[l]);
             let (axp, axm) = (s.xp.x[l], s.xm.x[l]);
             let (ayp, aym) = (s.yp.y[l], s.ym.y[l]);
             let (azp, azm) = (s.c.z[lp], s.c.z[lm]);
             let term = |fxp: f64, fxm: f64, fyp: f64, fym: f64, fzp: f64, fzm: f64| {
                 let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
-                let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+                let div =
+                    (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
                 k * (adv + div)
             };
             let sx = term(
@@ -1555,7 +1573,12 @@ mod timing_scratch {
         /// `a v - b s (+ e h)` with `h = s` afterwards: one value of
         /// [`advect_row_keep`].
         #[inline(always)]
-        fn extrapolated<const EXTRAPOLATE: bool>([a, b, e]: [f64; 3], v: f64, s: f64, h: &mut f64) -> f64 {
+        fn extrapolated<const EXTRAPOLATE: bool>(
+            [a, b, e]: [f64; 3],
+            v: f64,
+            s: f64,
+            h: &mut f64,
+        ) -> f64 {
             let out = if EXTRAPOLATE {
                 a * v - b * s + e * *h
             } else {
@@ -1607,7 +1630,8 @@ mod timing_scratch {
                     let (fxp, fxm, fyp, fym, fzp, fzm) =
                         (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
                     let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
-                    let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+                    let div =
+                        (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
                     res[q] = k * (adv + div);
                 }
                 ox[t] = extrapolated::<EXTRAPOLATE>(w, vx, res[0], &mut hx[t]);
@@ -1647,7 +1671,8 @@ mod timing_scratch {
                     let (fxp, fxm, fyp, fym, fzp, fzm) =
                         (xp[q][t], xm[q][t], yp[q][t], ym[q][t], cp[q][t], cm[q][t]);
                     let adv = vx * (fxp - fxm) + vy * (fyp - fym) + vz * (fzp - fzm);
-                    let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
+                    let div =
+                        (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
                     res[q] = k * (adv + div);
                 }
                 ox[t] = a * vx - b * res[0];
@@ -1655,7 +1680,6 @@ mod timing_scratch {
                 oz[t] = a * vz - b * res[2];
             }
         }
-
     }
 
     #[target_feature(enable = "avx2")]
@@ -1666,7 +1690,10 @@ mod timing_scratch {
     #[test]
     #[ignore]
     fn time_rhs() {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
         pool.install(|| {
             let n = 64;
             let g = Grid::new(n, 10.0);

@@ -140,6 +140,7 @@ const ENDS_SCHEMA: &str = r#"{
     "time": { "type": "number" },
     "tether_energy": { "type": "number", "description": "the tether springs' energy, g cm^2/s^2" },
     "work": { "type": "number", "description": "work done on the rod by the end loads, the body force and the moving tethers so far, g cm^2/s^2" },
+    "contact_energy": { "type": "number", "description": "the strands' repulsion energy, g cm^2/s^2; only with ends.contact_diameter > 0" },
     "start_force": { "type": "number", "description": "dyn" },
     "end_force": { "type": "number", "description": "dyn" },
     "start_torque": { "type": "number", "description": "dyn cm" },

@@ -121,6 +121,7 @@ pub enum Quantity {
     TimeStep,
     TetherEnergy,
     LoadWork,
+    ContactEnergy,
     StartForce,
     EndForce,
     StartTorque,
@@ -197,7 +198,7 @@ fn ends_of(s: &Sample, get: fn(&EndDiagnostics) -> f64) -> Option<f64> {
 /// Every scalar field, in the order both formats have always written them
 /// (energies, diagnostics, the time step, then the ends of a held or loaded
 /// rod).
-pub const FIELDS: [Field; 28] = [
+pub const FIELDS: [Field; 29] = [
     Field {
         color: Some([31, 119, 180]),
         ..field!(
@@ -398,6 +399,15 @@ pub const FIELDS: [Field; 28] = [
     field!(LoadWork, "work", "energy/work", Ends, ENERGY, Ends, |s| {
         ends_of(s, |e| e.work)
     }),
+    field!(
+        ContactEnergy,
+        "contact_energy",
+        "energy/contact",
+        Ends,
+        ENERGY,
+        Ends,
+        |s| s.diagnostics.ends.as_ref().and_then(|e| e.contact_energy)
+    ),
     field!(
         StartForce,
         "start_force",

@@ -943,13 +943,14 @@ pub fn plot_energy(rows: &[ScalarRow], log: bool, title: &str) -> Image {
     plot_lines(&energy_series(rows), &axes)
 }
 
-/// One quantity of several runs against time, a line each in its group
-/// style, ending in the run's marker at its last recorded row (where a run
-/// to rest stopped). `runs` are `(label, rows)`; rows without the quantity
-/// are left out.
+/// One quantity of several runs against time (or against the quantity
+/// `against`), a line each in its group style, ending in the run's marker
+/// at its last recorded row (where a run to rest stopped). `runs` are
+/// `(label, rows)`; rows without the quantities are left out.
 pub fn plot_runs(
     runs: &[(String, Vec<ScalarRow>)],
     q: Quantity,
+    against: Option<Quantity>,
     (log_x, log_y): (bool, bool),
     title: &str,
 ) -> Image {
@@ -959,7 +960,13 @@ pub fn plot_runs(
         let (marker, col) = group_style(k);
         let (t, y): (Vec<f64>, Vec<f64>) = rows
             .iter()
-            .filter_map(|r| r.get(q).map(|v| (r.time, v)))
+            .filter_map(|r| {
+                let x = match against {
+                    Some(a) => r.get(a)?,
+                    None => r.time,
+                };
+                r.get(q).map(|v| (x, v))
+            })
             .unzip();
         if let (Some(&te), Some(&ye)) = (t.last(), y.last()) {
             series.push(
@@ -971,14 +978,17 @@ pub fn plot_runs(
         }
         series.push(Series::new(label, t, y).color(col));
     }
-    let axes = Axes {
-        title: title.to_string(),
-        x_label: "t (s)".into(),
-        y_label: if f.unit.is_empty() {
+    let label = |f: &crate::record::schema::Field| {
+        if f.unit.is_empty() {
             f.path.to_string()
         } else {
             format!("{} ({})", f.path, f.unit)
-        },
+        }
+    };
+    let axes = Axes {
+        title: title.to_string(),
+        x_label: against.map_or_else(|| "t (s)".to_string(), |a| label(a.field())),
+        y_label: label(f),
         log_x,
         log_y,
         ..Axes::default()

@@ -13,6 +13,7 @@
 //! the point at a constant velocity, the triad turned about the end's
 //! initial tangent by a number of turns spread evenly over a time.
 
+use super::contact::SelfContact;
 use super::{Rod, RodLoads, RodMaterial};
 use glam::{DMat3, DQuat, DVec3};
 use std::f64::consts::TAU;
@@ -33,20 +34,25 @@ pub enum EndKind {
     /// The triad tethered to a target turned by [`EndCondition::turns`];
     /// the point free (the bead of magnetic tweezers, pulled by a force).
     Turned,
+    /// As [`EndKind::Turned`], with the point held on the pulling axis and
+    /// free along it (a bead too large for the rod to pass round, pulled
+    /// by a force along the axis).
+    Pulled,
 }
 
 impl EndKind {
     /// Every kind, in the order the scene file documents them.
-    pub const ALL: [EndKind; 5] = [
+    pub const ALL: [EndKind; 6] = [
         EndKind::Free,
         EndKind::Held,
         EndKind::Clamped,
         EndKind::Driven,
         EndKind::Turned,
+        EndKind::Pulled,
     ];
 
     /// The scene-file names of the kinds.
-    pub const NAMES: [&'static str; 5] = ["free", "held", "clamped", "driven", "turned"];
+    pub const NAMES: [&'static str; 6] = ["free", "held", "clamped", "driven", "turned", "pulled"];
 
     /// The scene-file name.
     pub fn name(&self) -> &'static str {
@@ -65,7 +71,23 @@ impl EndKind {
 
     /// True when the end triad is tethered.
     pub fn holds_triad(&self) -> bool {
-        matches!(self, EndKind::Clamped | EndKind::Driven | EndKind::Turned)
+        matches!(
+            self,
+            EndKind::Clamped | EndKind::Driven | EndKind::Turned | EndKind::Pulled
+        )
+    }
+
+    /// True when the end point is held on the pulling axis (tethered, or
+    /// pulled): with the strands' repulsion on, a plane across the axis
+    /// there stands for the surface or the bead that holds it
+    /// ([`SelfContact::walls`]).
+    pub fn has_support(&self) -> bool {
+        self.holds_position() || *self == EndKind::Pulled
+    }
+
+    /// True when the triad may be turned ([`EndCondition::turns`]).
+    pub fn turns(&self) -> bool {
+        matches!(self, EndKind::Driven | EndKind::Turned | EndKind::Pulled)
     }
 }
 
@@ -76,7 +98,7 @@ pub struct EndCondition {
     pub kind: EndKind,
     /// Velocity of a driven end's target point, cm/s.
     pub speed: DVec3,
-    /// Turns imposed on a driven or turned end's triad, counted positive
+    /// Turns imposed on a driven, turned or pulled end's triad, counted positive
     /// when they add twist to the rod (about the outward tangent at the
     /// last point, the inward one at the first).
     pub turns: f64,
@@ -149,13 +171,22 @@ pub struct Ends {
     /// Tether stiffness `k_r` of a clamped triad, dyn cm/rad; `None`: the
     /// rod's largest moment modulus over the spacing, `max(a) / ds`.
     pub rotational_stiffness: Option<f64>,
+    /// Contact diameter of the strands' repulsion, cm (0: strands pass
+    /// through each other, the paper's rod; [`super::contact`]).
+    pub contact_diameter: f64,
+    /// Stiffness of one pair of touching segments, dyn/cm; `None`: the
+    /// tether's default, `max(b) / ds` ([`Ends::contact`]).
+    pub contact_stiffness: Option<f64>,
 }
 
 impl Ends {
     /// True when both ends are free and nothing loads the rod: the paper's
     /// rod, whose loads are its elasticity alone.
     pub fn is_free(&self) -> bool {
-        self.start.is_free() && self.end.is_free() && self.body_force == DVec3::ZERO
+        self.start.is_free()
+            && self.end.is_free()
+            && self.body_force == DVec3::ZERO
+            && self.contact_diameter == 0.0
     }
 
     /// True when some end is tethered.
@@ -179,6 +210,27 @@ impl Ends {
             self.stiffness.unwrap_or(b / ds),
             self.rotational_stiffness.unwrap_or(a / ds),
         )
+    }
+
+    /// The stiffness of the strands' repulsion for `material` at spacing
+    /// `ds`, dyn/cm ([`Ends::contact_stiffness`] or `max(b) / ds`).
+    pub fn contact_stiffness(&self, material: &RodMaterial, ds: f64) -> f64 {
+        let b = material.force_moduli().max_element();
+        self.contact_stiffness.unwrap_or(b / ds)
+    }
+
+    /// The strands' repulsion for `material` at spacing `ds` (off when
+    /// [`Ends::contact_diameter`] is 0). Its default stiffness is a held
+    /// point's: a pair pressed together by a force `F` overlaps by
+    /// `|F| ds / b`.
+    /// The planes at the ends are for the pulling axis `axis`.
+    pub fn contact(&self, material: &RodMaterial, ds: f64, axis: DVec3) -> SelfContact {
+        let wall = |c: &EndCondition, n: DVec3| c.kind.has_support().then_some(n);
+        SelfContact {
+            diameter: self.contact_diameter,
+            stiffness: self.contact_stiffness(material, ds),
+            walls: [wall(&self.start, axis), wall(&self.end, -axis)],
+        }
     }
 }
 
@@ -243,6 +295,8 @@ pub struct EndTethers {
     axis: DVec3,
     /// Body force per point: `f ds` (half at the end points).
     body_per_point: DVec3,
+    /// The strands' repulsion.
+    contact: SelfContact,
 }
 
 /// The end points and triads and the body-weighted sum of the points of
@@ -282,6 +336,7 @@ impl EndTethers {
             turn_axis: sign * rod.triads[k].z_axis,
         };
         let chord = rod.positions[m - 1] - rod.positions[0];
+        let axis = chord.try_normalize().unwrap_or(DVec3::Z);
         let (stiffness, rotational_stiffness) = ends.stiffness(material, rod.spacing);
         EndTethers {
             free: ends.is_free() || rod.closed,
@@ -290,8 +345,9 @@ impl EndTethers {
             rotational_stiffness,
             start: anchor(0, -1.0),
             end: anchor(m - 1, 1.0),
-            axis: chord.try_normalize().unwrap_or(DVec3::Z),
+            axis,
             body_per_point: ends.body_force * rod.spacing,
+            contact: ends.contact(material, rod.spacing, axis),
         }
     }
 
@@ -304,6 +360,11 @@ impl EndTethers {
     /// The conditions.
     pub fn ends(&self) -> &Ends {
         &self.ends
+    }
+
+    /// The strands' repulsion in use.
+    pub fn contact(&self) -> &SelfContact {
+        &self.contact
     }
 
     /// `(k, k_r)` in use, dyn/cm and dyn cm/rad.
@@ -360,6 +421,12 @@ impl EndTethers {
             let dx = x - xt;
             load.tether_force = -self.stiffness * dx;
             energy += 0.5 * self.stiffness * dx.length_squared();
+        } else if c.kind == EndKind::Pulled {
+            // Off the axis through the target only.
+            let dx = x - xt;
+            let off = dx - dx.dot(self.axis) * self.axis;
+            load.tether_force = -self.stiffness * off;
+            energy += 0.5 * self.stiffness * off.length_squared();
         }
         if c.kind.holds_triad() {
             let theta = rotation_vector(d * dt.transpose());
@@ -396,7 +463,8 @@ impl EndTethers {
         }
     }
 
-    /// Adds the end loads and the body force at time `t` to `loads`, the
+    /// Adds the end loads, the body force and the strands' repulsion at
+    /// time `t` to `loads`, the
     /// elastic loads of `rod` (the force and torque each point applies to
     /// the fluid are then every force and torque on it). Nothing when the
     /// rod is free.
@@ -416,6 +484,7 @@ impl EndTethers {
                 *g += w * self.body_per_point;
             }
         }
+        self.contact.add_forces(rod, &mut loads.force);
     }
 
     /// What [`EndTethers::work`] needs of the state `rod` at time `t`.

@@ -1,5 +1,6 @@
 //! The Lagrangian rod: centerline points and orthonormal triads (docs/method.md §1-2, §5).
 
+pub mod contact;
 pub mod ends;
 pub mod energy;
 pub mod initial;

@@ -659,7 +659,7 @@ impl Simulation {
         };
         let energy_cap = tally.progress.energy_cap;
         let mut recent = Recent::new();
-        recent.push(e0.total(), self.guard.growth_steps);
+        recent.push(self.guarded(&e0), self.guard.growth_steps);
         self.checkpoints_written = 0;
         if let (Some(rule), None) = (self.settle, tally.progress.settle) {
             let wr = diagnostics::rod_writhe(self.model.rod());
@@ -685,7 +685,7 @@ impl Simulation {
             rayon::scope(|_| model.step(dt));
             let energies = self.energies();
             let unstable = self.unstable(&energies, energy_cap, &recent);
-            recent.push(energies.total(), self.guard.growth_steps);
+            recent.push(self.guarded(&energies), self.guard.growth_steps);
             if let Some(what) = unstable {
                 // Keep the last good geometry in the recordings.
                 if geometry {
@@ -853,15 +853,32 @@ impl Simulation {
         }
     }
 
+    /// What the guard watches: the total energy less the work the end
+    /// loads and moving tethers have done (`E - W`, which only falls in a
+    /// viscous fluid but for the tethers' springs; `E` for a free rod).
+    fn guarded(&self, energies: &Energies) -> f64 {
+        let work = self.model.end_work();
+        if work == 0.0 {
+            energies.total()
+        } else {
+            energies.total() - work
+        }
+    }
+
     fn unstable(&self, energies: &Energies, cap: f64, recent: &Recent) -> Option<String> {
         let g = &self.guard;
-        let total = energies.total();
+        let total = self.guarded(energies);
         if !total.is_finite() || !self.model.rod().is_finite() {
             return Some("the state became non-finite".to_string());
         }
         if total > cap {
+            let what = if self.model.end_work() == 0.0 {
+                "the total energy"
+            } else {
+                "the total energy less the loads' work"
+            };
             return Some(format!(
-                "the total energy grew to {total:.3e} (over {cap:.3e}, {}× its start)",
+                "{what} grew to {total:.3e} (over {cap:.3e}, {}× its start)",
                 g.energy_factor
             ));
         }

@@ -396,3 +396,128 @@ fn bad_end_keys_get_one_line() {
         "{err}"
     );
 }
+
+/// Greenhill's criterion for a rod clamped at one end, its other triad
+/// held and that end point pulled along the axis by a tension `T`: the
+/// linearized problem for the tangent's tilt `v = w'` (with `w` the
+/// complex lateral displacement) is `A v'' - i M v' - T v = 0` with
+/// `v(0) = v(L) = 0`, the hinged rod's, so the straight rod buckles when
+/// `(M / 2A)² = T / A + (π / L)²`. With the triads untwisted against an
+/// intrinsic twist `τ` the clamps hold `M = a3 τ`:
+/// `τc = 2 √(A T + π² A² / L²) / a3`. Returned in units of π /cm.
+fn greenhill_tau_c(bend: f64, twist: f64, tension: f64, length: f64) -> f64 {
+    use std::f64::consts::PI;
+    let a = bend;
+    2.0 * (a * tension + PI * PI * a * a / (length * length)).sqrt() / twist / PI
+}
+
+/// The `greenhill` preset (A = 0.3, a3 = 0.2, L = 3 cm, T = 0.5 dyn, in
+/// creeping flow at μ = 1): `ibrod critical-twist`'s bisection on τ, in its
+/// departure reading (for a rod whose ends hold their triads: "the final
+/// shape is not straight"), brackets Greenhill's τc = 1.5875π in a bracket
+/// 0.0625π wide. (Measured at a bracket 0.012π wide: 1.598π..1.609π, 1 %
+/// above; the clamps give way by 0.3 % of the twist, and just above τc the
+/// buckle grows too slowly to show in a 1000 s probe.)
+#[test]
+fn greenhill_criterion_is_bracketed_by_a_bisection_in_creeping_flow() {
+    use ibrod::study::critical::{critical_twist, CriticalOptions};
+    let scene = ibrod::scene::Scene::load("greenhill")
+        .expect("preset")
+        .validate()
+        .expect("valid");
+    let mat = scene.model.material;
+    let tension = scene.model.ends.end.force.z;
+    let want = greenhill_tau_c(
+        mat.bending_modulus[0],
+        mat.twist_modulus,
+        tension,
+        scene.model.geometry.length,
+    );
+    assert!((want - 1.5875).abs() < 1e-3, "{want}");
+    let o = CriticalOptions {
+        scene: "greenhill".into(),
+        viscosity: 1.0,
+        lo: 1.0,
+        hi: 2.0,
+        tol: 0.1,
+        ..CriticalOptions::default()
+    };
+    let r = critical_twist(&o, &mut |p| {
+        eprintln!(
+            "tau = {}pi: {} ({}, {} contact sites)",
+            p.tau_over_pi,
+            if p.departed {
+                "left straight"
+            } else {
+                "straight"
+            },
+            p.shape,
+            p.contacts
+        )
+    })
+    .expect("bisection");
+    let (lo, hi) = r.departure.expect("a bracket");
+    eprintln!("bracket [{lo}, {hi}]pi, Greenhill {want:.4}pi");
+    assert!(
+        lo <= want && want <= hi,
+        "Greenhill's {want:.4}pi outside the bracket [{lo}, {hi}]pi"
+    );
+}
+
+/// Strands that repel do not cross: a short tweezers' rod (3 cm, 40
+/// points, 0.5 dyn, six turns over 120 s) keeps Lk with the turns its
+/// triads make while it winds into a loop and a plectoneme, to the
+/// discrete twist's error in tight bends (a few tenths of a turn); with
+/// the repulsion off (the paper's rod, which passes through itself) Lk
+/// falls away from the turns by two at a crossing.
+#[test]
+fn strands_that_repel_keep_the_linking_number_the_turns_make() {
+    let scene = |diameter: f64| {
+        let mut s = ibrod::scene::Scene::load("tweezers").expect("preset");
+        for set in [
+            "rod.length=3.0".to_string(),
+            "rod.points=40".to_string(),
+            "ends.end.force=[0.0, 0.0, 0.5]".to_string(),
+            "ends.end.turns=6.0".to_string(),
+            "ends.end.turn_time=120.0".to_string(),
+            format!("ends.contact_diameter={diameter}"),
+        ] {
+            s.set(&set).expect("set");
+        }
+        s.validate().expect("valid").model
+    };
+    let mut worst = [0.0f64; 2];
+    for (k, diameter) in [0.1, 0.0].into_iter().enumerate() {
+        let config = scene(diameter);
+        let dt = ibrod::time_step::AUTO_SAFETY * ibrod::time_step::stable_time_step(&config);
+        let mut model = Model::new(config);
+        let (lk0, turns0, _) = linking_and_turns(&model);
+        let steps = (130.0 / dt) as usize;
+        let every = steps / 65;
+        for step in 1..=steps {
+            model.step(dt);
+            if step % every == 0 {
+                let (lk, turns, wr) = linking_and_turns(&model);
+                let gap = (lk - lk0) - (turns - turns0);
+                worst[k] = worst[k].max(gap.abs());
+                if (step / every) % 5 == 0 {
+                    eprintln!(
+                        "d = {diameter}: t = {:.0} s, Lk - turns {gap:.4}, Wr {wr:.3}",
+                        model.time()
+                    );
+                }
+            }
+        }
+        assert!(model.is_finite());
+    }
+    assert!(
+        worst[0] < 0.5,
+        "with repulsion Lk left the turns by {}",
+        worst[0]
+    );
+    assert!(
+        worst[1] > 1.5,
+        "without it the strands crossed: {}",
+        worst[1]
+    );
+}

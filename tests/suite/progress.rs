@@ -110,7 +110,7 @@ fn a_run_in_a_log_prints_a_line_on_its_wall_time_schedule() {
 fn a_run_to_rest_names_the_settle_rules_forecast() {
     let dir = common::tempdir();
     // A straight rod of one turn of twist in creeping flow at μ = 100: the
-    // settle rule samples every 500 s (its automatic window, 5 μ s), so it
+    // settle rule samples every 500 s (its automatic window, 5 μ·s), so it
     // forecasts from the second boundary, 1000 s, on; the cap, 3000 s,
     // comes first.
     let (lines, _) = progress(

@@ -722,7 +722,7 @@ fn plot_runs_draws_one_line_per_recording_in_its_group_colour() {
         })
         .collect();
     let q = ibrod::record::schema::Quantity::Writhe;
-    ibrod::render::plot_runs(&runs, q, (false, false), "diagnostics/writhe vs time")
+    ibrod::render::plot_runs(&runs, q, None, (false, false), "diagnostics/writhe vs time")
         .write_png(d.join("expected.png"))
         .expect("write");
     assert!(

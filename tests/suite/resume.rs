@@ -35,7 +35,7 @@ fn small(sets: &[&str]) -> ValidScene {
 }
 
 fn state_bits(s: &ModelState) -> Vec<u64> {
-    let mut v = vec![s.time.to_bits(), s.steps];
+    let mut v = vec![s.time.to_bits(), s.steps, s.end_work.to_bits()];
     for x in s.positions.iter().chain(&s.velocity).chain(&s.spin) {
         v.extend([x.x.to_bits(), x.y.to_bits(), x.z.to_bits()]);
     }
@@ -133,6 +133,19 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
     ]
 }
 
+/// A rod clamped at its start, driven and turned at its end under a ramped
+/// force and torque, with a body force and the strands' repulsion.
+const LOADED: [&str; 8] = [
+    "ends.start.kind=clamped",
+    "ends.end.kind=driven",
+    "ends.end.speed=[0.0, 0.0, 0.2]",
+    "ends.end.turns=1.0",
+    "ends.end.turn_time=0.05",
+    "ends.end.force=[0.1, 0.0, 0.5]",
+    "ends.end.ramp=0.05",
+    "ends.contact_diameter=0.3",
+];
+
 #[test]
 fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
     for sets in [
@@ -151,6 +164,22 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
             "time.step=auto",
         ][..],
         &["time.step=auto", "time.scheme=trapezoidal"][..],
+        // Held, pulled, turned and weighed, strands repelling: the loads
+        // depend on time and the work done so far is state.
+        &LOADED[..],
+        &[
+            LOADED[0],
+            LOADED[1],
+            LOADED[2],
+            LOADED[3],
+            LOADED[4],
+            LOADED[5],
+            LOADED[6],
+            LOADED[7],
+            "fluid.model=stokes",
+            "time.scheme=euler",
+            "time.step=auto",
+        ][..],
     ] {
         let scene = small(sets);
         for threads in [1, 2] {

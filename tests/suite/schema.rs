@@ -43,6 +43,7 @@ fn sample(dt: f64) -> Sample {
                 end_torque: 0.6875,
                 tether_energy: 0.03125,
                 work: 2.75,
+                contact_energy: Some(0.015625),
                 extension: 6.0625,
                 imposed_turns: 1.875,
                 twist: 1.0625,

@@ -80,7 +80,7 @@ const fn pin(
 
 /// Pinned at the quick settings: 32³, c = h = 0.3125
 /// cm, 60 points, midpoint at dt = 0.02 s, tilt and noise 1e-4; μ ≥ 1 euler
-/// at the auto step until settled (cap 40 μ s). Values from `ibrod validate
+/// at the auto step until settled (cap 40 μ·s). Values from `ibrod validate
 /// --quick --json` (`assets/studies/validate-quick.json`).
 #[rustfmt::skip]
 const PINS: &[Pin] = &[

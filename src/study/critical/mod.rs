@@ -51,7 +51,8 @@ use std::path::Path;
 pub const RULE: &str = "contact reading: buckled = the final state (at rest, or at the end time) has >= 1 \
 self-contact site (loop/plectoneme/loop+plectoneme); relaxed = straight, ring or helix. \
 departure reading: departed = the final elastic energy is above `departure` of E_ref = L/2 (a1 k1^2 + a2 k2^2 + a3 tau^2), \
-the energy of the straight untwisted start (the eq. 23 helix has none). \
+the energy of the straight untwisted start (the eq. 23 helix has none); \
+for a straight rod whose ends both hold their triads (it cannot spin its twist out), departed = the final shape is not straight. \
 Each reading's bisection keeps lo relaxed and hi buckled until hi - lo <= tol; tau_c = (lo + hi)/2 +- (hi - lo)/2. \
 A probe the instability guard stops is rerun at half the time step (at most twice).";
 

@@ -97,6 +97,20 @@ pub fn straight_energy(material: &crate::rod::RodMaterial, length: f64) -> f64 {
 }
 
 /// The departure reading of one final state: true when its elastic energy
+/// True when the ends of `scene`'s straight rod (κ = 0) hold its triads
+/// at both ends, so that it cannot spin its twist out: its unbuckled state
+/// is the straight twisted rod (elastic energy `E_ref`), not the
+/// zero-energy helix, and the departure reading asks whether it is still
+/// straight (Greenhill's problem, docs/ends.md).
+pub fn holds_twist(scene: &crate::scene::ValidScene) -> bool {
+    let m = &scene.model;
+    m.ends.start.kind.holds_triad()
+        && m.ends.end.kind.holds_triad()
+        && m.material.intrinsic.x == 0.0
+        && m.material.intrinsic.y == 0.0
+        && !m.geometry.closed
+}
+
 /// `elastic` is above `departure` of `reference` (`E_ref`), i.e. the rod is
 /// not the eq. 23 helix, whose elastic energy is zero.
 pub fn departs(elastic: f64, reference: f64, departure: f64) -> bool {
@@ -138,7 +152,11 @@ pub fn probe(o: &CriticalOptions, tau_over_pi: f64) -> Result<Probe, StudyError>
         shape: s.shape.name().into(),
         contacts: s.contacts.len(),
         buckled: s.shape.is_buckled(),
-        departed: departs(elastic, reference_energy, o.departure),
+        departed: if holds_twist(&scene) {
+            s.shape != crate::diagnostics::Shape::Straight
+        } else {
+            departs(elastic, reference_energy, o.departure)
+        },
         reference_energy,
         settled: s.settled,
         energy: s.energies.total(),

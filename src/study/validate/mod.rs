@@ -181,7 +181,7 @@ pub struct Settings {
     /// unit of μ (the relaxation time grows like μ).
     pub viscous_cap: f64,
     /// The cap of a bisection's probe at μ ≥ 1, s per unit of μ: below the
-    /// runs' cap, since a buckled rod takes about 700 μ s to come to rest
+    /// runs' cap, since a buckled rod takes about 700 μ·s to come to rest
     /// (docs/validation.md, "Why runs do not settle") and a bisection at
     /// μ ≥ 1 runs about seven probes.
     pub viscous_probe_cap: f64,
@@ -286,7 +286,7 @@ impl Settings {
 
     /// The keys of a run to rest at viscosity `mu`: it ends when the settle
     /// rule (docs/method.md §7, "At rest") says the rod is at rest, with
-    /// `time.settle = 1e-3` and the window `"auto"` (max(1 s, 5 μ s)). At
+    /// `time.settle = 1e-3` and the window `"auto"` (max(1 s, 5 μ·s)). At
     /// μ ≥ 1 the rod creeps to rest over a time that grows like μ, so the
     /// run takes the scheme and step whose stability limit grows with μ:
     /// `euler` at `time.step = "auto"`. The midpoint scheme's limit hardly
