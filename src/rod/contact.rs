@@ -224,6 +224,23 @@ mod tests {
         rod
     }
 
+    /// `f` is minus the energy's gradient at `rod`, by central differences.
+    fn assert_forces_are_minus_the_gradient(contact: &SelfContact, rod: &Rod, f: &[DVec3]) {
+        let eps = 1e-7;
+        let mut worst: f64 = 0.0;
+        let scale = f.iter().map(|f| f.length()).fold(0.0, f64::max);
+        for (k, fk) in f.iter().enumerate() {
+            for c in 0..3 {
+                let (mut p, mut m) = (rod.clone(), rod.clone());
+                p.positions[k][c] += eps;
+                m.positions[k][c] -= eps;
+                let grad = (contact.energy(&p) - contact.energy(&m)) / (2.0 * eps);
+                worst = worst.max((fk[c] + grad).abs());
+            }
+        }
+        assert!(worst < 1e-6 * scale, "{worst:e} against {scale:e}");
+    }
+
     /// Brute force: the closest parameters minimize the distance over a
     /// fine grid of the unit square.
     #[test]
@@ -275,19 +292,7 @@ mod tests {
             net.length() < 1e-12 && moment.length() < 1e-12,
             "{net} {moment}"
         );
-        let eps = 1e-7;
-        let mut worst: f64 = 0.0;
-        let scale = f.iter().map(|f| f.length()).fold(0.0, f64::max);
-        for k in 0..rod.n_points() {
-            for c in 0..3 {
-                let (mut p, mut m) = (rod.clone(), rod.clone());
-                p.positions[k][c] += eps;
-                m.positions[k][c] -= eps;
-                let grad = (contact.energy(&p) - contact.energy(&m)) / (2.0 * eps);
-                worst = worst.max((f[k][c] + grad).abs());
-            }
-        }
-        assert!(worst < 1e-6 * scale, "{worst:e} against {scale:e}");
+        assert_forces_are_minus_the_gradient(&contact, &rod, &f);
         let apart = perturbed_straight(3.0, 31, 0.0, DVec3::ZERO);
         assert_eq!(contact.touching_pairs(&apart), 0);
         assert_eq!(contact.energy(&apart), 0.0);
@@ -347,18 +352,6 @@ mod tests {
         );
         let net: DVec3 = f.iter().sum();
         assert!(net.length() < 1e-12, "{net}");
-        let eps = 1e-7;
-        let scale = f.iter().map(|f| f.length()).fold(0.0, f64::max);
-        let mut worst: f64 = 0.0;
-        for k in 0..rod.n_points() {
-            for c in 0..3 {
-                let (mut p, mut m) = (rod.clone(), rod.clone());
-                p.positions[k][c] += eps;
-                m.positions[k][c] -= eps;
-                let grad = (contact.energy(&p) - contact.energy(&m)) / (2.0 * eps);
-                worst = worst.max((f[k][c] + grad).abs());
-            }
-        }
-        assert!(worst < 1e-6 * scale, "{worst:e} against {scale:e}");
+        assert_forces_are_minus_the_gradient(&contact, &rod, &f);
     }
 }

@@ -496,11 +496,11 @@ fn strands_that_repel_keep_the_linking_number_the_turns_make() {
         let every = steps / 65;
         for step in 1..=steps {
             model.step(dt);
-            if step % every == 0 {
+            if step.is_multiple_of(every) {
                 let (lk, turns, wr) = linking_and_turns(&model);
                 let gap = (lk - lk0) - (turns - turns0);
                 worst[k] = worst[k].max(gap.abs());
-                if (step / every) % 5 == 0 {
+                if (step / every).is_multiple_of(5) {
                     eprintln!(
                         "d = {diameter}: t = {:.0} s, Lk - turns {gap:.4}, Wr {wr:.3}",
                         model.time()
