@@ -4,7 +4,9 @@
 //! away (pure functions).
 
 use crate::rod::ends::{EndLoads, EndTethers};
-use crate::rod::{Rod, RodLoads};
+use crate::rod::Rod;
+#[cfg(test)]
+use glam::DMat3;
 use glam::{DQuat, DVec3};
 use std::f64::consts::TAU;
 
@@ -30,34 +32,46 @@ pub struct EndDiagnostics {
     pub extension: f64,
     /// Turns imposed on the ends so far.
     pub imposed_turns: f64,
-    /// The open rod's twist [`rotation_twist`], turns.
+    /// The open rod's twist [`ribbon_twist`], turns.
     pub twist: f64,
     /// Writhe of the rod closed far away ([`closed_writhe`]), when the
     /// O(M²) diagnostics run.
     pub writhe: Option<f64>,
-    /// `Lk = Tw + Wr` with that closure and the twist [`rotation_twist`].
+    /// `Lk = Tw + Wr` with that closure and the twist [`ribbon_twist`].
     pub linking: Option<f64>,
 }
 
-/// The twist of the rod as the angles its triads turn through about their
-/// tangent: `Tw = (1/2π) Σ ψ_k`, with `ψ_k` the rotation vector of
-/// `D_{k+1} D_kᵀ` along the segment's midpoint tangent `D3_{k+1/2}`, in
-/// turns. For a straight rod twisted by `ψ` per segment the strain's
-/// `Ω3 ds = 2 sin(ψ/2)` ([`super::twist`]) falls short of `ψ` by `ψ³/24`,
-/// a hundredth of a turn per turn at ten segments a turn; the linking
-/// number of an open rod, which must change by exactly the turns its ends
-/// make, adds these angles.
-pub fn rotation_twist(rod: &Rod, loads: &RodLoads) -> f64 {
-    let total: f64 = (0..rod.n_segments())
-        .map(|k| {
-            let r = rod.triads[rod.next(k)] * rod.triads[k].transpose();
-            let mut q = DQuat::from_mat3(&r);
-            if q.w < 0.0 {
-                q = -q;
-            }
-            q.to_scaled_axis().dot(loads.mid_triads[k].z_axis)
-        })
-        .sum();
+/// The twist of the D1 ribbon about the rod's polygon, in turns: the
+/// angle `D1` turns through about the curve itself, the quantity that
+/// Călugăreanu-White's `Lk = Tw + Wr` adds to the polygon's writhe. Along
+/// segment `k` it is the angle from `D1_k` to `D1_{k+1}`, both projected
+/// across the segment's tangent `t_k`, about `t_k`; at an interior point
+/// `k` it is the angle from `D1_k` projected across `t_{k-1}` and carried
+/// to `t_k` by the least rotation (parallel transport through the corner)
+/// to `D1_k` projected across `t_k`. The sum runs from the first triad's
+/// `D1` to the last's, so it follows the end triads' turns exactly. The
+/// triads' own axis `D3` is not the curve's tangent where the rod shears:
+/// angles taken about it (or the strain `Ω3`) miss a part of the ribbon's
+/// twist that grows with shear times bend (in a plectoneme pressed
+/// together, a tenth of the writhe); for a straight rod twisted by `ψ` per
+/// segment both give `ψ`, where `Ω3 ds = 2 sin(ψ/2)` falls short.
+pub fn ribbon_twist(rod: &Rod) -> f64 {
+    let (x, d) = (&rod.positions, &rod.triads);
+    let across = |v: DVec3, t: DVec3| (v - v.dot(t) * t).normalize_or_zero();
+    let angle = |a: DVec3, b: DVec3, t: DVec3| a.cross(b).dot(t).atan2(a.dot(b));
+    let mut total = 0.0;
+    let mut before: Option<(DVec3, DVec3)> = None;
+    for k in 0..x.len().saturating_sub(1) {
+        let t = (x[k + 1] - x[k]).normalize_or_zero();
+        let a = across(d[k].x_axis, t);
+        if let Some((t0, u0)) = before {
+            let carried = DQuat::from_rotation_arc(t0, t) * u0;
+            total += angle(carried, a, t);
+        }
+        let b = across(d[k + 1].x_axis, t);
+        total += angle(a, b, t);
+        before = Some((t, b));
+    }
     total / TAU
 }
 
@@ -90,12 +104,10 @@ pub fn closed_writhe(rod: &Rod, axis: DVec3) -> f64 {
     super::writhe_closed(&points)
 }
 
-/// The ends' scalars of `rod` (with `rod_loads`, its midpoint triads) at
-/// time `time`: `loads` on its ends, `work` done so far; the writhe and
+/// The ends' scalars of `rod` at time `time`: `loads` on its ends, `work` done so far; the writhe and
 /// linking number only when `expensive`.
 pub fn end_diagnostics(
     rod: &Rod,
-    rod_loads: &RodLoads,
     tethers: &EndTethers,
     loads: &EndLoads,
     work: f64,
@@ -103,7 +115,7 @@ pub fn end_diagnostics(
     expensive: bool,
 ) -> EndDiagnostics {
     let e = tethers.axis();
-    let tw = rotation_twist(rod, rod_loads);
+    let tw = ribbon_twist(rod);
     let wr = expensive.then(|| closed_writhe(rod, e));
     EndDiagnostics {
         start_force: loads.start.total_force().dot(e),
@@ -156,5 +168,41 @@ mod tests {
         far.spacing *= 3.0; // a closure three times as far
         let wr_far = closed_writhe(&far, DVec3::Z);
         assert!((wr - wr_far).abs() < 0.01 * wr.abs(), "{wr} vs {wr_far}");
+    }
+
+    /// The ribbon's twist: a straight rod twisted by `ψ` per segment has
+    /// `ψ` a segment; a coiled rod whose `D1` is carried along the curve
+    /// by parallel transport has none, however far its triads shear off
+    /// the tangent (a turn of each triad about its own `D1`).
+    #[test]
+    fn the_ribbon_twist_follows_the_curve_not_the_triads_axis() {
+        let m = 30;
+        let mut rod = perturbed_straight(3.0, m, 0.0, DVec3::ZERO);
+        let psi = 0.4;
+        for (k, d) in rod.triads.iter_mut().enumerate() {
+            *d = DMat3::from_axis_angle(d.z_axis, psi * k as f64) * *d;
+        }
+        let tw = ribbon_twist(&rod);
+        let want = psi * (m - 1) as f64 / TAU;
+        assert!((tw - want).abs() < 1e-12, "{tw} vs {want}");
+        // A helix, D1 transported along it, each triad then tilted by 0.1
+        // rad about its D1 (a shear that leaves D1 where it was).
+        let mut coil = rod.clone();
+        for (k, x) in coil.positions.iter_mut().enumerate() {
+            let s = 0.5 * k as f64;
+            *x = DVec3::new(0.5 * s.cos(), 0.5 * s.sin(), 0.1 * s);
+        }
+        let tangent = |k: usize| (coil.positions[k + 1] - coil.positions[k]).normalize();
+        let mut u = tangent(0).any_orthonormal_vector();
+        for k in 0..m {
+            let t = tangent(k.min(m - 2));
+            if k > 0 && k < m - 1 {
+                u = DQuat::from_rotation_arc(tangent(k - 1), t) * u;
+            }
+            let frame = DMat3::from_cols(u, t.cross(u), t);
+            coil.triads[k] = DMat3::from_axis_angle(u, 0.1) * frame;
+        }
+        let tw = ribbon_twist(&coil);
+        assert!(tw.abs() < 1e-12, "{tw}");
     }
 }

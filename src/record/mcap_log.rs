@@ -147,7 +147,7 @@ const ENDS_SCHEMA: &str = r#"{
     "end_torque": { "type": "number", "description": "dyn cm" },
     "extension": { "type": "number", "description": "end-to-end extension along the pulling axis, cm" },
     "imposed_turns": { "type": "number", "description": "turns imposed on the end triads" },
-    "open_twist": { "type": "number", "description": "twist of the open rod as the angles its triads turn through about their tangents, turns" },
+    "open_twist": { "type": "number", "description": "twist of the open rod: the angle the D1 ribbon turns through about the rod polygon, turns" },
     "open_writhe": { "type": "number", "description": "writhe of the rod closed far away along the pulling axis, turns; only when the topology stream is recorded" },
     "open_linking": { "type": "number", "description": "twist + writhe with that closure, turns" }
   },

@@ -443,7 +443,6 @@ impl Simulation {
         d.ends = m.end_loads().map(|loads| {
             diagnostics::end_diagnostics(
                 m.rod(),
-                m.loads(),
                 m.end_tethers(),
                 &loads,
                 m.end_work(),

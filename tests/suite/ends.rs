@@ -14,7 +14,7 @@
 use crate::common;
 
 use glam::DVec3;
-use ibrod::diagnostics::ends::{closed_writhe, rotation_twist};
+use ibrod::diagnostics::ends::{closed_writhe, ribbon_twist};
 use ibrod::model::{FluidModel, Model, ModelConfig, RodGeometry, Scheme};
 use ibrod::rod::ends::{EndCondition, EndKind, Ends};
 use ibrod::rod::RodMaterial;
@@ -284,7 +284,7 @@ fn free_energy_decays_and_a_loaded_budget_balances_the_work_of_the_loads() {
 fn linking_and_turns(model: &Model) -> (f64, f64, f64) {
     let t = model.end_tethers();
     let e = t.axis();
-    let tw = rotation_twist(model.rod(), model.loads());
+    let tw = ribbon_twist(model.rod());
     let wr = closed_writhe(model.rod(), e);
     let loads = model.end_loads().expect("clamped");
     let (_, kr) = t.stiffnesses();
@@ -466,10 +466,9 @@ fn greenhill_criterion_is_bracketed_by_a_bisection_in_creeping_flow() {
 
 /// Strands that repel do not cross: a short tweezers' rod (3 cm, 40
 /// points, 0.5 dyn, six turns over 120 s) keeps Lk with the turns its
-/// triads make while it winds into a loop and a plectoneme, to the
-/// discrete twist's error in tight bends (a few tenths of a turn); with
-/// the repulsion off (the paper's rod, which passes through itself) Lk
-/// falls away from the turns by two at a crossing.
+/// triads make, within 0.1 turns, while it winds into a loop and a
+/// plectoneme; with the repulsion off (the paper's rod, which passes
+/// through itself) Lk falls two turns behind at a crossing.
 #[test]
 fn strands_that_repel_keep_the_linking_number_the_turns_make() {
     let scene = |diameter: f64| {
@@ -510,8 +509,12 @@ fn strands_that_repel_keep_the_linking_number_the_turns_make() {
         }
         assert!(model.is_finite());
     }
+    eprintln!(
+        "|Lk - turns| at most {} with repulsion, {} without",
+        worst[0], worst[1]
+    );
     assert!(
-        worst[0] < 0.5,
+        worst[0] < 0.1,
         "with repulsion Lk left the turns by {}",
         worst[0]
     );
