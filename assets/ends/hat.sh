@@ -15,9 +15,10 @@
 #    τc = 2 √(A T + π² A² / L²) / a3 for the preset's A = 0.3, a3 = 0.2 and
 #    L = 3 cm (OUT_DIR/greenhill.txt).
 # 3. The same Greenhill rod at 1.75π on the immersed boundary grid (32³,
-#    c = 2h, μ = 1) beside creeping flow with the same kernel width and
-#    with the default one: the bending energy against time
-#    (assets/figures/greenhill-engines.png).
+#    c = 2h, μ = 1 and the paper's μ = 0.01) beside creeping flow with the
+#    same kernel width and with the default one: the bending energy
+#    against time (assets/figures/greenhill-engines.png), and the
+#    creeping-flow rod at 1000 s (greenhill-final.png).
 #
 # The recordings go to OUT_DIR (default recordings/ends). The ibrod binary
 # is target/release/ibrod (IBROD=PATH overrides it). About 22 minutes on
@@ -73,10 +74,15 @@ PY
 # 3. One rod on the grid and in creeping flow.
 "$ibrod" run greenhill --set fluid.model=navier-stokes --set fluid.grid=32 \
   --set kernel.width=2h --out "$out/greenhill-grid.mcap" > "$out/greenhill-grid.txt"
+"$ibrod" run greenhill --set fluid.model=navier-stokes --set fluid.grid=32 \
+  --set kernel.width=2h --set fluid.viscosity=0.01 --set time.end=200 \
+  --out "$out/greenhill-grid-0.01.mcap" > "$out/greenhill-grid-0.01.txt"
 "$ibrod" run greenhill --set kernel.width=0.625 \
   --out "$out/greenhill-stokes-wide.mcap" > "$out/greenhill-stokes-wide.txt"
 "$ibrod" run greenhill --out "$out/greenhill-stokes.mcap" > "$out/greenhill-stokes.txt"
-"$ibrod" plot --runs "$out/greenhill-grid.mcap" "$out/greenhill-stokes-wide.mcap" \
-  "$out/greenhill-stokes.mcap" --label "grid 32³, c = 0.625 cm" \
-  --label "creeping flow, c = 0.625 cm" --label "creeping flow, c = 0.156 cm" \
+"$ibrod" plot --runs "$out/greenhill-grid.mcap" "$out/greenhill-grid-0.01.mcap" \
+  "$out/greenhill-stokes-wide.mcap" "$out/greenhill-stokes.mcap" \
+  --label "grid 32³, c = 0.625 cm, μ = 1" --label "grid 32³, c = 0.625 cm, μ = 0.01" \
+  --label "creeping flow, c = 0.625 cm, μ = 1" --label "creeping flow, c = 0.156 cm, μ = 1" \
   --field energy/bend --log-y -o "$fig/greenhill-engines.png"
+"$ibrod" render "$out/greenhill-stokes.mcap" --last -o "$fig/greenhill-final.png"
