@@ -138,7 +138,9 @@ pub struct PlotArgs {
     /// The recorded quantities to draw against time, by name (twist,
     /// writhe, linking or link, energy_elastic, ...) or stream path
     /// (diagnostics/writhe): a comma-separated list of one run's, or one
-    /// with --runs (default there: diagnostics/writhe).
+    /// with --runs (default there: diagnostics/writhe); with --runs also
+    /// the helix fitted to each recorded state, helix/radius and
+    /// helix/pitch (over eq. 23's) or helix/misfit.
     #[arg(long, value_name = "LIST")]
     field: Option<String>,
     /// One run's topology against time: twist Tw, writhe Wr and the linking
@@ -557,8 +559,6 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let field = named_field(name)?;
-    let against = args.against.as_deref().map(named_field).transpose()?;
     if !args.label.is_empty() && args.label.len() != args.files.len() {
         return Err(BadInput(format!(
             "--label: {} labels for {} runs; give one per file, in their order",
@@ -567,6 +567,14 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         ))
         .into());
     }
+    if let Some(helix) = ibrod::playback::helix::HelixField::parse(name) {
+        if args.against.is_some() {
+            return Err(BadInput(format!("--against: {name} is drawn against time only")).into());
+        }
+        return plot_helix_runs(&args, name, helix);
+    }
+    let field = named_field(name)?;
+    let against = args.against.as_deref().map(named_field).transpose()?;
     let mut runs = Vec::new();
     for (k, file) in args.files.iter().enumerate() {
         let rec = read_with(
@@ -602,6 +610,63 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
     )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// `plot --runs --field helix/...`: one line per recording of the helix
+/// fitted to each of its geometry frames, labelled by the rod's twist (or
+/// `--label`).
+fn plot_helix_runs(
+    args: &PlotArgs,
+    name: &str,
+    field: ibrod::playback::helix::HelixField,
+) -> Result<ExitCode> {
+    let mut lines = Vec::new();
+    for (k, file) in args.files.iter().enumerate() {
+        let rec = read_with(
+            std::slice::from_ref(file),
+            |r| !r.geometry.is_empty(),
+            "no geometry frames (record.streams needs the centerline)",
+        )?;
+        let points = ibrod::playback::helix::helix_series(&rec, field)
+            .map_err(|why| BadInput(format!("{}: {why}", file.display())))?;
+        let label = args
+            .label
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| twist_label(&rec.facts));
+        lines.push((label, points));
+    }
+    let title = format!("{name} vs time");
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::render::plot_run_lines(
+            &lines,
+            ("t (s)", field.label()),
+            (args.log_x, args.log),
+            &title,
+        ),
+    )?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `τ = 2.5π, μ = 0.01`: the rod's twist (the scene's `rod.twist` as
+/// written) and the viscosity, from the scene a recording stores.
+fn twist_label(facts: &ibrod::record::RunFacts) -> String {
+    let tau = facts.scene_toml.parse::<toml::Table>().ok().and_then(|t| {
+        match t.get("rod")?.get("twist")? {
+            toml::Value::String(s) => Some(s.replace("pi", "π")),
+            v => v
+                .as_float()
+                .or(v.as_integer().map(|i| i as f64))
+                .map(|x| format!("{x}")),
+        }
+    });
+    match tau {
+        Some(tau) => format!("τ = {tau}, {}", run_label(facts)),
+        None => run_label(facts),
+    }
 }
 
 /// `μ = 0.1` (with `, stokes` for the creeping-flow engine), from the

@@ -7,6 +7,7 @@
 //! `truncated: true`, not as an error.
 
 pub mod export;
+pub mod helix;
 pub mod inspect;
 pub mod mcap_read;
 pub mod motion;

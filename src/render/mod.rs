@@ -38,9 +38,9 @@ pub use draw::{
 pub use field::{colormap, point_values, segment_values, value_range, ColorBy};
 pub use image::{glyph, label_width, text_width, Image, Rect, Rgb};
 pub use plot::{
-    energy_series, field_series, group_style, plot_energy, plot_fields, plot_lines, plot_runs,
-    plot_topology, topology_series, Axes, LegendPos, LineStyle, Marker, Plot, Series, PALETTE,
-    TOPOLOGY_COLORS,
+    energy_series, field_series, group_style, plot_energy, plot_fields, plot_lines, plot_run_lines,
+    plot_runs, plot_topology, topology_series, Axes, LegendPos, LineStyle, Marker, Plot, Series,
+    PALETTE, TOPOLOGY_COLORS,
 };
 
 use std::path::PathBuf;

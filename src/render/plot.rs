@@ -954,20 +954,47 @@ pub fn plot_runs(
     (log_x, log_y): (bool, bool),
     title: &str,
 ) -> Image {
-    let f = q.field();
+    let label = |f: &crate::record::schema::Field| {
+        if f.unit.is_empty() {
+            f.path.to_string()
+        } else {
+            format!("{} ({})", f.path, f.unit)
+        }
+    };
+    let lines: Vec<(String, Vec<(f64, f64)>)> = runs
+        .iter()
+        .map(|(name, rows)| {
+            let points = rows
+                .iter()
+                .filter_map(|r| {
+                    let x = match against {
+                        Some(a) => r.get(a)?,
+                        None => r.time,
+                    };
+                    r.get(q).map(|v| (x, v))
+                })
+                .collect();
+            (name.clone(), points)
+        })
+        .collect();
+    let x_label = against.map_or_else(|| "t (s)".to_string(), |a| label(a.field()));
+    plot_run_lines(&lines, (&x_label, &label(q.field())), (log_x, log_y), title)
+}
+
+/// Lines `(label, [(x, y)])`, a line each in its group style, ending in
+/// the run's marker at its last point (as [`plot_runs`] draws a recorded
+/// quantity; here any series, such as a quantity derived from the
+/// recorded states), with the axes' labels `(x, y)`.
+pub fn plot_run_lines(
+    lines: &[(String, Vec<(f64, f64)>)],
+    (x_label, y_label): (&str, &str),
+    (log_x, log_y): (bool, bool),
+    title: &str,
+) -> Image {
     let mut series = Vec::new();
-    for (k, (label, rows)) in runs.iter().enumerate() {
+    for (k, (label, points)) in lines.iter().enumerate() {
         let (marker, col) = group_style(k);
-        let (t, y): (Vec<f64>, Vec<f64>) = rows
-            .iter()
-            .filter_map(|r| {
-                let x = match against {
-                    Some(a) => r.get(a)?,
-                    None => r.time,
-                };
-                r.get(q).map(|v| (x, v))
-            })
-            .unzip();
+        let (t, y): (Vec<f64>, Vec<f64>) = points.iter().copied().unzip();
         if let (Some(&te), Some(&ye)) = (t.last(), y.last()) {
             series.push(
                 Series::new("", vec![te], vec![ye])
@@ -978,17 +1005,10 @@ pub fn plot_runs(
         }
         series.push(Series::new(label, t, y).color(col));
     }
-    let label = |f: &crate::record::schema::Field| {
-        if f.unit.is_empty() {
-            f.path.to_string()
-        } else {
-            format!("{} ({})", f.path, f.unit)
-        }
-    };
     let axes = Axes {
         title: title.to_string(),
-        x_label: against.map_or_else(|| "t (s)".to_string(), |a| label(a.field())),
-        y_label: label(f),
+        x_label: x_label.to_string(),
+        y_label: y_label.to_string(),
         log_x,
         log_y,
         ..Axes::default()
