@@ -70,3 +70,67 @@ pub fn helix_series(rec: &Recording, field: HelixField) -> Result<Vec<(f64, f64)
         })
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::schema::GeometryFrame;
+    use crate::record::Format;
+    use glam::{DMat3, DVec3};
+    use std::path::Path;
+
+    /// A recording of the rod (κ = 1.5, τ = π) whose frames are eq. 23's
+    /// helix, its radius grown by `1 + g(t)`.
+    fn recording(g: impl Fn(f64) -> f64) -> Recording {
+        let (kappa, tau) = (1.5, std::f64::consts::PI);
+        let k2 = kappa * kappa + tau * tau;
+        let (r, p) = (kappa / k2, tau / k2);
+        let mut rec = Recording::empty(Path::new("h.mcap"), Format::Mcap);
+        rec.facts.scene_toml =
+            "name = \"h\"\n[rod]\ncurvature = [1.5, 0.0]\ntwist = \"1pi\"\n".into();
+        rec.geometry = (0..4)
+            .map(|n| {
+                let t = n as f64;
+                let positions: Vec<DVec3> = (0..120)
+                    .map(|k| {
+                        let a = k as f64 * 0.05 * k2.sqrt();
+                        let rr = r * (1.0 + g(t));
+                        DVec3::new(rr * a.cos(), rr * a.sin(), p * a)
+                    })
+                    .collect();
+                GeometryFrame {
+                    step: n,
+                    time: t,
+                    triads: vec![DMat3::IDENTITY; positions.len()],
+                    strains: Vec::new(),
+                    positions,
+                }
+            })
+            .collect();
+        rec
+    }
+
+    #[test]
+    fn eq_23_s_helix_is_one_and_a_wider_one_its_ratio() {
+        let rec = recording(|t| 0.1 * t);
+        let radius = helix_series(&rec, HelixField::Radius).unwrap();
+        let pitch = helix_series(&rec, HelixField::Pitch).unwrap();
+        let misfit = helix_series(&rec, HelixField::Misfit).unwrap();
+        assert_eq!(radius.len(), 4);
+        for ((t, r), (_, p)) in radius.iter().zip(&pitch) {
+            assert!((r - (1.0 + 0.1 * t)).abs() < 1e-6, "{t}: {r}");
+            assert!((p - 1.0).abs() < 1e-6, "{t}: {p}");
+        }
+        assert!(misfit.iter().all(|(_, m)| *m < 1e-6), "{misfit:?}");
+        assert_eq!(HelixField::parse("helix/pitch"), Some(HelixField::Pitch));
+        assert_eq!(HelixField::parse("helix/nope"), None);
+    }
+
+    #[test]
+    fn a_rod_without_intrinsic_curvature_has_no_eq_23_helix() {
+        let mut rec = recording(|_| 0.0);
+        rec.facts.scene_toml = "name = \"h\"\n[rod]\ntwist = \"1pi\"\n".into();
+        let e = helix_series(&rec, HelixField::Radius).unwrap_err();
+        assert!(e.contains("no intrinsic curvature"), "{e}");
+    }
+}

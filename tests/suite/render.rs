@@ -761,6 +761,45 @@ fn plot_runs_draws_one_line_per_recording_in_its_group_colour() {
         ],
     );
     assert_eq!(bad.status.code(), Some(2));
+    // The helix fitted to the recorded states: a rod with no intrinsic
+    // curvature has no eq. 23 helix, and is refused in one line.
+    let bad = common::ibrod(
+        d,
+        &[
+            "plot",
+            "--runs",
+            "a.mcap",
+            "--field",
+            "helix/radius",
+            "-o",
+            "q.png",
+        ],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("a.mcap") && err.contains("eq. 23"), "{err}");
+    // The helix preset's pitch against eq. 23, over its first second.
+    let mut args = vec!["run", "helix"];
+    args.extend_from_slice(&small);
+    args.extend_from_slice(&["--until", "1", "--quiet", "--out", "h.mcap"]);
+    common::ibrod_ok(d, &args);
+    common::ibrod_ok(
+        d,
+        &[
+            "plot",
+            "--runs",
+            "h.mcap",
+            "--field",
+            "helix/pitch",
+            "-o",
+            "h.png",
+        ],
+    );
+    let (w, h, rgb) = decode_png(&d.join("h.png"));
+    assert_eq!((w, h), (800, 600));
+    let c = group_style(0).1;
+    assert!(rgb.chunks(3).filter(|p| p == &c).count() > 50);
 }
 
 /// A straight rod along z through the box centre whose D1 turns about it
