@@ -1634,8 +1634,11 @@ fn allowed(spec: &KeySpec) -> String {
         Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) && spec.unit == "s" => {
             "must be a positive number of seconds or \"auto\"".into()
         }
+        Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) && spec.unit == "cm" => {
+            "must be a positive length in cm or \"auto\"".into()
+        }
         Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) => {
-            format!("must be a positive length in {} or \"auto\"", spec.unit)
+            format!("must be a positive number in {} or \"auto\"", spec.unit)
         }
         Check::Positive => "must be a positive number".into(),
         Check::Finite if pair => "must be finite numbers [x, y] (or one number)".into(),

@@ -368,6 +368,9 @@ fn bad_end_keys_get_one_line() {
         ("ends.end.turn_time=-2", "ends.end.turn_time"),
         ("ends.end.speed=[0, 0, 1]", "ends.end.speed"),
         ("ends.start.turns=2", "ends.start.turns"),
+        ("ends.contact_diameter=-0.1", "ends.contact_diameter"),
+        ("ends.contact_stiffness=0", "ends.contact_stiffness"),
+        ("ends.end.kind=pushed", "ends.end.kind"),
     ] {
         let out = common::ibrod(
             dir.path(),
@@ -393,6 +396,24 @@ fn bad_end_keys_get_one_line() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
         err.contains("ends.start.kind") && err.contains("open rod"),
+        "{err}"
+    );
+    // Strands of a closed rod do not repel: refused, not ignored.
+    let out = common::ibrod(
+        dir.path(),
+        &[
+            "run",
+            "twisted-ring",
+            "--steps",
+            "1",
+            "--set",
+            "ends.contact_diameter=0.1",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("ends.contact_diameter") && err.contains("open rod"),
         "{err}"
     );
 }
