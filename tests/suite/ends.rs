@@ -381,41 +381,61 @@ fn bad_end_keys_get_one_line() {
         assert_eq!(err.trim().lines().count(), 1, "{set}: {err}");
         assert!(err.contains(key), "{set}: {err}");
     }
-    let out = common::ibrod(
+    // On a closed rod an end kind, and the strands' repulsion, are refused,
+    // not ignored.
+    for (set, key) in [
+        ("ends.start.kind=clamped", "ends.start.kind"),
+        ("ends.contact_diameter=0.1", "ends.contact_diameter"),
+    ] {
+        let out = common::ibrod(
+            dir.path(),
+            &["run", "twisted-ring", "--steps", "1", "--set", set],
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{set}: {err}");
+        assert!(
+            err.contains(key) && err.contains("open rod"),
+            "{set}: {err}"
+        );
+    }
+}
+
+/// A turned rod gains energy from its turns: eight turns in 20 s take a
+/// short tweezers' rod from 0.03 to about 43 g cm²/s² of elastic energy,
+/// past a thousand times its start. The instability guard watches the
+/// energy less the loads' work, so the run completes (the total energy
+/// alone tripped the guard at 11.9 s).
+#[test]
+fn the_guard_lets_the_loads_work_raise_the_energy() {
+    let dir = common::tempdir();
+    let out = dir.path().join("turned.mcap");
+    let output = common::ibrod(
         dir.path(),
         &[
             "run",
-            "twisted-ring",
-            "--steps",
-            "1",
+            "tweezers",
             "--set",
-            "ends.start.kind=clamped",
-        ],
-    );
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("ends.start.kind") && err.contains("open rod"),
-        "{err}"
-    );
-    // Strands of a closed rod do not repel: refused, not ignored.
-    let out = common::ibrod(
-        dir.path(),
-        &[
-            "run",
-            "twisted-ring",
-            "--steps",
-            "1",
+            "rod.length=3.0",
+            "--set",
+            "rod.points=40",
+            "--set",
+            "ends.end.force=[0.0, 0.0, 0.5]",
+            "--set",
+            "ends.end.turns=8",
+            "--set",
+            "ends.end.turn_time=20.0",
+            "--set",
+            "time.end=25.0",
             "--set",
             "ends.contact_diameter=0.1",
+            "--out",
+            out.to_str().expect("utf-8 path"),
         ],
     );
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("ends.contact_diameter") && err.contains("open rod"),
-        "{err}"
-    );
+    let text = String::from_utf8_lossy(&output.stdout);
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(0), "{err}");
+    assert!(text.contains("t = 25.0000 s"), "{text}");
 }
 
 /// Greenhill's criterion for a rod clamped at one end, its other triad
