@@ -140,6 +140,7 @@ pub fn end_diagnostics(
 mod tests {
     use super::*;
     use crate::rod::initial::perturbed_straight;
+    use glam::DMat3;
 
     /// A straight rod closed far away is a planar curve: no writhe. A rod
     /// wound once round the axis (a helix of one turn with straight ends on

@@ -856,12 +856,7 @@ impl Simulation {
     /// loads and moving tethers have done (`E - W`, which only falls in a
     /// viscous fluid but for the tethers' springs; `E` for a free rod).
     fn guarded(&self, energies: &Energies) -> f64 {
-        let work = self.model.end_work();
-        if work == 0.0 {
-            energies.total()
-        } else {
-            energies.total() - work
-        }
+        energies.total() - self.model.end_work()
     }
 
     fn unstable(&self, energies: &Energies, cap: f64, recent: &Recent) -> Option<String> {
