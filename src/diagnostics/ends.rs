@@ -5,8 +5,6 @@
 
 use crate::rod::ends::{EndLoads, EndTethers};
 use crate::rod::Rod;
-#[cfg(test)]
-use glam::DMat3;
 use glam::{DQuat, DVec3};
 use std::f64::consts::TAU;
 
