@@ -730,7 +730,10 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
 fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary() {
     let dir = common::tempdir();
     let d = dir.path();
-    let until = "12";
+    // The killed run is asked for far more than the test runs, so that
+    // however late the kill falls on a loaded machine it falls mid-run; the
+    // resume and the unbroken run then stop at the same step count.
+    let until = "1000";
     let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(d)
         .args(with_small(&[
@@ -774,14 +777,19 @@ fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary
         .expect("checkpoint")
         .header
         .steps;
-    assert!(at > 0 && at < 600, "killed at step {at}, not mid-run");
+    assert!(at > 0, "killed at step {at}, before its first checkpoint");
+    let total = (at + 90).to_string();
     // A stale summary, as a killed run cannot write one.
     std::fs::write(d.join("k.json"), "{}").unwrap();
-    ibrod_ok(d, &["run", "--resume", "k.ckpt", "--quiet"]);
+    ibrod_ok(
+        d,
+        &["run", "--resume", "k.ckpt", "--quiet", "--steps", &total],
+    );
     ibrod_ok(
         d,
         &with_small(&[
-            "run", "loop", "--quiet", "--until", until, "--out", "w.mcap", "--out", "w.rrd",
+            "run", "loop", "--quiet", "--until", until, "--steps", &total, "--out", "w.mcap",
+            "--out", "w.rrd",
         ]),
     );
     for ext in ["mcap", "rrd"] {
@@ -799,7 +807,7 @@ fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary
     // The resume rewrote the run's summary file with the whole run's.
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("k.json")).expect("summary")).expect("json");
-    assert_eq!(s["steps"], 600, "{s}");
+    assert_eq!(s["steps"].to_string(), total, "{s}");
     assert_eq!(s["resumed_from"]["step"], at, "{s}");
 }
 
