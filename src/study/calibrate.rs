@@ -122,6 +122,12 @@ pub struct Calibration {
     pub blob_per_kernel_width: f64,
     /// The creeping-flow rod's mobilities at that blob.
     pub stokes: Mobilities,
+    /// The blob at which the creeping-flow rod's spin mobility is the
+    /// unbounded immersed boundary rod's, cm: a rod that spins as the
+    /// immersed boundary rod does (its translation then differs).
+    pub spin_blob: f64,
+    /// The creeping-flow rod's mobilities at `spin_blob`.
+    pub stokes_spin_matched: Mobilities,
     /// True when SIGINT or SIGTERM stopped the measurement: `boxes` are the
     /// boxes that finished, and the fit is of those alone.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -307,10 +313,26 @@ fn inverse_length_fit(samples: &[(f64, f64)]) -> (f64, f64, f64) {
 /// The blob whose sideways mobility is `target`, by bisection in `ln ε`
 /// (the mobility falls as the blob grows).
 pub fn matching_blob(o: &CalibrateOptions, target: f64, around: f64) -> f64 {
+    matching(o, target, around, |m| m.sideways)
+}
+
+/// The blob `ε` (cm) at which the creeping-flow rod's spin mobility about
+/// its axis is `target`: the blob fitted to rotation rather than to
+/// translation (both fall as `ε` grows), bisected in `ln ε` from `around`.
+pub fn matching_spin_blob(o: &CalibrateOptions, target: f64, around: f64) -> f64 {
+    matching(o, target, around, |m| m.spin)
+}
+
+fn matching(
+    o: &CalibrateOptions,
+    target: f64,
+    around: f64,
+    of: impl Fn(&Mobilities) -> f64,
+) -> f64 {
     let (mut lo, mut hi) = ((around / 100.0).ln(), (around * 100.0).ln());
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if stokes_drag(o, mid.exp()).sideways > target {
+        if of(&stokes_drag(o, mid.exp())) > target {
             lo = mid;
         } else {
             hi = mid;
@@ -353,6 +375,7 @@ pub fn calibrate(o: &CalibrateOptions, log: &mut dyn FnMut(&BoxDrag)) -> Calibra
         fit_residual = fit_residual.max(residual);
     }
     let blob = matching_blob(o, unbounded.sideways, c);
+    let spin_blob = matching_spin_blob(o, unbounded.spin, c);
     Calibration {
         options: o.clone(),
         kernel_width: c,
@@ -362,6 +385,8 @@ pub fn calibrate(o: &CalibrateOptions, log: &mut dyn FnMut(&BoxDrag)) -> Calibra
         blob,
         blob_per_kernel_width: blob / c,
         stokes: stokes_drag(o, blob),
+        spin_blob,
+        stokes_spin_matched: stokes_drag(o, spin_blob),
         interrupted: crate::interrupt::requested(),
     }
 }
@@ -412,6 +437,14 @@ impl Calibration {
             100.0 * (self.stokes.axial / self.unbounded.axial - 1.0),
             100.0 * (self.stokes.spin / self.unbounded.spin - 1.0)
         );
+        let sm = self.stokes_spin_matched;
+        s += &format!(
+            "  blob matching the unbounded spin drag: ε = {:.5} cm = {:.4} c; there the Stokes rod's sideways mobility is {:+.1} % and its axial mobility {:+.1} % of the IB rod's\n",
+            self.spin_blob,
+            self.spin_blob / self.kernel_width,
+            100.0 * (sm.sideways / self.unbounded.sideways - 1.0),
+            100.0 * (sm.axial / self.unbounded.axial - 1.0)
+        );
         if self.interrupted {
             s += "  interrupted (SIGINT or SIGTERM): only the boxes above were measured, and the fit is of them alone\n";
         }
@@ -439,5 +472,18 @@ mod tests {
         let target = stokes_drag(&o, 0.2).sideways;
         let blob = matching_blob(&o, target, 0.15);
         assert!((blob - 0.2).abs() < 1e-9, "{blob}");
+    }
+
+    /// The spin-matched blob is bisected on the spin mobility, not the
+    /// sideways one: it returns the blob that made a spin mobility, and
+    /// that blob's sideways mobility is not the target's.
+    #[test]
+    fn the_spin_matched_blob_gives_the_target_spin_mobility() {
+        let o = CalibrateOptions::default();
+        let at = stokes_drag(&o, 0.4);
+        let blob = matching_spin_blob(&o, at.spin, 0.15);
+        assert!((blob - 0.4).abs() < 1e-9, "{blob}");
+        let sideways_blob = matching_blob(&o, at.spin, 0.15);
+        assert!((sideways_blob - 0.4).abs() > 1e-3, "{sideways_blob}");
     }
 }
