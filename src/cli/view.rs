@@ -539,11 +539,28 @@ pub fn plot(args: PlotArgs) -> Result<ExitCode> {
 /// The stream `--field` names ([`ibrod::record::schema::field_named`]),
 /// refused in one line that lists the known ones.
 fn named_field(name: &str) -> Result<&'static ibrod::record::schema::Field> {
+    field_or_refusal(name, "")
+}
+
+/// [`named_field`] for `plot --runs`, whose refusal also lists the fitted
+/// helix's fields that only `--runs` draws.
+fn named_run_field(name: &str) -> Result<&'static ibrod::record::schema::Field> {
+    let helix: Vec<&str> = ibrod::playback::helix::HelixField::ALL
+        .iter()
+        .map(|(_, p)| *p)
+        .collect();
+    field_or_refusal(
+        name,
+        &format!(", and, fitted to each recorded state, {}", helix.join(", ")),
+    )
+}
+
+fn field_or_refusal(name: &str, more: &str) -> Result<&'static ibrod::record::schema::Field> {
     use ibrod::record::schema::{field_named, FIELDS};
     field_named(name).ok_or_else(|| {
         let known: Vec<&str> = FIELDS.iter().map(|f| f.path).collect();
         BadInput(format!(
-            "--field: unknown stream \"{name}\"; known: {} (or their names: writhe, energy_bend, ...)",
+            "--field: unknown stream \"{name}\"; known: {}{more} (or their names: writhe, energy_bend, ...)",
             known.join(", ")
         ))
         .into()
@@ -573,7 +590,7 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         }
         return plot_helix_runs(&args, name, helix);
     }
-    let field = named_field(name)?;
+    let field = named_run_field(name)?;
     let against = args.against.as_deref().map(named_field).transpose()?;
     let mut runs = Vec::new();
     for (k, file) in args.files.iter().enumerate() {

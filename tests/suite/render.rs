@@ -1263,6 +1263,19 @@ fn one_runs_topology_is_twist_writhe_and_linking_against_time() {
             &["plot", "open.rrd", "--topology", "--runs", "-o", "q.png"][..],
             "cannot be used with",
         ),
+        // `--runs` also draws the fitted helix, and its refusal says so.
+        (
+            &[
+                "plot",
+                "--runs",
+                "open.rrd",
+                "--field",
+                "helix/radiu",
+                "-o",
+                "q.png",
+            ][..],
+            "helix/radius, helix/pitch, helix/misfit",
+        ),
     ] {
         let out = common::ibrod(d, args);
         let err = String::from_utf8_lossy(&out.stderr);
