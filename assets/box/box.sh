@@ -16,9 +16,10 @@
 # 2. R9 at μ = 10, the settle rule off, to a fixed time: at h = c = 10/32 cm
 #    (the grid in the 10 cm box, the periodic creeping flow in boxes of
 #    10, 15 and 20 cm, both unbounded rods) to 100 000 s, and at the paper's h = c = 10/64 cm
-#    (the periodic creeping flow in the 10 cm box at its automatic step and
-#    at the step of R9's grid run, both unbounded rods) to 30 000 s (R9's
-#    grid run at that resolution is docs/validation.md's "R9 to rest"); the
+#    (the periodic creeping flow in the 10 cm box at its automatic step, at
+#    half of it and at the step of R9's grid run, the grid at half that
+#    step, both unbounded rods) to 30 000 s or less (R9's grid run at that
+#    resolution is docs/validation.md's "R9 to rest"); the
 #    writhe against time of each set (assets/figures/box-r9-coarse.png,
 #    box-r9-fine.png).
 # 3. Fig. 8's μ = 10 column, κ = 0 and 1.5, bisected over [π, 5π] to
@@ -72,14 +73,16 @@ r9 fine-spin 64 10 stokes 0.15625 30000 --set stokes.blob=0.38118
 # and at half its own automatic step.
 r9 fine-box10-dt 64 10 stokes-periodic 0.15625 30000 --set time.step=0.15255790873700495 --steps 84191
 r9 fine-box10-half 64 10 stokes-periodic 0.15625 30000 --set time.step=0.039139 --steps 205608
+# The paper's grid itself at half the step of R9's grid run, to 8000 s.
+r9 fine-grid-half 64 10 navier-stokes 0.15625 8000 --set time.step=0.076278954368502475
 "$ibrod" plot --runs "$out"/r9-coarse-{grid,box10,box15,box20,free,spin}.rrd \
   --label "grid, 10 cm box" --label "creeping, 10 cm box" \
   --label "creeping, 15 cm box" --label "creeping, 20 cm box" \
   --label "unbounded, ε = 1.73 c" --label "unbounded, ε = 2.44 c" \
   --field diagnostics/writhe --log-x -o "$fig/box-r9-coarse.png"
-"$ibrod" plot --runs "$out"/r9-fine-{box10,box10-dt,box10-half,free,spin}.rrd \
+"$ibrod" plot --runs "$out"/r9-fine-{box10,box10-dt,box10-half,grid-half,free,spin}.rrd \
   --label "creeping, 10 cm box" --label "creeping, 10 cm box, dt = 0.153 s" \
-  --label "creeping, 10 cm box, dt = 0.039 s" \
+  --label "creeping, 10 cm box, dt = 0.039 s" --label "grid, 10 cm box, dt = 0.076 s" \
   --label "unbounded, ε = 1.73 c" \
   --label "unbounded, ε = 2.44 c" \
   --field diagnostics/writhe --log-x -o "$fig/box-r9-fine.png"
