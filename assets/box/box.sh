@@ -40,6 +40,19 @@ studies=assets/studies/box
 fig=assets/figures
 mkdir -p "$out" "$studies" "$fig"
 
+# The arms at h = c = 10/32 cm: NAME GRID BOX MODEL [--set ...], kernel
+# width 0.3125 cm. R9 runs every one but the grid's larger boxes.
+coarse=(
+  "grid 32 10 navier-stokes"
+  "grid15 48 15 navier-stokes"
+  "grid20 64 20 navier-stokes"
+  "box10 32 10 stokes-periodic"
+  "box15 48 15 stokes-periodic"
+  "box20 64 20 stokes-periodic"
+  "free 32 10 stokes"
+  "spin 32 10 stokes --set stokes.blob=0.76233"
+)
+
 # 1. The blobs fitted to the sideways and to the spin drag.
 "$ibrod" calibrate --boxes 10,15,20 > "$studies/calibrate-64.txt"
 "$ibrod" calibrate --boxes 10,15,20 --mesh-width 0.3125 > "$studies/calibrate-32.txt"
@@ -58,12 +71,13 @@ r9() {
     --summary-json "$studies/r9-$name.summary.json" --out "$out/r9-$name.rrd"
   echo "r9-$name: $(grep -o '"shape": *"[a-z+]*"' "$studies/r9-$name.summary.json")"
 }
-r9 coarse-grid 32 10 navier-stokes 0.3125 100000
-r9 coarse-box10 32 10 stokes-periodic 0.3125 100000
-r9 coarse-box15 48 15 stokes-periodic 0.3125 100000
-r9 coarse-box20 64 20 stokes-periodic 0.3125 100000
-r9 coarse-free 32 10 stokes 0.3125 100000
-r9 coarse-spin 32 10 stokes 0.3125 100000 --set stokes.blob=0.76233
+for arm in "${coarse[@]}"; do
+  set -- $arm
+  case $1 in grid15 | grid20) continue ;; esac
+  name=$1 grid=$2 box=$3 model=$4
+  shift 4
+  r9 "coarse-$name" "$grid" "$box" "$model" 0.3125 100000 "$@"
+done
 r9 fine-box10 64 10 stokes-periodic 0.15625 30000
 # The same with the settle rule on: where it stops the rod.
 r9 fine-box10-rule 64 10 stokes-periodic 0.15625 30000 --set time.settle=1e-3
@@ -98,14 +112,12 @@ fig8() {
     "$@" --threads 1 --out "$studies/fig8-$name.jsonl" > "$studies/fig8-$name.txt"
   echo "fig8-$name: $(grep -E 'tau_c/pi +contact' "$studies/fig8-$name.txt" | tr -s ' ' | tr '\n' ';')"
 }
-fig8 coarse-grid 32 10 navier-stokes 0.3125 2000
-fig8 coarse-grid15 48 15 navier-stokes 0.3125 2000
-fig8 coarse-grid20 64 20 navier-stokes 0.3125 2000
-fig8 coarse-box10 32 10 stokes-periodic 0.3125 2000
-fig8 coarse-box15 48 15 stokes-periodic 0.3125 2000
-fig8 coarse-box20 64 20 stokes-periodic 0.3125 2000
-fig8 coarse-free 32 10 stokes 0.3125 2000
-fig8 coarse-spin 32 10 stokes 0.3125 2000 --set stokes.blob=0.76233
+for arm in "${coarse[@]}"; do
+  set -- $arm
+  name=$1 grid=$2 box=$3 model=$4
+  shift 4
+  fig8 "coarse-$name" "$grid" "$box" "$model" 0.3125 2000 "$@"
+done
 # The unbounded spin-fitted rod with the command of the map's
 # creeping-flow column (its scheme, 2000 μ·s caps, time.settle = 1e-2).
 "$ibrod" critical-twist --kappa 0,1.5 --viscosity 10 --lo 1pi --hi 5pi --tol 0.125pi \
@@ -135,11 +147,9 @@ foot() {
     echo "foot-$name κ = $kappa at ${lo}π: $(grep -o '"shape": *"[a-z+]*"' "$studies/foot-$name-k$kappa.summary.json")"
   done
 }
-foot coarse-grid 32 10 navier-stokes 0.3125
-foot coarse-grid15 48 15 navier-stokes 0.3125
-foot coarse-grid20 64 20 navier-stokes 0.3125
-foot coarse-box10 32 10 stokes-periodic 0.3125
-foot coarse-box15 48 15 stokes-periodic 0.3125
-foot coarse-box20 64 20 stokes-periodic 0.3125
-foot coarse-free 32 10 stokes 0.3125
-foot coarse-spin 32 10 stokes 0.3125 --set stokes.blob=0.76233
+for arm in "${coarse[@]}"; do
+  set -- $arm
+  name=$1 grid=$2 box=$3 model=$4
+  shift 4
+  foot "coarse-$name" "$grid" "$box" "$model" 0.3125 "$@"
+done
