@@ -235,6 +235,7 @@ fn a_creeping_flow_step_does_not_allocate_in_any_scheme() {
         );
     }
 }
+
 /// The settle rule's sample at a window boundary (the elastic and kinetic
 /// energies, the exact writhe, the points) and its report, on a 32³ grid.
 /// Run from the one test of this file (see above).
