@@ -400,10 +400,12 @@ fn symmetric_eigen_4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
                     row[p] = c * kp - s * kq;
                     row[q] = s * kp + c * kq;
                 }
-                for k in 0..4 {
-                    let (pk, qk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * pk - s * qk;
-                    a[q][k] = s * pk + c * qk;
+                // Rows p and q (p < q) side by side.
+                let (upper, lower) = a.split_at_mut(q);
+                for (x, y) in upper[p].iter_mut().zip(lower[0].iter_mut()) {
+                    let (pk, qk) = (*x, *y);
+                    *x = c * pk - s * qk;
+                    *y = s * pk + c * qk;
                 }
                 for row in v.iter_mut() {
                     let (kp, kq) = (row[p], row[q]);
