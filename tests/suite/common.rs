@@ -86,3 +86,13 @@ pub fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
     buf.truncate(info.buffer_size());
     (info.width, info.height, buf)
 }
+
+/// The preset `preset` with `base` and then `sets` applied (`KEY=VALUE`
+/// each), validated: the small scenes the tests run.
+pub fn preset_with(preset: &str, base: &[&str], sets: &[&str]) -> ibrod::scene::ValidScene {
+    let mut s = ibrod::scene::Scene::load(preset).expect("preset");
+    for a in base.iter().chain(sets) {
+        s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
+    }
+    s.validate().expect("valid")
+}

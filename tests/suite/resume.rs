@@ -19,19 +19,16 @@ use std::time::{Duration, Instant};
 /// The loop preset on a 16³ grid (c = h = 0.625 cm, 24 points): cheap, and
 /// with a fast transient so that every step changes every number.
 fn small(sets: &[&str]) -> ValidScene {
-    let mut s = Scene::load("loop").expect("preset");
-    for a in [
-        "fluid.grid=16",
-        "kernel.width=0.625",
-        "rod.points=24",
-        "record.every=7",
-    ]
-    .iter()
-    .chain(sets)
-    {
-        s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
-    }
-    s.validate().expect("valid")
+    common::preset_with(
+        "loop",
+        &[
+            "fluid.grid=16",
+            "kernel.width=0.625",
+            "rod.points=24",
+            "record.every=7",
+        ],
+        sets,
+    )
 }
 
 fn state_bits(s: &ModelState) -> Vec<u64> {

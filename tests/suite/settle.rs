@@ -15,7 +15,7 @@ use ibrod::rod::energy::elastic_energy;
 use ibrod::rod::loads::midpoint_triad;
 use ibrod::rod::{Rod, RodLoads, RodMaterial};
 use ibrod::run::{resumed_scene, run_scene, RunOptions};
-use ibrod::scene::{Scene, ValidScene};
+use ibrod::scene::ValidScene;
 use ibrod::settle::{Sample, SettleRule, SettleState};
 use ibrod::simulation::{CheckpointPlan, Schedule};
 use std::path::Path;
@@ -229,19 +229,16 @@ fn the_departure_reading_tells_the_eq23_helix_from_a_rod_that_left_it() {
 /// The straight preset (κ = 0, τ = π, μ = 0.01) at 16³ (c = h = 0.625 cm,
 /// 24 points) under the settle rule with `sets`.
 fn twisting(sets: &[&str]) -> ValidScene {
-    let mut s = Scene::load("straight").expect("preset");
-    for a in [
-        "fluid.grid=16",
-        "kernel.width=0.625",
-        "rod.points=24",
-        "time.settle=1e-3",
-    ]
-    .iter()
-    .chain(sets)
-    {
-        s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
-    }
-    s.validate().expect("valid")
+    common::preset_with(
+        "straight",
+        &[
+            "fluid.grid=16",
+            "kernel.width=0.625",
+            "rod.points=24",
+            "time.settle=1e-3",
+        ],
+        sets,
+    )
 }
 
 /// A checkpoint written at the end of a run, to `path`.
