@@ -613,7 +613,7 @@ pub const SCHEMA: &[KeySpec] = &[
         key: "record.flush_every",
         kind: Kind::Schedule,
         unit: "",
-        default: "\"1 s wall\"",
+        default: "\"10 s wall\"",
         doc: "when recordings are flushed to disk (what a killed run can lose): a schedule like record.every",
         check: Check::Schedule,
     },
@@ -1926,7 +1926,7 @@ const REFERENCE_NOTES: &str = r#"
   first step that reaches each multiple of 0.5 s), wall time (`"60 s wall"`,
   `"10 min wall"`, `"1 h wall"`) or `"never"`. A recording always holds the
   run's first and last state. With the flush on a step schedule the same
-  scene gives the same MCAP bytes; on the default `"1 s wall"` the chunk
+  scene gives the same MCAP bytes; on the default `"10 s wall"` the chunk
   boundaries follow the wall clock ([recordings.md](recordings.md)).
 - `fluid.advection = "auto"` turns the advection term off only when the a
   priori estimate ρ a k²/μ² is below 0.1; it overestimates the Reynolds

@@ -52,7 +52,7 @@ use rerun::blueprint::{
 };
 use rerun::external::re_log_types::{BlueprintActivationCommand, StoreId};
 use rerun::external::re_sdk_types::blueprint::archetypes::{EntityBehavior, EyeControls3D};
-use rerun::log::LogMsg;
+use rerun::log::{ChunkBatcherConfig, LogMsg};
 use rerun::{
     AnyValues, Arrows3D, Boxes3D, Color, EntityPath, LineStrips3D, Mesh3D, Points3D,
     RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog,
@@ -66,6 +66,21 @@ pub const APPLICATION_ID: &str = "ibrod";
 pub const TIMELINE_STEP: &str = "step";
 /// The simulated-time timeline (a duration, in seconds).
 pub const TIMELINE_TIME: &str = "sim_time";
+/// How a file recording batches its rows into chunks: at most every 10 s
+/// of wall time or at 4 MiB of an entity's rows (the SDK's default for a
+/// file is every 200 ms or 2 MiB). The file's footer indexes every chunk,
+/// and the SDK keeps that index in memory until the file is closed (about
+/// 2.5 kB a chunk), so a process's memory grows with its chunks, one per
+/// entity at each batch: at 200 ms and the recording's ~45 entities an
+/// hour-long run grew past 1 GB. A flush (`record.flush_every`, every 10 s
+/// of wall time by default) cuts a batch too. The SDK's
+/// `RERUN_FLUSH_TICK_SECS` and `RERUN_FLUSH_NUM_BYTES` still override
+/// these; a live stream keeps its sink's low-latency batching.
+pub const FILE_BATCHING: ChunkBatcherConfig = ChunkBatcherConfig {
+    flush_tick: std::time::Duration::from_secs(10),
+    flush_num_bytes: 4 * 1024 * 1024,
+    ..ChunkBatcherConfig::DEFAULT
+};
 /// Per-segment strains.
 pub const STRAINS: &str = "rod/strains";
 /// Component name of the strains in [`STRAINS`].
@@ -607,7 +622,7 @@ impl Recorder for RerunRecorder {
             .recording_id(rerun::external::re_log_types::RecordingId::random());
         let rec = match &self.live {
             Some(link) => link.stream(builder),
-            None => builder.save(&self.path),
+            None => builder.batcher_config(FILE_BATCHING).save(&self.path),
         }
         .map_err(|e| self.sdk_err(e))?;
         rec.set_log_time_enabled(false);

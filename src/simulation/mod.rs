@@ -246,7 +246,7 @@ impl Default for Schedules {
     fn default() -> Self {
         Schedules {
             record: RecordSchedules::default(),
-            flush: Schedule::WallTime(Duration::from_secs(1)),
+            flush: Schedule::WallTime(Duration::from_secs(10)),
             progress: Schedule::EVERY_STEP,
         }
     }

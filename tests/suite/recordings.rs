@@ -640,6 +640,61 @@ fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
     assert_eq!(meta.metadata["version"], env!("CARGO_PKG_VERSION"));
 }
 
+/// A Rerun file's chunks come at the recording's flushes and at most
+/// every 10 s of wall time between them, not at the SDK's 200 ms: the SDK
+/// keeps an index entry for every chunk in memory until the file closes,
+/// so the chunks a second are the memory an hour-long run ends with.
+#[test]
+fn a_rerun_file_makes_its_chunks_at_its_flushes() {
+    let dir = common::tempdir();
+    let path = dir.path().join("run.rrd");
+    let cfg = ModelConfig {
+        geometry: RodGeometry {
+            perturbation: 0.0,
+            ..config().geometry
+        },
+        ..config()
+    };
+    let info = info(&cfg, Streams::default());
+    let wall = std::time::Duration::from_millis(1500);
+    let mut sim = Simulation::new(
+        Model::new(cfg),
+        TimeStep::Fixed(0.01),
+        StopCriteria {
+            end_time: f64::INFINITY,
+            max_steps: None,
+            wall_time: Some(wall),
+        },
+    );
+    sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(1);
+    sim.schedules.flush = ibrod::simulation::Schedule::Never;
+    let mut rrd = RerunRecorder::new(&path);
+    let start = std::time::Instant::now();
+    sim.run(&info, &mut [&mut rrd], None).expect("the run succeeds");
+    let took = start.elapsed().as_secs_f64();
+    let mut chunks: std::collections::BTreeMap<String, usize> = Default::default();
+    let file = std::io::BufReader::new(std::fs::File::open(&path).expect("open"));
+    for msg in re_log_encoding::DecoderApp::decode_lazy(file) {
+        if let rerun::log::LogMsg::ArrowMsg(store, arrow) = msg.expect("decodes") {
+            if store.kind() == rerun::StoreKind::Recording {
+                let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).expect("a chunk");
+                if !chunk.is_static() {
+                    *chunks.entry(chunk.entity_path().to_string()).or_default() += 1;
+                }
+            }
+        }
+    }
+    let frames = read_recording(&path).expect("reads back").geometry.len();
+    assert!(frames > 20, "{frames} frames in {took:.1} s");
+    // The begin's flush, one batch per 10 s of wall time, the finish's.
+    let bound = 2 + (took / 10.0).ceil() as usize;
+    let most = chunks.values().copied().max().unwrap_or(0);
+    assert!(
+        most <= bound,
+        "{most} chunks of one entity in {took:.1} s of wall time (at most {bound}): {chunks:?}"
+    );
+}
+
 #[test]
 fn a_killed_run_leaves_both_files_readable() {
     let dir = common::tempdir();
