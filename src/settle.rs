@@ -367,55 +367,18 @@ pub fn shape_change(x: &[DVec3], y: &[[f64; 3]]) -> f64 {
 }
 
 /// The eigenvalues of a symmetric 4×4 matrix and its eigenvectors (the
-/// columns of the second), by cyclic Jacobi rotations.
-fn symmetric_eigen_4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
-    let mut v = [[0.0; 4]; 4];
-    for (i, row) in v.iter_mut().enumerate() {
-        row[i] = 1.0;
-    }
-    for _ in 0..50 {
+/// columns of the second): cyclic Jacobi rotations until the off-diagonal
+/// squares sum to at most 1e-32 of the diagonal's.
+fn symmetric_eigen_4(a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
+    let converged = |a: &[[f64; 4]; 4]| {
         let off: f64 = (0..4)
             .flat_map(|p| (p + 1..4).map(move |q| (p, q)))
             .map(|(p, q)| a[p][q] * a[p][q])
             .sum();
         let diagonal: f64 = (0..4).map(|i| a[i][i] * a[i][i]).sum();
-        if off <= 1e-32 * diagonal {
-            break;
-        }
-        for p in 0..4 {
-            for q in p + 1..4 {
-                if a[p][q] == 0.0 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let t = if theta == 0.0 {
-                    1.0
-                } else {
-                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-                };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for row in a.iter_mut() {
-                    let (kp, kq) = (row[p], row[q]);
-                    row[p] = c * kp - s * kq;
-                    row[q] = s * kp + c * kq;
-                }
-                // Rows p and q (p < q) side by side.
-                let (upper, lower) = a.split_at_mut(q);
-                for (x, y) in upper[p].iter_mut().zip(lower[0].iter_mut()) {
-                    let (pk, qk) = (*x, *y);
-                    *x = c * pk - s * qk;
-                    *y = s * pk + c * qk;
-                }
-                for row in v.iter_mut() {
-                    let (kp, kq) = (row[p], row[q]);
-                    row[p] = c * kp - s * kq;
-                    row[q] = s * kp + c * kq;
-                }
-            }
-        }
-    }
-    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
+        off <= 1e-32 * diagonal
+    };
+    crate::diagnostics::eigen::symmetric_eigen(a, converged, f64::from_bits(1))
 }
 
 impl SettleState {

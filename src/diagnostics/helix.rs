@@ -125,49 +125,18 @@ pub fn fit_helix(positions: &[DVec3]) -> Option<HelixFit> {
     })
 }
 
-/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations.
+/// Eigen-decomposition of a symmetric 3×3 matrix (cyclic Jacobi
+/// rotations until the off-diagonal squares sum below 1e-30).
 fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
-    let mut a = m.to_cols_array_2d();
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _ in 0..50 {
-        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
-        if off < 1e-30 {
-            break;
-        }
-        for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
-            if a[p][q].abs() < 1e-300 {
-                continue;
-            }
-            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            for row in a.iter_mut() {
-                let (akp, akq) = (row[p], row[q]);
-                row[p] = c * akp - s * akq;
-                row[q] = s * akp + c * akq;
-            }
-            let (row_p, row_q) = (a[p], a[q]);
-            for k in 0..3 {
-                let (apk, aqk) = (row_p[k], row_q[k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
-            for row in v.iter_mut() {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
-        }
-    }
+    let converged = |a: &[[f64; 3]; 3]| a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2) < 1e-30;
+    let (values, v) = super::eigen::symmetric_eigen(m.to_cols_array_2d(), converged, 1e-300);
     // v's columns (v[row][col]) are the eigenvectors.
     let cols = DMat3::from_cols(
         DVec3::new(v[0][0], v[1][0], v[2][0]),
         DVec3::new(v[0][1], v[1][1], v[2][1]),
         DVec3::new(v[0][2], v[1][2], v[2][2]),
     );
-    ([a[0][0], a[1][1], a[2][2]], cols)
+    (values, cols)
 }
 
 #[cfg(test)]

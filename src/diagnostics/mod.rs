@@ -1,5 +1,6 @@
 //! Derived quantities of a rod state (docs/method.md §7); pure functions.
 
+pub mod eigen;
 pub mod ends;
 pub mod helix;
 pub mod motion;

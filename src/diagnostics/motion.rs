@@ -61,48 +61,19 @@ pub fn rigid_motion(x: &[DVec3], u: &[DVec3]) -> RigidMotion {
 /// directions whose eigenvalue is above 1e-9 of the largest (Jacobi
 /// rotations; the others contribute nothing).
 fn solve_symmetric(a: DMat3, b: DVec3) -> DVec3 {
-    let mut m = [
+    let m = [
         [a.x_axis.x, a.y_axis.x, a.z_axis.x],
         [a.x_axis.y, a.y_axis.y, a.z_axis.y],
         [a.x_axis.z, a.y_axis.z, a.z_axis.z],
     ];
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _ in 0..50 {
+    let converged = |m: &[[f64; 3]; 3]| {
         let off = m[0][1].abs() + m[0][2].abs() + m[1][2].abs();
-        if off <= 1e-15 * (m[0][0].abs() + m[1][1].abs() + m[2][2].abs()) {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if m[p][q] == 0.0 {
-                continue;
-            }
-            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            for row in m.iter_mut() {
-                let (mkp, mkq) = (row[p], row[q]);
-                row[p] = c * mkp - s * mkq;
-                row[q] = s * mkp + c * mkq;
-            }
-            let (row_p, row_q) = (m[p], m[q]);
-            for k in 0..3 {
-                let (mpk, mqk) = (row_p[k], row_q[k]);
-                m[p][k] = c * mpk - s * mqk;
-                m[q][k] = s * mpk + c * mqk;
-            }
-            for row in v.iter_mut() {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
-        }
-    }
-    let largest = (0..3).map(|i| m[i][i].abs()).fold(0.0, f64::max);
+        off <= 1e-15 * (m[0][0].abs() + m[1][1].abs() + m[2][2].abs())
+    };
+    let (values, v) = super::eigen::symmetric_eigen(m, converged, f64::from_bits(1));
+    let largest = values.iter().map(|l| l.abs()).fold(0.0, f64::max);
     let mut out = DVec3::ZERO;
-    for i in 0..3 {
-        let lambda = m[i][i];
+    for (i, &lambda) in values.iter().enumerate() {
         if lambda > 1e-9 * largest && lambda > 0.0 {
             let e = DVec3::new(v[0][i], v[1][i], v[2][i]);
             out += e * (e.dot(b) / lambda);

@@ -670,7 +670,8 @@ fn a_rerun_file_makes_its_chunks_at_its_flushes() {
     sim.schedules.flush = ibrod::simulation::Schedule::Never;
     let mut rrd = RerunRecorder::new(&path);
     let start = std::time::Instant::now();
-    sim.run(&info, &mut [&mut rrd], None).expect("the run succeeds");
+    sim.run(&info, &mut [&mut rrd], None)
+        .expect("the run succeeds");
     let took = start.elapsed().as_secs_f64();
     let mut chunks: std::collections::BTreeMap<String, usize> = Default::default();
     let file = std::io::BufReader::new(std::fs::File::open(&path).expect("open"));
