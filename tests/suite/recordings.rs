@@ -666,7 +666,12 @@ fn a_rerun_file_makes_its_chunks_at_its_flushes() {
             wall_time: Some(wall),
         },
     );
-    sim.schedules.record.drawing = ibrod::simulation::Schedule::Steps(1);
+    // Few rows a second, so that the SDK's batcher keeps up with them and
+    // cuts its batches on its clock alone.
+    sim.schedules.record.drawing =
+        ibrod::simulation::Schedule::WallTime(std::time::Duration::from_millis(50));
+    sim.schedules.record.scalars =
+        ibrod::simulation::Schedule::WallTime(std::time::Duration::from_millis(20));
     sim.schedules.flush = ibrod::simulation::Schedule::Never;
     let mut rrd = RerunRecorder::new(&path);
     let start = std::time::Instant::now();
@@ -686,13 +691,20 @@ fn a_rerun_file_makes_its_chunks_at_its_flushes() {
         }
     }
     let frames = read_recording(&path).expect("reads back").geometry.len();
-    assert!(frames > 20, "{frames} frames in {took:.1} s");
-    // The begin's flush, one batch per 10 s of wall time, the finish's.
+    assert!(frames > 10, "{frames} frames in {took:.1} s");
+    // The begin's flush, one batch per 10 s of wall time, the finish's, for
+    // the scalar series (a geometry entity's rows may also reach the 4 MiB
+    // a batch holds on a quick machine, which cuts it sooner).
     let bound = 2 + (took / 10.0).ceil() as usize;
-    let most = chunks.values().copied().max().unwrap_or(0);
+    let series: Vec<(&String, &usize)> = chunks
+        .iter()
+        .filter(|(e, _)| e.starts_with("/energy/") || e.starts_with("/diagnostics/"))
+        .collect();
+    assert!(series.len() >= 10, "{chunks:?}");
+    let most = series.iter().map(|(_, n)| **n).max().unwrap_or(0);
     assert!(
         most <= bound,
-        "{most} chunks of one entity in {took:.1} s of wall time (at most {bound}): {chunks:?}"
+        "{most} chunks of one series in {took:.1} s of wall time (at most {bound}): {chunks:?}"
     );
 }
 
