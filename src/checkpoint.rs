@@ -29,7 +29,7 @@
 use crate::error::CheckpointError;
 use crate::model::ModelState;
 use crate::settle::SettleState;
-use crate::time_step::TimeStep;
+use crate::time_step::{StepEstimate, TimeStep};
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -108,6 +108,11 @@ pub struct CheckpointHeader {
     /// (set by [`encode`] from the state).
     #[serde(default)]
     pub advection_history_dt_bits: Option<u64>,
+    /// The automatic step's last estimate and when the next is due (absent
+    /// for a fixed step, and in files written before ibrod kept it: the
+    /// resumed run then evaluates the estimate at its first step).
+    #[serde(default)]
+    pub step_estimate: Option<StepEstimate>,
 }
 
 /// A checkpoint in memory.
@@ -368,6 +373,7 @@ mod tests {
                     outputs: vec!["part.mcap".into()],
                 }),
                 advection_history_dt_bits: None,
+                step_estimate: None,
             },
             state,
         }

@@ -706,6 +706,28 @@ impl Model {
                 stencils.update(&g, kernel, &rod.positions);
                 stencils.interpolate(&g, fluid.velocity(), velocity, spin);
                 clock.lap(timings, Stage::Interpolate);
+                if std::env::var("IBROD_TRAP_VARIANT").is_ok_and(|v| v == "half") {
+                    // EXPERIMENT: the loads at the half-step prediction, spread there, one
+                    // CN solve; the rod moved with J(X½) v, v = (u^n + u^{n+1})/2.
+                    rod_start.copy_state_from(rod);
+                    rod.advance(velocity, spin, 0.5 * dt);
+                    predicted_loads.compute(rod, &config.material);
+                    predicted_stencils.update(&g, kernel, &rod.positions);
+                    let (end, end_loads) = (&*predicted_stencils, &*predicted_loads);
+                    fluid.transform_explicit_and_solve(dt, Explicit::Trapezoidal, |i, planes| {
+                        let (f, m) = (&end_loads.force, &end_loads.torque);
+                        end.spread_plane(&g, f, m, i, planes);
+                    });
+                    fluid.transform_velocity();
+                    predicted_stencils.interpolate(&g, fluid.velocity(), end_velocity, end_spin);
+                    fluid.finish_midpoint();
+                    rod.copy_state_from(rod_start);
+                    rod.advance(end_velocity, end_spin, dt);
+                    loads.compute(rod, &config.material);
+                    velocity.copy_from_slice(end_velocity);
+                    spin.copy_from_slice(end_spin);
+                    return;
+                }
                 // 2. The prediction; loads holds the loads at X^n.
                 rod_start.copy_state_from(rod);
                 rod.advance(velocity, spin, dt);

@@ -2,72 +2,31 @@
 //! estimate of the largest stable step of the explicit rod coupling that
 //! `"auto"` and the instability guard's message use.
 //!
-//! ## The estimate
-//!
-//! Each resolved rod mode is modelled as a point of mass `m` with drag `γ`
-//! and stiffness `K` whose elastic force is explicit while inertia and drag
-//! are implicit (the fluid solve is backward Euler). For
-//! `m (v' - v)/dt = -γ v' - K x`, `x' = x + dt v'` the scheme is stable while
-//! `K dt² - 2 γ dt - 4 m ≤ 0`, i.e. `dt ≤ (γ + sqrt(γ² + 4 K m)) / K`.
-//! The fluid cannot resolve rod modes shorter than the kernel, so the
-//! stiffest mode that moves fluid has wavenumber `q = π / (2c)` (wavelength
-//! `4c`, the kernel's support), or `π / ds` if the points are coarser.
-//! Per unit length: `K = b q² + a q⁴` (stretch/shear and bending), mass
-//! `m = C_m ρ c²` and drag `γ = C_γ μ`.
-//!
-//! The two constants were fitted to the stability map measured by `ibrod
-//! stability` (loop scene, 300-step probes; b ∈ {54, 540, 5400},
-//! μ ∈ {0.001, 0.01, 1, 100, 1000}, grids 32³ and 64³, c ∈ {h, 2h}; two runs of
-//! the map, the smaller stable step of each case) as the values for which the
-//! estimate stays at least 7 % below every measured stable step:
-//! `C_γ = 130` (the viscous branch then sits within 1.1–1.9× of the limit) and
-//! `C_m = 0.35` (the inertial branch, set by the soft-rod, low-viscosity rows
-//! whose limit does not follow `b`; for stiff rods at low viscosity the
-//! estimate is up to ~13× below the limit). docs/stability.md shows every
-//! row.
-//!
-//! The `midpoint` scheme has its own pair, fitted the same way to its own
-//! map (`ibrod stability --schemes midpoint`, the same 60 cases): `C_m = 6.3`,
-//! `C_γ = 3.9`, at least 13 % below every measured limit. Its inertial branch
-//! reaches 1.5–3.7× further than euler's (the predictor's half step), but its
-//! limit hardly grows with the viscosity: the corrector is Crank-Nicolson in
-//! the viscous term, which damps the stiff viscous modes only weakly
-//! (amplification → −1), so at μ ≥ 100 its limit is 0.06–0.16× euler's.
-//!
-//! The `trapezoidal` scheme's pair, fitted the same way to its map
-//! (`ibrod stability --schemes trapezoidal`, the same 60 cases;
-//! `assets/studies/stability-map-trapezoidal.txt`), is `C_m = 2.0`,
-//! `C_γ = 3.0`: at least 11 % below every measured limit, within 3× of it
-//! for 15 of the 60 cases and up to 13× below it for the rest. At
-//! μ ≤ 0.01 its limit is 0.9–2.6× euler's and 0.5–1.04× midpoint's (the
-//! loop scene on 64³, c = h: 0.017 s against euler's 0.013 s and
-//! midpoint's 0.024 s). At μ ≥ 100 it is 0.02–0.26× euler's (0.25–3.4×
-//! midpoint's), and it depends on the grid as well as on `c`, which this
-//! estimate does not model (c = 0.3125 cm, b = 54, μ = 1000: 35 s on 32³,
-//! 9.6 s on 64³): the velocity it predicts with, `J u^n`, carries the
-//! stiff viscous modes that Crank-Nicolson leaves undamped
-//! (`u^{n+1} ≈ 2 f/γ − u^n` when inertia is negligible), while the
-//! corrector's mean velocity does not (docs/method.md §4.3).
-//!
-//! The creeping-flow engine (docs/stokes.md) has no inertia: each mode
-//! relaxes at the rate `λ K` with `λ` the mobility of the mode, and an
-//! explicit step is stable while `λ K dt ≤ 2` (for `euler` and for the
-//! two-stage `midpoint` alike: both amplification factors leave the unit
-//! disc at `λ K dt = 2`). The fastest mode that moves fluid has the
-//! wavelength of the blob, `q = π / ε` (or `π / ds` if the points are
-//! coarser), with `λ = 1 / (C_s μ)`, so `dt = 2 C_s μ / (b q² + a q⁴)`.
-//! [`STOKES_DRAG_CONSTANT`] is fitted to the map of `ibrod stability
-//! --fluid-models stokes` (docs/stokes.md, "The time step").
+//! The estimate is the linear stability limit of the scheme about the
+//! rod's current state ([`linear`]): each engine contributes its
+//! [`linear::Response`] (how the fluid moves the points under loads), the
+//! rod its stiffness (central differences of the model's loads), and each
+//! scheme its condition. `"auto"` takes [`AUTO_SAFETY`] of it, capped by
+//! the advective limit, and evaluates it again along the run
+//! ([`StepPolicy`]): the limit follows the rod's shape where drag
+//! dominates (a loop's or a plectoneme's segments near each other move
+//! together), by up to a quarter in the runs of docs/stability.md.
 
-use crate::model::{FluidModel, ModelConfig, Scheme};
+pub mod linear;
+#[cfg(test)]
+mod scratch;
+
+use crate::model::{Model, ModelConfig, Scheme};
+use linear::{LinearEstimate, Mode};
+use serde::{Deserialize, Serialize};
 
 /// How the time step is chosen.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum TimeStep {
     /// A fixed step, s.
     Fixed(f64),
-    /// `safety ×` the smaller of the elastic estimate and the advective limit,
-    /// re-evaluated every step.
+    /// `safety ×` the smaller of the stable-step estimate and the advective
+    /// limit; the estimate evaluated again along the run ([`StepPolicy`]).
     Auto {
         /// Factor applied to the estimate.
         safety: f64,
@@ -81,78 +40,260 @@ impl TimeStep {
             safety: AUTO_SAFETY,
         }
     }
+}
 
-    /// The step to take next for `config`, given the largest rod point
-    /// speed of the last step (the advective limit reads it), s.
-    pub fn next(&self, config: &ModelConfig, peak_speed: f64) -> f64 {
-        match *self {
-            TimeStep::Fixed(dt) => dt,
-            TimeStep::Auto { safety } => {
-                let length = advective_length(config);
-                safety * stable_time_step(config).min(advective_time_step(length, peak_speed))
-            }
+/// Safety factor applied by `time.step = "auto"` to the estimate: the
+/// power iteration approaches the limit from above (its rate from below),
+/// and the limit moves between evaluations.
+pub const AUTO_SAFETY: f64 = 0.8;
+
+/// Steps between the first two evaluations of the estimate in a run.
+pub const FIRST_INTERVAL: u64 = 50;
+/// The interval never exceeds this many steps ...
+pub const MAX_INTERVAL: u64 = 500;
+/// ... nor falls below this many.
+pub const MIN_INTERVAL: u64 = 25;
+
+/// The energy monitor cuts the automatic step when the total energy of a
+/// step exceeds the step before's by more than this fraction ...
+pub const ENERGY_RISE: f64 = 1e-6;
+/// ... by this factor ...
+pub const CUT: f64 = 0.5;
+/// ... down to at most this fraction of the estimate; and lets it grow
+/// back by [`REGROWTH`] after this many steps without a rise.
+pub const CALM_STEPS: u64 = 50;
+/// The factor of each regrowth, up to the estimate.
+pub const REGROWTH: f64 = 1.25;
+/// The smallest fraction of the estimate the monitor cuts to.
+pub const SMALLEST_FRACTION: f64 = 1.0 / 1024.0;
+
+/// What the automatic step carries from one step to the next: the last
+/// evaluation of the estimate, when the next is due and the mode it
+/// found (the next one's warm start), and the energy monitor's state. A
+/// checkpoint holds it, so that a resumed run takes the same steps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepEstimate {
+    /// The estimated stable step, IEEE-754 bits.
+    pub stable_bits: u64,
+    /// The step count of the evaluation.
+    pub at_step: u64,
+    /// Steps from it to the next evaluation.
+    pub interval: u64,
+    /// The stiffest mode found: per point the shift's then the turn's
+    /// three components, IEEE-754 bits.
+    pub mode_bits: Vec<u64>,
+    /// The monitor's fraction of the estimate, IEEE-754 bits (1 when absent).
+    #[serde(default = "one_bits")]
+    pub fraction_bits: u64,
+    /// Steps since the monitor last cut or let the step grow.
+    #[serde(default)]
+    pub calm: u64,
+    /// The total energy after the last step, IEEE-754 bits.
+    #[serde(default)]
+    pub energy_bits: Option<u64>,
+}
+
+fn one_bits() -> u64 {
+    1f64.to_bits()
+}
+
+impl StepEstimate {
+    /// The estimated stable step, s.
+    pub fn stable(&self) -> f64 {
+        f64::from_bits(self.stable_bits)
+    }
+
+    /// The energy monitor's fraction of the estimate the step takes.
+    pub fn fraction(&self) -> f64 {
+        f64::from_bits(self.fraction_bits)
+    }
+
+    fn mode(&self) -> Option<Mode> {
+        if self.mode_bits.len() % 6 != 0 {
+            return None;
+        }
+        let m = self.mode_bits.len() / 6;
+        let v = |i: usize| {
+            glam::DVec3::new(
+                f64::from_bits(self.mode_bits[3 * i]),
+                f64::from_bits(self.mode_bits[3 * i + 1]),
+                f64::from_bits(self.mode_bits[3 * i + 2]),
+            )
+        };
+        Some(Mode {
+            shift: (0..m).map(v).collect(),
+            turn: (m..2 * m).map(v).collect(),
+        })
+    }
+
+    fn with_mode(stable: f64, at_step: u64, interval: u64, mode: &Mode) -> Self {
+        let mut mode_bits = Vec::with_capacity(6 * mode.shift.len());
+        for v in mode.shift.iter().chain(&mode.turn) {
+            mode_bits.extend([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
+        }
+        StepEstimate {
+            stable_bits: stable.to_bits(),
+            at_step,
+            interval,
+            mode_bits,
+            fraction_bits: one_bits(),
+            calm: 0,
+            energy_bits: None,
         }
     }
 }
 
-/// Mass constant `C_m` of the estimate for `euler` (see the module docs).
-pub const MASS_CONSTANT: f64 = 0.35;
-/// Drag constant `C_γ` of the estimate for `euler` (see the module docs).
-pub const DRAG_CONSTANT: f64 = 130.0;
-/// Mass constant `C_m` of the estimate for `midpoint` (see the module docs).
-pub const MIDPOINT_MASS_CONSTANT: f64 = 6.3;
-/// Drag constant `C_γ` of the estimate for `midpoint` (see the module docs).
-pub const MIDPOINT_DRAG_CONSTANT: f64 = 3.9;
+/// The automatic step of a run: its estimator (the engine's response and
+/// scratch, built at the first step) and its [`StepEstimate`].
+pub struct StepPolicy {
+    estimator: Option<LinearEstimate>,
+    estimate: Option<StepEstimate>,
+    /// Responses computed by the evaluations so far (cost).
+    responses: usize,
+    /// Whether [`StepPolicy::observe`] acts.
+    monitor: bool,
+}
 
-/// Mass constant `C_m` of the estimate for `trapezoidal` (see the module docs).
-pub const TRAPEZOIDAL_MASS_CONSTANT: f64 = 2.0;
-/// Drag constant `C_γ` of the estimate for `trapezoidal` (see the module docs).
-pub const TRAPEZOIDAL_DRAG_CONSTANT: f64 = 3.0;
-
-/// The fitted constants `(C_m, C_γ)` of `scheme`.
-pub fn constants(scheme: Scheme) -> (f64, f64) {
-    match scheme {
-        Scheme::Euler => (MASS_CONSTANT, DRAG_CONSTANT),
-        Scheme::Midpoint => (MIDPOINT_MASS_CONSTANT, MIDPOINT_DRAG_CONSTANT),
-        Scheme::Trapezoidal => (TRAPEZOIDAL_MASS_CONSTANT, TRAPEZOIDAL_DRAG_CONSTANT),
+impl Default for StepPolicy {
+    fn default() -> Self {
+        StepPolicy {
+            estimator: None,
+            estimate: None,
+            responses: 0,
+            monitor: true,
+        }
     }
 }
 
-/// Safety factor applied by `time.step = "auto"` to [`stable_time_step`].
-pub const AUTO_SAFETY: f64 = 0.5;
+impl StepPolicy {
+    /// A policy that continues from `estimate` (a checkpoint's), or starts
+    /// afresh.
+    pub fn resume(estimate: Option<StepEstimate>) -> Self {
+        StepPolicy {
+            estimate,
+            ..Default::default()
+        }
+    }
 
-/// Drag constant `C_s` of the creeping-flow engine's estimate, both
-/// schemes (see the module docs).
-pub const STOKES_DRAG_CONSTANT: f64 = 100.0;
+    /// A policy whose energy monitor never cuts the step: the estimate
+    /// alone (`ibrod stability` measures it so).
+    pub fn without_monitor() -> Self {
+        StepPolicy {
+            monitor: false,
+            ..Default::default()
+        }
+    }
 
-/// Stiffness `b q² + a q⁴` per unit length of the rod mode of wavenumber
-/// `q`, with the largest force modulus `b` and moment modulus `a`.
-fn stiffness(config: &ModelConfig, q: f64) -> f64 {
-    let mat = &config.material;
-    let b = mat.shear_modulus[0]
-        .max(mat.shear_modulus[1])
-        .max(mat.stretch_modulus);
-    let a = mat.bending_modulus[0]
-        .max(mat.bending_modulus[1])
-        .max(mat.twist_modulus);
-    b * q * q + a * q.powi(4)
+    /// The step to take next from the state of `model` with the policy
+    /// `step`: for `"auto"` the estimate is evaluated when due; the
+    /// advective limit reads the largest point speed of the last step.
+    /// The same model state and [`StepEstimate`] give the same step.
+    pub fn next(&mut self, step: &TimeStep, model: &Model) -> f64 {
+        let safety = match *step {
+            TimeStep::Fixed(dt) => return dt,
+            TimeStep::Auto { safety } => safety,
+        };
+        let steps = model.steps();
+        let due = self
+            .estimate
+            .as_ref()
+            .is_none_or(|e| steps >= e.at_step.saturating_add(e.interval) || steps < e.at_step);
+        if due {
+            self.evaluate(model);
+        }
+        let (stable, fraction) = self
+            .estimate
+            .as_ref()
+            .map_or((f64::INFINITY, 1.0), |e| (e.stable(), e.fraction()));
+        let config = model.config();
+        let peak = model
+            .point_velocities()
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f64::max);
+        safety * fraction * stable.min(advective_time_step(advective_length(config), peak))
+    }
+
+    /// Tells the energy monitor the total energy after a step: a rise
+    /// beyond [`ENERGY_RISE`] over the step before cuts the automatic step
+    /// by [`CUT`]; [`CALM_STEPS`] without one let it grow back by
+    /// [`REGROWTH`]. (The rod and the fluid only lose energy; a gain is the
+    /// scheme's.) Nothing for a fixed step or before the first estimate.
+    pub fn observe(&mut self, energy: f64) {
+        let Some(e) = self.estimate.as_mut().filter(|_| self.monitor) else {
+            return;
+        };
+        let mut fraction = e.fraction();
+        match e.energy_bits.map(f64::from_bits) {
+            Some(last) if !(energy <= last * (1.0 + ENERGY_RISE)) => {
+                fraction = (fraction * CUT).max(SMALLEST_FRACTION);
+                e.calm = 0;
+            }
+            _ => {
+                e.calm += 1;
+                if e.calm >= CALM_STEPS && fraction < 1.0 {
+                    fraction = (fraction * REGROWTH).min(1.0);
+                    e.calm = 0;
+                }
+            }
+        }
+        e.fraction_bits = fraction.to_bits();
+        e.energy_bits = Some(energy.to_bits());
+    }
+
+    fn evaluate(&mut self, model: &Model) {
+        let config = *model.config();
+        let estimator = self
+            .estimator
+            .get_or_insert_with(|| LinearEstimate::new(&config, model.rod()));
+        let previous = self.estimate.as_ref();
+        let warm = previous.and_then(|e| e.mode().map(|m| (m, e.stable())));
+        let material = config.material;
+        let e = estimator.stable_step(
+            model.rod(),
+            &mut |rod, out| out.compute(rod, &material),
+            warm.as_ref().map(|(m, s)| (m, *s)),
+        );
+        self.responses += e.responses;
+        let interval = match previous {
+            None => FIRST_INTERVAL,
+            Some(p) => {
+                let change = (e.step / p.stable()).ln().abs();
+                if change < 0.02 {
+                    (2 * p.interval).min(MAX_INTERVAL)
+                } else if change > 0.05 || !change.is_finite() {
+                    (p.interval / 2).max(MIN_INTERVAL)
+                } else {
+                    p.interval
+                }
+            }
+        };
+        let mut next = StepEstimate::with_mode(e.step, model.steps(), interval, estimator.mode());
+        if let Some(p) = previous {
+            (next.fraction_bits, next.calm, next.energy_bits) = (p.fraction_bits, p.calm, p.energy_bits);
+        }
+        self.estimate = Some(next);
+    }
+
+    /// The policy's state for a checkpoint (`None` before the first
+    /// evaluation and for a fixed step).
+    pub fn estimate(&self) -> Option<&StepEstimate> {
+        self.estimate.as_ref()
+    }
+
+    /// Responses (fluid solves or pair sums) the evaluations have cost.
+    pub fn responses(&self) -> usize {
+        self.responses
+    }
 }
 
-/// Estimated largest stable time step for `config`, s.
+/// Estimated largest stable time step for `config` at its initial state, s.
 pub fn stable_time_step(config: &ModelConfig) -> f64 {
-    use std::f64::consts::PI;
-    let ds = config.geometry.spacing();
-    if let FluidModel::Stokes { blob } = config.fluid_model {
-        let q = (PI / blob).min(PI / ds);
-        return 2.0 * STOKES_DRAG_CONSTANT * config.fluid.viscosity / stiffness(config, q);
-    }
-    let c = config.kernel_cells as f64 * config.grid.h;
-    let q = (PI / (2.0 * c)).min(PI / ds);
-    let stiffness = stiffness(config, q);
-    let (mass_constant, drag_constant) = constants(config.scheme);
-    let mass = mass_constant * config.fluid.density * c * c;
-    let drag = drag_constant * config.fluid.viscosity;
-    (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness
+    let model = Model::new(*config);
+    let material = config.material;
+    let mut e = LinearEstimate::new(config, model.rod());
+    e.stable_step(model.rod(), &mut |rod, out| out.compute(rod, &material), None)
+        .step
 }
 
 /// The length a point may move in one automatic step: the mesh width `h`,
@@ -172,13 +313,15 @@ pub fn advective_time_step(h: f64, max_speed: f64) -> f64 {
 }
 
 /// `, or --set time.scheme=euler (estimated stable step 1.5e0 s)` when the
-/// other scheme's estimate for `cfg` is more than twice this one's (the
-/// midpoint scheme at high viscosity, euler at low); empty otherwise.
-pub fn other_scheme_hint(cfg: &ModelConfig) -> String {
-    let this = stable_time_step(cfg);
+/// other scheme's estimate for `cfg` is more than twice `this` (this
+/// scheme's; euler at high viscosity, where the other schemes keep their
+/// inertial limit); empty otherwise.
+pub fn other_scheme_hint(cfg: &ModelConfig, this: f64) -> String {
     Scheme::ALL
         .into_iter()
         .filter(|s| *s != cfg.scheme)
+        // The scene layer refuses the trapezoidal scheme in creeping flow.
+        .filter(|s| cfg.fluid_model.has_grid() || *s != Scheme::Trapezoidal)
         .map(|scheme| (scheme, stable_time_step(&ModelConfig { scheme, ..*cfg })))
         .filter(|(_, dt)| *dt > 2.0 * this)
         .map(|(scheme, dt)| {
@@ -197,6 +340,7 @@ mod tests {
     fn config(viscosity: f64, scheme: Scheme) -> ModelConfig {
         let mut c = ModelConfig {
             scheme,
+            grid: crate::grid::Grid::new(16, 10.0),
             ..ModelConfig::default()
         };
         c.fluid.viscosity = viscosity;
@@ -205,17 +349,43 @@ mod tests {
 
     #[test]
     fn the_guard_suggests_the_scheme_whose_limit_is_larger() {
-        // μ = 100: the midpoint limit hardly grows with μ, euler's does.
-        let hint = other_scheme_hint(&config(100.0, Scheme::Midpoint));
+        // μ = 100: the midpoint limit is the inertial one, euler's grows with μ.
+        let c = config(100.0, Scheme::Midpoint);
+        let hint = other_scheme_hint(&c, stable_time_step(&c));
         assert!(hint.contains("--set time.scheme=euler"), "{hint}");
-        assert!(other_scheme_hint(&config(100.0, Scheme::Euler)).is_empty());
-        // μ = 0.01: the midpoint scheme reaches further.
-        let hint = other_scheme_hint(&config(0.01, Scheme::Euler));
-        assert!(hint.contains("--set time.scheme=midpoint"), "{hint}");
-        assert!(other_scheme_hint(&config(0.01, Scheme::Midpoint)).is_empty());
-        // The trapezoidal scheme's viscous limit is the shortest.
-        let hint = other_scheme_hint(&config(100.0, Scheme::Trapezoidal));
-        assert!(hint.contains("--set time.scheme=euler"), "{hint}");
-        assert!(other_scheme_hint(&config(0.01, Scheme::Trapezoidal)).is_empty());
+        assert!(!hint.contains("trapezoidal"), "{hint}");
+        let c = config(100.0, Scheme::Euler);
+        assert!(other_scheme_hint(&c, stable_time_step(&c)).is_empty());
+        // μ = 0.01: all three share the inertial limit.
+        let c = config(0.01, Scheme::Euler);
+        assert!(other_scheme_hint(&c, stable_time_step(&c)).is_empty());
+    }
+
+    #[test]
+    fn a_resumed_policy_takes_the_same_steps() {
+        let c = config(1.0, Scheme::Euler);
+        let mut a = Model::new(c);
+        let mut policy = StepPolicy::default();
+        let step = TimeStep::auto();
+        let mut steps = Vec::new();
+        let mut saved = None;
+        for n in 0..120 {
+            if n == 70 {
+                saved = Some((a.state(), policy.estimate().cloned()));
+            }
+            let dt = policy.next(&step, &a);
+            steps.push(dt.to_bits());
+            a.step(dt);
+        }
+        let (state, estimate) = saved.expect("saved");
+        let mut b = Model::new(c);
+        assert!(b.restore(&state));
+        let mut resumed = StepPolicy::resume(estimate);
+        for dt in &steps[70..] {
+            let d = resumed.next(&step, &b);
+            assert_eq!(d.to_bits(), *dt);
+            b.step(d);
+        }
+        assert!(policy.responses() > 0);
     }
 }

@@ -25,6 +25,10 @@ pub struct StabilityArgs {
     /// each; with `stokes` the kernel width sets the default blob.
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
     fluid_models: Vec<String>,
+    /// Scenes probed (comma-separated): `loop` (the loop scene) and
+    /// `twisted-ring` (the closed ring).
+    #[arg(long, value_delimiter = ',', default_value = "loop")]
+    scenes: Vec<String>,
     /// Steps per probe run.
     #[arg(long, default_value_t = 300)]
     steps: u64,
@@ -35,7 +39,7 @@ pub struct StabilityArgs {
     #[arg(long)]
     json: bool,
     /// Measure nothing: read a map written with --json and score it with
-    /// today's estimate (after refitting its constants).
+    /// today's estimate and automatic step.
     #[arg(long, value_name = "JSONL")]
     rescore: Option<std::path::PathBuf>,
 }
@@ -161,10 +165,24 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
             }
         });
     }
+    let mut rings = Vec::new();
+    for name in &args.scenes {
+        rings.push(match name.as_str() {
+            "loop" => false,
+            "twisted-ring" => true,
+            _ => {
+                return Err(BadInput(format!(
+                    "--scenes {name}: must be loop or twisted-ring (comma-separated)"
+                ))
+                .into())
+            }
+        });
+    }
     let mut cases = Vec::new();
-    for (&stokes, &scheme) in engines
+    for ((&ring, &stokes), &scheme) in rings
         .iter()
-        .flat_map(|e| schemes.iter().map(move |s| (e, s)))
+        .flat_map(|r| engines.iter().map(move |e| (r, e)))
+        .flat_map(|re| schemes.iter().map(move |s| (re, s)))
     {
         for &grid in &args.grids {
             for &kernel_cells in &args.widths {
@@ -177,6 +195,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
                             kernel_cells,
                             scheme,
                             stokes,
+                            ring,
                         };
                         case_scene(&case, 0.01)?;
                         cases.push(case);
@@ -188,8 +207,10 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
     let mut rows = Vec::new();
     if !args.json {
         println!(
-            "stability map: loop scene, {} fixed steps per probe, bisection ×{}",
-            args.steps, args.iterations
+            "stability map: {} fixed steps per probe (stable: finite, total energy within {}% of its start), bisection ×{}",
+            args.steps,
+            100.0 * ibrod::study::stability::ENERGY_RISE,
+            args.iterations
         );
         println!("{}", StabilityRow::header());
     }
@@ -231,9 +252,10 @@ fn print_stability(
         let missed = rows.iter().filter(|r| !r.estimate_ok()).count();
         let too_large = rows.iter().filter(|r| r.estimate_too_large()).count();
         println!(
-            "{} of {} estimates within [limit/3, limit]; {too_large} above the limit",
+            "{} of {} automatic steps within [limit/{}, limit]; {too_large} above the limit",
             rows.len() - missed,
-            rows.len()
+            rows.len(),
+            ibrod::study::stability::TIGHT_MARGIN
         );
     }
     Ok(())

@@ -14,7 +14,7 @@ use crate::model::Model;
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunFacts, Streams};
 use crate::rod::Rod;
 use crate::settle::{SettleReport, SettleRule, SettleState};
-use crate::time_step::{other_scheme_hint, stable_time_step, TimeStep, AUTO_SAFETY};
+use crate::time_step::{other_scheme_hint, stable_time_step, StepPolicy, TimeStep, AUTO_SAFETY};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -239,6 +239,8 @@ pub struct Simulation {
     resumed: Option<RunProgress>,
     resumed_step: (u64, f64),
     previous: Rod,
+    /// The automatic step's estimator and state (a checkpoint holds it).
+    policy: StepPolicy,
 }
 
 /// The figures a run accumulates for its summary as it goes.
@@ -288,6 +290,7 @@ impl Simulation {
             resumed: None,
             resumed_step: (0, 0.0),
             previous,
+            policy: StepPolicy::default(),
         }
     }
 
@@ -308,6 +311,7 @@ impl Simulation {
         let mut sim = Simulation::new(model, time_step, stop);
         sim.resumed = Some(checkpoint.header.progress);
         sim.resumed_step = (checkpoint.header.steps, checkpoint.state.time);
+        sim.policy = StepPolicy::resume(checkpoint.header.step_estimate.clone());
         Some(sim)
     }
 
@@ -338,6 +342,7 @@ impl Simulation {
                     .advection_history
                     .as_ref()
                     .map(|(dt, _)| dt.to_bits()),
+                step_estimate: self.policy.estimate().cloned(),
             },
             state,
         };
@@ -373,9 +378,8 @@ impl Simulation {
             .fold(0.0, f64::max)
     }
 
-    fn next_dt(&self) -> f64 {
-        self.time_step
-            .next(self.model.config(), self.peak_point_speed())
+    fn next_dt(&mut self) -> f64 {
+        self.policy.next(&self.time_step, &self.model)
     }
 
     /// Runs to the stop criteria with every recorder on
@@ -588,13 +592,17 @@ impl Simulation {
             let model = &mut self.model;
             rayon::scope(|_| model.step(dt));
             let energies = self.energies();
+            self.policy.observe(energies.total());
             if let Some(what) = self.unstable(&energies, energy_cap) {
                 // Keep the last good geometry in the recordings.
                 if geometry {
                     self.record_previous(outputs, &dues, steps, t)?;
                 }
                 let cfg = *self.model.config();
-                let stable_dt = stable_time_step(&cfg);
+                let stable_dt = match self.policy.estimate() {
+                    Some(e) => e.stable(),
+                    None => stable_time_step(&cfg),
+                };
                 return Err(SimError::Unstable {
                     step: self.model.steps(),
                     time: self.model.time(),
@@ -602,7 +610,7 @@ impl Simulation {
                     stable_dt,
                     suggested: stable_dt * AUTO_SAFETY,
                     scheme: cfg.scheme.name(),
-                    hint: other_scheme_hint(&cfg),
+                    hint: other_scheme_hint(&cfg, stable_dt),
                 });
             }
             let (time, steps, now) = (self.model.time(), self.model.steps(), Instant::now());

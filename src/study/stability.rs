@@ -1,12 +1,28 @@
 //! `ibrod stability`: the largest stable time step measured by bisection,
-//! beside the estimate of [`crate::time_step::stable_time_step`].
+//! beside the estimate of [`crate::time_step::stable_time_step`] and the
+//! automatic step it gives.
+//!
+//! A probe steps the case's scene a fixed number of steps and is stable
+//! when every number stays finite and the total energy never rises above
+//! its start by more than [`ENERGY_RISE`]: the rod and the fluid only lose
+//! energy (to viscosity), so a gain is the scheme's own. The instability
+//! guard of a run (1000× the start) is far coarser: an instability that
+//! saturates (the rod stretched by tens of percent, the energy a few times
+//! its start) passes it.
 
 use crate::error::SceneError;
-use crate::model::Scheme;
-use crate::run::{run_scene, RunOptions};
+use crate::model::{Model, Scheme};
 use crate::scene::{Scene, ValidScene};
-use crate::time_step::stable_time_step;
+use crate::time_step::{stable_time_step, StepPolicy, TimeStep, AUTO_SAFETY};
 use serde::{Deserialize, Serialize};
+
+/// A probe is unstable once its total energy exceeds its start by this
+/// fraction.
+pub const ENERGY_RISE: f64 = 0.01;
+
+/// The automatic step is tight when the largest stable step is at most
+/// this many times it (and safe when at least once).
+pub const TIGHT_MARGIN: f64 = 1.5;
 
 /// One point of the stability map.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -26,6 +42,10 @@ pub struct StabilityCase {
     /// `fluid_model` name, `navier-stokes` where a map predates it.
     #[serde(rename = "fluid_model", default, with = "fluid_model_name")]
     pub stokes: bool,
+    /// The closed twisted ring (`twisted-ring`) instead of the loop scene;
+    /// absent (false) where a map predates it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ring: bool,
 }
 
 /// [`StabilityCase::stokes`] as its `fluid.model` name.
@@ -52,37 +72,59 @@ mod fluid_model_name {
 pub struct StabilityRow {
     /// The case.
     pub case: StabilityCase,
-    /// The estimate, s.
+    /// The estimated stable step at the scene's start, s.
     pub estimate: f64,
     /// Largest step found stable, s.
     pub stable: f64,
     /// Smallest step found unstable, s (infinite if none was found up to the cap).
     pub unstable: f64,
+    /// The automatic step (the estimate evaluated along the run, without
+    /// the energy monitor) stable for the probe's steps, and 1.5 times it
+    /// unstable: `None` where not probed.
+    pub auto_probes: Option<(bool, bool)>,
 }
 
 impl StabilityRow {
-    /// `stable / estimate`: the estimate is safe when ≥ 1 and tight when ≤ 3.
+    /// The automatic step at the start (the rod at rest: no advective
+    /// limit yet), s.
+    pub fn auto(&self) -> f64 {
+        AUTO_SAFETY * self.estimate
+    }
+
+    /// `stable / auto`: the automatic step is safe when ≥ 1 and tight
+    /// when ≤ [`TIGHT_MARGIN`].
     pub fn margin(&self) -> f64 {
-        self.stable / self.estimate
+        self.stable / self.auto()
     }
 
-    /// True when the estimate is at or below the largest step measured
-    /// stable and within 3× of it.
+    /// True when the automatic step is safe and tight: by its own probes
+    /// where it has them (the estimate follows the run), else by
+    /// [`StabilityRow::margin`].
     pub fn estimate_ok(&self) -> bool {
-        self.estimate <= self.stable && self.estimate * 3.0 >= self.stable
+        match self.auto_probes {
+            Some((holds, tight)) => holds && tight,
+            None => (1.0..=TIGHT_MARGIN).contains(&self.margin()),
+        }
     }
 
-    /// True when the estimate exceeds the largest step measured stable.
+    /// True when the automatic step is unstable (by its probe, else above
+    /// the largest fixed step measured stable).
     pub fn estimate_too_large(&self) -> bool {
-        self.estimate > self.stable
+        match self.auto_probes {
+            Some((holds, _)) => !holds,
+            None => self.margin() < 1.0,
+        }
     }
 }
 
-/// The loop scene (the most violent preset) for a case at step `dt`.
+/// The scene of a case (the loop scene, the most violent preset; or the
+/// closed twisted ring) at the fixed step `dt`.
 pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneError> {
-    let mut s = Scene::load("loop")?;
-    // Table I's seed, as when the maps in docs/stability.md were measured.
-    s.set("rod.perturbation=1e-4")?;
+    let mut s = Scene::load(if case.ring { "twisted-ring" } else { "loop" })?;
+    if !case.ring {
+        // Table I's seed, as when the maps in docs/stability.md were measured.
+        s.set("rod.perturbation=1e-4")?;
+    }
     s.set(&format!("fluid.grid={}", case.grid))?;
     s.set(&format!("kernel.width=\"{}h\"", case.kernel_cells))?;
     s.set(&format!("fluid.viscosity={}", case.viscosity))?;
@@ -96,20 +138,58 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     s.validate()
 }
 
-/// True when `steps` steps of `dt` finish without the guard stopping them.
-pub fn is_stable(case: &StabilityCase, dt: f64, steps: u64) -> Result<bool, SceneError> {
-    let scene = case_scene(case, dt)?;
-    let opts = RunOptions {
-        steps: Some(steps),
-        until: Some(dt * steps as f64 * 2.0),
-        ..RunOptions::default()
-    };
-    Ok(run_scene(&scene, &opts, None).is_ok())
+/// How a probe steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Probe {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// The automatic step times this factor.
+    Auto(f64),
 }
 
-/// Brackets the limit: starts at the estimate, widens by 2× until the
-/// answer changes (at most 8 times), then bisects geometrically
-/// `iterations` times. A probe is `steps` fixed steps of the loop scene.
+/// True when `steps` steps of the case's scene keep every number finite
+/// and the total energy within [`ENERGY_RISE`] of its start.
+pub fn probe(case: &StabilityCase, how: Probe, steps: u64) -> Result<bool, SceneError> {
+    let (scene_dt, step) = match how {
+        Probe::Fixed(dt) => (dt, TimeStep::Fixed(dt)),
+        Probe::Auto(f) => (
+            1.0,
+            TimeStep::Auto {
+                safety: AUTO_SAFETY * f,
+            },
+        ),
+    };
+    let scene = case_scene(case, scene_dt)?;
+    let mut model = Model::new(scene.model);
+    let energy = |m: &Model| m.elastic_energy().total() + m.kinetic_energy().unwrap_or(0.0);
+    let cap = energy(&model) * (1.0 + ENERGY_RISE);
+    // The estimate alone: the monitor would cut a step that is too large.
+    let mut policy = StepPolicy::without_monitor();
+    for _ in 0..steps {
+        let dt = policy.next(&step, &model);
+        if !(dt.is_finite() && dt > 0.0) {
+            return Ok(false);
+        }
+        let m = &mut model;
+        rayon::scope(|_| m.step(dt));
+        let e = energy(&model);
+        if !(e.is_finite() && e <= cap && model.is_finite()) {
+            return Ok(false);
+        }
+        policy.observe(e);
+    }
+    Ok(true)
+}
+
+/// True when `steps` fixed steps of `dt` are stable ([`probe`]).
+pub fn is_stable(case: &StabilityCase, dt: f64, steps: u64) -> Result<bool, SceneError> {
+    probe(case, Probe::Fixed(dt), steps)
+}
+
+/// Brackets the limit: starts at the automatic step, widens by 2× until
+/// the answer changes (at most 8 times), then bisects geometrically
+/// `iterations` times; a probe is `steps` fixed steps of the case's scene.
+/// Then probes the automatic step itself and 1.5 times it.
 pub fn measure(
     case: &StabilityCase,
     steps: u64,
@@ -117,7 +197,7 @@ pub fn measure(
 ) -> Result<StabilityRow, SceneError> {
     let estimate = stable_time_step(&case_scene(case, 1.0)?.model);
     let (mut lo, mut hi) = (f64::NAN, f64::NAN);
-    let mut dt = estimate;
+    let mut dt = AUTO_SAFETY * estimate;
     if is_stable(case, dt, steps)? {
         lo = dt;
         for _ in 0..8 {
@@ -150,11 +230,14 @@ pub fn measure(
             }
         }
     }
+    let holds = probe(case, Probe::Auto(1.0), steps)?;
+    let tight = !probe(case, Probe::Auto(TIGHT_MARGIN), steps)?;
     Ok(StabilityRow {
         case: *case,
         estimate,
         stable: if lo.is_finite() { lo } else { 0.0 },
         unstable: if hi.is_finite() { hi } else { f64::INFINITY },
+        auto_probes: Some((holds, tight)),
     })
 }
 
@@ -162,15 +245,25 @@ impl StabilityRow {
     /// A table line.
     pub fn text(&self) -> String {
         let c = &self.case;
+        let probes = match self.auto_probes {
+            Some((holds, tight)) => format!(
+                "{:>6} {:>6}",
+                if holds { "stable" } else { "UNST" },
+                if tight { "unst" } else { "STABLE" }
+            ),
+            None => format!("{:>6} {:>6}", "-", "-"),
+        };
         format!(
-            "{:>11}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {}",
+            "{:>11}{}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {probes} {}",
             c.scheme.name(),
             if c.stokes { " stokes" } else { "" },
+            if c.ring { " ring" } else { "" },
             c.modulus,
             c.viscosity,
             c.grid,
             c.kernel_cells,
             self.estimate,
+            self.auto(),
             self.stable,
             self.unstable,
             self.margin(),
@@ -186,7 +279,7 @@ impl StabilityRow {
 
     /// The header of [`StabilityRow::text`].
     pub fn header() -> &'static str {
-        "     scheme      b        μ  grid   c    estimate     stable   unstable  margin"
+        "     scheme      b        μ  grid   c    estimate       auto     stable   unstable  margin  auto×1 ×1.5"
     }
 
     /// As a record (`ibrod stability --json`, a line each).
@@ -194,17 +287,20 @@ impl StabilityRow {
         StabilityRecord {
             case: self.case,
             estimate: self.estimate,
+            auto: Some(self.auto()),
             stable: self.stable,
             unstable: Some(self.unstable).filter(|u| u.is_finite()),
             margin: self.margin(),
+            auto_stable: self.auto_probes.map(|p| p.0),
+            auto_unstable_at_1_5: self.auto_probes.map(|p| p.1),
             estimate_ok: self.estimate_ok(),
         }
     }
 }
 
-/// A [`StabilityRow`] as JSON: the case, the estimate and the measured
-/// bracket (`unstable` is `null` when no step up to the cap was unstable),
-/// with the margin and verdict.
+/// A [`StabilityRow`] as JSON: the case, the estimate, the automatic step
+/// and the measured bracket (`unstable` is `null` when no step up to the
+/// cap was unstable), with the margin and verdict.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StabilityRecord {
     /// The case.
@@ -212,29 +308,45 @@ pub struct StabilityRecord {
     pub case: StabilityCase,
     /// The estimate, s.
     pub estimate: f64,
+    /// The automatic step at the start, s (absent where a map predates it).
+    #[serde(default)]
+    pub auto: Option<f64>,
     /// Largest step found stable, s.
     pub stable: f64,
     /// Smallest step found unstable, s.
     pub unstable: Option<f64>,
-    /// `stable / estimate` (written for readers; `--rescore` works it out anew).
+    /// `stable / auto` (written for readers; `--rescore` works it out anew).
     #[serde(default)]
     pub margin: f64,
-    /// True when the estimate is safe and tight (likewise).
+    /// The automatic step stable for the probe's steps (absent where not
+    /// probed).
+    #[serde(default)]
+    pub auto_stable: Option<bool>,
+    /// 1.5 times the automatic step unstable (likewise).
+    #[serde(default)]
+    pub auto_unstable_at_1_5: Option<bool>,
+    /// True when the automatic step is safe and tight (likewise).
     #[serde(default)]
     pub estimate_ok: bool,
 }
 
 impl StabilityRecord {
     /// The row with its estimate evaluated anew (`ibrod stability
-    /// --rescore`: the measured brackets do not depend on the estimate's
-    /// constants, so a map measured once scores refitted constants).
+    /// --rescore`: the measured brackets do not depend on the estimate, so
+    /// a map measured once scores a changed estimate; the probes of the
+    /// automatic step did, and are dropped).
     pub fn rescored(&self) -> Result<StabilityRow, crate::error::SceneError> {
         let estimate = stable_time_step(&case_scene(&self.case, 1.0)?.model);
+        let unchanged = self.auto.is_some_and(|a| a == AUTO_SAFETY * estimate);
         Ok(StabilityRow {
             case: self.case,
             estimate,
             stable: self.stable,
             unstable: self.unstable.unwrap_or(f64::INFINITY),
+            auto_probes: match (unchanged, self.auto_stable, self.auto_unstable_at_1_5) {
+                (true, Some(a), Some(b)) => Some((a, b)),
+                _ => None,
+            },
         })
     }
 }

@@ -241,6 +241,15 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 outputs: (0..below(r, 3)).map(|_| any_text(r).into()).collect(),
             }),
             advection_history_dt_bits: state.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
+            step_estimate: (below(r, 2) == 0).then(|| ibrod::time_step::StepEstimate {
+                stable_bits: r.next_u64(),
+                at_step: r.next_u64(),
+                interval: r.next_u64(),
+                mode_bits: (0..6 * below(r, 3)).map(|_| r.next_u64()).collect(),
+                fraction_bits: r.next_u64(),
+                calm: r.next_u64(),
+                energy_bits: (below(r, 2) == 0).then(|| r.next_u64()),
+            }),
         },
         state,
     }

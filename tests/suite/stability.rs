@@ -198,6 +198,130 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
         None,
     )
     .expect("runs");
-    assert!(s.dt_range.1 <= estimate * ibrod::time_step::AUTO_SAFETY * (1.0 + 1e-12));
+    // The estimate is evaluated again along the run; at μ = 0.01 it is the
+    // fluid's inertia, which the rod's shape hardly changes.
+    assert!(s.dt_range.1 <= estimate * ibrod::time_step::AUTO_SAFETY * 1.02);
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
+}
+
+/// A quick subset of the stability maps: each case's automatic step is
+/// stable for 300 steps of its scene and 1.5 times it is not, i.e. the
+/// margin `largest stable step / automatic step` lies in [1, 1.5]. Both
+/// engines, every scheme, the inertial and the viscous limit, the loop
+/// scene and the closed ring.
+#[test]
+fn the_automatic_step_is_within_one_and_a_half_times_below_the_limit() {
+    use ibrod::model::Scheme;
+    use ibrod::study::stability::{case_scene, is_stable, StabilityCase};
+    let case = |scheme, modulus, viscosity, grid, stokes, ring| StabilityCase {
+        modulus,
+        viscosity,
+        grid,
+        kernel_cells: 1,
+        scheme,
+        stokes,
+        ring,
+    };
+    let cases = [
+        // The grid: the inertial limit (all three schemes) ...
+        case(Scheme::Euler, 540.0, 1.0, 16, false, false),
+        case(Scheme::Midpoint, 540.0, 1.0, 16, false, false),
+        case(Scheme::Trapezoidal, 540.0, 1.0, 16, false, false),
+        case(Scheme::Midpoint, 5400.0, 0.01, 32, false, false),
+        // ... and euler's drag limit.
+        case(Scheme::Euler, 54.0, 100.0, 16, false, false),
+        case(Scheme::Euler, 540.0, 100.0, 32, false, false),
+        // Creeping flow.
+        case(Scheme::Euler, 54.0, 1.0, 32, true, false),
+        case(Scheme::Midpoint, 540.0, 1.0, 32, true, false),
+        // The closed ring.
+        case(Scheme::Euler, 54.0, 1.0, 16, false, true),
+        case(Scheme::Midpoint, 54.0, 1.0, 16, true, true),
+    ];
+    let mut failures = Vec::new();
+    for c in &cases {
+        let scene = case_scene(c, 1.0).expect("scene");
+        let auto = ibrod::time_step::AUTO_SAFETY * ibrod::time_step::stable_time_step(&scene.model);
+        let safe = is_stable(c, auto, 300).expect("probe");
+        let tight = !is_stable(c, 1.5 * auto, 300).expect("probe");
+        if !(safe && tight) {
+            failures.push(format!(
+                "{c:?}: auto {auto:.3e} s {}",
+                if safe { "stable at 1.5x" } else { "unstable" }
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The automatic step's estimate, evaluated again along the run and warm
+/// started from the mode it found, and its energy monitor, go into the
+/// checkpoint: a run resumed after an evaluation takes the same steps as one
+/// that never stopped, with one thread or two, and the two thread counts
+/// agree.
+#[test]
+fn a_run_with_the_automatic_step_resumes_bit_identically_across_its_evaluations() {
+    use ibrod::checkpoint;
+    use ibrod::simulation::CheckpointPlan;
+    let mut scene = Scene::load("loop").expect("preset");
+    for s in [
+        "fluid.grid=16",
+        "kernel.width=0.625",
+        "rod.points=24",
+        "fluid.viscosity=10",
+        "time.scheme=euler",
+        "time.step=auto",
+    ] {
+        scene.set(s).expect("set");
+    }
+    let scene = scene.validate().expect("valid");
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| {
+            let dir = common::tempdir();
+            let plan = |name: &str| CheckpointPlan {
+                path: dir.path().join(name),
+                schedule: ibrod::simulation::Schedule::Never,
+                outputs: Vec::new(),
+            };
+            let first = RunOptions {
+                steps: Some(75),
+                until: Some(1e9),
+                checkpoint: Some(plan("a.ckpt")),
+                ..RunOptions::default()
+            };
+            run_scene(&scene, &first, None).expect("first part");
+            let c = checkpoint::read(&dir.path().join("a.ckpt")).expect("checkpoint");
+            let e = c.header.step_estimate.clone().expect("the estimate is kept");
+            assert_eq!(e.at_step, 50, "evaluated at 0 and 50");
+            assert!(!e.mode_bits.is_empty());
+            let resumed = RunOptions {
+                steps: Some(160),
+                until: Some(1e9),
+                resume: Some(c),
+                checkpoint: Some(plan("b.ckpt")),
+                ..RunOptions::default()
+            };
+            let (s1, _) = run_scene(&scene, &resumed, None).expect("resumed");
+            let whole = RunOptions {
+                steps: Some(160),
+                until: Some(1e9),
+                checkpoint: Some(plan("c.ckpt")),
+                ..RunOptions::default()
+            };
+            let (s2, _) = run_scene(&scene, &whole, None).expect("whole");
+            let b = checkpoint::read(&dir.path().join("b.ckpt")).expect("b");
+            let w = checkpoint::read(&dir.path().join("c.ckpt")).expect("c");
+            assert!(b.state == w.state, "{threads} threads: the resumed state differs");
+            assert_eq!(b.header.step_estimate, w.header.step_estimate);
+            assert_eq!(s1.dt_range, s2.dt_range);
+            (w.state, s2.time.to_bits())
+        })
+    };
+    let (one, t1) = run(1);
+    let (two, t2) = run(2);
+    assert!(one == two && t1 == t2, "one and two threads differ");
 }

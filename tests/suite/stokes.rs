@@ -242,7 +242,7 @@ fn michells_threshold_separates_a_stable_ring_from_a_buckling_one_in_stokes_flow
 }
 
 #[test]
-fn the_auto_step_is_stable_and_within_three_times_the_limit() {
+fn the_auto_step_is_stable_and_within_one_and_a_half_times_the_limit() {
     use ibrod::study::stability::{is_stable, StabilityCase};
     let case = StabilityCase {
         modulus: 54.0,
@@ -251,18 +251,19 @@ fn the_auto_step_is_stable_and_within_three_times_the_limit() {
         kernel_cells: 1,
         scheme: Scheme::Midpoint,
         stokes: true,
+        ring: false,
     };
     let scene = ibrod::study::stability::case_scene(&case, 1.0).expect("scene");
-    let estimate = ibrod::time_step::stable_time_step(&scene.model);
-    assert!(is_stable(&case, estimate, 300).expect("probe"));
-    assert!(!is_stable(&case, 3.0 * estimate, 300).expect("probe"));
+    let auto = ibrod::time_step::AUTO_SAFETY * ibrod::time_step::stable_time_step(&scene.model);
+    assert!(is_stable(&case, auto, 300).expect("probe"));
+    assert!(!is_stable(&case, 1.5 * auto, 300).expect("probe"));
     // Stokes flow has no other time scale: the limit is proportional to μ.
     let slower = StabilityCase {
         viscosity: 10.0,
         ..case
     };
     let ten = ibrod::study::stability::case_scene(&slower, 1.0).expect("scene");
-    let ratio = ibrod::time_step::stable_time_step(&ten.model) / estimate;
+    let ratio = ibrod::time_step::stable_time_step(&ten.model) * ibrod::time_step::AUTO_SAFETY / auto;
     assert!((ratio - 10.0).abs() < 1e-9, "{ratio}");
 }
 
