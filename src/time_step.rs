@@ -13,8 +13,6 @@
 //! together), by up to a quarter in the runs of docs/stability.md.
 
 pub mod linear;
-#[cfg(test)]
-mod scratch;
 
 use crate::model::{Model, ModelConfig, Scheme};
 use linear::{LinearEstimate, Mode};
@@ -245,7 +243,7 @@ impl StepPolicy {
         let config = *model.config();
         let estimator = self
             .estimator
-            .get_or_insert_with(|| LinearEstimate::new(&config, model.rod()));
+            .get_or_insert_with(|| LinearEstimate::new(model));
         let previous = self.estimate.as_ref();
         let warm = previous.and_then(|e| e.mode().map(|m| (m, e.stable())));
         let material = config.material;
@@ -270,7 +268,8 @@ impl StepPolicy {
         };
         let mut next = StepEstimate::with_mode(e.step, model.steps(), interval, estimator.mode());
         if let Some(p) = previous {
-            (next.fraction_bits, next.calm, next.energy_bits) = (p.fraction_bits, p.calm, p.energy_bits);
+            (next.fraction_bits, next.calm, next.energy_bits) =
+                (p.fraction_bits, p.calm, p.energy_bits);
         }
         self.estimate = Some(next);
     }
@@ -291,16 +290,20 @@ impl StepPolicy {
 pub fn stable_time_step(config: &ModelConfig) -> f64 {
     let model = Model::new(*config);
     let material = config.material;
-    let mut e = LinearEstimate::new(config, model.rod());
-    e.stable_step(model.rod(), &mut |rod, out| out.compute(rod, &material), None)
-        .step
+    let mut e = LinearEstimate::new(&model);
+    e.stable_step(
+        model.rod(),
+        &mut |rod, out| out.compute(rod, &material),
+        None,
+    )
+    .step
 }
 
 /// The length a point may move in one automatic step: the mesh width `h`,
 /// or the blob `ε` of the creeping-flow engine (whose kernels change over
 /// `ε`), cm.
 pub fn advective_length(config: &ModelConfig) -> f64 {
-    config.fluid_model.blob().unwrap_or(config.grid.h)
+    config.stokes_blob().unwrap_or(config.grid.h)
 }
 
 /// Advective limit `h / max|u|` (infinite for fluid at rest), s.
@@ -320,8 +323,6 @@ pub fn other_scheme_hint(cfg: &ModelConfig, this: f64) -> String {
     Scheme::ALL
         .into_iter()
         .filter(|s| *s != cfg.scheme)
-        // The scene layer refuses the trapezoidal scheme in creeping flow.
-        .filter(|s| cfg.fluid_model.has_grid() || *s != Scheme::Trapezoidal)
         .map(|scheme| (scheme, stable_time_step(&ModelConfig { scheme, ..*cfg })))
         .filter(|(_, dt)| *dt > 2.0 * this)
         .map(|(scheme, dt)| {

@@ -24,7 +24,7 @@ pub struct StabilityArgs {
     /// Fluid models (comma-separated, `navier-stokes` or `stokes`): one map
     /// each; with `stokes` the kernel width sets the default blob.
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
-    fluid_models: Vec<String>,
+    fluid_models: Vec<FluidModel>,
     /// Scenes probed (comma-separated): `loop` (the loop scene) and
     /// `twisted-ring` (the closed ring).
     #[arg(long, value_delimiter = ',', default_value = "loop")]
@@ -152,19 +152,6 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let schemes = parse_schemes(&args.schemes)?;
-    let mut engines = Vec::new();
-    for name in &args.fluid_models {
-        engines.push(match name.as_str() {
-            "navier-stokes" => false,
-            "stokes" => true,
-            _ => {
-                return Err(BadInput(format!(
-                    "--fluid-models {name}: must be navier-stokes or stokes (comma-separated)"
-                ))
-                .into())
-            }
-        });
-    }
     let mut rings = Vec::new();
     for name in &args.scenes {
         rings.push(match name.as_str() {
@@ -179,9 +166,9 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         });
     }
     let mut cases = Vec::new();
-    for ((&ring, &stokes), &scheme) in rings
+    for ((&ring, &fluid_model), &scheme) in rings
         .iter()
-        .flat_map(|r| engines.iter().map(move |e| (r, e)))
+        .flat_map(|r| args.fluid_models.iter().map(move |e| (r, e)))
         .flat_map(|re| schemes.iter().map(move |s| (re, s)))
     {
         for &grid in &args.grids {
@@ -194,7 +181,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
                             grid,
                             kernel_cells,
                             scheme,
-                            stokes,
+                            fluid_model,
                             ring,
                         };
                         case_scene(&case, 0.01)?;

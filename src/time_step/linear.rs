@@ -32,154 +32,10 @@
 //! iteration with its Rayleigh quotient `gᵀ R g / gᵀ x`, `g = K x`, which
 //! approaches `λ` from below.
 
-use crate::fluid::{Explicit, FluidParams, FluidSolver};
-use crate::grid::Grid;
-use crate::ib::{Kernel, Stencils};
-use crate::model::{FluidModel, ModelConfig, Scheme};
+use crate::model::engine::Response;
+use crate::model::{Model, Scheme};
 use crate::rod::{Rod, RodLoads};
-use crate::stokes::{StokesParams, StokesSolver};
 use glam::{DMat3, DQuat, DVec3};
-
-/// An engine's part in the estimate: how the fluid moves the rod's points
-/// under loads.
-pub trait Response: Send {
-    /// The velocities and spins of the points at `positions` once the
-    /// loads `force`, `torque` (those the rod applies to the fluid) have
-    /// acted on a fluid at rest for a time `tau`, backward Euler in the
-    /// viscosity. An engine without a fluid state returns its mobility,
-    /// the same for every `tau`.
-    fn respond(
-        &mut self,
-        positions: &[DVec3],
-        tau: f64,
-        force: &[DVec3],
-        torque: &[DVec3],
-        velocity: &mut [DVec3],
-        spin: &mut [DVec3],
-    );
-
-    /// True when the fluid carries momentum from one step to the next (the
-    /// grid); false when the points' velocities follow the loads at once
-    /// (creeping flow).
-    fn carries_momentum(&self) -> bool;
-
-    /// The shortest time over which [`Response::respond`] still sees only
-    /// the fluid's inertia (`μ k² τ / ρ ≤ 1e-6` on every mode of the grid),
-    /// s; `None` without a fluid state.
-    fn inertial_time(&self) -> Option<f64>;
-}
-
-/// The immersed boundary engine's response: spread, one fluid solve from
-/// rest, interpolate, with a fluid solver of its own (the model's holds
-/// the run's state).
-pub struct GridResponse {
-    grid: Grid,
-    kernel: Kernel,
-    params: FluidParams,
-    fluid: FluidSolver,
-    stencils: Stencils,
-}
-
-impl GridResponse {
-    /// Sized for `config` with `points` rod points.
-    pub fn new(config: &ModelConfig, points: usize) -> Self {
-        let kernel = Kernel::new(config.kernel_cells, config.grid.h);
-        let params = FluidParams {
-            advection: false,
-            ..config.fluid
-        };
-        GridResponse {
-            grid: config.grid,
-            kernel,
-            params,
-            fluid: FluidSolver::new(config.grid, params),
-            stencils: Stencils::new(&kernel, points),
-        }
-    }
-}
-
-impl Response for GridResponse {
-    fn respond(
-        &mut self,
-        positions: &[DVec3],
-        tau: f64,
-        force: &[DVec3],
-        torque: &[DVec3],
-        velocity: &mut [DVec3],
-        spin: &mut [DVec3],
-    ) {
-        let g = self.grid;
-        self.stencils.update(&g, &self.kernel, positions);
-        // From rest: the explicit right-hand side `ρ/τ u` is then zero.
-        self.fluid.velocity_mut().fill_zero();
-        let stencils = &self.stencils;
-        self.fluid
-            .transform_explicit_and_solve(tau, Explicit::Euler, |i, plane| {
-                stencils.spread_plane(&g, force, torque, i, plane)
-            });
-        self.fluid.transform_velocity();
-        self.stencils
-            .interpolate(&g, self.fluid.velocity(), velocity, spin);
-    }
-
-    fn carries_momentum(&self) -> bool {
-        true
-    }
-
-    fn inertial_time(&self) -> Option<f64> {
-        // The largest symbol of -L_h is 12/h².
-        let h = self.grid.h;
-        let viscous_rate = self.params.viscosity * 12.0 / (h * h) / self.params.density;
-        Some(1e-6 / viscous_rate.max(f64::MIN_POSITIVE))
-    }
-}
-
-/// The creeping-flow engine's response: its pair sums.
-pub struct StokesResponse {
-    solver: StokesSolver,
-}
-
-impl StokesResponse {
-    /// For `points` points with the given viscosity and blob.
-    pub fn new(viscosity: f64, blob: f64, points: usize) -> Self {
-        StokesResponse {
-            solver: StokesSolver::new(StokesParams { viscosity, blob }, points),
-        }
-    }
-}
-
-impl Response for StokesResponse {
-    fn respond(
-        &mut self,
-        positions: &[DVec3],
-        _tau: f64,
-        force: &[DVec3],
-        torque: &[DVec3],
-        velocity: &mut [DVec3],
-        spin: &mut [DVec3],
-    ) {
-        self.solver
-            .velocities(positions, force, torque, velocity, spin);
-    }
-
-    fn carries_momentum(&self) -> bool {
-        false
-    }
-
-    fn inertial_time(&self) -> Option<f64> {
-        None
-    }
-}
-
-/// The response of the engine `config` selects, for `points` points.
-pub fn response_for(config: &ModelConfig, points: usize) -> Box<dyn Response> {
-    match config.fluid_model {
-        FluidModel::NavierStokes => Box::new(GridResponse::new(config, points)),
-        FluidModel::Stokes { blob } => {
-            Box::new(StokesResponse::new(config.fluid.viscosity, blob, points))
-        }
-    }
-}
 
 /// A vector of the rod's state space: a shift and a small rotation (its
 /// axis times its angle) of every point; or, as loads, a force and a
@@ -274,12 +130,13 @@ pub struct LinearEstimate {
 }
 
 impl LinearEstimate {
-    /// For the model of `config` with (a rod of the size of) `rod`.
-    pub fn new(config: &ModelConfig, rod: &Rod) -> Self {
+    /// For `model`: its engine's [`Response`] and scratch sized for its rod.
+    pub fn new(model: &Model) -> Self {
+        let rod = model.rod();
         let m = rod.n_points();
         LinearEstimate {
-            response: response_for(config, m),
-            scheme: config.scheme,
+            response: model.response(),
+            scheme: model.config().scheme,
             probe: rod.clone(),
             plus: RodLoads::for_rod(rod),
             minus: RodLoads::for_rod(rod),
@@ -455,12 +312,13 @@ impl LinearEstimate {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Model;
+    use crate::grid::Grid;
+    use crate::model::{FluidModel, ModelConfig};
 
     fn estimate(config: ModelConfig) -> Estimate {
         let model = Model::new(config);
         let material = config.material;
-        let mut e = LinearEstimate::new(&config, model.rod());
+        let mut e = LinearEstimate::new(&model);
         e.stable_step(model.rod(), &mut |r, l| l.compute(r, &material), None)
     }
 
@@ -468,7 +326,8 @@ mod tests {
     fn creeping_flow_scales_with_the_viscosity_and_euler_equals_midpoint() {
         let mut c = ModelConfig {
             scheme: Scheme::Euler,
-            fluid_model: FluidModel::Stokes { blob: 0.27 },
+            fluid_model: FluidModel::Stokes,
+            blob: 0.27,
             ..ModelConfig::default()
         };
         c.fluid.viscosity = 1.0;

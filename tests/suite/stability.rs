@@ -204,50 +204,61 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
 }
 
-/// A quick subset of the stability maps: each case's automatic step is
-/// stable for 300 steps of its scene and 1.5 times it is not, i.e. the
-/// margin `largest stable step / automatic step` lies in [1, 1.5]. Both
-/// engines, every scheme, the inertial and the viscous limit, the loop
-/// scene and the closed ring.
+/// A quick subset of the stability maps: in each case the automatic step
+/// (the estimate evaluated along the run) keeps 300 steps of its scene
+/// (1500 where the instability grows slowly) stable and 1.5 times it does not, i.e. its margin (the factor on the
+/// automatic step at which the run turns unstable) lies in [1, 1.5]. Every
+/// engine and every scheme, the inertial and the viscous limit, 16³ and
+/// 32³, the loop scene and the closed ring.
 #[test]
 fn the_automatic_step_is_within_one_and_a_half_times_below_the_limit() {
-    use ibrod::model::Scheme;
-    use ibrod::study::stability::{case_scene, is_stable, StabilityCase};
-    let case = |scheme, modulus, viscosity, grid, stokes, ring| StabilityCase {
+    use ibrod::model::{FluidModel, Scheme};
+    use ibrod::study::stability::{probe, Probe, StabilityCase, TIGHT_MARGIN};
+    use FluidModel::{NavierStokes, Stokes, StokesPeriodic};
+    let case = |scheme, modulus, viscosity, grid, fluid_model, ring| StabilityCase {
         modulus,
         viscosity,
         grid,
         kernel_cells: 1,
         scheme,
-        stokes,
+        fluid_model,
         ring,
     };
-    let cases = [
-        // The grid: the inertial limit (all three schemes) ...
-        case(Scheme::Euler, 540.0, 1.0, 16, false, false),
-        case(Scheme::Midpoint, 540.0, 1.0, 16, false, false),
-        case(Scheme::Trapezoidal, 540.0, 1.0, 16, false, false),
-        case(Scheme::Midpoint, 5400.0, 0.01, 32, false, false),
-        // ... and euler's drag limit.
-        case(Scheme::Euler, 54.0, 100.0, 16, false, false),
-        case(Scheme::Euler, 540.0, 100.0, 32, false, false),
-        // Creeping flow.
-        case(Scheme::Euler, 54.0, 1.0, 32, true, false),
-        case(Scheme::Midpoint, 540.0, 1.0, 32, true, false),
-        // The closed ring.
-        case(Scheme::Euler, 54.0, 1.0, 16, false, true),
-        case(Scheme::Midpoint, 54.0, 1.0, 16, true, true),
-    ];
+    let mut cases = Vec::new();
+    for scheme in Scheme::ALL {
+        // The grid: the inertial limit, at 16³ and 32³ ...
+        cases.push((case(scheme, 540.0, 1.0, 16, NavierStokes, false), 300));
+        cases.push((case(scheme, 5400.0, 0.01, 32, NavierStokes, false), 300));
+        // ... and at high viscosity: euler's drag limit; the inertial one of
+        // the Crank-Nicolson schemes, above which the viscous modes grow
+        // slowly (1500 steps at μ = 10 show it; at μ = 100 not even 3000).
+        cases.push(match scheme {
+            Scheme::Euler => (case(scheme, 54.0, 100.0, 16, NavierStokes, false), 300),
+            _ => (case(scheme, 54.0, 10.0, 16, NavierStokes, false), 1500),
+        });
+        // Creeping flow, unbounded and in the box.
+        cases.push((case(scheme, 54.0, 1.0, 32, Stokes, false), 300));
+        cases.push((case(scheme, 540.0, 1.0, 16, StokesPeriodic, false), 300));
+    }
+    // The closed ring, one engine each.
+    cases.push((case(Scheme::Euler, 54.0, 1.0, 16, NavierStokes, true), 300));
+    cases.push((case(Scheme::Midpoint, 54.0, 1.0, 32, Stokes, true), 300));
+    cases.push((
+        case(Scheme::Trapezoidal, 54.0, 1.0, 16, StokesPeriodic, true),
+        300,
+    ));
     let mut failures = Vec::new();
-    for c in &cases {
-        let scene = case_scene(c, 1.0).expect("scene");
-        let auto = ibrod::time_step::AUTO_SAFETY * ibrod::time_step::stable_time_step(&scene.model);
-        let safe = is_stable(c, auto, 300).expect("probe");
-        let tight = !is_stable(c, 1.5 * auto, 300).expect("probe");
+    for (c, steps) in &cases {
+        let safe = probe(c, Probe::Auto(1.0), *steps).expect("probe");
+        let tight = !probe(c, Probe::Auto(TIGHT_MARGIN), *steps).expect("probe");
         if !(safe && tight) {
             failures.push(format!(
-                "{c:?}: auto {auto:.3e} s {}",
-                if safe { "stable at 1.5x" } else { "unstable" }
+                "{c:?}: the automatic step {}",
+                if safe {
+                    "is stable at 1.5x"
+                } else {
+                    "is unstable"
+                }
             ));
         }
     }
@@ -295,7 +306,11 @@ fn a_run_with_the_automatic_step_resumes_bit_identically_across_its_evaluations(
             };
             run_scene(&scene, &first, None).expect("first part");
             let c = checkpoint::read(&dir.path().join("a.ckpt")).expect("checkpoint");
-            let e = c.header.step_estimate.clone().expect("the estimate is kept");
+            let e = c
+                .header
+                .step_estimate
+                .clone()
+                .expect("the estimate is kept");
             assert_eq!(e.at_step, 50, "evaluated at 0 and 50");
             assert!(!e.mode_bits.is_empty());
             let resumed = RunOptions {
@@ -315,7 +330,10 @@ fn a_run_with_the_automatic_step_resumes_bit_identically_across_its_evaluations(
             let (s2, _) = run_scene(&scene, &whole, None).expect("whole");
             let b = checkpoint::read(&dir.path().join("b.ckpt")).expect("b");
             let w = checkpoint::read(&dir.path().join("c.ckpt")).expect("c");
-            assert!(b.state == w.state, "{threads} threads: the resumed state differs");
+            assert!(
+                b.state == w.state,
+                "{threads} threads: the resumed state differs"
+            );
             assert_eq!(b.header.step_estimate, w.header.step_estimate);
             assert_eq!(s1.dt_range, s2.dt_range);
             (w.state, s2.time.to_bits())
