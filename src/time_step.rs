@@ -15,7 +15,7 @@
 pub mod linear;
 
 use crate::model::{Model, ModelConfig, Scheme};
-use linear::{LinearEstimate, Mode};
+use linear::LinearEstimate;
 use serde::{Deserialize, Serialize};
 
 /// How the time step is chosen.
@@ -104,40 +104,6 @@ impl StepEstimate {
     /// The energy monitor's fraction of the estimate the step takes.
     pub fn fraction(&self) -> f64 {
         f64::from_bits(self.fraction_bits)
-    }
-
-    fn mode(&self) -> Option<Mode> {
-        if self.mode_bits.len() % 6 != 0 {
-            return None;
-        }
-        let m = self.mode_bits.len() / 6;
-        let v = |i: usize| {
-            glam::DVec3::new(
-                f64::from_bits(self.mode_bits[3 * i]),
-                f64::from_bits(self.mode_bits[3 * i + 1]),
-                f64::from_bits(self.mode_bits[3 * i + 2]),
-            )
-        };
-        Some(Mode {
-            shift: (0..m).map(v).collect(),
-            turn: (m..2 * m).map(v).collect(),
-        })
-    }
-
-    fn with_mode(stable: f64, at_step: u64, interval: u64, mode: &Mode) -> Self {
-        let mut mode_bits = Vec::with_capacity(6 * mode.shift.len());
-        for v in mode.shift.iter().chain(&mode.turn) {
-            mode_bits.extend([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
-        }
-        StepEstimate {
-            stable_bits: stable.to_bits(),
-            at_step,
-            interval,
-            mode_bits,
-            fraction_bits: one_bits(),
-            calm: 0,
-            energy_bits: None,
-        }
     }
 }
 
@@ -239,21 +205,24 @@ impl StepPolicy {
         e.energy_bits = Some(energy.to_bits());
     }
 
+    /// Evaluates the estimate about the model's state, warm started from
+    /// the last evaluation's mode; allocates nothing after the first.
     fn evaluate(&mut self, model: &Model) {
-        let config = *model.config();
+        let material = model.config().material;
         let estimator = self
             .estimator
             .get_or_insert_with(|| LinearEstimate::new(model));
-        let previous = self.estimate.as_ref();
-        let warm = previous.and_then(|e| e.mode().map(|m| (m, e.stable())));
-        let material = config.material;
+        let warm = self
+            .estimate
+            .as_ref()
+            .map(|e| (e.mode_bits.as_slice(), e.stable()));
         let e = estimator.stable_step(
             model.rod(),
             &mut |rod, out| out.compute(rod, &material),
-            warm.as_ref().map(|(m, s)| (m, *s)),
+            warm,
         );
         self.responses += e.responses;
-        let interval = match previous {
+        let interval = match &self.estimate {
             None => FIRST_INTERVAL,
             Some(p) => {
                 let change = (e.step / p.stable()).ln().abs();
@@ -266,12 +235,20 @@ impl StepPolicy {
                 }
             }
         };
-        let mut next = StepEstimate::with_mode(e.step, model.steps(), interval, estimator.mode());
-        if let Some(p) = previous {
-            (next.fraction_bits, next.calm, next.energy_bits) =
-                (p.fraction_bits, p.calm, p.energy_bits);
-        }
-        self.estimate = Some(next);
+        // The monitor's state carries over from the last evaluation.
+        let next = self.estimate.get_or_insert_with(|| StepEstimate {
+            stable_bits: 0,
+            at_step: 0,
+            interval: 0,
+            mode_bits: Vec::new(),
+            fraction_bits: one_bits(),
+            calm: 0,
+            energy_bits: None,
+        });
+        next.stable_bits = e.step.to_bits();
+        next.at_step = model.steps();
+        next.interval = interval;
+        estimator.mode_bits(&mut next.mode_bits);
     }
 
     /// The policy's state for a checkpoint (`None` before the first

@@ -65,6 +65,7 @@ fn no_step_allocates() {
     a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme();
     a_step_of_the_closed_twisted_ring_does_not_allocate();
     a_creeping_flow_step_does_not_allocate_in_any_scheme();
+    the_automatic_step_evaluates_its_estimate_without_allocating();
 }
 
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme() {
@@ -207,5 +208,71 @@ fn a_creeping_flow_step_does_not_allocate_in_any_scheme() {
             counts.iter().all(|&c| c == 0),
             "{fluid_model}, {scheme:?}, {threads} thread(s): allocations per step {counts:?}"
         );
+    }
+}
+
+/// The automatic step's policy: choosing each step and evaluating the
+/// stable-step estimate again along the run (a power iteration with the
+/// engine's response, warm started from the last evaluation's mode) runs on
+/// buffers built at its first evaluation, with every engine and scheme.
+fn the_automatic_step_evaluates_its_estimate_without_allocating() {
+    use ibrod::model::FluidModel;
+    use ibrod::time_step::{StepPolicy, TimeStep};
+    for fluid_model in FluidModel::ALL {
+        for (scheme, threads) in [
+            (Scheme::Euler, 1),
+            (Scheme::Midpoint, 2),
+            (Scheme::Trapezoidal, 1),
+        ] {
+            let config = ModelConfig {
+                grid: ibrod::grid::Grid::new(16, 10.0),
+                kernel_cells: 1,
+                material: RodMaterial {
+                    intrinsic: glam::DVec3::new(0.0, 0.0, 4.0 * std::f64::consts::PI),
+                    ..RodMaterial::default()
+                },
+                fluid_model,
+                blob: 0.9,
+                scheme,
+                ..ModelConfig::default()
+            };
+            let pool = counted_pool(threads);
+            let (allocations, evaluations) = pool.install(|| {
+                let mut model = Model::new(config);
+                let mut policy = StepPolicy::default();
+                let step = TimeStep::auto();
+                rayon::broadcast(|_| ());
+                // Two evaluations (steps 0 and 50) fill every buffer.
+                for _ in 0..60 {
+                    let dt = policy.next(&step, &model);
+                    model.step(dt);
+                    policy.observe(model.elastic_energy().total());
+                }
+                let first = policy.estimate().map(|e| e.at_step);
+                let before = ALLOCATIONS.load(Ordering::SeqCst);
+                let mut evaluations = 0;
+                let mut at = first;
+                for _ in 0..240 {
+                    let dt = policy.next(&step, &model);
+                    let now = policy.estimate().map(|e| e.at_step);
+                    evaluations += usize::from(now != at);
+                    at = now;
+                    model.step(dt);
+                    policy.observe(model.elastic_energy().total());
+                }
+                (ALLOCATIONS.load(Ordering::SeqCst) - before, evaluations)
+            });
+            eprintln!(
+                "auto, {fluid_model}, {scheme:?}, {threads} thread(s): {allocations} allocations over 240 steps and {evaluations} evaluations"
+            );
+            assert!(
+                evaluations > 0,
+                "{fluid_model}, {scheme:?}: no evaluation counted"
+            );
+            assert_eq!(
+                allocations, 0,
+                "auto, {fluid_model}, {scheme:?}, {threads} thread(s): {allocations} allocations"
+            );
+        }
     }
 }

@@ -126,6 +126,8 @@ pub struct LinearEstimate {
     mode: Mode,
     loads: Mode,
     motion: Mode,
+    /// The warm start, decoded from an earlier evaluation's mode.
+    warm: Mode,
     responses: usize,
 }
 
@@ -143,14 +145,15 @@ impl LinearEstimate {
             mode: Mode::zeros(m),
             loads: Mode::zeros(m),
             motion: Mode::zeros(m),
+            warm: Mode::zeros(m),
             responses: 0,
         }
     }
 
     /// The start of the power iteration: every point shifted and turned by
     /// a fixed pseudo-random amount (every wavelength is in it), plus
-    /// `warm` (the mode of an earlier evaluation) if given.
-    fn seed(&mut self, length: f64, warm: Option<&Mode>) {
+    /// the warm start (the mode of an earlier evaluation) when `warm`.
+    fn seed(&mut self, length: f64, warm: bool) {
         let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
         let mut next = || {
             state = state
@@ -164,7 +167,8 @@ impl LinearEstimate {
         }
         let n = self.mode.norm(length);
         self.mode.scale(1.0 / n);
-        if let Some(w) = warm.filter(|w| w.shift.len() == self.mode.shift.len()) {
+        if warm {
+            let w = &self.warm;
             let wn = w.norm(length);
             if wn.is_finite() && wn > 0.0 {
                 // Mostly the earlier mode, with every other one still in it.
@@ -236,15 +240,17 @@ impl LinearEstimate {
 
     /// The largest stable step of the scheme about `rod` (with the loads
     /// `loads` computes), starting from `warm` if given: an earlier
-    /// evaluation's [`LinearEstimate::mode`] and step.
+    /// evaluation's mode (as [`LinearEstimate::mode_bits`] wrote it; one of
+    /// another size is ignored) and step. Allocates nothing.
     pub fn stable_step(
         &mut self,
         rod: &Rod,
         loads: &mut LoadsFn,
-        warm: Option<(&Mode, f64)>,
+        warm: Option<(&[u64], f64)>,
     ) -> Estimate {
         self.responses = 0;
-        self.seed(rod.spacing, warm.map(|(m, _)| m));
+        let warm_mode = warm.is_some_and(|(bits, _)| self.decode_warm(bits));
+        self.seed(rod.spacing, warm_mode);
         let step = match self.response.inertial_time() {
             None => 2.0 / self.top_rate(rod, loads, 1.0),
             Some(tiny) => match self.scheme {
@@ -306,6 +312,37 @@ impl LinearEstimate {
     /// next).
     pub fn mode(&self) -> &Mode {
         &self.mode
+    }
+
+    /// [`LinearEstimate::mode`] as IEEE-754 bits into `out` (its previous
+    /// contents replaced): per point the shift's three components, then
+    /// per point the turn's. Allocates nothing once `out` has held a mode.
+    pub fn mode_bits(&self, out: &mut Vec<u64>) {
+        out.clear();
+        for v in self.mode.shift.iter().chain(&self.mode.turn) {
+            out.extend([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
+        }
+    }
+
+    /// Decodes [`LinearEstimate::mode_bits`]'s form into the warm start;
+    /// false (and no warm start) when the size does not fit this rod.
+    fn decode_warm(&mut self, bits: &[u64]) -> bool {
+        let m = self.warm.shift.len();
+        if bits.len() != 6 * m {
+            return false;
+        }
+        let v = |i: usize| {
+            DVec3::new(
+                f64::from_bits(bits[3 * i]),
+                f64::from_bits(bits[3 * i + 1]),
+                f64::from_bits(bits[3 * i + 2]),
+            )
+        };
+        for k in 0..m {
+            self.warm.shift[k] = v(k);
+            self.warm.turn[k] = v(m + k);
+        }
+        true
     }
 }
 
