@@ -1510,9 +1510,10 @@ const REFERENCE_NOTES: &str = r#"
   test, and must be a whole multiple of h = `fluid.box` / `fluid.grid`; so
   `--set fluid.grid=32` also needs `--set kernel.width=0.3125` (or `"1h"`).
   The error message names the nearest valid widths.
-- `time.step = "auto"` takes half of the scheme's estimated stable step,
-  re-evaluated every step and capped by the advective limit h / max|U|
-  ([stability.md](stability.md)).
+- `time.step = "auto"` takes 0.8 of the scheme's estimated stable step
+  (its linear stability limit about the rod's state), evaluated again
+  along the run, capped by the advective limit h / max|U| and halved
+  while the total energy rises ([stability.md](stability.md)).
 - `time.scheme` is `"midpoint"` (two fluid solves a step; runs Table I's
   dt = 0.02 s at 64³) or `"euler"` (one solve; its stable step grows with μ,
   so it is the cheaper scheme at μ ≥ 1); both in

@@ -4,13 +4,15 @@
 //!
 //! The estimate is the linear stability limit of the scheme about the
 //! rod's current state ([`linear`]): each engine contributes its
-//! [`linear::Response`] (how the fluid moves the points under loads), the
-//! rod its stiffness (central differences of the model's loads), and each
-//! scheme its condition. `"auto"` takes [`AUTO_SAFETY`] of it, capped by
-//! the advective limit, and evaluates it again along the run
+//! [`crate::model::engine::Response`] (how the fluid moves the points
+//! under loads), the rod its stiffness (central differences of the model's
+//! loads), and each scheme its condition. `"auto"` takes [`AUTO_SAFETY`]
+//! of it, capped by the advective limit and the turn limit
+//! ([`TURN_ANGLE`]), and evaluates it again along the run
 //! ([`StepPolicy`]): the limit follows the rod's shape where drag
 //! dominates (a loop's or a plectoneme's segments near each other move
-//! together), by up to a quarter in the runs of docs/stability.md.
+//! together). An energy monitor halves the step while the total energy
+//! rises.
 
 pub mod linear;
 
@@ -44,6 +46,15 @@ impl TimeStep {
 /// power iteration approaches the limit from above (its rate from below),
 /// and the limit moves between evaluations.
 pub const AUTO_SAFETY: f64 = 0.8;
+
+/// The largest angle a triad turns in one automatic step, rad: the
+/// rotational counterpart of the advective limit. The estimate linearizes
+/// about a fluid at rest; where a soft rod at low viscosity releases its
+/// twist, the triads spin at several rad/s and the step turns them by a
+/// finite angle, which 0.3 rad a step already made unstable (the loop
+/// scene, b = 54, μ = 0.01 on 32³, euler) and 0.2 did not
+/// (docs/stability.md).
+pub const TURN_ANGLE: f64 = 0.2;
 
 /// Steps between the first two evaluations of the estimate in a run.
 pub const FIRST_INTERVAL: u64 = 50;
@@ -150,7 +161,8 @@ impl StepPolicy {
 
     /// The step to take next from the state of `model` with the policy
     /// `step`: for `"auto"` the estimate is evaluated when due; the
-    /// advective limit reads the largest point speed of the last step.
+    /// advective limit and the turn limit ([`TURN_ANGLE`]) read the largest
+    /// point speed and spin of the last step.
     /// The same model state and [`StepEstimate`] give the same step.
     pub fn next(&mut self, step: &TimeStep, model: &Model) -> f64 {
         let safety = match *step {
@@ -175,7 +187,21 @@ impl StepPolicy {
             .iter()
             .map(|v| v.length())
             .fold(0.0, f64::max);
-        safety * fraction * stable.min(advective_time_step(advective_length(config), peak))
+        let spin = model
+            .point_spins()
+            .iter()
+            .map(|w| w.length())
+            .fold(0.0, f64::max);
+        let turn_limit = if spin > 0.0 {
+            TURN_ANGLE / spin
+        } else {
+            f64::INFINITY
+        };
+        safety
+            * fraction
+            * stable
+                .min(advective_time_step(advective_length(config), peak))
+                .min(turn_limit)
     }
 
     /// Tells the energy monitor the total energy after a step: a rise

@@ -226,7 +226,10 @@ fn the_automatic_step_is_within_one_and_a_half_times_below_the_limit() {
     };
     let mut cases = Vec::new();
     for scheme in Scheme::ALL {
-        // The grid: the inertial limit, at 16³ and 32³ ...
+        // The grid: the inertial limit, at 16³ and 32³; Table I's soft rod
+        // at μ = 0.01, whose triads spin fast as its twist is released (the
+        // turn limit) ...
+        cases.push((case(scheme, 54.0, 0.01, 32, NavierStokes, false), 300));
         cases.push((case(scheme, 540.0, 1.0, 16, NavierStokes, false), 300));
         cases.push((case(scheme, 5400.0, 0.01, 32, NavierStokes, false), 300));
         // ... and at high viscosity: euler's drag limit; the inertial one of
