@@ -88,6 +88,13 @@ pub struct Resumption {
     pub outputs: Vec<PathBuf>,
     /// The run's recordings as first asked for (kept in the next checkpoint).
     pub base_outputs: Vec<PathBuf>,
+    /// The run's summary file, which the resumed run rewrites (unless the
+    /// command line names another).
+    pub summary_json: Option<PathBuf>,
+    /// The recordings that hold the run up to the checkpoint (its first
+    /// pieces, and those of earlier resumes): no output of the resumed
+    /// run may be one of them.
+    pub earlier_pieces: Vec<PathBuf>,
 }
 
 /// The [`Resumption`] of checkpoint `c` of `scene`, with what the command
@@ -113,11 +120,62 @@ pub fn resumption(
             .map(|p| crate::record::piece_name(p, c.header.steps))
             .collect()
     };
+    let first_pieces = plan.map_or_else(|| scene.outputs.clone(), |p| p.outputs.clone());
     Resumption {
         until: until.or(plan.map(|p| p.end_time)).unwrap_or(scene.end_time),
         steps: steps.or(plan.and_then(|p| p.max_steps)),
         outputs,
         base_outputs,
+        summary_json: plan.and_then(|p| p.summary_json.clone()),
+        earlier_pieces: first_pieces
+            .iter()
+            .flat_map(|p| crate::record::pieces_before(p, c.header.steps))
+            .collect(),
+    }
+}
+
+/// Refuses an output of a resumed run (named by `flag`) that is one of the
+/// recordings holding the run up to its checkpoint
+/// ([`Resumption::earlier_pieces`]): writing it would lose those steps.
+pub fn check_not_an_earlier_piece(
+    flag: &str,
+    path: &std::path::Path,
+    r: &Resumption,
+    step: u64,
+) -> Result<(), crate::output::OutputError> {
+    let id = crate::output::identity(path);
+    match r
+        .earlier_pieces
+        .iter()
+        .find(|p| crate::output::identity(p) == id)
+    {
+        Some(piece) => Err(crate::output::OutputError {
+            flag: flag.to_string(),
+            path: path.to_path_buf(),
+            reason: format!(
+                "is {}, a recording of this run before step {step}, where the resume starts; \
+                 a resumed run writes a new piece (by default {})",
+                piece.display(),
+                crate::record::piece_name(
+                    r.base_outputs.first().map_or(path, |p| p.as_path()),
+                    step
+                )
+                .display()
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Why a run of `scene` cannot end at `end` seconds, if it cannot: a run
+/// takes whole steps, so an end time shorter than one fixed step would end
+/// after no step, or after one step past it (the auto step adapts).
+pub fn end_time_fault(scene: &ValidScene, end: f64) -> Option<String> {
+    match scene.time_step {
+        TimeStep::Fixed(dt) if end < dt => Some(format!(
+            "is shorter than one step (time.step = {dt} s); give a longer time or a smaller time.step"
+        )),
+        _ => None,
     }
 }
 
@@ -250,6 +308,7 @@ pub fn run_resumable(
         path: path.clone(),
         schedule: every.map_or(Schedule::Never, Schedule::WallTime),
         outputs: opts.outputs.clone(),
+        summary_json: None,
     });
     let r = run_scene(scene, &opts, None);
     let interrupted = matches!(&r, Ok((s, _)) if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED));
@@ -288,8 +347,14 @@ pub fn with_step_halving<T>(
     }
 }
 
-/// Human-readable multi-line summary of a run.
-pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> String {
+/// Human-readable multi-line summary of a run; `replaced` are the files
+/// that existed before the run and were written over (said on their line).
+pub fn summary_text(
+    scene: &ValidScene,
+    s: &RunSummary,
+    files: &[(PathBuf, u64)],
+    replaced: &[PathBuf],
+) -> String {
     let e = &s.energies;
     let mut out = String::new();
     // Rates are of the steps this process ran (a resumed run started later).
@@ -378,9 +443,14 @@ pub fn summary_text(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]
     );
     for (p, size) in files {
         out += &format!(
-            "wrote        {} ({:.1} KiB)\n",
+            "wrote        {} ({:.1} KiB{})\n",
             p.display(),
-            *size as f64 / 1024.0
+            *size as f64 / 1024.0,
+            if replaced.contains(p) {
+                ", replacing the file that was there"
+            } else {
+                ""
+            }
         );
     }
     out
@@ -411,6 +481,9 @@ pub struct WrittenFile {
     pub path: String,
     /// Its size in bytes.
     pub bytes: u64,
+    /// True when it replaced a file that was there before the run.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub replaced: bool,
 }
 
 /// The summary of a run as JSON (`ibrod run --summary-json`): what
@@ -482,8 +555,14 @@ pub struct RunReport {
     pub initial_linking: Option<f64>,
 }
 
-/// The summary of a run as a [`RunReport`].
-pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) -> RunReport {
+/// The summary of a run as a [`RunReport`] (`replaced` as for
+/// [`summary_text`]).
+pub fn run_report(
+    scene: &ValidScene,
+    s: &RunSummary,
+    files: &[(PathBuf, u64)],
+    replaced: &[PathBuf],
+) -> RunReport {
     let d = &s.diagnostics;
     let finite = |v: f64| Some(v).filter(|v| v.is_finite());
     RunReport {
@@ -524,6 +603,7 @@ pub fn run_report(scene: &ValidScene, s: &RunSummary, files: &[(PathBuf, u64)]) 
             .map(|(p, n)| WrittenFile {
                 path: p.display().to_string(),
                 bytes: *n,
+                replaced: replaced.contains(p),
             })
             .collect(),
         linking: d.linking,
@@ -543,6 +623,153 @@ pub fn run_command(preset: &str, sets: &[String], until: f64) -> String {
     )
 }
 
+/// The line a run whose standard error is not a terminal prints on its
+/// progress schedule: the simulated time of the end time, the steps, the
+/// rate (steps and simulated seconds per wall second, over this run), the
+/// settle rule's forecast of rest where it has one, and the wall time left
+/// until the end time, the forecast of rest (while it lies ahead) or the
+/// step count, whichever comes first.
+pub fn progress_line(p: &Progress) -> String {
+    let (step0, t0) = p.start;
+    let wall = p.wall_seconds;
+    let steps = p.step.saturating_sub(step0);
+    let mut line = format!(
+        "progress: t = {} s of {} s, step {}",
+        sig3(p.time),
+        sig3(p.end_time),
+        p.step
+    );
+    if let Some(m) = p.max_steps {
+        line.push_str(&format!(" of {m}"));
+    }
+    if !(wall > 0.0 && steps > 0) {
+        return line + ", ETA unknown";
+    }
+    let (step_rate, sim_rate) = (steps as f64 / wall, (p.time - t0) / wall);
+    line.push_str(&format!(
+        ", {} steps/s ({} s simulated per s)",
+        sig3(step_rate),
+        sig3(sim_rate)
+    ));
+    let mut target = p.end_time;
+    if let Some(rest) = p.projected_rest {
+        line.push_str(&format!(
+            ", at rest by about {} s (settle forecast)",
+            sig3(rest)
+        ));
+        if rest > p.time {
+            target = target.min(rest);
+        }
+    }
+    let mut eta = (target - p.time).max(0.0) / sim_rate;
+    if let Some(m) = p.max_steps {
+        eta = eta.min(m.saturating_sub(p.step) as f64 / step_rate);
+    }
+    if eta.is_finite() {
+        line + &format!(", ETA {}", wall_text(eta))
+    } else {
+        line + ", ETA unknown"
+    }
+}
+
+/// `v` with three significant digits (at least the units).
+fn sig3(v: f64) -> String {
+    let a = v.abs();
+    if a >= 100.0 || a == 0.0 {
+        format!("{v:.0}")
+    } else if a >= 1e-3 {
+        let mut d = 2 - a.log10().floor() as i32;
+        // 99.96 rounds to 100, which has one digit more before the point.
+        if (a * 10f64.powi(d)).round() >= 1000.0 {
+            d -= 1;
+        }
+        format!("{v:.*}", d.max(0) as usize)
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// A wall-clock duration as `42 s`, `5 min 07 s` or `3 h 02 min`.
+fn wall_text(seconds: f64) -> String {
+    let s = seconds.round() as u64;
+    match s {
+        0..=59 => format!("{s} s"),
+        60..=3599 => format!("{} min {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} min", s / 3600, (s % 3600) / 60),
+    }
+}
+
+#[cfg(test)]
+mod progress_tests {
+    use super::*;
+
+    fn at(step: u64, time: f64, wall_seconds: f64) -> Progress {
+        Progress {
+            step,
+            time,
+            end_time: 6.0,
+            energy: 0.0,
+            dt: 0.02,
+            max_steps: None,
+            start: (0, 0.0),
+            wall_seconds,
+            projected_rest: None,
+        }
+    }
+
+    #[test]
+    fn the_progress_line_gives_the_rate_and_the_time_left() {
+        // 100 steps of 0.02 s in 4 s of wall time: 25 steps/s, 0.5 s per s;
+        // 4 s simulated left to the end: 8 s.
+        let p = at(100, 2.0, 4.0);
+        assert_eq!(
+            progress_line(&p),
+            "progress: t = 2.00 s of 6.00 s, step 100, 25.0 steps/s (0.500 s simulated per s), ETA 8 s"
+        );
+        // The settle rule expects rest at 3 s: the ETA is to then.
+        let rest = Progress {
+            projected_rest: Some(3.0),
+            ..p
+        };
+        assert!(
+            progress_line(&rest).ends_with(", at rest by about 3.00 s (settle forecast), ETA 2 s")
+        );
+        // A step count that comes first: 20 more steps at 25 steps/s.
+        let capped = Progress {
+            max_steps: Some(120),
+            ..p
+        };
+        assert!(progress_line(&capped).contains("step 100 of 120"));
+        assert!(progress_line(&capped).ends_with("ETA 1 s"));
+        // A resumed run's rate counts its own steps from where it resumed.
+        let resumed = Progress {
+            start: (50, 1.0),
+            ..p
+        };
+        assert!(progress_line(&resumed).contains("12.5 steps/s (0.250 s simulated per s)"));
+        assert!(progress_line(&resumed).ends_with("ETA 16 s"));
+        // Long runs in minutes and hours; nothing done yet: no ETA.
+        assert!(progress_line(&at(1, 0.02, 10.0)).ends_with("ETA 49 min 50 s"));
+        assert!(progress_line(&Progress {
+            end_time: 600.0,
+            ..at(1, 0.02, 10.0)
+        })
+        .ends_with("ETA 83 h 19 min"));
+        assert!(progress_line(&at(0, 0.0, 0.0)).ends_with("ETA unknown"));
+        // Three significant digits after rounding: 99.99 s is 100 s.
+        let near = Progress {
+            time: 99.99,
+            end_time: 100.0,
+            ..p
+        };
+        assert!(progress_line(&near).starts_with("progress: t = 100 s of 100 s,"));
+        assert_eq!(
+            (sig3(0.0123456), sig3(9.996), sig3(-2.5e-4)),
+            ("0.0123".into(), "10.0".into(), "-2.50e-4".into())
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -557,6 +784,7 @@ mod tests {
             suggested: 0.0,
             scheme: "euler",
             hint: String::new(),
+            auto: false,
         }
     }
 
@@ -570,7 +798,7 @@ mod tests {
             ..Default::default()
         };
         let (s, files) = run_scene(&scene, &opts, None).expect("two steps");
-        let report = run_report(&scene, &s, &files);
+        let report = run_report(&scene, &s, &files, &[]);
         let text = serde_json::to_string_pretty(&report).unwrap();
         let back: RunReport = serde_json::from_str(&text).unwrap();
         assert_eq!(back, report);

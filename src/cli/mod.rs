@@ -2,9 +2,11 @@
 //! validates and wires: it calls the library and prints, and makes no
 //! decision a test cannot reach in the library.
 
+pub mod export;
 pub mod perf;
 pub mod run;
 pub mod studies;
+pub mod values;
 pub mod view;
 
 use anyhow::Result;
@@ -14,6 +16,7 @@ use ibrod::model::FluidModel;
 use ibrod::scene::{Scene, ValidScene};
 use std::process::ExitCode;
 
+use export::ExportArgs;
 use perf::{BenchArgs, CalibrateArgs, StabilityArgs};
 use run::{RunArgs, ScenesArgs};
 use studies::{ConvergeArgs, CriticalArgs, SweepArgs, ValidateArgs};
@@ -61,11 +64,24 @@ ibrod render recordings/loop.mcap --time 2 --view side -o loop-2s.png --triads\n
 ibrod render recordings/loop.rrd --gif loop.gif --fps 15 --every 2"
     )]
     Render(RenderArgs),
-    /// Plot the energy curves of a recording (paper Fig. 3).
+    /// Plot the energy curves of a recording (paper Fig. 3), its topology or any recorded quantities against time.
     #[command(
-        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log"
+        after_help = "Examples:\n  ibrod plot recordings/loop.rrd -o energy.png\n  ibrod plot recordings/loop.mcap -o energy-log.png --log\n  \
+ibrod plot recordings/loop.mcap --topology -o topology.png\n  ibrod plot recordings/loop.mcap --field twist,writhe -o tw-wr.png\n  \
+ibrod plot --runs a.mcap b.mcap --field energy/elastic --label 'mu = 0.01' --label 'mu = 0.1' -o runs.png"
     )]
     Plot(PlotArgs),
+    /// Export a recording's numbers: positions, triads, strains, energies, diagnostics as CSV, NumPy (.npz) or Parquet.
+    #[command(
+        after_help = "Examples:\n  ibrod export recordings/loop.mcap -o loop.csv\n  \
+ibrod export recordings/loop.mcap --fields energies,diagnostics -o loop-energy.parquet\n  \
+ibrod export recordings/loop.rrd -o loop.npz --every 5 --time 1..3\n  \
+ibrod export part.mcap part-from-150.mcap -o whole.npz   # the pieces of a resumed run, as one\n\n\
+A .csv or .parquet file holds one table: one row per frame and point (step, time, point, x, y, z, d1x ... d3z,\n\
+omega1, omega2, omega3), or one row per scalar row (step, time, energy_bend, ..., writhe, ...). An .npz file\n\
+holds both as arrays (positions: frames x points x 3). Columns: docs/analysis.md."
+    )]
+    Export(ExportArgs),
     /// Run a scene over the cartesian product of varied keys (JSON lines + CSV; resumable; shards).
     #[command(
         after_help = "Examples:\n  ibrod sweep loop --vary rod.twist=1pi..4.75pi:0.25pi --vary fluid.viscosity=0.01,0.1,1,10 --out results.jsonl --csv results.csv\n  \
@@ -151,16 +167,55 @@ pub fn threads(n: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-/// Checks each given output path (flag, path) before any work starts
-/// ([`ibrod::output::prepare_output`]).
+/// Checks the output paths of a command (flag, path) before any work
+/// starts: each can be written ([`ibrod::output::prepare_output`]), no two
+/// are one file, and no other ibrod is writing one of them. Returns their
+/// locks, to be held until the command ends.
 pub fn check_outputs(
     list: &[(&str, Option<&std::path::Path>)],
+) -> Result<Vec<ibrod::output::Lock>, ibrod::output::OutputError> {
+    let given: Vec<(&str, &std::path::Path)> = list
+        .iter()
+        .filter_map(|(f, p)| p.map(|p| (*f, p)))
+        .collect();
+    for (flag, path) in &given {
+        ibrod::output::prepare_output(flag, path)?;
+    }
+    ibrod::output::distinct(&given)?;
+    ibrod::output::lock_all(&given)
+}
+
+/// Refuses an output whose name is not of the format it is written in:
+/// each (flag, path, extensions) ([`ibrod::output::require_extension`]).
+pub fn check_formats(
+    list: &[(&str, Option<&std::path::Path>, &[&str])],
 ) -> Result<(), ibrod::output::OutputError> {
-    for (flag, path) in list {
+    for (flag, path, exts) in list {
         if let Some(p) = path {
-            ibrod::output::prepare_output(flag, p)?;
+            ibrod::output::require_extension(flag, p, exts)?;
         }
     }
+    Ok(())
+}
+
+/// The scene file a command reads, when SCENE names a file rather than a
+/// preset: no output may write over it.
+pub fn scene_file(scene: Option<&str>) -> Vec<std::path::PathBuf> {
+    scene
+        .map(std::path::PathBuf::from)
+        .filter(|p| p.is_file())
+        .into_iter()
+        .collect()
+}
+
+/// Writes a picture as PNG to `path` (named by `flag`) whole or not at all
+/// ([`ibrod::output::write_atomic`]).
+pub fn write_png(flag: &str, path: &std::path::Path, image: &ibrod::render::Image) -> Result<()> {
+    let mut bytes = Vec::new();
+    image
+        .encode_png(&mut bytes)
+        .map_err(|e| anyhow::anyhow!("{flag} {}: {e}", path.display()))?;
+    ibrod::output::write_atomic(flag, path, &bytes)?;
     Ok(())
 }
 
@@ -208,6 +263,18 @@ fn clap_refusal(e: &clap::Error) -> String {
             .collect();
         first = format!("{first} {}", items.join(", "));
     }
+    // A value a flag's parser refused ([`values`]): `--until nan: must be …`,
+    // the same words for `--until=nan` and `--until nan`.
+    if e.kind() == clap::error::ErrorKind::ValueValidation {
+        if let (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) = (
+            e.get(ContextKind::InvalidArg),
+            e.get(ContextKind::InvalidValue),
+        ) {
+            let flag = arg.split_whitespace().next().unwrap_or(arg);
+            let why = std::error::Error::source(e).map_or(first, |s| s.to_string());
+            return format!("{} {value}: {why}", flag.trim_end_matches(','));
+        }
+    }
     let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
         return first;
     };
@@ -236,9 +303,35 @@ fn parse_only() -> bool {
     std::env::var_os(PARSE_ONLY).is_some_and(|v| !v.is_empty() && v != "0")
 }
 
+/// The exit code of a command whose output was cut short by its reader
+/// (`ibrod inspect … | head`): 128 + SIGPIPE, as shells report a command
+/// the closed pipe ended.
+pub const EXIT_BROKEN_PIPE: i32 = 141;
+
+/// Ends the process quietly when standard output or error is a pipe its
+/// reader closed. Rust ignores SIGPIPE, so the print macros panic on the
+/// closed pipe instead; this hook turns that one panic, wherever in the
+/// commands a print meets it, into a quiet exit.
+fn quiet_on_broken_pipe() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let text = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.starts_with("failed printing to std") && text.contains("Broken pipe") {
+            std::process::exit(EXIT_BROKEN_PIPE);
+        }
+        previous(info);
+    }));
+}
+
 /// Parse the command line, run the command, map errors to exit codes
 /// (2: the input; 1: the run).
 pub fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = match Cli::try_parse() {
         Ok(_) if parse_only() => return ExitCode::SUCCESS,
         Ok(c) => c,
@@ -257,6 +350,10 @@ pub fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // One handler for the process (SIGINT, SIGTERM): every long loop of
+    // the library reads the request, stops after its step and keeps what
+    // it finished; the command exits 130.
+    let _ = ctrlc::set_handler(ibrod::interrupt::request);
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => run::run(a),
         Command::Scenes(a) => run::scenes(a),
@@ -271,6 +368,7 @@ pub fn main() -> ExitCode {
         Command::Inspect(a) => view::inspect(a),
         Command::Render(a) => view::render(a),
         Command::Plot(a) => view::plot(a),
+        Command::Export(a) => export::export(a),
     };
     match result {
         Ok(code) => code,

@@ -4,8 +4,6 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -27,13 +25,13 @@ pub struct SweepArgs {
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
     /// Points run concurrently (each on one solver thread; default: all cores).
-    #[arg(long, value_name = "J")]
+    #[arg(long, value_name = "J", allow_hyphen_values = true, value_parser = values::count)]
     jobs: Option<usize>,
     /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// End time in seconds (overrides time.end).
-    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Wall-clock seconds between a running point's checkpoints (in
     /// OUT.checkpoints/; an interrupted point continues from it).
@@ -41,7 +39,8 @@ pub struct SweepArgs {
         long,
         value_name = "SECONDS",
         default_value_t = 60.0,
-        allow_negative_numbers = true
+        allow_hyphen_values = true,
+        value_parser = values::seconds
     )]
     checkpoint_every: f64,
 }
@@ -102,10 +101,10 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// Intrinsic curvature kappa, 1/cm (several, comma-separated: one bisection each).
-    #[arg(long, value_delimiter = ',', default_value = "0")]
+    #[arg(long, value_delimiter = ',', default_value = "0", allow_hyphen_values = true, value_parser = values::finite)]
     kappa: Vec<f64>,
     /// Fluid viscosity mu, g/(cm s) (several, comma-separated: one bisection each).
-    #[arg(long, value_delimiter = ',', default_value = "0.01")]
+    #[arg(long, value_delimiter = ',', default_value = "0.01", allow_hyphen_values = true, value_parser = values::positive)]
     viscosity: Vec<f64>,
     /// Plot τc/π against μ (log scale), one line per κ (paper Fig. 8).
     #[arg(long, value_name = "PNG")]
@@ -126,14 +125,14 @@ pub struct CriticalArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// End time of every probe, s (overrides time.end).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     until: Option<f64>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// The departure reading's threshold: a probe has left the eq. 23
     /// helix when its final elastic energy is above this fraction of E_ref.
-    #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE)]
+    #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE, allow_hyphen_values = true, value_parser = values::non_negative)]
     departure: f64,
     /// Instead of bisecting, probe every pair at each of these twists
     /// (LO..HI:STEP or V1,V2,..., e.g. 1pi..4.75pi:0.25pi; paper Fig. 5):
@@ -156,18 +155,18 @@ pub struct ConvergeArgs {
     /// Preset name or scene TOML file (default: convergence).
     scene: Option<String>,
     /// Grids, each twice the previous.
-    #[arg(long, value_delimiter = ',', default_value = "32,64,128")]
+    #[arg(long, value_delimiter = ',', default_value = "32,64,128", allow_hyphen_values = true, value_parser = values::count)]
     grids: Vec<usize>,
     /// Comparison time, s (default: the scene's end time).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     time: Option<f64>,
     /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "DT,DT")]
+    #[arg(long, value_delimiter = ',', value_name = "DT,DT", allow_hyphen_values = true, value_parser = values::seconds)]
     steps: Vec<f64>,
     /// Refine only the blob ε (cm) of the creeping-flow engine on the
     /// scene's points and step, e.g. 0.4,0.2,0.1 (sets fluid.model=stokes;
     /// replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS")]
+    #[arg(long, value_delimiter = ',', value_name = "EPS,EPS", allow_hyphen_values = true, value_parser = values::positive)]
     blobs: Vec<f64>,
     /// Time-stepping schemes, one study each, their runs interleaved level by level (default: the scene's time.scheme).
     #[arg(long, value_delimiter = ',', value_name = "S,S")]
@@ -176,7 +175,7 @@ pub struct ConvergeArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// Print JSON.
     #[arg(long)]
@@ -186,7 +185,7 @@ pub struct ConvergeArgs {
     plot: Option<PathBuf>,
     /// Kernel width c = K h on every grid (it shrinks with the grid) instead
     /// of the scene's width fixed in cm.
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = values::count)]
     kernel_cells: Option<usize>,
 }
 
@@ -241,14 +240,22 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
 }
 
 pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use ibrod::study::sweep;
     if let Some(SweepCommand::Merge(m)) = args.command {
-        check_outputs(&[("-o", Some(&m.output)), ("--csv", m.csv.as_deref())])?;
+        let _locks = check_outputs(&[("-o", Some(&m.output)), ("--csv", m.csv.as_deref())])?;
+        check_formats(&[
+            ("-o", Some(&m.output), &["jsonl"]),
+            ("--csv", m.csv.as_deref(), &["csv"]),
+        ])?;
+        ibrod::output::not_an_input("-o", &m.output, &m.inputs, "a shard it reads")?;
+        if let Some(csv) = &m.csv {
+            ibrod::output::not_an_input("--csv", csv, &m.inputs, "a shard it reads")?;
+        }
         let n = sweep::merge(&m.inputs, &m.output, m.csv.as_deref()).map_err(study_err)?;
         println!("merged {n} points into {}", m.output.display());
         return Ok(ExitCode::SUCCESS);
@@ -262,7 +269,16 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
     // A sweep always writes a file (--out has a default).
     let shard = ibrod::study::sweep::resolve_shard(args.shard.as_deref(), true, "results")
         .map_err(study_err)?;
-    check_outputs(&[("--out", Some(&args.out)), ("--csv", args.csv.as_deref())])?;
+    let _locks = check_outputs(&[("--out", Some(&args.out)), ("--csv", args.csv.as_deref())])?;
+    check_formats(&[
+        ("--out", Some(&args.out), &["jsonl"]),
+        ("--csv", args.csv.as_deref(), &["csv"]),
+    ])?;
+    let inputs = scene_file(args.scene.as_deref());
+    ibrod::output::not_an_input("--out", &args.out, &inputs, "the scene file")?;
+    if let Some(csv) = &args.csv {
+        ibrod::output::not_an_input("--csv", csv, &inputs, "the scene file")?;
+    }
     if !(args.checkpoint_every > 0.0 && args.checkpoint_every.is_finite()) {
         return Err(BadInput(format!(
             "--checkpoint-every {}: must be a positive number of seconds",
@@ -280,11 +296,7 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
             );
         }
     }
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    }
+    let interrupt = ibrod::interrupt::flag();
     let opts = sweep::SweepOptions {
         scene: args.scene.unwrap_or_else(|| "loop".into()),
         sets: args.set,
@@ -404,11 +416,7 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
         ("--out", args.out.as_deref()),
         ("--plot", args.plot.as_deref()),
     ])?;
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    }
+    let interrupt = ibrod::interrupt::flag();
     let json = args.json;
     let map = critical::CriticalMap {
         base: critical::CriticalOptions {
@@ -486,7 +494,10 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
 
 pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     threads(args.threads)?;
-    check_outputs(&[("--plot", args.plot.as_deref())])?;
+    let _locks = check_outputs(&[("--plot", args.plot.as_deref())])?;
+    if let Some(p) = &args.plot {
+        ibrod::output::require_extension("--plot", p, &["png"])?;
+    }
     let opts = ibrod::study::converge::ConvergeOptions {
         scene: args.scene.unwrap_or_else(|| "convergence".into()),
         sets: args.set,
@@ -530,10 +541,18 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         }
     }
     if let Some(out) = &args.plot {
-        ibrod::study::converge::plot_work_precision(&results).write_png(out)?;
+        write_png(
+            "--plot",
+            out,
+            &ibrod::study::converge::plot_work_precision(&results),
+        )?;
         if !json {
             println!("wrote {}", out.display());
         }
+    }
+    if results.iter().any(|r| r.interrupted) {
+        eprintln!("ibrod: converge: interrupted; the levels printed finished");
+        return Ok(ExitCode::from(super::run::EXIT_INTERRUPTED));
     }
     if results.iter().any(|r| r.failed.is_some()) {
         for r in results.iter().filter_map(|r| r.failed.as_ref()) {
@@ -552,7 +571,9 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
         } else {
             print!("{}", report.text());
         }
-        Ok(if report.all_pass() {
+        Ok(if report.interrupted {
+            ExitCode::from(super::run::EXIT_INTERRUPTED)
+        } else if report.all_pass() {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(1)
@@ -571,7 +592,8 @@ pub fn validate(args: ValidateArgs) -> Result<ExitCode> {
     let shard =
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "rows")
             .map_err(study_err)?;
-    check_outputs(&[("--out", args.out.as_deref())])?;
+    let _locks = check_outputs(&[("--out", args.out.as_deref())])?;
+    check_formats(&[("--out", args.out.as_deref(), &["jsonl"])])?;
     let json = args.json;
     let opts = validate::ValidateOptions {
         mode,

@@ -35,13 +35,24 @@ pub struct StopCriteria {
     pub wall_time: Option<Duration>,
 }
 
-/// Guard thresholds for runaway states.
+/// Guard thresholds for runaway states. No force drives the rod and the
+/// viscous fluid only takes energy from it, so the total energy (elastic
+/// and kinetic) can only fall: a total that grows is the scheme's
+/// instability, caught either way it shows, a climb past a cap or a fast
+/// rise.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Guard {
     /// Stop when the total energy exceeds `factor × max(E(0), floor)`.
     pub energy_factor: f64,
     /// Energy floor, g cm²/s².
     pub energy_floor: f64,
+    /// Stop when the total energy rises by this factor within
+    /// [`Guard::growth_steps`] steps (once it is above a hundredth of
+    /// `max(E(0), floor)`, so that the rounding noise of a rod at rest
+    /// does not count).
+    pub growth_factor: f64,
+    /// The steps over which a rise counts, at most [`GROWTH_WINDOW`].
+    pub growth_steps: usize,
 }
 
 /// Why a run stops before its next step.
@@ -51,13 +62,55 @@ enum Stop {
     /// Stopped early, for the reason given.
     Early(String),
 }
+/// The most steps [`Guard::growth_steps`] may span.
+pub const GROWTH_WINDOW: usize = 8;
 
 impl Default for Guard {
     fn default() -> Self {
         Guard {
             energy_factor: 1e3,
             energy_floor: 1e-2,
+            growth_factor: 10.0,
+            growth_steps: 5,
         }
+    }
+}
+
+/// The total energies of the last few states (the guard's memory of a
+/// fast rise), in a fixed array: a step allocates nothing.
+#[derive(Clone, Copy, Debug)]
+struct Recent {
+    energies: [f64; GROWTH_WINDOW],
+    len: usize,
+    next: usize,
+}
+
+impl Recent {
+    fn new() -> Self {
+        Recent {
+            energies: [0.0; GROWTH_WINDOW],
+            len: 0,
+            next: 0,
+        }
+    }
+
+    /// Keeps `e`, forgetting the oldest beyond the last `span` energies.
+    fn push(&mut self, e: f64, span: usize) {
+        let span = span.clamp(1, GROWTH_WINDOW);
+        self.energies[self.next % span] = e;
+        self.next = (self.next + 1) % span;
+        self.len = (self.len + 1).min(span);
+    }
+
+    /// The smallest kept energy and how many steps back it is, if any.
+    fn lowest(&self, span: usize) -> Option<(f64, usize)> {
+        let span = span.clamp(1, GROWTH_WINDOW);
+        (0..self.len)
+            .map(|back| {
+                let i = (self.next + span - 1 - back) % span;
+                (self.energies[i], back + 1)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
     }
 }
 
@@ -74,6 +127,16 @@ pub struct Progress {
     pub energy: f64,
     /// Current step, s.
     pub dt: f64,
+    /// The largest number of steps, if the run has one.
+    pub max_steps: Option<u64>,
+    /// The step and simulated time this run started at (where a resumed
+    /// run resumed), s.
+    pub start: (u64, f64),
+    /// Wall time since this run started, s.
+    pub wall_seconds: f64,
+    /// The settle rule's forecast of when the run comes to rest, s
+    /// ([`crate::settle::SettleReport::projected_rest`]), where it has one.
+    pub projected_rest: Option<f64>,
 }
 
 /// The reason [`RunSummary::stopped_early`] gives for a run that settled.
@@ -91,6 +154,8 @@ pub struct CheckpointPlan {
     /// The recordings of the run, as first asked for (a resumed run writes
     /// its pieces beside them).
     pub outputs: Vec<PathBuf>,
+    /// The run's summary file, rewritten by a resumed run.
+    pub summary_json: Option<PathBuf>,
 }
 
 /// What a finished run reports.
@@ -230,7 +295,8 @@ pub struct Simulation {
     pub streams: Streams,
     /// Guard thresholds.
     pub guard: Guard,
-    /// Set from another thread (Ctrl-C) to stop after the current step.
+    /// Set from another thread to stop after the current step (the
+    /// process's [`crate::interrupt`] request stops every run too).
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Writhe is tracked for the summary's extreme even if not recorded (on
     /// the drawing schedule, like the topology stream).
@@ -345,6 +411,7 @@ impl Simulation {
                     end_time: self.stop.end_time,
                     max_steps: self.stop.max_steps,
                     outputs: plan.outputs.clone(),
+                    summary_json: plan.summary_json.clone(),
                 }),
                 advection_history_dt_bits: state
                     .advection_history
@@ -506,10 +573,11 @@ impl Simulation {
                 )));
             }
         }
-        if self
-            .interrupt
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
+        if crate::interrupt::requested()
+            || self
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
         {
             return Some(Stop::Early(INTERRUPTED.to_string()));
         }
@@ -527,6 +595,7 @@ impl Simulation {
         let geometry = self.streams.geometry();
         let closed = self.model.config().geometry.closed;
         let (t0, now) = (self.model.time(), Instant::now());
+        let first_step = self.model.steps();
         let mut dues: Vec<OutputDue> = outputs
             .iter()
             .map(|o| OutputDue {
@@ -547,22 +616,23 @@ impl Simulation {
             t0,
             now,
         );
-        // The first state, to every output.
+        // The first state, to every output; a resumed run's earlier piece
+        // holds the frames of its schedules up to the checkpoint, so a
+        // resumed run draws its first state only where a schedule puts a
+        // frame (the pieces then join into the unbroken run's frames).
         let diag0 = self.diagnostics(topology);
         let e0 = self.energies();
-        let first = Parts {
-            scalars: true,
-            drawing: geometry,
-            state: geometry,
-        };
-        self.emit(
-            outputs,
-            &mut dues,
-            &vec![first; outputs.len()],
-            0.0,
-            e0,
-            diag0,
-        )?;
+        let step0 = self.model.steps();
+        let resumed = self.resumed.is_some();
+        let firsts: Vec<Parts> = dues
+            .iter()
+            .map(|d| Parts {
+                scalars: true,
+                drawing: geometry && (!resumed || d.drawing.holds(step0, t0)),
+                state: geometry && (!resumed || d.state.holds(step0, t0)),
+            })
+            .collect();
+        self.emit(outputs, &mut dues, &firsts, 0.0, e0, diag0)?;
         let fresh = RunProgress {
             energy_cap: self.guard.energy_factor * e0.total().max(self.guard.energy_floor),
             peak_speed: 0.0,
@@ -577,6 +647,8 @@ impl Simulation {
             progress: self.resumed.unwrap_or(fresh),
         };
         let energy_cap = tally.progress.energy_cap;
+        let mut recent = Recent::new();
+        recent.push(e0.total(), self.guard.growth_steps);
         self.checkpoints_written = 0;
         if let (Some(rule), None) = (self.settle, tally.progress.settle) {
             let wr = diagnostics::rod_writhe(self.model.rod());
@@ -602,7 +674,9 @@ impl Simulation {
             rayon::scope(|_| model.step(dt));
             let energies = self.energies();
             self.policy.observe(energies.total());
-            if let Some(what) = self.unstable(&energies, energy_cap) {
+            let unstable = self.unstable(&energies, energy_cap, &recent);
+            recent.push(energies.total(), self.guard.growth_steps);
+            if let Some(what) = unstable {
                 // Keep the last good geometry in the recordings.
                 if geometry {
                     self.record_previous(outputs, &dues, steps, t)?;
@@ -620,6 +694,7 @@ impl Simulation {
                     suggested: stable_dt * AUTO_SAFETY,
                     scheme: cfg.scheme.name(),
                     hint: other_scheme_hint(&cfg, stable_dt),
+                    auto: matches!(self.time_step, TimeStep::Auto { .. }),
                 });
             }
             let (time, steps, now) = (self.model.time(), self.model.steps(), Instant::now());
@@ -658,6 +733,12 @@ impl Simulation {
                 }
             }
             if checkpoint_due.check(steps, time, now) {
+                // The recordings first: on disk they then hold every step
+                // the checkpoint holds, and the pieces of a killed run that
+                // was resumed from it join without a gap.
+                for o in outputs.iter_mut() {
+                    o.recorder.flush()?;
+                }
                 self.write_checkpoint(info, tally.progress)?;
             }
             if flush_due.check(steps, time, now) {
@@ -667,12 +748,17 @@ impl Simulation {
             }
             if let Some(p) = progress.as_mut() {
                 if progress_due.check(steps, time, now) || is_last {
+                    let settle = self.settle.zip(tally.progress.settle);
                     p(&Progress {
                         step: steps,
                         time,
                         end_time: self.stop.end_time,
                         energy: energies.total(),
                         dt,
+                        max_steps: self.stop.max_steps,
+                        start: (first_step, t0),
+                        wall_seconds: now.duration_since(start).as_secs_f64(),
+                        projected_rest: settle.and_then(|(r, s)| s.report(&r).projected_rest),
                     });
                 }
             }
@@ -759,7 +845,8 @@ impl Simulation {
         }
     }
 
-    fn unstable(&self, energies: &Energies, cap: f64) -> Option<String> {
+    fn unstable(&self, energies: &Energies, cap: f64, recent: &Recent) -> Option<String> {
+        let g = &self.guard;
         let total = energies.total();
         if !total.is_finite() || !self.model.rod().is_finite() {
             return Some("the state became non-finite".to_string());
@@ -767,8 +854,19 @@ impl Simulation {
         if total > cap {
             return Some(format!(
                 "the total energy grew to {total:.3e} (over {cap:.3e}, {}× its start)",
-                self.guard.energy_factor
+                g.energy_factor
             ));
+        }
+        // The cap is `factor × max(E(0), floor)`, which a resumed run keeps.
+        let significant = 1e-2 * cap / g.energy_factor;
+        if let Some((low, back)) = recent.lowest(g.growth_steps) {
+            if total > significant && total > g.growth_factor * low.max(0.0) {
+                return Some(format!(
+                    "the total energy rose {:.0}× in {back} step{} (from {low:.3e} to {total:.3e}; a rod in a viscous fluid only loses energy)",
+                    total / low,
+                    if back == 1 { "" } else { "s" }
+                ));
+            }
         }
         None
     }

@@ -115,6 +115,20 @@ impl Due {
         }
     }
 
+    /// Whether the state of step `step`, time `time` lies on the schedule
+    /// (a multiple of its steps or of its interval of simulated time); a
+    /// wall-clock schedule has no such states.
+    pub fn holds(&self, step: u64, time: f64) -> bool {
+        match self.schedule {
+            Schedule::Steps(n) => n > 0 && step % n == 0,
+            Schedule::SimTime(interval) => {
+                let k = (time / interval).round();
+                interval > 0.0 && (time - k * interval).abs() <= TIME_SLACK * interval
+            }
+            Schedule::WallTime(_) | Schedule::Never => false,
+        }
+    }
+
     /// Notes that the output ran at `now` outside its schedule (at the start
     /// or end of a run): a wall-clock schedule counts from there.
     pub fn ran(&mut self, now: Instant) {
@@ -134,6 +148,18 @@ mod tests {
         assert_eq!(fired, [3, 6, 9]);
         let mut never = Due::new(Schedule::Never, 0.0, now);
         assert!(!(1..100).any(|s| never.check(s, s as f64, now)));
+    }
+
+    #[test]
+    fn a_state_lies_on_a_schedule_at_its_multiples_only() {
+        let now = Instant::now();
+        let steps = Due::new(Schedule::Steps(7), 0.0, now);
+        assert!(steps.holds(252, 0.0) && !steps.holds(256, 0.0));
+        let time = Due::new(Schedule::SimTime(0.1), 0.0, now);
+        let t: f64 = (0..30).map(|_| 0.01).sum();
+        assert!(time.holds(30, t) && !time.holds(31, t + 0.01));
+        let wall = Due::new(Schedule::WallTime(Duration::from_secs(1)), 0.0, now);
+        assert!(!wall.holds(0, 0.0));
     }
 
     #[test]

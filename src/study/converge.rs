@@ -131,6 +131,9 @@ pub struct ConvergeResult {
     /// The levels whose runs failed (the study goes on with the next level
     /// and compares only levels that ran one after the other), joined by `; `.
     pub failed: Option<String>,
+    /// True when SIGINT or SIGTERM stopped the study: the levels in
+    /// `runs` finished, the rest did not run.
+    pub interrupted: bool,
 }
 
 impl ConvergeResult {
@@ -245,6 +248,9 @@ impl ConvergeResult {
                 first, r.points, r.dt, r.steps, r.wall_seconds, err
             );
         }
+        if self.interrupted {
+            s += "interrupted (SIGINT or SIGTERM): the levels in the table finished, the rest did not run\n";
+        }
         if let Some(f) = &self.failed {
             s += &format!(
                 "failed: {f}; {}\n",
@@ -275,6 +281,7 @@ impl ConvergeResult {
                 .map(|(components, total)| Ratio { components, total })
                 .collect(),
             failed: self.failed.clone(),
+            interrupted: self.interrupted,
         }
     }
 }
@@ -314,6 +321,9 @@ pub struct ConvergeRecord {
     pub ratios: Vec<Ratio>,
     /// Why a level failed, if one did.
     pub failed: Option<String>,
+    /// True when SIGINT or SIGTERM stopped the study before its last level.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// Several schemes' studies (`ibrod converge --schemes a,b --json`).
@@ -389,13 +399,25 @@ pub fn converge_schemes(
         .collect();
     // Every scheme's scene is checked before the first study runs.
     let mut studies = each.iter().map(Study::new).collect::<Result<Vec<_>, _>>()?;
+    for study in &studies {
+        study.check_levels()?;
+    }
     let levels = studies.first().map_or(0, |s| s.levels.len());
-    for level in 0..levels {
+    'levels: for level in 0..levels {
         for study in &mut studies {
-            study.run_level(level, log)?;
+            if !study.run_level(level, log)? {
+                break 'levels;
+            }
         }
     }
-    Ok(studies.into_iter().map(Study::finish).collect())
+    let interrupted = crate::interrupt::requested();
+    Ok(studies
+        .into_iter()
+        .map(|s| ConvergeResult {
+            interrupted,
+            ..s.finish()
+        })
+        .collect())
 }
 
 /// Runs the study; `log` is told each grid's run as it finishes.
@@ -404,10 +426,16 @@ pub fn converge(
     log: &mut dyn FnMut(&GridRun),
 ) -> Result<ConvergeResult, StudyError> {
     let mut study = Study::new(o)?;
+    study.check_levels()?;
     for level in 0..study.levels.len() {
-        study.run_level(level, log)?;
+        if !study.run_level(level, log)? {
+            break;
+        }
     }
-    Ok(study.finish())
+    Ok(ConvergeResult {
+        interrupted: crate::interrupt::requested(),
+        ..study.finish()
+    })
 }
 
 /// One scheme's study, run level by level.
@@ -571,10 +599,19 @@ impl Study {
         })
     }
 
-    /// Runs level `level` and compares it with the level before, if that
-    /// one ran (a coarse step past the stability limit leaves the finer
-    /// levels to compare).
-    fn run_level(&mut self, level: usize, log: &mut dyn FnMut(&GridRun)) -> Result<(), StudyError> {
+    /// Checks every level's scene, before the first level runs: a level
+    /// its scene refuses (a grid past `fluid.grid`'s range, a kernel width
+    /// that is no multiple of its `h`) is refused now, not after the
+    /// levels before it ran.
+    fn check_levels(&self) -> Result<(), StudyError> {
+        for level in 0..self.levels.len() {
+            self.level_scene(level)?;
+        }
+        Ok(())
+    }
+
+    /// The scene of level `level`.
+    fn level_scene(&self, level: usize) -> Result<crate::scene::ValidScene, StudyError> {
         let (n, m, dt, blob) = self.levels[level];
         let mut s = self.base.clone();
         s.set(&format!("fluid.grid={n}"))?;
@@ -588,7 +625,20 @@ impl Study {
             None => self.c,
         };
         s.set(&format!("kernel.width={width}"))?;
-        let scene = s.validate()?;
+        Ok(s.validate()?)
+    }
+
+    /// Runs level `level` and compares it with the level before, if that
+    /// one ran (a coarse step past the stability limit leaves the finer
+    /// levels to compare). False when SIGINT or SIGTERM stopped the run:
+    /// the level is dropped and the study ends.
+    fn run_level(
+        &mut self,
+        level: usize,
+        log: &mut dyn FnMut(&GridRun),
+    ) -> Result<bool, StudyError> {
+        let (n, m, dt, _) = self.levels[level];
+        let scene = self.level_scene(level)?;
         let opts = RunOptions {
             until: Some(self.time),
             ..Default::default()
@@ -597,6 +647,9 @@ impl Study {
         sim.streams = crate::record::Streams::none();
         sim.track_writhe = false;
         let summary = match sim.run(&scene.run_facts(), &mut [], None) {
+            Ok(s) if s.stopped_early.as_deref() == Some(crate::simulation::INTERRUPTED) => {
+                return Ok(false)
+            }
             Ok(s) => s,
             Err(e) => {
                 let this = format!(
@@ -608,7 +661,7 @@ impl Study {
                     None => this,
                 });
                 self.previous = None;
-                return Ok(());
+                return Ok(true);
             }
         };
         let run = GridRun {
@@ -651,7 +704,7 @@ impl Study {
         }
         let level = (n, m, dt, scene.model.stokes_blob());
         self.previous = Some((level, compared));
-        Ok(())
+        Ok(true)
     }
 
     fn finish(self) -> ConvergeResult {
@@ -669,6 +722,7 @@ impl Study {
             refines: self.refines,
             compares_points: self.stokes,
             failed: self.failed,
+            interrupted: false,
         }
     }
 }

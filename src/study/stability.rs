@@ -128,6 +128,10 @@ pub enum Probe {
 /// True when `steps` steps of the case's scene keep every number finite
 /// and the total energy within [`ENERGY_RISE`] of its start.
 pub fn probe(case: &StabilityCase, how: Probe, steps: u64) -> Result<bool, SceneError> {
+    // After a signal the bisection ends without running (its row is dropped).
+    if crate::interrupt::requested() {
+        return Ok(false);
+    }
     let (scene_dt, step) = match how {
         Probe::Fixed(dt) => (dt, TimeStep::Fixed(dt)),
         Probe::Auto(f) => (

@@ -8,14 +8,17 @@
 mod common;
 
 mod budget;
+mod claims;
 mod cli;
 mod closed;
 mod docs;
+mod export;
 mod fuzz;
 mod layers;
 mod loads;
 mod periodic;
 mod physics;
+mod progress;
 mod recordings;
 mod render;
 mod resume;

@@ -8,7 +8,8 @@ use ibrod::grid::Grid;
 use ibrod::model::{Model, ModelConfig, RodGeometry};
 use ibrod::playback::{read_recording, Recording};
 use ibrod::record::mcap_log::{
-    McapRecorder, SCENE_UPDATE_SCHEMA, TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE,
+    McapRecorder, SCENE_UPDATE_SCHEMA, TOPIC_CURVATURE, TOPIC_DIAGNOSTICS, TOPIC_ENERGY,
+    TOPIC_SCENE, TOPIC_STATE, TOPIC_TRIADS, TOPIC_TWIST_DENSITY,
 };
 use ibrod::record::memory::MemoryRecorder;
 use ibrod::record::rrd::RerunRecorder;
@@ -210,6 +211,10 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
             names::CENTERLINE,
             names::RIBBON,
             names::TRIADS,
+            names::TRIAD_SAMPLE,
+            names::CONTACTS,
+            names::TWIST_DENSITY,
+            names::CURVATURE,
             "rod/strains",
             "box",
             "scene",
@@ -223,7 +228,15 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     assert_eq!(got, entities, "rerun entity set");
     assert_eq!(
         mcap.channels,
-        vec![TOPIC_DIAGNOSTICS, TOPIC_ENERGY, TOPIC_SCENE, TOPIC_STATE],
+        vec![
+            TOPIC_DIAGNOSTICS,
+            TOPIC_ENERGY,
+            TOPIC_SCENE,
+            TOPIC_CURVATURE,
+            TOPIC_STATE,
+            TOPIC_TRIADS,
+            TOPIC_TWIST_DENSITY
+        ],
         "mcap topic set"
     );
     assert_eq!(rrd.facts.triad_length, TRIAD_LENGTH);
@@ -281,7 +294,7 @@ fn the_same_run_twice_gives_byte_identical_mcap_files() {
     h.update(&a[footer.summary_start as usize..footer_start + 1 + 8 + 16]);
     assert_eq!(h.finalize(), footer.summary_crc, "summary CRC");
     let summary = mcap::Summary::read(&a).expect("summary").expect("has one");
-    assert_eq!(summary.channels.len(), 4);
+    assert_eq!(summary.channels.len(), 7);
     assert_eq!(summary.schemas.len(), 4);
 }
 
@@ -599,7 +612,13 @@ fn mcap_scene_messages_validate_against_foxglove_scene_update_schema() {
             .collect();
         assert_eq!(
             ids,
-            vec![names::CENTERLINE, names::RIBBON, names::TRIADS, "box"]
+            vec![
+                names::CENTERLINE,
+                names::RIBBON,
+                names::TRIAD_SAMPLE,
+                names::CONTACTS,
+                "box"
+            ]
         );
         let ns = v["entities"][0]["timestamp"]["sec"].as_u64().unwrap_or(0) * 1_000_000_000
             + v["entities"][0]["timestamp"]["nsec"].as_u64().unwrap_or(0);
@@ -790,5 +809,51 @@ fn recordings_with_the_first_layout_of_the_facts_read_every_fact() {
         let text =
             ibrod::playback::inspect::inspect(&dir.join(name), &Default::default()).expect(name);
         assert!(text.contains("written by ibrod 0.1.0"), "{name}: {text}");
+    }
+}
+
+/// What a run reports of each recording after a fault is read back from
+/// the file: complete (its footer written) with its last step, truncated
+/// with the last step it holds, or nothing readable.
+#[test]
+fn a_recording_read_back_is_complete_truncated_or_unreadable() {
+    use ibrod::playback::{file_state, FileState};
+    let dir = common::tempdir();
+    let (_, rrd, _) = run_all(dir.path(), Streams::default());
+    let last = rrd.step_range().map(|(_, b)| b);
+    for name in ["run.rrd", "run.mcap"] {
+        let path = dir.path().join(name);
+        assert_eq!(
+            file_state(&path),
+            FileState::Complete { last_step: last },
+            "{name}"
+        );
+        let bytes = std::fs::read(&path).expect("read");
+        let cut = dir.path().join(format!("cut-{name}"));
+        std::fs::write(&cut, &bytes[..bytes.len() * 85 / 100]).expect("write");
+        match file_state(&cut) {
+            FileState::Truncated { last_step } => {
+                assert!(
+                    last_step.is_some() && last_step <= last,
+                    "{name}: {last_step:?}"
+                )
+            }
+            other => panic!("{name} cut short reads as {other:?}"),
+        }
+        let junk = dir.path().join(format!("junk-{name}"));
+        std::fs::write(&junk, b"not a recording").expect("write");
+        assert!(
+            matches!(file_state(&junk), FileState::Unreadable(_)),
+            "{name}"
+        );
+    }
+    // A device is not read back (a link to /dev/full never ends).
+    if Path::new("/dev/full").exists() {
+        let link = dir.path().join("full.mcap");
+        std::os::unix::fs::symlink("/dev/full", &link).expect("symlink");
+        assert_eq!(
+            file_state(&link),
+            FileState::Unreadable("not a regular file".into())
+        );
     }
 }

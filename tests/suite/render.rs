@@ -256,14 +256,14 @@ fn caption_is_drawn_in_the_top_left() {
         for y in 4..26 {
             for x in 4..300 {
                 let c = img.pixel(x, y).expect("inside");
-                if c.iter().all(|v| *v < 50) {
+                if c.iter().all(|v| *v < 128) {
                     n += 1;
                 }
             }
         }
         n
     };
-    assert!(dark(&with) > 200, "caption text pixels: {}", dark(&with));
+    assert!(dark(&with) > 120, "caption text pixels: {}", dark(&with));
     assert_eq!(dark(&without), 0);
 }
 
@@ -705,10 +705,531 @@ fn plot_runs_draws_one_line_per_recording_in_its_group_colour() {
         "{err}"
     );
     assert!(!d.join("q.png").exists());
-    // --field needs --runs.
+    // --label needs --runs.
+    let bad = common::ibrod(d, &["plot", "a.mcap", "--label", "x", "-o", "q.png"]);
+    assert_eq!(bad.status.code(), Some(2));
+    // --label names each run, in the order of the files: the picture is
+    // the library's plot of the two runs under those names.
+    let args = [
+        "plot", "--runs", "a.mcap", "b.rrd", "--label", "first", "--label", "second", "-o", "l.png",
+    ];
+    common::ibrod_ok(d, &args);
+    let runs: Vec<(String, Vec<ScalarRow>)> = [("first", "a.mcap"), ("second", "b.rrd")]
+        .iter()
+        .map(|(label, f)| {
+            let rec = ibrod::playback::read_recording(&d.join(f)).expect("read");
+            (label.to_string(), rec.scalars)
+        })
+        .collect();
+    let q = ibrod::record::schema::Quantity::Writhe;
+    ibrod::render::plot_runs(&runs, q, (false, false), "diagnostics/writhe vs time")
+        .write_png(d.join("expected.png"))
+        .expect("write");
+    assert!(
+        std::fs::read(d.join("l.png")).unwrap() == std::fs::read(d.join("expected.png")).unwrap(),
+        "--label: not the plot of the runs under their labels"
+    );
+    let mut default = args.to_vec();
+    default.drain(4..8);
+    default[5] = "d.png";
+    common::ibrod_ok(d, &default);
+    assert!(
+        std::fs::read(d.join("l.png")).unwrap() != std::fs::read(d.join("d.png")).unwrap(),
+        "the labels changed nothing"
+    );
+    // One label per file.
     let bad = common::ibrod(
         d,
-        &["plot", "a.mcap", "--field", "energy/bend", "-o", "q.png"],
+        &[
+            "plot", "--runs", "a.mcap", "b.rrd", "--label", "one", "-o", "q.png",
+        ],
+    );
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("--label: 1 labels for 2 runs"), "{err}");
+    // --runs draws one field.
+    let bad = common::ibrod(
+        d,
+        &[
+            "plot",
+            "--runs",
+            "a.mcap",
+            "--field",
+            "twist,writhe",
+            "-o",
+            "q.png",
+        ],
     );
     assert_eq!(bad.status.code(), Some(2));
+}
+
+/// A straight rod along z through the box centre whose D1 turns about it
+/// by `rate` rad/cm, `n` points `ds` apart, with the strains Ω₃ = rate.
+fn twisted_rod(n: usize, ds: f64, rate: f64) -> GeometryFrame {
+    GeometryFrame {
+        step: 0,
+        time: 0.0,
+        positions: (0..n)
+            .map(|k| DVec3::new(5.0, 5.0, 5.0 + (k as f64 - 0.5 * (n - 1) as f64) * ds))
+            .collect(),
+        triads: (0..n)
+            .map(|k| DMat3::from_rotation_z(rate * ds * k as f64))
+            .collect(),
+        strains: vec![DVec3::new(0.0, 0.0, rate); n - 1],
+    }
+}
+
+/// Pixels within `tol` of `c` in every channel.
+fn near(p: Rgb, c: Rgb, tol: i32) -> bool {
+    p.iter()
+        .zip(c)
+        .all(|(a, b)| (*a as i32 - b as i32).abs() <= tol)
+}
+
+/// The pixels that differ from the background (the rod's silhouette when
+/// nothing else is drawn), grown by one pixel.
+fn silhouette(img: &Image, background: Rgb) -> Vec<bool> {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let drawn = |x: i64, y: i64| img.pixel(x, y).is_some_and(|p| p != background);
+    let mut out = vec![false; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            out[(y * w + x) as usize] = (-1..=1).any(|dy| (-1..=1).any(|dx| drawn(x + dx, y + dy)));
+        }
+    }
+    out
+}
+
+#[test]
+fn triads_show_all_three_colours_outside_the_tube() {
+    use ibrod::render::{D1_COLOR, D2_COLOR, D3_COLOR};
+    // The loop's kind of rod: a helix of radius 1 cm, r = 0.15 cm, seen
+    // from the default (iso) camera, triads at every 5th point.
+    let frame = helix(1.0, 1.5, 2.5, 120, DVec3::splat(5.0));
+    let view = View {
+        width: 400,
+        height: 300,
+        ..View::default()
+    };
+    let without = plain_style(0.15);
+    let with = RenderStyle {
+        triads: true,
+        triad_every: 5,
+        ..without.clone()
+    };
+    // One camera for both, so the pixels compare.
+    let cam = Camera::for_frame(&frame, &view, &with, 0);
+    let bare = render_frame_with(&frame, &cam, &without, &[]);
+    let shown = render_frame_with(&frame, &cam, &with, &[]);
+    shown
+        .write_png(samples_dir().join("helix_triads.png"))
+        .expect("write");
+    let inside = silhouette(&bare, without.background);
+    let w = shown.width() as i64;
+    let count = |c: Rgb, out: bool| {
+        (0..shown.height() as i64)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| inside[(y * w + x) as usize] != out)
+            .filter(|&(x, y)| shown.pixel(x, y).is_some_and(|p| near(p, c, 30)))
+            .count()
+    };
+    // D1 and D2, normal to the rod, leave the tube's silhouette.
+    for (name, c) in [("D1", D1_COLOR), ("D2", D2_COLOR)] {
+        let outside = count(c, true);
+        assert!(outside >= 40, "{name}: {outside} pixels outside the tube");
+    }
+    // D3, the tangent, runs along the tube: drawn in front of it, not
+    // hidden inside it.
+    let over = count(D3_COLOR, false) + count(D3_COLOR, true);
+    assert!(over >= 100, "D3: {over} pixels");
+    let bare_blue = (0..bare.height() as i64)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| bare.pixel(x, y).is_some_and(|p| near(p, D3_COLOR, 30)))
+        .count();
+    assert_eq!(bare_blue, 0, "the tube alone has no D3 colour");
+    // Each shown point's triad stands where the point projects: its D3
+    // arrow starts there, over the tube.
+    for k in with.triad_indices(frame.positions.len()) {
+        let (x, y) = cam.project(frame.positions[k]);
+        let blue = (-4..=4)
+            .flat_map(|dy| (-4..=4).map(move |dx| (dx, dy)))
+            .filter(|(dx, dy)| {
+                shown
+                    .pixel(x as i64 + dx, y as i64 + dy)
+                    .is_some_and(|p| near(p, D3_COLOR, 30) || near(p, [25; 3], 40))
+            })
+            .count();
+        assert!(blue > 0, "point {k}: no triad at ({x:.0}, {y:.0})");
+    }
+}
+
+#[test]
+fn the_ribbon_covers_its_share_of_the_tube() {
+    // A straight rod with 8 turns of twist seen from the side: averaged
+    // over the turns, a band of width w round a tube of radius r covers
+    // w / 2πr of its projected area.
+    let frame = twisted_rod(161, 0.05, 8.0 * TAU / 8.0);
+    let view = View {
+        preset: ViewPreset::Side,
+        width: 300,
+        height: 400,
+        ..View::default()
+    };
+    let base = RenderStyle {
+        twist_line: false,
+        ..plain_style(0.4)
+    };
+    let cam = Camera::for_frame(&frame, &view, &base, 0);
+    let bare = render_frame_with(&frame, &cam, &base, &[]);
+    let tube: Vec<(i64, i64)> = (0..bare.height() as i64)
+        .flat_map(|y| (0..bare.width() as i64).map(move |x| (x, y)))
+        .filter(|&(x, y)| bare.pixel(x, y) != Some(base.background))
+        .collect();
+    assert!(tube.len() > 5000, "{} tube pixels", tube.len());
+    let orange = |p: Rgb| {
+        let [r, g, b] = p.map(i32::from);
+        r > b + 50 && r >= g && g > b
+    };
+    for width in [1.0, 1.5, 3.0] {
+        let style = RenderStyle {
+            ribbon: true,
+            ribbon_width: width,
+            ..base.clone()
+        };
+        let img = render_frame_with(&frame, &cam, &style, &[]);
+        if width == 1.5 {
+            img.write_png(samples_dir().join("ribbon_share.png"))
+                .expect("write");
+        }
+        let covered = tube
+            .iter()
+            .filter(|&&(x, y)| img.pixel(x, y).is_some_and(orange))
+            .count();
+        let share = covered as f64 / tube.len() as f64;
+        let want = width / TAU;
+        assert!(
+            (share - want).abs() < 0.15 * want,
+            "width {width} r: the ribbon covers {share:.3} of the tube, expected {want:.3}"
+        );
+    }
+}
+
+#[test]
+fn color_by_orders_the_colours_as_the_field() {
+    use ibrod::render::ColorBy;
+    // Blocks of 12 points with a field value each, in a scrambled order;
+    // seen from the side, the tube's centre line is lit the same all along,
+    // so its lightness follows the colour scale's, which rises with the
+    // value.
+    let order = [3.0, 0.0, 5.0, 1.0, 4.0, 2.0];
+    let per = 12;
+    let n = per * order.len() + 1;
+    let mut frame = twisted_rod(n, 0.05, 0.0);
+    let value = |k: usize| order[(k / per).min(order.len() - 1)];
+    let view = View {
+        preset: ViewPreset::Side,
+        width: 400,
+        height: 400,
+        ..View::default()
+    };
+    let lum = |p: Rgb| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+    for by in [ColorBy::Twist, ColorBy::Curvature, ColorBy::Strain] {
+        match by {
+            ColorBy::Twist => {
+                frame.strains = (0..n - 1).map(|k| DVec3::new(0.0, 0.0, value(k))).collect()
+            }
+            ColorBy::Curvature => {
+                frame.strains = (0..n - 1)
+                    .map(|k| DVec3::new(0.6 * value(k), 0.8 * value(k), 7.0))
+                    .collect()
+            }
+            _ => {
+                // Stretch segment k by value(k) %: strain = value(k) / 100.
+                let mut z = 0.0;
+                frame.positions = (0..n)
+                    .map(|k| {
+                        let p = DVec3::new(5.0, 5.0, 4.0 + z);
+                        z += 0.05 * (1.0 + value(k) / 100.0);
+                        p
+                    })
+                    .collect();
+            }
+        }
+        let style = RenderStyle {
+            color_by: by,
+            spacing: 0.05,
+            twist_line: false,
+            ..plain_style(0.3)
+        };
+        let cam = Camera::for_frame(&frame, &view, &style, 0);
+        let img = render_frame_with(&frame, &cam, &style, &[]);
+        img.write_png(samples_dir().join(format!("color_by_{by}.png")))
+            .expect("write");
+        let at_block = |b: usize| {
+            let k = b * per + per / 2;
+            let (x, y) = cam.project(frame.positions[k]);
+            lum(img.pixel(x as i64, y as i64).expect("inside"))
+        };
+        let lums: Vec<f64> = (0..order.len()).map(at_block).collect();
+        for i in 0..order.len() {
+            for j in 0..order.len() {
+                if order[i] < order[j] {
+                    assert!(
+                        lums[i] + 5.0 < lums[j],
+                        "{by}: value {} is lighter ({:.0}) than {} ({:.0})",
+                        order[i],
+                        lums[i],
+                        order[j],
+                        lums[j]
+                    );
+                }
+            }
+        }
+        // The colour bar is drawn at the right edge.
+        let bar: std::collections::HashSet<Rgb> =
+            (0..400).filter_map(|y| img.pixel(383, y)).collect();
+        assert!(
+            bar.len() > 20,
+            "{by}: {} colours in the bar column",
+            bar.len()
+        );
+    }
+    // Without a field the tube is one colour all along.
+    let style = RenderStyle {
+        twist_line: false,
+        ..plain_style(0.3)
+    };
+    let cam = Camera::for_frame(&frame, &view, &style, 0);
+    let img = render_frame_with(&frame, &cam, &style, &[]);
+    let first = {
+        let (x, y) = cam.project(frame.positions[per / 2]);
+        img.pixel(x as i64, y as i64)
+    };
+    for b in 1..order.len() {
+        let (x, y) = cam.project(frame.positions[b * per + per / 2]);
+        assert_eq!(img.pixel(x as i64, y as i64), first, "block {b}");
+    }
+}
+
+#[test]
+fn render_flags_draw_and_leave_out_what_they_say() {
+    use ibrod::render::BOX_COLOR;
+    let dir = common::tempdir();
+    let d = dir.path();
+    // 32³ with c = h: a tube thin enough for a close-up to zoom in.
+    let args = [
+        "run",
+        "straight",
+        "--set",
+        "fluid.grid=32",
+        "--set",
+        "kernel.width=0.3125",
+        "--set",
+        "rod.points=60",
+        "--steps",
+        "2",
+        "--quiet",
+        "--out",
+        "r.mcap",
+    ];
+    common::ibrod_ok(d, &args);
+    let grey = |p: &[u8]| {
+        p.iter()
+            .zip(BOX_COLOR)
+            .all(|(a, b)| (*a as i32 - b as i32).abs() <= 12)
+            && (p[0] as i32 - p[2] as i32).abs() <= 6
+    };
+    let render = |extra: &[&str], out: &str| {
+        let mut a = vec!["render", "r.mcap", "--last", "-o", out];
+        a.extend_from_slice(extra);
+        common::ibrod_ok(d, &a);
+        decode_png(&d.join(out))
+    };
+    let (_, _, boxed) = render(&[], "box.png");
+    let (_, _, bare) = render(&["--no-box"], "nobox.png");
+    // Below the caption and right of the axes gizmo (their anti-aliased
+    // text has greys of its own).
+    let below = |rgb: &[u8]| {
+        rgb.chunks(3 * 800)
+            .skip(170)
+            .take(380)
+            .flat_map(|row| row.chunks(3).skip(100))
+            .filter(|p| grey(p))
+            .count()
+    };
+    let (with, without) = (below(&boxed), below(&bare));
+    assert!(with > 300, "{with} box pixels");
+    assert!(
+        without < with / 20,
+        "--no-box leaves {without} box-grey pixels of {with}"
+    );
+    // --closeup frames a stretch: the tube fills more of the picture.
+    let (_, _, near) = render(
+        &["--no-box", "--closeup", "12", "--window", "3"],
+        "close.png",
+    );
+    let tube = |rgb: &[u8]| {
+        rgb.chunks(3)
+            .filter(|p| p[2] as i32 > p[0] as i32 + 40 && p[2] as i32 > p[1] as i32 + 20)
+            .count()
+    };
+    assert!(
+        2 * tube(&near) > 3 * tube(&bare),
+        "the close-up's tube covers {} pixels, the whole rod's {}",
+        tube(&near),
+        tube(&bare)
+    );
+    // Bad values get one line naming the flag.
+    for (flag, value) in [
+        ("--triad-length", "0"),
+        ("--ribbon-width", "7"),
+        ("--color-by", "speed"),
+        ("--closeup", "60"),
+        ("--triad-every", "0"),
+    ] {
+        let out = common::ibrod(d, &["render", "r.mcap", "-o", "x.png", flag, value]);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(flag) && err.contains(value), "{err}");
+        assert!(!d.join("x.png").exists());
+    }
+}
+
+/// The PNG at `a` has the same bytes as the one at `b`.
+fn same_png(a: &Path, b: &Path) -> bool {
+    std::fs::read(a).expect("read") == std::fs::read(b).expect("read")
+}
+
+#[test]
+fn one_runs_topology_is_twist_writhe_and_linking_against_time() {
+    use ibrod::record::schema::Quantity;
+    use ibrod::render::{plot_fields, plot_topology, topology_series, TOPOLOGY_COLORS};
+    let dir = common::tempdir();
+    let d = dir.path();
+    // A closed ring (it has a linking number) and the open loop rod.
+    let ring = [
+        "run",
+        "twisted-ring-coil",
+        "--set",
+        "fluid.grid=16",
+        "--set",
+        "kernel.width=0.625",
+        "--set",
+        "rod.points=40",
+        "--set",
+        "record.every=2",
+        "--steps",
+        "6",
+        "--quiet",
+        "--out",
+        "ring.mcap",
+    ];
+    common::ibrod_ok(d, &ring);
+    let mut open = vec!["run", "loop"];
+    open.extend_from_slice(&common::SMALL);
+    open.extend_from_slice(&["--set", "record.every=3", "--steps", "9", "--quiet"]);
+    open.extend_from_slice(&["--out", "open.rrd"]);
+    common::ibrod_ok(d, &open);
+    for (file, closed) in [("ring.mcap", true), ("open.rrd", false)] {
+        let rec = ibrod::playback::read_recording(&d.join(file)).expect("read");
+        let rows = &rec.scalars;
+        let s = topology_series(rows);
+        assert_eq!(s.len(), 3);
+        let of = |q: Quantity| -> (Vec<f64>, Vec<f64>) {
+            rows.iter()
+                .filter_map(|r| r.get(q).map(|v| (r.time, v)))
+                .unzip()
+        };
+        assert_eq!(
+            (s[0].x.clone(), s[0].y.clone()),
+            of(Quantity::Twist),
+            "{file}: Tw"
+        );
+        assert_eq!(
+            (s[1].x.clone(), s[1].y.clone()),
+            of(Quantity::Writhe),
+            "{file}: Wr"
+        );
+        assert_eq!(
+            s[1].x.len(),
+            if closed { 7 } else { 4 },
+            "{file}: writhe rows"
+        );
+        if closed {
+            // The recorded Lk, every row: Tw + Wr, and it stays put.
+            assert!(s[2].label.starts_with("linking Lk"));
+            assert_eq!((s[2].x.clone(), s[2].y.clone()), of(Quantity::Linking));
+            for ((tw, wr), lk) in s[0].y.iter().zip(&s[1].y).zip(&s[2].y) {
+                assert!((lk - (tw + wr)).abs() < 1e-12);
+            }
+        } else {
+            // Tw + Wr where both were recorded (the drawn steps 0, 3, 6, 9).
+            assert!(s[2].label.starts_with("Tw + Wr"));
+            assert_eq!(s[2].line, LineStyle::Dashed);
+            assert_eq!(s[2].x, s[1].x);
+            for (k, x) in s[2].x.iter().enumerate() {
+                let r = rows.iter().find(|r| r.time == *x).unwrap();
+                let sum = r.get(Quantity::Twist).unwrap() + r.get(Quantity::Writhe).unwrap();
+                assert_eq!(s[2].y[k], sum);
+            }
+        }
+        // The command draws exactly that plot; the twist and the writhe
+        // in their colours.
+        let out = format!("{file}.png");
+        common::ibrod_ok(d, &["plot", file, "--topology", "-o", &out]);
+        let title = format!("{}: topology vs time", rec.facts.scene_name);
+        plot_topology(rows, &title)
+            .write_png(d.join("expected.png"))
+            .expect("write");
+        assert!(same_png(&d.join(&out), &d.join("expected.png")), "{file}");
+        let (_, _, rgb) = decode_png(&d.join(&out));
+        for c in &TOPOLOGY_COLORS[..2] {
+            let n = rgb.chunks(3).filter(|p| p == c).count();
+            assert!(n > 50, "{file}: colour {c:?} on {n} pixels");
+        }
+        // --field draws the fields named, by column name or stream path.
+        common::ibrod_ok(
+            d,
+            &[
+                "plot",
+                file,
+                "--field",
+                "twist,diagnostics/writhe",
+                "-o",
+                "f.png",
+            ],
+        );
+        let title = format!("{}: twist, writhe vs time", rec.facts.scene_name);
+        plot_fields(rows, &[Quantity::Twist, Quantity::Writhe], false, &title)
+            .write_png(d.join("expected.png"))
+            .expect("write");
+        assert!(
+            same_png(&d.join("f.png"), &d.join("expected.png")),
+            "{file}"
+        );
+    }
+    // `link` is the linking number; an open rod has none.
+    common::ibrod_ok(d, &["plot", "ring.mcap", "--field", "link", "-o", "lk.png"]);
+    for (args, says) in [
+        (
+            &["plot", "open.rrd", "--field", "link", "-o", "q.png"][..],
+            "has no rows of diagnostics/linking",
+        ),
+        (
+            &["plot", "open.rrd", "--field", "twist,nope", "-o", "q.png"][..],
+            "unknown stream \"nope\"",
+        ),
+        (
+            &["plot", "open.rrd", "--topology", "--runs", "-o", "q.png"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let out = common::ibrod(d, args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    assert!(!d.join("q.png").exists());
 }
