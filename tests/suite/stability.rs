@@ -300,6 +300,7 @@ fn a_run_with_the_automatic_step_resumes_bit_identically_across_its_evaluations(
                 path: dir.path().join(name),
                 schedule: ibrod::simulation::Schedule::Never,
                 outputs: Vec::new(),
+                summary_json: None,
             };
             let first = RunOptions {
                 steps: Some(75),
@@ -345,6 +346,7 @@ fn a_run_with_the_automatic_step_resumes_bit_identically_across_its_evaluations(
     let (one, t1) = run(1);
     let (two, t2) = run(2);
     assert!(one == two && t1 == t2, "one and two threads differ");
+}
 
 /// The step at which the guard stops the creeping-flow straight rod at a
 /// fixed step three times its limit (the energy rises about 1.9× a step),
