@@ -581,18 +581,18 @@ fn stability_rescore_scores_a_saved_map_and_refuses_a_foreign_line() {
     // One measured row, as `ibrod stability --json` writes it, with a wrong
     // estimate: --rescore replaces it with today's.
     let map = dir.path().join("map.jsonl");
-    std::fs::write(
-        &map,
-        r#"{"scheme":"midpoint","modulus":54.0,"viscosity":0.01,"grid":32,"kernel_cells":1,"estimate":1.0,"stable":0.1063,"unstable":0.1159}"#,
-    )
-    .unwrap();
+    let row = r#"{"scheme":"midpoint","modulus":54.0,"viscosity":0.01,"grid":32,"kernel_cells":1,"estimate":1.0,"stable":0.1063,"unstable":0.1159}"#;
+    std::fs::write(&map, row).unwrap();
     let out = ibrod_ok(
         dir.path(),
         &["stability", "--rescore", map.to_str().unwrap(), "--json"],
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json line");
     let est = v["estimate"].as_f64().unwrap();
-    assert!(est < 0.1063 && est > 0.0, "rescored estimate {est}");
+    let case: ibrod::study::stability::StabilityCase = serde_json::from_str(row).expect("case");
+    let scene = ibrod::study::stability::case_scene(&case, 1.0).expect("scene");
+    let today = ibrod::time_step::stable_time_step(&scene.model);
+    assert_eq!(est, today, "rescored estimate {est}, today's {today}");
     assert_eq!(v["stable"].as_f64(), Some(0.1063));
     // A line that is not a row: one line naming the flag, the file and the line.
     std::fs::write(&map, "{\"scheme\":\"rk4\"}\n").unwrap();
