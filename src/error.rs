@@ -43,10 +43,12 @@ pub enum SceneError {
         allowed: String,
     },
     /// A preset name that does not exist.
-    #[error("unknown scene `{name}`: not a file, and the presets are {presets}")]
+    #[error("unknown scene `{name}`: not a file{suggestion}, and the presets are {presets}")]
     UnknownPreset {
         /// Name given.
         name: String,
+        /// ", nor a preset: did you mean `...`?" or empty.
+        suggestion: String,
         /// Comma-separated preset list.
         presets: String,
     },
@@ -175,6 +177,9 @@ pub enum SimError {
     /// A checkpoint could not be written.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The starting state could not be read or used.
+    #[error(transparent)]
+    Start(#[from] StartError),
 }
 
 /// What a run the guard stopped can do next: a smaller fixed step (only a
@@ -218,6 +223,19 @@ pub enum CheckpointError {
         /// What is wrong with it.
         reason: String,
     },
+}
+
+/// A starting state (`ibrod run --from`, `rod.initial`) that cannot be
+/// used: the file, where it was named, and what is wrong.
+#[derive(Debug, Error)]
+#[error("{flag} {path}: {reason}")]
+pub struct StartError {
+    /// Where the file was named: `--from` or `rod.initial`.
+    pub flag: String,
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong with it, and what is allowed.
+    pub reason: String,
 }
 
 /// A study (sweep, critical twist, convergence, validation) that cannot run.
@@ -269,28 +287,34 @@ pub enum StudyError {
     #[error("interrupted (SIGINT or SIGTERM)")]
     Interrupted,
     /// Two records of a merge made with different settings: shards of
-    /// different studies, which a merge refuses to mix.
-    #[error(
-        "{path}:{line} was made with {setting} = {value}, but {first}:{first_line} with {setting} = {first_value}: \
-         a merge joins the shards of one study only, all made with the same settings; \
-         merge each study's shards on their own"
-    )]
-    MixedSettings {
-        /// The setting that differs (a scene key, a flag, `ibrod version`).
-        setting: String,
-        /// The file of the record that differs.
-        path: PathBuf,
-        /// Its line, from 1.
-        line: usize,
-        /// Its value of the setting.
-        value: String,
-        /// The file of the first record of the merge.
-        first: PathBuf,
-        /// Its line.
-        first_line: usize,
-        /// Its value of the setting.
-        first_value: String,
-    },
+    /// different studies, which a merge refuses to mix (boxed: the error
+    /// of every study's result stays small).
+    #[error("{0}")]
+    MixedSettings(Box<MixedSettings>),
+}
+
+/// Where two records of a merge differ in their settings.
+#[derive(Debug, Error)]
+#[error(
+    "{path}:{line} was made with {setting} = {value}, but {first}:{first_line} with {setting} = {first_value}: \
+     a merge joins the shards of one study only, all made with the same settings; \
+     merge each study's shards on their own"
+)]
+pub struct MixedSettings {
+    /// The setting that differs (a scene key, a flag, `ibrod version`).
+    pub setting: String,
+    /// The file of the record that differs.
+    pub path: PathBuf,
+    /// Its line, from 1.
+    pub line: usize,
+    /// Its value of the setting.
+    pub value: String,
+    /// The file of the first record of the merge.
+    pub first: PathBuf,
+    /// Its line.
+    pub first_line: usize,
+    /// Its value of the setting.
+    pub first_value: String,
 }
 
 impl StudyError {
@@ -307,4 +331,17 @@ impl StudyError {
                 | StudyError::MixedSettings { .. }
         )
     }
+}
+
+/// A live stream to a Rerun viewer that cannot be opened (`ibrod run
+/// --connect`, `--serve-web`, `--stdout`, `--spawn`): the user's input.
+#[derive(Debug, Error)]
+#[error("{}{reason}", if value.is_empty() { format!("{flag}: ") } else { format!("{flag} {value}: ") })]
+pub struct LiveError {
+    /// The flag.
+    pub flag: String,
+    /// Its value (empty for a switch).
+    pub value: String,
+    /// What is wrong and what is allowed.
+    pub reason: String,
 }

@@ -5,13 +5,15 @@
 
 use crate::checkpoint::Checkpoint;
 use crate::diagnostics::ContactSite;
-use crate::error::{CheckpointError, SimError};
+use crate::error::{CheckpointError, SimError, StartError};
 use crate::model::Model;
+use crate::record::live::LiveLink;
 use crate::record::schema::{EnergyMap, HelixRecord};
-use crate::record::{open_recorder, Recorder};
+use crate::record::{open_live_recorder, open_recorder, Recorder};
 use crate::scene::Scene;
 use crate::scene::ValidScene;
 use crate::simulation::{CheckpointPlan, Progress, RunSummary, Schedule, Simulation, StopCriteria};
+use crate::start::StartState;
 use crate::time_step::TimeStep;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -36,6 +38,26 @@ pub struct RunOptions {
     /// The checkpoint this run continues from (its scene must be `scene`:
     /// see [`resumed_scene`]).
     pub resume: Option<Checkpoint>,
+    /// A live stream to a viewer, beside the files (its recorder never
+    /// stops the run).
+    pub live: Option<LiveLink>,
+    /// The state a new run starts from instead of the scene's own start
+    /// (checked against `scene` by [`StartState::checked`]); without it, the
+    /// scene's `rod.initial` file when it names one. A resume ignores it.
+    pub start: Option<StartState>,
+}
+
+/// The state a run of `scene` with `opts` starts from, when not the scene's
+/// own: `opts.start`, else the scene's `rod.initial` file; none for a resume.
+pub fn start_state(
+    scene: &ValidScene,
+    opts: &RunOptions,
+) -> Result<Option<StartState>, StartError> {
+    match (&opts.resume, &opts.start) {
+        (Some(_), _) => Ok(None),
+        (None, Some(s)) => Ok(Some(s.clone())),
+        (None, None) => crate::start::initial_state(scene),
+    }
 }
 
 /// The scene of a checkpoint, as the run that wrote it used it (its resolved
@@ -181,12 +203,25 @@ pub fn end_time_fault(scene: &ValidScene, end: f64) -> Option<String> {
 
 /// A simulation of `scene` ready to run.
 pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, SimError> {
+    let start = start_state(scene, opts)?;
+    simulation_from(scene, opts, start.as_ref())
+}
+
+/// [`simulation`] from the state [`start_state`] gave.
+fn simulation_from(
+    scene: &ValidScene,
+    opts: &RunOptions,
+    start: Option<&StartState>,
+) -> Result<Simulation, SimError> {
     let stop = StopCriteria {
         end_time: opts.until.unwrap_or(scene.end_time),
         max_steps: opts.steps,
         wall_time: opts.wall_time.map(std::time::Duration::from_secs_f64),
     };
-    let model = Model::new(scene.model);
+    let model = match start {
+        Some(s) => s.model(scene.model),
+        None => Model::new(scene.model),
+    };
     let mut sim = match &opts.resume {
         // Sizes were checked against the scene by `resumed_scene`.
         Some(c) => Simulation::resume(model, c, scene.time_step, stop).ok_or_else(|| {
@@ -210,7 +245,7 @@ pub fn simulation(scene: &ValidScene, opts: &RunOptions) -> Result<Simulation, S
     Ok(sim)
 }
 
-/// Runs `scene` with recorders for `opts.outputs`; returns the summary and
+/// Runs `scene` with recorders for `opts.outputs` (and `opts.live`); returns the summary and
 /// the files written with their sizes in bytes. With no outputs, no
 /// geometry or topology stream is computed except for the final summary.
 pub fn run_scene(
@@ -218,10 +253,18 @@ pub fn run_scene(
     opts: &RunOptions,
     progress: Option<&mut dyn FnMut(&Progress)>,
 ) -> Result<(RunSummary, Vec<(PathBuf, u64)>), SimError> {
-    let mut sim = simulation(scene, opts)?;
+    let start = start_state(scene, opts)?;
+    let mut sim = simulation_from(scene, opts, start.as_ref())?;
+    let mut facts = scene.run_facts();
+    if let Some(s) = &start {
+        facts.started_from = s.describe();
+    }
     let mut boxes: Vec<Box<dyn Recorder>> = Vec::new();
     for p in &opts.outputs {
         boxes.push(open_recorder(p)?);
+    }
+    if let Some(link) = &opts.live {
+        boxes.push(open_live_recorder(link));
     }
     if boxes.is_empty() {
         sim.streams = crate::record::Streams::none();
@@ -231,7 +274,7 @@ pub fn run_scene(
         .iter_mut()
         .map(|b| b.as_mut() as &mut dyn Recorder)
         .collect();
-    let summary = sim.run(&scene.run_facts(), &mut refs, progress)?;
+    let summary = sim.run(&facts, &mut refs, progress)?;
     drop(refs);
     drop(boxes);
     let files = opts
@@ -433,6 +476,28 @@ pub fn summary_text(
             s.initial_linking.unwrap_or(f64::NAN)
         );
     }
+    if let Some(ends) = &d.ends {
+        out += &format!(
+            "ends         force {:.4e} dyn at the start, {:.4e} dyn at the end; torque {:.4e}, {:.4e} dyn cm (along the pulling axis)\n",
+            ends.start_force, ends.end_force, ends.start_torque, ends.end_torque
+        );
+        out += &format!(
+            "             extension {:.6} cm, imposed turns {:.4}, Lk = Tw + Wr {:.4} + {:.4} = {:.4} (closed far along the axis; initial {:.4})\n",
+            ends.extension,
+            ends.imposed_turns,
+            ends.twist,
+            ends.writhe.unwrap_or(f64::NAN),
+            ends.linking.unwrap_or(f64::NAN),
+            s.initial_linking.unwrap_or(f64::NAN)
+        );
+        out += &format!(
+            "             tether energy {:.6e}, work of the loads {:.6e} g cm²/s²\n",
+            ends.tether_energy, ends.work
+        );
+        if let Some(c) = ends.contact_energy {
+            out += &format!("             strands' repulsion energy {c:.6e} g cm²/s²\n");
+        }
+    }
     out += &format!(
         "errors       triad orthonormality {:.2e}, stretch {:.2e}, tangent misalignment {:.2e}\n",
         d.orthonormality_error, d.stretch_error, d.tangent_misalignment
@@ -553,6 +618,44 @@ pub struct RunReport {
     /// Initial linking number (closed rods only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_linking: Option<f64>,
+    /// The ends of a held or loaded open rod (absent for a free rod).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ends: Option<EndsRecord>,
+}
+
+/// The ends of a held or loaded open rod at the end of a run
+/// (docs/ends.md): the external loads on the end points along the pulling
+/// axis, the extension, the imposed turns, and `Tw`, `Wr`, `Lk` of the rod
+/// closed far along the axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EndsRecord {
+    /// Force on point 0 along the axis, dyn.
+    pub start_force: f64,
+    /// Force on point `M - 1` along the axis, dyn.
+    pub end_force: f64,
+    /// Torque on triad 0 along the axis, dyn cm.
+    pub start_torque: f64,
+    /// Torque on triad `M - 1` along the axis, dyn cm.
+    pub end_torque: f64,
+    /// End-to-end extension along the axis, cm.
+    pub extension: f64,
+    /// Turns imposed on the end triads.
+    pub imposed_turns: f64,
+    /// Twist as the triads' angles about their tangents, turns.
+    pub twist: f64,
+    /// Writhe with the closure, turns.
+    pub writhe: Option<f64>,
+    /// `Lk = Tw + Wr` with the closure, turns.
+    pub linking: Option<f64>,
+    /// The same at the start of the run, turns.
+    pub initial_linking: Option<f64>,
+    /// The tethers' spring energy, g cm²/s².
+    pub tether_energy: f64,
+    /// The work done on the rod by its loads and moving tethers, g cm²/s².
+    pub work: f64,
+    /// The strands' repulsion energy, g cm²/s² (with the repulsion only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_energy: Option<f64>,
 }
 
 /// The summary of a run as a [`RunReport`] (`replaced` as for
@@ -608,6 +711,21 @@ pub fn run_report(
             .collect(),
         linking: d.linking,
         initial_linking: d.linking.and(s.initial_linking),
+        ends: d.ends.map(|e| EndsRecord {
+            start_force: e.start_force,
+            end_force: e.end_force,
+            start_torque: e.start_torque,
+            end_torque: e.end_torque,
+            extension: e.extension,
+            imposed_turns: e.imposed_turns,
+            twist: e.twist,
+            writhe: e.writhe,
+            linking: e.linking,
+            initial_linking: e.linking.and(s.initial_linking),
+            tether_energy: e.tether_energy,
+            work: e.work,
+            contact_energy: e.contact_energy,
+        }),
     }
 }
 

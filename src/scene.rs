@@ -10,6 +10,7 @@ use crate::fluid::FluidParams;
 use crate::grid::Grid;
 use crate::model::{FluidModel, ModelConfig, RodGeometry, Scheme, CREEPING_REYNOLDS};
 use crate::record::Streams;
+use crate::rod::ends::{EndCondition, EndKind, Ends};
 use crate::rod::RodMaterial;
 use crate::settle::{auto_window, SettleRule};
 use crate::simulation::{RecordSchedules, Schedule, Schedules};
@@ -235,6 +236,14 @@ pub const SCHEMA: &[KeySpec] = &[
         },
     },
     KeySpec {
+        key: "rod.initial",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"\"",
+        doc: "a long-form CSV file (columns step, point, x, y, z, d1x … d3z, one step: what ibrod export writes with --fields positions,triads) whose centerline and triads the run starts from instead of the straight rod or the ring, relative to the working directory; rod.points and rod.closed must fit it; empty: the scene's own start",
+        check: Check::Kind,
+    },
+    KeySpec {
         key: "rod.bending_modulus",
         kind: Kind::Pair,
         unit: "g cm³/s²",
@@ -329,6 +338,193 @@ pub const SCHEMA: &[KeySpec] = &[
         },
     },
     KeySpec {
+        key: "ends.start.kind",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"free\"",
+        doc: "what holds the end at point 0 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.start.speed, the triad turned by ends.start.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.start.force), \"pulled\" (as turned, the point held on the pulling axis and free along it: a bead the rod cannot pass round)",
+        check: Check::OneOf(&EndKind::NAMES),
+    },
+    KeySpec {
+        key: "ends.start.speed",
+        kind: Kind::Vector3,
+        unit: "cm/s",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "velocity [x, y, z] of a driven end's target point",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.start.turns",
+        kind: Kind::Number,
+        unit: "turns",
+        default: "0.0",
+        doc: "turns imposed on a driven, turned or pulled end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
+        check: Check::Range {
+            lo: -1e6,
+            hi: 1e6,
+            hi_open: false,
+            note: "turns",
+        },
+    },
+    KeySpec {
+        key: "ends.start.turn_time",
+        kind: Kind::Number,
+        unit: "s",
+        default: "1.0",
+        doc: "time over which ends.start.turns are imposed at a steady rate (0: at once)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.start.force",
+        kind: Kind::Vector3,
+        unit: "dyn",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "force [x, y, z] applied to the end point (g cm/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.start.torque",
+        kind: Kind::Vector3,
+        unit: "dyn cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "torque [x, y, z] applied to the end triad (g cm²/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.start.ramp",
+        kind: Kind::Number,
+        unit: "s",
+        default: "0.0",
+        doc: "the end's force and torque rise linearly from zero over this time (0: constant from the start)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.end.kind",
+        kind: Kind::Text,
+        unit: "",
+        default: "\"free\"",
+        doc: "what holds the end at point M-1 (an open rod only; docs/ends.md): \"free\" (nothing: the paper's rod), \"held\" (the point tethered where it started), \"clamped\" (point and triad tethered where they started), \"driven\" (point and triad tethered to targets that move: the point at ends.end.speed, the triad turned by ends.end.turns), \"turned\" (the triad tethered and turned, the point free: a magnetic bead pulled by ends.end.force), \"pulled\" (as turned, the point held on the pulling axis and free along it: a bead the rod cannot pass round)",
+        check: Check::OneOf(&EndKind::NAMES),
+    },
+    KeySpec {
+        key: "ends.end.speed",
+        kind: Kind::Vector3,
+        unit: "cm/s",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "velocity [x, y, z] of a driven end's target point",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.end.turns",
+        kind: Kind::Number,
+        unit: "turns",
+        default: "0.0",
+        doc: "turns imposed on a driven, turned or pulled end's triad about the end's initial tangent, positive when they add twist (right-handed about the outward tangent)",
+        check: Check::Range {
+            lo: -1e6,
+            hi: 1e6,
+            hi_open: false,
+            note: "turns",
+        },
+    },
+    KeySpec {
+        key: "ends.end.turn_time",
+        kind: Kind::Number,
+        unit: "s",
+        default: "1.0",
+        doc: "time over which ends.end.turns are imposed at a steady rate (0: at once)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.end.force",
+        kind: Kind::Vector3,
+        unit: "dyn",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "force [x, y, z] applied to the end point (g cm/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.end.torque",
+        kind: Kind::Vector3,
+        unit: "dyn cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "torque [x, y, z] applied to the end triad (g cm²/s²), with any end kind",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.end.ramp",
+        kind: Kind::Number,
+        unit: "s",
+        default: "0.0",
+        doc: "the end's force and torque rise linearly from zero over this time (0: constant from the start)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e12,
+            hi_open: false,
+            note: "s",
+        },
+    },
+    KeySpec {
+        key: "ends.body_force",
+        kind: Kind::Vector3,
+        unit: "dyn/cm",
+        default: "[0.0, 0.0, 0.0]",
+        doc: "uniform body force [x, y, z] per unit length on an open rod (gravity-like)",
+        check: Check::Finite,
+    },
+    KeySpec {
+        key: "ends.stiffness",
+        kind: Kind::NumberOrAuto,
+        unit: "dyn/cm",
+        default: "\"auto\"",
+        doc: "stiffness k of a held point's tether spring; \"auto\": max(b1, b2, b3)/ds, one segment's stretch stiffness, so a held point moves by |F| ds/b under a force F and the stable step is the rod's",
+        check: Check::Positive,
+    },
+    KeySpec {
+        key: "ends.rotational_stiffness",
+        kind: Kind::NumberOrAuto,
+        unit: "dyn cm/rad",
+        default: "\"auto\"",
+        doc: "stiffness k_r of a clamped triad's tether spring; \"auto\": max(a1, a2, a3)/ds, one segment's bending or twist stiffness",
+        check: Check::Positive,
+    },
+    KeySpec {
+        key: "ends.contact_diameter",
+        kind: Kind::Number,
+        unit: "cm",
+        default: "0.0",
+        doc: "diameter d of the strands' repulsion on an open rod: segments whose gap along the rod is at least π d/2 push apart while closer than d, and at a held, clamped, driven or pulled end a plane across the pulling axis (the surface, the bead) keeps the other points d/2 away (0: strands pass through each other, the paper's rod; docs/ends.md)",
+        check: Check::Range {
+            lo: 0.0,
+            hi: 1e3,
+            hi_open: false,
+            note: "cm",
+        },
+    },
+    KeySpec {
+        key: "ends.contact_stiffness",
+        kind: Kind::NumberOrAuto,
+        unit: "dyn/cm",
+        default: "\"auto\"",
+        doc: "stiffness k of one pair of touching segments (energy ½ k (d - r)² at distance r < d); \"auto\": max(b1, b2, b3)/ds, a held point's tether",
+        check: Check::Positive,
+    },
+    KeySpec {
         key: "kernel.width",
         kind: Kind::Width,
         unit: "cm",
@@ -386,7 +582,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::NumberOrAuto,
         unit: "s",
         default: "\"auto\"",
-        doc: "the settle rule's window W (with time.settle): the elastic energy and the writhe are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ s), as every time of a creeping rod grows like μ",
+        doc: "the settle rule's window W (with time.settle): the elastic energy and the writhe are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ·s), as every time of a creeping rod grows like μ",
         check: Check::Positive,
     },
     KeySpec {
@@ -506,6 +702,8 @@ pub const PRESETS: &[(&str, &str)] = &[
         "stokes-twisted-ring",
         include_str!("../assets/scenes/stokes-twisted-ring.toml"),
     ),
+    ("tweezers", include_str!("../assets/scenes/tweezers.toml")),
+    ("greenhill", include_str!("../assets/scenes/greenhill.toml")),
 ];
 
 /// The TOML text of preset `name`.
@@ -518,8 +716,18 @@ pub fn preset_text(name: &str) -> Result<&'static str, SceneError> {
 }
 
 fn unknown_preset(name: &str) -> SceneError {
+    // The nearest preset when a slip of the keys away (a third of its
+    // letters at most), or one whose name holds the name given.
+    let best = PRESETS
+        .iter()
+        .map(|(n, _)| (edit_distance(name, n), *n))
+        .filter(|(d, n)| 3 * d <= n.len() || (name.len() > 2 && n.contains(name)))
+        .min();
     SceneError::UnknownPreset {
         name: name.to_string(),
+        suggestion: best
+            .map(|(_, n)| format!(", nor a preset: did you mean `{n}`?"))
+            .unwrap_or_default(),
         presets: PRESETS
             .iter()
             .map(|(n, _)| *n)
@@ -565,6 +773,8 @@ pub struct ValidScene {
     pub checkpoint_every: Schedule,
     /// The settle rule (`time.settle`, `time.settle_window`), if on.
     pub settle: Option<SettleRule>,
+    /// The CSV file the rod starts from (`rod.initial`), if any.
+    pub initial: Option<PathBuf>,
     /// The resolved scene as TOML.
     pub toml: String,
 }
@@ -591,6 +801,7 @@ impl ValidScene {
             ribbon_width: self.ribbon_width,
             triad_length: self.triad_length,
             scene_toml: self.toml.clone(),
+            started_from: String::new(),
         }
     }
 }
@@ -886,7 +1097,22 @@ impl Scene {
     pub fn to_toml(&self) -> String {
         let mut out = String::new();
         let mut section = "";
+        // The ends of a rod that is free and unloaded are not written: a
+        // free rod's resolved scene reads as it did before rods had ends.
+        let defaults = Scene::defaults();
+        let ends_default = SCHEMA
+            .iter()
+            .filter(|s| s.key.starts_with("ends."))
+            .all(|s| self.values[s.key] == defaults.values[s.key]);
         for s in SCHEMA {
+            if ends_default && s.key.starts_with("ends.") {
+                continue;
+            }
+            // An empty rod.initial is left out: the resolved text (and so the
+            // run key of every scene that has none) is the same as without the key.
+            if s.key == "rod.initial" && self.text(s.key).is_empty() {
+                continue;
+            }
             let (sec, leaf) = s.key.rsplit_once('.').unwrap_or(("", s.key));
             if sec != section {
                 out.push_str(&format!("\n[{sec}]\n"));
@@ -1067,10 +1293,30 @@ impl Scene {
                 }
             },
         };
+        if fluid_model == FluidModel::Stokes {
+            let points = self.number("rod.points");
+            let ds = if closed {
+                length / points.max(1.0)
+            } else {
+                length / (points.max(2.0) - 1.0)
+            };
+            let least = crate::stokes::MIN_BLOB_PER_SPACING * ds;
+            if blob < least {
+                return Err(invalid(
+                    "stokes.blob",
+                    format!(
+                        "must be at least {} of the point spacing ({ds:.4} cm), {least:.4} cm: below about half of it the creeping-flow step does not hold (or use fewer rod.points)",
+                        crate::stokes::MIN_BLOB_PER_SPACING
+                    ),
+                ));
+            }
+        }
+        let ends = self.ends(closed)?;
         let mut streams = Streams::none();
         for name in self.list("record.streams") {
             streams.enable(&name);
         }
+        streams.ends = !ends.is_free();
         let name = self.text("name");
         let mut outputs: Vec<PathBuf> = self
             .list("record.outputs")
@@ -1093,6 +1339,18 @@ impl Scene {
             flush: self.schedule("record.flush_every"),
             ..Schedules::default()
         };
+        let initial = Some(self.text("rod.initial"))
+            .filter(|f| !f.is_empty())
+            .map(PathBuf::from);
+        if let Some(p) = &initial {
+            if p.extension().and_then(|e| e.to_str()) != Some("csv") {
+                return Err(invalid(
+                    "rod.initial",
+                    "must name a .csv file (the long form `ibrod export` writes) or be empty"
+                        .into(),
+                ));
+            }
+        }
         let checkpoint_file = Some(self.text("checkpoint.file"))
             .filter(|f| !f.is_empty())
             .map(PathBuf::from);
@@ -1131,6 +1389,7 @@ impl Scene {
                 scheme,
                 fluid_model,
                 blob,
+                ends,
             },
             time_step,
             end_time: self.number("time.end"),
@@ -1142,12 +1401,77 @@ impl Scene {
             checkpoint_file,
             checkpoint_every: self.schedule("checkpoint.every"),
             settle,
+            initial,
             toml: self.to_toml(),
         };
         if advection == "auto" {
             valid.model.fluid.advection = valid.model.reynolds_estimate() >= CREEPING_REYNOLDS;
         }
         Ok(valid)
+    }
+
+    /// The end conditions and loads (`ends.*`), checked against each other
+    /// and against the rod (a closed rod has no ends).
+    fn ends(&self, closed: bool) -> Result<Ends, SceneError> {
+        let invalid = |key: &str, allowed: &str| SceneError::Invalid {
+            key: key.to_string(),
+            value: describe(&self.values[key]),
+            allowed: allowed.to_string(),
+        };
+        let end = |which: &str| -> Result<EndCondition, SceneError> {
+            let key = |leaf: &str| -> &'static str {
+                let k = format!("ends.{which}.{leaf}");
+                spec(&k).map(|s| s.key).expect("an ends key of the schema")
+            };
+            let kind = EndKind::from_name(&self.text(key("kind"))).unwrap_or_default();
+            let c = EndCondition {
+                kind,
+                speed: self.vector(key("speed")),
+                turns: self.number(key("turns")),
+                turn_time: self.number(key("turn_time")),
+                force: self.vector(key("force")),
+                torque: self.vector(key("torque")),
+                ramp: self.number(key("ramp")),
+            };
+            if c.speed != DVec3::ZERO && kind != EndKind::Driven {
+                return Err(invalid(
+                    key("speed"),
+                    "applies to a driven end only: set the end's kind to \"driven\" or leave the speed at [0, 0, 0]",
+                ));
+            }
+            if c.turns != 0.0 && !kind.turns() {
+                return Err(invalid(
+                    key("turns"),
+                    "applies to a driven, turned or pulled end only: set the end's kind to \"driven\", \"turned\" or \"pulled\" or leave the turns at 0",
+                ));
+            }
+            Ok(c)
+        };
+        let stiffness = |key: &'static str| match &self.values[key] {
+            toml::Value::String(s) if s == "auto" => None,
+            v => value_number(v),
+        };
+        let ends = Ends {
+            start: end("start")?,
+            end: end("end")?,
+            body_force: self.vector("ends.body_force"),
+            stiffness: stiffness("ends.stiffness"),
+            rotational_stiffness: stiffness("ends.rotational_stiffness"),
+            contact_diameter: self.number("ends.contact_diameter"),
+            contact_stiffness: stiffness("ends.contact_stiffness"),
+        };
+        if closed && !ends.is_free() {
+            let key = SCHEMA
+                .iter()
+                .filter(|s| s.key.starts_with("ends."))
+                .find(|s| self.values[s.key] != Scene::defaults().values[s.key])
+                .map_or("ends.start.kind", |s| s.key);
+            return Err(invalid(
+                key,
+                "applies to an open rod only (a closed rod has no ends): set rod.closed = false or leave the ends free and unloaded",
+            ));
+        }
+        Ok(ends)
     }
 
     /// The kernel width `c` in cm and in cells of `grid`: a multiple of `h`
@@ -1181,7 +1505,11 @@ impl Scene {
         };
         let ratio = width / grid.h;
         let cells = ratio.round();
-        if !(width > 0.0) || cells < 1.0 || (ratio - cells).abs() > 1e-9 * ratio.max(1.0) {
+        if width.is_nan()
+            || width <= 0.0
+            || cells < 1.0
+            || (ratio - cells).abs() > 1e-9 * ratio.max(1.0)
+        {
             let lo = (ratio.floor().max(1.0)) * grid.h;
             let hi = (ratio.floor().max(0.0) + 1.0) * grid.h;
             let nearest = if lo == hi {
@@ -1306,8 +1634,11 @@ fn allowed(spec: &KeySpec) -> String {
         Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) && spec.unit == "s" => {
             "must be a positive number of seconds or \"auto\"".into()
         }
+        Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) && spec.unit == "cm" => {
+            "must be a positive length in cm or \"auto\"".into()
+        }
         Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) => {
-            format!("must be a positive length in {} or \"auto\"", spec.unit)
+            format!("must be a positive number in {} or \"auto\"", spec.unit)
         }
         Check::Positive => "must be a positive number".into(),
         Check::Finite if pair => "must be finite numbers [x, y] (or one number)".into(),
@@ -1405,7 +1736,12 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
             format!("{prefix}.{k}")
         };
         match v {
-            toml::Value::Table(t) if prefix.is_empty() && spec(&key).is_none() => {
+            // Sections nest where the schema does (`[ends.start]`).
+            toml::Value::Table(t)
+                if spec(&key).is_none()
+                    && (prefix.is_empty()
+                        || SCHEMA.iter().any(|s| s.key.starts_with(&format!("{key}.")))) =>
+            {
                 flatten(&key, t, out)
             }
             _ => out.push((key, v.clone())),
@@ -1607,6 +1943,28 @@ const REFERENCE_NOTES: &str = r#"
 mod tests {
     use super::*;
 
+    #[test]
+    fn a_misspelt_preset_is_answered_with_the_nearest_one() {
+        let says = |name: &str| {
+            Scene::load(name)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        };
+        assert!(
+            says("lop").contains("did you mean `loop`?"),
+            "{}",
+            says("lop")
+        );
+        assert!(says("helx").contains("did you mean `helix`?"));
+        assert!(says("coil").contains("did you mean `twisted-ring-coil`?"));
+        let far = says("nothing-like-it");
+        assert!(
+            far.contains("unknown scene") && !far.contains("did you mean"),
+            "{far}"
+        );
+    }
+
     /// Every numeric key, in a file or a `--set`, under either engine:
     /// a value that is no number (`nan`, `inf`, `1e309`) is refused in one
     /// line naming the key, and so is a zero or a negative number where
@@ -1756,7 +2114,10 @@ mod tests {
     #[test]
     fn advection_auto_is_on_for_every_preset_and_off_in_creeping_flow() {
         // The creeping-flow engine has no advection term to keep or leave out.
-        let grid_presets = PRESETS.iter().filter(|(n, _)| !n.starts_with("stokes-"));
+        let grid_presets = PRESETS.iter().filter(|(n, _)| {
+            let v = Scene::load(n).unwrap().validate().unwrap();
+            !v.model.fluid_model.is_creeping()
+        });
         for (name, _) in grid_presets {
             let mut s = Scene::load(name).unwrap();
             assert!(

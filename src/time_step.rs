@@ -204,7 +204,8 @@ impl StepPolicy {
                 .min(turn_limit)
     }
 
-    /// Tells the energy monitor the total energy after a step: a rise
+    /// Tells the energy monitor the total energy after a step (less the
+    /// work the end loads have done, for a loaded rod): a rise
     /// beyond [`ENERGY_RISE`] over the step before cuts the automatic step
     /// by [`CUT`]; [`CALM_STEPS`] without one let it grow back by
     /// [`REGROWTH`]. (The rod and the fluid only lose energy; a gain is the
@@ -214,8 +215,18 @@ impl StepPolicy {
             return;
         };
         let mut fraction = e.fraction();
+        // A rise by more than ENERGY_RISE of its size (the energy less the
+        // loads' work can be negative); a NaN counts as one.
+        let rose = |last: f64| {
+            let bound = if last >= 0.0 {
+                last * (1.0 + ENERGY_RISE)
+            } else {
+                last * (1.0 - ENERGY_RISE)
+            };
+            energy.is_nan() || energy > bound
+        };
         match e.energy_bits.map(f64::from_bits) {
-            Some(last) if !(energy <= last * (1.0 + ENERGY_RISE)) => {
+            Some(last) if rose(last) => {
                 fraction = (fraction * CUT).max(SMALLEST_FRACTION);
                 e.calm = 0;
             }
@@ -234,7 +245,6 @@ impl StepPolicy {
     /// Evaluates the estimate about the model's state, warm started from
     /// the last evaluation's mode; allocates nothing after the first.
     fn evaluate(&mut self, model: &Model) {
-        let material = model.config().material;
         let estimator = self
             .estimator
             .get_or_insert_with(|| LinearEstimate::new(model));
@@ -242,11 +252,7 @@ impl StepPolicy {
             .estimate
             .as_ref()
             .map(|e| (e.mode_bits.as_slice(), e.stable()));
-        let e = estimator.stable_step(
-            model.rod(),
-            &mut |rod, out| out.compute(rod, &material),
-            warm,
-        );
+        let e = estimator.stable_step(model.rod(), &mut |rod, out| model.loads_of(rod, out), warm);
         self.responses += e.responses;
         let interval = match &self.estimate {
             None => FIRST_INTERVAL,
@@ -292,14 +298,9 @@ impl StepPolicy {
 /// Estimated largest stable time step for `config` at its initial state, s.
 pub fn stable_time_step(config: &ModelConfig) -> f64 {
     let model = Model::new(*config);
-    let material = config.material;
     let mut e = LinearEstimate::new(&model);
-    e.stable_step(
-        model.rod(),
-        &mut |rod, out| out.compute(rod, &material),
-        None,
-    )
-    .step
+    e.stable_step(model.rod(), &mut |rod, out| model.loads_of(rod, out), None)
+        .step
 }
 
 /// The length a point may move in one automatic step: the mesh width `h`,

@@ -23,5 +23,5 @@ mkdir -p "$OUT_DIR"
 # exec: ibrod itself receives the scheduler's SIGTERM, finishes the step,
 # checkpoints the running point and exits 130.
 # shellcheck disable=SC2086
-exec "$IBROD" sweep $STUDY --jobs 1 \
+exec "$IBROD" sweep $STUDY --threads 1 \
   --out "$OUT_DIR/shard-${SLURM_ARRAY_TASK_ID:?run as a Slurm array task}.jsonl"

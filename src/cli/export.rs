@@ -13,7 +13,7 @@ pub struct ExportArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Output file: .csv or .parquet (one table) or .npz (NumPy arrays).
-    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "OUT")]
     output: PathBuf,
     /// Comma-separated: positions, triads, strains (one row per frame and
     /// point), energies, diagnostics (one row per scalar row). A .csv or

@@ -21,8 +21,9 @@ pub struct StabilityArgs {
     /// Time-stepping schemes (comma-separated): one map each.
     #[arg(long, value_delimiter = ',', default_value = "euler,midpoint")]
     schemes: Vec<String>,
-    /// Fluid models (comma-separated, `navier-stokes` or `stokes`): one map
-    /// each; with `stokes` the kernel width sets the default blob.
+    /// Fluid models (comma-separated: navier-stokes, stokes or
+    /// stokes-periodic): one map each; with the creeping-flow models the
+    /// kernel width sets the default blob.
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
     fluid_models: Vec<FluidModel>,
     /// Scenes probed (comma-separated): `loop` (the loop scene) and
@@ -30,7 +31,7 @@ pub struct StabilityArgs {
     #[arg(long, value_delimiter = ',', default_value = "loop")]
     scenes: Vec<String>,
     /// Steps per probe run.
-    #[arg(long, default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
+    #[arg(long = "probe-steps", alias = "steps", default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: u64,
     /// Geometric bisection steps after bracketing.
     #[arg(long, default_value_t = 4, allow_hyphen_values = true, value_parser = values::index)]
@@ -82,7 +83,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "1", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Vec<usize>,
     /// Timed steps (the median is reported).
-    #[arg(long, default_value_t = 40, allow_hyphen_values = true, value_parser = values::count)]
+    #[arg(long = "timed-steps", alias = "steps", default_value_t = 40, allow_hyphen_values = true, value_parser = values::count)]
     steps: usize,
     /// Skip timing the recorders.
     #[arg(long)]
@@ -96,8 +97,8 @@ pub struct BenchArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Time only the 3D real transforms (one forward and one inverse,
-    /// `--steps` times per thread count), e.g. to compare with FFTW
-    /// (`assets/bench/fftw-compare.py`).
+    /// --timed-steps times per thread count), e.g. to compare with FFTW
+    /// (assets/bench/fftw-compare.py).
     #[arg(long)]
     fft_only: bool,
     /// Print JSON instead of a table.
@@ -131,7 +132,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         case_scene, measure, StabilityCase, StabilityRecord, StabilityRow,
     };
     if args.steps == 0 {
-        return Err(BadInput("--steps 0: must be at least 1".into()).into());
+        return Err(BadInput("--probe-steps 0: must be at least 1".into()).into());
     }
     // A geometric bisection of a bracket [dt, 2 dt] stops moving in f64
     // after 52 halvings of its log ratio.
@@ -280,7 +281,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
     if !(o.viscosity > 0.0 && o.viscosity.is_finite()) {
         return Err(BadInput(format!("--viscosity {}: must be positive", o.viscosity)).into());
     }
-    if !(o.mesh_width > 0.0) || o.kernel_cells == 0 || o.points < 3 {
+    if o.mesh_width.is_nan() || o.mesh_width <= 0.0 || o.kernel_cells == 0 || o.points < 3 {
         return Err(BadInput(
             "--mesh-width must be positive, --kernel-cells at least 1, --points at least 3".into(),
         )
@@ -303,7 +304,10 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode> {
             ))
             .into());
         }
-        if !fits || (cells - cells.round()).abs() > 1e-9 || cells.round() as usize % 2 != 0 {
+        if !fits
+            || (cells - cells.round()).abs() > 1e-9
+            || !(cells.round() as usize).is_multiple_of(2)
+        {
             return Err(BadInput(format!(
                 "--boxes {side}: each box must be an even number of mesh widths ({} cm) and hold the {} cm rod with its kernel",
                 o.mesh_width, o.length
@@ -338,11 +342,11 @@ fn interrupted_or(code: ExitCode) -> ExitCode {
 
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     if args.steps == 0 || args.threads.contains(&0) {
-        return Err(BadInput("--steps and --threads must be at least 1".into()).into());
+        return Err(BadInput("--timed-steps and --threads must be at least 1".into()).into());
     }
     let schemes = parse_schemes(&args.schemes)?;
     if args.fft_only {
-        if args.grid < 4 || args.grid % 2 != 0 || args.grid > MAX_GRID {
+        if args.grid < 4 || !args.grid.is_multiple_of(2) || args.grid > MAX_GRID {
             return Err(BadInput(format!(
                 "--grid {}: must be an even number from 4 to {MAX_GRID}",
                 args.grid

@@ -24,8 +24,9 @@ pub struct SweepArgs {
     /// Also write all results as CSV.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
-    /// Points run concurrently (each on one solver thread; default: all cores).
-    #[arg(long, value_name = "J", allow_hyphen_values = true, value_parser = values::count)]
+    /// Worker threads: points run concurrently, each on one solver thread
+    /// (default: all cores).
+    #[arg(long = "threads", alias = "jobs", value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     jobs: Option<usize>,
     /// Run only points with index % N == I (default: SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT).
     #[arg(long, value_name = "I/N")]
@@ -43,6 +44,15 @@ pub struct SweepArgs {
         value_parser = values::seconds
     )]
     checkpoint_every: f64,
+    /// A continuation: run the points of the one --vary in order, each
+    /// from the state the one before ended in (the first as the scene
+    /// starts), each to rest by time.settle; one chain, in one process (no
+    /// --shard). Its end states stay in OUT.checkpoints/.
+    #[arg(long = "continue")]
+    continuation: bool,
+    /// With --continue: up the list, then back down it to its first value.
+    #[arg(long, requires = "continuation")]
+    there_and_back: bool,
 }
 
 #[derive(Subcommand)]
@@ -57,7 +67,7 @@ pub struct MergeArgs {
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Merged JSON-lines file.
-    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "FILE")]
     output: PathBuf,
     /// Also write the merged results as CSV.
     #[arg(long, value_name = "FILE")]
@@ -76,7 +86,7 @@ pub struct CriticalMergeArgs {
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Also write the merged results as JSON lines.
-    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "FILE")]
     output: Option<PathBuf>,
     /// Plot τc/π against μ, one line per κ.
     #[arg(long, value_name = "PNG")]
@@ -84,6 +94,12 @@ pub struct CriticalMergeArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// The inputs are several studies made with other settings on purpose
+    /// (other engines, caps, lists of κ or μ): nothing is compared, and a
+    /// pair made with two settings is kept for each. Without it, a file
+    /// made with other settings than the first is refused.
+    #[arg(long)]
+    studies: bool,
 }
 
 #[derive(Args)]
@@ -118,9 +134,13 @@ pub struct CriticalArgs {
     /// Stop when the bracket is this narrow (e.g. 0.05pi).
     #[arg(long, default_value = "0.05pi")]
     tol: String,
-    /// Scene the probes start from (default: straight).
-    #[arg(long, default_value = "straight")]
-    scene: String,
+    /// Preset name or scene TOML file the probes start from (default:
+    /// straight).
+    #[arg(value_name = "SCENE")]
+    scene_arg: Option<String>,
+    /// The scene as a flag (the positional SCENE is the usual form).
+    #[arg(long = "scene", hide = true, conflicts_with = "scene_arg")]
+    scene_flag: Option<String>,
     /// Override a scene key for every probe (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -131,7 +151,9 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::threads)]
     threads: Option<usize>,
     /// The departure reading's threshold: a probe has left the eq. 23
-    /// helix when its final elastic energy is above this fraction of E_ref.
+    /// helix when its final elastic energy is above this fraction of
+    /// E_ref = L/2 (a1 κ1² + a2 κ2² + a3 τ²), the elastic energy of the
+    /// straight untwisted rod it starts as.
     #[arg(long, value_name = "F", default_value_t = ibrod::study::critical::DEPARTURE, allow_hyphen_values = true, value_parser = values::non_negative)]
     departure: f64,
     /// Instead of bisecting, probe every pair at each of these twists
@@ -141,7 +163,7 @@ pub struct CriticalArgs {
     #[arg(long, value_name = "TWISTS")]
     scan: Option<String>,
     /// Keep each probe's checkpoint and result in DIR instead of
-    /// FILE.checkpoints/: maps, scans and `validate --probes` that share DIR
+    /// FILE.checkpoints/: maps, scans and validate --probes that share DIR
     /// run a probe of the same scene and end time once.
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
@@ -157,11 +179,13 @@ pub struct ConvergeArgs {
     /// Grids, each twice the previous.
     #[arg(long, value_delimiter = ',', default_value = "32,64,128", allow_hyphen_values = true, value_parser = values::count)]
     grids: Vec<usize>,
-    /// Comparison time, s (default: the scene's end time).
-    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
+    /// End time of every run, where the fields are compared, s (default:
+    /// the scene's end time).
+    #[arg(long = "until", alias = "time", value_name = "T", allow_hyphen_values = true, value_parser = values::seconds)]
     time: Option<f64>,
-    /// Refine only the time step on the scene's grid, e.g. 0.01,0.005,0.0025 (replaces --grids).
-    #[arg(long, value_delimiter = ',', value_name = "DT,DT", allow_hyphen_values = true, value_parser = values::seconds)]
+    /// Refine only the time step on the scene's grid, s, e.g.
+    /// 0.01,0.005,0.0025 (replaces --grids).
+    #[arg(long = "time-steps", alias = "steps", value_delimiter = ',', value_name = "DT,DT", allow_hyphen_values = true, value_parser = values::seconds)]
     steps: Vec<f64>,
     /// Refine only the blob ε (cm) of the creeping-flow engine on the
     /// scene's points and step, e.g. 0.4,0.2,0.1 (sets fluid.model=stokes;
@@ -235,7 +259,7 @@ pub struct ValidateArgs {
     #[arg(long)]
     json: bool,
     /// Keep each bisection probe's checkpoint and result in DIR, shared
-    /// with `critical-twist --probes DIR`: a probe already run there (the
+    /// with critical-twist --probes DIR: a probe already run there (the
     /// same scene and end time) is read back, not run again.
     #[arg(long, value_name = "DIR")]
     probes: Option<PathBuf>,
@@ -287,7 +311,7 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
         .into());
     }
     if args.jobs == Some(0) {
-        return Err(BadInput("--jobs 0: must be at least 1".into()).into());
+        return Err(BadInput("--threads 0: must be at least 1".into()).into());
     }
     if let Some(t) = args.until {
         if !(t > 0.0 && t.is_finite()) {
@@ -312,6 +336,11 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode> {
         until: args.until,
         interrupt: Some(interrupt),
         checkpoint_every: Some(args.checkpoint_every),
+        chain: match (args.continuation, args.there_and_back) {
+            (false, _) => None,
+            (true, false) => Some(sweep::Chain::Up),
+            (true, true) => Some(sweep::Chain::ThereAndBack),
+        },
     };
     let r = sweep::run_sweep(&opts, &|line| eprintln!("{line}")).map_err(study_err)?;
     println!(
@@ -385,8 +414,22 @@ fn critical_report(
 pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     use ibrod::study::critical;
     if let Some(CriticalCommand::Merge(m)) = args.command {
-        check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
-        let scan = critical::merge_scan(&m.inputs).map_err(study_err)?;
+        let _locks = check_outputs(&[("-o", m.output.as_deref()), ("--plot", m.plot.as_deref())])?;
+        check_formats(&[
+            ("-o", m.output.as_deref(), &["jsonl"]),
+            ("--plot", m.plot.as_deref(), &["png"]),
+        ])?;
+        for (flag, out) in [("-o", &m.output), ("--plot", &m.plot)] {
+            if let Some(out) = out {
+                ibrod::output::not_an_input(flag, out, &m.inputs, "a shard it reads")?;
+            }
+        }
+        let scan = if m.studies {
+            critical::merge_scan_studies(&m.inputs)
+        } else {
+            critical::merge_scan(&m.inputs)
+        }
+        .map_err(study_err)?;
         if !scan.is_empty() {
             if let Some(out) = &m.output {
                 ibrod::study::results::write_results("-o", out, &scan).map_err(study_err)?;
@@ -395,7 +438,12 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
             scan_report(&points, m.json, m.plot.as_deref())?;
             return Ok(ExitCode::SUCCESS);
         }
-        let records = critical::merge_map(&m.inputs).map_err(study_err)?;
+        let records = if m.studies {
+            critical::merge_map_studies(&m.inputs)
+        } else {
+            critical::merge_map(&m.inputs)
+        }
+        .map_err(study_err)?;
         if let Some(out) = &m.output {
             ibrod::study::results::write_results("-o", out, &records).map_err(study_err)?;
         }
@@ -412,7 +460,7 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     let shard =
         ibrod::study::sweep::resolve_shard(args.shard.as_deref(), args.out.is_some(), "results")
             .map_err(study_err)?;
-    check_outputs(&[
+    let _locks = check_outputs(&[
         ("--out", args.out.as_deref()),
         ("--plot", args.plot.as_deref()),
     ])?;
@@ -420,7 +468,11 @@ pub fn critical(args: CriticalArgs) -> Result<ExitCode> {
     let json = args.json;
     let map = critical::CriticalMap {
         base: critical::CriticalOptions {
-            scene: args.scene.clone(),
+            scene: args
+                .scene_arg
+                .clone()
+                .or_else(|| args.scene_flag.clone())
+                .unwrap_or_else(|| "straight".into()),
             lo,
             hi,
             tol,

@@ -46,7 +46,7 @@ pub struct RenderArgs {
     #[arg(long)]
     last: bool,
     /// Output PNG.
-    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "PNG")]
     output: Option<PathBuf>,
     /// Also (or instead) write an animation of every K-th frame.
     #[arg(long, value_name = "GIF")]
@@ -125,10 +125,10 @@ pub struct PlotArgs {
     #[arg(required = true, num_args = 1..)]
     files: Vec<PathBuf>,
     /// Output PNG.
-    #[arg(short = 'o', long = "output", value_name = "PNG")]
+    #[arg(short = 'o', long = "out", alias = "output", value_name = "PNG")]
     output: PathBuf,
-    /// Logarithmic energy axis (with --runs: the y axis).
-    #[arg(long)]
+    /// Logarithmic y axis (the energies', or the --field's).
+    #[arg(long = "log-y", alias = "log")]
     log: bool,
     /// Each file is a run of its own: one line each of --field against
     /// time, labelled by the run's viscosity and ending in a marker at its
@@ -138,7 +138,9 @@ pub struct PlotArgs {
     /// The recorded quantities to draw against time, by name (twist,
     /// writhe, linking or link, energy_elastic, ...) or stream path
     /// (diagnostics/writhe): a comma-separated list of one run's, or one
-    /// with --runs (default there: diagnostics/writhe).
+    /// with --runs (default there: diagnostics/writhe); with --runs also
+    /// the helix fitted to each recorded state, helix/radius and
+    /// helix/pitch (over eq. 23's) or helix/misfit.
     #[arg(long, value_name = "LIST")]
     field: Option<String>,
     /// One run's topology against time: twist Tw, writhe Wr and the linking
@@ -152,11 +154,15 @@ pub struct PlotArgs {
     /// Logarithmic time axis (with --runs).
     #[arg(long, requires = "runs")]
     log_x: bool,
+    /// With --runs: draw --field against this recorded quantity instead of
+    /// time, by name or stream path (e.g. ends/imposed_turns: a hat curve).
+    #[arg(long, value_name = "FIELD", requires = "runs")]
+    against: Option<String>,
 }
 
 #[derive(Args)]
 pub struct PlotSweepArgs {
-    /// Results file written by `ibrod sweep --out` (JSON lines).
+    /// Results file written by ibrod sweep --out (JSON lines).
     file: PathBuf,
     /// Varied key on the x axis, e.g. rod.twist.
     #[arg(long)]
@@ -170,7 +176,7 @@ pub struct PlotSweepArgs {
     /// Divide x by π (for twist axes).
     #[arg(long)]
     over_pi: bool,
-    /// Dashed theory lines: `radius` (κ/(κ²+τ²)) or `pitch` (τ/(κ²+τ²)), κ from the group key.
+    /// Dashed theory lines: radius (κ/(κ²+τ²)) or pitch (τ/(κ²+τ²)), κ from the group key.
     #[arg(long)]
     theory: Option<String>,
     /// Logarithmic x axis.
@@ -183,7 +189,7 @@ pub struct PlotSweepArgs {
     #[arg(long, default_value = "")]
     title: String,
     /// Output PNG.
-    #[arg(short = 'o', long = "output")]
+    #[arg(short = 'o', long = "out", alias = "output")]
     output: PathBuf,
 }
 
@@ -553,7 +559,6 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let field = named_field(name)?;
     if !args.label.is_empty() && args.label.len() != args.files.len() {
         return Err(BadInput(format!(
             "--label: {} labels for {} runs; give one per file, in their order",
@@ -562,6 +567,14 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
         ))
         .into());
     }
+    if let Some(helix) = ibrod::playback::helix::HelixField::parse(name) {
+        if args.against.is_some() {
+            return Err(BadInput(format!("--against: {name} is drawn against time only")).into());
+        }
+        return plot_helix_runs(&args, name, helix);
+    }
+    let field = named_field(name)?;
+    let against = args.against.as_deref().map(named_field).transpose()?;
     let mut runs = Vec::new();
     for (k, file) in args.files.iter().enumerate() {
         let rec = read_with(
@@ -580,14 +593,80 @@ fn plot_runs(args: PlotArgs) -> Result<ExitCode> {
             .unwrap_or_else(|| run_label(&rec.facts));
         runs.push((label, rec.scalars));
     }
-    let title = format!("{} vs time", field.path);
+    let title = match against {
+        Some(a) => format!("{} vs {}", field.path, a.path),
+        None => format!("{} vs time", field.path),
+    };
     write_png(
         "-o",
         &args.output,
-        &ibrod::render::plot_runs(&runs, field.quantity, (args.log_x, args.log), &title),
+        &ibrod::render::plot_runs(
+            &runs,
+            field.quantity,
+            against.map(|a| a.quantity),
+            (args.log_x, args.log),
+            &title,
+        ),
     )?;
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// `plot --runs --field helix/...`: one line per recording of the helix
+/// fitted to each of its geometry frames, labelled by the rod's twist (or
+/// `--label`).
+fn plot_helix_runs(
+    args: &PlotArgs,
+    name: &str,
+    field: ibrod::playback::helix::HelixField,
+) -> Result<ExitCode> {
+    let mut lines = Vec::new();
+    for (k, file) in args.files.iter().enumerate() {
+        let rec = read_with(
+            std::slice::from_ref(file),
+            |r| !r.geometry.is_empty(),
+            "no geometry frames (record.streams needs the centerline)",
+        )?;
+        let points = ibrod::playback::helix::helix_series(&rec, field)
+            .map_err(|why| BadInput(format!("{}: {why}", file.display())))?;
+        let label = args
+            .label
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| twist_label(&rec.facts));
+        lines.push((label, points));
+    }
+    let title = format!("{name} vs time");
+    write_png(
+        "-o",
+        &args.output,
+        &ibrod::render::plot_run_lines(
+            &lines,
+            ("t (s)", field.label()),
+            (args.log_x, args.log),
+            &title,
+        ),
+    )?;
+    println!("wrote {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `τ = 2.5π, μ = 0.01`: the rod's twist (the scene's `rod.twist` as
+/// written) and the viscosity, from the scene a recording stores.
+fn twist_label(facts: &ibrod::record::RunFacts) -> String {
+    let tau = facts.scene_toml.parse::<toml::Table>().ok().and_then(|t| {
+        match t.get("rod")?.get("twist")? {
+            toml::Value::String(s) => Some(s.replace("pi", "π")),
+            v => v
+                .as_float()
+                .or(v.as_integer().map(|i| i as f64))
+                .map(|x| format!("{x}")),
+        }
+    });
+    match tau {
+        Some(tau) => format!("τ = {tau}, {}", run_label(facts)),
+        None => run_label(facts),
+    }
 }
 
 /// `μ = 0.1` (with `, stokes` for the creeping-flow engine), from the

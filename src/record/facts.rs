@@ -34,6 +34,10 @@ pub struct Streams {
     pub diagnostics: bool,
     /// Writhe and contact sites, O(M²).
     pub topology: bool,
+    /// `ends/*` and the tether and load energies: on for a rod whose ends
+    /// are held or loaded (set from the scene's `[ends]`, not a
+    /// `record.streams` name).
+    pub ends: bool,
 }
 
 impl Default for Streams {
@@ -45,9 +49,15 @@ impl Default for Streams {
             energies: true,
             diagnostics: true,
             topology: true,
+            ends: false,
         }
     }
 }
+
+/// The name under which a recording's facts list the ends' streams
+/// ([`Streams::ends`]); not a `record.streams` name (the scene's `[ends]`
+/// turns them on).
+pub const ENDS_STREAM: &str = "ends";
 
 impl Streams {
     /// Names accepted in `record.streams`.
@@ -69,6 +79,7 @@ impl Streams {
             energies: false,
             diagnostics: false,
             topology: false,
+            ends: false,
         }
     }
 
@@ -81,6 +92,7 @@ impl Streams {
             "energies" => self.energies = true,
             "diagnostics" => self.diagnostics = true,
             "topology" => self.topology = true,
+            ENDS_STREAM => self.ends = true,
             _ => return false,
         }
         true
@@ -101,6 +113,7 @@ impl Streams {
             .zip(flags)
             .filter(|(_, f)| *f)
             .map(|(n, _)| *n)
+            .chain(self.ends.then_some(ENDS_STREAM))
             .collect()
     }
 
@@ -149,6 +162,11 @@ pub struct RunFacts {
     /// The resolved scene as TOML.
     #[serde(rename = "toml")]
     pub scene_toml: String,
+    /// The state the run started from, when not the scene's own start
+    /// (`FILE at step N (t = T s)`, from `--from` or `rod.initial`); empty
+    /// and not stored otherwise.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub started_from: String,
 }
 
 /// The map key of [`RunFacts::scene_toml`].
@@ -190,6 +208,7 @@ impl RunFacts {
             ribbon_width: 0.0,
             triad_length: 0.0,
             scene_toml: String::new(),
+            started_from: String::new(),
         }
     }
 
@@ -379,6 +398,7 @@ mod tests {
             ribbon_width: 0.1,
             triad_length: 0.25,
             scene_toml: "[rod]\npoints = 120\n".into(),
+            started_from: String::new(),
         }
     }
 

@@ -4,6 +4,10 @@
 use super::image::{text_width, Image, Rect, Rgb};
 use crate::record::schema::{Quantity, ScalarRow};
 
+/// A legend's entries (series index and series), its box `(x0, y0, w, h)`
+/// in px, and the data samples it hides.
+type LegendBox<'a> = (Vec<(usize, &'a Series)>, (i64, i64, i64, i64), usize);
+
 /// Default series colours, used in order when a series has none.
 pub const PALETTE: [Rgb; 8] = [
     [31, 119, 180],
@@ -683,7 +687,7 @@ impl<'a> Plot<'a> {
 
     /// The legend's entries, box size and place `(x0, y0, w, h)` in px, with
     /// how many data samples it hides there; `None` when there is none.
-    fn legend_box(&self) -> Option<(Vec<(usize, &Series)>, (i64, i64, i64, i64), usize)> {
+    fn legend_box(&self) -> Option<LegendBox<'_>> {
         let ax = self.axes;
         let entries: Vec<(usize, &Series)> = self
             .series
@@ -939,24 +943,58 @@ pub fn plot_energy(rows: &[ScalarRow], log: bool, title: &str) -> Image {
     plot_lines(&energy_series(rows), &axes)
 }
 
-/// One quantity of several runs against time, a line each in its group
-/// style, ending in the run's marker at its last recorded row (where a run
-/// to rest stopped). `runs` are `(label, rows)`; rows without the quantity
-/// are left out.
+/// One quantity of several runs against time (or against the quantity
+/// `against`), a line each in its group style, ending in the run's marker
+/// at its last recorded row (where a run to rest stopped). `runs` are
+/// `(label, rows)`; rows without the quantities are left out.
 pub fn plot_runs(
     runs: &[(String, Vec<ScalarRow>)],
     q: Quantity,
+    against: Option<Quantity>,
     (log_x, log_y): (bool, bool),
     title: &str,
 ) -> Image {
-    let f = q.field();
+    let label = |f: &crate::record::schema::Field| {
+        if f.unit.is_empty() {
+            f.path.to_string()
+        } else {
+            format!("{} ({})", f.path, f.unit)
+        }
+    };
+    let lines: Vec<(String, Vec<(f64, f64)>)> = runs
+        .iter()
+        .map(|(name, rows)| {
+            let points = rows
+                .iter()
+                .filter_map(|r| {
+                    let x = match against {
+                        Some(a) => r.get(a)?,
+                        None => r.time,
+                    };
+                    r.get(q).map(|v| (x, v))
+                })
+                .collect();
+            (name.clone(), points)
+        })
+        .collect();
+    let x_label = against.map_or_else(|| "t (s)".to_string(), |a| label(a.field()));
+    plot_run_lines(&lines, (&x_label, &label(q.field())), (log_x, log_y), title)
+}
+
+/// Lines `(label, [(x, y)])`, a line each in its group style, ending in
+/// the run's marker at its last point (as [`plot_runs`] draws a recorded
+/// quantity; here any series, such as a quantity derived from the
+/// recorded states), with the axes' labels `(x, y)`.
+pub fn plot_run_lines(
+    lines: &[(String, Vec<(f64, f64)>)],
+    (x_label, y_label): (&str, &str),
+    (log_x, log_y): (bool, bool),
+    title: &str,
+) -> Image {
     let mut series = Vec::new();
-    for (k, (label, rows)) in runs.iter().enumerate() {
+    for (k, (label, points)) in lines.iter().enumerate() {
         let (marker, col) = group_style(k);
-        let (t, y): (Vec<f64>, Vec<f64>) = rows
-            .iter()
-            .filter_map(|r| r.get(q).map(|v| (r.time, v)))
-            .unzip();
+        let (t, y): (Vec<f64>, Vec<f64>) = points.iter().copied().unzip();
         if let (Some(&te), Some(&ye)) = (t.last(), y.last()) {
             series.push(
                 Series::new("", vec![te], vec![ye])
@@ -969,12 +1007,8 @@ pub fn plot_runs(
     }
     let axes = Axes {
         title: title.to_string(),
-        x_label: "t (s)".into(),
-        y_label: if f.unit.is_empty() {
-            f.path.to_string()
-        } else {
-            format!("{} ({})", f.path, f.unit)
-        },
+        x_label: x_label.to_string(),
+        y_label: y_label.to_string(),
         log_x,
         log_y,
         ..Axes::default()

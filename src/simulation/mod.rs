@@ -188,7 +188,9 @@ pub struct RunSummary {
     /// Extreme (largest magnitude) writhe over the geometry-cadence frames
     /// (every `every` steps, the first and the last).
     pub extreme_writhe: Option<f64>,
-    /// Linking number `Lk = Tw + Wr` of the initial state (closed rods).
+    /// Linking number `Lk = Tw + Wr` of the initial state (closed rods;
+    /// an open rod with held or loaded ends: with the closure of
+    /// [`crate::diagnostics::ends::closed_writhe`]).
     pub initial_linking: Option<f64>,
     /// Why the run stopped early (wall time, interrupt), if it did.
     pub stopped_early: Option<String>,
@@ -418,6 +420,7 @@ impl Simulation {
                     .as_ref()
                     .map(|(dt, _)| dt.to_bits()),
                 step_estimate: self.policy.estimate().cloned(),
+                end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
             },
             state,
         };
@@ -435,13 +438,24 @@ impl Simulation {
 
     fn diagnostics(&self, expensive: bool) -> Diagnostics {
         let m = &self.model;
-        diagnostics::diagnostics(
+        let mut d = diagnostics::diagnostics(
             m.rod(),
             m.loads(),
             m.config().material.intrinsic.z,
             m.kernel().width,
             expensive,
-        )
+        );
+        d.ends = m.end_loads().map(|loads| {
+            diagnostics::end_diagnostics(
+                m.rod(),
+                m.end_tethers(),
+                &loads,
+                m.end_work(),
+                m.time(),
+                expensive,
+            )
+        });
+        d
     }
 
     /// The largest rod point speed `max |U_k|` of the last step, cm/s.
@@ -648,7 +662,7 @@ impl Simulation {
         };
         let energy_cap = tally.progress.energy_cap;
         let mut recent = Recent::new();
-        recent.push(e0.total(), self.guard.growth_steps);
+        recent.push(self.guarded(&e0), self.guard.growth_steps);
         self.checkpoints_written = 0;
         if let (Some(rule), None) = (self.settle, tally.progress.settle) {
             let wr = diagnostics::rod_writhe(self.model.rod());
@@ -673,9 +687,9 @@ impl Simulation {
             let model = &mut self.model;
             rayon::scope(|_| model.step(dt));
             let energies = self.energies();
-            self.policy.observe(energies.total());
+            self.policy.observe(self.guarded(&energies));
             let unstable = self.unstable(&energies, energy_cap, &recent);
-            recent.push(energies.total(), self.guard.growth_steps);
+            recent.push(self.guarded(&energies), self.guard.growth_steps);
             if let Some(what) = unstable {
                 // Keep the last good geometry in the recordings.
                 if geometry {
@@ -788,7 +802,8 @@ impl Simulation {
                 Diagnostics::default(),
             )?;
         }
-        Ok(self.summary(diag0.linking, tally.progress, stopped_early, settled))
+        let initial_linking = diag0.linking.or(diag0.ends.and_then(|e| e.linking));
+        Ok(self.summary(initial_linking, tally.progress, stopped_early, settled))
     }
 
     /// The summary of the state reached, with the run's accumulated figures.
@@ -845,15 +860,27 @@ impl Simulation {
         }
     }
 
+    /// What the guard watches: the total energy less the work the end
+    /// loads and moving tethers have done (`E - W`, which only falls in a
+    /// viscous fluid but for the tethers' springs; `E` for a free rod).
+    fn guarded(&self, energies: &Energies) -> f64 {
+        energies.total() - self.model.end_work()
+    }
+
     fn unstable(&self, energies: &Energies, cap: f64, recent: &Recent) -> Option<String> {
         let g = &self.guard;
-        let total = energies.total();
+        let total = self.guarded(energies);
         if !total.is_finite() || !self.model.rod().is_finite() {
             return Some("the state became non-finite".to_string());
         }
         if total > cap {
+            let what = if self.model.end_work() == 0.0 {
+                "the total energy"
+            } else {
+                "the total energy less the loads' work"
+            };
             return Some(format!(
-                "the total energy grew to {total:.3e} (over {cap:.3e}, {}× its start)",
+                "{what} grew to {total:.3e} (over {cap:.3e}, {}× its start)",
                 g.energy_factor
             ));
         }

@@ -101,7 +101,7 @@ pub struct Difference {
 pub enum Refines {
     /// The paper's test: grid, points and step together (`--grids`).
     Grid,
-    /// The time step alone, on the scene's grid (`--steps`).
+    /// The time step alone, on the scene's grid (`--time-steps`).
     Step,
     /// The blob of the creeping-flow engine alone (`--blobs`).
     Blob,
@@ -473,8 +473,9 @@ impl Study {
                 return Err(StudyError::BadFlag {
                     flag: "--blobs".into(),
                     value: list_text(&o.blobs),
-                    allowed: "refine either the step (--steps) or the blob (--blobs), not both"
-                        .into(),
+                    allowed:
+                        "refine either the step (--time-steps) or the blob (--blobs), not both"
+                            .into(),
                 })
             }
         };
@@ -503,7 +504,7 @@ impl Study {
                 .all(|w| ((w[1] * 2.0 - w[0]) / w[0]).abs() < 1e-9);
             if o.steps.len() < 2 || !halving || !o.steps.iter().all(|d| *d > 0.0 && d.is_finite()) {
                 return Err(StudyError::BadFlag {
-                    flag: "--steps".into(),
+                    flag: "--time-steps".into(),
                     value: list,
                     allowed: "give at least two positive steps, each half the previous (e.g. 0.01,0.005,0.0025)".into(),
                 });
@@ -544,7 +545,7 @@ impl Study {
         if stokes && refines == Refines::Grid {
             return Err(bad(
                 list_text(&o.grids),
-                "a creeping-flow engine keeps no fluid velocity on a grid to compare: refine the step (--steps), or in unbounded flow the blob (--blobs)",
+                "a creeping-flow engine keeps no fluid velocity on a grid to compare: refine the step (--time-steps), or in unbounded flow the blob (--blobs)",
             ));
         }
         let TimeStep::Fixed(dt0) = reference.time_step else {
@@ -560,7 +561,7 @@ impl Study {
         let time = o.time.unwrap_or(reference.end_time);
         if !(time > 0.0 && time.is_finite()) {
             return Err(StudyError::BadFlag {
-                flag: "--time".into(),
+                flag: "--until".into(),
                 value: format!("{time}"),
                 allowed: "must be a positive number of seconds".into(),
             });
@@ -727,42 +728,6 @@ impl Study {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_schemes_runs_are_interleaved_level_by_level() {
-        let o = ConvergeOptions {
-            scene: "convergence".into(),
-            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
-                .map(String::from)
-                .to_vec(),
-            grids: Vec::new(),
-            steps: vec![0.02, 0.01],
-            blobs: Vec::new(),
-            time: Some(0.04),
-            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
-            kernel_cells: None,
-        };
-        let mut order = Vec::new();
-        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
-        assert_eq!(
-            order,
-            [
-                ("euler", 0.02),
-                ("trapezoidal", 0.02),
-                ("euler", 0.01),
-                ("trapezoidal", 0.01)
-            ]
-        );
-        assert_eq!(results.len(), 2);
-        for r in &results {
-            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
-        }
-    }
-}
-
 /// Work against precision of a convergence study, a line a scheme: each
 /// level's L2 velocity difference to the next finer level against the
 /// level's wall time (log-log).
@@ -820,4 +785,40 @@ fn list_text<T: std::fmt::Display>(v: &[T]) -> String {
         .map(|d| d.to_string())
         .collect::<Vec<_>>()
         .join(",")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schemes_runs_are_interleaved_level_by_level() {
+        let o = ConvergeOptions {
+            scene: "convergence".into(),
+            sets: ["fluid.grid=16", "kernel.width=0.625", "rod.points=30"]
+                .map(String::from)
+                .to_vec(),
+            grids: Vec::new(),
+            steps: vec![0.02, 0.01],
+            blobs: Vec::new(),
+            time: Some(0.04),
+            schemes: ["euler", "trapezoidal"].map(String::from).to_vec(),
+            kernel_cells: None,
+        };
+        let mut order = Vec::new();
+        let results = converge_schemes(&o, &mut |r| order.push((r.scheme, r.dt))).unwrap();
+        assert_eq!(
+            order,
+            [
+                ("euler", 0.02),
+                ("trapezoidal", 0.02),
+                ("euler", 0.01),
+                ("trapezoidal", 0.01)
+            ]
+        );
+        assert_eq!(results.len(), 2);
+        for r in &results {
+            assert_eq!(r.differences.len(), 1, "{}", r.scheme);
+        }
+    }
 }

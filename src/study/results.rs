@@ -10,12 +10,16 @@
 //! that is not a record of the study, or a file with no record at all, is
 //! damage (or the wrong file), refused naming the file and the line.
 
-use crate::error::StudyError;
+use crate::error::{MixedSettings, StudyError};
+use crate::scene::Scene;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+
+/// The first record of a merge: its file, its line and its settings.
+type FirstRecord = (PathBuf, usize, Vec<(String, String)>);
 
 /// One record of a study's results file.
 pub trait ResultLine: Serialize + DeserializeOwned {
@@ -38,6 +42,71 @@ pub trait ResultLine: Serialize + DeserializeOwned {
     fn settings(&self) -> Vec<(String, String)> {
         Vec::new()
     }
+}
+
+/// The settings of a line written before ibrod recorded them: one
+/// setting, so that such lines merge with each other and not with lines
+/// that name theirs.
+pub fn unrecorded_settings() -> Vec<(String, String)> {
+    vec![(
+        "the settings".to_string(),
+        "(not recorded: a line of an older ibrod)".to_string(),
+    )]
+}
+
+/// What of a study's scene a merge compares: the keys that differ from
+/// Table I's defaults after `--set` ([`Scene::non_default_texts`]), but the
+/// `varied` keys and `time.end`, and the end time every run ran to, s
+/// (`until`, else `time.end`).
+pub fn compared_scene(
+    s: &Scene,
+    varied: &[&str],
+    until: Option<f64>,
+) -> (BTreeMap<String, String>, f64) {
+    let mut scene = s.non_default_texts();
+    for v in varied {
+        scene.remove(*v);
+    }
+    // The end is compared as the end every run ran to.
+    scene.remove("time.end");
+    let end_time = match until {
+        Some(t) => t,
+        None => s
+            .value_texts()
+            .get("time.end")
+            .and_then(|t| crate::scene::parse_number_text(t))
+            .unwrap_or(f64::NAN),
+    };
+    (scene, end_time)
+}
+
+/// The end time of [`compared_scene`] as a setting.
+pub fn named_end_time(end_time: f64) -> (String, String) {
+    (
+        "the end time (--until)".to_string(),
+        format!("{end_time:?} s"),
+    )
+}
+
+/// The scene of [`compared_scene`] as settings: every key of the schema
+/// but the `varied` ones and `time.end`, a key at its default named by
+/// its default.
+pub fn named_scene(scene: &BTreeMap<String, String>, varied: &[&str]) -> Vec<(String, String)> {
+    static DEFAULTS: std::sync::OnceLock<BTreeMap<&'static str, String>> =
+        std::sync::OnceLock::new();
+    let defaults = DEFAULTS.get_or_init(|| Scene::defaults().value_texts());
+    let mut out = Vec::new();
+    for (key, default) in defaults {
+        if *key == "time.end" || varied.contains(key) {
+            continue;
+        }
+        let value = match scene.get(*key) {
+            Some(v) => v.clone(),
+            None => format!("{default} (the default)"),
+        };
+        out.push((key.to_string(), value));
+    }
+    out
 }
 
 /// The first setting in which `b` differs from `a`, with `a`'s value and
@@ -185,7 +254,7 @@ pub fn read_results<T: ResultLine>(path: &Path) -> Result<Vec<T>, StudyError> {
 pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyError> {
     let mut at: HashMap<String, usize> = HashMap::new();
     let mut all: Vec<(String, T)> = Vec::new();
-    let mut first: Option<(PathBuf, usize, Vec<(String, String)>)> = None;
+    let mut first: Option<FirstRecord> = None;
     for p in inputs {
         if !p.exists() {
             return Err(io(p, "no such file"));
@@ -196,7 +265,7 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
                 None => first = Some((p.clone(), line, settings)),
                 Some((first_path, first_line, want)) => {
                     if let Some((setting, first_value, value)) = first_difference(want, &settings) {
-                        return Err(StudyError::MixedSettings {
+                        return Err(StudyError::MixedSettings(Box::new(MixedSettings {
                             setting,
                             path: p.clone(),
                             line,
@@ -204,7 +273,7 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
                             first: first_path.clone(),
                             first_line: *first_line,
                             first_value,
-                        });
+                        })));
                     }
                 }
             }
@@ -228,6 +297,32 @@ pub fn read_shards<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyErr
         });
     }
     Ok(all)
+}
+
+/// The records of the results files of several studies, made with other
+/// settings on purpose: as [`read_shards`], but no settings are compared,
+/// so that each record keeps its own; a record of the same
+/// [`ResultLine::merge_id`] found twice is kept once.
+pub fn read_studies<T: ResultLine>(inputs: &[PathBuf]) -> Result<Vec<T>, StudyError> {
+    Ok(read_shards::<Apart<T>>(inputs)?
+        .into_iter()
+        .map(|a| a.0)
+        .collect())
+}
+
+/// A record read by [`read_studies`]: its settings not compared.
+#[derive(Serialize, serde::Deserialize)]
+#[serde(transparent)]
+struct Apart<T>(T);
+
+impl<T: ResultLine> ResultLine for Apart<T> {
+    const WHAT: &'static str = T::WHAT;
+    fn id(&self) -> &str {
+        self.0.id()
+    }
+    fn merge_id(&self) -> String {
+        self.0.merge_id()
+    }
 }
 
 fn plural(n: usize) -> &'static str {
@@ -352,7 +447,10 @@ mod tests {
             std::fs::read_to_string(&p).unwrap(),
             "{\"id\":\"a\",\"x\":1.0}\n{\"id\":\"b\",\"x\":2.0}\n"
         );
-        assert_eq!(read_shards::<Rec>(&[p.clone()]).unwrap().len(), 2);
+        assert_eq!(
+            read_shards::<Rec>(std::slice::from_ref(&p)).unwrap().len(),
+            2
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 
@@ -471,8 +569,8 @@ mod tests {
             for _ in 0..6 {
                 let order = shuffled(&mut seed, &files);
                 match read_shards::<Made>(&order) {
-                    Err(StudyError::MixedSettings { setting, .. }) => {
-                        assert_eq!(setting, changed, "case {case}")
+                    Err(StudyError::MixedSettings(m)) => {
+                        assert_eq!(m.setting, changed, "case {case}")
                     }
                     other => panic!("case {case}: {other:?}"),
                 }
@@ -525,13 +623,15 @@ mod tests {
         );
         assert_eq!(read_results::<Rec>(&p).unwrap_err().to_string(), want);
         assert_eq!(
-            read_shards::<Rec>(&[p.clone()]).unwrap_err().to_string(),
+            read_shards::<Rec>(std::slice::from_ref(&p))
+                .unwrap_err()
+                .to_string(),
             want
         );
         let empty = d.join("empty.jsonl");
         std::fs::write(&empty, "").unwrap();
         assert_eq!(
-            read_shards::<Rec>(&[empty.clone()])
+            read_shards::<Rec>(std::slice::from_ref(&empty))
                 .unwrap_err()
                 .to_string(),
             format!("{}: no test result line in the file", empty.display())

@@ -104,8 +104,8 @@ fn wrong_types_and_out_of_range_values_name_key_value_and_range() {
         &["fluid.advection", "maybe", "on", "off", "auto"],
     );
     bad(
-        &["converge", "--steps", "0.01,0.004"],
-        &["--steps", "0.01,0.004", "half the previous"],
+        &["converge", "--time-steps", "0.01,0.004"],
+        &["--time-steps", "0.01,0.004", "half the previous"],
     );
     bad(
         &["converge", "--schemes", "euler,rk4"],
@@ -296,7 +296,7 @@ fn bad_flags_exit_with_2() {
         &["render", "a.mcap", "-o", "x.png", "--width", "-5"],
         &["--width -5: must be a whole number of pixels >= 1"],
     );
-    bad(&["sweep", "--jobs", "x"], &["--jobs", "x"]);
+    bad(&["sweep", "--threads", "x"], &["--threads", "x"]);
     bad(
         &["critical-twist", "--shard", "1/2"],
         &["--shard 1/2", "--out"],
@@ -690,7 +690,68 @@ fn bench_times_the_loop_scenes_own_scheme_unless_told() {
 #[test]
 fn a_missing_argument_is_named_on_the_one_line() {
     bad(&["render"], &["required", "<FILES>"]);
-    bad(&["sweep", "merge", "a.jsonl"], &["required", "--output"]);
+    bad(&["sweep", "merge", "a.jsonl"], &["required", "--out"]);
+}
+
+/// Each renamed flag: the new name is in the help, the old spelling is
+/// not, and the old spelling still parses to the same command line.
+#[test]
+fn renamed_flags_keep_their_old_spelling_as_a_hidden_alias() {
+    let dir = common::tempdir();
+    let ibrod = |env: bool, args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ibrod"));
+        c.current_dir(dir.path()).args(args);
+        if env {
+            c.env("IBROD_PARSE_ONLY", "1");
+        }
+        c.output().expect("spawn ibrod")
+    };
+    for (command, new, old, value) in [
+        ("render", "--out", "--output", "a.png"),
+        ("plot", "--out", "--output", "a.png"),
+        ("export", "--out", "--output", "a.csv"),
+        ("sweep", "--threads", "--jobs", "2"),
+        ("converge", "--time-steps", "--steps", "0.01,0.005"),
+        ("converge", "--until", "--time", "1"),
+        ("bench", "--timed-steps", "--steps", "5"),
+        ("stability", "--probe-steps", "--steps", "5"),
+        ("plot", "--log-y", "--log", ""),
+        ("critical-twist", "", "--scene", "straight"),
+    ] {
+        let help = String::from_utf8_lossy(&ibrod(false, &[command, "--help"]).stdout).to_string();
+        let flags: Vec<&str> = help
+            .split(|c: char| c.is_whitespace() || c == ',' || c == '=')
+            .filter(|w| w.starts_with("--"))
+            .collect();
+        assert!(!flags.contains(&old), "{command}: {old} in the help");
+        if !new.is_empty() {
+            assert!(flags.contains(&new), "{command}: {new} not in the help");
+        }
+        let mut base: Vec<&str> = vec![command];
+        if ["render", "plot", "export"].contains(&command) {
+            base.push("a.mcap");
+        }
+        for flag in [old, new].into_iter().filter(|f| !f.is_empty()) {
+            let mut args = base.clone();
+            args.push(flag);
+            if !value.is_empty() {
+                args.push(value);
+            }
+            if flag == "--log-y" || flag == "--log" {
+                args.extend(["-o", "a.png"]);
+            }
+            let out = ibrod(true, &args);
+            assert!(
+                out.status.success(),
+                "{args:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
+    // The positional scene of critical-twist.
+    assert!(ibrod(true, &["critical-twist", "straight"])
+        .status
+        .success());
 }
 
 #[test]
@@ -849,7 +910,7 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
         ),
         (
             &["sweep", "loop", "--vary", "rod.twist=1pi"],
-            "--jobs",
+            "--threads",
             &["0", "-2"],
         ),
         (
@@ -857,11 +918,11 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
             "--checkpoint-every",
             &["0", "nan"],
         ),
-        (&["converge"], "--time", &["nan", "0", "-1", "inf"]),
+        (&["converge"], "--until", &["nan", "0", "-1", "inf"]),
         (&["converge"], "--grids", &["0", "-32", "32,nan"]),
         (
             &["converge"],
-            "--steps",
+            "--time-steps",
             &["0.01,nan", "-0.01,0.005", "0,0"],
         ),
         (&["converge"], "--blobs", &["0.4,-0.2", "inf,0.1"]),
@@ -899,7 +960,7 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
         (&["stability"], "--viscosities", &["0.01,nan", "-1", "0"]),
         (&["stability"], "--moduli", &["0", "inf"]),
         (&["stability"], "--grids", &["0", "-32"]),
-        (&["stability"], "--steps", &["0", "-1"]),
+        (&["stability"], "--probe-steps", &["0", "-1"]),
         (&["stability"], "--iterations", &["-1", "1000"]),
         (
             &["calibrate"],
@@ -912,7 +973,7 @@ fn every_numeric_flag_refuses_the_same_way_in_both_forms() {
         (&["bench"], "--grid", &["0", "-64"]),
         (&["bench", "--fft-only"], "--grid", &["100000"]),
         (&["bench"], "--threads", &["0", "1,-1"]),
-        (&["bench"], "--steps", &["0", "-1"]),
+        (&["bench"], "--timed-steps", &["0", "-1"]),
         (&["critical-twist"], "--kappa", &["nan", "-inf", "0,1e309"]),
         (&["critical-twist"], "--viscosity", &["0", "-1", "0.01,nan"]),
         (&["critical-twist"], "--until", &["nan", "0", "-1", "inf"]),

@@ -211,6 +211,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 [(); 3].map(|_| (0..n * n * n).map(|_| any_float(r)).collect()),
             )
         }),
+        end_work: 0.0,
     };
     Checkpoint {
         header: CheckpointHeader {
@@ -251,6 +252,7 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 calm: r.next_u64(),
                 energy_bits: (below(r, 2) == 0).then(|| r.next_u64()),
             }),
+            end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
         },
         state,
     }

@@ -45,6 +45,7 @@ fn info(cfg: &ModelConfig, streams: Streams) -> RunFacts {
         scene_name: "recordings-test".to_string(),
         description: "a short run for the recording tests".to_string(),
         scene_toml: "[rod]\npoints = 32\n\n[fluid]\ngrid = 16\n".to_string(),
+        started_from: String::new(),
         grid_n: cfg.grid.n,
         box_side: cfg.grid.side,
         kernel_width: cfg.grid.h * cfg.kernel_cells as f64,
@@ -200,10 +201,11 @@ fn rerun_and_mcap_read_back_equal_to_the_memory_recorder() {
     check_against_memory(&mem, &mcap, 0.0);
     check_against_memory(&mem, &rrd, 2e-6);
 
-    // An open rod has no linking number (closed rods only).
+    // An open rod has no linking number (closed rods only), and a free
+    // rod no ends' streams.
     let mut entities: Vec<String> = FIELDS
         .iter()
-        .filter(|f| !f.closed_only)
+        .filter(|f| !f.closed_only && f.group != ibrod::record::schema::Group::Ends)
         .map(|f| f.path.to_string())
         .collect();
     entities.extend(
@@ -454,8 +456,10 @@ fn a_run_error_is_recorded_and_nan_is_refused() {
             r.record(&frame(&bad, loads, Energies::default(), true)),
             Err(ibrod::error::RecordError::NonFinite { .. })
         ));
-        let mut e = Energies::default();
-        e.kinetic = Some(f64::INFINITY);
+        let e = Energies {
+            kinetic: Some(f64::INFINITY),
+            ..Energies::default()
+        };
         assert!(
             r.record(&frame(&rod, loads, e, false)).is_err(),
             "{name}: infinite energy refused"

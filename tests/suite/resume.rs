@@ -35,7 +35,7 @@ fn small(sets: &[&str]) -> ValidScene {
 }
 
 fn state_bits(s: &ModelState) -> Vec<u64> {
-    let mut v = vec![s.time.to_bits(), s.steps];
+    let mut v = vec![s.time.to_bits(), s.steps, s.end_work.to_bits()];
     for x in s.positions.iter().chain(&s.velocity).chain(&s.spin) {
         v.extend([x.x.to_bits(), x.y.to_bits(), x.z.to_bits()]);
     }
@@ -133,6 +133,19 @@ fn split_and_whole(scene: &ValidScene, n: u64, total: u64) -> [(Vec<u64>, Vec<u6
     ]
 }
 
+/// A rod clamped at its start, driven and turned at its end under a ramped
+/// force and torque, with a body force and the strands' repulsion.
+const LOADED: [&str; 8] = [
+    "ends.start.kind=clamped",
+    "ends.end.kind=driven",
+    "ends.end.speed=[0.0, 0.0, 0.2]",
+    "ends.end.turns=1.0",
+    "ends.end.turn_time=0.05",
+    "ends.end.force=[0.1, 0.0, 0.5]",
+    "ends.end.ramp=0.05",
+    "ends.contact_diameter=0.3",
+];
+
 #[test]
 fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
     for sets in [
@@ -151,6 +164,22 @@ fn a_resumed_run_is_bit_identical_to_one_that_never_stopped() {
             "time.step=auto",
         ][..],
         &["time.step=auto", "time.scheme=trapezoidal"][..],
+        // Held, pulled, turned and weighed, strands repelling: the loads
+        // depend on time and the work done so far is state.
+        &LOADED[..],
+        &[
+            LOADED[0],
+            LOADED[1],
+            LOADED[2],
+            LOADED[3],
+            LOADED[4],
+            LOADED[5],
+            LOADED[6],
+            LOADED[7],
+            "fluid.model=stokes",
+            "time.scheme=euler",
+            "time.step=auto",
+        ][..],
     ] {
         let scene = small(sets);
         for threads in [1, 2] {
@@ -701,7 +730,10 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
 fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary() {
     let dir = common::tempdir();
     let d = dir.path();
-    let until = "12";
+    // The killed run is asked for far more than the test runs, so that
+    // however late the kill falls on a loaded machine it falls mid-run; the
+    // resume and the unbroken run then stop at the same step count.
+    let until = "1000";
     let mut child = Command::new(env!("CARGO_BIN_EXE_ibrod"))
         .current_dir(d)
         .args(with_small(&[
@@ -745,14 +777,19 @@ fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary
         .expect("checkpoint")
         .header
         .steps;
-    assert!(at > 0 && at < 600, "killed at step {at}, not mid-run");
+    assert!(at > 0, "killed at step {at}, before its first checkpoint");
+    let total = (at + 90).to_string();
     // A stale summary, as a killed run cannot write one.
     std::fs::write(d.join("k.json"), "{}").unwrap();
-    ibrod_ok(d, &["run", "--resume", "k.ckpt", "--quiet"]);
+    ibrod_ok(
+        d,
+        &["run", "--resume", "k.ckpt", "--quiet", "--steps", &total],
+    );
     ibrod_ok(
         d,
         &with_small(&[
-            "run", "loop", "--quiet", "--until", until, "--out", "w.mcap", "--out", "w.rrd",
+            "run", "loop", "--quiet", "--until", until, "--steps", &total, "--out", "w.mcap",
+            "--out", "w.rrd",
         ]),
     );
     for ext in ["mcap", "rrd"] {
@@ -770,7 +807,7 @@ fn a_killed_run_and_its_resume_join_without_losing_a_row_and_rewrite_its_summary
     // The resume rewrote the run's summary file with the whole run's.
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("k.json")).expect("summary")).expect("json");
-    assert_eq!(s["steps"], 600, "{s}");
+    assert_eq!(s["steps"].to_string(), total, "{s}");
     assert_eq!(s["resumed_from"]["step"], at, "{s}");
 }
 

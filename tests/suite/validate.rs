@@ -80,7 +80,7 @@ const fn pin(
 
 /// Pinned at the quick settings: 32³, c = h = 0.3125
 /// cm, 60 points, midpoint at dt = 0.02 s, tilt and noise 1e-4; μ ≥ 1 euler
-/// at the auto step until settled (cap 40 μ s). Values from `ibrod validate
+/// at the auto step until settled (cap 40 μ·s). Values from `ibrod validate
 /// --quick --json` (`assets/studies/validate-quick.json`).
 #[rustfmt::skip]
 const PINS: &[Pin] = &[
@@ -114,8 +114,8 @@ const PINS: &[Pin] = &[
     pin("R11", "mu0.01/radius", 0.36785250216095405, Rel(1e-4), STATE),
     pin("R11", "mu0.1/pitch", 0.5433104465102742, Rel(1e-4), STATE),
     pin("R11", "mu0.1/radius", 0.4784817772480167, Rel(1e-4), STATE),
-    pin("R11", "mu1/pitch", 2.166685165246574, Rel(1e-3), BUCKLE),
-    pin("R11", "mu1/radius", 0.6831403952055752, Rel(1e-3), BUCKLE),
+    pin("R11", "mu1/pitch", 2.1608457174508247, Rel(1e-3), BUCKLE),
+    pin("R11", "mu1/radius", 0.6857696917176467, Rel(1e-3), BUCKLE),
     pin("R12", "0/ratio_total", 2.6793192904598366, Rel(1e-6), SMOOTH_SHORT),
     pin("R12", "0/ratio_u", 2.638144536143576, Rel(1e-6), SMOOTH_SHORT),
     pin("R12", "0/ratio_v", 2.71665902002948, Rel(1e-6), SMOOTH_SHORT),

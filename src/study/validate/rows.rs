@@ -540,7 +540,7 @@ fn r7(st: &Settings) -> Result<RowOut, StudyError> {
             100.0 * gap_b54
         ));
         cmds.push(cmd);
-        if ok && !(gap < gap_b54) {
+        if ok && (gap.is_nan() || gap_b54.is_nan() || gap >= gap_b54) {
             verdict = Verdict::Partial;
         }
     }
@@ -832,7 +832,7 @@ fn r12(st: &Settings) -> Result<RowOut, StudyError> {
             if st.mode == Mode::Quick { QUICK_R12_WIDTH } else { 0.15625 }
         ),
         vec![format!(
-            "ibrod converge convergence --grids {} --time 0.28{}",
+            "ibrod converge convergence --grids {} --until 0.28{}",
             grids
                 .iter()
                 .map(|g| g.to_string())
