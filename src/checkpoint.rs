@@ -21,7 +21,12 @@
 //! ```
 //!
 //! Version 1 (no advection history, no such header field) is read too: it
-//! continues the `euler` and `midpoint` schemes bit for bit.
+//! continues the `euler` and `midpoint` schemes bit for bit. Versions 1
+//! and 2 kept a settle state of the elastic energy and the writhe alone;
+//! version 3's also holds the rod's points at the last window boundary and
+//! the kinetic energy (the rule of docs/method.md §7). An older state is read,
+//! and a run resumed from it starts the settle rule afresh at its resume
+//! ([`SettleState::carries`]).
 //!
 //! Files are written atomically: to `FILE.tmp` in the same directory, synced,
 //! then renamed over `FILE`, so a crash leaves the previous checkpoint intact.
@@ -37,12 +42,13 @@ use std::path::{Path, PathBuf};
 
 /// The file's first eight bytes.
 pub const MAGIC: &[u8; 8] = b"IBRODCKP";
-/// The layout version this build writes (it reads this one and version 1).
-pub const FORMAT_VERSION: u32 = 2;
+/// The layout version this build writes (it reads this one and versions 1
+/// and 2).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Figures a run accumulates over its steps for the summary, and the guard's
 /// threshold, so that a resumed run reports what an unbroken one would.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunProgress {
     /// The guard's total-energy cap, fixed from the first state of the run.
     pub energy_cap: f64,
@@ -59,8 +65,9 @@ pub struct RunProgress {
     /// Extreme (largest magnitude) writhe so far.
     pub extreme_writhe: Option<f64>,
     /// The settle rule's samples so far, when the run has one (absent in
-    /// files written before ibrod kept them: a resumed run then starts the
-    /// rule afresh).
+    /// files written before ibrod kept them, and without the points in
+    /// files before version 3: a resumed run then starts the rule
+    /// afresh).
     #[serde(default)]
     pub settle: Option<SettleState>,
 }
@@ -218,12 +225,10 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         return Err(bad(path, "truncated checkpoint (shorter than its header)"));
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
-    if version != FORMAT_VERSION && version != 1 {
+    if !(1..=FORMAT_VERSION).contains(&version) {
         return Err(bad(
             path,
-            format!(
-                "checkpoint format version {version}; this ibrod reads versions 1 and {FORMAT_VERSION}"
-            ),
+            format!("checkpoint format version {version}; this ibrod reads versions 1 to {FORMAT_VERSION}"),
         ));
     }
     let (body, tail) = bytes.split_at(bytes.len() - 4);
@@ -377,7 +382,15 @@ mod tests {
                     peak_bend: 1.5,
                     peak_bend_time: 2.2,
                     extreme_writhe: Some(-0.7),
-                    settle: Some(crate::settle::SettleState::start(95.0 / 7.0, 0.1)),
+                    settle: Some(crate::settle::SettleState::start(
+                        &crate::settle::Sample {
+                            elastic: 95.0 / 7.0,
+                            writhe: 0.1,
+                            points: &[DVec3::new(1.5, 0.1 + 0.2, -1.0 / 3.0); 2],
+                            kinetic: 1e-3 / 3.0,
+                        },
+                        6.0,
+                    )),
                 },
                 plan: Some(RunPlan {
                     end_time: 3.0,

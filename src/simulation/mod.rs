@@ -13,7 +13,7 @@ use crate::error::{RecordError, SimError};
 use crate::model::Model;
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunFacts, Streams};
 use crate::rod::Rod;
-use crate::settle::{SettleReport, SettleRule, SettleState};
+use crate::settle::{carried_kinetic_energy, Sample, SettleReport, SettleRule, SettleState};
 use crate::time_step::{other_scheme_hint, stable_time_step, StepPolicy, TimeStep, AUTO_SAFETY};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -385,13 +385,17 @@ impl Simulation {
             return None;
         }
         let mut sim = Simulation::new(model, time_step, stop);
-        sim.resumed = Some(checkpoint.header.progress);
+        sim.resumed = Some(checkpoint.header.progress.clone());
         sim.resumed_step = (checkpoint.header.steps, checkpoint.state.time);
         sim.policy = StepPolicy::resume(checkpoint.header.step_estimate.clone());
         Some(sim)
     }
 
-    fn write_checkpoint(&mut self, info: &RunFacts, progress: RunProgress) -> Result<(), SimError> {
+    fn write_checkpoint(
+        &mut self,
+        info: &RunFacts,
+        progress: &RunProgress,
+    ) -> Result<(), SimError> {
         let Some(plan) = &self.checkpoint else {
             return Ok(());
         };
@@ -407,7 +411,7 @@ impl Simulation {
                 time_step: self.time_step,
                 progress: RunProgress {
                     dt_min: progress.dt_min.min(f64::MAX),
-                    ..progress
+                    ..progress.clone()
                 },
                 plan: Some(RunPlan {
                     end_time: self.stop.end_time,
@@ -427,6 +431,26 @@ impl Simulation {
         checkpoint::write(&plan.path, &c)?;
         self.checkpoints_written += 1;
         Ok(())
+    }
+
+    /// What the settle rule samples of the current state, with the
+    /// energies `energies` and the writhe `writhe` (the kinetic energy of
+    /// the fluid the rod carries in creeping flow, which has no fluid).
+    fn settle_sample(&self, energies: &Energies, writhe: f64) -> Sample<'_> {
+        let m = &self.model;
+        Sample {
+            elastic: energies.elastic.total(),
+            writhe,
+            points: &m.rod().positions,
+            kinetic: energies.kinetic.unwrap_or_else(|| {
+                carried_kinetic_energy(
+                    m.config().fluid.density,
+                    m.kernel().width,
+                    m.rod().spacing,
+                    m.point_velocities(),
+                )
+            }),
+        }
     }
 
     fn energies(&self) -> Energies {
@@ -658,15 +682,25 @@ impl Simulation {
             settle: None,
         };
         let mut tally = Tally {
-            progress: self.resumed.unwrap_or(fresh),
+            progress: self.resumed.clone().unwrap_or(fresh),
         };
         let energy_cap = tally.progress.energy_cap;
         let mut recent = Recent::new();
         recent.push(self.guarded(&e0), self.guard.growth_steps);
         self.checkpoints_written = 0;
-        if let (Some(rule), None) = (self.settle, tally.progress.settle) {
-            let wr = diagnostics::rod_writhe(self.model.rod());
-            tally.progress.settle = Some(SettleState::start_at(&rule, t0, e0.elastic.total(), wr));
+        if let Some(rule) = self.settle {
+            let points = &self.model.rod().positions;
+            if !tally
+                .progress
+                .settle
+                .as_ref()
+                .is_some_and(|s| s.carries(points))
+            {
+                let wr = diagnostics::rod_writhe(self.model.rod());
+                let length = self.model.config().geometry.length;
+                let start = SettleState::start_at(&rule, t0, &self.settle_sample(&e0, wr), length);
+                tally.progress.settle = Some(start);
+            }
         }
         let mut settled = self.settle.map(|_| false);
         let mut parts = vec![Parts::default(); outputs.len()];
@@ -743,7 +777,7 @@ impl Simulation {
                 if state.due(&rule, time) {
                     // The exact writhe, O(M²), once a window.
                     let wr = diagnostics::rod_writhe(self.model.rod());
-                    at_rest = state.observe(&rule, energies.elastic.total(), wr);
+                    at_rest = state.observe(&rule, &self.settle_sample(&energies, wr));
                 }
             }
             if checkpoint_due.check(steps, time, now) {
@@ -753,7 +787,7 @@ impl Simulation {
                 for o in outputs.iter_mut() {
                     o.recorder.flush()?;
                 }
-                self.write_checkpoint(info, tally.progress)?;
+                self.write_checkpoint(info, &tally.progress)?;
             }
             if flush_due.check(steps, time, now) {
                 for o in outputs.iter_mut() {
@@ -762,7 +796,7 @@ impl Simulation {
             }
             if let Some(p) = progress.as_mut() {
                 if progress_due.check(steps, time, now) || is_last {
-                    let settle = self.settle.zip(tally.progress.settle);
+                    let settle = self.settle.zip(tally.progress.settle.as_ref());
                     p(&Progress {
                         step: steps,
                         time,
@@ -781,7 +815,7 @@ impl Simulation {
                 break Some(SETTLED.to_string());
             }
         };
-        self.write_checkpoint(info, tally.progress)?;
+        self.write_checkpoint(info, &tally.progress)?;
         // The last state, drawn, where a run stopped early left it undrawn.
         if geometry {
             let steps = self.model.steps();
@@ -803,14 +837,14 @@ impl Simulation {
             )?;
         }
         let initial_linking = diag0.linking.or(diag0.ends.and_then(|e| e.linking));
-        Ok(self.summary(initial_linking, tally.progress, stopped_early, settled))
+        Ok(self.summary(initial_linking, &tally.progress, stopped_early, settled))
     }
 
     /// The summary of the state reached, with the run's accumulated figures.
     fn summary(
         &self,
         initial_linking: Option<f64>,
-        acc: RunProgress,
+        acc: &RunProgress,
         stopped_early: Option<String>,
         settled: Option<bool>,
     ) -> RunSummary {
@@ -852,11 +886,11 @@ impl Simulation {
             initial_linking,
             stopped_early,
             settled,
-            settle_report: match (self.settle, acc.settle) {
+            settle_report: match (self.settle, &acc.settle) {
                 (Some(rule), Some(state)) => Some(state.report(&rule)),
                 _ => None,
             },
-            resumed_from: self.resumed.map(|_| self.resumed_step),
+            resumed_from: self.resumed.as_ref().map(|_| self.resumed_step),
         }
     }
 

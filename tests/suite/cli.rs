@@ -411,10 +411,11 @@ fn time_settle_ends_a_run_at_rest_and_reports_one_that_is_not() {
             serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
         (v["settled"].as_bool(), v["time"].as_f64().unwrap())
     };
-    // A straight twisted rod at 16³ comes to rest at about 40 s.
-    let (settled, t) = run("straight", "100");
+    // A straight twisted rod at 16³ comes to rest at about 300 s, once the
+    // swing of its twist about its rest value has died down.
+    let (settled, t) = run("straight", "400");
     assert_eq!(settled, Some(true));
-    assert!(t > 1.0 && t < 90.0, "settled at {t}");
+    assert!(t > 100.0 && t < 390.0, "settled at {t}");
     // The loop is still moving at 3 s: not settled, end time reached.
     let (settled, t) = run("loop", "3");
     assert_eq!(settled, Some(false));

@@ -668,16 +668,18 @@ fn the_printed_resume_command_alone_finishes_the_run_as_asked() {
 
 #[test]
 fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
-    // The straight preset at 16³ comes to rest at tens of seconds under the
-    // settle rule; stopped half way and resumed from its checkpoint, it
-    // carries the rule's samples and stops at the same step.
+    // The straight preset at 16³ comes to rest at about 300 s under the
+    // settle rule (its twist swings about its rest value until the fluid's
+    // kinetic energy has fallen to its bound); stopped half way and resumed
+    // from its checkpoint, it carries the rule's samples and stops at the
+    // same step.
     let mut s = Scene::load("straight").expect("preset");
     for a in [
         "fluid.grid=16",
         "kernel.width=0.625",
         "rod.points=24",
         "time.settle=1e-3",
-        "time.end=200",
+        "time.end=400",
     ] {
         s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
     }
@@ -704,6 +706,7 @@ fn a_run_resumed_mid_way_settles_where_the_unbroken_one_does() {
         .header
         .progress
         .settle
+        .as_ref()
         .expect("the checkpoint keeps the settle state");
     assert!(kept.samples >= 2, "{kept:?}");
     let resumed_scene = ibrod::run::resumed_scene(&c, &ck).expect("scene");

@@ -1,14 +1,24 @@
 //! The settle rule (docs/method.md §7, "At rest") on rods made by hand: a
 //! run whose shape decays settles once what is left is below the tolerance;
 //! a rod at rest that drifts and turns as a whole settles as if it stood
-//! still; a rod still coiling at a steady rate never settles.
+//! still; a rod still coiling at a steady rate never settles. And on a real
+//! run: a rod whose twist swings about its rest value is not at rest at the
+//! turning point of the swing, where its elastic energy and writhe are
+//! still; a checkpoint kept by the rule without the shape and the kinetic
+//! energy still resumes.
 
+use crate::common;
 use glam::{DMat3, DQuat, DVec3};
+use ibrod::checkpoint;
 use ibrod::diagnostics::{rigid_motion, rod_writhe};
 use ibrod::rod::energy::elastic_energy;
 use ibrod::rod::loads::midpoint_triad;
 use ibrod::rod::{Rod, RodLoads, RodMaterial};
-use ibrod::settle::{SettleRule, SettleState};
+use ibrod::run::{resumed_scene, run_scene, RunOptions};
+use ibrod::scene::{Scene, ValidScene};
+use ibrod::settle::{Sample, SettleRule, SettleState};
+use ibrod::simulation::{CheckpointPlan, Schedule};
+use std::path::Path;
 
 const RULE: SettleRule = SettleRule {
     tolerance: 1e-3,
@@ -55,15 +65,25 @@ fn energy(rod: &Rod, m: &RodMaterial) -> f64 {
     elastic_energy(&loads, m, rod.spacing).total()
 }
 
-/// Feeds the rule the elastic energy and writhe of `rod_at(t)` at the
-/// window boundaries up to `t_max`; the time it settled at.
+/// The rule's sample of `rod` at rest in still fluid.
+fn sample<'a>(rod: &'a Rod, m: &RodMaterial) -> Sample<'a> {
+    Sample {
+        elastic: energy(rod, m),
+        writhe: rod_writhe(rod),
+        points: &rod.positions,
+        kinetic: 0.0,
+    }
+}
+
+/// Feeds the rule the elastic energy, writhe and points of `rod_at(t)` at
+/// the window boundaries up to `t_max`; the time it settled at.
 fn settle_time(m: &RodMaterial, rod_at: impl Fn(f64) -> Rod, t_max: f64) -> Option<f64> {
     let r0 = rod_at(0.0);
-    let mut s = SettleState::start(energy(&r0, m), rod_writhe(&r0));
+    let mut s = SettleState::start(&sample(&r0, m), 6.0);
     while s.next_boundary(&RULE) <= t_max {
         let t = s.next_boundary(&RULE);
         let r = rod_at(t);
-        if s.observe(&RULE, energy(&r, m), rod_writhe(&r)) {
+        if s.observe(&RULE, &sample(&r, m)) {
             return Some(t);
         }
     }
@@ -204,4 +224,140 @@ fn the_departure_reading_tells_the_eq23_helix_from_a_rod_that_left_it() {
     let mut moved = helix.clone();
     moved.transform(DQuat::from_rotation_y(0.7), DVec3::new(1.0, 2.0, -3.0));
     assert!(!read(&moved));
+}
+
+/// The straight preset (κ = 0, τ = π, μ = 0.01) at 16³ (c = h = 0.625 cm,
+/// 24 points) under the settle rule with `sets`.
+fn twisting(sets: &[&str]) -> ValidScene {
+    let mut s = Scene::load("straight").expect("preset");
+    for a in [
+        "fluid.grid=16",
+        "kernel.width=0.625",
+        "rod.points=24",
+        "time.settle=1e-3",
+    ]
+    .iter()
+    .chain(sets)
+    {
+        s.set(a).unwrap_or_else(|e| panic!("{a}: {e}"));
+    }
+    s.validate().expect("valid")
+}
+
+/// A checkpoint written at the end of a run, to `path`.
+fn at_the_end(path: &Path) -> Option<CheckpointPlan> {
+    Some(CheckpointPlan {
+        path: path.to_path_buf(),
+        schedule: Schedule::Never,
+        outputs: Vec::new(),
+    })
+}
+
+#[test]
+fn a_rod_whose_twist_swings_is_not_at_rest_at_a_turning_point() {
+    // The rod twists up towards its intrinsic three turns, overshoots to
+    // 3.33 turns by 52 s and swings back below 2.9 by 90 s, the fluid
+    // carrying the swing. About 80 s, at the swing's turning point, its
+    // elastic energy and writhe are both still: watching them alone, the
+    // rule called it at rest at 80 s, with the fluid's kinetic energy 1.8
+    // times the elastic energy, which fell from 0.045 to 0.011 g cm²/s² in
+    // the next 100 s.
+    let scene = twisting(&["time.end=600"]);
+    let dir = common::tempdir();
+    let ck = dir.path().join("rest.ckpt");
+    let opts = RunOptions {
+        checkpoint: at_the_end(&ck),
+        ..Default::default()
+    };
+    let (rest, _) = run_scene(&scene, &opts, None).expect("run to rest");
+    let report = rest.settle_report.expect("a settle report");
+    assert_eq!(rest.settled, Some(true), "{}", report.text());
+    assert!(
+        report.energy.still && report.writhe.still && report.shape.still && report.kinetic.low,
+        "{}",
+        report.text()
+    );
+    // Carried on 100 s with the rule off, it changes by no more than the
+    // rule promised: its elastic energy by ε E(0), its twist by ε turns.
+    let c = checkpoint::read(&ck).expect("checkpoint");
+    let e0 = c
+        .header
+        .progress
+        .settle
+        .as_ref()
+        .expect("settle state")
+        .start_energy;
+    let mut on = resumed_scene(&c, &ck).expect("scene");
+    on.settle = None;
+    let opts = RunOptions {
+        resume: Some(c),
+        until: Some(rest.time + 100.0),
+        ..Default::default()
+    };
+    let (later, _) = run_scene(&on, &opts, None).expect("carried on");
+    let (e, e_later) = (
+        rest.energies.elastic.total(),
+        later.energies.elastic.total(),
+    );
+    assert!(
+        (e_later - e).abs() <= 1e-3 * e0,
+        "at rest at {:.1} s with E = {e:.4e}, {e_later:.4e} 100 s later (E(0) = {e0:.4})",
+        rest.time
+    );
+    let (tw, tw_later) = (rest.diagnostics.twist, later.diagnostics.twist);
+    assert!(
+        (tw_later - tw).abs() <= 1e-3 * tw.abs().max(1.0),
+        "twist {tw:.6} turns at rest, {tw_later:.6} 100 s later"
+    );
+}
+
+#[test]
+fn a_checkpoint_kept_by_the_rule_of_energy_and_writhe_alone_resumes_afresh() {
+    // A checkpoint of format version 2, whose settle state holds the
+    // elastic energy and the writhe but no points and no kinetic energy:
+    // it reads, and the resumed run starts the rule at its resume.
+    let scene = twisting(&["time.end=60"]);
+    let dir = common::tempdir();
+    let ck = dir.path().join("new.ckpt");
+    let opts = RunOptions {
+        until: Some(20.0),
+        checkpoint: at_the_end(&ck),
+        ..Default::default()
+    };
+    run_scene(&scene, &opts, None).expect("first part");
+    let bytes = std::fs::read(&ck).expect("checkpoint");
+    let header_len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value =
+        serde_json::from_slice(&bytes[20..20 + header_len]).expect("header");
+    let settle = header["progress"]["settle"]
+        .as_object_mut()
+        .expect("settle");
+    for key in ["shape", "points", "length", "kinetic"] {
+        assert!(settle.remove(key).is_some(), "{key}");
+    }
+    let header = serde_json::to_vec(&header).unwrap();
+    let mut old = checkpoint::MAGIC.to_vec();
+    old.extend_from_slice(&2u32.to_le_bytes());
+    old.extend_from_slice(&(header.len() as u64).to_le_bytes());
+    old.extend_from_slice(&header);
+    old.extend_from_slice(&bytes[20 + header_len..bytes.len() - 4]);
+    let crc = crc32fast::hash(&old);
+    old.extend_from_slice(&crc.to_le_bytes());
+    let old_path = dir.path().join("old.ckpt");
+    std::fs::write(&old_path, &old).unwrap();
+    let c = checkpoint::read(&old_path).expect("a version-2 checkpoint reads");
+    let kept = c.header.progress.settle.clone().expect("its settle state");
+    assert!(kept.samples == 20 && kept.points.is_empty(), "{kept:?}");
+    let resumed = resumed_scene(&c, &old_path).expect("scene");
+    let opts = RunOptions {
+        resume: Some(c),
+        until: Some(30.0),
+        ..Default::default()
+    };
+    let (s, _) = run_scene(&resumed, &opts, None).expect("resumed");
+    let report = s.settle_report.expect("a settle report");
+    // Ten windows since the resume, counted on from the twenty passed; too
+    // few changes yet for the rule to call it still (it starts afresh).
+    assert_eq!(s.settled, Some(false));
+    assert_eq!(report.samples, 30, "{}", report.text());
 }
