@@ -1,6 +1,7 @@
 //! A step of the loop scene at 64³ with 120 points allocates nothing, in
 //! any scheme, and in either engine
-//! (solvers own their plans and scratch).
+//! (solvers own their plans and scratch); nor does the settle rule's
+//! sample at a window boundary.
 //!
 //! Only allocations by the threads of the pool under test are counted: the
 //! threads of a pool dropped earlier exit in the background, and their
@@ -66,6 +67,7 @@ fn no_step_allocates() {
     a_step_of_the_closed_twisted_ring_does_not_allocate();
     a_creeping_flow_step_does_not_allocate_in_any_scheme();
     the_automatic_step_evaluates_its_estimate_without_allocating();
+    a_sample_of_the_settle_rule_does_not_allocate();
 }
 
 fn a_64_cubed_step_of_the_loop_scene_does_not_allocate_in_any_scheme() {
@@ -299,4 +301,49 @@ fn the_automatic_step_evaluates_its_estimate_without_allocating() {
             );
         }
     }
+}
+
+/// The settle rule's sample at a window boundary (the elastic and kinetic
+/// energies, the exact writhe, the points) and its report, on a 32³ grid.
+/// Run from the one test of this file (see above).
+fn a_sample_of_the_settle_rule_does_not_allocate() {
+    use ibrod::settle::{Sample, SettleRule, SettleState};
+    fn sample(m: &Model) -> Sample<'_> {
+        Sample {
+            elastic: m.elastic_energy().total(),
+            writhe: ibrod::diagnostics::rod_writhe(m.rod()),
+            points: &m.rod().positions,
+            kinetic: m.kinetic_energy().unwrap_or(0.0),
+        }
+    }
+    let config = ModelConfig {
+        grid: ibrod::grid::Grid::new(32, 10.0),
+        ..ModelConfig::default()
+    };
+    let rule = SettleRule {
+        tolerance: 1e-3,
+        window: 1.0,
+    };
+    let pool = counted_pool(1);
+    let counts: Vec<usize> = pool.install(|| {
+        let mut model = Model::new(config);
+        let mut state = SettleState::start(&sample(&model), config.geometry.length);
+        model.step(0.01);
+        model.step(0.01);
+        (0..10)
+            .map(|_| {
+                model.step(0.01);
+                let before = ALLOCATIONS.load(Ordering::SeqCst);
+                state.observe(&rule, &sample(&model));
+                let report = state.report(&rule);
+                let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
+                assert!(report.samples > 0);
+                n
+            })
+            .collect()
+    });
+    assert!(
+        counts.iter().all(|&c| c == 0),
+        "allocations per settle sample {counts:?}"
+    );
 }
