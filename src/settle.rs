@@ -13,11 +13,10 @@
 //!   spend);
 //! - the writhe `Wr` (a coil still tightening, a loop still turning into a
 //!   plectoneme), scale `S_Wr = max(|Wr_n|, 1)` turns;
-//! - the shape: the distances `d_ij = |X_i − X_j|` between every two of
-//!   the rod's points, which a drift or turn of the whole rod leaves
-//!   unchanged (no fitting of the motion needed); its change over a window
-//!   is `Δ_n = rms_{i<j} |d_ij(t_n) − d_ij(t_{n-1})|`, cm ([`shape_change`]),
-//!   and its scale the rod's length, `S_X = L`.
+//! - the shape: the rod's points compared across the window once the
+//!   rigid motion of the whole rod is taken away, `Δ_n = min_{R,c} rms_k
+//!   |R X_k(t_{n-1}) + c − X_k(t_n)|`, cm ([`shape_change`]), with the
+//!   rod's length as its scale, `S_X = L`.
 //!
 //! With `Δ_n` the change of a quantity over window `n` and `S` its scale,
 //! the quantity is **still** when `|Δ_n| ≤ 1e-11 S` (it no longer moves
@@ -25,11 +24,9 @@
 //! changes decay, `r = |Δ_n| / |Δ_{n-1}| < 1`, and the last change with all
 //! the changes a geometric decay at that ratio projects after it add up to
 //! at most `ε S`: `|Δ_n| / (1 - r) ≤ ε S`. The shape's floor is `ε² S`
-//! instead of round-off: a rod at rest keeps a wobble of its unresolved
-//! noise (about 1e-6 of its length a window at 64³, with no steady ratio),
-//! and a change of `ε² S` a window takes `1/ε` windows to add up to `ε S`.
-//! A buckle growing out of a quiet rod is still held by the elastic energy
-//! and the writhe, whose floor is round-off.
+//! instead of round-off (a change of `ε² S` a window takes `1/ε` windows
+//! to add up to `ε S`); a buckle growing out of a quiet rod is still held
+//! by the elastic energy and the writhe, whose floor is round-off.
 //!
 //! The fourth is the motion that has not yet reached the shape: the
 //! kinetic energy `K` (the fluid's on the grid; in creeping flow, which has
@@ -43,7 +40,7 @@
 //! the three are still and the kinetic energy low.
 //!
 //! A rod that drifts or turns as a whole changes neither `E`, `Wr` nor its
-//! points' distances, so a drift keeps a run going only while the fluid
+//! shape, so a drift keeps a run going only while the fluid
 //! carrying it holds energy; a coil that tightens at a steady rate does
 //! (`r ≈ 1` projects no end), however slowly it moves. A rod passing the
 //! turning point of an oscillation (of its twist, of a helix's radius) has
@@ -320,24 +317,103 @@ pub struct SettleReport {
 }
 
 /// The change of shape between the points `x` and the kept points `y`:
-/// `rms_{i<j} ||x_i − x_j| − |y_i − y_j||`, cm. Zero for any rigid motion
-/// of the same shape (to round-off); O(M²), like the writhe.
+/// the root-mean-square distance between them once the rigid motion that
+/// brings `y` closest to `x` is taken away,
+/// `min_{R, c} rms_k |R y_k + c − x_k|`, cm (the least-squares
+/// superposition; zero for any drift and turn of the same shape, to
+/// round-off).
 pub fn shape_change(x: &[DVec3], y: &[[f64; 3]]) -> f64 {
     let m = x.len().min(y.len());
-    let (mut sum, mut pairs) = (0.0, 0usize);
-    for i in 0..m {
-        let (xi, yi) = (x[i], DVec3::from_array(y[i]));
-        for j in i + 1..m {
-            let d = (xi - x[j]).length() - (yi - DVec3::from_array(y[j])).length();
-            sum += d * d;
+    if m == 0 {
+        return 0.0;
+    }
+    let inv = 1.0 / m as f64;
+    let cx = x[..m].iter().copied().sum::<DVec3>() * inv;
+    let cy = y[..m].iter().map(|p| DVec3::from_array(*p)).sum::<DVec3>() * inv;
+    // Horn's quaternion of the rotation taking y to x: the eigenvector of
+    // the largest eigenvalue of the 4×4 matrix built from the correlation
+    // S = Σ (y_k − ȳ)(x_k − x̄)ᵀ.
+    let mut s = [[0.0; 3]; 3];
+    for (p, q) in y[..m].iter().zip(&x[..m]) {
+        let (a, b) = (
+            (DVec3::from_array(*p) - cy).to_array(),
+            (*q - cx).to_array(),
+        );
+        for (row, ai) in s.iter_mut().zip(a) {
+            for (sij, bj) in row.iter_mut().zip(b) {
+                *sij += ai * bj;
+            }
         }
-        pairs += m - 1 - i;
     }
-    if pairs == 0 {
-        0.0
-    } else {
-        (sum / pairs as f64).sqrt()
+    let [[xx, xy, xz], [yx, yy, yz], [zx, zy, zz]] = s;
+    let n = [
+        [xx + yy + zz, yz - zy, zx - xz, xy - yx],
+        [yz - zy, xx - yy - zz, xy + yx, zx + xz],
+        [zx - xz, xy + yx, -xx + yy - zz, yz + zy],
+        [xy - yx, zx + xz, yz + zy, -xx - yy + zz],
+    ];
+    let (values, vectors) = symmetric_eigen_4(n);
+    let k = (0..4)
+        .max_by(|&i, &j| values[i].total_cmp(&values[j]))
+        .unwrap_or(0);
+    let q = glam::DQuat::from_xyzw(vectors[1][k], vectors[2][k], vectors[3][k], vectors[0][k])
+        .normalize();
+    let sum: f64 = y[..m]
+        .iter()
+        .zip(&x[..m])
+        .map(|(p, q_)| (q * (DVec3::from_array(*p) - cy) - (*q_ - cx)).length_squared())
+        .sum();
+    (sum * inv).sqrt()
+}
+
+/// The eigenvalues of a symmetric 4×4 matrix and its eigenvectors (the
+/// columns of the second), by cyclic Jacobi rotations.
+fn symmetric_eigen_4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
+    let mut v = [[0.0; 4]; 4];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
     }
+    for _ in 0..50 {
+        let off: f64 = (0..4)
+            .flat_map(|p| (p + 1..4).map(move |q| (p, q)))
+            .map(|(p, q)| a[p][q] * a[p][q])
+            .sum();
+        let diagonal: f64 = (0..4).map(|i| a[i][i] * a[i][i]).sum();
+        if off <= 1e-32 * diagonal {
+            break;
+        }
+        for p in 0..4 {
+            for q in p + 1..4 {
+                if a[p][q] == 0.0 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let t = if theta == 0.0 {
+                    1.0
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for row in a.iter_mut() {
+                    let (kp, kq) = (row[p], row[q]);
+                    row[p] = c * kp - s * kq;
+                    row[q] = s * kp + c * kq;
+                }
+                for k in 0..4 {
+                    let (pk, qk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * pk - s * qk;
+                    a[q][k] = s * pk + c * qk;
+                }
+                for row in v.iter_mut() {
+                    let (kp, kq) = (row[p], row[q]);
+                    row[p] = c * kp - s * kq;
+                    row[q] = s * kp + c * kq;
+                }
+            }
+        }
+    }
+    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
 }
 
 impl SettleState {
@@ -771,11 +847,11 @@ mod tests {
             (17.0, -1.0, 0.0)
         };
         let t = settle_time_with(relaxing, 1e4).unwrap();
-        // The projection at a boundary is what was left a window before,
-        // in the rms over the six distances (three of which move), so the
-        // rule is still from the first boundary a window after it fell
-        // below ε L, and at rest at the next.
-        let rms = |d: f64| d * 0.5f64.sqrt();
+        // The projection at a boundary is what was left a window before
+        // (as the rms distance of the superposed points, 0.433 of the end's
+        // move), so the rule is still from the first boundary a window after
+        // it fell below ε L, and at rest at the next.
+        let rms = |d: f64| d * 0.1875f64.sqrt();
         assert!(rms(left(t - 2.0 * RULE.window)) <= 1e-3 * LENGTH, "{t}");
         assert!(rms(left(t - 3.0 * RULE.window)) > 1e-3 * LENGTH, "{t}");
         // A wobble of less than ε² L a window with no steady ratio is still.
@@ -800,14 +876,26 @@ mod tests {
             .iter()
             .map(|p| turn * *p + DVec3::new(5.0, -2.0, 1.0))
             .collect();
-        assert!(shape_change(&moved, &keep(&helix)) < 1e-14);
-        // A change of radius is seen.
+        let d = shape_change(&moved, &keep(&helix));
+        assert!(d < 1e-14, "{d}");
+        // A change of radius is seen at its size: every point moves out by
+        // 1 % of the 0.3 cm radius.
         let wider: Vec<DVec3> = helix
             .iter()
             .map(|p| DVec3::new(p.x * 1.01, p.y * 1.01, p.z))
             .collect();
         let d = shape_change(&wider, &keep(&helix));
-        assert!(d > 1e-4 && d < 3e-3, "{d}");
+        assert!((d / 3e-3 - 1.0).abs() < 0.05, "{d}");
+        // So is a bend of a straight rod, to first order in its sagitta.
+        let straight: Vec<DVec3> = (0..40)
+            .map(|k| DVec3::new(0.15 * k as f64, 0.0, 0.0))
+            .collect();
+        let bent: Vec<DVec3> = straight
+            .iter()
+            .map(|p| *p + DVec3::new(0.0, 1e-3 * (std::f64::consts::PI * p.x / 5.85).sin(), 0.0))
+            .collect();
+        let d = shape_change(&bent, &keep(&straight));
+        assert!(d > 1e-4 && d < 1e-3, "{d}");
     }
 
     #[test]
