@@ -569,12 +569,12 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::Number,
         unit: "",
         default: "0.0",
-        doc: "end the run when the rod is at rest (docs/method.md §7): at two window boundaries in a row, the elastic energy, the writhe and the strains each moved by at most this fraction of their scale over the last window and all a geometric decay projects after it, and the kinetic energy is at most a tenth of the elastic energy (or of this fraction of the elastic energy at the start); a rigid drift of the rod counts only through the fluid's energy; time.end is the cap; 0: off",
+        doc: "end the run when the rod is at rest (docs/method.md §7): at two window boundaries in a row, the elastic energy, the writhe and the shape (the points after the superposition that removes a rigid motion) each moved by at most this fraction of their scale over the last window and all a geometric decay projects after it, and the kinetic energy is at most a tenth of the elastic energy (or of this fraction of the elastic energy at the start); a rigid drift of the rod counts only through the fluid's energy; time.end is the cap; 0: off",
         check: Check::Range {
             lo: 0.0,
             hi: 1.0,
             hi_open: true,
-            note: "the change still ahead, as a fraction of the scale of the elastic energy, the writhe and the strains (0: off)",
+            note: "the change still ahead, as a fraction of the scale of the elastic energy, the writhe and the shape (0: off)",
         },
     },
     KeySpec {
@@ -582,7 +582,7 @@ pub const SCHEMA: &[KeySpec] = &[
         kind: Kind::NumberOrAuto,
         unit: "s",
         default: "\"auto\"",
-        doc: "the settle rule's window W (with time.settle): the elastic energy, the writhe, the strains and the kinetic energy are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ·s), as every time of a creeping rod grows like μ",
+        doc: "the settle rule's window W (with time.settle): the elastic energy, the writhe, the rod's points and the kinetic energy are sampled every W seconds of simulated time; \"auto\": max(1 s, 5 μ·s), as every time of a creeping rod grows like μ",
         check: Check::Positive,
     },
     KeySpec {

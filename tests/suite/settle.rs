@@ -250,6 +250,7 @@ fn at_the_end(path: &Path) -> Option<CheckpointPlan> {
         path: path.to_path_buf(),
         schedule: Schedule::Never,
         outputs: Vec::new(),
+        summary_json: None,
     })
 }
 
