@@ -148,6 +148,10 @@ pub fn probe(case: &StabilityCase, how: Probe, steps: u64) -> Result<bool, Scene
     // The estimate alone: the monitor would cut a step that is too large.
     let mut policy = StepPolicy::without_monitor();
     for _ in 0..steps {
+        // A signal ends the probe within a step.
+        if crate::interrupt::requested() {
+            return Ok(false);
+        }
         let dt = policy.next(&step, &model);
         if !(dt.is_finite() && dt > 0.0) {
             return Ok(false);
