@@ -34,7 +34,7 @@
 use crate::error::CheckpointError;
 use crate::model::ModelState;
 use crate::settle::SettleState;
-use crate::time_step::TimeStep;
+use crate::time_step::{StepEstimate, TimeStep};
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -119,6 +119,11 @@ pub struct CheckpointHeader {
     /// (set by [`encode`] from the state).
     #[serde(default)]
     pub advection_history_dt_bits: Option<u64>,
+    /// The automatic step's last estimate and when the next is due (absent
+    /// for a fixed step, and in files written before ibrod kept it: the
+    /// resumed run then evaluates the estimate at its first step).
+    #[serde(default)]
+    pub step_estimate: Option<StepEstimate>,
     /// The work done by the rod's end loads so far as IEEE-754 bits (absent
     /// for a free rod, and in files written before ibrod had end loads;
     /// set by [`encode`] from the state).
@@ -394,6 +399,7 @@ mod tests {
                     summary_json: Some("part.json".into()),
                 }),
                 advection_history_dt_bits: None,
+                step_estimate: None,
                 end_work_bits: None,
             },
             state,

@@ -167,7 +167,7 @@ pub enum SimError {
         /// `, or --set time.scheme=euler (…)` when the other scheme's
         /// estimate is more than twice as large; empty otherwise.
         hint: String,
-        /// The run used the automatic step (`time.step = "auto"`), so the
+        /// The run chose its step (`time.step = "auto"` or `"limit"`), so the
         /// advice is a fixed step below the estimate.
         auto: bool,
     },

@@ -415,10 +415,16 @@ pub fn summary_text(
         rate,
         (s.time - t0) / s.wall_seconds.max(1e-9)
     );
-    if let TimeStep::Auto { .. } = scene.time_step {
+    if scene.time_step.is_automatic() {
         out += &format!(
-            "time step    auto: {:.3e} .. {:.3e} s\n",
-            s.dt_range.0, s.dt_range.1
+            "time step    {}: {:.3e} .. {:.3e} s\n",
+            if matches!(scene.time_step, TimeStep::Limit { .. }) {
+                "limit"
+            } else {
+                "auto"
+            },
+            s.dt_range.0,
+            s.dt_range.1
         );
     }
     if let Some(why) = &s.stopped_early {

@@ -33,6 +33,8 @@ pub enum Kind {
     Vector3,
     /// A number or `"auto"`.
     NumberOrAuto,
+    /// A time step: a number, `"auto"` or `"limit"`.
+    Step,
     /// A number in cm or a multiple of the mesh width like `"2h"`.
     Width,
     /// A string.
@@ -542,10 +544,10 @@ pub const SCHEMA: &[KeySpec] = &[
     },
     KeySpec {
         key: "time.step",
-        kind: Kind::NumberOrAuto,
+        kind: Kind::Step,
         unit: "s",
         default: "0.02",
-        doc: "time step dt, or \"auto\"",
+        doc: "time step dt, or \"auto\" (the fitted estimate of the stable step, halved), or \"limit\" (0.8 of the linear stability limit, evaluated along the run)",
         check: Check::Positive,
     },
     KeySpec {
@@ -1072,7 +1074,7 @@ impl Scene {
                             .collect::<Vec<_>>()
                             .join(", ")
                     ),
-                    (Kind::Number | Kind::NumberOrAuto | Kind::Width, _) => {
+                    (Kind::Number | Kind::NumberOrAuto | Kind::Step | Kind::Width, _) => {
                         value_number(v).map_or(v.to_string(), exact)
                     }
                     _ => v.to_string(),
@@ -1256,6 +1258,7 @@ impl Scene {
         }
         let time_step = match &self.values["time.step"] {
             toml::Value::String(s) if s == "auto" => TimeStep::auto(),
+            toml::Value::String(s) if s == "limit" => TimeStep::limit(),
             v => TimeStep::Fixed(value_number(v).unwrap_or(f64::NAN)),
         };
         // A run takes whole steps: one longer than the run would end after
@@ -1265,7 +1268,7 @@ impl Scene {
             if dt > end {
                 return Err(invalid(
                     "time.step",
-                    format!("is longer than the run (time.end = {end} s); a run takes whole steps: give a step of at most time.end, or \"auto\""),
+                    format!("is longer than the run (time.end = {end} s); a run takes whole steps: give a step of at most time.end, or \"auto\" or \"limit\""),
                 ));
             }
         }
@@ -1555,7 +1558,9 @@ fn check_value(spec: &KeySpec, v: &toml::Value) -> Result<(), SceneError> {
     let ok = match spec.check {
         Check::Kind | Check::Name | Check::Extensions(_) | Check::EachOf(_) => true,
         Check::Positive => {
-            v.as_str() == Some("auto") || numbers.iter().all(|x| *x > 0.0 && x.is_finite())
+            v.as_str() == Some("auto")
+                || (spec.kind == Kind::Step && v.as_str() == Some("limit"))
+                || numbers.iter().all(|x| *x > 0.0 && x.is_finite())
         }
         Check::Finite => numbers.iter().all(|x| x.is_finite()),
         Check::Range {
@@ -1631,6 +1636,9 @@ fn allowed(spec: &KeySpec) -> String {
     match spec.check {
         Check::Kind => "is not allowed here".into(),
         Check::Positive if pair => "must be two positive numbers [x, y] (or one for both)".into(),
+        Check::Positive if matches!(spec.kind, Kind::Step) => {
+            "must be a positive number of seconds, \"auto\" or \"limit\"".into()
+        }
         Check::Positive if matches!(spec.kind, Kind::NumberOrAuto) && spec.unit == "s" => {
             "must be a positive number of seconds or \"auto\"".into()
         }
@@ -1775,6 +1783,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
             .as_array()
             .is_some_and(|a| a.len() == 3 && a.iter().all(|x| value_number(x).is_some())),
         Kind::NumberOrAuto => v.as_str() == Some("auto") || value_number(&v).is_some(),
+        Kind::Step => matches!(v.as_str(), Some("auto" | "limit")) || value_number(&v).is_some(),
         Kind::Width => {
             value_number(&v).is_some() || v.as_str().is_some_and(|t| t.trim().ends_with('h'))
         }
@@ -1792,6 +1801,7 @@ fn check_kind(s: &KeySpec, v: toml::Value) -> Result<toml::Value, SceneError> {
         Kind::Pair => "must be a number or a pair [x, y]",
         Kind::Vector3 => "must be three numbers [x, y, z]",
         Kind::NumberOrAuto => "must be a number or \"auto\"",
+        Kind::Step => "must be a number of seconds, \"auto\" or \"limit\"",
         Kind::Width => "must be a width in cm or a multiple of h like \"2h\"",
         Kind::Text => "must be a string",
         Kind::List => "must be a list of strings",
@@ -1851,6 +1861,7 @@ fn kind_name(kind: Kind) -> &'static str {
         Kind::Pair => "pair",
         Kind::Vector3 => "3-vector",
         Kind::NumberOrAuto => "number or `\"auto\"`",
+        Kind::Step => "number, `\"auto\"` or `\"limit\"`",
         Kind::Width => "width",
         Kind::Text => "string",
         Kind::List => "list of strings",
@@ -1908,9 +1919,15 @@ const REFERENCE_NOTES: &str = r#"
   test, and must be a whole multiple of h = `fluid.box` / `fluid.grid`; so
   `--set fluid.grid=32` also needs `--set kernel.width=0.3125` (or `"1h"`).
   The error message names the nearest valid widths.
-- `time.step = "auto"` takes half of the scheme's estimated stable step,
-  re-evaluated every step and capped by the advective limit h / max|U|
-  ([stability.md](stability.md)).
+- `time.step = "auto"` takes half of the scheme's estimated stable step
+  (a formula fitted to the measured stability maps), re-evaluated every
+  step and capped by the advective limit h / max|U|; every stored result
+  runs with it. `time.step = "limit"` takes 0.8 of the scheme's linear
+  stability limit about the rod's state, evaluated again along the run,
+  capped by the advective and a turn limit and halved while the total
+  energy rises: within 1.5x of the measured limit, often several times
+  `"auto"`'s step, and stable is not accurate where a buckled rod's end
+  state depends on the step ([stability.md](stability.md)).
 - `time.scheme` is `"midpoint"` (two fluid solves a step; runs Table I's
   dt = 0.02 s at 64³) or `"euler"` (one solve; its stable step grows with μ,
   so it is the cheaper scheme at μ ≥ 1); both in
@@ -1978,6 +1995,7 @@ mod tests {
                     | Kind::Pair
                     | Kind::Vector3
                     | Kind::NumberOrAuto
+                    | Kind::Step
                     | Kind::Width
             )
         };
@@ -2056,6 +2074,20 @@ mod tests {
         );
         with(&["time.step=6", "time.end=6"]).unwrap();
         with(&["time.step=\"auto\"", "time.end=0.001"]).unwrap();
+        // The step at the limit; a word it does not know names the three.
+        let s = with(&["time.step=\"limit\""]).unwrap();
+        assert_eq!(s.time_step, crate::time_step::TimeStep::limit());
+        let s = with(&["time.step=\"auto\""]).unwrap();
+        assert_eq!(s.time_step, crate::time_step::TimeStep::auto());
+        let e = Scene::load("straight")
+            .unwrap()
+            .set("time.step=\"fast\"")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("time.step") && e.contains("\"auto\"") && e.contains("\"limit\""),
+            "{e}"
+        );
     }
 
     #[test]

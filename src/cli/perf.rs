@@ -26,6 +26,10 @@ pub struct StabilityArgs {
     /// kernel width sets the default blob.
     #[arg(long, value_delimiter = ',', default_value = "navier-stokes")]
     fluid_models: Vec<FluidModel>,
+    /// Scenes probed (comma-separated): `loop` (the loop scene) and
+    /// `twisted-ring` (the closed ring).
+    #[arg(long, value_delimiter = ',', default_value = "loop")]
+    scenes: Vec<String>,
     /// Steps per probe run.
     #[arg(long = "probe-steps", alias = "steps", default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: u64,
@@ -36,7 +40,7 @@ pub struct StabilityArgs {
     #[arg(long)]
     json: bool,
     /// Measure nothing: read a map written with --json and score it with
-    /// today's estimate (after refitting its constants).
+    /// today's estimate and automatic step.
     #[arg(long, value_name = "JSONL")]
     rescore: Option<std::path::PathBuf>,
 }
@@ -164,11 +168,24 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let schemes = parse_schemes(&args.schemes)?;
+    let mut rings = Vec::new();
+    for name in &args.scenes {
+        rings.push(match name.as_str() {
+            "loop" => false,
+            "twisted-ring" => true,
+            _ => {
+                return Err(BadInput(format!(
+                    "--scenes {name}: must be loop or twisted-ring (comma-separated)"
+                ))
+                .into())
+            }
+        });
+    }
     let mut cases = Vec::new();
-    for (&fluid_model, &scheme) in args
-        .fluid_models
+    for ((&ring, &fluid_model), &scheme) in rings
         .iter()
-        .flat_map(|e| schemes.iter().map(move |s| (e, s)))
+        .flat_map(|r| args.fluid_models.iter().map(move |e| (r, e)))
+        .flat_map(|re| schemes.iter().map(move |s| (re, s)))
     {
         for &grid in &args.grids {
             for &kernel_cells in &args.widths {
@@ -181,6 +198,7 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
                             kernel_cells,
                             scheme,
                             fluid_model,
+                            ring,
                         };
                         case_scene(&case, 0.01)?;
                         cases.push(case);
@@ -192,8 +210,10 @@ pub fn stability(args: StabilityArgs) -> Result<ExitCode> {
     let mut rows = Vec::new();
     if !args.json {
         println!(
-            "stability map: loop scene, {} fixed steps per probe, bisection ×{}",
-            args.steps, args.iterations
+            "stability map: {} fixed steps per probe (stable: finite, total energy within {}% of its start), bisection ×{}",
+            args.steps,
+            100.0 * ibrod::study::stability::ENERGY_RISE,
+            args.iterations
         );
         println!("{}", StabilityRow::header());
     }
@@ -239,10 +259,20 @@ fn print_stability(
         let missed = rows.iter().filter(|r| !r.estimate_ok()).count();
         let too_large = rows.iter().filter(|r| r.estimate_too_large()).count();
         println!(
-            "{} of {} estimates within [limit/3, limit]; {too_large} above the limit",
+            "{} of {} steps at the limit (time.step = \"limit\") within [measured/{}, measured]; {too_large} above the measured limit",
             rows.len() - missed,
-            rows.len()
+            rows.len(),
+            ibrod::study::stability::TIGHT_MARGIN
         );
+        let margins = rows.iter().map(|r| r.auto_margin());
+        let (lo, hi) = margins.fold((f64::INFINITY, 0.0_f64), |(lo, hi), m| {
+            (lo.min(m), hi.max(m))
+        });
+        if !rows.is_empty() {
+            println!(
+                "time.step = \"auto\" (the fitted estimate, halved) steps {lo:.2}x to {hi:.2}x below the measured limit"
+            );
+        }
     }
     Ok(())
 }

@@ -52,6 +52,11 @@ impl StokesBox {
         &self.grid
     }
 
+    /// The viscosity, g/(cm s).
+    pub fn viscosity(&self) -> f64 {
+        self.viscosity
+    }
+
     /// The force density of the next solve, zeroed, to spread into (g/(cm² s²)).
     pub fn clear_force(&mut self) -> &mut VectorField {
         for c in &mut self.field.comps {

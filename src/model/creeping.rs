@@ -4,7 +4,7 @@
 //! are those of its own loads, whatever the kind of solve.
 
 use super::config::ModelConfig;
-use super::engine::{Engine, Forcing, Solve, Velocities};
+use super::engine::{Engine, Forcing, Response, Solve, Velocities};
 use super::timing::{Stage, Timer};
 use crate::rod::RodLoads;
 use crate::stokes::{StokesParams, StokesSolver};
@@ -75,5 +75,36 @@ impl Engine for CreepingEngine {
 
     fn stages(&self) -> &'static [Stage] {
         &[Stage::PairSums]
+    }
+
+    fn response(&self, points: usize) -> Box<dyn Response> {
+        Box::new(CreepingResponse {
+            stokes: StokesSolver::new(*self.stokes.params(), points),
+        })
+    }
+}
+
+/// Unbounded creeping flow's [`Response`]: the mobility, its pair sums on
+/// a solver of its own.
+pub struct CreepingResponse {
+    stokes: StokesSolver,
+}
+
+impl Response for CreepingResponse {
+    fn respond(
+        &mut self,
+        positions: &[DVec3],
+        _tau: f64,
+        force: &[DVec3],
+        torque: &[DVec3],
+        velocity: &mut [DVec3],
+        spin: &mut [DVec3],
+    ) {
+        self.stokes
+            .velocities(positions, force, torque, velocity, spin);
+    }
+
+    fn inertial_time(&self) -> Option<f64> {
+        None
     }
 }

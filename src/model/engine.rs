@@ -166,4 +166,36 @@ pub trait Engine {
     /// The stages of a step this engine runs (the schemes' own, the rod's
     /// loads and update, run with every engine).
     fn stages(&self) -> &'static [Stage];
+
+    /// This engine's [`Response`] for a rod of `points` points, with
+    /// buffers of its own.
+    fn response(&self, points: usize) -> Box<dyn Response>;
+}
+
+/// An engine's part in the estimate of the largest stable step
+/// ([`crate::time_step`]): how its fluid moves the rod's points under
+/// loads, computed on buffers of its own (the engine's state is the run's,
+/// and stays untouched). Built once by [`Engine::response`]; no call
+/// allocates.
+pub trait Response: Send {
+    /// The velocities and spins of the points at `positions` once the loads
+    /// `force`, `torque` (those the rod applies to the fluid) have acted on
+    /// a fluid at rest for a time `tau`, backward Euler in the viscosity:
+    /// on the grid `J (ρ/τ − μ L_h)⁻¹ P S`. An engine without a fluid state
+    /// returns its mobility, the same for every `tau`.
+    fn respond(
+        &mut self,
+        positions: &[DVec3],
+        tau: f64,
+        force: &[DVec3],
+        torque: &[DVec3],
+        velocity: &mut [DVec3],
+        spin: &mut [DVec3],
+    );
+
+    /// For a fluid that carries momentum from step to step: the longest
+    /// time `τ` over which [`Response::respond`] still sees the fluid's
+    /// inertia alone (`μ k² τ / ρ ≤ 10⁻⁶` on every mode of the grid), s.
+    /// `None` for creeping flow, whose points follow the loads at once.
+    fn inertial_time(&self) -> Option<f64>;
 }

@@ -3,9 +3,10 @@
 //! spread the loads, solve the fluid, interpolate `U` and `W`.
 
 use super::config::{ModelConfig, Scheme};
-use super::engine::{Engine, EngineState, Forcing, Solve, Velocities};
+use super::engine::{Engine, EngineState, Forcing, Response, Solve, Velocities};
 use super::timing::{Stage, Timer};
-use crate::fluid::{Explicit, FluidSolver};
+use crate::fluid::{Explicit, FluidParams, FluidSolver};
+use crate::grid::Grid;
 use crate::ib::{Kernel, Stencils};
 use crate::rod::RodLoads;
 use glam::DVec3;
@@ -186,5 +187,74 @@ impl Engine for ImmersedEngine {
             Stage::InverseTransforms,
             Stage::Interpolate,
         ]
+    }
+
+    fn response(&self, points: usize) -> Box<dyn Response> {
+        Box::new(ImmersedResponse::new(
+            *self.fluid.grid(),
+            *self.fluid.params(),
+            self.kernel,
+            points,
+        ))
+    }
+}
+
+/// The grid's [`Response`]: spread, one fluid solve from rest (backward
+/// Euler over `τ`, no advection), interpolate, on a fluid solver of its own.
+pub struct ImmersedResponse {
+    grid: Grid,
+    params: FluidParams,
+    kernel: Kernel,
+    fluid: FluidSolver,
+    stencils: Stencils,
+}
+
+impl ImmersedResponse {
+    /// For a fluid of `params` on `grid`, the kernel `kernel` and `points`
+    /// rod points.
+    pub fn new(grid: Grid, params: FluidParams, kernel: Kernel, points: usize) -> Self {
+        let params = FluidParams {
+            advection: false,
+            ..params
+        };
+        ImmersedResponse {
+            grid,
+            params,
+            kernel,
+            fluid: FluidSolver::new(grid, params),
+            stencils: Stencils::new(&kernel, points),
+        }
+    }
+}
+
+impl Response for ImmersedResponse {
+    fn respond(
+        &mut self,
+        positions: &[DVec3],
+        tau: f64,
+        force: &[DVec3],
+        torque: &[DVec3],
+        velocity: &mut [DVec3],
+        spin: &mut [DVec3],
+    ) {
+        let g = self.grid;
+        self.stencils.update(&g, &self.kernel, positions);
+        // From rest: the explicit right-hand side `ρ/τ u` is then zero.
+        self.fluid.velocity_mut().fill_zero();
+        let stencils = &self.stencils;
+        self.fluid
+            .transform_explicit_and_solve(tau, Explicit::Euler, |i, plane| {
+                stencils.spread_plane(&g, force, torque, i, plane)
+            });
+        self.fluid.transform_velocity();
+        self.stencils
+            .interpolate(&g, self.fluid.velocity(), velocity, spin);
+    }
+
+    fn inertial_time(&self) -> Option<f64> {
+        // The largest symbol of −L_h is 12/h².
+        let h = self.grid.h;
+        let viscous_rate = self.params.viscosity * 12.0 / (h * h) / self.params.density;
+        Some(1e-6 / viscous_rate.max(f64::MIN_POSITIVE))
     }
 }

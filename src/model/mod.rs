@@ -26,7 +26,7 @@ use crate::rod::ends::{EndLoads, EndSnapshot};
 use crate::rod::energy::elastic_energy;
 use crate::rod::{initial, ElasticEnergy, EndTethers, Rod, RodLoads};
 use creeping::CreepingEngine;
-use engine::{Engine, EngineState, Forcing, Solve, Velocities};
+use engine::{Engine, EngineState, Forcing, Response, Solve, Velocities};
 use glam::{DMat3, DVec3};
 use immersed::ImmersedEngine;
 use periodic::PeriodicStokesEngine;
@@ -157,6 +157,10 @@ impl Engine for AnyEngine {
 
     fn stages(&self) -> &'static [Stage] {
         each_engine!(self, e => e.stages())
+    }
+
+    fn response(&self, points: usize) -> Box<dyn Response> {
+        each_engine!(self, e => e.response(points))
     }
 }
 
@@ -348,6 +352,12 @@ impl Model {
         &self.kernel
     }
 
+    /// The engine's [`Response`] for this rod, with buffers of its own (the
+    /// estimate of the stable step builds one, [`crate::time_step`]).
+    pub fn response(&self) -> Box<dyn Response> {
+        self.engine.response(self.now.rod.n_points())
+    }
+
     /// The rod.
     pub fn rod(&self) -> &Rod {
         &self.now.rod
@@ -356,6 +366,18 @@ impl Model {
     /// Loads, strains and midpoint triads of the current rod state.
     pub fn loads(&self) -> &RodLoads {
         &self.now.loads
+    }
+
+    /// The loads of `rod` at the model's time into `out`: the rod's
+    /// elasticity and whatever holds, pulls or presses on it (end tethers,
+    /// end loads, body force, the strands' contact), as a step computes
+    /// them; allocates nothing.
+    pub fn loads_of(&self, rod: &Rod, out: &mut RodLoads) {
+        Loading {
+            material: &self.config.material,
+            ends: &self.ends,
+        }
+        .compute(out, rod, self.time);
     }
 
     /// The grid fluid (`None` with an engine without one).

@@ -7,7 +7,7 @@
 //! [`super::creeping`]).
 
 use super::config::ModelConfig;
-use super::engine::{Engine, Forcing, Solve, Velocities};
+use super::engine::{Engine, Forcing, Response, Solve, Velocities};
 use super::timing::{Stage, Timer};
 use crate::fluid::stokes_box::StokesBox;
 use crate::grid::VectorField;
@@ -105,5 +105,46 @@ impl Engine for PeriodicStokesEngine {
             Stage::InverseTransforms,
             Stage::Interpolate,
         ]
+    }
+
+    fn response(&self, points: usize) -> Box<dyn Response> {
+        Box::new(PeriodicStokesResponse {
+            stokes: StokesBox::new(*self.stokes.grid(), self.stokes.viscosity()),
+            stencils: Stencils::new(&self.kernel, points),
+            kernel: self.kernel,
+        })
+    }
+}
+
+/// Creeping flow in the box's [`Response`]: the mobility, spread, one
+/// steady solve and interpolate on a solver of its own.
+pub struct PeriodicStokesResponse {
+    stokes: StokesBox,
+    kernel: Kernel,
+    stencils: Stencils,
+}
+
+impl Response for PeriodicStokesResponse {
+    fn respond(
+        &mut self,
+        positions: &[DVec3],
+        _tau: f64,
+        force: &[DVec3],
+        torque: &[DVec3],
+        velocity: &mut [DVec3],
+        spin: &mut [DVec3],
+    ) {
+        let g = *self.stokes.grid();
+        self.stencils.update(&g, &self.kernel, positions);
+        let f = self.stokes.clear_force();
+        self.stencils.spread(&g, force, torque, f);
+        self.stokes.transform_and_solve();
+        self.stokes.transform_velocity();
+        self.stencils
+            .interpolate(&g, self.stokes.velocity(), velocity, spin);
+    }
+
+    fn inertial_time(&self) -> Option<f64> {
+        None
     }
 }

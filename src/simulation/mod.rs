@@ -10,11 +10,14 @@ use crate::diagnostics::{
     self, shape_report, ContactSite, Diagnostics, HelixFit, Shape, ShapeReport,
 };
 use crate::error::{RecordError, SimError};
-use crate::model::Model;
+use crate::model::{Model, ModelConfig};
 use crate::record::{Energies, Frame, Recorder, RunEnd, RunFacts, Streams};
 use crate::rod::Rod;
 use crate::settle::{carried_kinetic_energy, Sample, SettleReport, SettleRule, SettleState};
-use crate::time_step::{other_scheme_hint, stable_time_step, TimeStep, AUTO_SAFETY};
+use crate::time_step::{
+    linear_stable_step, other_scheme_hint, stable_time_step, StepPolicy, TimeStep, AUTO_SAFETY,
+    LIMIT_SAFETY,
+};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -315,6 +318,8 @@ pub struct Simulation {
     resumed: Option<RunProgress>,
     resumed_step: (u64, f64),
     previous: Rod,
+    /// The automatic step's estimator and state (a checkpoint holds it).
+    policy: StepPolicy,
 }
 
 /// The figures a run accumulates for its summary as it goes.
@@ -364,6 +369,7 @@ impl Simulation {
             resumed: None,
             resumed_step: (0, 0.0),
             previous,
+            policy: StepPolicy::default(),
         }
     }
 
@@ -384,6 +390,7 @@ impl Simulation {
         let mut sim = Simulation::new(model, time_step, stop);
         sim.resumed = Some(checkpoint.header.progress.clone());
         sim.resumed_step = (checkpoint.header.steps, checkpoint.state.time);
+        sim.policy = StepPolicy::resume(checkpoint.header.step_estimate.clone());
         Some(sim)
     }
 
@@ -419,6 +426,7 @@ impl Simulation {
                     .advection_history
                     .as_ref()
                     .map(|(dt, _)| dt.to_bits()),
+                step_estimate: self.policy.estimate().cloned(),
                 end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
             },
             state,
@@ -486,9 +494,8 @@ impl Simulation {
             .fold(0.0, f64::max)
     }
 
-    fn next_dt(&self) -> f64 {
-        self.time_step
-            .next(self.model.config(), self.peak_point_speed())
+    fn next_dt(&mut self) -> f64 {
+        self.policy.next(&self.time_step, &self.model)
     }
 
     /// Runs to the stop criteria with every recorder on
@@ -717,6 +724,7 @@ impl Simulation {
             let model = &mut self.model;
             rayon::scope(|_| model.step(dt));
             let energies = self.energies();
+            self.policy.observe(self.guarded(&energies));
             let unstable = self.unstable(&energies, energy_cap, &recent);
             recent.push(self.guarded(&energies), self.guard.growth_steps);
             if let Some(what) = unstable {
@@ -725,16 +733,24 @@ impl Simulation {
                     self.record_previous(outputs, &dues, steps, t)?;
                 }
                 let cfg = *self.model.config();
-                let stable_dt = stable_time_step(&cfg);
+                // The estimate the run stepped with: the linear one for
+                // "limit" (its last evaluation), else the fitted one.
+                let (stable_dt, safety, estimate): (f64, f64, fn(&ModelConfig) -> f64) =
+                    match (self.time_step, self.policy.estimate()) {
+                        (TimeStep::Limit { .. }, Some(e)) => {
+                            (e.stable(), LIMIT_SAFETY, linear_stable_step)
+                        }
+                        _ => (stable_time_step(&cfg), AUTO_SAFETY, stable_time_step),
+                    };
                 return Err(SimError::Unstable {
                     step: self.model.steps(),
                     time: self.model.time(),
                     what,
                     stable_dt,
-                    suggested: stable_dt * AUTO_SAFETY,
+                    suggested: stable_dt * safety,
                     scheme: cfg.scheme.name(),
-                    hint: other_scheme_hint(&cfg),
-                    auto: matches!(self.time_step, TimeStep::Auto { .. }),
+                    hint: other_scheme_hint(&cfg, stable_dt, estimate),
+                    auto: self.time_step.is_automatic(),
                 });
             }
             let (time, steps, now) = (self.model.time(), self.model.steps(), Instant::now());

@@ -243,6 +243,9 @@ fn measure(
         crate::time_step::TimeStep::Auto { safety } => {
             safety * crate::time_step::stable_time_step(&scene.model)
         }
+        crate::time_step::TimeStep::Limit { safety } => {
+            safety * crate::time_step::linear_stable_step(&scene.model)
+        }
     };
     let mut model = Model::new(scene.model);
     for _ in 0..opts.warmup {

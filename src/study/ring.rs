@@ -202,7 +202,7 @@ pub fn run_ring(
     })?;
     let time_step = match dt {
         TimeStep::Fixed(dt) => dt,
-        TimeStep::Auto { .. } => f64::NAN,
+        TimeStep::Auto { .. } | TimeStep::Limit { .. } => f64::NAN,
     };
     if dt != scene.time_step {
         all.push(format!("time.step={time_step}"));

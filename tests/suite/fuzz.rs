@@ -97,6 +97,11 @@ fn any_value(r: &mut SplitMix64, kind: Kind) -> toml::Value {
                 num(r)
             }
         }
+        Kind::Step => match below(r, 4) {
+            0 => V::String("auto".into()),
+            1 => V::String("limit".into()),
+            _ => num(r),
+        },
         Kind::Width => {
             if below(r, 2) == 0 {
                 V::String(format!("{}h", 1 + below(r, 4)))
@@ -243,6 +248,15 @@ fn any_checkpoint(r: &mut SplitMix64) -> Checkpoint {
                 summary_json: (below(r, 2) == 0).then(|| any_text(r).into()),
             }),
             advection_history_dt_bits: state.advection_history.as_ref().map(|(dt, _)| dt.to_bits()),
+            step_estimate: (below(r, 2) == 0).then(|| ibrod::time_step::StepEstimate {
+                stable_bits: r.next_u64(),
+                at_step: r.next_u64(),
+                interval: r.next_u64(),
+                mode_bits: (0..6 * below(r, 3)).map(|_| r.next_u64()).collect(),
+                fraction_bits: r.next_u64(),
+                calm: r.next_u64(),
+                energy_bits: (below(r, 2) == 0).then(|| r.next_u64()),
+            }),
             end_work_bits: (state.end_work != 0.0).then(|| state.end_work.to_bits()),
         },
         state,

@@ -202,6 +202,181 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
 }
 
+#[test]
+fn the_step_at_the_limit_stays_below_its_estimate_and_above_the_automatic_step() {
+    let mut scene = Scene::load("loop").expect("preset");
+    for s in ["fluid.grid=32", "kernel.width=0.3125", "time.step=limit"] {
+        scene.set(s).expect("set");
+    }
+    let scene = scene.validate().expect("valid");
+    let estimate = ibrod::time_step::linear_stable_step(&scene.model);
+    let auto = ibrod::time_step::AUTO_SAFETY * ibrod::time_step::stable_time_step(&scene.model);
+    let (s, _) = run_scene(
+        &scene,
+        &RunOptions {
+            until: Some(1.0),
+            ..RunOptions::default()
+        },
+        None,
+    )
+    .expect("runs");
+    // The estimate is evaluated again along the run; at μ = 0.01 it is the
+    // fluid's inertia, which the rod's shape hardly changes.
+    assert!(s.dt_range.1 <= estimate * ibrod::time_step::LIMIT_SAFETY * 1.02);
+    assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
+    // Here the fitted estimate is several times below the limit.
+    assert!(
+        s.dt_range.0 > 2.0 * auto,
+        "{:?} against auto's {auto}",
+        s.dt_range
+    );
+}
+
+/// A quick subset of the stability maps: in each case the step at the
+/// limit (`time.step = "limit"`: the linear estimate evaluated along the
+/// run) keeps 300 steps of its scene (1500 where the instability grows
+/// slowly) stable and 1.5 times it does not, i.e. its margin (the factor on
+/// it at which the run turns unstable) lies in [1, 1.5]. Every engine and
+/// every scheme, the inertial and the viscous limit, 16³ and 32³, the loop
+/// scene and the closed ring.
+#[test]
+fn the_step_at_the_limit_is_within_one_and_a_half_times_below_the_limit() {
+    use ibrod::model::{FluidModel, Scheme};
+    use ibrod::study::stability::{probe, Probe, StabilityCase, TIGHT_MARGIN};
+    use FluidModel::{NavierStokes, Stokes, StokesPeriodic};
+    let case = |scheme, modulus, viscosity, grid, fluid_model, ring| StabilityCase {
+        modulus,
+        viscosity,
+        grid,
+        kernel_cells: 1,
+        scheme,
+        fluid_model,
+        ring,
+    };
+    let mut cases = Vec::new();
+    for scheme in Scheme::ALL {
+        // The grid: the inertial limit, at 16³ and 32³; Table I's soft rod
+        // at μ = 0.01, whose triads spin fast as its twist is released (the
+        // turn limit) ...
+        cases.push((case(scheme, 54.0, 0.01, 32, NavierStokes, false), 300));
+        cases.push((case(scheme, 540.0, 1.0, 16, NavierStokes, false), 300));
+        cases.push((case(scheme, 5400.0, 0.01, 32, NavierStokes, false), 300));
+        // ... and at high viscosity: euler's drag limit; the inertial one of
+        // the Crank-Nicolson schemes, above which the viscous modes grow
+        // slowly (1500 steps at μ = 10 show it; at μ = 100 not even 3000).
+        cases.push(match scheme {
+            Scheme::Euler => (case(scheme, 54.0, 100.0, 16, NavierStokes, false), 300),
+            _ => (case(scheme, 54.0, 10.0, 16, NavierStokes, false), 1500),
+        });
+        // Creeping flow, unbounded and in the box.
+        cases.push((case(scheme, 54.0, 1.0, 32, Stokes, false), 300));
+        cases.push((case(scheme, 540.0, 1.0, 16, StokesPeriodic, false), 300));
+    }
+    // The closed ring, one engine each.
+    cases.push((case(Scheme::Euler, 54.0, 1.0, 16, NavierStokes, true), 300));
+    cases.push((case(Scheme::Midpoint, 54.0, 1.0, 32, Stokes, true), 300));
+    cases.push((
+        case(Scheme::Trapezoidal, 54.0, 1.0, 16, StokesPeriodic, true),
+        300,
+    ));
+    let mut failures = Vec::new();
+    for (c, steps) in &cases {
+        let safe = probe(c, Probe::Limit(1.0), *steps).expect("probe");
+        let tight = !probe(c, Probe::Limit(TIGHT_MARGIN), *steps).expect("probe");
+        if !(safe && tight) {
+            failures.push(format!(
+                "{c:?}: the step at the limit {}",
+                if safe {
+                    "is stable at 1.5x"
+                } else {
+                    "is unstable"
+                }
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The step at the limit's estimate, evaluated again along the run and
+/// warm started from the mode it found, and its energy monitor, go into the
+/// checkpoint: a run resumed after an evaluation takes the same steps as one
+/// that never stopped, with one thread or two, and the two thread counts
+/// agree.
+#[test]
+fn a_run_with_the_step_at_the_limit_resumes_bit_identically_across_its_evaluations() {
+    use ibrod::checkpoint;
+    use ibrod::simulation::CheckpointPlan;
+    let mut scene = Scene::load("loop").expect("preset");
+    for s in [
+        "fluid.grid=16",
+        "kernel.width=0.625",
+        "rod.points=24",
+        "fluid.viscosity=10",
+        "time.scheme=euler",
+        "time.step=limit",
+    ] {
+        scene.set(s).expect("set");
+    }
+    let scene = scene.validate().expect("valid");
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| {
+            let dir = common::tempdir();
+            let plan = |name: &str| CheckpointPlan {
+                path: dir.path().join(name),
+                schedule: ibrod::simulation::Schedule::Never,
+                outputs: Vec::new(),
+                summary_json: None,
+            };
+            let first = RunOptions {
+                steps: Some(75),
+                until: Some(1e9),
+                checkpoint: Some(plan("a.ckpt")),
+                ..RunOptions::default()
+            };
+            run_scene(&scene, &first, None).expect("first part");
+            let c = checkpoint::read(&dir.path().join("a.ckpt")).expect("checkpoint");
+            let e = c
+                .header
+                .step_estimate
+                .clone()
+                .expect("the estimate is kept");
+            assert_eq!(e.at_step, 50, "evaluated at 0 and 50");
+            assert!(!e.mode_bits.is_empty());
+            let resumed = RunOptions {
+                steps: Some(160),
+                until: Some(1e9),
+                resume: Some(c),
+                checkpoint: Some(plan("b.ckpt")),
+                ..RunOptions::default()
+            };
+            let (s1, _) = run_scene(&scene, &resumed, None).expect("resumed");
+            let whole = RunOptions {
+                steps: Some(160),
+                until: Some(1e9),
+                checkpoint: Some(plan("c.ckpt")),
+                ..RunOptions::default()
+            };
+            let (s2, _) = run_scene(&scene, &whole, None).expect("whole");
+            let b = checkpoint::read(&dir.path().join("b.ckpt")).expect("b");
+            let w = checkpoint::read(&dir.path().join("c.ckpt")).expect("c");
+            assert!(
+                b.state == w.state,
+                "{threads} threads: the resumed state differs"
+            );
+            assert_eq!(b.header.step_estimate, w.header.step_estimate);
+            assert_eq!(s1.dt_range, s2.dt_range);
+            (w.state, s2.time.to_bits())
+        })
+    };
+    let (one, t1) = run(1);
+    let (two, t2) = run(2);
+    assert!(one == two && t1 == t2, "one and two threads differ");
+}
+
 /// The step at which the guard stops the creeping-flow straight rod at a
 /// fixed step three times its limit (the energy rises about 1.9× a step),
 /// with `growth` as the guard's fast-rise factor, and the guard's message.

@@ -256,6 +256,7 @@ fn the_auto_step_is_stable_and_within_three_times_the_limit() {
         kernel_cells: 1,
         scheme: Scheme::Midpoint,
         fluid_model: FluidModel::Stokes,
+        ring: false,
     };
     let scene = ibrod::study::stability::case_scene(&case, 1.0).expect("scene");
     let estimate = ibrod::time_step::stable_time_step(&scene.model);
