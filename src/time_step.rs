@@ -34,6 +34,10 @@
 //! estimate is up to ~13× below the limit). docs/stability.md shows every
 //! row.
 //!
+//! The `midpoint` and `trapezoidal` estimates are capped at
+//! [`INERTIAL_CAP`] times their inertial value: their long-run limit does
+//! not grow with the viscosity.
+//!
 //! The `midpoint` scheme has its own pair, fitted the same way to its own
 //! map (`ibrod stability --schemes midpoint`, the same 60 cases): `C_m = 6.3`,
 //! `C_γ = 3.9`, at least 13 % below every measured limit. Its inertial branch
@@ -217,8 +221,25 @@ pub fn stable_time_step(config: &ModelConfig) -> f64 {
     let (mass_constant, drag_constant) = constants(config.scheme);
     let mass = mass_constant * config.fluid.density * c * c;
     let drag = drag_constant * config.fluid.viscosity;
-    (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness
+    let fitted = (drag + (drag * drag + 4.0 * stiffness * mass).sqrt()) / stiffness;
+    match config.scheme {
+        Scheme::Euler => fitted,
+        // Crank-Nicolson in the viscosity: the limit over a long run is the
+        // inertial one at every viscosity (docs/stability.md).
+        Scheme::Midpoint | Scheme::Trapezoidal => {
+            fitted.min(INERTIAL_CAP * 2.0 * (mass / stiffness).sqrt())
+        }
+    }
 }
+
+/// The midpoint and trapezoidal estimates grow with the viscosity to at
+/// most this many times their inertial value (the drag-free estimate
+/// `2 sqrt(m / K)`). The drag constants were fitted to 300-step probes,
+/// which the viscous modes that Crank-Nicolson leaves undamped outgrow
+/// only slowly: over 3000 steps the formula's step at μ = 100 ran into a
+/// saturated instability on 16³, 32³ and 64³. At 1.2 the cap leaves
+/// the estimate untouched up to μ ≈ 3 at b = 54 (more for stiffer rods).
+pub const INERTIAL_CAP: f64 = 1.2;
 
 /// Safety factor applied by `time.step = "limit"` to the linear estimate:
 /// the power iteration approaches the limit from above (its rate from

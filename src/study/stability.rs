@@ -139,6 +139,8 @@ pub enum Probe {
     Fixed(f64),
     /// The step at the limit (`time.step = "limit"`) times this factor.
     Limit(f64),
+    /// The automatic step (`time.step = "auto"`) times this factor.
+    Auto(f64),
 }
 
 /// True when `steps` steps of the case's scene keep every number finite
@@ -154,6 +156,12 @@ pub fn probe(case: &StabilityCase, how: Probe, steps: u64) -> Result<bool, Scene
             1.0,
             TimeStep::Limit {
                 safety: LIMIT_SAFETY * f,
+            },
+        ),
+        Probe::Auto(f) => (
+            1.0,
+            TimeStep::Auto {
+                safety: AUTO_SAFETY * f,
             },
         ),
     };

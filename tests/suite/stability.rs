@@ -232,6 +232,32 @@ fn the_step_at_the_limit_stays_below_its_estimate_and_above_the_automatic_step()
     );
 }
 
+/// The automatic step of the two Crank-Nicolson schemes at μ = 100 on the
+/// grid holds over 3000 steps: their limit is the inertial one however
+/// viscous the fluid, which 300-step probes overstate (without the cap of
+/// `INERTIAL_CAP` the midpoint scheme's step ran into an instability that
+/// saturates below the guard).
+#[test]
+fn the_automatic_step_of_the_crank_nicolson_schemes_holds_at_high_viscosity() {
+    use ibrod::model::{FluidModel, Scheme};
+    use ibrod::study::stability::{probe, Probe, StabilityCase};
+    for scheme in [Scheme::Midpoint, Scheme::Trapezoidal] {
+        let case = StabilityCase {
+            modulus: 54.0,
+            viscosity: 100.0,
+            grid: 16,
+            kernel_cells: 1,
+            scheme,
+            fluid_model: FluidModel::NavierStokes,
+            ring: false,
+        };
+        assert!(
+            probe(&case, Probe::Auto(1.0), 3000).expect("probe"),
+            "{scheme:?}: the automatic step is unstable over 3000 steps"
+        );
+    }
+}
+
 /// A quick subset of the stability maps: in each case the step at the
 /// limit (`time.step = "limit"`: the linear estimate evaluated along the
 /// run) keeps 300 steps of its scene (1500 where the instability grows
