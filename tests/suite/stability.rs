@@ -181,14 +181,18 @@ fn the_cli_exits_1_on_instability_and_finishes_the_files() {
     }
 }
 
-#[test]
-fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
+/// The loop scene on 32³ at `time.step = step`, run to 1 s: its scene and
+/// summary.
+fn loop_32_for_a_second(step: &str) -> (ibrod::scene::ValidScene, ibrod::simulation::RunSummary) {
     let mut scene = Scene::load("loop").expect("preset");
-    for s in ["fluid.grid=32", "kernel.width=0.3125", "time.step=auto"] {
+    for s in [
+        "fluid.grid=32",
+        "kernel.width=0.3125",
+        &format!("time.step={step}"),
+    ] {
         scene.set(s).expect("set");
     }
     let scene = scene.validate().expect("valid");
-    let estimate = ibrod::time_step::stable_time_step(&scene.model);
     let (s, _) = run_scene(
         &scene,
         &RunOptions {
@@ -198,28 +202,22 @@ fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
         None,
     )
     .expect("runs");
+    (scene, s)
+}
+
+#[test]
+fn the_automatic_step_stays_below_the_estimate_and_is_reported() {
+    let (scene, s) = loop_32_for_a_second("auto");
+    let estimate = ibrod::time_step::stable_time_step(&scene.model);
     assert!(s.dt_range.1 <= estimate * ibrod::time_step::AUTO_SAFETY * (1.0 + 1e-12));
     assert!(s.dt_range.0 > 0.0 && s.time >= 1.0 - s.dt_range.1);
 }
 
 #[test]
 fn the_step_at_the_limit_stays_below_its_estimate_and_above_the_automatic_step() {
-    let mut scene = Scene::load("loop").expect("preset");
-    for s in ["fluid.grid=32", "kernel.width=0.3125", "time.step=limit"] {
-        scene.set(s).expect("set");
-    }
-    let scene = scene.validate().expect("valid");
+    let (scene, s) = loop_32_for_a_second("limit");
     let estimate = ibrod::time_step::linear_stable_step(&scene.model);
     let auto = ibrod::time_step::AUTO_SAFETY * ibrod::time_step::stable_time_step(&scene.model);
-    let (s, _) = run_scene(
-        &scene,
-        &RunOptions {
-            until: Some(1.0),
-            ..RunOptions::default()
-        },
-        None,
-    )
-    .expect("runs");
     // The estimate is evaluated again along the run; at μ = 0.01 it is the
     // fluid's inertia, which the rod's shape hardly changes.
     assert!(s.dt_range.1 <= estimate * ibrod::time_step::LIMIT_SAFETY * 1.02);
