@@ -174,8 +174,11 @@ pub struct Settings {
     /// Runs to rest at μ < 1 (R9, R11) end when they settle, capped at
     /// this time, s.
     pub rest_cap: f64,
-    /// The cap of a bisection's probe at μ < 1 (R6, R8, R10), s: a probe
-    /// needs only to tell a buckle from a relaxed rod.
+    /// The cap of a bisection's probe at μ < 1 (R6, R8, R10), s: long
+    /// enough for a relaxed probe to come to rest by the rule of four
+    /// conditions (52-170 s on the full settings' grid, docs/validation.md
+    /// "Figs. 5 and 8 at 64³") and the cap of the Fig. 8 map's probes, so
+    /// that `--probes` shares them.
     pub rest_probe_cap: f64,
     /// Runs with μ ≥ 1 go until they settle, capped at this many seconds per
     /// unit of μ (the relaxation time grows like μ).
@@ -240,7 +243,7 @@ impl Settings {
                 t_end: 20.0,
                 t_end_viscous: 60.0,
                 rest_cap: 600.0,
-                rest_probe_cap: 60.0,
+                rest_probe_cap: 600.0,
                 viscous_cap: 1000.0,
                 viscous_probe_cap: 200.0,
                 tol: 0.05,

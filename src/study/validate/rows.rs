@@ -1096,6 +1096,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_full_probes_at_low_viscosity_run_as_long_as_the_fig8_maps() {
+        // The Fig. 8 map's probes at μ < 1 run to 600 s (docs/validation.md,
+        // "Figs. 5 and 8 at 64³"), by which its relaxed probes are at rest:
+        // R6, R8 and R10 take the same cap, so that `--probes` shares them.
+        let st = Settings::of(Mode::Full);
+        for mu in [0.01, 0.1] {
+            assert_eq!(st.rest_end(mu, true), 600.0, "μ = {mu}");
+        }
+        assert_eq!(st.rest_end(10.0, true), 2000.0);
+    }
+
+    #[test]
     fn r9_says_when_no_run_or_one_run_came_to_rest() {
         assert_eq!(
             rest_times_text(&[]),
