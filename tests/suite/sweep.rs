@@ -259,9 +259,14 @@ fn the_results_files_in_assets_read_through_their_records() {
             read_shards::<RowLine>(std::slice::from_ref(&path)).map(|r| r.len())
         } else if name.starts_with("fig5-scan") {
             ibrod::study::critical::merge_scan(std::slice::from_ref(&path)).map(|r| r.len())
-        } else if name.starts_with("fig8-critical-twist") || shard_of_fig8 {
+        } else if shard_of_fig8 {
             read_shards::<ibrod::study::critical::PairRecord>(std::slice::from_ref(&path))
                 .map(|r| r.len())
+        } else if name.starts_with("fig8-critical-twist") {
+            // Made by `critical-twist merge --studies` where the map joins
+            // studies of other settings (the grid's shards per μ, the
+            // creeping-flow maps), read as that merge reads them.
+            ibrod::study::critical::merge_map_studies(std::slice::from_ref(&path)).map(|r| r.len())
         } else if name.starts_with("stability-") {
             let text = std::fs::read_to_string(&path).unwrap();
             for line in text.lines() {
