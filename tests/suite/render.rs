@@ -606,19 +606,18 @@ fn sample_pictures() {
 #[test]
 fn frames_rendered_from_recordings_made_here_put_the_rod_where_its_points_project() {
     use ibrod::run::{run_scene, RunOptions};
-    use ibrod::scene::Scene;
     let dir = common::tempdir();
-    let mut scene = Scene::load("helix").expect("preset");
-    for s in [
-        "fluid.grid=16",
-        "kernel.width=0.625",
-        "rod.length=5",
-        "rod.points=40",
-        "record.every=5",
-    ] {
-        scene.set(s).expect("set");
-    }
-    let scene = scene.validate().expect("valid");
+    let scene = common::preset_with(
+        "helix",
+        &[
+            "fluid.grid=16",
+            "kernel.width=0.625",
+            "rod.length=5",
+            "rod.points=40",
+            "record.every=5",
+        ],
+        &[],
+    );
     for name in ["r.mcap", "r.rrd"] {
         let path = dir.path().join(name);
         let opts = RunOptions {

@@ -330,18 +330,18 @@ fn the_step_at_the_limit_is_within_one_and_a_half_times_below_the_limit() {
 fn a_run_with_the_step_at_the_limit_resumes_bit_identically_across_its_evaluations() {
     use ibrod::checkpoint;
     use ibrod::simulation::CheckpointPlan;
-    let mut scene = Scene::load("loop").expect("preset");
-    for s in [
-        "fluid.grid=16",
-        "kernel.width=0.625",
-        "rod.points=24",
-        "fluid.viscosity=10",
-        "time.scheme=euler",
-        "time.step=limit",
-    ] {
-        scene.set(s).expect("set");
-    }
-    let scene = scene.validate().expect("valid");
+    let scene = common::preset_with(
+        "loop",
+        &[
+            "fluid.grid=16",
+            "kernel.width=0.625",
+            "rod.points=24",
+            "fluid.viscosity=10",
+            "time.scheme=euler",
+            "time.step=limit",
+        ],
+        &[],
+    );
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
