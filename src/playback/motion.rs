@@ -113,6 +113,15 @@ pub fn decay(samples: [(f64, f64); 3]) -> Decay {
     }
 }
 
+/// A decay time `t` in seconds and, with the viscosity `mu` known, in
+/// units of μ·s (`t / mu`: every time of a creeping rod grows like μ).
+fn decay_time_text(t: f64, mu: Option<f64>) -> String {
+    match mu {
+        Some(m) => format!("{t:.4e} s = {:.1} μ·s", t / m),
+        None => format!("{t:.4e} s"),
+    }
+}
+
 /// The text of `ibrod inspect FILE --motion N`: `n` rows spread evenly over
 /// the run and the decay of each quantity over its last half (samples at
 /// the half, three quarters and the end), in seconds and in units of the
@@ -199,8 +208,8 @@ pub fn motion_text(rec: &Recording, n: usize, mu: Option<f64>) -> String {
         ]);
         let line = match (d.time, d.limit) {
             (Some(t), Some(lim)) => format!(
-                "T = {t:.4e} s{}, tends to {lim:.6e}, {:.2e} of the way left",
-                mu.map(|m| format!(" = {:.1} μ", t / m)).unwrap_or_default(),
+                "T = {}, tends to {lim:.6e}, {:.2e} of the way left",
+                decay_time_text(t, mu),
                 ((d.last - lim) / lim.abs().max(f64::MIN_POSITIVE)).abs()
             ),
             _ => "not decaying over the last half".to_string(),
@@ -227,5 +236,14 @@ mod tests {
         // A steady drift does not decay.
         let d = decay([(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)]);
         assert_eq!(d.time, None);
+    }
+
+    #[test]
+    fn a_decay_time_is_given_in_seconds_and_in_units_of_mu_s() {
+        assert_eq!(decay_time_text(513.84, None), "5.1384e2 s");
+        assert_eq!(
+            decay_time_text(5138.4, Some(10.0)),
+            "5.1384e3 s = 513.8 μ·s"
+        );
     }
 }
