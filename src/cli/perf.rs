@@ -30,8 +30,11 @@ pub struct StabilityArgs {
     /// `twisted-ring` (the closed ring).
     #[arg(long, value_delimiter = ',', default_value = "loop")]
     scenes: Vec<String>,
-    /// Steps per probe run.
-    #[arg(long = "probe-steps", alias = "steps", default_value_t = 300, allow_hyphen_values = true, value_parser = values::count_u64)]
+    /// Steps per probe run: long enough for the slow instabilities (a
+    /// creeping rod's limit falls as it deforms; above the inertial limit
+    /// the Crank-Nicolson schemes' viscous modes grow slowly, over 10 000
+    /// steps and more at μ = 100), so that a probe's verdict is the run's.
+    #[arg(long = "probe-steps", alias = "steps", default_value_t = 3000, allow_hyphen_values = true, value_parser = values::count_u64)]
     steps: u64,
     /// Geometric bisection steps after bracketing.
     #[arg(long, default_value_t = 4, allow_hyphen_values = true, value_parser = values::index)]

@@ -68,6 +68,8 @@ pub struct StabilityRow {
     /// without the energy monitor) stable for the probe's steps, and 1.5
     /// times it unstable: `None` where not probed.
     pub limit_probes: Option<(bool, bool)>,
+    /// Steps per probe (`None` where a map predates the record of it).
+    pub probe_steps: Option<u64>,
 }
 
 impl StabilityRow {
@@ -126,6 +128,16 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     s.set(&format!("fluid.viscosity={}", case.viscosity))?;
     s.set(&format!("rod.shear_modulus={}", case.modulus))?;
     s.set(&format!("rod.stretch_modulus={}", case.modulus))?;
+    // A probe takes its own number of steps, whatever the scene's end: a
+    // fixed step longer than the scene (euler's drag limit at μ = 100 is
+    // about 90 s, the loop scene ends at 6 s) ends it at the step.
+    let end = s
+        .get("time.end")
+        .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        .unwrap_or(0.0);
+    if dt > end {
+        s.set(&format!("time.end={dt}"))?;
+    }
     s.set(&format!("time.step={dt}"))?;
     s.set(&format!("time.scheme={}", case.scheme.name()))?;
     s.set(&format!("fluid.model={}", case.fluid_model))?;
@@ -251,6 +263,7 @@ pub fn measure(
         stable: if lo.is_finite() { lo } else { 0.0 },
         unstable: if hi.is_finite() { hi } else { f64::INFINITY },
         limit_probes: Some((holds, tight)),
+        probe_steps: Some(steps),
     })
 }
 
@@ -267,7 +280,7 @@ impl StabilityRow {
             None => format!("{:>6} {:>6}", "-", "-"),
         };
         format!(
-            "{:>11}{}{} {:>6} {:>8} {:>5} {:>3}h  {:>10.3e} {:>7.2}  {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {probes} {}",
+            "{:>11}{}{} {:>6} {:>8} {:>5} {:>3}h {:>6}  {:>10.3e} {:>7.2}  {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>7.2} {probes} {}",
             c.scheme.name(),
             if c.fluid_model == FluidModel::default() {
                 String::new()
@@ -279,6 +292,8 @@ impl StabilityRow {
             c.viscosity,
             c.grid,
             c.kernel_cells,
+            self.probe_steps
+                .map_or_else(|| "-".to_string(), |s| s.to_string()),
             self.auto(),
             self.auto_margin(),
             self.estimate,
@@ -298,7 +313,7 @@ impl StabilityRow {
 
     /// The header of [`StabilityRow::text`].
     pub fn header() -> &'static str {
-        "     scheme      b        μ  grid   c        auto  margin    estimate      limit     stable   unstable  margin limit×1 ×1.5"
+        "     scheme      b        μ  grid   c  steps        auto  margin    estimate      limit     stable   unstable  margin limit×1 ×1.5"
     }
 
     /// As a record (`ibrod stability --json`, a line each).
@@ -315,6 +330,7 @@ impl StabilityRow {
             limit_stable: self.limit_probes.map(|p| p.0),
             limit_unstable_at_1_5: self.limit_probes.map(|p| p.1),
             estimate_ok: self.estimate_ok(),
+            probe_steps: self.probe_steps,
         }
     }
 }
@@ -356,6 +372,9 @@ pub struct StabilityRecord {
     /// True when the step at the limit is safe and tight (likewise).
     #[serde(default)]
     pub estimate_ok: bool,
+    /// Steps per probe (absent where a map predates the record of it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probe_steps: Option<u64>,
 }
 
 impl StabilityRecord {
@@ -377,6 +396,29 @@ impl StabilityRecord {
                 (true, Some(a), Some(b)) => Some((a, b)),
                 _ => None,
             },
+            probe_steps: self.probe_steps,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fixed step longer than the scene's end is probed, not refused:
+    /// euler's drag limit at μ = 100 on 16³ lies near 90 s.
+    #[test]
+    fn a_probe_takes_a_step_longer_than_the_scene() {
+        let case = StabilityCase {
+            modulus: 54.0,
+            viscosity: 100.0,
+            grid: 16,
+            kernel_cells: 1,
+            scheme: Scheme::Euler,
+            fluid_model: FluidModel::NavierStokes,
+            ring: false,
+        };
+        assert!(is_stable(&case, 60.0, 3).expect("a probe at 60 s"));
+        assert!(!is_stable(&case, 400.0, 50).expect("a probe at 400 s"));
     }
 }

@@ -258,11 +258,11 @@ fn the_automatic_step_of_the_crank_nicolson_schemes_holds_at_high_viscosity() {
 
 /// A quick subset of the stability maps: in each case the step at the
 /// limit (`time.step = "limit"`: the linear estimate evaluated along the
-/// run) keeps 300 steps of its scene (1500 where the instability grows
-/// slowly) stable and 1.5 times it does not, i.e. its margin (the factor on
-/// it at which the run turns unstable) lies in [1, 1.5]. Every engine and
-/// every scheme, the inertial and the viscous limit, 16³ and 32³, the loop
-/// scene and the closed ring.
+/// run) keeps 3000 steps of its scene (`ibrod stability`'s probe; 10 000
+/// where the instability grows slowly) stable and 1.5 times it does not,
+/// i.e. its margin (the factor on it at which the run turns unstable) lies
+/// in [1, 1.5]. Every engine and every scheme, the inertial and the viscous
+/// limit, 16³ and 32³, the loop scene and the closed ring.
 #[test]
 fn the_step_at_the_limit_is_within_one_and_a_half_times_below_the_limit() {
     use ibrod::model::{FluidModel, Scheme};
@@ -277,31 +277,38 @@ fn the_step_at_the_limit_is_within_one_and_a_half_times_below_the_limit() {
         fluid_model,
         ring,
     };
+    const STEPS: u64 = 3000;
     let mut cases = Vec::new();
     for scheme in Scheme::ALL {
         // The grid: the inertial limit, at 16³ and 32³; Table I's soft rod
         // at μ = 0.01, whose triads spin fast as its twist is released (the
         // turn limit) ...
-        cases.push((case(scheme, 54.0, 0.01, 32, NavierStokes, false), 300));
-        cases.push((case(scheme, 540.0, 1.0, 16, NavierStokes, false), 300));
-        cases.push((case(scheme, 5400.0, 0.01, 32, NavierStokes, false), 300));
+        cases.push((case(scheme, 54.0, 0.01, 32, NavierStokes, false), STEPS));
+        cases.push((case(scheme, 540.0, 1.0, 16, NavierStokes, false), STEPS));
+        cases.push((case(scheme, 5400.0, 0.01, 32, NavierStokes, false), STEPS));
         // ... and at high viscosity: euler's drag limit; the inertial one of
         // the Crank-Nicolson schemes, above which the viscous modes grow
-        // slowly (1500 steps at μ = 10 show it; at μ = 100 not even 3000).
+        // slowly (3000 steps at μ = 100 do not show it, 10 000 do).
         cases.push(match scheme {
-            Scheme::Euler => (case(scheme, 54.0, 100.0, 16, NavierStokes, false), 300),
-            _ => (case(scheme, 54.0, 10.0, 16, NavierStokes, false), 1500),
+            Scheme::Euler => (case(scheme, 54.0, 100.0, 16, NavierStokes, false), STEPS),
+            _ => (case(scheme, 54.0, 100.0, 16, NavierStokes, false), 10_000),
         });
-        // Creeping flow, unbounded and in the box.
-        cases.push((case(scheme, 54.0, 1.0, 32, Stokes, false), 300));
-        cases.push((case(scheme, 540.0, 1.0, 16, StokesPeriodic, false), 300));
+        // Creeping flow, unbounded and in the box; the soft rod in the box,
+        // whose limit falls as it deforms (300 steps do not show it: the
+        // step at the limit follows, a fixed step at 1.5 times it fails).
+        cases.push((case(scheme, 54.0, 1.0, 32, Stokes, false), STEPS));
+        cases.push((case(scheme, 540.0, 1.0, 16, StokesPeriodic, false), STEPS));
+        cases.push((case(scheme, 54.0, 1.0, 16, StokesPeriodic, false), STEPS));
     }
     // The closed ring, one engine each.
-    cases.push((case(Scheme::Euler, 54.0, 1.0, 16, NavierStokes, true), 300));
-    cases.push((case(Scheme::Midpoint, 54.0, 1.0, 32, Stokes, true), 300));
+    cases.push((
+        case(Scheme::Euler, 54.0, 1.0, 16, NavierStokes, true),
+        STEPS,
+    ));
+    cases.push((case(Scheme::Midpoint, 54.0, 1.0, 32, Stokes, true), STEPS));
     cases.push((
         case(Scheme::Trapezoidal, 54.0, 1.0, 16, StokesPeriodic, true),
-        300,
+        STEPS,
     ));
     let mut failures = Vec::new();
     for (c, steps) in &cases {
