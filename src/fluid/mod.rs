@@ -61,7 +61,7 @@ impl FluidSolver {
     /// A fluid at rest on `grid`.
     pub fn new(grid: Grid, params: FluidParams) -> Self {
         let n = grid.n;
-        let fft = RealFft3::with_fill_scratch(n, rhs_scratch_len(n));
+        let fft = RealFft3::new(n);
         let len = fft.spectrum_len();
         let zero = C64::new(0.0, 0.0);
         let gradient_symbol = symbols::gradient(&grid);
@@ -195,8 +195,8 @@ impl FluidSolver {
         );
         let [sx, sy, sz] = &mut self.spec;
         self.fft.forward3_then(
-            |i, [px, py, pz], scratch| {
-                rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz], scratch);
+            |i, [px, py, pz], _| {
+                rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz]);
                 force(i, [px, py, pz]);
             },
             [&t.u.comps[0], &t.u.comps[1], &t.u.comps[2]],
@@ -634,66 +634,34 @@ fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
         .zip(oy.par_chunks_mut(n * n))
         .zip(oz.par_chunks_mut(n * n))
         .enumerate()
-        .for_each(|(i, ((px, py), pz))| {
-            let mut scratch = vec![0.0; rhs_scratch_len(n)];
-            rhs_plane(g, t, i, [px, py, pz], &mut scratch)
-        });
-}
-
-/// The scratch rows one x plane's right-hand side is built from: the three
-/// components' rows `j - 1, j, j + 1` of the plane (a ring of three rows
-/// each), then row `j` of the planes `i + 1` and `i - 1`.
-const SCRATCH_ROWS: usize = 15;
-
-/// Values between scratch rows: a row's `n` values start on a cache line,
-/// one value before them and one after hold its periodic neighbours.
-fn row_stride(n: usize) -> usize {
-    (n + 9).next_multiple_of(8)
-}
-
-/// Scratch values [`rhs_plane`] needs on an `n³` grid (with room to start
-/// the rows on a cache line).
-fn rhs_scratch_len(n: usize) -> usize {
-    SCRATCH_ROWS * row_stride(n) + 8
+        .for_each(|(i, ((px, py), pz))| rhs_plane(g, t, i, [px, py, pz]));
 }
 
 /// The right-hand side of x plane `i` of terms `t` (see [`Terms`]), into
-/// the three components' planes `out`, `scratch` holding
-/// [`rhs_scratch_len`] values; compiled for AVX2 where the processor has it
+/// the three components' planes `out`; compiled for AVX2 where the processor has it
 /// (four lanes instead of SSE2's two; the same operations on each value,
 /// without fused multiply-adds, so the same bits).
-fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3], scratch: &mut [f64]) {
+fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { rhs_plane_avx2(g, t, i, out, scratch) };
+        unsafe { rhs_plane_avx2(g, t, i, out) };
         return;
     }
-    rhs_plane_body(g, t, i, out, scratch);
+    rhs_plane_body(g, t, i, out);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3], scratch: &mut [f64]) {
-    rhs_plane_body(g, t, i, out, scratch);
+unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+    rhs_plane_body(g, t, i, out);
 }
 
-/// [`rhs_plane`]. The stencil's rows are copied into the scratch first:
-/// the components and the planes `i ± 1` lie a multiple of 4 KiB apart in
-/// memory, so the fifteen rows read in step would share one set of the L1
-/// cache and evict one another; copied one at a time into rows that follow
-/// one another they do not. Each plane row is copied once (the ring keeps
-/// rows `j` and `j + 1` for the next two rows), with its periodic
-/// neighbours on either side, so that every cell of a row, the two ends
-/// too, is the same straight-line code.
+/// [`rhs_plane`]. Each z row's stencil is read in place: the row, the rows
+/// beside it in y (wrapped) and in the planes `i ± 1`; its interior cells
+/// in one straight loop, the two end cells (whose z neighbours wrap) after.
 #[inline(always)]
-fn rhs_plane_body(
-    g: &Grid,
-    t: &Terms,
-    i: usize,
-    [px, py, pz]: [&mut [f64]; 3],
-    scratch: &mut [f64],
-) {
+fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
     let Terms { a, b, u, add, keep } = *t;
     let n = g.n;
     let nn = n * n;
@@ -718,7 +686,6 @@ fn rhs_plane_body(
     // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
     let mut keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
     let k = 0.25 / g.h;
-    let mut rows = Rows::of(scratch, n);
     let row_of = |base: usize| -> [&[f64]; 3] {
         [
             &u.comps[0][base..base + n],
@@ -726,13 +693,15 @@ fn rhs_plane_body(
             &u.comps[2][base..base + n],
         ]
     };
-    rows.put_ring(2, row_of(pc + (n - 1) * n));
-    rows.put_ring(0, row_of(pc));
     for j in 0..n {
         let jc = j * n;
-        rows.put_ring((j + 1) % 3, row_of(pc + ((j + 1) % n) * n));
-        rows.put_x(row_of(pp + jc), row_of(pm + jc));
-        let st = rows.stencil(j);
+        let st = Around {
+            c: row_of(pc + jc),
+            yp: row_of(pc + ((j + 1) % n) * n),
+            ym: row_of(pc + ((j + n - 1) % n) * n),
+            xp: row_of(pp + jc),
+            xm: row_of(pm + jc),
+        };
         let o = [
             &mut px[jc..jc + n],
             &mut py[jc..jc + n],
@@ -837,71 +806,9 @@ fn row_of_field(f: &VectorField, base: usize, n: usize) -> [&[f64]; 3] {
     ]
 }
 
-/// The scratch rows of [`rhs_plane_body`]: row `3 s + q` is slot `s` of
-/// the ring of component `q`'s plane rows, rows `9 + q` and `12 + q` row
-/// `j` of the planes `i + 1` and `i - 1`. A row's values are at
-/// `8..8 + n`, its periodic neighbours at `7` and `8 + n`.
-struct Rows<'a> {
-    buf: &'a mut [f64],
-    stride: usize,
-    n: usize,
-}
-
-impl<'a> Rows<'a> {
-    fn of(scratch: &'a mut [f64], n: usize) -> Self {
-        let skip = scratch.as_ptr().align_offset(64).min(7);
-        let stride = row_stride(n);
-        Rows {
-            buf: &mut scratch[skip..skip + SCRATCH_ROWS * stride],
-            stride,
-            n,
-        }
-    }
-
-    /// Ring slot `slot` of the three components: `src` with its neighbours.
-    #[inline(always)]
-    fn put_ring(&mut self, slot: usize, src: [&[f64]; 3]) {
-        let n = self.n;
-        for (q, src) in src.into_iter().enumerate() {
-            let row = &mut self.buf[(3 * slot + q) * self.stride..][..n + 9];
-            row[7] = src[n - 1];
-            row[8..8 + n].copy_from_slice(src);
-            row[8 + n] = src[0];
-        }
-    }
-
-    /// Row `j` of the planes `i + 1` and `i - 1`.
-    #[inline(always)]
-    fn put_x(&mut self, plus: [&[f64]; 3], minus: [&[f64]; 3]) {
-        let n = self.n;
-        for (r, src) in plus.into_iter().chain(minus).enumerate() {
-            self.buf[(9 + r) * self.stride + 8..][..n].copy_from_slice(src);
-        }
-    }
-
-    /// The stencil of row `j` (its ring slots `j mod 3` and the two beside).
-    #[inline(always)]
-    fn stencil(&self, j: usize) -> Stencil<'_> {
-        let n = self.n;
-        let at = |r: usize, shift: usize| -> &[f64] { &self.buf[r * self.stride + shift..][..n] };
-        let ring = |slot: usize, shift: usize| [0, 1, 2].map(|q| at(3 * slot + q, shift));
-        let (c, yp, ym) = (j % 3, (j + 1) % 3, (j + 2) % 3);
-        Stencil {
-            c: ring(c, 8),
-            zp: ring(c, 9),
-            zm: ring(c, 7),
-            yp: ring(yp, 8),
-            ym: ring(ym, 8),
-            xp: [0, 1, 2].map(|q| at(9 + q, 8)),
-            xm: [0, 1, 2].map(|q| at(12 + q, 8)),
-        }
-    }
-}
-
-/// The rows around one z row of the three components, each `n` values
-/// aligned on the row's cells: the row itself (`c`), its z neighbours
-/// (`zp`, `zm`: the row shifted by one, wrapped), and the rows beside it in
-/// y and x.
+/// The rows around a run of cells of one z row of the three components,
+/// each aligned on the run's cells: the row itself (`c`), its z neighbours
+/// (`zp`, `zm`), and the rows beside it in y and x.
 struct Stencil<'a> {
     c: [&'a [f64]; 3],
     zp: [&'a [f64]; 3],
@@ -933,25 +840,54 @@ fn advection_at(s: &Stencil, l: usize, k: f64) -> ([f64; 3], [f64; 3]) {
     (v, out)
 }
 
+/// Row `j` of x plane `i` of the three velocity components (`c`) and the
+/// rows beside it in y (`yp`, `ym`: rows `j ± 1`, wrapped) and in x (`xp`,
+/// `xm`: row `j` of the planes `i ± 1`), read in place.
+struct Around<'a> {
+    c: [&'a [f64]; 3],
+    yp: [&'a [f64]; 3],
+    ym: [&'a [f64]; 3],
+    xp: [&'a [f64]; 3],
+    xm: [&'a [f64]; 3],
+}
+
 /// `terms.put(l, u, S_h(u))` for each cell `l` of the `n` cells of the
-/// row, in order (every row cut to `n` first, so that the loop has no
-/// bounds checks and vectorizes).
+/// row: the interior cells `1..n - 1` in one loop (their z neighbours the
+/// row shifted by one; every row cut to the same length first, so that the
+/// loop has no bounds checks and vectorizes), then the two end cells, whose
+/// z neighbours wrap. Each cell is independent of the others, so the
+/// order leaves the bits as they are.
 #[inline(always)]
-fn advect_row(s: &Stencil, k: f64, n: usize, terms: &mut impl RowTerms) {
-    fn cut(rows: [&[f64]; 3], n: usize) -> [&[f64]; 3] {
-        rows.map(|r| &r[..n])
+fn advect_row(d: &Around, k: f64, n: usize, terms: &mut impl RowTerms) {
+    fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
+        rows.map(|r| &r[lo..lo + len])
     }
+    let m = n - 2;
     let s = Stencil {
-        c: cut(s.c, n),
-        zp: cut(s.zp, n),
-        zm: cut(s.zm, n),
-        xp: cut(s.xp, n),
-        xm: cut(s.xm, n),
-        yp: cut(s.yp, n),
-        ym: cut(s.ym, n),
+        c: cut(d.c, 1, m),
+        zp: cut(d.c, 2, m),
+        zm: cut(d.c, 0, m),
+        xp: cut(d.xp, 1, m),
+        xm: cut(d.xm, 1, m),
+        yp: cut(d.yp, 1, m),
+        ym: cut(d.ym, 1, m),
     };
-    for l in 0..n {
+    for l in 0..m {
         let (v, sv) = advection_at(&s, l, k);
+        terms.put(l + 1, v, sv);
+    }
+    // Cell 0 (its z neighbours 1 and n - 1) and cell n - 1 (0 and n - 2).
+    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
+        let s = Stencil {
+            c: cut(d.c, l, 1),
+            zp: cut(d.c, lp, 1),
+            zm: cut(d.c, lm, 1),
+            xp: cut(d.xp, l, 1),
+            xm: cut(d.xm, l, 1),
+            yp: cut(d.yp, l, 1),
+            ym: cut(d.ym, l, 1),
+        };
+        let (v, sv) = advection_at(&s, 0, k);
         terms.put(l, v, sv);
     }
 }
@@ -1335,7 +1271,7 @@ mod tests {
             .zip(pz.chunks_mut(n * n))
             .enumerate()
         {
-            rhs_plane_body(&g, &t, i, [px, py, pz], &mut vec![0.0; rhs_scratch_len(n)]);
+            rhs_plane_body(&g, &t, i, [px, py, pz]);
         }
         assert_eq!(bits(&dispatched), bits(&portable));
     }
