@@ -87,13 +87,10 @@ pub struct RealFft3 {
     /// Where in `work` the planes start (the first value on a cache line).
     work_off: usize,
     /// One slot per group ([`RealSlot`]): an x plane of three real
-    /// components, which [`RealFft3::forward3_then`] fills, and the fill's
-    /// own scratch.
+    /// components, which [`RealFft3::forward3_then`] fills.
     real_planes: Vec<f64>,
     /// Values per slot of `real_planes`.
     real_slot_len: usize,
-    /// Values of the fill's scratch in each slot.
-    fill_len: usize,
     /// One slot per group: `n` z lines of `n/2` values, an `n × n` tile,
     /// then FFT scratch.
     scratch: Vec<C64>,
@@ -145,12 +142,6 @@ impl RealFft3 {
     /// allocates every buffer, with scratch for as many parallel groups as
     /// twice the current rayon pool's threads.
     pub fn new(n: usize) -> Self {
-        Self::with_fill_scratch(n, 0)
-    }
-
-    /// [`RealFft3::new`] with `fill_len` values of scratch per parallel
-    /// group for the `fill` of [`RealFft3::forward3_then`].
-    pub fn with_fill_scratch(n: usize, fill_len: usize) -> Self {
         assert!(
             n >= 4 && n.is_multiple_of(2),
             "RealFft3 needs an even n ≥ 4, got {n}"
@@ -187,7 +178,7 @@ impl RealFft3 {
         // Three values to spare, so that the planes start on a cache line.
         let work = vec![zero; 3 * n * n * nh + 3];
         let work_off = work.as_ptr().align_offset(64).min(3);
-        let real_slot_len = RealSlot::len(n, fill_len);
+        let real_slot_len = RealSlot::len(n);
         RealFft3 {
             n,
             nh,
@@ -201,7 +192,6 @@ impl RealFft3 {
             work_off,
             real_planes: vec![0.0; slots * real_slot_len],
             real_slot_len,
-            fill_len,
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
             slots,
@@ -277,12 +267,10 @@ impl RealFft3 {
     }
 
     /// The forward transforms of three real fields whose x planes `fill(i,
-    /// [x, y, z], scratch)` writes (each plane of each component, `n²`
-    /// values, into a cached scratch plane just before its z and y
-    /// transforms: a right-hand side computed plane by plane is transformed
-    /// while it is in cache and never stored whole; `scratch` is the
-    /// parallel group's own, of the length given to
-    /// [`RealFft3::with_fill_scratch`]), into `specs`; then `then(m, planes)`
+    /// [x, y, z])` writes (each plane of each component, `n²` values, into a
+    /// cached scratch plane just before its z and y transforms: a
+    /// right-hand side computed plane by plane is transformed while it is
+    /// in cache and never stored whole), into `specs`; then `then(m, planes)`
     /// on the three components' z-wavenumber plane `m` as soon as all three
     /// are done (a pointwise solve fused into the last pass). Each component
     /// goes through the same operations as [`RealFft3::forward`], so the
@@ -296,12 +284,12 @@ impl RealFft3 {
         specs: [&mut [C64]; 3],
         then: F,
     ) where
-        P: Fn(usize, [&mut [f64]; 3], &mut [f64]) + Sync,
+        P: Fn(usize, [&mut [f64]; 3]) + Sync,
         F: Fn(usize, [&mut [C64]; 3]) + Sync,
     {
         let (n, nh) = (self.n, self.nh);
         let part = n * nh * n;
-        let (slot_len, fill_len) = (self.real_slot_len, self.fill_len);
+        let slot_len = self.real_slot_len;
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
         if self.large {
@@ -322,9 +310,9 @@ impl RealFft3 {
                 .enumerate()
                 .for_each(|(group, (scratch, real))| {
                     let mut bufs = SlotBuffers::of(scratch, n);
-                    let ([rx, ry, rz], own) = RealSlot::split(real, n, fill_len);
+                    let [rx, ry, rz] = RealSlot::split(real, n);
                     for i in group * g..((group + 1) * g).min(n) {
-                        fill(i, [&mut *rx, &mut *ry, &mut *rz], &mut *own);
+                        fill(i, [&mut *rx, &mut *ry, &mut *rz]);
                         let ahead = ((i + 2) % n) * n * n;
                         let inputs = [&mut *rx, &mut *ry, &mut *rz];
                         for ((input, out), read) in inputs.into_iter().zip(outs).zip(reads) {
@@ -354,10 +342,10 @@ impl RealFft3 {
             .enumerate()
             .for_each(|(group, ((((px, py), pz), scratch), real))| {
                 let mut bufs = SlotBuffers::of(scratch, n);
-                let ([rx, ry, rz], own) = RealSlot::split(real, n, fill_len);
+                let [rx, ry, rz] = RealSlot::split(real, n);
                 for (k, [px, py, pz]) in chunks3([px, py, pz], nh * n).enumerate() {
                     let i = group * g + k;
-                    fill(i, [&mut *rx, &mut *ry, &mut *rz], &mut *own);
+                    fill(i, [&mut *rx, &mut *ry, &mut *rz]);
                     let ahead = ((i + 2) % n) * n * n;
                     let inputs = [(&mut *rx, px), (&mut *ry, py), (&mut *rz, pz)];
                     for ((input, plane), read) in inputs.into_iter().zip(reads) {
@@ -543,8 +531,7 @@ fn chunks3([a, b, c]: [&mut [C64]; 3], len: usize) -> impl Iterator<Item = [&mut
 /// One slot of [`RealFft3::forward3_then`]'s real planes: the three
 /// components' x planes, each one cache line further from a 4 KiB boundary
 /// than the last (a plane is a multiple of 4 KiB, so the rows a fill writes
-/// at once would otherwise share one set of the L1 cache), then the fill's
-/// scratch.
+/// at once would otherwise share one set of the L1 cache).
 struct RealSlot;
 
 impl RealSlot {
@@ -552,19 +539,15 @@ impl RealSlot {
     const GAP: usize = 8;
 
     /// Values of a slot.
-    fn len(n: usize, fill_len: usize) -> usize {
-        3 * (n * n + Self::GAP) + fill_len
+    fn len(n: usize) -> usize {
+        3 * (n * n + Self::GAP)
     }
 
-    /// The three planes and the fill's scratch of `slot`.
-    fn split(slot: &mut [f64], n: usize, fill_len: usize) -> ([&mut [f64]; 3], &mut [f64]) {
+    /// The three planes of `slot`.
+    fn split(slot: &mut [f64], n: usize) -> [&mut [f64]; 3] {
         let (x, rest) = slot.split_at_mut(n * n + Self::GAP);
-        let (y, rest) = rest.split_at_mut(n * n + Self::GAP);
-        let (z, rest) = rest.split_at_mut(n * n + Self::GAP);
-        (
-            [&mut x[..n * n], &mut y[..n * n], &mut z[..n * n]],
-            &mut rest[..fill_len],
-        )
+        let (y, z) = rest.split_at_mut(n * n + Self::GAP);
+        [&mut x[..n * n], &mut y[..n * n], &mut z[..n * n]]
     }
 }
 
@@ -1133,8 +1116,7 @@ mod tests {
             pool.install(|| {
                 let mut seed = 3 + n as u64;
                 let reals: Vec<Vec<f64>> = (0..3).map(|_| random_real(n, &mut seed)).collect();
-                let fill_len = 5;
-                let mut fft = RealFft3::with_fill_scratch(n, fill_len);
+                let mut fft = RealFft3::new(n);
                 let len = fft.spectrum_len();
                 let mut expect = vec![vec![C64::new(0.0, 0.0); len]; 3];
                 for (real, spec) in reals.iter().zip(&mut expect) {
@@ -1150,10 +1132,7 @@ mod tests {
                         unreachable!()
                     };
                     fft.forward3_then(
-                        |i, planes, scratch| {
-                            // The group's own scratch, of the length asked for.
-                            assert_eq!(scratch.len(), fill_len);
-                            scratch.fill(i as f64);
+                        |i, planes| {
                             for (p, r) in planes.into_iter().zip(&reals) {
                                 p.copy_from_slice(&r[i * n * n..(i + 1) * n * n]);
                             }

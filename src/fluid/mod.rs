@@ -195,7 +195,7 @@ impl FluidSolver {
         );
         let [sx, sy, sz] = &mut self.spec;
         self.fft.forward3_then(
-            |i, [px, py, pz], _| {
+            |i, [px, py, pz]| {
                 rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz]);
                 force(i, [px, py, pz]);
             },
