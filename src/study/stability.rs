@@ -129,8 +129,8 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     s.set(&format!("rod.shear_modulus={}", case.modulus))?;
     s.set(&format!("rod.stretch_modulus={}", case.modulus))?;
     // A probe takes its own number of steps, whatever the scene's end: a
-    // fixed step longer than the scene (euler's drag limit at μ = 100 is
-    // about 90 s, the loop scene ends at 6 s) ends it at the step.
+    // fixed step longer than the scene (euler's drag limit at μ = 100 on
+    // 16³ is 60-90 s, the loop scene ends at 6 s) ends it at the step.
     let end = s
         .get("time.end")
         .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
@@ -406,7 +406,7 @@ mod tests {
     use super::*;
 
     /// A fixed step longer than the scene's end is probed, not refused:
-    /// euler's drag limit at μ = 100 on 16³ lies near 90 s.
+    /// euler's drag limit at μ = 100 on 16³ lies between 60 and 90 s.
     #[test]
     fn a_probe_takes_a_step_longer_than_the_scene() {
         let case = StabilityCase {
