@@ -1125,7 +1125,9 @@ impl Scene {
         out
     }
 
-    fn number(&self, key: &'static str) -> f64 {
+    /// The value of number key `key` (every number key's kind is checked
+    /// when it is set).
+    pub(crate) fn number(&self, key: &'static str) -> f64 {
         value_number(&self.values[key]).expect("checked by check_kind")
     }
 

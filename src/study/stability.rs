@@ -131,11 +131,7 @@ pub fn case_scene(case: &StabilityCase, dt: f64) -> Result<ValidScene, SceneErro
     // A probe takes its own number of steps, whatever the scene's end: a
     // fixed step longer than the scene (euler's drag limit at μ = 100 on
     // 16³ is 60-90 s, the loop scene ends at 6 s) ends it at the step.
-    let end = s
-        .get("time.end")
-        .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
-        .unwrap_or(0.0);
-    if dt > end {
+    if dt > s.number("time.end") {
         s.set(&format!("time.end={dt}"))?;
     }
     s.set(&format!("time.step={dt}"))?;
