@@ -549,14 +549,28 @@ impl<'a> PlaneSolver<'a> {
     }
 
     /// `û = P r̂ / (ρ/dt - μ L̂_h) / N³` on z-wavenumber plane `m` of the
-    /// three components, compiled for AVX2 where the processor has it.
+    /// three components, compiled for AVX-512F or AVX2 where the processor
+    /// has it (eight or four divisions at once, the same bits).
     fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2 (checked just above).
-            unsafe { self.plane_avx2(m, px, py, pz) };
-            return;
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor has AVX-512F (checked just above).
+                unsafe { self.plane_avx512(m, px, py, pz) };
+                return;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2 (checked just above).
+                unsafe { self.plane_avx2(m, px, py, pz) };
+                return;
+            }
         }
+        self.plane_body(m, px, py, pz);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn plane_avx512(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
         self.plane_body(m, px, py, pz);
     }
 
@@ -638,15 +652,23 @@ fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
 }
 
 /// The right-hand side of x plane `i` of terms `t` (see [`Terms`]), into
-/// the three components' planes `out`; compiled for AVX2 where the processor has it
-/// (four lanes instead of SSE2's two; the same operations on each value,
-/// without fused multiply-adds, so the same bits).
+/// the three components' planes `out`; compiled for AVX-512F or AVX2 where
+/// the processor has it (eight or four lanes instead of SSE2's two; the
+/// same operations on each value, without fused multiply-adds, so the same
+/// bits).
 fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { rhs_plane_avx2(g, t, i, out) };
-        return;
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has AVX-512F (checked just above).
+            unsafe { rhs_plane_avx512(g, t, i, out) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            unsafe { rhs_plane_avx2(g, t, i, out) };
+            return;
+        }
     }
     rhs_plane_body(g, t, i, out);
 }
@@ -657,15 +679,25 @@ unsafe fn rhs_plane_avx2(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
     rhs_plane_body(g, t, i, out);
 }
 
-/// [`rhs_plane`]. Each z row's stencil is read in place: the row, the rows
-/// beside it in y (wrapped) and in the planes `i ± 1`; its interior cells
-/// in one straight loop, the two end cells (whose z neighbours wrap) after.
+/// [`rhs_plane`] in eight lanes and 32 vector registers (AVX-512F), the
+/// same operations on each value.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn rhs_plane_avx512(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+    rhs_plane_body(g, t, i, out);
+}
+
+/// [`rhs_plane`], in two passes over the plane: the advection `S_h(u)`
+/// into `out` ([`advection_plane`]), then the terms of each cell from `u`,
+/// that `S` and the added or kept field, one component at a time. `S` is
+/// stored and read back unchanged, so each value gets the operations of
+/// one pass, in their order.
 #[inline(always)]
 fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
     let Terms { a, b, u, add, keep } = *t;
     let n = g.n;
     let nn = n * n;
-    let (pc, pp, pm) = (i * nn, ((i + 1) % n) * nn, ((i + n - 1) % n) * nn);
+    let pc = i * nn;
     let Some(b) = b else {
         // a u (+ c s): no stencil.
         for (q, o) in [px, py, pz].into_iter().enumerate() {
@@ -683,132 +715,165 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
         return;
     };
     debug_assert!(keep.is_none() || add.is_none(), "keep excludes add");
+    let mut out = [px, py, pz];
+    advection_plane(u, n, i, 0.25 / g.h, &mut out);
+    fn plane(f: &VectorField, q: usize, pc: usize, nn: usize) -> &[f64] {
+        &f.comps[q][pc..pc + nn]
+    }
     // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
-    let mut keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
-    let k = 0.25 / g.h;
-    let row_of = |base: usize| -> [&[f64]; 3] {
-        [
-            &u.comps[0][base..base + n],
-            &u.comps[1][base..base + n],
-            &u.comps[2][base..base + n],
-        ]
-    };
-    for j in 0..n {
-        let jc = j * n;
-        let st = Around {
-            c: row_of(pc + jc),
-            yp: row_of(pc + ((j + 1) % n) * n),
-            ym: row_of(pc + ((j + n - 1) % n) * n),
-            xp: row_of(pp + jc),
-            xm: row_of(pm + jc),
-        };
-        let o = [
-            &mut px[jc..jc + n],
-            &mut py[jc..jc + n],
-            &mut pz[jc..jc + n],
-        ];
-        match (&mut keep, add) {
-            (Some((e, [hx, hy, hz])), _) => {
-                let h = [
-                    &mut hx[jc..jc + n],
-                    &mut hy[jc..jc + n],
-                    &mut hz[jc..jc + n],
-                ];
-                match *e {
-                    Some(e) => advect_row(&st, k, n, &mut Kept::<true> { o, h, a, b, e }),
-                    None => advect_row(&st, k, n, &mut Kept::<false> { o, h, a, b, e: 0.0 }),
+    let keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
+    match (keep, add) {
+        (Some((e, h)), _) => {
+            for (q, (o, h)) in out.into_iter().zip(h).enumerate() {
+                let v = plane(u, q, pc, nn);
+                match e {
+                    // a u - b S + e h, then h = S.
+                    Some(e) => {
+                        for ((o, h), v) in o.iter_mut().zip(h.iter_mut()).zip(v) {
+                            let s = *o;
+                            *o = (a * v - b * s) + e * *h;
+                            *h = s;
+                        }
+                    }
+                    None => {
+                        for ((o, h), v) in o.iter_mut().zip(h.iter_mut()).zip(v) {
+                            let s = *o;
+                            *o = a * v - b * s;
+                            *h = s;
+                        }
+                    }
                 }
             }
-            (None, Some((c, s0))) => {
-                let s0 = row_of_field(s0, pc + jc, n);
-                advect_row(&st, k, n, &mut Added { o, s0, a, b, c });
+        }
+        (None, Some((c, s0))) => {
+            // (a u - b S) + c s0.
+            for (q, o) in out.into_iter().enumerate() {
+                let (v, s0) = (plane(u, q, pc, nn), plane(s0, q, pc, nn));
+                for ((o, v), s0) in o.iter_mut().zip(v).zip(s0) {
+                    *o = (a * v - b * *o) + c * s0;
+                }
             }
-            (None, None) => advect_row(&st, k, n, &mut Plain { o, a, b }),
+        }
+        (None, None) => {
+            // a u - b S.
+            for (q, o) in out.into_iter().enumerate() {
+                let v = plane(u, q, pc, nn);
+                for (o, v) in o.iter_mut().zip(v) {
+                    *o = a * v - b * *o;
+                }
+            }
         }
     }
 }
 
-/// What a row of the right-hand side makes of the velocity `u` and the
-/// advection `S = S_h(u)` at each of its cells `l` (one per scheme's
-/// terms, see [`Terms`]).
-trait RowTerms {
-    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]);
-}
-
-/// `a u - b S`.
-struct Plain<'r> {
-    o: [&'r mut [f64]; 3],
-    a: f64,
-    b: f64,
-}
-
-impl RowTerms for Plain<'_> {
-    #[inline(always)]
-    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]) {
-        let (a, b) = (self.a, self.b);
-        for q in 0..3 {
-            self.o[q][l] = a * u[q] - b * s[q];
-        }
-    }
-}
-
-/// `(a u - b S) + c s0`.
-struct Added<'r> {
-    o: [&'r mut [f64]; 3],
-    s0: [&'r [f64]; 3],
-    a: f64,
-    b: f64,
-    c: f64,
-}
-
-impl RowTerms for Added<'_> {
-    #[inline(always)]
-    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]) {
-        let (a, b, c) = (self.a, self.b, self.c);
-        for q in 0..3 {
-            self.o[q][l] = (a * u[q] - b * s[q]) + c * self.s0[q][l];
-        }
-    }
-}
-
-/// `a u - b S`, plus `e h` when `EXTRAPOLATE`; then `h = S`.
-struct Kept<'r, const EXTRAPOLATE: bool> {
-    o: [&'r mut [f64]; 3],
-    h: [&'r mut [f64]; 3],
-    a: f64,
-    b: f64,
-    e: f64,
-}
-
-impl<const EXTRAPOLATE: bool> RowTerms for Kept<'_, EXTRAPOLATE> {
-    #[inline(always)]
-    fn put(&mut self, l: usize, u: [f64; 3], s: [f64; 3]) {
-        let (a, b, e) = (self.a, self.b, self.e);
-        for q in 0..3 {
-            let plain = a * u[q] - b * s[q];
-            self.o[q][l] = if EXTRAPOLATE {
-                plain + e * self.h[q][l]
-            } else {
-                plain
-            };
-            self.h[q][l] = s[q];
-        }
-    }
-}
-
-/// Row `base..base + n` of each component of `f`.
+/// The advection `S_h(u)` of x plane `i` into `out`, its stencil read in
+/// place. The rows `1..n - 1` run as one straight loop over their cells
+/// (their y neighbours the plane shifted by `±n`, their z neighbours
+/// shifted by `±1`, which is wrong at the two ends of each row); then the
+/// rows 0 and `n - 1`, whose y neighbours wrap, row by row; then the end
+/// cells of the rows between, with their z neighbours wrapped, overwrite
+/// the values the straight loop left there. Each value is a function of
+/// `u` alone, so the order leaves the bits as they are.
 #[inline(always)]
-fn row_of_field(f: &VectorField, base: usize, n: usize) -> [&[f64]; 3] {
-    [
-        &f.comps[0][base..base + n],
-        &f.comps[1][base..base + n],
-        &f.comps[2][base..base + n],
-    ]
+fn advection_plane(u: &VectorField, n: usize, i: usize, k: f64, out: &mut [&mut [f64]; 3]) {
+    fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
+        rows.map(|r| &r[lo..lo + len])
+    }
+    let nn = n * n;
+    let (pc, pp, pm) = (i * nn, ((i + 1) % n) * nn, ((i + n - 1) % n) * nn);
+    let plane = |base: usize| -> [&[f64]; 3] {
+        [
+            &u.comps[0][base..base + nn],
+            &u.comps[1][base..base + nn],
+            &u.comps[2][base..base + nn],
+        ]
+    };
+    let (c, xp, xm) = (plane(pc), plane(pp), plane(pm));
+    if n > 2 {
+        let (lo, len) = (n, (n - 2) * n);
+        let s = Stencil {
+            c: cut(c, lo, len),
+            zp: cut(c, lo + 1, len),
+            zm: cut(c, lo - 1, len),
+            xp: cut(xp, lo, len),
+            xm: cut(xm, lo, len),
+            yp: cut(c, lo + n, len),
+            ym: cut(c, lo - n, len),
+        };
+        let [ox, oy, oz] = out;
+        let (ox, oy, oz) = (
+            &mut ox[lo..lo + len],
+            &mut oy[lo..lo + len],
+            &mut oz[lo..lo + len],
+        );
+        for l in 0..len {
+            let (_, sv) = advection_at(&s, l, k);
+            ox[l] = sv[0];
+            oy[l] = sv[1];
+            oz[l] = sv[2];
+        }
+    }
+    let around = |j: usize| Around {
+        c: cut(c, j * n, n),
+        yp: cut(c, (j + 1) % n * n, n),
+        ym: cut(c, (j + n - 1) % n * n, n),
+        xp: cut(xp, j * n, n),
+        xm: cut(xm, j * n, n),
+    };
+    for j in [0, n - 1] {
+        let mut o = out.each_mut().map(|o| &mut o[j * n..(j + 1) * n]);
+        let st = around(j);
+        let m = n - 2;
+        let s = Stencil {
+            c: cut(st.c, 1, m),
+            zp: cut(st.c, 2, m),
+            zm: cut(st.c, 0, m),
+            xp: cut(st.xp, 1, m),
+            xm: cut(st.xm, 1, m),
+            yp: cut(st.yp, 1, m),
+            ym: cut(st.ym, 1, m),
+        };
+        for l in 0..m {
+            let (_, sv) = advection_at(&s, l, k);
+            for q in 0..3 {
+                o[q][l + 1] = sv[q];
+            }
+        }
+        row_ends(&st, k, n, &mut o);
+    }
+    for j in 1..n - 1 {
+        let mut o = out.each_mut().map(|o| &mut o[j * n..(j + 1) * n]);
+        row_ends(&around(j), k, n, &mut o);
+    }
 }
 
-/// The rows around a run of cells of one z row of the three components,
-/// each aligned on the run's cells: the row itself (`c`), its z neighbours
-/// (`zp`, `zm`), and the rows beside it in y and x.
+/// `S_h(u)` at the two end cells of a row, whose z neighbours wrap: cell 0
+/// (its z neighbours 1 and `n - 1`) and cell `n - 1` (0 and `n - 2`).
+#[inline(always)]
+fn row_ends(d: &Around, k: f64, n: usize, o: &mut [&mut [f64]; 3]) {
+    fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
+        rows.map(|r| &r[lo..lo + len])
+    }
+    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
+        let s = Stencil {
+            c: cut(d.c, l, 1),
+            zp: cut(d.c, lp, 1),
+            zm: cut(d.c, lm, 1),
+            xp: cut(d.xp, l, 1),
+            xm: cut(d.xm, l, 1),
+            yp: cut(d.yp, l, 1),
+            ym: cut(d.ym, l, 1),
+        };
+        let (_, sv) = advection_at(&s, 0, k);
+        for q in 0..3 {
+            o[q][l] = sv[q];
+        }
+    }
+}
+
+/// The rows around a run of cells of the three components, each aligned
+/// on the run's cells: the cells themselves (`c`), their z neighbours
+/// (`zp`, `zm`), and their neighbours in y and x.
 struct Stencil<'a> {
     c: [&'a [f64]; 3],
     zp: [&'a [f64]; 3],
@@ -819,7 +884,7 @@ struct Stencil<'a> {
     ym: [&'a [f64]; 3],
 }
 
-/// The velocity `u` and the advection `S_h(u)` at cell `l` of the row:
+/// The velocity `u` and the advection `S_h(u)` at cell `l` of the run:
 /// `S_c = ¼/h Σ_d [u_d (u_c⁺ - u_c⁻) + (u_d⁺ u_c⁺ - u_d⁻ u_c⁻)]`, the
 /// neighbours `±` along `d`. The one place the stencil is written.
 #[inline(always)]
@@ -849,47 +914,6 @@ struct Around<'a> {
     ym: [&'a [f64]; 3],
     xp: [&'a [f64]; 3],
     xm: [&'a [f64]; 3],
-}
-
-/// `terms.put(l, u, S_h(u))` for each cell `l` of the `n` cells of the
-/// row: the interior cells `1..n - 1` in one loop (their z neighbours the
-/// row shifted by one; every row cut to the same length first, so that the
-/// loop has no bounds checks and vectorizes), then the two end cells, whose
-/// z neighbours wrap. Each cell is independent of the others, so the
-/// order leaves the bits as they are.
-#[inline(always)]
-fn advect_row(d: &Around, k: f64, n: usize, terms: &mut impl RowTerms) {
-    fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
-        rows.map(|r| &r[lo..lo + len])
-    }
-    let m = n - 2;
-    let s = Stencil {
-        c: cut(d.c, 1, m),
-        zp: cut(d.c, 2, m),
-        zm: cut(d.c, 0, m),
-        xp: cut(d.xp, 1, m),
-        xm: cut(d.xm, 1, m),
-        yp: cut(d.yp, 1, m),
-        ym: cut(d.ym, 1, m),
-    };
-    for l in 0..m {
-        let (v, sv) = advection_at(&s, l, k);
-        terms.put(l + 1, v, sv);
-    }
-    // Cell 0 (its z neighbours 1 and n - 1) and cell n - 1 (0 and n - 2).
-    for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
-        let s = Stencil {
-            c: cut(d.c, l, 1),
-            zp: cut(d.c, lp, 1),
-            zm: cut(d.c, lm, 1),
-            xp: cut(d.xp, l, 1),
-            xm: cut(d.xm, l, 1),
-            yp: cut(d.yp, l, 1),
-            ym: cut(d.ym, l, 1),
-        };
-        let (v, sv) = advection_at(&s, 0, k);
-        terms.put(l, v, sv);
-    }
 }
 
 #[cfg(test)]
@@ -1247,33 +1271,111 @@ mod tests {
         }
     }
 
+    /// `a u - b S_h(u)` cell by cell with wrapped indices, the stencil's
+    /// operations in [`advection_at`]'s order.
+    fn naive_rhs(g: &Grid, u: &VectorField, a: f64, b: f64) -> VectorField {
+        let n = g.n as i64;
+        let k = 0.25 / g.h;
+        let at =
+            |c: usize, i: i64, j: i64, l: i64| u.comps[c][g.index(g.wrap(i), g.wrap(j), g.wrap(l))];
+        let mut out = VectorField::zeros(g);
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let v = [at(0, i, j, l), at(1, i, j, l), at(2, i, j, l)];
+                    for q in 0..3 {
+                        let (fxp, fxm) = (at(q, i + 1, j, l), at(q, i - 1, j, l));
+                        let (fyp, fym) = (at(q, i, j + 1, l), at(q, i, j - 1, l));
+                        let (fzp, fzm) = (at(q, i, j, l + 1), at(q, i, j, l - 1));
+                        let adv = v[0] * (fxp - fxm) + v[1] * (fyp - fym) + v[2] * (fzp - fzm);
+                        let div = (at(0, i + 1, j, l) * fxp - at(0, i - 1, j, l) * fxm)
+                            + (at(1, i, j + 1, l) * fyp - at(1, i, j - 1, l) * fym)
+                            + (at(2, i, j, l + 1) * fzp - at(2, i, j, l - 1) * fzm);
+                        let s = k * (adv + div);
+                        let idx = g.index(i as usize, j as usize, l as usize);
+                        out.comps[q][idx] = a * v[q] - b * s;
+                    }
+                }
+            }
+        }
+        out
+    }
+
     #[test]
-    fn the_dispatched_advection_is_bit_identical_to_the_portable_build() {
-        let g = Grid::new(16, 10.0);
-        let mut seed = 12;
-        let u = random_field(&g, &mut seed);
-        let s = random_field(&g, &mut seed);
-        let mut dispatched = VectorField::zeros(&g);
-        let t = Terms {
-            a: 7.0,
-            b: Some(1.5),
-            u: &u,
-            add: Some((3.0, &s)),
-            keep: None,
-        };
-        explicit_rhs(&g, &t, &mut dispatched);
-        let mut portable = VectorField::zeros(&g);
+    fn the_advection_equals_the_stencil_cell_by_cell_bit_for_bit() {
+        // 16³ and a grid whose rows are not a multiple of the vector width.
+        for n in [16, 11] {
+            let g = Grid::new(n, 10.0);
+            let mut seed = 21;
+            let u = random_field(&g, &mut seed);
+            let mut out = VectorField::zeros(&g);
+            advection_rhs(&g, &u, 3.0, 1.25, &mut out);
+            assert_eq!(bits(&out), bits(&naive_rhs(&g, &u, 3.0, 1.25)), "{n}³");
+        }
+    }
+
+    /// The right-hand side of terms `t` plane by plane through `plane`.
+    fn rhs_by(
+        g: &Grid,
+        t: &Terms,
+        plane: impl Fn(&Grid, &Terms, usize, [&mut [f64]; 3]),
+    ) -> VectorField {
         let n = g.n;
-        let [px, py, pz] = &mut portable.comps;
+        let mut out = VectorField::zeros(g);
+        let [px, py, pz] = &mut out.comps;
         for (i, ((px, py), pz)) in px
             .chunks_mut(n * n)
             .zip(py.chunks_mut(n * n))
             .zip(pz.chunks_mut(n * n))
             .enumerate()
         {
-            rhs_plane_body(&g, &t, i, [px, py, pz]);
+            plane(g, t, i, [px, py, pz]);
         }
-        assert_eq!(bits(&dispatched), bits(&portable));
+        out
+    }
+
+    #[test]
+    fn every_compiled_form_of_the_right_hand_side_is_bit_identical_to_the_portable_one() {
+        let g = Grid::new(16, 10.0);
+        let mut seed = 12;
+        let u = random_field(&g, &mut seed);
+        let s = random_field(&g, &mut seed);
+        let h0 = random_field(&g, &mut seed);
+        type Form = fn(&Grid, &Terms, usize, [&mut [f64]; 3]);
+        let mut forms: Vec<(&str, Form)> = vec![("dispatched", rhs_plane)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2 (checked just above).
+                forms.push(("avx2", |g, t, i, o| unsafe { rhs_plane_avx2(g, t, i, o) }));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor has AVX-512F (checked just above).
+                forms.push(("avx512", |g, t, i, o| unsafe {
+                    rhs_plane_avx512(g, t, i, o)
+                }));
+            }
+        }
+        // Plain, added, and kept with and without the extrapolation.
+        for case in 0..4 {
+            let run = |form: Form| {
+                let mut h = h0.clone();
+                let t = Terms {
+                    a: 7.0,
+                    b: Some(1.5),
+                    u: &u,
+                    add: (case == 1).then_some((3.0, &s)),
+                    keep: (case >= 2)
+                        .then(|| ((case == 3).then_some(0.75), PlanesMut::of(&mut h, g.n))),
+                };
+                let out = rhs_by(&g, &t, form);
+                (bits(&out), bits(&h))
+            };
+            let portable = run(rhs_plane_body);
+            for (name, form) in &forms {
+                assert!(run(*form) == portable, "{name}, case {case}");
+            }
+        }
     }
 
     #[test]
