@@ -776,9 +776,6 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
 /// `u` alone, so the order leaves the bits as they are.
 #[inline(always)]
 fn advection_plane(u: &VectorField, n: usize, i: usize, k: f64, out: &mut [&mut [f64]; 3]) {
-    fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
-        rows.map(|r| &r[lo..lo + len])
-    }
     let nn = n * n;
     let (pc, pp, pm) = (i * nn, ((i + 1) % n) * nn, ((i + n - 1) % n) * nn);
     let plane = |base: usize| -> [&[f64]; 3] {
@@ -847,13 +844,16 @@ fn advection_plane(u: &VectorField, n: usize, i: usize, k: f64, out: &mut [&mut 
     }
 }
 
+/// The cells `lo..lo + len` of each of three rows.
+#[inline(always)]
+fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
+    rows.map(|r| &r[lo..lo + len])
+}
+
 /// `S_h(u)` at the two end cells of a row, whose z neighbours wrap: cell 0
 /// (its z neighbours 1 and `n - 1`) and cell `n - 1` (0 and `n - 2`).
 #[inline(always)]
 fn row_ends(d: &Around, k: f64, n: usize, o: &mut [&mut [f64]; 3]) {
-    fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
-        rows.map(|r| &r[lo..lo + len])
-    }
     for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
         let s = Stencil {
             c: cut(d.c, l, 1),
