@@ -519,6 +519,46 @@ impl<'a> Terms<'a> {
     }
 }
 
+/// The instruction set the grid's vector kernels (the explicit right-hand
+/// side and the Fourier solve) are compiled for and run with on this
+/// processor, chosen at run time. Every form does the same operations on
+/// each value, without fused multiply-adds: the same bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VectorKernels {
+    /// Eight lanes and 32 vector registers (x86-64 with AVX-512F).
+    Avx512f,
+    /// Four lanes (x86-64 with AVX2).
+    Avx2,
+    /// The build's own target (two lanes on x86-64).
+    Portable,
+}
+
+impl VectorKernels {
+    /// The widest form this processor runs.
+    #[inline]
+    pub fn detected() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return VectorKernels::Avx512f;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return VectorKernels::Avx2;
+            }
+        }
+        VectorKernels::Portable
+    }
+
+    /// Its name in `ibrod bench`'s report.
+    pub fn name(self) -> &'static str {
+        match self {
+            VectorKernels::Avx512f => "avx512f",
+            VectorKernels::Avx2 => "avx2",
+            VectorKernels::Portable => "portable",
+        }
+    }
+}
+
 /// The constants of the pointwise Fourier solve of one step.
 struct PlaneSolver<'a> {
     n: usize,
@@ -552,20 +592,15 @@ impl<'a> PlaneSolver<'a> {
     /// three components, compiled for AVX-512F or AVX2 where the processor
     /// has it (eight or four divisions at once, the same bits).
     fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the processor has AVX-512F (checked just above).
-                unsafe { self.plane_avx512(m, px, py, pz) };
-                return;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor has AVX2 (checked just above).
-                unsafe { self.plane_avx2(m, px, py, pz) };
-                return;
-            }
+        match VectorKernels::detected() {
+            // SAFETY: the processor has AVX-512F (`detected` checks).
+            #[cfg(target_arch = "x86_64")]
+            VectorKernels::Avx512f => unsafe { self.plane_avx512(m, px, py, pz) },
+            // SAFETY: the processor has AVX2 (`detected` checks).
+            #[cfg(target_arch = "x86_64")]
+            VectorKernels::Avx2 => unsafe { self.plane_avx2(m, px, py, pz) },
+            _ => self.plane_body(m, px, py, pz),
         }
-        self.plane_body(m, px, py, pz);
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -657,20 +692,15 @@ fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
 /// same operations on each value, without fused multiply-adds, so the same
 /// bits).
 fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor has AVX-512F (checked just above).
-            unsafe { rhs_plane_avx512(g, t, i, out) };
-            return;
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2 (checked just above).
-            unsafe { rhs_plane_avx2(g, t, i, out) };
-            return;
-        }
+    match VectorKernels::detected() {
+        // SAFETY: the processor has AVX-512F (`detected` checks).
+        #[cfg(target_arch = "x86_64")]
+        VectorKernels::Avx512f => unsafe { rhs_plane_avx512(g, t, i, out) },
+        // SAFETY: the processor has AVX2 (`detected` checks).
+        #[cfg(target_arch = "x86_64")]
+        VectorKernels::Avx2 => unsafe { rhs_plane_avx2(g, t, i, out) },
+        _ => rhs_plane_body(g, t, i, out),
     }
-    rhs_plane_body(g, t, i, out);
 }
 
 #[cfg(target_arch = "x86_64")]

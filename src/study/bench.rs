@@ -517,12 +517,13 @@ impl BenchReport {
         let o = &self.options;
         let ms = |s: f64| s * 1e3;
         let mut out = format!(
-            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps{}\n",
+            "bench: loop scene, {} scheme, {}³ grid, {} points, c = h, {} thread(s), median of {} steps, vector kernels {}{}\n",
             o.scheme.name(),
             o.grid,
             o.points,
             o.threads,
             o.steps,
+            crate::fluid::VectorKernels::detected().name(),
             if o.sets.is_empty() {
                 String::new()
             } else {
@@ -635,6 +636,7 @@ impl BenchReport {
             sim_seconds_per_wall_second: self.dt / self.step,
             step_over_floor: self.step_over_floor,
             peak_memory_bytes: self.peak_memory,
+            vector_kernels: Some(crate::fluid::VectorKernels::detected().name().to_string()),
             stokes: (!self.stokes.stages.is_empty()).then(|| StokesBenchRecord {
                 blob: self.stokes.blob,
                 step_ms: self.stokes.step * 1e3,
@@ -694,6 +696,10 @@ pub struct BenchRecord {
     pub step_over_floor: f64,
     /// Peak resident memory, bytes.
     pub peak_memory_bytes: u64,
+    /// The instruction set of the grid's vector kernels
+    /// ([`crate::fluid::VectorKernels`]): `avx512f`, `avx2` or `portable`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vector_kernels: Option<String>,
     /// The same scene's step with the creeping-flow engine (not for
     /// `trapezoidal`).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -689,6 +689,31 @@ fn bench_times_the_loop_scenes_own_scheme_unless_told() {
 }
 
 #[test]
+fn bench_names_the_vector_kernels_it_ran() {
+    let dir = common::tempdir();
+    let args = ["bench", "--grid", "16", "--steps", "2", "--no-recording"];
+    let expected = ibrod::fluid::VectorKernels::detected().name();
+    #[cfg(target_arch = "x86_64")]
+    assert_eq!(
+        expected == "avx512f",
+        std::arch::is_x86_feature_detected!("avx512f"),
+        "{expected}"
+    );
+    let mut json = args.to_vec();
+    json.push("--json");
+    let out = ibrod_ok(dir.path(), &json);
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("bench JSON");
+    for row in rows.as_array().expect("rows") {
+        assert_eq!(row["vector_kernels"], expected, "{row}");
+    }
+    let text = String::from_utf8_lossy(&ibrod_ok(dir.path(), &args).stdout).to_string();
+    assert!(
+        text.contains(&format!("vector kernels {expected}")),
+        "{text}"
+    );
+}
+
+#[test]
 fn a_missing_argument_is_named_on_the_one_line() {
     bad(&["render"], &["required", "<FILES>"]);
     bad(&["sweep", "merge", "a.jsonl"], &["required", "--out"]);
