@@ -548,15 +548,6 @@ impl VectorKernels {
         }
         VectorKernels::Portable
     }
-
-    /// Its name in `ibrod bench`'s report.
-    pub fn name(self) -> &'static str {
-        match self {
-            VectorKernels::Avx512f => "avx512f",
-            VectorKernels::Avx2 => "avx2",
-            VectorKernels::Portable => "portable",
-        }
-    }
 }
 
 /// The constants of the pointwise Fourier solve of one step.

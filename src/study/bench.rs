@@ -2,6 +2,7 @@
 //! and beside it the step of the same scene with the creeping-flow engine
 //! (docs/stokes.md).
 
+use crate::fluid::VectorKernels;
 use crate::model::{Model, Scheme, Stage};
 use crate::record::live::{LiveStream, LiveTarget, ServeOptions};
 use crate::record::{open_live_recorder, open_recorder, Frame, Recorder, Streams};
@@ -511,6 +512,15 @@ fn time_live(
     })
 }
 
+/// The name `ibrod bench` reports the grid's vector kernels by.
+pub fn vector_kernels_name(kernels: VectorKernels) -> &'static str {
+    match kernels {
+        VectorKernels::Avx512f => "avx512f",
+        VectorKernels::Avx2 => "avx2",
+        VectorKernels::Portable => "portable",
+    }
+}
+
 impl BenchReport {
     /// A table for the terminal.
     pub fn text(&self) -> String {
@@ -523,7 +533,7 @@ impl BenchReport {
             o.points,
             o.threads,
             o.steps,
-            crate::fluid::VectorKernels::detected().name(),
+            vector_kernels_name(VectorKernels::detected()),
             if o.sets.is_empty() {
                 String::new()
             } else {
@@ -636,7 +646,7 @@ impl BenchReport {
             sim_seconds_per_wall_second: self.dt / self.step,
             step_over_floor: self.step_over_floor,
             peak_memory_bytes: self.peak_memory,
-            vector_kernels: Some(crate::fluid::VectorKernels::detected().name().to_string()),
+            vector_kernels: Some(vector_kernels_name(VectorKernels::detected()).to_string()),
             stokes: (!self.stokes.stages.is_empty()).then(|| StokesBenchRecord {
                 blob: self.stokes.blob,
                 step_ms: self.stokes.step * 1e3,

@@ -692,7 +692,8 @@ fn bench_times_the_loop_scenes_own_scheme_unless_told() {
 fn bench_names_the_vector_kernels_it_ran() {
     let dir = common::tempdir();
     let args = ["bench", "--grid", "16", "--steps", "2", "--no-recording"];
-    let expected = ibrod::fluid::VectorKernels::detected().name();
+    let expected =
+        ibrod::study::bench::vector_kernels_name(ibrod::fluid::VectorKernels::detected());
     #[cfg(target_arch = "x86_64")]
     assert_eq!(
         expected == "avx512f",
