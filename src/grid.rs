@@ -47,11 +47,104 @@ impl Grid {
     }
 }
 
-/// A vector field on the grid, stored as three component arrays (SoA).
+/// A fixed-length buffer whose first value starts on a 64-byte cache line,
+/// read and written as a slice. The grid's fields and spectra live in
+/// these: the vector kernels then read and write whole cache lines (an
+/// eight-lane load of a plane that starts 16 bytes into a line touches two
+/// lines), and the planes of a field, `n²` values apart, keep that
+/// alignment. The buffer holds a line's worth of values to spare and
+/// starts at the first aligned one; it is never resized, so the start does
+/// not move.
+pub struct Aligned<T> {
+    buf: Vec<T>,
+    start: usize,
+    len: usize,
+}
+
+impl<T: Copy> Aligned<T> {
+    /// Bytes of a cache line.
+    const LINE: usize = 64;
+
+    /// `len` copies of `value`.
+    pub fn filled(value: T, len: usize) -> Self {
+        let spare = Self::LINE / std::mem::size_of::<T>().max(1);
+        let buf = vec![value; len + spare];
+        // `align_offset` may find no aligned element (a pointer off the
+        // value's own alignment); the buffer then starts unaligned.
+        let start = buf.as_ptr().align_offset(Self::LINE).min(spare);
+        Aligned { buf, start, len }
+    }
+
+    /// A copy of `values`.
+    pub fn from_slice(values: &[T]) -> Self {
+        let Some(&first) = values.first() else {
+            return Aligned {
+                buf: Vec::new(),
+                start: 0,
+                len: 0,
+            };
+        };
+        let mut out = Self::filled(first, values.len());
+        out.copy_from_slice(values);
+        out
+    }
+}
+
+impl<T> std::ops::Deref for Aligned<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.buf[self.start..self.start + self.len]
+    }
+}
+
+impl<T> std::ops::DerefMut for Aligned<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.buf[self.start..self.start + self.len]
+    }
+}
+
+impl<'a, T> IntoIterator for &'a Aligned<T> {
+    type Item = &'a T;
+    type IntoIter = std::slice::Iter<'a, T>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+impl<'a, T> IntoIterator for &'a mut Aligned<T> {
+    type Item = &'a mut T;
+    type IntoIter = std::slice::IterMut<'a, T>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter_mut()
+    }
+}
+
+impl<T: Copy> Clone for Aligned<T> {
+    /// A new buffer, aligned on its own (a clone of the `Vec` could start
+    /// elsewhere in its line).
+    fn clone(&self) -> Self {
+        Self::from_slice(self)
+    }
+}
+
+impl<T: std::fmt::Debug> std::fmt::Debug for Aligned<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        (**self).fmt(f)
+    }
+}
+
+impl<T: PartialEq> PartialEq for Aligned<T> {
+    fn eq(&self, other: &Self) -> bool {
+        **self == **other
+    }
+}
+
+/// A vector field on the grid, stored as three component arrays (SoA),
+/// each starting on a cache line ([`Aligned`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct VectorField {
     /// Components x, y, z, each of length `N³` in [`Grid::index`] order.
-    pub comps: [Vec<f64>; 3],
+    pub comps: [Aligned<f64>; 3],
 }
 
 impl VectorField {
@@ -59,7 +152,7 @@ impl VectorField {
     pub fn zeros(grid: &Grid) -> Self {
         let c = grid.cell_count();
         VectorField {
-            comps: [vec![0.0; c], vec![0.0; c], vec![0.0; c]],
+            comps: [(); 3].map(|_| Aligned::filled(0.0, c)),
         }
     }
 
@@ -135,5 +228,24 @@ mod tests {
             .map(|c| c.iter().map(|v| v * v).sum::<f64>())
             .sum();
         assert_eq!(u.sum_squares().to_bits(), reference.to_bits());
+    }
+
+    #[test]
+    fn aligned_buffers_start_on_a_cache_line_and_clones_too() {
+        for len in [0, 1, 7, 8, 4096, 1 << 18] {
+            let a = Aligned::filled(1.5f64, len);
+            assert_eq!(a.len(), len);
+            assert!(a.iter().all(|&v| v == 1.5));
+            let b = a.clone();
+            assert_eq!(a, b);
+            let c = Aligned::filled(rustfft::num_complex::Complex::new(1.0f64, 2.0), len);
+            if len > 0 {
+                assert_eq!(a.as_ptr() as usize % 64, 0, "len {len}");
+                assert_eq!(b.as_ptr() as usize % 64, 0, "clone, len {len}");
+                assert_eq!(c.as_ptr() as usize % 64, 0, "complex, len {len}");
+            }
+        }
+        let v: Vec<f64> = (0..100).map(f64::from).collect();
+        assert_eq!(&*Aligned::from_slice(&v), &v[..]);
     }
 }

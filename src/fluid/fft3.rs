@@ -60,6 +60,7 @@
 //! are bit-identical for any number of threads. Every buffer is allocated by
 //! [`RealFft3::new`]: a transform allocates nothing.
 
+use crate::grid::Aligned;
 use rayon::prelude::*;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
@@ -82,13 +83,12 @@ pub struct RealFft3 {
     r2c_twiddles: Vec<C64>,
     c2r_twiddles: Vec<C64>,
     /// y-transformed planes, `(i, m, j)` order, of three components (one
-    /// transform uses the first third).
-    work: Vec<C64>,
-    /// Where in `work` the planes start (the first value on a cache line).
-    work_off: usize,
+    /// transform uses the first third), starting on a cache line.
+    work: Aligned<C64>,
     /// One slot per group ([`RealSlot`]): an x plane of three real
-    /// components, which [`RealFft3::forward3_then`] fills.
-    real_planes: Vec<f64>,
+    /// components, which [`RealFft3::forward3_then`] fills; the slots start
+    /// on a cache line when `n` is a multiple of 4.
+    real_planes: Aligned<f64>,
     /// Values per slot of `real_planes`.
     real_slot_len: usize,
     /// One slot per group: `n` z lines of `n/2` values, an `n × n` tile,
@@ -175,9 +175,7 @@ impl RealFft3 {
         let scratch_len = n * half + n * n + fft_scratch + 3;
         let slots = (2 * rayon::current_num_threads()).clamp(1, nh);
         let zero = C64::new(0.0, 0.0);
-        // Three values to spare, so that the planes start on a cache line.
-        let work = vec![zero; 3 * n * n * nh + 3];
-        let work_off = work.as_ptr().align_offset(64).min(3);
+        let work = Aligned::filled(zero, 3 * n * n * nh);
         let real_slot_len = RealSlot::len(n);
         RealFft3 {
             n,
@@ -189,8 +187,7 @@ impl RealFft3 {
             r2c_twiddles,
             c2r_twiddles,
             work,
-            work_off,
-            real_planes: vec![0.0; slots * real_slot_len],
+            real_planes: Aligned::filled(0.0, slots * real_slot_len),
             real_slot_len,
             scratch: vec![zero; slots * scratch_len],
             scratch_len,
@@ -244,7 +241,7 @@ impl RealFft3 {
             x_pass(spec, (&mut self.scratch[..], self.scratch_len), n, gb, x);
             return;
         }
-        let work = &mut self.work[self.work_off..][..n * nh * n];
+        let work = &mut self.work[..n * nh * n];
         // Pass A: z then y, per x plane.
         let g = ga;
         work.par_chunks_mut(g * nh * n)
@@ -261,7 +258,7 @@ impl RealFft3 {
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
-        let work = &self.work[self.work_off..][..n * nh * n];
+        let work = &self.work[..n * nh * n];
         let x = |m: usize, out: &mut [C64], bufs: &mut SlotBuffers| passes.x(work, m, out, bufs);
         x_pass(spec, (&mut self.scratch[..], self.scratch_len), n, gb, x);
     }
@@ -332,7 +329,7 @@ impl RealFft3 {
         }
         // Pass A: fill, then z and y of each component, per x plane.
         let g = ga;
-        let (wx, rest) = self.work[self.work_off..][..3 * part].split_at_mut(part);
+        let (wx, rest) = self.work[..3 * part].split_at_mut(part);
         let (wy, wz) = rest.split_at_mut(part);
         wx.par_chunks_mut(g * part / n)
             .zip(wy.par_chunks_mut(g * part / n))
@@ -358,7 +355,7 @@ impl RealFft3 {
         // z-wavenumber plane.
         let [sx, sy, sz] = specs;
         assert!(sx.len() == part && sy.len() == part && sz.len() == part);
-        let work = &self.work[self.work_off..][..3 * part];
+        let work = &self.work[..3 * part];
         let x = |m: usize, c: usize, out: &mut [C64], bufs: &mut SlotBuffers| {
             passes.x(&work[c * part..(c + 1) * part], m, out, bufs)
         };
@@ -384,7 +381,7 @@ impl RealFft3 {
         assert_eq!(spec.len(), n * n * nh);
         let (inv, half_inv, tw) = (&self.inv, &self.half_inv, &self.c2r_twiddles[..]);
         // Pass B backwards: x in place, then transposed into work[i][m].
-        let work = &mut self.work[self.work_off..][..3 * n * n * nh];
+        let work = &mut self.work[..3 * n * n * nh];
         let work = Disjoint(work.as_mut_ptr(), work.len());
         let g = self.group_size(nh);
         spec.par_chunks_mut(g * n * n)
@@ -426,7 +423,7 @@ impl RealFft3 {
         // Pass A backwards: y in place, then z into the real lines.
         let g = self.group_size(n);
         real.par_chunks_mut(g * n * n)
-            .zip(self.work[self.work_off..][..3 * n * n * nh].par_chunks_mut(g * nh * n))
+            .zip(self.work[..3 * n * n * nh].par_chunks_mut(g * nh * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, ((outs, planes), scratch))| {

@@ -5,7 +5,7 @@ pub mod fft3;
 pub mod stokes_box;
 pub mod symbols;
 
-use crate::grid::{Grid, VectorField};
+use crate::grid::{Aligned, Grid, VectorField};
 use fft3::{RealFft3, C64};
 #[cfg(test)]
 use rayon::prelude::*;
@@ -49,7 +49,7 @@ pub struct FluidSolver {
     /// The trapezoidal scheme's advection of the previous step (allocated by
     /// [`FluidSolver::enable_trapezoidal`] when the advection term is kept).
     history: Option<AdvectionHistory>,
-    spec: [Vec<C64>; 3],
+    spec: [Aligned<C64>; 3],
     fft: RealFft3,
     /// `sin(2π m / N) / h` per axis index, exactly 0 at `m = 0, N/2`.
     gradient_symbol: Vec<f64>,
@@ -73,7 +73,7 @@ impl FluidSolver {
             rhs: VectorField::zeros(&grid),
             start: None,
             history: None,
-            spec: [vec![zero; len], vec![zero; len], vec![zero; len]],
+            spec: [(); 3].map(|_| Aligned::filled(zero, len)),
             fft,
             gradient_symbol,
             laplacian_symbol,
@@ -237,7 +237,7 @@ impl FluidSolver {
     }
 
     /// The transforms, for measuring the FFT floor of a step.
-    pub fn transforms_mut(&mut self) -> (&mut RealFft3, &mut VectorField, &mut [Vec<C64>; 3]) {
+    pub fn transforms_mut(&mut self) -> (&mut RealFft3, &mut VectorField, &mut [Aligned<C64>; 3]) {
         (&mut self.fft, &mut self.rhs, &mut self.spec)
     }
 }

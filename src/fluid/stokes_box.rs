@@ -14,7 +14,7 @@
 
 use super::fft3::{RealFft3, C64};
 use super::symbols;
-use crate::grid::{Grid, VectorField};
+use crate::grid::{Aligned, Grid, VectorField};
 use rayon::prelude::*;
 
 /// The force density, the transforms and the spectra of one solve; every
@@ -24,7 +24,7 @@ pub struct StokesBox {
     viscosity: f64,
     /// The force density before a solve, the velocity after it.
     field: VectorField,
-    spec: [Vec<C64>; 3],
+    spec: [Aligned<C64>; 3],
     fft: RealFft3,
     gradient_symbol: Vec<f64>,
     laplacian_symbol: Vec<f64>,
@@ -38,7 +38,7 @@ impl StokesBox {
         let zero = C64::new(0.0, 0.0);
         StokesBox {
             field: VectorField::zeros(&grid),
-            spec: [vec![zero; len], vec![zero; len], vec![zero; len]],
+            spec: [(); 3].map(|_| Aligned::filled(zero, len)),
             fft,
             gradient_symbol: symbols::gradient(&grid),
             laplacian_symbol: symbols::laplacian(&grid),

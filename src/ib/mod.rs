@@ -380,7 +380,7 @@ mod tests {
         let mut tq = VectorField::zeros(&grid);
         st.spread(&grid, &m, &[], &mut tq);
         let n = grid.n as i64;
-        let at = |c: &Vec<f64>, i: i64, j: i64, l: i64| {
+        let at = |c: &[f64], i: i64, j: i64, l: i64| {
             c[grid.index(grid.wrap(i), grid.wrap(j), grid.wrap(l))]
         };
         let mut worst: f64 = 0.0;

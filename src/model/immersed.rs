@@ -149,11 +149,11 @@ impl Engine for ImmersedEngine {
 
     fn state(&self) -> EngineState {
         EngineState {
-            fluid: self.fluid.velocity().comps.clone(),
+            fluid: self.fluid.velocity().comps.each_ref().map(|c| c.to_vec()),
             advection_history: self
                 .fluid
                 .advection_history()
-                .map(|(dt, h)| (dt, h.comps.clone())),
+                .map(|(dt, h)| (dt, h.comps.each_ref().map(|c| c.to_vec()))),
         }
     }
 
