@@ -51,6 +51,8 @@ pub struct FluidSolver {
     history: Option<AdvectionHistory>,
     spec: [Aligned<C64>; 3],
     fft: RealFft3,
+    /// The forms of the vector kernels this solver runs, detected once.
+    kernels: VectorKernels,
     /// `sin(2π m / N) / h` per axis index, exactly 0 at `m = 0, N/2`.
     gradient_symbol: Vec<f64>,
     /// `-(4/h²) sin²(π m / N)` per axis index.
@@ -75,6 +77,7 @@ impl FluidSolver {
             history: None,
             spec: [(); 3].map(|_| Aligned::filled(zero, len)),
             fft,
+            kernels: VectorKernels::detected(),
             gradient_symbol,
             laplacian_symbol,
         }
@@ -98,6 +101,13 @@ impl FluidSolver {
     /// Mutable velocity (initial conditions, tests).
     pub fn velocity_mut(&mut self) -> &mut VectorField {
         &mut self.u
+    }
+
+    /// The forms of the vector kernels (the explicit right-hand side and
+    /// the Fourier solve) this solver runs, detected on this processor
+    /// when it was made.
+    pub fn vector_kernels(&self) -> VectorKernels {
+        self.kernels
     }
 
     /// Kinetic energy `½ ρ Σ |u|² h³` (docs/method.md §7).
@@ -176,7 +186,7 @@ impl FluidSolver {
     where
         F: Fn(usize, [&mut [f64]; 3]) + Sync,
     {
-        let g = self.grid;
+        let (g, kernels) = (self.grid, self.kernels);
         let t = Terms::of(
             &self.grid,
             &self.params,
@@ -187,6 +197,7 @@ impl FluidSolver {
             which,
         );
         let solve = PlaneSolver::new(
+            kernels,
             &g,
             &self.params,
             which.solve_dt(dt),
@@ -196,7 +207,7 @@ impl FluidSolver {
         let [sx, sy, sz] = &mut self.spec;
         self.fft.forward3_then(
             |i, [px, py, pz]| {
-                rhs_plane(&g, &t, i, [&mut *px, &mut *py, &mut *pz]);
+                rhs_plane(kernels, &g, &t, i, [&mut *px, &mut *py, &mut *pz]);
                 force(i, [px, py, pz]);
             },
             [&t.u.comps[0], &t.u.comps[1], &t.u.comps[2]],
@@ -308,6 +319,7 @@ impl FluidSolver {
     pub(crate) fn solve_spectral(&mut self, dt: f64) {
         let n = self.grid.n;
         let solve = PlaneSolver::new(
+            self.kernels,
             &self.grid,
             &self.params,
             dt,
@@ -552,6 +564,7 @@ impl VectorKernels {
 
 /// The constants of the pointwise Fourier solve of one step.
 struct PlaneSolver<'a> {
+    kernels: VectorKernels,
     n: usize,
     scale: f64,
     rho_dt: f64,
@@ -562,6 +575,7 @@ struct PlaneSolver<'a> {
 
 impl<'a> PlaneSolver<'a> {
     fn new(
+        kernels: VectorKernels,
         grid: &Grid,
         params: &FluidParams,
         dt: f64,
@@ -570,6 +584,7 @@ impl<'a> PlaneSolver<'a> {
     ) -> Self {
         let n = grid.n;
         PlaneSolver {
+            kernels,
             n,
             scale: 1.0 / (n * n * n) as f64,
             rho_dt: params.density / dt,
@@ -583,11 +598,11 @@ impl<'a> PlaneSolver<'a> {
     /// three components, compiled for AVX-512F or AVX2 where the processor
     /// has it (eight or four divisions at once, the same bits).
     fn plane(&self, m: usize, px: &mut [C64], py: &mut [C64], pz: &mut [C64]) {
-        match VectorKernels::detected() {
-            // SAFETY: the processor has AVX-512F (`detected` checks).
+        match self.kernels {
+            // SAFETY: `kernels` is `VectorKernels::detected()` (the fluid solver's): AVX-512F.
             #[cfg(target_arch = "x86_64")]
             VectorKernels::Avx512f => unsafe { self.plane_avx512(m, px, py, pz) },
-            // SAFETY: the processor has AVX2 (`detected` checks).
+            // SAFETY: `kernels` is `VectorKernels::detected()` (the fluid solver's): AVX2.
             #[cfg(target_arch = "x86_64")]
             VectorKernels::Avx2 => unsafe { self.plane_avx2(m, px, py, pz) },
             _ => self.plane_body(m, px, py, pz),
@@ -674,20 +689,22 @@ fn explicit_rhs(g: &Grid, t: &Terms, rhs: &mut VectorField) {
         .zip(oy.par_chunks_mut(n * n))
         .zip(oz.par_chunks_mut(n * n))
         .enumerate()
-        .for_each(|(i, ((px, py), pz))| rhs_plane(g, t, i, [px, py, pz]));
+        .for_each(|(i, ((px, py), pz))| {
+            rhs_plane(VectorKernels::detected(), g, t, i, [px, py, pz])
+        });
 }
 
 /// The right-hand side of x plane `i` of terms `t` (see [`Terms`]), into
-/// the three components' planes `out`; compiled for AVX-512F or AVX2 where
-/// the processor has it (eight or four lanes instead of SSE2's two; the
-/// same operations on each value, without fused multiply-adds, so the same
-/// bits).
-fn rhs_plane(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
-    match VectorKernels::detected() {
-        // SAFETY: the processor has AVX-512F (`detected` checks).
+/// the three components' planes `out`, in the form `kernels` (always
+/// [`VectorKernels::detected`]: AVX-512F or AVX2 where the processor has
+/// it, eight or four lanes instead of SSE2's two; the same operations on
+/// each value, without fused multiply-adds, so the same bits).
+fn rhs_plane(kernels: VectorKernels, g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) {
+    match kernels {
+        // SAFETY: `kernels` is `VectorKernels::detected()` (the solver's, or a test's): AVX-512F.
         #[cfg(target_arch = "x86_64")]
         VectorKernels::Avx512f => unsafe { rhs_plane_avx512(g, t, i, out) },
-        // SAFETY: the processor has AVX2 (`detected` checks).
+        // SAFETY: `kernels` is `VectorKernels::detected()` (the solver's, or a test's): AVX2.
         #[cfg(target_arch = "x86_64")]
         VectorKernels::Avx2 => unsafe { rhs_plane_avx2(g, t, i, out) },
         _ => rhs_plane_body(g, t, i, out),
@@ -1257,6 +1274,7 @@ mod tests {
         let n = g.n;
         let fluid = fluid16(1.3, 0.02);
         let solve = PlaneSolver::new(
+            fluid.kernels,
             &g,
             &fluid.params,
             0.01,
@@ -1363,7 +1381,9 @@ mod tests {
         let s = random_field(&g, &mut seed);
         let h0 = random_field(&g, &mut seed);
         type Form = fn(&Grid, &Terms, usize, [&mut [f64]; 3]);
-        let mut forms: Vec<(&str, Form)> = vec![("dispatched", rhs_plane)];
+        let mut forms: Vec<(&str, Form)> = vec![("dispatched", |g, t, i, o| {
+            rhs_plane(VectorKernels::detected(), g, t, i, o)
+        })];
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {

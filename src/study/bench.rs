@@ -75,6 +75,8 @@ pub struct BenchReport {
     pub dt: f64,
     /// Peak resident memory of the process, bytes.
     pub peak_memory: u64,
+    /// The forms of the grid's vector kernels the step ran.
+    pub vector_kernels: VectorKernels,
     /// The same scene's step with the creeping-flow engine
     /// (`fluid.model = "stokes"`, the default blob); no stages and NaN
     /// times for `trapezoidal`, which that engine does not run.
@@ -270,6 +272,7 @@ fn measure(
     let Some(fluid) = model.fluid() else {
         return Err("the immersed boundary step needs fluid.model = navier-stokes".into());
     };
+    let vector_kernels = fluid.vector_kernels();
     let mut real = fluid.velocity().comps[0].clone();
     for _ in 0..opts.steps {
         // A signal ends the timing after this step (the caller drops the report).
@@ -331,6 +334,7 @@ fn measure(
         step_over_floor: median(ratios),
         dt,
         peak_memory: peak_memory(),
+        vector_kernels,
         stokes: StokesBench {
             blob: f64::NAN,
             step: f64::NAN,
@@ -533,7 +537,7 @@ impl BenchReport {
             o.points,
             o.threads,
             o.steps,
-            vector_kernels_name(VectorKernels::detected()),
+            vector_kernels_name(self.vector_kernels),
             if o.sets.is_empty() {
                 String::new()
             } else {
@@ -646,7 +650,7 @@ impl BenchReport {
             sim_seconds_per_wall_second: self.dt / self.step,
             step_over_floor: self.step_over_floor,
             peak_memory_bytes: self.peak_memory,
-            vector_kernels: Some(vector_kernels_name(VectorKernels::detected()).to_string()),
+            vector_kernels: Some(vector_kernels_name(self.vector_kernels).to_string()),
             stokes: (!self.stokes.stages.is_empty()).then(|| StokesBenchRecord {
                 blob: self.stokes.blob,
                 step_ms: self.stokes.step * 1e3,
