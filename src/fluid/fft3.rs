@@ -375,6 +375,27 @@ impl RealFft3 {
     where
         F: Fn(usize, &mut [f64]) + Sync,
     {
+        self.inverse_passes(spec, real, false, |i, out, _| then(i, out));
+    }
+
+    /// [`RealFft3::inverse`] with each finished x plane `i` written into a
+    /// cached scratch plane and handed to `onto(transformed, real[i])`,
+    /// which combines it into `real`'s plane (read there anyway), so the
+    /// lines of `real` are not first fetched only to be overwritten.
+    pub fn inverse_onto<F>(&mut self, spec: &mut [C64], real: &mut [f64], onto: F)
+    where
+        F: Fn(&[f64], &mut [f64]) + Sync,
+    {
+        self.inverse_passes(spec, real, true, |_, out, slot| onto(slot, out));
+    }
+
+    /// The two passes of the inverse; each finished x plane `i` is written
+    /// into `real[i]`, or with `into_slot` into the task's scratch plane,
+    /// and then `emit(i, real[i], scratch plane)` runs.
+    fn inverse_passes<E>(&mut self, spec: &mut [C64], real: &mut [f64], into_slot: bool, emit: E)
+    where
+        E: Fn(usize, &mut [f64], &mut [f64]) + Sync,
+    {
         let (n, nh) = (self.n, self.nh);
         let half = n / 2;
         assert_eq!(real.len(), n * n * n);
@@ -422,11 +443,14 @@ impl RealFft3 {
         let four = self.large;
         // Pass A backwards: y in place, then z into the real lines.
         let g = self.group_size(n);
+        let slot_len = self.real_slot_len;
         real.par_chunks_mut(g * n * n)
             .zip(self.work[..3 * n * n * nh].par_chunks_mut(g * nh * n))
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
+            .zip(self.real_planes.par_chunks_mut(slot_len))
             .enumerate()
-            .for_each(|(group, ((outs, planes), scratch))| {
+            .for_each(|(group, (((outs, planes), scratch), slot))| {
+                let [slot, _, _] = RealSlot::split(slot, n);
                 let (lines, rest) = scratch.split_at_mut(n * half);
                 let fft_scratch = &mut rest[n * n..];
                 for (k, (out, plane)) in outs
@@ -459,8 +483,9 @@ impl RealFft3 {
                         let z = &mut lines[j * half..(j + 1) * half];
                         c2r_twiddle_pass(&plane[j..], tw, z, n);
                     }
-                    half_inv.process_outofplace_with_scratch(lines, as_complex(out), fft_scratch);
-                    then(group * g + k, out);
+                    let dest = if into_slot { &mut *slot } else { &mut *out };
+                    half_inv.process_outofplace_with_scratch(lines, as_complex(dest), fft_scratch);
+                    emit(group * g + k, out, slot);
                 }
             });
     }
@@ -1148,6 +1173,35 @@ mod tests {
                         .iter()
                         .all(|d| d.load(std::sync::atomic::Ordering::Relaxed)));
                 }
+            });
+        }
+    }
+
+    #[test]
+    fn the_inverse_onto_a_field_hands_over_the_inverse_plane_by_plane() {
+        // `onto` sees each plane of the plain inverse, bit for bit, and
+        // writes where it is told; here `r = 2 v - r`.
+        for (n, threads) in [(16, 2), (18, 1)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut seed = 11 + n as u64;
+                let mut fft = RealFft3::new(n);
+                let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+                fft.forward(&mut random_real(n, &mut seed), &mut spec);
+                let mut plain = vec![0.0; n * n * n];
+                fft.inverse(&mut spec.clone(), &mut plain);
+                let start = random_real(n, &mut seed);
+                let mut onto = start.clone();
+                fft.inverse_onto(&mut spec, &mut onto, |v, r| {
+                    for (r, v) in r.iter_mut().zip(v) {
+                        *r = 2.0 * v - *r;
+                    }
+                });
+                let expect: Vec<f64> = plain.iter().zip(&start).map(|(v, s)| 2.0 * v - s).collect();
+                assert!(onto == expect, "n = {n}");
             });
         }
     }

@@ -216,28 +216,25 @@ impl FluidSolver {
         );
     }
 
-    /// Inverse transforms into the velocity with the midpoint scheme's
-    /// final `u^{n+1} = 2 v - u^n` fused into the last pass of each
-    /// (the same arithmetic as [`FluidSolver::transform_velocity`] then
-    /// `2 v - u^n` over the whole field).
+    /// Inverse transforms with the midpoint scheme's final
+    /// `u^{n+1} = 2 v - u^n` fused into the last pass of each, written over
+    /// the kept `u^n` (whose values that pass reads), which then becomes
+    /// the velocity (the buffers are exchanged); the same arithmetic as
+    /// [`FluidSolver::transform_velocity`] then `2 v - u^n` over the whole
+    /// field.
     pub fn transform_velocity_and_finish_midpoint(&mut self) {
-        let n = self.grid.n;
         let start = self
             .start
-            .as_ref()
+            .as_mut()
             .expect("FluidSolver::enable_midpoint before a midpoint step");
-        for ((spec, u), s) in self
-            .spec
-            .iter_mut()
-            .zip(&mut self.u.comps)
-            .zip(&start.comps)
-        {
-            self.fft.inverse_then(spec, u, |i, plane| {
-                for (u, s) in plane.iter_mut().zip(&s[i * n * n..(i + 1) * n * n]) {
-                    *u = 2.0 * *u - s;
+        for (spec, s) in self.spec.iter_mut().zip(&mut start.comps) {
+            self.fft.inverse_onto(spec, s, |v, s| {
+                for (s, v) in s.iter_mut().zip(v) {
+                    *s = 2.0 * v - *s;
                 }
             });
         }
+        std::mem::swap(&mut self.u, start);
     }
 
     /// Inverse transforms of the solved spectrum into the velocity.
@@ -725,11 +722,12 @@ unsafe fn rhs_plane_avx512(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) 
     rhs_plane_body(g, t, i, out);
 }
 
-/// [`rhs_plane`], in two passes over the plane: the advection `S_h(u)`
-/// into `out` ([`advection_plane`]), then the terms of each cell from `u`,
-/// that `S` and the added or kept field, one component at a time. `S` is
-/// stored and read back unchanged, so each value gets the operations of
-/// one pass, in their order.
+/// [`rhs_plane`]: `a u - b S_h(u)` in one pass over the plane, each value
+/// finished as its `S` is made ([`advection_plane`]); with an added or
+/// kept field, in two: `S` into `out`, then the terms of each cell from
+/// `u`, that `S` and the field, one component at a time. `S` is stored and
+/// read back unchanged, so each value gets the same operations either way,
+/// in their order.
 #[inline(always)]
 fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
     let Terms { a, b, u, add, keep } = *t;
@@ -754,36 +752,21 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
     };
     debug_assert!(keep.is_none() || add.is_none(), "keep excludes add");
     let mut out = [px, py, pz];
-    advection_plane(u, n, i, 0.25 / g.h, &mut out);
+    let k = 0.25 / g.h;
     fn plane(f: &VectorField, q: usize, pc: usize, nn: usize) -> &[f64] {
         &f.comps[q][pc..pc + nn]
     }
-    // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
-    let keep = keep.map(|(e, planes)| (e, unsafe { planes.plane(i) }));
-    match (keep, add) {
-        (Some((e, h)), _) => {
-            for (q, (o, h)) in out.into_iter().zip(h).enumerate() {
-                let v = plane(u, q, pc, nn);
-                match e {
-                    // a u - b S + e h, then h = S.
-                    Some(e) => {
-                        for ((o, h), v) in o.iter_mut().zip(h.iter_mut()).zip(v) {
-                            let s = *o;
-                            *o = (a * v - b * s) + e * *h;
-                            *h = s;
-                        }
-                    }
-                    None => {
-                        for ((o, h), v) in o.iter_mut().zip(h.iter_mut()).zip(v) {
-                            let s = *o;
-                            *o = a * v - b * s;
-                            *h = s;
-                        }
-                    }
-                }
-            }
-        }
-        (None, Some((c, s0))) => {
+    if keep.is_none() && add.is_none() {
+        // a u - b S, finished as each value of S is made.
+        advection_plane(u, n, i, k, &mut out, |v, s| a * v - b * s);
+        return;
+    }
+    // S into `out`, then the terms of each cell from `u`, that `S` and the
+    // added or kept field; `S` is stored and read back unchanged, so each
+    // value gets the operations of one pass, in their order.
+    advection_plane(u, n, i, k, &mut out, |_, s| s);
+    let Some((e, planes)) = keep else {
+        if let Some((c, s0)) = add {
             // (a u - b S) + c s0.
             for (q, o) in out.into_iter().enumerate() {
                 let (v, s0) = (plane(u, q, pc, nn), plane(s0, q, pc, nn));
@@ -792,20 +775,36 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
                 }
             }
         }
-        (None, None) => {
-            // a u - b S.
-            for (q, o) in out.into_iter().enumerate() {
-                let v = plane(u, q, pc, nn);
-                for (o, v) in o.iter_mut().zip(v) {
-                    *o = a * v - b * *o;
+        return;
+    };
+    // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
+    let h = unsafe { planes.plane(i) };
+    for (q, (o, h)) in out.into_iter().zip(h).enumerate() {
+        let v = plane(u, q, pc, nn);
+        match e {
+            // a u - b S + e h, then h = S.
+            Some(e) => {
+                for ((o, h), v) in o.iter_mut().zip(h.iter_mut()).zip(v) {
+                    let s = *o;
+                    *o = (a * v - b * s) + e * *h;
+                    *h = s;
+                }
+            }
+            None => {
+                for ((o, h), v) in o.iter_mut().zip(h.iter_mut()).zip(v) {
+                    let s = *o;
+                    *o = a * v - b * s;
+                    *h = s;
                 }
             }
         }
     }
 }
 
-/// The advection `S_h(u)` of x plane `i` into `out`, its stencil read in
-/// place. The rows `1..n - 1` run as one straight loop over their cells
+/// The advection `S_h(u)` of x plane `i`, each value `s` stored in `out`
+/// as `finish(u, s)` with the cell's velocity component `u` (the identity,
+/// or the terms of the right-hand side), its stencil read in place. The
+/// rows `1..n - 1` run as one straight loop over their cells
 /// (their y neighbours the plane shifted by `±n`, their z neighbours
 /// shifted by `±1`, which is wrong at the two ends of each row); then the
 /// rows 0 and `n - 1`, whose y neighbours wrap, row by row; then the end
@@ -813,7 +812,16 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
 /// the values the straight loop left there. Each value is a function of
 /// `u` alone, so the order leaves the bits as they are.
 #[inline(always)]
-fn advection_plane(u: &VectorField, n: usize, i: usize, k: f64, out: &mut [&mut [f64]; 3]) {
+fn advection_plane<F>(
+    u: &VectorField,
+    n: usize,
+    i: usize,
+    k: f64,
+    out: &mut [&mut [f64]; 3],
+    finish: F,
+) where
+    F: Fn(f64, f64) -> f64 + Copy,
+{
     let nn = n * n;
     let (pc, pp, pm) = (i * nn, ((i + 1) % n) * nn, ((i + n - 1) % n) * nn);
     let plane = |base: usize| -> [&[f64]; 3] {
@@ -842,10 +850,10 @@ fn advection_plane(u: &VectorField, n: usize, i: usize, k: f64, out: &mut [&mut 
             &mut oz[lo..lo + len],
         );
         for l in 0..len {
-            let (_, sv) = advection_at(&s, l, k);
-            ox[l] = sv[0];
-            oy[l] = sv[1];
-            oz[l] = sv[2];
+            let (v, sv) = advection_at(&s, l, k);
+            ox[l] = finish(v[0], sv[0]);
+            oy[l] = finish(v[1], sv[1]);
+            oz[l] = finish(v[2], sv[2]);
         }
     }
     let around = |j: usize| Around {
@@ -869,16 +877,16 @@ fn advection_plane(u: &VectorField, n: usize, i: usize, k: f64, out: &mut [&mut 
             ym: cut(st.ym, 1, m),
         };
         for l in 0..m {
-            let (_, sv) = advection_at(&s, l, k);
+            let (v, sv) = advection_at(&s, l, k);
             for q in 0..3 {
-                o[q][l + 1] = sv[q];
+                o[q][l + 1] = finish(v[q], sv[q]);
             }
         }
-        row_ends(&st, k, n, &mut o);
+        row_ends(&st, k, n, &mut o, finish);
     }
     for j in 1..n - 1 {
         let mut o = out.each_mut().map(|o| &mut o[j * n..(j + 1) * n]);
-        row_ends(&around(j), k, n, &mut o);
+        row_ends(&around(j), k, n, &mut o, finish);
     }
 }
 
@@ -891,7 +899,10 @@ fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
 /// `S_h(u)` at the two end cells of a row, whose z neighbours wrap: cell 0
 /// (its z neighbours 1 and `n - 1`) and cell `n - 1` (0 and `n - 2`).
 #[inline(always)]
-fn row_ends(d: &Around, k: f64, n: usize, o: &mut [&mut [f64]; 3]) {
+fn row_ends<F>(d: &Around, k: f64, n: usize, o: &mut [&mut [f64]; 3], finish: F)
+where
+    F: Fn(f64, f64) -> f64,
+{
     for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
         let s = Stencil {
             c: cut(d.c, l, 1),
@@ -902,9 +913,9 @@ fn row_ends(d: &Around, k: f64, n: usize, o: &mut [&mut [f64]; 3]) {
             yp: cut(d.yp, l, 1),
             ym: cut(d.ym, l, 1),
         };
-        let (_, sv) = advection_at(&s, 0, k);
+        let (v, sv) = advection_at(&s, 0, k);
         for q in 0..3 {
-            o[q][l] = sv[q];
+            o[q][l] = finish(v[q], sv[q]);
         }
     }
 }
