@@ -991,11 +991,7 @@ mod tests {
     fn the_transform_equals_the_naive_dft_and_inverts_to_the_identity() {
         // n/2 even and odd (center bin or not), in one and two threads.
         for (n, threads) in [(8, 1), (10, 2), (12, 1), (6, 2)] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            crate::testing::with_threads(threads, || {
                 let mut seed = 11 + n as u64;
                 let real = random_real(n, &mut seed);
                 let mut fft = RealFft3::new(n);
@@ -1098,11 +1094,7 @@ mod tests {
             (64, 1),
             (128, 2),
         ] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            crate::testing::with_threads(threads, || {
                 let mut seed = 5 + n as u64;
                 let real = random_real(n, &mut seed);
                 let (spec_ref, back_ref) = line_by_line(n, &real);
@@ -1131,11 +1123,7 @@ mod tests {
     fn the_three_component_forward_is_bit_identical_to_three_forwards() {
         // Both forward paths (through work, straight into spec).
         for (n, threads) in [(16, 2), (18, 1), (128, 2)] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            crate::testing::with_threads(threads, || {
                 let mut seed = 3 + n as u64;
                 let reals: Vec<Vec<f64>> = (0..3).map(|_| random_real(n, &mut seed)).collect();
                 let mut fft = RealFft3::new(n);
@@ -1182,11 +1170,7 @@ mod tests {
         // `onto` sees each plane of the plain inverse, bit for bit, and
         // writes where it is told; here `r = 2 v - r`.
         for (n, threads) in [(16, 2), (18, 1)] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            crate::testing::with_threads(threads, || {
                 let mut seed = 11 + n as u64;
                 let mut fft = RealFft3::new(n);
                 let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];

@@ -1188,11 +1188,7 @@ mod tests {
         let u = random_field(&g, &mut seed);
         let force = random_field(&g, &mut seed);
         for (threads, advection) in [(1, true), (2, true), (1, false)] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            crate::testing::with_threads(threads, || {
                 let params = FluidParams {
                     density: rho,
                     viscosity: mu,

@@ -352,11 +352,9 @@ mod tests {
         let run = |threads: usize, want_vel: bool, want_spin: bool| {
             let mut vel = vec![DVec3::ZERO; if want_vel { m } else { 0 }];
             let mut spin = vec![DVec3::ZERO; if want_spin { m } else { 0 }];
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| st.interpolate(&grid, &u, &mut vel, &mut spin));
+            crate::testing::with_threads(threads, || {
+                st.interpolate(&grid, &u, &mut vel, &mut spin)
+            });
             (vel, spin)
         };
         let (vel, spin) = run(1, true, true);

@@ -309,11 +309,7 @@ mod tests {
         let g = random_points(&mut rng, m, 1.0);
         let n = random_points(&mut rng, m, 1.0);
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
-            pool.install(|| {
+            crate::testing::with_threads(threads, || {
                 let mut s = StokesSolver::new(params, m);
                 let (mut u, mut w) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
                 s.velocities(&x, &g, &n, &mut u, &mut w);
