@@ -231,7 +231,7 @@ impl RealFft3 {
                     let mut bufs = SlotBuffers::of(scratch, n);
                     for (k, input) in inputs.chunks_exact_mut(n * n).enumerate() {
                         let next = input.as_ptr().wrapping_add(n * n).cast::<C64>();
-                        passes.z_and_y_rows(input, sp, group * g + k, next, &mut bufs);
+                        passes.z_and_y_rows(input, sp, group * g + k, [next; 2], &mut bufs);
                     }
                 });
             // Pass B: transpose and x, per z-wavenumber plane, in place.
@@ -254,7 +254,7 @@ impl RealFft3 {
                     .zip(inputs.chunks_exact_mut(n * n))
                 {
                     let next = input.as_ptr().wrapping_add(n * n).cast::<C64>();
-                    passes.z_and_y(input, plane, next, &mut bufs);
+                    passes.z_and_y(input, plane, [next; 2], &mut bufs);
                 }
             });
         // Pass B: transpose and x, per z-wavenumber plane.
@@ -273,11 +273,14 @@ impl RealFft3 {
     /// goes through the same operations as [`RealFft3::forward`], so the
     /// spectra are the same bit for bit. `reads` are the three fields that
     /// `fill` reads around plane `i` (a stencil reaching planes `i ± 1`):
-    /// while plane `i` is transformed, their plane `i + 2` is prefetched.
+    /// while plane `i` is transformed, their plane `i + 2` is prefetched;
+    /// and `also` three fields `fill` reads at plane `i` alone (a field
+    /// added cell by cell), whose plane `i + 1` is prefetched then.
     pub fn forward3_then<P, F>(
         &mut self,
         fill: P,
         reads: [&[f64]; 3],
+        also: Option<[&[f64]; 3]>,
         specs: [&mut [C64]; 3],
         then: F,
     ) where
@@ -289,6 +292,12 @@ impl RealFft3 {
         let slot_len = self.real_slot_len;
         let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
+        // The planes to prefetch while component q of plane i is transformed.
+        let ahead = |i: usize, q: usize| {
+            let at = |f: &[f64], i: usize| f[(i % n) * n * n..].as_ptr().cast::<C64>();
+            let read = at(reads[q], i + 2);
+            [read, also.map_or(read, |f| at(f[q], i + 1))]
+        };
         if self.large {
             let [sx, sy, sz] = specs;
             assert!(sx.len() == part && sy.len() == part && sz.len() == part);
@@ -310,10 +319,9 @@ impl RealFft3 {
                     let [rx, ry, rz] = RealSlot::split(real, n);
                     for i in group * g..((group + 1) * g).min(n) {
                         fill(i, [&mut *rx, &mut *ry, &mut *rz]);
-                        let ahead = ((i + 2) % n) * n * n;
                         let inputs = [&mut *rx, &mut *ry, &mut *rz];
-                        for ((input, out), read) in inputs.into_iter().zip(outs).zip(reads) {
-                            let next = read[ahead..].as_ptr().cast::<C64>();
+                        for (q, (input, out)) in inputs.into_iter().zip(outs).enumerate() {
+                            let next = ahead(i, q);
                             passes.z_and_y_rows(input, out, i, next, &mut bufs);
                         }
                     }
@@ -343,11 +351,9 @@ impl RealFft3 {
                 for (k, [px, py, pz]) in chunks3([px, py, pz], nh * n).enumerate() {
                     let i = group * g + k;
                     fill(i, [&mut *rx, &mut *ry, &mut *rz]);
-                    let ahead = ((i + 2) % n) * n * n;
                     let inputs = [(&mut *rx, px), (&mut *ry, py), (&mut *rz, pz)];
-                    for ((input, plane), read) in inputs.into_iter().zip(reads) {
-                        let next = read[ahead..].as_ptr().cast::<C64>();
-                        passes.z_and_y(input, plane, next, &mut bufs);
+                    for (q, (input, plane)) in inputs.into_iter().enumerate() {
+                        passes.z_and_y(input, plane, ahead(i, q), &mut bufs);
                     }
                 }
             });
@@ -621,8 +627,15 @@ impl<'a> ForwardPasses<'a> {
     /// Pass A of one x plane: the `n` z lines of `input` (destroyed) are
     /// transformed together, the twiddle pass scatters them into the cached
     /// tile in `(m, j)` order, and the y transforms write `plane`. `next`,
-    /// the plane the next call reads, is prefetched on the way.
-    fn z_and_y(&self, input: &mut [f64], plane: &mut [C64], next: *const C64, b: &mut SlotBuffers) {
+    /// the planes the next calls read (two, or one twice), are prefetched
+    /// on the way.
+    fn z_and_y(
+        &self,
+        input: &mut [f64],
+        plane: &mut [C64],
+        next: [*const C64; 2],
+        b: &mut SlotBuffers,
+    ) {
         let (n, nh) = (self.n, self.nh);
         let half = n / 2;
         let tile = &mut b.tile[..nh * n];
@@ -637,9 +650,7 @@ impl<'a> ForwardPasses<'a> {
             for l in j * per_j..(j + 1) * per_j {
                 prefetch(dest.wrapping_add(4 * l));
             }
-            for l in j * next_per_j..(j + 1) * next_per_j {
-                prefetch(next.wrapping_add(4 * l));
-            }
+            ahead_of(next, j * next_per_j..(j + 1) * next_per_j);
             r2c_twiddle_pass(z, self.tw, &mut tile[j..], n);
         }
         self.fwd.process_outofplace_with_scratch(tile, plane, b.fft);
@@ -653,7 +664,7 @@ impl<'a> ForwardPasses<'a> {
         input: &mut [f64],
         spec: Disjoint,
         i: usize,
-        next: *const C64,
+        next: [*const C64; 2],
         b: &mut SlotBuffers,
     ) {
         let (n, nh) = (self.n, self.nh);
@@ -677,9 +688,7 @@ impl<'a> ForwardPasses<'a> {
                     }
                 }
             }
-            for l in j * next_per_j..(j + 1) * next_per_j {
-                prefetch(next.wrapping_add(4 * l));
-            }
+            ahead_of(next, j * next_per_j..(j + 1) * next_per_j);
         };
         // Four z lines at a time: each write fills a cache line of the tile.
         let blocked = n - n % 4;
@@ -933,6 +942,18 @@ fn c2r_twiddle_pass4(x: &[C64], tw: &[C64], z: &mut [C64], stride: usize) {
     }
 }
 
+/// Prefetches the cache lines `lines` (of four values) of `next[0]`, and
+/// of `next[1]` where it is another plane.
+#[inline(always)]
+fn ahead_of(next: [*const C64; 2], lines: std::ops::Range<usize>) {
+    for l in lines {
+        prefetch(next[0].wrapping_add(4 * l));
+        if next[1] != next[0] {
+            prefetch(next[1].wrapping_add(4 * l));
+        }
+    }
+}
+
 /// Asks for the cache line at `p` in L2 ahead of a write (a hint only; no
 /// value changes; past the end of a buffer it is harmless).
 #[inline(always)]
@@ -1148,6 +1169,7 @@ mod tests {
                             }
                         },
                         [&reals[0], &reals[1], &reals[2]],
+                        None,
                         [sx, sy, sz],
                         |m, planes| {
                             for (p, e) in planes.into_iter().zip(&expect) {

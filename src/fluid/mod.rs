@@ -211,6 +211,8 @@ impl FluidSolver {
                 force(i, [px, py, pz]);
             },
             [&t.u.comps[0], &t.u.comps[1], &t.u.comps[2]],
+            t.add
+                .map(|(_, s)| [&s.comps[0][..], &s.comps[1][..], &s.comps[2][..]]),
             [sx, sy, sz],
             |m, [px, py, pz]| solve.plane(m, px, py, pz),
         );
@@ -722,12 +724,12 @@ unsafe fn rhs_plane_avx512(g: &Grid, t: &Terms, i: usize, out: [&mut [f64]; 3]) 
     rhs_plane_body(g, t, i, out);
 }
 
-/// [`rhs_plane`]: `a u - b S_h(u)` in one pass over the plane, each value
-/// finished as its `S` is made ([`advection_plane`]); with an added or
-/// kept field, in two: `S` into `out`, then the terms of each cell from
-/// `u`, that `S` and the field, one component at a time. `S` is stored and
-/// read back unchanged, so each value gets the same operations either way,
-/// in their order.
+/// [`rhs_plane`]: `a u - b S_h(u)` (and `+ c s0` with an added field) in
+/// one pass over the plane, each value finished as its `S` is made
+/// ([`advection_plane`]); with a kept field, in two: `S` into `out`, then
+/// the terms of each cell from `u`, that `S` and the field, one component
+/// at a time. `S` is stored and read back unchanged, so each value gets the
+/// same operations either way, in their order.
 #[inline(always)]
 fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) {
     let Terms { a, b, u, add, keep } = *t;
@@ -756,27 +758,23 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
     fn plane(f: &VectorField, q: usize, pc: usize, nn: usize) -> &[f64] {
         &f.comps[q][pc..pc + nn]
     }
-    if keep.is_none() && add.is_none() {
-        // a u - b S, finished as each value of S is made.
-        advection_plane(u, n, i, k, &mut out, |v, s| a * v - b * s);
-        return;
-    }
-    // S into `out`, then the terms of each cell from `u`, that `S` and the
-    // added or kept field; `S` is stored and read back unchanged, so each
-    // value gets the operations of one pass, in their order.
-    advection_plane(u, n, i, k, &mut out, |_, s| s);
     let Some((e, planes)) = keep else {
-        if let Some((c, s0)) = add {
-            // (a u - b S) + c s0.
-            for (q, o) in out.into_iter().enumerate() {
-                let (v, s0) = (plane(u, q, pc, nn), plane(s0, q, pc, nn));
-                for ((o, v), s0) in o.iter_mut().zip(v).zip(s0) {
-                    *o = (a * v - b * *o) + c * s0;
-                }
+        // Each value finished as its S is made: a u - b S, or
+        // (a u - b S) + c s0.
+        match add {
+            None => advection_plane(u, n, i, k, &mut out, |_, _, v, s| a * v - b * s),
+            Some((c, s0)) => {
+                let s0 = [0, 1, 2].map(|q| plane(s0, q, pc, nn));
+                let finish = |q: usize, x: usize, v: f64, s: f64| (a * v - b * s) + c * s0[q][x];
+                advection_plane(u, n, i, k, &mut out, finish);
             }
         }
         return;
     };
+    // S into `out`, then the terms of each cell from `u`, that `S` and the
+    // kept field; `S` is stored and read back unchanged, so each value gets
+    // the operations of one pass, in their order.
+    advection_plane(u, n, i, k, &mut out, |_, _, _, s| s);
     // SAFETY: every pass calls this once per plane `i` (see `PlanesMut::plane`).
     let h = unsafe { planes.plane(i) };
     for (q, (o, h)) in out.into_iter().zip(h).enumerate() {
@@ -802,15 +800,19 @@ fn rhs_plane_body(g: &Grid, t: &Terms, i: usize, [px, py, pz]: [&mut [f64]; 3]) 
 }
 
 /// The advection `S_h(u)` of x plane `i`, each value `s` stored in `out`
-/// as `finish(u, s)` with the cell's velocity component `u` (the identity,
-/// or the terms of the right-hand side), its stencil read in place. The
+/// as `finish(q, x, u, s)` with its component `q`, its cell's index `x` in
+/// the plane and the cell's velocity component `u` (the identity, or the
+/// terms of the right-hand side), its stencil read in place. The
 /// rows `1..n - 1` run as one straight loop over their cells
 /// (their y neighbours the plane shifted by `±n`, their z neighbours
 /// shifted by `±1`, which is wrong at the two ends of each row); then the
 /// rows 0 and `n - 1`, whose y neighbours wrap, row by row; then the end
 /// cells of the rows between, with their z neighbours wrapped, overwrite
 /// the values the straight loop left there. Each value is a function of
-/// `u` alone, so the order leaves the bits as they are.
+/// `u` alone, so the order leaves the bits as they are. The common grid
+/// sizes get their own copy of the loops (`N = n`), in which every
+/// neighbour is a fixed distance from its cell: nine planes' starts and
+/// one index then address the whole stencil.
 #[inline(always)]
 fn advection_plane<F>(
     u: &VectorField,
@@ -820,8 +822,32 @@ fn advection_plane<F>(
     out: &mut [&mut [f64]; 3],
     finish: F,
 ) where
-    F: Fn(f64, f64) -> f64 + Copy,
+    F: Fn(usize, usize, f64, f64) -> f64 + Copy,
 {
+    match n {
+        16 => advection_plane_n::<16, F>(u, n, i, k, out, finish),
+        32 => advection_plane_n::<32, F>(u, n, i, k, out, finish),
+        64 => advection_plane_n::<64, F>(u, n, i, k, out, finish),
+        128 => advection_plane_n::<128, F>(u, n, i, k, out, finish),
+        256 => advection_plane_n::<256, F>(u, n, i, k, out, finish),
+        _ => advection_plane_n::<0, F>(u, n, i, k, out, finish),
+    }
+}
+
+/// [`advection_plane`] for `n = N`, or any `n` with `N = 0`.
+#[inline(always)]
+fn advection_plane_n<const N: usize, F>(
+    u: &VectorField,
+    n: usize,
+    i: usize,
+    k: f64,
+    out: &mut [&mut [f64]; 3],
+    finish: F,
+) where
+    F: Fn(usize, usize, f64, f64) -> f64 + Copy,
+{
+    debug_assert!(N == 0 || N == n);
+    let n = if N > 0 { N } else { n };
     let nn = n * n;
     let (pc, pp, pm) = (i * nn, ((i + 1) % n) * nn, ((i + n - 1) % n) * nn);
     let plane = |base: usize| -> [&[f64]; 3] {
@@ -831,18 +857,10 @@ fn advection_plane<F>(
             &u.comps[2][base..base + nn],
         ]
     };
-    let (c, xp, xm) = (plane(pc), plane(pp), plane(pm));
+    let planes = Planes::of(plane(pc), plane(pp), plane(pm));
     if n > 2 {
         let (lo, len) = (n, (n - 2) * n);
-        let s = Stencil {
-            c: cut(c, lo, len),
-            zp: cut(c, lo + 1, len),
-            zm: cut(c, lo - 1, len),
-            xp: cut(xp, lo, len),
-            xm: cut(xm, lo, len),
-            yp: cut(c, lo + n, len),
-            ym: cut(c, lo - n, len),
-        };
+        let s = planes.stencil(len, [lo, lo + 1, lo - 1, lo + n, lo - n]);
         let [ox, oy, oz] = out;
         let (ox, oy, oz) = (
             &mut ox[lo..lo + len],
@@ -850,119 +868,132 @@ fn advection_plane<F>(
             &mut oz[lo..lo + len],
         );
         for l in 0..len {
-            let (v, sv) = advection_at(&s, l, k);
-            ox[l] = finish(v[0], sv[0]);
-            oy[l] = finish(v[1], sv[1]);
-            oz[l] = finish(v[2], sv[2]);
+            // SAFETY: `l < len`, the stencil's length.
+            let (v, sv) = unsafe { advection_at(&s, l, k) };
+            ox[l] = finish(0, lo + l, v[0], sv[0]);
+            oy[l] = finish(1, lo + l, v[1], sv[1]);
+            oz[l] = finish(2, lo + l, v[2], sv[2]);
         }
     }
-    let around = |j: usize| Around {
-        c: cut(c, j * n, n),
-        yp: cut(c, (j + 1) % n * n, n),
-        ym: cut(c, (j + n - 1) % n * n, n),
-        xp: cut(xp, j * n, n),
-        xm: cut(xm, j * n, n),
-    };
     for j in [0, n - 1] {
         let mut o = out.each_mut().map(|o| &mut o[j * n..(j + 1) * n]);
-        let st = around(j);
+        let (row, yp, ym) = (j * n, (j + 1) % n * n, (j + n - 1) % n * n);
         let m = n - 2;
-        let s = Stencil {
-            c: cut(st.c, 1, m),
-            zp: cut(st.c, 2, m),
-            zm: cut(st.c, 0, m),
-            xp: cut(st.xp, 1, m),
-            xm: cut(st.xm, 1, m),
-            yp: cut(st.yp, 1, m),
-            ym: cut(st.ym, 1, m),
-        };
+        let s = planes.stencil(m, [row + 1, row + 2, row, yp + 1, ym + 1]);
         for l in 0..m {
-            let (v, sv) = advection_at(&s, l, k);
+            // SAFETY: `l < m`, the stencil's length.
+            let (v, sv) = unsafe { advection_at(&s, l, k) };
             for q in 0..3 {
-                o[q][l + 1] = finish(v[q], sv[q]);
+                o[q][l + 1] = finish(q, row + 1 + l, v[q], sv[q]);
             }
         }
-        row_ends(&st, k, n, &mut o, finish);
+        row_ends(&planes, j, k, n, &mut o, finish);
     }
     for j in 1..n - 1 {
         let mut o = out.each_mut().map(|o| &mut o[j * n..(j + 1) * n]);
-        row_ends(&around(j), k, n, &mut o, finish);
+        row_ends(&planes, j, k, n, &mut o, finish);
     }
 }
 
-/// The cells `lo..lo + len` of each of three rows.
-#[inline(always)]
-fn cut(rows: [&[f64]; 3], lo: usize, len: usize) -> [&[f64]; 3] {
-    rows.map(|r| &r[lo..lo + len])
-}
-
-/// `S_h(u)` at the two end cells of a row, whose z neighbours wrap: cell 0
+/// `S_h(u)` at the two end cells of row `j`, whose z neighbours wrap: cell 0
 /// (its z neighbours 1 and `n - 1`) and cell `n - 1` (0 and `n - 2`).
 #[inline(always)]
-fn row_ends<F>(d: &Around, k: f64, n: usize, o: &mut [&mut [f64]; 3], finish: F)
+fn row_ends<F>(p: &Planes, j: usize, k: f64, n: usize, o: &mut [&mut [f64]; 3], finish: F)
 where
-    F: Fn(f64, f64) -> f64,
+    F: Fn(usize, usize, f64, f64) -> f64,
 {
+    let (row, yp, ym) = (j * n, (j + 1) % n * n, (j + n - 1) % n * n);
     for (l, lp, lm) in [(0, 1, n - 1), (n - 1, 0, n - 2)] {
-        let s = Stencil {
-            c: cut(d.c, l, 1),
-            zp: cut(d.c, lp, 1),
-            zm: cut(d.c, lm, 1),
-            xp: cut(d.xp, l, 1),
-            xm: cut(d.xm, l, 1),
-            yp: cut(d.yp, l, 1),
-            ym: cut(d.ym, l, 1),
-        };
-        let (v, sv) = advection_at(&s, 0, k);
+        let s = p.stencil(1, [row + l, row + lp, row + lm, yp + l, ym + l]);
+        // SAFETY: the stencil's length is 1.
+        let (v, sv) = unsafe { advection_at(&s, 0, k) };
         for q in 0..3 {
-            o[q][l] = finish(v[q], sv[q]);
+            o[q][l] = finish(q, row + l, v[q], sv[q]);
         }
     }
 }
 
-/// The rows around a run of cells of the three components, each aligned
-/// on the run's cells: the cells themselves (`c`), their z neighbours
-/// (`zp`, `zm`), and their neighbours in y and x.
-struct Stencil<'a> {
+/// x plane `i` of the three velocity components (`c`) and the planes
+/// `i ± 1` beside it (`xp`, `xm`), read in place; all nine of one length.
+struct Planes<'a> {
     c: [&'a [f64]; 3],
-    zp: [&'a [f64]; 3],
-    zm: [&'a [f64]; 3],
     xp: [&'a [f64]; 3],
     xm: [&'a [f64]; 3],
-    yp: [&'a [f64]; 3],
-    ym: [&'a [f64]; 3],
+    len: usize,
+}
+
+impl<'a> Planes<'a> {
+    #[inline(always)]
+    fn of(c: [&'a [f64]; 3], xp: [&'a [f64]; 3], xm: [&'a [f64]; 3]) -> Self {
+        let len = c[0].len();
+        assert!([c, xp, xm].iter().flatten().all(|p| p.len() == len));
+        Planes { c, xp, xm, len }
+    }
+
+    /// The stencil of a run of `len` cells whose first cell, z neighbours
+    /// and y neighbours are at `[at, zp, zm, yp, ym]` in plane `c` (its x
+    /// neighbours at `at` in `xp` and `xm`).
+    #[inline(always)]
+    fn stencil(&self, len: usize, [at, zp, zm, yp, ym]: [usize; 5]) -> Stencil<'a> {
+        assert!([at, zp, zm, yp, ym].iter().all(|o| o + len <= self.len));
+        Stencil {
+            c: self.c,
+            xp: self.xp,
+            xm: self.xm,
+            len,
+            at,
+            zp,
+            zm,
+            yp,
+            ym,
+        }
+    }
+}
+
+/// The cells of a run of the three components and their neighbours, read
+/// in place: cell `l` of the run is `c[q][at + l]`, its z neighbours
+/// `c[q][zp + l]` and `c[q][zm + l]`, its y neighbours `c[q][yp + l]` and
+/// `c[q][ym + l]`, its x neighbours `xp[q][at + l]` and `xm[q][at + l]`.
+/// Made by [`Planes::stencil`] only, which checks that every cell of the
+/// run and its neighbours lies within the planes.
+struct Stencil<'a> {
+    c: [&'a [f64]; 3],
+    xp: [&'a [f64]; 3],
+    xm: [&'a [f64]; 3],
+    len: usize,
+    at: usize,
+    zp: usize,
+    zm: usize,
+    yp: usize,
+    ym: usize,
 }
 
 /// The velocity `u` and the advection `S_h(u)` at cell `l` of the run:
 /// `S_c = ¼/h Σ_d [u_d (u_c⁺ - u_c⁻) + (u_d⁺ u_c⁺ - u_d⁻ u_c⁻)]`, the
 /// neighbours `±` along `d`. The one place the stencil is written.
+///
+/// # Safety
+/// `l` is below the run's length `s.len`.
 #[inline(always)]
-fn advection_at(s: &Stencil, l: usize, k: f64) -> ([f64; 3], [f64; 3]) {
-    let v = [s.c[0][l], s.c[1][l], s.c[2][l]];
-    let (axp, axm) = (s.xp[0][l], s.xm[0][l]);
-    let (ayp, aym) = (s.yp[1][l], s.ym[1][l]);
-    let (azp, azm) = (s.zp[2][l], s.zm[2][l]);
+unsafe fn advection_at(s: &Stencil, l: usize, k: f64) -> ([f64; 3], [f64; 3]) {
+    debug_assert!(l < s.len);
+    // SAFETY: `Planes::stencil` checked that `offset + len` is within each
+    // plane for every offset, and `l < len`.
+    let get = |p: &[f64], o: usize| unsafe { *p.get_unchecked(o + l) };
+    let v = [0, 1, 2].map(|q| get(s.c[q], s.at));
+    let (axp, axm) = (get(s.xp[0], s.at), get(s.xm[0], s.at));
+    let (ayp, aym) = (get(s.c[1], s.yp), get(s.c[1], s.ym));
+    let (azp, azm) = (get(s.c[2], s.zp), get(s.c[2], s.zm));
     let mut out = [0.0; 3];
     for (q, out) in out.iter_mut().enumerate() {
-        let (fxp, fxm) = (s.xp[q][l], s.xm[q][l]);
-        let (fyp, fym) = (s.yp[q][l], s.ym[q][l]);
-        let (fzp, fzm) = (s.zp[q][l], s.zm[q][l]);
+        let (fxp, fxm) = (get(s.xp[q], s.at), get(s.xm[q], s.at));
+        let (fyp, fym) = (get(s.c[q], s.yp), get(s.c[q], s.ym));
+        let (fzp, fzm) = (get(s.c[q], s.zp), get(s.c[q], s.zm));
         let adv = v[0] * (fxp - fxm) + v[1] * (fyp - fym) + v[2] * (fzp - fzm);
         let div = (axp * fxp - axm * fxm) + (ayp * fyp - aym * fym) + (azp * fzp - azm * fzm);
         *out = k * (adv + div);
     }
     (v, out)
-}
-
-/// Row `j` of x plane `i` of the three velocity components (`c`) and the
-/// rows beside it in y (`yp`, `ym`: rows `j ± 1`, wrapped) and in x (`xp`,
-/// `xm`: row `j` of the planes `i ± 1`), read in place.
-struct Around<'a> {
-    c: [&'a [f64]; 3],
-    yp: [&'a [f64]; 3],
-    ym: [&'a [f64]; 3],
-    xp: [&'a [f64]; 3],
-    xm: [&'a [f64]; 3],
 }
 
 #[cfg(test)]

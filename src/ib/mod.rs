@@ -146,8 +146,13 @@ impl Stencils {
         let n = grid.n;
         for k in 0..self.points() {
             let xs = self.axis_cells(k, 0);
-            // Plane i is cell a of the point's x stencil for these a.
-            for a in (0..w).filter(|a| xs[*a] == i) {
+            // Plane i is cell a of the point's x stencil for these a: the
+            // one `a = (i - xs[0]) mod n` if it is below the width (the
+            // cells `xs[a] = (xs[0] + a) mod n` are distinct when the
+            // width is at most `n`), else every `a` with `xs[a] = i`.
+            let a = if i >= xs[0] { i - xs[0] } else { i + n - xs[0] };
+            let hits = if w <= n { a..(a + 1).min(w) } else { 0..w };
+            for a in hits.filter(|a| xs[*a] == i) {
                 let g = force.get(k).copied().unwrap_or(DVec3::ZERO) * weight;
                 let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * (0.5 * weight);
                 let (wx, sx) = self.axis(k, 0);
