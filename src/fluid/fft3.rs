@@ -46,7 +46,11 @@
 //! together (the work buffer has room for three): pass A takes each x plane
 //! of the three from a caller's `fill` (a right-hand side built a plane at
 //! a time, never stored whole), pass B hands each finished z-wavenumber
-//! plane of the three to a pointwise solve.
+//! plane of the three to a pointwise solve. It skips the work buffer as the
+//! large grids do from `n = 64` (`FUSED_ROWS_MIN_N`): there its three
+//! components' work planes (6.5 MB) no longer stay in cache between the
+//! passes, and straight into `spec` the 64³ midpoint step was 2–6 % and
+//! the euler step 10 % faster (paired bench rounds).
 //!
 //! Memory, not arithmetic, is what the cross-plane passes wait for once a
 //! field outgrows L2 (128³: 16–17 MB per array). So strided writes go only
@@ -102,10 +106,19 @@ pub struct RealFft3 {
     /// tile back into itself, so the forward never touches `work`; and both
     /// twiddle passes go four z lines at a time.
     large: bool,
+    /// The same straight-into-`spec` path for [`RealFft3::forward3_then`]
+    /// from `n = FUSED_ROWS_MIN_N`, below `LARGE_MIN_N`: its work buffer
+    /// holds three components, whose pass there and back costs more than
+    /// the rows' one call each.
+    fused_rows: bool,
 }
 
 /// The smallest `n` that takes the large-grid paths (see the module doc).
 const LARGE_MIN_N: usize = 128;
+
+/// The smallest `n` whose three-component forward writes its y transforms
+/// straight into `spec` (see the module doc).
+const FUSED_ROWS_MIN_N: usize = 64;
 
 /// A mutable buffer that tasks write at disjoint, non-contiguous places.
 #[derive(Clone, Copy)]
@@ -193,6 +206,7 @@ impl RealFft3 {
             scratch_len,
             slots,
             large: n >= LARGE_MIN_N,
+            fused_rows: n >= FUSED_ROWS_MIN_N,
         }
     }
 
@@ -298,7 +312,7 @@ impl RealFft3 {
             let read = at(reads[q], i + 2);
             [read, also.map_or(read, |f| at(f[q], i + 1))]
         };
-        if self.large {
+        if self.fused_rows {
             let [sx, sy, sz] = specs;
             assert!(sx.len() == part && sy.len() == part && sz.len() == part);
             // Pass A: fill, then z and y of each component, per x plane,
@@ -1154,7 +1168,7 @@ mod tests {
                     fft.forward(&mut real.clone(), spec);
                 }
                 for large in [false, true] {
-                    fft.large = large;
+                    fft.fused_rows = large;
                     let mut specs = vec![vec![C64::new(0.0, 0.0); len]; 3];
                     let done: Vec<_> = (0..n / 2 + 1)
                         .map(|_| std::sync::atomic::AtomicBool::new(false))
