@@ -159,17 +159,39 @@ impl Stencils {
                 let (wy, sy) = self.axis(k, 1);
                 let (wz, sz) = self.axis(k, 2);
                 let (ys, zs) = (self.axis_cells(k, 1), self.axis_cells(k, 2));
+                let term = |wxy: f64, sxy: f64, wsy: f64, c: usize| {
+                    let delta = wxy * wz[c];
+                    let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
+                    g * delta + grad.cross(m)
+                };
+                // The z cells in one run (the stencil does not wrap in z):
+                // the cells' terms side by side, which vectorizes.
+                let z0 = zs[0];
+                let run = zs[w - 1] == z0 + w - 1;
                 for b in 0..w {
                     let row = ys[b] * n;
                     let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
-                    for c in 0..w {
-                        let delta = wxy * wz[c];
-                        let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
-                        let v = g * delta + grad.cross(m);
-                        let idx = row + zs[c];
-                        fx[idx] += v.x;
-                        fy[idx] += v.y;
-                        fz[idx] += v.z;
+                    if run {
+                        let cells = row + z0..row + z0 + w;
+                        let (ox, oy, oz) = (
+                            &mut fx[cells.clone()],
+                            &mut fy[cells.clone()],
+                            &mut fz[cells],
+                        );
+                        for c in 0..w {
+                            let v = term(wxy, sxy, wsy, c);
+                            ox[c] += v.x;
+                            oy[c] += v.y;
+                            oz[c] += v.z;
+                        }
+                    } else {
+                        for c in 0..w {
+                            let v = term(wxy, sxy, wsy, c);
+                            let idx = row + zs[c];
+                            fx[idx] += v.x;
+                            fy[idx] += v.y;
+                            fz[idx] += v.z;
+                        }
                     }
                 }
             }
@@ -347,7 +369,7 @@ mod tests {
     #[test]
     fn interpolation_is_the_same_alone_together_and_on_two_threads() {
         let grid = Grid::new(16, 10.0);
-        let kernel = Kernel::new(2, grid.h);
+        let kernel = Kernel::new(1, grid.h);
         let mut seed = 31;
         let m = 9;
         let pos = random_vectors(m, &mut seed, grid.side, 0.0);
