@@ -185,9 +185,9 @@ impl Stencils {
                             oz[c] += v.z;
                         }
                     } else {
-                        for c in 0..w {
+                        for (c, z) in zs.iter().enumerate() {
                             let v = term(wxy, sxy, wsy, c);
-                            let idx = row + zs[c];
+                            let idx = row + z;
                             fx[idx] += v.x;
                             fy[idx] += v.y;
                             fz[idx] += v.z;
