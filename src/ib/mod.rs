@@ -369,7 +369,7 @@ mod tests {
     #[test]
     fn interpolation_is_the_same_alone_together_and_on_two_threads() {
         let grid = Grid::new(16, 10.0);
-        let kernel = Kernel::new(1, grid.h);
+        let kernel = Kernel::new(2, grid.h);
         let mut seed = 31;
         let m = 9;
         let pos = random_vectors(m, &mut seed, grid.side, 0.0);
