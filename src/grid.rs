@@ -1,5 +1,7 @@
 //! The periodic Eulerian grid and cell-centred vector fields (docs/method.md §1).
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 /// A periodic cube of side `side` cm with `n` cells per side, collocated at
 /// `x_j = j h`, `h = side / n`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,23 +57,62 @@ impl Grid {
 /// alignment. The buffer holds a line's worth of values to spare and
 /// starts at the first aligned one; it is never resized, so the start does
 /// not move.
+///
+/// A buffer of a page or more also starts at its own line within a 4 KiB
+/// page, each new one [`Aligned::COLOUR_STEP`] lines on from the last (its
+/// colour): the allocator often hands large buffers out at one offset in
+/// a page (each a fresh mapping), and the planes of a field are a multiple
+/// of 4 KiB apart, so
+/// a stencil reading three planes of three components of two fields at
+/// one index would otherwise ask for twelve lines of one L1 set (twelve
+/// ways) at every cell. Where a value lives changes no value.
 pub struct Aligned<T> {
     buf: Vec<T>,
     start: usize,
     len: usize,
 }
 
+/// The colour of the next large [`Aligned`] buffer, in lines.
+static NEXT_COLOUR: AtomicUsize = AtomicUsize::new(0);
+
 impl<T: Copy> Aligned<T> {
     /// Bytes of a cache line.
     const LINE: usize = 64;
 
-    /// `len` copies of `value`.
+    /// Bytes of a page.
+    const PAGE: usize = 4096;
+
+    /// Lines between the colours of successive large buffers (prime to the
+    /// 64 lines of a page, so the first 64 buffers all differ).
+    pub const COLOUR_STEP: usize = 11;
+
+    /// `len` copies of `value`; a buffer of a page or more takes the next
+    /// colour.
     pub fn filled(value: T, len: usize) -> Self {
-        let spare = Self::LINE / std::mem::size_of::<T>().max(1);
+        let large = len * std::mem::size_of::<T>() >= Self::PAGE;
+        let colour = large.then(|| NEXT_COLOUR.fetch_add(Self::COLOUR_STEP, Ordering::Relaxed));
+        Self::filled_at(value, len, colour)
+    }
+
+    /// `len` copies of `value`, starting on a cache line, and with a
+    /// `colour` on line `colour mod 64` of its page.
+    fn filled_at(value: T, len: usize, colour: Option<usize>) -> Self {
+        let size = std::mem::size_of::<T>().max(1);
+        let colour = colour.filter(|_| Self::LINE % size == 0);
+        let spare = if colour.is_some() {
+            Self::PAGE + Self::LINE
+        } else {
+            Self::LINE
+        } / size;
         let buf = vec![value; len + spare];
         // `align_offset` may find no aligned element (a pointer off the
         // value's own alignment); the buffer then starts unaligned.
-        let start = buf.as_ptr().align_offset(Self::LINE).min(spare);
+        let mut start = buf.as_ptr().align_offset(Self::LINE).min(spare);
+        if let Some(colour) = colour.filter(|_| start < spare) {
+            let lines = Self::PAGE / Self::LINE;
+            let at = (buf.as_ptr() as usize + start * size) / Self::LINE % lines;
+            start += (colour % lines + lines - at) % lines * (Self::LINE / size);
+        }
         Aligned { buf, start, len }
     }
 
@@ -247,5 +288,41 @@ mod tests {
         }
         let v: Vec<f64> = (0..100).map(f64::from).collect();
         assert_eq!(&*Aligned::from_slice(&v), &v[..]);
+    }
+
+    #[test]
+    fn a_coloured_buffer_starts_on_its_line_of_a_page() {
+        for colour in [0, 1, 11, 63, 64 + 5] {
+            let a = Aligned::filled_at(0.5f64, 1 << 12, Some(colour));
+            assert_eq!(
+                a.as_ptr() as usize % 4096,
+                colour % 64 * 64,
+                "colour {colour}"
+            );
+            assert_eq!(a.len(), 1 << 12);
+            assert!(a.iter().all(|&v| v == 0.5));
+            let c = Aligned::filled_at(
+                rustfft::num_complex::Complex::new(1.0f64, 0.0),
+                300,
+                Some(colour),
+            );
+            assert_eq!(
+                c.as_ptr() as usize % 4096,
+                colour % 64 * 64,
+                "complex, colour {colour}"
+            );
+        }
+        // The components of a field take colours COLOUR_STEP lines apart
+        // (other tests' buffers may take some in between, but not 64).
+        let f = VectorField::zeros(&Grid::new(16, 1.0));
+        let lines: Vec<usize> = f
+            .comps
+            .iter()
+            .map(|c| c.as_ptr() as usize % 4096 / 64)
+            .collect();
+        assert!(
+            lines[0] != lines[1] && lines[1] != lines[2] && lines[0] != lines[2],
+            "{lines:?}"
+        );
     }
 }

@@ -691,8 +691,7 @@ impl<'a> ForwardPasses<'a> {
         let row_lines = n.div_ceil(4);
         let per_j = (nh * row_lines).div_ceil(n);
         let (mut m, mut q) = (0, 0);
-        let next_per_j = (n * half).div_ceil(4 * n);
-        let mut ahead = |j: usize| {
+        let mut ahead = |_: usize| {
             for _ in 0..per_j {
                 if m < nh {
                     prefetch(spec.0.wrapping_add((m * n + i) * n + 4 * q).cast_const());
@@ -702,7 +701,6 @@ impl<'a> ForwardPasses<'a> {
                     }
                 }
             }
-            ahead_of(next, j * next_per_j..(j + 1) * next_per_j);
         };
         // Four z lines at a time: each write fills a cache line of the tile.
         let blocked = n - n % 4;
@@ -720,7 +718,12 @@ impl<'a> ForwardPasses<'a> {
                 n,
             );
         }
+        // The next planes, spread evenly over the y transforms (with the
+        // twiddle pass's, they came in bursts that filled the queue of
+        // misses and stalled it).
+        let next_per_m = (n * half).div_ceil(4 * nh);
         for (m, t) in tile.chunks_exact_mut(n).enumerate() {
+            ahead_of(next, m * next_per_m..(m + 1) * next_per_m);
             // SAFETY: row (m, i) of spec; x plane i is this task's alone
             // and the row is dropped before the next is taken.
             let row = unsafe { spec.row((m * n + i) * n, n) };

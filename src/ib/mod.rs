@@ -34,11 +34,19 @@ pub struct Stencils {
     slope: Vec<f64>,
     /// Scratch row of kernel values one wider on each side.
     row: Vec<f64>,
+    /// The stencil cells by x plane: plane `i`'s entries are
+    /// `by_plane[plane_start[i]..plane_start[i + 1]]`, each a point `k` and
+    /// the cell `a` of its x stencil that is plane `i`, in the order of `k`
+    /// then `a` (the order a scan over the points finds them in), so that
+    /// spreading onto one plane visits only the points that reach it.
+    by_plane: Vec<(u32, u32)>,
+    /// `n + 1` offsets into `by_plane`.
+    plane_start: Vec<usize>,
 }
 
 impl Stencils {
-    /// Storage for `points` points with `kernel` (allocates once).
-    pub fn new(kernel: &Kernel, points: usize) -> Self {
+    /// Storage for `points` points with `kernel` on `grid` (allocates once).
+    pub fn new(grid: &Grid, kernel: &Kernel, points: usize) -> Self {
         let width = kernel.stencil();
         Stencils {
             width,
@@ -47,6 +55,8 @@ impl Stencils {
             weight: vec![0.0; points * 3 * width],
             slope: vec![0.0; points * 3 * width],
             row: vec![0.0; width + 2],
+            by_plane: vec![(0, 0); points * width],
+            plane_start: vec![0; grid.n + 1],
         }
     }
 
@@ -78,6 +88,40 @@ impl Stencils {
                 }
             }
         }
+        self.index_planes(grid);
+    }
+
+    /// Sorts the points' x stencil cells by plane into `by_plane` (a
+    /// counting sort, stable: within a plane, in the order of `k` then `a`).
+    fn index_planes(&mut self, grid: &Grid) {
+        let (w, n) = (self.width, grid.n);
+        assert_eq!(
+            self.plane_start.len(),
+            n + 1,
+            "Stencils made for another grid"
+        );
+        let start = &mut self.plane_start;
+        start.fill(0);
+        for k in 0..self.start.len() {
+            for &i in &self.cells[k * 3 * w..k * 3 * w + w] {
+                start[i + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        // Fill each plane from its start, which moves up to the next
+        // plane's; shifted back down after.
+        for k in 0..self.start.len() {
+            for (a, &i) in self.cells[k * 3 * w..k * 3 * w + w].iter().enumerate() {
+                self.by_plane[start[i]] = (k as u32, a as u32);
+                start[i] += 1;
+            }
+        }
+        for i in (0..n).rev() {
+            start[i + 1] = start[i];
+        }
+        start[0] = 0;
     }
 
     /// The wrapped grid indices of point `k`'s stencil along axis `d`.
@@ -144,54 +188,47 @@ impl Stencils {
     ) {
         let w = self.width;
         let n = grid.n;
-        for k in 0..self.points() {
-            let xs = self.axis_cells(k, 0);
-            // Plane i is cell a of the point's x stencil for these a: the
-            // one `a = (i - xs[0]) mod n` if it is below the width (the
-            // cells `xs[a] = (xs[0] + a) mod n` are distinct when the
-            // width is at most `n`), else every `a` with `xs[a] = i`.
-            let a = if i >= xs[0] { i - xs[0] } else { i + n - xs[0] };
-            let hits = if w <= n { a..(a + 1).min(w) } else { 0..w };
-            for a in hits.filter(|a| xs[*a] == i) {
-                let g = force.get(k).copied().unwrap_or(DVec3::ZERO) * weight;
-                let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * (0.5 * weight);
-                let (wx, sx) = self.axis(k, 0);
-                let (wy, sy) = self.axis(k, 1);
-                let (wz, sz) = self.axis(k, 2);
-                let (ys, zs) = (self.axis_cells(k, 1), self.axis_cells(k, 2));
-                let term = |wxy: f64, sxy: f64, wsy: f64, c: usize| {
-                    let delta = wxy * wz[c];
-                    let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
-                    g * delta + grad.cross(m)
-                };
-                // The z cells in one run (the stencil does not wrap in z):
-                // the cells' terms side by side, which vectorizes.
-                let z0 = zs[0];
-                let run = zs[w - 1] == z0 + w - 1;
-                for b in 0..w {
-                    let row = ys[b] * n;
-                    let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
-                    if run {
-                        let cells = row + z0..row + z0 + w;
-                        let (ox, oy, oz) = (
-                            &mut fx[cells.clone()],
-                            &mut fy[cells.clone()],
-                            &mut fz[cells],
-                        );
-                        for c in 0..w {
-                            let v = term(wxy, sxy, wsy, c);
-                            ox[c] += v.x;
-                            oy[c] += v.y;
-                            oz[c] += v.z;
-                        }
-                    } else {
-                        for (c, z) in zs.iter().enumerate() {
-                            let v = term(wxy, sxy, wsy, c);
-                            let idx = row + z;
-                            fx[idx] += v.x;
-                            fy[idx] += v.y;
-                            fz[idx] += v.z;
-                        }
+        let hits = &self.by_plane[self.plane_start[i]..self.plane_start[i + 1]];
+        for &(k, a) in hits {
+            let (k, a) = (k as usize, a as usize);
+            let g = force.get(k).copied().unwrap_or(DVec3::ZERO) * weight;
+            let m = torque.get(k).copied().unwrap_or(DVec3::ZERO) * (0.5 * weight);
+            let (wx, sx) = self.axis(k, 0);
+            let (wy, sy) = self.axis(k, 1);
+            let (wz, sz) = self.axis(k, 2);
+            let (ys, zs) = (self.axis_cells(k, 1), self.axis_cells(k, 2));
+            let term = |wxy: f64, sxy: f64, wsy: f64, c: usize| {
+                let delta = wxy * wz[c];
+                let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
+                g * delta + grad.cross(m)
+            };
+            // The z cells in one run (the stencil does not wrap in z):
+            // the cells' terms side by side, which vectorizes.
+            let z0 = zs[0];
+            let run = zs[w - 1] == z0 + w - 1;
+            for b in 0..w {
+                let row = ys[b] * n;
+                let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
+                if run {
+                    let cells = row + z0..row + z0 + w;
+                    let (ox, oy, oz) = (
+                        &mut fx[cells.clone()],
+                        &mut fy[cells.clone()],
+                        &mut fz[cells],
+                    );
+                    for c in 0..w {
+                        let v = term(wxy, sxy, wsy, c);
+                        ox[c] += v.x;
+                        oy[c] += v.y;
+                        oz[c] += v.z;
+                    }
+                } else {
+                    for (c, z) in zs.iter().enumerate() {
+                        let v = term(wxy, sxy, wsy, c);
+                        let idx = row + z;
+                        fx[idx] += v.x;
+                        fy[idx] += v.y;
+                        fz[idx] += v.z;
                     }
                 }
             }
@@ -282,7 +319,7 @@ mod tests {
             let kernel = Kernel::new(cells, grid.h);
             for _ in 0..20 {
                 let x = DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * grid.side;
-                let mut st = Stencils::new(&kernel, 1);
+                let mut st = Stencils::new(&grid, &kernel, 1);
                 st.update(&grid, &kernel, &[x]);
                 for d in 0..3 {
                     let (w, _) = st.axis(0, d);
@@ -327,6 +364,80 @@ mod tests {
         u
     }
 
+    /// Spreads point after point over the whole field, each point's cells
+    /// in stencil order (the terms written as in
+    /// [`Stencils::spread_plane_weighted`]): every cell receives its terms
+    /// in the order of the points.
+    fn spread_point_by_point(
+        st: &Stencils,
+        grid: &Grid,
+        force: &[DVec3],
+        torque: &[DVec3],
+    ) -> VectorField {
+        let (w, n) = (st.width, grid.n);
+        let mut f = VectorField::zeros(grid);
+        for k in 0..st.points() {
+            let (g, m) = (force[k] * 1.0, torque[k] * (0.5 * 1.0));
+            let [(wx, sx), (wy, sy), (wz, sz)] = [0, 1, 2].map(|d| st.axis(k, d));
+            let [xs, ys, zs] = [0, 1, 2].map(|d| st.axis_cells(k, d));
+            for a in 0..w {
+                for b in 0..w {
+                    let (wxy, sxy, wsy) = (wx[a] * wy[b], sx[a] * wy[b], wx[a] * sy[b]);
+                    for c in 0..w {
+                        let delta = wxy * wz[c];
+                        let grad = DVec3::new(sxy * wz[c], wsy * wz[c], wxy * sz[c]);
+                        let v = g * delta + grad.cross(m);
+                        let idx = (xs[a] * n + ys[b]) * n + zs[c];
+                        f.comps[0][idx] += v.x;
+                        f.comps[1][idx] += v.y;
+                        f.comps[2][idx] += v.z;
+                    }
+                }
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn spreading_plane_by_plane_adds_each_cells_terms_in_the_order_of_the_points() {
+        let mut seed = 5;
+        // A stencil narrower than the grid, and one wider (six cells on a
+        // grid of four: a point reaches some planes twice).
+        for (n, cells, m) in [(16, 1, 40), (16, 2, 40), (4, 1, 7)] {
+            let grid = Grid::new(n, 10.0);
+            let kernel = Kernel::new(cells, grid.h);
+            // Points on both sides of the box's faces (their stencils wrap),
+            // several in one plane.
+            let pos = random_vectors(m, &mut seed, 14.0, -2.0);
+            let g = random_vectors(m, &mut seed, 1.0, -0.5);
+            let t = random_vectors(m, &mut seed, 1.0, -0.5);
+            let mut st = Stencils::new(&grid, &kernel, m);
+            st.update(&grid, &kernel, &pos);
+            let mut f = VectorField::zeros(&grid);
+            st.spread(&grid, &g, &t, &mut f);
+            let reference = spread_point_by_point(&st, &grid, &g, &t);
+            for d in 0..3 {
+                let bits =
+                    |f: &VectorField| f.comps[d].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&f),
+                    bits(&reference),
+                    "n = {n}, c = {cells}h, component {d}"
+                );
+            }
+            // Moved, the index follows.
+            let moved: Vec<DVec3> = pos
+                .iter()
+                .map(|x| *x + DVec3::new(3.3, -1.7, 0.4))
+                .collect();
+            st.update(&grid, &kernel, &moved);
+            let mut f = VectorField::zeros(&grid);
+            st.spread(&grid, &g, &t, &mut f);
+            let reference = spread_point_by_point(&st, &grid, &g, &t);
+            assert!(f == reference, "n = {n}, c = {cells}h, moved");
+        }
+    }
+
     #[test]
     fn spreading_and_interpolation_are_adjoint_and_conserve_force() {
         let grid = Grid::new(16, 10.0);
@@ -338,7 +449,7 @@ mod tests {
             let g = random_vectors(m, &mut seed, 1.0, -0.5);
             let t = random_vectors(m, &mut seed, 1.0, -0.5);
             let u = random_field(&grid, &mut seed);
-            let mut st = Stencils::new(&kernel, m);
+            let mut st = Stencils::new(&grid, &kernel, m);
             st.update(&grid, &kernel, &pos);
             let mut f = VectorField::zeros(&grid);
             st.spread(&grid, &g, &t, &mut f);
@@ -374,7 +485,7 @@ mod tests {
         let m = 9;
         let pos = random_vectors(m, &mut seed, grid.side, 0.0);
         let u = random_field(&grid, &mut seed);
-        let mut st = Stencils::new(&kernel, m);
+        let mut st = Stencils::new(&grid, &kernel, m);
         st.update(&grid, &kernel, &pos);
         let run = |threads: usize, want_vel: bool, want_spin: bool| {
             let mut vel = vec![DVec3::ZERO; if want_vel { m } else { 0 }];
@@ -398,7 +509,7 @@ mod tests {
         let kernel = Kernel::new(1, grid.h);
         let pos = [DVec3::new(4.3, 5.1, 6.7)];
         let m = [DVec3::new(0.3, -0.7, 0.2)];
-        let mut st = Stencils::new(&kernel, 1);
+        let mut st = Stencils::new(&grid, &kernel, 1);
         st.update(&grid, &kernel, &pos);
         let mut direct = VectorField::zeros(&grid);
         st.spread(&grid, &[], &m, &mut direct);

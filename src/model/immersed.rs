@@ -42,8 +42,8 @@ impl ImmersedEngine {
             }
         };
         ImmersedEngine {
-            stencils: Stencils::new(&kernel, points),
-            end_stencils: Stencils::new(&kernel, mean_points),
+            stencils: Stencils::new(&config.grid, &kernel, points),
+            end_stencils: Stencils::new(&config.grid, &kernel, mean_points),
             fluid,
             kernel,
         }
@@ -222,7 +222,7 @@ impl ImmersedResponse {
             params,
             kernel,
             fluid: FluidSolver::new(grid, params),
-            stencils: Stencils::new(&kernel, points),
+            stencils: Stencils::new(&grid, &kernel, points),
         }
     }
 }

@@ -526,14 +526,14 @@ mod tests {
             let kernel = Kernel::new(cfg.kernel_cells, g.h);
             let m = rod_n.n_points();
             let (mut u0, mut w0) = (vec![DVec3::ZERO; m], vec![DVec3::ZERO; m]);
-            let mut at_start = Stencils::new(&kernel, m);
+            let mut at_start = Stencils::new(&g, &kernel, m);
             at_start.update(&g, &kernel, &rod_n.positions);
             at_start.interpolate(&g, &u_n, &mut u0, &mut w0);
             let mut predicted = rod_n.clone();
             predicted.advance(&u0, &w0, dt);
             let mut loads_p = RodLoads::for_rod(&predicted);
             loads_p.compute(&predicted, &cfg.material);
-            let mut at_end = Stencils::new(&kernel, m);
+            let mut at_end = Stencils::new(&g, &kernel, m);
             at_end.update(&g, &kernel, &predicted.positions);
             let half = |v: &[DVec3]| v.iter().map(|x| *x * 0.5).collect::<Vec<_>>();
             let mut force = VectorField::zeros(&g);

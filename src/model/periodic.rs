@@ -29,7 +29,7 @@ impl PeriodicStokesEngine {
         let kernel = Kernel::new(config.kernel_cells, config.grid.h);
         PeriodicStokesEngine {
             stokes: StokesBox::new(config.grid, config.fluid.viscosity),
-            stencils: Stencils::new(&kernel, points),
+            stencils: Stencils::new(&config.grid, &kernel, points),
             kernel,
         }
     }
@@ -110,7 +110,7 @@ impl Engine for PeriodicStokesEngine {
     fn response(&self, points: usize) -> Box<dyn Response> {
         Box::new(PeriodicStokesResponse {
             stokes: StokesBox::new(*self.stokes.grid(), self.stokes.viscosity()),
-            stencils: Stencils::new(&self.kernel, points),
+            stencils: Stencils::new(self.stokes.grid(), &self.kernel, points),
             kernel: self.kernel,
         })
     }

@@ -189,7 +189,7 @@ pub fn box_drag(o: &CalibrateOptions, side: f64) -> BoxDrag {
     let kernel = Kernel::new(o.kernel_cells, grid.h);
     let (x, ds) = rod_points(o, DVec3::splat(side / 2.0));
     let m = x.len();
-    let mut stencils = Stencils::new(&kernel, m);
+    let mut stencils = Stencils::new(&grid, &kernel, m);
     stencils.update(&grid, &kernel, &x);
     let params = FluidParams {
         density: 1.0,
@@ -244,7 +244,7 @@ pub fn periodic_drag(o: &CalibrateOptions, side: f64) -> Mobilities {
     let kernel = Kernel::new(o.kernel_cells, grid.h);
     let (x, ds) = rod_points(o, DVec3::splat(side / 2.0));
     let m = x.len();
-    let mut stencils = Stencils::new(&kernel, m);
+    let mut stencils = Stencils::new(&grid, &kernel, m);
     stencils.update(&grid, &kernel, &x);
     let mut solver = StokesBox::new(grid, o.viscosity);
     let mut out = Mobilities::default();
