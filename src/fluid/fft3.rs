@@ -686,14 +686,18 @@ impl<'a> ForwardPasses<'a> {
         let tile = &mut b.tile[..nh * n];
         self.half_fwd
             .process_outofplace_with_scratch(as_complex(input), b.lines, b.fft);
-        // The rows the y transforms write, a cache line at a time: line q
-        // of row m, spread evenly over the z lines.
+        // The rows the y transforms write: the first two, a cache line at a
+        // time (line q of row m), spread evenly over the z lines; each next
+        // one two rows ahead of its transform, below. The rows of plane i
+        // are `n²` values apart (64 KB at 64³, the period of the L2's
+        // sets), so all of them share a few sets: asked for at once, they
+        // evicted one another before they were written.
         let row_lines = n.div_ceil(4);
-        let per_j = (nh * row_lines).div_ceil(n);
+        let per_j = (2 * row_lines).div_ceil(n);
         let (mut m, mut q) = (0, 0);
         let mut ahead = |_: usize| {
             for _ in 0..per_j {
-                if m < nh {
+                if m < nh.min(2) {
                     prefetch(spec.0.wrapping_add((m * n + i) * n + 4 * q).cast_const());
                     q += 1;
                     if q == row_lines {
@@ -720,10 +724,14 @@ impl<'a> ForwardPasses<'a> {
         }
         // The next planes, spread evenly over the y transforms (with the
         // twiddle pass's, they came in bursts that filled the queue of
-        // misses and stalled it).
+        // misses and stalled it), and row m + 2.
         let next_per_m = (n * half).div_ceil(4 * nh);
         for (m, t) in tile.chunks_exact_mut(n).enumerate() {
             ahead_of(next, m * next_per_m..(m + 1) * next_per_m);
+            if m + 2 < nh {
+                let ahead = spec.0.wrapping_add(((m + 2) * n + i) * n).cast_const();
+                (0..row_lines).for_each(|q| prefetch(ahead.wrapping_add(4 * q)));
+            }
             // SAFETY: row (m, i) of spec; x plane i is this task's alone
             // and the row is dropped before the next is taken.
             let row = unsafe { spec.row((m * n + i) * n, n) };
