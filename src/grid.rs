@@ -62,10 +62,10 @@ impl Grid {
 /// page, each new one [`Aligned::COLOUR_STEP`] lines on from the last (its
 /// colour): the allocator often hands large buffers out at one offset in
 /// a page (each a fresh mapping), and the planes of a field are a multiple
-/// of 4 KiB apart, so
-/// a stencil reading three planes of three components of two fields at
-/// one index would otherwise ask for twelve lines of one L1 set (twelve
-/// ways) at every cell. Where a value lives changes no value.
+/// of 4 KiB apart, so a stencil reading three planes of three components
+/// of one field and a plane of another at one index would otherwise ask
+/// for twelve lines of one L1 set (twelve ways) at every cell. Where a
+/// value lives changes no value.
 pub struct Aligned<T> {
     buf: Vec<T>,
     start: usize,
