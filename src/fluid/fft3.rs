@@ -1,10 +1,13 @@
 //! Three-dimensional real-to-complex transforms on the periodic grid.
 //!
 //! Real data is in [`crate::grid::Grid::index`] order (z fastest). The
-//! spectrum of one component is stored as `spec[(m * n + j) * n + i]`, with
+//! spectrum of one component is stored as `spec[m * p + j * n + i]`, with
 //! `m ∈ 0..n/2+1` the z wavenumber index of the half spectrum, `j` the y and
-//! `i` the x index. The spectral solve is pointwise, so this transposed layout
-//! saves the passes that would put it back into z-fastest order.
+//! `i` the x index, and `p = n² + n` the plane stride
+//! ([`RealFft3::spectrum_plane`]: each plane's `n²` values are followed by
+//! `n` that no pass touches). The spectral solve is pointwise, so this
+//! transposed layout saves the passes that would put it back into
+//! z-fastest order.
 //!
 //! Every 1D transform is one of four rustfft plans (complex, lengths `n` and
 //! `n/2`, forward and inverse), each called on a buffer of many lines at
@@ -77,6 +80,9 @@ pub type C64 = Complex<f64>;
 pub struct RealFft3 {
     n: usize,
     nh: usize,
+    /// Values from one z-wavenumber plane of a spectrum to the next
+    /// ([`RealFft3::spectrum_plane`]).
+    plane: usize,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
     /// Length `n/2` transforms inside the real transforms along z.
@@ -193,6 +199,7 @@ impl RealFft3 {
         RealFft3 {
             n,
             nh,
+            plane: n * n + n,
             fwd,
             inv,
             half_fwd,
@@ -215,9 +222,19 @@ impl RealFft3 {
         self.n
     }
 
-    /// Length of one component's spectrum, `n · n · (n/2+1)`.
+    /// Length of one component's spectrum: `n/2+1` z-wavenumber planes of
+    /// `n²` values, [`RealFft3::spectrum_plane`] apart.
     pub fn spectrum_len(&self) -> usize {
-        self.n * self.n * self.nh
+        self.plane * self.nh
+    }
+
+    /// Values from the start of one z-wavenumber plane of a spectrum to the
+    /// next: the plane's `n²` values, then `n` that no pass reads or writes.
+    /// Without them the rows `spec[m][i]` of one x plane `i` would lie `n²`
+    /// values apart, a multiple of the caches' set period (64 KB at 64³,
+    /// the L2's), and all fall into the same few sets.
+    pub fn spectrum_plane(&self) -> usize {
+        self.plane
     }
 
     /// Planes per group when `planes` planes are split for the current pool.
@@ -229,10 +246,10 @@ impl RealFft3 {
     /// Unnormalized forward transform of `real` (used as scratch: its
     /// contents are destroyed) into `spec`.
     pub fn forward(&mut self, real: &mut [f64], spec: &mut [C64]) {
-        let (n, nh) = (self.n, self.nh);
+        let (n, nh, ps) = (self.n, self.nh, self.plane);
         assert_eq!(real.len(), n * n * n);
-        assert_eq!(spec.len(), n * n * nh);
-        let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
+        assert_eq!(spec.len(), self.spectrum_len());
+        let passes = ForwardPasses::of(n, ps, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
         if self.large {
             // Pass A: z then y, per x plane, into the rows spec[m][i].
@@ -252,7 +269,14 @@ impl RealFft3 {
             let x = |_: usize, plane: &mut [C64], bufs: &mut SlotBuffers| {
                 passes.x_in_place(plane, bufs)
             };
-            x_pass(spec, (&mut self.scratch[..], self.scratch_len), n, gb, x);
+            x_pass(
+                spec,
+                (&mut self.scratch[..], self.scratch_len),
+                n,
+                ps,
+                gb,
+                x,
+            );
             return;
         }
         let work = &mut self.work[..n * nh * n];
@@ -274,7 +298,14 @@ impl RealFft3 {
         // Pass B: transpose and x, per z-wavenumber plane.
         let work = &self.work[..n * nh * n];
         let x = |m: usize, out: &mut [C64], bufs: &mut SlotBuffers| passes.x(work, m, out, bufs);
-        x_pass(spec, (&mut self.scratch[..], self.scratch_len), n, gb, x);
+        x_pass(
+            spec,
+            (&mut self.scratch[..], self.scratch_len),
+            n,
+            ps,
+            gb,
+            x,
+        );
     }
 
     /// The forward transforms of three real fields whose x planes `fill(i,
@@ -301,10 +332,11 @@ impl RealFft3 {
         P: Fn(usize, [&mut [f64]; 3]) + Sync,
         F: Fn(usize, [&mut [C64]; 3]) + Sync,
     {
-        let (n, nh) = (self.n, self.nh);
+        let (n, nh, ps) = (self.n, self.nh, self.plane);
         let part = n * nh * n;
+        let spec_len = self.spectrum_len();
         let slot_len = self.real_slot_len;
-        let passes = ForwardPasses::of(n, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
+        let passes = ForwardPasses::of(n, ps, &self.fwd, &self.half_fwd, &self.r2c_twiddles);
         let (ga, gb) = (self.group_size(n), self.group_size(nh));
         // The planes to prefetch while component q of plane i is transformed.
         let ahead = |i: usize, q: usize| {
@@ -314,13 +346,13 @@ impl RealFft3 {
         };
         if self.fused_rows {
             let [sx, sy, sz] = specs;
-            assert!(sx.len() == part && sy.len() == part && sz.len() == part);
+            assert!(sx.len() == spec_len && sy.len() == spec_len && sz.len() == spec_len);
             // Pass A: fill, then z and y of each component, per x plane,
             // into the rows spec[m][i].
             let outs = [
-                Disjoint(sx.as_mut_ptr(), part),
-                Disjoint(sy.as_mut_ptr(), part),
-                Disjoint(sz.as_mut_ptr(), part),
+                Disjoint(sx.as_mut_ptr(), spec_len),
+                Disjoint(sy.as_mut_ptr(), spec_len),
+                Disjoint(sz.as_mut_ptr(), spec_len),
             ];
             let g = ga;
             self.scratch
@@ -346,7 +378,7 @@ impl RealFft3 {
                 passes.x_in_place(plane, bufs)
             };
             let slots = (&mut self.scratch[..], self.scratch_len);
-            x_pass3([sx, sy, sz], slots, n, gb, x, then);
+            x_pass3([sx, sy, sz], slots, n, ps, gb, x, then);
             return;
         }
         // Pass A: fill, then z and y of each component, per x plane.
@@ -374,13 +406,13 @@ impl RealFft3 {
         // Pass B: transpose and x of each component, then `then`, per
         // z-wavenumber plane.
         let [sx, sy, sz] = specs;
-        assert!(sx.len() == part && sy.len() == part && sz.len() == part);
+        assert!(sx.len() == spec_len && sy.len() == spec_len && sz.len() == spec_len);
         let work = &self.work[..3 * part];
         let x = |m: usize, c: usize, out: &mut [C64], bufs: &mut SlotBuffers| {
             passes.x(&work[c * part..(c + 1) * part], m, out, bufs)
         };
         let slots = (&mut self.scratch[..], self.scratch_len);
-        x_pass3([sx, sy, sz], slots, n, gb, x, then);
+        x_pass3([sx, sy, sz], slots, n, ps, gb, x, then);
     }
 
     /// Unnormalized inverse transform of `spec` (destroyed) into `real`.
@@ -416,27 +448,28 @@ impl RealFft3 {
     where
         E: Fn(usize, &mut [f64], &mut [f64]) + Sync,
     {
-        let (n, nh) = (self.n, self.nh);
+        let (n, nh, ps) = (self.n, self.nh, self.plane);
         let half = n / 2;
         assert_eq!(real.len(), n * n * n);
-        assert_eq!(spec.len(), n * n * nh);
+        assert_eq!(spec.len(), self.spectrum_len());
         let (inv, half_inv, tw) = (&self.inv, &self.half_inv, &self.c2r_twiddles[..]);
         // Pass B backwards: x in place, then transposed into work[i][m].
         let work = &mut self.work[..3 * n * n * nh];
         let work = Disjoint(work.as_mut_ptr(), work.len());
         let g = self.group_size(nh);
-        spec.par_chunks_mut(g * n * n)
+        spec.par_chunks_mut(g * ps)
             .zip(self.scratch.par_chunks_mut(self.scratch_len))
             .enumerate()
             .for_each(|(group, (sps, scratch))| {
-                for (k, sp) in sps.chunks_exact_mut(n * n).enumerate() {
+                for (k, sp) in sps.chunks_exact_mut(ps).enumerate() {
                     let m = group * g + k;
+                    let sp = &mut sp[..n * n];
                     inv.process_with_scratch(sp, &mut scratch[n * half + n * n..]);
                     // SAFETY: rows (i, m) of work for this task's own m
                     // only (different tasks have different m), each row
                     // dropped before it is taken again.
                     let w = |i: usize| unsafe { work.row((i * nh + m) * n, n) };
-                    let next = sp.as_ptr().wrapping_add(n * n);
+                    let next = sp.as_ptr().wrapping_add(ps);
                     let blocked = n - n % 4;
                     for i0 in (0..blocked).step_by(4) {
                         let (w0, w1, w2, w3) = (w(i0), w(i0 + 1), w(i0 + 2), w(i0 + 3));
@@ -514,17 +547,23 @@ impl RealFft3 {
 /// Pass B of [`RealFft3::forward`]: `x(m, plane, buffers)` transforms
 /// z-wavenumber plane `m` of `spec` along x, in groups of `g` planes over
 /// the pool (one scratch slot of `slots` each).
-fn x_pass<X>(spec: &mut [C64], (scratch, slot_len): (&mut [C64], usize), n: usize, g: usize, x: X)
-where
+fn x_pass<X>(
+    spec: &mut [C64],
+    (scratch, slot_len): (&mut [C64], usize),
+    n: usize,
+    ps: usize,
+    g: usize,
+    x: X,
+) where
     X: Fn(usize, &mut [C64], &mut SlotBuffers) + Sync,
 {
-    spec.par_chunks_mut(g * n * n)
+    spec.par_chunks_mut(g * ps)
         .zip(scratch.par_chunks_mut(slot_len))
         .enumerate()
         .for_each(|(group, (planes, scratch))| {
             let mut bufs = SlotBuffers::of(scratch, n);
-            for (k, plane) in planes.chunks_exact_mut(n * n).enumerate() {
-                x(group * g + k, plane, &mut bufs);
+            for (k, plane) in planes.chunks_exact_mut(ps).enumerate() {
+                x(group * g + k, &mut plane[..n * n], &mut bufs);
             }
         });
 }
@@ -537,6 +576,7 @@ fn x_pass3<X, T>(
     [sx, sy, sz]: [&mut [C64]; 3],
     (scratch, slot_len): (&mut [C64], usize),
     n: usize,
+    ps: usize,
     g: usize,
     x: X,
     then: T,
@@ -544,14 +584,15 @@ fn x_pass3<X, T>(
     X: Fn(usize, usize, &mut [C64], &mut SlotBuffers) + Sync,
     T: Fn(usize, [&mut [C64]; 3]) + Sync,
 {
-    sx.par_chunks_mut(g * n * n)
-        .zip(sy.par_chunks_mut(g * n * n))
-        .zip(sz.par_chunks_mut(g * n * n))
+    sx.par_chunks_mut(g * ps)
+        .zip(sy.par_chunks_mut(g * ps))
+        .zip(sz.par_chunks_mut(g * ps))
         .zip(scratch.par_chunks_mut(slot_len))
         .enumerate()
         .for_each(|(group, (((ox, oy), oz), scratch))| {
             let mut bufs = SlotBuffers::of(scratch, n);
-            for (k, [ox, oy, oz]) in chunks3([ox, oy, oz], n * n).enumerate() {
+            for (k, planes) in chunks3([ox, oy, oz], ps).enumerate() {
+                let [ox, oy, oz] = planes.map(|p| &mut p[..n * n]);
                 let m = group * g + k;
                 for (c, out) in [&mut *ox, &mut *oy, &mut *oz].into_iter().enumerate() {
                     x(m, c, out, &mut bufs);
@@ -617,6 +658,8 @@ impl<'a> SlotBuffers<'a> {
 struct ForwardPasses<'a> {
     n: usize,
     nh: usize,
+    /// The spectrum's plane stride ([`RealFft3::spectrum_plane`]).
+    ps: usize,
     fwd: &'a dyn Fft<f64>,
     half_fwd: &'a dyn Fft<f64>,
     tw: &'a [C64],
@@ -625,6 +668,7 @@ struct ForwardPasses<'a> {
 impl<'a> ForwardPasses<'a> {
     fn of(
         n: usize,
+        ps: usize,
         fwd: &'a Arc<dyn Fft<f64>>,
         half_fwd: &'a Arc<dyn Fft<f64>>,
         tw: &'a [C64],
@@ -632,6 +676,7 @@ impl<'a> ForwardPasses<'a> {
         ForwardPasses {
             n,
             nh: n / 2 + 1,
+            ps,
             fwd: &**fwd,
             half_fwd: &**half_fwd,
             tw,
@@ -671,7 +716,7 @@ impl<'a> ForwardPasses<'a> {
     }
 
     /// [`ForwardPasses::z_and_y`] with the y transforms written into the
-    /// rows `spec[m][i]` (`(m * n + i) * n`, `m ∈ 0..n/2+1`) of x plane `i`,
+    /// rows `spec[m][i]` (`m * ps + i * n`, `m ∈ 0..n/2+1`) of x plane `i`,
     /// one rustfft call per row, instead of into a work plane.
     fn z_and_y_rows(
         &self,
@@ -681,7 +726,7 @@ impl<'a> ForwardPasses<'a> {
         next: [*const C64; 2],
         b: &mut SlotBuffers,
     ) {
-        let (n, nh) = (self.n, self.nh);
+        let (n, nh, ps) = (self.n, self.nh, self.ps);
         let half = n / 2;
         let tile = &mut b.tile[..nh * n];
         self.half_fwd
@@ -689,16 +734,16 @@ impl<'a> ForwardPasses<'a> {
         // The rows the y transforms write: the first two, a cache line at a
         // time (line q of row m), spread evenly over the z lines; each next
         // one two rows ahead of its transform, below. The rows of plane i
-        // are `n²` values apart (64 KB at 64³, the period of the L2's
-        // sets), so all of them share a few sets: asked for at once, they
-        // evicted one another before they were written.
+        // are `ps` values apart; were it `n²` (64 KB at 64³, the period of
+        // the L2's sets) all of them would share a few sets, and asked for
+        // at once they evicted one another before they were written.
         let row_lines = n.div_ceil(4);
         let per_j = (2 * row_lines).div_ceil(n);
         let (mut m, mut q) = (0, 0);
         let mut ahead = |_: usize| {
             for _ in 0..per_j {
                 if m < nh.min(2) {
-                    prefetch(spec.0.wrapping_add((m * n + i) * n + 4 * q).cast_const());
+                    prefetch(spec.0.wrapping_add(m * ps + i * n + 4 * q).cast_const());
                     q += 1;
                     if q == row_lines {
                         (m, q) = (m + 1, 0);
@@ -729,12 +774,12 @@ impl<'a> ForwardPasses<'a> {
         for (m, t) in tile.chunks_exact_mut(n).enumerate() {
             ahead_of(next, m * next_per_m..(m + 1) * next_per_m);
             if m + 2 < nh {
-                let ahead = spec.0.wrapping_add(((m + 2) * n + i) * n).cast_const();
+                let ahead = spec.0.wrapping_add((m + 2) * ps + i * n).cast_const();
                 (0..row_lines).for_each(|q| prefetch(ahead.wrapping_add(4 * q)));
             }
             // SAFETY: row (m, i) of spec; x plane i is this task's alone
             // and the row is dropped before the next is taken.
-            let row = unsafe { spec.row((m * n + i) * n, n) };
+            let row = unsafe { spec.row(m * ps + i * n, n) };
             self.fwd.process_outofplace_with_scratch(t, row, b.fft);
         }
     }
@@ -1004,6 +1049,22 @@ mod tests {
         (0..n * n * n).map(|_| lcg(seed) - 0.5).collect()
     }
 
+    /// The planes of `spec` one after the other, without the values between
+    /// them: the `(m, j, i)` layout of the references.
+    fn planes_of(fft: &RealFft3, spec: &[C64]) -> Vec<C64> {
+        let n = fft.n();
+        spec.chunks_exact(fft.spectrum_plane())
+            .flat_map(|p| &p[..n * n])
+            .copied()
+            .collect()
+    }
+
+    /// A spectrum whose every value, the ones between planes included, is
+    /// NaN: a pass that read one of those would leave a NaN behind.
+    fn nan_spectrum(fft: &RealFft3) -> Vec<C64> {
+        vec![C64::new(f64::NAN, f64::NAN); fft.spectrum_len()]
+    }
+
     /// The 3D transform by the definition, `Σ x e^{-2πi k·r/n}`, at every
     /// bin of the half spectrum, in the spectrum's `(m, j, i)` layout.
     fn naive_dft(n: usize, real: &[f64]) -> Vec<C64> {
@@ -1041,11 +1102,13 @@ mod tests {
                 let mut seed = 11 + n as u64;
                 let real = random_real(n, &mut seed);
                 let mut fft = RealFft3::new(n);
-                let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
+                let mut spec = nan_spectrum(&fft);
                 fft.forward(&mut real.clone(), &mut spec);
                 let expect = naive_dft(n, &real);
                 let scale: f64 = real.iter().map(|v| v.abs()).sum();
-                for (k, (a, b)) in spec.iter().zip(&expect).enumerate() {
+                let planes = planes_of(&fft, &spec);
+                assert_eq!(planes.len(), expect.len());
+                for (k, (a, b)) in planes.iter().zip(&expect).enumerate() {
                     assert!(
                         (a - b).norm() < 1e-13 * scale,
                         "n = {n}, bin {k}: {a} vs {b}"
@@ -1145,13 +1208,14 @@ mod tests {
                 let real = random_real(n, &mut seed);
                 let (spec_ref, back_ref) = line_by_line(n, &real);
                 let mut fft = RealFft3::new(n);
-                let mut spec = vec![C64::new(0.0, 0.0); fft.spectrum_len()];
-                // Both sets of paths (small and large grids).
+                // Both sets of paths (small and large grids); the values
+                // between the spectrum's planes stay NaN throughout.
                 for large in [false, true] {
                     fft.large = large;
+                    let mut spec = nan_spectrum(&fft);
                     fft.forward(&mut real.clone(), &mut spec);
                     assert!(
-                        spec == spec_ref,
+                        planes_of(&fft, &spec) == spec_ref,
                         "n = {n}, large {large}: forward differs from realfft line by line"
                     );
                     let mut back = vec![0.0; n * n * n];
@@ -1173,7 +1237,7 @@ mod tests {
                 let mut seed = 3 + n as u64;
                 let reals: Vec<Vec<f64>> = (0..3).map(|_| random_real(n, &mut seed)).collect();
                 let mut fft = RealFft3::new(n);
-                let len = fft.spectrum_len();
+                let (len, ps) = (fft.spectrum_len(), fft.spectrum_plane());
                 let mut expect = vec![vec![C64::new(0.0, 0.0); len]; 3];
                 for (real, spec) in reals.iter().zip(&mut expect) {
                     fft.forward(&mut real.clone(), spec);
@@ -1198,7 +1262,7 @@ mod tests {
                         [sx, sy, sz],
                         |m, planes| {
                             for (p, e) in planes.into_iter().zip(&expect) {
-                                assert!(*p == e[m * n * n..(m + 1) * n * n]);
+                                assert!(*p == e[m * ps..m * ps + n * n]);
                             }
                             done[m].store(true, std::sync::atomic::Ordering::Relaxed);
                         },

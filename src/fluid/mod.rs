@@ -325,12 +325,16 @@ impl FluidSolver {
             &self.gradient_symbol,
             &self.laplacian_symbol,
         );
+        let ps = self.fft.spectrum_plane();
         let [sx, sy, sz] = &mut self.spec;
-        sx.par_chunks_mut(n * n)
-            .zip(sy.par_chunks_mut(n * n))
-            .zip(sz.par_chunks_mut(n * n))
+        sx.par_chunks_mut(ps)
+            .zip(sy.par_chunks_mut(ps))
+            .zip(sz.par_chunks_mut(ps))
             .enumerate()
-            .for_each(|(m, ((px, py), pz))| solve.plane(m, px, py, pz));
+            .for_each(|(m, ((px, py), pz))| {
+                let nn = n * n;
+                solve.plane(m, &mut px[..nn], &mut py[..nn], &mut pz[..nn])
+            });
     }
 }
 

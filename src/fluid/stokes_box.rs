@@ -76,10 +76,11 @@ impl StokesBox {
         let scale = 1.0 / (n * n * n) as f64;
         let mu = self.viscosity;
         let (gs, ls) = (&self.gradient_symbol, &self.laplacian_symbol);
+        let ps = self.fft.spectrum_plane();
         let [sx, sy, sz] = &mut self.spec;
-        sx.par_chunks_mut(n * n)
-            .zip(sy.par_chunks_mut(n * n))
-            .zip(sz.par_chunks_mut(n * n))
+        sx.par_chunks_mut(ps)
+            .zip(sy.par_chunks_mut(ps))
+            .zip(sz.par_chunks_mut(ps))
             .enumerate()
             .for_each(|(m, ((px, py), pz))| {
                 let (gz, lz) = (gs[m], ls[m]);
