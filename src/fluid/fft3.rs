@@ -797,7 +797,8 @@ impl<'a> ForwardPasses<'a> {
                 n,
                 |i| &rows[i * n..(i + 1) * n],
                 |i0, j| {
-                    // Rows i0 + 4.. (past the last, the next plane).
+                    // Rows i0 + 4.. (past the last, the values after the
+                    // plane and the first rows of the next).
                     prefetch(rows.as_ptr().wrapping_add((i0 + 4) * n + 4 * j));
                 },
             );
